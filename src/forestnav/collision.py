@@ -1,0 +1,197 @@
+"""The one collision primitive of forestnav: exact segment traversal on the grid.
+
+Every motion check in the project (the Theta* line of sight, RRT edges,
+turning-point pruning, B-spline verification, export legs, metrics) calls
+:func:`segment_free_core` through the functions here. There is no second line
+walker.
+
+Rule
+----
+Cells are unit squares centred on integer cell coordinates (``GridMap`` frame:
+cell ``(x, y)`` covers ``[x-0.5, x+0.5] x [y-0.5, y+0.5]``). A segment is *free*
+when no obstacle cell, and no cell outside the map, is touched by it:
+
+* every cell whose interior the segment passes through (a supercover traversal in
+  the Amanatides-Woo style, so no cell is skipped however shallow the angle);
+* **corner rule**: where the segment passes exactly through a grid vertex, the two
+  cells beside the diagonal step are touched too, so the segment is blocked if
+  either is an obstacle. This is the same rule as "no corner cutting" for a
+  diagonal move of the search;
+* a segment that runs exactly along a cell boundary touches the cells on both sides.
+
+"Exactly" means within ``1e-9`` in the segment parameter / cell units.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from forestnav.maps.grid import GridMap
+
+__all__ = [
+    "path_is_free",
+    "segment_free_core",
+    "segment_is_free",
+    "segments_are_free",
+]
+
+_EPS = 1e-9
+
+
+@nb.njit(cache=True, inline="always")
+def _blocked(occ: NDArray[np.bool_], i: int, j: int) -> bool:
+    h, w = occ.shape
+    if i < 0 or j < 0 or i >= w or j >= h:
+        return True
+    return bool(occ[j, i])
+
+
+@nb.njit(cache=True)
+def _axis_run(occ: NDArray[np.bool_], a0: float, b0: float, c: float, along_x: bool) -> bool:
+    """Free test of an axis-parallel segment from a0 to b0 at constant coordinate c.
+
+    Coordinates are shifted (cell i covers [i, i+1)).
+    """
+    lo = min(a0, b0)
+    hi = max(a0, b0)
+    i0 = int(math.floor(lo + _EPS))
+    i1 = int(math.ceil(hi - _EPS)) - 1
+    if i1 < i0:
+        i1 = i0
+    cf = math.floor(c)
+    on_line = abs(c - round(c)) < _EPS
+    j0 = int(round(c)) - 1 if on_line else int(cf)
+    j1 = int(round(c)) if on_line else int(cf)
+    # an endpoint exactly on a boundary perpendicular to the run touches both cells
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1 + 1):
+            if along_x:
+                if _blocked(occ, i, j):
+                    return False
+            elif _blocked(occ, j, i):
+                return False
+    return True
+
+
+@nb.njit(cache=True)
+def segment_free_core(occ: NDArray[np.bool_], ax: float, ay: float, bx: float, by: float) -> bool:
+    """Compiled core: True when the segment (ax, ay)-(bx, by) in cell coordinates is free."""
+    if not (math.isfinite(ax) and math.isfinite(ay) and math.isfinite(bx) and math.isfinite(by)):
+        return False
+    # shift so that cell i covers [i, i+1)
+    u0 = ax + 0.5
+    v0 = ay + 0.5
+    u1 = bx + 0.5
+    v1 = by + 0.5
+    du = u1 - u0
+    dv = v1 - v0
+    if abs(du) < _EPS and abs(dv) < _EPS:
+        return _axis_run(occ, u0, u0, v0, True) and _axis_run(occ, v0, v0, u0, False)
+    if abs(dv) < _EPS:
+        return _axis_run(occ, u0, u1, v0, True)
+    if abs(du) < _EPS:
+        return _axis_run(occ, v0, v1, u0, False)
+    step_i = 1 if du > 0 else -1
+    step_j = 1 if dv > 0 else -1
+    # first cell: the one the segment enters when leaving its start point
+    i = int(math.floor(u0)) if du > 0 else int(math.ceil(u0)) - 1
+    j = int(math.floor(v0)) if dv > 0 else int(math.ceil(v0)) - 1
+    i_end = int(math.ceil(u1)) - 1 if du > 0 else int(math.floor(u1))
+    j_end = int(math.ceil(v1)) - 1 if dv > 0 else int(math.floor(v1))
+    t_delta_i = abs(1.0 / du)
+    t_delta_j = abs(1.0 / dv)
+    next_u = (i + 1.0) if du > 0 else float(i)
+    next_v = (j + 1.0) if dv > 0 else float(j)
+    t_max_i = (next_u - u0) / du
+    t_max_j = (next_v - v0) / dv
+    n_steps = abs(i_end - i) + abs(j_end - j) + 2
+    for _ in range(n_steps):
+        if _blocked(occ, i, j):
+            return False
+        if i == i_end and j == j_end:
+            return True
+        if abs(t_max_i - t_max_j) < _EPS:
+            if t_max_i >= 1.0 - _EPS:
+                return True
+            # through a vertex: the two side cells are touched (corner rule)
+            if _blocked(occ, i + step_i, j) or _blocked(occ, i, j + step_j):
+                return False
+            i += step_i
+            j += step_j
+            t_max_i += t_delta_i
+            t_max_j += t_delta_j
+        elif t_max_i < t_max_j:
+            if t_max_i >= 1.0 - _EPS:
+                return True
+            i += step_i
+            t_max_i += t_delta_i
+        else:
+            if t_max_j >= 1.0 - _EPS:
+                return True
+            j += step_j
+            t_max_j += t_delta_j
+    return True
+
+
+@nb.njit(cache=True)
+def _segments_free(occ: NDArray[np.bool_], a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.bool_]:
+    out = np.empty(a.shape[0], dtype=np.bool_)
+    for n in range(a.shape[0]):
+        out[n] = segment_free_core(occ, a[n, 0], a[n, 1], b[n, 0], b[n, 1])
+    return out
+
+
+def _occ(grid: GridMap | NDArray[np.bool_]) -> NDArray[np.bool_]:
+    occ = grid.occupancy if isinstance(grid, GridMap) else np.asarray(grid, dtype=bool)
+    return np.ascontiguousarray(occ)
+
+
+def segment_is_free(grid: GridMap | NDArray[np.bool_], a: ArrayLike, b: ArrayLike) -> bool:
+    """True when the straight segment from ``a`` to ``b`` (cell coordinates) touches no obstacle.
+
+    Parameters
+    ----------
+    grid
+        A :class:`GridMap` or a boolean ``(H, W)`` occupancy array.
+    a, b
+        Continuous points ``(x, y)`` in cell coordinates.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> occ = np.zeros((3, 3), bool); occ[0, 1] = True
+    >>> segment_is_free(occ, (0, 0), (0, 2)), segment_is_free(occ, (0, 1), (1, 0))
+    (True, False)
+    """
+    ax, ay = (float(v) for v in np.asarray(a, dtype=np.float64).ravel()[:2])
+    bx, by = (float(v) for v in np.asarray(b, dtype=np.float64).ravel()[:2])
+    return bool(segment_free_core(_occ(grid), ax, ay, bx, by))
+
+
+def segments_are_free(grid: GridMap | NDArray[np.bool_], a: ArrayLike, b: ArrayLike) -> NDArray[np.bool_]:
+    """Batched :func:`segment_is_free` for ``(N, 2)`` arrays of start and end points."""
+    aa = np.ascontiguousarray(np.asarray(a, dtype=np.float64).reshape(-1, 2))
+    bb = np.ascontiguousarray(np.asarray(b, dtype=np.float64).reshape(-1, 2))
+    if aa.shape != bb.shape:
+        raise ValueError(f"start and end arrays differ in shape: {aa.shape} vs {bb.shape}")
+    return _segments_free(_occ(grid), aa, bb)
+
+
+def path_is_free(grid: GridMap, points: ArrayLike, clearance_m: float = 0.0) -> bool:
+    """True when every segment of the polyline ``points`` (N x 2 cells) is free.
+
+    With ``clearance_m > 0`` the check runs on the map inflated by that radius
+    (:meth:`GridMap.inflate`), i.e. every touched cell is at least ``clearance_m``
+    from every obstacle cell centre.
+    """
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    g = grid.inflate(clearance_m) if clearance_m > 0 else grid
+    if pts.shape[0] == 0:
+        return False
+    if pts.shape[0] == 1:
+        return segment_is_free(g, pts[0], pts[0])
+    return bool(segments_are_free(g, pts[:-1], pts[1:]).all())

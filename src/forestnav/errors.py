@@ -1,0 +1,36 @@
+"""Typed errors of forestnav.
+
+Every error raised for bad input derives from :class:`ForestnavError` and carries a
+one-line message that says what is wrong and what to do; the CLI prints that line
+and exits with code 2.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "ForestnavError",
+    "InvalidParameterError",
+    "MapFormatError",
+    "PointCloudError",
+    "ProblemError",
+]
+
+
+class ForestnavError(ValueError):
+    """Base class: bad input that the user can fix."""
+
+
+class MapFormatError(ForestnavError):
+    """A map file is missing, unreadable or malformed."""
+
+
+class ProblemError(ForestnavError):
+    """A planning problem is malformed (non-finite or non-numeric coordinates)."""
+
+
+class InvalidParameterError(ForestnavError):
+    """A planner, parameter or option value is unknown or out of range."""
+
+
+class PointCloudError(ForestnavError):
+    """A point cloud is empty, unreadable, malformed or filters to nothing."""

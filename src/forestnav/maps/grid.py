@@ -1,0 +1,195 @@
+"""The one map type of forestnav: :class:`GridMap`.
+
+Frames
+------
+*Cell coordinates* ``(x, y)``: ``x`` is the column, ``y`` the row counted from the
+top, both 0-based. Cell ``(x, y)`` covers ``[x - 0.5, x + 0.5] x [y - 0.5, y + 0.5]``,
+so the continuous point ``(3.0, 4.0)`` is the centre of column 3, row 4.
+
+*World coordinates* ``(X, Y)`` in metres: ``origin`` is the world position of the
+map's lower-left corner (the outer corner of cell ``(0, H - 1)``), as in ROS
+map_server; ``X`` grows with the column, ``Y`` grows upwards (towards row 0)::
+
+    X = origin_x + (x + 0.5) * resolution
+    Y = origin_y + (H - 0.5 - y) * resolution
+
+:meth:`GridMap.cell_to_world` and :meth:`GridMap.world_to_cell` are the only
+conversions between the two frames in the project.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy import ndimage
+
+from forestnav.errors import InvalidParameterError, MapFormatError
+
+__all__ = ["GridMap", "disk"]
+
+
+@dataclass(frozen=True, eq=False)
+class GridMap:
+    """A 2D occupancy grid.
+
+    Parameters
+    ----------
+    occupancy
+        Boolean array of shape ``(H, W)``; ``True`` is an obstacle; row 0 is the top.
+        Stored as a read-only copy.
+    resolution
+        Cell size in metres per cell (> 0).
+    origin
+        World position ``(X, Y)`` in metres of the lower-left corner of the map.
+    crs
+        Optional coordinate reference system of the world frame (any string
+        pyproj understands, e.g. ``"EPSG:26917"``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> g = GridMap(np.zeros((4, 5), bool), resolution=0.5, origin=(10.0, 20.0))
+    >>> g.cell_to_world([[0, 3]]).tolist()
+    [[10.25, 20.25]]
+    >>> g.world_to_cell([[10.25, 20.25]]).tolist()
+    [[0.0, 3.0]]
+    """
+
+    occupancy: NDArray[np.bool_]
+    resolution: float = 1.0
+    origin: tuple[float, float] = (0.0, 0.0)
+    crs: str | None = None
+    meta: dict[str, Any] = field(default_factory=dict, compare=False)
+
+    def __post_init__(self) -> None:
+        occ = np.asarray(self.occupancy)
+        if occ.ndim != 2 or occ.shape[0] < 1 or occ.shape[1] < 1:
+            raise MapFormatError(f"occupancy must be a non-empty 2D array, got shape {occ.shape}")
+        occ = np.array(occ, dtype=bool, copy=True, order="C")
+        occ.setflags(write=False)
+        res = float(self.resolution)
+        if not np.isfinite(res) or res <= 0:
+            raise MapFormatError(f"resolution must be a positive number of metres, got {res}")
+        ox, oy = (float(v) for v in self.origin)
+        if not (np.isfinite(ox) and np.isfinite(oy)):
+            raise MapFormatError(f"origin must be finite, got {self.origin}")
+        object.__setattr__(self, "occupancy", occ)
+        object.__setattr__(self, "resolution", res)
+        object.__setattr__(self, "origin", (ox, oy))
+
+    # ------------------------------------------------------------------ shape
+    @property
+    def height(self) -> int:
+        """Number of rows ``H``."""
+        return int(self.occupancy.shape[0])
+
+    @property
+    def width(self) -> int:
+        """Number of columns ``W``."""
+        return int(self.occupancy.shape[1])
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(H, W)``."""
+        return (self.height, self.width)
+
+    @property
+    def obstacle_ratio(self) -> float:
+        """Fraction of blocked cells."""
+        return float(self.occupancy.mean())
+
+    def in_bounds(self, x: float, y: float) -> bool:
+        """True when the continuous cell point ``(x, y)`` lies inside the map."""
+        return bool(-0.5 <= x <= self.width - 0.5 and -0.5 <= y <= self.height - 0.5)
+
+    def is_free(self, x: int, y: int) -> bool:
+        """True when cell ``(x, y)`` is inside the map and not an obstacle."""
+        return (
+            0 <= x < self.width and 0 <= y < self.height and not bool(self.occupancy[y, x])
+        )
+
+    def with_occupancy(self, occupancy: ArrayLike) -> GridMap:
+        """Return a map with the same frame and a new occupancy array."""
+        occ = np.asarray(occupancy, dtype=bool)
+        if occ.shape != self.shape:
+            raise MapFormatError(f"occupancy shape {occ.shape} != map shape {self.shape}")
+        return GridMap(occ, self.resolution, self.origin, self.crs, dict(self.meta))
+
+    # ------------------------------------------------------------ conversions
+    def cell_to_world(self, cells: ArrayLike) -> NDArray[np.float64]:
+        """Convert ``(N, 2)`` cell points ``(x, y)`` to world metres ``(X, Y)``."""
+        c = np.asarray(cells, dtype=np.float64).reshape(-1, 2)
+        out = np.empty_like(c)
+        out[:, 0] = self.origin[0] + (c[:, 0] + 0.5) * self.resolution
+        out[:, 1] = self.origin[1] + (self.height - 0.5 - c[:, 1]) * self.resolution
+        return out
+
+    def world_to_cell(self, world: ArrayLike) -> NDArray[np.float64]:
+        """Convert ``(N, 2)`` world metres ``(X, Y)`` to continuous cell points ``(x, y)``."""
+        w = np.asarray(world, dtype=np.float64).reshape(-1, 2)
+        out = np.empty_like(w)
+        out[:, 0] = (w[:, 0] - self.origin[0]) / self.resolution - 0.5
+        out[:, 1] = self.height - 0.5 - (w[:, 1] - self.origin[1]) / self.resolution
+        return out
+
+    def world_to_index(self, world: ArrayLike) -> NDArray[np.int64]:
+        """Convert world metres to integer cell indices ``(x, y)`` (nearest cell)."""
+        return np.floor(self.world_to_cell(world) + 0.5).astype(np.int64)
+
+    # ---------------------------------------------------------- derived maps
+    def inflate(self, radius_m: float) -> GridMap:
+        """Return a new map with obstacles grown by ``radius_m`` metres.
+
+        A free cell becomes blocked when its centre lies within ``radius_m`` of
+        the centre of an obstacle cell (a disk structuring element of radius
+        ``radius_m / resolution`` cells). ``radius_m = 0`` returns a copy.
+        """
+        r = float(radius_m)
+        if not np.isfinite(r) or r < 0:
+            raise InvalidParameterError(f"inflation radius must be >= 0 metres, got {radius_m}")
+        if r == 0:
+            return self.with_occupancy(self.occupancy)
+        grown = ndimage.binary_dilation(self.occupancy, structure=disk(r / self.resolution))
+        return self.with_occupancy(grown)
+
+    def distance_field(self) -> NDArray[np.float64]:
+        """Euclidean distance in metres from each cell centre to the nearest obstacle centre.
+
+        Obstacle cells are 0. Outside the map counts as obstacle, so a cell on the
+        border of an empty map has distance ``1 * resolution`` to the outside.
+        A map without obstacles still gets finite distances (to the border).
+        """
+        padded = np.pad(~self.occupancy, 1, constant_values=False)
+        edt = ndimage.distance_transform_edt(padded)
+        return np.asarray(edt, dtype=np.float64)[1:-1, 1:-1] * self.resolution
+
+    def components(self, *, corner_cutting: bool = False) -> NDArray[np.int32]:
+        """Label the connected components of free space (0 = obstacle).
+
+        Reachability under the planners' 8-connected move rule: without corner
+        cutting a diagonal step needs both orthogonal neighbours free, so two
+        cells are reachable from each other exactly when they are 4-connected;
+        with ``corner_cutting=True`` diagonal contact also connects.
+        """
+        structure = (
+            np.ones((3, 3), bool) if corner_cutting else ndimage.generate_binary_structure(2, 1)
+        )
+        labels, _ = ndimage.label(~self.occupancy, structure=structure)
+        return np.asarray(labels, dtype=np.int32)
+
+    def connected(self, a: tuple[int, int], b: tuple[int, int], *, corner_cutting: bool = False) -> bool:
+        """True when cells ``a`` and ``b`` (x, y) are free and reachable from each other."""
+        if not (self.is_free(*a) and self.is_free(*b)):
+            return False
+        labels = self.components(corner_cutting=corner_cutting)
+        return bool(labels[a[1], a[0]] == labels[b[1], b[0]] != 0)
+
+
+def disk(radius_cells: float) -> NDArray[np.bool_]:
+    """Disk structuring element: offsets whose length is at most ``radius_cells``."""
+    r = int(np.floor(radius_cells + 1e-9))
+    yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
+    return np.asarray(xx * xx + yy * yy <= radius_cells * radius_cells + 1e-9)
