@@ -92,8 +92,11 @@ def random_map(
         chosen = rng.choice(candidates, size=n_obs, replace=False)
         occ = np.zeros(n_cells, dtype=bool)
         occ[chosen] = True
-        grid = GridMap(occ.reshape(h, width), resolution,
-                       meta={"generator": "random", "seed": seed, "attempt": attempt, "ratio": ratio})
+        grid = GridMap(
+            occ.reshape(h, width),
+            resolution,
+            meta={"generator": "random", "seed": seed, "attempt": attempt, "ratio": ratio},
+        )
         if grid.connected(s, g, corner_cutting=corner_cutting):
             return RandomMap(grid, seed, attempt, s, g)
     raise InvalidParameterError(
@@ -179,7 +182,10 @@ def forest_map(
     cys = (h - 0.5 - np.arange(h)) * resolution
     occ = np.zeros((h, w), dtype=bool)
     for tx, ty, d in zip(xs, ys, diam, strict=True):
-        if any((tx - fx) ** 2 + (ty - fy) ** 2 < (keep_free_radius_m + d / 2) ** 2 for fx, fy in keep_free):
+        if any(
+            (tx - fx) ** 2 + (ty - fy) ** 2 < (keep_free_radius_m + d / 2) ** 2
+            for fx, fy in keep_free
+        ):
             continue
         r = d / 2
         c0 = max(int(np.floor((tx - r) / resolution)), 0)

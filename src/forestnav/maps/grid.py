@@ -19,6 +19,7 @@ conversions between the two frames in the project.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -107,9 +108,7 @@ class GridMap:
 
     def is_free(self, x: int, y: int) -> bool:
         """True when cell ``(x, y)`` is inside the map and not an obstacle."""
-        return (
-            0 <= x < self.width and 0 <= y < self.height and not bool(self.occupancy[y, x])
-        )
+        return 0 <= x < self.width and 0 <= y < self.height and not bool(self.occupancy[y, x])
 
     def with_occupancy(self, occupancy: ArrayLike) -> GridMap:
         """Return a map with the same frame and a new occupancy array."""
@@ -152,7 +151,16 @@ class GridMap:
             raise InvalidParameterError(f"inflation radius must be >= 0 metres, got {radius_m}")
         if r == 0:
             return self.with_occupancy(self.occupancy)
-        grown = ndimage.binary_dilation(self.occupancy, structure=disk(r / self.resolution))
+        radius_cells = r / self.resolution
+        # planners, pruning, smoothing and export all inflate the same map by the
+        # same margin: keep the last few results (keyed by content, not identity)
+        key = (self.shape, occupancy_digest(self.occupancy), round(radius_cells, 9))
+        grown = _INFLATED.get(key)
+        if grown is None:
+            grown = ndimage.binary_dilation(self.occupancy, structure=disk(radius_cells))
+            _INFLATED[key] = grown
+            if len(_INFLATED) > 16:
+                _INFLATED.pop(next(iter(_INFLATED)))
         return self.with_occupancy(grown)
 
     def distance_field(self) -> NDArray[np.float64]:
@@ -180,12 +188,22 @@ class GridMap:
         labels, _ = ndimage.label(~self.occupancy, structure=structure)
         return np.asarray(labels, dtype=np.int32)
 
-    def connected(self, a: tuple[int, int], b: tuple[int, int], *, corner_cutting: bool = False) -> bool:
+    def connected(
+        self, a: tuple[int, int], b: tuple[int, int], *, corner_cutting: bool = False
+    ) -> bool:
         """True when cells ``a`` and ``b`` (x, y) are free and reachable from each other."""
         if not (self.is_free(*a) and self.is_free(*b)):
             return False
         labels = self.components(corner_cutting=corner_cutting)
         return bool(labels[a[1], a[0]] == labels[b[1], b[0]] != 0)
+
+
+_INFLATED: dict[tuple[Any, ...], NDArray[np.bool_]] = {}
+
+
+def occupancy_digest(occ: NDArray[np.bool_]) -> bytes:
+    """A content hash of a boolean array (for caches of derived maps)."""
+    return hashlib.blake2b(np.packbits(occ).tobytes(), digest_size=16).digest()
 
 
 def disk(radius_cells: float) -> NDArray[np.bool_]:

@@ -174,7 +174,9 @@ def read_scen(path: str | os.PathLike[str]) -> list[Scenario]:
         if len(parts) < 9:
             parts = line.split()
         if len(parts) < 9:
-            raise MapFormatError(f"{p}:{lineno}: expected 9 fields in a scenario line, got {len(parts)}")
+            raise MapFormatError(
+                f"{p}:{lineno}: expected 9 fields in a scenario line, got {len(parts)}"
+            )
         try:
             sc = Scenario(
                 bucket=int(parts[0]),
@@ -221,7 +223,9 @@ def read_image(
     return GridMap(grey < threshold, resolution, origin, meta={"source": str(p), "format": "image"})
 
 
-def save_image(grid: GridMap, path: str | os.PathLike[str], *, unknown: NDArray[np.bool_] | None = None) -> None:
+def save_image(
+    grid: GridMap, path: str | os.PathLike[str], *, unknown: NDArray[np.bool_] | None = None
+) -> None:
     """Write an 8-bit grey image: 0 obstacle, 254 free, 205 unknown (ROS colours)."""
     pix = np.where(grid.occupancy, 0, 254).astype(np.uint8)
     if unknown is not None:
@@ -417,4 +421,6 @@ def save_map(grid: GridMap, path: str | os.PathLike[str]) -> None:
     elif ext in _IMAGE_EXT:
         save_image(grid, path)
     else:
-        raise MapFormatError(f"cannot save a map as {ext or 'no extension'}: use .yaml, .map, .npy or .png")
+        raise MapFormatError(
+            f"cannot save a map as {ext or 'no extension'}: use .yaml, .map, .npy or .png"
+        )

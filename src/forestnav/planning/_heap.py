@@ -1,10 +1,12 @@
-"""Array-backed binary min-heap for the compiled searches.
+"""Array-backed binary min-heap of ``(key, node)`` for the compiled searches.
 
-Entries are ``(f, h, node)``: ordered by ``f``, ties by smaller ``h`` (the entry
-closer to the goal by the heuristic), remaining ties by smaller node index. This
-is a total order on entries, so the search is deterministic and independent of
-the heap's internal layout. Duplicate entries for a node are allowed (lazy
-deletion: the search skips a popped node that is already closed).
+The searches use ``key = f + TIE * h`` with ``TIE = 2**-30``: entries are ordered
+by ``f``, and ties in ``f`` go to the entry with the smaller heuristic ``h`` (the
+node deeper along its path), which on grids with many equal-cost paths saves
+most of the tie expansions. Exact key ties are resolved by the heap's
+deterministic sift order, so a search is repeatable run to run. Duplicate
+entries for a node are allowed (lazy deletion: a popped node that is already
+closed is skipped).
 """
 
 from __future__ import annotations
@@ -13,77 +15,61 @@ import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
-
-@nb.njit(cache=True, inline="always")
-def less(fa: float, ha: float, na: int, fb: float, hb: float, nb_: int) -> bool:
-    if fa != fb:
-        return fa < fb
-    if ha != hb:
-        return ha < hb
-    return na < nb_
+TIE = 2.0**-30
 
 
 @nb.njit(cache=True)
 def grow(
-    hf: NDArray[np.float64], hh: NDArray[np.float64], hn: NDArray[np.int32]
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int32]]:
-    cap = hf.shape[0] * 2
-    nf = np.empty(cap, np.float64)
-    nh = np.empty(cap, np.float64)
+    hk: NDArray[np.float64], hn: NDArray[np.int32]
+) -> tuple[NDArray[np.float64], NDArray[np.int32]]:
+    """Return copies of the heap arrays with twice the capacity."""
+    cap = hk.shape[0] * 2
+    nk = np.empty(cap, np.float64)
     nn = np.empty(cap, np.int32)
-    nf[: hf.shape[0]] = hf
-    nh[: hh.shape[0]] = hh
+    nk[: hk.shape[0]] = hk
     nn[: hn.shape[0]] = hn
-    return nf, nh, nn
+    return nk, nn
 
 
 @nb.njit(cache=True, inline="always")
-def push(
-    hf: NDArray[np.float64], hh: NDArray[np.float64], hn: NDArray[np.int32], size: int,
-    f: float, h: float, n: int,
-) -> None:
-    """Insert at position ``size`` (capacity must allow it) and sift up."""
+def push(hk: NDArray[np.float64], hn: NDArray[np.int32], size: int, key: float, node: int) -> None:
+    """Insert at position ``size`` (the caller ensures capacity) and sift up."""
     i = size
     while i > 0:
         p = (i - 1) >> 1
-        if less(f, h, n, hf[p], hh[p], hn[p]):
-            hf[i] = hf[p]
-            hh[i] = hh[p]
+        if key < hk[p]:
+            hk[i] = hk[p]
             hn[i] = hn[p]
             i = p
         else:
             break
-    hf[i] = f
-    hh[i] = h
-    hn[i] = n
+    hk[i] = key
+    hn[i] = node
 
 
 @nb.njit(cache=True, inline="always")
-def pop(hf: NDArray[np.float64], hh: NDArray[np.float64], hn: NDArray[np.int32], size: int) -> int:
-    """Remove the root of a heap of ``size`` entries; returns its node (size - 1 remain)."""
+def pop(hk: NDArray[np.float64], hn: NDArray[np.int32], size: int) -> int:
+    """Remove the root of a heap of ``size`` entries and return its node."""
     top = hn[0]
     size -= 1
     if size == 0:
         return top
-    f = hf[size]
-    h = hh[size]
-    n = hn[size]
+    key = hk[size]
+    node = hn[size]
     i = 0
     while True:
         c = 2 * i + 1
         if c >= size:
             break
         r = c + 1
-        if r < size and less(hf[r], hh[r], hn[r], hf[c], hh[c], hn[c]):
+        if r < size and hk[r] < hk[c]:
             c = r
-        if less(hf[c], hh[c], hn[c], f, h, n):
-            hf[i] = hf[c]
-            hh[i] = hh[c]
+        if hk[c] < key:
+            hk[i] = hk[c]
             hn[i] = hn[c]
             i = c
         else:
             break
-    hf[i] = f
-    hh[i] = h
-    hn[i] = n
+    hk[i] = key
+    hn[i] = node
     return top

@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from forestnav.collision import segment_free_core
-from forestnav.planning._heap import grow, pop, push
+from forestnav.planning._heap import TIE, grow, pop, push
 
 H_ZERO = 0
 H_OCTILE = 1
@@ -44,17 +44,20 @@ HEURISTICS = {
     "chebyshev": H_CHEBYSHEV,
 }
 
-MODE_PLAIN = 0
-MODE_IMPROVED = 1
-
 ST_SUCCESS = 0
 ST_NO_PATH = 1
 ST_LIMIT = 2
+ST_HEAP_FULL = 3
 
 SQRT2 = math.sqrt(2.0)
-_DX = np.array([1, -1, 0, 0, 1, -1, 1, -1], dtype=np.int64)
-_DY = np.array([0, 0, 1, -1, 1, 1, -1, -1], dtype=np.int64)
+DXT = (1, -1, 0, 0, 1, -1, 1, -1)
+DYT = (0, 0, 1, -1, 1, 1, -1, -1)
+_DX = np.array(DXT, dtype=np.int64)
+_DY = np.array(DYT, dtype=np.int64)
 _COST = np.array([1.0, 1.0, 1.0, 1.0, SQRT2, SQRT2, SQRT2, SQRT2])
+# the orthogonal neighbours (E/W, then S/N) beside each diagonal move SE, SW, NE, NW
+DIAG_A = np.array([0, 1, 0, 1], dtype=np.int64)
+DIAG_B = np.array([2, 2, 3, 3], dtype=np.int64)
 
 
 def padded(occ: NDArray[np.bool_]) -> NDArray[np.uint8]:
@@ -74,9 +77,7 @@ def neighbour_offsets(wp: int) -> NDArray[np.int64]:
 def hdist(kind: int, dx: float, dy: float) -> float:
     """Distance-based heuristic for absolute offsets ``dx, dy`` (cells)."""
     if kind == 1:
-        if dx > dy:
-            return (dx - dy) + 1.4142135623730951 * dy
-        return (dy - dx) + 1.4142135623730951 * dx
+        return dx + dy + (1.4142135623730951 - 2.0) * min(dx, dy)
     if kind == 2:
         return math.sqrt(dx * dx + dy * dy)
     if kind == 3:
@@ -86,49 +87,185 @@ def hdist(kind: int, dx: float, dy: float) -> float:
     return 0.0
 
 
+@nb.njit(cache=True, error_model="numpy")
+def init_g(free: NDArray[np.uint8]) -> NDArray[np.float64]:
+    """Cost-to-come array: +inf on free cells, -inf on blocked cells.
+
+    With ``-inf`` on obstacles the relaxation test ``g_new >= g[nb]`` rejects a
+    blocked neighbour without reading the occupancy.
+    """
+    g = np.empty(free.shape[0], np.float64)
+    for q in range(free.shape[0]):
+        g[q] = np.inf if free[q] else -np.inf
+    return g
+
+
+# ----------------------------------------------------------------- policies
+# A policy maps a generated neighbour to its (f, h): f orders the open list, h
+# breaks ties. The kernel receives the policy as an integer id and dispatches
+# with :func:`evaluate` (a function-typed argument would specialise the kernel
+# too, but numba cannot cache such a specialisation across processes). ``pp``
+# holds the policy's parameters.
+
+
+@nb.njit(cache=True, inline="always")
+def _pol_octile(pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
+    dx = float(abs(cx + dxi - gx))
+    dy = float(abs(cy + dyi - gy))
+    h = pp[0] * (dx + dy + (1.4142135623730951 - 2.0) * min(dx, dy))
+    return ng + h, h
+
+
+@nb.njit(cache=True, inline="always")
+def _pol_euclidean(pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
+    dx = float(cx + dxi - gx)
+    dy = float(cy + dyi - gy)
+    h = pp[0] * math.sqrt(dx * dx + dy * dy)
+    return ng + h, h
+
+
+@nb.njit(cache=True, inline="always")
+def _pol_manhattan(pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
+    h = pp[0] * float(abs(cx + dxi - gx) + abs(cy + dyi - gy))
+    return ng + h, h
+
+
+@nb.njit(cache=True, inline="always")
+def _pol_chebyshev(pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
+    h = pp[0] * float(max(abs(cx + dxi - gx), abs(cy + dyi - gy)))
+    return ng + h, h
+
+
+@nb.njit(cache=True, inline="always")
+def _pol_zero(pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
+    return ng, 0.0
+
+
+# parameter slots of the improved policy
+IP_A, IP_B, IP_THR, IP_SEG_ON_D, IP_SEGMENTED, IP_DYNAMIC, IP_STEERING, IP_K, IP_L, IP_HKIND = (
+    range(10)
+)
+
+
 @nb.njit(cache=True)
+def _pol_improved(pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
+    """The paper's Eq. (3)-(6); see ``ImprovedAStarConfig`` for the reading."""
+    ddx = float(abs(cx + dxi - gx))
+    ddy = float(abs(cy + dyi - gy))
+    hd = hdist(int(pp[IP_HKIND]), ddx, ddy)
+    h = hd
+    if pp[IP_STEERING] != 0.0:
+        vx = float(gx - cx)
+        vy = float(gy - cy)
+        nv = math.sqrt(vx * vx + vy * vy)
+        if nv > 0.0:
+            cb = (dxi * vx + dyi * vy) / (nv * cost)
+            cb = min(1.0, max(-1.0, cb))
+            h = (1.0 + pp[IP_K] * math.acos(cb)) * hd  # Eq. (6), beta from Eq. (4)
+    d = math.sqrt(ddx * ddx + ddy * ddy)
+    big_l = pp[IP_L]
+    rho = d / big_l if (pp[IP_DYNAMIC] != 0.0 and big_l > 0.0) else 1.0
+    test = d if pp[IP_SEG_ON_D] != 0.0 else h
+    if pp[IP_SEGMENTED] != 0.0 and test >= pp[IP_THR]:
+        return pp[IP_A] * ng + (pp[IP_B] + rho) * h, h  # Eq. (3), far segment
+    return ng + rho * h, h  # Eq. (3), near segment
+
+
+P_ZERO, P_OCTILE, P_EUCLIDEAN, P_MANHATTAN, P_CHEBYSHEV, P_IMPROVED = range(6)
+PLAIN_POLICIES = {
+    "zero": P_ZERO,
+    "octile": P_OCTILE,
+    "euclidean": P_EUCLIDEAN,
+    "manhattan": P_MANHATTAN,
+    "chebyshev": P_CHEBYSHEV,
+}
+IMPROVED_POLICY = P_IMPROVED
+
+
+@nb.njit(cache=True, inline="always")
+def evaluate(policy, pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
+    """Dispatch to a policy by its id (an integer, so that the compiled kernel is cached).
+
+    The branch taken is the same for a whole search, so it is perfectly predicted.
+    """
+    if policy == P_OCTILE:
+        return _pol_octile(pp, ng, cost, cx, cy, dxi, dyi, gx, gy)
+    if policy == P_IMPROVED:
+        return _pol_improved(pp, ng, cost, cx, cy, dxi, dyi, gx, gy)
+    if policy == P_EUCLIDEAN:
+        return _pol_euclidean(pp, ng, cost, cx, cy, dxi, dyi, gx, gy)
+    if policy == P_MANHATTAN:
+        return _pol_manhattan(pp, ng, cost, cx, cy, dxi, dyi, gx, gy)
+    if policy == P_CHEBYSHEV:
+        return _pol_chebyshev(pp, ng, cost, cx, cy, dxi, dyi, gx, gy)
+    return _pol_zero(pp, ng, cost, cx, cy, dxi, dyi, gx, gy)
+
+
+@nb.njit(cache=True, error_model="numpy")
 def best_first(
-    free: NDArray[np.uint8], wp: int, start: int, goal: int, n_nbrs: int,
-    offs: NDArray[np.int64], dxs: NDArray[np.int64], dys: NDArray[np.int64],
-    costs: NDArray[np.float64], corner_cutting: bool, hkind: int, w: float,
-    mode: int, a: float, b: float, seg_frac: float, seg_on_d: bool,
-    segmented: bool, dynamic: bool, steering: bool, k: float,
-    reopen: bool, max_expansions: int,
-) -> tuple[int, NDArray[np.int32], float, int, int]:
+    free,
+    wp,
+    start,
+    goal,
+    offs,
+    dxs,
+    dys,
+    costs,
+    corner_cutting,
+    policy,
+    pp,
+    reopen,
+    consistent,
+    max_expansions,
+    heap_capacity,
+):
     """Best-first search; returns (status, path as padded node indices, cost, expanded, generated).
 
-    ``mode == MODE_PLAIN``: ``f = g + w * h_d`` (A*: w = 1; Dijkstra: h = 0).
-    ``mode == MODE_IMPROVED``: the paper's Eq. (3)-(6), see
-    :class:`forestnav.planning.astar.ImprovedAStarConfig` for the reading.
+    ``policy`` is a policy id (``P_*``); ``evaluate(policy, pp, g_new, step_cost,
+    cx, cy, dx, dy, gx, gy) -> (f, h)`` evaluates the neighbour ``(cx + dx, cy + dy)``
+    of the expanded node ``(cx, cy)``.
+
+    ``consistent`` declares that the policy's heuristic is consistent (A* with
+    an admissible metric and weight 1): a closed node can then never be
+    improved, so the per-neighbour closed test is skipped. Otherwise closed
+    nodes are skipped (``reopen=False``) or reopened when a cheaper path
+    reaches them.
+
+    Open-list order: smallest ``f + TIE * h`` first (:mod:`._heap`). After a
+    node is expanded, the best neighbour it improved is kept out of the heap
+    and expanded next when its key is no larger than the heap's top, which is
+    exactly what popping would do, without the push and pop.
+    ``generated`` counts every improved neighbour, bypassed ones included.
     """
     n = free.shape[0]
-    g = np.full(n, np.inf)
-    parent = np.full(n, -1, dtype=np.int32)
+    g = init_g(free)
+    parent = np.empty(n, dtype=np.int32)
     closed = np.zeros(n, dtype=np.uint8)
-    cap = 4096
-    hf = np.empty(cap, np.float64)
-    hh = np.empty(cap, np.float64)
-    hn = np.empty(cap, np.int32)
-    gx = goal % wp
+    # Without reopening a node is pushed at most once per neighbour expansion,
+    # so 8 * n entries always suffice; np.empty only reserves the memory, and
+    # pages are touched as the heap grows. With reopening the caller retries
+    # with a larger capacity when ST_HEAP_FULL comes back.
+    hk = np.empty(heap_capacity, np.float64)
+    hn = np.empty(heap_capacity, np.int32)
     gy = goal // wp
-    sx = start % wp
-    sy = start // wp
-    big_l = math.sqrt(float((gx - sx) ** 2 + (gy - sy) ** 2))
-    seg_thr = seg_frac * big_l
+    gx = goal - gy * wp
     g[start] = 0.0
-    h0 = hdist(hkind, float(abs(sx - gx)), float(abs(sy - gy)))
-    push(hf, hh, hn, 0, 0.0, h0, start)
-    size = 1
+    parent[start] = start
+    size = 0
     generated = 1
     expanded = 0
     status = ST_NO_PATH
-    diag_a = np.array([0, 1, 0, 1])  # E/W orthogonal of SE, SW, NE, NW
-    diag_b = np.array([2, 2, 3, 3])  # S/N orthogonal
-    while size > 0:
-        cur = pop(hf, hh, hn, size)
-        size -= 1
-        if closed[cur]:
-            continue
+    check_closed = not consistent
+    cur = start
+    while True:
+        if cur < 0:
+            if size == 0:
+                break
+            cur = pop(hk, hn, size)
+            size -= 1
+            if closed[cur]:
+                cur = -1
+                continue
         closed[cur] = 1
         expanded += 1
         if cur == goal:
@@ -137,53 +274,51 @@ def best_first(
         if max_expansions > 0 and expanded >= max_expansions:
             status = ST_LIMIT
             break
-        cx = cur % wp
         cy = cur // wp
+        cx = cur - cy * wp
         gc = g[cur]
-        for i in range(n_nbrs):
+        best_key = np.inf
+        best = -1
+        for i in range(8):
             nb_ = cur + offs[i]
-            if free[nb_] == 0:
-                continue
-            if i >= 4 and not corner_cutting:
-                if free[cur + offs[diag_a[i - 4]]] == 0 or free[cur + offs[diag_b[i - 4]]] == 0:
-                    continue
-            if closed[nb_] and not reopen:
-                continue
             ng = gc + costs[i]
             if ng >= g[nb_]:
-                continue
+                continue  # blocked (g = -inf) or no improvement
+            if i >= 4 and not corner_cutting:
+                if (
+                    g[cur + offs[DIAG_A[i - 4]]] == -np.inf
+                    or g[cur + offs[DIAG_B[i - 4]]] == -np.inf
+                ):
+                    continue
+            if check_closed and closed[nb_]:
+                if not reopen:
+                    continue
+                closed[nb_] = 0
             g[nb_] = ng
             parent[nb_] = cur
-            closed[nb_] = 0
-            ddx = float(abs(cx + dxs[i] - gx))
-            ddy = float(abs(cy + dys[i] - gy))
-            hd = hdist(hkind, ddx, ddy)
-            if mode == 0:
-                h = hd
-                f = ng + w * hd
-            else:
-                h = hd
-                if steering:
-                    vx = float(gx - cx)
-                    vy = float(gy - cy)
-                    nv = math.sqrt(vx * vx + vy * vy)
-                    if nv > 0.0:
-                        cb = (dxs[i] * vx + dys[i] * vy) / (nv * costs[i])
-                        cb = min(1.0, max(-1.0, cb))
-                        h = (1.0 + k * math.acos(cb)) * hd
-                rho = 1.0
-                if dynamic and big_l > 0.0:
-                    rho = math.sqrt(ddx * ddx + ddy * ddy) / big_l
-                test = math.sqrt(ddx * ddx + ddy * ddy) if seg_on_d else h
-                if segmented and test >= seg_thr:
-                    f = a * ng + (b + rho) * h
-                else:
-                    f = ng + rho * h
-            if size >= hf.shape[0]:
-                hf, hh, hn = grow(hf, hh, hn)
-            push(hf, hh, hn, size, f, h, nb_)
-            size += 1
+            f, h = evaluate(policy, pp, ng, costs[i], cx, cy, DXT[i], DYT[i], gx, gy)
+            key = f + TIE * h
             generated += 1
+            if key < best_key:
+                if best < 0:
+                    best_key = key
+                    best = nb_
+                    continue
+                key, best_key = best_key, key
+                nb_, best = best, nb_
+            if size >= heap_capacity:
+                return ST_HEAP_FULL, np.empty(0, dtype=np.int32), np.inf, expanded, generated
+            push(hk, hn, size, key, nb_)
+            size += 1
+        if best >= 0 and (size == 0 or best_key <= hk[0]):
+            cur = best
+        else:
+            if best >= 0:
+                if size >= heap_capacity:
+                    return ST_HEAP_FULL, np.empty(0, dtype=np.int32), np.inf, expanded, generated
+                push(hk, hn, size, best_key, best)
+                size += 1
+            cur = -1
     if status != ST_SUCCESS:
         return status, np.empty(0, dtype=np.int32), np.inf, expanded, generated
     return status, _trace(parent, start, goal), g[goal], expanded, generated
@@ -204,41 +339,46 @@ def _trace(parent: NDArray[np.int32], start: int, goal: int) -> NDArray[np.int32
     return out
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def theta_star_kernel(
-    free: NDArray[np.uint8], occ: NDArray[np.bool_], wp: int, start: int, goal: int,
-    offs: NDArray[np.int64], dxs: NDArray[np.int64], dys: NDArray[np.int64],
-    costs: NDArray[np.float64], w: float, max_expansions: int,
+    free: NDArray[np.uint8],
+    occ: NDArray[np.bool_],
+    wp: int,
+    start: int,
+    goal: int,
+    offs: NDArray[np.int64],
+    dxs: NDArray[np.int64],
+    dys: NDArray[np.int64],
+    costs: NDArray[np.float64],
+    w: float,
+    max_expansions: int,
 ) -> tuple[int, NDArray[np.int32], float, int, int]:
     """Basic Theta* (Nash et al. 2007) on the 8-connected grid, Euclidean heuristic.
 
     When the parent of the expanded node sees the neighbour (the project's
     :func:`~forestnav.collision.segment_free_core`), the neighbour is linked to
-    that parent with the straight-line cost; otherwise to the expanded node.
-    Diagonal grid moves never cut corners.
+    that parent with the straight-line cost; otherwise to the expanded node by
+    a grid move. Diagonal grid moves never cut corners. Same padded layout,
+    heap and key as :func:`best_first`.
     """
     n = free.shape[0]
-    g = np.full(n, np.inf)
-    parent = np.full(n, -1, dtype=np.int32)
+    g = init_g(free)
+    parent = np.empty(n, dtype=np.int32)
     closed = np.zeros(n, dtype=np.uint8)
-    cap = 4096
-    hf = np.empty(cap, np.float64)
-    hh = np.empty(cap, np.float64)
-    hn = np.empty(cap, np.int32)
+    hk = np.empty(4096, np.float64)
+    hn = np.empty(4096, np.int32)
     gx = goal % wp
     gy = goal // wp
     g[start] = 0.0
     parent[start] = start
-    h0 = hdist(2, float(abs(start % wp - gx)), float(abs(start // wp - gy)))
-    push(hf, hh, hn, 0, w * h0, h0, start)
+    hk[0] = 0.0
+    hn[0] = start
     size = 1
     generated = 1
     expanded = 0
     status = ST_NO_PATH
-    diag_a = np.array([0, 1, 0, 1])
-    diag_b = np.array([2, 2, 3, 3])
     while size > 0:
-        cur = pop(hf, hh, hn, size)
+        cur = pop(hk, hn, size)
         size -= 1
         if closed[cur]:
             continue
@@ -250,21 +390,26 @@ def theta_star_kernel(
         if max_expansions > 0 and expanded >= max_expansions:
             status = ST_LIMIT
             break
-        cx = cur % wp
         cy = cur // wp
+        cx = cur - cy * wp
         par = parent[cur]
-        px = par % wp
         py = par // wp
+        px = par - py * wp
         for i in range(8):
             nb_ = cur + offs[i]
-            if free[nb_] == 0 or closed[nb_]:
+            if g[nb_] == -np.inf or closed[nb_]:
                 continue
             if i >= 4:
-                if free[cur + offs[diag_a[i - 4]]] == 0 or free[cur + offs[diag_b[i - 4]]] == 0:
+                if (
+                    g[cur + offs[DIAG_A[i - 4]]] == -np.inf
+                    or g[cur + offs[DIAG_B[i - 4]]] == -np.inf
+                ):
                     continue
             nx = cx + dxs[i]
             ny = cy + dys[i]
-            if par != cur and segment_free_core(occ, float(px - 1), float(py - 1), float(nx - 1), float(ny - 1)):
+            if par != cur and segment_free_core(
+                occ, float(px - 1), float(py - 1), float(nx - 1), float(ny - 1)
+            ):
                 ng = g[par] + math.sqrt(float((nx - px) ** 2 + (ny - py) ** 2))
                 via = par
             else:
@@ -274,13 +419,12 @@ def theta_star_kernel(
                 continue
             g[nb_] = ng
             parent[nb_] = via
-            h = hdist(2, float(abs(nx - gx)), float(abs(ny - gy)))
-            if size >= hf.shape[0]:
-                hf, hh, hn = grow(hf, hh, hn)
-            push(hf, hh, hn, size, ng + w * h, h, nb_)
+            h = w * hdist(H_EUCLIDEAN, float(abs(nx - gx)), float(abs(ny - gy)))
+            if size >= hk.shape[0]:
+                hk, hn = grow(hk, hn)
+            push(hk, hn, size, ng + h + TIE * h, nb_)
             size += 1
             generated += 1
     if status != ST_SUCCESS:
         return status, np.empty(0, dtype=np.int32), np.inf, expanded, generated
-    parent[start] = -1
     return status, _trace(parent, start, goal), g[goal], expanded, generated

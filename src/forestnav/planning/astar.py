@@ -190,7 +190,9 @@ def prepare(problem: PlanningProblem, clearance_m: float) -> _Prepared | Status:
         return status
     wp = grid.width + 2
     (sx, sy), (gx, gy) = problem.start, problem.goal
-    return _Prepared(grid, K.padded(grid.occupancy), wp, (sy + 1) * wp + sx + 1, (gy + 1) * wp + gx + 1)
+    return _Prepared(
+        grid, K.padded(grid.occupancy), wp, (sy + 1) * wp + sx + 1, (gy + 1) * wp + gx + 1
+    )
 
 
 def _to_cells(nodes: np.ndarray, wp: int) -> np.ndarray:
@@ -198,26 +200,74 @@ def _to_cells(nodes: np.ndarray, wp: int) -> np.ndarray:
     return np.stack([nodes % wp - 1, nodes // wp - 1], axis=1).astype(np.float64)
 
 
-_STATUS = {K.ST_SUCCESS: Status.SUCCESS, K.ST_NO_PATH: Status.NO_PATH, K.ST_LIMIT: Status.ITERATION_LIMIT}
+_STATUS = {
+    K.ST_SUCCESS: Status.SUCCESS,
+    K.ST_NO_PATH: Status.NO_PATH,
+    K.ST_LIMIT: Status.ITERATION_LIMIT,
+}
+
+
+def _costs(connectivity: int) -> np.ndarray:
+    """Step costs in the kernel's neighbour order; 4-connectivity disables diagonals."""
+    if connectivity == 8:
+        return K._COST
+    c = K._COST.copy()
+    c[4:] = np.inf
+    return c
 
 
 def _run(
-    problem: PlanningProblem, cfg: GridSearchConfig, name: str, *, hkind: int, w: float = 1.0,
-    mode: int = K.MODE_PLAIN, a: float = 1.0, b: float = 0.0, seg_frac: float = 0.0,
-    seg_on_d: bool = False, segmented: bool = False, dynamic: bool = False,
-    steering: bool = False, k: float = 0.0, reopen: bool = False,
+    problem: PlanningProblem,
+    cfg: GridSearchConfig,
+    name: str,
+    policy: int,
+    pp: np.ndarray | None = None,
+    *,
+    reopen: bool = False,
+    consistent: bool = False,
+    improved: bool = False,
 ) -> PlanResult:
+    """Run :func:`~forestnav.planning._kernel.best_first` with one policy and wrap the result."""
     t0 = time.perf_counter()
-    prep = prepare(problem, cfg.clearance_m)
     params = {"planner": name, **dataclasses.asdict(cfg)}
+    prep = prepare(problem, cfg.clearance_m)
     if isinstance(prep, Status):
         return PlanResult.failure(problem, name, prep, params=params)
+    if improved:
+        # L: Euclidean start-goal distance in cells; the segment threshold is a fraction of it
+        assert pp is not None
+        (sx, sy), (gx, gy) = problem.start, problem.goal
+        big_l = math.hypot(gx - sx, gy - sy)
+        pp = pp.copy()
+        pp[K.IP_L] = big_l
+        pp[K.IP_THR] *= big_l
+    pp_arr = np.asarray(pp if pp is not None else [1.0], dtype=np.float64)
     offs = K.neighbour_offsets(prep.wp)
-    code, nodes, cost, expanded, generated = K.best_first(
-        prep.free, prep.wp, prep.start, prep.goal, cfg.connectivity, offs, K._DX, K._DY, K._COST,
-        cfg.corner_cutting, hkind, w, mode, a, b, seg_frac, seg_on_d, segmented, dynamic,
-        steering, k, reopen, cfg.max_expansions,
-    )
+    costs = _costs(cfg.connectivity)
+    n = prep.free.shape[0]
+    # each expansion pushes at most 8 entries; without reopening a node is expanded once
+    capacity = 8 * n + 16
+    while True:
+        code, nodes, cost, expanded, generated = K.best_first(
+            prep.free,
+            prep.wp,
+            prep.start,
+            prep.goal,
+            offs,
+            K._DX,
+            K._DY,
+            costs,
+            cfg.corner_cutting,
+            policy,
+            pp_arr,
+            reopen,
+            consistent,
+            cfg.max_expansions,
+            capacity,
+        )
+        if code != K.ST_HEAP_FULL:
+            break
+        capacity *= 2
     stats = SearchStats(expanded=int(expanded), generated=int(generated), iterations=int(expanded))
     status = _STATUS[int(code)]
     if status is not Status.SUCCESS:
@@ -226,6 +276,7 @@ def _run(
     path = _to_cells(nodes, prep.wp)
     stats.cost = float(cost)
     stats.time_s = time.perf_counter() - t0
+    stats.stage_times["search"] = stats.time_s
     return PlanResult.success(problem, name, path, stats, params)
 
 
@@ -242,29 +293,63 @@ def plan_astar(problem: PlanningProblem, config: AStarConfig | None = None) -> P
     ('SUCCESS', 6.828)
     """
     cfg = config or AStarConfig()
-    return _run(problem, cfg, "astar", hkind=K.HEURISTICS[cfg.heuristic])
+    # octile/euclidean/chebyshev/zero are consistent on both move sets; Manhattan only on 4
+    consistent = cfg.heuristic != "manhattan" or cfg.connectivity == 4
+    if cfg.heuristic == "octile" and cfg.connectivity == 4:
+        consistent = True
+    return _run(problem, cfg, "astar", K.PLAIN_POLICIES[cfg.heuristic], consistent=consistent)
 
 
 def plan_dijkstra(problem: PlanningProblem, config: DijkstraConfig | None = None) -> PlanResult:
     """Dijkstra's algorithm (uniform-cost search) on the 8- or 4-connected grid."""
     cfg = config or DijkstraConfig()
-    return _run(problem, cfg, "dijkstra", hkind=K.H_ZERO)
+    return _run(problem, cfg, "dijkstra", K.PLAIN_POLICIES["zero"], consistent=True)
 
 
-def plan_weighted_astar(problem: PlanningProblem, config: WeightedAStarConfig | None = None) -> PlanResult:
-    """Fixed-weight A*, ``f = g + w h`` (the paper's ref. [38])."""
+def plan_weighted_astar(
+    problem: PlanningProblem, config: WeightedAStarConfig | None = None
+) -> PlanResult:
+    """Fixed-weight A*, ``f = g + w h`` (the paper's ref. [38]); closed nodes are not reopened."""
     cfg = config or WeightedAStarConfig()
-    return _run(problem, cfg, "weighted_astar", hkind=K.HEURISTICS[cfg.heuristic], w=cfg.w)
+    pp = np.array([cfg.w], dtype=np.float64)
+    return _run(
+        problem,
+        cfg,
+        "weighted_astar",
+        K.PLAIN_POLICIES[cfg.heuristic],
+        pp,
+        consistent=cfg.w == 1.0 and cfg.heuristic != "manhattan",
+    )
 
 
-def plan_improved_astar(problem: PlanningProblem, config: ImprovedAStarConfig | None = None) -> PlanResult:
+def improved_params(cfg: ImprovedAStarConfig) -> np.ndarray:
+    """The kernel's parameter vector for the improved policy (``IP_*`` slots)."""
+    pp = np.zeros(10, dtype=np.float64)
+    pp[K.IP_A] = cfg.a
+    pp[K.IP_B] = cfg.b
+    pp[K.IP_THR] = cfg.segment_fraction  # scaled by L in _run
+    pp[K.IP_SEG_ON_D] = float(cfg.segment_test == "d")
+    pp[K.IP_SEGMENTED] = float(cfg.segmented)
+    pp[K.IP_DYNAMIC] = float(cfg.dynamic)
+    pp[K.IP_STEERING] = float(cfg.steering)
+    pp[K.IP_K] = cfg.k
+    pp[K.IP_HKIND] = float(K.HEURISTICS[cfg.heuristic])
+    return pp
+
+
+def plan_improved_astar(
+    problem: PlanningProblem, config: ImprovedAStarConfig | None = None
+) -> PlanResult:
     """The paper's improved A* search, Eq. (3)-(6); see :class:`ImprovedAStarConfig`."""
     cfg = config or ImprovedAStarConfig()
     return _run(
-        problem, cfg, "improved_astar", hkind=K.HEURISTICS[cfg.heuristic], mode=K.MODE_IMPROVED,
-        a=cfg.a, b=cfg.b, seg_frac=cfg.segment_fraction, seg_on_d=cfg.segment_test == "d",
-        segmented=cfg.segmented, dynamic=cfg.dynamic, steering=cfg.steering, k=cfg.k,
+        problem,
+        cfg,
+        "improved_astar",
+        K.IMPROVED_POLICY,
+        improved_params(cfg),
         reopen=cfg.reopen,
+        improved=True,
     )
 
 
@@ -279,8 +364,17 @@ def plan_theta_star(problem: PlanningProblem, config: ThetaStarConfig | None = N
     offs = K.neighbour_offsets(prep.wp)
     occ = np.ascontiguousarray(prep.grid.occupancy)
     code, nodes, cost, expanded, generated = K.theta_star_kernel(
-        prep.free, occ, prep.wp, prep.start, prep.goal, offs, K._DX, K._DY, K._COST,
-        cfg.w, cfg.max_expansions,
+        prep.free,
+        occ,
+        prep.wp,
+        prep.start,
+        prep.goal,
+        offs,
+        K._DX,
+        K._DY,
+        K._COST,
+        cfg.w,
+        cfg.max_expansions,
     )
     stats = SearchStats(expanded=int(expanded), generated=int(generated), iterations=int(expanded))
     status = _STATUS[int(code)]

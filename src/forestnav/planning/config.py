@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import typing
 from typing import Any, Literal, TypeVar, get_args, get_origin
@@ -49,7 +50,9 @@ def _convert(name: str, typ: Any, value: Any) -> Any:
                 f"parameter {name} must be one of {', '.join(map(str, choices))}, got {value!r}"
             )
         return value
-    if origin is typing.Union or (origin is not None and str(origin) == "<class 'types.UnionType'>"):
+    if origin is typing.Union or (
+        origin is not None and str(origin) == "<class 'types.UnionType'>"
+    ):
         args = [a for a in get_args(typ) if a is not type(None)]
         if value is None or (isinstance(value, str) and value.lower() in {"none", "null"}):
             return None
@@ -70,12 +73,16 @@ def _convert(name: str, typ: Any, value: Any) -> Any:
                 raise ValueError
             return int(value)
         except (TypeError, ValueError):
-            raise InvalidParameterError(f"parameter {name} must be an integer, got {value!r}") from None
+            raise InvalidParameterError(
+                f"parameter {name} must be an integer, got {value!r}"
+            ) from None
     if typ is float:
         try:
             v = float(value)
         except (TypeError, ValueError):
-            raise InvalidParameterError(f"parameter {name} must be a number, got {value!r}") from None
+            raise InvalidParameterError(
+                f"parameter {name} must be a number, got {value!r}"
+            ) from None
         if not math.isfinite(v):
             raise InvalidParameterError(f"parameter {name} must be finite, got {value!r}")
         return v
@@ -84,10 +91,15 @@ def _convert(name: str, typ: Any, value: Any) -> Any:
     return value
 
 
+@functools.cache
+def _hints(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
 def make_config(cls: type[C], params: dict[str, Any] | None = None, *, planner: str = "") -> C:
     """Build a config from keyword values or strings, with one-line errors."""
     params = dict(params or {})
-    hints = typing.get_type_hints(cls)
+    hints = _hints(typing.cast(type, cls))
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(params) - names)
     if unknown:

@@ -43,7 +43,9 @@ def _cell(value: ArrayLike, name: str) -> tuple[int, int]:
     if not np.isfinite(arr).all():
         raise ProblemError(f"{name} must be finite, got {tuple(arr.tolist())}")
     if not np.all(arr == np.round(arr)):
-        raise ProblemError(f"{name} must be integer cell coordinates x,y, got {tuple(arr.tolist())}")
+        raise ProblemError(
+            f"{name} must be integer cell coordinates x,y, got {tuple(arr.tolist())}"
+        )
     return (int(arr[0]), int(arr[1]))
 
 
@@ -83,16 +85,22 @@ class PlanningProblem:
         if status is Status.OUT_OF_BOUNDS:
             bad = "start" if not g.in_bounds(*self.start) else "goal"
             c = self.start if bad == "start" else self.goal
-            return (f"{bad} {c[0]},{c[1]} is off the {g.width}x{g.height} map "
-                    f"(x must be 0..{g.width - 1}, y 0..{g.height - 1})")
+            return (
+                f"{bad} {c[0]},{c[1]} is off the {g.width}x{g.height} map "
+                f"(x must be 0..{g.width - 1}, y 0..{g.height - 1})"
+            )
         if status is Status.START_BLOCKED:
-            return f"start {self.start[0]},{self.start[1]} is inside an obstacle: choose a free cell"
+            return (
+                f"start {self.start[0]},{self.start[1]} is inside an obstacle: choose a free cell"
+            )
         if status is Status.GOAL_BLOCKED:
             return f"goal {self.goal[0]},{self.goal[1]} is inside an obstacle: choose a free cell"
         if status is Status.NO_PATH:
             return "no collision-free path joins start and goal"
         if status is Status.ITERATION_LIMIT:
-            return "the planner stopped at its iteration or expansion limit before reaching the goal"
+            return (
+                "the planner stopped at its iteration or expansion limit before reaching the goal"
+            )
         if status is Status.LOCAL_MINIMUM:
             return "the potential field got stuck in a local minimum"
         return status.value
@@ -145,17 +153,34 @@ class PlanResult:
 
     @classmethod
     def failure(
-        cls, problem: PlanningProblem, planner: str, status: Status,
-        stats: SearchStats | None = None, params: dict[str, Any] | None = None,
+        cls,
+        problem: PlanningProblem,
+        planner: str,
+        status: Status,
+        stats: SearchStats | None = None,
+        params: dict[str, Any] | None = None,
     ) -> PlanResult:
         empty = np.zeros((0, 2), dtype=np.float64)
-        return cls(status, planner, empty, empty.copy(), stats or SearchStats(), dict(params or {}),
-                   message=problem.describe_failure(status))
+        return cls(
+            status,
+            planner,
+            empty,
+            empty.copy(),
+            stats or SearchStats(),
+            dict(params or {}),
+            message=problem.describe_failure(status),
+        )
 
     @classmethod
     def success(
-        cls, problem: PlanningProblem, planner: str, path: ArrayLike, stats: SearchStats,
+        cls,
+        problem: PlanningProblem,
+        planner: str,
+        path: ArrayLike,
+        stats: SearchStats,
         params: dict[str, Any] | None = None,
     ) -> PlanResult:
         p = np.asarray(path, dtype=np.float64).reshape(-1, 2)
-        return cls(Status.SUCCESS, planner, p, problem.grid.cell_to_world(p), stats, dict(params or {}))
+        return cls(
+            Status.SUCCESS, planner, p, problem.grid.cell_to_world(p), stats, dict(params or {})
+        )

@@ -1,0 +1,61 @@
+"""Shared fixtures: small named grids and access to the shared benchmark data."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from forestnav import GridMap
+from forestnav.data import data_dir
+
+
+def grid_from(rows: list[str], resolution: float = 1.0) -> GridMap:
+    """A map from strings: '#' obstacle, anything else free (row 0 at the top)."""
+    return GridMap(np.array([[c == "#" for c in r] for r in rows]), resolution)
+
+
+FIXTURES = {
+    "empty": ["......", "......", "......", "......"],
+    "wall_gap": [
+        ".......",
+        "...#...",
+        "...#...",
+        "...#...",
+        ".......",
+    ],
+    "maze": [
+        "........",
+        ".######.",
+        ".#....#.",
+        ".#.##.#.",
+        ".#..#...",
+        ".####.#.",
+        "......#.",
+    ],
+    "unreachable": [
+        "...#...",
+        "...#...",
+        "...#...",
+    ],
+    "diagonal_gap": [
+        "....",
+        ".#..",
+        "..#.",
+        "....",
+    ],
+}
+
+
+@pytest.fixture(params=sorted(FIXTURES))
+def fixture_grid(request: pytest.FixtureRequest) -> tuple[str, GridMap]:
+    return request.param, grid_from(FIXTURES[request.param])
+
+
+def require_data(*parts: str) -> Path:
+    """Path inside the shared data folder, or skip the test with the reason."""
+    p = data_dir().joinpath(*parts)
+    if not p.exists():
+        pytest.skip(f"shared data not found: {p} (set FORESTNAV_DATA to the data folder)")
+    return p

@@ -1,0 +1,225 @@
+"""The compiled best-first kernel: A*, Dijkstra, weighted and improved policies, Theta*."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from forestnav import GridMap, PlanningProblem, Status, plan
+from forestnav.collision import segment_is_free
+from forestnav.maps import random_map
+from forestnav.planning.astar import (
+    AStarConfig,
+    ImprovedAStarConfig,
+    plan_astar,
+    plan_improved_astar,
+)
+
+from conftest import FIXTURES, grid_from
+
+SQ2 = math.sqrt(2.0)
+
+
+def csgraph_cost(
+    occ: np.ndarray,
+    start: tuple[int, int],
+    goal: tuple[int, int],
+    corner_cutting: bool = False,
+    connectivity: int = 8,
+) -> float:
+    """Independent oracle: scipy Dijkstra on the explicit 8-connected grid graph."""
+    h, w = occ.shape
+    idx = np.arange(h * w).reshape(h, w)
+    rows, cols, vals = [], [], []
+    moves = [(1, 0, 1.0), (0, 1, 1.0), (-1, 0, 1.0), (0, -1, 1.0)]
+    if connectivity == 8:
+        moves += [(1, 1, SQ2), (1, -1, SQ2), (-1, 1, SQ2), (-1, -1, SQ2)]
+    for dx, dy, c in moves:
+        for y in range(h):
+            for x in range(w):
+                nx, ny = x + dx, y + dy
+                if not (0 <= nx < w and 0 <= ny < h) or occ[y, x] or occ[ny, nx]:
+                    continue
+                if dx and dy and not corner_cutting and (occ[y, nx] or occ[ny, x]):
+                    continue
+                rows.append(idx[y, x])
+                cols.append(idx[ny, nx])
+                vals.append(c)
+    g = coo_matrix((vals, (rows, cols)), shape=(h * w, h * w)).tocsr()
+    d = dijkstra(g, indices=idx[start[1], start[0]])
+    return float(d[idx[goal[1], goal[0]]])
+
+
+def check_grid_path(grid: GridMap, path: np.ndarray, start, goal, corner_cutting=False) -> None:
+    """Dense re-check: endpoints, unit moves, free cells, corner rule."""
+    assert path[0].tolist() == list(start) and path[-1].tolist() == list(goal)
+    steps = np.diff(path, axis=0)
+    assert np.all(np.abs(steps) <= 1) and np.all(np.abs(steps).sum(axis=1) >= 1)
+    for x, y in path.astype(int):
+        assert not grid.occupancy[y, x]
+    if not corner_cutting:
+        for a, b in zip(path[:-1], path[1:], strict=True):
+            assert segment_is_free(grid, a, b)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    w=st.integers(2, 14),
+    h=st.integers(2, 14),
+    ratio=st.floats(0.0, 0.45),
+    seed=st.integers(0, 10_000),
+    cc=st.booleans(),
+    conn=st.sampled_from([4, 8]),
+    heuristic=st.sampled_from(["octile", "euclidean", "chebyshev", "zero"]),
+)
+def test_cost_matches_csgraph(w, h, ratio, seed, cc, conn, heuristic):
+    rng = np.random.default_rng(seed)
+    occ = rng.random((h, w)) < ratio
+    free = np.argwhere(~occ)
+    if len(free) < 2:
+        return
+    (sy, sx), (gy, gx) = free[rng.choice(len(free), 2, replace=False)]
+    grid = GridMap(occ)
+    want = csgraph_cost(occ, (sx, sy), (gx, gy), cc, conn)
+    r = plan(
+        grid, (sx, sy), (gx, gy), "astar", corner_cutting=cc, connectivity=conn, heuristic=heuristic
+    )
+    if math.isinf(want):
+        assert r.status is Status.NO_PATH
+        return
+    assert r.ok
+    assert r.stats.cost == pytest.approx(want, abs=1e-9)
+    check_grid_path(grid, r.path, (sx, sy), (gx, gy), cc)
+    if conn == 4:
+        assert np.all(np.abs(np.diff(r.path, axis=0)).sum(axis=1) == 1)
+    d = plan(grid, (sx, sy), (gx, gy), "dijkstra", corner_cutting=cc, connectivity=conn)
+    assert d.stats.cost == pytest.approx(want, abs=1e-9)
+
+
+def test_random_maps_against_oracle_and_connectivity():
+    for seed in range(8):
+        rm = random_map(30, ratio=0.4, seed=seed)
+        r = plan(rm.grid, rm.start, rm.goal, "astar")
+        assert r.ok, "random_map guarantees a connected start and goal"
+        assert r.stats.cost == pytest.approx(csgraph_cost(rm.grid.occupancy, rm.start, rm.goal))
+        check_grid_path(rm.grid, r.path, rm.start, rm.goal)
+
+
+@pytest.mark.parametrize(
+    ("name", "start", "goal", "cost", "expanded", "generated"),
+    [
+        ("empty", (0, 0), (5, 3), 3 * SQ2 + 2, 6, 18),
+        ("wall_gap", (0, 2), (6, 2), 4 * SQ2 + 2, 14, 31),
+        ("maze", (2, 2), (0, 0), 18.0, 28, 30),
+        ("diagonal_gap", (0, 3), (3, 0), 6.0, 10, 13),
+    ],
+)
+def test_pinned_expansions(name, start, goal, cost, expanded, generated):
+    grid = grid_from(FIXTURES[name])
+    r = plan_astar(PlanningProblem(grid, start, goal))
+    assert r.ok
+    assert r.stats.cost == pytest.approx(cost)
+    assert r.stats.cost == pytest.approx(csgraph_cost(grid.occupancy, start, goal))
+    assert (r.stats.expanded, r.stats.generated) == (expanded, generated)
+    # deterministic: the same run twice gives the same path
+    r2 = plan_astar(PlanningProblem(grid, start, goal))
+    assert np.array_equal(r.path, r2.path)
+
+
+def test_corner_rule():
+    grid = grid_from(FIXTURES["diagonal_gap"])
+    # (1,2) -> (2,1) squeezes between the two diagonal obstacles: forbidden by default
+    blocked = plan(grid, (0, 2), (2, 0), "astar")
+    cut = plan(grid, (0, 2), (2, 0), "astar", corner_cutting=True)
+    assert cut.stats.cost < blocked.stats.cost
+
+
+def test_statuses():
+    grid = grid_from(FIXTURES["unreachable"])
+    assert plan(grid, (0, 0), (6, 0)).status is Status.NO_PATH
+    assert plan(grid, (3, 0), (6, 0)).status is Status.START_BLOCKED
+    assert plan(grid, (0, 0), (3, 1)).status is Status.GOAL_BLOCKED
+    assert plan(grid, (0, 0), (9, 0)).status is Status.OUT_OF_BOUNDS
+    r = plan(grid_from(FIXTURES["empty"]), (0, 0), (5, 3), max_expansions=2)
+    assert r.status is Status.ITERATION_LIMIT and r.stats.expanded == 2
+    assert "inside an obstacle" in plan(grid, (3, 0), (6, 0)).message
+
+
+def test_improved_all_off_equals_astar():
+    for seed in range(6):
+        rm = random_map(40, ratio=0.4, seed=seed)
+        pr = PlanningProblem(rm.grid, rm.start, rm.goal)
+        off = plan_improved_astar(
+            pr, ImprovedAStarConfig(segmented=False, dynamic=False, steering=False)
+        )
+        ref = plan_astar(pr, AStarConfig(heuristic="euclidean"))
+        assert off.stats.expanded == ref.stats.expanded
+        assert off.stats.cost == ref.stats.cost
+        assert np.array_equal(off.path, ref.path)
+
+
+def test_improved_expands_fewer_on_random_maps():
+    fewer = 0
+    for seed in range(10):
+        rm = random_map(30, ratio=0.4, seed=seed)
+        a = plan(rm.grid, rm.start, rm.goal, "astar")
+        b = plan(rm.grid, rm.start, rm.goal, "improved_astar")
+        assert b.ok and b.stats.cost >= a.stats.cost - 1e-9
+        check_grid_path(rm.grid, b.path, rm.start, rm.goal)
+        fewer += b.stats.expanded < a.stats.expanded
+    assert fewer >= 8
+
+
+def test_weighted_bound_and_reopen():
+    for seed in range(6):
+        rm = random_map(40, ratio=0.35, seed=seed)
+        opt = plan(rm.grid, rm.start, rm.goal, "astar").stats.cost
+        w = plan(rm.grid, rm.start, rm.goal, "weighted_astar", w=1.5)
+        assert opt - 1e-9 <= w.stats.cost <= 1.5 * opt + 1e-9
+        ro = plan(rm.grid, rm.start, rm.goal, "improved_astar", reopen=True)
+        assert ro.ok
+        check_grid_path(rm.grid, ro.path, rm.start, rm.goal)
+
+
+def test_theta_star_any_angle():
+    grid = grid_from(FIXTURES["wall_gap"])
+    r = plan(grid, (0, 2), (6, 2), "theta_star")
+    a = plan(grid, (0, 2), (6, 2), "astar")
+    assert r.ok and r.stats.cost <= a.stats.cost + 1e-9
+    for p, q in zip(r.path[:-1], r.path[1:], strict=True):
+        assert segment_is_free(grid, p, q)
+    open_grid = grid_from(FIXTURES["empty"])
+    s = plan(open_grid, (0, 0), (5, 3), "theta_star")
+    assert s.path.shape[0] == 2 and s.stats.cost == pytest.approx(math.hypot(5, 3))
+
+
+def test_clearance_margin_inflates():
+    occ = np.zeros((11, 11), bool)
+    occ[5, 5] = True
+    grid = GridMap(occ, resolution=0.5)
+    r = plan(grid, (0, 5), (10, 5), "astar", clearance_m=1.0)
+    assert r.ok
+    d = np.hypot(r.path[:, 0] - 5, r.path[:, 1] - 5) * 0.5
+    assert d.min() > 1.0
+
+
+def test_bad_parameters():
+    from forestnav.errors import InvalidParameterError
+
+    grid = grid_from(FIXTURES["empty"])
+    with pytest.raises(InvalidParameterError, match="unknown parameter"):
+        plan(grid, (0, 0), (1, 1), "astar", bogus=1)
+    with pytest.raises(InvalidParameterError, match="unknown planner"):
+        plan(grid, (0, 0), (1, 1), "nope")
+    with pytest.raises(InvalidParameterError, match="connectivity"):
+        plan(grid, (0, 0), (1, 1), "astar", connectivity=6)
+    with pytest.raises(InvalidParameterError, match="true or false"):
+        plan(grid, (0, 0), (1, 1), "astar", corner_cutting="maybe")
+    with pytest.raises(InvalidParameterError, match="finite"):
+        plan(grid, (0, 0), (1, 1), "weighted_astar", w="nan")

@@ -1,0 +1,167 @@
+"""GridMap frame, readers/writers, derived maps and generators."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from forestnav import GridMap, load_map, save_map
+from forestnav.errors import MapFormatError
+from forestnav.maps import (
+    forest_map,
+    random_map,
+    read_ros_yaml,
+    read_scen,
+    save_ros_yaml,
+)
+
+from conftest import FIXTURES, grid_from, require_data
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    h=st.integers(1, 30),
+    w=st.integers(1, 30),
+    res=st.floats(0.01, 5.0),
+    ox=st.floats(-1e5, 1e5),
+    oy=st.floats(-1e5, 1e5),
+    x=st.floats(-0.5, 29.5),
+    y=st.floats(-0.5, 29.5),
+)
+def test_world_cell_round_trip(h, w, res, ox, oy, x, y):
+    g = GridMap(np.zeros((h, w), bool), res, (ox, oy))
+    world = g.cell_to_world([[x, y]])
+    back = g.world_to_cell(world)
+    assert np.allclose(back, [[x, y]], atol=1e-6 * max(1.0, abs(ox) + abs(oy)) / res)
+
+
+def test_frame_convention():
+    g = GridMap(np.zeros((4, 6), bool), 0.5, (10.0, 20.0))
+    # cell (0, 0) is the top-left: its centre is 0.25 m right of the origin and 1.75 m up
+    assert g.cell_to_world([[0, 0]]).tolist() == [[10.25, 21.75]]
+    # the lower-left cell (0, H-1) has its centre half a cell from the origin
+    assert g.cell_to_world([[0, 3]]).tolist() == [[10.25, 20.25]]
+    assert g.world_to_index([[10.26, 21.7]]).tolist() == [[0, 0]]
+
+
+@pytest.mark.parametrize("ext", [".yaml", ".map", ".npy", ".png", ".pgm"])
+def test_save_load_round_trip(tmp_path, ext):
+    g = grid_from(
+        FIXTURES["maze"], resolution=1.0 if ext in (".map", ".npy", ".png", ".pgm") else 0.25
+    )
+    f = tmp_path / f"m{ext}"
+    save_map(g, f)
+    back = load_map(f)
+    assert np.array_equal(back.occupancy, g.occupancy)
+    assert back.resolution == g.resolution
+
+
+def test_ros_yaml_modes(tmp_path):
+    from PIL import Image
+
+    img = np.array([[0, 254, 205], [100, 250, 30]], np.uint8)
+    Image.fromarray(img).save(tmp_path / "m.pgm")
+    (tmp_path / "m.yaml").write_text(
+        "image: m.pgm\nresolution: 0.1\norigin: [1.0, 2.0, 0.0]\nnegate: 0\n"
+        "occupied_thresh: 0.65\nfree_thresh: 0.196\nmode: trinary\ncrs: EPSG:32610\n"
+    )
+    g = read_ros_yaml(tmp_path / "m.yaml")
+    # p_occ = (255 - v) / 255: 0 -> 1.0 occupied, 254 free, 205 -> 0.196 unknown? (<= free)
+    assert g.occupancy[0, 0] and not g.occupancy[0, 1]
+    assert g.occupancy[1, 2] and g.origin == (1.0, 2.0) and g.resolution == 0.1
+    assert g.crs == "EPSG:32610"
+    (tmp_path / "n.yaml").write_text(
+        "image: m.pgm\nresolution: 0.1\norigin: [0, 0, 0]\nnegate: 1\n"
+        "occupied_thresh: 0.65\nfree_thresh: 0.196\n"
+    )
+    n = read_ros_yaml(tmp_path / "n.yaml")
+    assert not n.occupancy[0, 0] and n.occupancy[0, 1]
+
+
+def test_save_ros_yaml_unknown_and_extra(tmp_path):
+    g = grid_from(FIXTURES["wall_gap"], 0.2)
+    unknown = np.zeros(g.shape, bool)
+    unknown[0, 0] = True
+    save_ros_yaml(g, tmp_path / "a.yaml", unknown=unknown, extra={"crs": "EPSG:4326"})
+    back = load_map(tmp_path / "a.yaml")
+    assert back.occupancy[0, 0] and back.meta["unknown"][0, 0]
+    assert back.crs == "EPSG:4326"
+
+
+@pytest.mark.parametrize(
+    ("text", "msg"),
+    [
+        ("type octile\nheight 2\nwidth 2\nmap\n..\n", "rows"),
+        ("type octile\nheight 1\nwidth 2\nmap\n.X\n", "unknown terrain"),
+        ("garbage", "Moving AI"),
+    ],
+)
+def test_bad_movingai(tmp_path, text, msg):
+    f = tmp_path / "bad.map"
+    f.write_text(text)
+    with pytest.raises(MapFormatError, match=msg):
+        load_map(f)
+
+
+def test_movingai_crlf_and_terrain(tmp_path):
+    f = tmp_path / "t.map"
+    f.write_bytes(b"type octile\r\nheight 2\r\nwidth 4\r\nmap\r\n.GS@\r\nOTW.\r\n")
+    g = load_map(f)
+    assert g.occupancy.tolist() == [[False, False, False, True], [True, True, True, False]]
+
+
+def test_missing_and_unknown_files(tmp_path):
+    with pytest.raises(MapFormatError, match="not found"):
+        load_map(tmp_path / "nope.map")
+    (tmp_path / "x.bin").write_bytes(b"\x00\x01\x02")
+    with pytest.raises(MapFormatError, match="cannot tell"):
+        load_map(tmp_path / "x.bin")
+    with pytest.raises(MapFormatError):
+        save_map(grid_from(FIXTURES["empty"]), tmp_path / "x.txt")
+    assert not (tmp_path / "x.txt").exists()
+
+
+def test_inflate_and_distance_field():
+    occ = np.zeros((9, 9), bool)
+    occ[4, 4] = True
+    g = GridMap(occ, 0.5)
+    inf = g.inflate(1.0)  # 2 cells
+    ys, xs = np.nonzero(inf.occupancy)
+    assert np.hypot(xs - 4, ys - 4).max() <= 2.0 + 1e-9 and inf.occupancy.sum() == 13
+    assert not g.occupancy[4, 5]  # the original is untouched
+    df = g.distance_field()
+    assert df[4, 4] == 0 and df[4, 6] == pytest.approx(1.0) and df[0, 4] == pytest.approx(0.5)
+
+
+def test_components():
+    g = grid_from(FIXTURES["unreachable"])
+    assert not g.connected((0, 0), (6, 0))
+    d = grid_from(FIXTURES["diagonal_gap"])
+    assert d.connected((0, 3), (3, 0))
+
+
+@pytest.mark.parametrize("n", [20, 30, 40, 50])
+def test_random_map_exact_ratio_and_connected(n):
+    rm = random_map(n, ratio=0.4, seed=7)
+    g = rm.grid
+    assert int(g.occupancy.sum()) == round(0.4 * n * n)
+    assert rm.start == (0, 0) and rm.goal == (n - 1, n - 1)
+    assert g.connected(rm.start, rm.goal)
+    again = random_map(n, ratio=0.4, seed=7)
+    assert np.array_equal(again.grid.occupancy, g.occupancy) and again.attempt == rm.attempt
+
+
+def test_forest_map():
+    f = forest_map(seed=1)
+    assert f.shape == (200, 246) and f.resolution == 0.2
+    assert 0.005 < f.obstacle_ratio < 0.2
+    n = forest_map(layout="natural", seed=1)
+    assert not np.array_equal(n.occupancy, f.occupancy)
+
+
+def test_read_scen_sample():
+    p = require_data("movingai", "scenarios", "dao", "arena.map.scen")
+    sc = read_scen(p)
+    assert len(sc) == 160 and sc[0].width == 49
