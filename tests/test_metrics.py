@@ -41,10 +41,11 @@ def test_clearance_exact():
     occ = np.zeros((5, 5), bool)
     occ[2, 2] = True
     g = GridMap(occ, 0.5)
-    assert clearances(g, [[2, 0]]).tolist() == [pytest.approx(0.5)]  # border is 1 cell away too
+    assert clearances(g, [[2, 0]]).tolist() == [pytest.approx(1.0)]
     assert clearances(g, [[0.5, 2]])[0] == pytest.approx(0.75)
-    # the border ring counts: a point at x = 0 is one cell (0.5 m) from outside
-    assert min_clearance(g, [[0, 4], [4, 4]]) == pytest.approx(0.5)
+    # the map edge does not count: the nearest obstacle of (0, 4)-(4, 4) is (2, 2)
+    assert min_clearance(g, [[0, 4], [4, 4]]) == pytest.approx(1.0)
+    assert min_clearance(GridMap(np.zeros((3, 3), bool)), [[0, 0], [2, 2]]) == math.inf
     assert resample([[0, 0], [1, 0]], 0.1).shape[0] == 11
 
 

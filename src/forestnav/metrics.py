@@ -26,13 +26,16 @@ total turning angle
     sampled smooth curve this is the sum over its samples, i.e. a discrete
     approximation of the integral of |curvature| along the curve.
 clearance
-    Distance in metres from a point to the centre of the nearest obstacle cell;
-    cells outside the map count as obstacles (the same model as
-    :meth:`GridMap.inflate` and :meth:`GridMap.distance_field`). The minimum
-    clearance of a path is taken over points sampled along every segment at
-    spacing <= ``0.1`` cell (both endpoints included) and is exact for those
-    points (a k-d tree over the obstacle cells that border free space, which
-    always contain the nearest obstacle centre of a free point).
+    Distance in metres from a point to the centre of the nearest obstacle cell
+    (obstacle cells are treated as points at their centres, as
+    :meth:`GridMap.inflate` does, so a path planned with ``clearance_m = c`` has
+    clearance > c). Cells outside the map do not count: the planners never leave
+    the map, and counting its edge would make every corner start look unsafe.
+    A map without obstacles has infinite clearance. The minimum clearance of a
+    path is taken over points sampled along every segment at spacing <= ``0.1``
+    cell (both endpoints included) and is exact for those points (a k-d tree over
+    the obstacle cells that border free space, which always contain the nearest
+    obstacle centre of a free point).
 curvature
     For a sampled curve, the Menger curvature of each three consecutive samples
     (1 / radius of the circle through them), in 1/m; ``max_curvature`` is the
@@ -147,17 +150,14 @@ _TREES: OrderedDict[tuple[Any, ...], cKDTree | None] = OrderedDict()
 
 
 def _obstacle_tree(occ: NDArray[np.bool_]) -> cKDTree | None:
-    """k-d tree of the obstacle cells (x, y) bordering free space, the map's outer ring included."""
+    """k-d tree of the obstacle cells (x, y) that border free space (None without obstacles)."""
     key = (occ.shape, occupancy_digest(occ))
     if key in _TREES:
         _TREES.move_to_end(key)
         return _TREES[key]
-    h, w = occ.shape
-    pad = np.ones((h + 2, w + 2), dtype=bool)
-    pad[1:-1, 1:-1] = occ
-    border = pad & binary_dilation(~pad, structure=np.ones((3, 3), bool))
+    border = occ & binary_dilation(~occ, structure=np.ones((3, 3), bool))
     ys, xs = np.nonzero(border)
-    tree = cKDTree(np.stack([xs - 1, ys - 1], axis=1).astype(np.float64)) if xs.size else None
+    tree = cKDTree(np.stack([xs, ys], axis=1).astype(np.float64)) if xs.size else None
     _TREES[key] = tree
     if len(_TREES) > 8:
         _TREES.popitem(last=False)

@@ -19,7 +19,6 @@ from typing import Literal
 import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import BSpline
 
 from forestnav.collision import segment_free_core, segments_are_free
 from forestnav.errors import InvalidParameterError
@@ -279,87 +278,133 @@ def _control_polygon(p: NDArray[np.float64], radii: NDArray[np.float64]) -> NDAr
 def _clamped_knots(n_ctrl: int, degree: int) -> NDArray[np.float64]:
     """Quasi-uniform knot vector: end knots of multiplicity degree+1, interior knots uniform."""
     inner = n_ctrl - degree - 1
-    return np.concatenate([np.zeros(degree), np.linspace(0.0, 1.0, inner + 2), np.ones(degree)])
+    return np.concatenate(
+        [np.zeros(degree), np.linspace(0.0, 1.0, inner + 2), np.ones(degree)]
+    )
 
 
-def _sample(
-    ctrl: NDArray[np.float64], spacing: float
+@nb.njit(cache=True)
+def _de_boor(ctrl: NDArray[np.float64], knots: NDArray[np.float64], j: int, u: float,
+             out: NDArray[np.float64]) -> None:
+    """Point of the cubic B-spline at ``u`` in span ``j`` (control points j..j+3), de Boor."""
+    dx = np.empty(4)
+    dy = np.empty(4)
+    for r in range(4):
+        dx[r] = ctrl[j + r, 0]
+        dy[r] = ctrl[j + r, 1]
+    for r in range(1, 4):
+        for s in range(3, r - 1, -1):
+            lo = knots[s + j]
+            hi = knots[s + 1 + j + 3 - r]
+            a = 0.0 if hi == lo else (u - lo) / (hi - lo)
+            dx[s] = (1.0 - a) * dx[s - 1] + a * dx[s]
+            dy[s] = (1.0 - a) * dy[s - 1] + a * dy[s]
+    out[0] = dx[3]
+    out[1] = dy[3]
+
+
+@nb.njit(cache=True)
+def _span_points(ctrl: NDArray[np.float64], knots: NDArray[np.float64], j: int,
+                 us: NDArray[np.float64]) -> NDArray[np.float64]:
+    out = np.empty((us.shape[0], 2))
+    for i in range(us.shape[0]):
+        _de_boor(ctrl, knots, j, us[i], out[i])
+    return out
+
+
+@nb.njit(cache=True)
+def _heading_steps(p: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Chord lengths and unsigned heading changes (rad) along a sampled polyline."""
+    n = p.shape[0]
+    ds = np.zeros(max(n - 1, 0))
+    turn = np.zeros(max(n - 1, 0))
+    prev = np.nan
+    for i in range(n - 1):
+        vx = p[i + 1, 0] - p[i, 0]
+        vy = p[i + 1, 1] - p[i, 1]
+        ds[i] = math.hypot(vx, vy)
+        if ds[i] > 1e-12:
+            h = math.atan2(vy, vx)
+            if prev == prev:
+                d = abs(h - prev)
+                turn[i] = min(d, 2.0 * math.pi - d)
+            prev = h
+    return ds, turn
+
+
+@nb.njit(cache=True)
+def _sample_kernel(
+    ctrl: NDArray[np.float64], knots: NDArray[np.float64], spacing: float, max_turn: float,
 ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-    """Sample the clamped cubic B-spline at <= ``spacing`` cells; also return each sample's span."""
-    degree = min(3, ctrl.shape[0] - 1)
-    knots = _clamped_knots(ctrl.shape[0], degree)
-    spline = BSpline(knots, ctrl, degree)
-    uniq = np.unique(knots)
-    parts: list[NDArray[np.float64]] = []
-    spans: list[NDArray[np.int64]] = []
-    lines: list[tuple[int, NDArray[np.float64]]] = []
-    for s, (u0, u1) in enumerate(zip(uniq[:-1], uniq[1:], strict=True)):
-        # the span's arc is no longer than the polygon of its degree+1 control points;
-        # the parameter speed varies inside the span, so refine until every gap fits
-        c = ctrl[s : s + degree + 1]
-        d = np.diff(c, axis=0)
-        bound = float(np.hypot(*d.T).sum())
-        m = max(2, math.ceil(bound / spacing) + 1)
-        if _collinear_forward(d):
-            # four collinear control points in order: the span is the straight segment
-            # between its end points, so samples evenly spaced along it lie on the curve
-            ends = spline(np.array([u0, u1]))
-            m = max(2, math.ceil(float(np.hypot(*(ends[1] - ends[0]))) / spacing) + 1)
-            parts.append(np.linspace(u0, u1, m)[:-1])
-            lines.append((len(parts) - 1, ends))
-            spans.append(np.full(m - 1, s, np.int64))
-            continue
-        # the parameter speed varies inside a curved span: place the samples evenly in
-        # arc length plus turning (from a fine evaluation), so that consecutive samples
-        # are <= spacing apart and the heading turns by <= MAX_SAMPLE_TURN between them
-        fine = np.linspace(u0, u1, m + 1)
-        while True:
-            fp = spline(fine)
-            seg = np.diff(fp, axis=0)
-            ds = np.hypot(*seg.T)
-            ang = np.abs(np.diff(np.unwrap(np.arctan2(seg[:, 1], seg[:, 0]))))
-            dturn = np.concatenate([[0.0], ang])
-            u = np.concatenate(
-                [[0.0], np.cumsum(ds / (0.9 * spacing) + dturn / (0.9 * MAX_SAMPLE_TURN))]
-            )
-            k = max(2, math.ceil(u[-1]) + 1)
-            t = np.interp(np.linspace(0.0, u[-1], k), u, fine)
-            pts_t = spline(t)
-            dd = np.diff(pts_t, axis=0)
-            gap = float(np.hypot(*dd.T).max())
-            turn = np.abs(np.diff(np.unwrap(np.arctan2(dd[:, 1], dd[:, 0]))))
-            worst = float(turn.max()) if turn.size else 0.0
-            if (gap <= spacing and worst <= MAX_SAMPLE_TURN) or fine.size > 400_000:
-                break
-            fine = np.linspace(u0, u1, 4 * fine.size)
-        m = t.size
-        parts.append(t[:-1])
-        spans.append(np.full(m - 1, s, np.int64))
-    span_all = np.concatenate([*spans, [len(uniq) - 2]])
-    straight = dict(lines)
+    """Samples of a clamped cubic B-spline, spaced <= ``spacing`` with turns <= ``max_turn``.
+
+    Per span: a fine evaluation gives cumulative arc length and turning; the
+    samples are placed evenly in ``length / spacing + turning / max_turn`` (at 90%
+    of both limits) and the span is re-evaluated more finely until both limits hold.
+    """
+    n_spans = ctrl.shape[0] - 3
     chunks = []
-    for i, t in enumerate(parts):
-        if i in straight:
-            a, b = straight[i]
-            f = np.linspace(0.0, 1.0, t.size + 1)[:-1, None]
-            chunks.append(a + f * (b - a))
-        else:
-            chunks.append(spline(t))
-    chunks.append(ctrl[-1:])
-    pts = np.concatenate(chunks)
-    pts[0] = ctrl[0]
-    return np.asarray(pts, dtype=np.float64), span_all
+    spans = []
+    for j in range(n_spans):
+        u0 = knots[j + 3]
+        u1 = knots[j + 4]
+        bound = 0.0
+        for r in range(3):
+            bound += math.hypot(ctrl[j + r + 1, 0] - ctrl[j + r, 0],
+                                ctrl[j + r + 1, 1] - ctrl[j + r, 1])
+        m = max(16, int(math.ceil(0.5 * bound / spacing)) + 1)
+        while True:
+            fine = np.linspace(u0, u1, m)
+            fp = _span_points(ctrl, knots, j, fine)
+            ds, turn = _heading_steps(fp)
+            w = np.zeros(m)
+            for i in range(m - 1):
+                w[i + 1] = w[i] + ds[i] / (0.9 * spacing) + turn[i] / (0.9 * max_turn)
+            k = max(2, int(math.ceil(w[m - 1])) + 1)
+            us = np.interp(np.linspace(0.0, w[m - 1], k), w, fine)
+            pts = _span_points(ctrl, knots, j, us)
+            ds2, turn2 = _heading_steps(pts)
+            ok = True
+            for i in range(ds2.shape[0]):
+                if ds2[i] > spacing or turn2[i] > max_turn:
+                    ok = False
+                    break
+            if ok or m > 200_000:
+                break
+            m *= 4
+        chunks.append(pts[:-1])
+        spans.append(np.full(pts.shape[0] - 1, j, np.int64))
+    total = 1
+    for c in chunks:
+        total += c.shape[0]
+    out = np.empty((total, 2))
+    span_all = np.empty(total, np.int64)
+    pos = 0
+    for c, sp in zip(chunks, spans):
+        out[pos : pos + c.shape[0]] = c
+        span_all[pos : pos + c.shape[0]] = sp
+        pos += c.shape[0]
+    out[total - 1, 0] = ctrl[ctrl.shape[0] - 1, 0]
+    out[total - 1, 1] = ctrl[ctrl.shape[0] - 1, 1]
+    span_all[total - 1] = n_spans - 1
+    out[0, 0] = ctrl[0, 0]
+    out[0, 1] = ctrl[0, 1]
+    return out, span_all
 
 
-def _collinear_forward(d: NDArray[np.float64]) -> bool:
-    """True when consecutive control-polygon edges ``d`` all point the same way (or are empty)."""
-    nz = d[np.abs(d).sum(axis=1) > 1e-12]
-    if nz.shape[0] <= 1:
-        return True
-    u = nz[0]
-    cross = np.abs(nz[:, 0] * u[1] - nz[:, 1] * u[0])
-    scale = np.hypot(*nz.T) * float(np.hypot(*u))
-    return bool(np.all(cross <= 1e-9 * scale) and np.all(nz @ u > 0))
+def _sample(ctrl: NDArray[np.float64], spacing: float) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Sample the clamped cubic B-spline at <= ``spacing`` cells; also return each sample's span."""
+    if ctrl.shape[0] < 4:
+        # fewer than four control points: the (lower-degree) curve is the straight polyline
+        pts = [ctrl[:1]]
+        for a, b in zip(ctrl[:-1], ctrl[1:], strict=True):
+            m = max(1, math.ceil(float(np.hypot(*(b - a))) / spacing))
+            pts.append(a + (np.arange(1, m + 1)[:, None] / m) * (b - a))
+        out = np.concatenate(pts)
+        return out, np.zeros(out.shape[0], np.int64)
+    knots = _clamped_knots(ctrl.shape[0], 3)
+    return _sample_kernel(np.ascontiguousarray(ctrl, dtype=np.float64), knots, float(spacing),
+                          MAX_SAMPLE_TURN)
 
 
 def _span_corners(ctrl_owner: NDArray[np.int64], span: int, degree: int) -> NDArray[np.int64]:

@@ -133,13 +133,19 @@ class ImprovedAStarConfig(GridSearchConfig):
       implementation; the heuristic is inconsistent, so this can cost
       optimality, which the paper accepts.
 
-    ``k`` defaults to the value selected by ``forestnav reproduce table1``
-    (see the README's "Reproducing the paper").
+    ``k`` (which the paper leaves open) defaults to 0.25, the value that
+    ``forestnav reproduce table1`` selects at the paper's ``a = 2, b = 1`` (100
+    random 30x30 maps: mean length 1.0046x optimal with 91 nodes traversed, against
+    1.0064x and 119 nodes for ``k = 0`` and 1.012x and 84 nodes for ``k = 0.5``).
+    Over the whole ``(a, b, k)`` grid the sweep's rule (shortest mean length, then
+    fewest nodes within 0.5% of it) picks ``a = 6, b = 2.5, k = 1``: 88.9 nodes
+    and 1.0051x against 91.1 nodes and 1.0046x at the defaults, a difference far
+    inside the map-to-map spread, so the defaults keep the paper's Eq. (8).
     """
 
     a: float = 2.0
     b: float = 1.0
-    k: float = 0.5
+    k: float = 0.25
     heuristic: Heuristic = "euclidean"
     segment_fraction: float = 1.0 / 3.0
     segment_test: Literal["h", "d"] = "h"
@@ -229,7 +235,7 @@ def _run(
 ) -> PlanResult:
     """Run :func:`~forestnav.planning._kernel.best_first` with one policy and wrap the result."""
     t0 = time.perf_counter()
-    params = {"planner": name, **dataclasses.asdict(cfg)}
+    params = {"planner": name, **cfg.as_dict()}
     prep = prepare(problem, cfg.clearance_m)
     if isinstance(prep, Status):
         return PlanResult.failure(problem, name, prep, params=params)
@@ -358,7 +364,7 @@ def plan_theta_star(problem: PlanningProblem, config: ThetaStarConfig | None = N
     cfg = config or ThetaStarConfig()
     t0 = time.perf_counter()
     prep = prepare(problem, cfg.clearance_m)
-    params = {"planner": "theta_star", **dataclasses.asdict(cfg)}
+    params = {"planner": "theta_star", **cfg.as_dict()}
     if isinstance(prep, Status):
         return PlanResult.failure(problem, "theta_star", prep, params=params)
     offs = K.neighbour_offsets(prep.wp)

@@ -38,7 +38,13 @@ class BaseConfig:
             raise InvalidParameterError(f"clearance_m must be >= 0, got {self.clearance_m}")
 
     def as_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """The fields as a new dict (cached per configuration: configs are frozen)."""
+        return dict(_as_dict(self))
+
+
+@functools.lru_cache(maxsize=512)
+def _as_dict(cfg: BaseConfig) -> dict[str, Any]:
+    return dataclasses.asdict(cfg)
 
 
 def _convert(name: str, typ: Any, value: Any) -> Any:

@@ -21,6 +21,7 @@ opt1+2+3       ``improved`` (defaults)
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from dataclasses import dataclass
 
@@ -73,9 +74,14 @@ class ImprovedConfig(ImprovedAStarConfig):
 
     def search_config(self) -> ImprovedAStarConfig:
         """The search part of this configuration."""
-        return ImprovedAStarConfig(
-            **{k: v for k, v in dataclasses.asdict(self).items() if k in _SEARCH_FIELDS}
-        )
+        return _search_config(self)
+
+
+@functools.lru_cache(maxsize=256)
+def _search_config(cfg: ImprovedConfig) -> ImprovedAStarConfig:
+    return ImprovedAStarConfig(
+        **{k: v for k, v in cfg.as_dict().items() if k in _SEARCH_FIELDS}
+    )
 
 
 def plan_improved(problem: PlanningProblem, config: ImprovedConfig | None = None) -> PlanResult:
@@ -101,7 +107,7 @@ def plan_improved(problem: PlanningProblem, config: ImprovedConfig | None = None
     t0 = time.perf_counter()
     res = plan_improved_astar(problem, cfg.search_config())
     res.planner = "improved"
-    res.params = {"planner": "improved", **dataclasses.asdict(cfg)}
+    res.params = {"planner": "improved", **cfg.as_dict()}
     if not res.ok:
         return res
     grid = problem.grid

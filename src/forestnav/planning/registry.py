@@ -36,7 +36,10 @@ class PlannerSpec:
         out = []
         for f in dataclasses.fields(self.config):
             t = hints[f.name]
-            tname = getattr(t, "__name__", None) or str(t).replace("typing.", "")
+            if typing.get_origin(t) is typing.Literal:
+                tname = "|".join(str(a) for a in typing.get_args(t))
+            else:
+                tname = getattr(t, "__name__", None) or str(t).replace("typing.", "")
             out.append((f.name, tname, f.default))
         return out
 

@@ -1,0 +1,249 @@
+"""Shared machinery of the experiments: one run -> one typed CSV row; CSV in and out.
+
+Experiments write data (CSV rows, path files); figures and reports read those
+files and never re-run a planner.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import statistics
+import sys
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from forestnav.collision import path_is_free
+from forestnav.maps.grid import GridMap
+from forestnav.maps.io import atomic_write
+from forestnav.metrics import path_metrics
+from forestnav.planning.problem import PlanningProblem, PlanResult
+from forestnav.planning.registry import run_planner
+
+__all__ = [
+    "COLUMNS",
+    "Progress",
+    "mean",
+    "read_rows",
+    "run_row",
+    "write_json",
+    "write_rows",
+]
+
+# column -> type; every CSV of the experiments has these columns, in this order
+COLUMNS: dict[str, type] = {
+    "experiment": str,
+    "map": str,
+    "size": int,
+    "seed": int,
+    "attempt": int,
+    "pair": int,
+    "start_x": int,
+    "start_y": int,
+    "goal_x": int,
+    "goal_y": int,
+    "planner": str,
+    "stage": str,
+    "a": float,
+    "b": float,
+    "k": float,
+    "run_seed": int,
+    "status": str,
+    "success": bool,
+    "time_s": float,
+    "search_time_s": float,
+    "nodes": int,
+    "generated": int,
+    "turning_points": int,
+    "length": float,
+    "length_m": float,
+    "total_turning_angle_deg": float,
+    "min_clearance_m": float,
+    "max_curvature_per_m": float,
+    "cost": float,
+    "optimal_cost": float,
+    "rel_length": float,
+    "collision": bool,
+    "smoothing_fallback": bool,
+    "params": str,
+}
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return "" if math.isnan(v) else repr(v) if math.isfinite(v) else str(v)
+    return str(v)
+
+
+def write_rows(path: str | os.PathLike[str], rows: Iterable[dict[str, Any]]) -> int:
+    """Write rows with the fixed :data:`COLUMNS` (atomically); returns the row count."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(COLUMNS)
+    n = 0
+    for r in rows:
+        unknown = set(r) - set(COLUMNS)
+        if unknown:
+            raise KeyError(f"unknown CSV columns {sorted(unknown)}")
+        w.writerow([_fmt(r.get(c)) for c in COLUMNS])
+        n += 1
+    with atomic_write(path, "w") as fh:
+        fh.write(buf.getvalue())
+    return n
+
+
+def _parse(typ: type, text: str) -> Any:
+    if text == "":
+        return None
+    if typ is bool:
+        return text == "true"
+    if typ is int:
+        return int(text)
+    if typ is float:
+        return float(text)
+    return text
+
+
+def read_rows(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
+    """Read a CSV written by :func:`write_rows`, with typed values (empty -> None)."""
+    with open(path, newline="") as fh:
+        return [{k: _parse(COLUMNS.get(k, str), v) for k, v in row.items()}
+                for row in csv.DictReader(fh)]
+
+
+def write_json(path: str | os.PathLike[str], doc: Any) -> None:
+    """Write JSON atomically (numpy values converted, non-finite floats as null)."""
+
+    def conv(v: Any) -> Any:
+        if isinstance(v, dict):
+            return {str(k): conv(x) for k, x in v.items()}
+        if isinstance(v, list | tuple):
+            return [conv(x) for x in v]
+        if isinstance(v, np.ndarray):
+            return conv(v.tolist())
+        if isinstance(v, np.generic):
+            return conv(v.item())
+        if isinstance(v, float) and not math.isfinite(v):
+            return None
+        return v
+
+    with atomic_write(path, "w") as fh:
+        json.dump(conv(doc), fh, indent=1)
+        fh.write("\n")
+
+
+def mean(values: Iterable[Any]) -> float:
+    """Mean of the non-None values (NaN when there are none)."""
+    v = [float(x) for x in values if x is not None and not (isinstance(x, float) and math.isnan(x))]
+    return statistics.fmean(v) if v else math.nan
+
+
+def run_row(
+    grid: GridMap,
+    start: tuple[int, int],
+    goal: tuple[int, int],
+    planner: str,
+    params: dict[str, Any],
+    *,
+    repeats: int = 1,
+    base: dict[str, Any] | None = None,
+    optimal_cost: float | None = None,
+) -> tuple[dict[str, Any], PlanResult]:
+    """Run a planner (``repeats`` times; the median time is kept) and measure the result.
+
+    Every successful path is re-checked densely against the grid (on the map
+    inflated by the planner's ``clearance_m``); a failure of that check is a
+    ``collision`` in the row, which the reports count.
+    """
+    problem = PlanningProblem(grid, start, goal)
+    times: list[float] = []
+    search: list[float] = []
+    result: PlanResult | None = None
+    for _ in range(max(1, repeats)):
+        result = run_planner(problem, planner, **params)
+        times.append(result.stats.time_s)
+        search.append(result.stats.stage_times.get("search", result.stats.time_s))
+    assert result is not None
+    row: dict[str, Any] = dict(base or {})
+    row.update(
+        planner=planner, start_x=start[0], start_y=start[1], goal_x=goal[0], goal_y=goal[1],
+        status=result.status.value, success=result.ok, time_s=statistics.median(times),
+        search_time_s=statistics.median(search), nodes=result.stats.expanded,
+        generated=result.stats.generated,
+        params=json.dumps({k: v for k, v in params.items()}, sort_keys=True),
+    )
+    for key in ("a", "b", "k", "run_seed"):
+        src = "seed" if key == "run_seed" else key
+        if src in params:
+            row[key] = params[src]
+    if result.ok:
+        m = path_metrics(grid, result.path, result)
+        clearance = float(params.get("clearance_m", 0.0))
+        row.update(
+            turning_points=m["turning_points"], length=m["length"], length_m=m["length_m"],
+            total_turning_angle_deg=m["total_turning_angle_deg"],
+            min_clearance_m=m["min_clearance_m"], max_curvature_per_m=m["max_curvature_per_m"],
+            cost=m.get("cost"), collision=not path_is_free(grid, result.path, clearance),
+            smoothing_fallback=bool(result.flags.get("smoothing_fallback", False)),
+        )
+        if optimal_cost:
+            row["optimal_cost"] = optimal_cost
+            row["rel_length"] = m["length"] / optimal_cost
+    return row, result
+
+
+class Progress:
+    """A tqdm progress bar when stderr is a terminal (and tqdm is installed), else silent."""
+
+    def __init__(self, total: int, desc: str, enabled: bool = True) -> None:
+        self._bar: Any = None
+        if enabled and sys.stderr.isatty():
+            try:
+                from tqdm import tqdm
+            except ImportError:  # pragma: no cover
+                return
+            self._bar = tqdm(total=total, desc=desc, unit="run", leave=False)
+
+    def update(self, n: int = 1) -> None:
+        if self._bar is not None:
+            self._bar.update(n)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+    def __enter__(self) -> Progress:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+@dataclass(frozen=True)
+class Context:
+    """Options shared by the experiments."""
+
+    out: Path
+    quick: bool = False
+    progress: bool = True
+    repeats: int = 3
+    log: Callable[[str], None] = print
+
+
+def group(rows: Sequence[dict[str, Any]], *keys: str) -> Iterator[tuple[tuple[Any, ...], list[dict[str, Any]]]]:
+    """Group rows by the values of ``keys`` (in first-seen order)."""
+    out: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
+    for r in rows:
+        out.setdefault(tuple(r.get(k) for k in keys), []).append(r)
+    yield from out.items()

@@ -1,0 +1,117 @@
+"""Run experiments, then draw figures and write the report from their files."""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numba
+import numpy as np
+
+from forestnav import __version__
+from forestnav.maps.io import atomic_write
+from forestnav.reproduce import table1, table2, table3
+from forestnav.reproduce.common import Context, read_rows, write_json
+
+EXPERIMENTS = ("table1", "table2", "table3")
+
+
+def _summaries(ctx: Context, names: Sequence[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    if "table1" in names and (ctx.out / "table1.csv").exists():
+        out["table1"] = table1.summarize(read_rows(ctx.out / "table1.csv"))
+    if "table2" in names and (ctx.out / "table2.csv").exists():
+        out["table2"] = table2.summarize(read_rows(ctx.out / "table2.csv"))
+    if "table3" in names and (ctx.out / "table3.csv").exists():
+        out["table3"] = table3.load_summary(ctx)
+    return out
+
+
+def reproduce(
+    which: str | Sequence[str] = "all",
+    out: str | Path = "results",
+    *,
+    quick: bool = False,
+    cloud: str | Path | None = None,
+    repeats: int = 3,
+    progress: bool = True,
+    log: Callable[[str], None] = print,
+) -> dict[str, Any]:
+    """Run the chosen experiments into ``out`` and write figures, ``report.md``, ``summary.json``.
+
+    Experiments that are not run this time but whose CSV is already in ``out``
+    are kept in the report and the summary.
+    """
+    names = list(EXPERIMENTS) if which == "all" else [which] if isinstance(which, str) else list(which)
+    outp = Path(out)
+    outp.mkdir(parents=True, exist_ok=True)
+    ctx = Context(out=outp, quick=quick, progress=progress, repeats=repeats, log=log)
+    timings = {}
+    figs: list[str] = []
+    for name in names:
+        t0 = time.perf_counter()
+        log(f"{name}: running{' (quick)' if quick else ''} ...")
+        if name == "table1":
+            table1.run(ctx)
+            figs += table1.figures(ctx)
+        elif name == "table2":
+            table2.run(ctx)
+            figs += table2.figures(ctx)
+        elif name == "table3":
+            table3.run(ctx, cloud)
+            figs += table3.figures(ctx)
+        timings[name] = time.perf_counter() - t0
+        log(f"{name}: done in {timings[name]:.1f} s")
+    present = [n for n in EXPERIMENTS if (outp / f"{n}.csv").exists()]
+    summary = _summaries(ctx, present)
+    prev_path = outp / "summary.json"
+    prev = json.loads(prev_path.read_text()) if prev_path.exists() else {}
+    doc = {**{k: v for k, v in prev.items() if k in EXPERIMENTS}, **_compact(summary)}
+    doc["run"] = {"forestnav": __version__, "numpy": np.__version__, "numba": numba.__version__,
+                  "python": platform.python_version(), "machine": platform.machine(),
+                  "processor": platform.processor() or platform.machine(),
+                  "quick": quick, "repeats": repeats, "seconds": timings}
+    write_json(prev_path, doc)
+    md = _report(summary, doc["run"], figs)
+    with atomic_write(outp / "report.md", "w") as fh:
+        fh.write(md)
+    return doc
+
+
+def _compact(summary: dict[str, Any]) -> dict[str, Any]:
+    """summary.json: the issue's shape (the table1 grid is left in the CSV)."""
+    out = dict(summary)
+    if "table1" in out:
+        out["table1"] = {k: v for k, v in out["table1"].items() if k != "grid"}
+    return out
+
+
+def _report(summary: dict[str, Any], run: dict[str, Any], figs: list[str]) -> str:
+    parts = [
+        "# forestnav: reproduction of the paper's experiments",
+        "",
+        "*The Improved A\\* Algorithm for Quadrotor UAVs under Forest Obstacle Avoidance Path "
+        "Planning*, Appl. Sci. 2023, 13(7), 4290. Every number below comes from the CSV files "
+        "beside this report; figures are drawn from those files.",
+        "",
+        f"Run: forestnav {run['forestnav']}, Python {run['python']}, numba {run['numba']}, "
+        f"{run['machine']}; quick = {run['quick']}; time per run = median of {run['repeats']} "
+        "repeats.",
+        "",
+        "Why times differ by orders of magnitude: the paper's times are MATLAB wall times; ours "
+        "are compiled (numba) searches, so only ratios between algorithms can be compared.",
+        "",
+    ]
+    if "table1" in summary:
+        parts.append(table1.report(summary["table1"]))
+    if "table2" in summary:
+        parts.append(table2.report(summary["table2"]))
+    if "table3" in summary:
+        parts.append(table3.report(summary["table3"]))
+    if figs:
+        parts += ["## Figures", ""] + [f"![{f}]({f})" for f in figs] + [""]
+    return "\n".join(parts)

@@ -1,0 +1,235 @@
+"""Table 1 / Fig. 5 / Fig. 6: the parameter sweep of the segmented evaluation (section 3.1).
+
+Design. ``maps`` seeded random 30 x 30 maps with 40% obstacles; on each, a
+start and a goal drawn at random among the cells (at least 15 cells apart;
+:func:`~forestnav.maps.random_map` keeps them free and connected). For every
+``(a, b, k)`` of the grid, the improved search (``improved_astar``: Eq. 3 with
+the dynamic weight and the steering heuristic, no post-processing) is run and
+its search time (median of ``repeats`` runs), nodes traversed (expanded) and
+path length relative to the optimal A* length on the same query are recorded.
+
+Selection rule (the paper picks the shortest relative length, section 3.1): the
+smallest mean relative length; among the configurations within 0.5% of it, the
+fewest mean nodes traversed, then the shortest mean time.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from typing import Any
+
+import numpy as np
+
+from forestnav.maps.generate import random_map
+from forestnav.reproduce import paper
+from forestnav.reproduce.common import Context, Progress, group, mean, read_rows, run_row, write_rows
+
+A_VALUES = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+B_VALUES = [0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0]
+K_VALUES = [0.0, 0.25, 0.5, 1.0, 2.0]
+SIZE = 30
+RATIO = 0.4
+TOLERANCE = 0.005
+
+
+def queries(n_maps: int, seed0: int = 0) -> list[dict[str, Any]]:
+    """The sweep's maps and their start/goal cells (seeded, repeatable)."""
+    out = []
+    for seed in range(seed0, seed0 + n_maps):
+        rng = np.random.default_rng([seed, 7])
+        while True:
+            sx, sy, gx, gy = (int(v) for v in rng.integers(0, SIZE, 4))
+            if math.dist((sx, sy), (gx, gy)) >= SIZE / 2:
+                break
+        rm = random_map(SIZE, ratio=RATIO, seed=seed, start=(sx, sy), goal=(gx, gy))
+        out.append({"rm": rm, "start": rm.start, "goal": rm.goal})
+    return out
+
+
+def run(ctx: Context) -> list[dict[str, Any]]:
+    """Run the sweep and write ``table1.csv``; returns the rows."""
+    n_maps = 6 if ctx.quick else 100
+    ks = [0.0, 0.5] if ctx.quick else K_VALUES
+    grid_ab = list(itertools.product(A_VALUES, B_VALUES, ks))
+    qs = queries(n_maps)
+    rows: list[dict[str, Any]] = []
+    with Progress(len(qs) * (len(grid_ab) + 1), "table1", ctx.progress) as bar:
+        for i, q in enumerate(qs):
+            rm = q["rm"]
+            base = {"experiment": "table1", "map": f"random{SIZE}-40-s{rm.seed}", "size": SIZE,
+                    "seed": rm.seed, "attempt": rm.attempt, "pair": i}
+            opt, res = run_row(rm.grid, q["start"], q["goal"], "astar", {},
+                               repeats=ctx.repeats, base={**base, "stage": "optimal"})
+            optimal = res.stats.cost
+            opt.update(optimal_cost=optimal, rel_length=1.0)
+            rows.append(opt)
+            bar.update()
+            for a, b, k in grid_ab:
+                row, _ = run_row(rm.grid, q["start"], q["goal"], "improved_astar",
+                                 {"a": a, "b": b, "k": k}, repeats=ctx.repeats,
+                                 base={**base, "stage": "sweep"}, optimal_cost=optimal)
+                rows.append(row)
+                bar.update()
+    write_rows(ctx.out / "table1.csv", rows)
+    return rows
+
+
+def aggregate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Mean time, nodes and relative length per (a, b, k), over the maps."""
+    out = []
+    for (a, b, k), rs in group([r for r in rows if r["stage"] == "sweep"], "a", "b", "k"):
+        out.append({"a": a, "b": b, "k": k, "maps": len(rs),
+                    "success": sum(bool(r["success"]) for r in rs),
+                    "time_s": mean(r["search_time_s"] for r in rs),
+                    "nodes": mean(r["nodes"] for r in rs),
+                    "rel_length": mean(r["rel_length"] for r in rs)})
+    return out
+
+
+def select(agg: list[dict[str, Any]]) -> dict[str, Any]:
+    """The configuration the sweep selects (module docstring)."""
+    best = min(r["rel_length"] for r in agg)
+    near = [r for r in agg if r["rel_length"] <= best * (1 + TOLERANCE)]
+    return min(near, key=lambda r: (r["nodes"], r["time_s"]))
+
+
+def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The numbers of the report and ``summary.json`` (from the CSV rows only)."""
+    agg = aggregate(rows)
+    sel = select(agg)
+    paper_ab = [r for r in agg if r["a"] == 2.0 and r["b"] == 1.0]
+    k_at_paper = select(paper_ab) if paper_ab else None
+    opt = [r for r in rows if r["stage"] == "optimal"]
+    table = []
+    for b, (pt, pn) in paper.TABLE1.items():
+        rs = [r for r in agg if r["a"] == 2.0 and r["b"] == b and k_at_paper
+              and r["k"] == k_at_paper["k"]]
+        if rs:
+            table.append({"b": b, "time_s": rs[0]["time_s"], "nodes": rs[0]["nodes"],
+                          "rel_length": rs[0]["rel_length"], "paper_time_s": pt,
+                          "paper_nodes": pn})
+    return {
+        "maps": len(opt),
+        "optimal_astar": {"time_s": mean(r["search_time_s"] for r in opt),
+                          "nodes": mean(r["nodes"] for r in opt)},
+        "selected": {"a": sel["a"], "b": sel["b"], "k": sel["k"],
+                     "rel_length": sel["rel_length"], "nodes": sel["nodes"],
+                     "time_s": sel["time_s"]},
+        "k_at_paper_ab": None if k_at_paper is None else {
+            "a": 2.0, "b": 1.0, "k": k_at_paper["k"], "rel_length": k_at_paper["rel_length"],
+            "nodes": k_at_paper["nodes"], "time_s": k_at_paper["time_s"]},
+        "table1": table,
+        "grid": agg,
+    }
+
+
+def figures(ctx: Context, rows: list[dict[str, Any]] | None = None) -> list[str]:
+    """Fig. 5 (heat maps of time and nodes), Fig. 6 (relative length) and the k sweep."""
+    import matplotlib.pyplot as plt
+
+    from forestnav.plotting import save_figure
+
+    rows = rows if rows is not None else read_rows(ctx.out / "table1.csv")
+    s = summarize(rows)
+    agg = s["grid"]
+    k_sel = s["k_at_paper_ab"]["k"] if s["k_at_paper_ab"] else 0.0
+    at_k = [r for r in agg if r["k"] == k_sel]
+    a_vals = sorted({r["a"] for r in at_k})
+    b_vals = sorted({r["b"] for r in at_k})
+
+    def mat(key: str) -> np.ndarray:
+        m = np.full((len(a_vals), len(b_vals)), np.nan)
+        for r in at_k:
+            m[a_vals.index(r["a"]), b_vals.index(r["b"])] = r[key]
+        return m
+
+    files = []
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    for ax, (key, label, scale) in zip(
+        axes, [("time_s", "mean search time (ms)", 1e3), ("nodes", "mean nodes traversed", 1.0),
+               ("rel_length", "mean length / optimal", 1.0)], strict=True):
+        m = mat(key) * scale
+        im = ax.imshow(m, origin="lower", cmap="viridis", aspect="auto")
+        ax.set_xticks(range(len(b_vals)), [f"{b:g}" for b in b_vals])
+        ax.set_yticks(range(len(a_vals)), [f"{a:g}" for a in a_vals])
+        ax.set_xlabel("b")
+        ax.set_ylabel("a")
+        ax.set_title(label)
+        for (i, j), v in np.ndenumerate(m):
+            ax.text(j, i, f"{v:.3g}", ha="center", va="center", fontsize=7, color="w")
+        fig.colorbar(im, ax=ax)
+    fig.suptitle(f"Fig. 5 analogue: {s['maps']} random 30x30 maps, 40% obstacles, k = {k_sel:g}")
+    save_figure(fig, ctx.out / "table1_fig5_heatmaps.png")
+    files.append("table1_fig5_heatmaps.png")
+
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    for a in a_vals:
+        rs = sorted([r for r in at_k if r["a"] == a], key=lambda r: r["b"])
+        ax.plot([r["b"] for r in rs], [r["rel_length"] for r in rs], "o-", label=f"a = {a:g}")
+    ax.set_xlabel("b")
+    ax.set_ylabel("mean path length / optimal A* length")
+    ax.set_title(f"Fig. 6 analogue: relative length (k = {k_sel:g})")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    save_figure(fig, ctx.out / "table1_fig6_relative_length.png")
+    files.append("table1_fig6_relative_length.png")
+
+    rs = sorted([r for r in agg if r["a"] == 2.0 and r["b"] == 1.0], key=lambda r: r["k"])
+    if rs:
+        fig, ax = plt.subplots(figsize=(6.5, 4.2))
+        ax.plot([r["k"] for r in rs], [r["nodes"] for r in rs], "o-", color="tab:blue")
+        ax.set_xlabel("steering weight k")
+        ax.set_ylabel("mean nodes traversed", color="tab:blue")
+        ax2 = ax.twinx()
+        ax2.plot([r["k"] for r in rs], [r["rel_length"] for r in rs], "s--", color="tab:red")
+        ax2.set_ylabel("mean length / optimal", color="tab:red")
+        ax.set_title("steering weight k at a = 2, b = 1")
+        save_figure(fig, ctx.out / "table1_k_sweep.png")
+        files.append("table1_k_sweep.png")
+    return files
+
+
+def report(s: dict[str, Any]) -> str:
+    """Markdown section: Table 1 beside the paper, and the selection."""
+    sel, kp = s["selected"], s["k_at_paper_ab"]
+    lines = [
+        "## Table 1: parameter determination (section 3.1)",
+        "",
+        f"{s['maps']} seeded random 30x30 maps, 40% obstacles, random start/goal >= 15 cells "
+        "apart; improved search only (Eq. 3 + steering), no post-processing. Time is the "
+        "median of repeated runs of the compiled search; the paper's is MATLAB.",
+        "",
+        "| b (a = 2) | our time (ms) | our nodes | our length / optimal | paper time (s) | "
+        "paper nodes |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in s["table1"]:
+        lines.append(f"| {r['b']:g} | {r['time_s'] * 1e3:.3f} | {r['nodes']:.1f} | "
+                     f"{r['rel_length']:.4f} | {r['paper_time_s']:.3f} | {r['paper_nodes']} |")
+    lines += [
+        "",
+        f"Optimal A* on the same queries: {s['optimal_astar']['nodes']:.1f} nodes, "
+        f"{s['optimal_astar']['time_s'] * 1e3:.3f} ms.",
+        "",
+        f"**Selected by our sweep** (shortest mean relative length, then fewest nodes within "
+        f"{TOLERANCE:.1%}): a = {sel['a']:g}, b = {sel['b']:g}, k = {sel['k']:g} "
+        f"(length / optimal {sel['rel_length']:.4f}, {sel['nodes']:.1f} nodes).",
+    ]
+    if kp:
+        lines.append(
+            f"At the paper's a = 2, b = 1 the sweep selects k = {kp['k']:g} "
+            f"(length / optimal {kp['rel_length']:.4f}, {kp['nodes']:.1f} nodes)."
+        )
+    if (sel["a"], sel["b"]) != (2.0, 1.0):
+        lines.append(
+            f"Our sweep does **not** reproduce the paper's choice a = 2, b = 1: on our maps "
+            f"a = {sel['a']:g}, b = {sel['b']:g} gives shorter paths. The planner keeps the "
+            "paper's a = 2, b = 1 as defaults (Eq. 8, so that `improved` is the paper's "
+            "algorithm) and takes k from the sweep at a = 2, b = 1; pass `--set a=... "
+            "--set b=...` to use the sweep's choice."
+        )
+    else:
+        lines.append("Our sweep reproduces the paper's choice a = 2, b = 1.")
+    lines.append("")
+    return "\n".join(lines)

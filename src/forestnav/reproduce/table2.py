@@ -1,0 +1,242 @@
+"""Table 2 / Fig. 7: the ablation on random 40% maps (section 3.2).
+
+Design. For each grid size N in 20, 30, 40, 50: ``maps`` seeded random N x N
+maps with exactly 40% obstacles, start at the top-left corner and goal at the
+bottom-right (the paper's (1, N) and (N, 1)), kept free and connected by
+:func:`~forestnav.maps.random_map`. On each map the paper's rows:
+
+================  =====================================================
+stage             planner configuration
+================  =====================================================
+traditional       ``astar`` (octile heuristic, no corner cutting)
+opt1              ``improved`` with ``prune=none, smooth=false``
+opt1+2            ``improved`` with ``smooth=false`` (``paper`` pruning)
+opt1+2+3          ``improved`` (pruning + B-spline)
+================  =====================================================
+
+plus two rows beyond the paper: ``opt1-steering`` (opt1 with the steering term
+off), which isolates the steering heuristic, and ``traditional-euclidean`` (A*
+with the Euclidean instead of the octile heuristic; the paper does not say which
+distance its traditional A* used, and the weaker Euclidean heuristic expands
+more nodes, so it shows how much of a "reduction" depends on the baseline). Time is the planner's total time
+(search plus the post-processing of the stage), the median of ``repeats`` runs.
+Reductions are computed the paper's way: per size, ``(A* - stage) / A*`` of the
+per-size means, then averaged over the four sizes.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from forestnav.maps.generate import random_map
+from forestnav.reproduce import paper
+from forestnav.reproduce.common import (
+    Context,
+    Progress,
+    group,
+    mean,
+    read_rows,
+    run_row,
+    write_json,
+    write_rows,
+)
+
+SIZES = [20, 30, 40, 50]
+RATIO = 0.4
+STAGES: dict[str, tuple[str, dict[str, Any]]] = {
+    "traditional": ("astar", {}),
+    "opt1": ("improved", {"prune": "none", "smooth": False}),
+    "opt1+2": ("improved", {"smooth": False}),
+    "opt1+2+3": ("improved", {}),
+    "opt1-steering": ("improved", {"prune": "none", "smooth": False, "steering": False}),
+    "traditional-euclidean": ("astar", {"heuristic": "euclidean"}),
+}
+PAPER_STAGES = ["traditional", "opt1", "opt1+2", "opt1+2+3"]
+METRICS = {
+    "time": "time_s",
+    "search_time": "search_time_s",
+    "nodes": "nodes",
+    "turning_points": "turning_points",
+    "length": "length",
+    "total_turning_angle": "total_turning_angle_deg",
+    "min_clearance_m": "min_clearance_m",
+}
+
+
+def run(ctx: Context) -> list[dict[str, Any]]:
+    """Run the ablation, write ``table2.csv`` and ``table2_paths.json``; returns the rows."""
+    n_maps = 5 if ctx.quick else 50
+    rows: list[dict[str, Any]] = []
+    examples: dict[str, Any] = {}
+    with Progress(len(SIZES) * n_maps * len(STAGES), "table2", ctx.progress) as bar:
+        for size in SIZES:
+            for seed in range(n_maps):
+                rm = random_map(size, ratio=RATIO, seed=seed)
+                base = {"experiment": "table2", "map": f"random{size}-40-s{seed}", "size": size,
+                        "seed": seed, "attempt": rm.attempt, "pair": 0}
+                paths = {}
+                optimal = None
+                for stage, (planner, params) in STAGES.items():
+                    row, res = run_row(rm.grid, rm.start, rm.goal, planner, params,
+                                       repeats=ctx.repeats, base={**base, "stage": stage},
+                                       optimal_cost=optimal)
+                    if stage == "traditional":
+                        optimal = res.stats.cost
+                        row.update(optimal_cost=optimal, rel_length=1.0)
+                    rows.append(row)
+                    paths[stage] = res.path
+                    bar.update()
+                if seed == 0:
+                    examples[str(size)] = {
+                        "occupancy": np.packbits(rm.grid.occupancy).tolist(),
+                        "shape": list(rm.grid.shape), "start": list(rm.start),
+                        "goal": list(rm.goal), "paths": {k: v.tolist() for k, v in paths.items()},
+                    }
+    write_rows(ctx.out / "table2.csv", rows)
+    write_json(ctx.out / "table2_paths.json", examples)
+    return rows
+
+
+def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per-size and overall means, the paper-style reductions and the collision count."""
+    per_size: dict[str, dict[str, dict[str, float]]] = {}
+    for (size, stage), rs in group(rows, "size", "stage"):
+        ok = [r for r in rs if r["success"]]
+        d = {name: mean(r[col] for r in ok) for name, col in METRICS.items()}
+        d["success"] = len(ok) / len(rs)
+        d["maps"] = len(rs)
+        per_size.setdefault(str(size), {})[stage] = d
+    stages = {}
+    for stage in STAGES:
+        rs = [r for r in rows if r["stage"] == stage and r["success"]]
+        stages[stage] = {name: mean(r[col] for r in rs) for name, col in METRICS.items()}
+    reduction: dict[str, dict[str, float]] = {}
+    for stage in STAGES:
+        if stage == "traditional":
+            continue
+        red = {}
+        for name in ("nodes", "time", "search_time", "turning_points", "length",
+                     "total_turning_angle"):
+            vals = []
+            for size in per_size:
+                t = per_size[size]["traditional"][name]
+                v = per_size[size].get(stage, {}).get(name)
+                if v is not None and t:
+                    vals.append(100.0 * (t - v) / t)
+            red[name] = float(np.mean(vals)) if vals else float("nan")
+        reduction[stage] = red
+    maps = max((d["maps"] for s in per_size.values() for d in s.values()), default=0)
+    return {
+        "maps_per_size": int(maps),
+        "stages": stages,
+        "per_size": per_size,
+        "reduction_pct": reduction,
+        "paper_reduction_pct": paper.TABLE2_HEADLINE,
+        "collisions": int(sum(bool(r["collision"]) for r in rows if r["success"])),
+        "failures": int(sum(not r["success"] for r in rows)),
+        "smoothing_fallbacks": int(sum(bool(r["smoothing_fallback"]) for r in rows)),
+    }
+
+
+def figures(ctx: Context) -> list[str]:
+    """One Fig. 7 analogue per size (the four stages on the seed-0 map) and a reduction chart."""
+    import json
+
+    import matplotlib.pyplot as plt
+
+    from forestnav.maps.grid import GridMap
+    from forestnav.plotting import draw_map, draw_paths, save_figure
+
+    files = []
+    ex = json.loads((ctx.out / "table2_paths.json").read_text())
+    for size, e in ex.items():
+        h, w = e["shape"]
+        occ = np.unpackbits(np.array(e["occupancy"], np.uint8))[: h * w].reshape(h, w) > 0
+        grid = GridMap(occ)
+        fig, axes = plt.subplots(1, 4, figsize=(18, 5))
+        for ax, stage in zip(axes, PAPER_STAGES, strict=True):
+            draw_map(ax, grid)
+            p = np.asarray(e["paths"][stage])
+            draw_paths(ax, {stage: p}, e["start"], e["goal"],
+                       styles={stage: {"color": "tab:red", "lw": 2.0, "label": stage,
+                                       "marker": "o" if stage == "opt1+2" else None, "ms": 3}})
+            ax.set_title(stage)
+        fig.suptitle(f"Fig. 7 analogue: {size}x{size}, 40% obstacles, seed 0")
+        name = f"table2_fig7_{size}.png"
+        save_figure(fig, ctx.out / name)
+        files.append(name)
+    s = summarize(read_rows(ctx.out / "table2.csv"))
+    names = ["nodes", "time", "length", "total_turning_angle"]
+    ours = [s["reduction_pct"]["opt1+2+3"][n] for n in names]
+    theirs = [paper.TABLE2_HEADLINE[n] for n in names]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    x = np.arange(len(names))
+    ax.bar(x - 0.2, ours, 0.4, label="forestnav")
+    ax.bar(x + 0.2, theirs, 0.4, label="paper")
+    ax.set_xticks(x, names)
+    ax.set_ylabel("mean reduction vs traditional A* (%)")
+    ax.set_title("Optimizations 1+2+3 versus traditional A*")
+    ax.legend()
+    save_figure(fig, ctx.out / "table2_reductions.png")
+    files.append("table2_reductions.png")
+    return files
+
+
+def report(s: dict[str, Any]) -> str:
+    """Markdown section: Table 2 beside the paper, the reductions and the gaps."""
+    lines = [
+        "## Table 2: ablation on random 40% maps (section 3.2)",
+        "",
+        f"{s['maps_per_size']} seeded maps per size, start top-left, goal bottom-right. "
+        "Ours: means over the maps (time in ms, compiled). Paper: one map per size "
+        "(time in s, MATLAB). Turning points of the smoothed curve count kinks only "
+        "(heading change > 30 degrees at a sample, see `forestnav.metrics`).",
+        "",
+        "| size | stage | time (ms) | search (ms) | nodes | turning pts | length "
+        "| turning angle (deg) | min clearance (m) | paper: time (s) | nodes | turning pts "
+        "| length | angle |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for size, st in s["per_size"].items():
+        for stage in STAGES:
+            d = st.get(stage)
+            if d is None:
+                continue
+            pp = paper.TABLE2.get(int(size), {}).get(stage)
+            ptxt = (f"{pp[0]:.2f} | {pp[1]} | {pp[2]} | {pp[3]:.2f} | {pp[4]:.2f}" if pp
+                    else "- | - | - | - | -")
+            lines.append(
+                f"| {size} | {stage} | {d['time'] * 1e3:.3f} | {d['search_time'] * 1e3:.3f} | "
+                f"{d['nodes']:.1f} | "
+                f"{d['turning_points']:.1f} | {d['length']:.2f} | "
+                f"{d['total_turning_angle']:.1f} | {d['min_clearance_m']:.3f} | {ptxt} |"
+            )
+    lines += ["", "Average reduction versus traditional A* (paper's averaging over sizes):", "",
+              "| stage | nodes | time | search time | turning points | length "
+              "| total turning angle |",
+              "|---|---|---|---|---|---|---|"]
+    for stage, red in s["reduction_pct"].items():
+        lines.append(f"| {stage} | {red['nodes']:.2f}% | {red['time']:.2f}% | "
+                     f"{red['search_time']:.2f}% | "
+                     f"{red['turning_points']:.2f}% | {red['length']:.2f}% | "
+                     f"{red['total_turning_angle']:.2f}% |")
+    p = paper.TABLE2_HEADLINE
+    lines.append(f"| paper, opt1+2+3 | {p['nodes']:.2f}% | {p['time']:.2f}% | - | - | "
+                 f"{p['length']:.2f}% | {p['total_turning_angle']:.2f}% |")
+    ours = s["reduction_pct"]["opt1+2+3"]
+    lines += ["", "Where we agree and where we do not (opt1+2+3 versus the paper's headline):", ""]
+    for name in ("nodes", "time", "length", "total_turning_angle"):
+        gap = ours[name] - p[name]
+        verdict = "reproduced (within 5 points)" if abs(gap) <= 5 else (
+            "better than the paper" if gap > 0 else "**not reproduced**")
+        lines.append(f"- {name}: ours {ours[name]:.2f}%, paper {p[name]:.2f}% "
+                     f"({gap:+.2f} points): {verdict}.")
+    lines += [
+        "",
+        f"Collisions on a dense re-check of every final path: {s['collisions']}; "
+        f"failed runs: {s['failures']}; smoothing fallbacks: {s['smoothing_fallbacks']}.",
+        "",
+    ]
+    return "\n".join(lines)

@@ -1,0 +1,282 @@
+"""Table 3 / Fig. 8: the algorithms on a real forest map (sections 2.4, 3.3).
+
+Map. By default the TLS pine plot of the shared data
+(``forest/treeiso_LPine1_demo.laz``) goes through the ingest pipeline
+(:func:`~forestnav.pointcloud.pipeline.build_forest_grid`): heights above
+ground, the trunk band 1.0-1.6 m, radius outlier removal, voxels, projection
+and re-rasterisation to 246 x 200 cells, as in the paper. Without the cloud, a
+generated plantation map of the same size (:func:`~forestnav.maps.forest_map`)
+is used and the report says so.
+
+Coordinates. The paper's pairs are 1-based with y counted from the bottom
+(its random maps start at (1, N), the top-left): cell = (X - 1, 200 - Y). An
+endpoint that falls in an obstacle or outside the scanned area is moved to the
+nearest free cell of the largest free region, and the report says so.
+
+Algorithms: traditional A*, the fixed-weight A* of ref. [38], RRT (mean over
+``rrt_seeds`` seeds), APF, the improved A* (Optimizations 1+2+3), and Theta*.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import ndimage
+
+from forestnav.data import data_path
+from forestnav.maps.generate import forest_map
+from forestnav.maps.grid import GridMap
+from forestnav.maps.io import load_map, save_ros_yaml
+from forestnav.reproduce import paper
+from forestnav.reproduce.common import (
+    Context,
+    Progress,
+    group,
+    mean,
+    read_rows,
+    run_row,
+    write_json,
+    write_rows,
+)
+
+DEFAULT_CLOUD = ("forest", "treeiso_LPine1_demo.laz")
+ALGORITHMS: dict[str, dict[str, Any]] = {
+    "astar": {},
+    "weighted_astar": {},
+    "rrt": {},
+    "apf": {},
+    "improved": {},
+    "theta_star": {},
+}
+LABELS = {"astar": "traditional A*", "weighted_astar": "A* of ref. [38] (w = 1.5)",
+          "rrt": "RRT", "apf": "APF", "improved": "improved A* (ours of the paper)",
+          "theta_star": "Theta* (beyond the paper)"}
+COLORS = {"astar": "tab:blue", "weighted_astar": "tab:purple", "rrt": "tab:red",
+          "apf": "tab:olive", "improved": "tab:green", "theta_star": "tab:orange"}
+
+
+def build_map(cloud: str | Path | None, log: Any = print) -> tuple[GridMap, str, dict[str, Any]]:
+    """The experiment's map: from the cloud through ingest, or a generated plantation."""
+    path = Path(cloud) if cloud else data_path(*DEFAULT_CLOUD)
+    if path.is_file():
+        from forestnav.pointcloud.pipeline import build_forest_grid
+
+        res = build_forest_grid(path, grid=paper.TABLE3_SHAPE)
+        info = {"source": str(path), "band_m": list(res.config.band_m),
+                "cell_m": res.grid.resolution,
+                "obstacle_fraction": float(res.obstacles.mean()),
+                "unknown_fraction": float(res.unknown.mean()),
+                "ingest_s": res.seconds}
+        log(f"table3: map from {path.name}: {res.grid.width}x{res.grid.height} cells of "
+            f"{res.grid.resolution:.3f} m, band {res.config.band_m[0]:g}-"
+            f"{res.config.band_m[1]:g} m")
+        return res.grid, str(path), info
+    if cloud:
+        from forestnav.errors import InvalidParameterError
+
+        raise InvalidParameterError(f"cloud not found: {path}; give an existing --cloud file")
+    w, h = paper.TABLE3_SHAPE
+    g = forest_map(width_m=w * 0.2, height_m=h * 0.2, resolution=0.2, seed=0)
+    log(f"table3: no point cloud at {path}: using a GENERATED plantation map {w}x{h} "
+        "(set FORESTNAV_DATA or pass --cloud)")
+    return g, "generated", {"source": "generated", "generator": "forest_map(plantation, seed=0)"}
+
+
+def place(grid: GridMap, cell: tuple[int, int]) -> tuple[tuple[int, int], str]:
+    """Move ``cell`` to the nearest free cell of the largest free region (with a note)."""
+    labels = grid.components()
+    sizes = np.bincount(labels.ravel())
+    sizes[0] = 0
+    main = labels == int(np.argmax(sizes))
+    x = min(max(cell[0], 0), grid.width - 1)
+    y = min(max(cell[1], 0), grid.height - 1)
+    if main[y, x] and (x, y) == tuple(cell):
+        return (x, y), ""
+    _, (iy, ix) = ndimage.distance_transform_edt(~main, return_indices=True)
+    nx, ny = int(ix[y, x]), int(iy[y, x])
+    why = "is an obstacle or unknown" if grid.occupancy[y, x] else "is cut off from the main region"
+    return (nx, ny), f"cell {cell[0]},{cell[1]} {why}: moved to {nx},{ny}"
+
+
+def run(ctx: Context, cloud: str | Path | None = None) -> list[dict[str, Any]]:
+    """Run the comparison; writes ``table3.csv``, ``table3_map.yaml``/``.pgm``, ``table3_paths.json``."""
+    grid, source, info = build_map(cloud, ctx.log)
+    save_ros_yaml(grid, ctx.out / "table3_map.yaml", unknown=grid.meta.get("unknown"),
+                  extra={"source": source})
+    rrt_seeds = 3 if ctx.quick else 20
+    rows: list[dict[str, Any]] = []
+    pairs_info = []
+    paths: dict[str, Any] = {}
+    total = len(paper.TABLE3_PAIRS) * (len(ALGORITHMS) - 1 + rrt_seeds)
+    with Progress(total, "table3", ctx.progress) as bar:
+        for i, (ps, pg) in enumerate(paper.TABLE3_PAIRS):
+            s, ns = place(grid, paper.paper_to_cell(ps, grid.height))
+            g, ng = place(grid, paper.paper_to_cell(pg, grid.height))
+            notes = [n for n in (ns, ng) if n]
+            for n in notes:
+                ctx.log(f"table3: pair {i + 1}: {n}")
+            pairs_info.append({"paper_start": list(ps), "paper_goal": list(pg),
+                               "start": list(s), "goal": list(g), "notes": notes})
+            base = {"experiment": "table3", "map": Path(source).name, "size": grid.width,
+                    "pair": i, "seed": 0, "attempt": 0}
+            paths[str(i)] = {}
+            optimal = None
+            for name, params in ALGORITHMS.items():
+                seeds = range(rrt_seeds) if name == "rrt" else [None]
+                for sd in seeds:
+                    p = dict(params)
+                    if sd is not None:
+                        p["seed"] = sd
+                    reps = 1 if name == "rrt" else ctx.repeats
+                    row, res = run_row(grid, s, g, name, p, repeats=reps,
+                                       base={**base, "stage": name}, optimal_cost=optimal)
+                    if name == "astar" and res.ok:
+                        optimal = res.stats.cost
+                        row.update(optimal_cost=optimal, rel_length=1.0)
+                    rows.append(row)
+                    if sd in (None, 0):
+                        paths[str(i)][name] = res.path.tolist()
+                        if res.stages:
+                            paths[str(i)][name + ":stages"] = {
+                                k: v.tolist() for k, v in res.stages.items()}
+                    bar.update()
+    write_rows(ctx.out / "table3.csv", rows)
+    write_json(ctx.out / "table3_paths.json",
+               {"map": "table3_map.yaml", "source": source, "info": info,
+                "pairs": pairs_info, "paths": paths})
+    return rows
+
+
+def summarize(rows: list[dict[str, Any]], meta: dict[str, Any]) -> dict[str, Any]:
+    """The ``summary.json`` shape of the issue, plus the paper-style reductions."""
+    pairs = []
+    for i, pinfo in enumerate(meta["pairs"]):
+        res: dict[str, Any] = {}
+        for (name,), rs in group([r for r in rows if r["pair"] == i], "stage"):
+            ok = [r for r in rs if r["success"]]
+            res[name] = {
+                "time_s": mean(r["time_s"] for r in ok),
+                "length": mean(r["length"] for r in ok),
+                "total_turning_angle_deg": mean(r["total_turning_angle_deg"] for r in ok),
+                "min_clearance_m": mean(r["min_clearance_m"] for r in ok),
+                "success": len(ok) == len(rs),
+                "success_rate": len(ok) / len(rs),
+                "runs": len(rs),
+                "nodes": mean(r["nodes"] for r in ok),
+            }
+        pairs.append({"start": pinfo["start"], "goal": pinfo["goal"],
+                      "paper_start": pinfo["paper_start"], "paper_goal": pinfo["paper_goal"],
+                      "notes": pinfo["notes"], "results": res,
+                      "paper": paper.TABLE3[i]})
+    reductions: dict[str, dict[str, float]] = {}
+    for other in ("astar", "weighted_astar", "rrt", "apf", "theta_star"):
+        red: dict[str, float] = {}
+        for key, col in (("time", "time_s"), ("length", "length"),
+                         ("total_turning_angle", "total_turning_angle_deg")):
+            vals = []
+            for p in pairs:
+                o = p["results"].get(other, {}).get(col)
+                v = p["results"].get("improved", {}).get(col)
+                if o and v is not None and o == o and v == v:
+                    vals.append(100.0 * (o - v) / o)
+            red[key] = float(np.mean(vals)) if vals else float("nan")
+        reductions[other] = red
+    h = meta.get("info", {})
+    return {
+        "map": {"source": meta["source"], "width": int(paper.TABLE3_SHAPE[0]),
+                "height": int(paper.TABLE3_SHAPE[1]), **h},
+        "pairs": pairs,
+        "improved_reduction_pct": reductions,
+        "paper_improved_reduction_pct": paper.TABLE3_HEADLINE,
+        "collisions": int(sum(bool(r["collision"]) for r in rows if r["success"])),
+    }
+
+
+def figures(ctx: Context) -> list[str]:
+    """One Fig. 8 analogue per pair, drawn from the saved map and paths."""
+    import matplotlib.pyplot as plt
+
+    from forestnav.plotting import draw_map, draw_paths, save_figure
+
+    meta = json.loads((ctx.out / "table3_paths.json").read_text())
+    grid = load_map(ctx.out / meta["map"])
+    files = []
+    for i, pinfo in enumerate(meta["pairs"]):
+        fig, ax = plt.subplots(figsize=(11, 8.5))
+        draw_map(ax, grid, unknown=grid.meta.get("unknown"))
+        ps = {name: np.asarray(p) for name, p in meta["paths"][str(i)].items()
+              if ":" not in name}
+        draw_paths(ax, ps, pinfo["start"], pinfo["goal"],
+                   styles={n: {"color": COLORS.get(n, "k"), "lw": 1.6, "label": LABELS.get(n, n)}
+                           for n in ps})
+        ax.set_title(f"Fig. 8 analogue, pair {i + 1}: paper {tuple(pinfo['paper_start'])} -> "
+                     f"{tuple(pinfo['paper_goal'])}; cells {tuple(pinfo['start'])} -> "
+                     f"{tuple(pinfo['goal'])}")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+        name = f"table3_fig8_pair{i + 1}.png"
+        save_figure(fig, ctx.out / name)
+        files.append(name)
+    return files
+
+
+def load_summary(ctx: Context) -> dict[str, Any]:
+    """Summary from the written files only."""
+    meta = json.loads((ctx.out / "table3_paths.json").read_text())
+    return summarize(read_rows(ctx.out / "table3.csv"), meta)
+
+
+def report(s: dict[str, Any]) -> str:
+    """Markdown section: Table 3 beside the paper."""
+    m = s["map"]
+    src = m["source"]
+    lines = ["## Table 3: the forest map (sections 2.4, 3.3)", ""]
+    if src == "generated":
+        lines.append("**No point cloud was available: this run used a GENERATED plantation map "
+                     "(246x200 cells of 0.2 m), not a real scan.**")
+    else:
+        lines.append(
+            f"Map: `{Path(src).name}` through the ingest pipeline, band "
+            f"{m.get('band_m', ['?', '?'])[0]}-{m.get('band_m', ['?', '?'])[1]} m above ground, "
+            f"re-rasterised to {m['width']}x{m['height']} cells of {m.get('cell_m', 0):.3f} m "
+            f"(obstacles {m.get('obstacle_fraction', 0):.1%} of cells, outside the scan "
+            f"{m.get('unknown_fraction', 0):.1%})."
+        )
+    lines += [
+        "Paper coordinates (1-based, y from the bottom) map to cells as (X - 1, 200 - Y). "
+        "The paper's obstacle layout is not published, so only the shape of the comparison "
+        "can be reproduced, not the numbers; times are ours (compiled, ms) versus MATLAB (s).",
+        "",
+    ]
+    for i, p in enumerate(s["pairs"]):
+        lines.append(f"### Pair {i + 1}: paper {tuple(p['paper_start'])} -> "
+                     f"{tuple(p['paper_goal'])}, cells {tuple(p['start'])} -> {tuple(p['goal'])}")
+        for n in p["notes"]:
+            lines.append(f"- {n}")
+        lines += ["", "| algorithm | time (ms) | length (cells) | turning angle (deg) | "
+                  "min clearance (m) | success | paper time (s) | paper length | paper angle |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        for name, r in p["results"].items():
+            pp = p["paper"].get(name)
+            ptxt = f"{pp[0]:.2f} | {pp[1]:.2f} | {pp[2]:.2f}" if pp else "- | - | -"
+            succ = "yes" if r["success"] else f"{r['success_rate']:.0%} of {r['runs']}"
+            if r["success_rate"] and r["runs"] > 1:
+                succ = f"{r['success_rate']:.0%} of {r['runs']} seeds"
+            lines.append(
+                f"| {LABELS.get(name, name)} | {r['time_s'] * 1e3:.2f} | {r['length']:.2f} | "
+                f"{r['total_turning_angle_deg']:.2f} | {r['min_clearance_m']:.3f} | {succ} | "
+                f"{ptxt} |"
+            )
+        lines.append("")
+    lines += ["Average reduction of the improved A* versus each algorithm (ours / paper):", "",
+              "| versus | time | length | total turning angle |", "|---|---|---|---|"]
+    for other, red in s["improved_reduction_pct"].items():
+        pp = s["paper_improved_reduction_pct"].get(other)
+        def cell(key: str, red: dict[str, float] = red, pp: dict[str, float] | None = pp) -> str:
+            return f"{red[key]:.2f}% / {pp[key]:.2f}%" if pp else f"{red[key]:.2f}% / -"
+        lines.append(f"| {LABELS.get(other, other)} | {cell('time')} | {cell('length')} | "
+                     f"{cell('total_turning_angle')} |")
+    lines += ["", f"Collisions on a dense re-check of every path: {s['collisions']}.", ""]
+    return "\n".join(lines)

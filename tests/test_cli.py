@@ -1,0 +1,141 @@
+"""The command line: JSON contract, exit codes, one-line errors, no partial files."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from forestnav.cli import main
+from forestnav.maps import random_map, save_map
+
+from conftest import FIXTURES, grid_from, require_data
+
+
+@pytest.fixture
+def map_file(tmp_path):
+    p = tmp_path / "m.map"
+    save_map(random_map(30, ratio=0.3, seed=1).grid, p)
+    return p
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.mark.parametrize("planner", ["astar", "improved", "theta_star", "rrt"])
+def test_plan_json_contract(capsys, map_file, tmp_path, planner):
+    png = tmp_path / "p.png"
+    code, out, err = run(capsys, "plan", map_file, "--start", "0,0", "--goal", "29,29",
+                         "--planner", planner, "--json", "--plot", png)
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["status"] == "success" and doc["planner"] == planner
+    assert doc["path"][0] == [0, 0] and doc["path"][-1] == [29, 29]
+    assert len(doc["path_world"]) == len(doc["path"])
+    assert {"length", "length_m", "turning_points", "total_turning_angle_deg", "nodes_expanded",
+            "nodes_generated", "time_s", "min_clearance_m"} <= set(doc["metrics"])
+    assert doc["map"] == {"width": 30, "height": 30, "resolution": 1.0, "origin": [0.0, 0.0],
+                          "crs": None}
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_plan_set_parameters(capsys, map_file):
+    code, out, _ = run(capsys, "plan", map_file, "--start", "0,0", "--goal", "29,29",
+                       "--planner", "improved", "--set", "prune=optimal", "--set", "smooth=false",
+                       "--set", "a=2", "--json")
+    doc = json.loads(out)
+    assert code == 0 and doc["params"]["prune"] == "optimal" and doc["params"]["smooth"] is False
+    assert set(doc["stages"]) == {"raw", "pruned"}
+
+
+@pytest.mark.parametrize(
+    ("args", "msg"),
+    [
+        (["--start", "0,0", "--goal", "99,0"], "off the"),
+        (["--start", "0,0", "--goal", "1,x"], "two numbers"),
+        (["--start", "0,0", "--goal", "1.5,2"], "integer"),
+        (["--start", "0,0", "--goal", "nan,2"], "finite"),
+        (["--start", "0,0", "--goal", "2,2", "--planner", "nope"], "unknown planner"),
+        (["--start", "0,0", "--goal", "2,2", "--set", "w"], "KEY=VALUE"),
+        (["--start", "0,0", "--goal", "2,2", "--set", "corner_cutting=perhaps"], "true or false"),
+    ],
+)
+def test_plan_bad_input(capsys, map_file, tmp_path, args, msg):
+    png = tmp_path / "x.png"
+    code, out, err = run(capsys, "plan", map_file, *args, "--plot", png)
+    assert code == 2
+    assert msg in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert not png.exists()
+
+
+def test_plan_blocked_and_no_path(capsys, tmp_path):
+    p = tmp_path / "u.map"
+    save_map(grid_from(FIXTURES["unreachable"]), p)
+    code, _, err = run(capsys, "plan", p, "--start", "3,0", "--goal", "6,0")
+    assert code == 2 and "inside an obstacle" in err
+    png = tmp_path / "np.png"
+    code, out, err = run(capsys, "plan", p, "--start", "0,0", "--goal", "6,0", "--json",
+                         "--plot", png)
+    assert code == 1 and json.loads(out)["status"] == "no_path" and "no_path" in err
+    assert not png.exists()
+
+
+@pytest.mark.parametrize("content", [b"", b"type octile\nheight 3\n", b"\x00\x01garbage"])
+def test_malformed_map_files(capsys, tmp_path, content):
+    p = tmp_path / "bad.map"
+    p.write_bytes(content)
+    code, _, err = run(capsys, "plan", p, "--start", "0,0", "--goal", "1,1")
+    assert code == 2 and len(err.strip().splitlines()) == 1
+
+
+def test_world_coordinates(capsys, tmp_path):
+    g = grid_from(FIXTURES["empty"], resolution=0.5)
+    p = tmp_path / "w.yaml"
+    save_map(g, p)
+    code, out, _ = run(capsys, "plan", p, "--world", "--start", "0.25,1.75", "--goal", "2.75,0.25",
+                       "--json")
+    doc = json.loads(out)
+    assert code == 0 and doc["path"][0] == [0, 0] and doc["path"][-1] == [5, 3]
+    assert np.allclose(doc["path_world"][0], [0.25, 1.75])
+
+
+def test_scen_command(capsys, tmp_path):
+    g = grid_from(FIXTURES["wall_gap"])
+    save_map(g, tmp_path / "w.map")
+    (tmp_path / "w.map.scen").write_text(
+        "version 1\n0\tw.map\t7\t5\t0\t2\t6\t2\t7.65685425\n"
+        "0\tw.map\t7\t5\t0\t0\t6\t0\t6.00000000\n"
+    )
+    code, out, _ = run(capsys, "scen", tmp_path / "w.map.scen", "--json")
+    doc = json.loads(out)
+    assert code == 0 and doc["scenarios"] == 2 and doc["solved"] == 2 and doc["mismatches"] == 0
+
+
+def test_scen_on_movingai(capsys):
+    scen = require_data("movingai", "scenarios", "cities", "Berlin_0_256.map.scen")
+    code, out, _ = run(capsys, "scen", scen, "--limit", "40", "--json")
+    doc = json.loads(out)
+    assert code == 0 and doc["scenarios"] == 40 and doc["mismatches"] == 0
+    assert doc["max_abs_error"] <= 0.01
+
+
+def test_planners_listing(capsys):
+    code, out, _ = run(capsys, "planners", "--json")
+    doc = json.loads(out)
+    assert code == 0 and {"astar", "improved", "rrt", "apf", "theta_star"} <= set(doc)
+    assert doc["improved"]["parameters"]["prune"]["default"] == "paper"
+
+
+def test_console_script_no_traceback(tmp_path):
+    code = subprocess.run(
+        [sys.executable, "-m", "forestnav.cli", "plan", str(tmp_path / "missing.map"),
+         "--start", "0,0", "--goal", "1,1"], capture_output=True, text=True,
+    )
+    assert code.returncode == 2 and "Traceback" not in code.stderr
+    assert code.stderr.strip().startswith("forestnav plan: error:")
