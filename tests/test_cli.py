@@ -31,24 +31,64 @@ def run(capsys, *argv):
 @pytest.mark.parametrize("planner", ["astar", "improved", "theta_star", "rrt"])
 def test_plan_json_contract(capsys, map_file, tmp_path, planner):
     png = tmp_path / "p.png"
-    code, out, err = run(capsys, "plan", map_file, "--start", "0,0", "--goal", "29,29",
-                         "--planner", planner, "--json", "--plot", png)
+    code, out, err = run(
+        capsys,
+        "plan",
+        map_file,
+        "--start",
+        "0,0",
+        "--goal",
+        "29,29",
+        "--planner",
+        planner,
+        "--json",
+        "--plot",
+        png,
+    )
     assert code == 0, err
     doc = json.loads(out)
     assert doc["status"] == "success" and doc["planner"] == planner
     assert doc["path"][0] == [0, 0] and doc["path"][-1] == [29, 29]
     assert len(doc["path_world"]) == len(doc["path"])
-    assert {"length", "length_m", "turning_points", "total_turning_angle_deg", "nodes_expanded",
-            "nodes_generated", "time_s", "min_clearance_m"} <= set(doc["metrics"])
-    assert doc["map"] == {"width": 30, "height": 30, "resolution": 1.0, "origin": [0.0, 0.0],
-                          "crs": None}
+    assert {
+        "length",
+        "length_m",
+        "turning_points",
+        "total_turning_angle_deg",
+        "nodes_expanded",
+        "nodes_generated",
+        "time_s",
+        "min_clearance_m",
+    } <= set(doc["metrics"])
+    assert doc["map"] == {
+        "width": 30,
+        "height": 30,
+        "resolution": 1.0,
+        "origin": [0.0, 0.0],
+        "crs": None,
+    }
     assert png.read_bytes()[:4] == b"\x89PNG"
 
 
 def test_plan_set_parameters(capsys, map_file):
-    code, out, _ = run(capsys, "plan", map_file, "--start", "0,0", "--goal", "29,29",
-                       "--planner", "improved", "--set", "prune=optimal", "--set", "smooth=false",
-                       "--set", "a=2", "--json")
+    code, out, _ = run(
+        capsys,
+        "plan",
+        map_file,
+        "--start",
+        "0,0",
+        "--goal",
+        "29,29",
+        "--planner",
+        "improved",
+        "--set",
+        "prune=optimal",
+        "--set",
+        "smooth=false",
+        "--set",
+        "a=2",
+        "--json",
+    )
     doc = json.loads(out)
     assert code == 0 and doc["params"]["prune"] == "optimal" and doc["params"]["smooth"] is False
     assert set(doc["stages"]) == {"raw", "pruned"}
@@ -68,7 +108,7 @@ def test_plan_set_parameters(capsys, map_file):
 )
 def test_plan_bad_input(capsys, map_file, tmp_path, args, msg):
     png = tmp_path / "x.png"
-    code, out, err = run(capsys, "plan", map_file, *args, "--plot", png)
+    code, _out, err = run(capsys, "plan", map_file, *args, "--plot", png)
     assert code == 2
     assert msg in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert not png.exists()
@@ -80,8 +120,9 @@ def test_plan_blocked_and_no_path(capsys, tmp_path):
     code, _, err = run(capsys, "plan", p, "--start", "3,0", "--goal", "6,0")
     assert code == 2 and "inside an obstacle" in err
     png = tmp_path / "np.png"
-    code, out, err = run(capsys, "plan", p, "--start", "0,0", "--goal", "6,0", "--json",
-                         "--plot", png)
+    code, out, err = run(
+        capsys, "plan", p, "--start", "0,0", "--goal", "6,0", "--json", "--plot", png
+    )
     assert code == 1 and json.loads(out)["status"] == "no_path" and "no_path" in err
     assert not png.exists()
 
@@ -98,8 +139,9 @@ def test_world_coordinates(capsys, tmp_path):
     g = grid_from(FIXTURES["empty"], resolution=0.5)
     p = tmp_path / "w.yaml"
     save_map(g, p)
-    code, out, _ = run(capsys, "plan", p, "--world", "--start", "0.25,1.75", "--goal", "2.75,0.25",
-                       "--json")
+    code, out, _ = run(
+        capsys, "plan", p, "--world", "--start", "0.25,1.75", "--goal", "2.75,0.25", "--json"
+    )
     doc = json.loads(out)
     assert code == 0 and doc["path"][0] == [0, 0] and doc["path"][-1] == [5, 3]
     assert np.allclose(doc["path_world"][0], [0.25, 1.75])
@@ -134,8 +176,19 @@ def test_planners_listing(capsys):
 
 def test_console_script_no_traceback(tmp_path):
     code = subprocess.run(
-        [sys.executable, "-m", "forestnav.cli", "plan", str(tmp_path / "missing.map"),
-         "--start", "0,0", "--goal", "1,1"], capture_output=True, text=True,
+        [
+            sys.executable,
+            "-m",
+            "forestnav.cli",
+            "plan",
+            str(tmp_path / "missing.map"),
+            "--start",
+            "0,0",
+            "--goal",
+            "1,1",
+        ],
+        capture_output=True,
+        text=True,
     )
     assert code.returncode == 2 and "Traceback" not in code.stderr
     assert code.stderr.strip().startswith("forestnav plan: error:")

@@ -28,7 +28,7 @@ def test_sampled_lines_match_optimal(scen):
         require_data("movingai", "scenarios")
     lines = read_scen(scen)
     grid = load_map(resolve_scen_map(scen, lines[0].map))
-    sample = lines[::25] + [lines[-1]]
+    sample = [*lines[::25], lines[-1]]
     for sc in sample:
         r = plan_astar(PlanningProblem(grid, sc.start, sc.goal))
         assert r.ok, (scen.name, sc)

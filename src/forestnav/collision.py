@@ -17,7 +17,9 @@ when no obstacle cell, and no cell outside the map, is touched by it:
   cells beside the diagonal step are touched too, so the segment is blocked if
   either is an obstacle. This is the same rule as "no corner cutting" for a
   diagonal move of the search;
-* a segment that runs exactly along a cell boundary touches the cells on both sides.
+* a segment that runs exactly along a cell boundary touches the cells on both sides;
+* segments are closed: an endpoint that lies exactly on a cell boundary (or
+  vertex) touches every cell whose closed square contains it.
 
 "Exactly" means within ``1e-9`` in the segment parameter / cell units.
 """
@@ -58,21 +60,33 @@ def _axis_run(occ: NDArray[np.bool_], a0: float, b0: float, c: float, along_x: b
     """
     lo = min(a0, b0)
     hi = max(a0, b0)
-    i0 = int(math.floor(lo + _EPS))
-    i1 = int(math.ceil(hi - _EPS)) - 1
-    if i1 < i0:
-        i1 = i0
+    # closed interval: an end exactly on a boundary touches the cell beyond it too
+    i0 = int(math.floor(lo - _EPS))
+    i1 = int(math.floor(hi + _EPS))
     cf = math.floor(c)
     on_line = abs(c - round(c)) < _EPS
     j0 = int(round(c)) - 1 if on_line else int(cf)
     j1 = int(round(c)) if on_line else int(cf)
-    # an endpoint exactly on a boundary perpendicular to the run touches both cells
     for i in range(i0, i1 + 1):
         for j in range(j0, j1 + 1):
             if along_x:
                 if _blocked(occ, i, j):
                     return False
             elif _blocked(occ, j, i):
+                return False
+    return True
+
+
+@nb.njit(cache=True)
+def _point_free(occ: NDArray[np.bool_], u: float, v: float) -> bool:
+    """Free test of a point (shifted coordinates): every cell whose closed square holds it."""
+    i1 = int(math.floor(u + _EPS))
+    j1 = int(math.floor(v + _EPS))
+    i0 = int(math.floor(u - _EPS))
+    j0 = int(math.floor(v - _EPS))
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1 + 1):
+            if _blocked(occ, i, j):
                 return False
     return True
 
@@ -95,6 +109,8 @@ def segment_free_core(occ: NDArray[np.bool_], ax: float, ay: float, bx: float, b
         return _axis_run(occ, u0, u1, v0, True)
     if abs(du) < _EPS:
         return _axis_run(occ, v0, v1, u0, False)
+    if not (_point_free(occ, u0, v0) and _point_free(occ, u1, v1)):
+        return False
     step_i = 1 if du > 0 else -1
     step_j = 1 if dv > 0 else -1
     # first cell: the one the segment enters when leaving its start point
@@ -138,7 +154,9 @@ def segment_free_core(occ: NDArray[np.bool_], ax: float, ay: float, bx: float, b
 
 
 @nb.njit(cache=True)
-def _segments_free(occ: NDArray[np.bool_], a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.bool_]:
+def _segments_free(
+    occ: NDArray[np.bool_], a: NDArray[np.float64], b: NDArray[np.float64]
+) -> NDArray[np.bool_]:
     out = np.empty(a.shape[0], dtype=np.bool_)
     for n in range(a.shape[0]):
         out[n] = segment_free_core(occ, a[n, 0], a[n, 1], b[n, 0], b[n, 1])
@@ -172,7 +190,9 @@ def segment_is_free(grid: GridMap | NDArray[np.bool_], a: ArrayLike, b: ArrayLik
     return bool(segment_free_core(_occ(grid), ax, ay, bx, by))
 
 
-def segments_are_free(grid: GridMap | NDArray[np.bool_], a: ArrayLike, b: ArrayLike) -> NDArray[np.bool_]:
+def segments_are_free(
+    grid: GridMap | NDArray[np.bool_], a: ArrayLike, b: ArrayLike
+) -> NDArray[np.bool_]:
     """Batched :func:`segment_is_free` for ``(N, 2)`` arrays of start and end points."""
     aa = np.ascontiguousarray(np.asarray(a, dtype=np.float64).reshape(-1, 2))
     bb = np.ascontiguousarray(np.asarray(b, dtype=np.float64).reshape(-1, 2))

@@ -54,7 +54,7 @@ def draw_map(ax: Any, grid: GridMap, *, unknown: np.ndarray | None = None) -> No
     ax.set_xlim(-0.5, grid.width - 0.5)
     ax.set_ylim(grid.height - 0.5, -0.5)
     ax.set_aspect("equal")
-    ax.set_xlabel(f"x (cells of {grid.resolution:g} m)")
+    ax.set_xlabel(f"x (cells of {grid.resolution:.4g} m)")
     ax.set_ylabel("y (cells, row 0 at the top)")
 
 

@@ -278,14 +278,17 @@ def _control_polygon(p: NDArray[np.float64], radii: NDArray[np.float64]) -> NDAr
 def _clamped_knots(n_ctrl: int, degree: int) -> NDArray[np.float64]:
     """Quasi-uniform knot vector: end knots of multiplicity degree+1, interior knots uniform."""
     inner = n_ctrl - degree - 1
-    return np.concatenate(
-        [np.zeros(degree), np.linspace(0.0, 1.0, inner + 2), np.ones(degree)]
-    )
+    return np.concatenate([np.zeros(degree), np.linspace(0.0, 1.0, inner + 2), np.ones(degree)])
 
 
 @nb.njit(cache=True)
-def _de_boor(ctrl: NDArray[np.float64], knots: NDArray[np.float64], j: int, u: float,
-             out: NDArray[np.float64]) -> None:
+def _de_boor(
+    ctrl: NDArray[np.float64],
+    knots: NDArray[np.float64],
+    j: int,
+    u: float,
+    out: NDArray[np.float64],
+) -> None:
     """Point of the cubic B-spline at ``u`` in span ``j`` (control points j..j+3), de Boor."""
     dx = np.empty(4)
     dy = np.empty(4)
@@ -304,8 +307,9 @@ def _de_boor(ctrl: NDArray[np.float64], knots: NDArray[np.float64], j: int, u: f
 
 
 @nb.njit(cache=True)
-def _span_points(ctrl: NDArray[np.float64], knots: NDArray[np.float64], j: int,
-                 us: NDArray[np.float64]) -> NDArray[np.float64]:
+def _span_points(
+    ctrl: NDArray[np.float64], knots: NDArray[np.float64], j: int, us: NDArray[np.float64]
+) -> NDArray[np.float64]:
     out = np.empty((us.shape[0], 2))
     for i in range(us.shape[0]):
         _de_boor(ctrl, knots, j, us[i], out[i])
@@ -334,7 +338,10 @@ def _heading_steps(p: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray
 
 @nb.njit(cache=True)
 def _sample_kernel(
-    ctrl: NDArray[np.float64], knots: NDArray[np.float64], spacing: float, max_turn: float,
+    ctrl: NDArray[np.float64],
+    knots: NDArray[np.float64],
+    spacing: float,
+    max_turn: float,
 ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """Samples of a clamped cubic B-spline, spaced <= ``spacing`` with turns <= ``max_turn``.
 
@@ -350,8 +357,9 @@ def _sample_kernel(
         u1 = knots[j + 4]
         bound = 0.0
         for r in range(3):
-            bound += math.hypot(ctrl[j + r + 1, 0] - ctrl[j + r, 0],
-                                ctrl[j + r + 1, 1] - ctrl[j + r, 1])
+            bound += math.hypot(
+                ctrl[j + r + 1, 0] - ctrl[j + r, 0], ctrl[j + r + 1, 1] - ctrl[j + r, 1]
+            )
         m = max(16, int(math.ceil(0.5 * bound / spacing)) + 1)
         while True:
             fine = np.linspace(u0, u1, m)
@@ -380,9 +388,10 @@ def _sample_kernel(
     out = np.empty((total, 2))
     span_all = np.empty(total, np.int64)
     pos = 0
-    for c, sp in zip(chunks, spans):
+    for i in range(len(chunks)):
+        c = chunks[i]
         out[pos : pos + c.shape[0]] = c
-        span_all[pos : pos + c.shape[0]] = sp
+        span_all[pos : pos + c.shape[0]] = spans[i]
         pos += c.shape[0]
     out[total - 1, 0] = ctrl[ctrl.shape[0] - 1, 0]
     out[total - 1, 1] = ctrl[ctrl.shape[0] - 1, 1]
@@ -392,7 +401,9 @@ def _sample_kernel(
     return out, span_all
 
 
-def _sample(ctrl: NDArray[np.float64], spacing: float) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+def _sample(
+    ctrl: NDArray[np.float64], spacing: float
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """Sample the clamped cubic B-spline at <= ``spacing`` cells; also return each sample's span."""
     if ctrl.shape[0] < 4:
         # fewer than four control points: the (lower-degree) curve is the straight polyline
@@ -403,8 +414,9 @@ def _sample(ctrl: NDArray[np.float64], spacing: float) -> tuple[NDArray[np.float
         out = np.concatenate(pts)
         return out, np.zeros(out.shape[0], np.int64)
     knots = _clamped_knots(ctrl.shape[0], 3)
-    return _sample_kernel(np.ascontiguousarray(ctrl, dtype=np.float64), knots, float(spacing),
-                          MAX_SAMPLE_TURN)
+    return _sample_kernel(
+        np.ascontiguousarray(ctrl, dtype=np.float64), knots, float(spacing), MAX_SAMPLE_TURN
+    )
 
 
 def _span_corners(ctrl_owner: NDArray[np.int64], span: int, degree: int) -> NDArray[np.int64]:

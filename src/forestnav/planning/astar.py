@@ -8,7 +8,6 @@ counts pushes onto the open list.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from dataclasses import dataclass

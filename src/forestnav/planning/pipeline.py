@@ -79,9 +79,7 @@ class ImprovedConfig(ImprovedAStarConfig):
 
 @functools.lru_cache(maxsize=256)
 def _search_config(cfg: ImprovedConfig) -> ImprovedAStarConfig:
-    return ImprovedAStarConfig(
-        **{k: v for k, v in cfg.as_dict().items() if k in _SEARCH_FIELDS}
-    )
+    return ImprovedAStarConfig(**{k: v for k, v in cfg.as_dict().items() if k in _SEARCH_FIELDS})
 
 
 def plan_improved(problem: PlanningProblem, config: ImprovedConfig | None = None) -> PlanResult:

@@ -1,4 +1,4 @@
-"""Reproduction of the paper's three experiments: ``forestnav reproduce table1|table2|table3|all``."""
+"""Reproduction of the paper's experiments: ``forestnav reproduce table1|table2|table3|all``."""
 
 from forestnav.reproduce.runner import EXPERIMENTS, reproduce
 

@@ -11,15 +11,20 @@ from forestnav.reproduce.runner import EXPERIMENTS, reproduce
 
 def add_reproduce_parser(sub: Any) -> None:
     p = sub.add_parser(
-        "reproduce", help="reproduce the paper's experiments (Tables 1-3)",
+        "reproduce",
+        help="reproduce the paper's experiments (Tables 1-3)",
         description="Run the paper's experiments; write CSV, figures, report.md and summary.json.",
     )
     p.add_argument("experiment", choices=[*EXPERIMENTS, "all"], help="which experiment")
     p.add_argument("--out", default="results", help="output folder (default results/)")
     p.add_argument("--quick", action="store_true", help="a small run that finishes in seconds")
     p.add_argument("--cloud", help="point cloud for table3 (default: the shared TLS plot)")
-    p.add_argument("--repeats", type=int, default=3,
-                   help="timed repeats per run, the median is kept (default 3)")
+    p.add_argument(
+        "--repeats",
+        type=int,
+        default=3,
+        help="timed repeats per run, the median is kept (default 3)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -28,9 +33,15 @@ def run_reproduce(args: argparse.Namespace) -> int:
 
     if args.repeats < 1:
         raise InvalidParameterError(f"--repeats must be >= 1, got {args.repeats}")
-    doc = reproduce(args.experiment, args.out, quick=args.quick, cloud=args.cloud,
-                    repeats=args.repeats, progress=not args.no_progress,
-                    log=lambda m: print(m, file=sys.stderr))
+    doc = reproduce(
+        args.experiment,
+        args.out,
+        quick=args.quick,
+        cloud=args.cloud,
+        repeats=args.repeats,
+        progress=not args.no_progress,
+        log=lambda m: print(m, file=sys.stderr),
+    )
     _print(doc)
     print(f"report: {args.out}/report.md  summary: {args.out}/summary.json")
     return 0
@@ -39,18 +50,29 @@ def run_reproduce(args: argparse.Namespace) -> int:
 def _print(doc: dict[str, Any]) -> None:
     if "table1" in doc:
         s = doc["table1"]["selected"]
-        print(f"table1: selected a={s['a']:g} b={s['b']:g} k={s['k']:g} "
-              f"(length/optimal {s['rel_length']:.4f})")
+        print(
+            f"table1: selected a={s['a']:g} b={s['b']:g} k={s['k']:g} "
+            f"(length/optimal {s['rel_length']:.4f})"
+        )
     if "table2" in doc:
         r = doc["table2"]["reduction_pct"]["opt1+2+3"]
         p = doc["table2"]["paper_reduction_pct"]
-        print("table2: opt1+2+3 vs A*  " + "  ".join(
-            f"{k} {r[k]:.1f}% (paper {p[k]:.1f}%)"
-            for k in ("nodes", "time", "length", "total_turning_angle")))
+        print(
+            "table2: opt1+2+3 vs A*  "
+            + "  ".join(
+                f"{k} {r[k]:.1f}% (paper {p[k]:.1f}%)"
+                for k in ("nodes", "time", "length", "total_turning_angle")
+            )
+        )
         print(f"table2: collisions {doc['table2']['collisions']}")
     if "table3" in doc:
         for i, p in enumerate(doc["table3"]["pairs"]):
             res = p["results"]
-            print(f"table3 pair {i + 1}: " + "  ".join(
-                f"{n} {r['length']:.1f}/{r['total_turning_angle_deg']:.0f}deg"
-                for n, r in res.items() if r["length"] == r["length"]))
+            print(
+                f"table3 pair {i + 1}: "
+                + "  ".join(
+                    f"{n} {r['length']:.1f}/{r['total_turning_angle_deg']:.0f}deg"
+                    for n, r in res.items()
+                    if r["length"] == r["length"]
+                )
+            )

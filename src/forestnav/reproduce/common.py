@@ -118,8 +118,10 @@ def _parse(typ: type, text: str) -> Any:
 def read_rows(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
     """Read a CSV written by :func:`write_rows`, with typed values (empty -> None)."""
     with open(path, newline="") as fh:
-        return [{k: _parse(COLUMNS.get(k, str), v) for k, v in row.items()}
-                for row in csv.DictReader(fh)]
+        return [
+            {k: _parse(COLUMNS.get(k, str), v) for k, v in row.items()}
+            for row in csv.DictReader(fh)
+        ]
 
 
 def write_json(path: str | os.PathLike[str], doc: Any) -> None:
@@ -177,9 +179,16 @@ def run_row(
     assert result is not None
     row: dict[str, Any] = dict(base or {})
     row.update(
-        planner=planner, start_x=start[0], start_y=start[1], goal_x=goal[0], goal_y=goal[1],
-        status=result.status.value, success=result.ok, time_s=statistics.median(times),
-        search_time_s=statistics.median(search), nodes=result.stats.expanded,
+        planner=planner,
+        start_x=start[0],
+        start_y=start[1],
+        goal_x=goal[0],
+        goal_y=goal[1],
+        status=result.status.value,
+        success=result.ok,
+        time_s=statistics.median(times),
+        search_time_s=statistics.median(search),
+        nodes=result.stats.expanded,
         generated=result.stats.generated,
         params=json.dumps({k: v for k, v in params.items()}, sort_keys=True),
     )
@@ -191,10 +200,14 @@ def run_row(
         m = path_metrics(grid, result.path, result)
         clearance = float(params.get("clearance_m", 0.0))
         row.update(
-            turning_points=m["turning_points"], length=m["length"], length_m=m["length_m"],
+            turning_points=m["turning_points"],
+            length=m["length"],
+            length_m=m["length_m"],
             total_turning_angle_deg=m["total_turning_angle_deg"],
-            min_clearance_m=m["min_clearance_m"], max_curvature_per_m=m["max_curvature_per_m"],
-            cost=m.get("cost"), collision=not path_is_free(grid, result.path, clearance),
+            min_clearance_m=m["min_clearance_m"],
+            max_curvature_per_m=m["max_curvature_per_m"],
+            cost=m.get("cost"),
+            collision=not path_is_free(grid, result.path, clearance),
             smoothing_fallback=bool(result.flags.get("smoothing_fallback", False)),
         )
         if optimal_cost:
@@ -241,7 +254,9 @@ class Context:
     log: Callable[[str], None] = print
 
 
-def group(rows: Sequence[dict[str, Any]], *keys: str) -> Iterator[tuple[tuple[Any, ...], list[dict[str, Any]]]]:
+def group(
+    rows: Sequence[dict[str, Any]], *keys: str
+) -> Iterator[tuple[tuple[Any, ...], list[dict[str, Any]]]]:
     """Group rows by the values of ``keys`` (in first-seen order)."""
     out: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
     for r in rows:

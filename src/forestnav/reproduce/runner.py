@@ -46,7 +46,9 @@ def reproduce(
     Experiments that are not run this time but whose CSV is already in ``out``
     are kept in the report and the summary.
     """
-    names = list(EXPERIMENTS) if which == "all" else [which] if isinstance(which, str) else list(which)
+    names = (
+        list(EXPERIMENTS) if which == "all" else [which] if isinstance(which, str) else list(which)
+    )
     outp = Path(out)
     outp.mkdir(parents=True, exist_ok=True)
     ctx = Context(out=outp, quick=quick, progress=progress, repeats=repeats, log=log)
@@ -71,10 +73,17 @@ def reproduce(
     prev_path = outp / "summary.json"
     prev = json.loads(prev_path.read_text()) if prev_path.exists() else {}
     doc = {**{k: v for k, v in prev.items() if k in EXPERIMENTS}, **_compact(summary)}
-    doc["run"] = {"forestnav": __version__, "numpy": np.__version__, "numba": numba.__version__,
-                  "python": platform.python_version(), "machine": platform.machine(),
-                  "processor": platform.processor() or platform.machine(),
-                  "quick": quick, "repeats": repeats, "seconds": timings}
+    doc["run"] = {
+        "forestnav": __version__,
+        "numpy": np.__version__,
+        "numba": numba.__version__,
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "processor": platform.processor() or platform.machine(),
+        "quick": quick,
+        "repeats": repeats,
+        "seconds": timings,
+    }
     write_json(prev_path, doc)
     md = _report(summary, doc["run"], figs)
     with atomic_write(outp / "report.md", "w") as fh:

@@ -23,7 +23,15 @@ import numpy as np
 
 from forestnav.maps.generate import random_map
 from forestnav.reproduce import paper
-from forestnav.reproduce.common import Context, Progress, group, mean, read_rows, run_row, write_rows
+from forestnav.reproduce.common import (
+    Context,
+    Progress,
+    group,
+    mean,
+    read_rows,
+    run_row,
+    write_rows,
+)
 
 A_VALUES = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
 B_VALUES = [0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0]
@@ -57,18 +65,38 @@ def run(ctx: Context) -> list[dict[str, Any]]:
     with Progress(len(qs) * (len(grid_ab) + 1), "table1", ctx.progress) as bar:
         for i, q in enumerate(qs):
             rm = q["rm"]
-            base = {"experiment": "table1", "map": f"random{SIZE}-40-s{rm.seed}", "size": SIZE,
-                    "seed": rm.seed, "attempt": rm.attempt, "pair": i}
-            opt, res = run_row(rm.grid, q["start"], q["goal"], "astar", {},
-                               repeats=ctx.repeats, base={**base, "stage": "optimal"})
+            base = {
+                "experiment": "table1",
+                "map": f"random{SIZE}-40-s{rm.seed}",
+                "size": SIZE,
+                "seed": rm.seed,
+                "attempt": rm.attempt,
+                "pair": i,
+            }
+            opt, res = run_row(
+                rm.grid,
+                q["start"],
+                q["goal"],
+                "astar",
+                {},
+                repeats=ctx.repeats,
+                base={**base, "stage": "optimal"},
+            )
             optimal = res.stats.cost
             opt.update(optimal_cost=optimal, rel_length=1.0)
             rows.append(opt)
             bar.update()
             for a, b, k in grid_ab:
-                row, _ = run_row(rm.grid, q["start"], q["goal"], "improved_astar",
-                                 {"a": a, "b": b, "k": k}, repeats=ctx.repeats,
-                                 base={**base, "stage": "sweep"}, optimal_cost=optimal)
+                row, _ = run_row(
+                    rm.grid,
+                    q["start"],
+                    q["goal"],
+                    "improved_astar",
+                    {"a": a, "b": b, "k": k},
+                    repeats=ctx.repeats,
+                    base={**base, "stage": "sweep"},
+                    optimal_cost=optimal,
+                )
                 rows.append(row)
                 bar.update()
     write_rows(ctx.out / "table1.csv", rows)
@@ -79,11 +107,18 @@ def aggregate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Mean time, nodes and relative length per (a, b, k), over the maps."""
     out = []
     for (a, b, k), rs in group([r for r in rows if r["stage"] == "sweep"], "a", "b", "k"):
-        out.append({"a": a, "b": b, "k": k, "maps": len(rs),
-                    "success": sum(bool(r["success"]) for r in rs),
-                    "time_s": mean(r["search_time_s"] for r in rs),
-                    "nodes": mean(r["nodes"] for r in rs),
-                    "rel_length": mean(r["rel_length"] for r in rs)})
+        out.append(
+            {
+                "a": a,
+                "b": b,
+                "k": k,
+                "maps": len(rs),
+                "success": sum(bool(r["success"]) for r in rs),
+                "time_s": mean(r["search_time_s"] for r in rs),
+                "nodes": mean(r["nodes"] for r in rs),
+                "rel_length": mean(r["rel_length"] for r in rs),
+            }
+        )
     return out
 
 
@@ -103,22 +138,46 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
     opt = [r for r in rows if r["stage"] == "optimal"]
     table = []
     for b, (pt, pn) in paper.TABLE1.items():
-        rs = [r for r in agg if r["a"] == 2.0 and r["b"] == b and k_at_paper
-              and r["k"] == k_at_paper["k"]]
+        rs = [
+            r
+            for r in agg
+            if r["a"] == 2.0 and r["b"] == b and k_at_paper and r["k"] == k_at_paper["k"]
+        ]
         if rs:
-            table.append({"b": b, "time_s": rs[0]["time_s"], "nodes": rs[0]["nodes"],
-                          "rel_length": rs[0]["rel_length"], "paper_time_s": pt,
-                          "paper_nodes": pn})
+            table.append(
+                {
+                    "b": b,
+                    "time_s": rs[0]["time_s"],
+                    "nodes": rs[0]["nodes"],
+                    "rel_length": rs[0]["rel_length"],
+                    "paper_time_s": pt,
+                    "paper_nodes": pn,
+                }
+            )
     return {
         "maps": len(opt),
-        "optimal_astar": {"time_s": mean(r["search_time_s"] for r in opt),
-                          "nodes": mean(r["nodes"] for r in opt)},
-        "selected": {"a": sel["a"], "b": sel["b"], "k": sel["k"],
-                     "rel_length": sel["rel_length"], "nodes": sel["nodes"],
-                     "time_s": sel["time_s"]},
-        "k_at_paper_ab": None if k_at_paper is None else {
-            "a": 2.0, "b": 1.0, "k": k_at_paper["k"], "rel_length": k_at_paper["rel_length"],
-            "nodes": k_at_paper["nodes"], "time_s": k_at_paper["time_s"]},
+        "optimal_astar": {
+            "time_s": mean(r["search_time_s"] for r in opt),
+            "nodes": mean(r["nodes"] for r in opt),
+        },
+        "selected": {
+            "a": sel["a"],
+            "b": sel["b"],
+            "k": sel["k"],
+            "rel_length": sel["rel_length"],
+            "nodes": sel["nodes"],
+            "time_s": sel["time_s"],
+        },
+        "k_at_paper_ab": None
+        if k_at_paper is None
+        else {
+            "a": 2.0,
+            "b": 1.0,
+            "k": k_at_paper["k"],
+            "rel_length": k_at_paper["rel_length"],
+            "nodes": k_at_paper["nodes"],
+            "time_s": k_at_paper["time_s"],
+        },
         "table1": table,
         "grid": agg,
     }
@@ -147,8 +206,14 @@ def figures(ctx: Context, rows: list[dict[str, Any]] | None = None) -> list[str]
     files = []
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
     for ax, (key, label, scale) in zip(
-        axes, [("time_s", "mean search time (ms)", 1e3), ("nodes", "mean nodes traversed", 1.0),
-               ("rel_length", "mean length / optimal", 1.0)], strict=True):
+        axes,
+        [
+            ("time_s", "mean search time (ms)", 1e3),
+            ("nodes", "mean nodes traversed", 1.0),
+            ("rel_length", "mean length / optimal", 1.0),
+        ],
+        strict=True,
+    ):
         m = mat(key) * scale
         im = ax.imshow(m, origin="lower", cmap="viridis", aspect="auto")
         ax.set_xticks(range(len(b_vals)), [f"{b:g}" for b in b_vals])
@@ -157,7 +222,8 @@ def figures(ctx: Context, rows: list[dict[str, Any]] | None = None) -> list[str]
         ax.set_ylabel("a")
         ax.set_title(label)
         for (i, j), v in np.ndenumerate(m):
-            ax.text(j, i, f"{v:.3g}", ha="center", va="center", fontsize=7, color="w")
+            txt = f"{v:.3f}" if key == "rel_length" else f"{v:.3g}"
+            ax.text(j, i, txt, ha="center", va="center", fontsize=6.5, color="w")
         fig.colorbar(im, ax=ax)
     fig.suptitle(f"Fig. 5 analogue: {s['maps']} random 30x30 maps, 40% obstacles, k = {k_sel:g}")
     save_figure(fig, ctx.out / "table1_fig5_heatmaps.png")
@@ -205,8 +271,10 @@ def report(s: dict[str, Any]) -> str:
         "|---|---|---|---|---|---|",
     ]
     for r in s["table1"]:
-        lines.append(f"| {r['b']:g} | {r['time_s'] * 1e3:.3f} | {r['nodes']:.1f} | "
-                     f"{r['rel_length']:.4f} | {r['paper_time_s']:.3f} | {r['paper_nodes']} |")
+        lines.append(
+            f"| {r['b']:g} | {r['time_s'] * 1e3:.3f} | {r['nodes']:.1f} | "
+            f"{r['rel_length']:.4f} | {r['paper_time_s']:.3f} | {r['paper_nodes']} |"
+        )
     lines += [
         "",
         f"Optimal A* on the same queries: {s['optimal_astar']['nodes']:.1f} nodes, "

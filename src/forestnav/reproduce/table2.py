@@ -18,8 +18,9 @@ plus two rows beyond the paper: ``opt1-steering`` (opt1 with the steering term
 off), which isolates the steering heuristic, and ``traditional-euclidean`` (A*
 with the Euclidean instead of the octile heuristic; the paper does not say which
 distance its traditional A* used, and the weaker Euclidean heuristic expands
-more nodes, so it shows how much of a "reduction" depends on the baseline). Time is the planner's total time
-(search plus the post-processing of the stage), the median of ``repeats`` runs.
+more nodes, so it shows how much of a "reduction" depends on the baseline).
+Time is the planner's total time (search plus the post-processing of the
+stage), the median of ``repeats`` runs.
 Reductions are computed the paper's way: per size, ``(A* - stage) / A*`` of the
 per-size means, then averaged over the four sizes.
 """
@@ -74,14 +75,27 @@ def run(ctx: Context) -> list[dict[str, Any]]:
         for size in SIZES:
             for seed in range(n_maps):
                 rm = random_map(size, ratio=RATIO, seed=seed)
-                base = {"experiment": "table2", "map": f"random{size}-40-s{seed}", "size": size,
-                        "seed": seed, "attempt": rm.attempt, "pair": 0}
+                base = {
+                    "experiment": "table2",
+                    "map": f"random{size}-40-s{seed}",
+                    "size": size,
+                    "seed": seed,
+                    "attempt": rm.attempt,
+                    "pair": 0,
+                }
                 paths = {}
                 optimal = None
                 for stage, (planner, params) in STAGES.items():
-                    row, res = run_row(rm.grid, rm.start, rm.goal, planner, params,
-                                       repeats=ctx.repeats, base={**base, "stage": stage},
-                                       optimal_cost=optimal)
+                    row, res = run_row(
+                        rm.grid,
+                        rm.start,
+                        rm.goal,
+                        planner,
+                        params,
+                        repeats=ctx.repeats,
+                        base={**base, "stage": stage},
+                        optimal_cost=optimal,
+                    )
                     if stage == "traditional":
                         optimal = res.stats.cost
                         row.update(optimal_cost=optimal, rel_length=1.0)
@@ -91,8 +105,10 @@ def run(ctx: Context) -> list[dict[str, Any]]:
                 if seed == 0:
                     examples[str(size)] = {
                         "occupancy": np.packbits(rm.grid.occupancy).tolist(),
-                        "shape": list(rm.grid.shape), "start": list(rm.start),
-                        "goal": list(rm.goal), "paths": {k: v.tolist() for k, v in paths.items()},
+                        "shape": list(rm.grid.shape),
+                        "start": list(rm.start),
+                        "goal": list(rm.goal),
+                        "paths": {k: v.tolist() for k, v in paths.items()},
                     }
     write_rows(ctx.out / "table2.csv", rows)
     write_json(ctx.out / "table2_paths.json", examples)
@@ -117,8 +133,14 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
         if stage == "traditional":
             continue
         red = {}
-        for name in ("nodes", "time", "search_time", "turning_points", "length",
-                     "total_turning_angle"):
+        for name in (
+            "nodes",
+            "time",
+            "search_time",
+            "turning_points",
+            "length",
+            "total_turning_angle",
+        ):
             vals = []
             for size in per_size:
                 t = per_size[size]["traditional"][name]
@@ -159,9 +181,21 @@ def figures(ctx: Context) -> list[str]:
         for ax, stage in zip(axes, PAPER_STAGES, strict=True):
             draw_map(ax, grid)
             p = np.asarray(e["paths"][stage])
-            draw_paths(ax, {stage: p}, e["start"], e["goal"],
-                       styles={stage: {"color": "tab:red", "lw": 2.0, "label": stage,
-                                       "marker": "o" if stage == "opt1+2" else None, "ms": 3}})
+            draw_paths(
+                ax,
+                {stage: p},
+                e["start"],
+                e["goal"],
+                styles={
+                    stage: {
+                        "color": "tab:red",
+                        "lw": 2.0,
+                        "label": stage,
+                        "marker": "o" if stage == "opt1+2" else None,
+                        "ms": 3,
+                    }
+                },
+            )
             ax.set_title(stage)
         fig.suptitle(f"Fig. 7 analogue: {size}x{size}, 40% obstacles, seed 0")
         name = f"table2_fig7_{size}.png"
@@ -205,34 +239,82 @@ def report(s: dict[str, Any]) -> str:
             if d is None:
                 continue
             pp = paper.TABLE2.get(int(size), {}).get(stage)
-            ptxt = (f"{pp[0]:.2f} | {pp[1]} | {pp[2]} | {pp[3]:.2f} | {pp[4]:.2f}" if pp
-                    else "- | - | - | - | -")
+            ptxt = (
+                f"{pp[0]:.2f} | {pp[1]} | {pp[2]} | {pp[3]:.2f} | {pp[4]:.2f}"
+                if pp
+                else "- | - | - | - | -"
+            )
             lines.append(
                 f"| {size} | {stage} | {d['time'] * 1e3:.3f} | {d['search_time'] * 1e3:.3f} | "
                 f"{d['nodes']:.1f} | "
                 f"{d['turning_points']:.1f} | {d['length']:.2f} | "
                 f"{d['total_turning_angle']:.1f} | {d['min_clearance_m']:.3f} | {ptxt} |"
             )
-    lines += ["", "Average reduction versus traditional A* (paper's averaging over sizes):", "",
-              "| stage | nodes | time | search time | turning points | length "
-              "| total turning angle |",
-              "|---|---|---|---|---|---|---|"]
+    lines += [
+        "",
+        "Average reduction versus traditional A* (paper's averaging over sizes):",
+        "",
+        "| stage | nodes | time | search time | turning points | length | total turning angle |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for stage, red in s["reduction_pct"].items():
-        lines.append(f"| {stage} | {red['nodes']:.2f}% | {red['time']:.2f}% | "
-                     f"{red['search_time']:.2f}% | "
-                     f"{red['turning_points']:.2f}% | {red['length']:.2f}% | "
-                     f"{red['total_turning_angle']:.2f}% |")
+        lines.append(
+            f"| {stage} | {red['nodes']:.2f}% | {red['time']:.2f}% | "
+            f"{red['search_time']:.2f}% | "
+            f"{red['turning_points']:.2f}% | {red['length']:.2f}% | "
+            f"{red['total_turning_angle']:.2f}% |"
+        )
     p = paper.TABLE2_HEADLINE
-    lines.append(f"| paper, opt1+2+3 | {p['nodes']:.2f}% | {p['time']:.2f}% | - | - | "
-                 f"{p['length']:.2f}% | {p['total_turning_angle']:.2f}% |")
+    lines.append(
+        f"| paper, opt1+2+3 | {p['nodes']:.2f}% | {p['time']:.2f}% | - | - | "
+        f"{p['length']:.2f}% | {p['total_turning_angle']:.2f}% |"
+    )
     ours = s["reduction_pct"]["opt1+2+3"]
     lines += ["", "Where we agree and where we do not (opt1+2+3 versus the paper's headline):", ""]
     for name in ("nodes", "time", "length", "total_turning_angle"):
         gap = ours[name] - p[name]
-        verdict = "reproduced (within 5 points)" if abs(gap) <= 5 else (
-            "better than the paper" if gap > 0 else "**not reproduced**")
-        lines.append(f"- {name}: ours {ours[name]:.2f}%, paper {p[name]:.2f}% "
-                     f"({gap:+.2f} points): {verdict}.")
+        verdict = (
+            "reproduced (within 5 points)"
+            if abs(gap) <= 5
+            else ("better than the paper" if gap > 0 else "**not reproduced**")
+        )
+        lines.append(
+            f"- {name}: ours {ours[name]:.2f}%, paper {p[name]:.2f}% "
+            f"({gap:+.2f} points): {verdict}."
+        )
+    lines += ["", "Likely reasons for the gaps:", ""]
+    ps = s["per_size"]
+    ours_t = [ps[z]["traditional"]["nodes"] for z in ps if "traditional" in ps[z]]
+    ours_o = [ps[z]["opt1"]["nodes"] for z in ps if "opt1" in ps[z]]
+    pap_t = [paper.TABLE2[int(z)]["traditional"][1] for z in ps if int(z) in paper.TABLE2]
+    pap_o = [paper.TABLE2[int(z)]["opt1"][1] for z in ps if int(z) in paper.TABLE2]
+    if ours_t and pap_t:
+        lines.append(
+            f"- nodes: our traditional A* (octile heuristic, ties to the deeper node) expands "
+            f"{np.mean(ours_t):.0f} nodes on average over the sizes, the paper's "
+            f"{np.mean(pap_t):.0f} (on 50x50 it expands 1166 of about 1500 free cells, i.e. "
+            "almost a uniform-cost search); our Optimization 1 expands "
+            f"{np.mean(ours_o):.0f} against the paper's {np.mean(pap_o):.0f}. So our baseline "
+            f"expands {np.mean(ours_t) / np.mean(pap_t):.2f}x the paper's and our improved "
+            f"search {np.mean(ours_o) / np.mean(pap_o):.2f}x: most of the gap in the reduction "
+            "is the stronger baseline. The paper does not state its A* heuristic or tie-breaking, "
+            "and its maps are not published (the `traditional-euclidean` row shows the effect "
+            "of a weaker heuristic)."
+        )
+    lines += [
+        "- time: not comparable in kind. Our searches are compiled and take microseconds; "
+        "the measured time is dominated by fixed per-call costs and, for opt1+2+3, by the "
+        "pruning and B-spline verification, which the paper's MATLAB timing hides behind its "
+        "search time (its time falls with the node count). The `search` column isolates the "
+        "search itself.",
+        "- length: our paths start from optimal A* paths and the B-spline stays within "
+        "R = 0.6 cells of the pruned polyline (Eq. 7), so most of the length gain comes from "
+        "pruning; a smaller gain than the paper's means its traditional A* paths were further "
+        "from the shortest polyline than ours.",
+        "- total turning angle: a curve that follows the pruned polyline turns through the same "
+        "total angle at each corner, so smoothing hardly changes it; nearly all of the "
+        "reduction comes from pruning, as in the paper's own opt1+2 -> opt1+2+3 rows.",
+    ]
     lines += [
         "",
         f"Collisions on a dense re-check of every final path: {s['collisions']}; "

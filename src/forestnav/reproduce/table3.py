@@ -51,11 +51,22 @@ ALGORITHMS: dict[str, dict[str, Any]] = {
     "improved": {},
     "theta_star": {},
 }
-LABELS = {"astar": "traditional A*", "weighted_astar": "A* of ref. [38] (w = 1.5)",
-          "rrt": "RRT", "apf": "APF", "improved": "improved A* (ours of the paper)",
-          "theta_star": "Theta* (beyond the paper)"}
-COLORS = {"astar": "tab:blue", "weighted_astar": "tab:purple", "rrt": "tab:red",
-          "apf": "tab:olive", "improved": "tab:green", "theta_star": "tab:orange"}
+LABELS = {
+    "astar": "traditional A*",
+    "weighted_astar": "A* of ref. [38] (w = 1.5)",
+    "rrt": "RRT",
+    "apf": "APF",
+    "improved": "improved A* (the paper's)",
+    "theta_star": "Theta* (beyond the paper)",
+}
+COLORS = {
+    "astar": "tab:blue",
+    "weighted_astar": "tab:purple",
+    "rrt": "tab:red",
+    "apf": "tab:olive",
+    "improved": "tab:green",
+    "theta_star": "tab:orange",
+}
 
 
 def build_map(cloud: str | Path | None, log: Any = print) -> tuple[GridMap, str, dict[str, Any]]:
@@ -65,14 +76,19 @@ def build_map(cloud: str | Path | None, log: Any = print) -> tuple[GridMap, str,
         from forestnav.pointcloud.pipeline import build_forest_grid
 
         res = build_forest_grid(path, grid=paper.TABLE3_SHAPE)
-        info = {"source": str(path), "band_m": list(res.config.band_m),
-                "cell_m": res.grid.resolution,
-                "obstacle_fraction": float(res.obstacles.mean()),
-                "unknown_fraction": float(res.unknown.mean()),
-                "ingest_s": res.seconds}
-        log(f"table3: map from {path.name}: {res.grid.width}x{res.grid.height} cells of "
+        info = {
+            "source": str(path),
+            "band_m": list(res.config.band_m),
+            "cell_m": res.grid.resolution,
+            "obstacle_fraction": float(res.obstacles.mean()),
+            "unknown_fraction": float(res.unknown.mean()),
+            "ingest_s": res.seconds,
+        }
+        log(
+            f"table3: map from {path.name}: {res.grid.width}x{res.grid.height} cells of "
             f"{res.grid.resolution:.3f} m, band {res.config.band_m[0]:g}-"
-            f"{res.config.band_m[1]:g} m")
+            f"{res.config.band_m[1]:g} m"
+        )
         return res.grid, str(path), info
     if cloud:
         from forestnav.errors import InvalidParameterError
@@ -80,8 +96,10 @@ def build_map(cloud: str | Path | None, log: Any = print) -> tuple[GridMap, str,
         raise InvalidParameterError(f"cloud not found: {path}; give an existing --cloud file")
     w, h = paper.TABLE3_SHAPE
     g = forest_map(width_m=w * 0.2, height_m=h * 0.2, resolution=0.2, seed=0)
-    log(f"table3: no point cloud at {path}: using a GENERATED plantation map {w}x{h} "
-        "(set FORESTNAV_DATA or pass --cloud)")
+    log(
+        f"table3: no point cloud at {path}: using a GENERATED plantation map {w}x{h} "
+        "(set FORESTNAV_DATA or pass --cloud)"
+    )
     return g, "generated", {"source": "generated", "generator": "forest_map(plantation, seed=0)"}
 
 
@@ -102,10 +120,14 @@ def place(grid: GridMap, cell: tuple[int, int]) -> tuple[tuple[int, int], str]:
 
 
 def run(ctx: Context, cloud: str | Path | None = None) -> list[dict[str, Any]]:
-    """Run the comparison; writes ``table3.csv``, ``table3_map.yaml``/``.pgm``, ``table3_paths.json``."""
+    """Run the comparison; write ``table3.csv``, ``table3_map.yaml`` and ``table3_paths.json``."""
     grid, source, info = build_map(cloud, ctx.log)
-    save_ros_yaml(grid, ctx.out / "table3_map.yaml", unknown=grid.meta.get("unknown"),
-                  extra={"source": source})
+    save_ros_yaml(
+        grid,
+        ctx.out / "table3_map.yaml",
+        unknown=grid.meta.get("unknown"),
+        extra={"source": source},
+    )
     rrt_seeds = 3 if ctx.quick else 20
     rows: list[dict[str, Any]] = []
     pairs_info = []
@@ -118,10 +140,23 @@ def run(ctx: Context, cloud: str | Path | None = None) -> list[dict[str, Any]]:
             notes = [n for n in (ns, ng) if n]
             for n in notes:
                 ctx.log(f"table3: pair {i + 1}: {n}")
-            pairs_info.append({"paper_start": list(ps), "paper_goal": list(pg),
-                               "start": list(s), "goal": list(g), "notes": notes})
-            base = {"experiment": "table3", "map": Path(source).name, "size": grid.width,
-                    "pair": i, "seed": 0, "attempt": 0}
+            pairs_info.append(
+                {
+                    "paper_start": list(ps),
+                    "paper_goal": list(pg),
+                    "start": list(s),
+                    "goal": list(g),
+                    "notes": notes,
+                }
+            )
+            base = {
+                "experiment": "table3",
+                "map": Path(source).name,
+                "size": grid.width,
+                "pair": i,
+                "seed": 0,
+                "attempt": 0,
+            }
             paths[str(i)] = {}
             optimal = None
             for name, params in ALGORITHMS.items():
@@ -131,8 +166,16 @@ def run(ctx: Context, cloud: str | Path | None = None) -> list[dict[str, Any]]:
                     if sd is not None:
                         p["seed"] = sd
                     reps = 1 if name == "rrt" else ctx.repeats
-                    row, res = run_row(grid, s, g, name, p, repeats=reps,
-                                       base={**base, "stage": name}, optimal_cost=optimal)
+                    row, res = run_row(
+                        grid,
+                        s,
+                        g,
+                        name,
+                        p,
+                        repeats=reps,
+                        base={**base, "stage": name},
+                        optimal_cost=optimal,
+                    )
                     if name == "astar" and res.ok:
                         optimal = res.stats.cost
                         row.update(optimal_cost=optimal, rel_length=1.0)
@@ -141,12 +184,20 @@ def run(ctx: Context, cloud: str | Path | None = None) -> list[dict[str, Any]]:
                         paths[str(i)][name] = res.path.tolist()
                         if res.stages:
                             paths[str(i)][name + ":stages"] = {
-                                k: v.tolist() for k, v in res.stages.items()}
+                                k: v.tolist() for k, v in res.stages.items()
+                            }
                     bar.update()
     write_rows(ctx.out / "table3.csv", rows)
-    write_json(ctx.out / "table3_paths.json",
-               {"map": "table3_map.yaml", "source": source, "info": info,
-                "pairs": pairs_info, "paths": paths})
+    write_json(
+        ctx.out / "table3_paths.json",
+        {
+            "map": "table3_map.yaml",
+            "source": source,
+            "info": info,
+            "pairs": pairs_info,
+            "paths": paths,
+        },
+    )
     return rows
 
 
@@ -167,15 +218,25 @@ def summarize(rows: list[dict[str, Any]], meta: dict[str, Any]) -> dict[str, Any
                 "runs": len(rs),
                 "nodes": mean(r["nodes"] for r in ok),
             }
-        pairs.append({"start": pinfo["start"], "goal": pinfo["goal"],
-                      "paper_start": pinfo["paper_start"], "paper_goal": pinfo["paper_goal"],
-                      "notes": pinfo["notes"], "results": res,
-                      "paper": paper.TABLE3[i]})
+        pairs.append(
+            {
+                "start": pinfo["start"],
+                "goal": pinfo["goal"],
+                "paper_start": pinfo["paper_start"],
+                "paper_goal": pinfo["paper_goal"],
+                "notes": pinfo["notes"],
+                "results": res,
+                "paper": paper.TABLE3[i],
+            }
+        )
     reductions: dict[str, dict[str, float]] = {}
     for other in ("astar", "weighted_astar", "rrt", "apf", "theta_star"):
         red: dict[str, float] = {}
-        for key, col in (("time", "time_s"), ("length", "length"),
-                         ("total_turning_angle", "total_turning_angle_deg")):
+        for key, col in (
+            ("time", "time_s"),
+            ("length", "length"),
+            ("total_turning_angle", "total_turning_angle_deg"),
+        ):
             vals = []
             for p in pairs:
                 o = p["results"].get(other, {}).get(col)
@@ -186,8 +247,12 @@ def summarize(rows: list[dict[str, Any]], meta: dict[str, Any]) -> dict[str, Any
         reductions[other] = red
     h = meta.get("info", {})
     return {
-        "map": {"source": meta["source"], "width": int(paper.TABLE3_SHAPE[0]),
-                "height": int(paper.TABLE3_SHAPE[1]), **h},
+        "map": {
+            "source": meta["source"],
+            "width": int(paper.TABLE3_SHAPE[0]),
+            "height": int(paper.TABLE3_SHAPE[1]),
+            **h,
+        },
         "pairs": pairs,
         "improved_reduction_pct": reductions,
         "paper_improved_reduction_pct": paper.TABLE3_HEADLINE,
@@ -207,14 +272,21 @@ def figures(ctx: Context) -> list[str]:
     for i, pinfo in enumerate(meta["pairs"]):
         fig, ax = plt.subplots(figsize=(11, 8.5))
         draw_map(ax, grid, unknown=grid.meta.get("unknown"))
-        ps = {name: np.asarray(p) for name, p in meta["paths"][str(i)].items()
-              if ":" not in name}
-        draw_paths(ax, ps, pinfo["start"], pinfo["goal"],
-                   styles={n: {"color": COLORS.get(n, "k"), "lw": 1.6, "label": LABELS.get(n, n)}
-                           for n in ps})
-        ax.set_title(f"Fig. 8 analogue, pair {i + 1}: paper {tuple(pinfo['paper_start'])} -> "
-                     f"{tuple(pinfo['paper_goal'])}; cells {tuple(pinfo['start'])} -> "
-                     f"{tuple(pinfo['goal'])}")
+        ps = {name: np.asarray(p) for name, p in meta["paths"][str(i)].items() if ":" not in name}
+        draw_paths(
+            ax,
+            ps,
+            pinfo["start"],
+            pinfo["goal"],
+            styles={
+                n: {"color": COLORS.get(n, "k"), "lw": 1.6, "label": LABELS.get(n, n)} for n in ps
+            },
+        )
+        ax.set_title(
+            f"Fig. 8 analogue, pair {i + 1}: paper {tuple(pinfo['paper_start'])} -> "
+            f"{tuple(pinfo['paper_goal'])}; cells {tuple(pinfo['start'])} -> "
+            f"{tuple(pinfo['goal'])}"
+        )
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
         name = f"table3_fig8_pair{i + 1}.png"
         save_figure(fig, ctx.out / name)
@@ -234,8 +306,10 @@ def report(s: dict[str, Any]) -> str:
     src = m["source"]
     lines = ["## Table 3: the forest map (sections 2.4, 3.3)", ""]
     if src == "generated":
-        lines.append("**No point cloud was available: this run used a GENERATED plantation map "
-                     "(246x200 cells of 0.2 m), not a real scan.**")
+        lines.append(
+            "**No point cloud was available: this run used a GENERATED plantation map "
+            "(246x200 cells of 0.2 m), not a real scan.**"
+        )
     else:
         lines.append(
             f"Map: `{Path(src).name}` through the ingest pipeline, band "
@@ -251,13 +325,18 @@ def report(s: dict[str, Any]) -> str:
         "",
     ]
     for i, p in enumerate(s["pairs"]):
-        lines.append(f"### Pair {i + 1}: paper {tuple(p['paper_start'])} -> "
-                     f"{tuple(p['paper_goal'])}, cells {tuple(p['start'])} -> {tuple(p['goal'])}")
+        lines.append(
+            f"### Pair {i + 1}: paper {tuple(p['paper_start'])} -> "
+            f"{tuple(p['paper_goal'])}, cells {tuple(p['start'])} -> {tuple(p['goal'])}"
+        )
         for n in p["notes"]:
             lines.append(f"- {n}")
-        lines += ["", "| algorithm | time (ms) | length (cells) | turning angle (deg) | "
-                  "min clearance (m) | success | paper time (s) | paper length | paper angle |",
-                  "|---|---|---|---|---|---|---|---|---|"]
+        lines += [
+            "",
+            "| algorithm | time (ms) | length (cells) | turning angle (deg) | "
+            "min clearance (m) | success | paper time (s) | paper length | paper angle |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
         for name, r in p["results"].items():
             pp = p["paper"].get(name)
             ptxt = f"{pp[0]:.2f} | {pp[1]:.2f} | {pp[2]:.2f}" if pp else "- | - | -"
@@ -270,13 +349,37 @@ def report(s: dict[str, Any]) -> str:
                 f"{ptxt} |"
             )
         lines.append("")
-    lines += ["Average reduction of the improved A* versus each algorithm (ours / paper):", "",
-              "| versus | time | length | total turning angle |", "|---|---|---|---|"]
+    lines += [
+        "Average reduction of the improved A* versus each algorithm (ours / paper):",
+        "",
+        "| versus | time | length | total turning angle |",
+        "|---|---|---|---|",
+    ]
     for other, red in s["improved_reduction_pct"].items():
         pp = s["paper_improved_reduction_pct"].get(other)
+
         def cell(key: str, red: dict[str, float] = red, pp: dict[str, float] | None = pp) -> str:
             return f"{red[key]:.2f}% / {pp[key]:.2f}%" if pp else f"{red[key]:.2f}% / -"
-        lines.append(f"| {LABELS.get(other, other)} | {cell('time')} | {cell('length')} | "
-                     f"{cell('total_turning_angle')} |")
+
+        lines.append(
+            f"| {LABELS.get(other, other)} | {cell('time')} | {cell('length')} | "
+            f"{cell('total_turning_angle')} |"
+        )
+    lines += [
+        "",
+        'Notes: the paper\'s Table 3 header names the weighted A* "reference [39]" while its '
+        "text says [38] (Cao et al.); we use a fixed weight w = 1.5 because the paper gives "
+        "none. RRT figures are means over the successful seeds. APF here is a compiled "
+        "discrete descent with a virtual-obstacle escape, so it is fast, unlike the paper's "
+        "slowest-of-all APF. Theta* is not in the paper; it is the any-angle reference that "
+        "the improved pipeline's length should be compared with.",
+    ]
+    if m["source"] != "generated":
+        lines.append(
+            f"The real TLS plot has {m.get('obstacle_fraction', 0):.1%} obstacle cells (a "
+            "handful of trunks in a 15 x 12 m plot), much sparser than the paper's plantation "
+            "map, so every planner's path is nearly straight and the turning-angle differences "
+            "are driven by the few trunks and the scan's unknown border."
+        )
     lines += ["", f"Collisions on a dense re-check of every path: {s['collisions']}.", ""]
     return "\n".join(lines)

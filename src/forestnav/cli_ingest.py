@@ -1,0 +1,331 @@
+"""``forestnav ingest``: a point cloud to a ROS map_server occupancy grid at flight height.
+
+A thin layer over :func:`forestnav.pointcloud.ingest`: parse the options into an
+:class:`~forestnav.pointcloud.IngestConfig`, run the pipeline (with a progress bar
+on the long stages when stderr is a terminal), write the map (YAML + PGM), the
+optional preview PNG and OctoMap, and print the stage report.
+
+Exit codes: 0 success, 2 bad input or usage. Errors are one line on stderr,
+``forestnav ingest: error: <message>``, never a traceback; no output file is
+left behind by a failed run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import sys
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+from forestnav.errors import ForestnavError, InvalidParameterError
+from forestnav.pointcloud.pipeline import (
+    IngestConfig,
+    IngestResult,
+    format_report,
+    ingest,
+    save_ingest,
+)
+
+__all__ = ["add_ingest_parser", "run_ingest"]
+
+EXIT_OK, EXIT_BAD_INPUT = 0, 2
+
+_DEFAULTS = {f.name: f.default for f in fields(IngestConfig)}
+
+
+def _default(name: str) -> str:
+    value = _DEFAULTS[name]
+    if isinstance(value, tuple):
+        return ":".join(str(float(v)) for v in value)
+    return "off" if value is None else f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def add_ingest_parser(subparsers: Any) -> None:
+    """Add the ``ingest`` subcommand to an argparse ``add_subparsers()`` object."""
+    p = subparsers.add_parser(
+        "ingest",
+        help="point cloud -> occupancy grid at flight height (ROS YAML + PGM)",
+        description=(
+            "Slice a LiDAR point cloud at the flight band above ground, voxelise it and "
+            "rasterise the slice into a ROS map_server occupancy grid (YAML + PGM) in the "
+            "cloud's coordinates. Cells outside the scan are unknown (grey) and blocked."
+        ),
+    )
+    p.add_argument("cloud", metavar="CLOUD", help="LAS/LAZ, PLY, PCD, XYZ/CSV or OctoMap .bt")
+    p.add_argument("--out", required=True, metavar="MAP.yaml", help="output ROS map YAML")
+    p.add_argument(
+        "--band",
+        metavar="LO:HI",
+        help=f"flight band in metres above ground (default {_default('band_m')})",
+    )
+    size = p.add_mutually_exclusive_group()
+    size.add_argument(
+        "--cell", type=float, metavar="M", help="cell size in metres (default: the voxel size)"
+    )
+    size.add_argument(
+        "--grid",
+        metavar="WxH",
+        help="grid shape in cells, e.g. 246x200: square cells, the smallest that fit the band",
+    )
+    p.add_argument(
+        "--voxel", type=float, metavar="M", help=f"voxel size in metres ({_default('voxel_m')})"
+    )
+    p.add_argument(
+        "--voxel-min",
+        type=int,
+        metavar="N",
+        help=f"points a voxel needs to be occupied ({_default('voxel_min_points')})",
+    )
+    p.add_argument(
+        "--outlier-radius",
+        type=float,
+        metavar="M",
+        help="radius outlier removal: search radius in metres (default off)",
+    )
+    p.add_argument(
+        "--outlier-min",
+        type=int,
+        metavar="N",
+        help=f"radius outlier removal: neighbours needed ({_default('outlier_min_neighbors')})",
+    )
+    p.add_argument(
+        "--statistical",
+        metavar="K[:STD]",
+        help="statistical outlier removal with K neighbours and STD deviations "
+        f"(default off; STD {_default('statistical_std_ratio')})",
+    )
+    p.add_argument(
+        "--ground",
+        choices=("auto", "classified", "estimate", "none"),
+        help="heights above ground from class-2 points (classified), an estimated ground "
+        "(estimate), either (auto), or z as is (none); default " + _default("ground"),
+    )
+    p.add_argument("--bounds", metavar="XMIN:YMIN:XMAX:YMAX", help="x/y pass-through in metres")
+    p.add_argument(
+        "--inflate",
+        type=float,
+        metavar="M",
+        help="inflate obstacles by the UAV radius plus safety margin, metres "
+        f"(default {_default('inflate_m')})",
+    )
+    p.add_argument(
+        "--closing",
+        type=int,
+        metavar="N",
+        help="morphological closing radius in cells, for sparse ALS returns "
+        f"(default {_default('closing_cells')})",
+    )
+    p.add_argument(
+        "--max-hole",
+        type=float,
+        metavar="M2",
+        help=f"fill enclosed free pockets up to this area in m2 ({_default('max_hole_m2')})",
+    )
+    p.add_argument("--preview", metavar="FILE.png", help="also write a top-view preview PNG")
+    p.add_argument(
+        "--octomap",
+        metavar="FILE.bt",
+        help="also write the band's voxels as an OctoMap (pyoctomap)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar and no report")
+
+
+# ------------------------------------------------------------------- parsing
+_NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+
+
+def _floats(text: str, n: int, option: str, example: str) -> tuple[float, ...]:
+    parts = text.split(":")
+    try:
+        values = tuple(float(v) for v in parts)
+    except ValueError:
+        values = ()
+    if len(values) != n or not all(math.isfinite(v) for v in values):
+        raise InvalidParameterError(f"{option} must be {example}, got {text!r}")
+    return values
+
+
+def _grid_shape(text: str) -> tuple[int, int]:
+    m = re.fullmatch(r"\s*(\d+)\s*[xX,]\s*(\d+)\s*", text)
+    if m is None or int(m.group(1)) < 1 or int(m.group(2)) < 1:
+        raise InvalidParameterError(f"--grid must be WxH cells, e.g. 246x200, got {text!r}")
+    return int(m.group(1)), int(m.group(2))
+
+
+def _config(args: argparse.Namespace) -> IngestConfig:
+    kw: dict[str, Any] = {}
+    if args.band is not None:
+        lo, hi = _floats(args.band, 2, "--band", "LO:HI metres, e.g. 1.0:3.0")
+        if lo >= hi:
+            raise InvalidParameterError(f"--band needs LO < HI, got {args.band!r}")
+        kw["band_m"] = (lo, hi)
+    if args.bounds is not None:
+        b = _floats(args.bounds, 4, "--bounds", "XMIN:YMIN:XMAX:YMAX metres")
+        kw["bounds"] = (b[0], b[1], b[2], b[3])
+    if args.grid is not None:
+        kw["grid_shape"] = _grid_shape(args.grid)
+    if args.outlier_min is not None and args.outlier_radius is None:
+        raise InvalidParameterError("--outlier-min needs --outlier-radius M")
+    if args.statistical is not None:
+        k_text, _, std_text = args.statistical.partition(":")
+        if not re.fullmatch(r"\d+", k_text) or (std_text and not re.fullmatch(_NUM, std_text)):
+            raise InvalidParameterError(
+                f"--statistical must be K or K:STD, e.g. 8:2.0, got {args.statistical!r}"
+            )
+        kw["statistical_k"] = int(k_text)
+        if std_text:
+            kw["statistical_std_ratio"] = float(std_text)
+    simple = {
+        "cell": "cell_m",
+        "voxel": "voxel_m",
+        "voxel_min": "voxel_min_points",
+        "outlier_radius": "outlier_radius_m",
+        "outlier_min": "outlier_min_neighbors",
+        "ground": "ground",
+        "inflate": "inflate_m",
+        "closing": "closing_cells",
+        "max_hole": "max_hole_m2",
+    }
+    for option, name in simple.items():
+        value = getattr(args, option)
+        if value is not None:
+            kw[name] = value
+    return IngestConfig(**kw)
+
+
+def _check_output(path: str, suffixes: tuple[str, ...], option: str) -> Path:
+    p = Path(path)
+    if p.suffix.lower() not in suffixes:
+        raise InvalidParameterError(f"{option} must end in {' or '.join(suffixes)}, got {p.name}")
+    folder = p.parent if str(p.parent) else Path(".")
+    if not folder.is_dir():
+        raise InvalidParameterError(f"{option}: folder {folder} does not exist")
+    return p
+
+
+# ------------------------------------------------------------------ progress
+class _ProgressBars:
+    """One tqdm bar per long stage, on stderr; the bar closes when its stage is done."""
+
+    def __init__(self) -> None:
+        self._bar: Any = None
+        self._stage = ""
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        from tqdm import tqdm
+
+        if stage != self._stage or self._bar is None:
+            self.close()
+            self._bar = tqdm(
+                total=total, desc=stage, unit="pt", unit_scale=True, leave=False, file=sys.stderr
+            )
+            self._stage = stage
+        self._bar.update(done - self._bar.n)
+        if done >= total:
+            self.close()
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+        self._stage = ""
+
+
+# ----------------------------------------------------------------------- run
+def _summary(result: IngestResult, out: Path) -> str:
+    g = result.grid
+    crs = g.crs if g.crs else "none (local frame)"
+    if len(crs) > 60:
+        crs = crs[:57] + "..."
+    return (
+        f"wrote {out} + {out.with_suffix('.pgm').name}: {g.width}x{g.height} cells of "
+        f"{g.resolution:.4g} m, origin ({g.origin[0]:.3f}, {g.origin[1]:.3f}) m, CRS {crs}; "
+        f"obstacles {100 * float(result.obstacles.mean()):.2f}%, "
+        f"unknown {100 * float(result.unknown.mean()):.2f}%, "
+        f"blocked {100 * g.obstacle_ratio:.2f}%"
+    )
+
+
+def _octomap_offset(result: IngestResult) -> tuple[float, float, float]:
+    """A voxel-aligned corner near the band, so OctoMap's 16-bit keys reach the cloud."""
+    v = result.voxels
+    lo = v.indices.min(axis=0)
+    return (v.origin[0] + int(lo[0]) * v.size, v.origin[1] + int(lo[1]) * v.size, 0.0)
+
+
+def _run(args: argparse.Namespace) -> int:
+    out = _check_output(args.out, (".yaml", ".yml"), "--out")
+    preview = None if args.preview is None else _check_output(args.preview, (".png",), "--preview")
+    octomap = None if args.octomap is None else _check_output(args.octomap, (".bt",), "--octomap")
+    if octomap is not None:
+        from forestnav.pointcloud.voxel import octomap_available
+
+        if not octomap_available():
+            raise InvalidParameterError(
+                "--octomap needs the optional pyoctomap package (pip install pyoctomap)"
+            )
+    cfg = _config(args)
+    bars = None if args.quiet or not sys.stderr.isatty() else _ProgressBars()
+    try:
+        result = ingest(args.cloud, cfg, progress=bars)
+    finally:
+        if bars is not None:
+            bars.close()
+    png = None
+    if preview is not None:  # rendered before anything is written
+        from forestnav.pointcloud.preview import preview_png
+
+        png = preview_png(result)
+    offset = _octomap_offset(result)
+    extra = None if octomap is None else {"octomap_offset_m": list(offset)}
+    written = [out, save_ingest(result, out, extra=extra)]
+    try:
+        if preview is not None and png is not None:
+            from forestnav.maps.io import atomic_write
+
+            with atomic_write(preview, "wb") as fh:
+                fh.write(png)
+            written.append(preview)
+        if octomap is not None:
+            from forestnav.pointcloud.voxel import write_octomap
+
+            write_octomap(result.voxels, octomap, offset=offset)
+    except BaseException:
+        for path in written:
+            path.unlink(missing_ok=True)
+        raise
+    if not args.quiet:
+        print(format_report(result.report))
+        print(_summary(result, out))
+        if preview is not None:
+            print(f"wrote {preview}")
+        if octomap is not None:
+            print(
+                f"wrote {octomap}: band voxels in x, y and height above ground, "
+                f"minus the offset ({offset[0]:g}, {offset[1]:g}, 0) m"
+            )
+    return EXIT_OK
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return text or type(exc).__name__
+
+
+def run_ingest(args: argparse.Namespace) -> int:
+    """Run ``forestnav ingest`` for parsed ``args``; returns the exit code (0 ok, 2 bad input)."""
+    try:
+        return _run(args)
+    except ForestnavError as exc:
+        print(f"forestnav ingest: error: {_one_line(exc)}", file=sys.stderr)
+    except OSError as exc:
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"forestnav ingest: error: {exc.strerror or exc}{where}", file=sys.stderr)
+    except MemoryError:
+        print(
+            "forestnav ingest: error: out of memory; crop the cloud with --bounds", file=sys.stderr
+        )
+    return EXIT_BAD_INPUT

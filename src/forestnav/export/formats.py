@@ -1,0 +1,476 @@
+"""Writers for mission and GIS files: QGC WPL 110, QGroundControl ``.plan``, GeoJSON, CSV.
+
+The format is chosen by the file extension (:data:`FORMATS`):
+
+=================== ========== ==============================================
+extension           format     needs latitude/longitude
+=================== ========== ==============================================
+``.waypoints``      ``wpl``    yes: QGC WPL 110 text (MAVProxy, Mission Planner,
+``.txt``                       pymavlink ``mavwp``)
+``.plan``           ``plan``   yes: QGroundControl JSON plan
+``.geojson``        ``geojson`` yes: a GeoJSON Feature with a WGS84 LineString
+``.csv``            ``csv``    no: lat/lon columns are empty without a georeference
+=================== ========== ==============================================
+
+Mission conventions (WPL and ``.plan``): the home position is the first
+waypoint at altitude 0 (its height above mean sea level is unknown to the
+planner; ArduPilot and PX4 replace home with the arming position anyway). Every
+waypoint is one ``MAV_CMD_NAV_WAYPOINT`` (16) in ``MAV_FRAME_GLOBAL_RELATIVE_ALT``
+(3), i.e. altitude in metres above take-off, with params ``hold = 0 s``,
+``acceptance radius``, ``pass radius = 0`` (fly through) and ``yaw`` = the
+geodesic bearing of the leg leaving the waypoint (the arrival bearing at the
+last one; 0 for a one-waypoint path), degrees clockwise from true north, so the
+vehicle faces along its track. Latitude and longitude are written with 12
+decimals (about 0.1 micrometre) in the text formats and at full double
+precision in the JSON formats.
+
+Everything is rendered to text first; files are written only after all of them
+rendered, each through :func:`forestnav.maps.atomic_write`, so a failure never
+leaves a partial file.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from enum import Enum
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyproj
+from numpy.typing import ArrayLike, NDArray
+
+from forestnav.errors import InvalidParameterError
+from forestnav.export.geo import Georeference
+from forestnav.maps.grid import GridMap
+from forestnav.maps.io import atomic_write
+
+__all__ = [
+    "FORMATS",
+    "GEO_FORMATS",
+    "MAV_CMD_NAV_WAYPOINT",
+    "MAV_FRAME_GLOBAL",
+    "MAV_FRAME_GLOBAL_RELATIVE_ALT",
+    "MissionData",
+    "check_export_paths",
+    "export_format",
+    "jsonable",
+    "mission_data",
+    "render",
+    "render_csv",
+    "render_geojson",
+    "render_plan",
+    "render_wpl",
+    "write_exports",
+]
+
+MAV_CMD_NAV_WAYPOINT = 16
+MAV_FRAME_GLOBAL = 0
+MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
+#: ``MAV_AUTOPILOT_PX4``; QGroundControl loads the plan for any firmware.
+MAV_AUTOPILOT_PX4 = 12
+#: ``MAV_TYPE_QUADROTOR``.
+MAV_TYPE_QUADROTOR = 2
+
+#: Extension (lower case) -> format name.
+FORMATS: dict[str, str] = {
+    ".waypoints": "wpl",
+    ".txt": "wpl",
+    ".plan": "plan",
+    ".geojson": "geojson",
+    ".csv": "csv",
+}
+#: Formats that need latitude and longitude.
+GEO_FORMATS = frozenset({"wpl", "plan", "geojson"})
+
+_FORMAT_NAMES = {"wpl": "a WPL mission", "plan": "a QGroundControl .plan", "geojson": "GeoJSON"}
+_CSV_COLUMNS = ("cell_x", "cell_y", "world_x", "world_y", "lat", "lon", "alt_m")
+_NO_GEO_HINT = "add --geo-origin LAT,LON[,HEADING] or use a map with a CRS"
+
+
+def export_format(path: str | os.PathLike[str]) -> str:
+    """Format name of ``path`` from its extension (case-insensitive).
+
+    Raises
+    ------
+    InvalidParameterError
+        For an unknown extension; the message lists the supported ones.
+
+    Examples
+    --------
+    >>> export_format("mission.WAYPOINTS"), export_format("route.geojson")
+    ('wpl', 'geojson')
+    """
+    ext = Path(path).suffix.lower()
+    if ext not in FORMATS:
+        raise InvalidParameterError(
+            f"cannot export to {os.fspath(path)!r}: unknown extension {ext or '(none)'}; "
+            f"use one of {', '.join(FORMATS)}"
+        )
+    return FORMATS[ext]
+
+
+def check_export_paths(
+    paths: Sequence[str | os.PathLike[str]], georeferenced: bool
+) -> list[tuple[Path, str]]:
+    """Validate export targets; return ``(path, format)`` pairs.
+
+    Checks the extension, that formats needing lat/lon have a georeference,
+    that the folder exists, that the target is not a folder, and that no file
+    is named twice.
+    """
+    out: list[tuple[Path, str]] = []
+    seen: set[Path] = set()
+    for raw in paths:
+        p = Path(raw)
+        fmt = export_format(p)
+        if fmt in GEO_FORMATS and not georeferenced:
+            raise InvalidParameterError(
+                f"cannot write {p}: {_FORMAT_NAMES[fmt]} needs latitude/longitude but the map "
+                "has no CRS; "
+                f"{_NO_GEO_HINT} (CSV works without)"
+            )
+        parent = p.parent if str(p.parent) else Path(".")
+        if not parent.is_dir():
+            raise InvalidParameterError(f"cannot write {p}: folder {parent} does not exist")
+        if p.is_dir():
+            raise InvalidParameterError(f"cannot write {p}: it is a folder; give a file name")
+        key = p.resolve()
+        if key in seen:
+            raise InvalidParameterError(f"--export names {p} twice; give each file once")
+        seen.add(key)
+        out.append((p, fmt))
+    return out
+
+
+def jsonable(obj: Any) -> Any:
+    """Convert ``obj`` to plain JSON types; non-finite floats become ``None``.
+
+    NumPy scalars and arrays, tuples, sets, paths and enums are converted;
+    anything else unknown becomes its ``str``.
+
+    Examples
+    --------
+    >>> jsonable({"a": np.float64(1.5), "b": (1, float("inf")), "c": np.arange(2)})
+    {'a': 1.5, 'b': [1, None], 'c': [0, 1]}
+    """
+    if obj is None or isinstance(obj, bool | str):
+        return obj
+    if isinstance(obj, Enum):
+        return jsonable(obj.value if isinstance(obj.value, int | float | str) else obj.name)
+    if isinstance(obj, np.generic):
+        return jsonable(obj.item())
+    if isinstance(obj, int):
+        return int(obj)
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, Mapping):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple | set | frozenset):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
+    return str(obj)
+
+
+@dataclass(frozen=True, eq=False)
+class MissionData:
+    """Everything a writer needs, decided before any file is opened.
+
+    Attributes
+    ----------
+    cells, world
+        ``(M, 2)`` waypoints in cell coordinates and in the map's world metres.
+    lonlat
+        ``(M, 2)`` WGS84 ``(lon, lat)`` degrees, or ``None`` without a georeference.
+    yaw_deg
+        ``(M,)`` yaw per waypoint, degrees clockwise from true north (zeros without
+        a georeference).
+    altitude_m
+        Flight altitude in metres above take-off (> 0).
+    acceptance_radius_m
+        Waypoint acceptance radius in metres (> 0).
+    speed_mps
+        Cruise speed written to ``.plan`` (``cruiseSpeed``, ``hoverSpeed``), m/s.
+    georeference
+        The :class:`Georeference` used, or ``None``.
+    map_crs
+        The map's CRS string (``None`` when the map has none).
+    properties
+        JSON-able metrics and summaries for the GeoJSON properties.
+    """
+
+    cells: NDArray[np.float64]
+    world: NDArray[np.float64]
+    lonlat: NDArray[np.float64] | None
+    yaw_deg: NDArray[np.float64]
+    altitude_m: float
+    acceptance_radius_m: float
+    speed_mps: float
+    georeference: Georeference | None
+    map_crs: str | None
+    properties: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def count(self) -> int:
+        """Number of waypoints."""
+        return int(self.cells.shape[0])
+
+
+def _positive(option: str, value: float, what: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(f"{option} must be a number of {what}, got {value!r}") from None
+    if not math.isfinite(v) or v <= 0:
+        raise InvalidParameterError(f"{option} must be a finite number > 0 {what}, got {value!r}")
+    return v
+
+
+def _yaws(lonlat: NDArray[np.float64]) -> NDArray[np.float64]:
+    m = lonlat.shape[0]
+    yaw = np.zeros(m)
+    if m < 2:
+        return yaw
+    geod = pyproj.Geod(ellps="WGS84")
+    az12, az21, _ = geod.inv(lonlat[:-1, 0], lonlat[:-1, 1], lonlat[1:, 0], lonlat[1:, 1])
+    yaw[:-1] = np.asarray(az12, dtype=np.float64)
+    yaw[-1] = float(np.asarray(az21, dtype=np.float64)[-1]) + 180.0
+    return np.mod(np.round(yaw, 6), 360.0)
+
+
+def mission_data(
+    grid: GridMap,
+    waypoint_cells: ArrayLike,
+    *,
+    georeference: Georeference | None,
+    altitude_m: float,
+    acceptance_radius_m: float,
+    speed_mps: float,
+    properties: Mapping[str, Any] | None = None,
+) -> MissionData:
+    """Convert waypoints (cells) to world metres and lat/lon and validate the mission values.
+
+    Raises
+    ------
+    InvalidParameterError
+        Altitude, acceptance radius or speed not finite and > 0; waypoints malformed.
+    """
+    alt = _positive("--altitude", altitude_m, "metres above take-off")
+    acc = _positive("--acceptance-radius", acceptance_radius_m, "metres")
+    spd = _positive("--speed", speed_mps, "m/s")
+    cells = np.asarray(waypoint_cells, dtype=np.float64)
+    if cells.ndim != 2 or cells.shape[1] != 2 or cells.shape[0] < 1 or not np.isfinite(cells).all():
+        raise InvalidParameterError("waypoints must be a finite (M, 2) array of cells with M >= 1")
+    world = grid.cell_to_world(cells)
+    lonlat = None if georeference is None else georeference.to_lonlat(world)
+    yaw = np.zeros(cells.shape[0]) if lonlat is None else _yaws(lonlat)
+    return MissionData(
+        cells=cells,
+        world=world,
+        lonlat=lonlat,
+        yaw_deg=yaw,
+        altitude_m=alt,
+        acceptance_radius_m=acc,
+        speed_mps=spd,
+        georeference=georeference,
+        map_crs=None if grid.crs is None else str(grid.crs),
+        properties=jsonable(dict(properties or {})),
+    )
+
+
+def _need_lonlat(data: MissionData, fmt: str) -> NDArray[np.float64]:
+    if data.lonlat is None:
+        raise InvalidParameterError(
+            f"{fmt} needs latitude/longitude but the map has no CRS; {_NO_GEO_HINT}"
+        )
+    return data.lonlat
+
+
+def render_wpl(data: MissionData) -> str:
+    """QGC WPL 110 text: a home line (index 0, current 1), then one NAV_WAYPOINT per waypoint.
+
+    Columns (tab separated): index, current, frame, command, param1 (hold s),
+    param2 (acceptance radius m), param3 (pass radius m), param4 (yaw deg),
+    latitude, longitude, altitude (m), autocontinue.
+    """
+    ll = _need_lonlat(data, "WPL")
+    lines = ["QGC WPL 110"]
+    home = (
+        0,
+        1,
+        MAV_FRAME_GLOBAL,
+        MAV_CMD_NAV_WAYPOINT,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        ll[0, 1],
+        ll[0, 0],
+        0.0,
+    )
+    rows = [home]
+    for k in range(data.count):
+        rows.append(
+            (
+                k + 1,
+                0,
+                MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                MAV_CMD_NAV_WAYPOINT,
+                0.0,
+                data.acceptance_radius_m,
+                0.0,
+                float(data.yaw_deg[k]),
+                ll[k, 1],
+                ll[k, 0],
+                data.altitude_m,
+            )
+        )
+    for seq, cur, frame, cmd, p1, p2, p3, p4, lat, lon, alt in rows:
+        lines.append(
+            f"{seq}\t{cur}\t{frame}\t{cmd}\t{p1:.6f}\t{p2:.6f}\t{p3:.6f}\t{p4:.6f}"
+            f"\t{lat:.12f}\t{lon:.12f}\t{alt:.6f}\t1"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def render_plan(data: MissionData, *, firmware_type: int = MAV_AUTOPILOT_PX4) -> str:
+    """QGroundControl ``.plan`` JSON (``fileType: Plan``, version 1, mission version 2)."""
+    ll = _need_lonlat(data, "QGroundControl .plan")
+    items = []
+    for k in range(data.count):
+        lat, lon = float(ll[k, 1]), float(ll[k, 0])
+        items.append(
+            {
+                "AMSLAltAboveTerrain": None,
+                "Altitude": data.altitude_m,
+                "AltitudeMode": 1,
+                "autoContinue": True,
+                "command": MAV_CMD_NAV_WAYPOINT,
+                "doJumpId": k + 1,
+                "frame": MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                "params": [
+                    0.0,
+                    data.acceptance_radius_m,
+                    0.0,
+                    float(data.yaw_deg[k]),
+                    lat,
+                    lon,
+                    data.altitude_m,
+                ],
+                "type": "SimpleItem",
+            }
+        )
+    doc = {
+        "fileType": "Plan",
+        "geoFence": {"circles": [], "polygons": [], "version": 2},
+        "groundStation": "QGroundControl",
+        "mission": {
+            "cruiseSpeed": data.speed_mps,
+            "firmwareType": int(firmware_type),
+            "globalPlanAltitudeMode": 1,
+            "hoverSpeed": data.speed_mps,
+            "items": items,
+            "plannedHomePosition": [float(ll[0, 1]), float(ll[0, 0]), 0.0],
+            "vehicleType": MAV_TYPE_QUADROTOR,
+            "version": 2,
+        },
+        "rallyPoints": {"points": [], "version": 2},
+        "version": 1,
+    }
+    return json.dumps(doc, indent=4, allow_nan=False) + "\n"
+
+
+def render_geojson(data: MissionData) -> str:
+    """A GeoJSON Feature: WGS84 ``[lon, lat]`` LineString and the metrics as properties.
+
+    A one-waypoint path is written as a LineString of that point twice (a
+    LineString needs two positions). Altitude is a property (metres above
+    take-off), not a third coordinate, because GeoJSON heights are ellipsoidal.
+    """
+    ll = _need_lonlat(data, "GeoJSON")
+    coords = [[float(lon), float(lat)] for lon, lat in ll]
+    if len(coords) == 1:
+        coords = coords * 2
+    props: dict[str, Any] = {
+        "name": "forestnav path",
+        "coordinates": "WGS84 (EPSG:4326) longitude, latitude in degrees",
+        "map_crs": data.map_crs,
+        "georeference": None if data.georeference is None else data.georeference.description,
+        "altitude_m_above_takeoff": data.altitude_m,
+        "acceptance_radius_m": data.acceptance_radius_m,
+        "waypoint_count": data.count,
+    }
+    props.update(data.properties)
+    doc = {
+        "type": "Feature",
+        "geometry": {"type": "LineString", "coordinates": coords},
+        "properties": jsonable(props),
+    }
+    return json.dumps(doc, indent=2, allow_nan=False) + "\n"
+
+
+def render_csv(data: MissionData) -> str:
+    """CSV, one row per waypoint: ``cell_x, cell_y, world_x, world_y, lat, lon, alt_m``.
+
+    World coordinates are in the map's frame (metres); ``lat``/``lon`` (WGS84
+    degrees) are empty without a georeference. Numbers are written at full
+    double precision.
+    """
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(_CSV_COLUMNS)
+    for k in range(data.count):
+        lat = "" if data.lonlat is None else repr(float(data.lonlat[k, 1]))
+        lon = "" if data.lonlat is None else repr(float(data.lonlat[k, 0]))
+        writer.writerow(
+            [
+                repr(float(data.cells[k, 0])),
+                repr(float(data.cells[k, 1])),
+                repr(float(data.world[k, 0])),
+                repr(float(data.world[k, 1])),
+                lat,
+                lon,
+                repr(data.altitude_m),
+            ]
+        )
+    return buf.getvalue()
+
+
+_RENDERERS = {
+    "wpl": render_wpl,
+    "plan": render_plan,
+    "geojson": render_geojson,
+    "csv": render_csv,
+}
+
+
+def render(fmt: str, data: MissionData) -> str:
+    """Render ``data`` in format ``fmt`` (a value of :data:`FORMATS`)."""
+    if fmt not in _RENDERERS:
+        raise InvalidParameterError(
+            f"unknown export format {fmt!r}; use one of {', '.join(_RENDERERS)}"
+        )
+    return _RENDERERS[fmt](data)
+
+
+def write_exports(paths: Sequence[str | os.PathLike[str]], data: MissionData) -> list[Path]:
+    """Validate all targets, render every file, then write each atomically.
+
+    Returns the written paths in order. Nothing is written when any target is
+    invalid or any rendering fails.
+    """
+    targets = check_export_paths(paths, data.lonlat is not None)
+    texts = [(p, render(fmt, data)) for p, fmt in targets]
+    for p, text in texts:
+        with atomic_write(p, "wb") as fh:
+            fh.write(text.encode("utf-8"))
+    return [p for p, _ in texts]

@@ -1,0 +1,202 @@
+"""One call from a planned path to mission files: thin, check, estimate, write.
+
+:func:`export_mission` is what ``forestnav plan --export`` runs (through
+:mod:`forestnav.cli_export`); :func:`check_export_request` is the part that can
+run before planning, so bad options fail fast and nothing is written.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from numpy.typing import ArrayLike
+
+from forestnav.errors import ForestnavError, InvalidParameterError
+from forestnav.export.flight import (
+    DEFAULT_ACCEL_MPS2,
+    DEFAULT_LATERAL_ACCEL_MPS2,
+    DEFAULT_SPEED_MPS,
+    QuadrotorPowerModel,
+    flight_summary,
+)
+from forestnav.export.formats import check_export_paths, jsonable, mission_data, write_exports
+from forestnav.export.geo import Georeference, georeference_for, parse_geo_origin
+from forestnav.export.waypoints import thin_waypoints
+from forestnav.maps.grid import GridMap
+
+__all__ = ["ExportOptions", "check_export_request", "export_mission"]
+
+
+def _check(option: str, value: float | None, unit: str, *, optional: bool = False) -> None:
+    if value is None and optional:
+        return
+    try:
+        v = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise InvalidParameterError(f"{option} must be a number of {unit}, got {value!r}") from None
+    if not math.isfinite(v) or v <= 0:
+        raise InvalidParameterError(f"{option} must be a finite number > 0 {unit}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class ExportOptions:
+    """Options of a mission export; validated on construction.
+
+    Parameters
+    ----------
+    altitude_m
+        Flight altitude, metres above take-off (``--altitude``).
+    speed_mps
+        Cruise speed, m/s (``--speed``), written to ``.plan`` and used by the estimate.
+    acceptance_radius_m
+        Waypoint acceptance radius, metres (``--acceptance-radius``).
+    geo_origin
+        ``"LAT,LON[,HEADING]"`` placing the map's origin (lower-left corner) on
+        the globe, for maps without a CRS (``--geo-origin``; see :mod:`forestnav.export.geo`).
+    waypoint_spacing_m
+        Longest leg, metres (``--waypoint-spacing``); ``None``: no bound.
+    max_deviation_m
+        Largest leg-to-curve distance, metres (``--max-deviation``); ``None``: a
+        quarter cell (:data:`~forestnav.export.waypoints.DEFAULT_DEVIATION_CELLS`).
+    max_lateral_accel_mps2, max_accel_mps2
+        Acceleration limits of the flight estimate, m/s^2.
+    power_model
+        Energy model of the estimate; ``None`` skips energy.
+    """
+
+    altitude_m: float = 2.0
+    speed_mps: float = DEFAULT_SPEED_MPS
+    acceptance_radius_m: float = 0.5
+    geo_origin: str | None = None
+    waypoint_spacing_m: float | None = None
+    max_deviation_m: float | None = None
+    max_lateral_accel_mps2: float = DEFAULT_LATERAL_ACCEL_MPS2
+    max_accel_mps2: float = DEFAULT_ACCEL_MPS2
+    power_model: QuadrotorPowerModel | None = field(default_factory=QuadrotorPowerModel)
+
+    def __post_init__(self) -> None:
+        _check("--altitude", self.altitude_m, "metres above take-off")
+        _check("--speed", self.speed_mps, "m/s")
+        _check("--acceptance-radius", self.acceptance_radius_m, "metres")
+        _check("--waypoint-spacing", self.waypoint_spacing_m, "metres", optional=True)
+        _check("--max-deviation", self.max_deviation_m, "metres", optional=True)
+        _check("--max-lateral-accel", self.max_lateral_accel_mps2, "m/s^2")
+        _check("--max-accel", self.max_accel_mps2, "m/s^2")
+        if self.geo_origin is not None:
+            parse_geo_origin(self.geo_origin)
+
+
+def check_export_request(
+    grid: GridMap, paths: Sequence[str | os.PathLike[str]], options: ExportOptions
+) -> Georeference | None:
+    """Validate export targets and georeferencing before planning; return the georeference.
+
+    Raises
+    ------
+    InvalidParameterError
+        Unknown extension, missing folder, a lat/lon format without a georeference,
+        a CRS pyproj cannot parse, or a map CRS together with ``geo_origin``.
+    """
+    georef = None
+    if paths or options.geo_origin is not None:
+        georef = georeference_for(grid, options.geo_origin)
+    check_export_paths(paths, georef is not None)
+    return georef
+
+
+def export_mission(
+    grid: GridMap,
+    path_cells: ArrayLike,
+    paths: Sequence[str | os.PathLike[str]],
+    options: ExportOptions | None = None,
+    *,
+    clearance_m: float = 0.0,
+    metrics: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Thin ``path_cells`` to waypoints, estimate the flight and write every file in ``paths``.
+
+    Parameters
+    ----------
+    grid
+        The raw map the path was planned on.
+    path_cells
+        ``(N, 2)`` final (smoothed) path, cell coordinates, start to goal.
+    paths
+        Files to write; the format follows the extension (see
+        :mod:`forestnav.export.formats`). May be empty: the summary is still computed.
+    options
+        :class:`ExportOptions` (``None``: defaults).
+    clearance_m
+        Clearance margin in metres every straight leg must keep (the planner's
+        inflation radius).
+    metrics
+        Path metrics, copied into the GeoJSON properties.
+
+    Returns
+    -------
+    dict
+        JSON-able summary: ``waypoints`` (count), ``worst_leg_clearance_m``
+        (:func:`~forestnav.export.waypoints.leg_clearances`), ``max_deviation_m`` (measured),
+        the bounds used, ``legs_within_margin``, ``forced_legs``,
+        ``georeference``, ``files`` (written, in order) and ``flight``
+        (:func:`~forestnav.export.flight.flight_summary`).
+
+    Raises
+    ------
+    ForestnavError
+        Bad options or targets (nothing written), or a path whose straight legs
+        would touch an obstacle of the raw map (nothing written).
+    """
+    opts = ExportOptions() if options is None else options
+    georef = check_export_request(grid, paths, opts)
+    wp = thin_waypoints(
+        grid,
+        path_cells,
+        clearance_m=clearance_m,
+        max_deviation_m=opts.max_deviation_m,
+        waypoint_spacing_m=opts.waypoint_spacing_m,
+    )
+    if not wp.legs_free:
+        raise ForestnavError(
+            "the path to export crosses an obstacle of the map, so its mission legs would too; "
+            "nothing was written (export a collision-free path)"
+        )
+    flight = flight_summary(
+        grid.cell_to_world(wp.cells),
+        speed=opts.speed_mps,
+        max_lateral_accel=opts.max_lateral_accel_mps2,
+        max_accel=opts.max_accel_mps2,
+        power_model=opts.power_model,
+    )
+    summary: dict[str, Any] = {
+        "waypoints": wp.count,
+        "worst_leg_clearance_m": wp.worst_leg_clearance_m,
+        "clearance_margin_m": wp.clearance_m,
+        "legs_within_margin": wp.legs_within_margin,
+        "forced_legs": wp.forced_legs,
+        "max_deviation_m": wp.max_deviation_m,
+        "deviation_tolerance_m": wp.tolerance_m,
+        "waypoint_spacing_m": wp.spacing_m,
+        "altitude_m": opts.altitude_m,
+        "acceptance_radius_m": opts.acceptance_radius_m,
+        "map_crs": grid.crs,
+        "georeference": None if georef is None else georef.description,
+        "flight": flight,
+    }
+    data = mission_data(
+        grid,
+        wp.cells,
+        georeference=georef,
+        altitude_m=opts.altitude_m,
+        acceptance_radius_m=opts.acceptance_radius_m,
+        speed_mps=opts.speed_mps,
+        properties={"metrics": dict(metrics or {}), "export": summary},
+    )
+    written = write_exports(paths, data)
+    summary["files"] = [os.fspath(p) for p in written]
+    out: dict[str, Any] = jsonable(summary)
+    return out

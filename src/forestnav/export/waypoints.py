@@ -1,0 +1,366 @@
+"""Thin a sampled smooth path to the waypoints an autopilot flies.
+
+An autopilot flies *straight legs* between waypoints, not the B-spline the
+planner smoothed. :func:`thin_waypoints` keeps as few samples of the curve as it
+can while every straight leg between consecutive waypoints
+
+1. is free (:func:`forestnav.collision.segment_free_core`, the project's one
+   collision primitive) on the map inflated by the clearance margin
+   (:meth:`GridMap.inflate`), the same test as :func:`~forestnav.collision.path_is_free`;
+2. deviates from the curve by at most ``max_deviation_m``: the Hausdorff distance
+   between the leg and the stretch of the curve it replaces, which for a
+   polyline curve equals the largest distance of the curve's samples on that
+   stretch to the leg (the curve projects continuously onto the whole leg, so no
+   point of the leg is farther from the curve than that);
+3. is at most ``waypoint_spacing_m`` long.
+
+Algorithm: the curve is first densified by linear interpolation so that no
+sample gap exceeds the spacing (the curve polyline itself is unchanged). Then a
+greedy farthest-reach pass starts at the first sample and, from each waypoint,
+tries the following samples in order until the length or deviation bound first
+fails; the farthest sample whose leg is also collision-free becomes the next
+waypoint. The first and last samples are always kept. A leg between two
+consecutive samples is always accepted when the curve itself is free with the
+margin, so thinning never fails on a valid curve; where even consecutive samples
+collide with the inflated map the pass keeps every sample there ("forced" legs,
+reported) -- the fall-back of keeping the samples.
+
+Leg clearance (:func:`leg_clearances`) is the project's clearance metric
+(:mod:`forestnav.metrics`) along each leg, so it compares directly with the
+planned path's ``min_clearance_m``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from forestnav.collision import segment_free_core, segments_are_free
+from forestnav.errors import InvalidParameterError
+from forestnav.maps.grid import GridMap
+from forestnav.metrics import min_clearance
+
+__all__ = [
+    "DEFAULT_DEVIATION_CELLS",
+    "Waypoints",
+    "densify",
+    "leg_clearances",
+    "max_deviation",
+    "thin_waypoints",
+]
+
+#: Default ``max_deviation_m`` in cells (multiplied by the map resolution).
+DEFAULT_DEVIATION_CELLS = 0.25
+
+
+@dataclass(frozen=True, eq=False)
+class Waypoints:
+    """Waypoints thinned from a curve, with what was checked.
+
+    Attributes
+    ----------
+    cells
+        ``(M, 2)`` waypoints in cell coordinates, first and last equal to the curve's.
+    leg_clearance_m
+        ``(L,)`` clearance of each leg in metres (:func:`leg_clearances`); ``L = M - 1``,
+        or 1 for a one-waypoint path (its zero-length leg).
+    worst_leg_clearance_m
+        Minimum of ``leg_clearance_m``, metres.
+    max_deviation_m
+        Largest measured deviation of a leg from the curve, metres.
+    tolerance_m
+        The deviation bound used, metres.
+    spacing_m
+        The leg-length bound used, metres (``inf``: no bound).
+    clearance_m
+        The clearance margin the legs were checked with, metres.
+    forced_legs
+        Number of legs kept although they are not free on the inflated map
+        (0 whenever the input curve is free with the margin).
+    legs_free
+        True when every leg is free on the raw (not inflated) map.
+    """
+
+    cells: NDArray[np.float64]
+    leg_clearance_m: NDArray[np.float64]
+    worst_leg_clearance_m: float
+    max_deviation_m: float
+    tolerance_m: float
+    spacing_m: float
+    clearance_m: float
+    forced_legs: int
+    legs_free: bool
+
+    @property
+    def count(self) -> int:
+        """Number of waypoints ``M``."""
+        return int(self.cells.shape[0])
+
+    @property
+    def legs_within_margin(self) -> bool:
+        """True when every leg is free on the map inflated by ``clearance_m``."""
+        return self.forced_legs == 0
+
+
+# ---------------------------------------------------------------- geometry
+@nb.njit(cache=True)
+def _point_segment_distance(
+    px: float, py: float, ax: float, ay: float, bx: float, by: float
+) -> float:
+    dx = bx - ax
+    dy = by - ay
+    ll = dx * dx + dy * dy
+    t = 0.0
+    if ll > 0.0:
+        t = ((px - ax) * dx + (py - ay) * dy) / ll
+        t = min(max(t, 0.0), 1.0)
+    ex = ax + t * dx - px
+    ey = ay + t * dy - py
+    return math.sqrt(ex * ex + ey * ey)
+
+
+@nb.njit(cache=True)
+def _stretch_deviation(pts: NDArray[np.float64], i: int, j: int) -> float:
+    worst = 0.0
+    for k in range(i + 1, j):
+        d = _point_segment_distance(
+            pts[k, 0], pts[k, 1], pts[i, 0], pts[i, 1], pts[j, 0], pts[j, 1]
+        )
+        worst = max(worst, d)
+    return worst
+
+
+@nb.njit(cache=True)
+def _greedy(
+    occ: NDArray[np.bool_], pts: NDArray[np.float64], max_dev: float, max_len: float
+) -> tuple[NDArray[np.int64], int]:
+    n = pts.shape[0]
+    keep = np.empty(n, dtype=np.int64)
+    keep[0] = 0
+    m = 1
+    forced = 0
+    i = 0
+    while i < n - 1:
+        best = -1
+        j = i + 1
+        while j < n:
+            dx = pts[j, 0] - pts[i, 0]
+            dy = pts[j, 1] - pts[i, 1]
+            if j > i + 1:
+                # length and deviation bounds: stop at their first failure
+                if math.sqrt(dx * dx + dy * dy) > max_len:
+                    break
+                dev_ok = True
+                for k in range(i + 1, j):
+                    d = _point_segment_distance(
+                        pts[k, 0], pts[k, 1], pts[i, 0], pts[i, 1], pts[j, 0], pts[j, 1]
+                    )
+                    if d > max_dev:
+                        dev_ok = False
+                        break
+                if not dev_ok:
+                    break
+            if segment_free_core(occ, pts[i, 0], pts[i, 1], pts[j, 0], pts[j, 1]):
+                best = j
+            j += 1
+        if best < 0:
+            best = i + 1
+            forced += 1
+        keep[m] = best
+        m += 1
+        i = best
+    return keep[:m], forced
+
+
+def _as_curve(curve_cells: ArrayLike) -> NDArray[np.float64]:
+    try:
+        pts = np.asarray(curve_cells, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InvalidParameterError("path must be an (N, 2) array of numbers in cells") from None
+    if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 1:
+        raise InvalidParameterError(f"path must be an (N, 2) array of cells, got shape {pts.shape}")
+    if not np.isfinite(pts).all():
+        raise InvalidParameterError("path contains NaN or infinite cell coordinates")
+    return pts
+
+
+def densify(curve_cells: ArrayLike, max_gap_cells: float) -> NDArray[np.float64]:
+    """Drop repeated samples and insert points so no gap exceeds ``max_gap_cells``.
+
+    The inserted points lie on the polyline (linear interpolation), so the curve
+    is unchanged; with ``max_gap_cells = inf`` only repeats are dropped.
+
+    Examples
+    --------
+    >>> densify([[0, 0], [0, 0], [3, 0]], 1.0).tolist()
+    [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [3.0, 0.0]]
+    """
+    pts = _as_curve(curve_cells)
+    if pts.shape[0] > 1:
+        step = np.hypot(*np.diff(pts, axis=0).T)
+        pts = pts[np.concatenate([[True], step > 1e-12])]
+    if pts.shape[0] < 2 or not math.isfinite(max_gap_cells):
+        return pts.copy()
+    gaps = np.hypot(*np.diff(pts, axis=0).T)
+    pieces = np.maximum(np.ceil(gaps / max_gap_cells - 1e-9), 1).astype(np.int64)
+    out = [pts[:1]]
+    for a, b, k in zip(pts[:-1], pts[1:], pieces, strict=True):
+        t = np.arange(1, k + 1, dtype=np.float64)[:, None] / k
+        out.append(a + t * (b - a))
+    res = np.concatenate(out)
+    res[-1] = pts[-1]
+    return res
+
+
+def max_deviation(curve_cells: ArrayLike, waypoint_cells: ArrayLike) -> float:
+    """Hausdorff distance in *cells* between the curve and its waypoint polyline.
+
+    Each waypoint must be a sample of ``curve_cells`` (as returned by
+    :func:`thin_waypoints` on a densified curve); the curve samples between two
+    waypoints are measured against the leg joining them.
+    """
+    pts = np.ascontiguousarray(_as_curve(curve_cells))
+    wps = _as_curve(waypoint_cells)
+    idx: list[int] = []
+    start = 0
+    for w in wps:
+        d = np.hypot(*(pts[start:] - w).T)
+        hit = int(np.argmin(d)) + start
+        if d[hit - start] > 1e-9:
+            raise InvalidParameterError("waypoints are not samples of the curve")
+        idx.append(hit)
+        start = hit
+    return max(
+        (float(_stretch_deviation(pts, a, b)) for a, b in itertools.pairwise(idx)),
+        default=0.0,
+    )
+
+
+# --------------------------------------------------------------- clearance
+def leg_clearances(grid: GridMap, points: ArrayLike) -> NDArray[np.float64]:
+    """Clearance in metres of each leg of the polyline ``points`` (N x 2 cells).
+
+    The project's clearance metric (:func:`forestnav.metrics.min_clearance`):
+    distance to the nearest obstacle cell centre, cells outside the map counting
+    as obstacles, minimised over points sampled every <= 0.1 cell along the leg.
+    A leg that touches an obstacle cell (by the rule of
+    :func:`~forestnav.collision.segment_is_free`) has clearance 0. A single
+    point is one zero-length leg.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> occ = np.zeros((5, 9), bool); occ[2, 8] = True
+    >>> g = GridMap(occ, resolution=0.5)
+    >>> leg_clearances(g, [[2, 1], [2, 3], [5, 3]]).tolist()
+    [1.0, 1.0]
+    """
+    pts = _as_curve(points)
+    a = pts[:-1] if pts.shape[0] > 1 else pts
+    b = pts[1:] if pts.shape[0] > 1 else pts
+    free = segments_are_free(grid, a, b)
+    out = np.zeros(a.shape[0])
+    for n in np.flatnonzero(free):
+        out[n] = min_clearance(grid, np.stack([a[n], b[n]]))
+    return out
+
+
+# ----------------------------------------------------------------- thinning
+def _check_positive(
+    name: str, value: float, *, allow_inf: bool = False, allow_zero: bool = False
+) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(f"{name} must be a number, got {value!r}") from None
+    if math.isnan(v) or (math.isinf(v) and not allow_inf) or v < 0 or (v == 0 and not allow_zero):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise InvalidParameterError(f"{name} must be a finite number {bound} metres, got {value!r}")
+    return v
+
+
+def thin_waypoints(
+    grid: GridMap,
+    curve_cells: ArrayLike,
+    *,
+    clearance_m: float = 0.0,
+    max_deviation_m: float | None = None,
+    waypoint_spacing_m: float | None = None,
+) -> Waypoints:
+    """Thin a sampled curve to waypoints whose straight legs stay clear.
+
+    Parameters
+    ----------
+    grid
+        The raw map (obstacles not inflated).
+    curve_cells
+        ``(N, 2)`` samples of the smoothed path in cell coordinates, in flight order.
+    clearance_m
+        Margin in metres: legs are checked on ``grid.inflate(clearance_m)``.
+    max_deviation_m
+        Largest allowed distance between a leg and the curve, metres;
+        ``None`` means ``DEFAULT_DEVIATION_CELLS * grid.resolution`` (a quarter cell).
+    waypoint_spacing_m
+        Longest allowed leg, metres; ``None`` means no bound.
+
+    Returns
+    -------
+    Waypoints
+        The waypoints (first and last curve samples always kept) and the checks.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> g = GridMap(np.zeros((10, 10), bool), resolution=0.5)
+    >>> curve = np.column_stack([np.linspace(1, 8, 15), np.full(15, 5.0)])
+    >>> wp = thin_waypoints(g, curve, waypoint_spacing_m=2.0)
+    >>> wp.cells.tolist()
+    [[1.0, 5.0], [5.0, 5.0], [8.0, 5.0]]
+    """
+    pts = _as_curve(curve_cells)
+    margin = _check_positive("clearance margin", clearance_m, allow_zero=True)
+    if max_deviation_m is None:
+        tol = DEFAULT_DEVIATION_CELLS * grid.resolution
+    else:
+        tol = _check_positive("--max-deviation", max_deviation_m)
+    spacing = (
+        math.inf
+        if waypoint_spacing_m is None
+        else _check_positive("--waypoint-spacing", waypoint_spacing_m, allow_inf=True)
+    )
+    res = grid.resolution
+    dense = np.ascontiguousarray(densify(pts, spacing / res))
+    occ = np.ascontiguousarray(grid.inflate(margin).occupancy if margin > 0 else grid.occupancy)
+    if dense.shape[0] == 1:
+        keep = np.zeros(1, dtype=np.int64)
+        forced = (
+            0 if segment_free_core(occ, dense[0, 0], dense[0, 1], dense[0, 0], dense[0, 1]) else 1
+        )
+    else:
+        # tiny slack so a leg of exactly the bound is accepted despite rounding
+        keep, forced = _greedy(occ, dense, tol / res + 1e-9, spacing / res + 1e-9)
+    cells = dense[keep]
+    legs_a = cells[:-1] if cells.shape[0] > 1 else cells
+    legs_b = cells[1:] if cells.shape[0] > 1 else cells
+    legs_free = bool(segments_are_free(grid, legs_a, legs_b).all())
+    clear = leg_clearances(grid, cells)
+    dev = max(
+        (float(_stretch_deviation(dense, int(i), int(j))) for i, j in itertools.pairwise(keep)),
+        default=0.0,
+    )
+    return Waypoints(
+        cells=cells,
+        leg_clearance_m=clear,
+        worst_leg_clearance_m=float(np.min(clear)),
+        max_deviation_m=dev * res,
+        tolerance_m=tol,
+        spacing_m=spacing,
+        clearance_m=margin,
+        forced_legs=int(forced),
+        legs_free=legs_free,
+    )

@@ -1,0 +1,648 @@
+"""The point cloud -> flight-height occupancy grid pipeline (the paper's section 2.4).
+
+Stages, each timed and reported in a :class:`StageReport`:
+
+1. **read** the cloud (:func:`~forestnav.pointcloud.io.read_cloud`);
+2. **bounds**: optional pass-through on x/y;
+3. **ground**: a DTM for heights above ground
+   (:func:`~forestnav.pointcloud.ground.height_above_ground`);
+4. **band**: pass-through on height above ground, the flight band ``[lo, hi]`` m;
+5. **radius outliers** / **statistical outliers**: optional PCL-style filters
+   (:mod:`~forestnav.pointcloud.filters`). The radius search also sees the points
+   within ``outlier_radius_m`` above and below the band, so points at the band's
+   edges are not starved of neighbours;
+6. **voxelise** the band at ``voxel_m`` with a minimum point count per voxel, in
+   (x, y, height above ground);
+7. **project** the voxels onto the ground plane at the voxel size (fine grid);
+8. **rasterise** onto the target grid (a cell size, or ``W x H`` cells fitted to
+   the band's extent) without losing an obstacle; cells outside the scanned
+   footprint are *unknown* and treated as blocked;
+9. **closing** (optional) and **fill holes** (TLS trunk rings);
+10. **inflate** by the UAV radius plus a safety margin.
+
+:func:`ingest` runs them and returns an :class:`IngestResult`; it does no file
+output (see :func:`save_ingest` and :mod:`forestnav.pointcloud.preview`).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from forestnav.errors import InvalidParameterError, PointCloudError
+from forestnav.maps.grid import GridMap
+from forestnav.maps.io import save_ros_yaml
+from forestnav.pointcloud.filters import (
+    band_mask,
+    bounds_mask,
+    radius_outlier_mask,
+    statistical_outlier_mask,
+)
+from forestnav.pointcloud.ground import GroundMethod, GroundModel, ground_model
+from forestnav.pointcloud.io import PointCloud, read_cloud
+from forestnav.pointcloud.raster import (
+    close_obstacles,
+    coverage_mask,
+    fill_enclosed_holes,
+    fit_frame,
+    project_voxels,
+    rerasterize,
+)
+from forestnav.pointcloud.voxel import VoxelGrid, voxelize
+
+__all__ = [
+    "IngestConfig",
+    "IngestResult",
+    "ProgressCallback",
+    "StageReport",
+    "build_forest_grid",
+    "format_report",
+    "ingest",
+    "save_ingest",
+]
+
+#: ``progress(stage, done, total)``: called during the long stages (read, radius outliers).
+ProgressCallback = Callable[[str, int, int], None]
+
+_GROUND_METHODS = ("auto", "classified", "estimate", "none")
+
+
+def _finite_positive(name: str, value: float, *, allow_zero: bool = False) -> None:
+    v = float(value)
+    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise InvalidParameterError(f"{name} must be {bound}, got {value}")
+
+
+@dataclass(frozen=True)
+class IngestConfig:
+    """Parameters of :func:`ingest`; lengths in metres. Validated on construction.
+
+    Attributes
+    ----------
+    band_m
+        Flight band ``(lo, hi)``, metres above ground, ``lo < hi``.
+    bounds
+        Optional x/y pass-through ``(xmin, ymin, xmax, ymax)`` in the cloud's frame;
+        when given it is also the extent of the grid.
+    ground
+        ``"auto"`` (class 2/9 points when present, else estimated), ``"classified"``,
+        ``"estimate"`` or ``"none"`` (z already is height above ground).
+    ground_cell_m, ground_percentile, ground_rank, ground_window_m, ground_tolerance_m, \
+ground_wide_tolerance_m
+        DTM parameters, see :func:`~forestnav.pointcloud.ground.estimate_ground`.
+    outlier_radius_m
+        Radius outlier removal search radius (``None``: no radius filter).
+    outlier_min_neighbors
+        Neighbours within ``outlier_radius_m`` a band point needs to be kept.
+    statistical_k
+        Statistical outlier removal neighbours (``None``: no statistical filter).
+    statistical_std_ratio
+        Statistical outlier removal threshold in standard deviations.
+    voxel_m
+        Voxel edge, also the cell size of the fine (projected) grid.
+    voxel_min_points
+        Points a voxel needs to be occupied.
+    cell_m
+        Target cell size; ``None`` with ``grid_shape`` also ``None`` means ``voxel_m``.
+    grid_shape
+        Target shape ``(W, H)`` in cells (exclusive with ``cell_m``): square cells of
+        the smallest size that fits the band's extent (or ``bounds``).
+    coverage_m
+        Cells of the scanned-footprint test (:func:`~forestnav.pointcloud.raster.coverage_mask`).
+    closing_cells
+        Radius in target cells of a morphological closing (0: none).
+    max_hole_m2
+        Enclosed free pockets up to this area in m² become obstacles (0: none).
+    inflate_m
+        Obstacle inflation, the UAV radius plus a safety margin (0: none); unknown
+        cells grow too, as they are blocked.
+    """
+
+    band_m: tuple[float, float] = (1.0, 3.0)
+    bounds: tuple[float, float, float, float] | None = None
+    ground: GroundMethod = "auto"
+    ground_cell_m: float = 1.0
+    ground_percentile: float = 5.0
+    ground_rank: int = 3
+    ground_window_m: float = 8.0
+    ground_tolerance_m: float = 0.5
+    ground_wide_tolerance_m: float = 3.0
+    outlier_radius_m: float | None = None
+    outlier_min_neighbors: int = 5
+    statistical_k: int | None = None
+    statistical_std_ratio: float = 2.0
+    voxel_m: float = 0.05
+    voxel_min_points: int = 1
+    cell_m: float | None = None
+    grid_shape: tuple[int, int] | None = None
+    coverage_m: float = 1.0
+    closing_cells: int = 0
+    max_hole_m2: float = 0.25
+    inflate_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        band_mask(np.zeros(0), self.band_m)  # validates LO < HI, finite
+        if self.bounds is not None:
+            bounds_mask(np.zeros((0, 2)), self.bounds)
+        if self.ground not in _GROUND_METHODS:
+            raise InvalidParameterError(
+                f"ground must be one of {', '.join(_GROUND_METHODS)}, got {self.ground!r}"
+            )
+        _finite_positive("ground cell size", self.ground_cell_m)
+        _finite_positive("voxel size", self.voxel_m)
+        _finite_positive("coverage cell size", self.coverage_m)
+        _finite_positive("hole area", self.max_hole_m2, allow_zero=True)
+        _finite_positive("inflation", self.inflate_m, allow_zero=True)
+        if self.outlier_radius_m is not None:
+            _finite_positive("outlier radius", self.outlier_radius_m)
+        if int(self.outlier_min_neighbors) < 1:
+            raise InvalidParameterError(
+                f"outlier min neighbours must be >= 1, got {self.outlier_min_neighbors}"
+            )
+        if self.statistical_k is not None and int(self.statistical_k) < 1:
+            raise InvalidParameterError(f"statistical k must be >= 1, got {self.statistical_k}")
+        _finite_positive("statistical std ratio", self.statistical_std_ratio)
+        if int(self.voxel_min_points) < 1:
+            raise InvalidParameterError(
+                f"voxel minimum point count must be >= 1, got {self.voxel_min_points}"
+            )
+        if self.cell_m is not None and self.grid_shape is not None:
+            raise InvalidParameterError("give either a cell size or a grid shape W x H, not both")
+        if self.cell_m is not None:
+            _finite_positive("cell size", self.cell_m)
+        if self.grid_shape is not None:
+            w, h = self.grid_shape
+            if int(w) < 1 or int(h) < 1:
+                raise InvalidParameterError(f"grid shape must be at least 1x1, got {w}x{h}")
+        if int(self.closing_cells) < 0:
+            raise InvalidParameterError(f"closing must be >= 0 cells, got {self.closing_cells}")
+
+
+@dataclass(frozen=True)
+class StageReport:
+    """What one stage kept and how long it took.
+
+    ``points_in`` / ``points_out`` are ``None`` for grid stages, and
+    ``occupied_fraction`` (obstacle cells / all cells of the stage's grid) is ``None``
+    for point stages.
+    """
+
+    name: str
+    seconds: float
+    points_in: int | None = None
+    points_out: int | None = None
+    occupied_fraction: float | None = None
+    detail: str = ""
+
+
+@dataclass(frozen=True, eq=False)
+class IngestResult:
+    """Output of :func:`ingest`.
+
+    Attributes
+    ----------
+    grid
+        The map to plan on: inflated obstacles plus unknown cells, all blocked;
+        ``grid.meta["unknown"]`` holds the unknown mask, ``grid.crs`` the cloud's CRS.
+    unknown
+        ``(H, W)`` cells outside the scanned footprint.
+    obstacles
+        ``(H, W)`` obstacles of the band after closing and hole filling, before
+        inflation, without the unknown cells (raw and inflated kept apart).
+    fine
+        The band's voxel columns at the voxel size, before re-rasterisation.
+    voxels
+        The band's occupied voxels in (x, y, height above ground).
+    band_xyz
+        ``(M, 3)`` x, y and height above ground of the band points that passed the
+        filters, in metres.
+    ground
+        The DTM (``None`` for ``ground="none"``).
+    report
+        One :class:`StageReport` per stage, in order.
+    config
+        The configuration used.
+    source
+        The cloud's file path (or its ``source``).
+    """
+
+    grid: GridMap
+    unknown: NDArray[np.bool_]
+    obstacles: NDArray[np.bool_]
+    fine: GridMap
+    voxels: VoxelGrid
+    band_xyz: NDArray[np.float64]
+    ground: GroundModel | None
+    report: list[StageReport]
+    config: IngestConfig
+    source: str | None = None
+
+    @property
+    def seconds(self) -> float:
+        """Total time of all stages in seconds."""
+        return float(sum(s.seconds for s in self.report))
+
+
+class _Stages:
+    """Collects stage reports with their wall times."""
+
+    def __init__(self) -> None:
+        self.reports: list[StageReport] = []
+        self._t = time.perf_counter()
+
+    def done(self, name: str, **fields: Any) -> None:
+        now = time.perf_counter()
+        self.reports.append(StageReport(name, now - self._t, **fields))
+        self._t = now
+
+
+def _where(cloud: PointCloud) -> str:
+    return f" of {cloud.source}" if cloud.source else ""
+
+
+def _band_candidates(
+    cloud: PointCloud, ground: GroundModel | None, lo: float, hi: float
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """Indices and heights of the points whose height above ground lies in ``[lo, hi]``.
+
+    Only points whose raw z can reach the band over the DTM's elevation range get a
+    height computed, which spares the bilinear lookup for most of a tall cloud.
+    """
+    z = cloud.xyz[:, 2]
+    if ground is None:
+        idx = np.flatnonzero((z >= lo) & (z <= hi))
+        return idx, np.asarray(z[idx], dtype=np.float64)
+    emin = float(ground.elevation.min())
+    emax = float(ground.elevation.max())
+    idx = np.flatnonzero((z >= lo + emin) & (z <= hi + emax))
+    h = ground.height_of(cloud.xyz[idx])
+    sel = (h >= lo) & (h <= hi)
+    return idx[sel], h[sel]
+
+
+def _empty_band_error(
+    cloud: PointCloud, ground: GroundModel | None, band: tuple[float, float]
+) -> PointCloudError:
+    h = cloud.xyz[:, 2] if ground is None else ground.height_of(cloud.xyz)
+    return PointCloudError(
+        f"no points between {band[0]:g} and {band[1]:g} m above ground{_where(cloud)} "
+        f"(its heights span {float(h.min()):.2f} to {float(h.max()):.2f} m); choose another band"
+    )
+
+
+def ingest(
+    source: str | os.PathLike[str] | PointCloud,
+    config: IngestConfig | None = None,
+    *,
+    progress: ProgressCallback | None = None,
+) -> IngestResult:
+    """Build a flight-height occupancy grid from a point cloud.
+
+    Parameters
+    ----------
+    source
+        A cloud file (LAS/LAZ, PLY, PCD, XYZ/CSV, OctoMap .bt) or a :class:`PointCloud`.
+    config
+        Pipeline parameters (defaults: :class:`IngestConfig`).
+    progress
+        Optional ``progress(stage, done, total)`` for progress bars.
+
+    Returns
+    -------
+    IngestResult
+        The grid (origin and resolution in the cloud's frame and CRS), the unknown
+        mask, the intermediate products and the stage reports.
+
+    Raises
+    ------
+    PointCloudError
+        Unreadable, empty or non-finite cloud, or a stage that keeps no point.
+    InvalidParameterError
+        A parameter out of range.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.linspace(0, 2 * np.pi, 60, endpoint=False)
+    >>> z = np.repeat(np.linspace(0.0, 3.0, 31), 60)
+    >>> trunk = np.column_stack([2 + 0.15 * np.cos(np.tile(t, 31)),
+    ...                          2 + 0.15 * np.sin(np.tile(t, 31)), z])
+    >>> ground = np.column_stack([np.random.default_rng(0).uniform(0, 4, (2000, 2)),
+    ...                           np.zeros(2000)])
+    >>> cloud = PointCloud(np.vstack([trunk, ground]))
+    >>> r = ingest(cloud, IngestConfig(band_m=(1.0, 1.6), cell_m=0.1))
+    >>> [s.name for s in r.report][:4]
+    ['input', 'ground', 'band', 'voxelise']
+    >>> (col, row), = r.grid.world_to_index([[2.0, 2.0]])  # the trunk's axis
+    >>> bool(r.grid.occupancy[row, col])
+    True
+    """
+    cfg = config or IngestConfig()
+    stages = _Stages()
+    if isinstance(source, PointCloud):
+        cloud = source
+        stages.done("input", points_out=len(cloud), detail="in-memory cloud")
+    else:
+        cb = None if progress is None else (lambda d, t: progress("read", d, t))
+        cloud = read_cloud(source, progress=cb)
+        stages.done("read", points_out=len(cloud), detail=Path(source).name)
+    if len(cloud) == 0:
+        raise PointCloudError(f"the point cloud{_where(cloud)} has no points")
+    src = cloud.source
+
+    if cfg.bounds is not None:
+        n0 = len(cloud)
+        cloud = cloud.subset(bounds_mask(cloud.xyz, cfg.bounds))
+        if len(cloud) == 0:
+            b = ":".join(f"{v:g}" for v in cfg.bounds)
+            raise PointCloudError(f"no points inside the bounds {b}{_where(cloud)}")
+        stages.done("bounds", points_in=n0, points_out=len(cloud))
+
+    ground = ground_model(
+        cloud,
+        method=cfg.ground,
+        cell_m=cfg.ground_cell_m,
+        percentile=cfg.ground_percentile,
+        rank=cfg.ground_rank,
+        window_m=cfg.ground_window_m,
+        tolerance_m=cfg.ground_tolerance_m,
+        wide_tolerance_m=cfg.ground_wide_tolerance_m,
+    )
+    if ground is None:
+        detail = "none: z is height above ground"
+    else:
+        detail = (
+            f"{ground.method} DTM, {ground.elevation.shape[1]}x{ground.elevation.shape[0]} "
+            f"cells of {ground.cell_m:g} m from {ground.seeds} seeds, "
+            f"elevation {float(ground.elevation.min()):.2f}..{float(ground.elevation.max()):.2f} m"
+        )
+    stages.done("ground", points_in=len(cloud), points_out=len(cloud), detail=detail)
+
+    lo, hi = (float(v) for v in cfg.band_m)
+    margin = float(cfg.outlier_radius_m or 0.0)
+    idx, h = _band_candidates(cloud, ground, lo - margin, hi + margin)
+    in_band = (h >= lo) & (h <= hi)
+    n_band = int(in_band.sum())
+    if n_band == 0:
+        raise _empty_band_error(cloud, ground, (lo, hi))
+    detail = f"{lo:g}..{hi:g} m above ground"
+    if margin:
+        detail += f" (+{len(idx) - n_band} points within {margin:g} m for the outlier search)"
+    stages.done("band", points_in=len(cloud), points_out=n_band, detail=detail)
+
+    keep = in_band
+    if cfg.outlier_radius_m is not None:
+        cb2 = None if progress is None else (lambda d, t: progress("radius outliers", d, t))
+        ror = radius_outlier_mask(
+            cloud.xyz[idx],
+            radius_m=cfg.outlier_radius_m,
+            min_neighbors=cfg.outlier_min_neighbors,
+            progress=cb2,
+        )
+        keep = in_band & ror
+        n_keep = int(keep.sum())
+        if n_keep == 0:
+            raise PointCloudError(
+                f"radius outlier removal ({cfg.outlier_min_neighbors} neighbours within "
+                f"{cfg.outlier_radius_m:g} m) removed all {n_band} band points; "
+                "raise the radius or lower the neighbour count"
+            )
+        stages.done(
+            "radius outliers",
+            points_in=n_band,
+            points_out=n_keep,
+            detail=f">= {cfg.outlier_min_neighbors} neighbours within {cfg.outlier_radius_m:g} m",
+        )
+    idx, h = idx[keep], h[keep]
+    if cfg.statistical_k is not None:
+        n0 = len(idx)
+        sor = statistical_outlier_mask(
+            cloud.xyz[idx], k=cfg.statistical_k, std_ratio=cfg.statistical_std_ratio
+        )
+        if not sor.any():
+            raise PointCloudError(
+                f"statistical outlier removal removed all {n0} band points; raise the std ratio"
+            )
+        idx, h = idx[sor], h[sor]
+        stages.done(
+            "statistical outliers",
+            points_in=n0,
+            points_out=len(idx),
+            detail=f"k = {cfg.statistical_k}, {cfg.statistical_std_ratio:g} std",
+        )
+
+    band_xyz = np.column_stack([cloud.xyz[idx, 0], cloud.xyz[idx, 1], h])
+    voxels = voxelize(band_xyz, size_m=cfg.voxel_m, min_points=cfg.voxel_min_points)
+    if len(voxels) == 0:
+        raise PointCloudError(
+            f"no {cfg.voxel_m:g} m voxel of the band holds {cfg.voxel_min_points} points; "
+            "lower the minimum point count or enlarge the voxels"
+        )
+    stages.done(
+        "voxelise",
+        points_in=len(band_xyz),
+        points_out=voxels.points_kept,
+        detail=f"{len(voxels)} voxels of {cfg.voxel_m:g} m with >= {cfg.voxel_min_points} points",
+    )
+
+    fine = project_voxels(voxels, crs=cloud.crs)
+    stages.done(
+        "project",
+        occupied_fraction=fine.obstacle_ratio,
+        detail=f"{fine.width}x{fine.height} cells of {fine.resolution:g} m",
+    )
+
+    if cfg.bounds is not None:
+        extent = cfg.bounds
+    else:
+        extent = (
+            float(band_xyz[:, 0].min()),
+            float(band_xyz[:, 1].min()),
+            float(band_xyz[:, 0].max()),
+            float(band_xyz[:, 1].max()),
+        )
+    if cfg.grid_shape is not None:
+        frame = fit_frame(extent, shape=cfg.grid_shape)
+    else:
+        frame = fit_frame(
+            extent,
+            cell_m=cfg.cell_m if cfg.cell_m is not None else cfg.voxel_m,
+            align_m=None if cfg.bounds is not None else cfg.voxel_m,
+        )
+    obstacles = rerasterize(fine, frame)
+    unknown = ~coverage_mask(cloud.xyz, frame, cell_m=cfg.coverage_m)
+    unknown &= ~obstacles  # a cell that shows an obstacle of the band is known
+    stages.done(
+        "rasterise",
+        occupied_fraction=float(obstacles.mean()),
+        detail=(
+            f"{frame.width}x{frame.height} cells of {frame.resolution:.4g} m, origin "
+            f"({frame.origin[0]:.3f}, {frame.origin[1]:.3f}); "
+            f"{100 * float(unknown.mean()):.1f}% unknown (outside the scan)"
+        ),
+    )
+
+    if cfg.closing_cells > 0:
+        obstacles = close_obstacles(obstacles, cfg.closing_cells) & ~unknown | obstacles
+        stages.done(
+            "closing",
+            occupied_fraction=float(obstacles.mean()),
+            detail=f"radius {cfg.closing_cells} cells",
+        )
+    if cfg.max_hole_m2 > 0:
+        cells = math.floor(cfg.max_hole_m2 / frame.resolution**2)
+        obstacles = fill_enclosed_holes(obstacles, cells, blocked=unknown)
+        stages.done(
+            "fill holes",
+            occupied_fraction=float(obstacles.mean()),
+            detail=f"enclosed free pockets <= {cfg.max_hole_m2:g} m2 ({cells} cells)",
+        )
+
+    meta: dict[str, Any] = {
+        "unknown": unknown,
+        "source": src,
+        "format": "ingest",
+        "band_m": (lo, hi),
+        "inflation_m": float(cfg.inflate_m),
+    }
+    obstacles.setflags(write=False)
+    unknown.setflags(write=False)
+    blocked = GridMap(obstacles | unknown, frame.resolution, frame.origin, cloud.crs, meta)
+    grid = blocked.inflate(cfg.inflate_m) if cfg.inflate_m > 0 else blocked
+    stages.done(
+        "inflate",
+        occupied_fraction=grid.obstacle_ratio,
+        detail=(
+            f"{cfg.inflate_m:g} m, blocked incl. unknown"
+            if cfg.inflate_m > 0
+            else "none; blocked incl. unknown"
+        ),
+    )
+    return IngestResult(
+        grid=grid,
+        unknown=unknown,
+        obstacles=obstacles,
+        fine=fine,
+        voxels=voxels,
+        band_xyz=band_xyz,
+        ground=ground,
+        report=stages.reports,
+        config=cfg,
+        source=src,
+    )
+
+
+def build_forest_grid(
+    cloud_path: str | os.PathLike[str] | PointCloud,
+    *,
+    band: tuple[float, float] = (1.0, 1.6),
+    grid: tuple[int, int] | None = (246, 200),
+    voxel_m: float = 0.02,
+    voxel_min_points: int = 2,
+    outlier_radius_m: float | None = 0.1,
+    outlier_min_neighbors: int = 5,
+    ground: GroundMethod = "auto",
+    closing_cells: int = 1,
+    inflate_m: float = 0.0,
+    progress: ProgressCallback | None = None,
+    **options: Any,
+) -> IngestResult:
+    """The paper's real-forest map (section 2.4): a TLS plot to a ``246 x 200`` grid.
+
+    The defaults suit a terrestrial scan of a plantation: the trunks at breast
+    height (1.0-1.6 m above ground), 2 cm voxels with at least 2 returns, radius
+    outlier removal of returns with fewer than 5 neighbours within 10 cm, and a
+    closing of 1 cell that seals the gaps of the trunk rings (whose insides are then
+    filled, see ``max_hole_m2``).
+
+    Parameters
+    ----------
+    cloud_path
+        The cloud file (or a :class:`PointCloud`).
+    band
+        Flight band ``(lo, hi)`` in metres above ground.
+    grid
+        Target shape ``(W, H)`` in cells (``None``: give ``cell_m`` in ``options``).
+    voxel_m, voxel_min_points, outlier_radius_m, outlier_min_neighbors, ground, \
+closing_cells, inflate_m
+        See :class:`IngestConfig`.
+    progress
+        Optional ``progress(stage, done, total)``.
+    options
+        Any other :class:`IngestConfig` field.
+
+    Examples
+    --------
+    >>> from forestnav.data import data_path
+    >>> r = build_forest_grid(data_path("forest", "treeiso_LPine1_demo.laz"))  # doctest: +SKIP
+    >>> r.grid.shape  # doctest: +SKIP
+    (200, 246)
+    """
+    cfg = IngestConfig(
+        band_m=band,
+        grid_shape=grid,
+        voxel_m=voxel_m,
+        voxel_min_points=voxel_min_points,
+        outlier_radius_m=outlier_radius_m,
+        outlier_min_neighbors=outlier_min_neighbors,
+        ground=ground,
+        closing_cells=closing_cells,
+        inflate_m=inflate_m,
+        **options,
+    )
+    return ingest(cloud_path, cfg, progress=progress)
+
+
+def save_ingest(
+    result: IngestResult, path: str | os.PathLike[str], *, extra: dict[str, Any] | None = None
+) -> Path:
+    """Write the result's grid as a ROS map_server YAML + PGM pair; returns the PGM path.
+
+    The YAML's ``origin`` and ``resolution`` place the map in the cloud's frame; the
+    CRS (when known) is the extra key ``crs``, beside ``source``, ``height_band_m``,
+    ``ground``, ``inflation_m`` and any ``extra`` keys. Unknown cells are grey (205),
+    which ROS and :func:`forestnav.maps.load_map` read as unknown and treat as
+    blocked. Both files are written atomically.
+    """
+    p = Path(path)
+    if p.suffix.lower() not in {".yaml", ".yml"}:
+        raise InvalidParameterError(f"the map must be a ROS .yaml file, got {p.name}")
+    lo, hi = result.config.band_m
+    keys: dict[str, Any] = {
+        "source": result.source,
+        "height_band_m": [float(lo), float(hi)],
+        "ground": "none" if result.ground is None else result.ground.method,
+        "inflation_m": float(result.config.inflate_m),
+        **(extra or {}),
+    }
+    return save_ros_yaml(result.grid, p, unknown=result.unknown, extra=keys)
+
+
+def format_report(report: list[StageReport]) -> str:
+    """The stage reports as a fixed-width text table (one line per stage)."""
+
+    def num(v: int | None) -> str:
+        return "-" if v is None else f"{v:,}"
+
+    rows = [("stage", "points in", "points out", "occupied", "time", "detail")]
+    for s in report:
+        occ = "-" if s.occupied_fraction is None else f"{100 * s.occupied_fraction:.2f}%"
+        rows.append(
+            (s.name, num(s.points_in), num(s.points_out), occ, f"{s.seconds:.3f} s", s.detail)
+        )
+    rows.append(("total", "", "", "", f"{sum(s.seconds for s in report):.3f} s", ""))
+    widths = [max(len(r[i]) for r in rows) for i in range(5)]
+    lines = []
+    for r in rows:
+        cells = [r[0].ljust(widths[0])] + [r[i].rjust(widths[i]) for i in range(1, 5)]
+        lines.append("  ".join([*cells, r[5]]).rstrip())
+    return "\n".join(lines)

@@ -1,0 +1,184 @@
+"""``forestnav ingest`` end to end: maps that load back, one-line errors, no stray files."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from forestnav.cli_ingest import add_ingest_parser, run_ingest
+from forestnav.maps import load_map
+from forestnav.pointcloud import PointCloud, write_las, write_ply, write_xyz
+from forestnav.pointcloud.voxel import octomap_available
+from test_pointcloud_pipeline import TRUNKS, synthetic_forest
+
+OFFSET = np.array([481000.0, 3812000.0, 0.0])
+
+
+def run(argv: list[str]) -> int:
+    """The subcommand behind a local parser, as the main ``forestnav`` CLI mounts it."""
+    ap = argparse.ArgumentParser(prog="forestnav")
+    sub = ap.add_subparsers(dest="command", required=True)
+    add_ingest_parser(sub)
+    return run_ingest(ap.parse_args(["ingest", *argv]))
+
+
+@pytest.fixture(scope="module")
+def utm_laz(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    cloud, _ = synthetic_forest()
+    utm = PointCloud(cloud.xyz + OFFSET, cloud.classification, crs="EPSG:32610")
+    path = tmp_path_factory.mktemp("clouds") / "plot.laz"
+    write_las(utm, path)
+    return path
+
+
+def test_end_to_end_map_loads_with_origin_resolution_and_crs(
+    utm_laz: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "forest.yaml"
+    png = tmp_path / "preview.png"
+    rc = run([str(utm_laz), "--out", str(out), "--band", "1.0:1.6", "--cell", "0.1",
+              "--voxel", "0.05", "--outlier-radius", "0.1", "--outlier-min", "4",
+              "--inflate", "0.2", "--preview", str(png)])  # fmt: skip
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    assert "rasterise" in captured.out and "radius outliers" in captured.out
+    assert captured.err == ""
+    doc = yaml.safe_load(out.read_text())
+    assert doc["crs"] == "EPSG:32610" and doc["height_band_m"] == [1.0, 1.6]
+    assert doc["inflation_m"] == 0.2
+    m = load_map(out)
+    assert m.crs == "EPSG:32610"
+    assert m.resolution == pytest.approx(0.1)
+    # the grid starts at the band's lower-left corner (the trunks' outer surfaces),
+    # snapped down to the 5 cm voxel lattice
+    corner = (TRUNKS[:, :2] - TRUNKS[:, 2:]).min(axis=0) + OFFSET[:2]
+    assert m.origin[0] == pytest.approx(corner[0], abs=0.06)
+    assert m.origin[1] == pytest.approx(corner[1], abs=0.06)
+    for x, y, _ in TRUNKS:
+        cx, cy = m.world_to_index([[x + OFFSET[0], y + OFFSET[1]]])[0]
+        assert m.occupancy[cy, cx]
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "forest.pgm",
+        "forest.yaml",
+        "preview.png",
+    ]
+
+
+def test_grid_shape_and_quiet(
+    utm_laz: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "g.yaml"
+    rc = run([str(utm_laz), "--out", str(out), "--band", "1.0:1.6", "--grid", "120x40", "--quiet",
+              "--ground", "classified", "--closing", "1"])  # fmt: skip
+    assert rc == 0
+    assert capsys.readouterr().out == ""
+    m = load_map(out)
+    assert m.shape == (40, 120)
+    unknown = m.meta["unknown"]
+    assert unknown.any() and m.occupancy[unknown].all()  # cells beyond the scan are blocked
+
+
+def test_ply_and_text_clouds_are_accepted(tmp_path: Path) -> None:
+    cloud, _ = synthetic_forest(outliers=0)
+    for name, writer in (("c.ply", write_ply), ("c.xyz", write_xyz)):
+        src = tmp_path / name
+        writer(PointCloud(cloud.xyz), src)  # type: ignore[operator]
+        out = tmp_path / f"{name}.yaml"
+        assert (
+            run([str(src), "--out", str(out), "--band", "1:1.6", "--cell", "0.1", "--quiet"]) == 0
+        )
+        assert load_map(out).crs is None
+
+
+def expect_error(
+    argv: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str], match: str
+) -> None:
+    before = set(tmp_path.iterdir())
+    rc = run(argv)
+    err = capsys.readouterr().err
+    assert rc == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("forestnav ingest: error: "), err
+    assert match in lines[0], lines[0]
+    assert "Traceback" not in err
+    assert set(tmp_path.iterdir()) == before  # no output left behind
+
+
+def test_bad_inputs_are_one_line_errors(
+    utm_laz: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = str(tmp_path / "m.yaml")
+    empty = tmp_path / "empty.laz"
+    empty.write_bytes(b"")
+    nan = tmp_path / "nan.xyz"
+    nan.write_text("0 0 0\n1 1 nan\n2 2 2\n")
+    trunc = tmp_path / "trunc.laz"
+    trunc.write_bytes(utm_laz.read_bytes()[:5000])
+    cases = [
+        ([str(empty), "--out", out], "empty"),
+        ([str(nan), "--out", out], "NaN"),
+        ([str(trunc), "--out", out], "trunc.laz"),
+        ([str(tmp_path / "missing.laz"), "--out", out], "not found"),
+        ([str(utm_laz), "--out", out, "--band", "40:50"], "no points between 40 and 50 m"),
+        ([str(utm_laz), "--out", out, "--band", "1.6:1.0"], "LO < HI"),
+        ([str(utm_laz), "--out", out, "--band", "abc"], "--band must be"),
+        ([str(utm_laz), "--out", out, "--grid", "246by200"], "--grid must be WxH"),
+        ([str(utm_laz), "--out", out, "--voxel", "-1"], "voxel size"),
+        ([str(utm_laz), "--out", out, "--outlier-min", "3"], "--outlier-radius"),
+        ([str(utm_laz), "--out", str(tmp_path / "m.png")], "--out must end in .yaml"),
+        ([str(utm_laz), "--out", str(tmp_path / "no" / "m.yaml")], "does not exist"),
+        (
+            [str(utm_laz), "--out", out, "--preview", str(tmp_path / "no" / "p.png")],
+            "does not exist",
+        ),
+        ([str(utm_laz), "--out", out, "--statistical", "x"], "--statistical"),
+    ]
+    for argv, match in cases:
+        expect_error(argv, tmp_path, capsys, match)
+
+
+def test_octomap_without_pyoctomap_is_a_usage_error(
+    utm_laz: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    if octomap_available():
+        pytest.skip("pyoctomap is installed")
+    expect_error([str(utm_laz), "--out", str(tmp_path / "m.yaml"), "--octomap",
+                  str(tmp_path / "m.bt")], tmp_path, capsys, "pyoctomap")  # fmt: skip
+
+
+def test_main_cli_dispatches_to_ingest(utm_laz: Path, tmp_path: Path) -> None:
+    cli = pytest.importorskip("forestnav.cli")
+    out = tmp_path / "main.yaml"
+    rc = cli.main(["ingest", str(utm_laz), "--out", str(out), "--band", "1:1.6", "--cell", "0.1",
+                   "--quiet"])  # fmt: skip
+    assert rc == 0 and load_map(out).crs == "EPSG:32610"
+
+
+def test_progress_bars_follow_the_stages(capsys: pytest.CaptureFixture[str]) -> None:
+    from forestnav.cli_ingest import _ProgressBars
+
+    bars = _ProgressBars()
+    for stage, done, total in [
+        ("read", 500, 1500),
+        ("read", 1500, 1500),
+        ("radius outliers", 7, 9),
+    ]:
+        bars(stage, done, total)
+    bars.close()
+    err = capsys.readouterr().err
+    assert "read" in err and "radius outliers" in err
+
+
+def test_help_lists_the_options(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as stop:
+        run(["--help"])
+    assert stop.value.code == 0
+    text = capsys.readouterr().out
+    for option in ("--band", "--cell", "--grid", "--voxel", "--outlier-radius", "--outlier-min",
+                   "--ground", "--inflate", "--preview", "--closing", "--quiet"):  # fmt: skip
+        assert option in text
