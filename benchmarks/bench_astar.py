@@ -385,6 +385,48 @@ def _err(exc: BaseException) -> str:
     return "error: " + (text[:70] + "..." if len(text) > 73 else text)
 
 
+def _start(peer: Peer, case: Case, row: Row, optimum: float) -> Any:
+    """Set up ``peer`` on ``case`` and make the warm-up call; fill ``row``. None on error."""
+    try:
+        t_setup, state = time_once(lambda: peer.setup(case))
+        if peer.needs_optimum:
+            state = (*state, optimum)
+        row.setup_s = t_setup
+        if peer.reset:
+            peer.reset(state)
+        # warm-up call: compiles numba code, fills caches, gives the path we check
+        _, out = time_once(lambda: peer.run(state))
+    except Exception as exc:  # one failing peer must not stop the others
+        row.status = _err(exc)
+        return None
+    row.status = "no_path" if out.path is None and out.status == "ok" else out.status
+    row.expanded = out.expanded
+    if out.path is not None:
+        row.cost = octile_cost(out.path)
+        problem = path_problem(
+            case.occ, out.path, case.start, case.goal, corner_cutting=peer.rule == CC
+        )
+        row.path_ok = problem or "valid"
+        if out.reported_cost is not None and abs(out.reported_cost - row.cost) > 1e-6:
+            row.note = f"reported cost {out.reported_cost:.3f} != path cost"
+    return state
+
+
+def _repeat(group: list[tuple[Peer, Any, Row]], repeats: int) -> None:
+    """Timed calls, interleaved round-robin over the group so that drift hits all alike."""
+    for _ in range(repeats):
+        for peer, state, row in group:
+            if row.status.startswith("error"):
+                continue
+            try:
+                if peer.reset:
+                    peer.reset(state)
+                dt, _ = time_once(lambda p=peer, s=state: p.run(s))
+                row.times_s.append(dt)
+            except Exception as exc:
+                row.status = _err(exc)
+
+
 def bench(
     cases: list[Case],
     peers: list[Peer],
@@ -393,66 +435,51 @@ def bench(
     run_slow: bool,
     log: Callable[[str], None],
 ) -> list[Row]:
+    """Run every peer on every case; compiled peers first and interleaved, then the slow ones.
+
+    The pure-Python peers run one at a time after the compiled ones, and their state
+    (graphs of millions of Python objects) is freed before the next, so it cannot
+    disturb the timing of the others.
+    """
     rows: list[Row] = []
     for case in cases:
         t_case = time.perf_counter()
-        active: list[tuple[Peer, Any, Row, int]] = []
         case_rows: list[Row] = []
-        optimum = math.nan
+        runnable: list[tuple[Peer, Row]] = []
         for peer in peers:
             row = Row(case.name, case.family, case.size, peer.label, peer.rule)
             case_rows.append(row)
             if not peer.installed():
                 row.status = "not installed"
-                continue
-            if peer.max_side and max(case.occ.shape) > peer.max_side and not run_slow:
+            elif peer.max_side and max(case.occ.shape) > peer.max_side and not run_slow:
                 row.status = (
                     f"not run above {peer.max_side}x{peer.max_side} (pure Python, "
                     "minutes per call; --slow-full runs it)"
                 )
+            else:
+                runnable.append((peer, row))
+        optimum = math.nan
+        group: list[tuple[Peer, Any, Row]] = []
+        for peer, row in runnable:
+            if peer.slow:
                 continue
             if peer.needs_optimum and not math.isfinite(optimum):
                 row.status = "skipped (no optimum known)"
                 continue
-            try:
-                t_setup, state = time_once(lambda p=peer, c=case: p.setup(c))
-                if peer.needs_optimum:
-                    state = (*state, optimum)
-                row.setup_s = t_setup
-                if peer.reset:
-                    peer.reset(state)
-                # warm-up call: compiles numba code, fills caches, gives the path we check
-                _, out = time_once(lambda p=peer, s=state: p.run(s))
-            except Exception as exc:  # one failing peer must not stop the others
-                row.status = _err(exc)
+            state = _start(peer, case, row, optimum)
+            if state is None:
                 continue
-            row.status = "no_path" if out.path is None and out.status == "ok" else out.status
-            row.expanded = out.expanded
-            if out.path is not None:
-                row.cost = octile_cost(out.path)
-                row.path_ok = (
-                    path_problem(
-                        case.occ, out.path, case.start, case.goal, corner_cutting=peer.rule == CC
-                    )
-                    or "valid"
-                )
-                if out.reported_cost is not None and abs(out.reported_cost - row.cost) > 1e-6:
-                    row.note = f"reported cost {out.reported_cost:.3f} != path cost"
-                if peer.label.startswith("scipy csgraph") and row.path_ok == "valid":
-                    optimum = row.cost
-            n_rep = slow_repeats if peer.slow else repeats
-            active.append((peer, state, row, n_rep))
-        for r in range(max((a[3] for a in active), default=0)):
-            for peer, state, row, n_rep in active:
-                if r >= n_rep or row.status.startswith("error"):
-                    continue
-                try:
-                    if peer.reset:
-                        peer.reset(state)
-                    dt, _ = time_once(lambda p=peer, s=state: p.run(s))
-                    row.times_s.append(dt)
-                except Exception as exc:
-                    row.status = _err(exc)
+            if peer.label.startswith("scipy csgraph") and row.path_ok == "valid" and row.cost:
+                optimum = row.cost
+            group.append((peer, state, row))
+        _repeat(group, repeats)
+        del group
+        for peer, row in runnable:
+            if peer.slow:
+                state = _start(peer, case, row, optimum)
+                if state is not None:
+                    _repeat([(peer, state, row)], slow_repeats)
+                del state
         if not math.isfinite(optimum):  # no scipy: fall back on forestnav's optimal A*
             optimum = next(
                 (
@@ -620,7 +647,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         default=256,
         help="side of the small maps where every peer runs (0 = skip)",
     )
-    ap.add_argument("--repeats", type=int, default=5, help="timed repeats per peer and map")
+    ap.add_argument("--repeats", type=int, default=7, help="timed repeats per peer and map")
     ap.add_argument(
         "--slow-repeats", type=int, default=3, help="timed repeats of the pure-Python peers"
     )

@@ -103,8 +103,11 @@ def test_cost_matches_csgraph(w, h, ratio, seed, cc, conn, heuristic):
 
 
 def test_random_maps_against_oracle_and_connectivity():
-    for seed in range(8):
-        rm = random_map(30, ratio=0.4, seed=seed)
+    # (40, 0.3, 0) once re-lowered a closed node's g by an ulp, which broke the
+    # path recovery by g descent; it stays as a regression case
+    cases = [(30, 0.4, s) for s in range(8)] + [(40, 0.3, 0)]
+    for n, ratio, seed in cases:
+        rm = random_map(n, ratio=ratio, seed=seed)
         r = plan(rm.grid, rm.start, rm.goal, "astar")
         assert r.ok, "random_map guarantees a connected start and goal"
         assert r.stats.cost == pytest.approx(csgraph_cost(rm.grid.occupancy, rm.start, rm.goal))

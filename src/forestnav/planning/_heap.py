@@ -73,3 +73,55 @@ def pop(hk: NDArray[np.float64], hn: NDArray[np.int32], size: int) -> int:
     hk[i] = key
     hn[i] = node
     return top
+
+
+# Interleaved variant: one float64 array ``h`` with ``h[2i]`` the key and ``h[2i+1]``
+# the node of entry ``i`` (node ids < 2**53 are exact in float64). A sift step
+# then reads one cache line instead of two.
+@nb.njit(cache=True, inline="always")
+def push2(h: NDArray[np.float64], size: int, key: float, node: int) -> None:
+    """Insert ``(key, node)`` at position ``size`` of the interleaved heap and sift up."""
+    i = size
+    while i > 0:
+        p = (i - 1) >> 1
+        pk = h[2 * p]
+        if key < pk:
+            h[2 * i] = pk
+            h[2 * i + 1] = h[2 * p + 1]
+            i = p
+        else:
+            break
+    h[2 * i] = key
+    h[2 * i + 1] = node
+
+
+@nb.njit(cache=True, inline="always")
+def pop2(h: NDArray[np.float64], size: int) -> int:
+    """Remove the root of the interleaved heap of ``size`` entries and return its node."""
+    top = int(h[1])
+    size -= 1
+    if size == 0:
+        return top
+    key = h[2 * size]
+    node = h[2 * size + 1]
+    i = 0
+    while True:
+        c = 2 * i + 1
+        if c >= size:
+            break
+        ck = h[2 * c]
+        r = c + 1
+        if r < size:
+            rk = h[2 * r]
+            if rk < ck:
+                c = r
+                ck = rk
+        if ck < key:
+            h[2 * i] = ck
+            h[2 * i + 1] = h[2 * c + 1]
+            i = c
+        else:
+            break
+    h[2 * i] = key
+    h[2 * i + 1] = node
+    return top

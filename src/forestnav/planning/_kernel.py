@@ -2,7 +2,9 @@
 
 Traditional A*, Dijkstra, fixed-weight A* and the paper's improved A* are
 *policies* of :func:`best_first` (the evaluation function and heuristic are
-chosen by arguments), not copies of the loop. Theta* (:func:`theta_star_kernel`)
+chosen by a policy id and a parameter vector), not copies of the loop: one
+body (``_best_first``) is inlined into one small compiled entry point per
+policy, so each policy gets its own machine code and numba can cache it. Theta* (:func:`theta_star_kernel`)
 reuses the same padded grid, neighbour tables and heap, and the project's one
 line walker for line of sight.
 
@@ -29,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from forestnav.collision import segment_free_core
-from forestnav.planning._heap import TIE, grow, pop, push
+from forestnav.planning._heap import TIE, grow, pop, pop2, push, push2
 
 H_ZERO = 0
 H_OCTILE = 1
@@ -201,8 +203,8 @@ def evaluate(policy, pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
     return _pol_zero(pp, ng, cost, cx, cy, dxi, dyi, gx, gy)
 
 
-@nb.njit(cache=True, error_model="numpy")
-def best_first(
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _best_first(
     free,
     wp,
     start,
@@ -239,18 +241,20 @@ def best_first(
     """
     n = free.shape[0]
     g = init_g(free)
-    parent = np.empty(n, dtype=np.int32)
+    # Without reopening a closed node's g never changes, so the path is recovered
+    # afterwards by descending g (:func:`_descend`); only reopening keeps parents.
+    parent = np.empty(n if reopen else 1, dtype=np.int32)
     closed = np.zeros(n, dtype=np.uint8)
     # Without reopening a node is pushed at most once per neighbour expansion,
     # so 8 * n entries always suffice; np.empty only reserves the memory, and
     # pages are touched as the heap grows. With reopening the caller retries
     # with a larger capacity when ST_HEAP_FULL comes back.
-    hk = np.empty(heap_capacity, np.float64)
-    hn = np.empty(heap_capacity, np.int32)
+    hh = np.empty(2 * heap_capacity, np.float64)
     gy = goal // wp
     gx = goal - gy * wp
     g[start] = 0.0
-    parent[start] = start
+    if reopen:
+        parent[start] = start
     size = 0
     generated = 1
     expanded = 0
@@ -261,7 +265,7 @@ def best_first(
         if cur < 0:
             if size == 0:
                 break
-            cur = pop(hk, hn, size)
+            cur = pop2(hh, size)
             size -= 1
             if closed[cur]:
                 cur = -1
@@ -295,7 +299,8 @@ def best_first(
                     continue
                 closed[nb_] = 0
             g[nb_] = ng
-            parent[nb_] = cur
+            if reopen:
+                parent[nb_] = cur
             f, h = evaluate(policy, pp, ng, costs[i], cx, cy, DXT[i], DYT[i], gx, gy)
             key = f + TIE * h
             generated += 1
@@ -308,20 +313,348 @@ def best_first(
                 nb_, best = best, nb_
             if size >= heap_capacity:
                 return ST_HEAP_FULL, np.empty(0, dtype=np.int32), np.inf, expanded, generated
-            push(hk, hn, size, key, nb_)
+            push2(hh, size, key, nb_)
             size += 1
-        if best >= 0 and (size == 0 or best_key <= hk[0]):
+        if best >= 0 and (size == 0 or best_key <= hh[0]):
             cur = best
         else:
             if best >= 0:
                 if size >= heap_capacity:
                     return ST_HEAP_FULL, np.empty(0, dtype=np.int32), np.inf, expanded, generated
-                push(hk, hn, size, best_key, best)
+                push2(hh, size, best_key, best)
                 size += 1
             cur = -1
     if status != ST_SUCCESS:
         return status, np.empty(0, dtype=np.int32), np.inf, expanded, generated
-    return status, _trace(parent, start, goal), g[goal], expanded, generated
+    if reopen:
+        return status, _trace(parent, start, goal), g[goal], expanded, generated
+    path = _descend(g, closed, start, goal, offs, costs, corner_cutting)
+    return status, path, g[goal], expanded, generated
+
+
+# One compiled entry point per policy: the shared body is inlined with the policy
+# id as a constant, so the dispatch in ``evaluate`` folds away in each of them.
+@nb.njit(cache=True, error_model="numpy")
+def _bf_zero(
+    free,
+    wp,
+    start,
+    goal,
+    offs,
+    dxs,
+    dys,
+    costs,
+    corner_cutting,
+    pp,
+    reopen,
+    consistent,
+    max_expansions,
+    heap_capacity,
+):
+    return _best_first(
+        free,
+        wp,
+        start,
+        goal,
+        offs,
+        dxs,
+        dys,
+        costs,
+        corner_cutting,
+        P_ZERO,
+        pp,
+        reopen,
+        consistent,
+        max_expansions,
+        heap_capacity,
+    )
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _bf_octile(
+    free,
+    wp,
+    start,
+    goal,
+    offs,
+    dxs,
+    dys,
+    costs,
+    corner_cutting,
+    pp,
+    reopen,
+    consistent,
+    max_expansions,
+    heap_capacity,
+):
+    return _best_first(
+        free,
+        wp,
+        start,
+        goal,
+        offs,
+        dxs,
+        dys,
+        costs,
+        corner_cutting,
+        P_OCTILE,
+        pp,
+        reopen,
+        consistent,
+        max_expansions,
+        heap_capacity,
+    )
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _bf_euclidean(
+    free,
+    wp,
+    start,
+    goal,
+    offs,
+    dxs,
+    dys,
+    costs,
+    corner_cutting,
+    pp,
+    reopen,
+    consistent,
+    max_expansions,
+    heap_capacity,
+):
+    return _best_first(
+        free,
+        wp,
+        start,
+        goal,
+        offs,
+        dxs,
+        dys,
+        costs,
+        corner_cutting,
+        P_EUCLIDEAN,
+        pp,
+        reopen,
+        consistent,
+        max_expansions,
+        heap_capacity,
+    )
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _bf_manhattan(
+    free,
+    wp,
+    start,
+    goal,
+    offs,
+    dxs,
+    dys,
+    costs,
+    corner_cutting,
+    pp,
+    reopen,
+    consistent,
+    max_expansions,
+    heap_capacity,
+):
+    return _best_first(
+        free,
+        wp,
+        start,
+        goal,
+        offs,
+        dxs,
+        dys,
+        costs,
+        corner_cutting,
+        P_MANHATTAN,
+        pp,
+        reopen,
+        consistent,
+        max_expansions,
+        heap_capacity,
+    )
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _bf_chebyshev(
+    free,
+    wp,
+    start,
+    goal,
+    offs,
+    dxs,
+    dys,
+    costs,
+    corner_cutting,
+    pp,
+    reopen,
+    consistent,
+    max_expansions,
+    heap_capacity,
+):
+    return _best_first(
+        free,
+        wp,
+        start,
+        goal,
+        offs,
+        dxs,
+        dys,
+        costs,
+        corner_cutting,
+        P_CHEBYSHEV,
+        pp,
+        reopen,
+        consistent,
+        max_expansions,
+        heap_capacity,
+    )
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _bf_improved(
+    free,
+    wp,
+    start,
+    goal,
+    offs,
+    dxs,
+    dys,
+    costs,
+    corner_cutting,
+    pp,
+    reopen,
+    consistent,
+    max_expansions,
+    heap_capacity,
+):
+    return _best_first(
+        free,
+        wp,
+        start,
+        goal,
+        offs,
+        dxs,
+        dys,
+        costs,
+        corner_cutting,
+        P_IMPROVED,
+        pp,
+        reopen,
+        consistent,
+        max_expansions,
+        heap_capacity,
+    )
+
+
+_ENTRIES = {
+    P_ZERO: _bf_zero,
+    P_OCTILE: _bf_octile,
+    P_EUCLIDEAN: _bf_euclidean,
+    P_MANHATTAN: _bf_manhattan,
+    P_CHEBYSHEV: _bf_chebyshev,
+    P_IMPROVED: _bf_improved,
+}
+
+
+def best_first(
+    free,
+    wp,
+    start,
+    goal,
+    offs,
+    dxs,
+    dys,
+    costs,
+    corner_cutting,
+    policy,
+    pp,
+    reopen,
+    consistent,
+    max_expansions,
+    heap_capacity,
+):
+    """Run the compiled best-first search with policy ``policy`` (a ``P_*`` id).
+
+    See :func:`_best_first` for the algorithm and the returned tuple.
+    """
+    return _ENTRIES[policy](
+        free,
+        wp,
+        start,
+        goal,
+        offs,
+        dxs,
+        dys,
+        costs,
+        corner_cutting,
+        pp,
+        reopen,
+        consistent,
+        max_expansions,
+        heap_capacity,
+    )
+
+
+@nb.njit(cache=True)
+def _descend(
+    g: NDArray[np.float64],
+    closed: NDArray[np.uint8],
+    start: int,
+    goal: int,
+    offs: NDArray[np.int64],
+    costs: NDArray[np.float64],
+    corner_cutting: bool,
+) -> NDArray[np.int32]:
+    """The path from ``start`` to ``goal`` recovered from the g values of a search.
+
+    Without reopening, a node's g was last set by its parent when the parent was
+    expanded, and a closed node's g never changes afterwards, so
+    ``g[parent] + cost == g[node]`` holds (exactly: the same float operation, or
+    within rounding when a consistent search re-lowered a closed node's g by an
+    ulp through another summation order). From the goal, step to the closed
+    neighbour with a legal move (the corner rule applies) that best satisfies that
+    equality, within ``1e-9`` relative; it lies on a path of the same cost.
+    """
+    rev = np.empty(64, np.int32)
+    count = 0
+    v = goal
+    while True:
+        if count >= rev.shape[0]:
+            bigger = np.empty(2 * rev.shape[0], np.int32)
+            bigger[:count] = rev[:count]
+            rev = bigger
+        rev[count] = v
+        count += 1
+        if v == start:
+            break
+        gv = g[v]
+        nxt = -1
+        best = np.inf
+        for i in range(8):
+            u = v + offs[i]
+            if not closed[u]:
+                continue
+            d = abs(g[u] + costs[i] - gv)
+            if d >= best:
+                continue
+            if i >= 4 and not corner_cutting:
+                if g[v + offs[DIAG_A[i - 4]]] == -np.inf or g[v + offs[DIAG_B[i - 4]]] == -np.inf:
+                    continue
+            best = d
+            nxt = u
+        if best > 1e-9 * (1.0 + abs(gv)):
+            nxt = -1
+        if nxt < 0:  # cannot happen for a finished search; guard against a broken invariant
+            return np.empty(0, dtype=np.int32)
+        v = nxt
+    out = np.empty(count, dtype=np.int32)
+    for i in range(count):
+        out[i] = rev[count - 1 - i]
+    return out
 
 
 @nb.njit(cache=True)
