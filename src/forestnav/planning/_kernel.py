@@ -4,9 +4,9 @@ Traditional A*, Dijkstra, fixed-weight A* and the paper's improved A* are
 *policies* of :func:`best_first` (the evaluation function and heuristic are
 chosen by a policy id and a parameter vector), not copies of the loop: one
 body (``_best_first``) is inlined into one small compiled entry point per
-policy, so each policy gets its own machine code and numba can cache it. Theta* (:func:`theta_star_kernel`)
-reuses the same padded grid, neighbour tables and heap, and the project's one
-line walker for line of sight.
+policy, so each policy gets its own machine code and numba can cache it.
+Theta* (:func:`theta_star_kernel`) reuses the same padded grid, neighbour
+tables and heap functions, and the project's one line walker for line of sight.
 
 Grid layout: the occupancy is padded by one blocked cell on every side and
 flattened (row-major, padded width ``wp = W + 2``), so a neighbour is
