@@ -226,3 +226,27 @@ def test_bad_parameters():
         plan(grid, (0, 0), (1, 1), "astar", corner_cutting="maybe")
     with pytest.raises(InvalidParameterError, match="finite"):
         plan(grid, (0, 0), (1, 1), "weighted_astar", w="nan")
+
+
+@pytest.mark.parametrize(
+    ("name", "start", "goal", "planner", "expanded", "generated", "cost"),
+    [
+        ("wall_gap", (0, 2), (6, 2), "dijkstra", 32, 32, 4 * SQ2 + 2),
+        ("wall_gap", (0, 2), (6, 2), "weighted_astar", 12, 29, 4 * SQ2 + 2),
+        ("wall_gap", (0, 2), (6, 2), "improved_astar", 14, 32, 4 * SQ2 + 2),
+        ("wall_gap", (0, 2), (6, 2), "theta_star", 16, 27, 2 * math.hypot(3, 2)),
+        ("wall_gap", (0, 2), (6, 2), "apf", 9, 9, 3 * SQ2 + 4),
+        ("maze", (2, 2), (0, 0), "dijkstra", 36, 36, 18.0),
+        ("maze", (2, 2), (0, 0), "weighted_astar", 26, 28, 18.0),
+        ("maze", (2, 2), (0, 0), "improved_astar", 23, 24, 18.0),
+        ("maze", (2, 2), (0, 0), "theta_star", 28, 30, 18.0),
+        ("maze", (2, 2), (0, 0), "apf", 44, 22, 18.0),
+    ],
+)
+def test_pinned_counts_of_deterministic_planners(
+    name, start, goal, planner, expanded, generated, cost
+):
+    r = plan(grid_from(FIXTURES[name]), start, goal, planner)
+    assert r.ok
+    assert (r.stats.expanded, r.stats.generated) == (expanded, generated)
+    assert r.stats.cost == pytest.approx(cost)
