@@ -4,9 +4,12 @@ The searches use ``key = f + TIE * h`` with ``TIE = 2**-30``: entries are ordere
 by ``f``, and ties in ``f`` go to the entry with the smaller heuristic ``h`` (the
 node deeper along its path), which on grids with many equal-cost paths saves
 most of the tie expansions. Exact key ties are resolved by the heap's
-deterministic sift order, so a search is repeatable run to run. Duplicate
-entries for a node are allowed (lazy deletion: a popped node that is already
-closed is skipped).
+deterministic sift order, so a search is repeatable run to run.
+
+Two forms: :func:`push`/:func:`pop` (separate key and node arrays, duplicate
+entries allowed with lazy deletion; used by Theta*), and the indexed form
+:func:`sift_up`/:func:`sift_down` used by the best-first kernel, where a node
+whose key changes is moved in place, so no entry is ever stale.
 """
 
 from __future__ import annotations
@@ -75,36 +78,35 @@ def pop(hk: NDArray[np.float64], hn: NDArray[np.int32], size: int) -> int:
     return top
 
 
-# Interleaved variant: one float64 array ``h`` with ``h[2i]`` the key and ``h[2i+1]``
-# the node of entry ``i`` (node ids < 2**53 are exact in float64). A sift step
-# then reads one cache line instead of two.
-@nb.njit(cache=True, inline="always")
-def push2(h: NDArray[np.float64], size: int, key: float, node: int) -> None:
-    """Insert ``(key, node)`` at position ``size`` of the interleaved heap and sift up."""
-    i = size
+# Indexed interleaved variant, used by the best-first kernel. One float64 array
+# ``h`` holds entry ``i`` as ``h[2i]`` (key) and ``h[2i+1]`` (node; node ids < 2**53
+# are exact in float64), so a sift step reads one cache line. ``pos[node]`` is the
+# node's heap index (-1 = not in the heap), so that a node whose key changes is
+# moved in place (decrease-key) instead of being pushed again: no duplicate
+# entries, no stale pops, and at most one entry per node. These two are inlined
+# into the kernel's entry points and compiled (and cached) as part of them.
+@nb.njit(inline="always")
+def sift_up(h, pos, i, key, node):
+    """Place ``(key, node)`` at index ``i`` or above."""
     while i > 0:
         p = (i - 1) >> 1
         pk = h[2 * p]
         if key < pk:
             h[2 * i] = pk
-            h[2 * i + 1] = h[2 * p + 1]
+            pn = int(h[2 * p + 1])
+            h[2 * i + 1] = pn
+            pos[pn] = i
             i = p
         else:
             break
     h[2 * i] = key
     h[2 * i + 1] = node
+    pos[node] = i
 
 
-@nb.njit(cache=True, inline="always")
-def pop2(h: NDArray[np.float64], size: int) -> int:
-    """Remove the root of the interleaved heap of ``size`` entries and return its node."""
-    top = int(h[1])
-    size -= 1
-    if size == 0:
-        return top
-    key = h[2 * size]
-    node = h[2 * size + 1]
-    i = 0
+@nb.njit(inline="always")
+def sift_down(h, pos, i, size, key, node):
+    """Place ``(key, node)`` at index ``i`` or below, in a heap of ``size`` entries."""
     while True:
         c = 2 * i + 1
         if c >= size:
@@ -118,10 +120,12 @@ def pop2(h: NDArray[np.float64], size: int) -> int:
                 ck = rk
         if ck < key:
             h[2 * i] = ck
-            h[2 * i + 1] = h[2 * c + 1]
+            cn = int(h[2 * c + 1])
+            h[2 * i + 1] = cn
+            pos[cn] = i
             i = c
         else:
             break
     h[2 * i] = key
     h[2 * i + 1] = node
-    return top
+    pos[node] = i

@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from forestnav.collision import segment_free_core
-from forestnav.planning._heap import TIE, grow, pop, pop2, push, push2
+from forestnav.planning._heap import TIE, grow, pop, push, sift_down, sift_up
 
 H_ZERO = 0
 H_OCTILE = 1
@@ -49,7 +49,6 @@ HEURISTICS = {
 ST_SUCCESS = 0
 ST_NO_PATH = 1
 ST_LIMIT = 2
-ST_HEAP_FULL = 3
 
 SQRT2 = math.sqrt(2.0)
 DXT = (1, -1, 0, 0, 1, -1, 1, -1)
@@ -219,7 +218,6 @@ def _best_first(
     reopen,
     consistent,
     max_expansions,
-    heap_capacity,
 ):
     """Best-first search; returns (status, path as padded node indices, cost, expanded, generated).
 
@@ -233,10 +231,13 @@ def _best_first(
     nodes are skipped (``reopen=False``) or reopened when a cheaper path
     reaches them.
 
-    Open-list order: smallest ``f + TIE * h`` first (:mod:`._heap`). After a
-    node is expanded, the best neighbour it improved is kept out of the heap
-    and expanded next when its key is no larger than the heap's top, which is
-    exactly what popping would do, without the push and pop.
+    Open-list order: smallest ``f + TIE * h`` first, in an indexed binary heap
+    (:mod:`._heap`): a node whose g improves while it is open is re-keyed in
+    place, so the heap holds each node at most once and never pops a stale entry.
+    After a node is expanded, the best neighbour it improved that was not open is
+    kept out of the heap and expanded next when its key is no larger than the
+    heap's top, which is exactly what popping would do, without the push and pop.
+    The heap never needs more than one entry per node, so it cannot overflow.
     ``generated`` counts every improved neighbour, bypassed ones included.
     """
     n = free.shape[0]
@@ -245,11 +246,9 @@ def _best_first(
     # afterwards by descending g (:func:`_descend`); only reopening keeps parents.
     parent = np.empty(n if reopen else 1, dtype=np.int32)
     closed = np.zeros(n, dtype=np.uint8)
-    # Without reopening a node is pushed at most once per neighbour expansion,
-    # so 8 * n entries always suffice; np.empty only reserves the memory, and
-    # pages are touched as the heap grows. With reopening the caller retries
-    # with a larger capacity when ST_HEAP_FULL comes back.
-    hh = np.empty(2 * heap_capacity, np.float64)
+    # indexed heap (decrease-key): at most one entry per node, so n entries suffice
+    hh = np.empty(2 * n + 2, np.float64)
+    pos = np.full(n, -1, dtype=np.int32)
     gy = goal // wp
     gx = goal - gy * wp
     g[start] = 0.0
@@ -265,11 +264,11 @@ def _best_first(
         if cur < 0:
             if size == 0:
                 break
-            cur = pop2(hh, size)
+            cur = int(hh[1])
+            pos[cur] = -1
             size -= 1
-            if closed[cur]:
-                cur = -1
-                continue
+            if size > 0:
+                sift_down(hh, pos, 0, size, hh[2 * size], int(hh[2 * size + 1]))
         closed[cur] = 1
         expanded += 1
         if cur == goal:
@@ -304,6 +303,14 @@ def _best_first(
             f, h = evaluate(policy, pp, ng, costs[i], cx, cy, DXT[i], DYT[i], gx, gy)
             key = f + TIE * h
             generated += 1
+            p = pos[nb_]
+            if p >= 0:
+                # already open: move the entry to its new key (no duplicate)
+                if key <= hh[2 * p]:
+                    sift_up(hh, pos, p, key, nb_)
+                else:
+                    sift_down(hh, pos, p, size, key, nb_)
+                continue
             if key < best_key:
                 if best < 0:
                     best_key = key
@@ -311,17 +318,13 @@ def _best_first(
                     continue
                 key, best_key = best_key, key
                 nb_, best = best, nb_
-            if size >= heap_capacity:
-                return ST_HEAP_FULL, np.empty(0, dtype=np.int32), np.inf, expanded, generated
-            push2(hh, size, key, nb_)
+            sift_up(hh, pos, size, key, nb_)
             size += 1
         if best >= 0 and (size == 0 or best_key <= hh[0]):
             cur = best
         else:
             if best >= 0:
-                if size >= heap_capacity:
-                    return ST_HEAP_FULL, np.empty(0, dtype=np.int32), np.inf, expanded, generated
-                push2(hh, size, best_key, best)
+                sift_up(hh, pos, size, best_key, best)
                 size += 1
             cur = -1
     if status != ST_SUCCESS:
@@ -349,7 +352,6 @@ def _bf_zero(
     reopen,
     consistent,
     max_expansions,
-    heap_capacity,
 ):
     return _best_first(
         free,
@@ -366,7 +368,6 @@ def _bf_zero(
         reopen,
         consistent,
         max_expansions,
-        heap_capacity,
     )
 
 
@@ -385,7 +386,6 @@ def _bf_octile(
     reopen,
     consistent,
     max_expansions,
-    heap_capacity,
 ):
     return _best_first(
         free,
@@ -402,7 +402,6 @@ def _bf_octile(
         reopen,
         consistent,
         max_expansions,
-        heap_capacity,
     )
 
 
@@ -421,7 +420,6 @@ def _bf_euclidean(
     reopen,
     consistent,
     max_expansions,
-    heap_capacity,
 ):
     return _best_first(
         free,
@@ -438,7 +436,6 @@ def _bf_euclidean(
         reopen,
         consistent,
         max_expansions,
-        heap_capacity,
     )
 
 
@@ -457,7 +454,6 @@ def _bf_manhattan(
     reopen,
     consistent,
     max_expansions,
-    heap_capacity,
 ):
     return _best_first(
         free,
@@ -474,7 +470,6 @@ def _bf_manhattan(
         reopen,
         consistent,
         max_expansions,
-        heap_capacity,
     )
 
 
@@ -493,7 +488,6 @@ def _bf_chebyshev(
     reopen,
     consistent,
     max_expansions,
-    heap_capacity,
 ):
     return _best_first(
         free,
@@ -510,7 +504,6 @@ def _bf_chebyshev(
         reopen,
         consistent,
         max_expansions,
-        heap_capacity,
     )
 
 
@@ -529,7 +522,6 @@ def _bf_improved(
     reopen,
     consistent,
     max_expansions,
-    heap_capacity,
 ):
     return _best_first(
         free,
@@ -546,7 +538,6 @@ def _bf_improved(
         reopen,
         consistent,
         max_expansions,
-        heap_capacity,
     )
 
 
@@ -575,7 +566,6 @@ def best_first(
     reopen,
     consistent,
     max_expansions,
-    heap_capacity,
 ):
     """Run the compiled best-first search with policy ``policy`` (a ``P_*`` id).
 
@@ -595,7 +585,6 @@ def best_first(
         reopen,
         consistent,
         max_expansions,
-        heap_capacity,
     )
 
 
@@ -646,6 +635,8 @@ def _descend(
                     continue
             best = d
             nxt = u
+            if d == 0.0:
+                break  # the exact parent relation, the usual case
         if best > 1e-9 * (1.0 + abs(gv)):
             nxt = -1
         if nxt < 0:  # cannot happen for a finished search; guard against a broken invariant

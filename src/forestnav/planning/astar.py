@@ -249,30 +249,22 @@ def _run(
     pp_arr = np.asarray(pp if pp is not None else [1.0], dtype=np.float64)
     offs = K.neighbour_offsets(prep.wp)
     costs = _costs(cfg.connectivity)
-    n = prep.free.shape[0]
-    # each expansion pushes at most 8 entries; without reopening a node is expanded once
-    capacity = 8 * n + 16
-    while True:
-        code, nodes, cost, expanded, generated = K.best_first(
-            prep.free,
-            prep.wp,
-            prep.start,
-            prep.goal,
-            offs,
-            K._DX,
-            K._DY,
-            costs,
-            cfg.corner_cutting,
-            policy,
-            pp_arr,
-            reopen,
-            consistent,
-            cfg.max_expansions,
-            capacity,
-        )
-        if code != K.ST_HEAP_FULL:
-            break
-        capacity *= 2
+    code, nodes, cost, expanded, generated = K.best_first(
+        prep.free,
+        prep.wp,
+        prep.start,
+        prep.goal,
+        offs,
+        K._DX,
+        K._DY,
+        costs,
+        cfg.corner_cutting,
+        policy,
+        pp_arr,
+        reopen,
+        consistent,
+        cfg.max_expansions,
+    )
     stats = SearchStats(expanded=int(expanded), generated=int(generated), iterations=int(expanded))
     status = _STATUS[int(code)]
     if status is not Status.SUCCESS:
