@@ -138,7 +138,7 @@ class ImprovedAStarConfig(GridSearchConfig):
     1.0064x and 119 nodes for ``k = 0`` and 1.012x and 84 nodes for ``k = 0.5``).
     Over the whole ``(a, b, k)`` grid the sweep's rule (shortest mean length, then
     fewest nodes within 0.5% of it) picks ``a = 6, b = 2.5, k = 1``: 88.9 nodes
-    and 1.0051x against 91.1 nodes and 1.0046x at the defaults, a difference far
+    and 1.0051x against 91.0 nodes and 1.0046x at the defaults, a difference far
     inside the map-to-map spread, so the defaults keep the paper's Eq. (8).
     """
 
