@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 from forestnav.collision import segment_free_core, segments_are_free
 from forestnav.errors import InvalidParameterError
 from forestnav.maps.grid import GridMap
-from forestnav.metrics import TURN_EPS, path_length
+from forestnav.metrics import TURN_EPS
 
 __all__ = [
     "PruneMethod",
@@ -529,8 +529,3 @@ def smooth_bspline(
         fallback=True,
         notes=["no collision-free B-spline found; returned the pruned polyline"],
     )
-
-
-def is_shorter_or_equal(a: ArrayLike, b: ArrayLike, tol: float = 1e-9) -> bool:
-    """True when polyline ``a`` is not longer than ``b`` (within ``tol`` cells)."""
-    return path_length(a) <= path_length(b) + tol
