@@ -20,6 +20,7 @@ import numpy as np
 
 from forestnav import __version__
 from forestnav.errors import ForestnavError, InvalidParameterError
+from forestnav.jsonutil import jsonable
 from forestnav.maps.grid import GridMap
 from forestnav.maps.io import load_map, read_scen
 from forestnav.metrics import path_metrics
@@ -77,20 +78,6 @@ def _cell(grid: GridMap, xy: tuple[float, float], what: str, world: bool) -> tup
     return int(xy[0]), int(xy[1])
 
 
-def _jsonable(v: Any) -> Any:
-    if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, list | tuple):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if isinstance(v, np.generic):
-        return v.item()
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v
-
-
 def result_json(grid: GridMap, result: PlanResult, metrics: dict[str, Any]) -> dict[str, Any]:
     """The ``forestnav plan --json`` object."""
     doc: dict[str, Any] = {
@@ -114,7 +101,7 @@ def result_json(grid: GridMap, result: PlanResult, metrics: dict[str, Any]) -> d
         doc["stages"] = {k: v.tolist() for k, v in result.stages.items()}
     if not result.ok:
         doc["message"] = result.message
-    return _jsonable(doc)
+    return jsonable(doc)
 
 
 # ------------------------------------------------------------------ plan
@@ -181,7 +168,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
             plot_plan(grid, result, args.plot)
         if args.export:
             clearance = float(result.params.get("clearance_m", 0.0))
-            doc["export"] = _jsonable(run_exports(args, grid, result.path, metrics, clearance))
+            doc["export"] = jsonable(run_exports(args, grid, result.path, metrics, clearance))
     if args.json:
         print(json.dumps(doc))
     else:
@@ -289,7 +276,7 @@ def cmd_scen(args: argparse.Namespace) -> int:
         "time_s": time.perf_counter() - t0,
     }
     if args.json:
-        print(json.dumps(_jsonable(doc)))
+        print(json.dumps(jsonable(doc)))
     else:
         for k, v in doc.items():
             print(f"{k:14s}{v:.6g}" if isinstance(v, float) else f"{k:14s}{v}")
@@ -307,7 +294,7 @@ def cmd_planners(args: argparse.Namespace) -> int:
             }
             for name, s in REGISTRY.items()
         }
-        print(json.dumps(_jsonable(doc), indent=1))
+        print(json.dumps(jsonable(doc), indent=1))
         return EXIT_OK
     for name, s in REGISTRY.items():
         print(f"{name}: {s.summary}")

@@ -255,8 +255,6 @@ def _run(
         prep.start,
         prep.goal,
         offs,
-        K._DX,
-        K._DY,
         costs,
         cfg.corner_cutting,
         policy,
@@ -292,8 +290,6 @@ def plan_astar(problem: PlanningProblem, config: AStarConfig | None = None) -> P
     cfg = config or AStarConfig()
     # octile/euclidean/chebyshev/zero are consistent on both move sets; Manhattan only on 4
     consistent = cfg.heuristic != "manhattan" or cfg.connectivity == 4
-    if cfg.heuristic == "octile" and cfg.connectivity == 4:
-        consistent = True
     return _run(problem, cfg, "astar", K.PLAIN_POLICIES[cfg.heuristic], consistent=consistent)
 
 

@@ -18,9 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from forestnav.collision import path_is_free
+from forestnav.jsonutil import jsonable
 from forestnav.maps.grid import GridMap
 from forestnav.maps.io import atomic_write
 from forestnav.metrics import path_metrics
@@ -127,21 +126,8 @@ def read_rows(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
 def write_json(path: str | os.PathLike[str], doc: Any) -> None:
     """Write JSON atomically (numpy values converted, non-finite floats as null)."""
 
-    def conv(v: Any) -> Any:
-        if isinstance(v, dict):
-            return {str(k): conv(x) for k, x in v.items()}
-        if isinstance(v, list | tuple):
-            return [conv(x) for x in v]
-        if isinstance(v, np.ndarray):
-            return conv(v.tolist())
-        if isinstance(v, np.generic):
-            return conv(v.item())
-        if isinstance(v, float) and not math.isfinite(v):
-            return None
-        return v
-
     with atomic_write(path, "w") as fh:
-        json.dump(conv(doc), fh, indent=1)
+        json.dump(jsonable(doc), fh, indent=1)
         fh.write("\n")
 
 
@@ -190,7 +176,7 @@ def run_row(
         search_time_s=statistics.median(search),
         nodes=result.stats.expanded,
         generated=result.stats.generated,
-        params=json.dumps({k: v for k, v in params.items()}, sort_keys=True),
+        params=json.dumps(params, sort_keys=True),
     )
     for key in ("a", "b", "k", "run_seed"):
         src = "seed" if key == "run_seed" else key
