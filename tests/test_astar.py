@@ -14,6 +14,7 @@ from scipy.sparse.csgraph import dijkstra
 from forestnav import GridMap, PlanningProblem, Status, plan
 from forestnav.collision import segment_is_free
 from forestnav.maps import random_map
+from forestnav.planning import _kernel as K
 from forestnav.planning.astar import (
     AStarConfig,
     ImprovedAStarConfig,
@@ -133,6 +134,41 @@ def test_pinned_expansions(name, start, goal, cost, expanded, generated):
     # deterministic: the same run twice gives the same path
     r2 = plan_astar(PlanningProblem(grid, start, goal))
     assert np.array_equal(r.path, r2.path)
+
+
+def test_path_descent_exact_and_after_a_lowered_g():
+    """g descent retraces exact predecessors, and still reaches the start when a
+    closed node's g was lowered after it had set its successor's g."""
+    occ = np.zeros((2, 3), dtype=bool)
+    wp = 5
+    offs = K.neighbour_offsets(wp)
+
+    def node(x: int, y: int) -> int:
+        return (y + 1) * wp + x + 1
+
+    g = K.padded_g(occ)
+    pos = np.full(g.shape[0], K.CLOSED, dtype=np.int32)
+    g[node(0, 0)] = 0.0
+    g[node(1, 0)] = 1.0
+    g[node(0, 1)] = 1.0
+    g[node(2, 0)] = 2.0
+    # (1, 1) first reached from (1, 0) with g = 2, which set (2, 1) to 3; then
+    # lowered to sqrt(2) from the start, so no exact predecessor of (2, 1) is left
+    g[node(1, 1)] = SQ2
+    g[node(2, 1)] = 3.0
+    g[node(2, 0)] = np.inf  # not generated: (2, 1) cannot descend through it
+    for cc in (False, True):
+        path = K._descend(g, pos, node(0, 0), node(2, 1), offs, K._COST, cc)
+        cells = K.node_cells(path, wp)
+        assert cells[0].tolist() == [0.0, 0.0] and cells[-1].tolist() == [2.0, 1.0]
+        steps = np.abs(np.diff(cells, axis=0))
+        assert np.all(steps.max(axis=1) == 1)
+        cost = float(np.sum(np.where(steps.sum(axis=1) == 2, SQ2, 1.0)))
+        assert cost <= 3.0
+    # the exact relation is preferred: (2, 0) -> (1, 0) -> (0, 0) costs exactly g = 2
+    g[node(2, 0)] = 2.0
+    path = K._descend(g, pos, node(0, 0), node(2, 0), offs, K._COST, False)
+    assert K.node_cells(path, wp).tolist() == [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]
 
 
 def test_corner_rule():

@@ -78,54 +78,61 @@ def pop(hk: NDArray[np.float64], hn: NDArray[np.int32], size: int) -> int:
     return top
 
 
-# Indexed interleaved variant, used by the best-first kernel. One float64 array
-# ``h`` holds entry ``i`` as ``h[2i]`` (key) and ``h[2i+1]`` (node; node ids < 2**53
-# are exact in float64), so a sift step reads one cache line. ``pos[node]`` is the
-# node's heap index (-1 = not in the heap), so that a node whose key changes is
-# moved in place (decrease-key) instead of being pushed again: no duplicate
-# entries, no stale pops, and at most one entry per node. These two are inlined
-# into the kernel's entry points and compiled (and cached) as part of them.
+# Indexed interleaved variant, used by the best-first kernel. One array holds
+# entry ``i`` as a float64 key at ``2i`` and an int64 node at ``2i + 1``: the
+# caller passes the same buffer twice, as ``h`` (float64) and ``hi`` (its int64
+# view), so a sift step reads one cache line and converts nothing. ``pos[node]``
+# is the node's heap index, so that a node whose key changes is moved in place
+# (decrease-key) instead of being pushed again: no duplicate entries, no stale
+# pops, and at most one entry per node. The caller keeps a sentinel ``h[2 * size]
+# = +inf`` just past the last entry (the buffer has room for ``size + 1``
+# entries), so that :func:`sift_down` picks the smaller child without testing
+# whether the right child exists, and picks it with a select instead of an
+# unpredictable branch. These two are inlined into the kernel's entry points and
+# compiled (and cached) as part of them.
 @nb.njit(inline="always")
-def sift_up(h, pos, i, key, node):
+def sift_up(h, hi, pos, i, key, node):
     """Place ``(key, node)`` at index ``i`` or above."""
     while i > 0:
         p = (i - 1) >> 1
         pk = h[2 * p]
         if key < pk:
             h[2 * i] = pk
-            pn = int(h[2 * p + 1])
-            h[2 * i + 1] = pn
+            pn = hi[2 * p + 1]
+            hi[2 * i + 1] = pn
             pos[pn] = i
             i = p
         else:
             break
     h[2 * i] = key
-    h[2 * i + 1] = node
+    hi[2 * i + 1] = node
     pos[node] = i
 
 
 @nb.njit(inline="always")
-def sift_down(h, pos, i, size, key, node):
-    """Place ``(key, node)`` at index ``i`` or below, in a heap of ``size`` entries."""
+def sift_down(h, hi, pos, i, size, key, node):
+    """Place ``(key, node)`` at index ``i`` or below, in a heap of ``size`` entries.
+
+    Needs the sentinel ``h[2 * size] = +inf`` (see above). On equal child keys the
+    left child is taken.
+    """
     while True:
         c = 2 * i + 1
         if c >= size:
             break
         ck = h[2 * c]
-        r = c + 1
-        if r < size:
-            rk = h[2 * r]
-            if rk < ck:
-                c = r
-                ck = rk
+        rk = h[2 * c + 2]  # the sentinel when c + 1 == size
+        right = rk < ck
+        c = c + 1 if right else c
+        ck = rk if right else ck
         if ck < key:
             h[2 * i] = ck
-            cn = int(h[2 * c + 1])
-            h[2 * i + 1] = cn
+            cn = hi[2 * c + 1]
+            hi[2 * i + 1] = cn
             pos[cn] = i
             i = c
         else:
             break
     h[2 * i] = key
-    h[2 * i + 1] = node
+    hi[2 * i + 1] = node
     pos[node] = i

@@ -8,18 +8,21 @@ policy, so each policy gets its own machine code and numba can cache it.
 Theta* (:func:`theta_star_kernel`) reuses the same padded grid, neighbour
 tables and heap functions, and the project's one line walker for line of sight.
 
-Grid layout: the occupancy is padded by one blocked cell on every side and
-flattened (row-major, padded width ``wp = W + 2``), so a neighbour is
-``node + offset`` with no bounds test. Node ``(x, y)`` has index
-``(y + 1) * wp + (x + 1)``.
+Grid layout: the search works on a flat cost-to-come array ``g`` over the
+occupancy padded by one blocked cell on every side (row-major, padded width
+``wp = W + 2``), so a neighbour is ``node + offset`` with no bounds test. Node
+``(x, y)`` has index ``(y + 1) * wp + (x + 1)``. Blocked cells hold ``g = -inf``,
+so the occupancy itself is read only once, to build ``g`` (:func:`padded_g`).
 
 Neighbour order: E, W, S, N, SE, SW, NE, NW (y grows downwards). The first
 four are the 4-connected moves. A diagonal move needs both orthogonal
 neighbours free unless ``corner_cutting`` is set, in which case only the target
 cell must be free (the rule of pyastar2d and many game-grid libraries).
 
-Deterministic tie-breaking: the open list pops the smallest ``(f, h, node)``
-(see :mod:`forestnav.planning._heap`).
+Deterministic tie-breaking: the open list pops the smallest ``f + 2**-30 h``
+(ties in f go to the node nearer the goal); exact ties in that key go by the
+heap's fixed sift order, so a search is repeatable (see
+:mod:`forestnav.planning._heap`).
 """
 
 from __future__ import annotations
@@ -46,6 +49,8 @@ HEURISTICS = {
     "chebyshev": H_CHEBYSHEV,
 }
 
+CLOSED = -2  # ``pos`` of an expanded node
+
 ST_SUCCESS = 0
 ST_NO_PATH = 1
 ST_LIMIT = 2
@@ -59,14 +64,6 @@ _COST = np.array([1.0, 1.0, 1.0, 1.0, SQRT2, SQRT2, SQRT2, SQRT2])
 # the orthogonal neighbours (E/W, then S/N) beside each diagonal move SE, SW, NE, NW
 DIAG_A = np.array([0, 1, 0, 1], dtype=np.int64)
 DIAG_B = np.array([2, 2, 3, 3], dtype=np.int64)
-
-
-def padded(occ: NDArray[np.bool_]) -> NDArray[np.uint8]:
-    """Flattened free-cell mask (1 = free) with a blocked one-cell border."""
-    h, w = occ.shape
-    free = np.zeros((h + 2, w + 2), dtype=np.uint8)
-    free[1:-1, 1:-1] = ~occ
-    return free.ravel()
 
 
 def neighbour_offsets(wp: int) -> NDArray[np.int64]:
@@ -89,15 +86,26 @@ def hdist(kind: int, dx: float, dy: float) -> float:
 
 
 @nb.njit(cache=True, error_model="numpy")
-def init_g(free: NDArray[np.uint8]) -> NDArray[np.float64]:
-    """Cost-to-come array: +inf on free cells, -inf on blocked cells.
+def padded_g(occ: NDArray[np.bool_]) -> NDArray[np.float64]:
+    """Cost-to-come array on the padded grid: +inf on free cells, -inf on blocked ones.
 
+    Built straight from the ``H x W`` occupancy, with the one-cell border blocked.
     With ``-inf`` on obstacles the relaxation test ``g_new >= g[nb]`` rejects a
-    blocked neighbour without reading the occupancy.
+    blocked neighbour without reading the occupancy, and ``g[q] != +inf`` tells
+    whether node ``q`` has been generated.
     """
-    g = np.empty(free.shape[0], np.float64)
-    for q in range(free.shape[0]):
-        g[q] = np.inf if free[q] else -np.inf
+    h, w = occ.shape
+    wp = w + 2
+    g = np.empty((h + 2) * wp, np.float64)
+    for x in range(wp):
+        g[x] = -np.inf
+        g[(h + 1) * wp + x] = -np.inf
+    for y in range(h):
+        row = (y + 1) * wp
+        g[row] = -np.inf
+        g[row + wp - 1] = -np.inf
+        for x in range(w):
+            g[row + 1 + x] = -np.inf if occ[y, x] else np.inf
     return g
 
 
@@ -204,8 +212,7 @@ def evaluate(policy, pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def _best_first(
-    free,
-    wp,
+    occ,
     start,
     goal,
     offs,
@@ -219,15 +226,17 @@ def _best_first(
 ):
     """Best-first search; returns (status, path as padded node indices, cost, expanded, generated).
 
-    ``policy`` is a policy id (``P_*``); ``evaluate(policy, pp, g_new, step_cost,
-    cx, cy, dx, dy, gx, gy) -> (f, h)`` evaluates the neighbour ``(cx + dx, cy + dy)``
-    of the expanded node ``(cx, cy)``.
+    ``occ`` is the ``H x W`` occupancy; ``start``, ``goal`` and the path are node
+    indices on the padded grid (see the module docstring). ``policy`` is a policy
+    id (``P_*``); ``evaluate(policy, pp, g_new, step_cost, cx, cy, dx, dy, gx, gy)
+    -> (f, h)`` evaluates the neighbour ``(cx + dx, cy + dy)`` of the expanded
+    node ``(cx, cy)``.
 
     ``consistent`` declares that the policy's heuristic is consistent (A* with
-    an admissible metric and weight 1): a closed node can then never be
-    improved, so the per-neighbour closed test is skipped. Otherwise closed
-    nodes are skipped (``reopen=False``) or reopened when a cheaper path
-    reaches them.
+    an admissible metric and weight 1): a closed node can then be improved only
+    at the level of rounding and tie order, so the search does not test for it
+    (such a node is simply opened again). Otherwise closed nodes are skipped
+    (``reopen=False``) or reopened when a cheaper path reaches them.
 
     Open-list order: smallest ``f + TIE * h`` first, in an indexed binary heap
     (:mod:`._heap`): a node whose g improves while it is open is re-keyed in
@@ -237,16 +246,24 @@ def _best_first(
     heap's top, which is exactly what popping would do, without the push and pop.
     The heap never needs more than one entry per node, so it cannot overflow.
     ``generated`` counts every improved neighbour, bypassed ones included.
+
+    Node state lives in two arrays only: ``g`` (``+inf`` = never generated,
+    ``-inf`` = blocked) and ``pos`` (heap index, or ``CLOSED``). ``pos[q]`` is
+    written when ``q`` is first generated and read only when ``g[q]`` is finite,
+    so it needs no initialisation.
     """
-    n = free.shape[0]
-    g = init_g(free)
-    # Without reopening a closed node's g never changes, so the path is recovered
-    # afterwards by descending g (:func:`_descend`); only reopening keeps parents.
+    wp = occ.shape[1] + 2
+    g = padded_g(occ)
+    n = g.shape[0]
+    # The path is recovered afterwards by descending g (:func:`_descend`); only
+    # reopening keeps parents, to return exactly the path the search built.
     parent = np.empty(n if reopen else 1, dtype=np.int32)
-    closed = np.zeros(n, dtype=np.uint8)
-    # indexed heap (decrease-key): at most one entry per node, so n entries suffice
+    # indexed heap (decrease-key): at most one entry per node, so n entries and
+    # the sentinel after the last one suffice
     hh = np.empty(2 * n + 2, np.float64)
-    pos = np.full(n, -1, dtype=np.int32)
+    hi = hh.view(np.int64)
+    hh[0] = np.inf
+    pos = np.empty(n, dtype=np.int32)
     gy = goal // wp
     gx = goal - gy * wp
     g[start] = 0.0
@@ -256,18 +273,20 @@ def _best_first(
     generated = 1
     expanded = 0
     status = ST_NO_PATH
-    check_closed = not consistent
+    skip_closed = not consistent and not reopen
     cur = start
     while True:
         if cur < 0:
             if size == 0:
                 break
-            cur = int(hh[1])
-            pos[cur] = -1
+            cur = hi[1]
             size -= 1
+            last_key = hh[2 * size]
+            last_node = hi[2 * size + 1]
+            hh[2 * size] = np.inf  # the sentinel moves down with the end of the heap
             if size > 0:
-                sift_down(hh, pos, 0, size, hh[2 * size], int(hh[2 * size + 1]))
-        closed[cur] = 1
+                sift_down(hh, hi, pos, 0, size, last_key, last_node)
+        pos[cur] = CLOSED
         expanded += 1
         if cur == goal:
             status = ST_SUCCESS
@@ -283,7 +302,8 @@ def _best_first(
         for i in range(8):
             nb_ = cur + offs[i]
             ng = gc + costs[i]
-            if ng >= g[nb_]:
+            og = g[nb_]
+            if ng >= og:
                 continue  # blocked (g = -inf) or no improvement
             if i >= 4 and not corner_cutting:
                 if (
@@ -291,24 +311,25 @@ def _best_first(
                     or g[cur + offs[DIAG_B[i - 4]]] == -np.inf
                 ):
                     continue
-            if check_closed and closed[nb_]:
-                if not reopen:
+            p = -1
+            if og != np.inf:  # generated before: open (p >= 0) or closed
+                p = pos[nb_]
+                if p == CLOSED and skip_closed:
                     continue
-                closed[nb_] = 0
             g[nb_] = ng
             if reopen:
                 parent[nb_] = cur
             f, h = evaluate(policy, pp, ng, costs[i], cx, cy, DXT[i], DYT[i], gx, gy)
             key = f + TIE * h
             generated += 1
-            p = pos[nb_]
             if p >= 0:
                 # already open: move the entry to its new key (no duplicate)
                 if key <= hh[2 * p]:
-                    sift_up(hh, pos, p, key, nb_)
+                    sift_up(hh, hi, pos, p, key, nb_)
                 else:
-                    sift_down(hh, pos, p, size, key, nb_)
+                    sift_down(hh, hi, pos, p, size, key, nb_)
                 continue
+            # new, or closed and opened again
             if key < best_key:
                 if best < 0:
                     best_key = key
@@ -316,42 +337,41 @@ def _best_first(
                     continue
                 key, best_key = best_key, key
                 nb_, best = best, nb_
-            sift_up(hh, pos, size, key, nb_)
+            sift_up(hh, hi, pos, size, key, nb_)
             size += 1
-        if best >= 0 and (size == 0 or best_key <= hh[0]):
+            hh[2 * size] = np.inf
+        if best >= 0 and best_key <= hh[0]:  # hh[0] is the sentinel when the heap is empty
             cur = best
         else:
             if best >= 0:
-                sift_up(hh, pos, size, best_key, best)
+                sift_up(hh, hi, pos, size, best_key, best)
                 size += 1
+                hh[2 * size] = np.inf
             cur = -1
     if status != ST_SUCCESS:
         return status, np.empty(0, dtype=np.int32), np.inf, expanded, generated
     if reopen:
         return status, _trace(parent, start, goal), g[goal], expanded, generated
-    path = _descend(g, closed, start, goal, offs, costs, corner_cutting)
+    path = _descend(g, pos, start, goal, offs, costs, corner_cutting)
     return status, path, g[goal], expanded, generated
 
 
-# One compiled entry point per policy: the shared body is inlined with the policy
-# id as a constant, so the dispatch in ``evaluate`` folds away in each of them.
+# Compiled entry points. The shared body is inlined into each with the policy id
+# as a constant, so the dispatch in ``evaluate`` folds away. Two kinds:
+#
+# * ``_bf_<policy>``: any mode (``reopen`` and ``consistent`` as given), one inline;
+#   used by the weighted and improved searches, which run on small maps.
+# * ``_astar_<policy>``: the consistent searches (A*, Dijkstra), the ones that run
+#   on large maps. Their mode is a constant and the body is inlined twice, once per
+#   corner rule, so neither the mode nor the corner test is decided in the inner
+#   loop (about 8% faster on 1024x1024 mazes, for about 2 s more of one-time compile).
+#
+# numba compiles each entry on its first call and caches it, so a process pays only
+# for the entries it uses.
 @nb.njit(cache=True, error_model="numpy")
-def _bf_zero(
-    free,
-    wp,
-    start,
-    goal,
-    offs,
-    costs,
-    corner_cutting,
-    pp,
-    reopen,
-    consistent,
-    max_expansions,
-):
+def _bf_zero(occ, start, goal, offs, costs, corner_cutting, pp, reopen, consistent, max_expansions):
     return _best_first(
-        free,
-        wp,
+        occ,
         start,
         goal,
         offs,
@@ -367,21 +387,10 @@ def _bf_zero(
 
 @nb.njit(cache=True, error_model="numpy")
 def _bf_octile(
-    free,
-    wp,
-    start,
-    goal,
-    offs,
-    costs,
-    corner_cutting,
-    pp,
-    reopen,
-    consistent,
-    max_expansions,
+    occ, start, goal, offs, costs, corner_cutting, pp, reopen, consistent, max_expansions
 ):
     return _best_first(
-        free,
-        wp,
+        occ,
         start,
         goal,
         offs,
@@ -397,21 +406,10 @@ def _bf_octile(
 
 @nb.njit(cache=True, error_model="numpy")
 def _bf_euclidean(
-    free,
-    wp,
-    start,
-    goal,
-    offs,
-    costs,
-    corner_cutting,
-    pp,
-    reopen,
-    consistent,
-    max_expansions,
+    occ, start, goal, offs, costs, corner_cutting, pp, reopen, consistent, max_expansions
 ):
     return _best_first(
-        free,
-        wp,
+        occ,
         start,
         goal,
         offs,
@@ -427,21 +425,10 @@ def _bf_euclidean(
 
 @nb.njit(cache=True, error_model="numpy")
 def _bf_manhattan(
-    free,
-    wp,
-    start,
-    goal,
-    offs,
-    costs,
-    corner_cutting,
-    pp,
-    reopen,
-    consistent,
-    max_expansions,
+    occ, start, goal, offs, costs, corner_cutting, pp, reopen, consistent, max_expansions
 ):
     return _best_first(
-        free,
-        wp,
+        occ,
         start,
         goal,
         offs,
@@ -457,21 +444,10 @@ def _bf_manhattan(
 
 @nb.njit(cache=True, error_model="numpy")
 def _bf_chebyshev(
-    free,
-    wp,
-    start,
-    goal,
-    offs,
-    costs,
-    corner_cutting,
-    pp,
-    reopen,
-    consistent,
-    max_expansions,
+    occ, start, goal, offs, costs, corner_cutting, pp, reopen, consistent, max_expansions
 ):
     return _best_first(
-        free,
-        wp,
+        occ,
         start,
         goal,
         offs,
@@ -487,21 +463,10 @@ def _bf_chebyshev(
 
 @nb.njit(cache=True, error_model="numpy")
 def _bf_improved(
-    free,
-    wp,
-    start,
-    goal,
-    offs,
-    costs,
-    corner_cutting,
-    pp,
-    reopen,
-    consistent,
-    max_expansions,
+    occ, start, goal, offs, costs, corner_cutting, pp, reopen, consistent, max_expansions
 ):
     return _best_first(
-        free,
-        wp,
+        occ,
         start,
         goal,
         offs,
@@ -515,6 +480,61 @@ def _bf_improved(
     )
 
 
+@nb.njit(cache=True, error_model="numpy")
+def _astar_zero(occ, start, goal, offs, costs, corner_cutting, pp, max_expansions):
+    if corner_cutting:
+        return _best_first(
+            occ, start, goal, offs, costs, True, P_ZERO, pp, False, True, max_expansions
+        )
+    return _best_first(
+        occ, start, goal, offs, costs, False, P_ZERO, pp, False, True, max_expansions
+    )
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _astar_octile(occ, start, goal, offs, costs, corner_cutting, pp, max_expansions):
+    if corner_cutting:
+        return _best_first(
+            occ, start, goal, offs, costs, True, P_OCTILE, pp, False, True, max_expansions
+        )
+    return _best_first(
+        occ, start, goal, offs, costs, False, P_OCTILE, pp, False, True, max_expansions
+    )
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _astar_euclidean(occ, start, goal, offs, costs, corner_cutting, pp, max_expansions):
+    if corner_cutting:
+        return _best_first(
+            occ, start, goal, offs, costs, True, P_EUCLIDEAN, pp, False, True, max_expansions
+        )
+    return _best_first(
+        occ, start, goal, offs, costs, False, P_EUCLIDEAN, pp, False, True, max_expansions
+    )
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _astar_manhattan(occ, start, goal, offs, costs, corner_cutting, pp, max_expansions):
+    if corner_cutting:
+        return _best_first(
+            occ, start, goal, offs, costs, True, P_MANHATTAN, pp, False, True, max_expansions
+        )
+    return _best_first(
+        occ, start, goal, offs, costs, False, P_MANHATTAN, pp, False, True, max_expansions
+    )
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _astar_chebyshev(occ, start, goal, offs, costs, corner_cutting, pp, max_expansions):
+    if corner_cutting:
+        return _best_first(
+            occ, start, goal, offs, costs, True, P_CHEBYSHEV, pp, False, True, max_expansions
+        )
+    return _best_first(
+        occ, start, goal, offs, costs, False, P_CHEBYSHEV, pp, False, True, max_expansions
+    )
+
+
 _ENTRIES = {
     P_ZERO: _bf_zero,
     P_OCTILE: _bf_octile,
@@ -523,11 +543,17 @@ _ENTRIES = {
     P_CHEBYSHEV: _bf_chebyshev,
     P_IMPROVED: _bf_improved,
 }
+_CONSISTENT_ENTRIES = {
+    P_ZERO: _astar_zero,
+    P_OCTILE: _astar_octile,
+    P_EUCLIDEAN: _astar_euclidean,
+    P_MANHATTAN: _astar_manhattan,
+    P_CHEBYSHEV: _astar_chebyshev,
+}
 
 
 def best_first(
-    free,
-    wp,
+    occ,
     start,
     goal,
     offs,
@@ -541,11 +567,15 @@ def best_first(
 ):
     """Run the compiled best-first search with policy ``policy`` (a ``P_*`` id).
 
-    See :func:`_best_first` for the algorithm and the returned tuple.
+    See :func:`_best_first` for the algorithm and the returned tuple. A consistent
+    search without reopening goes to the specialised ``_astar_*`` entry.
     """
+    if consistent and not reopen and policy in _CONSISTENT_ENTRIES:
+        return _CONSISTENT_ENTRIES[policy](
+            occ, start, goal, offs, costs, corner_cutting, pp, max_expansions
+        )
     return _ENTRIES[policy](
-        free,
-        wp,
+        occ,
         start,
         goal,
         offs,
@@ -561,7 +591,7 @@ def best_first(
 @nb.njit(cache=True)
 def _descend(
     g: NDArray[np.float64],
-    closed: NDArray[np.uint8],
+    pos: NDArray[np.int32],
     start: int,
     goal: int,
     offs: NDArray[np.int64],
@@ -570,13 +600,18 @@ def _descend(
 ) -> NDArray[np.int32]:
     """The path from ``start`` to ``goal`` recovered from the g values of a search.
 
-    Without reopening, a node's g was last set by its parent when the parent was
-    expanded, and a closed node's g never changes afterwards, so
-    ``g[parent] + cost == g[node]`` holds (exactly: the same float operation, or
-    within rounding when a consistent search re-lowered a closed node's g by an
-    ulp through another summation order). From the goal, step to the closed
-    neighbour with a legal move (the corner rule applies) that best satisfies that
-    equality, within ``1e-9`` relative; it lies on a path of the same cost.
+    Without reopening, a closed node's g never changes (the ``skip`` mode), so
+    the node ``w`` that last lowered ``g[v]`` still satisfies ``g[w] + cost ==
+    g[v]`` exactly: from ``v = goal`` the walk steps to the first closed
+    neighbour (in the neighbour order, by a legal move: the corner rule applies)
+    with that equality, which retraces the search's own path. A consistent search
+    may lower a closed node's g afterwards (by rounding or tie order, at the
+    ulp level); where no exact predecessor is left, the walk takes the first
+    generated neighbour with ``g[u] + cost <= g[v]``, which always exists because
+    g values only decrease. Either way every step lowers g by at least its own
+    cost, so the walk ends at the start (the only node with ``g = 0``) and the
+    path costs at most ``g[goal]``. ``pos`` tells closed nodes (``CLOSED``) and is
+    read only where g is finite.
     """
     rev = np.empty(64, np.int32)
     count = 0
@@ -592,29 +627,43 @@ def _descend(
             break
         gv = g[v]
         nxt = -1
-        best = np.inf
+        fallback = -1
         for i in range(8):
             u = v + offs[i]
-            if not closed[u]:
-                continue
-            d = abs(g[u] + costs[i] - gv)
-            if d >= best:
-                continue
+            gu = g[u]
+            if gu < 0.0:
+                continue  # blocked (-inf)
+            d = gu + costs[i]
+            if d > gv:
+                continue  # not a predecessor (or never generated: g = +inf)
             if i >= 4 and not corner_cutting:
                 if g[v + offs[DIAG_A[i - 4]]] == -np.inf or g[v + offs[DIAG_B[i - 4]]] == -np.inf:
                     continue
-            best = d
-            nxt = u
-            if d == 0.0:
+            if d == gv and pos[u] == CLOSED:
+                nxt = u
                 break  # the exact parent relation, the usual case
-        if best > 1e-9 * (1.0 + abs(gv)):
-            nxt = -1
+            if fallback < 0:
+                fallback = u
+        if nxt < 0:
+            nxt = fallback
         if nxt < 0:  # cannot happen for a finished search; guard against a broken invariant
             return np.empty(0, dtype=np.int32)
         v = nxt
     out = np.empty(count, dtype=np.int32)
     for i in range(count):
         out[i] = rev[count - 1 - i]
+    return out
+
+
+@nb.njit(cache=True)
+def node_cells(nodes: NDArray[np.int32], wp: int) -> NDArray[np.float64]:
+    """Padded node indices to an ``N x 2`` float array of cells ``(x, y)``."""
+    out = np.empty((nodes.shape[0], 2), np.float64)
+    for i in range(nodes.shape[0]):
+        q = nodes[i]
+        y = q // wp
+        out[i, 0] = q - y * wp - 1
+        out[i, 1] = y - 1
     return out
 
 
@@ -635,9 +684,7 @@ def _trace(parent: NDArray[np.int32], start: int, goal: int) -> NDArray[np.int32
 
 @nb.njit(cache=True, error_model="numpy")
 def theta_star_kernel(
-    free: NDArray[np.uint8],
     occ: NDArray[np.bool_],
-    wp: int,
     start: int,
     goal: int,
     offs: NDArray[np.int64],
@@ -655,8 +702,9 @@ def theta_star_kernel(
     a grid move. Diagonal grid moves never cut corners. Same padded layout,
     heap and key as :func:`best_first`.
     """
-    n = free.shape[0]
-    g = init_g(free)
+    wp = occ.shape[1] + 2
+    g = padded_g(occ)
+    n = g.shape[0]
     parent = np.empty(n, dtype=np.int32)
     closed = np.zeros(n, dtype=np.uint8)
     hk = np.empty(4096, np.float64)

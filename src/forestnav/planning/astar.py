@@ -181,14 +181,14 @@ class ThetaStarConfig(BaseConfig):
 @dataclass
 class _Prepared:
     grid: GridMap
-    free: np.ndarray
+    occ: np.ndarray
     wp: int
     start: int
     goal: int
 
 
 def prepare(problem: PlanningProblem, clearance_m: float) -> _Prepared | Status:
-    """Inflate if asked, check the endpoints, and build the padded grid."""
+    """Inflate if asked, check the endpoints, and index start and goal on the padded grid."""
     grid = problem.grid.inflate(clearance_m) if clearance_m > 0 else problem.grid
     status = PlanningProblem(grid, problem.start, problem.goal).check()
     if status is not None:
@@ -196,13 +196,16 @@ def prepare(problem: PlanningProblem, clearance_m: float) -> _Prepared | Status:
     wp = grid.width + 2
     (sx, sy), (gx, gy) = problem.start, problem.goal
     return _Prepared(
-        grid, K.padded(grid.occupancy), wp, (sy + 1) * wp + sx + 1, (gy + 1) * wp + gx + 1
+        grid,
+        np.ascontiguousarray(grid.occupancy, dtype=np.bool_),
+        wp,
+        (sy + 1) * wp + sx + 1,
+        (gy + 1) * wp + gx + 1,
     )
 
 
 def _to_cells(nodes: np.ndarray, wp: int) -> np.ndarray:
-    nodes = nodes.astype(np.int64)
-    return np.stack([nodes % wp - 1, nodes // wp - 1], axis=1).astype(np.float64)
+    return K.node_cells(nodes, wp)
 
 
 _STATUS = {
@@ -250,8 +253,7 @@ def _run(
     offs = K.neighbour_offsets(prep.wp)
     costs = _costs(cfg.connectivity)
     code, nodes, cost, expanded, generated = K.best_first(
-        prep.free,
-        prep.wp,
+        prep.occ,
         prep.start,
         prep.goal,
         offs,
@@ -355,11 +357,8 @@ def plan_theta_star(problem: PlanningProblem, config: ThetaStarConfig | None = N
     if isinstance(prep, Status):
         return PlanResult.failure(problem, "theta_star", prep, params=params)
     offs = K.neighbour_offsets(prep.wp)
-    occ = np.ascontiguousarray(prep.grid.occupancy)
     code, nodes, cost, expanded, generated = K.theta_star_kernel(
-        prep.free,
-        occ,
-        prep.wp,
+        prep.occ,
         prep.start,
         prep.goal,
         offs,
