@@ -580,8 +580,8 @@ t = time.perf_counter()
 plan_astar(problem, AStarConfig())
 out["later_call_s"] = time.perf_counter() - t
 from forestnav.planning import _kernel as K
-out["kernel_cache_hits"] = sum(K._bf_octile.stats.cache_hits.values())
-out["kernel_cache_misses"] = sum(K._bf_octile.stats.cache_misses.values())
+out["kernel_cache_hits"] = sum(K._astar_octile.stats.cache_hits.values())
+out["kernel_cache_misses"] = sum(K._astar_octile.stats.cache_misses.values())
 print(json.dumps(out))
 """
 

@@ -8,6 +8,7 @@ counts pushes onto the open list.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass
@@ -189,8 +190,11 @@ class _Prepared:
 
 def prepare(problem: PlanningProblem, clearance_m: float) -> _Prepared | Status:
     """Inflate if asked, check the endpoints, and index start and goal on the padded grid."""
-    grid = problem.grid.inflate(clearance_m) if clearance_m > 0 else problem.grid
-    status = PlanningProblem(grid, problem.start, problem.goal).check()
+    if clearance_m > 0:
+        grid = problem.grid.inflate(clearance_m)
+        problem = PlanningProblem(grid, problem.start, problem.goal)
+    grid = problem.grid
+    status = problem.check()
     if status is not None:
         return status
     wp = grid.width + 2
@@ -215,13 +219,20 @@ _STATUS = {
 }
 
 
+_COST4 = K._COST.copy()
+_COST4[4:] = np.inf  # 4-connectivity: no diagonal moves
+_PP_ONE = np.ones(1)  # the plain policies' parameter vector: heuristic weight 1
+
+
 def _costs(connectivity: int) -> np.ndarray:
     """Step costs in the kernel's neighbour order; 4-connectivity disables diagonals."""
-    if connectivity == 8:
-        return K._COST
-    c = K._COST.copy()
-    c[4:] = np.inf
-    return c
+    return K._COST if connectivity == 8 else _COST4
+
+
+@functools.lru_cache(maxsize=64)
+def _offsets(wp: int) -> np.ndarray:
+    """Neighbour offsets for a padded width (cached: per-call numpy work shows on small maps)."""
+    return K.neighbour_offsets(wp)
 
 
 def _run(
@@ -249,8 +260,8 @@ def _run(
         pp = pp.copy()
         pp[K.IP_L] = big_l
         pp[K.IP_THR] *= big_l
-    pp_arr = np.asarray(pp if pp is not None else [1.0], dtype=np.float64)
-    offs = K.neighbour_offsets(prep.wp)
+    pp_arr = _PP_ONE if pp is None else np.asarray(pp, dtype=np.float64)
+    offs = _offsets(prep.wp)
     costs = _costs(cfg.connectivity)
     code, nodes, cost, expanded, generated = K.best_first(
         prep.occ,
@@ -356,7 +367,7 @@ def plan_theta_star(problem: PlanningProblem, config: ThetaStarConfig | None = N
     params = {"planner": "theta_star", **cfg.as_dict()}
     if isinstance(prep, Status):
         return PlanResult.failure(problem, "theta_star", prep, params=params)
-    offs = K.neighbour_offsets(prep.wp)
+    offs = _offsets(prep.wp)
     code, nodes, cost, expanded, generated = K.theta_star_kernel(
         prep.occ,
         prep.start,

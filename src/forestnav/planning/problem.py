@@ -34,6 +34,13 @@ class Status(enum.Enum):
 
 
 def _cell(value: ArrayLike, name: str) -> tuple[int, int]:
+    if (
+        isinstance(value, tuple | list)
+        and len(value) == 2
+        and isinstance(value[0], int | np.integer)
+        and isinstance(value[1], int | np.integer)
+    ):
+        return (int(value[0]), int(value[1]))  # the common case, without numpy
     try:
         arr = np.asarray(value, dtype=np.float64).ravel()
     except (TypeError, ValueError):
