@@ -14,7 +14,12 @@ from numpy.typing import NDArray
 from pymavlink import mavwp
 
 from forestnav import GridMap
-from forestnav.cli_export import add_export_arguments, run_exports, validate_export_args
+from forestnav.cli_export import (
+    add_export_arguments,
+    export_options,
+    run_exports,
+    validate_export_args,
+)
 from forestnav.collision import segments_are_free
 from forestnav.data import data_path
 from forestnav.errors import ForestnavError
@@ -50,6 +55,9 @@ def test_defaults() -> None:
     assert (a.max_lateral_accel, a.max_accel) == (1.0, 1.0)
     b = _args("--export", "a.csv", "--export", "b.plan", "--geo-origin", "47,8,10")
     assert b.export == ["a.csv", "b.plan"] and b.geo_origin == "47,8,10"
+    assert (export_options(a).takeoff, export_options(a).land) == (True, False)
+    c = export_options(_args("--no-takeoff", "--land"))
+    assert (c.takeoff, c.land) == (False, True)
 
 
 @pytest.mark.parametrize(
@@ -107,7 +115,8 @@ def test_run_exports_end_to_end(tmp_path: Path) -> None:
     assert out["flight"]["energy_j"] > 0
     assert "local tangent plane" in out["georeference"]
     loader = mavwp.MAVWPLoader()
-    assert loader.load(str(files[0])) == out["waypoints"] + 1
+    assert loader.load(str(files[0])) == out["waypoints"] + 2  # home and take-off
+    assert loader.wp(1).command == 22 and out["takeoff"] is True
 
 
 # ------------------------------------------------------------ real data
@@ -154,8 +163,8 @@ def test_real_cloud_with_crs(tmp_path: Path) -> None:
 
     loader = mavwp.MAVWPLoader()
     n = loader.load(str(files[0]))
-    lat = np.array([loader.wp(k).x for k in range(1, n)])
-    lon = np.array([loader.wp(k).y for k in range(1, n)])
+    lat = np.array([loader.wp(k).x for k in range(2, n)])  # after home and take-off
+    lon = np.array([loader.wp(k).y for k in range(2, n)])
     west, south, east, north = pyproj.Transformer.from_crs(
         grid.crs, "EPSG:4326", always_xy=True
     ).transform_bounds(mins[0], mins[1], maxs[0], maxs[1], densify_pts=50)

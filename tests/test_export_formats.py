@@ -68,6 +68,11 @@ def _expected_cells(grid: GridMap) -> NDArray[np.float64]:
     return thin_waypoints(grid, _curve(), clearance_m=CLEARANCE).cells
 
 
+def _nav_waypoints(loader: mavwp.MAVWPLoader) -> list[Any]:
+    """The NAV_WAYPOINT items of a loaded mission (home, take-off and landing left out)."""
+    return [loader.wp(k) for k in range(1, loader.count()) if loader.wp(k).command == 16]
+
+
 # ----------------------------------------------------------------- WPL
 def test_wpl_loads_in_pymavlink(exported: Exported) -> None:
     grid, summary, folder = exported
@@ -78,15 +83,19 @@ def test_wpl_loads_in_pymavlink(exported: Exported) -> None:
     for name in ("m.waypoints", "m2.txt"):
         loader = mavwp.MAVWPLoader()
         n = loader.load(str(folder / name))
-        assert n == len(cells) + 1 == loader.count()
+        # home, take-off, the waypoints
+        assert n == len(cells) + 2 == loader.count()
         home = loader.wp(0)
         assert home.current == 1
         assert (home.x, home.y) == pytest.approx((lonlat[0, 1], lonlat[0, 0]), abs=1e-11)
-        for k in range(1, n):
+        takeoff = loader.wp(1)
+        assert (takeoff.seq, takeoff.command, takeoff.frame, takeoff.current) == (1, 22, 3, 0)
+        assert (takeoff.x, takeoff.y, takeoff.z) == (home.x, home.y, 3.5)
+        for k in range(2, n):
             w = loader.wp(k)
             assert (w.seq, w.command, w.frame, w.autocontinue, w.current) == (k, 16, 3, 1, 0)
-            assert w.x == pytest.approx(lonlat[k - 1, 1], abs=1e-11)
-            assert w.y == pytest.approx(lonlat[k - 1, 0], abs=1e-11)
+            assert w.x == pytest.approx(lonlat[k - 2, 1], abs=1e-11)
+            assert w.y == pytest.approx(lonlat[k - 2, 0], abs=1e-11)
             assert w.z == 3.5
             assert (w.param1, w.param2, w.param3) == (0.0, 0.4, 0.0)
             assert 0.0 <= w.param4 < 360.0
@@ -101,7 +110,8 @@ def test_yaw_faces_along_the_leg(exported: Exported) -> None:
     loader = mavwp.MAVWPLoader()
     loader.load(str(folder / "m.waypoints"))
     # the path starts along +X of a UTM map: heading roughly east (grid convergence is small)
-    assert loader.wp(1).param4 == pytest.approx(90.0, abs=2.0)
+    assert loader.wp(2).param4 == pytest.approx(90.0, abs=2.0)
+    assert loader.wp(1).param4 == loader.wp(2).param4  # the take-off faces the first leg
     # ... and ends along +X again
     assert loader.wp(loader.count() - 1).param4 == pytest.approx(90.0, abs=2.0)
 
@@ -119,8 +129,11 @@ def test_plan_json_fields(exported: Exported) -> None:
     assert mission["cruiseSpeed"] == 1.5 and mission["hoverSpeed"] == 1.5
     assert isinstance(mission["firmwareType"], int)
     items = mission["items"]
-    assert len(items) == len(cells)
-    for k, item in enumerate(items, start=1):
+    assert len(items) == len(cells) + 1
+    takeoff, items = items[0], items[1:]
+    assert (takeoff["command"], takeoff["frame"], takeoff["doJumpId"]) == (22, 3, 1)
+    assert takeoff["params"][4:] == items[0]["params"][4:]
+    for k, item in enumerate(items, start=2):
         assert item["type"] == "SimpleItem"
         assert (item["command"], item["frame"], item["doJumpId"]) == (16, 3, k)
         assert item["autoContinue"] is True
@@ -184,10 +197,10 @@ def test_back_projection_lands_on_the_waypoints(exported: Exported) -> None:
     to_utm = pyproj.Transformer.from_crs("EPSG:4326", UTM, always_xy=True)
     loader = mavwp.MAVWPLoader()
     loader.load(str(folder / "m.waypoints"))
-    lat = np.array([loader.wp(k).x for k in range(1, loader.count())])
-    lon = np.array([loader.wp(k).y for k in range(1, loader.count())])
+    lat = np.array([w.x for w in _nav_waypoints(loader)])
+    lon = np.array([w.y for w in _nav_waypoints(loader)])
     plan = json.loads((folder / "m.plan").read_text())["mission"]["items"]
-    plan_ll = np.array([[it["params"][5], it["params"][4]] for it in plan])
+    plan_ll = np.array([[it["params"][5], it["params"][4]] for it in plan if it["command"] == 16])
     gj = np.array(json.loads((folder / "m.geojson").read_text())["geometry"]["coordinates"])
     for lonlat in (np.column_stack([lon, lat]), plan_ll, gj):
         x, y = to_utm.transform(lonlat[:, 0], lonlat[:, 1])
@@ -205,7 +218,7 @@ def test_back_projection_with_geo_origin(tmp_path: Path) -> None:
     export_mission(grid, _curve(), [tmp_path / "g.waypoints"], opts, clearance_m=CLEARANCE)
     loader = mavwp.MAVWPLoader()
     loader.load(str(tmp_path / "g.waypoints"))
-    lonlat = np.array([[loader.wp(k).y, loader.wp(k).x] for k in range(1, loader.count())])
+    lonlat = np.array([[w.y, w.x] for w in _nav_waypoints(loader)])
     # independent inverse: an aeqd CRS at the origin, then the heading rotation by hand
     aeqd = pyproj.CRS.from_proj4("+proj=aeqd +lat_0=46.95 +lon_0=7.45 +datum=WGS84 +units=m")
     east, north = pyproj.Transformer.from_crs("EPSG:4326", aeqd, always_xy=True).transform(
@@ -304,4 +317,23 @@ def test_single_waypoint_geojson_is_valid(tmp_path: Path) -> None:
     export_mission(grid, [[5.0, 5.0]], [tmp_path / "p.geojson", tmp_path / "p.waypoints"])
     assert geojson.loads((tmp_path / "p.geojson").read_text()).is_valid
     loader = mavwp.MAVWPLoader()
-    assert loader.load(str(tmp_path / "p.waypoints")) == 2
+    assert loader.load(str(tmp_path / "p.waypoints")) == 3  # home, take-off, the waypoint
+
+
+def test_mission_without_takeoff_and_with_landing(tmp_path: Path) -> None:
+    grid = _disc_grid()
+    cells = _expected_cells(grid)
+    opts = ExportOptions(takeoff=False, land=True)
+    summary = export_mission(
+        grid, _curve(), [tmp_path / "l.waypoints", tmp_path / "l.plan"], opts, clearance_m=CLEARANCE
+    )
+    assert (summary["takeoff"], summary["land"]) == (False, True)
+    loader = mavwp.MAVWPLoader()
+    n = loader.load(str(tmp_path / "l.waypoints"))
+    assert n == len(cells) + 2  # home, the waypoints, the landing
+    assert [loader.wp(k).command for k in range(1, n)] == [16] * len(cells) + [21]
+    land, last = loader.wp(n - 1), loader.wp(n - 2)
+    assert (land.x, land.y, land.z, land.frame) == (last.x, last.y, 0.0, 3)
+    items = json.loads((tmp_path / "l.plan").read_text())["mission"]["items"]
+    assert [it["command"] for it in items] == [16] * len(cells) + [21]
+    assert [it["doJumpId"] for it in items] == list(range(1, len(cells) + 2))

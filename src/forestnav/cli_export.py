@@ -35,7 +35,7 @@ def add_export_arguments(parser: argparse.ArgumentParser) -> None:
 
     Destinations: ``export`` (list or ``None``), ``altitude``, ``speed``,
     ``acceptance_radius``, ``geo_origin``, ``waypoint_spacing``, ``max_deviation``,
-    ``max_lateral_accel``, ``max_accel``.
+    ``max_lateral_accel``, ``max_accel``, ``takeoff``, ``land``.
     """
     g = parser.add_argument_group(
         "export",
@@ -68,6 +68,18 @@ def add_export_arguments(parser: argparse.ArgumentParser) -> None:
         type=float,
         default=_DEFAULTS.acceptance_radius_m,
         help=f"waypoint acceptance radius in metres (default {_DEFAULTS.acceptance_radius_m})",
+    )
+    g.add_argument(
+        "--no-takeoff",
+        dest="takeoff",
+        action="store_false",
+        help="no take-off item at the start of the mission (for a vehicle already in the air; "
+        "by default the mission begins with a take-off to --altitude)",
+    )
+    g.add_argument(
+        "--land",
+        action="store_true",
+        help="end the mission with a landing at the goal (default: hold at the last waypoint)",
     )
     g.add_argument(
         "--geo-origin",
@@ -119,6 +131,8 @@ def export_options(args: argparse.Namespace) -> ExportOptions:
         max_deviation_m=args.max_deviation,
         max_lateral_accel_mps2=args.max_lateral_accel,
         max_accel_mps2=args.max_accel,
+        takeoff=args.takeoff,
+        land=args.land,
     )
 
 

@@ -14,9 +14,15 @@ extension           format     needs latitude/longitude
 
 Mission conventions (WPL and ``.plan``): the home position is the first
 waypoint at altitude 0 (its height above mean sea level is unknown to the
-planner; ArduPilot and PX4 replace home with the arming position anyway). Every
-waypoint is one ``MAV_CMD_NAV_WAYPOINT`` (16) in ``MAV_FRAME_GLOBAL_RELATIVE_ALT``
-(3), i.e. altitude in metres above take-off, with params ``hold = 0 s``,
+planner; ArduPilot and PX4 replace home with the arming position anyway). The
+mission items are, in order: a ``MAV_CMD_NAV_TAKEOFF`` (22) at the first
+waypoint to the flight altitude (unless ``takeoff`` is off, for a vehicle that is
+already airborne: ArduCopter starts AUTO from the ground only with a take-off
+item, and PX4 wants one too); one item per waypoint; and a ``MAV_CMD_NAV_LAND``
+(21) at the last waypoint when ``land`` is on (otherwise the vehicle holds there
+when the mission ends). All items are in ``MAV_FRAME_GLOBAL_RELATIVE_ALT`` (3),
+i.e. altitude in metres above take-off. Every waypoint is one
+``MAV_CMD_NAV_WAYPOINT`` (16) with params ``hold = 0 s``,
 ``acceptance radius``, ``pass radius = 0`` (fly through) and ``yaw`` = the
 geodesic bearing of the leg leaving the waypoint (the arrival bearing at the
 last one; 0 for a one-waypoint path), degrees clockwise from true north, so the
@@ -54,6 +60,8 @@ from forestnav.maps.io import atomic_write
 __all__ = [
     "FORMATS",
     "GEO_FORMATS",
+    "MAV_CMD_NAV_LAND",
+    "MAV_CMD_NAV_TAKEOFF",
     "MAV_CMD_NAV_WAYPOINT",
     "MAV_FRAME_GLOBAL",
     "MAV_FRAME_GLOBAL_RELATIVE_ALT",
@@ -62,6 +70,7 @@ __all__ = [
     "export_format",
     "jsonable",
     "mission_data",
+    "mission_items",
     "render",
     "render_csv",
     "render_geojson",
@@ -71,6 +80,8 @@ __all__ = [
 ]
 
 MAV_CMD_NAV_WAYPOINT = 16
+MAV_CMD_NAV_LAND = 21
+MAV_CMD_NAV_TAKEOFF = 22
 MAV_FRAME_GLOBAL = 0
 MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
 #: ``MAV_AUTOPILOT_PX4``; QGroundControl loads the plan for any firmware.
@@ -174,6 +185,10 @@ class MissionData:
         The map's CRS string (``None`` when the map has none).
     properties
         JSON-able metrics and summaries for the GeoJSON properties.
+    takeoff
+        Begin the mission with a take-off item (see the module docstring).
+    land
+        End the mission with a landing item at the last waypoint.
     """
 
     cells: NDArray[np.float64]
@@ -186,6 +201,8 @@ class MissionData:
     georeference: Georeference | None
     map_crs: str | None
     properties: dict[str, Any] = field(default_factory=dict)
+    takeoff: bool = True
+    land: bool = False
 
     @property
     def count(self) -> int:
@@ -224,6 +241,8 @@ def mission_data(
     acceptance_radius_m: float,
     speed_mps: float,
     properties: Mapping[str, Any] | None = None,
+    takeoff: bool = True,
+    land: bool = False,
 ) -> MissionData:
     """Convert waypoints (cells) to world metres and lat/lon and validate the mission values.
 
@@ -252,6 +271,8 @@ def mission_data(
         georeference=georeference,
         map_crs=None if grid.crs is None else str(grid.crs),
         properties=jsonable(dict(properties or {})),
+        takeoff=bool(takeoff),
+        land=bool(land),
     )
 
 
@@ -263,12 +284,49 @@ def _need_lonlat(data: MissionData, fmt: str) -> NDArray[np.float64]:
     return data.lonlat
 
 
-def render_wpl(data: MissionData) -> str:
-    """QGC WPL 110 text: a home line (index 0, current 1), then one NAV_WAYPOINT per waypoint.
+def mission_items(
+    data: MissionData,
+) -> list[tuple[int, float, float, float, float, float, float, float]]:
+    """The mission items after home, as ``(command, p1, p2, p3, p4, lat, lon, alt)``.
 
-    Columns (tab separated): index, current, frame, command, param1 (hold s),
-    param2 (acceptance radius m), param3 (pass radius m), param4 (yaw deg),
-    latitude, longitude, altitude (m), autocontinue.
+    Take-off (if on), one ``NAV_WAYPOINT`` per waypoint, landing (if on); see the
+    module docstring. Both mission formats are written from this one list.
+    """
+    ll = _need_lonlat(data, "a mission")
+    alt = data.altitude_m
+    yaw = [float(v) for v in data.yaw_deg]
+    items = []
+    if data.takeoff:
+        # param1: minimum pitch (planes only); param4: yaw, along the first leg
+        items.append(
+            (MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 0.0, yaw[0], float(ll[0, 1]), float(ll[0, 0]), alt)
+        )
+    for k in range(data.count):
+        items.append(
+            (
+                MAV_CMD_NAV_WAYPOINT,
+                0.0,
+                data.acceptance_radius_m,
+                0.0,
+                yaw[k],
+                float(ll[k, 1]),
+                float(ll[k, 0]),
+                alt,
+            )
+        )
+    if data.land:
+        # param1: abort altitude (0: the autopilot's default); param2: no precision landing
+        items.append(
+            (MAV_CMD_NAV_LAND, 0.0, 0.0, 0.0, yaw[-1], float(ll[-1, 1]), float(ll[-1, 0]), 0.0)
+        )
+    return items
+
+
+def render_wpl(data: MissionData) -> str:
+    """QGC WPL 110 text: a home line (index 0, current 1), then the :func:`mission_items`.
+
+    Columns (tab separated): index, current, frame, command, param1, param2,
+    param3, param4, latitude, longitude, altitude (m), autocontinue.
     """
     ll = _need_lonlat(data, "WPL")
     lines = ["QGC WPL 110"]
@@ -286,22 +344,8 @@ def render_wpl(data: MissionData) -> str:
         0.0,
     )
     rows = [home]
-    for k in range(data.count):
-        rows.append(
-            (
-                k + 1,
-                0,
-                MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                MAV_CMD_NAV_WAYPOINT,
-                0.0,
-                data.acceptance_radius_m,
-                0.0,
-                float(data.yaw_deg[k]),
-                ll[k, 1],
-                ll[k, 0],
-                data.altitude_m,
-            )
-        )
+    for k, (cmd, p1, p2, p3, p4, lat, lon, alt) in enumerate(mission_items(data), start=1):
+        rows.append((k, 0, MAV_FRAME_GLOBAL_RELATIVE_ALT, cmd, p1, p2, p3, p4, lat, lon, alt))
     for seq, cur, frame, cmd, p1, p2, p3, p4, lat, lon, alt in rows:
         lines.append(
             f"{seq}\t{cur}\t{frame}\t{cmd}\t{p1:.6f}\t{p2:.6f}\t{p3:.6f}\t{p4:.6f}"
@@ -314,26 +358,17 @@ def render_plan(data: MissionData, *, firmware_type: int = MAV_AUTOPILOT_PX4) ->
     """QGroundControl ``.plan`` JSON (``fileType: Plan``, version 1, mission version 2)."""
     ll = _need_lonlat(data, "QGroundControl .plan")
     items = []
-    for k in range(data.count):
-        lat, lon = float(ll[k, 1]), float(ll[k, 0])
+    for k, (cmd, p1, p2, p3, p4, lat, lon, alt) in enumerate(mission_items(data), start=1):
         items.append(
             {
                 "AMSLAltAboveTerrain": None,
-                "Altitude": data.altitude_m,
+                "Altitude": alt,
                 "AltitudeMode": 1,
                 "autoContinue": True,
-                "command": MAV_CMD_NAV_WAYPOINT,
-                "doJumpId": k + 1,
+                "command": cmd,
+                "doJumpId": k,
                 "frame": MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                "params": [
-                    0.0,
-                    data.acceptance_radius_m,
-                    0.0,
-                    float(data.yaw_deg[k]),
-                    lat,
-                    lon,
-                    data.altitude_m,
-                ],
+                "params": [p1, p2, p3, p4, lat, lon, alt],
                 "type": "SimpleItem",
             }
         )

@@ -66,6 +66,12 @@ class ExportOptions:
         Acceleration limits of the flight estimate, m/s^2.
     power_model
         Energy model of the estimate; ``None`` skips energy.
+    takeoff
+        Begin the mission with a take-off to ``altitude_m`` at the start
+        (``--no-takeoff`` turns it off, for a vehicle that is already airborne).
+    land
+        End the mission with a landing at the goal (``--land``); otherwise the
+        vehicle holds at the last waypoint.
     """
 
     altitude_m: float = 2.0
@@ -77,6 +83,8 @@ class ExportOptions:
     max_lateral_accel_mps2: float = DEFAULT_LATERAL_ACCEL_MPS2
     max_accel_mps2: float = DEFAULT_ACCEL_MPS2
     power_model: QuadrotorPowerModel | None = field(default_factory=QuadrotorPowerModel)
+    takeoff: bool = True
+    land: bool = False
 
     def __post_init__(self) -> None:
         _check("--altitude", self.altitude_m, "metres above take-off")
@@ -183,6 +191,8 @@ def export_mission(
         "waypoint_spacing_m": wp.spacing_m,
         "altitude_m": opts.altitude_m,
         "acceptance_radius_m": opts.acceptance_radius_m,
+        "takeoff": opts.takeoff,
+        "land": opts.land,
         "map_crs": grid.crs,
         "georeference": None if georef is None else georef.description,
         "flight": flight,
@@ -195,6 +205,8 @@ def export_mission(
         acceptance_radius_m=opts.acceptance_radius_m,
         speed_mps=opts.speed_mps,
         properties={"metrics": dict(metrics or {}), "export": summary},
+        takeoff=opts.takeoff,
+        land=opts.land,
     )
     written = write_exports(paths, data)
     summary["files"] = [os.fspath(p) for p in written]
