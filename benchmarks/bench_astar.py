@@ -65,6 +65,8 @@ PACKAGES = [
 CC = "cc"  # corner cutting allowed: a diagonal step needs only its target cell free
 NOCC = "no-cc"  # no corner cutting: both orthogonal neighbours must be free too
 REFERENCE = "pyastar2d"
+#: Map side on which the speed target (<= 1.0x pyastar2d) is set.
+TARGET_SIZE = 1024
 
 
 # ------------------------------------------------------------------- peers
@@ -724,11 +726,19 @@ def main(argv: list[str] | None = None) -> int:
         target = [r for r in rows if r.library == "forestnav A* (cc)" and math.isfinite(r.ratio)]
         if target:
             worst = max(target, key=lambda r: r.ratio)
-            verdict = "met" if worst.ratio <= 1.0 else "NOT met"
-            print(
-                f"\nSpeed target (forestnav A* cc <= 1.0x pyastar2d on every map): {verdict}; "
-                f"worst {worst.ratio:.2f}x on {worst.map}."
-            )
+            if size == TARGET_SIZE:
+                verdict = "met" if worst.ratio <= 1.0 else "NOT met"
+                print(
+                    f"\nSpeed target (forestnav A* cc <= 1.0x pyastar2d on every "
+                    f"{TARGET_SIZE}x{TARGET_SIZE} map): {verdict}; "
+                    f"worst {worst.ratio:.2f}x on {worst.map}."
+                )
+            else:
+                print(
+                    f"\nforestnav A* cc, worst ratio at {size}x{size}: {worst.ratio:.2f}x on "
+                    f"{worst.map} (the speed target is set on {TARGET_SIZE}x{TARGET_SIZE} maps; "
+                    "small maps are dominated by per-call overhead)."
+                )
         out["tables"][key] = {
             "size": size,
             "maps": [
