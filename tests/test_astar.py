@@ -159,7 +159,7 @@ def test_path_descent_exact_and_after_a_lowered_g():
     g[node(2, 0)] = np.inf  # not generated: (2, 1) cannot descend through it
     for cc in (False, True):
         path = K._descend(g, pos, node(0, 0), node(2, 1), offs, K._COST, cc)
-        cells = K.node_cells(path, wp)
+        cells = K.node_cells(path, wp)[0]
         assert cells[0].tolist() == [0.0, 0.0] and cells[-1].tolist() == [2.0, 1.0]
         steps = np.abs(np.diff(cells, axis=0))
         assert np.all(steps.max(axis=1) == 1)
@@ -168,7 +168,16 @@ def test_path_descent_exact_and_after_a_lowered_g():
     # the exact relation is preferred: (2, 0) -> (1, 0) -> (0, 0) costs exactly g = 2
     g[node(2, 0)] = 2.0
     path = K._descend(g, pos, node(0, 0), node(2, 0), offs, K._COST, False)
-    assert K.node_cells(path, wp).tolist() == [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]
+    assert K.node_cells(path, wp)[0].tolist() == [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]
+
+
+def test_world_path_is_the_grid_conversion():
+    rm = random_map(30, ratio=0.3, seed=3)
+    grid = GridMap(rm.grid.occupancy, resolution=0.37, origin=(512.25, -81.5))
+    for planner, kw in (("astar", {}), ("astar", {"clearance_m": 0.2}), ("theta_star", {})):
+        r = plan(grid, rm.start, rm.goal, planner, **kw)
+        assert r.ok
+        assert np.array_equal(r.path_world, grid.cell_to_world(r.path))
 
 
 def test_corner_rule():

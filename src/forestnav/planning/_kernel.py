@@ -656,15 +656,31 @@ def _descend(
 
 
 @nb.njit(cache=True)
-def node_cells(nodes: NDArray[np.int32], wp: int) -> NDArray[np.float64]:
-    """Padded node indices to an ``N x 2`` float array of cells ``(x, y)``."""
-    out = np.empty((nodes.shape[0], 2), np.float64)
+def node_cells(
+    nodes: NDArray[np.int32],
+    wp: int,
+    origin_x: float = 0.0,
+    origin_y: float = 0.0,
+    resolution: float = 1.0,
+    height: int = 0,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Padded node indices to ``N x 2`` cells ``(x, y)`` and world metres ``(X, Y)``.
+
+    The world conversion is :meth:`forestnav.maps.GridMap.cell_to_world` (origin at
+    the map's lower-left corner, ``height`` rows), done in the same pass.
+    """
+    cells = np.empty((nodes.shape[0], 2), np.float64)
+    world = np.empty((nodes.shape[0], 2), np.float64)
     for i in range(nodes.shape[0]):
         q = nodes[i]
         y = q // wp
-        out[i, 0] = q - y * wp - 1
-        out[i, 1] = y - 1
-    return out
+        cx = float(q - y * wp - 1)
+        cy = float(y - 1)
+        cells[i, 0] = cx
+        cells[i, 1] = cy
+        world[i, 0] = origin_x + (cx + 0.5) * resolution
+        world[i, 1] = origin_y + (height - 0.5 - cy) * resolution
+    return cells, world
 
 
 @nb.njit(cache=True)

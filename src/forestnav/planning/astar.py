@@ -208,8 +208,12 @@ def prepare(problem: PlanningProblem, clearance_m: float) -> _Prepared | Status:
     )
 
 
-def _to_cells(nodes: np.ndarray, wp: int) -> np.ndarray:
-    return K.node_cells(nodes, wp)
+def _to_cells(nodes: np.ndarray, prep: _Prepared) -> tuple[np.ndarray, np.ndarray]:
+    """Kernel nodes to the path in cells and in world metres, in one compiled pass."""
+    g = prep.grid
+    return K.node_cells(
+        nodes, prep.wp, float(g.origin[0]), float(g.origin[1]), float(g.resolution), g.height
+    )
 
 
 _STATUS = {
@@ -281,11 +285,11 @@ def _run(
     if status is not Status.SUCCESS:
         stats.time_s = time.perf_counter() - t0
         return PlanResult.failure(problem, name, status, stats, params)
-    path = _to_cells(nodes, prep.wp)
+    path, world = _to_cells(nodes, prep)
     stats.cost = float(cost)
     stats.time_s = time.perf_counter() - t0
     stats.stage_times["search"] = stats.time_s
-    return PlanResult.success(problem, name, path, stats, params)
+    return PlanResult(Status.SUCCESS, name, path, world, stats, params)
 
 
 def plan_astar(problem: PlanningProblem, config: AStarConfig | None = None) -> PlanResult:
@@ -386,4 +390,5 @@ def plan_theta_star(problem: PlanningProblem, config: ThetaStarConfig | None = N
         return PlanResult.failure(problem, "theta_star", status, stats, params)
     stats.cost = float(cost) if math.isfinite(cost) else math.inf
     stats.time_s = time.perf_counter() - t0
-    return PlanResult.success(problem, "theta_star", _to_cells(nodes, prep.wp), stats, params)
+    path, world = _to_cells(nodes, prep)
+    return PlanResult(Status.SUCCESS, "theta_star", path, world, stats, params)
