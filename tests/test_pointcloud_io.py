@@ -23,7 +23,7 @@ from forestnav.pointcloud import (
     write_ply,
     write_xyz,
 )
-from forestnav.pointcloud._lzf import lzf_decompress
+from forestnav.pointcloud._lzf import lzf_compress, lzf_decompress
 
 
 def small_cloud(n: int = 50, seed: int = 0) -> PointCloud:
@@ -218,6 +218,42 @@ def test_lzf_decompressor_handles_back_references() -> None:
     assert out.tobytes() == data
     short = np.empty(len(data) - 1, np.uint8)
     assert lzf_decompress(np.frombuffer(comp, np.uint8), short) == -1
+
+
+@pytest.mark.parametrize(
+    "data",
+    [
+        b"",
+        b"a",
+        b"ab",
+        b"abc" * 200,
+        bytes(range(256)) * 40,  # repeats 256 bytes back
+        b"x" * 5000,  # overlapping runs, longest matches
+        np.random.default_rng(0).integers(0, 256, 3000, dtype=np.uint8).tobytes(),
+        np.round(np.random.default_rng(1).normal(0, 10, 4000), 2).astype("<f8").tobytes(),
+    ],
+    ids=["empty", "1", "2", "abc", "range", "run", "random", "floats"],
+)
+def test_lzf_compressor_round_trips(data: bytes) -> None:
+    comp = lzf_compress(np.frombuffer(data, np.uint8))
+    assert len(comp) <= len(data) + len(data) // 32 + 1
+    out = np.empty(len(data), np.uint8)
+    assert lzf_decompress(comp, out) == len(data)
+    assert out.tobytes() == data
+    if data[:3] == b"abc" or data[:1] == b"x":
+        assert len(comp) < len(data) // 10
+
+
+def test_pcd_binary_compressed_is_smaller(tmp_path: Path) -> None:
+    # a scan-like cloud: coordinates on a 1 cm grid, few distinct labels
+    rng = np.random.default_rng(2)
+    xyz = np.round(rng.uniform(0, 20, (5000, 3)), 2)
+    c = PointCloud(xyz, classification=rng.integers(1, 3, 5000).astype(np.uint8))
+    write_pcd(c, tmp_path / "b.pcd", data="binary")
+    write_pcd(c, tmp_path / "c.pcd", data="binary_compressed")
+    assert (tmp_path / "c.pcd").stat().st_size < 0.8 * (tmp_path / "b.pcd").stat().st_size
+    back = read_pcd(tmp_path / "c.pcd")
+    np.testing.assert_array_equal(back.xyz, xyz)
 
 
 def test_pcd_binary_compressed_from_pcl_layout(tmp_path: Path) -> None:

@@ -1,4 +1,10 @@
-"""LZF decompression (liblzf's format), used by ``binary_compressed`` PCD files."""
+"""LZF compression and decompression (liblzf's format), for ``binary_compressed`` PCD files.
+
+The format: a control byte ``c < 32`` starts a literal run of ``c + 1`` bytes;
+otherwise ``c >> 5`` is the match length minus 2 (7: one more length byte
+follows) and ``((c & 31) << 8) + next byte`` the distance minus 1 of a copy from
+the output already written (at most 8192 bytes back, runs may overlap).
+"""
 
 from __future__ import annotations
 
@@ -6,7 +12,12 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["lzf_decompress"]
+__all__ = ["lzf_compress", "lzf_decompress"]
+
+_HASH_BITS = 14
+_MAX_OFF = 1 << 13  # largest distance of a back-reference
+_MAX_REF = (1 << 8) + (1 << 3)  # longest match: 7 + 255 + 2 = 264 bytes
+_MAX_LIT = 1 << 5  # longest literal run
 
 
 @numba.njit(cache=True, nogil=True)
@@ -51,3 +62,68 @@ def lzf_decompress(src: NDArray[np.uint8], out: NDArray[np.uint8]) -> int:
                 out[op + k] = out[ref + k]
             op += length
     return op
+
+
+@numba.njit(cache=True, nogil=True)
+def _flush_literals(src, start, count, out, op):
+    """Write ``src[start : start + count]`` as literal runs of at most 32 bytes."""
+    while count > 0:
+        run = min(count, _MAX_LIT)
+        out[op] = run - 1
+        op += 1
+        for k in range(run):
+            out[op + k] = src[start + k]
+        op += run
+        start += run
+        count -= run
+    return op
+
+
+@numba.njit(cache=True, nogil=True)
+def lzf_compress(src: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    """Compress ``src`` to LZF (greedy matching through a hash of the next 3 bytes).
+
+    The output decodes with :func:`lzf_decompress` (and liblzf, and so PCL). It is
+    never longer than ``len(src) + len(src) // 32 + 1`` bytes: incompressible data
+    costs one control byte per 32.
+    """
+    n = src.shape[0]
+    out = np.empty(n + n // _MAX_LIT + 1, np.uint8)
+    table = np.full(1 << _HASH_BITS, -1, np.int64)
+    op = 0
+    ip = 0
+    lit = 0  # start of the pending literal bytes
+    while ip + 2 < n:
+        h = ((int(src[ip]) << 16) | (int(src[ip + 1]) << 8) | int(src[ip + 2])) * 2654435761
+        h = (h >> (32 - _HASH_BITS)) & ((1 << _HASH_BITS) - 1)
+        ref = table[h]
+        table[h] = ip
+        off = ip - ref - 1
+        if (
+            ref >= 0
+            and off < _MAX_OFF
+            and src[ref] == src[ip]
+            and src[ref + 1] == src[ip + 1]
+            and src[ref + 2] == src[ip + 2]
+        ):
+            length = 3
+            limit = min(_MAX_REF, n - ip)
+            while length < limit and src[ref + length] == src[ip + length]:
+                length += 1
+            op = _flush_literals(src, lit, ip - lit, out, op)
+            code = length - 2
+            if code < 7:
+                out[op] = (code << 5) | (off >> 8)
+                op += 1
+            else:
+                out[op] = (7 << 5) | (off >> 8)
+                out[op + 1] = code - 7
+                op += 2
+            out[op] = off & 255
+            op += 1
+            ip += length
+            lit = ip
+        else:
+            ip += 1
+    op = _flush_literals(src, lit, n - lit, out, op)
+    return out[:op].copy()

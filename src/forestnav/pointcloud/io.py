@@ -593,8 +593,8 @@ def write_pcd(
 ) -> None:
     """Write a PCL ``.pcd`` v0.7 file: ``x y z`` as float64, then intensity and label.
 
-    ``binary_compressed`` stores the fields one after another as LZF literal runs
-    (valid LZF that any PCL reader decodes).
+    ``binary_compressed`` stores the fields one after another (PCL's layout),
+    LZF-compressed (:func:`forestnav.pointcloud._lzf.lzf_compress`).
     """
     n = len(cloud)
     fields: list[tuple[str, str, int, NDArray[Any]]] = [
@@ -635,7 +635,9 @@ def write_pcd(
         raw = b"".join(
             np.asarray(a).astype(c).tobytes() for (*_, a), c in zip(fields, codes, strict=True)
         )
-        comp = _lzf_literal(raw)
+        from forestnav.pointcloud._lzf import lzf_compress
+
+        comp = lzf_compress(np.frombuffer(raw, np.uint8)).tobytes()
         out.write(np.array([len(comp), len(raw)], dtype="<u4").tobytes())
         out.write(comp)
     else:
@@ -644,16 +646,6 @@ def write_pcd(
         )
     with atomic_write(path, "wb") as fh:
         fh.write(out.getvalue())
-
-
-def _lzf_literal(raw: bytes) -> bytes:
-    """Encode bytes as LZF literal runs (control byte ``L - 1`` then ``L <= 32`` bytes)."""
-    n = len(raw)
-    full, rest = divmod(n, 32)
-    body = np.frombuffer(raw[: full * 32], dtype=np.uint8).reshape(full, 32)
-    blocks = np.hstack([np.full((full, 1), 31, np.uint8), body]).tobytes()
-    tail = bytes([rest - 1]) + raw[full * 32 :] if rest else b""
-    return blocks + tail
 
 
 # ----------------------------------------------------------------------- text
