@@ -12,7 +12,6 @@ import yaml
 from forestnav.cli_ingest import add_ingest_parser, run_ingest
 from forestnav.maps import load_map
 from forestnav.pointcloud import PointCloud, write_las, write_ply, write_xyz
-from forestnav.pointcloud.voxel import octomap_available
 from test_pointcloud_pipeline import TRUNKS, synthetic_forest
 
 OFFSET = np.array([481000.0, 3812000.0, 0.0])
@@ -142,13 +141,21 @@ def test_bad_inputs_are_one_line_errors(
         expect_error(argv, tmp_path, capsys, match)
 
 
-def test_octomap_without_pyoctomap_is_a_usage_error(
+def test_octomap_export_reads_back_with_the_recorded_offset(
     utm_laz: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    if octomap_available():
-        pytest.skip("pyoctomap is installed")
-    expect_error([str(utm_laz), "--out", str(tmp_path / "m.yaml"), "--octomap",
-                  str(tmp_path / "m.bt")], tmp_path, capsys, "pyoctomap")  # fmt: skip
+    from forestnav.pointcloud import read_octomap
+
+    out, bt = tmp_path / "m.yaml", tmp_path / "m.bt"
+    assert run([str(utm_laz), "--out", str(out), "--band", "1:1.6", "--cell", "0.1",
+                "--octomap", str(bt)]) == 0  # fmt: skip
+    assert "wrote " + str(bt) in capsys.readouterr().out
+    offset = yaml.safe_load(out.read_text())["octomap_offset_m"]
+    voxels = read_octomap(bt, offset=tuple(offset)).xyz
+    # the band's voxels: x, y inside the cloud's extent, heights in the 1-1.6 m band
+    assert len(voxels) > 0
+    assert voxels[:, 0].min() >= OFFSET[0] - 1 and voxels[:, 1].min() >= OFFSET[1] - 1
+    assert 0.9 <= voxels[:, 2].min() and voxels[:, 2].max() <= 1.7
 
 
 def test_main_cli_dispatches_to_ingest(utm_laz: Path, tmp_path: Path) -> None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -165,3 +167,16 @@ def test_read_scen_sample():
     p = require_data("movingai", "scenarios", "dao", "arena.map.scen")
     sc = read_scen(p)
     assert len(sc) == 160 and sc[0].width == 49
+
+
+def test_atomic_write_gives_plain_file_permissions(tmp_path: Path) -> None:
+    import stat
+
+    from forestnav.maps.io import atomic_write
+
+    with atomic_write(tmp_path / "a.bin") as fh:
+        fh.write(b"x")
+    plain = tmp_path / "plain.bin"
+    plain.write_bytes(b"x")
+    # the mode open() gives (0o666 less the umask), not a temporary file's 0o600
+    assert stat.S_IMODE((tmp_path / "a.bin").stat().st_mode) == stat.S_IMODE(plain.stat().st_mode)

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from forestnav.errors import InvalidParameterError
+from forestnav.errors import InvalidParameterError, PointCloudError
 from forestnav.maps import GridMap
 from forestnav.pointcloud import (
     GridFrame,
@@ -144,11 +146,56 @@ def test_closing_joins_fragments_and_fill_holes_fills_rings() -> None:
     assert not fill_enclosed_holes(open_ring, 9)[4, 4]  # connected to the outside
 
 
-def test_octomap_optional() -> None:
-    if octomap_available():
-        pytest.skip("pyoctomap installed: the missing-package path cannot be tested")
-    from forestnav.pointcloud import write_octomap
+def test_octomap_bt_bytes_of_one_voxel_and_of_a_pruned_block(tmp_path: Path) -> None:
+    from forestnav.pointcloud import read_octomap, write_octomap
 
-    v = voxelize(np.zeros((1, 3)), size_m=0.1, min_points=1)
-    with pytest.raises(InvalidParameterError, match="pyoctomap"):
-        write_octomap(v, "unused.bt")
+    assert octomap_available()
+    # one voxel at the origin corner: keys 32768 (only bit 15 set) on every axis, so the
+    # root's child 7 is inner, then child 0 for 14 levels, then child 0 an occupied leaf
+    one = voxelize(np.array([[0.05, 0.05, 0.05]]), size_m=0.1, min_points=1)
+    write_octomap(one, tmp_path / "one.bt")
+    head, body = (tmp_path / "one.bt").read_bytes().split(b"data\n", 1)
+    assert head.startswith(b"# Octomap OcTree binary file\n")
+    assert b"\nid OcTree\n" in head and b"\nsize 17\n" in head and b"\nres 0.1\n" in head
+    assert body == b"\x00\xc0" + b"\x03\x00" * 14 + b"\x02\x00"
+    # a full, aligned 2x2x2 block is pruned into one occupied leaf a level up
+    cube = (np.indices((2, 2, 2)).reshape(3, -1).T + 0.5) * 0.1
+    block = voxelize(cube, size_m=0.1, min_points=1)
+    write_octomap(block, tmp_path / "block.bt")
+    head, body = (tmp_path / "block.bt").read_bytes().split(b"data\n", 1)
+    assert b"\nsize 16\n" in head
+    assert body == b"\x00\xc0" + b"\x03\x00" * 13 + b"\x02\x00"
+    back = read_octomap(tmp_path / "block.bt")
+    np.testing.assert_allclose(np.sort(back.xyz, axis=0), np.sort(cube, axis=0), atol=1e-12)
+
+
+def test_octomap_round_trip_with_offset(tmp_path: Path) -> None:
+    from forestnav.pointcloud import read_octomap, write_octomap
+
+    rng = np.random.default_rng(4)
+    offset = (552300.0, 4182100.0, 0.0)
+    pts = rng.uniform((552300.0, 4182100.0, 0.0), (552330.0, 4182120.0, 4.0), (4000, 3))
+    # a solid 8x8x8 block at voxel indices 96..103 (keys 32864..: a multiple of 8)
+    solid = (np.indices((8, 8, 8)).reshape(3, -1).T + 0.5) * 0.1 + (552309.6, 4182109.6, 1.6)
+    alone = voxelize(solid, size_m=0.1, min_points=1)
+    assert len(alone) == 512
+    write_octomap(alone, tmp_path / "solid.bt", offset=offset)
+    # ... is a single leaf at depth 13, below the root and 12 more inner nodes
+    assert b"\nsize 14\n" in (tmp_path / "solid.bt").read_bytes()
+    assert len(read_octomap(tmp_path / "solid.bt", offset=offset)) == 512
+    v = voxelize(np.vstack([pts, solid]), size_m=0.1, min_points=1)
+    write_octomap(v, tmp_path / "t.bt", offset=offset)
+    data = (tmp_path / "t.bt").read_bytes()
+    back = read_octomap(tmp_path / "t.bt", offset=offset)
+    got = np.unique(np.floor((back.xyz - offset) / 0.1).astype(np.int64), axis=0)
+    want = np.unique(np.floor((v.centers() - offset) / 0.1).astype(np.int64), axis=0)
+    np.testing.assert_array_equal(got, want)
+    with pytest.raises(InvalidParameterError, match="key range"):
+        write_octomap(v, tmp_path / "far.bt")  # UTM metres without an offset
+    assert not (tmp_path / "far.bt").exists()
+    (tmp_path / "bad.bt").write_bytes(data[: len(data) // 2])
+    with pytest.raises(PointCloudError, match=r"truncated|nodes"):
+        read_octomap(tmp_path / "bad.bt")
+    (tmp_path / "text.bt").write_text("not an octomap\n")
+    with pytest.raises(PointCloudError, match="not an OctoMap"):
+        read_octomap(tmp_path / "text.bt")

@@ -128,7 +128,7 @@ def add_ingest_parser(subparsers: Any) -> None:
     p.add_argument(
         "--octomap",
         metavar="FILE.bt",
-        help="also write the band's voxels as an OctoMap (pyoctomap)",
+        help="also write the band's voxels as an OctoMap binary tree (.bt)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar and no report")
 
@@ -260,13 +260,6 @@ def _run(args: argparse.Namespace) -> int:
     out = _check_output(args.out, (".yaml", ".yml"), "--out")
     preview = None if args.preview is None else _check_output(args.preview, (".png",), "--preview")
     octomap = None if args.octomap is None else _check_output(args.octomap, (".bt",), "--octomap")
-    if octomap is not None:
-        from forestnav.pointcloud.voxel import octomap_available
-
-        if not octomap_available():
-            raise InvalidParameterError(
-                "--octomap needs the optional pyoctomap package (pip install pyoctomap)"
-            )
     cfg = _config(args)
     bars = None if args.quiet or not sys.stderr.isatty() else _ProgressBars()
     try:

@@ -63,17 +63,30 @@ _IMAGE_EXT = {".png", ".pgm", ".ppm", ".bmp", ".jpg", ".jpeg", ".tif", ".tiff", 
 
 
 # --------------------------------------------------------------------- helpers
+def _read_umask() -> int:
+    """The process umask (set and restored at once; read once, at import)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _read_umask()
+
+
 @contextmanager
 def atomic_write(path: str | os.PathLike[str], mode: str = "wb") -> Iterator[IO[Any]]:
     """Open a temporary file beside ``path``; rename it onto ``path`` on success.
 
-    On any exception the temporary file is removed and ``path`` is untouched.
+    On any exception the temporary file is removed and ``path`` is untouched. The
+    file gets the permissions a plain ``open`` would give it (``0o666`` less the
+    umask), not the owner-only mode of a temporary file.
     """
     target = Path(path)
     if target.parent and not target.parent.exists():
         raise MapFormatError(f"cannot write {target}: folder {target.parent} does not exist")
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or ".")
     try:
+        os.chmod(tmp, 0o666 & ~_UMASK)
         with os.fdopen(fd, mode) as fh:
             yield fh
         os.replace(tmp, target)

@@ -16,7 +16,7 @@ Formats
   first three columns x y z, separated by whitespace, ``,`` or ``;``. A header row
   (``x,y,z,intensity,classification``, CloudCompare's ``//X,Y,Z``) names the
   columns; a first row holding a single integer (Leica ``.pts``) is skipped.
-* OctoMap ``.bt`` (needs the optional ``pyoctomap`` package): the centres of the
+* OctoMap ``.bt`` (read natively): the centres of the
   occupied voxels, see :func:`forestnav.pointcloud.voxel.read_octomap`.
 
 All coordinates are metres in the cloud's own frame (projected CRS or the scanner's

@@ -7,23 +7,20 @@ origin ``(0, 0, 0)`` aligns the lattice with multiples of ``size`` in the cloud'
 frame, which is also OctoMap's lattice, so an exported voxel is exactly one OctoMap
 leaf.
 
-OctoMap (the paper's 3D map, section 2.4) needs the optional ``pyoctomap``
-package; it is imported only inside :func:`write_octomap` and
-:func:`read_octomap`, and nothing else in forestnav depends on it. OctoMap
-addresses voxels with 16-bit keys, so a tree spans only ``+-32768 * size``
-metres around its origin: clouds in projected coordinates (UTM) are exported
-relative to an ``offset`` that the caller keeps (``.bt`` files cannot store it).
+OctoMap (the paper's 3D map, section 2.4) is written and read natively
+(:mod:`forestnav.pointcloud._octomap`, OctoMap's binary ``.bt`` format), with no
+dependency on liboctomap. OctoMap addresses voxels with 16-bit keys, so a tree
+spans only ``+-32768 * size`` metres around its origin: clouds in projected
+coordinates (UTM) are exported relative to an ``offset`` that the caller keeps
+(``.bt`` files cannot store it).
 """
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -142,18 +139,8 @@ def voxelize(
 
 # --------------------------------------------------------------------- OctoMap
 def octomap_available() -> bool:
-    """True when the optional ``pyoctomap`` package can be imported."""
-    return importlib.util.find_spec("pyoctomap") is not None
-
-
-def _pyoctomap() -> Any:
-    try:
-        import pyoctomap
-    except ImportError:
-        raise InvalidParameterError(
-            "OctoMap .bt files need the optional pyoctomap package (pip install pyoctomap)"
-        ) from None
-    return pyoctomap
+    """True: OctoMap ``.bt`` files are written and read natively (kept for compatibility)."""
+    return True
 
 
 def write_octomap(
@@ -167,7 +154,8 @@ def write_octomap(
     Parameters
     ----------
     voxels
-        The voxels to mark occupied (every voxel becomes one occupied leaf).
+        The voxels to mark occupied (every voxel becomes one occupied leaf; eight
+        occupied siblings are pruned into their parent, as OctoMap does).
     path
         Target ``.bt`` file; written to a temporary file beside it and renamed, so a
         failed write leaves no partial file.
@@ -176,7 +164,9 @@ def write_octomap(
         voxels stay aligned with OctoMap's lattice, and keep it to place the tree back
         in the cloud's frame.
     """
-    octomap = _pyoctomap()
+    from forestnav.maps.io import atomic_write
+    from forestnav.pointcloud._octomap import KEY_OFFSET, encode_bt
+
     target = Path(path)
     if not target.parent.exists():
         raise PointCloudError(f"cannot write {target}: folder {target.parent} does not exist")
@@ -187,24 +177,19 @@ def write_octomap(
             f"voxels reach {float(np.abs(centres).max()):.0f} m from the OctoMap origin, beyond "
             f"its +-{span:.0f} m key range at {voxels.size} m voxels; pass an offset near the cloud"
         )
-    tree = octomap.OcTree(voxels.size)
-    tree.updateNodes(centres, True, lazy_eval=True)
-    tree.updateInnerOccupancy()
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    os.close(fd)
-    try:
-        if not tree.writeBinary(tmp):
-            raise PointCloudError(f"pyoctomap could not write {target}")
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    keys = np.floor(centres / voxels.size).astype(np.int64) + KEY_OFFSET
+    data = encode_bt(keys, float(voxels.size))
+    with atomic_write(target, "wb") as fh:
+        fh.write(data)
 
 
 def read_octomap(
     path: str | os.PathLike[str], *, offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
 ) -> PointCloud:
-    """Read an OctoMap ``.bt`` file as the centres of its occupied leaf voxels.
+    """Read an OctoMap ``.bt`` file as the centres of its occupied voxels.
+
+    An occupied leaf above the finest level (OctoMap prunes eight occupied
+    siblings into one) gives the centres of all the finest voxels it covers.
 
     Parameters
     ----------
@@ -213,15 +198,13 @@ def read_octomap(
     offset
         Metres added to the centres (the ``offset`` given to :func:`write_octomap`).
     """
-    octomap = _pyoctomap()
+    from forestnav.pointcloud._octomap import KEY_OFFSET, decode_bt
+
     p = Path(path)
     if not p.is_file():
         raise PointCloudError(f"OctoMap file not found: {p}")
-    tree = octomap.OcTree(0.1)  # the resolution is read from the file
-    if not tree.readBinary(str(p)):
-        raise PointCloudError(f"{p}: not a readable OctoMap binary (.bt) file")
-    occupied, _ = tree.extractPointCloud()
-    xyz = np.asarray(occupied, dtype=np.float64).reshape(-1, 3) + np.asarray(offset, np.float64)
+    keys, res = decode_bt(p.read_bytes(), p)
+    xyz = np.asarray((keys - KEY_OFFSET + 0.5) * res + np.asarray(offset), dtype=np.float64)
     if len(xyz) == 0:
         raise PointCloudError(f"{p}: the OctoMap has no occupied voxels")
     return PointCloud(xyz, source=str(p))

@@ -1,0 +1,193 @@
+"""OctoMap binary tree files (``.bt``), written and read without liboctomap.
+
+The format is OctoMap's ``AbstractOccupancyOcTree::writeBinary`` output, as its
+readers (``octomap_server``, ``octovis``, ``readBinary``) expect it:
+
+* a text header: the line ``# Octomap OcTree binary file``, comment lines, then
+  ``id OcTree``, ``size N`` (every node of the tree, the root included),
+  ``res R`` (the leaf edge in metres) and ``data``, one per line;
+* the nodes in depth-first order, children in index order, each inner node as two
+  bytes that hold two bits per child: children 0-3 in the first byte, 4-7 in the
+  second, child ``i`` at bits ``2i`` (low) and ``2i + 1`` (high) of its byte, with
+  ``00`` no child (unknown), ``01`` (low bit set) a free leaf, ``10`` (high bit
+  set) an occupied leaf and ``11`` an inner node, whose own two bytes follow in the
+  depth-first order.
+
+The tree is 16 levels deep. A leaf voxel has the integer key
+``floor(coordinate / res) + 32768`` per axis, and the child index of a key at
+depth ``d`` (the root's children are at depth 0) is ``bx + 2 by + 4 bz`` with
+``b`` the key bits at position ``15 - d``. Like OctoMap's ``writeBinary`` (which
+prunes the tree first), eight occupied siblings are written as one occupied leaf
+of the parent's size. Only occupied voxels are written; free space stays unknown.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from forestnav.errors import PointCloudError
+
+__all__ = ["DEPTH", "HEADER", "KEY_OFFSET", "decode_bt", "encode_bt"]
+
+DEPTH = 16
+KEY_OFFSET = 1 << (DEPTH - 1)  # 32768: the key of coordinate 0
+HEADER = "# Octomap OcTree binary file"
+_OCCUPIED, _FREE, _INNER = 2, 1, 3  # two-bit child codes (high bit, low bit)
+_MAX_LEAVES = 50_000_000  # refuse to expand a file into more voxels than this
+
+
+def _morton(keys: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Interleave the 16-bit keys: the 3-bit child index of depth 0 is the top triple."""
+    m = np.zeros(len(keys), dtype=np.int64)
+    for bit in range(DEPTH - 1, -1, -1):
+        idx = ((keys[:, 0] >> bit) & 1) | (((keys[:, 1] >> bit) & 1) << 1)
+        idx |= ((keys[:, 2] >> bit) & 1) << 2
+        m = (m << 3) | idx
+    return m
+
+
+def encode_bt(keys: NDArray[np.int64], resolution: float) -> bytes:
+    """The ``.bt`` bytes of a tree whose occupied leaves are ``keys`` (``(M, 3)``, 0..65535)."""
+    k = np.asarray(keys, dtype=np.int64).reshape(-1, 3)
+    if len(k) and (k.min() < 0 or k.max() >= 1 << DEPTH):
+        raise PointCloudError("OctoMap keys must lie in 0..65535 (16-bit) on every axis")
+    codes = np.unique(_morton(k))
+    nodes = []  # (first leaf code, depth, byte0, byte1) of every inner node
+    size = 1 if len(codes) else 0
+    for depth in range(DEPTH):  # inner node at depth `depth`: prefix of 3 * depth bits
+        shift = 3 * (DEPTH - depth)
+        parents, first = np.unique(codes >> shift, return_index=True)
+        parents_count = np.diff(np.append(first, len(codes)))
+        inner = parents_count < 8 ** (DEPTH - depth)  # not full: written as an inner node
+        if depth == 0:
+            inner[:] = True  # the root is always an inner node
+        children, cfirst = np.unique(codes >> (shift - 3), return_index=True)
+        ccount = np.diff(np.append(cfirst, len(codes)))
+        child_full = ccount == 8 ** (DEPTH - depth - 1)
+        cparent = children >> 3
+        keep = np.isin(cparent, parents[inner])
+        children, child_full, cparent = children[keep], child_full[keep], cparent[keep]
+        size += len(children)
+        code2 = np.where(child_full, _OCCUPIED, _INNER).astype(np.int64)
+        slot = children & 7
+        field = code2 << (2 * (slot & 3))
+        # gather the 16-bit child masks per parent
+        pos = np.searchsorted(parents[inner], cparent)
+        lo = np.zeros(int(inner.sum()), dtype=np.int64)
+        hi = np.zeros(int(inner.sum()), dtype=np.int64)
+        np.bitwise_or.at(lo, pos[slot < 4], field[slot < 4])
+        np.bitwise_or.at(hi, pos[slot >= 4], field[slot >= 4])
+        start = parents[inner] << shift
+        nodes.append((start, np.full(len(start), depth), lo, hi))
+        # a full child is a leaf: nothing below it is written
+        full_prefix = children[child_full]
+        if len(full_prefix):
+            codes = codes[~np.isin(codes >> (shift - 3), full_prefix)]
+        if not len(codes):
+            break
+    res = float(resolution)
+    if not (math.isfinite(res) and res > 0):
+        raise PointCloudError(f"OctoMap resolution must be > 0 metres, got {resolution}")
+    head = f"{HEADER}\n# written by forestnav\n#\nid OcTree\nsize {size}\nres {res!r}\ndata\n"
+    if size == 0:
+        return head.encode("ascii")
+    start = np.concatenate([n[0] for n in nodes])
+    depth_all = np.concatenate([n[1] for n in nodes])
+    lo_all = np.concatenate([n[2] for n in nodes])
+    hi_all = np.concatenate([n[3] for n in nodes])
+    order = np.lexsort((depth_all, start))  # depth-first: by first leaf, ancestors first
+    body = np.empty(2 * len(order), dtype=np.uint8)
+    body[0::2] = lo_all[order]
+    body[1::2] = hi_all[order]
+    return head.encode("ascii") + body.tobytes()
+
+
+def _read_header(data: bytes, path: Path) -> tuple[int, float, int]:
+    """``(size, resolution, offset of the node data)``."""
+    nl = data.find(b"\n")
+    if nl < 0 or not data[:nl].startswith(HEADER.encode()):
+        raise PointCloudError(f"{path}: not an OctoMap binary file (first line is not {HEADER!r})")
+    pos = nl + 1
+    tree_id, size, res = "", -1, math.nan
+    while True:
+        end = data.find(b"\n", pos)
+        if end < 0:
+            raise PointCloudError(f"{path}: the OctoMap header has no 'data' line")
+        line = data[pos:end].decode("ascii", errors="replace").strip()
+        pos = end + 1
+        if line.startswith("#") or not line:
+            continue
+        word, _, value = line.partition(" ")
+        if word == "data":
+            break
+        try:
+            if word == "id":
+                tree_id = value.strip()
+            elif word == "size":
+                size = int(value)
+            elif word == "res":
+                res = float(value)
+        except ValueError:
+            raise PointCloudError(f"{path}: bad OctoMap header line {line!r}") from None
+    if tree_id not in {"OcTree", "1"}:
+        raise PointCloudError(f"{path}: OctoMap tree type {tree_id!r} is not an OcTree")
+    if size < 0 or not (math.isfinite(res) and res > 0):
+        raise PointCloudError(f"{path}: the OctoMap header lacks a valid size or resolution")
+    return size, res, pos
+
+
+def decode_bt(data: bytes, path: Path) -> tuple[NDArray[np.int64], float]:
+    """Occupied leaf voxels of a ``.bt`` file: ``(M, 3)`` finest-level keys and the resolution.
+
+    An occupied leaf above the finest level (a pruned block) expands to all its
+    voxels. Free leaves are skipped.
+    """
+    size, res, pos = _read_header(data, path)
+    if size == 0:
+        return np.zeros((0, 3), dtype=np.int64), res
+    body = np.frombuffer(data, dtype=np.uint8, offset=pos)
+    leaves: list[tuple[int, int, int, int]] = []  # (kx, ky, kz, depth of the leaf)
+    stack = [(0, 0, 0, 0)]  # inner nodes to read: key prefix bits and depth
+    read = 0
+    nodes = 1
+    while stack:
+        kx, ky, kz, depth = stack.pop()
+        if 2 * read + 1 >= len(body):
+            raise PointCloudError(f"{path}: the OctoMap data is truncated")
+        lo, hi = int(body[2 * read]), int(body[2 * read + 1])
+        read += 1
+        inner = []
+        for i in range(8):
+            code = ((lo if i < 4 else hi) >> (2 * (i & 3))) & 3
+            if code == 0:
+                continue
+            nodes += 1
+            bit = DEPTH - 1 - depth
+            cx, cy, cz = kx | ((i & 1) << bit), ky | (((i >> 1) & 1) << bit), kz | ((i >> 2) << bit)
+            if code == _INNER:
+                if depth + 1 >= DEPTH:
+                    raise PointCloudError(f"{path}: the OctoMap tree is deeper than 16 levels")
+                inner.append((cx, cy, cz, depth + 1))
+            elif code == _OCCUPIED:
+                leaves.append((cx, cy, cz, depth + 1))
+        stack.extend(reversed(inner))
+    if nodes != size:
+        raise PointCloudError(f"{path}: the OctoMap holds {nodes} nodes, its header says {size}")
+    out = []
+    total = 0
+    for kx, ky, kz, depth in leaves:
+        side = 1 << (DEPTH - depth)
+        total += side**3
+        if total > _MAX_LEAVES:
+            raise PointCloudError(
+                f"{path}: the OctoMap expands to more than {_MAX_LEAVES} voxels at its resolution"
+            )
+        r = np.arange(side, dtype=np.int64)
+        gx, gy, gz = np.meshgrid(kx + r, ky + r, kz + r, indexing="ij")
+        out.append(np.column_stack([gx.ravel(), gy.ravel(), gz.ravel()]))
+    keys = np.concatenate(out) if out else np.zeros((0, 3), dtype=np.int64)
+    return keys, res
