@@ -11,6 +11,19 @@ from forestnav import GridMap
 from forestnav.data import data_dir
 
 
+def empty_grid() -> GridMap:
+    """A free 20x20 map."""
+    return GridMap(np.zeros((20, 20), bool))
+
+
+def wall_with_gap_grid() -> GridMap:
+    """A vertical wall at x = 10 with a one-cell gap at y = 17."""
+    occ = np.zeros((20, 20), bool)
+    occ[:, 10] = True
+    occ[17, 10] = False
+    return GridMap(occ)
+
+
 def grid_from(rows: list[str], resolution: float = 1.0) -> GridMap:
     """A map from strings: '#' obstacle, anything else free (row 0 at the top)."""
     return GridMap(np.array([[c == "#" for c in r] for r in rows]), resolution)

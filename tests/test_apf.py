@@ -13,20 +13,10 @@ from forestnav.errors import InvalidParameterError
 from forestnav.maps import random_map
 from forestnav.planning.apf import APFConfig, plan_apf, potential
 
+from conftest import empty_grid, wall_with_gap_grid
+
 
 # ------------------------------------------------------------------ fixtures
-def empty_grid() -> GridMap:
-    return GridMap(np.zeros((20, 20), bool))
-
-
-def wall_with_gap_grid() -> GridMap:
-    """A vertical wall at x = 10 with a one-cell gap at y = 17."""
-    occ = np.zeros((20, 20), bool)
-    occ[:, 10] = True
-    occ[17, 10] = False
-    return GridMap(occ)
-
-
 def u_trap_grid() -> GridMap:
     """A cup open to the left (arms at y = 5 and 15, bottom at x = 14)."""
     occ = np.zeros((20, 30), bool)

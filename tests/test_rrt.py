@@ -14,20 +14,10 @@ from forestnav.maps import random_map
 from forestnav.planning.config import make_config
 from forestnav.planning.rrt import RRTConfig, plan_rrt
 
+from conftest import empty_grid, wall_with_gap_grid
+
 
 # ------------------------------------------------------------------ fixtures
-def empty_grid() -> GridMap:
-    return GridMap(np.zeros((20, 20), bool))
-
-
-def wall_with_gap_grid() -> GridMap:
-    """A vertical wall at x = 10 with a one-cell gap at y = 17."""
-    occ = np.zeros((20, 20), bool)
-    occ[:, 10] = True
-    occ[17, 10] = False
-    return GridMap(occ)
-
-
 def unreachable_grid() -> GridMap:
     """A full wall at x = 10: left and right halves are apart."""
     occ = np.zeros((20, 20), bool)

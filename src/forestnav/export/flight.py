@@ -45,6 +45,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from forestnav.errors import InvalidParameterError
+from forestnav.export._checks import points, positive
 
 __all__ = [
     "DEFAULT_ACCEL_MPS2",
@@ -65,16 +66,6 @@ DEFAULT_SPEED_MPS = 2.0
 DEFAULT_LATERAL_ACCEL_MPS2 = 1.0
 #: Default longitudinal acceleration limit, m/s^2 (PX4's MPC_ACC_HOR default is 3).
 DEFAULT_ACCEL_MPS2 = 1.0
-
-
-def _positive(name: str, value: float) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InvalidParameterError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0:
-        raise InvalidParameterError(f"{name} must be a finite number > 0, got {value!r}")
-    return v
 
 
 @dataclass(frozen=True)
@@ -106,9 +97,9 @@ class QuadrotorPowerModel:
     figure_of_merit: float = 0.6
 
     def __post_init__(self) -> None:
-        _positive("mass_kg", self.mass_kg)
-        _positive("disc_area_m2", self.disc_area_m2)
-        _positive("air_density_kg_m3", self.air_density_kg_m3)
+        positive("mass_kg", self.mass_kg)
+        positive("disc_area_m2", self.disc_area_m2)
+        positive("air_density_kg_m3", self.air_density_kg_m3)
         if not 0 < float(self.figure_of_merit) <= 1:
             raise InvalidParameterError(
                 f"figure_of_merit must be within (0, 1], got {self.figure_of_merit!r}"
@@ -122,14 +113,7 @@ class QuadrotorPowerModel:
 
 
 def _polyline(path_world: ArrayLike) -> NDArray[np.float64]:
-    try:
-        p = np.asarray(path_world, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InvalidParameterError("flight path must be an (N, 2) array of metres") from None
-    if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] < 1:
-        raise InvalidParameterError(f"flight path must be an (N, 2) array, got shape {p.shape}")
-    if not np.isfinite(p).all():
-        raise InvalidParameterError("flight path contains NaN or infinite coordinates")
+    p = points(path_world, "flight path", "metres")
     if p.shape[0] > 1:
         step = np.hypot(*np.diff(p, axis=0).T)
         p = p[np.concatenate([[True], step > 1e-12])]
@@ -161,9 +145,9 @@ def speed_profile(
     (speeds, lengths)
         ``speeds`` has one entry per (de-duplicated) vertex, ``lengths`` one per segment.
     """
-    v_max = _positive("--speed", speed)
-    a_lat = _positive("--max-lateral-accel", max_lateral_accel)
-    a_max = _positive("--max-accel", max_accel)
+    v_max = positive("--speed", speed)
+    a_lat = positive("--max-lateral-accel", max_lateral_accel)
+    a_max = positive("--max-accel", max_accel)
     p = _polyline(path_world)
     n = p.shape[0]
     seg = np.diff(p, axis=0)
@@ -206,8 +190,8 @@ def segment_times(
     """
     v = np.asarray(speeds, dtype=np.float64)
     length = np.asarray(lengths, dtype=np.float64)
-    v_max = _positive("--speed", speed)
-    a = _positive("--max-accel", max_accel)
+    v_max = positive("--speed", speed)
+    a = positive("--max-accel", max_accel)
     v0, v1 = v[:-1], v[1:]
     peak = np.sqrt((2 * a * length + v0**2 + v1**2) / 2)
     tri = (2 * peak - v0 - v1) / a

@@ -40,7 +40,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -52,6 +51,7 @@ import pyproj
 from numpy.typing import ArrayLike, NDArray
 
 from forestnav.errors import InvalidParameterError
+from forestnav.export._checks import positive
 from forestnav.export.geo import Georeference
 from forestnav.jsonutil import jsonable
 from forestnav.maps.grid import GridMap
@@ -210,16 +210,6 @@ class MissionData:
         return int(self.cells.shape[0])
 
 
-def _positive(option: str, value: float, what: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InvalidParameterError(f"{option} must be a number of {what}, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0:
-        raise InvalidParameterError(f"{option} must be a finite number > 0 {what}, got {value!r}")
-    return v
-
-
 def _yaws(lonlat: NDArray[np.float64]) -> NDArray[np.float64]:
     m = lonlat.shape[0]
     yaw = np.zeros(m)
@@ -251,9 +241,9 @@ def mission_data(
     InvalidParameterError
         Altitude, acceptance radius or speed not finite and > 0; waypoints malformed.
     """
-    alt = _positive("--altitude", altitude_m, "metres above take-off")
-    acc = _positive("--acceptance-radius", acceptance_radius_m, "metres")
-    spd = _positive("--speed", speed_mps, "m/s")
+    alt = positive("--altitude", altitude_m, "metres above take-off")
+    acc = positive("--acceptance-radius", acceptance_radius_m, "metres")
+    spd = positive("--speed", speed_mps, "m/s")
     cells = np.asarray(waypoint_cells, dtype=np.float64)
     if cells.ndim != 2 or cells.shape[1] != 2 or cells.shape[0] < 1 or not np.isfinite(cells).all():
         raise InvalidParameterError("waypoints must be a finite (M, 2) array of cells with M >= 1")

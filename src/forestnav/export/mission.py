@@ -7,7 +7,6 @@ run before planning, so bad options fail fast and nothing is written.
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -15,7 +14,8 @@ from typing import Any
 
 from numpy.typing import ArrayLike
 
-from forestnav.errors import ForestnavError, InvalidParameterError
+from forestnav.errors import ForestnavError
+from forestnav.export._checks import positive
 from forestnav.export.flight import (
     DEFAULT_ACCEL_MPS2,
     DEFAULT_LATERAL_ACCEL_MPS2,
@@ -29,17 +29,6 @@ from forestnav.export.waypoints import thin_waypoints
 from forestnav.maps.grid import GridMap
 
 __all__ = ["ExportOptions", "check_export_request", "export_mission"]
-
-
-def _check(option: str, value: float | None, unit: str, *, optional: bool = False) -> None:
-    if value is None and optional:
-        return
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise InvalidParameterError(f"{option} must be a number of {unit}, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0:
-        raise InvalidParameterError(f"{option} must be a finite number > 0 {unit}, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -87,13 +76,15 @@ class ExportOptions:
     land: bool = False
 
     def __post_init__(self) -> None:
-        _check("--altitude", self.altitude_m, "metres above take-off")
-        _check("--speed", self.speed_mps, "m/s")
-        _check("--acceptance-radius", self.acceptance_radius_m, "metres")
-        _check("--waypoint-spacing", self.waypoint_spacing_m, "metres", optional=True)
-        _check("--max-deviation", self.max_deviation_m, "metres", optional=True)
-        _check("--max-lateral-accel", self.max_lateral_accel_mps2, "m/s^2")
-        _check("--max-accel", self.max_accel_mps2, "m/s^2")
+        positive("--altitude", self.altitude_m, "metres above take-off")
+        positive("--speed", self.speed_mps, "m/s")
+        positive("--acceptance-radius", self.acceptance_radius_m, "metres")
+        if self.waypoint_spacing_m is not None:
+            positive("--waypoint-spacing", self.waypoint_spacing_m, "metres")
+        if self.max_deviation_m is not None:
+            positive("--max-deviation", self.max_deviation_m, "metres")
+        positive("--max-lateral-accel", self.max_lateral_accel_mps2, "m/s^2")
+        positive("--max-accel", self.max_accel_mps2, "m/s^2")
         if self.geo_origin is not None:
             parse_geo_origin(self.geo_origin)
 

@@ -42,6 +42,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from forestnav.collision import segment_free_core, segments_are_free
 from forestnav.errors import InvalidParameterError
+from forestnav.export._checks import points, positive
 from forestnav.maps.grid import GridMap
 from forestnav.metrics import min_clearance
 
@@ -178,15 +179,7 @@ def _greedy(
 
 
 def _as_curve(curve_cells: ArrayLike) -> NDArray[np.float64]:
-    try:
-        pts = np.asarray(curve_cells, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InvalidParameterError("path must be an (N, 2) array of numbers in cells") from None
-    if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 1:
-        raise InvalidParameterError(f"path must be an (N, 2) array of cells, got shape {pts.shape}")
-    if not np.isfinite(pts).all():
-        raise InvalidParameterError("path contains NaN or infinite cell coordinates")
-    return pts
+    return points(curve_cells, "path", "cells")
 
 
 def densify(curve_cells: ArrayLike, max_gap_cells: float) -> NDArray[np.float64]:
@@ -271,19 +264,6 @@ def leg_clearances(grid: GridMap, points: ArrayLike) -> NDArray[np.float64]:
 
 
 # ----------------------------------------------------------------- thinning
-def _check_positive(
-    name: str, value: float, *, allow_inf: bool = False, allow_zero: bool = False
-) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InvalidParameterError(f"{name} must be a number, got {value!r}") from None
-    if math.isnan(v) or (math.isinf(v) and not allow_inf) or v < 0 or (v == 0 and not allow_zero):
-        bound = ">= 0" if allow_zero else "> 0"
-        raise InvalidParameterError(f"{name} must be a finite number {bound} metres, got {value!r}")
-    return v
-
-
 def thin_waypoints(
     grid: GridMap,
     curve_cells: ArrayLike,
@@ -323,15 +303,15 @@ def thin_waypoints(
     [[1.0, 5.0], [5.0, 5.0], [8.0, 5.0]]
     """
     pts = _as_curve(curve_cells)
-    margin = _check_positive("clearance margin", clearance_m, allow_zero=True)
+    margin = positive("clearance margin", clearance_m, "metres", allow_zero=True)
     if max_deviation_m is None:
         tol = DEFAULT_DEVIATION_CELLS * grid.resolution
     else:
-        tol = _check_positive("--max-deviation", max_deviation_m)
+        tol = positive("--max-deviation", max_deviation_m, "metres")
     spacing = (
         math.inf
         if waypoint_spacing_m is None
-        else _check_positive("--waypoint-spacing", waypoint_spacing_m, allow_inf=True)
+        else positive("--waypoint-spacing", waypoint_spacing_m, "metres", allow_inf=True)
     )
     res = grid.resolution
     dense = np.ascontiguousarray(densify(pts, spacing / res))

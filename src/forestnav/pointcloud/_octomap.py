@@ -58,35 +58,27 @@ def encode_bt(keys: NDArray[np.int64], resolution: float) -> bytes:
     codes = np.unique(_morton(k))
     nodes = []  # (first leaf code, depth, byte0, byte1) of every inner node
     size = 1 if len(codes) else 0
-    for depth in range(DEPTH):  # inner node at depth `depth`: prefix of 3 * depth bits
+    # Level by level: the nodes at `depth` still holding codes are exactly the inner
+    # nodes there (the root, and children that were not full a level up), so each is
+    # written with the two bytes of its children's codes.
+    for depth in range(DEPTH):
         shift = 3 * (DEPTH - depth)
-        parents, first = np.unique(codes >> shift, return_index=True)
-        parents_count = np.diff(np.append(first, len(codes)))
-        inner = parents_count < 8 ** (DEPTH - depth)  # not full: written as an inner node
-        if depth == 0:
-            inner[:] = True  # the root is always an inner node
+        parents = np.unique(codes >> shift)
         children, cfirst = np.unique(codes >> (shift - 3), return_index=True)
         ccount = np.diff(np.append(cfirst, len(codes)))
-        child_full = ccount == 8 ** (DEPTH - depth - 1)
-        cparent = children >> 3
-        keep = np.isin(cparent, parents[inner])
-        children, child_full, cparent = children[keep], child_full[keep], cparent[keep]
+        child_full = ccount == 8 ** (DEPTH - depth - 1)  # a leaf (at depth 15: every child)
         size += len(children)
-        code2 = np.where(child_full, _OCCUPIED, _INNER).astype(np.int64)
-        slot = children & 7
-        field = code2 << (2 * (slot & 3))
-        # gather the 16-bit child masks per parent
-        pos = np.searchsorted(parents[inner], cparent)
-        lo = np.zeros(int(inner.sum()), dtype=np.int64)
-        hi = np.zeros(int(inner.sum()), dtype=np.int64)
-        np.bitwise_or.at(lo, pos[slot < 4], field[slot < 4])
-        np.bitwise_or.at(hi, pos[slot >= 4], field[slot >= 4])
-        start = parents[inner] << shift
-        nodes.append((start, np.full(len(start), depth), lo, hi))
+        field = np.where(child_full, _OCCUPIED, _INNER).astype(np.int64) << (2 * (children & 3))
+        high = (children & 7) >= 4
+        pos = np.searchsorted(parents, children >> 3)
+        lo = np.zeros(len(parents), dtype=np.int64)
+        hi = np.zeros(len(parents), dtype=np.int64)
+        np.bitwise_or.at(lo, pos[~high], field[~high])
+        np.bitwise_or.at(hi, pos[high], field[high])
+        nodes.append((parents << shift, np.full(len(parents), depth), lo, hi))
         # a full child is a leaf: nothing below it is written
-        full_prefix = children[child_full]
-        if len(full_prefix):
-            codes = codes[~np.isin(codes >> (shift - 3), full_prefix)]
+        if child_full.any():
+            codes = codes[~np.isin(codes >> (shift - 3), children[child_full])]
         if not len(codes):
             break
     res = float(resolution)

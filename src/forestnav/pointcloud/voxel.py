@@ -36,9 +36,6 @@ __all__ = [
     "write_octomap",
 ]
 
-#: Half the span of OctoMap's 16-bit key space, in voxels.
-_OCTOMAP_HALF_KEYS = 32768
-
 
 @dataclass(frozen=True, eq=False)
 class VoxelGrid:
@@ -171,7 +168,7 @@ def write_octomap(
     if not target.parent.exists():
         raise PointCloudError(f"cannot write {target}: folder {target.parent} does not exist")
     centres = voxels.centers() - np.asarray(offset, dtype=np.float64)
-    span = _OCTOMAP_HALF_KEYS * voxels.size
+    span = KEY_OFFSET * voxels.size  # half the span of the 16-bit keys
     if len(centres) and float(np.abs(centres).max()) >= span:
         raise InvalidParameterError(
             f"voxels reach {float(np.abs(centres).max()):.0f} m from the OctoMap origin, beyond "
