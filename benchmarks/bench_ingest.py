@@ -28,7 +28,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import environment, fmt, markdown_table, median, write_json
-from forestnav.data import data_path
+from forestnav.fileio import data_path
 from forestnav.pointcloud import (
     IngestConfig,
     IngestResult,

@@ -25,7 +25,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any, TypeVar
 
-from forestnav.data import data_path
+from forestnav.fileio import data_path
 from forestnav.maps import GridMap, read_movingai, read_scen
 from forestnav.planning.astar import AStarConfig, plan_astar
 from forestnav.planning.problem import PlanningProblem

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from forestnav import GridMap
-from forestnav.data import data_dir
+from forestnav.fileio import data_dir
 
 
 def empty_grid() -> GridMap:

@@ -66,6 +66,7 @@ def test_plan_json_contract(capsys, map_file, tmp_path, planner):
         "resolution": 1.0,
         "origin": [0.0, 0.0],
         "crs": None,
+        "inflation_m": 0.0,
     }
     assert png.read_bytes()[:4] == b"\x89PNG"
 

@@ -52,6 +52,12 @@ def test_end_to_end_map_loads_with_origin_resolution_and_crs(
     m = load_map(out)
     assert m.crs == "EPSG:32610"
     assert m.resolution == pytest.approx(0.1)
+    # the inflation is recorded, and the obstacles before it come back from raw_image
+    assert doc["raw_image"] == "forest.raw.pgm"
+    assert m.inflation_m == 0.2
+    assert m.obstacles is not None
+    assert m.obstacles.sum() < m.occupancy.sum()
+    assert (m.inflate(0.0).occupancy == m.occupancy).all()
     # the grid starts at the band's lower-left corner (the trunks' outer surfaces),
     # snapped down to the 5 cm voxel lattice
     corner = (TRUNKS[:, :2] - TRUNKS[:, 2:]).min(axis=0) + OFFSET[:2]
@@ -63,6 +69,7 @@ def test_end_to_end_map_loads_with_origin_resolution_and_crs(
     assert png.read_bytes()[:4] == b"\x89PNG"
     assert sorted(p.name for p in tmp_path.iterdir()) == [
         "forest.pgm",
+        "forest.raw.pgm",
         "forest.yaml",
         "preview.png",
     ]

@@ -21,8 +21,8 @@ from forestnav.cli_export import (
     validate_export_args,
 )
 from forestnav.collision import segments_are_free
-from forestnav.data import data_path
 from forestnav.errors import ForestnavError
+from forestnav.fileio import data_path
 from forestnav.maps import forest_map
 from forestnav.planning import PlanningProblem, plan_astar
 

@@ -172,7 +172,7 @@ def test_read_scen_sample():
 def test_atomic_write_gives_plain_file_permissions(tmp_path: Path) -> None:
     import stat
 
-    from forestnav.maps.io import atomic_write
+    from forestnav.fileio import atomic_write
 
     with atomic_write(tmp_path / "a.bin") as fh:
         fh.write(b"x")

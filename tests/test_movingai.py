@@ -10,7 +10,7 @@ import pytest
 
 from forestnav import PlanningProblem
 from forestnav.cli import resolve_scen_map
-from forestnav.data import data_dir
+from forestnav.fileio import data_dir
 from forestnav.maps import load_map, read_scen
 from forestnav.planning.astar import plan_astar
 

@@ -19,7 +19,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from forestnav.data import data_path
+from forestnav.fileio import data_path
 from forestnav.pointcloud import (
     IngestConfig,
     IngestResult,

@@ -20,12 +20,12 @@ import numpy as np
 
 from forestnav import __version__
 from forestnav.errors import ForestnavError, InvalidParameterError
-from forestnav.jsonutil import jsonable
 from forestnav.maps.grid import GridMap
 from forestnav.maps.io import load_map, read_scen
 from forestnav.metrics import path_metrics
 from forestnav.planning.problem import PlanningProblem, PlanResult, Status
 from forestnav.planning.registry import REGISTRY, get_planner, run_planner
+from forestnav.serialize import jsonable, result_json
 
 EXIT_OK, EXIT_NO_PATH, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -76,32 +76,6 @@ def _cell(grid: GridMap, xy: tuple[float, float], what: str, world: bool) -> tup
     if not (float(xy[0]).is_integer() and float(xy[1]).is_integer()):
         raise UsageError(f"{what} must be integer cell coordinates X,Y, got {xy[0]:g},{xy[1]:g}")
     return int(xy[0]), int(xy[1])
-
-
-def result_json(grid: GridMap, result: PlanResult, metrics: dict[str, Any]) -> dict[str, Any]:
-    """The ``forestnav plan --json`` object."""
-    doc: dict[str, Any] = {
-        "status": result.status.value,
-        "planner": result.planner,
-        "params": result.params,
-        "path": result.path.tolist(),
-        "path_world": result.path_world.tolist(),
-        "metrics": metrics,
-        "map": {
-            "width": grid.width,
-            "height": grid.height,
-            "resolution": grid.resolution,
-            "origin": list(grid.origin),
-            "crs": grid.crs,
-        },
-        "flags": result.flags,
-        "stage_times": result.stats.stage_times,
-    }
-    if result.stages:
-        doc["stages"] = {k: v.tolist() for k, v in result.stages.items()}
-    if not result.ok:
-        doc["message"] = result.message
-    return jsonable(doc)
 
 
 # ------------------------------------------------------------------ plan

@@ -277,7 +277,7 @@ def _run(args: argparse.Namespace) -> int:
     written = [out, save_ingest(result, out, extra=extra)]
     try:
         if preview is not None and png is not None:
-            from forestnav.maps.io import atomic_write
+            from forestnav.fileio import atomic_write
 
             with atomic_write(preview, "wb") as fh:
                 fh.write(png)

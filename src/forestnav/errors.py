@@ -11,6 +11,7 @@ __all__ = [
     "ForestnavError",
     "InvalidParameterError",
     "MapFormatError",
+    "OutputError",
     "PointCloudError",
     "ProblemError",
 ]
@@ -30,6 +31,10 @@ class ProblemError(ForestnavError):
 
 class InvalidParameterError(ForestnavError):
     """A planner, parameter or option value is unknown or out of range."""
+
+
+class OutputError(ForestnavError):
+    """An output file cannot be written (missing or read-only folder, a folder in its place)."""
 
 
 class PointCloudError(ForestnavError):

@@ -17,8 +17,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from numpy.typing import ArrayLike
 
+from forestnav.fileio import atomic_write
 from forestnav.maps.grid import GridMap
-from forestnav.maps.io import atomic_write
 
 __all__ = ["STAGE_STYLE", "draw_map", "draw_paths", "plot_plan", "save_figure"]
 

@@ -31,7 +31,7 @@ decimals (about 0.1 micrometre) in the text formats and at full double
 precision in the JSON formats.
 
 Everything is rendered to text first; files are written only after all of them
-rendered, each through :func:`forestnav.maps.atomic_write`, so a failure never
+rendered, each through :func:`forestnav.fileio.atomic_write`, so a failure never
 leaves a partial file.
 """
 
@@ -53,9 +53,9 @@ from numpy.typing import ArrayLike, NDArray
 from forestnav.errors import InvalidParameterError
 from forestnav.export._checks import positive
 from forestnav.export.geo import Georeference
-from forestnav.jsonutil import jsonable
+from forestnav.fileio import atomic_write
 from forestnav.maps.grid import GridMap
-from forestnav.maps.io import atomic_write
+from forestnav.serialize import jsonable
 
 __all__ = [
     "FORMATS",

@@ -4,7 +4,6 @@ from forestnav.maps.generate import RandomMap, forest_map, random_map
 from forestnav.maps.grid import GridMap, disk
 from forestnav.maps.io import (
     Scenario,
-    atomic_write,
     load_map,
     read_image,
     read_movingai,
@@ -22,7 +21,6 @@ __all__ = [
     "GridMap",
     "RandomMap",
     "Scenario",
-    "atomic_write",
     "disk",
     "forest_map",
     "load_map",

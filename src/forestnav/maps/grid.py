@@ -29,7 +29,7 @@ from scipy import ndimage
 
 from forestnav.errors import InvalidParameterError, MapFormatError
 
-__all__ = ["GridMap", "disk"]
+__all__ = ["GridMap", "dilate", "disk"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -48,6 +48,18 @@ class GridMap:
     crs
         Optional coordinate reference system of the world frame (any string
         pyproj understands, e.g. ``"EPSG:26917"``).
+    meta
+        Reader notes (source file, the unknown mask as ``meta["unknown"]``, ...);
+        not compared.
+    inflation_m
+        The safety margin, in metres, by which ``occupancy`` already grows the
+        obstacles (a map written by ``forestnav ingest --inflate``, or the result
+        of :meth:`inflate`). A planner's ``clearance_m`` adds only what is missing
+        (:class:`~forestnav.collision.GridChecker`).
+    obstacles
+        The blocked cells *before* that inflation (occupied or unknown), when
+        known: clearances are measured to these. ``None`` means ``occupancy``
+        itself (always the case when ``inflation_m`` is 0).
 
     Examples
     --------
@@ -64,6 +76,8 @@ class GridMap:
     origin: tuple[float, float] = (0.0, 0.0)
     crs: str | None = None
     meta: dict[str, Any] = field(default_factory=dict, compare=False)
+    inflation_m: float = 0.0
+    obstacles: NDArray[np.bool_] | None = None
 
     def __post_init__(self) -> None:
         occ = np.asarray(self.occupancy)
@@ -77,9 +91,24 @@ class GridMap:
         ox, oy = (float(v) for v in self.origin)
         if not (np.isfinite(ox) and np.isfinite(oy)):
             raise MapFormatError(f"origin must be finite, got {self.origin}")
+        infl = float(self.inflation_m)
+        if not np.isfinite(infl) or infl < 0:
+            raise MapFormatError(f"inflation_m must be a finite number >= 0, got {infl}")
+        raw = None
+        if self.obstacles is not None:
+            raw = np.array(self.obstacles, dtype=bool, copy=True, order="C")
+            if raw.shape != occ.shape:
+                raise MapFormatError(
+                    f"obstacles shape {raw.shape} differs from occupancy shape {occ.shape}"
+                )
+            if (raw & ~occ).any():
+                raise MapFormatError("obstacles must be blocked in the occupancy too")
+            raw.setflags(write=False)
         object.__setattr__(self, "occupancy", occ)
         object.__setattr__(self, "resolution", res)
         object.__setattr__(self, "origin", (ox, oy))
+        object.__setattr__(self, "inflation_m", infl)
+        object.__setattr__(self, "obstacles", raw)
 
     # ------------------------------------------------------------------ shape
     @property
@@ -110,8 +139,13 @@ class GridMap:
         """True when cell ``(x, y)`` is inside the map and not an obstacle."""
         return 0 <= x < self.width and 0 <= y < self.height and not bool(self.occupancy[y, x])
 
+    @property
+    def raw_occupancy(self) -> NDArray[np.bool_]:
+        """The blocked cells before any inflation (:attr:`obstacles`, else :attr:`occupancy`)."""
+        return self.occupancy if self.obstacles is None else self.obstacles
+
     def with_occupancy(self, occupancy: ArrayLike) -> GridMap:
-        """Return a map with the same frame and a new occupancy array."""
+        """Return a map with the same frame and a new occupancy array (no inflation recorded)."""
         occ = np.asarray(occupancy, dtype=bool)
         if occ.shape != self.shape:
             raise MapFormatError(f"occupancy shape {occ.shape} != map shape {self.shape}")
@@ -140,28 +174,36 @@ class GridMap:
 
     # ---------------------------------------------------------- derived maps
     def inflate(self, radius_m: float) -> GridMap:
-        """Return a new map with obstacles grown by ``radius_m`` metres.
+        """Return a new map whose obstacles are grown by ``radius_m`` metres.
 
         A free cell becomes blocked when its centre lies within ``radius_m`` of
-        the centre of an obstacle cell (a disk structuring element of radius
-        ``radius_m / resolution`` cells). ``radius_m = 0`` returns a copy.
+        the centre of a blocked cell (:func:`dilate`). The new map records the
+        grown margin (``inflation_m`` adds ``radius_m``) and keeps the cells
+        blocked before it in :attr:`obstacles`. ``radius_m = 0`` returns the
+        same map.
+
+        Examples
+        --------
+        >>> occ = np.zeros((5, 5), bool); occ[2, 2] = True
+        >>> g = GridMap(occ).inflate(1.0)
+        >>> int(g.occupancy.sum()), g.inflation_m, int(g.raw_occupancy.sum())
+        (5, 1.0, 1)
         """
         r = float(radius_m)
         if not np.isfinite(r) or r < 0:
             raise InvalidParameterError(f"inflation radius must be >= 0 metres, got {radius_m}")
         if r == 0:
-            return self.with_occupancy(self.occupancy)
-        radius_cells = r / self.resolution
-        # planners, pruning, smoothing and export all inflate the same map by the
-        # same margin: keep the last few results (keyed by content, not identity)
-        key = (self.shape, occupancy_digest(self.occupancy), round(radius_cells, 9))
-        grown = _INFLATED.get(key)
-        if grown is None:
-            grown = ndimage.binary_dilation(self.occupancy, structure=disk(radius_cells))
-            _INFLATED[key] = grown
-            if len(_INFLATED) > 16:
-                _INFLATED.pop(next(iter(_INFLATED)))
-        return self.with_occupancy(grown)
+            return self
+        grown = dilate(self.occupancy, r / self.resolution)
+        return GridMap(
+            grown,
+            self.resolution,
+            self.origin,
+            self.crs,
+            dict(self.meta),
+            inflation_m=self.inflation_m + r,
+            obstacles=self.raw_occupancy,
+        )
 
     def distance_field(self) -> NDArray[np.float64]:
         """Euclidean distance in metres from each cell centre to the nearest obstacle centre.
@@ -198,7 +240,36 @@ class GridMap:
         return bool(labels[a[1], a[0]] == labels[b[1], b[0]] != 0)
 
 
-_INFLATED: dict[tuple[Any, ...], NDArray[np.bool_]] = {}
+def dilate(occupancy: ArrayLike, radius_cells: float) -> NDArray[np.bool_]:
+    """Cells whose centre lies within ``radius_cells`` of the centre of a ``True`` cell.
+
+    The same set as a binary dilation with :func:`disk`; above a radius of a few
+    cells it is computed from a Euclidean distance transform, whose cost does
+    not grow with the radius. The result is a new read-only array.
+
+    Examples
+    --------
+    >>> occ = np.zeros((7, 7), bool); occ[3, 3] = True
+    >>> bool((dilate(occ, 2.5) == ndimage.binary_dilation(occ, structure=disk(2.5))).all())
+    True
+    """
+    occ = np.asarray(occupancy, dtype=bool)
+    r = float(radius_cells)
+    if r < 1.0 or not occ.any():
+        out = occ.copy()
+    elif r <= _DISK_MAX_CELLS:
+        out = ndimage.binary_dilation(occ, structure=disk(r))
+    else:
+        # squared distance to the nearest True centre is an integer dx^2 + dy^2
+        d = ndimage.distance_transform_edt(~occ)
+        out = np.rint(np.square(d)) <= r * r + 1e-9
+    out = np.ascontiguousarray(out, dtype=bool)
+    out.setflags(write=False)
+    return out
+
+
+#: largest radius (cells) dilated with a disk; above it a distance transform is cheaper
+_DISK_MAX_CELLS = 8.0
 
 
 def occupancy_digest(occ: NDArray[np.bool_]) -> bytes:

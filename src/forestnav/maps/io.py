@@ -26,9 +26,7 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
@@ -39,11 +37,11 @@ from numpy.typing import NDArray
 from PIL import Image, UnidentifiedImageError
 
 from forestnav.errors import MapFormatError
+from forestnav.fileio import OutputSet, atomic_write
 from forestnav.maps.grid import GridMap
 
 __all__ = [
     "Scenario",
-    "atomic_write",
     "load_map",
     "read_image",
     "read_movingai",
@@ -63,41 +61,6 @@ _IMAGE_EXT = {".png", ".pgm", ".ppm", ".bmp", ".jpg", ".jpeg", ".tif", ".tiff", 
 
 
 # --------------------------------------------------------------------- helpers
-def _read_umask() -> int:
-    """The process umask (set and restored at once; read once, at import)."""
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-_UMASK = _read_umask()
-
-
-@contextmanager
-def atomic_write(path: str | os.PathLike[str], mode: str = "wb") -> Iterator[IO[Any]]:
-    """Open a temporary file beside ``path``; rename it onto ``path`` on success.
-
-    On any exception the temporary file is removed and ``path`` is untouched. The
-    file gets the permissions a plain ``open`` would give it (``0o666`` less the
-    umask), not the owner-only mode of a temporary file.
-    """
-    target = Path(path)
-    if target.parent and not target.parent.exists():
-        raise MapFormatError(f"cannot write {target}: folder {target.parent} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or ".")
-    try:
-        os.chmod(tmp, 0o666 & ~_UMASK)
-        with os.fdopen(fd, mode) as fh:
-            yield fh
-        os.replace(tmp, target)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-
-
 def _read_bytes(path: Path) -> bytes:
     try:
         return path.read_bytes()
@@ -240,13 +203,19 @@ def save_image(
     grid: GridMap, path: str | os.PathLike[str], *, unknown: NDArray[np.bool_] | None = None
 ) -> None:
     """Write an 8-bit grey image: 0 obstacle, 254 free, 205 unknown (ROS colours)."""
-    pix = np.where(grid.occupancy, 0, 254).astype(np.uint8)
+    with atomic_write(path, "wb") as fh:
+        _write_image(fh, grid.occupancy, unknown, Path(path))
+
+
+def _write_image(
+    fh: IO[Any], occupancy: NDArray[np.bool_], unknown: NDArray[np.bool_] | None, path: Path
+) -> None:
+    pix = np.where(occupancy, 0, 254).astype(np.uint8)
     if unknown is not None:
         pix[np.asarray(unknown, bool)] = 205
-    fmt = "PPM" if Path(path).suffix.lower() in {".pgm", ".ppm"} else None
-    ext = Path(path).suffix.lower().lstrip(".") or "png"
-    with atomic_write(path, "wb") as fh:
-        Image.fromarray(pix, mode="L").save(fh, format=fmt or ext.upper().replace("JPG", "JPEG"))
+    ext = path.suffix.lower().lstrip(".") or "png"
+    fmt = "PPM" if ext in {"pgm", "ppm"} else ext.upper().replace("JPG", "JPEG")
+    Image.fromarray(pix, mode="L").save(fh, format=fmt)
 
 
 # ------------------------------------------------------------------------- npy
@@ -316,9 +285,45 @@ def read_ros_yaml(path: str | os.PathLike[str]) -> GridMap:
     mode = str(doc.get("mode", "trinary")).lower()
     if mode not in {"trinary", "scale", "raw"}:
         raise MapFormatError(f"{p}: 'mode' must be trinary, scale or raw, got {mode!r}")
-    img_path = Path(str(doc["image"]))
-    if not img_path.is_absolute():
-        img_path = p.parent / img_path
+    img_path = _beside(p, doc["image"])
+    occ, unknown = _ros_pixels(img_path, mode, negate, occ_t, free_t)
+    inflation = _yaml_float(doc, "inflation_m", 0.0, p)
+    if inflation < 0:
+        raise MapFormatError(f"{p}: 'inflation_m' must be >= 0 metres, got {inflation}")
+    obstacles = None
+    if "raw_image" in doc:
+        raw_occ, raw_unknown = _ros_pixels(
+            _beside(p, doc["raw_image"]), mode, negate, occ_t, free_t
+        )
+        if raw_occ.shape != occ.shape:
+            raise MapFormatError(
+                f"{p}: 'raw_image' is {raw_occ.shape[1]}x{raw_occ.shape[0]} pixels but "
+                f"'image' is {occ.shape[1]}x{occ.shape[0]}; write both from one map"
+            )
+        obstacles = (raw_occ | raw_unknown) & (occ | unknown)
+    crs = doc.get("crs")
+    meta = {"source": str(p), "format": "ros", "unknown": unknown, "yaml": doc}
+    return GridMap(
+        occ | unknown,
+        res,
+        (ox, oy),
+        None if crs is None else str(crs),
+        meta,
+        inflation_m=inflation,
+        obstacles=obstacles,
+    )
+
+
+def _beside(yaml_path: Path, name: Any) -> Path:
+    """An image path of a ROS YAML, relative to the YAML's folder unless absolute."""
+    img = Path(str(name))
+    return img if img.is_absolute() else yaml_path.parent / img
+
+
+def _ros_pixels(
+    img_path: Path, mode: str, negate: int, occ_t: float, free_t: float
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    """The occupied and unknown masks of a ROS map image under the YAML's thresholds."""
     img = _open_image(img_path)
     alpha = None
     if mode == "scale" and img.mode in {"RGBA", "LA"}:
@@ -326,18 +331,15 @@ def read_ros_yaml(path: str | os.PathLike[str]) -> GridMap:
     grey = np.asarray(img.convert("L"), dtype=np.float64)
     if mode == "raw":
         occ = grey >= 100
-        unknown = np.zeros_like(occ)
-    else:
-        prob = grey / 255.0 if negate else (255.0 - grey) / 255.0
-        occ = prob > occ_t
-        free = prob < free_t
-        unknown = ~(occ | free)
-        if alpha is not None:
-            unknown |= alpha < 255
-            occ &= alpha == 255
-    crs = doc.get("crs")
-    meta = {"source": str(p), "format": "ros", "unknown": unknown, "yaml": doc}
-    return GridMap(occ | unknown, res, (ox, oy), None if crs is None else str(crs), meta)
+        return occ, np.zeros_like(occ)
+    prob = grey / 255.0 if negate else (255.0 - grey) / 255.0
+    occ = prob > occ_t
+    free = prob < free_t
+    unknown = ~(occ | free)
+    if alpha is not None:
+        unknown |= alpha < 255
+        occ &= alpha == 255
+    return occ, unknown
 
 
 def save_ros_yaml(
@@ -350,7 +352,11 @@ def save_ros_yaml(
     """Write a ROS map_server YAML + PGM pair; returns the image path.
 
     The PGM is written beside the YAML with the same stem (0 = obstacle, 254 =
-    free, 205 = unknown); ``crs`` and ``extra`` keys are added to the YAML.
+    free, 205 = unknown); ``crs`` and ``extra`` keys are added to the YAML. A map
+    that records an inflation (``grid.inflation_m > 0``) also gets the key
+    ``inflation_m`` and, when its obstacles before inflation are known, a second
+    image ``<stem>.raw.pgm`` named by the key ``raw_image``, from which
+    clearances are measured. All files are written together or not at all.
     """
     yml = Path(path)
     img = yml.with_suffix(".pgm")
@@ -365,17 +371,25 @@ def save_ros_yaml(
     }
     if grid.crs:
         doc["crs"] = grid.crs
-    if extra:
-        doc.update(extra)
     if unknown is None:
         unknown = grid.meta.get("unknown")
-    save_image(grid, img, unknown=unknown)
-    try:
-        with atomic_write(yml, "w") as fh:
+    raw_img = None
+    if grid.inflation_m > 0:
+        doc["inflation_m"] = float(grid.inflation_m)
+        if grid.obstacles is not None:
+            raw_img = yml.with_suffix(".raw.pgm")
+            doc["raw_image"] = raw_img.name
+    if extra:
+        doc.update(extra)
+    with OutputSet([img, yml] + ([raw_img] if raw_img else [])) as out:
+        with out.open(img) as fh:
+            _write_image(fh, grid.occupancy, unknown, img)
+        if raw_img is not None:
+            with out.open(raw_img) as fh:
+                _write_image(fh, grid.raw_occupancy, unknown, raw_img)
+        with out.open(yml, "w") as fh:
             yaml.safe_dump(doc, fh, sort_keys=False)
-    except BaseException:
-        img.unlink(missing_ok=True)
-        raise
+        out.commit()
     return img
 
 

@@ -40,7 +40,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from forestnav.errors import PointCloudError
-from forestnav.maps.io import atomic_write
+from forestnav.fileio import atomic_write
 
 __all__ = [
     "CLOUD_EXTENSIONS",

@@ -582,7 +582,7 @@ closing_cells, inflate_m
 
     Examples
     --------
-    >>> from forestnav.data import data_path
+    >>> from forestnav.fileio import data_path
     >>> r = build_forest_grid(data_path("forest", "treeiso_LPine1_demo.laz"))  # doctest: +SKIP
     >>> r.grid.shape  # doctest: +SKIP
     (200, 246)

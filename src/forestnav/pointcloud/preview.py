@@ -12,7 +12,7 @@ import os
 import numpy as np
 from scipy import ndimage
 
-from forestnav.maps.io import atomic_write
+from forestnav.fileio import atomic_write
 from forestnav.pointcloud.pipeline import IngestResult
 
 __all__ = ["preview_png", "save_preview"]

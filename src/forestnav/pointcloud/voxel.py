@@ -161,7 +161,7 @@ def write_octomap(
         voxels stay aligned with OctoMap's lattice, and keep it to place the tree back
         in the cloud's frame.
     """
-    from forestnav.maps.io import atomic_write
+    from forestnav.fileio import atomic_write
     from forestnav.pointcloud._octomap import KEY_OFFSET, encode_bt
 
     target = Path(path)

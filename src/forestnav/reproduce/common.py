@@ -19,12 +19,12 @@ from pathlib import Path
 from typing import Any
 
 from forestnav.collision import path_is_free
-from forestnav.jsonutil import jsonable
+from forestnav.fileio import atomic_write
 from forestnav.maps.grid import GridMap
-from forestnav.maps.io import atomic_write
 from forestnav.metrics import path_metrics
 from forestnav.planning.problem import PlanningProblem, PlanResult
 from forestnav.planning.registry import run_planner
+from forestnav.serialize import jsonable
 
 __all__ = [
     "COLUMNS",

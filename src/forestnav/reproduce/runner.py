@@ -13,7 +13,7 @@ import numba
 import numpy as np
 
 from forestnav import __version__
-from forestnav.maps.io import atomic_write
+from forestnav.fileio import atomic_write
 from forestnav.reproduce import table1, table2, table3
 from forestnav.reproduce.common import Context, read_rows, write_json
 

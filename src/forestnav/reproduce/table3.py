@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from scipy import ndimage
 
-from forestnav.data import data_path
+from forestnav.fileio import data_path
 from forestnav.maps.generate import forest_map
 from forestnav.maps.grid import GridMap
 from forestnav.maps.io import load_map, save_ros_yaml

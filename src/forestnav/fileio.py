@@ -1,0 +1,211 @@
+"""Files in and out: where the shared data lives, atomic writes, and writing several files as one.
+
+Every file forestnav writes goes through :func:`atomic_write` (one file) or
+:class:`OutputSet` (several files that succeed or fail together), so a failed
+run never leaves a half-written file and never removes a file that existed
+before it: new contents go to temporary files beside their targets, which are
+renamed into place only when all of them are complete.
+
+Data
+----
+Tests, benchmarks and experiments reach the Moving AI maps and forest clouds
+through :func:`data_dir`: the environment variable ``FORESTNAV_DATA`` when set,
+otherwise ``../shared/data`` relative to the project root (the folder that holds
+``pyproject.toml``), falling back to ``../shared/data`` relative to the current
+directory.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import IO, Any
+
+from forestnav.errors import OutputError
+
+__all__ = ["OutputSet", "atomic_write", "data_dir", "data_path", "write_json"]
+
+
+# ------------------------------------------------------------------------ data
+def data_dir() -> Path:
+    """The shared data folder (it may not exist; callers check)."""
+    env = os.environ.get("FORESTNAV_DATA")
+    if env:
+        return Path(env).expanduser()
+    here = Path(__file__).resolve()
+    for parent in here.parents:
+        if (parent / "pyproject.toml").is_file():
+            return (parent / ".." / "shared" / "data").resolve()
+    return (Path.cwd() / ".." / "shared" / "data").resolve()
+
+
+def data_path(*parts: str) -> Path:
+    """``data_dir() / parts``."""
+    return data_dir().joinpath(*parts)
+
+
+# ---------------------------------------------------------------------- output
+def _read_umask() -> int:
+    """The process umask (set and restored at once; read once, at import)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _read_umask()
+
+
+def _check_folder(target: Path) -> None:
+    folder = target.parent
+    if not folder.exists():
+        raise OutputError(f"cannot write {target}: folder {folder} does not exist")
+    if not folder.is_dir():
+        raise OutputError(f"cannot write {target}: {folder} is not a folder")
+    if target.is_dir():
+        raise OutputError(f"cannot write {target}: it is a folder")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputError(f"cannot write {target}: folder {folder} is not writable")
+
+
+def _temporary(target: Path) -> tuple[int, Path]:
+    _check_folder(target)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    os.chmod(tmp, 0o666 & ~_UMASK)  # the mode of a plain open, not mkstemp's 0600
+    return fd, Path(tmp)
+
+
+@contextmanager
+def atomic_write(path: str | os.PathLike[str], mode: str = "wb") -> Iterator[IO[Any]]:
+    """Open a temporary file beside ``path``; rename it onto ``path`` on success.
+
+    On any exception the temporary file is removed and ``path`` is untouched. The
+    file gets the permissions a plain ``open`` would give it (``0o666`` less the
+    umask), not the owner-only mode of a temporary file.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> with atomic_write(d / "a.txt", "w") as fh:
+    ...     _ = fh.write("hello")
+    >>> (d / "a.txt").read_text()
+    'hello'
+    """
+    target = Path(path)
+    fd, tmp = _temporary(target)
+    try:
+        with os.fdopen(fd, mode) as fh:
+            yield fh
+        os.replace(tmp, target)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+class OutputSet:
+    """Several output files written as one: all of them, or none.
+
+    :meth:`check` validates every target before any work (folder exists and is
+    writable, the target is not a folder, no target named twice); :meth:`open`
+    gives a temporary file beside a target; :meth:`commit` renames all
+    temporaries into place once every one is complete. Leaving the ``with``
+    block by an exception (or calling :meth:`abort`) removes the temporaries,
+    and no target, new or existing, is touched.
+
+    A rename can still fail half-way through :meth:`commit` (a full disk between
+    two renames cannot, as renames need no space, but a target folder removed
+    by another process can); then the targets already renamed keep their new
+    contents and the error names the first target that was not written.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> with OutputSet([d / "a.txt", d / "b.txt"]) as out:
+    ...     with out.open(d / "a.txt", "w") as fh:
+    ...         _ = fh.write("a")
+    ...     with out.open(d / "b.txt", "w") as fh:
+    ...         _ = fh.write("b")
+    ...     out.commit()
+    >>> sorted(p.name for p in d.iterdir())
+    ['a.txt', 'b.txt']
+    """
+
+    def __init__(self, targets: Sequence[str | os.PathLike[str]] = ()) -> None:
+        self._pending: dict[Path, Path] = {}
+        self._planned: list[Path] = []
+        self.committed: list[Path] = []
+        for t in targets:
+            self.add(t)
+
+    def add(self, target: str | os.PathLike[str]) -> Path:
+        """Declare (and check) one more target; returns it as a :class:`Path`."""
+        p = Path(target)
+        if any(os.path.abspath(p) == os.path.abspath(q) for q in self._planned):
+            raise OutputError(f"{p} is named twice as an output; give each output its own file")
+        _check_folder(p)
+        self._planned.append(p)
+        return p
+
+    def check(self) -> None:
+        """Re-check every declared target (for a long run between declaring and writing)."""
+        for p in self._planned:
+            _check_folder(p)
+
+    @contextmanager
+    def open(self, target: str | os.PathLike[str], mode: str = "wb") -> Iterator[IO[Any]]:
+        """A temporary file for ``target`` (declared or not), kept until :meth:`commit`."""
+        p = Path(target)
+        if p not in self._planned:
+            self.add(p)
+        if p in self._pending:
+            raise OutputError(f"{p} is written twice in one run")
+        fd, tmp = _temporary(p)
+        self._pending[p] = tmp
+        with os.fdopen(fd, mode) as fh:
+            yield fh
+
+    def write_bytes(self, target: str | os.PathLike[str], data: bytes) -> None:
+        """Stage ``data`` for ``target``."""
+        with self.open(target, "wb") as fh:
+            fh.write(data)
+
+    def commit(self) -> list[Path]:
+        """Rename every staged file into place; returns the targets in the order written."""
+        for target, tmp in list(self._pending.items()):
+            try:
+                os.replace(tmp, target)
+            except OSError as exc:
+                self.abort()
+                raise OutputError(
+                    f"cannot write {target}: {exc.strerror or exc}; "
+                    f"{len(self.committed)} other file(s) were already written"
+                ) from None
+            del self._pending[target]
+            self.committed.append(target)
+        return list(self.committed)
+
+    def abort(self) -> None:
+        """Remove every staged temporary file; no target is touched."""
+        for tmp in self._pending.values():
+            tmp.unlink(missing_ok=True)
+        self._pending.clear()
+
+    def __enter__(self) -> OutputSet:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.abort()
+
+
+def write_json(path: str | os.PathLike[str], doc: Any) -> None:
+    """Write ``doc`` as indented JSON, atomically (numpy values converted, NaN/inf as null)."""
+    from forestnav.serialize import jsonable
+
+    with atomic_write(path, "w") as fh:
+        json.dump(jsonable(doc), fh, indent=1)
+        fh.write("\n")

@@ -1,0 +1,103 @@
+"""JSON forms of forestnav's values: maps, plan results, anything numpy.
+
+The one place where results become JSON: the CLI (``plan --json``), the
+experiments, the exporters and any web front end use these functions, so every
+consumer sees the same keys.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping
+from enum import Enum
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from forestnav.maps.grid import GridMap
+    from forestnav.planning.problem import PlanResult
+
+__all__ = ["jsonable", "map_json", "result_json"]
+
+
+def jsonable(obj: Any) -> Any:
+    """Convert ``obj`` to plain JSON types; non-finite floats become ``None``.
+
+    NumPy scalars and arrays, tuples, sets, paths and enums are converted;
+    anything else unknown becomes its ``str``.
+
+    Examples
+    --------
+    >>> jsonable({"a": np.float64(1.5), "b": (1, float("inf")), "c": np.arange(2)})
+    {'a': 1.5, 'b': [1, None], 'c': [0, 1]}
+    """
+    if obj is None or isinstance(obj, bool | str):
+        return obj
+    if isinstance(obj, Enum):
+        return jsonable(obj.value if isinstance(obj.value, int | float | str) else obj.name)
+    if isinstance(obj, np.generic):
+        return jsonable(obj.item())
+    if isinstance(obj, int):
+        return int(obj)
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, Mapping):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple | set | frozenset):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
+    return str(obj)
+
+
+def map_json(grid: GridMap) -> dict[str, Any]:
+    """The frame of a map: ``width``, ``height``, ``resolution``, ``origin``, ``crs``.
+
+    Examples
+    --------
+    >>> from forestnav import GridMap
+    >>> doc = map_json(GridMap(np.zeros((2, 3), bool), 0.5))
+    >>> doc["width"], doc["height"], doc["resolution"], doc["origin"], doc["inflation_m"]
+    (3, 2, 0.5, [0.0, 0.0], 0.0)
+    """
+    return {
+        "width": grid.width,
+        "height": grid.height,
+        "resolution": grid.resolution,
+        "origin": list(grid.origin),
+        "crs": grid.crs,
+        "inflation_m": grid.inflation_m,
+    }
+
+
+def result_json(
+    grid: GridMap, result: PlanResult, metrics: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
+    """The JSON object of one plan (what ``forestnav plan --json`` prints).
+
+    Keys: ``status`` (lowercase status name), ``planner``, ``params`` (the
+    resolved configuration), ``path`` and ``path_world`` (``(N, 2)`` lists),
+    ``metrics``, ``map`` (:func:`map_json`), ``flags``, ``stage_times``,
+    ``stages`` for pipelines, and ``message`` when the plan failed.
+    """
+    doc: dict[str, Any] = {
+        "status": result.status.value,
+        "planner": result.planner,
+        "params": result.params,
+        "path": result.path.tolist(),
+        "path_world": result.path_world.tolist(),
+        "metrics": dict(metrics or {}),
+        "map": map_json(grid),
+        "flags": result.flags,
+        "stage_times": result.stats.stage_times,
+    }
+    if result.stages:
+        doc["stages"] = {k: v.tolist() for k, v in result.stages.items()}
+    if not result.ok:
+        doc["message"] = result.message
+    out: dict[str, Any] = jsonable(doc)
+    return out
