@@ -14,6 +14,7 @@ __all__ = [
     "OutputError",
     "PointCloudError",
     "ProblemError",
+    "ResourceLimitError",
 ]
 
 
@@ -39,3 +40,7 @@ class OutputError(ForestnavError):
 
 class PointCloudError(ForestnavError):
     """A point cloud is empty, unreadable, malformed or filters to nothing."""
+
+
+class ResourceLimitError(ForestnavError):
+    """A request would exceed a hard limit (memory, item count, time); nothing was allocated."""

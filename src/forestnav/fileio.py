@@ -130,7 +130,7 @@ class OutputSet:
     ...         _ = fh.write("a")
     ...     with out.open(d / "b.txt", "w") as fh:
     ...         _ = fh.write("b")
-    ...     out.commit()
+    ...     written = out.commit()
     >>> sorted(p.name for p in d.iterdir())
     ['a.txt', 'b.txt']
     """
