@@ -116,11 +116,13 @@ def _xy(rows_cols: Any) -> NDArray[np.int64]:
 def _forestnav(corner_cutting: bool) -> tuple[Callable[[Case], Any], Callable[[Any], Outcome]]:
     def setup(case: Case) -> Any:
         from forestnav.maps import GridMap
-        from forestnav.planning.astar import AStarConfig, plan_astar
+        from forestnav.planning.grid_search import AStarConfig, plan_astar
         from forestnav.planning.problem import PlanningProblem
 
-        problem = PlanningProblem(GridMap(case.occ), case.start, case.goal)
-        return plan_astar, problem, AStarConfig(corner_cutting=corner_cutting)
+        problem = PlanningProblem(
+            GridMap(case.occ), case.start, case.goal, corner_cutting=corner_cutting
+        )
+        return plan_astar, problem, AStarConfig()
 
     def run(state: Any) -> Outcome:
         plan, problem, cfg = state
@@ -568,21 +570,22 @@ import json, time
 t0 = time.perf_counter()
 import numpy as np
 from forestnav.maps import GridMap
-from forestnav.planning.astar import AStarConfig, plan_astar
+from forestnav.planning.grid_search import AStarConfig, plan_astar
 from forestnav.planning.problem import PlanningProblem
 out = {"import_s": time.perf_counter() - t0}
 occ = np.zeros((64, 64), dtype=bool)
 occ[8:56, 32] = True
-problem = PlanningProblem(GridMap(occ), (0, 0), (63, 63))
+grid = GridMap(occ)
+problem = PlanningProblem(grid, (0, 0), (63, 63))
 for key, cc in (("first_call_s", False), ("first_call_cc_s", True)):
     t = time.perf_counter()
-    assert plan_astar(problem, AStarConfig(corner_cutting=cc)).ok
+    assert plan_astar(PlanningProblem(grid, (0, 0), (63, 63), corner_cutting=cc), AStarConfig()).ok
     out[key] = time.perf_counter() - t
 t = time.perf_counter()
 plan_astar(problem, AStarConfig())
 out["later_call_s"] = time.perf_counter() - t
 from forestnav.planning import _kernel as K
-out["kernel_cache_hits"] = sum(K._astar_octile.stats.cache_hits.values())
+out["kernel_cache_hits"] = sum(K._ENTRIES[(K.P_OCTILE, True)].stats.cache_hits.values())
 out["kernel_cache_misses"] = sum(K._astar_octile.stats.cache_misses.values())
 print(json.dumps(out))
 """

@@ -30,7 +30,7 @@ from forestnav import PlanningProblem
 from forestnav.collision import path_is_free
 from forestnav.maps import forest_map, random_map
 from forestnav.metrics import path_metrics
-from forestnav.planning.registry import run_planner
+from forestnav.registry import run_planner
 
 PLANNERS = ["astar", "weighted_astar", "improved_astar", "improved", "theta_star", "rrt", "apf"]
 

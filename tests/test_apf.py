@@ -8,12 +8,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from forestnav import GridMap, PlanningProblem, Status
-from forestnav.collision import path_is_free
 from forestnav.errors import InvalidParameterError
 from forestnav.maps import random_map
 from forestnav.planning.apf import APFConfig, plan_apf, potential
 
-from conftest import empty_grid, wall_with_gap_grid
+from conftest import dense_path_free, empty_grid, wall_with_gap_grid
 
 
 # ------------------------------------------------------------------ fixtures
@@ -34,7 +33,7 @@ def assert_valid(result, problem: PlanningProblem, clearance_m: float = 0.0) -> 
     path = result.path
     assert path[0].tolist() == [float(problem.start[0]), float(problem.start[1])]
     assert path[-1].tolist() == [float(problem.goal[0]), float(problem.goal[1])]
-    assert path_is_free(problem.grid, path, clearance_m)
+    assert dense_path_free(problem.grid, path, clearance_m)
     steps = np.abs(np.diff(path, axis=0))
     assert np.all(steps.max(axis=1) == 1.0)  # 8-neighbour moves
     cells = {tuple(p) for p in path.tolist()}
@@ -79,7 +78,9 @@ def test_clearance_plans_on_inflated_map() -> None:
     occ[0:20, 15] = True
     grid = GridMap(occ, resolution=0.5)
     problem = PlanningProblem(grid, (3, 5), (27, 5))
-    result = plan_apf(problem, APFConfig(clearance_m=1.0))
+    result = plan_apf(
+        PlanningProblem(problem.grid, problem.start, problem.goal, clearance_m=1.0), APFConfig()
+    )
     assert_valid(result, problem, clearance_m=1.0)
     assert result.path[:, 1].max() >= 22.0
 
@@ -155,8 +156,9 @@ def test_blocked_endpoints() -> None:
     assert plan_apf(PlanningProblem(grid, (2, 2), (8, 8))).status is Status.START_BLOCKED
     assert plan_apf(PlanningProblem(grid, (8, 8), (2, 2))).status is Status.GOAL_BLOCKED
     assert plan_apf(PlanningProblem(grid, (-1, 0), (8, 8))).status is Status.OUT_OF_BOUNDS
-    inflated = plan_apf(PlanningProblem(grid, (3, 2), (8, 8)), APFConfig(clearance_m=1.0))
-    assert inflated.status is Status.START_BLOCKED
+    inflated = plan_apf(PlanningProblem(grid, (3, 2), (8, 8), clearance_m=1.0), APFConfig())
+    assert inflated.status is Status.START_IN_MARGIN
+    assert "1 m from an obstacle, closer than clearance_m=1" in inflated.message
 
 
 # ----------------------------------------------------------------- potential

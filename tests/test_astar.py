@@ -15,7 +15,7 @@ from forestnav import GridMap, PlanningProblem, Status, plan
 from forestnav.collision import segment_is_free
 from forestnav.maps import random_map
 from forestnav.planning import _kernel as K
-from forestnav.planning.astar import (
+from forestnav.planning.grid_search import (
     AStarConfig,
     ImprovedAStarConfig,
     plan_astar,

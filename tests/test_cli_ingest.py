@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
-from forestnav.cli_ingest import add_ingest_parser, run_ingest
+from forestnav.cli.ingest import add_ingest_parser, run_ingest
 from forestnav.maps import load_map
 from forestnav.pointcloud import PointCloud, write_las, write_ply, write_xyz
 from test_pointcloud_pipeline import TRUNKS, synthetic_forest
@@ -174,7 +174,7 @@ def test_main_cli_dispatches_to_ingest(utm_laz: Path, tmp_path: Path) -> None:
 
 
 def test_progress_bars_follow_the_stages(capsys: pytest.CaptureFixture[str]) -> None:
-    from forestnav.cli_ingest import _ProgressBars
+    from forestnav.cli.ingest import _ProgressBars
 
     bars = _ProgressBars()
     for stage, done, total in [

@@ -1,13 +1,16 @@
-"""The one line walker: supercover traversal and the corner rule."""
+"""The one line walker: supercover traversal and the corner rule, checked against exact geometry."""
 
 from __future__ import annotations
 
+import itertools
+from fractions import Fraction
+
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from forestnav import GridMap
-from forestnav.collision import path_is_free, segment_is_free, segments_are_free
+from forestnav.collision import GridChecker, path_is_free, segment_is_free, segments_are_free
 
 
 def dense_free(occ: np.ndarray, a, b, n: int = 4000) -> bool:
@@ -34,6 +37,93 @@ def test_blocked_whenever_dense_sampling_hits(seed, a, b):
     if not dense_free(occ, a, b):
         # every cell a dense sample lands in is touched by the segment
         assert not exact
+
+
+# ----------------------------------------------------------- exact oracle
+def box_margin(a, b, cx: int, cy: int) -> Fraction:
+    """Exact min over the segment of the L-inf distance to cell (cx, cy)'s centre, minus 1/2.
+
+    Negative: the segment enters the cell's interior; zero: it touches the cell's
+    boundary (an edge or a corner) and no more; positive: it misses the closed
+    square. The function of the segment parameter t is the max of four linear
+    functions, so its minimum on [0, 1] lies at t = 0, 1 or where two of them
+    cross; everything is computed in exact rationals.
+    """
+    ax, ay, bx, by = (Fraction(v) for v in (*a, *b))
+    dx, dy = bx - ax, by - ay
+    lines = [
+        (dx, ax - cx),
+        (-dx, cx - ax),
+        (dy, ay - cy),
+        (-dy, cy - ay),
+    ]  # value at t = slope * t + intercept
+    ts = {Fraction(0), Fraction(1)}
+    for (s1, c1), (s2, c2) in itertools.combinations(lines, 2):
+        if s1 != s2:
+            t = (c2 - c1) / (s1 - s2)
+            if 0 <= t <= 1:
+                ts.add(t)
+    return min(max(s * t + c for s, c in lines) for t in ts) - Fraction(1, 2)
+
+
+def oracle_free(occ: np.ndarray, a, b, closed: bool) -> tuple[bool, Fraction]:
+    """Exact verdict of the rule, and the smallest |margin| (how close the call was)."""
+    h, w = occ.shape
+    closest = Fraction(10**9)
+    free = True
+    for cy in range(-2, h + 2):
+        for cx in range(-2, w + 2):
+            blocked = not (0 <= cx < w and 0 <= cy < h) or bool(occ[cy, cx])
+            if not blocked:
+                continue
+            m = box_margin(a, b, cx, cy)
+            closest = min(closest, abs(m))
+            if m < 0 or (closed and m == 0):
+                free = False
+    return free, closest
+
+
+_centre = st.integers(0, 9).map(float)  # cell centres: odd offsets pass through vertices
+_vertex = st.integers(-1, 9).map(lambda k: k + 0.5)  # cell vertices
+_half = st.integers(-1, 19).map(lambda k: k / 2)  # centres, edges and vertices
+_quarter = st.integers(-2, 38).map(lambda k: k / 4)
+_float = st.floats(-0.45, 9.45, allow_nan=False)
+_point = st.one_of(
+    *(st.tuples(c, c) for c in (_centre, _vertex, _half, _quarter, _float)),
+    st.tuples(_centre, _half),
+)
+
+
+@settings(max_examples=500, deadline=None)
+@given(
+    seed=st.integers(0, 10**6),
+    density=st.sampled_from([0.1, 0.3, 0.5]),
+    a=_point,
+    b=_point,
+    closed=st.booleans(),
+)
+def test_walker_equals_exact_oracle_both_ways(seed, density, a, b, closed):
+    """No missed obstacle and no false block, for the strict and the touching rule.
+
+    On the quarter-cell lattice (segments through centres, edges and vertices)
+    the verdicts must agree exactly; for arbitrary floats, calls closer than
+    1e-7 cell to the rule's boundary are left out (the walker's tolerance is 1e-9).
+    """
+    occ = np.random.default_rng(seed).random((10, 10)) < density
+    truth, closest = oracle_free(occ, a, b, closed)
+    on_lattice = all(float(v) * 4 == int(float(v) * 4) for v in (*a, *b))
+    if not on_lattice:
+        assume(closest > Fraction(1, 10**7))
+    assert segment_is_free(occ, a, b, closed=closed) == truth
+
+
+def test_oracle_knows_the_corner_rule():
+    occ = np.zeros((2, 2), bool)
+    occ[0, 1] = occ[1, 0] = True  # two obstacles meeting at the vertex (0.5, 0.5)
+    assert oracle_free(occ, (0, 0), (1, 1), closed=True)[0] is False
+    assert oracle_free(occ, (0, 0), (1, 1), closed=False)[0] is True
+    assert not segment_is_free(occ, (0, 0), (1, 1))
+    assert segment_is_free(occ, (0, 0), (1, 1), closed=False)
 
 
 def test_shallow_angle_not_skipped():
@@ -77,5 +167,5 @@ def test_path_is_free_with_clearance():
     g = GridMap(occ, 1.0)
     line = [[0, 1], [6, 1]]
     assert path_is_free(g, line)
-    assert path_is_free(g, line, clearance_m=1.5)
-    assert not path_is_free(g, line, clearance_m=2.0)
+    assert GridChecker(g, 1.5).path_is_free(line)
+    assert not GridChecker(g, 2.0).path_is_free(line)

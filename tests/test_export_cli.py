@@ -14,14 +14,10 @@ from numpy.typing import NDArray
 from pymavlink import mavwp
 
 from forestnav import GridMap
-from forestnav.cli_export import (
-    add_export_arguments,
-    export_options,
-    run_exports,
-    validate_export_args,
-)
-from forestnav.collision import segments_are_free
+from forestnav.cli.export import FLAGS, add_export_arguments, check_exports, export_options
+from forestnav.collision import GridChecker, segments_are_free
 from forestnav.errors import ForestnavError
+from forestnav.export import export_mission
 from forestnav.fileio import data_path
 from forestnav.maps import forest_map
 from forestnav.planning import PlanningProblem, plan_astar
@@ -36,6 +32,11 @@ def _parser() -> argparse.ArgumentParser:
 
 def _args(*argv: str) -> argparse.Namespace:
     return _parser().parse_args(["m.yaml", *argv])
+
+
+def validate_export_args(args: argparse.Namespace, grid: GridMap) -> None:
+    """What ``forestnav plan`` checks before planning."""
+    check_exports(grid, list(args.export or []), export_options(args))
 
 
 def _forest() -> tuple[GridMap, NDArray[np.float64]]:
@@ -64,14 +65,14 @@ def test_defaults() -> None:
     ("argv", "needle"),
     [
         (["--export", "{d}/a.kml"], "unknown extension"),
-        (["--export", "{d}/a.waypoints"], "--geo-origin"),
-        (["--export", "{d}/a.csv", "--altitude", "nan"], "--altitude"),
-        (["--export", "{d}/a.csv", "--altitude", "0"], "--altitude"),
-        (["--export", "{d}/a.csv", "--speed", "-1"], "--speed"),
-        (["--export", "{d}/a.csv", "--acceptance-radius", "0"], "--acceptance-radius"),
-        (["--export", "{d}/a.csv", "--waypoint-spacing", "0"], "--waypoint-spacing"),
-        (["--export", "{d}/a.csv", "--max-deviation", "inf"], "--max-deviation"),
-        (["--export", "{d}/a.csv", "--max-accel", "0"], "--max-accel"),
+        (["--export", "{d}/a.waypoints"], "geo origin"),
+        (["--export", "{d}/a.csv", "--altitude", "nan"], "altitude_m"),
+        (["--export", "{d}/a.csv", "--altitude", "0"], "altitude_m"),
+        (["--export", "{d}/a.csv", "--speed", "-1"], "speed_mps"),
+        (["--export", "{d}/a.csv", "--acceptance-radius", "0"], "acceptance_radius_m"),
+        (["--export", "{d}/a.csv", "--waypoint-spacing", "0"], "waypoint_spacing_m"),
+        (["--export", "{d}/a.csv", "--max-deviation", "inf"], "max_deviation_m"),
+        (["--export", "{d}/a.csv", "--max-accel", "0"], "max_accel_mps2"),
         (["--export", "{d}/a.plan", "--geo-origin", "95,8"], "latitude"),
         (["--export", "{d}/a.plan", "--geo-origin", "47"], "LAT,LON"),
     ],
@@ -81,8 +82,34 @@ def test_validate_rejects_before_any_work(tmp_path: Path, argv: list[str], needl
     args = _args(*[s.format(d=tmp_path) for s in argv])
     with pytest.raises(ForestnavError) as info:
         validate_export_args(args, grid)
+    # the library names the field; the CLI knows the option's spelling of it
     assert needle in str(info.value) and "\n" not in str(info.value)
+    if info.value.field is not None:
+        assert info.value.field in FLAGS
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    ("argv", "flag"),
+    [
+        (["--altitude", "nan"], "--altitude must be"),
+        (["--speed", "-1"], "--speed must be"),
+        (["--geo-origin", "95,8"], "--geo-origin latitude"),
+        (["--waypoint-spacing", "0"], "--waypoint-spacing must be"),
+    ],
+)
+def test_cli_errors_name_the_option(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], argv: list[str], flag: str
+) -> None:
+    from forestnav.cli import main
+    from forestnav.maps import save_map
+
+    grid, _ = _forest()
+    save_map(grid, tmp_path / "f.yaml")
+    base = ["plan", str(tmp_path / "f.yaml"), "--start", "1,1", "--goal", "19,15", "--world"]
+    assert main([*base, "--export", str(tmp_path / "a.csv"), *argv]) == 2
+    err = capsys.readouterr().err
+    assert flag in err and err.count("\n") == 1 and "_m " not in err
 
 
 def test_validate_crs_conflict_and_bad_crs(tmp_path: Path) -> None:
@@ -105,7 +132,7 @@ def test_run_exports_end_to_end(tmp_path: Path) -> None:
         *argv, "--geo-origin", "47.3769,8.5417,15", "--waypoint-spacing", "4", "--altitude", "3"
     )
     validate_export_args(args, grid)
-    out = run_exports(args, grid, path, {"length_m": 1.0}, 0.0)
+    out = export_mission(grid, path, args.export, export_options(args), metrics={"length_m": 1.0})
     json.dumps(out, allow_nan=False)
     assert out["files"] == [str(f) for f in files]
     assert all(f.is_file() for f in files)
@@ -153,12 +180,13 @@ def test_real_cloud_with_crs(tmp_path: Path) -> None:
     ys, xs = np.nonzero(labels == ids[np.argmax(counts)])
     start = (int(xs[np.argmin(xs + ys)]), int(ys[np.argmin(xs + ys)]))
     goal = (int(xs[np.argmax(xs + ys)]), int(ys[np.argmax(xs + ys)]))
-    result = plan_astar(PlanningProblem(grid.inflate(0.5), start, goal))
+    checker = GridChecker(grid, 0.5)
+    result = plan_astar(PlanningProblem(checker, start, goal))
     assert result.ok
     files = [tmp_path / "r.waypoints", tmp_path / "r.geojson"]
     args = _args("--export", str(files[0]), "--export", str(files[1]))
     validate_export_args(args, grid)
-    out = run_exports(args, grid, result.path, {}, 0.5)
+    out = export_mission(checker, result.path, args.export, export_options(args))
     assert out["map_crs"] == grid.crs and out["legs_within_margin"]
 
     loader = mavwp.MAVWPLoader()

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from pymavlink import mavwp
 
 from forestnav import GridMap
-from forestnav.collision import segments_are_free
+from forestnav.collision import GridChecker, segments_are_free
 from forestnav.errors import ForestnavError, InvalidParameterError
 from forestnav.export import ExportOptions, export_mission
 from forestnav.export.formats import export_format, mission_data, render_csv, write_exports
@@ -59,13 +59,13 @@ def exported(tmp_path: Path) -> Exported:
     paths = [tmp_path / n for n in ("m.waypoints", "m.plan", "m.geojson", "m.csv", "m2.txt")]
     opts = ExportOptions(altitude_m=3.5, speed_mps=1.5, acceptance_radius_m=0.4)
     summary = export_mission(
-        grid, _curve(), paths, opts, clearance_m=CLEARANCE, metrics={"length_m": 12.5}
+        GridChecker(grid, CLEARANCE), _curve(), paths, opts, metrics={"length_m": 12.5}
     )
     return grid, summary, tmp_path
 
 
 def _expected_cells(grid: GridMap) -> NDArray[np.float64]:
-    return thin_waypoints(grid, _curve(), clearance_m=CLEARANCE).cells
+    return thin_waypoints(GridChecker(grid, CLEARANCE), _curve()).cells
 
 
 def _nav_waypoints(loader: mavwp.MAVWPLoader) -> list[Any]:
@@ -182,7 +182,7 @@ def test_csv_rows_are_the_waypoints(exported: Exported) -> None:
 
 def test_csv_without_georeference_leaves_lat_lon_empty(tmp_path: Path) -> None:
     grid = _disc_grid(crs=None, origin=(0.0, 0.0))
-    summary = export_mission(grid, _curve(), [tmp_path / "p.csv"], clearance_m=CLEARANCE)
+    summary = export_mission(GridChecker(grid, CLEARANCE), _curve(), [tmp_path / "p.csv"])
     assert summary["georeference"] is None
     with open(tmp_path / "p.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
@@ -215,7 +215,7 @@ def test_back_projection_lands_on_the_waypoints(exported: Exported) -> None:
 def test_back_projection_with_geo_origin(tmp_path: Path) -> None:
     grid = _disc_grid(crs=None, origin=(-10.0, -7.5))
     opts = ExportOptions(geo_origin="46.95,7.45,25")
-    export_mission(grid, _curve(), [tmp_path / "g.waypoints"], opts, clearance_m=CLEARANCE)
+    export_mission(GridChecker(grid, CLEARANCE), _curve(), [tmp_path / "g.waypoints"], opts)
     loader = mavwp.MAVWPLoader()
     loader.load(str(tmp_path / "g.waypoints"))
     lonlat = np.array([[w.y, w.x] for w in _nav_waypoints(loader)])
@@ -247,7 +247,9 @@ def test_unknown_extension(tmp_path: Path) -> None:
 def test_no_georeference_refuses_geo_formats(tmp_path: Path, name: str) -> None:
     grid = _disc_grid(crs=None, origin=(0.0, 0.0))
     with pytest.raises(InvalidParameterError) as info:
-        export_mission(grid, _curve(), [tmp_path / "first.csv", tmp_path / name])
+        export_mission(
+            GridChecker(grid, CLEARANCE), _curve(), [tmp_path / "first.csv", tmp_path / name]
+        )
     _one_line(info.value)
     assert "--geo-origin" in str(info.value) and "CRS" in str(info.value)
     assert _listing(tmp_path) == []  # not even the CSV named first
@@ -268,7 +270,7 @@ def test_bad_altitude(tmp_path: Path, alt: float) -> None:
             _disc_grid(), _curve(), [tmp_path / "a.waypoints"], ExportOptions(altitude_m=alt)
         )
     _one_line(info.value)
-    assert "--altitude" in str(info.value)
+    assert "altitude_m" in str(info.value) and info.value.field == "altitude_m"
     assert _listing(tmp_path) == []
 
 
@@ -307,7 +309,7 @@ def test_existing_file_is_replaced_whole(tmp_path: Path) -> None:
 
 def test_margin_violation_is_reported_not_hidden(tmp_path: Path) -> None:
     grid = _disc_grid()
-    summary = export_mission(grid, _curve(), [tmp_path / "a.csv"], clearance_m=2.0)
+    summary = export_mission(GridChecker(grid, 2.0), _curve(), [tmp_path / "a.csv"])
     assert summary["legs_within_margin"] is False and summary["forced_legs"] > 0
     json.dumps(summary, allow_nan=False)
 
@@ -324,9 +326,7 @@ def test_mission_without_takeoff_and_with_landing(tmp_path: Path) -> None:
     grid = _disc_grid()
     cells = _expected_cells(grid)
     opts = ExportOptions(takeoff=False, land=True)
-    summary = export_mission(
-        grid, _curve(), [tmp_path / "l.waypoints", tmp_path / "l.plan"], opts, clearance_m=CLEARANCE
-    )
+    summary = export_mission(grid, _curve(), [tmp_path / "l.waypoints", tmp_path / "l.plan"], opts)
     assert (summary["takeoff"], summary["land"]) == (False, True)
     loader = mavwp.MAVWPLoader()
     n = loader.load(str(tmp_path / "l.waypoints"))

@@ -42,7 +42,7 @@ def test_parse_geo_origin_rejects(text: str) -> None:
     with pytest.raises(InvalidParameterError) as info:
         parse_geo_origin(text)
     _one_line(info.value)
-    assert "--geo-origin" in str(info.value)
+    assert "geo_origin" in str(info.value) and info.value.field == "geo_origin"
 
 
 def test_origin_lands_on_the_given_lat_lon() -> None:

@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from forestnav import GridMap
-from forestnav.collision import path_is_free, segments_are_free
+from forestnav.collision import GridChecker
 from forestnav.errors import InvalidParameterError
 from forestnav.export.waypoints import (
     Waypoints,
@@ -24,6 +24,8 @@ from forestnav.export.waypoints import (
 from forestnav.maps import forest_map, random_map
 from forestnav.metrics import min_clearance
 from forestnav.planning import PlanningProblem, plan_astar
+
+from conftest import dense_path_free
 
 
 # ------------------------------------------------------------------ helpers
@@ -79,16 +81,15 @@ def _check(grid: GridMap, curve: NDArray[np.float64], wp: Waypoints, clearance_m
     cells = wp.cells
     np.testing.assert_array_equal(cells[0], curve[0])
     np.testing.assert_array_equal(cells[-1], curve[-1])
-    inflated = grid.inflate(clearance_m) if clearance_m > 0 else grid
     if len(cells) > 1:
-        assert segments_are_free(inflated, cells[:-1], cells[1:]).all()
+        assert GridChecker(grid, clearance_m).segments_are_free(cells[:-1], cells[1:]).all()
         legs = np.hypot(*np.diff(cells, axis=0).T) * grid.resolution
         assert legs.max() <= wp.spacing_m + 1e-9
         dev = max(_leg_deviations(curve, cells)) * grid.resolution
         # the independent check samples at 0.01 cell
         assert dev <= wp.tolerance_m + 0.01 * grid.resolution
         assert wp.max_deviation_m <= wp.tolerance_m + 1e-9
-    assert path_is_free(grid, cells, clearance_m)
+    assert dense_path_free(grid, cells, clearance_m)
     assert wp.forced_legs == 0 and wp.legs_free and wp.legs_within_margin
     assert wp.worst_leg_clearance_m == pytest.approx(float(np.min(wp.leg_clearance_m)))
 
@@ -128,12 +129,12 @@ def test_curve_bending_around_an_obstacle(tol: float | None) -> None:
     grid = _disc_map()
     curve = _arc()
     clearance = 0.5  # 2 cells: the inflated disc has radius 5 cells < 8
-    assert path_is_free(grid, curve, clearance)
-    wp = thin_waypoints(grid, curve, clearance_m=clearance, max_deviation_m=tol)
+    assert GridChecker(grid, clearance).path_is_free(curve)
+    wp = thin_waypoints(GridChecker(grid, clearance), curve, max_deviation_m=tol)
     _check(grid, curve, wp, clearance)
     assert 2 < wp.count < len(curve)
     # the chord of the half circle would cross the trunk: thinning must not take it
-    assert not path_is_free(grid, curve[[0, -1]], clearance)
+    assert not GridChecker(grid, clearance).path_is_free(curve[[0, -1]])
     if tol is not None and tol >= 10:
         # only the collision check bends the legs: a few long legs, each touching the margin
         assert wp.count <= 6
@@ -143,7 +144,7 @@ def test_tighter_tolerance_needs_more_waypoints() -> None:
     grid = _disc_map()
     curve = _arc()
     counts = [
-        thin_waypoints(grid, curve, clearance_m=0.5, max_deviation_m=t).count
+        thin_waypoints(GridChecker(grid, 0.5), curve, max_deviation_m=t).count
         for t in (0.2, 0.05, 0.01)
     ]
     assert counts[0] < counts[1] < counts[2]
@@ -151,7 +152,7 @@ def test_tighter_tolerance_needs_more_waypoints() -> None:
 
 def test_default_tolerance_is_a_quarter_cell() -> None:
     grid = _disc_map()
-    wp = thin_waypoints(grid, _arc(), clearance_m=0.5)
+    wp = thin_waypoints(GridChecker(grid, 0.5), _arc())
     assert wp.tolerance_m == pytest.approx(0.25 * grid.resolution)
 
 
@@ -164,8 +165,10 @@ def test_forest_corridor_zigzag() -> None:
     world = np.column_stack([xs, ys])
     curve = grid.world_to_cell(world)
     clearance = 0.4
-    assert path_is_free(grid, curve, clearance), "fixture: the corridor curve must be free"
-    wp = thin_waypoints(grid, curve, clearance_m=clearance, waypoint_spacing_m=3.0)
+    assert GridChecker(grid, clearance).path_is_free(curve), (
+        "fixture: the corridor curve must be free"
+    )
+    wp = thin_waypoints(GridChecker(grid, clearance), curve, waypoint_spacing_m=3.0)
     _check(grid, curve, wp, clearance)
     assert wp.count < len(curve) / 10
     assert wp.worst_leg_clearance_m >= clearance - 0.2 * math.sqrt(0.5)
@@ -196,9 +199,9 @@ def test_fallback_keeps_samples_where_the_margin_is_violated() -> None:
     grid = GridMap(occ, resolution=0.1)
     # passes 2 cells (0.2 m) below the obstacle: free, but not with a 0.3 m margin
     curve = np.column_stack([np.linspace(2, 28, 27), np.full(27, 10.0)])
-    assert path_is_free(grid, curve, 0.0)
-    assert not path_is_free(grid, curve, 0.3)
-    wp = thin_waypoints(grid, curve, clearance_m=0.3)
+    assert GridChecker(grid, 0.0).path_is_free(curve)
+    assert not GridChecker(grid, 0.3).path_is_free(curve)
+    wp = thin_waypoints(GridChecker(grid, 0.3), curve)
     assert wp.forced_legs > 0
     assert not wp.legs_within_margin
     assert wp.legs_free
@@ -237,7 +240,6 @@ def test_single_point_and_repeats() -> None:
         ([[0.0, 0.0], [1.0, 1.0]], {"max_deviation_m": -1.0}),
         ([[0.0, 0.0], [1.0, 1.0]], {"max_deviation_m": float("nan")}),
         ([[0.0, 0.0], [1.0, 1.0]], {"waypoint_spacing_m": 0.0}),
-        ([[0.0, 0.0], [1.0, 1.0]], {"clearance_m": -0.1}),
     ],
 )
 def test_bad_input(curve: object, kwargs: dict[str, float]) -> None:

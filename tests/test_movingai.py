@@ -9,10 +9,10 @@ from __future__ import annotations
 import pytest
 
 from forestnav import PlanningProblem
-from forestnav.cli import resolve_scen_map
+from forestnav.cli.scen import resolve_scen_map
 from forestnav.fileio import data_dir
 from forestnav.maps import load_map, read_scen
-from forestnav.planning.astar import plan_astar
+from forestnav.planning.grid_search import plan_astar
 
 from conftest import require_data
 

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from forestnav import REGISTRY, GridMap, Status, plan
-from forestnav.collision import path_is_free
 from forestnav.maps import forest_map, random_map
 from forestnav.metrics import path_length, turning_points
+
+from conftest import dense_path_free
 
 
 def test_stages_and_flags():
@@ -35,7 +36,7 @@ def test_table2_configurations(params, stages):
     rm = random_map(30, ratio=0.4, seed=5)
     r = plan(rm.grid, rm.start, rm.goal, "improved", **params)
     assert r.ok and set(r.stages) == stages
-    assert path_is_free(rm.grid, r.path)
+    assert dense_path_free(rm.grid, r.path)
     if params.get("prune") == "none":
         assert np.array_equal(r.path, r.stages["raw"])
 
@@ -45,7 +46,7 @@ def test_forest_map_with_clearance():
     start, goal = (5, 100), (240, 100)
     r = plan(g, start, goal, "improved", clearance_m=0.4)
     assert r.ok
-    assert path_is_free(g, r.path, clearance_m=0.4)
+    assert dense_path_free(g, r.path, 0.4)
 
 
 def test_every_planner_on_a_fixture():
@@ -56,5 +57,5 @@ def test_every_planner_on_a_fixture():
         r = plan(g, (1, 6), (10, 6), name)
         assert r.status is Status.SUCCESS, name
         assert r.path[0].tolist() == [1, 6] and r.path[-1].tolist() == [10, 6]
-        assert path_is_free(g, r.path), name
+        assert dense_path_free(g, r.path), name
         assert r.params["planner"] == name

@@ -2,18 +2,20 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from forestnav import GridMap, plan
-from forestnav.collision import path_is_free, segments_are_free
+from forestnav.collision import GridChecker
 from forestnav.maps import random_map
 from forestnav.metrics import path_length, resample, turning_points
 from forestnav.postprocess import corner_points, prune_turning_points, smooth_bspline
 
-from conftest import FIXTURES, grid_from
+from conftest import FIXTURES, dense_path_free, grid_from
 
 METHODS = ["classic", "paper", "optimal"]
 
@@ -32,9 +34,9 @@ def test_pruning_valid_and_never_longer(n, seed, clearance, planner):
         return
     lengths = {}
     for m in METHODS:
-        q = prune_turning_points(r.path, rm.grid, m, clearance_m=clearance)
+        q = prune_turning_points(r.path, GridChecker.for_map(rm.grid, clearance), m)
         assert q[0].tolist() == r.path[0].tolist() and q[-1].tolist() == r.path[-1].tolist()
-        assert path_is_free(rm.grid, q, clearance_m=clearance)
+        assert dense_path_free(rm.grid, q, clearance)
         assert path_length(q) <= path_length(r.path) + 1e-9
         # a sub-sequence of the input nodes
         idx = [int(np.nonzero((r.path == p).all(axis=1))[0][0]) for p in q]
@@ -57,7 +59,7 @@ def test_pruning_fixtures():
     grid = grid_from(FIXTURES["wall_gap"])
     r = plan(grid, (0, 2), (6, 2), "astar")
     q = prune_turning_points(r.path, grid, "paper")
-    assert q.shape[0] == 3 and path_is_free(grid, q)
+    assert q.shape[0] == 3 and dense_path_free(grid, q)
     assert corner_points(r.path).tolist()[0] == 0
 
 
@@ -73,13 +75,13 @@ def test_smoothed_curve_is_free_when_resampled(n, seed, clearance, adaptive):
     r = plan(rm.grid, rm.start, rm.goal, "improved_astar", clearance_m=clearance)
     if not r.ok:
         return
-    q = prune_turning_points(r.path, rm.grid, "paper", clearance_m=clearance)
-    s = smooth_bspline(q, rm.grid, clearance_m=clearance, adaptive=adaptive)
+    q = prune_turning_points(r.path, GridChecker.for_map(rm.grid, clearance), "paper")
+    s = smooth_bspline(q, GridChecker.for_map(rm.grid, clearance), adaptive=adaptive)
     c = s.curve
     assert c[0].tolist() == q[0].tolist() and c[-1].tolist() == q[-1].tolist()
     dense = resample(c, 0.02)
-    g = rm.grid.inflate(clearance) if clearance else rm.grid
-    assert segments_are_free(g, dense[:-1], dense[1:]).all()
+    assert GridChecker(rm.grid, clearance).segments_are_free(dense[:-1], dense[1:]).all()
+    assert dense_path_free(rm.grid, c, clearance)
     assert np.hypot(*np.diff(c, axis=0).T).max() <= 0.1 + 1e-9 or s.fallback
     if not adaptive:
         # the curve stays within R = 0.6 cells of the polyline
@@ -102,15 +104,56 @@ def test_smoothing_removes_turning_points():
     assert path_length(s.curve) < 24
 
 
-def test_smoothing_tightens_near_obstacles():
-    # a corner wrapped tightly around an obstacle: the curve must not clip it
-    occ = np.zeros((7, 7), bool)
-    occ[1:3, 1:3] = True
-    grid = GridMap(occ)
-    poly = np.array([[0, 3], [3, 3], [3, 0]], float)
+def _corner_case() -> tuple[GridMap, np.ndarray]:
+    """A corner wrapped around a 2x2 obstacle half a cell inside it: a wide spline cuts it.
+
+    The corner (6, 6) turns from +x to -y; the obstacle covers [3.5, 5.5]^2. With
+    ``radius=3`` the radius is capped at 0.45 of the 6-cell legs, 2.7 cells, and
+    the curve bends about 0.8 cell into the corner, into the obstacle.
+    """
+    occ = np.zeros((8, 8), bool)
+    occ[4:6, 4:6] = True
+    return GridMap(occ), np.array([[0, 6], [6, 6], [6, 0]], float)
+
+
+def test_smoothing_tightens_a_corner_the_first_spline_cuts():
+    grid, poly = _corner_case()
+    first = smooth_bspline(poly, grid, radius=3.0, max_iterations=0)
+    # the first curve, before any tightening, does cut the obstacle ...
+    assert first.fallback and np.array_equal(first.curve, poly)
+    # ... so the smoother halves the corner's radius until the curve is free
     s = smooth_bspline(poly, grid, radius=3.0)
-    d = resample(s.curve, 0.01)
-    assert segments_are_free(grid, d[:-1], d[1:]).all()
+    assert not s.fallback and s.iterations == 1
+    assert s.radii.tolist() == [1.35]  # 2.7 halved once, not dropped to a sharp corner
+    assert dense_path_free(grid, s.curve, step=0.005)
+    assert s.curve[0].tolist() == [0.0, 6.0] and s.curve[-1].tolist() == [6.0, 0.0]
+
+
+def test_smoothing_falls_back_to_the_polyline_when_no_curve_is_free():
+    grid, poly = _corner_case()
+    s = smooth_bspline(poly, grid, radius=3.0, max_iterations=0)
+    assert s.fallback and s.notes and np.array_equal(s.curve, poly)
+    assert dense_path_free(grid, s.curve)
+
+
+def test_pipeline_reports_tightening_and_stays_free():
+    occ = np.zeros((8, 8), bool)
+    occ[0:6, 0:6] = True  # the only way round is the corner (6, 6), hugging the block
+    grid = GridMap(occ)
+    r = plan(grid, (0, 6), (6, 0), "astar", prune="paper", smooth=True, radius=3.0)
+    assert r.stages["pruned"].tolist() == [[0.0, 6.0], [6.0, 6.0], [6.0, 0.0]]
+    assert r.ok and not r.flags["smoothing_fallback"]
+    assert r.flags["smoothing_iterations"] >= 1
+    assert dense_path_free(grid, r.path, step=0.005)
+
+
+def test_smoothing_an_any_angle_path_stays_free():
+    # RRT vertices are not cell centres: the curve between them is verified too
+    rm = random_map(40, ratio=0.3, seed=11)
+    for seed in range(5):
+        r = plan(rm.grid, rm.start, rm.goal, "rrt", seed=seed, prune="paper", smooth=True)
+        if r.ok:
+            assert dense_path_free(rm.grid, r.path), seed
 
 
 def test_bad_method():
@@ -118,3 +161,35 @@ def test_bad_method():
 
     with pytest.raises(InvalidParameterError, match="pruning method"):
         prune_turning_points([[0, 0], [1, 1], [2, 2]], grid_from(FIXTURES["empty"]), "bogus")
+
+
+# ------------------------------------------------- B-spline against scipy's
+@settings(max_examples=int(os.environ.get("FORESTNAV_BSPLINE_EXAMPLES", "60")), deadline=None)
+@given(seed=st.integers(0, 10**6), n_ctrl=st.integers(4, 14))
+def test_bspline_matches_scipy(seed, n_ctrl):
+    """The compiled de Boor evaluation equals scipy.interpolate.BSpline on random polygons."""
+    from scipy.interpolate import BSpline
+
+    from forestnav.postprocess.bspline import _clamped_knots, _de_boor, _sample, _span_points
+
+    rng = np.random.default_rng(seed)
+    ctrl = np.ascontiguousarray(rng.uniform(-10, 10, (n_ctrl, 2)))
+    knots = _clamped_knots(n_ctrl, 3)
+    ref = BSpline(knots, ctrl, 3)
+    out = np.empty(2)
+    for u in rng.uniform(0, 1, 40):
+        j = (
+            int(np.searchsorted(knots, u, side="right")) - 4
+        )  # span with knots[j+3] <= u < knots[j+4]
+        j = min(max(j, 0), n_ctrl - 4)
+        _de_boor(ctrl, knots, j, float(u), out)
+        np.testing.assert_allclose(out, ref(u), rtol=0, atol=1e-9)
+    # the sampled curve: starts and ends at the end control points, every sample on the curve
+    pts, _ = _sample(ctrl, 0.1)
+    np.testing.assert_array_equal(pts[0], ctrl[0])
+    np.testing.assert_array_equal(pts[-1], ctrl[-1])
+    # a span's points, as the sampler evaluates them, lie on scipy's curve
+    for j in range(n_ctrl - 3):
+        u = np.sort(rng.uniform(knots[j + 3], knots[j + 4], 25))
+        np.testing.assert_allclose(_span_points(ctrl, knots, j, u), ref(u), rtol=0, atol=1e-9)
+    assert np.hypot(*np.diff(pts, axis=0).T).max() <= 0.1 + 1e-12

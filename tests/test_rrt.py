@@ -8,13 +8,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from forestnav import GridMap, PlanningProblem, Status
-from forestnav.collision import path_is_free, segment_is_free
+from forestnav.collision import segment_is_free
 from forestnav.errors import InvalidParameterError
 from forestnav.maps import random_map
 from forestnav.planning.config import make_config
 from forestnav.planning.rrt import RRTConfig, plan_rrt
 
-from conftest import empty_grid, wall_with_gap_grid
+from conftest import dense_path_free, empty_grid, wall_with_gap_grid
 
 
 # ------------------------------------------------------------------ fixtures
@@ -31,7 +31,7 @@ def assert_valid(result, problem: PlanningProblem, clearance_m: float = 0.0) -> 
     assert path.ndim == 2 and path.shape[1] == 2
     assert path[0].tolist() == [float(problem.start[0]), float(problem.start[1])]
     assert path[-1].tolist() == [float(problem.goal[0]), float(problem.goal[1])]
-    assert path_is_free(problem.grid, path, clearance_m)
+    assert dense_path_free(problem.grid, path, clearance_m)
     length = float(np.hypot(*np.diff(path, axis=0).T).sum())
     assert result.stats.cost == pytest.approx(length)
 
@@ -76,7 +76,10 @@ def test_clearance_plans_on_inflated_map() -> None:
     occ[5:25, 15] = True
     grid = GridMap(occ, resolution=0.2)
     problem = PlanningProblem(grid, (3, 15), (27, 15))
-    result = plan_rrt(problem, RRTConfig(clearance_m=0.6, seed=2))
+    result = plan_rrt(
+        PlanningProblem(problem.grid, problem.start, problem.goal, clearance_m=0.6),
+        RRTConfig(seed=2),
+    )
     assert_valid(result, problem, clearance_m=0.6)
 
 
@@ -136,9 +139,10 @@ def test_blocked_endpoints() -> None:
     assert plan_rrt(PlanningProblem(grid, (2, 2), (8, 8))).status is Status.START_BLOCKED
     assert plan_rrt(PlanningProblem(grid, (8, 8), (2, 2))).status is Status.GOAL_BLOCKED
     assert plan_rrt(PlanningProblem(grid, (0, 0), (10, 0))).status is Status.OUT_OF_BOUNDS
-    # the start is free on the raw map but inside the inflated obstacle
-    inflated = plan_rrt(PlanningProblem(grid, (3, 2), (8, 8)), RRTConfig(clearance_m=1.0))
-    assert inflated.status is Status.START_BLOCKED
+    # the start is free on the raw map but inside the clearance margin: its own status
+    inflated = plan_rrt(PlanningProblem(grid, (3, 2), (8, 8), clearance_m=1.0), RRTConfig())
+    assert inflated.status is Status.START_IN_MARGIN
+    assert "1 m from an obstacle, closer than clearance_m=1" in inflated.message
 
 
 # --------------------------------------------------------------- random maps
@@ -188,7 +192,6 @@ def test_property_random_maps(width: int, ratio: float, map_seed: int, seed: int
         {"max_iterations": 0},
         {"goal_tolerance": -1.0},
         {"seed": -1},
-        {"clearance_m": -0.1},
         {"step": float("nan")},
     ],
 )

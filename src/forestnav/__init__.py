@@ -2,12 +2,14 @@
 
 __version__ = "0.1.0"
 
+from forestnav.collision import GridChecker
 from forestnav.maps import GridMap, load_map, save_map
 from forestnav.planning import PlanningProblem, PlanResult, SearchStats, Status
-from forestnav.planning.registry import REGISTRY, plan
+from forestnav.registry import REGISTRY, plan
 
 __all__ = [
     "REGISTRY",
+    "GridChecker",
     "GridMap",
     "PlanResult",
     "PlanningProblem",

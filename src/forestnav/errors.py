@@ -19,7 +19,16 @@ __all__ = [
 
 
 class ForestnavError(ValueError):
-    """Base class: bad input that the user can fix."""
+    """Base class: bad input that the user can fix.
+
+    ``field`` names the parameter or option field the message is about, when
+    there is one (``"altitude_m"``, ``"clearance_m"``); front ends use it to
+    speak of their own spelling (the CLI's ``--altitude``).
+    """
+
+    def __init__(self, message: str = "", *, field: str | None = None) -> None:
+        super().__init__(message)
+        self.field = field
 
 
 class MapFormatError(ForestnavError):

@@ -29,13 +29,15 @@ clearance
     Distance in metres from a point to the centre of the nearest obstacle cell
     (obstacle cells are treated as points at their centres, as
     :meth:`GridMap.inflate` does, so a path planned with ``clearance_m = c`` has
-    clearance > c). Cells outside the map do not count: the planners never leave
+    clearance > c). The obstacles are the *raw* ones, blocked before any
+    inflation (unknown cells included): a map inflated by ``forestnav ingest
+    --inflate`` reports the distance to the trunks, not to the inflated disks.
+    Cells outside the map do not count: the planners never leave
     the map, and counting its edge would make every corner start look unsafe.
     A map without obstacles has infinite clearance. The minimum clearance of a
     path is taken over points sampled along every segment at spacing <= ``0.1``
-    cell (both endpoints included) and is exact for those points (a k-d tree over
-    the obstacle cells that border free space, which always contain the nearest
-    obstacle centre of a free point).
+    cell (both endpoints included) and is exact for those points
+    (:meth:`forestnav.collision.GridChecker.clearance_at`).
 curvature
     For a sampled curve, the Menger curvature of each three consecutive samples
     (1 / radius of the circle through them), in 1/m; ``max_curvature`` is the
@@ -46,15 +48,14 @@ curvature
 from __future__ import annotations
 
 import math
-from collections import OrderedDict
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.ndimage import binary_dilation
-from scipy.spatial import cKDTree
 
-from forestnav.maps.grid import GridMap, occupancy_digest
+from forestnav.collision.checker import CLEARANCE_SPACING, GridChecker, as_checker
+from forestnav.geometry import TURN_EPS, dedupe, heading_changes, path_length, resample
+from forestnav.maps.grid import GridMap
 
 __all__ = [
     "CURVE_KINK_RAD",
@@ -71,45 +72,12 @@ __all__ = [
     "turning_points",
 ]
 
-TURN_EPS = 1e-6
 CURVE_KINK_RAD = math.radians(30.0)
-SAMPLE_SPACING = 0.1
+SAMPLE_SPACING = CLEARANCE_SPACING
 
 
 def _as_path(path: ArrayLike) -> NDArray[np.float64]:
     return np.asarray(path, dtype=np.float64).reshape(-1, 2)
-
-
-def _dedup(p: NDArray[np.float64]) -> NDArray[np.float64]:
-    if p.shape[0] < 2:
-        return p
-    keep = np.ones(p.shape[0], dtype=bool)
-    keep[1:] = np.any(np.abs(np.diff(p, axis=0)) > 1e-12, axis=1)
-    return p[keep]
-
-
-def path_length(path: ArrayLike) -> float:
-    """Polyline length in cells.
-
-    >>> path_length([[0, 0], [3, 4], [3, 5]])
-    6.0
-    """
-    p = _as_path(path)
-    if p.shape[0] < 2:
-        return 0.0
-    return float(np.hypot(*np.diff(p, axis=0).T).sum())
-
-
-def heading_changes(path: ArrayLike) -> NDArray[np.float64]:
-    """Unsigned heading change (rad, in [0, pi]) at each interior vertex."""
-    p = _dedup(_as_path(path))
-    if p.shape[0] < 3:
-        return np.zeros(0)
-    d = np.diff(p, axis=0)
-    a0, a1 = d[:-1], d[1:]
-    cross = a0[:, 0] * a1[:, 1] - a0[:, 1] * a1[:, 0]
-    dot = (a0 * a1).sum(axis=1)
-    return np.abs(np.arctan2(cross, dot))
 
 
 def turning_points(path: ArrayLike, *, curve: bool = False) -> int:
@@ -133,58 +101,21 @@ def total_turning_angle_deg(path: ArrayLike) -> float:
     return float(np.degrees(heading_changes(path).sum()))
 
 
-def resample(path: ArrayLike, spacing: float = SAMPLE_SPACING) -> NDArray[np.float64]:
-    """Points along the polyline at spacing <= ``spacing`` cells, every vertex kept."""
-    p = _as_path(path)
-    if p.shape[0] < 2:
-        return p.copy()
-    out = [p[:1]]
-    for a, b in zip(p[:-1], p[1:], strict=True):
-        n = max(1, math.ceil(float(np.hypot(*(b - a))) / spacing))
-        t = np.arange(1, n + 1, dtype=np.float64)[:, None] / n
-        out.append(a + t * (b - a))
-    return np.concatenate(out)
+def clearances(grid: GridMap | GridChecker, points: ArrayLike) -> NDArray[np.float64]:
+    """Clearance (metres) of each point: distance to the nearest raw obstacle cell centre."""
+    return as_checker(grid).clearance_at(points)
 
 
-_TREES: OrderedDict[tuple[Any, ...], cKDTree | None] = OrderedDict()
-
-
-def _obstacle_tree(occ: NDArray[np.bool_]) -> cKDTree | None:
-    """k-d tree of the obstacle cells (x, y) that border free space (None without obstacles)."""
-    key = (occ.shape, occupancy_digest(occ))
-    if key in _TREES:
-        _TREES.move_to_end(key)
-        return _TREES[key]
-    border = occ & binary_dilation(~occ, structure=np.ones((3, 3), bool))
-    ys, xs = np.nonzero(border)
-    tree = cKDTree(np.stack([xs, ys], axis=1).astype(np.float64)) if xs.size else None
-    _TREES[key] = tree
-    if len(_TREES) > 8:
-        _TREES.popitem(last=False)
-    return tree
-
-
-def clearances(grid: GridMap, points: ArrayLike) -> NDArray[np.float64]:
-    """Clearance (metres) of each point: distance to the nearest obstacle cell centre."""
-    pts = _as_path(points)
-    tree = _obstacle_tree(np.ascontiguousarray(grid.occupancy))
-    if tree is None or pts.shape[0] == 0:
-        return np.full(pts.shape[0], np.inf)
-    d, _ = tree.query(pts)
-    return np.asarray(d, dtype=np.float64) * grid.resolution
-
-
-def min_clearance(grid: GridMap, path: ArrayLike, spacing: float = SAMPLE_SPACING) -> float:
+def min_clearance(
+    grid: GridMap | GridChecker, path: ArrayLike, spacing: float = SAMPLE_SPACING
+) -> float:
     """Smallest clearance (metres) over points sampled along the path every <= ``spacing`` cells."""
-    p = _as_path(path)
-    if p.shape[0] == 0:
-        return math.nan
-    return float(clearances(grid, resample(p, spacing)).min())
+    return as_checker(grid).min_clearance(path, spacing)
 
 
 def max_curvature(path: ArrayLike, resolution: float = 1.0) -> float:
     """Largest Menger curvature over consecutive sample triples, in 1/m (0 for a straight line)."""
-    p = _dedup(_as_path(path)) * resolution
+    p = dedupe(_as_path(path)) * resolution
     if p.shape[0] < 3:
         return 0.0
     a, b, c = p[:-2], p[1:-1], p[2:]
@@ -199,18 +130,19 @@ def max_curvature(path: ArrayLike, resolution: float = 1.0) -> float:
 
 
 def path_metrics(
-    grid: GridMap, path: ArrayLike, result: Any = None, *, curve: bool | None = None
+    grid: GridMap | GridChecker, path: ArrayLike, result: Any = None, *, curve: bool | None = None
 ) -> dict[str, Any]:
     """Every metric of a path as one JSON-able dict (the CLI's ``metrics`` object).
 
     Parameters
     ----------
     grid
-        The map the path is measured against (clearance uses its raw occupancy).
+        The map (or its checker) the path is measured against; clearance is
+        measured to the raw obstacles either way.
     path
         ``(N, 2)`` cell points.
     result
-        Optional :class:`~forestnav.planning.problem.PlanResult` whose search
+        Optional :class:`~forestnav.planning.result.PlanResult` whose search
         statistics are added (``nodes_expanded``, ``nodes_generated``, ``time_s``).
     curve
         Treat the path as a sampled smooth curve when counting turning points;
@@ -218,15 +150,16 @@ def path_metrics(
     """
     if curve is None:
         curve = bool(result is not None and result.flags.get("curve", False))
+    checker = as_checker(grid)
     p = _as_path(path)
     length = path_length(p)
     out: dict[str, Any] = {
         "length": length,
-        "length_m": length * grid.resolution,
+        "length_m": length * checker.grid.resolution,
         "turning_points": turning_points(p, curve=curve),
         "total_turning_angle_deg": total_turning_angle_deg(p),
-        "min_clearance_m": min_clearance(grid, p) if p.shape[0] else None,
-        "max_curvature_per_m": max_curvature(p, grid.resolution),
+        "min_clearance_m": checker.min_clearance(p) if p.shape[0] else None,
+        "max_curvature_per_m": max_curvature(p, checker.grid.resolution),
         "waypoints": int(p.shape[0]),
     }
     if result is not None:

@@ -6,6 +6,7 @@ screen. Files are written atomically (temp file + rename).
 
 from __future__ import annotations
 
+import io
 import os
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -20,7 +21,15 @@ from numpy.typing import ArrayLike
 from forestnav.fileio import atomic_write
 from forestnav.maps.grid import GridMap
 
-__all__ = ["STAGE_STYLE", "draw_map", "draw_paths", "plot_plan", "save_figure"]
+__all__ = [
+    "STAGE_STYLE",
+    "draw_map",
+    "draw_paths",
+    "figure_png",
+    "plot_plan",
+    "render_plan_png",
+    "save_figure",
+]
 
 STAGE_STYLE: dict[str, dict[str, Any]] = {
     "raw": {"color": "tab:orange", "lw": 1.2, "ls": "--", "label": "grid path (search)"},
@@ -81,8 +90,17 @@ def draw_paths(
 def save_figure(fig: Any, path: str | os.PathLike[str], dpi: int = 130) -> None:
     """Save a figure as PNG atomically and close it."""
     with atomic_write(path, "wb") as fh:
-        fig.savefig(fh, format="png", dpi=dpi, bbox_inches="tight")
-    plt.close(fig)
+        fh.write(figure_png(fig, dpi))
+
+
+def figure_png(fig: Any, dpi: int = 130) -> bytes:
+    """A figure as PNG bytes; the figure is closed."""
+    buf = io.BytesIO()
+    try:
+        fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
+    finally:
+        plt.close(fig)
+    return buf.getvalue()
 
 
 def plot_plan(
@@ -93,6 +111,13 @@ def plot_plan(
     title: str | None = None,
 ) -> None:
     """Draw the map, the result's stages (raw, pruned, smoothed) or its path, start and goal."""
+    png = render_plan_png(grid, result, title=title)
+    with atomic_write(path, "wb") as fh:
+        fh.write(png)
+
+
+def render_plan_png(grid: GridMap, result: Any, *, title: str | None = None) -> bytes:
+    """:func:`plot_plan` as PNG bytes, for callers that write several files together."""
     h, w = grid.shape
     scale = 7.0 / max(h, w)
     fig, ax = plt.subplots(figsize=(max(4.0, w * scale + 1.5), max(4.0, h * scale + 0.8)))
@@ -104,4 +129,4 @@ def plot_plan(
         draw_paths(ax, paths, start, goal)
     ax.set_title(title or f"{result.planner}: {result.status.value}")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
-    save_figure(fig, path)
+    return figure_png(fig)

@@ -17,9 +17,9 @@ import numpy as np
 
 if TYPE_CHECKING:
     from forestnav.maps.grid import GridMap
-    from forestnav.planning.problem import PlanResult
+    from forestnav.planning.result import PlanResult
 
-__all__ = ["jsonable", "map_json", "result_json"]
+__all__ = ["jsonable", "map_json", "registry_json", "result_json"]
 
 
 def jsonable(obj: Any) -> Any:
@@ -101,3 +101,36 @@ def result_json(
         doc["message"] = result.message
     out: dict[str, Any] = jsonable(doc)
     return out
+
+
+def registry_json() -> dict[str, Any]:
+    """The planner registry: per planner its summary and every parameter's metadata.
+
+    ``{name: {"summary", "stochastic", "preset_of", "parameters": {param: {"type",
+    "default", "unit", "min", "max", "min_open", "max_open", "choices", "doc"}}}}``
+    """
+    from forestnav.registry import REGISTRY
+
+    out: dict[str, Any] = {}
+    for name, spec in REGISTRY.items():
+        out[name] = {
+            "summary": spec.summary,
+            "stochastic": spec.stochastic,
+            "preset_of": spec.preset_of,
+            "parameters": {
+                p.name: {
+                    "type": p.type,
+                    "default": p.default,
+                    "unit": p.unit,
+                    "min": p.min,
+                    "max": p.max,
+                    "min_open": p.min_open,
+                    "max_open": p.max_open,
+                    "choices": None if p.choices is None else list(p.choices),
+                    "doc": p.doc,
+                }
+                for p in spec.parameters()
+            },
+        }
+    doc: dict[str, Any] = jsonable(out)
+    return doc

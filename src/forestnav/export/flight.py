@@ -46,6 +46,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from forestnav.errors import InvalidParameterError
 from forestnav.export._checks import points, positive
+from forestnav.geometry import dedupe, heading_changes, segment_lengths
 
 __all__ = [
     "DEFAULT_ACCEL_MPS2",
@@ -113,11 +114,15 @@ class QuadrotorPowerModel:
 
 
 def _polyline(path_world: ArrayLike) -> NDArray[np.float64]:
-    p = points(path_world, "flight path", "metres")
-    if p.shape[0] > 1:
-        step = np.hypot(*np.diff(p, axis=0).T)
-        p = p[np.concatenate([[True], step > 1e-12])]
-    return p
+    return dedupe(points(path_world, "flight path", "metres"))
+
+
+def _limits(speed: float, max_lateral_accel: float, max_accel: float) -> tuple[float, float, float]:
+    return (
+        positive("speed_mps", speed),
+        positive("max_lateral_accel_mps2", max_lateral_accel),
+        positive("max_accel_mps2", max_accel),
+    )
 
 
 def speed_profile(
@@ -145,17 +150,17 @@ def speed_profile(
     (speeds, lengths)
         ``speeds`` has one entry per (de-duplicated) vertex, ``lengths`` one per segment.
     """
-    v_max = positive("--speed", speed)
-    a_lat = positive("--max-lateral-accel", max_lateral_accel)
-    a_max = positive("--max-accel", max_accel)
-    p = _polyline(path_world)
+    return _profile(_polyline(path_world), *_limits(speed, max_lateral_accel, max_accel))
+
+
+def _profile(
+    p: NDArray[np.float64], v_max: float, a_lat: float, a_max: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     n = p.shape[0]
-    seg = np.diff(p, axis=0)
-    lengths = np.hypot(seg[:, 0], seg[:, 1])
+    lengths = segment_lengths(p)
     limit = np.full(n, v_max)
     if n > 2:
-        heading = np.arctan2(seg[:, 1], seg[:, 0])
-        turn = np.abs((np.diff(heading) + np.pi) % (2 * np.pi) - np.pi)
+        turn = heading_changes(p)
         dual = 0.5 * (lengths[:-1] + lengths[1:])
         kappa = turn / dual
         with np.errstate(divide="ignore"):
@@ -190,8 +195,12 @@ def segment_times(
     """
     v = np.asarray(speeds, dtype=np.float64)
     length = np.asarray(lengths, dtype=np.float64)
-    v_max = positive("--speed", speed)
-    a = positive("--max-accel", max_accel)
+    return _times(v, length, positive("speed_mps", speed), positive("max_accel_mps2", max_accel))
+
+
+def _times(
+    v: NDArray[np.float64], length: NDArray[np.float64], v_max: float, a: float
+) -> NDArray[np.float64]:
     v0, v1 = v[:-1], v[1:]
     peak = np.sqrt((2 * a * length + v0**2 + v1**2) / 2)
     tri = (2 * peak - v0 - v1) / a
@@ -234,10 +243,23 @@ def flight_summary(
     >>> s["distance_m"], s["time_s"]
     (10.0, 7.0)
     """
-    v, lengths = speed_profile(
-        path_world, speed=speed, max_lateral_accel=max_lateral_accel, max_accel=max_accel
-    )
-    times = segment_times(v, lengths, speed=speed, max_accel=max_accel)
+    speed, max_lateral_accel, max_accel = _limits(speed, max_lateral_accel, max_accel)
+    return summary_of(_polyline(path_world), speed, max_lateral_accel, max_accel, power_model)
+
+
+def summary_of(
+    p: NDArray[np.float64],
+    speed: float,
+    max_lateral_accel: float,
+    max_accel: float,
+    power_model: QuadrotorPowerModel | None,
+) -> dict[str, Any]:
+    """:func:`flight_summary` of a de-duplicated polyline with limits already validated.
+
+    For callers that validated the limits once (:class:`~forestnav.export.ExportOptions`).
+    """
+    v, lengths = _profile(p, speed, max_lateral_accel, max_accel)
+    times = _times(v, lengths, speed, max_accel)
     distance = float(lengths.sum())
     total = float(times.sum())
     if lengths.size:

@@ -31,8 +31,8 @@ decimals (about 0.1 micrometre) in the text formats and at full double
 precision in the JSON formats.
 
 Everything is rendered to text first; files are written only after all of them
-rendered, each through :func:`forestnav.fileio.atomic_write`, so a failure never
-leaves a partial file.
+rendered, all together through one :class:`forestnav.fileio.OutputSet`, so a
+failure never leaves a partial file or a part of the set.
 """
 
 from __future__ import annotations
@@ -53,7 +53,8 @@ from numpy.typing import ArrayLike, NDArray
 from forestnav.errors import InvalidParameterError
 from forestnav.export._checks import positive
 from forestnav.export.geo import Georeference
-from forestnav.fileio import atomic_write
+from forestnav.fileio import OutputSet
+from forestnav.geometry import as_points
 from forestnav.maps.grid import GridMap
 from forestnav.serialize import jsonable
 
@@ -70,6 +71,7 @@ __all__ = [
     "export_format",
     "jsonable",
     "mission_data",
+    "mission_data_of",
     "mission_items",
     "render",
     "render_csv",
@@ -102,7 +104,10 @@ GEO_FORMATS = frozenset({"wpl", "plan", "geojson"})
 
 _FORMAT_NAMES = {"wpl": "a WPL mission", "plan": "a QGroundControl .plan", "geojson": "GeoJSON"}
 _CSV_COLUMNS = ("cell_x", "cell_y", "world_x", "world_y", "lat", "lon", "alt_m")
-_NO_GEO_HINT = "add --geo-origin LAT,LON[,HEADING] or use a map with a CRS"
+_NO_GEO_HINT = (
+    "give a geo origin (geo_origin; --geo-origin LAT,LON[,HEADING] on the command line) "
+    "or use a map with a CRS"
+)
 
 
 def export_format(path: str | os.PathLike[str]) -> str:
@@ -154,7 +159,7 @@ def check_export_paths(
             raise InvalidParameterError(f"cannot write {p}: it is a folder; give a file name")
         key = p.resolve()
         if key in seen:
-            raise InvalidParameterError(f"--export names {p} twice; give each file once")
+            raise InvalidParameterError(f"{p} is named twice; give each file once", field="export")
         seen.add(key)
         out.append((p, fmt))
     return out
@@ -241,12 +246,36 @@ def mission_data(
     InvalidParameterError
         Altitude, acceptance radius or speed not finite and > 0; waypoints malformed.
     """
-    alt = positive("--altitude", altitude_m, "metres above take-off")
-    acc = positive("--acceptance-radius", acceptance_radius_m, "metres")
-    spd = positive("--speed", speed_mps, "m/s")
-    cells = np.asarray(waypoint_cells, dtype=np.float64)
-    if cells.ndim != 2 or cells.shape[1] != 2 or cells.shape[0] < 1 or not np.isfinite(cells).all():
-        raise InvalidParameterError("waypoints must be a finite (M, 2) array of cells with M >= 1")
+    alt = positive("altitude_m", altitude_m, "metres above take-off")
+    acc = positive("acceptance_radius_m", acceptance_radius_m, "metres")
+    spd = positive("speed_mps", speed_mps, "m/s")
+    return mission_data_of(
+        grid,
+        as_points(waypoint_cells, 2, what="waypoints"),
+        georeference=georeference,
+        altitude_m=alt,
+        acceptance_radius_m=acc,
+        speed_mps=spd,
+        properties=properties,
+        takeoff=takeoff,
+        land=land,
+    )
+
+
+def mission_data_of(
+    grid: GridMap,
+    cells: NDArray[np.float64],
+    *,
+    georeference: Georeference | None,
+    altitude_m: float,
+    acceptance_radius_m: float,
+    speed_mps: float,
+    properties: Mapping[str, Any] | None = None,
+    takeoff: bool = True,
+    land: bool = False,
+) -> MissionData:
+    """:func:`mission_data` for values validated before (by ``ExportOptions``)."""
+    alt, acc, spd = altitude_m, acceptance_radius_m, speed_mps
     world = grid.cell_to_world(cells)
     lonlat = None if georeference is None else georeference.to_lonlat(world)
     yaw = np.zeros(cells.shape[0]) if lonlat is None else _yaws(lonlat)
@@ -455,15 +484,23 @@ def render(fmt: str, data: MissionData) -> str:
     return _RENDERERS[fmt](data)
 
 
-def write_exports(paths: Sequence[str | os.PathLike[str]], data: MissionData) -> list[Path]:
-    """Validate all targets, render every file, then write each atomically.
+def write_exports(
+    paths: Sequence[str | os.PathLike[str]], data: MissionData, out: OutputSet | None = None
+) -> list[Path]:
+    """Validate all targets, render every file, then write them all or none.
 
-    Returns the written paths in order. Nothing is written when any target is
-    invalid or any rendering fails.
+    With ``out`` the files are staged into that :class:`~forestnav.fileio.OutputSet`
+    (the caller commits it with its other outputs); otherwise they are written
+    here, together. Returns the target paths in order. Nothing is written when
+    any target is invalid or any rendering fails.
     """
     targets = check_export_paths(paths, data.lonlat is not None)
     texts = [(p, render(fmt, data)) for p, fmt in targets]
-    for p, text in texts:
-        with atomic_write(p, "wb") as fh:
-            fh.write(text.encode("utf-8"))
-    return [p for p, _ in texts]
+    if out is not None:
+        for p, text in texts:
+            out.write_bytes(p, text.encode("utf-8"))
+        return [p for p, _ in texts]
+    with OutputSet([p for p, _ in texts]) as own:
+        for p, text in texts:
+            own.write_bytes(p, text.encode("utf-8"))
+        return own.commit()

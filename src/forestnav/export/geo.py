@@ -63,21 +63,26 @@ def parse_geo_origin(text: str) -> tuple[float, float, float]:
     (47.5, 8.25, 90.0)
     """
     parts = [p.strip() for p in str(text).split(",")]
-    usage = "--geo-origin must be LAT,LON[,HEADING] in degrees, e.g. 47.5,8.25 or 47.5,8.25,90"
+    usage = "geo_origin must be LAT,LON[,HEADING] in degrees, e.g. 47.5,8.25 or 47.5,8.25,90"
+    f = "geo_origin"
     if len(parts) not in (2, 3):
-        raise InvalidParameterError(f"{usage}; got {text!r}")
+        raise InvalidParameterError(f"{usage}; got {text!r}", field=f)
     try:
         values = [float(p) for p in parts]
     except ValueError:
-        raise InvalidParameterError(f"{usage}; got {text!r}") from None
+        raise InvalidParameterError(f"{usage}; got {text!r}", field=f) from None
     if not all(math.isfinite(v) for v in values):
-        raise InvalidParameterError(f"{usage}; got non-finite values in {text!r}")
+        raise InvalidParameterError(f"{usage}; got non-finite values in {text!r}", field=f)
     lat, lon = values[0], values[1]
     heading = values[2] if len(values) == 3 else 0.0
     if not -90.0 < lat < 90.0:
-        raise InvalidParameterError(f"--geo-origin latitude must be within (-90, 90), got {lat}")
+        raise InvalidParameterError(
+            f"geo_origin latitude must be within (-90, 90), got {lat}", field=f
+        )
     if not -180.0 <= lon <= 180.0:
-        raise InvalidParameterError(f"--geo-origin longitude must be within [-180, 180], got {lon}")
+        raise InvalidParameterError(
+            f"geo_origin longitude must be within [-180, 180], got {lon}", field=f
+        )
     return (lat, lon, heading)
 
 

@@ -1,7 +1,7 @@
 """One call from a planned path to mission files: thin, check, estimate, write.
 
 :func:`export_mission` is what ``forestnav plan --export`` runs (through
-:mod:`forestnav.cli_export`); :func:`check_export_request` is the part that can
+:mod:`forestnav.cli.export`); :func:`check_export_request` is the part that can
 run before planning, so bad options fail fast and nothing is written.
 """
 
@@ -14,6 +14,7 @@ from typing import Any
 
 from numpy.typing import ArrayLike
 
+from forestnav.collision.checker import GridChecker, as_checker
 from forestnav.errors import ForestnavError
 from forestnav.export._checks import positive
 from forestnav.export.flight import (
@@ -21,12 +22,15 @@ from forestnav.export.flight import (
     DEFAULT_LATERAL_ACCEL_MPS2,
     DEFAULT_SPEED_MPS,
     QuadrotorPowerModel,
-    flight_summary,
+    summary_of,
 )
-from forestnav.export.formats import check_export_paths, jsonable, mission_data, write_exports
+from forestnav.export.formats import check_export_paths, mission_data_of, write_exports
 from forestnav.export.geo import Georeference, georeference_for, parse_geo_origin
 from forestnav.export.waypoints import thin_waypoints
+from forestnav.fileio import OutputSet
+from forestnav.geometry import dedupe
 from forestnav.maps.grid import GridMap
+from forestnav.serialize import jsonable
 
 __all__ = ["ExportOptions", "check_export_request", "export_mission"]
 
@@ -76,15 +80,15 @@ class ExportOptions:
     land: bool = False
 
     def __post_init__(self) -> None:
-        positive("--altitude", self.altitude_m, "metres above take-off")
-        positive("--speed", self.speed_mps, "m/s")
-        positive("--acceptance-radius", self.acceptance_radius_m, "metres")
+        positive("altitude_m", self.altitude_m, "metres above take-off")
+        positive("speed_mps", self.speed_mps, "m/s")
+        positive("acceptance_radius_m", self.acceptance_radius_m, "metres")
         if self.waypoint_spacing_m is not None:
-            positive("--waypoint-spacing", self.waypoint_spacing_m, "metres")
+            positive("waypoint_spacing_m", self.waypoint_spacing_m, "metres")
         if self.max_deviation_m is not None:
-            positive("--max-deviation", self.max_deviation_m, "metres")
-        positive("--max-lateral-accel", self.max_lateral_accel_mps2, "m/s^2")
-        positive("--max-accel", self.max_accel_mps2, "m/s^2")
+            positive("max_deviation_m", self.max_deviation_m, "metres")
+        positive("max_lateral_accel_mps2", self.max_lateral_accel_mps2, "m/s^2")
+        positive("max_accel_mps2", self.max_accel_mps2, "m/s^2")
         if self.geo_origin is not None:
             parse_geo_origin(self.geo_origin)
 
@@ -108,32 +112,34 @@ def check_export_request(
 
 
 def export_mission(
-    grid: GridMap,
+    checker: GridChecker | GridMap,
     path_cells: ArrayLike,
     paths: Sequence[str | os.PathLike[str]],
     options: ExportOptions | None = None,
     *,
-    clearance_m: float = 0.0,
     metrics: Mapping[str, Any] | None = None,
+    out: OutputSet | None = None,
 ) -> dict[str, Any]:
     """Thin ``path_cells`` to waypoints, estimate the flight and write every file in ``paths``.
 
     Parameters
     ----------
-    grid
-        The raw map the path was planned on.
+    checker
+        The plan's validity checker (the map, the clearance margin every
+        straight leg must keep, the corner rule); a map means its checker
+        without clearance.
     path_cells
         ``(N, 2)`` final (smoothed) path, cell coordinates, start to goal.
     paths
         Files to write; the format follows the extension (see
         :mod:`forestnav.export.formats`). May be empty: the summary is still computed.
     options
-        :class:`ExportOptions` (``None``: defaults).
-    clearance_m
-        Clearance margin in metres every straight leg must keep (the planner's
-        inflation radius).
+        :class:`ExportOptions` (``None``: defaults), validated once on construction.
     metrics
         Path metrics, copied into the GeoJSON properties.
+    out
+        Stage the files into this :class:`~forestnav.fileio.OutputSet` (the
+        caller commits it with its other outputs) instead of writing them here.
 
     Returns
     -------
@@ -141,21 +147,22 @@ def export_mission(
         JSON-able summary: ``waypoints`` (count), ``worst_leg_clearance_m``
         (:func:`~forestnav.export.waypoints.leg_clearances`), ``max_deviation_m`` (measured),
         the bounds used, ``legs_within_margin``, ``forced_legs``,
-        ``georeference``, ``files`` (written, in order) and ``flight``
+        ``georeference``, ``files`` (in order) and ``flight``
         (:func:`~forestnav.export.flight.flight_summary`).
 
     Raises
     ------
     ForestnavError
-        Bad options or targets (nothing written), or a path whose straight legs
-        would touch an obstacle of the raw map (nothing written).
+        Bad targets (nothing written), or a path whose straight legs would
+        touch an obstacle of the map (nothing written).
     """
+    ch = as_checker(checker)
+    grid = ch.grid
     opts = ExportOptions() if options is None else options
     georef = check_export_request(grid, paths, opts)
     wp = thin_waypoints(
-        grid,
+        ch,
         path_cells,
-        clearance_m=clearance_m,
         max_deviation_m=opts.max_deviation_m,
         waypoint_spacing_m=opts.waypoint_spacing_m,
     )
@@ -164,12 +171,13 @@ def export_mission(
             "the path to export crosses an obstacle of the map, so its mission legs would too; "
             "nothing was written (export a collision-free path)"
         )
-    flight = flight_summary(
-        grid.cell_to_world(wp.cells),
-        speed=opts.speed_mps,
-        max_lateral_accel=opts.max_lateral_accel_mps2,
-        max_accel=opts.max_accel_mps2,
-        power_model=opts.power_model,
+    # the options were validated once, when ExportOptions was built
+    flight = summary_of(
+        dedupe(grid.cell_to_world(wp.cells)),
+        opts.speed_mps,
+        opts.max_lateral_accel_mps2,
+        opts.max_accel_mps2,
+        opts.power_model,
     )
     summary: dict[str, Any] = {
         "waypoints": wp.count,
@@ -188,7 +196,7 @@ def export_mission(
         "georeference": None if georef is None else georef.description,
         "flight": flight,
     }
-    data = mission_data(
+    data = mission_data_of(
         grid,
         wp.cells,
         georeference=georef,
@@ -199,7 +207,7 @@ def export_mission(
         takeoff=opts.takeoff,
         land=opts.land,
     )
-    written = write_exports(paths, data)
+    written = write_exports(paths, data, out)
     summary["files"] = [os.fspath(p) for p in written]
-    out: dict[str, Any] = jsonable(summary)
-    return out
+    result: dict[str, Any] = jsonable(summary)
+    return result

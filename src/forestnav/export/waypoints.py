@@ -4,9 +4,9 @@ An autopilot flies *straight legs* between waypoints, not the B-spline the
 planner smoothed. :func:`thin_waypoints` keeps as few samples of the curve as it
 can while every straight leg between consecutive waypoints
 
-1. is free (:func:`forestnav.collision.segment_free_core`, the project's one
-   collision primitive) on the map inflated by the clearance margin
-   (:meth:`GridMap.inflate`), the same test as :func:`~forestnav.collision.path_is_free`;
+1. is valid for the plan's checker (:class:`~forestnav.collision.GridChecker`:
+   the same clearance margin and corner rule as the planner and its
+   post-processing);
 2. deviates from the curve by at most ``max_deviation_m``: the Hausdorff distance
    between the leg and the stretch of the curve it replaces, which for a
    polyline curve equals the largest distance of the curve's samples on that
@@ -40,11 +40,12 @@ import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from forestnav.collision import segment_free_core, segments_are_free
+from forestnav.collision.checker import GridChecker, as_checker
+from forestnav.collision.segment import segment_free_rule
 from forestnav.errors import InvalidParameterError
 from forestnav.export._checks import points, positive
+from forestnav.geometry import dedupe, point_segment_distance, resample
 from forestnav.maps.grid import GridMap
-from forestnav.metrics import min_clearance
 
 __all__ = [
     "DEFAULT_DEVIATION_CELLS",
@@ -110,35 +111,21 @@ class Waypoints:
 
 # ---------------------------------------------------------------- geometry
 @nb.njit(cache=True)
-def _point_segment_distance(
-    px: float, py: float, ax: float, ay: float, bx: float, by: float
-) -> float:
-    dx = bx - ax
-    dy = by - ay
-    ll = dx * dx + dy * dy
-    t = 0.0
-    if ll > 0.0:
-        t = ((px - ax) * dx + (py - ay) * dy) / ll
-        t = min(max(t, 0.0), 1.0)
-    ex = ax + t * dx - px
-    ey = ay + t * dy - py
-    return math.sqrt(ex * ex + ey * ey)
-
-
-@nb.njit(cache=True)
 def _stretch_deviation(pts: NDArray[np.float64], i: int, j: int) -> float:
     worst = 0.0
     for k in range(i + 1, j):
-        d = _point_segment_distance(
-            pts[k, 0], pts[k, 1], pts[i, 0], pts[i, 1], pts[j, 0], pts[j, 1]
-        )
+        d = point_segment_distance(pts[k, 0], pts[k, 1], pts[i, 0], pts[i, 1], pts[j, 0], pts[j, 1])
         worst = max(worst, d)
     return worst
 
 
 @nb.njit(cache=True)
 def _greedy(
-    occ: NDArray[np.bool_], pts: NDArray[np.float64], max_dev: float, max_len: float
+    occ: NDArray[np.bool_],
+    closed: bool,
+    pts: NDArray[np.float64],
+    max_dev: float,
+    max_len: float,
 ) -> tuple[NDArray[np.int64], int]:
     n = pts.shape[0]
     keep = np.empty(n, dtype=np.int64)
@@ -158,7 +145,7 @@ def _greedy(
                     break
                 dev_ok = True
                 for k in range(i + 1, j):
-                    d = _point_segment_distance(
+                    d = point_segment_distance(
                         pts[k, 0], pts[k, 1], pts[i, 0], pts[i, 1], pts[j, 0], pts[j, 1]
                     )
                     if d > max_dev:
@@ -166,7 +153,7 @@ def _greedy(
                         break
                 if not dev_ok:
                     break
-            if segment_free_core(occ, pts[i, 0], pts[i, 1], pts[j, 0], pts[j, 1]):
+            if segment_free_rule(occ, pts[i, 0], pts[i, 1], pts[j, 0], pts[j, 1], closed):
                 best = j
             j += 1
         if best < 0:
@@ -185,29 +172,15 @@ def _as_curve(curve_cells: ArrayLike) -> NDArray[np.float64]:
 def densify(curve_cells: ArrayLike, max_gap_cells: float) -> NDArray[np.float64]:
     """Drop repeated samples and insert points so no gap exceeds ``max_gap_cells``.
 
-    The inserted points lie on the polyline (linear interpolation), so the curve
-    is unchanged; with ``max_gap_cells = inf`` only repeats are dropped.
+    The inserted points lie on the polyline (:func:`forestnav.geometry.resample`),
+    so the curve is unchanged; with ``max_gap_cells = inf`` only repeats are dropped.
 
     Examples
     --------
     >>> densify([[0, 0], [0, 0], [3, 0]], 1.0).tolist()
     [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [3.0, 0.0]]
     """
-    pts = _as_curve(curve_cells)
-    if pts.shape[0] > 1:
-        step = np.hypot(*np.diff(pts, axis=0).T)
-        pts = pts[np.concatenate([[True], step > 1e-12])]
-    if pts.shape[0] < 2 or not math.isfinite(max_gap_cells):
-        return pts.copy()
-    gaps = np.hypot(*np.diff(pts, axis=0).T)
-    pieces = np.maximum(np.ceil(gaps / max_gap_cells - 1e-9), 1).astype(np.int64)
-    out = [pts[:1]]
-    for a, b, k in zip(pts[:-1], pts[1:], pieces, strict=True):
-        t = np.arange(1, k + 1, dtype=np.float64)[:, None] / k
-        out.append(a + t * (b - a))
-    res = np.concatenate(out)
-    res[-1] = pts[-1]
-    return res
+    return resample(dedupe(_as_curve(curve_cells)), max_gap_cells)
 
 
 def max_deviation(curve_cells: ArrayLike, waypoint_cells: ArrayLike) -> float:
@@ -235,40 +208,40 @@ def max_deviation(curve_cells: ArrayLike, waypoint_cells: ArrayLike) -> float:
 
 
 # --------------------------------------------------------------- clearance
-def leg_clearances(grid: GridMap, points: ArrayLike) -> NDArray[np.float64]:
+def leg_clearances(grid: GridMap | GridChecker, points: ArrayLike) -> NDArray[np.float64]:
     """Clearance in metres of each leg of the polyline ``points`` (N x 2 cells).
 
-    The project's clearance metric (:func:`forestnav.metrics.min_clearance`):
-    distance to the nearest obstacle cell centre, cells outside the map counting
-    as obstacles, minimised over points sampled every <= 0.1 cell along the leg.
-    A leg that touches an obstacle cell (by the rule of
-    :func:`~forestnav.collision.segment_is_free`) has clearance 0. A single
-    point is one zero-length leg.
+    The project's clearance metric (:meth:`forestnav.collision.GridChecker.min_clearance`):
+    distance to the nearest raw obstacle cell centre, minimised over points
+    sampled every <= 0.1 cell along the leg. A leg that touches an obstacle of
+    the raw map (by the checker's corner rule) has clearance 0. A single point
+    is one zero-length leg.
 
     Examples
     --------
     >>> import numpy as np
     >>> occ = np.zeros((5, 9), bool); occ[2, 8] = True
     >>> g = GridMap(occ, resolution=0.5)
-    >>> leg_clearances(g, [[2, 1], [2, 3], [5, 3]]).tolist()
-    [1.0, 1.0]
+    >>> leg_clearances(g, [[2, 1], [2, 3], [5, 3]]).round(3).tolist()
+    [3.0, 1.581]
     """
+    ch = as_checker(grid)
+    raw = GridChecker.for_map(ch.grid, corner_cutting=ch.corner_cutting)
     pts = _as_curve(points)
     a = pts[:-1] if pts.shape[0] > 1 else pts
     b = pts[1:] if pts.shape[0] > 1 else pts
-    free = segments_are_free(grid, a, b)
+    free = raw.segments_are_free(a, b)
     out = np.zeros(a.shape[0])
     for n in np.flatnonzero(free):
-        out[n] = min_clearance(grid, np.stack([a[n], b[n]]))
+        out[n] = raw.min_clearance(np.stack([a[n], b[n]]))
     return out
 
 
 # ----------------------------------------------------------------- thinning
 def thin_waypoints(
-    grid: GridMap,
+    checker: GridChecker | GridMap,
     curve_cells: ArrayLike,
     *,
-    clearance_m: float = 0.0,
     max_deviation_m: float | None = None,
     waypoint_spacing_m: float | None = None,
 ) -> Waypoints:
@@ -276,12 +249,11 @@ def thin_waypoints(
 
     Parameters
     ----------
-    grid
-        The raw map (obstacles not inflated).
+    checker
+        The plan's validity checker (its clearance margin and corner rule); a
+        map means its checker without clearance.
     curve_cells
         ``(N, 2)`` samples of the smoothed path in cell coordinates, in flight order.
-    clearance_m
-        Margin in metres: legs are checked on ``grid.inflate(clearance_m)``.
     max_deviation_m
         Largest allowed distance between a leg and the curve, metres;
         ``None`` means ``DEFAULT_DEVIATION_CELLS * grid.resolution`` (a quarter cell).
@@ -302,33 +274,33 @@ def thin_waypoints(
     >>> wp.cells.tolist()
     [[1.0, 5.0], [5.0, 5.0], [8.0, 5.0]]
     """
+    ch = as_checker(checker)
+    grid = ch.grid
     pts = _as_curve(curve_cells)
-    margin = positive("clearance margin", clearance_m, "metres", allow_zero=True)
     if max_deviation_m is None:
         tol = DEFAULT_DEVIATION_CELLS * grid.resolution
     else:
-        tol = positive("--max-deviation", max_deviation_m, "metres")
+        tol = positive("max_deviation_m", max_deviation_m, "metres")
     spacing = (
         math.inf
         if waypoint_spacing_m is None
-        else positive("--waypoint-spacing", waypoint_spacing_m, "metres", allow_inf=True)
+        else positive("waypoint_spacing_m", waypoint_spacing_m, "metres", allow_inf=True)
     )
     res = grid.resolution
     dense = np.ascontiguousarray(densify(pts, spacing / res))
-    occ = np.ascontiguousarray(grid.inflate(margin).occupancy if margin > 0 else grid.occupancy)
+    occ = ch.occupancy
     if dense.shape[0] == 1:
         keep = np.zeros(1, dtype=np.int64)
-        forced = (
-            0 if segment_free_core(occ, dense[0, 0], dense[0, 1], dense[0, 0], dense[0, 1]) else 1
-        )
+        forced = 0 if ch.segment_is_free(dense[0], dense[0]) else 1
     else:
         # tiny slack so a leg of exactly the bound is accepted despite rounding
-        keep, forced = _greedy(occ, dense, tol / res + 1e-9, spacing / res + 1e-9)
+        keep, forced = _greedy(occ, ch.closed, dense, tol / res + 1e-9, spacing / res + 1e-9)
     cells = dense[keep]
     legs_a = cells[:-1] if cells.shape[0] > 1 else cells
     legs_b = cells[1:] if cells.shape[0] > 1 else cells
-    legs_free = bool(segments_are_free(grid, legs_a, legs_b).all())
-    clear = leg_clearances(grid, cells)
+    raw = GridChecker.for_map(grid, corner_cutting=ch.corner_cutting)
+    legs_free = bool(raw.segments_are_free(legs_a, legs_b).all())
+    clear = leg_clearances(ch, cells)
     dev = max(
         (float(_stretch_deviation(dense, int(i), int(j))) for i, j in itertools.pairwise(keep)),
         default=0.0,
@@ -340,7 +312,7 @@ def thin_waypoints(
         max_deviation_m=dev * res,
         tolerance_m=tol,
         spacing_m=spacing,
-        clearance_m=margin,
+        clearance_m=ch.clearance_m,
         forced_legs=int(forced),
         legs_free=legs_free,
     )

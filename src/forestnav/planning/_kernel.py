@@ -2,11 +2,14 @@
 
 Traditional A*, Dijkstra, fixed-weight A* and the paper's improved A* are
 *policies* of :func:`best_first` (the evaluation function and heuristic are
-chosen by a policy id and a parameter vector), not copies of the loop: one
-body (``_best_first``) is inlined into one small compiled entry point per
-policy, so each policy gets its own machine code and numba can cache it.
-Theta* (:func:`theta_star_kernel`) reuses the same padded grid, neighbour
-tables and heap functions, and the project's one line walker for line of sight.
+chosen by a policy id, their parameters travel as one :class:`PolicyParams`
+named tuple), not copies of the loop: one body (``_best_first``) is inlined
+into compiled entry points that :func:`_make_entry` generates, one per policy
+and search kind, so each policy gets its own machine code and numba caches it
+(the policy id is a constant of the entry's closure, which numba's cache key
+includes). Theta* (:func:`theta_star_kernel`) reuses the same padded grid,
+neighbour tables and heap functions, and the project's one line walker for
+line of sight.
 
 Grid layout: the search works on a flat cost-to-come array ``g`` over the
 occupancy padded by one blocked cell on every side (row-major, padded width
@@ -28,12 +31,14 @@ heap's fixed sift order, so a search is repeatable (see
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
-from forestnav.collision import segment_free_core
+from forestnav.collision.segment import segment_free_rule
 from forestnav.planning._heap import TIE, grow, pop, push, sift_down, sift_up
 
 H_ZERO = 0
@@ -117,11 +122,40 @@ def padded_g(occ: NDArray[np.bool_]) -> NDArray[np.float64]:
 # holds the policy's parameters.
 
 
+class PolicyParams(NamedTuple):
+    """Parameters of the search policies, by name (the fields a policy does not use are ignored).
+
+    ``w``: heuristic weight of the plain policies (1 = A*). The rest belong to
+    the improved policy (the paper's Eq. 3-6; see
+    :class:`~forestnav.planning.grid_search.ImprovedAStarConfig`): ``a``, ``b``
+    the weights of the far segment; ``threshold`` the segment threshold in
+    cells (``segment_fraction * L``); ``segment_on_d`` compares the distance
+    ``d`` instead of ``h`` with it; ``segmented``, ``dynamic``, ``steering`` the
+    ablation switches; ``k`` the steering weight; ``big_l`` the start-goal
+    distance ``L`` in cells; ``h_kind`` the distance heuristic ``h_d`` (an
+    ``H_*`` id); ``min_weight`` a floor of the heuristic weight in both segments
+    (0 = the paper's literal Eq. 3).
+    """
+
+    w: float = 1.0
+    a: float = 1.0
+    b: float = 0.0
+    threshold: float = 0.0
+    segment_on_d: bool = False
+    segmented: bool = False
+    dynamic: bool = False
+    steering: bool = False
+    k: float = 0.0
+    big_l: float = 0.0
+    h_kind: int = H_EUCLIDEAN
+    min_weight: float = 0.0
+
+
 @nb.njit(cache=True, inline="always")
 def _pol_octile(pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
     dx = float(abs(cx + dxi - gx))
     dy = float(abs(cy + dyi - gy))
-    h = pp[0] * (dx + dy + (1.4142135623730951 - 2.0) * min(dx, dy))
+    h = pp.w * (dx + dy + (1.4142135623730951 - 2.0) * min(dx, dy))
     return ng + h, h
 
 
@@ -129,19 +163,19 @@ def _pol_octile(pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
 def _pol_euclidean(pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
     dx = float(cx + dxi - gx)
     dy = float(cy + dyi - gy)
-    h = pp[0] * math.sqrt(dx * dx + dy * dy)
+    h = pp.w * math.sqrt(dx * dx + dy * dy)
     return ng + h, h
 
 
 @nb.njit(cache=True, inline="always")
 def _pol_manhattan(pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
-    h = pp[0] * float(abs(cx + dxi - gx) + abs(cy + dyi - gy))
+    h = pp.w * float(abs(cx + dxi - gx) + abs(cy + dyi - gy))
     return ng + h, h
 
 
 @nb.njit(cache=True, inline="always")
 def _pol_chebyshev(pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
-    h = pp[0] * float(max(abs(cx + dxi - gx), abs(cy + dyi - gy)))
+    h = pp.w * float(max(abs(cx + dxi - gx), abs(cy + dyi - gy)))
     return ng + h, h
 
 
@@ -150,45 +184,31 @@ def _pol_zero(pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
     return ng, 0.0
 
 
-# parameter slots of the improved policy
-IP_A, IP_B, IP_THR, IP_SEG_ON_D, IP_SEGMENTED, IP_DYNAMIC, IP_STEERING, IP_K, IP_L, IP_HKIND = (
-    range(10)
-)
-
-
 @nb.njit(cache=True)
 def _pol_improved(pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
     """The paper's Eq. (3)-(6); see ``ImprovedAStarConfig`` for the reading."""
     ddx = float(abs(cx + dxi - gx))
     ddy = float(abs(cy + dyi - gy))
-    hd = hdist(int(pp[IP_HKIND]), ddx, ddy)
+    hd = hdist(pp.h_kind, ddx, ddy)
     h = hd
-    if pp[IP_STEERING] != 0.0:
+    if pp.steering:
         vx = float(gx - cx)
         vy = float(gy - cy)
         nv = math.sqrt(vx * vx + vy * vy)
         if nv > 0.0:
             cb = (dxi * vx + dyi * vy) / (nv * cost)
             cb = min(1.0, max(-1.0, cb))
-            h = (1.0 + pp[IP_K] * math.acos(cb)) * hd  # Eq. (6), beta from Eq. (4)
+            h = (1.0 + pp.k * math.acos(cb)) * hd  # Eq. (6), beta from Eq. (4)
     d = math.sqrt(ddx * ddx + ddy * ddy)
-    big_l = pp[IP_L]
-    rho = d / big_l if (pp[IP_DYNAMIC] != 0.0 and big_l > 0.0) else 1.0
-    test = d if pp[IP_SEG_ON_D] != 0.0 else h
-    if pp[IP_SEGMENTED] != 0.0 and test >= pp[IP_THR]:
-        return pp[IP_A] * ng + (pp[IP_B] + rho) * h, h  # Eq. (3), far segment
-    return ng + rho * h, h  # Eq. (3), near segment
+    rho = d / pp.big_l if (pp.dynamic and pp.big_l > 0.0) else 1.0
+    test = d if pp.segment_on_d else h
+    if pp.segmented and test >= pp.threshold:
+        return pp.a * ng + max(pp.b + rho, pp.min_weight) * h, h  # Eq. (3), far segment
+    return ng + max(rho, pp.min_weight) * h, h  # Eq. (3), near segment
 
 
+# policy ids (the entries and the tables that name them are below the kernel)
 P_ZERO, P_OCTILE, P_EUCLIDEAN, P_MANHATTAN, P_CHEBYSHEV, P_IMPROVED = range(6)
-PLAIN_POLICIES = {
-    "zero": P_ZERO,
-    "octile": P_OCTILE,
-    "euclidean": P_EUCLIDEAN,
-    "manhattan": P_MANHATTAN,
-    "chebyshev": P_CHEBYSHEV,
-}
-IMPROVED_POLICY = P_IMPROVED
 
 
 @nb.njit(cache=True, inline="always")
@@ -212,7 +232,8 @@ def evaluate(policy, pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def _best_first(
-    occ,
+    g,
+    wp,
     start,
     goal,
     offs,
@@ -226,8 +247,10 @@ def _best_first(
 ):
     """Best-first search; returns (status, path as padded node indices, cost, expanded, generated).
 
-    ``occ`` is the ``H x W`` occupancy; ``start``, ``goal`` and the path are node
-    indices on the padded grid (see the module docstring). ``policy`` is a policy
+    ``g`` is a fresh copy of the padded cost-to-come template
+    (:func:`padded_g`, cached by the checker), written in place; ``wp`` its
+    padded width. ``start``, ``goal`` and the path are node indices on the
+    padded grid (see the module docstring). ``policy`` is a policy
     id (``P_*``); ``evaluate(policy, pp, g_new, step_cost, cx, cy, dx, dy, gx, gy)
     -> (f, h)`` evaluates the neighbour ``(cx + dx, cy + dy)`` of the expanded
     node ``(cx, cy)``.
@@ -252,8 +275,6 @@ def _best_first(
     written when ``q`` is first generated and read only when ``g[q]`` is finite,
     so it needs no initialisation.
     """
-    wp = occ.shape[1] + 2
-    g = padded_g(occ)
     n = g.shape[0]
     # The path is recovered afterwards by descending g (:func:`_descend`); only
     # reopening keeps parents, to return exactly the path the search built.
@@ -356,204 +377,66 @@ def _best_first(
     return status, path, g[goal], expanded, generated
 
 
-# Compiled entry points. The shared body is inlined into each with the policy id
-# as a constant, so the dispatch in ``evaluate`` folds away. Two kinds:
+# Compiled entry points, generated: the shared body is inlined into each with the
+# policy id as a constant of the entry's closure, so the dispatch in ``evaluate``
+# folds away. Two kinds:
 #
-# * ``_bf_<policy>``: any mode (``reopen`` and ``consistent`` as given), one inline;
-#   used by the weighted and improved searches, which run on small maps.
-# * ``_astar_<policy>``: the consistent searches (A*, Dijkstra), the ones that run
-#   on large maps. Their mode is a constant and the body is inlined twice, once per
-#   corner rule, so neither the mode nor the corner test is decided in the inner
-#   loop (about 8% faster on 1024x1024 mazes, for about 2 s more of one-time compile).
+# * ``consistent=False``: any mode (``reopen`` as given), one inline; used by the
+#   weighted and improved searches.
+# * ``consistent=True``: the consistent searches (A*, Dijkstra), which run on large
+#   maps. Their mode is a constant and the body is inlined twice, once per corner
+#   rule, so neither the mode nor the corner test is decided in the inner loop
+#   (about 8% faster on 1024x1024 mazes, for about 2 s more of one-time compile).
 #
-# numba compiles each entry on its first call and caches it, so a process pays only
-# for the entries it uses.
-@nb.njit(cache=True, error_model="numpy")
-def _bf_zero(occ, start, goal, offs, costs, corner_cutting, pp, reopen, consistent, max_expansions):
-    return _best_first(
-        occ,
-        start,
-        goal,
-        offs,
-        costs,
-        corner_cutting,
-        P_ZERO,
-        pp,
-        reopen,
-        consistent,
-        max_expansions,
-    )
+# numba compiles each entry on its first call and caches it (its cache key holds
+# the closure's constants, so the entries of one ``def`` do not collide), so a
+# process pays only for the entries it uses.
+PLAIN_POLICIES = {
+    "zero": P_ZERO,
+    "octile": P_OCTILE,
+    "euclidean": P_EUCLIDEAN,
+    "manhattan": P_MANHATTAN,
+    "chebyshev": P_CHEBYSHEV,
+}
+IMPROVED_POLICY = P_IMPROVED
 
 
-@nb.njit(cache=True, error_model="numpy")
-def _bf_octile(
-    occ, start, goal, offs, costs, corner_cutting, pp, reopen, consistent, max_expansions
-):
-    return _best_first(
-        occ,
-        start,
-        goal,
-        offs,
-        costs,
-        corner_cutting,
-        P_OCTILE,
-        pp,
-        reopen,
-        consistent,
-        max_expansions,
-    )
+def _make_entry(policy: int, consistent: bool) -> Callable[..., Any]:
+    """The compiled entry of one policy and search kind (see the comment above)."""
+    if consistent:
 
+        @nb.njit(cache=True, error_model="numpy")
+        def consistent_entry(g, wp, start, goal, offs, costs, corner_cutting, pp, reopen, max_exp):
+            if corner_cutting:
+                return _best_first(
+                    g, wp, start, goal, offs, costs, True, policy, pp, False, True, max_exp
+                )
+            return _best_first(
+                g, wp, start, goal, offs, costs, False, policy, pp, False, True, max_exp
+            )
 
-@nb.njit(cache=True, error_model="numpy")
-def _bf_euclidean(
-    occ, start, goal, offs, costs, corner_cutting, pp, reopen, consistent, max_expansions
-):
-    return _best_first(
-        occ,
-        start,
-        goal,
-        offs,
-        costs,
-        corner_cutting,
-        P_EUCLIDEAN,
-        pp,
-        reopen,
-        consistent,
-        max_expansions,
-    )
+        return consistent_entry
 
-
-@nb.njit(cache=True, error_model="numpy")
-def _bf_manhattan(
-    occ, start, goal, offs, costs, corner_cutting, pp, reopen, consistent, max_expansions
-):
-    return _best_first(
-        occ,
-        start,
-        goal,
-        offs,
-        costs,
-        corner_cutting,
-        P_MANHATTAN,
-        pp,
-        reopen,
-        consistent,
-        max_expansions,
-    )
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _bf_chebyshev(
-    occ, start, goal, offs, costs, corner_cutting, pp, reopen, consistent, max_expansions
-):
-    return _best_first(
-        occ,
-        start,
-        goal,
-        offs,
-        costs,
-        corner_cutting,
-        P_CHEBYSHEV,
-        pp,
-        reopen,
-        consistent,
-        max_expansions,
-    )
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _bf_improved(
-    occ, start, goal, offs, costs, corner_cutting, pp, reopen, consistent, max_expansions
-):
-    return _best_first(
-        occ,
-        start,
-        goal,
-        offs,
-        costs,
-        corner_cutting,
-        P_IMPROVED,
-        pp,
-        reopen,
-        consistent,
-        max_expansions,
-    )
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _astar_zero(occ, start, goal, offs, costs, corner_cutting, pp, max_expansions):
-    if corner_cutting:
+    @nb.njit(cache=True, error_model="numpy")
+    def general_entry(g, wp, start, goal, offs, costs, corner_cutting, pp, reopen, max_exp):
         return _best_first(
-            occ, start, goal, offs, costs, True, P_ZERO, pp, False, True, max_expansions
+            g, wp, start, goal, offs, costs, corner_cutting, policy, pp, reopen, False, max_exp
         )
-    return _best_first(
-        occ, start, goal, offs, costs, False, P_ZERO, pp, False, True, max_expansions
-    )
 
-
-@nb.njit(cache=True, error_model="numpy")
-def _astar_octile(occ, start, goal, offs, costs, corner_cutting, pp, max_expansions):
-    if corner_cutting:
-        return _best_first(
-            occ, start, goal, offs, costs, True, P_OCTILE, pp, False, True, max_expansions
-        )
-    return _best_first(
-        occ, start, goal, offs, costs, False, P_OCTILE, pp, False, True, max_expansions
-    )
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _astar_euclidean(occ, start, goal, offs, costs, corner_cutting, pp, max_expansions):
-    if corner_cutting:
-        return _best_first(
-            occ, start, goal, offs, costs, True, P_EUCLIDEAN, pp, False, True, max_expansions
-        )
-    return _best_first(
-        occ, start, goal, offs, costs, False, P_EUCLIDEAN, pp, False, True, max_expansions
-    )
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _astar_manhattan(occ, start, goal, offs, costs, corner_cutting, pp, max_expansions):
-    if corner_cutting:
-        return _best_first(
-            occ, start, goal, offs, costs, True, P_MANHATTAN, pp, False, True, max_expansions
-        )
-    return _best_first(
-        occ, start, goal, offs, costs, False, P_MANHATTAN, pp, False, True, max_expansions
-    )
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _astar_chebyshev(occ, start, goal, offs, costs, corner_cutting, pp, max_expansions):
-    if corner_cutting:
-        return _best_first(
-            occ, start, goal, offs, costs, True, P_CHEBYSHEV, pp, False, True, max_expansions
-        )
-    return _best_first(
-        occ, start, goal, offs, costs, False, P_CHEBYSHEV, pp, False, True, max_expansions
-    )
+    return general_entry
 
 
 _ENTRIES = {
-    P_ZERO: _bf_zero,
-    P_OCTILE: _bf_octile,
-    P_EUCLIDEAN: _bf_euclidean,
-    P_MANHATTAN: _bf_manhattan,
-    P_CHEBYSHEV: _bf_chebyshev,
-    P_IMPROVED: _bf_improved,
-}
-_CONSISTENT_ENTRIES = {
-    P_ZERO: _astar_zero,
-    P_OCTILE: _astar_octile,
-    P_EUCLIDEAN: _astar_euclidean,
-    P_MANHATTAN: _astar_manhattan,
-    P_CHEBYSHEV: _astar_chebyshev,
+    (p, c): _make_entry(p, c)
+    for p in (P_ZERO, P_OCTILE, P_EUCLIDEAN, P_MANHATTAN, P_CHEBYSHEV, P_IMPROVED)
+    for c in (False, True)
+    if not (c and p == P_IMPROVED)
 }
 
 
 def best_first(
-    occ,
+    g,
+    wp,
     start,
     goal,
     offs,
@@ -568,23 +451,11 @@ def best_first(
     """Run the compiled best-first search with policy ``policy`` (a ``P_*`` id).
 
     See :func:`_best_first` for the algorithm and the returned tuple. A consistent
-    search without reopening goes to the specialised ``_astar_*`` entry.
+    search without reopening goes to the specialised consistent entry.
     """
-    if consistent and not reopen and policy in _CONSISTENT_ENTRIES:
-        return _CONSISTENT_ENTRIES[policy](
-            occ, start, goal, offs, costs, corner_cutting, pp, max_expansions
-        )
-    return _ENTRIES[policy](
-        occ,
-        start,
-        goal,
-        offs,
-        costs,
-        corner_cutting,
-        pp,
-        reopen,
-        consistent,
-        max_expansions,
+    kind = bool(consistent and not reopen and policy != P_IMPROVED)
+    return _ENTRIES[(policy, kind)](
+        g, wp, start, goal, offs, costs, corner_cutting, pp, reopen, max_expansions
     )
 
 
@@ -701,6 +572,7 @@ def _trace(parent: NDArray[np.int32], start: int, goal: int) -> NDArray[np.int32
 @nb.njit(cache=True, error_model="numpy")
 def theta_star_kernel(
     occ: NDArray[np.bool_],
+    g: NDArray[np.float64],
     start: int,
     goal: int,
     offs: NDArray[np.int64],
@@ -708,18 +580,19 @@ def theta_star_kernel(
     dys: NDArray[np.int64],
     costs: NDArray[np.float64],
     w: float,
+    corner_cutting: bool,
     max_expansions: int,
 ) -> tuple[int, NDArray[np.int32], float, int, int]:
     """Basic Theta* (Nash et al. 2007) on the 8-connected grid, Euclidean heuristic.
 
     When the parent of the expanded node sees the neighbour (the project's
-    :func:`~forestnav.collision.segment_free_core`), the neighbour is linked to
-    that parent with the straight-line cost; otherwise to the expanded node by
-    a grid move. Diagonal grid moves never cut corners. Same padded layout,
-    heap and key as :func:`best_first`.
+    :func:`~forestnav.collision.segment_free_rule`, strict unless
+    ``corner_cutting``), the neighbour is linked to that parent with the
+    straight-line cost; otherwise to the expanded node by a grid move, under
+    the same corner rule. Same padded layout (``g`` a fresh copy of the
+    template), heap and key as :func:`best_first`.
     """
     wp = occ.shape[1] + 2
-    g = padded_g(occ)
     n = g.shape[0]
     parent = np.empty(n, dtype=np.int32)
     closed = np.zeros(n, dtype=np.uint8)
@@ -757,7 +630,7 @@ def theta_star_kernel(
             nb_ = cur + offs[i]
             if g[nb_] == -np.inf or closed[nb_]:
                 continue
-            if i >= 4:
+            if i >= 4 and not corner_cutting:
                 if (
                     g[cur + offs[DIAG_A[i - 4]]] == -np.inf
                     or g[cur + offs[DIAG_B[i - 4]]] == -np.inf
@@ -765,8 +638,8 @@ def theta_star_kernel(
                     continue
             nx = cx + dxs[i]
             ny = cy + dys[i]
-            if par != cur and segment_free_core(
-                occ, float(px - 1), float(py - 1), float(nx - 1), float(ny - 1)
+            if par != cur and segment_free_rule(
+                occ, float(px - 1), float(py - 1), float(nx - 1), float(ny - 1), not corner_cutting
             ):
                 ng = g[par] + math.sqrt(float((nx - px) ** 2 + (ny - py) ** 2))
                 via = par

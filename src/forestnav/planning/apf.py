@@ -37,12 +37,11 @@ import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
-from forestnav.collision import segment_free_core
-from forestnav.errors import InvalidParameterError
+from forestnav.collision.segment import segment_free_rule
 from forestnav.maps.grid import GridMap
-from forestnav.planning.astar import prepare
-from forestnav.planning.config import BaseConfig
-from forestnav.planning.problem import PlanningProblem, PlanResult, SearchStats, Status
+from forestnav.planning.config import BaseConfig, param
+from forestnav.planning.problem import PlanningProblem, Status
+from forestnav.planning.result import PlanResult, SearchStats, resolved_params
 
 __all__ = ["APFConfig", "plan_apf", "potential"]
 
@@ -111,46 +110,19 @@ class APFConfig(BaseConfig):
         random numbers.
     """
 
-    k_att: float = 1.0
-    conic_distance: float = 10.0
-    k_rep: float = 100.0
-    rho0: float = 5.0
-    max_steps: int = 200_000
-    max_escapes: int = 20_000
-    escape: Literal["virtual_obstacle", "random_walk"] = "virtual_obstacle"
-    escape_radius: float = 2.0
-    escape_height: float = 10.0
-    walk_steps: int = 20
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if not self.k_att > 0:
-            raise InvalidParameterError(f"k_att must be > 0, got {self.k_att}")
-        if self.k_rep < 0:
-            raise InvalidParameterError(f"k_rep must be >= 0, got {self.k_rep}")
-        if self.conic_distance < 0:
-            raise InvalidParameterError(
-                f"conic_distance must be >= 0 cells, got {self.conic_distance}"
-            )
-        if not self.rho0 > 0:
-            raise InvalidParameterError(f"rho0 must be > 0 cells, got {self.rho0}")
-        if self.max_steps < 1:
-            raise InvalidParameterError(f"max_steps must be >= 1, got {self.max_steps}")
-        if self.max_escapes < 0:
-            raise InvalidParameterError(f"max_escapes must be >= 0, got {self.max_escapes}")
-        if self.escape not in ("virtual_obstacle", "random_walk"):
-            raise InvalidParameterError(
-                f"escape must be virtual_obstacle or random_walk, got {self.escape!r}"
-            )
-        if not self.escape_radius > 0:
-            raise InvalidParameterError(f"escape_radius must be > 0, got {self.escape_radius}")
-        if not self.escape_height > 0:
-            raise InvalidParameterError(f"escape_height must be > 0, got {self.escape_height}")
-        if self.walk_steps < 1:
-            raise InvalidParameterError(f"walk_steps must be >= 1, got {self.walk_steps}")
-        if self.seed < 0:
-            raise InvalidParameterError(f"seed must be >= 0, got {self.seed}")
+    k_att: float = param(1.0, "attractive gain", min=0, min_open=True)
+    conic_distance: float = param(10.0, "quadratic-to-conic distance d*", unit="cells", min=0)
+    k_rep: float = param(100.0, "repulsive gain (0 = off)", min=0)
+    rho0: float = param(5.0, "influence distance of obstacles", unit="cells", min=0, min_open=True)
+    max_steps: int = param(200_000, "cap on moves", min=1, max=1 << 31)
+    max_escapes: int = param(20_000, "cap on local-minimum escapes", min=0, max=1 << 31)
+    escape: Literal["virtual_obstacle", "random_walk"] = param(
+        "virtual_obstacle", "how to leave a local minimum"
+    )
+    escape_radius: float = param(2.0, "bump radius", unit="cells", min=0, min_open=True)
+    escape_height: float = param(10.0, "extra height of a bump", min=0, min_open=True)
+    walk_steps: int = param(20, "moves of one random-walk escape", min=1, max=1 << 31)
+    seed: int = param(0, "seed of the random walk", min=0, max=2**63 - 1)
 
 
 def potential(grid: GridMap, goal: tuple[int, int], config: APFConfig) -> NDArray[np.float64]:
@@ -215,6 +187,7 @@ def _potential_core(
 @nb.njit(cache=True)
 def _descend(
     occ: NDArray[np.bool_],
+    closed: bool,
     u: NDArray[np.float64],
     sx: int,
     sy: int,
@@ -263,7 +236,7 @@ def _descend(
             ny = cy + _DY[k]
             # the move between cell centres must pass the one segment check
             # (corner rule: a diagonal needs both orthogonal neighbours free)
-            ok = segment_free_core(occ, float(cx), float(cy), float(nx), float(ny))
+            ok = segment_free_rule(occ, float(cx), float(cy), float(nx), float(ny), closed)
             allowed[k] = ok
             if ok:
                 n_allowed += 1
@@ -336,7 +309,8 @@ def plan_apf(problem: PlanningProblem, config: APFConfig | None = None) -> PlanR
 
     From the current cell the walk moves to the allowed 8-neighbour of lowest
     potential (:func:`potential`; a move is allowed when the segment between
-    the two cell centres is free, so diagonals never cut corners), and stops
+    the two cell centres passes the checker, so diagonals cut corners only
+    under the corner-cutting rule), and stops
     at the goal. When the goal itself is an allowed move it is taken whatever
     the potentials (goal capture: near an obstacle or the map edge the
     repulsive term can lift the goal above a neighbour, the "goal non-reachable
@@ -359,8 +333,8 @@ def plan_apf(problem: PlanningProblem, config: APFConfig | None = None) -> PlanR
     -------
     PlanResult
         ``path``: ``(N, 2)`` float cell centres from start to goal. ``status``:
-        ``SUCCESS``; ``START_BLOCKED`` / ``GOAL_BLOCKED`` / ``OUT_OF_BOUNDS`` (on
-        the inflated map); ``LOCAL_MINIMUM`` when stuck with the escapes used
+        ``SUCCESS``; a start or goal status of :meth:`PlanningProblem.check`;
+        ``LOCAL_MINIMUM`` when stuck with the escapes used
         up; ``ITERATION_LIMIT`` at ``max_steps``; ``NO_PATH`` when the walk
         reaches a cell with no allowed move at all (the start walled in).
         ``stats.expanded`` (and ``iterations``): moves made; ``stats.generated``:
@@ -378,18 +352,19 @@ def plan_apf(problem: PlanningProblem, config: APFConfig | None = None) -> PlanR
     cfg = config or APFConfig()
     name = "apf"
     t0 = time.perf_counter()
-    params = {"planner": name, **dataclasses.asdict(cfg)}
-    prep = prepare(problem, cfg.clearance_m)
-    if isinstance(prep, Status):
-        return PlanResult.failure(problem, name, prep, params=params)
-    grid = prep.grid
+    params = resolved_params(name, cfg, problem)
+    status = problem.check()
+    if status is not None:
+        return PlanResult.failure(problem, name, status, params=params)
+    ch = problem.checker
+    grid = ch.grid.with_occupancy(ch.occupancy)
     u = potential(grid, problem.goal, cfg)
     t_field = time.perf_counter() - t0
-    occ = np.ascontiguousarray(grid.occupancy)
     (sx, sy), (gx, gy) = problem.start, problem.goal
     mode = _ESCAPE_WALK if cfg.escape == "random_walk" else _ESCAPE_VIRTUAL
     code, cells, steps, escapes, n_seen = _descend(
-        occ,
+        ch.occupancy,
+        ch.closed,
         u,
         sx,
         sy,
@@ -403,19 +378,17 @@ def plan_apf(problem: PlanningProblem, config: APFConfig | None = None) -> PlanR
         int(cfg.walk_steps),
         np.random.default_rng(cfg.seed),
     )
-    stats = SearchStats(expanded=int(steps), generated=int(n_seen), iterations=int(steps))
-    stats.stage_times["field"] = t_field
     status = _STATUS[int(code)]
+    t = time.perf_counter() - t0
+    times = {"field": t_field, "search": t - t_field}
+    flags = {"escapes": int(escapes)}
     if status is not Status.SUCCESS:
-        stats.time_s = time.perf_counter() - t0
-        stats.stage_times["search"] = stats.time_s - t_field
+        stats = SearchStats(int(steps), int(n_seen), int(steps), t, stage_times=times)
         result = PlanResult.failure(problem, name, status, stats, params)
     else:
         w = grid.width
         path = np.stack([cells % w, cells // w], axis=1).astype(np.float64)
-        stats.cost = float(np.hypot(*np.diff(path, axis=0).T).sum()) if len(path) > 1 else 0.0
-        stats.time_s = time.perf_counter() - t0
-        stats.stage_times["search"] = stats.time_s - t_field
+        cost = float(np.hypot(*np.diff(path, axis=0).T).sum()) if len(path) > 1 else 0.0
+        stats = SearchStats(int(steps), int(n_seen), int(steps), t, cost, times)
         result = PlanResult.success(problem, name, path, stats, params)
-    result.flags["escapes"] = int(escapes)
-    return result
+    return dataclasses.replace(result, flags=flags)

@@ -1,4 +1,13 @@
-"""Planner configuration helpers: validation and parsing of ``KEY=VALUE`` strings."""
+"""Planner configuration: parameters with units, ranges and docs, validated in one place.
+
+Every planner, post-processing stage and validity setting is a frozen dataclass
+whose fields are declared with :func:`param`: the default, the unit, the
+allowed range and a one-line doc live beside the field, once. The CLI's
+``forestnav planners``, the registry's JSON and any front end read them through
+:func:`parameters`; :class:`BaseConfig` checks types and ranges on
+construction, and :func:`make_config` builds a config from keyword values or
+``KEY=VALUE`` strings with one-line errors that name the parameter.
+"""
 
 from __future__ import annotations
 
@@ -6,36 +15,155 @@ import dataclasses
 import functools
 import math
 import typing
+from dataclasses import dataclass
 from typing import Any, Literal, TypeVar, get_args, get_origin
 
 from forestnav.errors import InvalidParameterError
 
-__all__ = ["BaseConfig", "make_config"]
+__all__ = [
+    "BaseConfig",
+    "ParamInfo",
+    "PostConfig",
+    "PruneMethod",
+    "ValidityConfig",
+    "make_config",
+    "param",
+    "parameters",
+]
 
 C = TypeVar("C", bound="BaseConfig")
 
+#: largest integer parameter (the compiled kernels use signed 64-bit counters)
+INT_MAX = 2**62
 
-@dataclasses.dataclass(frozen=True)
+
+def param(
+    default: Any,
+    doc: str,
+    *,
+    unit: str = "",
+    min: float | None = None,
+    max: float | None = None,
+    min_open: bool = False,
+    max_open: bool = False,
+) -> Any:
+    """A config field with its doc, unit and range (``min``/``max`` inclusive unless ``*_open``)."""
+    meta = {
+        "doc": doc,
+        "unit": unit,
+        "min": min,
+        "max": max,
+        "min_open": min_open,
+        "max_open": max_open,
+    }
+    return dataclasses.field(default=default, metadata=meta)
+
+
+@dataclass(frozen=True)
+class ParamInfo:
+    """What a front end needs to show and check one parameter."""
+
+    name: str
+    type: str
+    default: Any
+    doc: str
+    unit: str = ""
+    min: float | None = None
+    max: float | None = None
+    min_open: bool = False
+    max_open: bool = False
+    choices: tuple[Any, ...] | None = None
+
+    def range_text(self) -> str:
+        """The range as text, e.g. ``(0, inf)`` or ``[1, 8]`` (empty when unbounded)."""
+        if self.min is None and self.max is None:
+            return ""
+        lo = "-inf" if self.min is None else f"{self.min:g}"
+        hi = "inf" if self.max is None else f"{self.max:g}"
+        left = "(" if self.min_open or self.min is None else "["
+        right = ")" if self.max_open or self.max is None else "]"
+        return f"{left}{lo}, {hi}{right}"
+
+
+@functools.cache
+def _hints(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def _type_name(t: Any) -> tuple[str, tuple[Any, ...] | None]:
+    if get_origin(t) is Literal:
+        choices = get_args(t)
+        return "|".join(str(a) for a in choices), choices
+    return getattr(t, "__name__", None) or str(t).replace("typing.", ""), None
+
+
+_PARAMS: dict[type, tuple[ParamInfo, ...]] = {}
+
+
+def parameters(cls: type) -> tuple[ParamInfo, ...]:
+    """The :class:`ParamInfo` of every field of a config class, in field order (cached)."""
+    if cls not in _PARAMS:
+        _PARAMS[cls] = _describe(cls)
+    return _PARAMS[cls]
+
+
+def _describe(cls: type) -> tuple[ParamInfo, ...]:
+    hints = _hints(cls)
+    out = []
+    for f in dataclasses.fields(cls):
+        tname, choices = _type_name(hints[f.name])
+        m = f.metadata
+        out.append(
+            ParamInfo(
+                f.name,
+                tname,
+                f.default,
+                m.get("doc", ""),
+                m.get("unit", ""),
+                m.get("min"),
+                m.get("max"),
+                bool(m.get("min_open", False)),
+                bool(m.get("max_open", False)),
+                choices,
+            )
+        )
+    return tuple(out)
+
+
+def _check_range(info: ParamInfo, v: Any) -> None:
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        return
+    if isinstance(v, float) and not math.isfinite(v):
+        raise InvalidParameterError(
+            f"parameter {info.name} must be finite, got {v}", field=info.name
+        )
+    lo, hi = info.min, info.max
+    if isinstance(v, int) and hi is None:
+        hi = INT_MAX
+    bad_lo = lo is not None and (v < lo or (info.min_open and v == lo))
+    bad_hi = hi is not None and (v > hi or (info.max_open and v == hi))
+    if bad_lo or bad_hi:
+        rng = info.range_text() or f"[{lo if lo is not None else '-inf'}, {hi}]"
+        unit = f" {info.unit}" if info.unit else ""
+        raise InvalidParameterError(
+            f"parameter {info.name} must be in {rng}{unit}, got {v!r}", field=info.name
+        )
+
+
+@dataclass(frozen=True)
 class BaseConfig:
-    """Fields every planner accepts.
-
-    Attributes
-    ----------
-    clearance_m
-        Safety margin in metres: the planner runs on the map inflated by this
-        radius (:meth:`GridMap.inflate`), so its path keeps at least this distance
-        from every obstacle cell centre. 0 plans on the map as given.
-    """
-
-    clearance_m: float = 0.0
+    """Base of every config: checks each field's type, choices and range on construction."""
 
     def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            if isinstance(v, float) and not math.isfinite(v):
-                raise InvalidParameterError(f"parameter {f.name} must be finite, got {v}")
-        if self.clearance_m < 0:
-            raise InvalidParameterError(f"clearance_m must be >= 0, got {self.clearance_m}")
+        for info in parameters(type(self)):
+            v = getattr(self, info.name)
+            if info.choices is not None and v not in info.choices:
+                raise InvalidParameterError(
+                    f"parameter {info.name} must be one of "
+                    f"{', '.join(map(str, info.choices))}, got {v!r}",
+                    field=info.name,
+                )
+            _check_range(info, v)
 
     def as_dict(self) -> dict[str, Any]:
         """The fields as a new dict (cached per configuration: configs are frozen)."""
@@ -47,15 +175,82 @@ def _as_dict(cfg: BaseConfig) -> dict[str, Any]:
     return dataclasses.asdict(cfg)
 
 
+PruneMethod = Literal["none", "classic", "paper", "optimal"]
+
+
+@dataclass(frozen=True)
+class ValidityConfig(BaseConfig):
+    """What a valid cell and a valid motion are: the checker's settings, shared by every planner.
+
+    Attributes
+    ----------
+    clearance_m
+        Total safety margin from the raw obstacles, metres (the map's own
+        ``inflation_m`` counts towards it; see :mod:`forestnav.collision.checker`).
+    corner_cutting
+        False (default): a diagonal move needs both orthogonal neighbours free,
+        and every motion check treats obstacles as closed squares. True: only
+        the target cell must be free (pyastar2d's rule), and motions may touch
+        obstacle corners and edges.
+    """
+
+    clearance_m: float = param(
+        0.0,
+        "safety margin from the raw obstacles (the map's own inflation counts)",
+        unit="m",
+        min=0,
+    )
+    corner_cutting: bool = param(
+        False, "diagonal moves and motions may touch obstacle corners (pyastar2d's rule)"
+    )
+
+
+@dataclass(frozen=True)
+class PostConfig(BaseConfig):
+    """Post-processing after any search: turning-point removal, then B-spline smoothing.
+
+    Attributes
+    ----------
+    prune
+        Turning-point removal: ``paper`` (the paper's Fig. 2b), ``classic``
+        (Fig. 2a), ``optimal`` (shortest polyline over the path's nodes) or
+        ``none`` (:func:`forestnav.postprocess.prune_turning_points`).
+    smooth
+        Quasi-uniform cubic B-spline smoothing (the paper's Optimization 3).
+    radius
+        Control-point radius ``R`` in cells (Eq. 7: ``R <= 0.6 r``).
+    adaptive_radius
+        Beyond the paper: grow each corner's radius up to ``max_radius`` cells
+        where the obstacles allow it.
+    max_radius
+        Upper bound of the adaptive radius, cells.
+    """
+
+    prune: PruneMethod = param("none", "turning-point removal (paper = Fig. 2b)")
+    smooth: bool = param(False, "quasi-uniform cubic B-spline smoothing (Eq. 7)")
+    radius: float = param(0.6, "control-point radius R (Eq. 7: R <= 0.6 cell)", unit="cells", min=0)
+    adaptive_radius: bool = param(False, "grow each corner's radius up to max_radius where free")
+    max_radius: float = param(3.0, "upper bound of the adaptive radius", unit="cells", min=0)
+
+    @property
+    def active(self) -> bool:
+        """True when any stage runs."""
+        return self.prune != "none" or self.smooth
+
+
 def _convert(name: str, typ: Any, value: Any) -> Any:
     origin = get_origin(typ)
     if origin is Literal:
         choices = get_args(typ)
-        if value not in choices:
-            raise InvalidParameterError(
-                f"parameter {name} must be one of {', '.join(map(str, choices))}, got {value!r}"
-            )
-        return value
+        for c in choices:  # exact match, or the text of a choice (CLI strings: "8")
+            if (value == c and type(value) is type(c)) or (
+                isinstance(value, str) and not isinstance(c, str) and value.strip() == str(c)
+            ):
+                return c
+        raise InvalidParameterError(
+            f"parameter {name} must be one of {', '.join(map(str, choices))}, got {value!r}",
+            field=name,
+        )
     if origin is typing.Union or (
         origin is not None and str(origin) == "<class 'types.UnionType'>"
     ):
@@ -72,38 +267,55 @@ def _convert(name: str, typ: Any, value: Any) -> Any:
             return False
         if isinstance(value, int) and value in (0, 1):
             return bool(value)
-        raise InvalidParameterError(f"parameter {name} must be true or false, got {value!r}")
+        raise InvalidParameterError(
+            f"parameter {name} must be true or false, got {value!r}", field=name
+        )
     if typ is int:
         try:
+            if isinstance(value, bool):
+                raise ValueError
             if isinstance(value, float) and not value.is_integer():
                 raise ValueError
+            if isinstance(value, str):
+                text = value.strip()
+                v = int(text) if text.lstrip("+-").isdigit() else float(text)
+                if isinstance(v, float) and not v.is_integer():
+                    raise ValueError
+                return int(v)
             return int(value)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise InvalidParameterError(
-                f"parameter {name} must be an integer, got {value!r}"
+                f"parameter {name} must be an integer, got {value!r}", field=name
             ) from None
     if typ is float:
         try:
             v = float(value)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise InvalidParameterError(
-                f"parameter {name} must be a number, got {value!r}"
+                f"parameter {name} must be a number, got {value!r}", field=name
             ) from None
         if not math.isfinite(v):
-            raise InvalidParameterError(f"parameter {name} must be finite, got {value!r}")
+            raise InvalidParameterError(
+                f"parameter {name} must be finite, got {value!r}", field=name
+            )
         return v
     if typ is str:
         return str(value)
     return value
 
 
-@functools.cache
-def _hints(cls: type) -> dict[str, Any]:
-    return typing.get_type_hints(cls)
-
-
 def make_config(cls: type[C], params: dict[str, Any] | None = None, *, planner: str = "") -> C:
-    """Build a config from keyword values or strings, with one-line errors."""
+    """Build a config from keyword values or strings, with one-line errors.
+
+    Examples
+    --------
+    >>> make_config(PostConfig, {"prune": "paper", "smooth": "true"}).smooth
+    True
+    >>> make_config(PostConfig, {"radius": "-1"})
+    Traceback (most recent call last):
+    ...
+    forestnav.errors.InvalidParameterError: parameter radius must be in [0, inf) cells, got -1.0
+    """
     params = dict(params or {})
     hints = _hints(typing.cast(type, cls))
     names = {f.name for f in dataclasses.fields(cls)}
@@ -111,7 +323,8 @@ def make_config(cls: type[C], params: dict[str, Any] | None = None, *, planner: 
     if unknown:
         who = f" for planner {planner}" if planner else ""
         raise InvalidParameterError(
-            f"unknown parameter {unknown[0]}{who}; known: {', '.join(sorted(names))}"
+            f"unknown parameter {unknown[0]}{who}; known: {', '.join(sorted(names))}",
+            field=unknown[0],
         )
     kwargs = {k: _convert(k, hints[k], v) for k, v in params.items()}
     try:

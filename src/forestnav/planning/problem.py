@@ -1,27 +1,32 @@
-"""Problems, results and statuses shared by every planner."""
+"""Planning problems and the statuses every planner returns."""
 
 from __future__ import annotations
 
 import enum
-import math
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from forestnav.collision.checker import CellState, GridChecker
 from forestnav.errors import ProblemError
 from forestnav.maps.grid import GridMap
 
-__all__ = ["PlanResult", "PlanningProblem", "SearchStats", "Status"]
+__all__ = ["PlanningProblem", "Status"]
 
 
 class Status(enum.Enum):
     """Outcome of a planner run. Expected failures are statuses, not exceptions."""
 
     SUCCESS = "success"
+    #: the start cell is inside an obstacle or unknown space
     START_BLOCKED = "start_blocked"
+    #: the goal cell is inside an obstacle or unknown space
     GOAL_BLOCKED = "goal_blocked"
+    #: the start cell is free, but closer to an obstacle than the clearance margin
+    START_IN_MARGIN = "start_in_margin"
+    #: the goal cell is free, but closer to an obstacle than the clearance margin
+    GOAL_IN_MARGIN = "goal_in_margin"
     OUT_OF_BOUNDS = "out_of_bounds"
     NO_PATH = "no_path"
     ITERATION_LIMIT = "iteration_limit"
@@ -31,6 +36,22 @@ class Status(enum.Enum):
     def ok(self) -> bool:
         """True for :attr:`SUCCESS`."""
         return self is Status.SUCCESS
+
+    @property
+    def bad_input(self) -> bool:
+        """True for the statuses that mean the query itself is wrong (start/goal unusable)."""
+        return self in _BAD_INPUT
+
+
+_BAD_INPUT = frozenset(
+    {
+        Status.START_BLOCKED,
+        Status.GOAL_BLOCKED,
+        Status.START_IN_MARGIN,
+        Status.GOAL_IN_MARGIN,
+        Status.OUT_OF_BOUNDS,
+    }
+)
 
 
 def _cell(value: ArrayLike, name: str) -> tuple[int, int]:
@@ -53,41 +74,95 @@ def _cell(value: ArrayLike, name: str) -> tuple[int, int]:
         raise ProblemError(
             f"{name} must be integer cell coordinates x,y, got {tuple(arr.tolist())}"
         )
+    if np.abs(arr).max() > 2**62:
+        raise ProblemError(f"{name} is far off any map, got {tuple(arr.tolist())}")
     return (int(arr[0]), int(arr[1]))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class PlanningProblem:
-    """A grid, a start cell and a goal cell ``(x, y)`` (x = column, y = row from the top).
+    """A validity checker, a start cell and a goal cell ``(x, y)`` (x = column, y = row).
 
-    The grid is never modified by a planner. :meth:`check` returns the status that
-    the problem fails with before any search (``None`` when it is well posed).
+    Built from a :class:`~forestnav.collision.GridChecker`, or from a map and
+    the checker's settings (``clearance_m``, ``corner_cutting``), in which case
+    the map's shared checker is used (:meth:`GridChecker.for_map`). The map is
+    never modified by a planner. :meth:`check` returns the status that the
+    problem fails with before any search (``None`` when it is well posed).
+
+    Examples
+    --------
+    >>> occ = np.zeros((3, 4), bool); occ[1, 1] = True
+    >>> p = PlanningProblem(GridMap(occ), (0, 0), (1, 1))
+    >>> p.check().name, p.describe_failure(p.check())
+    ('GOAL_BLOCKED', 'goal 1,1 is inside an obstacle or unknown space: choose a free cell')
+    >>> p = PlanningProblem(GridMap(occ), (1, 0), (3, 2), clearance_m=1.0)
+    >>> print(p.describe_failure(p.check()).replace(": ", ":\\n"))
+    start 1,0 is 1 m from an obstacle, closer than clearance_m=1:
+    choose a cell farther from the obstacles or lower clearance_m
     """
 
-    grid: GridMap
+    checker: GridChecker
     start: tuple[int, int]
     goal: tuple[int, int]
 
-    def __init__(self, grid: GridMap, start: ArrayLike, goal: ArrayLike) -> None:
-        if not isinstance(grid, GridMap):
+    def __init__(
+        self,
+        grid: GridMap | GridChecker,
+        start: ArrayLike,
+        goal: ArrayLike,
+        *,
+        clearance_m: float = 0.0,
+        corner_cutting: bool = False,
+    ) -> None:
+        if isinstance(grid, GridChecker):
+            checker = grid
+        elif isinstance(grid, GridMap):
+            checker = GridChecker.for_map(grid, clearance_m, corner_cutting=corner_cutting)
+        else:
             raise ProblemError(f"grid must be a GridMap, got {type(grid).__name__}")
-        object.__setattr__(self, "grid", grid)
+        object.__setattr__(self, "checker", checker)
         object.__setattr__(self, "start", _cell(start, "start"))
         object.__setattr__(self, "goal", _cell(goal, "goal"))
 
+    @property
+    def grid(self) -> GridMap:
+        """The map as given (the checker knows the clearance-inflated one)."""
+        return self.checker.grid
+
     def check(self) -> Status | None:
-        g = self.grid
-        for c in (self.start, self.goal):
-            if not (0 <= c[0] < g.width and 0 <= c[1] < g.height):
-                return Status.OUT_OF_BOUNDS
-        if g.occupancy[self.start[1], self.start[0]]:
+        """The status the problem fails with before any search, or ``None``."""
+        ch = self.checker
+        s = ch.cell_state(self.start)
+        g = ch.cell_state(self.goal)
+        if CellState.OUT_OF_BOUNDS in (s, g):
+            return Status.OUT_OF_BOUNDS
+        if s is CellState.BLOCKED:
             return Status.START_BLOCKED
-        if g.occupancy[self.goal[1], self.goal[0]]:
+        if g is CellState.BLOCKED:
             return Status.GOAL_BLOCKED
+        if s is CellState.IN_MARGIN:
+            return Status.START_IN_MARGIN
+        if g is CellState.IN_MARGIN:
+            return Status.GOAL_IN_MARGIN
         return None
 
+    def _margin_text(self, which: str, cell: tuple[int, int]) -> str:
+        ch = self.checker
+        d = float(ch.clearance_at([cell])[0])
+        inflation = ch.grid.inflation_m
+        if ch.clearance_m <= inflation:
+            why = f"the map's own inflation of {inflation:g} m"
+        elif inflation > 0:
+            why = f"clearance_m={ch.clearance_m:g} (the map is inflated by {inflation:g} m of it)"
+        else:
+            why = f"clearance_m={ch.clearance_m:g}"
+        return (
+            f"{which} {cell[0]},{cell[1]} is {d:.3g} m from an obstacle, closer than {why}: "
+            "choose a cell farther from the obstacles or lower clearance_m"
+        )
+
     def describe_failure(self, status: Status) -> str:
-        """A one-line explanation of a pre-search failure status."""
+        """A one-line explanation of a failure status."""
         g = self.grid
         if status is Status.OUT_OF_BOUNDS:
             bad = "start" if not g.in_bounds(*self.start) else "goal"
@@ -96,12 +171,17 @@ class PlanningProblem:
                 f"{bad} {c[0]},{c[1]} is off the {g.width}x{g.height} map "
                 f"(x must be 0..{g.width - 1}, y 0..{g.height - 1})"
             )
-        if status is Status.START_BLOCKED:
-            return (
-                f"start {self.start[0]},{self.start[1]} is inside an obstacle: choose a free cell"
+        if status in (Status.START_BLOCKED, Status.GOAL_BLOCKED):
+            which, c = (
+                ("start", self.start) if status is Status.START_BLOCKED else ("goal", self.goal)
             )
-        if status is Status.GOAL_BLOCKED:
-            return f"goal {self.goal[0]},{self.goal[1]} is inside an obstacle: choose a free cell"
+            return (
+                f"{which} {c[0]},{c[1]} is inside an obstacle or unknown space: choose a free cell"
+            )
+        if status is Status.START_IN_MARGIN:
+            return self._margin_text("start", self.start)
+        if status is Status.GOAL_IN_MARGIN:
+            return self._margin_text("goal", self.goal)
         if status is Status.NO_PATH:
             return "no collision-free path joins start and goal"
         if status is Status.ITERATION_LIMIT:
@@ -111,83 +191,3 @@ class PlanningProblem:
         if status is Status.LOCAL_MINIMUM:
             return "the potential field got stuck in a local minimum"
         return status.value
-
-
-@dataclass
-class SearchStats:
-    """Search statistics.
-
-    ``expanded``: nodes closed (popped from the open list and expanded; for RRT
-    and APF the number of iterations / steps). ``generated``: nodes pushed onto
-    the open list (RRT: nodes added to the tree). ``time_s``: wall time of the
-    planner call in seconds (search plus any post-processing of a pipeline).
-    ``cost``: cost of the returned grid path (octile cost for the A* family,
-    Euclidean length for any-angle planners), ``inf`` without a path.
-    """
-
-    expanded: int = 0
-    generated: int = 0
-    iterations: int = 0
-    time_s: float = 0.0
-    cost: float = math.inf
-    stage_times: dict[str, float] = field(default_factory=dict)
-
-
-@dataclass
-class PlanResult:
-    """The outcome of one planner call.
-
-    ``path`` is the final path as an ``(N, 2)`` float array of cell points (x, y);
-    ``path_world`` the same in world metres. For pipelines, ``stages`` holds the
-    intermediate paths (``"raw"``, ``"pruned"``, ``"smoothed"``); ``flags`` holds
-    notes such as ``"smoothing_fallback"``. ``params`` records the configuration
-    (including the seed of stochastic planners).
-    """
-
-    status: Status
-    planner: str
-    path: NDArray[np.float64]
-    path_world: NDArray[np.float64]
-    stats: SearchStats
-    params: dict[str, Any] = field(default_factory=dict)
-    stages: dict[str, NDArray[np.float64]] = field(default_factory=dict)
-    flags: dict[str, Any] = field(default_factory=dict)
-    message: str = ""
-
-    @property
-    def ok(self) -> bool:
-        return self.status is Status.SUCCESS
-
-    @classmethod
-    def failure(
-        cls,
-        problem: PlanningProblem,
-        planner: str,
-        status: Status,
-        stats: SearchStats | None = None,
-        params: dict[str, Any] | None = None,
-    ) -> PlanResult:
-        empty = np.zeros((0, 2), dtype=np.float64)
-        return cls(
-            status,
-            planner,
-            empty,
-            empty.copy(),
-            stats or SearchStats(),
-            dict(params or {}),
-            message=problem.describe_failure(status),
-        )
-
-    @classmethod
-    def success(
-        cls,
-        problem: PlanningProblem,
-        planner: str,
-        path: ArrayLike,
-        stats: SearchStats,
-        params: dict[str, Any] | None = None,
-    ) -> PlanResult:
-        p = np.asarray(path, dtype=np.float64).reshape(-1, 2)
-        return cls(
-            Status.SUCCESS, planner, p, problem.grid.cell_to_world(p), stats, dict(params or {})
-        )

@@ -1,9 +1,10 @@
 """Rapidly-exploring random tree (RRT), the paper's sampling-based baseline.
 
-Classic RRT (LaValle 1998) in continuous cell coordinates on the map inflated
-by ``clearance_m``. Every tree edge, and the final edge to the goal, is checked
-with :func:`~forestnav.collision.segment_free_core`, the project's one line
-walker, so a returned path is free under the same corner rule as every other
+Classic RRT (LaValle 1998) in continuous cell coordinates, on the problem's
+validity checker (the clearance-inflated map). Every tree edge, and the final
+edge to the goal, is checked with the checker's rule
+(:func:`~forestnav.collision.segment_free_rule`, the project's one line
+walker), so a returned path is free under the same corner rule as every other
 planner.
 
 The paper (section 3.3, Table 3, Fig. 8) compares against RRT on its 246x200
@@ -19,7 +20,6 @@ in the paper's comparison.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -28,11 +28,10 @@ import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
-from forestnav.collision import segment_free_core
-from forestnav.errors import InvalidParameterError
-from forestnav.planning.astar import prepare
-from forestnav.planning.config import BaseConfig
-from forestnav.planning.problem import PlanningProblem, PlanResult, SearchStats, Status
+from forestnav.collision.segment import segment_free_rule
+from forestnav.planning.config import BaseConfig, param
+from forestnav.planning.problem import PlanningProblem, Status
+from forestnav.planning.result import PlanResult, SearchStats, resolved_params
 
 __all__ = ["RRTConfig", "plan_rrt"]
 
@@ -78,27 +77,12 @@ class RRTConfig(BaseConfig):
         ``ITERATION_LIMIT`` on an unreachable map after spending its budget.
     """
 
-    step: float = 3.0
-    goal_bias: float = 0.05
-    max_iterations: int = 100_000
-    goal_tolerance: float = 3.0
-    seed: int = 0
-    check_connectivity: bool = True
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if not self.step > 0:
-            raise InvalidParameterError(f"step must be > 0 cells, got {self.step}")
-        if not 0.0 <= self.goal_bias <= 1.0:
-            raise InvalidParameterError(f"goal_bias must be in [0, 1], got {self.goal_bias}")
-        if self.max_iterations < 1:
-            raise InvalidParameterError(f"max_iterations must be >= 1, got {self.max_iterations}")
-        if self.goal_tolerance < 0:
-            raise InvalidParameterError(
-                f"goal_tolerance must be >= 0 cells, got {self.goal_tolerance}"
-            )
-        if self.seed < 0:
-            raise InvalidParameterError(f"seed must be >= 0, got {self.seed}")
+    step: float = param(3.0, "steering step", unit="cells", min=0, min_open=True)
+    goal_bias: float = param(0.05, "probability of sampling the goal", min=0, max=1)
+    max_iterations: int = param(100_000, "sampling budget", min=1, max=1 << 31)
+    goal_tolerance: float = param(3.0, "connection radius to the goal", unit="cells", min=0)
+    seed: int = param(0, "seed of the random generator", min=0, max=2**63 - 1)
+    check_connectivity: bool = param(True, "answer NO_PATH at once when start and goal are apart")
 
 
 # --------------------------------------------------------------- compiled core
@@ -160,6 +144,7 @@ def _nearest(
 @nb.njit(cache=True)
 def _rrt_kernel(
     occ: NDArray[np.bool_],
+    closed: bool,
     sx: float,
     sy: float,
     gx: float,
@@ -192,7 +177,7 @@ def _rrt_kernel(
     if sx == gx and sy == gy:
         return _SUCCESS, xs, ys, parent, 1, 0, 0
     tol2 = tol * tol
-    if (sx - gx) ** 2 + (sy - gy) ** 2 <= tol2 and segment_free_core(occ, sx, sy, gx, gy):
+    if (sx - gx) ** 2 + (sy - gy) ** 2 <= tol2 and segment_free_rule(occ, sx, sy, gx, gy, closed):
         xs[1] = gx
         ys[1] = gy
         parent[1] = 0
@@ -221,7 +206,7 @@ def _rrt_kernel(
         else:
             nx = qx
             ny = qy
-        if not segment_free_core(occ, xs[k], ys[k], nx, ny):
+        if not segment_free_rule(occ, xs[k], ys[k], nx, ny, closed):
             continue
         xs[n] = nx
         ys[n] = ny
@@ -232,7 +217,9 @@ def _rrt_kernel(
         n += 1
         if nx == gx and ny == gy:
             return _SUCCESS, xs, ys, parent, n, n - 1, it + 1
-        if (nx - gx) ** 2 + (ny - gy) ** 2 <= tol2 and segment_free_core(occ, nx, ny, gx, gy):
+        if (nx - gx) ** 2 + (ny - gy) ** 2 <= tol2 and segment_free_rule(
+            occ, nx, ny, gx, gy, closed
+        ):
             xs[n] = gx
             ys[n] = gy
             parent[n] = n - 1
@@ -261,7 +248,7 @@ def plan_rrt(problem: PlanningProblem, config: RRTConfig | None = None) -> PlanR
     ``[0, W-1] x [0, H-1]`` in cell coordinates), finds the nearest tree node
     (Euclidean; a uniform bucket grid of ``step``-sized buckets), and steers at
     most ``step`` cells towards the sample. The new node is kept when the edge
-    from its nearest node is free (:func:`~forestnav.collision.segment_free_core`).
+    from its nearest node is free under the checker's rule.
     A kept node within ``goal_tolerance`` of the goal whose edge to the goal is
     free ends the search; the path is the tree branch from start to goal, not
     smoothed.
@@ -277,8 +264,8 @@ def plan_rrt(problem: PlanningProblem, config: RRTConfig | None = None) -> PlanR
     -------
     PlanResult
         ``path``: ``(N, 2)`` float cell points, first the start and last the goal
-        exactly. ``status``: ``SUCCESS``; ``START_BLOCKED`` / ``GOAL_BLOCKED`` /
-        ``OUT_OF_BOUNDS`` (on the inflated map); ``NO_PATH`` when
+        exactly. ``status``: ``SUCCESS``; a start or goal status of
+        :meth:`PlanningProblem.check`; ``NO_PATH`` when
         ``check_connectivity`` proves start and goal apart; ``ITERATION_LIMIT``
         when ``max_iterations`` ran out. ``stats.expanded`` (and
         ``iterations``): iterations used; ``stats.generated``: nodes added to the
@@ -297,19 +284,19 @@ def plan_rrt(problem: PlanningProblem, config: RRTConfig | None = None) -> PlanR
     cfg = config or RRTConfig()
     name = "rrt"
     t0 = time.perf_counter()
-    params = {"planner": name, **dataclasses.asdict(cfg)}
-    prep = prepare(problem, cfg.clearance_m)
-    if isinstance(prep, Status):
-        return PlanResult.failure(problem, name, prep, params=params)
-    grid = prep.grid
-    if cfg.check_connectivity and not grid.connected(problem.start, problem.goal):
+    params = resolved_params(name, cfg, problem)
+    status = problem.check()
+    if status is not None:
+        return PlanResult.failure(problem, name, status, params=params)
+    ch = problem.checker
+    if cfg.check_connectivity and not ch.connected(problem.start, problem.goal):
         stats = SearchStats(time_s=time.perf_counter() - t0)
         return PlanResult.failure(problem, name, Status.NO_PATH, stats, params)
-    occ = np.ascontiguousarray(grid.occupancy)
     (sx, sy), (gx, gy) = problem.start, problem.goal
     rng = np.random.default_rng(cfg.seed)
     code, xs, ys, parent, n_nodes, goal_node, iters = _rrt_kernel(
-        occ,
+        ch.occupancy,
+        ch.closed,
         float(sx),
         float(sy),
         float(gx),
@@ -320,13 +307,12 @@ def plan_rrt(problem: PlanningProblem, config: RRTConfig | None = None) -> PlanR
         int(cfg.max_iterations),
         rng,
     )
-    stats = SearchStats(expanded=int(iters), generated=int(n_nodes) - 1, iterations=int(iters))
+    t = time.perf_counter() - t0
     if code != _SUCCESS:
-        stats.time_s = time.perf_counter() - t0
-        stats.stage_times["search"] = stats.time_s
+        stats = SearchStats(int(iters), int(n_nodes) - 1, int(iters), t, stage_times={"search": t})
         return PlanResult.failure(problem, name, Status.ITERATION_LIMIT, stats, params)
     path = _branch(xs, ys, parent, int(goal_node))
-    stats.cost = float(np.hypot(*np.diff(path, axis=0).T).sum())
-    stats.time_s = time.perf_counter() - t0
-    stats.stage_times["search"] = stats.time_s
+    cost = float(np.hypot(*np.diff(path, axis=0).T).sum())
+    t = time.perf_counter() - t0
+    stats = SearchStats(int(iters), int(n_nodes) - 1, int(iters), t, cost, {"search": t})
     return PlanResult.success(problem, name, path, stats, params)

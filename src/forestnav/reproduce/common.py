@@ -18,12 +18,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from forestnav.collision import path_is_free
+from forestnav.collision import GridChecker
 from forestnav.fileio import atomic_write
 from forestnav.maps.grid import GridMap
 from forestnav.metrics import path_metrics
-from forestnav.planning.problem import PlanningProblem, PlanResult
-from forestnav.planning.registry import run_planner
+from forestnav.planning.problem import PlanningProblem
+from forestnav.planning.result import PlanResult
+from forestnav.registry import run_planner
 from forestnav.serialize import jsonable
 
 __all__ = [
@@ -184,7 +185,11 @@ def run_row(
             row[key] = params[src]
     if result.ok:
         m = path_metrics(grid, result.path, result)
-        clearance = float(params.get("clearance_m", 0.0))
+        checker = GridChecker.for_map(
+            grid,
+            float(result.params.get("clearance_m", 0.0)),
+            corner_cutting=bool(result.params.get("corner_cutting", False)),
+        )
         row.update(
             turning_points=m["turning_points"],
             length=m["length"],
@@ -193,7 +198,7 @@ def run_row(
             min_clearance_m=m["min_clearance_m"],
             max_curvature_per_m=m["max_curvature_per_m"],
             cost=m.get("cost"),
-            collision=not path_is_free(grid, result.path, clearance),
+            collision=not checker.path_is_free(result.path),
             smoothing_fallback=bool(result.flags.get("smoothing_fallback", False)),
         )
         if optimal_cost:

@@ -1,242 +1,33 @@
-"""Post-processing of grid paths: redundant turning-point removal and B-spline smoothing.
+"""Quasi-uniform cubic B-spline smoothing (the paper's section 2.2.4, Eq. 7), after any planner.
 
-Both steps call only the project's collision primitive
-(:func:`~forestnav.collision.segment_free_core`), on the map inflated by the
-clearance margin, so a post-processed path is valid whenever its input was:
-every pruned segment is checked, and every smoothed curve is sampled and checked
-before it is returned (the smoother falls back to the pruned polyline and says
-so when it cannot make a free curve).
-
-Paths are ``(N, 2)`` arrays of continuous cell points ``(x, y)``.
+The smoothed curve is sampled and every segment between samples is checked by
+the problem's validity checker (:class:`~forestnav.collision.GridChecker`);
+where it collides, the corners that shape the colliding spans are tightened,
+and when no valid curve is found the input polyline is returned with
+``fallback=True``. A colliding curve is never returned.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
 
 import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from forestnav.collision import segment_free_core, segments_are_free
+from forestnav.collision.checker import GridChecker, as_checker
 from forestnav.errors import InvalidParameterError
+from forestnav.geometry import dedupe, resample
 from forestnav.maps.grid import GridMap
-from forestnav.metrics import TURN_EPS
+from forestnav.postprocess.pruning import corner_points
 
-__all__ = [
-    "PruneMethod",
-    "SmoothResult",
-    "corner_points",
-    "prune_turning_points",
-    "smooth_bspline",
-]
-
-PruneMethod = Literal["none", "classic", "paper", "optimal"]
+__all__ = ["MAX_SAMPLE_TURN", "SmoothResult", "smooth_bspline"]
 
 #: largest heading change between consecutive samples of a smoothed curve (rad)
 MAX_SAMPLE_TURN = math.radians(10.0)
 
 
-def _occ(grid: GridMap, clearance_m: float) -> NDArray[np.bool_]:
-    g = grid.inflate(clearance_m) if clearance_m > 0 else grid
-    return np.ascontiguousarray(g.occupancy)
-
-
-def corner_points(path: ArrayLike) -> NDArray[np.int64]:
-    """Indices of the endpoints and turning points of a polyline (heading change > 1e-6 rad)."""
-    p = np.asarray(path, dtype=np.float64).reshape(-1, 2)
-    n = p.shape[0]
-    if n <= 2:
-        return np.arange(n, dtype=np.int64)
-    d = np.diff(p, axis=0)
-    cross = d[:-1, 0] * d[1:, 1] - d[:-1, 1] * d[1:, 0]
-    dot = (d[:-1] * d[1:]).sum(axis=1)
-    ang = np.abs(np.arctan2(cross, dot))
-    zero = (np.abs(d[:-1]).sum(axis=1) == 0) | (np.abs(d[1:]).sum(axis=1) == 0)
-    turn = np.nonzero((ang > TURN_EPS) & ~zero)[0] + 1
-    return np.concatenate([[0], turn, [n - 1]]).astype(np.int64)
-
-
-# ------------------------------------------------------------------ kernels
-@nb.njit(cache=True)
-def _free(occ: NDArray[np.bool_], p: NDArray[np.float64], i: int, j: int) -> bool:
-    return segment_free_core(occ, p[i, 0], p[i, 1], p[j, 0], p[j, 1])
-
-
-@nb.njit(cache=True)
-def _prune_classic(occ: NDArray[np.bool_], p: NDArray[np.float64]) -> NDArray[np.int64]:
-    """Fig. 2a: from anchor P_i try P_{i+2}, P_{i+3}, ...; keep the last node before a collision."""
-    n = p.shape[0]
-    keep = np.empty(n, np.int64)
-    k = 0
-    keep[k] = 0
-    k += 1
-    anchor = 0
-    last = 1
-    while last < n - 1:
-        nxt = last + 1
-        if _free(occ, p, anchor, nxt):
-            last = nxt  # drop the node in between
-        else:
-            keep[k] = last
-            k += 1
-            anchor = last
-            last = last + 1
-    if n > 1:
-        keep[k] = n - 1
-        k += 1
-    return keep[:k]
-
-
-@nb.njit(cache=True)
-def _sweep_backward(occ: NDArray[np.bool_], p: NDArray[np.float64]) -> NDArray[np.int64]:
-    """Fig. 2b, one sweep: from P_g find the first node from the start that it sees, and repeat."""
-    n = p.shape[0]
-    rev = np.empty(n, np.int64)
-    k = 0
-    cur = n - 1
-    rev[k] = cur
-    k += 1
-    while cur > 0:
-        j = 0
-        while j < cur - 1 and not _free(occ, p, j, cur):
-            j += 1
-        cur = j
-        rev[k] = cur
-        k += 1
-    out = np.empty(k, np.int64)
-    for i in range(k):
-        out[i] = rev[k - 1 - i]
-    return out
-
-
-@nb.njit(cache=True)
-def _sweep_forward(occ: NDArray[np.bool_], p: NDArray[np.float64]) -> NDArray[np.int64]:
-    """The mirrored sweep: from P_s find the last node towards the goal that it sees."""
-    n = p.shape[0]
-    out = np.empty(n, np.int64)
-    k = 0
-    cur = 0
-    out[k] = cur
-    k += 1
-    while cur < n - 1:
-        j = n - 1
-        while j > cur + 1 and not _free(occ, p, cur, j):
-            j -= 1
-        cur = j
-        out[k] = cur
-        k += 1
-    return out[:k]
-
-
-@nb.njit(cache=True)
-def _prune_optimal(occ: NDArray[np.bool_], p: NDArray[np.float64]) -> NDArray[np.int64]:
-    """Shortest polyline through the path's own nodes in their visibility graph (DP)."""
-    n = p.shape[0]
-    dist = np.full(n, np.inf)
-    prev = np.full(n, -1, np.int64)
-    dist[0] = 0.0
-    for j in range(1, n):
-        # the consecutive edge is always free (the input is a valid path)
-        dist[j] = dist[j - 1] + math.hypot(p[j, 0] - p[j - 1, 0], p[j, 1] - p[j - 1, 1])
-        prev[j] = j - 1
-        for i in range(j - 2, -1, -1):
-            dij = math.hypot(p[j, 0] - p[i, 0], p[j, 1] - p[i, 1])
-            # prune: a lower bound no better than the best known needs no segment check
-            if dist[i] + dij >= dist[j] - 1e-12:
-                continue
-            if _free(occ, p, i, j):
-                dist[j] = dist[i] + dij
-                prev[j] = i
-    count = 1
-    v = n - 1
-    while v != 0:
-        v = prev[v]
-        count += 1
-    out = np.empty(count, np.int64)
-    v = n - 1
-    for i in range(count - 1, -1, -1):
-        out[i] = v
-        v = prev[v]
-    return out
-
-
-def prune_turning_points(
-    path: ArrayLike,
-    grid: GridMap,
-    method: PruneMethod = "paper",
-    *,
-    clearance_m: float = 0.0,
-    max_iterations: int = 20,
-) -> NDArray[np.float64]:
-    """Remove redundant turning points (the paper's section 2.2.3, Fig. 2).
-
-    Parameters
-    ----------
-    path
-        ``(N, 2)`` cell points of a valid path (each consecutive segment free).
-    grid
-        The map; segments are checked on it inflated by ``clearance_m`` metres.
-    method
-        * ``"classic"`` (Fig. 2a): the usual forward strategy over the turning
-          points: connect the anchor to the next-but-one turning point; while
-          the segment is free, drop the one in between and try the next; when it
-          collides, keep the last one that was reached and make it the anchor.
-        * ``"paper"`` (Fig. 2b): the global strategy over *all* path nodes:
-          connect the goal ``P_g`` to the start ``P_s``; if the segment collides,
-          to the start's next path node, and so on until a free segment
-          ``P_g P_n``; drop the nodes between; repeat from ``P_n`` until the start
-          is reached. The paper says that "multiple iterations" may be needed and
-          calls the strategy forward-backward: we read this as alternating the
-          backward sweep with its mirror (from the start, the farthest node it
-          sees) over the kept nodes until the node list no longer changes
-          (at most ``max_iterations`` sweeps).
-        * ``"optimal"`` (beyond the paper): the shortest polyline whose vertices
-          are path nodes and whose segments are free (dynamic programming over
-          the visibility graph of the nodes, pruned by length bounds). It is never
-          longer than ``"paper"``.
-        * ``"none"``: the path unchanged.
-
-    Returns
-    -------
-    The kept points, a sub-sequence of the input (first and last always kept).
-    Every segment passes :func:`~forestnav.collision.segment_is_free` on the
-    inflated map, and the result is never longer than the input.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from forestnav import GridMap
-    >>> staircase = np.array([[0, 0], [1, 0], [1, 1], [2, 1], [2, 2]], float)
-    >>> prune_turning_points(staircase, GridMap(np.zeros((3, 3), bool))).tolist()
-    [[0.0, 0.0], [2.0, 2.0]]
-    """
-    p = np.ascontiguousarray(np.asarray(path, dtype=np.float64).reshape(-1, 2))
-    if method not in ("none", "classic", "paper", "optimal"):
-        raise InvalidParameterError(
-            f"unknown pruning method {method!r}; use none, classic, paper or optimal"
-        )
-    if p.shape[0] <= 2 or method == "none":
-        return p.copy()
-    occ = _occ(grid, clearance_m)
-    if method == "classic":
-        return p[corner_points(p)][_prune_classic(occ, p[corner_points(p)])]
-    if method == "optimal":
-        q = p[_prune_optimal(occ, p)]
-        return q[corner_points(q)]  # equal-length chains may keep collinear nodes
-    q = p[_sweep_backward(occ, p)]
-    for it in range(max_iterations - 1):
-        sweep = _sweep_forward if it % 2 == 0 else _sweep_backward
-        r = q[sweep(occ, q)]
-        if r.shape[0] == q.shape[0]:
-            break
-        q = r
-    return q[corner_points(q)]
-
-
-# ------------------------------------------------------------------ B-spline
 @dataclass
 class SmoothResult:
     """Outcome of :func:`smooth_bspline`.
@@ -407,11 +198,7 @@ def _sample(
     """Sample the clamped cubic B-spline at <= ``spacing`` cells; also return each sample's span."""
     if ctrl.shape[0] < 4:
         # fewer than four control points: the (lower-degree) curve is the straight polyline
-        pts = [ctrl[:1]]
-        for a, b in zip(ctrl[:-1], ctrl[1:], strict=True):
-            m = max(1, math.ceil(float(np.hypot(*(b - a))) / spacing))
-            pts.append(a + (np.arange(1, m + 1)[:, None] / m) * (b - a))
-        out = np.concatenate(pts)
+        out = resample(ctrl, spacing)
         return out, np.zeros(out.shape[0], np.int64)
     knots = _clamped_knots(ctrl.shape[0], 3)
     return _sample_kernel(
@@ -427,10 +214,9 @@ def _span_corners(ctrl_owner: NDArray[np.int64], span: int, degree: int) -> NDAr
 
 def smooth_bspline(
     path: ArrayLike,
-    grid: GridMap,
+    checker: GridChecker | GridMap,
     *,
     radius: float = 0.6,
-    clearance_m: float = 0.0,
     spacing: float = 0.1,
     adaptive: bool = False,
     max_radius: float = 3.0,
@@ -453,8 +239,9 @@ def smooth_bspline(
     order.
 
     The curve is sampled at <= ``spacing`` cells and every segment between
-    samples is checked with the collision primitive on the map inflated by
-    ``clearance_m``. Where samples collide, the radii of the corners that shape
+    samples is checked by ``checker`` (the planner's validity checker: its
+    clearance and corner rule; a map means its checker without clearance).
+    Where samples collide, the radii of the corners that shape
     the colliding spans are halved and the curve is rebuilt (at most
     ``max_iterations`` rounds; a radius below 1e-3 cells becomes 0: the three
     control points coincide and the curve follows the polyline through that
@@ -464,8 +251,9 @@ def smooth_bspline(
 
     ``adaptive=True`` (beyond the paper) starts each corner from the largest
     radius that the distance field allows: ``min(max_radius, c_i)`` where
-    ``c_i`` is the clearance in cells (beyond ``clearance_m``) of the corner
-    vertex, for smoother, lower-curvature curves; the same verification applies.
+    ``c_i`` is the distance in cells from the corner vertex to the nearest
+    cell the checker blocks, less half a cell, for smoother, lower-curvature
+    curves; the same verification applies.
 
     Examples
     --------
@@ -476,15 +264,11 @@ def smooth_bspline(
     >>> res.fallback, res.curve[0].tolist(), res.curve[-1].tolist()
     (False, [0.0, 0.0], [4.0, 4.0])
     """
-    p = np.asarray(path, dtype=np.float64).reshape(-1, 2)
     if radius < 0 or spacing <= 0 or max_radius < 0:
         raise InvalidParameterError("radius and max_radius must be >= 0 and spacing > 0 (cells)")
-    occ = _occ(grid, clearance_m)
+    ch = as_checker(checker)
     # drop repeated points, then collinear vertices (they are not corners)
-    if p.shape[0] >= 2:
-        keep = np.ones(p.shape[0], bool)
-        keep[1:] = np.any(np.abs(np.diff(p, axis=0)) > 1e-12, axis=1)
-        p = p[keep]
+    p = dedupe(path)
     if p.shape[0] >= 3:
         p = p[corner_points(p)]
     n = p.shape[0]
@@ -494,8 +278,8 @@ def smooth_bspline(
     seg = np.hypot(*np.diff(p, axis=0).T)
     cap = 0.45 * np.minimum(seg[:-1], seg[1:])
     if adaptive:
-        g_in = GridMap(occ, grid.resolution)
-        df = g_in.distance_field() / grid.resolution
+        grid = ch.grid
+        df = grid.with_occupancy(ch.occupancy).distance_field() / grid.resolution
         iy = np.clip(np.rint(p[1:-1, 1]).astype(int), 0, grid.height - 1)
         ix = np.clip(np.rint(p[1:-1, 0]).astype(int), 0, grid.width - 1)
         start_r = np.maximum(radius, np.minimum(max_radius, df[iy, ix] - 0.5))
@@ -512,7 +296,7 @@ def smooth_bspline(
         owner.append(-1)
         own = np.asarray(owner, np.int64)
         pts, span = _sample(ctrl, spacing)
-        ok = segments_are_free(occ, pts[:-1], pts[1:])
+        ok = ch.segments_are_free(pts[:-1], pts[1:])
         if ok.all():
             return SmoothResult(pts, ctrl, radii.copy(), iterations=it)
         bad_spans = np.unique(np.concatenate([span[:-1][~ok], span[1:][~ok]]))

@@ -1,15 +1,27 @@
-"""The one collision primitive of forestnav: exact segment traversal on the grid.
+"""The one line walker of forestnav: exact segment traversal on the grid.
 
 Every motion check in the project (the Theta* line of sight, RRT edges,
-turning-point pruning, B-spline verification, export legs, metrics) calls
-:func:`segment_free_core` through the functions here. There is no second line
-walker.
+turning-point pruning, B-spline verification, export legs) calls
+:func:`segment_free_rule` (or its strict form :func:`segment_free_core`),
+usually through a :class:`~forestnav.collision.GridChecker`. There is no second
+line walker.
 
-Rule
-----
+Rules
+-----
 Cells are unit squares centred on integer cell coordinates (``GridMap`` frame:
-cell ``(x, y)`` covers ``[x-0.5, x+0.5] x [y-0.5, y+0.5]``). A segment is *free*
-when no obstacle cell, and no cell outside the map, is touched by it:
+cell ``(x, y)`` covers ``[x-0.5, x+0.5] x [y-0.5, y+0.5]``); cells outside the
+map are obstacles. Two rules, matching the two move rules of the grid search:
+
+* **strict** (``closed=True``, the default move rule, no corner cutting):
+  obstacles are *closed* squares, and a segment is free when it shares no
+  point with any of them;
+* **touching** (``closed=False``, for ``corner_cutting=True``): obstacles are
+  *open* squares, and a segment is free when it enters no obstacle's interior.
+  It may touch an obstacle's edge or corner, so a diagonal move between two
+  obstacles that meet at a corner (which the corner-cutting search allows) is
+  free, and so is a segment that runs exactly along an obstacle's edge.
+
+The strict rule, spelled out (each item is "touches a closed square"):
 
 * every cell whose interior the segment passes through (a supercover traversal in
   the Amanatides-Woo style, so no cell is skipped however shallow the angle);
@@ -37,6 +49,7 @@ from forestnav.maps.grid import GridMap
 __all__ = [
     "path_is_free",
     "segment_free_core",
+    "segment_free_rule",
     "segment_is_free",
     "segments_are_free",
 ]
@@ -53,20 +66,32 @@ def _blocked(occ: NDArray[np.bool_], i: int, j: int) -> bool:
 
 
 @nb.njit(cache=True)
-def _axis_run(occ: NDArray[np.bool_], a0: float, b0: float, c: float, along_x: bool) -> bool:
+def _axis_run(
+    occ: NDArray[np.bool_], a0: float, b0: float, c: float, along_x: bool, closed: bool
+) -> bool:
     """Free test of an axis-parallel segment from a0 to b0 at constant coordinate c.
 
     Coordinates are shifted (cell i covers [i, i+1)).
     """
     lo = min(a0, b0)
     hi = max(a0, b0)
-    # closed interval: an end exactly on a boundary touches the cell beyond it too
-    i0 = int(math.floor(lo - _EPS))
-    i1 = int(math.floor(hi + _EPS))
     cf = math.floor(c)
     on_line = abs(c - round(c)) < _EPS
-    j0 = int(round(c)) - 1 if on_line else int(cf)
-    j1 = int(round(c)) if on_line else int(cf)
+    if closed:
+        # closed squares: an end exactly on a boundary touches the cell beyond it too,
+        # and a run along a boundary touches the cells on both sides
+        i0 = int(math.floor(lo - _EPS))
+        i1 = int(math.floor(hi + _EPS))
+        j0 = int(round(c)) - 1 if on_line else int(cf)
+        j1 = int(round(c)) if on_line else int(cf)
+    else:
+        # open squares: only cells whose interior the run enters
+        if on_line:
+            return True
+        i0 = int(math.floor(lo + _EPS))
+        i1 = int(math.ceil(hi - _EPS)) - 1
+        j0 = int(cf)
+        j1 = int(cf)
     for i in range(i0, i1 + 1):
         for j in range(j0, j1 + 1):
             if along_x:
@@ -92,8 +117,14 @@ def _point_free(occ: NDArray[np.bool_], u: float, v: float) -> bool:
 
 
 @nb.njit(cache=True)
-def segment_free_core(occ: NDArray[np.bool_], ax: float, ay: float, bx: float, by: float) -> bool:
-    """Compiled core: True when the segment (ax, ay)-(bx, by) in cell coordinates is free."""
+def segment_free_rule(
+    occ: NDArray[np.bool_], ax: float, ay: float, bx: float, by: float, closed: bool
+) -> bool:
+    """Compiled walker: True when the segment (ax, ay)-(bx, by) (cells) is free under the rule.
+
+    ``closed=True`` is the strict rule, ``closed=False`` the touching rule (see
+    the module docstring).
+    """
     if not (math.isfinite(ax) and math.isfinite(ay) and math.isfinite(bx) and math.isfinite(by)):
         return False
     # shift so that cell i covers [i, i+1)
@@ -104,12 +135,14 @@ def segment_free_core(occ: NDArray[np.bool_], ax: float, ay: float, bx: float, b
     du = u1 - u0
     dv = v1 - v0
     if abs(du) < _EPS and abs(dv) < _EPS:
-        return _axis_run(occ, u0, u0, v0, True) and _axis_run(occ, v0, v0, u0, False)
+        if closed:
+            return _point_free(occ, u0, v0)
+        return _axis_run(occ, u0, u0, v0, True, False)
     if abs(dv) < _EPS:
-        return _axis_run(occ, u0, u1, v0, True)
+        return _axis_run(occ, u0, u1, v0, True, closed)
     if abs(du) < _EPS:
-        return _axis_run(occ, v0, v1, u0, False)
-    if not (_point_free(occ, u0, v0) and _point_free(occ, u1, v1)):
+        return _axis_run(occ, v0, v1, u0, False, closed)
+    if closed and not (_point_free(occ, u0, v0) and _point_free(occ, u1, v1)):
         return False
     step_i = 1 if du > 0 else -1
     step_j = 1 if dv > 0 else -1
@@ -134,7 +167,7 @@ def segment_free_core(occ: NDArray[np.bool_], ax: float, ay: float, bx: float, b
             if t_max_i >= 1.0 - _EPS:
                 return True
             # through a vertex: the two side cells are touched (corner rule)
-            if _blocked(occ, i + step_i, j) or _blocked(occ, i, j + step_j):
+            if closed and (_blocked(occ, i + step_i, j) or _blocked(occ, i, j + step_j)):
                 return False
             i += step_i
             j += step_j
@@ -153,13 +186,20 @@ def segment_free_core(occ: NDArray[np.bool_], ax: float, ay: float, bx: float, b
     return True
 
 
+@nb.njit(cache=True, inline="always")
+def segment_free_core(occ: NDArray[np.bool_], ax: float, ay: float, bx: float, by: float) -> bool:
+    """The strict rule (:func:`segment_free_rule` with ``closed=True``)."""
+    return segment_free_rule(occ, ax, ay, bx, by, True)
+
+
 @nb.njit(cache=True)
-def _segments_free(
-    occ: NDArray[np.bool_], a: NDArray[np.float64], b: NDArray[np.float64]
+def segments_free_kernel(
+    occ: NDArray[np.bool_], a: NDArray[np.float64], b: NDArray[np.float64], closed: bool
 ) -> NDArray[np.bool_]:
+    """Compiled batch: the rule's verdict for each segment ``a[n] -> b[n]``."""
     out = np.empty(a.shape[0], dtype=np.bool_)
     for n in range(a.shape[0]):
-        out[n] = segment_free_core(occ, a[n, 0], a[n, 1], b[n, 0], b[n, 1])
+        out[n] = segment_free_rule(occ, a[n, 0], a[n, 1], b[n, 0], b[n, 1], closed)
     return out
 
 
@@ -168,15 +208,21 @@ def _occ(grid: GridMap | NDArray[np.bool_]) -> NDArray[np.bool_]:
     return np.ascontiguousarray(occ)
 
 
-def segment_is_free(grid: GridMap | NDArray[np.bool_], a: ArrayLike, b: ArrayLike) -> bool:
-    """True when the straight segment from ``a`` to ``b`` (cell coordinates) touches no obstacle.
+def segment_is_free(
+    grid: GridMap | NDArray[np.bool_], a: ArrayLike, b: ArrayLike, *, closed: bool = True
+) -> bool:
+    """True when the straight segment from ``a`` to ``b`` (cell coordinates) is free.
 
     Parameters
     ----------
     grid
-        A :class:`GridMap` or a boolean ``(H, W)`` occupancy array.
+        A :class:`GridMap` or a boolean ``(H, W)`` occupancy array, used as given
+        (no clearance: see :class:`~forestnav.collision.GridChecker` for that).
     a, b
         Continuous points ``(x, y)`` in cell coordinates.
+    closed
+        The strict rule (default) or, with ``False``, the touching rule of
+        corner-cutting moves (module docstring).
 
     Examples
     --------
@@ -187,31 +233,30 @@ def segment_is_free(grid: GridMap | NDArray[np.bool_], a: ArrayLike, b: ArrayLik
     """
     ax, ay = (float(v) for v in np.asarray(a, dtype=np.float64).ravel()[:2])
     bx, by = (float(v) for v in np.asarray(b, dtype=np.float64).ravel()[:2])
-    return bool(segment_free_core(_occ(grid), ax, ay, bx, by))
+    return bool(segment_free_rule(_occ(grid), ax, ay, bx, by, closed))
 
 
 def segments_are_free(
-    grid: GridMap | NDArray[np.bool_], a: ArrayLike, b: ArrayLike
+    grid: GridMap | NDArray[np.bool_], a: ArrayLike, b: ArrayLike, *, closed: bool = True
 ) -> NDArray[np.bool_]:
     """Batched :func:`segment_is_free` for ``(N, 2)`` arrays of start and end points."""
     aa = np.ascontiguousarray(np.asarray(a, dtype=np.float64).reshape(-1, 2))
     bb = np.ascontiguousarray(np.asarray(b, dtype=np.float64).reshape(-1, 2))
     if aa.shape != bb.shape:
         raise ValueError(f"start and end arrays differ in shape: {aa.shape} vs {bb.shape}")
-    return _segments_free(_occ(grid), aa, bb)
+    return segments_free_kernel(_occ(grid), aa, bb, closed)
 
 
-def path_is_free(grid: GridMap, points: ArrayLike, clearance_m: float = 0.0) -> bool:
+def path_is_free(
+    grid: GridMap | NDArray[np.bool_], points: ArrayLike, *, closed: bool = True
+) -> bool:
     """True when every segment of the polyline ``points`` (N x 2 cells) is free.
 
-    With ``clearance_m > 0`` the check runs on the map inflated by that radius
-    (:meth:`GridMap.inflate`), i.e. every touched cell is at least ``clearance_m``
-    from every obstacle cell centre.
+    A single point is free when the cells it touches are; an empty path is not free.
     """
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-    g = grid.inflate(clearance_m) if clearance_m > 0 else grid
     if pts.shape[0] == 0:
         return False
     if pts.shape[0] == 1:
-        return segment_is_free(g, pts[0], pts[0])
-    return bool(segments_are_free(g, pts[:-1], pts[1:]).all())
+        return segment_is_free(grid, pts[0], pts[0], closed=closed)
+    return bool(segments_are_free(grid, pts[:-1], pts[1:], closed=closed).all())

@@ -16,11 +16,10 @@ from typing import Literal
 
 import numpy as np
 
-from forestnav.errors import InvalidParameterError
-from forestnav.maps.grid import GridMap
 from forestnav.planning import _kernel as K
-from forestnav.planning.config import BaseConfig
-from forestnav.planning.problem import PlanningProblem, PlanResult, SearchStats, Status
+from forestnav.planning.config import BaseConfig, param
+from forestnav.planning.problem import PlanningProblem, Status
+from forestnav.planning.result import PlanResult, SearchStats, resolved_params
 
 __all__ = [
     "AStarConfig",
@@ -40,30 +39,23 @@ Heuristic = Literal["octile", "euclidean", "manhattan", "chebyshev", "zero"]
 
 @dataclass(frozen=True)
 class GridSearchConfig(BaseConfig):
-    """Move rule and limits shared by the grid searches.
+    """Move set and limits shared by the grid searches.
+
+    The move *rule* (whether diagonal moves may cut corners) and the clearance
+    belong to the validity checker of the problem
+    (:class:`~forestnav.collision.GridChecker`), shared with every
+    post-processing stage.
 
     Attributes
     ----------
     connectivity
         8 (default) or 4 neighbours. Straight steps cost 1, diagonal steps sqrt(2).
-    corner_cutting
-        False (default): a diagonal move needs both orthogonal neighbours free,
-        the same rule as :func:`~forestnav.collision.segment_is_free`. True: only
-        the target cell must be free (pyastar2d's rule).
     max_expansions
         Stop with ``ITERATION_LIMIT`` after this many expansions (0 = no limit).
     """
 
-    connectivity: int = 8
-    corner_cutting: bool = False
-    max_expansions: int = 0
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.connectivity not in (4, 8):
-            raise InvalidParameterError(f"connectivity must be 4 or 8, got {self.connectivity}")
-        if self.max_expansions < 0:
-            raise InvalidParameterError(f"max_expansions must be >= 0, got {self.max_expansions}")
+    connectivity: Literal[4, 8] = param(8, "neighbours of a cell (4 or 8)")
+    max_expansions: int = param(0, "stop after this many expansions (0 = no limit)", min=0)
 
 
 @dataclass(frozen=True)
@@ -78,7 +70,7 @@ class AStarConfig(GridSearchConfig):
         diagonal moves), ``chebyshev``, ``zero`` (Dijkstra).
     """
 
-    heuristic: Heuristic = "octile"
+    heuristic: Heuristic = param("octile", "distance heuristic h")
 
 
 @dataclass(frozen=True)
@@ -94,13 +86,8 @@ class WeightedAStarConfig(GridSearchConfig):
     ``w = 1.5`` is a common choice that bounds the cost at 1.5x optimal.
     """
 
-    w: float = 1.5
-    heuristic: Heuristic = "octile"
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.w < 1.0:
-            raise InvalidParameterError(f"weight w must be >= 1, got {self.w}")
+    w: float = param(1.5, "heuristic weight (cost <= w x optimal)", min=1.0)
+    heuristic: Heuristic = param("octile", "distance heuristic h")
 
 
 @dataclass(frozen=True)
@@ -132,6 +119,7 @@ class ImprovedAStarConfig(GridSearchConfig):
     * Closed nodes are not reopened (``reopen=False``), as in the paper's
       implementation; the heuristic is inconsistent, so this can cost
       optimality, which the paper accepts.
+    * "Nodes traversed" is read as the nodes expanded (``stats.expanded``).
 
     ``k`` (which the paper leaves open) defaults to 0.25, the value that
     ``forestnav reproduce table1`` selects at the paper's ``a = 2, b = 1`` (100
@@ -143,23 +131,18 @@ class ImprovedAStarConfig(GridSearchConfig):
     inside the map-to-map spread, so the defaults keep the paper's Eq. (8).
     """
 
-    a: float = 2.0
-    b: float = 1.0
-    k: float = 0.25
-    heuristic: Heuristic = "euclidean"
-    segment_fraction: float = 1.0 / 3.0
-    segment_test: Literal["h", "d"] = "h"
-    segmented: bool = True
-    dynamic: bool = True
-    steering: bool = True
-    reopen: bool = False
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.a <= 0:
-            raise InvalidParameterError(f"a must be > 0, got {self.a}")
-        if self.b < 0 or self.k < 0 or self.segment_fraction < 0:
-            raise InvalidParameterError("b, k and segment_fraction must be >= 0")
+    a: float = param(2.0, "weight of g in the far segment (Eq. 3, 8)", min=0, min_open=True)
+    b: float = param(1.0, "added weight of h in the far segment (Eq. 3, 8)", min=0)
+    k: float = param(0.25, "steering weight of the heading deviation (Eq. 6)", min=0)
+    heuristic: Heuristic = param("euclidean", "distance heuristic h_d (Eq. 6)")
+    segment_fraction: float = param(
+        1.0 / 3.0, "segment threshold as a fraction of L (the paper's L/3)", min=0
+    )
+    segment_test: Literal["h", "d"] = param("h", "compare h(n) (as Eq. 3) or d with the threshold")
+    segmented: bool = param(True, "use the two-segment evaluation (Eq. 3)")
+    dynamic: bool = param(True, "scale h by d/L (the dynamic weight)")
+    steering: bool = param(True, "add the steering cost (Eq. 4-6)")
+    reopen: bool = param(False, "reopen closed nodes when a cheaper path reaches them")
 
 
 @dataclass(frozen=True)
@@ -174,45 +157,21 @@ class ThetaStarConfig(BaseConfig):
         Expansion cap (0 = none).
     """
 
-    w: float = 1.0
-    max_expansions: int = 0
+    w: float = param(1.0, "heuristic weight (1 = classic Theta*)", min=1.0)
+    max_expansions: int = param(0, "stop after this many expansions (0 = no limit)", min=0)
 
 
 # ----------------------------------------------------------------------- glue
-@dataclass
-class _Prepared:
-    grid: GridMap
-    occ: np.ndarray
-    wp: int
-    start: int
-    goal: int
+def _node(cell: tuple[int, int], wp: int) -> int:
+    """The padded node index of cell ``(x, y)``."""
+    return (cell[1] + 1) * wp + cell[0] + 1
 
 
-def prepare(problem: PlanningProblem, clearance_m: float) -> _Prepared | Status:
-    """Inflate if asked, check the endpoints, and index start and goal on the padded grid."""
-    if clearance_m > 0:
-        grid = problem.grid.inflate(clearance_m)
-        problem = PlanningProblem(grid, problem.start, problem.goal)
-    grid = problem.grid
-    status = problem.check()
-    if status is not None:
-        return status
-    wp = grid.width + 2
-    (sx, sy), (gx, gy) = problem.start, problem.goal
-    return _Prepared(
-        grid,
-        np.ascontiguousarray(grid.occupancy, dtype=np.bool_),
-        wp,
-        (sy + 1) * wp + sx + 1,
-        (gy + 1) * wp + gx + 1,
-    )
-
-
-def _to_cells(nodes: np.ndarray, prep: _Prepared) -> tuple[np.ndarray, np.ndarray]:
+def _to_cells(nodes: np.ndarray, problem: PlanningProblem) -> tuple[np.ndarray, np.ndarray]:
     """Kernel nodes to the path in cells and in world metres, in one compiled pass."""
-    g = prep.grid
+    g = problem.grid
     return K.node_cells(
-        nodes, prep.wp, float(g.origin[0]), float(g.origin[1]), float(g.resolution), g.height
+        nodes, g.width + 2, float(g.origin[0]), float(g.origin[1]), float(g.resolution), g.height
     )
 
 
@@ -225,7 +184,7 @@ _STATUS = {
 
 _COST4 = K._COST.copy()
 _COST4[4:] = np.inf  # 4-connectivity: no diagonal moves
-_PP_ONE = np.ones(1)  # the plain policies' parameter vector: heuristic weight 1
+_PLAIN = K.PolicyParams()  # the plain policies' parameters: heuristic weight 1
 
 
 def _costs(connectivity: int) -> np.ndarray:
@@ -244,51 +203,40 @@ def _run(
     cfg: GridSearchConfig,
     name: str,
     policy: int,
-    pp: np.ndarray | None = None,
+    pp: K.PolicyParams = _PLAIN,
     *,
     reopen: bool = False,
     consistent: bool = False,
-    improved: bool = False,
 ) -> PlanResult:
     """Run :func:`~forestnav.planning._kernel.best_first` with one policy and wrap the result."""
     t0 = time.perf_counter()
-    params = {"planner": name, **cfg.as_dict()}
-    prep = prepare(problem, cfg.clearance_m)
-    if isinstance(prep, Status):
-        return PlanResult.failure(problem, name, prep, params=params)
-    if improved:
-        # L: Euclidean start-goal distance in cells; the segment threshold is a fraction of it
-        assert pp is not None
-        (sx, sy), (gx, gy) = problem.start, problem.goal
-        big_l = math.hypot(gx - sx, gy - sy)
-        pp = pp.copy()
-        pp[K.IP_L] = big_l
-        pp[K.IP_THR] *= big_l
-    pp_arr = _PP_ONE if pp is None else np.asarray(pp, dtype=np.float64)
-    offs = _offsets(prep.wp)
-    costs = _costs(cfg.connectivity)
+    params = resolved_params(name, cfg, problem)
+    status = problem.check()
+    if status is not None:
+        return PlanResult.failure(problem, name, status, params=params)
+    ch = problem.checker
+    wp = problem.grid.width + 2
     code, nodes, cost, expanded, generated = K.best_first(
-        prep.occ,
-        prep.start,
-        prep.goal,
-        offs,
-        costs,
-        cfg.corner_cutting,
+        ch.padded_g().copy(),
+        wp,
+        _node(problem.start, wp),
+        _node(problem.goal, wp),
+        _offsets(wp),
+        _costs(cfg.connectivity),
+        ch.corner_cutting,
         policy,
-        pp_arr,
+        pp,
         reopen,
         consistent,
         cfg.max_expansions,
     )
-    stats = SearchStats(expanded=int(expanded), generated=int(generated), iterations=int(expanded))
     status = _STATUS[int(code)]
     if status is not Status.SUCCESS:
-        stats.time_s = time.perf_counter() - t0
+        stats = SearchStats(int(expanded), int(generated), int(expanded), time.perf_counter() - t0)
         return PlanResult.failure(problem, name, status, stats, params)
-    path, world = _to_cells(nodes, prep)
-    stats.cost = float(cost)
-    stats.time_s = time.perf_counter() - t0
-    stats.stage_times["search"] = stats.time_s
+    path, world = _to_cells(nodes, problem)
+    t = time.perf_counter() - t0
+    stats = SearchStats(int(expanded), int(generated), int(expanded), t, float(cost), {"search": t})
     return PlanResult(Status.SUCCESS, name, path, world, stats, params)
 
 
@@ -321,7 +269,7 @@ def plan_weighted_astar(
 ) -> PlanResult:
     """Fixed-weight A*, ``f = g + w h`` (the paper's ref. [38]); closed nodes are not reopened."""
     cfg = config or WeightedAStarConfig()
-    pp = np.array([cfg.w], dtype=np.float64)
+    pp = K.PolicyParams(w=cfg.w)
     return _run(
         problem,
         cfg,
@@ -332,19 +280,27 @@ def plan_weighted_astar(
     )
 
 
-def improved_params(cfg: ImprovedAStarConfig) -> np.ndarray:
-    """The kernel's parameter vector for the improved policy (``IP_*`` slots)."""
-    pp = np.zeros(10, dtype=np.float64)
-    pp[K.IP_A] = cfg.a
-    pp[K.IP_B] = cfg.b
-    pp[K.IP_THR] = cfg.segment_fraction  # scaled by L in _run
-    pp[K.IP_SEG_ON_D] = float(cfg.segment_test == "d")
-    pp[K.IP_SEGMENTED] = float(cfg.segmented)
-    pp[K.IP_DYNAMIC] = float(cfg.dynamic)
-    pp[K.IP_STEERING] = float(cfg.steering)
-    pp[K.IP_K] = cfg.k
-    pp[K.IP_HKIND] = float(K.HEURISTICS[cfg.heuristic])
-    return pp
+def improved_params(
+    cfg: ImprovedAStarConfig, start: tuple[int, int], goal: tuple[int, int]
+) -> K.PolicyParams:
+    """The kernel's parameters of the improved policy for one query.
+
+    ``L`` is the Euclidean start-goal distance in cells, and the segment
+    threshold ``segment_fraction * L``.
+    """
+    big_l = math.hypot(goal[0] - start[0], goal[1] - start[1])
+    return K.PolicyParams(
+        a=cfg.a,
+        b=cfg.b,
+        threshold=cfg.segment_fraction * big_l,
+        segment_on_d=cfg.segment_test == "d",
+        segmented=cfg.segmented,
+        dynamic=cfg.dynamic,
+        steering=cfg.steering,
+        k=cfg.k,
+        big_l=big_l,
+        h_kind=K.HEURISTICS[cfg.heuristic],
+    )
 
 
 def plan_improved_astar(
@@ -357,38 +313,41 @@ def plan_improved_astar(
         cfg,
         "improved_astar",
         K.IMPROVED_POLICY,
-        improved_params(cfg),
+        improved_params(cfg, problem.start, problem.goal),
         reopen=cfg.reopen,
-        improved=True,
     )
 
 
 def plan_theta_star(problem: PlanningProblem, config: ThetaStarConfig | None = None) -> PlanResult:
-    """Theta*: any-angle paths whose legs pass the project's segment check."""
+    """Theta*: any-angle paths whose legs pass the problem's checker."""
     cfg = config or ThetaStarConfig()
     t0 = time.perf_counter()
-    prep = prepare(problem, cfg.clearance_m)
-    params = {"planner": "theta_star", **cfg.as_dict()}
-    if isinstance(prep, Status):
-        return PlanResult.failure(problem, "theta_star", prep, params=params)
-    offs = _offsets(prep.wp)
+    name = "theta_star"
+    params = resolved_params(name, cfg, problem)
+    status = problem.check()
+    if status is not None:
+        return PlanResult.failure(problem, name, status, params=params)
+    ch = problem.checker
+    wp = problem.grid.width + 2
     code, nodes, cost, expanded, generated = K.theta_star_kernel(
-        prep.occ,
-        prep.start,
-        prep.goal,
-        offs,
+        ch.occupancy,
+        ch.padded_g().copy(),
+        _node(problem.start, wp),
+        _node(problem.goal, wp),
+        _offsets(wp),
         K._DX,
         K._DY,
         K._COST,
         cfg.w,
+        ch.corner_cutting,
         cfg.max_expansions,
     )
-    stats = SearchStats(expanded=int(expanded), generated=int(generated), iterations=int(expanded))
     status = _STATUS[int(code)]
     if status is not Status.SUCCESS:
-        stats.time_s = time.perf_counter() - t0
-        return PlanResult.failure(problem, "theta_star", status, stats, params)
-    stats.cost = float(cost) if math.isfinite(cost) else math.inf
-    stats.time_s = time.perf_counter() - t0
-    path, world = _to_cells(nodes, prep)
-    return PlanResult(Status.SUCCESS, "theta_star", path, world, stats, params)
+        stats = SearchStats(int(expanded), int(generated), int(expanded), time.perf_counter() - t0)
+        return PlanResult.failure(problem, name, status, stats, params)
+    path, world = _to_cells(nodes, problem)
+    t = time.perf_counter() - t0
+    c = float(cost) if math.isfinite(cost) else math.inf
+    stats = SearchStats(int(expanded), int(generated), int(expanded), t, c, {"search": t})
+    return PlanResult(Status.SUCCESS, name, path, world, stats, params)

@@ -1,33 +1,47 @@
 """Export options of ``forestnav plan``: ``--export FILE`` and friends.
 
-``forestnav plan`` (in :mod:`forestnav.cli`) calls, in this order:
+``forestnav plan`` (:mod:`forestnav.cli.plan`) calls, in this order:
 
 1. :func:`add_export_arguments` while building its parser;
-2. :func:`validate_export_args` after loading the map and before planning, so bad
-   options fail with a one-line :class:`~forestnav.errors.ForestnavError` (exit 2)
-   before any work and before any file is written;
-3. :func:`run_exports` with the final smoothed path; it returns a JSON-able dict
-   for the command's JSON output.
+2. :func:`export_options` and :func:`check_exports` after loading the map and
+   before planning, so bad options fail with a one-line
+   :class:`~forestnav.errors.ForestnavError` (exit 2) before any work and
+   before any file is written;
+3. :func:`forestnav.export.export_mission` with the final path, into the
+   command's one :class:`~forestnav.fileio.OutputSet`.
 
 All logic lives in :mod:`forestnav.export`; this module only maps options.
-Defaults are those of :class:`forestnav.export.ExportOptions`.
+Defaults are those of :class:`forestnav.export.ExportOptions`; :data:`FLAGS`
+maps its fields to the options, so library errors (which name fields) are
+printed with the option's spelling.
 """
 
 from __future__ import annotations
 
 import argparse
-from collections.abc import Mapping
-from typing import Any
-
-from numpy.typing import ArrayLike
+import os
+from collections.abc import Sequence
 
 from forestnav.export.formats import FORMATS
-from forestnav.export.mission import ExportOptions, check_export_request, export_mission
+from forestnav.export.mission import ExportOptions, check_export_request
 from forestnav.maps.grid import GridMap
 
-__all__ = ["add_export_arguments", "export_options", "run_exports", "validate_export_args"]
+__all__ = ["FLAGS", "add_export_arguments", "check_exports", "export_options"]
 
 _DEFAULTS = ExportOptions()
+
+#: ExportOptions fields -> their ``forestnav plan`` option
+FLAGS = {
+    "altitude_m": "--altitude",
+    "speed_mps": "--speed",
+    "acceptance_radius_m": "--acceptance-radius",
+    "geo_origin": "--geo-origin",
+    "waypoint_spacing_m": "--waypoint-spacing",
+    "max_deviation_m": "--max-deviation",
+    "max_lateral_accel_mps2": "--max-lateral-accel",
+    "max_accel_mps2": "--max-accel",
+    "export": "--export",
+}
 
 
 def add_export_arguments(parser: argparse.ArgumentParser) -> None:
@@ -136,33 +150,12 @@ def export_options(args: argparse.Namespace) -> ExportOptions:
     )
 
 
-def validate_export_args(args: argparse.Namespace, grid: GridMap) -> None:
-    """Raise :class:`~forestnav.errors.ForestnavError` (one line) when export options are bad.
+def check_exports(
+    grid: GridMap, files: Sequence[str | os.PathLike[str]], options: ExportOptions
+) -> None:
+    """Raise :class:`~forestnav.errors.ForestnavError` (one line) when export targets are bad.
 
-    Checks every value, the file extensions and folders, and that lat/lon formats
-    have a georeference (map CRS or ``--geo-origin``); writes nothing.
+    Checks the file extensions and folders, and that lat/lon formats have a
+    georeference (map CRS or ``--geo-origin``); writes nothing.
     """
-    check_export_request(grid, list(args.export or []), export_options(args))
-
-
-def run_exports(
-    args: argparse.Namespace,
-    grid: GridMap,
-    path_cells: ArrayLike,
-    metrics: Mapping[str, Any],
-    clearance_m: float,
-) -> dict[str, Any]:
-    """Thin the path, write every ``--export`` file and return the JSON-able summary.
-
-    ``path_cells`` is the final (smoothed) path, ``(N, 2)`` float cells;
-    ``clearance_m`` the margin the legs must keep. See
-    :func:`forestnav.export.export_mission` for the returned keys.
-    """
-    return export_mission(
-        grid,
-        path_cells,
-        list(args.export or []),
-        export_options(args),
-        clearance_m=clearance_m,
-        metrics=metrics,
-    )
+    check_export_request(grid, list(files), options)

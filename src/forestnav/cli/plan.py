@@ -1,0 +1,151 @@
+"""``forestnav plan``: one query on one map, with metrics, a figure and mission files."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+import numpy as np
+
+from forestnav.cli.common import EXIT_NO_PATH, EXIT_OK, UsageError, parse_sets, parse_xy
+from forestnav.collision.checker import GridChecker
+from forestnav.errors import InvalidParameterError
+from forestnav.fileio import OutputSet
+from forestnav.maps.grid import GridMap
+from forestnav.maps.io import load_map
+from forestnav.metrics import path_metrics
+from forestnav.planning.problem import PlanningProblem
+from forestnav.planning.result import PlanResult
+from forestnav.registry import get_planner, run_planner
+from forestnav.serialize import jsonable, result_json
+
+__all__ = ["FLAGS", "add_parser", "run"]
+
+#: config fields -> their command-line spelling, for error messages
+FLAGS: dict[str, str] = {}
+
+
+def add_parser(sub: Any) -> None:
+    """Add ``plan`` to an argparse ``add_subparsers()`` object."""
+    from forestnav.cli.export import add_export_arguments
+
+    p = sub.add_parser(
+        "plan",
+        help="plan a path on a map",
+        description="Plan a path on a grid map (YAML+PGM, .map, image, .npy).",
+    )
+    p.add_argument("map", help="map file")
+    p.add_argument("--start", required=True, help="start X,Y (cells: column,row from the top)")
+    p.add_argument("--goal", required=True, help="goal X,Y")
+    p.add_argument(
+        "--world",
+        action="store_true",
+        help="read --start/--goal as world metres in the map's frame",
+    )
+    p.add_argument(
+        "--planner",
+        default="astar",
+        help="planner name (see `forestnav planners`; default astar; the paper's "
+        "full algorithm is `improved`)",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="planner parameter, repeatable (e.g. --set clearance_m=0.3, --set prune=paper)",
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--plot", metavar="FILE.png", help="draw the map, path, start and goal")
+    add_export_arguments(p)
+
+
+def query_cell(grid: GridMap, xy: tuple[float, ...], what: str, world: bool) -> tuple[int, int]:
+    """A ``--start``/``--goal`` value as a cell (world metres go to the nearest cell)."""
+    if world:
+        c = grid.world_to_cell(np.array([xy]))[0]
+        if not np.isfinite(c).all() or np.abs(c).max() > 2**62:
+            raise UsageError(f"{what} {xy[0]:g},{xy[1]:g} is far off the map")
+        c = np.floor(c + 0.5)
+        return int(c[0]), int(c[1])
+    if not (float(xy[0]).is_integer() and float(xy[1]).is_integer()):
+        raise UsageError(f"{what} must be integer cell coordinates X,Y, got {xy[0]:g},{xy[1]:g}")
+    return int(xy[0]), int(xy[1])
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``forestnav plan`` for parsed ``args``; returns the exit code."""
+    from forestnav.cli.export import check_exports, export_options
+
+    spec = get_planner(args.planner)
+    params = parse_sets(args.set)
+    _, validity, _ = spec.configs(params)
+    grid = load_map(args.map)
+    checker = GridChecker.for_map(
+        grid, validity.clearance_m, corner_cutting=validity.corner_cutting
+    )
+    start = query_cell(grid, parse_xy(args.start, "--start"), "--start", args.world)
+    goal = query_cell(grid, parse_xy(args.goal, "--goal"), "--goal", args.world)
+    problem = PlanningProblem(checker, start, goal)
+    # every output is checked before planning and written only when all are ready
+    options = export_options(args)
+    files = list(args.export or [])
+    with OutputSet([*files, *([args.plot] if args.plot else [])]) as out:
+        check_exports(grid, files, options)
+        result = run_planner(problem, spec.name, **params)
+        if result.status.bad_input:
+            raise InvalidParameterError(result.message)
+        metrics = (
+            path_metrics(checker, result.path, result)
+            if result.ok
+            else {
+                "nodes_expanded": result.stats.expanded,
+                "nodes_generated": result.stats.generated,
+                "time_s": result.stats.time_s,
+            }
+        )
+        doc = result_json(grid, result, metrics)
+        if result.ok:
+            if files:
+                from forestnav.export.mission import export_mission
+
+                summary = export_mission(
+                    checker, result.path, files, options, metrics=metrics, out=out
+                )
+                doc["export"] = jsonable(summary)
+            if args.plot:
+                from forestnav.plotting import render_plan_png
+
+                out.write_bytes(args.plot, render_plan_png(grid, result))
+            out.commit()
+    if args.json:
+        print(json.dumps(doc))
+    else:
+        _print_plan(grid, result, metrics, doc)
+    if not result.ok:
+        print(f"forestnav plan: {result.status.value}: {result.message}", file=sys.stderr)
+        return EXIT_NO_PATH
+    return EXIT_OK
+
+
+def _print_plan(grid: GridMap, result: PlanResult, m: dict[str, Any], doc: dict[str, Any]) -> None:
+    print(f"planner   {result.planner}   status {result.status.value}")
+    print(f"map       {grid.width}x{grid.height} cells of {grid.resolution:g} m")
+    if not result.ok:
+        return
+    print(f"length    {m['length']:.3f} cells = {m['length_m']:.3f} m   ({m['waypoints']} points)")
+    print(
+        f"turns     {m['turning_points']} turning points, "
+        f"total turning angle {m['total_turning_angle_deg']:.2f} deg"
+    )
+    print(f"clearance {m['min_clearance_m']:.3f} m (minimum, to the raw obstacles)")
+    print(
+        f"search    {m['nodes_expanded']} nodes expanded, {m['nodes_generated']} generated, "
+        f"{m['time_s'] * 1e3:.2f} ms"
+    )
+    if result.flags.get("smoothing_fallback"):
+        print("smoothing no valid B-spline was found; the path is the pruned polyline")
+    if "export" in doc:
+        for f in doc["export"].get("files", []):
+            print(f"wrote     {f}")

@@ -1,0 +1,303 @@
+"""The validity checker: which cells and which motions are allowed, built once per query setup.
+
+A :class:`GridChecker` is built from a map, a clearance margin and a move rule,
+and passed to every stage that needs to know what is valid: the search (it
+reads :attr:`GridChecker.occupancy` and the padded cost array), RRT and APF,
+turning-point pruning, B-spline verification, waypoint thinning of the
+exporters and the experiments' dense re-check. OMPL calls these roles the
+state validity checker and the motion validator; here they are one object, so
+post-processing can never judge a path by a different rule than the planner.
+
+The contract (shared with a 3D voxel checker): :meth:`~GridChecker.is_free`
+for a cell, :meth:`~GridChecker.segment_is_free` for a straight motion,
+:meth:`~GridChecker.path_is_free` for a polyline and
+:meth:`~GridChecker.clearance_at` for the distance of points to the obstacles.
+
+Clearance
+---------
+``clearance_m`` is the total margin a path must keep from the obstacles. A map
+may already be inflated (``GridMap.inflation_m``, e.g. by ``forestnav ingest
+--inflate``): the checker adds only what is missing, so the two margins never
+stack. With the obstacles before inflation known (``GridMap.obstacles``), the
+effective map is the map's own blocked cells plus every cell within
+``clearance_m`` of a raw obstacle, exactly as if the raw map had been inflated
+by ``clearance_m``; without them, the inflated map is grown by the difference.
+A smaller ``clearance_m`` than the map's own inflation keeps the map's margin.
+
+Clearances are always measured to the raw obstacles (cells blocked before any
+inflation, unknown cells included): the distance from a point to the centre
+of the nearest such cell, in metres, the same convention as the inflation.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import weakref
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.ndimage import binary_dilation
+from scipy.spatial import cKDTree
+
+from forestnav.collision.segment import segment_free_rule, segments_free_kernel
+from forestnav.errors import InvalidParameterError
+from forestnav.geometry import resample
+from forestnav.maps.grid import GridMap, dilate
+
+__all__ = ["CLEARANCE_SPACING", "CellState", "GridChecker", "as_checker"]
+
+#: sample spacing (cells) of :meth:`GridChecker.min_clearance` along a path
+CLEARANCE_SPACING = 0.1
+
+
+class CellState(enum.Enum):
+    """What a cell is to the checker."""
+
+    FREE = "free"
+    OUT_OF_BOUNDS = "out_of_bounds"
+    #: inside an obstacle or unknown space (blocked before any inflation)
+    BLOCKED = "blocked"
+    #: free space, but closer to an obstacle than the clearance margin
+    IN_MARGIN = "in_margin"
+
+
+class GridChecker:
+    """State and motion validity on one grid for one clearance and one move rule.
+
+    Parameters
+    ----------
+    grid
+        The map, used as given (never modified).
+    clearance_m
+        Total margin in metres from the raw obstacles (see the module docstring).
+    corner_cutting
+        The move rule: ``False`` (default) judges motions by the strict rule of
+        :mod:`forestnav.collision.segment` (obstacles are closed squares, so a
+        diagonal move needs both orthogonal neighbours free); ``True`` by the
+        touching rule (obstacles are open squares), which is what a
+        corner-cutting search allows.
+
+    Use :meth:`for_map` to share one checker between calls on the same map.
+
+    Examples
+    --------
+    >>> occ = np.zeros((5, 5), bool); occ[2, 2] = True
+    >>> ch = GridChecker(GridMap(occ), clearance_m=1.0)
+    >>> ch.cell_state((2, 2)).name, ch.cell_state((2, 1)).name, ch.cell_state((0, 0)).name
+    ('BLOCKED', 'IN_MARGIN', 'FREE')
+    >>> ch.segment_is_free((0, 0), (4, 0)), ch.segment_is_free((0, 1), (4, 1))
+    (True, False)
+    >>> ch.clearance_at([[0, 0], [2, 0]]).round(3).tolist()
+    [2.828, 2.0]
+    """
+
+    dim = 2
+
+    def __init__(self, grid: GridMap, clearance_m: float = 0.0, *, corner_cutting: bool = False):
+        if not isinstance(grid, GridMap):
+            raise InvalidParameterError(f"grid must be a GridMap, got {type(grid).__name__}")
+        c = float(clearance_m)
+        if not math.isfinite(c) or c < 0:
+            raise InvalidParameterError(
+                f"clearance_m must be a finite number >= 0 metres, got {clearance_m!r}"
+            )
+        self.grid = grid
+        self.clearance_m = c
+        self.corner_cutting = bool(corner_cutting)
+        #: the walker's rule: closed obstacle squares unless corners may be cut
+        self.closed = not self.corner_cutting
+        self.added_m = max(0.0, c - grid.inflation_m)
+        self.occupancy = self._effective(grid, c)
+        self._g0: NDArray[np.float64] | None = None
+        self._labels: NDArray[np.int32] | None = None
+
+    # ------------------------------------------------------------ construction
+    @staticmethod
+    def _effective(grid: GridMap, c: float) -> NDArray[np.bool_]:
+        if c <= grid.inflation_m + 1e-12:
+            occ = grid.occupancy
+        elif grid.obstacles is not None or grid.inflation_m == 0:
+            occ = grid.occupancy | dilate(grid.raw_occupancy, c / grid.resolution)
+        else:  # inflated, raw obstacles unknown: grow the inflated map by what is missing
+            occ = grid.occupancy | dilate(grid.occupancy, (c - grid.inflation_m) / grid.resolution)
+        out = np.ascontiguousarray(occ, dtype=np.bool_)
+        out.setflags(write=False)
+        return out
+
+    @classmethod
+    def for_map(
+        cls, grid: GridMap, clearance_m: float = 0.0, *, corner_cutting: bool = False
+    ) -> GridChecker:
+        """The checker of ``grid`` for this clearance and rule, built on first use and kept.
+
+        Checkers are kept per map object (while the map lives) and per
+        ``(clearance_m, corner_cutting)``, so a planner, its post-processing,
+        the metrics and the exporter share one.
+        """
+        per_map = _CHECKERS.setdefault(grid, {})
+        key = (float(clearance_m), bool(corner_cutting))
+        checker = per_map.get(key)
+        if checker is None:
+            checker = cls(grid, clearance_m, corner_cutting=corner_cutting)
+            per_map[key] = checker
+            if len(per_map) > 8:
+                per_map.pop(next(iter(per_map)))
+        return checker
+
+    # ------------------------------------------------------------------ cells
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(H, W)`` of the map."""
+        return self.grid.shape
+
+    def in_bounds(self, cell: ArrayLike) -> bool:
+        """True when integer cell ``(x, y)`` lies on the map."""
+        x, y = (int(v) for v in np.asarray(cell).ravel()[:2])
+        return 0 <= x < self.grid.width and 0 <= y < self.grid.height
+
+    def is_free(self, cell: ArrayLike) -> bool:
+        """True when cell ``(x, y)`` is on the map and keeps the clearance."""
+        x, y = (int(v) for v in np.asarray(cell).ravel()[:2])
+        return self.in_bounds((x, y)) and not bool(self.occupancy[y, x])
+
+    def cell_state(self, cell: ArrayLike) -> CellState:
+        """Whether ``(x, y)`` is free, off the map, blocked, or free but inside the margin."""
+        x, y = (int(v) for v in np.asarray(cell).ravel()[:2])
+        if not self.in_bounds((x, y)):
+            return CellState.OUT_OF_BOUNDS
+        if not self.occupancy[y, x]:
+            return CellState.FREE
+        # (on an inflated map whose raw obstacles are unknown, every blocked cell is BLOCKED)
+        if self.grid.raw_occupancy[y, x]:
+            return CellState.BLOCKED
+        return CellState.IN_MARGIN
+
+    # ---------------------------------------------------------------- motions
+    def segment_is_free(self, a: ArrayLike, b: ArrayLike) -> bool:
+        """True when the straight motion from ``a`` to ``b`` (continuous cells) is valid."""
+        ax, ay = (float(v) for v in np.asarray(a, dtype=np.float64).ravel()[:2])
+        bx, by = (float(v) for v in np.asarray(b, dtype=np.float64).ravel()[:2])
+        return bool(segment_free_rule(self.occupancy, ax, ay, bx, by, self.closed))
+
+    def segments_are_free(self, a: ArrayLike, b: ArrayLike) -> NDArray[np.bool_]:
+        """Batched :meth:`segment_is_free` for ``(N, 2)`` start and end points."""
+        aa = np.ascontiguousarray(np.asarray(a, dtype=np.float64).reshape(-1, 2))
+        bb = np.ascontiguousarray(np.asarray(b, dtype=np.float64).reshape(-1, 2))
+        if aa.shape != bb.shape:
+            raise InvalidParameterError(
+                f"start and end arrays differ in shape: {aa.shape} vs {bb.shape}"
+            )
+        return segments_free_kernel(self.occupancy, aa, bb, self.closed)
+
+    def path_is_free(self, points: ArrayLike) -> bool:
+        """True when every segment of the polyline ``points`` is valid (an empty path is not)."""
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        if pts.shape[0] == 0:
+            return False
+        if pts.shape[0] == 1:
+            return self.segment_is_free(pts[0], pts[0])
+        return bool(self.segments_are_free(pts[:-1], pts[1:]).all())
+
+    # -------------------------------------------------------------- clearance
+    def clearance_at(self, points: ArrayLike) -> NDArray[np.float64]:
+        """Distance in metres from each point to the centre of the nearest raw obstacle cell.
+
+        Cells outside the map do not count (the planners never leave the map,
+        and counting its edge would make every corner start look unsafe); a map
+        without obstacles gives ``inf``.
+        """
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        tree = self._obstacle_tree()
+        if tree is None or pts.shape[0] == 0:
+            return np.full(pts.shape[0], np.inf)
+        d, _ = tree.query(pts)
+        return np.asarray(d, dtype=np.float64) * self.grid.resolution
+
+    def min_clearance(self, path: ArrayLike, spacing: float = CLEARANCE_SPACING) -> float:
+        """Smallest :meth:`clearance_at` over points every <= ``spacing`` cells along ``path``."""
+        p = np.asarray(path, dtype=np.float64).reshape(-1, 2)
+        if p.shape[0] == 0:
+            return math.nan
+        return float(self.clearance_at(resample(p, spacing)).min())
+
+    def _obstacle_tree(self) -> Any:
+        """k-d tree of the raw obstacle cells that border free space (None without obstacles).
+
+        The nearest obstacle centre of a free point is always a border cell's.
+        Shared by every checker of the same map (the raw obstacles do not depend
+        on the clearance).
+        """
+        return _obstacle_tree(self.grid)
+
+    def components(self) -> NDArray[np.int32]:
+        """Connected components of the free cells under the move rule (0 = blocked; cached).
+
+        Without corner cutting the cells a free motion touches form a 4-connected
+        chain, so 4-connectivity is exact; with corner cutting diagonal contact
+        connects too.
+        """
+        if self._labels is None:
+            self._labels = self.grid.with_occupancy(self.occupancy).components(
+                corner_cutting=self.corner_cutting
+            )
+        return self._labels
+
+    def connected(self, a: ArrayLike, b: ArrayLike) -> bool:
+        """True when cells ``a`` and ``b`` are free and some valid path joins them."""
+        if not (self.is_free(a) and self.is_free(b)):
+            return False
+        lab = self.components()
+        (ax, ay), (bx, by) = (tuple(int(v) for v in np.asarray(c).ravel()[:2]) for c in (a, b))
+        return bool(lab[ay, ax] == lab[by, bx] != 0)
+
+    # ----------------------------------------------------------------- search
+    def padded_g(self) -> NDArray[np.float64]:
+        """The search's cost-to-come template on the padded grid (built once; copy before use).
+
+        ``+inf`` on free cells, ``-inf`` on blocked cells and on the one-cell
+        border, row-major with padded width ``W + 2`` (see
+        :mod:`forestnav.planning._kernel`).
+        """
+        if self._g0 is None:
+            from forestnav.planning._kernel import padded_g
+
+            g0 = padded_g(self.occupancy)
+            g0.setflags(write=False)
+            self._g0 = g0
+        return self._g0
+
+    def __repr__(self) -> str:
+        g = self.grid
+        return (
+            f"GridChecker({g.width}x{g.height} cells of {g.resolution:g} m, "
+            f"clearance_m={self.clearance_m:g}, corner_cutting={self.corner_cutting})"
+        )
+
+
+_CHECKERS: weakref.WeakKeyDictionary[GridMap, dict[tuple[float, bool], GridChecker]] = (
+    weakref.WeakKeyDictionary()
+)
+_TREES: weakref.WeakKeyDictionary[GridMap, Any] = weakref.WeakKeyDictionary()
+_NO_TREE = object()
+
+
+def _obstacle_tree(grid: GridMap) -> Any:
+    tree = _TREES.get(grid)
+    if tree is None:
+        occ = grid.raw_occupancy
+        border = occ & binary_dilation(~occ, structure=np.ones((3, 3), bool))
+        ys, xs = np.nonzero(border)
+        tree = cKDTree(np.stack([xs, ys], axis=1).astype(np.float64)) if xs.size else _NO_TREE
+        _TREES[grid] = tree
+    return None if tree is _NO_TREE else tree
+
+
+def as_checker(obj: GridChecker | GridMap) -> GridChecker:
+    """``obj`` itself, or the shared checker of a map without clearance."""
+    if isinstance(obj, GridChecker):
+        return obj
+    if isinstance(obj, GridMap):
+        return GridChecker.for_map(obj)
+    raise InvalidParameterError(f"expected a GridChecker or a GridMap, got {type(obj).__name__}")

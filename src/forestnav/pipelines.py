@@ -1,0 +1,127 @@
+"""Search, then post-processing, for any planner: the paper's Optimizations 1 -> 2 -> 3.
+
+:func:`run_pipeline` runs a planner on a problem, removes redundant turning
+points (:func:`~forestnav.postprocess.prune_turning_points`) and smooths the
+result with a quasi-uniform cubic B-spline
+(:func:`~forestnav.postprocess.smooth_bspline`), every stage on the problem's
+validity checker. The paper's full algorithm is the registry's preset
+``improved``: the ``improved_astar`` search with ``prune="paper"`` and
+``smooth=True``; every row of the paper's Table 2 is one configuration:
+
+=============  ==========================================
+Table 2 row    configuration
+=============  ==========================================
+traditional    planner ``astar``
+opt1           ``improved`` with ``prune=none, smooth=false``
+opt1+2         ``improved`` with ``smooth=false``
+opt1+2+3       ``improved`` (defaults)
+=============  ==========================================
+
+``astar``, ``theta_star``, ``rrt`` or any other planner is followed by the same
+stages when asked (``plan(grid, s, g, planner="rrt", prune="paper", smooth=True)``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from forestnav.planning.config import BaseConfig, PostConfig
+from forestnav.planning.problem import PlanningProblem
+from forestnav.planning.result import PlanResult
+from forestnav.postprocess import prune_turning_points, smooth_bspline
+
+__all__ = ["run_pipeline"]
+
+
+def run_pipeline(
+    problem: PlanningProblem,
+    search: Callable[[PlanningProblem, Any], PlanResult],
+    search_config: BaseConfig,
+    post: PostConfig,
+    *,
+    name: str,
+) -> PlanResult:
+    """Run ``search`` and then the stages of ``post``; ``result.path`` is the final path.
+
+    ``result.stages`` holds ``raw`` (the planner's path), ``pruned`` and, when
+    smoothing is on, ``smoothed`` (the sampled curve). ``result.flags``:
+    ``curve`` (True when the final path is a sampled smooth curve),
+    ``smoothing_fallback`` (True when no valid curve was found and the pruned
+    polyline is returned), ``sharp_corners`` (corners whose radius had to drop
+    to 0), ``smoothing_iterations`` (tightening rounds). ``stats.time_s``
+    covers every stage; ``stats.stage_times`` splits it into ``search``,
+    ``prune`` and ``smooth``. ``params`` records the planner's and the stages'
+    resolved configuration under the name ``name``.
+
+    Examples
+    --------
+    >>> from forestnav import GridMap
+    >>> from forestnav.planning.grid_search import ImprovedAStarConfig, plan_improved_astar
+    >>> occ = np.zeros((10, 10), bool); occ[2:8, 5] = True
+    >>> problem = PlanningProblem(GridMap(occ), (0, 5), (9, 5))
+    >>> post = PostConfig(prune="paper", smooth=True)
+    >>> r = run_pipeline(problem, plan_improved_astar, ImprovedAStarConfig(), post, name="improved")
+    >>> r.status.name, r.flags["curve"], r.path[0].tolist(), r.path[-1].tolist()
+    ('SUCCESS', True, [0.0, 5.0], [9.0, 5.0])
+    """
+    t0 = time.perf_counter()
+    res = search(problem, search_config)
+    params = {**res.params, "planner": name, **post.as_dict()}
+    if not res.ok:
+        return dataclasses.replace(res, planner=name, params=params)
+    checker = problem.checker
+    raw = res.path
+    t1 = time.perf_counter()
+    pruned = prune_turning_points(raw, checker, post.prune)
+    t2 = time.perf_counter()
+    stages = {"raw": raw, "pruned": pruned}
+    final = pruned
+    flags: dict[str, Any] = {
+        **res.flags,
+        "curve": False,
+        "smoothing_fallback": False,
+        "sharp_corners": 0,
+    }
+    if post.smooth:
+        sm = smooth_bspline(
+            pruned,
+            checker,
+            radius=post.radius,
+            adaptive=post.adaptive_radius,
+            max_radius=post.max_radius,
+        )
+        final = sm.curve
+        stages["smoothed"] = sm.curve
+        flags.update(
+            curve=not sm.fallback,
+            smoothing_fallback=sm.fallback,
+            sharp_corners=int((sm.radii == 0).sum()),
+            smoothing_iterations=sm.iterations,
+        )
+    t3 = time.perf_counter()
+    path = np.asarray(final, dtype=np.float64)
+    stats = dataclasses.replace(
+        res.stats,
+        time_s=t3 - t0,
+        stage_times={
+            **res.stats.stage_times,
+            "search": t1 - t0,
+            "prune": t2 - t1,
+            "smooth": t3 - t2,
+        },
+    )
+    return dataclasses.replace(
+        res,
+        planner=name,
+        path=path,
+        path_world=problem.grid.cell_to_world(path),
+        stats=stats,
+        params=params,
+        stages=stages,
+        flags=flags,
+    )
