@@ -2,10 +2,12 @@
 
     python scripts/compare_results.py OLD_DIR NEW_DIR
 
-Rows are matched by their identifying columns (experiment, map, stage, planner,
-pair, a, b, k, run_seed); every other column except wall times and the
-``params`` text must be equal (floats to ``--rtol``, default 0: exactly).
-Prints the differences and exits 1 when there are any.
+Rows are matched by their identifying columns (experiment, map, size, seed,
+stage, planner, pair) and their order within them; every other column except
+wall times and the ``params`` text must be equal (floats to ``--rtol``,
+default 0: exactly). A column empty in the old run and filled in the new one
+(a value recorded now that was not before) is counted apart, not as a
+difference. Prints the differences and exits 1 when there are any.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import math
 import sys
 from pathlib import Path
 
-KEY = ("experiment", "map", "size", "seed", "stage", "planner", "pair", "a", "b", "k", "run_seed")
+KEY = ("experiment", "map", "size", "seed", "stage", "planner", "pair")
 SKIP = {"time_s", "search_time_s", "params"}
 
 
@@ -64,16 +66,19 @@ def main() -> int:
                 f"{len(a.keys() - b.keys())} only in old, {len(b.keys() - a.keys())} only in new)"
             )
             bad += 1
-        diffs = 0
+        diffs = filled = 0
         for k in sorted(a.keys() & b.keys()):
             for col, v in a[k].items():
                 if col in SKIP or col not in b[k]:
+                    continue
+                if v == "" and b[k][col] != "":
+                    filled += 1
                     continue
                 if not _same(v, b[k][col], args.rtol):
                     if diffs < 10:
                         print(f"{old.name} {k[:7]} {col}: {v} -> {b[k][col]}")
                     diffs += 1
-        print(f"{old.name}: {len(a)} rows, {diffs} differing values")
+        print(f"{old.name}: {len(a)} rows, {diffs} differing values, {filled} newly recorded")
         bad += diffs
     return 1 if bad else 0
 

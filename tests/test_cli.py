@@ -193,3 +193,38 @@ def test_console_script_no_traceback(tmp_path):
     )
     assert code.returncode == 2 and "Traceback" not in code.stderr
     assert code.stderr.strip().startswith("forestnav plan: error:")
+
+
+def test_start_in_margin_is_bad_input_with_its_distance(capsys, tmp_path):
+    occ = np.zeros((9, 9), bool)
+    occ[4, 4] = True
+    from forestnav import GridMap
+
+    save_map(GridMap(occ, resolution=0.1), tmp_path / "m.yaml")
+    code, _, err = run(capsys, "plan", tmp_path / "m.yaml", "--start", "4,2", "--goal", "8,8",
+                       "--set", "clearance_m=0.3")  # fmt: skip
+    assert code == 2 and err.count("\n") == 1
+    assert "start 4,2 is 0.2 m from an obstacle, closer than clearance_m=0.3" in err
+
+
+def test_negative_values_in_both_spellings(capsys, tmp_path):
+    from forestnav import GridMap
+
+    save_map(GridMap(np.zeros((10, 10), bool), 1.0, origin=(-5.0, -5.0)), tmp_path / "m.yaml")
+    for start in (["--start", "-4.5,-4.5"], ["--start=-4.5,-4.5"]):
+        code, out, err = run(capsys, "plan", tmp_path / "m.yaml", *start, "--goal", "4,4",
+                             "--world", "--json")  # fmt: skip
+        assert code == 0, err
+        assert json.loads(out)["path"][0] == [0.0, 9.0]
+
+
+def test_failed_plan_writes_none_of_its_outputs(capsys, tmp_path):
+    grid = grid_from(FIXTURES["unreachable"])
+    save_map(grid, tmp_path / "u.map")
+    keep = tmp_path / "old.png"
+    keep.write_bytes(b"an earlier figure")
+    code, _, _ = run(capsys, "plan", tmp_path / "u.map", "--start", "0,0", "--goal", "6,0",
+                     "--plot", keep, "--export", tmp_path / "m.csv")  # fmt: skip
+    assert code == 1
+    assert keep.read_bytes() == b"an earlier figure"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["old.png", "u.map"]

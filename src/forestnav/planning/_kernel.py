@@ -1,7 +1,7 @@
 """The one compiled best-first grid search of forestnav.
 
 Traditional A*, Dijkstra, fixed-weight A* and the paper's improved A* are
-*policies* of :func:`best_first` (the evaluation function and heuristic are
+*policies* of one best-first search (:func:`search_entry`) (the evaluation function and heuristic are
 chosen by a policy id, their parameters travel as one :class:`PolicyParams`
 named tuple), not copies of the loop: one body (``_best_first``) is inlined
 into compiled entry points that :func:`_make_entry` generates, one per policy
@@ -434,29 +434,14 @@ _ENTRIES = {
 }
 
 
-def best_first(
-    g,
-    wp,
-    start,
-    goal,
-    offs,
-    costs,
-    corner_cutting,
-    policy,
-    pp,
-    reopen,
-    consistent,
-    max_expansions,
-):
-    """Run the compiled best-first search with policy ``policy`` (a ``P_*`` id).
+def search_entry(policy: int, *, consistent: bool, reopen: bool) -> Callable[..., Any]:
+    """The compiled search of policy ``policy`` (a ``P_*`` id) for this mode.
 
-    See :func:`_best_first` for the algorithm and the returned tuple. A consistent
-    search without reopening goes to the specialised consistent entry.
+    A consistent search without reopening gets the specialised entry. Every
+    entry takes ``(g, wp, start, goal, offs, costs, corner_cutting, pp, reopen,
+    max_expansions)`` and returns what :func:`_best_first` returns.
     """
-    kind = bool(consistent and not reopen and policy != P_IMPROVED)
-    return _ENTRIES[(policy, kind)](
-        g, wp, start, goal, offs, costs, corner_cutting, pp, reopen, max_expansions
-    )
+    return _ENTRIES[(policy, bool(consistent and not reopen and policy != P_IMPROVED))]
 
 
 @nb.njit(cache=True)

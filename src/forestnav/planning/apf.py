@@ -41,7 +41,7 @@ from forestnav.collision.segment import segment_free_rule
 from forestnav.maps.grid import GridMap
 from forestnav.planning.config import BaseConfig, param
 from forestnav.planning.problem import PlanningProblem, Status
-from forestnav.planning.result import PlanResult, SearchStats, resolved_params
+from forestnav.planning.result import PlanResult, SearchStats, precheck
 
 __all__ = ["APFConfig", "plan_apf", "potential"]
 
@@ -352,10 +352,9 @@ def plan_apf(problem: PlanningProblem, config: APFConfig | None = None) -> PlanR
     cfg = config or APFConfig()
     name = "apf"
     t0 = time.perf_counter()
-    params = resolved_params(name, cfg, problem)
-    status = problem.check()
-    if status is not None:
-        return PlanResult.failure(problem, name, status, params=params)
+    params, failed = precheck(name, cfg, problem)
+    if failed is not None:
+        return failed
     ch = problem.checker
     grid = ch.grid.with_occupancy(ch.occupancy)
     u = potential(grid, problem.goal, cfg)

@@ -19,7 +19,7 @@ import numpy as np
 from forestnav.planning import _kernel as K
 from forestnav.planning.config import BaseConfig, param
 from forestnav.planning.problem import PlanningProblem, Status
-from forestnav.planning.result import PlanResult, SearchStats, resolved_params
+from forestnav.planning.result import PlanResult, SearchStats, precheck
 
 __all__ = [
     "AStarConfig",
@@ -210,13 +210,13 @@ def _run(
 ) -> PlanResult:
     """Run :func:`~forestnav.planning._kernel.best_first` with one policy and wrap the result."""
     t0 = time.perf_counter()
-    params = resolved_params(name, cfg, problem)
-    status = problem.check()
-    if status is not None:
-        return PlanResult.failure(problem, name, status, params=params)
+    params, failed = precheck(name, cfg, problem)
+    if failed is not None:
+        return failed
     ch = problem.checker
     wp = problem.grid.width + 2
-    code, nodes, cost, expanded, generated = K.best_first(
+    search = K.search_entry(policy, consistent=consistent, reopen=reopen)
+    code, nodes, cost, expanded, generated = search(
         ch.padded_g().copy(),
         wp,
         _node(problem.start, wp),
@@ -224,10 +224,8 @@ def _run(
         _offsets(wp),
         _costs(cfg.connectivity),
         ch.corner_cutting,
-        policy,
         pp,
         reopen,
-        consistent,
         cfg.max_expansions,
     )
     status = _STATUS[int(code)]
@@ -323,10 +321,9 @@ def plan_theta_star(problem: PlanningProblem, config: ThetaStarConfig | None = N
     cfg = config or ThetaStarConfig()
     t0 = time.perf_counter()
     name = "theta_star"
-    params = resolved_params(name, cfg, problem)
-    status = problem.check()
-    if status is not None:
-        return PlanResult.failure(problem, name, status, params=params)
+    params, failed = precheck(name, cfg, problem)
+    if failed is not None:
+        return failed
     ch = problem.checker
     wp = problem.grid.width + 2
     code, nodes, cost, expanded, generated = K.theta_star_kernel(

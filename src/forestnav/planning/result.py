@@ -12,7 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 from forestnav.planning.config import BaseConfig
 from forestnav.planning.problem import PlanningProblem, Status
 
-__all__ = ["PlanResult", "SearchStats", "resolved_params"]
+__all__ = ["PlanResult", "SearchStats", "precheck", "resolved_params"]
 
 
 @dataclass(frozen=True)
@@ -110,3 +110,15 @@ def resolved_params(planner: str, config: BaseConfig, problem: PlanningProblem) 
         "clearance_m": ch.clearance_m,
         "corner_cutting": ch.corner_cutting,
     }
+
+
+def precheck(
+    planner: str, config: BaseConfig, problem: PlanningProblem
+) -> tuple[dict[str, Any], PlanResult | None]:
+    """What every planner does first: its resolved parameters, and the failure result of a
+    problem that fails :meth:`PlanningProblem.check` (``None`` when it is well posed)."""
+    params = resolved_params(planner, config, problem)
+    status = problem.check()
+    if status is None:
+        return params, None
+    return params, PlanResult.failure(problem, planner, status, params=params)

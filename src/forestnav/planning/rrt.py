@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 from forestnav.collision.segment import segment_free_rule
 from forestnav.planning.config import BaseConfig, param
 from forestnav.planning.problem import PlanningProblem, Status
-from forestnav.planning.result import PlanResult, SearchStats, resolved_params
+from forestnav.planning.result import PlanResult, SearchStats, precheck
 
 __all__ = ["RRTConfig", "plan_rrt"]
 
@@ -284,10 +284,9 @@ def plan_rrt(problem: PlanningProblem, config: RRTConfig | None = None) -> PlanR
     cfg = config or RRTConfig()
     name = "rrt"
     t0 = time.perf_counter()
-    params = resolved_params(name, cfg, problem)
-    status = problem.check()
-    if status is not None:
-        return PlanResult.failure(problem, name, status, params=params)
+    params, failed = precheck(name, cfg, problem)
+    if failed is not None:
+        return failed
     ch = problem.checker
     if cfg.check_connectivity and not ch.connected(problem.start, problem.goal):
         stats = SearchStats(time_s=time.perf_counter() - t0)

@@ -30,7 +30,7 @@ def corner_points(path: ArrayLike) -> NDArray[np.int64]:
 
 
 # ------------------------------------------------------------------ kernels
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True)
 def _free(occ: NDArray[np.bool_], closed: bool, p: NDArray[np.float64], i: int, j: int) -> bool:
     return segment_free_rule(occ, p[i, 0], p[i, 1], p[j, 0], p[j, 1], closed)
 

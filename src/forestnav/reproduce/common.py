@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from forestnav.collision import GridChecker
-from forestnav.fileio import atomic_write
+from forestnav.fileio import atomic_write, write_json
 from forestnav.maps.grid import GridMap
 from forestnav.metrics import path_metrics
 from forestnav.planning.problem import PlanningProblem
@@ -30,6 +30,7 @@ from forestnav.serialize import jsonable
 __all__ = [
     "COLUMNS",
     "Progress",
+    "format_row",
     "mean",
     "read_rows",
     "run_row",
@@ -86,6 +87,15 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
+def format_row(row: dict[str, Any], columns: Iterable[str] = COLUMNS) -> list[str]:
+    """One row as CSV text fields, in ``columns`` order (unknown keys are an error)."""
+    cols = list(columns)
+    unknown = set(row) - set(cols)
+    if unknown:
+        raise KeyError(f"unknown CSV columns {sorted(unknown)}")
+    return [_fmt(row.get(c)) for c in cols]
+
+
 def write_rows(path: str | os.PathLike[str], rows: Iterable[dict[str, Any]]) -> int:
     """Write rows with the fixed :data:`COLUMNS` (atomically); returns the row count."""
     buf = io.StringIO()
@@ -93,10 +103,7 @@ def write_rows(path: str | os.PathLike[str], rows: Iterable[dict[str, Any]]) -> 
     w.writerow(COLUMNS)
     n = 0
     for r in rows:
-        unknown = set(r) - set(COLUMNS)
-        if unknown:
-            raise KeyError(f"unknown CSV columns {sorted(unknown)}")
-        w.writerow([_fmt(r.get(c)) for c in COLUMNS])
+        w.writerow(format_row(r))
         n += 1
     with atomic_write(path, "w") as fh:
         fh.write(buf.getvalue())
@@ -122,14 +129,6 @@ def read_rows(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
             {k: _parse(COLUMNS.get(k, str), v) for k, v in row.items()}
             for row in csv.DictReader(fh)
         ]
-
-
-def write_json(path: str | os.PathLike[str], doc: Any) -> None:
-    """Write JSON atomically (numpy values converted, non-finite floats as null)."""
-
-    with atomic_write(path, "w") as fh:
-        json.dump(jsonable(doc), fh, indent=1)
-        fh.write("\n")
 
 
 def mean(values: Iterable[Any]) -> float:
@@ -177,12 +176,13 @@ def run_row(
         search_time_s=statistics.median(search),
         nodes=result.stats.expanded,
         generated=result.stats.generated,
-        params=json.dumps(params, sort_keys=True),
+        # the resolved configuration the planner ran with, not just what was passed
+        params=json.dumps(jsonable(result.params), sort_keys=True),
     )
     for key in ("a", "b", "k", "run_seed"):
         src = "seed" if key == "run_seed" else key
-        if src in params:
-            row[key] = params[src]
+        if src in result.params:
+            row[key] = result.params[src]
     if result.ok:
         m = path_metrics(grid, result.path, result)
         checker = GridChecker.for_map(

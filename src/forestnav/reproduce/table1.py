@@ -21,17 +21,9 @@ from typing import Any
 
 import numpy as np
 
-from forestnav.maps.generate import random_map
 from forestnav.reproduce import paper
-from forestnav.reproduce.common import (
-    Context,
-    Progress,
-    group,
-    mean,
-    read_rows,
-    run_row,
-    write_rows,
-)
+from forestnav.reproduce.common import COLUMNS, Context, Progress, group, mean, read_rows
+from forestnav.reproduce.spec import MapSpec, RunSpec, run_specs
 
 A_VALUES = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
 B_VALUES = [0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0]
@@ -41,8 +33,8 @@ RATIO = 0.4
 TOLERANCE = 0.005
 
 
-def queries(n_maps: int, seed0: int = 0) -> list[dict[str, Any]]:
-    """The sweep's maps and their start/goal cells (seeded, repeatable)."""
+def queries(n_maps: int, seed0: int = 0) -> list[MapSpec]:
+    """The sweep's maps, each with the start and goal it keeps (seeded, repeatable)."""
     out = []
     for seed in range(seed0, seed0 + n_maps):
         rng = np.random.default_rng([seed, 7])
@@ -50,57 +42,46 @@ def queries(n_maps: int, seed0: int = 0) -> list[dict[str, Any]]:
             sx, sy, gx, gy = (int(v) for v in rng.integers(0, SIZE, 4))
             if math.dist((sx, sy), (gx, gy)) >= SIZE / 2:
                 break
-        rm = random_map(SIZE, ratio=RATIO, seed=seed, start=(sx, sy), goal=(gx, gy))
-        out.append({"rm": rm, "start": rm.start, "goal": rm.goal})
+        out.append(MapSpec("random", SIZE, RATIO, seed, start=(sx, sy), goal=(gx, gy)))
+    return out
+
+
+def specs(ctx: Context) -> list[RunSpec]:
+    """Every run of the sweep: per map the optimal A*, then each (a, b, k)."""
+    n_maps = 6 if ctx.quick else 100
+    ks = [0.0, 0.5] if ctx.quick else K_VALUES
+    grid_abk = list(itertools.product(A_VALUES, B_VALUES, ks))
+    out = []
+    for i, m in enumerate(queries(n_maps)):
+        out.append(
+            RunSpec.make(
+                "table1",
+                m,
+                "astar",
+                repeats=ctx.repeats,
+                labels={"pair": i, "stage": "optimal"},
+                is_reference=True,
+            )
+        )
+        out += [
+            RunSpec.make(
+                "table1",
+                m,
+                "improved_astar",
+                {"a": a, "b": b, "k": k},
+                repeats=ctx.repeats,
+                labels={"pair": i, "stage": "sweep"},
+            )
+            for a, b, k in grid_abk
+        ]
     return out
 
 
 def run(ctx: Context) -> list[dict[str, Any]]:
-    """Run the sweep and write ``table1.csv``; returns the rows."""
-    n_maps = 6 if ctx.quick else 100
-    ks = [0.0, 0.5] if ctx.quick else K_VALUES
-    grid_ab = list(itertools.product(A_VALUES, B_VALUES, ks))
-    qs = queries(n_maps)
-    rows: list[dict[str, Any]] = []
-    with Progress(len(qs) * (len(grid_ab) + 1), "table1", ctx.progress) as bar:
-        for i, q in enumerate(qs):
-            rm = q["rm"]
-            base = {
-                "experiment": "table1",
-                "map": f"random{SIZE}-40-s{rm.seed}",
-                "size": SIZE,
-                "seed": rm.seed,
-                "attempt": rm.attempt,
-                "pair": i,
-            }
-            opt, res = run_row(
-                rm.grid,
-                q["start"],
-                q["goal"],
-                "astar",
-                {},
-                repeats=ctx.repeats,
-                base={**base, "stage": "optimal"},
-            )
-            optimal = res.stats.cost
-            opt.update(optimal_cost=optimal, rel_length=1.0)
-            rows.append(opt)
-            bar.update()
-            for a, b, k in grid_ab:
-                row, _ = run_row(
-                    rm.grid,
-                    q["start"],
-                    q["goal"],
-                    "improved_astar",
-                    {"a": a, "b": b, "k": k},
-                    repeats=ctx.repeats,
-                    base={**base, "stage": "sweep"},
-                    optimal_cost=optimal,
-                )
-                rows.append(row)
-                bar.update()
-    write_rows(ctx.out / "table1.csv", rows)
-    return rows
+    """Run the sweep, streaming ``table1.csv``; returns the rows."""
+    todo = specs(ctx)
+    with Progress(len(todo), "table1", ctx.progress) as bar:
+        return run_specs(todo, ctx.out / "table1.csv", COLUMNS, progress=bar.update)
 
 
 def aggregate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:

@@ -31,18 +31,17 @@ from typing import Any
 
 import numpy as np
 
-from forestnav.maps.generate import random_map
 from forestnav.reproduce import paper
 from forestnav.reproduce.common import (
+    COLUMNS,
     Context,
     Progress,
     group,
     mean,
     read_rows,
-    run_row,
     write_json,
-    write_rows,
 )
+from forestnav.reproduce.spec import MapSpec, RunSpec, build_map, run_specs
 
 SIZES = [20, 30, 40, 50]
 RATIO = 0.4
@@ -66,51 +65,50 @@ METRICS = {
 }
 
 
-def run(ctx: Context) -> list[dict[str, Any]]:
-    """Run the ablation, write ``table2.csv`` and ``table2_paths.json``; returns the rows."""
+def specs(ctx: Context) -> list[RunSpec]:
+    """Every run of the ablation: per size and map, each stage of :data:`STAGES`."""
     n_maps = 5 if ctx.quick else 50
-    rows: list[dict[str, Any]] = []
+    return [
+        RunSpec.make(
+            "table2",
+            MapSpec("random", size, RATIO, seed),
+            planner,
+            params,
+            repeats=ctx.repeats,
+            labels={"pair": 0, "stage": stage},
+            is_reference=stage == "traditional",
+        )
+        for size in SIZES
+        for seed in range(n_maps)
+        for stage, (planner, params) in STAGES.items()
+    ]
+
+
+def run(ctx: Context) -> list[dict[str, Any]]:
+    """Run the ablation, streaming ``table2.csv``; write ``table2_paths.json``; returns the rows."""
+    todo = specs(ctx)
     examples: dict[str, Any] = {}
-    with Progress(len(SIZES) * n_maps * len(STAGES), "table2", ctx.progress) as bar:
-        for size in SIZES:
-            for seed in range(n_maps):
-                rm = random_map(size, ratio=RATIO, seed=seed)
-                base = {
-                    "experiment": "table2",
-                    "map": f"random{size}-40-s{seed}",
-                    "size": size,
-                    "seed": seed,
-                    "attempt": rm.attempt,
-                    "pair": 0,
-                }
-                paths = {}
-                optimal = None
-                for stage, (planner, params) in STAGES.items():
-                    row, res = run_row(
-                        rm.grid,
-                        rm.start,
-                        rm.goal,
-                        planner,
-                        params,
-                        repeats=ctx.repeats,
-                        base={**base, "stage": stage},
-                        optimal_cost=optimal,
-                    )
-                    if stage == "traditional":
-                        optimal = res.stats.cost
-                        row.update(optimal_cost=optimal, rel_length=1.0)
-                    rows.append(row)
-                    paths[stage] = res.path
-                    bar.update()
-                if seed == 0:
-                    examples[str(size)] = {
-                        "occupancy": np.packbits(rm.grid.occupancy).tolist(),
-                        "shape": list(rm.grid.shape),
-                        "start": list(rm.start),
-                        "goal": list(rm.goal),
-                        "paths": {k: v.tolist() for k, v in paths.items()},
-                    }
-    write_rows(ctx.out / "table2.csv", rows)
+
+    def keep_example(spec: RunSpec, row: dict[str, Any], result: Any) -> None:
+        if spec.map.seed != 0:
+            return
+        built = build_map(spec.map)
+        ex = examples.setdefault(
+            str(spec.map.size),
+            {
+                "occupancy": np.packbits(built.grid.occupancy).tolist(),
+                "shape": list(built.grid.shape),
+                "start": list(built.start or ()),
+                "goal": list(built.goal or ()),
+                "paths": {},
+            },
+        )
+        ex["paths"][dict(spec.labels)["stage"]] = result.path.tolist()
+
+    with Progress(len(todo), "table2", ctx.progress) as bar:
+        rows = run_specs(
+            todo, ctx.out / "table2.csv", COLUMNS, on_result=keep_example, progress=bar.update
+        )
     write_json(ctx.out / "table2_paths.json", examples)
     return rows
 

@@ -27,20 +27,19 @@ import numpy as np
 from scipy import ndimage
 
 from forestnav.fileio import data_path
-from forestnav.maps.generate import forest_map
 from forestnav.maps.grid import GridMap
 from forestnav.maps.io import load_map, save_ros_yaml
 from forestnav.reproduce import paper
 from forestnav.reproduce.common import (
+    COLUMNS,
     Context,
     Progress,
     group,
     mean,
     read_rows,
-    run_row,
     write_json,
-    write_rows,
 )
+from forestnav.reproduce.spec import MapSpec, RunSpec, build_map, run_specs
 
 DEFAULT_CLOUD = ("forest", "treeiso_LPine1_demo.laz")
 ALGORITHMS: dict[str, dict[str, Any]] = {
@@ -69,38 +68,35 @@ COLORS = {
 }
 
 
-def build_map(cloud: str | Path | None, log: Any = print) -> tuple[GridMap, str, dict[str, Any]]:
-    """The experiment's map: from the cloud through ingest, or a generated plantation."""
+def map_spec(cloud: str | Path | None) -> MapSpec:
+    """The experiment's map: the cloud through ingest, or a generated plantation."""
     path = Path(cloud) if cloud else data_path(*DEFAULT_CLOUD)
     if path.is_file():
-        from forestnav.pointcloud.pipeline import build_forest_grid
-
-        res = build_forest_grid(path, grid=paper.TABLE3_SHAPE)
-        info = {
-            "source": str(path),
-            "band_m": list(res.config.band_m),
-            "cell_m": res.grid.resolution,
-            "obstacle_fraction": float(res.obstacles.mean()),
-            "unknown_fraction": float(res.unknown.mean()),
-            "ingest_s": res.seconds,
-        }
-        log(
-            f"table3: map from {path.name}: {res.grid.width}x{res.grid.height} cells of "
-            f"{res.grid.resolution:.3f} m, band {res.config.band_m[0]:g}-"
-            f"{res.config.band_m[1]:g} m"
-        )
-        return res.grid, str(path), info
+        return MapSpec("cloud", path=str(path), shape=paper.TABLE3_SHAPE)
     if cloud:
         from forestnav.errors import InvalidParameterError
 
         raise InvalidParameterError(f"cloud not found: {path}; give an existing --cloud file")
+    return MapSpec("plantation", seed=0, shape=paper.TABLE3_SHAPE, resolution=0.2)
+
+
+def describe_map(spec: MapSpec, log: Any = print) -> tuple[str, dict[str, Any]]:
+    """The map's source and facts for the report, logged once."""
+    built = build_map(spec)
+    g = built.grid
+    if spec.kind == "cloud":
+        band = built.info["band_m"]
+        log(
+            f"table3: map from {Path(spec.path).name}: {g.width}x{g.height} cells of "
+            f"{g.resolution:.3f} m, band {band[0]:g}-{band[1]:g} m"
+        )
+        return spec.path, built.info
     w, h = paper.TABLE3_SHAPE
-    g = forest_map(width_m=w * 0.2, height_m=h * 0.2, resolution=0.2, seed=0)
     log(
-        f"table3: no point cloud at {path}: using a GENERATED plantation map {w}x{h} "
-        "(set FORESTNAV_DATA or pass --cloud)"
+        f"table3: no point cloud at {data_path(*DEFAULT_CLOUD)}: using a GENERATED plantation "
+        f"map {w}x{h} (set FORESTNAV_DATA or pass --cloud)"
     )
-    return g, "generated", {"source": "generated", "generator": "forest_map(plantation, seed=0)"}
+    return "generated", {"source": "generated", "generator": "forest_map(plantation, seed=0)"}
 
 
 def place(grid: GridMap, cell: tuple[int, int]) -> tuple[tuple[int, int], str]:
@@ -119,82 +115,88 @@ def place(grid: GridMap, cell: tuple[int, int]) -> tuple[tuple[int, int], str]:
     return (nx, ny), f"cell {cell[0]},{cell[1]} {why}: moved to {nx},{ny}"
 
 
+def pairs(grid: GridMap) -> list[dict[str, Any]]:
+    """The paper's four start/goal pairs on ``grid``, each placed in the main free region."""
+    out = []
+    for ps, pg in paper.TABLE3_PAIRS:
+        s, ns = place(grid, paper.paper_to_cell(ps, grid.height))
+        g, ng = place(grid, paper.paper_to_cell(pg, grid.height))
+        out.append(
+            {
+                "paper_start": list(ps),
+                "paper_goal": list(pg),
+                "start": list(s),
+                "goal": list(g),
+                "notes": [n for n in (ns, ng) if n],
+            }
+        )
+    return out
+
+
+def specs(ctx: Context, spec: MapSpec, placed: list[dict[str, Any]]) -> list[RunSpec]:
+    """Every run of the comparison: per pair each algorithm (RRT once per seed)."""
+    rrt_seeds = 3 if ctx.quick else 20
+    label = Path(spec.path).name if spec.kind == "cloud" else "generated"
+    out = []
+    for i, pinfo in enumerate(placed):
+        s, g = tuple(pinfo["start"]), tuple(pinfo["goal"])
+        for name, params in ALGORITHMS.items():
+            seeds = range(rrt_seeds) if name == "rrt" else [None]
+            for sd in seeds:
+                p = dict(params) if sd is None else {**params, "seed": sd}
+                out.append(
+                    RunSpec.make(
+                        "table3",
+                        spec,
+                        name,
+                        p,
+                        start=s,
+                        goal=g,
+                        repeats=1 if name == "rrt" else ctx.repeats,
+                        labels={"map": label, "pair": i, "stage": name},
+                        is_reference=name == "astar",
+                    )
+                )
+    return out
+
+
 def run(ctx: Context, cloud: str | Path | None = None) -> list[dict[str, Any]]:
     """Run the comparison; write ``table3.csv``, ``table3_map.yaml`` and ``table3_paths.json``."""
-    grid, source, info = build_map(cloud, ctx.log)
+    spec = map_spec(cloud)
+    source, info = describe_map(spec, ctx.log)
+    grid = build_map(spec).grid
     save_ros_yaml(
         grid,
         ctx.out / "table3_map.yaml",
         unknown=grid.meta.get("unknown"),
         extra={"source": source},
     )
-    rrt_seeds = 3 if ctx.quick else 20
-    rows: list[dict[str, Any]] = []
-    pairs_info = []
-    paths: dict[str, Any] = {}
-    total = len(paper.TABLE3_PAIRS) * (len(ALGORITHMS) - 1 + rrt_seeds)
-    with Progress(total, "table3", ctx.progress) as bar:
-        for i, (ps, pg) in enumerate(paper.TABLE3_PAIRS):
-            s, ns = place(grid, paper.paper_to_cell(ps, grid.height))
-            g, ng = place(grid, paper.paper_to_cell(pg, grid.height))
-            notes = [n for n in (ns, ng) if n]
-            for n in notes:
-                ctx.log(f"table3: pair {i + 1}: {n}")
-            pairs_info.append(
-                {
-                    "paper_start": list(ps),
-                    "paper_goal": list(pg),
-                    "start": list(s),
-                    "goal": list(g),
-                    "notes": notes,
-                }
-            )
-            base = {
-                "experiment": "table3",
-                "map": Path(source).name,
-                "size": grid.width,
-                "pair": i,
-                "seed": 0,
-                "attempt": 0,
-            }
-            paths[str(i)] = {}
-            optimal = None
-            for name, params in ALGORITHMS.items():
-                seeds = range(rrt_seeds) if name == "rrt" else [None]
-                for sd in seeds:
-                    p = dict(params)
-                    if sd is not None:
-                        p["seed"] = sd
-                    reps = 1 if name == "rrt" else ctx.repeats
-                    row, res = run_row(
-                        grid,
-                        s,
-                        g,
-                        name,
-                        p,
-                        repeats=reps,
-                        base={**base, "stage": name},
-                        optimal_cost=optimal,
-                    )
-                    if name == "astar" and res.ok:
-                        optimal = res.stats.cost
-                        row.update(optimal_cost=optimal, rel_length=1.0)
-                    rows.append(row)
-                    if sd in (None, 0):
-                        paths[str(i)][name] = res.path.tolist()
-                        if res.stages:
-                            paths[str(i)][name + ":stages"] = {
-                                k: v.tolist() for k, v in res.stages.items()
-                            }
-                    bar.update()
-    write_rows(ctx.out / "table3.csv", rows)
+    placed = pairs(grid)
+    for i, pinfo in enumerate(placed):
+        for n in pinfo["notes"]:
+            ctx.log(f"table3: pair {i + 1}: {n}")
+    todo = specs(ctx, spec, placed)
+    paths: dict[str, Any] = {str(i): {} for i in range(len(placed))}
+
+    def keep_paths(run: RunSpec, row: dict[str, Any], res: Any) -> None:
+        if dict(run.params).get("seed", 0) != 0 and run.planner == "rrt":
+            return
+        ex = paths[str(row["pair"])]
+        ex[run.planner] = res.path.tolist()
+        if res.stages:
+            ex[run.planner + ":stages"] = {k: v.tolist() for k, v in res.stages.items()}
+
+    with Progress(len(todo), "table3", ctx.progress) as bar:
+        rows = run_specs(
+            todo, ctx.out / "table3.csv", COLUMNS, on_result=keep_paths, progress=bar.update
+        )
     write_json(
         ctx.out / "table3_paths.json",
         {
             "map": "table3_map.yaml",
             "source": source,
             "info": info,
-            "pairs": pairs_info,
+            "pairs": placed,
             "paths": paths,
         },
     )

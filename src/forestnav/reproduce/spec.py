@@ -1,0 +1,278 @@
+"""Experiment runs as tasks: a serialisable :class:`RunSpec` in, one CSV row out.
+
+Every row of every experiment is one :func:`run_one` call whose output depends
+only on its spec (wall times aside): the map is rebuilt from a
+:class:`MapSpec` (a seeded generator, a point cloud through ingest, or a map
+file; built once per process and cached), the reference cost against which
+lengths are compared is computed from the same map and query (cached too), and
+the row records the planner's *resolved* configuration, not the keywords the
+caller passed. Specs are frozen dataclasses of plain values, so they hash,
+pickle and can be sent to another process or machine.
+
+:func:`run_specs` runs a list of specs and streams the rows into a CSV as
+they finish (``<name>.csv.partial``, renamed to ``<name>.csv`` at the end).
+"""
+
+from __future__ import annotations
+
+import csv
+import functools
+import hashlib
+import json
+import os
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from forestnav import __version__
+from forestnav.maps.grid import GridMap
+from forestnav.planning.result import PlanResult
+
+__all__ = [
+    "BuiltMap",
+    "MapSpec",
+    "RunSpec",
+    "build_map",
+    "execute",
+    "reference_cost",
+    "run_one",
+    "run_specs",
+]
+
+
+@dataclass(frozen=True)
+class MapSpec:
+    """How to build an experiment's map, from plain values.
+
+    ``kind``:
+
+    * ``"random"``: :func:`~forestnav.maps.random_map` with ``size``, ``ratio``,
+      ``seed`` and, when given, the ``start``/``goal`` it must keep free and
+      connected;
+    * ``"cloud"``: the point cloud ``path`` through
+      :func:`~forestnav.pointcloud.build_forest_grid` onto ``shape`` (W, H) cells;
+    * ``"plantation"``: :func:`~forestnav.maps.forest_map` of ``shape`` cells of
+      ``resolution`` metres, seeded;
+    * ``"file"``: a map file ``path`` read by :func:`~forestnav.maps.load_map`.
+    """
+
+    kind: str
+    size: int = 0
+    ratio: float = 0.0
+    seed: int = 0
+    start: tuple[int, int] | None = None
+    goal: tuple[int, int] | None = None
+    path: str = ""
+    shape: tuple[int, int] | None = None
+    resolution: float = 0.2
+
+    @property
+    def label(self) -> str:
+        """A short name for the map column of the rows."""
+        if self.kind == "random":
+            return f"random{self.size}-{round(100 * self.ratio)}-s{self.seed}"
+        if self.kind in ("cloud", "file"):
+            return Path(self.path).name
+        return f"plantation-s{self.seed}"
+
+
+@dataclass(frozen=True)
+class BuiltMap:
+    """A built map and what its generator decided (the query it keeps, its attempt)."""
+
+    grid: GridMap
+    start: tuple[int, int] | None = None
+    goal: tuple[int, int] | None = None
+    attempt: int = 0
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+@functools.lru_cache(maxsize=16)
+def build_map(spec: MapSpec) -> BuiltMap:
+    """Build (once per process) the map a :class:`MapSpec` describes."""
+    if spec.kind == "random":
+        from forestnav.maps.generate import random_map
+
+        rm = random_map(
+            spec.size, ratio=spec.ratio, seed=spec.seed, start=spec.start, goal=spec.goal
+        )
+        return BuiltMap(rm.grid, rm.start, rm.goal, rm.attempt)
+    if spec.kind == "cloud":
+        from forestnav.pointcloud import build_forest_grid
+
+        res = build_forest_grid(spec.path, grid=spec.shape)
+        info = {
+            "source": spec.path,
+            "band_m": list(res.config.band_m),
+            "cell_m": res.grid.resolution,
+            "obstacle_fraction": float(res.obstacles.mean()),
+            "unknown_fraction": float(res.unknown.mean()),
+            "ingest_s": res.seconds,
+        }
+        return BuiltMap(res.grid, info=info)
+    if spec.kind == "plantation":
+        from forestnav.maps.generate import forest_map
+
+        w, h = spec.shape or (246, 200)
+        r = spec.resolution
+        g = forest_map(width_m=w * r, height_m=h * r, resolution=r, seed=spec.seed)
+        return BuiltMap(
+            g, info={"source": "generated", "generator": f"forest_map(seed={spec.seed})"}
+        )
+    if spec.kind == "file":
+        from forestnav.maps.io import load_map
+
+        return BuiltMap(load_map(spec.path), info={"source": spec.path})
+    from forestnav.errors import InvalidParameterError
+
+    raise InvalidParameterError(
+        f"unknown map kind {spec.kind!r}; use random, cloud, plantation or file"
+    )
+
+
+@functools.lru_cache(maxsize=4096)
+def reference_cost(spec: MapSpec, start: tuple[int, int], goal: tuple[int, int]) -> float:
+    """The optimal octile cost of a query (A*, no corner cutting): what lengths are compared to."""
+    from forestnav.registry import plan
+
+    r = plan(build_map(spec).grid, start, goal, "astar")
+    return float(r.stats.cost) if r.ok else float("nan")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of an experiment: map, query, planner, parameters, repeats, row labels.
+
+    ``start``/``goal`` ``None`` take the map generator's query. ``labels`` are
+    extra columns of the row (``stage``, ``pair``, ...). ``reference``: compare
+    the length with the optimal cost of the same query (``optimal_cost`` and
+    ``rel_length``); ``is_reference``: this run *is* that optimum (its
+    ``rel_length`` is 1 by definition, whatever the rounding of its own length).
+    """
+
+    experiment: str
+    map: MapSpec
+    planner: str
+    params: tuple[tuple[str, Any], ...] = ()
+    start: tuple[int, int] | None = None
+    goal: tuple[int, int] | None = None
+    repeats: int = 1
+    labels: tuple[tuple[str, Any], ...] = ()
+    reference: bool = True
+    is_reference: bool = False
+
+    @classmethod
+    def make(
+        cls,
+        experiment: str,
+        map_spec: MapSpec,
+        planner: str,
+        params: dict[str, Any] | None = None,
+        **kw: Any,
+    ) -> RunSpec:
+        """A spec from a params dict and label keywords (``labels={"stage": ...}``)."""
+        labels = kw.pop("labels", {})
+        return cls(
+            experiment,
+            map_spec,
+            planner,
+            tuple(sorted((params or {}).items())),
+            labels=tuple(labels.items()),
+            **kw,
+        )
+
+    def query(self) -> tuple[tuple[int, int], tuple[int, int]]:
+        """The start and goal cells of the run."""
+        built = build_map(self.map)
+        s = self.start if self.start is not None else built.start
+        g = self.goal if self.goal is not None else built.goal
+        if s is None or g is None:
+            from forestnav.errors import InvalidParameterError
+
+            raise InvalidParameterError(f"run on {self.map.label} needs a start and a goal")
+        return s, g
+
+    def key(self) -> str:
+        """A stable hash of everything the row depends on (and the forestnav version)."""
+        doc = json.dumps([asdict(self), __version__], sort_keys=True, default=str)
+        return hashlib.blake2b(doc.encode(), digest_size=16).hexdigest()
+
+
+def execute(spec: RunSpec) -> tuple[dict[str, Any], PlanResult]:
+    """Run one spec: the CSV row and the planner's result (for figures of example paths)."""
+    from forestnav.reproduce.common import run_row
+
+    built = build_map(spec.map)
+    start, goal = spec.query()
+    labels = dict(spec.labels)
+    base = {
+        "experiment": spec.experiment,
+        "map": labels.pop("map", spec.map.label),
+        "size": spec.map.size or built.grid.width,
+        "seed": spec.map.seed,
+        "attempt": built.attempt,
+        **labels,
+    }
+    optimal = reference_cost(spec.map, start, goal) if spec.reference else None
+    row, result = run_row(
+        built.grid,
+        start,
+        goal,
+        spec.planner,
+        dict(spec.params),
+        repeats=spec.repeats,
+        base=base,
+        optimal_cost=optimal if optimal == optimal else None,
+    )
+    if spec.is_reference and result.ok:
+        row.update(optimal_cost=result.stats.cost, rel_length=1.0)
+    return row, result
+
+
+def run_one(spec: RunSpec) -> dict[str, Any]:
+    """The CSV row of one run; it depends only on ``spec`` (times aside)."""
+    return execute(spec)[0]
+
+
+def run_specs(
+    specs: Iterable[RunSpec],
+    csv_path: str | os.PathLike[str],
+    columns: Iterable[str],
+    *,
+    on_result: Callable[[RunSpec, dict[str, Any], PlanResult], None] | None = None,
+    progress: Callable[[], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Run every spec in order, streaming the rows to ``csv_path`` as they finish.
+
+    Rows go to ``<csv_path>.partial`` (flushed after each row) and the file is
+    renamed to ``csv_path`` when every run is done, so a finished CSV is always
+    complete and an interrupted run leaves its rows so far. ``on_result`` sees
+    each spec, row and result (for example paths); ``progress`` is called per run.
+    """
+    from forestnav.reproduce.common import format_row
+
+    target = Path(csv_path)
+    partial = target.with_name(target.name + ".partial")
+    cols = list(columns)
+    rows: list[dict[str, Any]] = []
+    with open(partial, "w", newline="") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(cols)
+        for spec in specs:
+            row, result = execute(spec)
+            w.writerow(format_row(row, cols))
+            fh.flush()
+            rows.append(row)
+            if on_result is not None:
+                on_result(spec, row, result)
+            if progress is not None:
+                progress()
+    os.replace(partial, target)
+    return rows
+
+
+def iter_rows(specs: Iterable[RunSpec]) -> Iterator[dict[str, Any]]:
+    """The rows of ``specs``, one at a time (for callers that store rows elsewhere)."""
+    for spec in specs:
+        yield run_one(spec)
