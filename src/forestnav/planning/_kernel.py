@@ -3,9 +3,10 @@
 Traditional A*, Dijkstra, fixed-weight A* and the paper's improved A* are
 *policies* of one best-first search (:func:`search_entry`): the evaluation
 function and heuristic are chosen by a policy id, and their parameters travel
-as one :class:`PolicyParams` named tuple, not as copies of the loop: one body (``_best_first``) is inlined
-into compiled entry points that :func:`_make_entry` generates, one per policy
-and search kind, so each policy gets its own machine code and numba caches it
+as one :class:`PolicyParams` named tuple, not as copies of the loop. One body
+(``_best_first``) is inlined into compiled entry points that
+:func:`_make_entry` generates, one per policy and search kind, so each policy
+gets its own machine code and numba caches it
 (the policy id is a constant of the entry's closure, which numba's cache key
 includes). Theta* (:func:`theta_star_kernel`) reuses the same padded grid,
 neighbour tables and heap functions, and the project's one line walker for
