@@ -295,3 +295,25 @@ def test_pinned_counts_of_deterministic_planners(
     assert r.ok
     assert (r.stats.expanded, r.stats.generated) == (expanded, generated)
     assert r.stats.cost == pytest.approx(cost)
+
+
+def test_workspace_is_left_as_the_template_after_every_query():
+    """A reused workspace gives the same answers in any order, and is clean after each."""
+    from forestnav.collision import GridChecker
+    from forestnav.planning.workspace import workspace
+
+    rm = random_map(40, ratio=0.3, seed=4)
+    ch = GridChecker(rm.grid)
+    rng = np.random.default_rng(0)
+    free = np.argwhere(~rm.grid.occupancy)
+    queries = [tuple(map(tuple, free[rng.choice(len(free), 2)][:, ::-1])) for _ in range(30)]
+    fresh = [plan(GridChecker(rm.grid), s, g, "astar") for s, g in queries]
+    shared = [plan(ch, s, g, name) for (s, g) in queries for name in ("astar",)]
+    for a, b in zip(fresh, shared, strict=True):
+        assert a.status == b.status and a.stats.expanded == b.stats.expanded
+        assert np.array_equal(a.path, b.path)
+    # improved and limited searches in between leave no trace either
+    plan(ch, queries[0][0], queries[0][1], "improved_astar", reopen=True)
+    plan(ch, queries[1][0], queries[1][1], "astar", max_expansions=3)
+    with workspace(ch) as ws:
+        assert np.array_equal(ws.g, ch.padded_g())

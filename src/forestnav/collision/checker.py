@@ -112,6 +112,8 @@ class GridChecker:
         self.occupancy = self._effective(grid, c)
         self._g0: NDArray[np.float64] | None = None
         self._labels: NDArray[np.int32] | None = None
+        #: pooled search workspaces (:mod:`forestnav.planning.workspace`)
+        self.workspaces: list[Any] = []
 
     # ------------------------------------------------------------ construction
     @staticmethod

@@ -246,12 +246,21 @@ def _best_first(
     consistent,
     max_expansions,
 ):
-    """Best-first search; returns (status, path as padded node indices, cost, expanded, generated).
+    """Best-first search on a reusable cost array.
 
-    ``g`` is a fresh copy of the padded cost-to-come template
-    (:func:`padded_g`, cached by the checker), written in place; ``wp`` its
-    padded width. ``start``, ``goal`` and the path are node indices on the
-    padded grid (see the module docstring). ``policy`` is a policy
+    Returns ``(status, path as padded node indices, cost, expanded, generated)``.
+
+    ``g`` (a :class:`~forestnav.planning.workspace.SearchWorkspace`'s) is the
+    padded cost-to-come array, ``+inf`` on every free cell and ``-inf`` on
+    blocked ones when the search starts (the checker's template); the search
+    writes it and, before it returns, resets every cell it wrote back to
+    ``+inf`` from its list of touched cells, so the next query starts clean at a
+    cost of what this one generated, not of the map's size. The other arrays
+    (heap, heap positions, touched list, parents) are allocated here without
+    being filled, so they cost only the pages the search touches; being fresh,
+    they also cannot alias ``g``, which keeps the inner loop as tight as a
+    search on private arrays. ``wp`` is the padded width; ``start``, ``goal`` and the path are node
+    indices on the padded grid (see the module docstring). ``policy`` is a policy
     id (``P_*``); ``evaluate(policy, pp, g_new, step_cost, cx, cy, dx, dy, gx, gy)
     -> (f, h)`` evaluates the neighbour ``(cx + dx, cy + dy)`` of the expanded
     node ``(cx, cy)``.
@@ -268,13 +277,7 @@ def _best_first(
     After a node is expanded, the best neighbour it improved that was not open is
     kept out of the heap and expanded next when its key is no larger than the
     heap's top, which is exactly what popping would do, without the push and pop.
-    The heap never needs more than one entry per node, so it cannot overflow.
     ``generated`` counts every improved neighbour, bypassed ones included.
-
-    Node state lives in two arrays only: ``g`` (``+inf`` = never generated,
-    ``-inf`` = blocked) and ``pos`` (heap index, or ``CLOSED``). ``pos[q]`` is
-    written when ``q`` is first generated and read only when ``g[q]`` is finite,
-    so it needs no initialisation.
     """
     n = g.shape[0]
     # The path is recovered afterwards by descending g (:func:`_descend`); only
@@ -286,9 +289,12 @@ def _best_first(
     hi = hh.view(np.int64)
     hh[0] = np.inf
     pos = np.empty(n, dtype=np.int32)
+    touched = np.empty(n, dtype=np.int32)  # each cell at most once: when first written
     gy = goal // wp
     gx = goal - gy * wp
     g[start] = 0.0
+    touched[0] = start
+    nt = 1
     if reopen:
         parent[start] = start
     size = 0
@@ -338,6 +344,9 @@ def _best_first(
                 p = pos[nb_]
                 if p == CLOSED and skip_closed:
                     continue
+            else:
+                touched[nt] = nb_  # first written now: reset after the search
+                nt += 1
             g[nb_] = ng
             if reopen:
                 parent[nb_] = cur
@@ -370,12 +379,16 @@ def _best_first(
                 size += 1
                 hh[2 * size] = np.inf
             cur = -1
+    cost = g[goal] if status == ST_SUCCESS else np.inf
     if status != ST_SUCCESS:
-        return status, np.empty(0, dtype=np.int32), np.inf, expanded, generated
-    if reopen:
-        return status, _trace(parent, start, goal), g[goal], expanded, generated
-    path = _descend(g, pos, start, goal, offs, costs, corner_cutting)
-    return status, path, g[goal], expanded, generated
+        path = np.empty(0, dtype=np.int32)
+    elif reopen:
+        path = _trace(parent, start, goal)
+    else:
+        path = _descend(g, pos, start, goal, offs, costs, corner_cutting)
+    for k in range(nt):  # leave the workspace as the template
+        g[touched[k]] = np.inf
+    return status, path, cost, expanded, generated
 
 
 # Compiled entry points, generated: the shared body is inlined into each with the
@@ -406,7 +419,7 @@ def _make_entry(policy: int, consistent: bool) -> Callable[..., Any]:
     """The compiled entry of one policy and search kind (see the comment above)."""
     if consistent:
 
-        @nb.njit(cache=True, error_model="numpy")
+        @nb.njit(cache=True, error_model="numpy", nogil=True)
         def consistent_entry(g, wp, start, goal, offs, costs, corner_cutting, pp, reopen, max_exp):
             if corner_cutting:
                 return _best_first(
@@ -418,7 +431,7 @@ def _make_entry(policy: int, consistent: bool) -> Callable[..., Any]:
 
         return consistent_entry
 
-    @nb.njit(cache=True, error_model="numpy")
+    @nb.njit(cache=True, error_model="numpy", nogil=True)
     def general_entry(g, wp, start, goal, offs, costs, corner_cutting, pp, reopen, max_exp):
         return _best_first(
             g, wp, start, goal, offs, costs, corner_cutting, policy, pp, reopen, False, max_exp
@@ -440,7 +453,9 @@ def search_entry(policy: int, *, consistent: bool, reopen: bool) -> Callable[...
 
     A consistent search without reopening gets the specialised entry. Every
     entry takes ``(g, wp, start, goal, offs, costs, corner_cutting, pp, reopen,
-    max_expansions)`` and returns what :func:`_best_first` returns.
+    max_expansions)`` (``g`` from a
+    :class:`~forestnav.planning.workspace.SearchWorkspace`) and returns what
+    :func:`_best_first` returns.
     """
     return _ENTRIES[(policy, bool(consistent and not reopen and policy != P_IMPROVED))]
 

@@ -20,6 +20,7 @@ from forestnav.planning import _kernel as K
 from forestnav.planning.config import BaseConfig, param
 from forestnav.planning.problem import PlanningProblem, Status
 from forestnav.planning.result import PlanResult, SearchStats, precheck
+from forestnav.planning.workspace import workspace
 
 __all__ = [
     "AStarConfig",
@@ -216,18 +217,19 @@ def _run(
     ch = problem.checker
     wp = problem.grid.width + 2
     search = K.search_entry(policy, consistent=consistent, reopen=reopen)
-    code, nodes, cost, expanded, generated = search(
-        ch.padded_g().copy(),
-        wp,
-        _node(problem.start, wp),
-        _node(problem.goal, wp),
-        _offsets(wp),
-        _costs(cfg.connectivity),
-        ch.corner_cutting,
-        pp,
-        reopen,
-        cfg.max_expansions,
-    )
+    with workspace(ch) as ws:
+        code, nodes, cost, expanded, generated = search(
+            ws.g,
+            wp,
+            _node(problem.start, wp),
+            _node(problem.goal, wp),
+            _offsets(wp),
+            _costs(cfg.connectivity),
+            ch.corner_cutting,
+            pp,
+            reopen,
+            cfg.max_expansions,
+        )
     status = _STATUS[int(code)]
     if status is not Status.SUCCESS:
         stats = SearchStats(int(expanded), int(generated), int(expanded), time.perf_counter() - t0)
