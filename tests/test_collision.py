@@ -10,7 +10,13 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from forestnav import GridMap
-from forestnav.collision import GridChecker, path_is_free, segment_is_free, segments_are_free
+from forestnav.collision import (
+    GridChecker,
+    path_is_free,
+    segment_blocker,
+    segment_is_free,
+    segments_are_free,
+)
 
 
 def dense_free(occ: np.ndarray, a, b, n: int = 4000) -> bool:
@@ -115,6 +121,13 @@ def test_walker_equals_exact_oracle_both_ways(seed, density, a, b, closed):
     if not on_lattice:
         assume(closest > Fraction(1, 10**7))
     assert segment_is_free(occ, a, b, closed=closed) == truth
+    # the blocker the walker names is blocked and touched by the segment
+    free, x, y = segment_blocker(occ, *a, *b, closed)
+    assert free == truth
+    if not free:
+        assert not (0 <= x < 10 and 0 <= y < 10) or occ[y, x]
+        m = box_margin(a, b, x, y)
+        assert m < 0 or (closed and m == 0) or (not on_lattice and abs(m) < Fraction(1, 10**7))
 
 
 def test_oracle_knows_the_corner_rule():

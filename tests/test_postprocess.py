@@ -193,3 +193,29 @@ def test_bspline_matches_scipy(seed, n_ctrl):
         u = np.sort(rng.uniform(knots[j + 3], knots[j + 4], 25))
         np.testing.assert_allclose(_span_points(ctrl, knots, j, u), ref(u), rtol=0, atol=1e-9)
     assert np.hypot(*np.diff(pts, axis=0).T).max() <= 0.1 + 1e-12
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    n=st.sampled_from([20, 40, 60]),
+    ratio=st.sampled_from([0.1, 0.3, 0.4]),
+    seed=st.integers(0, 10**5),
+    planner=st.sampled_from(["astar", "improved_astar", "rrt", "theta_star"]),
+    clearance=st.sampled_from([0.0, 0.5]),
+    corner_cutting=st.booleans(),
+)
+def test_shadow_skipping_keeps_exactly_the_plain_sweep(
+    n, ratio, seed, planner, clearance, corner_cutting
+):
+    """The fast Fig. 2b sweep keeps the very nodes of the plain scan, on any kind of path."""
+    rm = random_map(n, ratio=ratio, seed=seed, corner_cutting=corner_cutting)
+    kw = {"seed": seed} if planner == "rrt" else {}
+    r = plan(rm.grid, rm.start, rm.goal, planner, clearance_m=clearance,
+             corner_cutting=corner_cutting, **kw)  # fmt: skip
+    if not r.ok:
+        return
+    ch = GridChecker.for_map(rm.grid, clearance, corner_cutting=corner_cutting)
+    fast = prune_turning_points(r.path, ch, "paper")
+    plain = prune_turning_points(r.path, ch, "paper", skip=False)
+    assert np.array_equal(fast, plain)
+    assert ch.path_is_free(fast)

@@ -9,6 +9,7 @@
 from forestnav.collision.checker import CLEARANCE_SPACING, CellState, GridChecker, as_checker
 from forestnav.collision.segment import (
     path_is_free,
+    segment_blocker,
     segment_free_core,
     segment_free_rule,
     segment_is_free,
@@ -22,6 +23,7 @@ __all__ = [
     "GridChecker",
     "as_checker",
     "path_is_free",
+    "segment_blocker",
     "segment_free_core",
     "segment_free_rule",
     "segment_is_free",

@@ -2,7 +2,7 @@
 
 Every motion check in the project (the Theta* line of sight, RRT edges,
 turning-point pruning, B-spline verification, export legs) calls
-:func:`segment_free_rule` (or its strict form :func:`segment_free_core`),
+:func:`segment_blocker` (or its verdict, :func:`segment_free_rule`),
 usually through a :class:`~forestnav.collision.GridChecker`. There is no second
 line walker.
 
@@ -48,6 +48,7 @@ from forestnav.maps.grid import GridMap
 
 __all__ = [
     "path_is_free",
+    "segment_blocker",
     "segment_free_core",
     "segment_free_rule",
     "segment_is_free",
@@ -68,10 +69,11 @@ def _blocked(occ: NDArray[np.bool_], i: int, j: int) -> bool:
 @nb.njit(cache=True)
 def _axis_run(
     occ: NDArray[np.bool_], a0: float, b0: float, c: float, along_x: bool, closed: bool
-) -> bool:
+) -> tuple[bool, int, int]:
     """Free test of an axis-parallel segment from a0 to b0 at constant coordinate c.
 
-    Coordinates are shifted (cell i covers [i, i+1)).
+    Coordinates are shifted (cell i covers [i, i+1), so shifted index i is cell
+    column i). Returns ``(free, x, y)`` with a blocked cell ``(x, y)`` when not free.
     """
     lo = min(a0, b0)
     hi = max(a0, b0)
@@ -87,7 +89,7 @@ def _axis_run(
     else:
         # open squares: only cells whose interior the run enters
         if on_line:
-            return True
+            return True, 0, 0
         i0 = int(math.floor(lo + _EPS))
         i1 = int(math.ceil(hi - _EPS)) - 1
         j0 = int(cf)
@@ -96,14 +98,14 @@ def _axis_run(
         for j in range(j0, j1 + 1):
             if along_x:
                 if _blocked(occ, i, j):
-                    return False
+                    return False, i, j
             elif _blocked(occ, j, i):
-                return False
-    return True
+                return False, j, i
+    return True, 0, 0
 
 
 @nb.njit(cache=True)
-def _point_free(occ: NDArray[np.bool_], u: float, v: float) -> bool:
+def _point_free(occ: NDArray[np.bool_], u: float, v: float) -> tuple[bool, int, int]:
     """Free test of a point (shifted coordinates): every cell whose closed square holds it."""
     i1 = int(math.floor(u + _EPS))
     j1 = int(math.floor(v + _EPS))
@@ -112,21 +114,24 @@ def _point_free(occ: NDArray[np.bool_], u: float, v: float) -> bool:
     for i in range(i0, i1 + 1):
         for j in range(j0, j1 + 1):
             if _blocked(occ, i, j):
-                return False
-    return True
+                return False, i, j
+    return True, 0, 0
 
 
 @nb.njit(cache=True)
-def segment_free_rule(
+def segment_blocker(
     occ: NDArray[np.bool_], ax: float, ay: float, bx: float, by: float, closed: bool
-) -> bool:
-    """Compiled walker: True when the segment (ax, ay)-(bx, by) (cells) is free under the rule.
+) -> tuple[bool, int, int]:
+    """The walker: ``(free, x, y)`` for the segment (ax, ay)-(bx, by) in cell coordinates.
 
-    ``closed=True`` is the strict rule, ``closed=False`` the touching rule (see
-    the module docstring).
+    ``free`` is the rule's verdict (``closed=True`` the strict rule,
+    ``closed=False`` the touching rule; see the module docstring). When the
+    segment is not free, ``(x, y)`` is a blocked cell it touches (possibly
+    outside the map), the first one met walking from ``a`` through the interior
+    cells; a non-finite endpoint gives ``(False, 0, 0)``.
     """
     if not (math.isfinite(ax) and math.isfinite(ay) and math.isfinite(bx) and math.isfinite(by)):
-        return False
+        return False, 0, 0
     # shift so that cell i covers [i, i+1)
     u0 = ax + 0.5
     v0 = ay + 0.5
@@ -142,8 +147,13 @@ def segment_free_rule(
         return _axis_run(occ, u0, u1, v0, True, closed)
     if abs(du) < _EPS:
         return _axis_run(occ, v0, v1, u0, False, closed)
-    if closed and not (_point_free(occ, u0, v0) and _point_free(occ, u1, v1)):
-        return False
+    if closed:
+        r = _point_free(occ, u0, v0)
+        if not r[0]:
+            return r
+        r = _point_free(occ, u1, v1)
+        if not r[0]:
+            return r
     step_i = 1 if du > 0 else -1
     step_j = 1 if dv > 0 else -1
     # first cell: the one the segment enters when leaving its start point
@@ -160,30 +170,45 @@ def segment_free_rule(
     n_steps = abs(i_end - i) + abs(j_end - j) + 2
     for _ in range(n_steps):
         if _blocked(occ, i, j):
-            return False
+            return False, i, j
         if i == i_end and j == j_end:
-            return True
+            return True, 0, 0
         if abs(t_max_i - t_max_j) < _EPS:
             if t_max_i >= 1.0 - _EPS:
-                return True
+                return True, 0, 0
             # through a vertex: the two side cells are touched (corner rule)
-            if closed and (_blocked(occ, i + step_i, j) or _blocked(occ, i, j + step_j)):
-                return False
+            if closed:
+                if _blocked(occ, i + step_i, j):
+                    return False, i + step_i, j
+                if _blocked(occ, i, j + step_j):
+                    return False, i, j + step_j
             i += step_i
             j += step_j
             t_max_i += t_delta_i
             t_max_j += t_delta_j
         elif t_max_i < t_max_j:
             if t_max_i >= 1.0 - _EPS:
-                return True
+                return True, 0, 0
             i += step_i
             t_max_i += t_delta_i
         else:
             if t_max_j >= 1.0 - _EPS:
-                return True
+                return True, 0, 0
             j += step_j
             t_max_j += t_delta_j
-    return True
+    return True, 0, 0
+
+
+@nb.njit(cache=True, inline="always")
+def segment_free_rule(
+    occ: NDArray[np.bool_], ax: float, ay: float, bx: float, by: float, closed: bool
+) -> bool:
+    """True when the segment (ax, ay)-(bx, by) (cells) is free under the rule.
+
+    ``closed=True`` is the strict rule, ``closed=False`` the touching rule (see
+    the module docstring); the verdict of :func:`segment_blocker`.
+    """
+    return segment_blocker(occ, ax, ay, bx, by, closed)[0]
 
 
 @nb.njit(cache=True, inline="always")

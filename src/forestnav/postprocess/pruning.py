@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from forestnav.collision.checker import GridChecker, as_checker
-from forestnav.collision.segment import segment_free_rule
+from forestnav.collision.segment import segment_blocker, segment_free_rule
 from forestnav.errors import InvalidParameterError
 from forestnav.geometry import TURN_EPS, corner_indices
 from forestnav.maps.grid import GridMap
@@ -62,20 +62,133 @@ def _prune_classic(
     return keep[:k]
 
 
+# The Fig. 2b sweeps scan, from the current end node, every candidate node in
+# turn until one is visible. A failed visibility check names a blocked cell
+# (:func:`~forestnav.collision.segment_blocker`). Seen from the current node,
+# that cell's square (shrunk by 1e-7 cell) hides a cone: every point inside the
+# cone and farther than the square's farthest corner sees the current node only
+# through the square, so it is invisible under both corner rules, whatever the
+# walker's 1e-9 tolerance. A candidate found inside such a shadow, at distance D
+# from its edge, is skipped together with the next floor(D / s) candidates
+# (consecutive nodes are at most s apart, so they cannot have left the shadow),
+# without walking a single segment. The sweep thus keeps exactly the nodes of
+# the plain scan (``skip=False``), with a few segment walks per kept node
+# instead of one per candidate (the plain scan is quadratic in the path length).
+_SHRINK = 1e-7
+_MEMORY = 8  # shadows remembered per scan
+
+
+@nb.njit(cache=True)
+def _shadow_of(
+    ox: float, oy: float, cx: float, cy: float, out: NDArray[np.float64], slot: int
+) -> None:
+    """The shadow of cell (cx, cy)'s shrunk square seen from (ox, oy): two edge rays and a range.
+
+    Stores the unit directions of the cone's two edges (counter-clockwise
+    order) and the distance of the square's farthest corner. A viewpoint on or
+    inside the square stores an empty shadow.
+    """
+    h = 0.5 - _SHRINK
+    ref = math.atan2(cy - oy, cx - ox)
+    lo = np.inf
+    hi = -np.inf
+    far = 0.0
+    lx = ly = hx = hy = 0.0
+    for kx in (-1.0, 1.0):
+        for ky in (-1.0, 1.0):
+            vx = cx + kx * h - ox
+            vy = cy + ky * h - oy
+            r = math.sqrt(vx * vx + vy * vy)
+            far = max(far, r)
+            d = math.atan2(vy, vx) - ref
+            d = (d + math.pi) % (2.0 * math.pi) - math.pi
+            if d < lo:
+                lo = d
+                lx, ly = vx / r, vy / r
+            if d > hi:
+                hi = d
+                hx, hy = vx / r, vy / r
+    inside = abs(cx - ox) <= h and abs(cy - oy) <= h
+    out[slot, 0] = lx
+    out[slot, 1] = ly
+    out[slot, 2] = hx
+    out[slot, 3] = hy
+    out[slot, 4] = far
+    out[slot, 5] = -1.0 if inside or hi - lo >= math.pi else 1.0
+
+
+@nb.njit(cache=True, inline="always")
+def _shadow_margin(
+    ox: float, oy: float, qx: float, qy: float, memo: NDArray[np.float64], count: int
+) -> float:
+    """Largest distance by which (qx, qy) lies inside a remembered shadow (<= 0: in none)."""
+    best = 0.0
+    vx = qx - ox
+    vy = qy - oy
+    dist = math.sqrt(vx * vx + vy * vy)
+    for m in range(min(count, _MEMORY)):
+        if memo[m, 5] < 0.0:
+            continue
+        # inside the cone: left of the low edge and right of the high edge
+        a = memo[m, 0] * vy - memo[m, 1] * vx
+        b = memo[m, 3] * vx - memo[m, 2] * vy
+        margin = min(a, b, dist - memo[m, 4])
+        if margin > best:
+            best = margin
+    return best
+
+
+@nb.njit(cache=True)
+def _max_step(p: NDArray[np.float64]) -> float:
+    s = 0.0
+    for i in range(p.shape[0] - 1):
+        s = max(s, math.hypot(p[i + 1, 0] - p[i, 0], p[i + 1, 1] - p[i, 1]))
+    return s
+
+
+@nb.njit(cache=True, inline="always")
+def _skip_count(margin: float, step: float) -> int:
+    """How many candidates after a shadowed one are shadowed too (see above)."""
+    if margin <= 1e-9:
+        return -1
+    if step <= 0.0:
+        return 0
+    return int(math.floor((margin - 1e-9) / step))
+
+
 @nb.njit(cache=True)
 def _sweep_backward(
-    occ: NDArray[np.bool_], closed: bool, p: NDArray[np.float64]
+    occ: NDArray[np.bool_], closed: bool, p: NDArray[np.float64], skip: bool
 ) -> NDArray[np.int64]:
     """Fig. 2b, one sweep: from P_g find the first node from the start that it sees, and repeat."""
     n = p.shape[0]
     rev = np.empty(n, np.int64)
+    memo = np.empty((_MEMORY, 6), np.float64)
+    step = _max_step(p)
     k = 0
     cur = n - 1
     rev[k] = cur
     k += 1
     while cur > 0:
         j = 0
-        while j < cur - 1 and not _free(occ, closed, p, j, cur):
+        count = 0
+        ox, oy = p[cur, 0], p[cur, 1]
+        while j < cur - 1:
+            if skip and count > 0:
+                s = _skip_count(_shadow_margin(ox, oy, p[j, 0], p[j, 1], memo, count), step)
+                if s >= 0:
+                    j = min(j + s + 1, cur - 1)
+                    continue
+            free, bx, by = segment_blocker(occ, p[j, 0], p[j, 1], ox, oy, closed)
+            if free:
+                break
+            if skip:
+                _shadow_of(ox, oy, float(bx), float(by), memo, count % _MEMORY)
+                count += 1
+                # and the blocked cell nearest the current node, whose shadow is widest
+                _, bx, by = segment_blocker(occ, ox, oy, p[j, 0], p[j, 1], closed)
+                _shadow_of(ox, oy, float(bx), float(by), memo, count % _MEMORY)
+                count += 1
             j += 1
         cur = j
         rev[k] = cur
@@ -88,18 +201,33 @@ def _sweep_backward(
 
 @nb.njit(cache=True)
 def _sweep_forward(
-    occ: NDArray[np.bool_], closed: bool, p: NDArray[np.float64]
+    occ: NDArray[np.bool_], closed: bool, p: NDArray[np.float64], skip: bool
 ) -> NDArray[np.int64]:
     """The mirrored sweep: from P_s find the last node towards the goal that it sees."""
     n = p.shape[0]
     out = np.empty(n, np.int64)
+    memo = np.empty((_MEMORY, 6), np.float64)
+    step = _max_step(p)
     k = 0
     cur = 0
     out[k] = cur
     k += 1
     while cur < n - 1:
         j = n - 1
-        while j > cur + 1 and not _free(occ, closed, p, cur, j):
+        count = 0
+        ox, oy = p[cur, 0], p[cur, 1]
+        while j > cur + 1:
+            if skip and count > 0:
+                s = _skip_count(_shadow_margin(ox, oy, p[j, 0], p[j, 1], memo, count), step)
+                if s >= 0:
+                    j = max(j - s - 1, cur + 1)
+                    continue
+            free, bx, by = segment_blocker(occ, ox, oy, p[j, 0], p[j, 1], closed)
+            if free:
+                break
+            if skip:
+                _shadow_of(ox, oy, float(bx), float(by), memo, count % _MEMORY)
+                count += 1
             j -= 1
         cur = j
         out[k] = cur
@@ -147,6 +275,7 @@ def prune_turning_points(
     method: PruneMethod = "paper",
     *,
     max_iterations: int = 20,
+    skip: bool = True,
 ) -> NDArray[np.float64]:
     """Remove redundant turning points (the paper's section 2.2.3, Fig. 2).
 
@@ -176,6 +305,12 @@ def prune_turning_points(
           the visibility graph of the nodes, pruned by length bounds). It is never
           longer than ``"paper"``.
         * ``"none"``: the path unchanged.
+    max_iterations
+        Most sweeps of ``"paper"``.
+    skip
+        Skip, without walking their segments, the candidates that a blocked cell
+        met by an earlier check of the same scan provably hides (exact: the kept
+        nodes are those of the plain scan, ``skip=False``, which the tests check).
 
     Returns
     -------
@@ -206,10 +341,10 @@ def prune_turning_points(
     if method == "optimal":
         q = p[_prune_optimal(occ, closed, p)]
         return q[corner_points(q)]  # equal-length chains may keep collinear nodes
-    q = p[_sweep_backward(occ, closed, p)]
+    q = p[_sweep_backward(occ, closed, p, skip)]
     for it in range(max_iterations - 1):
         sweep = _sweep_forward if it % 2 == 0 else _sweep_backward
-        r = q[sweep(occ, closed, q)]
+        r = q[sweep(occ, closed, q, skip)]
         if r.shape[0] == q.shape[0]:
             break
         q = r
