@@ -17,8 +17,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from forestnav.collision.checker import GridChecker, as_checker
+from forestnav.collision.segment import segment_free_rule
 from forestnav.errors import InvalidParameterError
-from forestnav.geometry import dedupe, resample
+from forestnav.geometry import dedupe
 from forestnav.maps.grid import GridMap
 from forestnav.postprocess.pruning import corner_points
 
@@ -72,6 +73,41 @@ def _clamped_knots(n_ctrl: int, degree: int) -> NDArray[np.float64]:
     return np.concatenate([np.zeros(degree), np.linspace(0.0, 1.0, inner + 2), np.ones(degree)])
 
 
+@nb.njit(cache=True, inline="always")
+def _mix(t: NDArray[np.float64], lo: int, hi: int, u: float) -> float:
+    a = t[lo]
+    b = t[hi]
+    return 0.0 if b == a else (u - a) / (b - a)
+
+
+@nb.njit(cache=True, inline="always")
+def _point_at(
+    ctrl: NDArray[np.float64], t: NDArray[np.float64], j: int, u: float
+) -> tuple[float, float]:
+    """Point of the cubic B-spline at ``u`` in span ``j`` (control points j..j+3), de Boor.
+
+    The triangle of de Boor's algorithm, unrolled on scalars: level ``r``
+    blends ``d_{s-1}`` and ``d_s`` for ``s = 3 .. r`` with weight
+    ``(u - t[s + j]) / (t[s + j + 4 - r] - t[s + j])``.
+    """
+    x0, y0 = ctrl[j, 0], ctrl[j, 1]
+    x1, y1 = ctrl[j + 1, 0], ctrl[j + 1, 1]
+    x2, y2 = ctrl[j + 2, 0], ctrl[j + 2, 1]
+    x3, y3 = ctrl[j + 3, 0], ctrl[j + 3, 1]
+    a3 = _mix(t, j + 3, j + 6, u)
+    a2 = _mix(t, j + 2, j + 5, u)
+    a1 = _mix(t, j + 1, j + 4, u)
+    x3, y3 = (1 - a3) * x2 + a3 * x3, (1 - a3) * y2 + a3 * y3
+    x2, y2 = (1 - a2) * x1 + a2 * x2, (1 - a2) * y1 + a2 * y2
+    x1, y1 = (1 - a1) * x0 + a1 * x1, (1 - a1) * y0 + a1 * y1
+    a3 = _mix(t, j + 3, j + 5, u)
+    a2 = _mix(t, j + 2, j + 4, u)
+    x3, y3 = (1 - a3) * x2 + a3 * x3, (1 - a3) * y2 + a3 * y3
+    x2, y2 = (1 - a2) * x1 + a2 * x2, (1 - a2) * y1 + a2 * y2
+    a3 = _mix(t, j + 3, j + 4, u)
+    return (1 - a3) * x2 + a3 * x3, (1 - a3) * y2 + a3 * y3
+
+
 @nb.njit(cache=True)
 def _de_boor(
     ctrl: NDArray[np.float64],
@@ -80,21 +116,8 @@ def _de_boor(
     u: float,
     out: NDArray[np.float64],
 ) -> None:
-    """Point of the cubic B-spline at ``u`` in span ``j`` (control points j..j+3), de Boor."""
-    dx = np.empty(4)
-    dy = np.empty(4)
-    for r in range(4):
-        dx[r] = ctrl[j + r, 0]
-        dy[r] = ctrl[j + r, 1]
-    for r in range(1, 4):
-        for s in range(3, r - 1, -1):
-            lo = knots[s + j]
-            hi = knots[s + 1 + j + 3 - r]
-            a = 0.0 if hi == lo else (u - lo) / (hi - lo)
-            dx[s] = (1.0 - a) * dx[s - 1] + a * dx[s]
-            dy[s] = (1.0 - a) * dy[s - 1] + a * dy[s]
-    out[0] = dx[3]
-    out[1] = dy[3]
+    """Point of the cubic B-spline at ``u`` in span ``j`` into ``out`` (see :func:`_point_at`)."""
+    out[0], out[1] = _point_at(ctrl, knots, j, u)
 
 
 @nb.njit(cache=True)
@@ -108,108 +131,224 @@ def _span_points(
 
 
 @nb.njit(cache=True)
-def _heading_steps(p: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Chord lengths and unsigned heading changes (rad) along a sampled polyline."""
+def _ctrl_polygon(
+    p: NDArray[np.float64], radii: NDArray[np.float64], out: NDArray[np.float64]
+) -> None:
+    """Compiled :func:`_control_polygon` into ``out`` (``3 (n - 2) + 2`` rows)."""
     n = p.shape[0]
-    ds = np.zeros(max(n - 1, 0))
-    turn = np.zeros(max(n - 1, 0))
-    prev = np.nan
-    for i in range(n - 1):
-        vx = p[i + 1, 0] - p[i, 0]
-        vy = p[i + 1, 1] - p[i, 1]
-        ds[i] = math.hypot(vx, vy)
-        if ds[i] > 1e-12:
-            h = math.atan2(vy, vx)
-            if prev == prev:
-                d = abs(h - prev)
-                turn[i] = min(d, 2.0 * math.pi - d)
-            prev = h
-    return ds, turn
+    out[0, 0] = p[0, 0]
+    out[0, 1] = p[0, 1]
+    for i in range(1, n - 1):
+        r = radii[i - 1]
+        ix = p[i, 0] - p[i - 1, 0]
+        iy = p[i, 1] - p[i - 1, 1]
+        li = math.hypot(ix, iy)
+        ox = p[i + 1, 0] - p[i, 0]
+        oy = p[i + 1, 1] - p[i, 1]
+        lo = math.hypot(ox, oy)
+        c = 3 * (i - 1) + 1
+        out[c, 0] = p[i, 0] - r * ix / li
+        out[c, 1] = p[i, 1] - r * iy / li
+        out[c + 1, 0] = p[i, 0]
+        out[c + 1, 1] = p[i, 1]
+        out[c + 2, 0] = p[i, 0] + r * ox / lo
+        out[c + 2, 1] = p[i, 1] + r * oy / lo
+    out[out.shape[0] - 1, 0] = p[n - 1, 0]
+    out[out.shape[0] - 1, 1] = p[n - 1, 1]
+
+
+@nb.njit(cache=True, inline="always")
+def _straight(ctrl: NDArray[np.float64], j: int) -> bool:
+    """True when control points j..j+3 lie on one line (the span is a straight segment)."""
+    ax = ctrl[j + 3, 0] - ctrl[j, 0]
+    ay = ctrl[j + 3, 1] - ctrl[j, 1]
+    scale = abs(ax) + abs(ay) + 1e-300
+    for r in (1, 2):
+        bx = ctrl[j + r, 0] - ctrl[j, 0]
+        by = ctrl[j + r, 1] - ctrl[j, 1]
+        if abs(ax * by - ay * bx) > 1e-12 * scale * scale:
+            return False
+    return True
+
+
+#: chords shorter than this (cells) carry no direction for the turn bound: near the
+#: tip of an almost reversing corner the curve turns fast over a vanishing length
+_MIN_CHORD = 1e-4
+#: most parameter steps per span (a cusp-like tip cannot meet the turn bound at all)
+_MAX_STEPS = 2048
+
+
+@nb.njit(cache=True, inline="always")
+def _turns_more(ax: float, ay: float, bx: float, by: float, cos_max: float) -> bool:
+    """True when chord b turns from chord a by more than ``acos(cos_max)`` (no trigonometry).
+
+    Chords shorter than ``_MIN_CHORD`` have no direction and never turn.
+    """
+    aa = ax * ax + ay * ay
+    bb = bx * bx + by * by
+    if aa < _MIN_CHORD * _MIN_CHORD or bb < _MIN_CHORD * _MIN_CHORD:
+        return False
+    return ax * bx + ay * by < cos_max * math.sqrt(aa * bb)
+
+
+@nb.njit(cache=True, inline="always")
+def _turn(ax: float, ay: float, bx: float, by: float) -> float:
+    """Unsigned angle between two chord vectors (0 when either is too short to have one)."""
+    if math.hypot(ax, ay) < _MIN_CHORD or math.hypot(bx, by) < _MIN_CHORD:
+        return 0.0
+    return abs(math.atan2(ax * by - ay * bx, ax * bx + ay * by))
 
 
 @nb.njit(cache=True)
-def _sample_kernel(
-    ctrl: NDArray[np.float64],
-    knots: NDArray[np.float64],
+def _smooth_kernel(
+    p: NDArray[np.float64],
+    radii: NDArray[np.float64],
+    occ: NDArray[np.bool_],
+    closed: bool,
     spacing: float,
     max_turn: float,
-) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-    """Samples of a clamped cubic B-spline, spaced <= ``spacing`` with turns <= ``max_turn``.
+    max_iterations: int,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], int, bool]:
+    """Control polygon, sampling and collision check of the smoothed curve, in one pass.
 
-    Per span: a fine evaluation gives cumulative arc length and turning; the
-    samples are placed evenly in ``length / spacing + turning / max_turn`` (at 90%
-    of both limits) and the span is re-evaluated more finely until both limits hold.
+    Returns ``(curve, control_points, radii, iterations, fallback)``; see
+    :func:`smooth_bspline` for the construction. Per span of the clamped cubic
+    B-spline: a straight span (four collinear control points) is one chord; a
+    curved span is evaluated at ``m`` equal parameter steps, ``m`` doubled until
+    every chord is at most ``spacing`` long and turns by at most ``max_turn``
+    from the one before it (the chord before the span included; chords shorter
+    than 1e-4 cell count as having no direction; at most 2048 steps a span, for
+    the tip of an almost reversing corner, where the bound cannot hold). Every chord
+    is checked with the walker as it is made; the corners shaping a span with a
+    colliding chord have their radii halved (below 1e-3 cell: 0) and the curve
+    is rebuilt, at most ``max_iterations`` times.
     """
-    n_spans = ctrl.shape[0] - 3
-    chunks = []
-    spans = []
-    for j in range(n_spans):
-        u0 = knots[j + 3]
-        u1 = knots[j + 4]
-        bound = 0.0
-        for r in range(3):
-            bound += math.hypot(
-                ctrl[j + r + 1, 0] - ctrl[j + r, 0], ctrl[j + r + 1, 1] - ctrl[j + r, 1]
-            )
-        m = max(16, int(math.ceil(0.5 * bound / spacing)) + 1)
-        while True:
-            fine = np.linspace(u0, u1, m)
-            fp = _span_points(ctrl, knots, j, fine)
-            ds, turn = _heading_steps(fp)
-            w = np.zeros(m)
-            for i in range(m - 1):
-                w[i + 1] = w[i] + ds[i] / (0.9 * spacing) + turn[i] / (0.9 * max_turn)
-            k = max(2, int(math.ceil(w[m - 1])) + 1)
-            us = np.interp(np.linspace(0.0, w[m - 1], k), w, fine)
-            pts = _span_points(ctrl, knots, j, us)
-            ds2, turn2 = _heading_steps(pts)
-            ok = True
-            for i in range(ds2.shape[0]):
-                if ds2[i] > spacing or turn2[i] > max_turn:
-                    ok = False
-                    break
-            if ok or m > 200_000:
-                break
-            m *= 4
-        chunks.append(pts[:-1])
-        spans.append(np.full(pts.shape[0] - 1, j, np.int64))
-    total = 1
-    for c in chunks:
-        total += c.shape[0]
-    out = np.empty((total, 2))
-    span_all = np.empty(total, np.int64)
-    pos = 0
-    for i in range(len(chunks)):
-        c = chunks[i]
-        out[pos : pos + c.shape[0]] = c
-        span_all[pos : pos + c.shape[0]] = spans[i]
-        pos += c.shape[0]
-    out[total - 1, 0] = ctrl[ctrl.shape[0] - 1, 0]
-    out[total - 1, 1] = ctrl[ctrl.shape[0] - 1, 1]
-    span_all[total - 1] = n_spans - 1
-    out[0, 0] = ctrl[0, 0]
-    out[0, 1] = ctrl[0, 1]
-    return out, span_all
-
-
-def _sample(
-    ctrl: NDArray[np.float64], spacing: float
-) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-    """Sample the clamped cubic B-spline at <= ``spacing`` cells; also return each sample's span."""
-    if ctrl.shape[0] < 4:
-        # fewer than four control points: the (lower-degree) curve is the straight polyline
-        out = resample(ctrl, spacing)
-        return out, np.zeros(out.shape[0], np.int64)
-    knots = _clamped_knots(ctrl.shape[0], 3)
-    return _sample_kernel(
-        np.ascontiguousarray(ctrl, dtype=np.float64), knots, float(spacing), MAX_SAMPLE_TURN
-    )
-
-
-def _span_corners(ctrl_owner: NDArray[np.int64], span: int, degree: int) -> NDArray[np.int64]:
-    """Corner indices (into the polyline's interior) whose control points shape a span."""
-    owners = ctrl_owner[span : span + degree + 1]
-    return np.unique(owners[owners >= 0])
+    n = p.shape[0]
+    n_ctrl = 3 * (n - 2) + 2
+    n_spans = n_ctrl - 3
+    ctrl = np.empty((n_ctrl, 2))
+    knots = np.empty(n_ctrl + 4)
+    for i in range(4):
+        knots[i] = 0.0
+        knots[n_ctrl + i] = 1.0
+    for i in range(1, n_spans):
+        knots[3 + i] = i / n_spans
+    rad = radii.copy()
+    spacing2 = spacing * spacing
+    cos_max = math.cos(max_turn)
+    out = np.empty((64, 2))
+    buf = np.empty((64, 2))  # the points of one span
+    wsum = np.empty(9)  # cumulative sample need along a span's fine evaluation
+    hit = np.zeros(n - 2, np.bool_)
+    for it in range(max_iterations + 1):
+        _ctrl_polygon(p, rad, ctrl)
+        out[0, 0] = ctrl[0, 0]
+        out[0, 1] = ctrl[0, 1]
+        m_out = 1
+        any_hit = False
+        hit[:] = False
+        px = 0.0  # the previous chord (for the turn bound at span joins)
+        py = 0.0
+        for j in range(n_spans):
+            u0 = knots[j + 3]
+            u1 = knots[j + 4]
+            if j == n_spans - 1:
+                ex, ey = ctrl[n_ctrl - 1, 0], ctrl[n_ctrl - 1, 1]
+            else:
+                ex, ey = _point_at(ctrl, knots, j, u1)
+            sx, sy = out[m_out - 1, 0], out[m_out - 1, 1]
+            if _straight(ctrl, j):
+                m = 1
+                buf[0, 0] = ex
+                buf[0, 1] = ey
+            else:
+                # a fine evaluation gives the span's cumulative "need" of samples, by length
+                # and by turning (each at 90% of its bound); the samples are placed evenly
+                # in that measure (as parameter values interpolated between fine points)
+                fine = 8
+                while True:
+                    qx, qy = sx, sy
+                    lx, ly = 0.0, 0.0
+                    wsum[0] = 0.0
+                    for k in range(1, fine + 1):
+                        uk = u0 + (u1 - u0) * k / fine
+                        cx, cy = (ex, ey) if k == fine else _point_at(ctrl, knots, j, uk)
+                        dx, dy = cx - qx, cy - qy
+                        wsum[k] = (
+                            wsum[k - 1] + math.hypot(dx, dy) / (0.9 * spacing)
+                            + (_turn(lx, ly, dx, dy) if k > 1 else 0.0) / (0.9 * max_turn)
+                        )  # fmt: skip
+                        lx, ly = dx, dy
+                        qx, qy = cx, cy
+                    if wsum[fine] <= 2.0 * fine or fine >= 512:
+                        break
+                    fine *= 4
+                    if fine + 1 > wsum.shape[0]:
+                        wsum = np.empty(fine + 1)
+                m = max(2, int(math.ceil(wsum[fine])) + 1)
+                while True:  # refine until both bounds hold
+                    if m > buf.shape[0]:
+                        buf = np.empty((2 * m, 2))
+                    ok = True
+                    lx, ly = px, py
+                    qx, qy = sx, sy
+                    f = 0
+                    for k in range(1, m + 1):
+                        if k == m:
+                            cx, cy = ex, ey
+                        else:
+                            target = wsum[fine] * k / m
+                            while f < fine - 1 and wsum[f + 1] < target:
+                                f += 1
+                            span_w = wsum[f + 1] - wsum[f]
+                            frac = 0.0 if span_w <= 0.0 else (target - wsum[f]) / span_w
+                            uk = u0 + (u1 - u0) * (f + frac) / fine
+                            cx, cy = _point_at(ctrl, knots, j, uk)
+                        buf[k - 1, 0] = cx
+                        buf[k - 1, 1] = cy
+                        dx = cx - qx
+                        dy = cy - qy
+                        if ok and (
+                            dx * dx + dy * dy > spacing2 or _turns_more(lx, ly, dx, dy, cos_max)
+                        ):
+                            ok = False
+                            if m < _MAX_STEPS:
+                                break
+                        if dx * dx + dy * dy >= _MIN_CHORD * _MIN_CHORD:
+                            lx, ly = dx, dy
+                        qx, qy = cx, cy
+                    if ok or m >= _MAX_STEPS:
+                        break
+                    m = min(_MAX_STEPS, 2 * m)
+            if m_out + m >= out.shape[0]:
+                bigger = np.empty((2 * (m_out + m) + 64, 2))
+                bigger[:m_out] = out[:m_out]
+                out = bigger
+            qx, qy = sx, sy
+            for k in range(m):
+                cx = buf[k, 0]
+                cy = buf[k, 1]
+                if not segment_free_rule(occ, qx, qy, cx, cy, closed):
+                    any_hit = True
+                    for c in range(j, j + 4):  # the corners whose control points shape span j
+                        if 1 <= c <= n_ctrl - 2:
+                            hit[(c - 1) // 3] = True
+                out[m_out, 0] = cx
+                out[m_out, 1] = cy
+                m_out += 1
+                if (cx - qx) ** 2 + (cy - qy) ** 2 >= _MIN_CHORD * _MIN_CHORD:
+                    px, py = cx - qx, cy - qy
+                qx, qy = cx, cy
+        if not any_hit:
+            return out[:m_out].copy(), ctrl.copy(), rad, it, False
+        shrunk = False
+        for c in range(n - 2):
+            if hit[c] and rad[c] > 0.0:
+                rad[c] = 0.0 if rad[c] / 2.0 < 1e-3 else rad[c] / 2.0
+                shrunk = True
+        if not shrunk:
+            break
+    return p.copy(), p.copy(), rad, max_iterations, True
 
 
 def smooth_bspline(
@@ -238,9 +377,13 @@ def smooth_bspline(
     is also capped at 0.45 of each adjacent segment so control points keep their
     order.
 
-    The curve is sampled at <= ``spacing`` cells and every segment between
-    samples is checked by ``checker`` (the planner's validity checker: its
-    clearance and corner rule; a map means its checker without clearance).
+    The curve is sampled in one compiled pass (:func:`_smooth_kernel`): a
+    straight span is one chord, a curved span is sampled so that chords are at
+    most ``spacing`` cells long and turn by at most 10 degrees
+    (:data:`MAX_SAMPLE_TURN`) from one to the next, and every chord is checked
+    by ``checker`` (the planner's validity checker: its clearance and corner
+    rule; a map means its checker without clearance) as it is made. The result
+    is exactly the polyline that was checked.
     Where samples collide, the radii of the corners that shape
     the colliding spans are halved and the curve is rebuilt (at most
     ``max_iterations`` rounds; a radius below 1e-3 cells becomes 0: the three
@@ -272,9 +415,8 @@ def smooth_bspline(
     if p.shape[0] >= 3:
         p = p[corner_points(p)]
     n = p.shape[0]
-    if n < 3:
-        pts, _ = _sample(p, spacing) if n == 2 else (p.copy(), None)
-        return SmoothResult(pts, p.copy(), np.zeros(0))
+    if n < 3:  # no corner: the curve is the straight segment (or the point)
+        return SmoothResult(p.copy(), p.copy(), np.zeros(0))
     seg = np.hypot(*np.diff(p, axis=0).T)
     cap = 0.45 * np.minimum(seg[:-1], seg[1:])
     if adaptive:
@@ -285,31 +427,23 @@ def smooth_bspline(
         start_r = np.maximum(radius, np.minimum(max_radius, df[iy, ix] - 0.5))
     else:
         start_r = np.full(n - 2, float(radius))
-    radii = np.minimum(start_r, cap)
-    # owner corner of each control point (-1 for the endpoints and the corner vertices)
-    for it in range(max_iterations + 1):
-        ctrl = _control_polygon(p, radii)
-        owner = []
-        owner.append(-1)
-        for i in range(n - 2):
-            owner.extend([i, i, i])
-        owner.append(-1)
-        own = np.asarray(owner, np.int64)
-        pts, span = _sample(ctrl, spacing)
-        ok = ch.segments_are_free(pts[:-1], pts[1:])
-        if ok.all():
-            return SmoothResult(pts, ctrl, radii.copy(), iterations=it)
-        bad_spans = np.unique(np.concatenate([span[:-1][~ok], span[1:][~ok]]))
-        degree = 3
-        hit = np.unique(np.concatenate([_span_corners(own, int(s), degree) for s in bad_spans]))
-        if hit.size == 0 or np.all(radii[hit] == 0):
-            break
-        radii[hit] = np.where(radii[hit] / 2 < 1e-3, 0.0, radii[hit] / 2)
+    radii = np.ascontiguousarray(np.minimum(start_r, cap))
+    curve, ctrl, used, iterations, fallback = _smooth_kernel(
+        np.ascontiguousarray(p),
+        radii,
+        ch.occupancy,
+        ch.closed,
+        float(spacing),
+        MAX_SAMPLE_TURN,
+        int(max_iterations),
+    )
+    if not fallback:
+        return SmoothResult(curve, ctrl, used, iterations=iterations)
     return SmoothResult(
-        p.copy(),
-        p.copy(),
-        radii.copy(),
-        iterations=max_iterations,
+        curve,
+        ctrl,
+        used,
+        iterations=iterations,
         fallback=True,
         notes=["no collision-free B-spline found; returned the pruned polyline"],
     )
