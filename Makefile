@@ -14,11 +14,11 @@ $(VENV)/.installed: pyproject.toml
 	touch $@
 
 $(VENV)/.installed-dev: $(VENV)/.installed pyproject.toml
-	$(PIP) install --quiet -e '.[dev]'
+	$(PIP) install --quiet -e '.[dev,serve]'
 	touch $@
 
 $(VENV)/.installed-bench: $(VENV)/.installed-dev pyproject.toml
-	$(PIP) install --quiet -e '.[dev,bench]'
+	$(PIP) install --quiet -e '.[dev,serve,bench]'
 	touch $@
 
 venv: $(VENV)/.installed

@@ -1,0 +1,456 @@
+// forestnav serve: the planning page. Plain script, no build step; it talks to /api/*.
+//
+// Cells are (x, y): x = column, y = row from the top. The canvas box is exactly the
+// map at one uniform scale, so cell (x, y) lies at ((x + 0.5) / W, (y + 0.5) / H) of it.
+"use strict";
+
+const $ = (id) => document.getElementById(id);
+// the first colour is the chosen planner's; the grid path and the pruned polyline have their own
+const PALETTE = ["#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22"];
+const STAGES = {
+  raw: { color: "#ff7f0e", width: 1.2, dash: [5, 4], label: "grid path (search)" },
+  pruned: { color: "#4d4d4d", width: 1.2, dash: [], dots: true, label: "pruned polyline" },
+  smoothed: { color: null, width: 2.6, dash: [], label: "smoothed curve" },
+};
+const VALIDITY = ["clearance_m", "corner_cutting"];
+
+const state = {
+  map: null, planners: {}, mission: null, W: 0, H: 0,
+  masks: {}, margin: null, marginKey: "", distance: null,
+  start: null, goal: null, results: [], seq: 0, base: null, compare: new Set(),
+};
+
+// ------------------------------------------------------------------ requests
+async function request(path, body) {
+  const init = body === undefined ? {} : {
+    method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body),
+  };
+  const r = await fetch(path, init);
+  if (!r.ok) {
+    let message = `${r.status} ${r.statusText}`, field = null;
+    try { const e = await r.json(); message = e.error || message; field = e.field || null; } catch (_) { /* not JSON */ }
+    const err = new Error(message);
+    err.field = field;
+    throw err;
+  }
+  return r;
+}
+const getJSON = async (path, body) => (await request(path, body)).json();
+
+function unpack(b64, n) {
+  const out = new Uint8Array(n);
+  if (!b64) return out;
+  const bin = atob(b64);
+  for (let i = 0; i < n; i++) out[i] = (bin.charCodeAt(i >> 3) >> (7 - (i & 7))) & 1;
+  return out;
+}
+
+function showError(text) { $("error").textContent = text || ""; }
+function hint(text) { $("hint").textContent = text; }
+
+// ---------------------------------------------------------------- the base image
+function heat(t) { // a viridis-like ramp, t in [0, 1]
+  const stops = [[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]];
+  const u = Math.min(Math.max(t, 0), 1) * (stops.length - 1);
+  const i = Math.min(Math.floor(u), stops.length - 2), f = u - i;
+  return stops[i].map((a, k) => Math.round(a + (stops[i + 1][k] - a) * f));
+}
+
+function on(id) { return $(id).checked; }
+
+function buildBase() {
+  const { W, H, masks } = state;
+  const img = new ImageData(W, H);
+  const px = img.data;
+  const dist = on("layer-distance") && state.distance;
+  const margin = on("layer-margin") && state.margin;
+  for (let i = 0; i < W * H; i++) {
+    let c = [255, 255, 255];
+    if (dist) c = heat(dist.values[i] / 255);
+    if (margin && margin[i]) c = dist ? [c[0] * 0.5 + 122, c[1] * 0.5 + 90, c[2] * 0.5 + 40] : [246, 196, 140];
+    if (on("layer-obstacles") && masks.occupancy[i]) c = masks.obstacles && !masks.obstacles[i] ? [125, 138, 130] : [31, 42, 36];
+    if (on("layer-unknown") && masks.unknown[i]) c = [178, 184, 198];
+    px[4 * i] = c[0]; px[4 * i + 1] = c[1]; px[4 * i + 2] = c[2]; px[4 * i + 3] = 255;
+  }
+  const off = document.createElement("canvas");
+  off.width = W; off.height = H;
+  off.getContext("2d").putImageData(img, 0, 0);
+  state.base = off;
+}
+
+// ---------------------------------------------------------------------- drawing
+function layout() {
+  const view = $("view"), canvas = $("map");
+  const s = Math.min((view.clientWidth - 20) / state.W, (view.clientHeight - 20) / state.H);
+  canvas.style.width = `${state.W * s}px`;
+  canvas.style.height = `${state.H * s}px`;
+  const dpr = window.devicePixelRatio || 1;
+  canvas.width = Math.max(1, Math.round(state.W * s * dpr));
+  canvas.height = Math.max(1, Math.round(state.H * s * dpr));
+  draw();
+}
+
+function polyline(ctx, pts, style, sx, sy) {
+  if (!pts || pts.length === 0) return;
+  ctx.strokeStyle = style.color; ctx.lineWidth = style.width * (window.devicePixelRatio || 1);
+  ctx.setLineDash(style.dash || []); ctx.lineJoin = "round"; ctx.lineCap = "round";
+  ctx.beginPath();
+  pts.forEach(([x, y], i) => (i ? ctx.lineTo : ctx.moveTo).call(ctx, (x + 0.5) * sx, (y + 0.5) * sy));
+  ctx.stroke();
+  ctx.setLineDash([]);
+  if (style.dots) {
+    ctx.fillStyle = style.color;
+    for (const [x, y] of pts) { ctx.beginPath(); ctx.arc((x + 0.5) * sx, (y + 0.5) * sy, 2.5, 0, 7); ctx.fill(); }
+  }
+}
+
+function marker(ctx, cell, color, sx, sy, star) {
+  const x = (cell[0] + 0.5) * sx, y = (cell[1] + 0.5) * sy, r = 7 * (window.devicePixelRatio || 1);
+  ctx.fillStyle = color; ctx.strokeStyle = "#000"; ctx.lineWidth = 1;
+  ctx.beginPath();
+  if (star) {
+    for (let k = 0; k < 10; k++) {
+      const a = -Math.PI / 2 + k * Math.PI / 5, rr = k % 2 ? r * 0.45 : r * 1.2;
+      ctx.lineTo(x + rr * Math.cos(a), y + rr * Math.sin(a));
+    }
+    ctx.closePath();
+  } else ctx.arc(x, y, r * 0.8, 0, 7);
+  ctx.fill(); ctx.stroke();
+}
+
+function draw() {
+  const canvas = $("map"), ctx = canvas.getContext("2d");
+  if (!state.base) return;
+  const sx = canvas.width / state.W, sy = canvas.height / state.H;
+  ctx.imageSmoothingEnabled = false;
+  ctx.drawImage(state.base, 0, 0, canvas.width, canvas.height);
+  for (const r of [...state.results].reverse()) {
+    if (!r.doc || !r.doc.path.length) continue;
+    if (!r.main) { polyline(ctx, r.doc.path, { color: r.color, width: 2, dash: [] }, sx, sy); continue; }
+    const stages = r.doc.stages || { raw: r.doc.path };
+    for (const name of ["raw", "pruned", "smoothed"]) {
+      if (!stages[name] || !on(`layer-${name}`)) continue;
+      const last = name === Object.keys(stages).pop();
+      const style = { ...STAGES[name], color: last || !STAGES[name].color ? r.color : STAGES[name].color };
+      if (last) style.width = 2.6;
+      polyline(ctx, stages[name], style, sx, sy);
+    }
+  }
+  if (state.start) marker(ctx, state.start, "#32cd32", sx, sy, false);
+  if (state.goal) marker(ctx, state.goal, "#e8262b", sx, sy, true);
+}
+
+// ---------------------------------------------------------------- parameter forms
+function rangeText(p) {
+  if (p.min === null && p.max === null) return "";
+  const lo = p.min === null ? "-inf" : p.min, hi = p.max === null ? "inf" : p.max;
+  return `${p.min_open || p.min === null ? "(" : "["}${lo}, ${hi}${p.max_open || p.max === null ? ")" : "]"}`;
+}
+
+function field(name, p, value) {
+  const row = document.createElement("div");
+  row.className = "row";
+  const label = document.createElement("label");
+  label.textContent = name;
+  label.title = p.doc || "";
+  let input;
+  if (p.choices) {
+    input = document.createElement("select");
+    p.choices.forEach((c, i) => {
+      const o = new Option(String(c), String(i));
+      o.selected = JSON.stringify(c) === JSON.stringify(value);
+      input.add(o);
+    });
+    input.dataset.choices = JSON.stringify(p.choices);
+  } else if (p.type === "bool") {
+    input = document.createElement("input");
+    input.type = "checkbox"; input.checked = !!value;
+  } else if (/^(float|int)/.test(p.type)) {
+    input = document.createElement("input");
+    input.type = "number"; input.step = p.type.startsWith("int") ? "1" : "any";
+    if (p.min !== null) input.min = p.min;
+    if (p.max !== null) input.max = p.max;
+    input.value = value === null ? "" : value;
+    if (p.type.endsWith("None")) input.placeholder = "none";
+  } else {
+    input = document.createElement("input");
+    input.type = "text"; input.value = value === null ? "" : value;
+    input.placeholder = "none";
+  }
+  input.name = name; input.id = `${name}-input`; input.title = p.doc || "";
+  input.dataset.type = p.type; input.dataset.default = JSON.stringify(p.default);
+  label.htmlFor = input.id;
+  const cell = document.createElement("span");
+  cell.append(input);
+  const unit = document.createElement("span");
+  unit.className = "unit";
+  unit.textContent = ` ${p.unit || ""} ${rangeText(p)}`;
+  cell.append(unit);
+  row.append(label, cell);
+  return row;
+}
+
+function readForm(form) { // only the values that differ from the defaults
+  const out = {};
+  for (const el of form.elements) {
+    if (!el.name) continue;
+    let v;
+    if (el.dataset.choices) v = JSON.parse(el.dataset.choices)[Number(el.value)];
+    else if (el.type === "checkbox") v = el.checked;
+    else if (el.type === "number") v = el.value === "" ? null : Number(el.value);
+    else v = el.value === "" ? null : el.value;
+    if (JSON.stringify(v) !== el.dataset.default) out[el.name] = v;
+  }
+  return out;
+}
+
+function buildParams() {
+  const form = $("params"), name = $("planner").value, spec = state.planners[name];
+  const keep = readForm(form); // validity settings carry over to the next planner
+  form.innerHTML = "";
+  for (const [p, info] of Object.entries(spec.parameters)) {
+    const value = VALIDITY.includes(p) && p in keep ? keep[p] : info.default;
+    form.append(field(p, info, value));
+  }
+  $("summary").textContent = spec.summary;
+}
+
+function buildMission() {
+  const form = $("mission-options");
+  for (const [name, info] of Object.entries(state.mission.options)) {
+    form.append(field(name, { ...info, unit: "", min: null, max: null, choices: null }, info.default));
+  }
+  for (const fmt of state.mission.formats) {
+    const b = document.createElement("button");
+    b.type = "button"; b.textContent = fmt; b.dataset.format = fmt;
+    b.title = `download the mission of the shown path as ${fmt}`;
+    b.addEventListener("click", () => download(fmt));
+    $("downloads").append(b);
+  }
+}
+
+function buildCompare() {
+  const box = $("compare");
+  box.innerHTML = "";
+  for (const name of Object.keys(state.planners)) {
+    if (name === $("planner").value) continue;
+    const label = document.createElement("label");
+    const cb = document.createElement("input");
+    cb.type = "checkbox"; cb.value = name; cb.id = `compare-${name}`;
+    cb.checked = state.compare.has(name);
+    cb.addEventListener("change", () => {
+      cb.checked ? state.compare.add(name) : state.compare.delete(name);
+      planAll();
+    });
+    label.append(cb, ` ${name}`);
+    box.append(label);
+  }
+}
+
+function markInvalid(fieldName) {
+  for (const el of document.querySelectorAll("form .invalid")) el.classList.remove("invalid");
+  const el = fieldName && document.querySelector(`#params [name="${fieldName}"], #mission-options [name="${fieldName}"]`);
+  if (el) el.classList.add("invalid");
+}
+
+// ---------------------------------------------------------------------- planning
+function validity(params) {
+  const out = {};
+  for (const k of VALIDITY) if (k in params) out[k] = params[k];
+  return out;
+}
+
+async function refreshMargin(params) {
+  const v = validity(params);
+  const key = JSON.stringify(v);
+  if (key === state.marginKey) return;
+  const q = new URLSearchParams(Object.entries(v).map(([k, x]) => [k, String(x)]));
+  try {
+    const doc = await getJSON(`/api/margin?${q}`);
+    state.margin = unpack(doc.margin, state.W * state.H);
+    state.marginKey = key;
+    buildBase();
+  } catch (err) { /* the plan request reports the bad value */ }
+}
+
+async function planAll() {
+  if (!state.start || !state.goal) return;
+  const seq = ++state.seq;
+  const main = $("planner").value, params = readForm($("params"));
+  const names = [main, ...Object.keys(state.planners).filter((n) => n !== main && state.compare.has(n))];
+  hint("planning ...");
+  const answers = await Promise.all(names.map(async (name, i) => {
+    const body = { start: state.start, goal: state.goal, planner: name, params: i ? validity(params) : params };
+    const color = i ? PALETTE[1 + (Object.keys(state.planners).indexOf(name) % (PALETTE.length - 1))] : PALETTE[0];
+    try { return { name, color, main: i === 0, doc: await getJSON("/api/plan", body) }; }
+    catch (err) { return { name, color, main: i === 0, error: err }; }
+  }));
+  if (seq !== state.seq) return; // a newer query was started meanwhile
+  const first = answers[0];
+  markInvalid(first.error && first.error.field);
+  showError(answers.filter((a) => a.error).map((a) => `${a.name}: ${a.error.message}`).join("\n"));
+  if (!first.error) await refreshMargin(params);
+  if (seq !== state.seq) return;
+  state.results = answers;
+  draw();
+  showMetrics();
+  hint(first.doc ? `${main}: ${first.doc.status}. Click to set a new start.` : "bad request; see below");
+}
+
+function fmt(v, digits) { return v === null || v === undefined ? "-" : Number(v).toFixed(digits); }
+
+function showMetrics() {
+  const box = $("metrics"), first = state.results[0];
+  if (first && first.doc) {
+    box.dataset.status = first.doc.status;
+    box.dataset.planner = first.name;
+    box.dataset.length = "length" in first.doc.metrics ? String(first.doc.metrics.length) : "";
+  } else {
+    for (const k of ["status", "planner", "length"]) delete box.dataset[k];
+  }
+  box.dataset.seq = String(state.seq); // tests wait for a new answer by this count
+  const head = ["planner", "status", "length (m)", "turning (deg)", "turns", "nodes", "time (ms)", "min clear. (m)"];
+  const rows = state.results.filter((r) => r.doc).map((r) => {
+    const m = r.doc.metrics;
+    return [r.name, r.doc.status, fmt(m.length_m, 2), fmt(m.total_turning_angle_deg, 1), m.turning_points ?? "-",
+      m.nodes_expanded ?? "-", fmt(m.time_s * 1e3, 2), fmt(m.min_clearance_m, 3)];
+  });
+  const table = document.createElement("table");
+  table.innerHTML = `<thead><tr>${head.map((h) => `<th>${h}</th>`).join("")}</tr></thead>`;
+  const body = table.createTBody();
+  state.results.filter((r) => r.doc).forEach((r, i) => {
+    const tr = body.insertRow();
+    if (r.main) tr.className = "main";
+    rows[i].forEach((v, k) => {
+      const td = tr.insertCell();
+      td.textContent = String(v);
+      if (k === 0) td.style.color = r.color;
+    });
+  });
+  box.replaceChildren(table);
+  const failed = first && first.doc && first.doc.message;
+  if (failed) {
+    const p = document.createElement("p");
+    p.className = "doc"; p.textContent = first.doc.message;
+    box.append(p);
+  }
+  showLegend();
+}
+
+function showLegend() {
+  const ul = $("legend");
+  ul.innerHTML = "";
+  const item = (color, text, dash) => {
+    const li = document.createElement("li");
+    const sw = document.createElement("span");
+    sw.className = "swatch";
+    sw.style.background = dash ? `repeating-linear-gradient(90deg, ${color} 0 5px, transparent 5px 9px)` : color;
+    li.append(sw, text);
+    ul.append(li);
+  };
+  for (const r of state.results) if (r.doc && r.doc.path.length) item(r.color, r.name);
+  const main = state.results[0];
+  if (main && main.doc && main.doc.stages) {
+    if (main.doc.stages.raw) item(STAGES.raw.color, "grid path (search)", true);
+    if (main.doc.stages.smoothed && main.doc.stages.pruned) item(STAGES.pruned.color, "pruned polyline");
+  }
+}
+
+// ---------------------------------------------------------------------- missions
+async function download(format) {
+  const main = state.results[0];
+  if (!main || !main.doc || main.doc.status !== "success") { showError("plan a path first"); return; }
+  const body = {
+    start: state.start, goal: state.goal, planner: main.name, params: readForm($("params")),
+    format, options: readForm($("mission-options")),
+  };
+  try {
+    const r = await request("/api/mission", body);
+    const name = (/filename="([^"]+)"/.exec(r.headers.get("content-disposition") || "") || [])[1] || `mission${format}`;
+    const a = document.createElement("a");
+    a.href = URL.createObjectURL(await r.blob());
+    a.download = name;
+    document.body.append(a); a.click(); a.remove();
+    showError("");
+    markInvalid(null);
+  } catch (err) { showError(`mission: ${err.message}`); markInvalid(err.field); }
+}
+
+// ------------------------------------------------------------------ the pointer
+function cellAt(ev) {
+  const r = $("map").getBoundingClientRect();
+  const fx = (ev.clientX - r.left) / r.width, fy = (ev.clientY - r.top) / r.height;
+  const clamp = (v, n) => Math.min(Math.max(v, 0), n - 1);
+  return { cell: [clamp(Math.floor(fx * state.W), state.W), clamp(Math.floor(fy * state.H), state.H)], fx, fy };
+}
+
+function pointer(ev) {
+  const { cell, fx, fy } = cellAt(ev), m = state.map;
+  const X = m.origin[0] + fx * state.W * m.resolution, Y = m.origin[1] + (1 - fy) * state.H * m.resolution;
+  let text = `cell ${cell[0]}, ${cell[1]} \u00b7 X ${X.toFixed(2)}, Y ${Y.toFixed(2)} (map units, m)`;
+  const g = m.georef;
+  if (g && g.lon) {
+    const lon = g.lon[0] + g.lon[1] * X + g.lon[2] * Y, lat = g.lat[0] + g.lat[1] * X + g.lat[2] * Y;
+    text += ` \u00b7 lat ${lat.toFixed(7)}, lon ${lon.toFixed(7)}`;
+  }
+  $("pointer").textContent = text;
+}
+
+function click(ev) {
+  const { cell } = cellAt(ev);
+  if (!state.start || state.goal) {
+    state.start = cell; state.goal = null; state.results = [];
+    hint("start set; click the goal");
+    draw();
+    return;
+  }
+  state.goal = cell;
+  planAll();
+}
+
+// ------------------------------------------------------------------------ start
+async function init() {
+  const [map, planners, mission] = await Promise.all([
+    getJSON("/api/map"), getJSON("/api/planners"), getJSON("/api/mission"),
+  ]);
+  Object.assign(state, { map, planners, mission, W: map.width, H: map.height, compare: new Set() });
+  const n = map.width * map.height;
+  state.masks = {
+    occupancy: unpack(map.occupancy, n),
+    obstacles: map.obstacles ? unpack(map.obstacles, n) : null,
+    unknown: unpack(map.unknown, n),
+  };
+  state.margin = new Uint8Array(n);
+  $("map-name").textContent = `${map.name}: ${map.width} x ${map.height} cells of ${map.resolution} m` +
+    (map.crs ? `, ${map.crs.length > 40 ? map.crs.slice(0, 40) + "..." : map.crs}` : "");
+  const select = $("planner");
+  for (const [name, spec] of Object.entries(planners)) select.add(new Option(name, name));
+  select.value = "improved" in planners ? "improved" : Object.keys(planners)[0];
+  for (const name of ["astar", "theta_star"]) if (name in planners && name !== select.value) state.compare.add(name);
+  buildParams(); buildCompare(); buildMission();
+  select.addEventListener("change", () => { buildParams(); buildCompare(); planAll(); });
+  $("params").addEventListener("change", planAll);
+  $("params").addEventListener("submit", (e) => e.preventDefault());
+  $("mission-options").addEventListener("submit", (e) => e.preventDefault());
+  for (const id of ["layer-obstacles", "layer-unknown", "layer-margin"]) $(id).addEventListener("change", () => { buildBase(); draw(); });
+  for (const id of ["layer-raw", "layer-pruned", "layer-smoothed"]) $(id).addEventListener("change", draw);
+  $("layer-distance").addEventListener("change", async () => {
+    if ($("layer-distance").checked && !state.distance) {
+      const d = await getJSON("/api/distance");
+      const bin = d.data ? atob(d.data) : "";
+      state.distance = { max: d.max_m, values: Uint8Array.from(bin, (c) => c.charCodeAt(0)) };
+      if (!d.data) state.distance.values = new Uint8Array(n).fill(255);
+    }
+    buildBase(); draw();
+  });
+  const canvas = $("map");
+  canvas.addEventListener("click", click);
+  canvas.addEventListener("mousemove", pointer);
+  window.addEventListener("resize", layout);
+  buildBase();
+  layout();
+  hint("click the start, then the goal");
+  document.body.dataset.ready = "1";
+}
+
+init().catch((err) => { showError(`cannot load the map: ${err.message}`); hint("failed"); });

@@ -1,0 +1,249 @@
+"""The planning page in real headless Chromium (Debian's package, driven by Playwright).
+
+The server runs on 127.0.0.1 on a free port for this module and is stopped
+afterwards. Outside CI the tests skip when Chromium or Playwright is missing;
+in CI (``CI`` set) they fail instead, so they always run there.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import urllib.request
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+pytest.importorskip("starlette")
+
+from forestnav import GridMap
+from forestnav.maps import forest_map
+from forestnav.serve import MapSession, create_app
+from forestnav.serve.app import BackgroundServer
+
+CHROMIUM = Path(os.environ.get("FORESTNAV_CHROMIUM", "/usr/bin/chromium"))
+ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+#: bounded waits, milliseconds (the first plan may compile the kernels)
+WAIT_MS = 30_000
+START, GOAL = (8, 30), (230, 175)
+
+
+def _playwright() -> Any:
+    missing = []
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        missing.append("the playwright package (pip install playwright)")
+    if not CHROMIUM.exists():
+        missing.append(f"{CHROMIUM} (apt-get install chromium)")
+    if missing:
+        reason = "browser tests need " + " and ".join(missing)
+        if os.environ.get("CI"):
+            pytest.fail(reason + "; .ci/run installs chromium, so CI must have it")
+        pytest.skip(reason)
+    return sync_playwright
+
+
+def _grid() -> GridMap:
+    """The plantation map with an unknown strip along its right edge."""
+    g = forest_map(seed=3)
+    unknown = np.zeros(g.shape, bool)
+    unknown[:, 238:] = True
+    unknown &= ~g.occupancy
+    return GridMap(g.occupancy | unknown, g.resolution, g.origin, meta={"unknown": unknown})
+
+
+@pytest.fixture(scope="module")
+def grid() -> GridMap:
+    return _grid()
+
+
+@pytest.fixture(scope="module")
+def server(grid: GridMap) -> Iterator[BackgroundServer]:
+    with BackgroundServer(create_app(MapSession(grid, name="plantation"))) as s:
+        yield s
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Any]:
+    sync_playwright = _playwright()
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=str(CHROMIUM), headless=True, args=ARGS)
+        yield b
+        b.close()
+
+
+class Page:
+    """A fresh page on the server; records script errors and console errors."""
+
+    def __init__(self, browser: Any, url: str, grid: GridMap) -> None:
+        self.page = browser.new_page(viewport={"width": 1280, "height": 760})
+        self.errors: list[str] = []
+        self.page.on("pageerror", lambda e: self.errors.append(f"pageerror: {e}"))
+        self.page.on(
+            "console",
+            lambda m: self.errors.append(f"console: {m.text}") if m.type == "error" else None,
+        )
+        self.url, self.grid = url, grid
+        self.page.goto(url + "/", timeout=WAIT_MS)
+        self.page.wait_for_selector("body[data-ready='1']", timeout=WAIT_MS)
+
+    def point(self, x: float, y: float) -> tuple[float, float]:
+        """Viewport position of cell (x, y)'s centre: the contract's uniform scale."""
+        box = self.page.locator("#map").bounding_box()
+        w, h = self.grid.width, self.grid.height
+        return box["x"] + (x + 0.5) / w * box["width"], box["y"] + (y + 0.5) / h * box["height"]
+
+    def click_cell(self, cell: tuple[int, int]) -> None:
+        self.page.mouse.click(*self.point(*cell))
+
+    def seq(self) -> int:
+        return int(self.page.locator("#metrics").get_attribute("data-seq") or 0)
+
+    def wait_answer(self, after: int) -> dict[str, str | None]:
+        self.page.wait_for_function(
+            f"Number(document.querySelector('#metrics').dataset.seq || 0) > {after}",
+            timeout=WAIT_MS,
+        )
+        m = self.page.locator("#metrics")
+        return {k: m.get_attribute(f"data-{k}") for k in ("status", "length", "planner")}
+
+    def pixel(self, cell: tuple[float, float]) -> list[int]:
+        """RGBA of the canvas at the centre of ``cell``."""
+        rgba: list[int] = self.page.evaluate(
+            """([x, y, w, h]) => {
+                const c = document.getElementById('map');
+                const px = Math.floor((x + 0.5) / w * c.width);
+                const py = Math.floor((y + 0.5) / h * c.height);
+                return Array.from(c.getContext('2d').getImageData(px, py, 1, 1).data);
+            }""",
+            [cell[0], cell[1], self.grid.width, self.grid.height],
+        )
+        return rgba
+
+
+@pytest.fixture
+def page(browser: Any, server: BackgroundServer, grid: GridMap) -> Iterator[Page]:
+    p = Page(browser, server.url, grid)
+    yield p
+    p.page.close()
+    assert p.errors == []
+
+
+def api_plan(server: BackgroundServer, planner: str, params: dict[str, Any] | None = None) -> Any:
+    body = {"start": list(START), "goal": list(GOAL), "planner": planner, "params": params or {}}
+    req = urllib.request.Request(server.url + "/api/plan", json.dumps(body).encode(), method="POST")
+    with urllib.request.urlopen(req, timeout=60) as r:
+        return json.loads(r.read())
+
+
+def test_two_clicks_plan_and_match_the_api(page, server, tmp_path):
+    assert page.page.locator("#planner").input_value() == "improved"
+    box = page.page.locator("#map").bounding_box()  # one scale for x and y (to layout rounding)
+    assert abs(box["width"] / page.grid.width * page.grid.height - box["height"]) < 0.5
+    assert box["width"] > 400
+    seq = page.seq()
+    page.click_cell(START)
+    page.click_cell(GOAL)
+    shown = page.wait_answer(seq)
+    expected = api_plan(server, "improved")
+    assert shown["status"] == expected["status"] == "success"
+    assert shown["planner"] == "improved"
+    assert float(shown["length"] or "nan") == expected["metrics"]["length"]
+    # the path is drawn where its cells are: its middle sample is the planner's red
+    mid = expected["path"][len(expected["path"]) // 2]
+    r, g, b, _ = page.pixel(mid)
+    assert r > 150 and g < 110 and b < 110, (r, g, b)
+    table = page.page.locator("#metrics table").inner_text()
+    for name in ("improved", "astar", "theta_star"):  # the compared baselines
+        assert name in table
+    shot = tmp_path / "serve.png"
+    page.page.screenshot(path=str(shot))
+    assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    keep = os.environ.get("FORESTNAV_SCREENSHOTS")
+    if keep:
+        shutil.copy(shot, Path(keep) / "serve_test.png")
+
+
+def test_switching_planners_replans(page, server):
+    page.click_cell(START)
+    seq = page.seq()
+    page.click_cell(GOAL)
+    page.wait_answer(seq)
+    for planner in ("astar", "theta_star"):
+        seq = page.seq()
+        page.page.select_option("#planner", planner)
+        shown = page.wait_answer(seq)
+        expected = api_plan(server, planner)
+        assert shown["planner"] == planner
+        assert float(shown["length"] or "nan") == expected["metrics"]["length"]
+
+
+def test_layers_toggle_on_the_canvas(page, grid):
+    occ = grid.occupancy & ~grid.meta["unknown"]
+    ys, xs = np.nonzero(occ[:, :230])
+    obstacle = (int(xs[len(xs) // 2]), int(ys[len(ys) // 2]))
+    free = (120, 100)
+    assert not grid.occupancy[free[1], free[0]]
+    unknown = (243, 60)
+    assert page.pixel(obstacle)[:3] == [31, 42, 36]
+    assert page.pixel(free)[:3] == [255, 255, 255]
+    assert page.pixel(unknown)[:3] == [178, 184, 198]
+    page.page.uncheck("#layer-obstacles")
+    assert page.pixel(obstacle)[:3] == [255, 255, 255]
+    page.page.uncheck("#layer-unknown")
+    assert page.pixel(unknown)[:3] == [255, 255, 255]
+    page.page.check("#layer-distance")
+    page.page.wait_for_function(
+        "([x, y]) => { const c = document.getElementById('map');"
+        " return c.getContext('2d').getImageData(x, y, 1, 1).data[0] < 250; }",
+        arg=[0, 0],
+        timeout=WAIT_MS,
+    )
+    assert page.pixel(free)[:3] != [255, 255, 255]
+
+
+def test_bad_parameter_shows_the_server_error(page):
+    page.click_cell(START)
+    page.click_cell(GOAL)
+    page.wait_answer(0)
+    page.page.click("#params-box summary")
+    seq = page.seq()
+    page.page.fill("#clearance_m-input", "-1")
+    page.page.dispatch_event("#clearance_m-input", "change")
+    shown = page.wait_answer(seq)
+    assert shown["status"] is None
+    assert "clearance_m must be in [0, inf) m" in page.page.locator("#error").inner_text()
+    assert "invalid" in (page.page.locator("#clearance_m-input").get_attribute("class") or "")
+    # the browser logs the 400s; they are the expected answers, not script errors
+    page.errors = [e for e in page.errors if "status of 400" not in e]
+
+
+def test_pointer_and_mission_download(page, server):
+    page.page.mouse.move(*page.point(40, 25))
+    assert page.page.locator("#pointer").inner_text().startswith("cell 40, 25")
+    page.click_cell(START)
+    page.click_cell(GOAL)
+    page.wait_answer(0)
+    with page.page.expect_download(timeout=WAIT_MS) as info:
+        page.page.click("#downloads button[data-format='.csv']")
+    got = Path(info.value.path()).read_bytes()
+    body = {"start": list(START), "goal": list(GOAL), "planner": "improved", "format": ".csv"}
+    req = urllib.request.Request(
+        server.url + "/api/mission", json.dumps(body).encode(), method="POST"
+    )
+    with urllib.request.urlopen(req, timeout=60) as r:
+        assert got == r.read()
+    assert info.value.suggested_filename == "plantation_improved.csv"
