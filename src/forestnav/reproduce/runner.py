@@ -16,6 +16,7 @@ from forestnav import __version__
 from forestnav.fileio import atomic_write
 from forestnav.reproduce import table1, table2, table3
 from forestnav.reproduce.common import Context, read_rows, write_json
+from forestnav.reproduce.html import write_report_html
 
 EXPERIMENTS = ("table1", "table2", "table3")
 
@@ -41,7 +42,7 @@ def reproduce(
     progress: bool = True,
     log: Callable[[str], None] = print,
 ) -> dict[str, Any]:
-    """Run the chosen experiments into ``out`` and write figures, ``report.md``, ``summary.json``.
+    """Run the chosen experiments into ``out``; write figures, report.md/.html, summary.json.
 
     Experiments that are not run this time but whose CSV is already in ``out``
     are kept in the report and the summary.
@@ -88,6 +89,7 @@ def reproduce(
     md = _report(summary, doc["run"], figs)
     with atomic_write(outp / "report.md", "w") as fh:
         fh.write(md)
+    write_report_html(outp, md)
     return doc
 
 
