@@ -124,17 +124,21 @@ function draw() {
   const sx = canvas.width / state.W, sy = canvas.height / state.H;
   ctx.imageSmoothingEnabled = false;
   ctx.drawImage(state.base, 0, 0, canvas.width, canvas.height);
-  for (const r of [...state.results].reverse()) {
-    if (!r.doc || !r.doc.path.length) continue;
-    if (!r.main) { polyline(ctx, r.doc.path, { color: r.color, width: 2, dash: [] }, sx, sy); continue; }
-    const stages = r.doc.stages || { raw: r.doc.path };
+  // the chosen planner's stages, its final path, then the baselines thinner on top
+  const main = state.results.find((r) => r.main && r.doc && r.doc.path.length);
+  if (main) {
+    const stages = main.doc.stages || { raw: main.doc.path };
+    const last = Object.keys(stages).pop();
     for (const name of ["raw", "pruned", "smoothed"]) {
       if (!stages[name] || !on(`layer-${name}`)) continue;
-      const last = name === Object.keys(stages).pop();
-      const style = { ...STAGES[name], color: last || !STAGES[name].color ? r.color : STAGES[name].color };
-      if (last) style.width = 2.6;
+      const style = name === last
+        ? { ...STAGES[name], color: main.color, width: 3.4, dash: [] }
+        : { ...STAGES[name], color: STAGES[name].color || main.color };
       polyline(ctx, stages[name], style, sx, sy);
     }
+  }
+  for (const r of state.results) {
+    if (!r.main && r.doc && r.doc.path.length) polyline(ctx, r.doc.path, { color: r.color, width: 1.8, dash: [] }, sx, sy);
   }
   if (state.start) marker(ctx, state.start, "#32cd32", sx, sy, false);
   if (state.goal) marker(ctx, state.goal, "#e8262b", sx, sy, true);
@@ -279,12 +283,16 @@ async function planAll() {
   const main = $("planner").value, params = readForm($("params"));
   const names = [main, ...Object.keys(state.planners).filter((n) => n !== main && state.compare.has(n))];
   hint("planning ...");
-  const answers = await Promise.all(names.map(async (name, i) => {
+  // one after the other, so that no plan's wall time includes another's
+  const answers = [];
+  for (const [i, name] of names.entries()) {
     const body = { start: state.start, goal: state.goal, planner: name, params: i ? validity(params) : params };
-    const color = i ? PALETTE[1 + (Object.keys(state.planners).indexOf(name) % (PALETTE.length - 1))] : PALETTE[0];
-    try { return { name, color, main: i === 0, doc: await getJSON("/api/plan", body) }; }
-    catch (err) { return { name, color, main: i === 0, error: err }; }
-  }));
+    const others = Object.keys(state.planners).filter((n) => n !== main); // a colour each
+    const color = i ? PALETTE[1 + (others.indexOf(name) % (PALETTE.length - 1))] : PALETTE[0];
+    try { answers.push({ name, color, main: i === 0, doc: await getJSON("/api/plan", body) }); }
+    catch (err) { answers.push({ name, color, main: i === 0, error: err }); }
+    if (seq !== state.seq) return;
+  }
   if (seq !== state.seq) return; // a newer query was started meanwhile
   const first = answers[0];
   markInvalid(first.error && first.error.field);
