@@ -69,6 +69,8 @@ class PlannerSpec:
     post: PostConfig = field(default_factory=PostConfig)
     #: the search this preset runs, when it is a preset of another entry
     preset_of: str | None = None
+    #: search parameters this entry sets differently from its config's defaults
+    search_defaults: tuple[tuple[str, Any], ...] = ()
 
     def parameters(self) -> list[ParamInfo]:
         """Every parameter a plan with this planner takes: search, then validity, then post.
@@ -116,7 +118,10 @@ class PlannerSpec:
         post = make_config(PostConfig, {**self.post.as_dict(), **post_in})
         search = make_config(
             self.config,
-            {k: v for k, v in params.items() if k not in VALIDITY_FIELDS | POST_FIELDS},
+            {
+                **dict(self.search_defaults),
+                **{k: v for k, v in params.items() if k not in VALIDITY_FIELDS | POST_FIELDS},
+            },
             planner=self.name,
         )
         return search, validity, post
@@ -157,6 +162,15 @@ def _registry() -> dict[str, PlannerSpec]:
             "the paper's full algorithm: improved A* + pruning (Fig. 2b) + B-spline (Eq. 7)",
             post=paper_post,
             preset_of="improved_astar",
+        ),
+        PlannerSpec(
+            "improved_bounded",
+            gs.plan_improved_astar,
+            gs.ImprovedAStarConfig,
+            "the paper's algorithm with h's weight kept >= A*'s: for large maps",
+            post=paper_post,
+            preset_of="improved_astar",
+            search_defaults=(("min_weight", 1.0),),
         ),
         PlannerSpec(
             "theta_star",

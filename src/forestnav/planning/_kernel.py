@@ -134,8 +134,9 @@ class PolicyParams(NamedTuple):
     ``d`` instead of ``h`` with it; ``segmented``, ``dynamic``, ``steering`` the
     ablation switches; ``k`` the steering weight; ``big_l`` the start-goal
     distance ``L`` in cells; ``h_kind`` the distance heuristic ``h_d`` (an
-    ``H_*`` id); ``min_weight`` a floor of the heuristic weight in both segments
-    (0 = the paper's literal Eq. 3).
+    ``H_*`` id); ``min_weight`` and ``max_weight`` bound the weight of ``h``
+    relative to that of ``g`` in both segments (0 and inf: the paper's literal
+    Eq. 3).
     """
 
     w: float = 1.0
@@ -150,6 +151,7 @@ class PolicyParams(NamedTuple):
     big_l: float = 0.0
     h_kind: int = H_EUCLIDEAN
     min_weight: float = 0.0
+    max_weight: float = np.inf
 
 
 @nb.njit(cache=True, inline="always")
@@ -203,9 +205,10 @@ def _pol_improved(pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
     d = math.sqrt(ddx * ddx + ddy * ddy)
     rho = d / pp.big_l if (pp.dynamic and pp.big_l > 0.0) else 1.0
     test = d if pp.segment_on_d else h
-    if pp.segmented and test >= pp.threshold:
-        return pp.a * ng + max(pp.b + rho, pp.min_weight) * h, h  # Eq. (3), far segment
-    return ng + max(rho, pp.min_weight) * h, h  # Eq. (3), near segment
+    if pp.segmented and test >= pp.threshold:  # Eq. (3), far segment
+        w = min(max(pp.b + rho, pp.a * pp.min_weight), pp.a * pp.max_weight)
+        return pp.a * ng + w * h, h
+    return ng + min(max(rho, pp.min_weight), pp.max_weight) * h, h  # Eq. (3), near segment
 
 
 # policy ids (the entries and the tables that name them are below the kernel)

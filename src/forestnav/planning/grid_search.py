@@ -121,6 +121,12 @@ class ImprovedAStarConfig(GridSearchConfig):
       implementation; the heuristic is inconsistent, so this can cost
       optimality, which the paper accepts.
     * "Nodes traversed" is read as the nodes expanded (``stats.expanded``).
+    * Beyond the paper, ``min_weight`` and ``max_weight`` bound the weight of
+      ``h`` relative to that of ``g`` in both segments (``b + d/L`` against
+      ``a`` in the far one, ``d/L`` against 1 in the near one). As written,
+      Eq. (3) lets that weight fall to ``d/L < 1/3`` near the goal, where the
+      search turns into Dijkstra's; ``min_weight=1`` keeps it at least A*'s
+      (the registry's ``improved_bounded``).
 
     ``k`` (which the paper leaves open) defaults to 0.25, the value that
     ``forestnav reproduce table1`` selects at the paper's ``a = 2, b = 1`` (100
@@ -144,6 +150,12 @@ class ImprovedAStarConfig(GridSearchConfig):
     dynamic: bool = param(True, "scale h by d/L (the dynamic weight)")
     steering: bool = param(True, "add the steering cost (Eq. 4-6)")
     reopen: bool = param(False, "reopen closed nodes when a cheaper path reaches them")
+    min_weight: float = param(
+        0.0, "floor of h's weight relative to g's, both segments (0 = Eq. 3 as written)", min=0
+    )
+    max_weight: float | None = param(
+        None, "cap of h's weight relative to g's, both segments (none = Eq. 3 as written)", min=0
+    )
 
 
 @dataclass(frozen=True)
@@ -300,6 +312,8 @@ def improved_params(
         k=cfg.k,
         big_l=big_l,
         h_kind=K.HEURISTICS[cfg.heuristic],
+        min_weight=cfg.min_weight,
+        max_weight=math.inf if cfg.max_weight is None else cfg.max_weight,
     )
 
 

@@ -69,11 +69,12 @@ def _prune_classic(
 # cone and farther than the square's farthest corner sees the current node only
 # through the square, so it is invisible under both corner rules, whatever the
 # walker's 1e-9 tolerance. A candidate found inside such a shadow, at distance D
-# from its edge, is skipped together with the next floor(D / s) candidates
-# (consecutive nodes are at most s apart, so they cannot have left the shadow),
-# without walking a single segment. The sweep thus keeps exactly the nodes of
-# the plain scan (``skip=False``), with a few segment walks per kept node
-# instead of one per candidate (the plain scan is quadratic in the path length).
+# from its edge, is skipped together with every following candidate less than D
+# away from it along the path (they cannot have left the shadow), found by a
+# binary search of the cumulative path length, without walking a single segment.
+# The sweep thus keeps exactly the nodes of the plain scan (``skip=False``), with
+# a few segment walks per kept node instead of one per candidate (the plain scan
+# is quadratic in the path length).
 _SHRINK = 1e-7
 _MEMORY = 8  # shadows remembered per scan
 
@@ -138,22 +139,38 @@ def _shadow_margin(
     return best
 
 
-@nb.njit(cache=True)
-def _max_step(p: NDArray[np.float64]) -> float:
-    s = 0.0
-    for i in range(p.shape[0] - 1):
-        s = max(s, math.hypot(p[i + 1, 0] - p[i, 0], p[i + 1, 1] - p[i, 1]))
-    return s
+@nb.njit(cache=True, inline="always")
+def _first_at_least(arc: NDArray[np.float64], value: float, lo: int, hi: int) -> int:
+    """Smallest index in [lo, hi] with ``arc[i] >= value`` (``hi`` when none), arc sorted."""
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if arc[mid] < value:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
 
 
 @nb.njit(cache=True, inline="always")
-def _skip_count(margin: float, step: float) -> int:
-    """How many candidates after a shadowed one are shadowed too (see above)."""
-    if margin <= 1e-9:
-        return -1
-    if step <= 0.0:
-        return 0
-    return int(math.floor((margin - 1e-9) / step))
+def _last_at_most(arc: NDArray[np.float64], value: float, lo: int, hi: int) -> int:
+    """Largest index in [lo, hi] with ``arc[i] <= value`` (``lo`` when none), arc sorted."""
+    while lo < hi:
+        mid = (lo + hi + 1) >> 1
+        if arc[mid] > value:
+            hi = mid - 1
+        else:
+            lo = mid
+    return lo
+
+
+@nb.njit(cache=True)
+def _arc(p: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Cumulative path length at each node."""
+    out = np.empty(p.shape[0])
+    out[0] = 0.0
+    for i in range(p.shape[0] - 1):
+        out[i + 1] = out[i] + math.hypot(p[i + 1, 0] - p[i, 0], p[i + 1, 1] - p[i, 1])
+    return out
 
 
 @nb.njit(cache=True)
@@ -164,7 +181,7 @@ def _sweep_backward(
     n = p.shape[0]
     rev = np.empty(n, np.int64)
     memo = np.empty((_MEMORY, 6), np.float64)
-    step = _max_step(p)
+    arc = _arc(p)
     k = 0
     cur = n - 1
     rev[k] = cur
@@ -175,9 +192,10 @@ def _sweep_backward(
         ox, oy = p[cur, 0], p[cur, 1]
         while j < cur - 1:
             if skip and count > 0:
-                s = _skip_count(_shadow_margin(ox, oy, p[j, 0], p[j, 1], memo, count), step)
-                if s >= 0:
-                    j = min(j + s + 1, cur - 1)
+                margin = _shadow_margin(ox, oy, p[j, 0], p[j, 1], memo, count)
+                if margin > 1e-9:  # every node nearer than the margin along the path is hidden
+                    nxt = _first_at_least(arc, arc[j] + margin - 1e-9, j + 1, cur - 1)
+                    j = nxt
                     continue
             free, bx, by = segment_blocker(occ, p[j, 0], p[j, 1], ox, oy, closed)
             if free:
@@ -207,7 +225,7 @@ def _sweep_forward(
     n = p.shape[0]
     out = np.empty(n, np.int64)
     memo = np.empty((_MEMORY, 6), np.float64)
-    step = _max_step(p)
+    arc = _arc(p)
     k = 0
     cur = 0
     out[k] = cur
@@ -218,9 +236,10 @@ def _sweep_forward(
         ox, oy = p[cur, 0], p[cur, 1]
         while j > cur + 1:
             if skip and count > 0:
-                s = _skip_count(_shadow_margin(ox, oy, p[j, 0], p[j, 1], memo, count), step)
-                if s >= 0:
-                    j = max(j - s - 1, cur + 1)
+                margin = _shadow_margin(ox, oy, p[j, 0], p[j, 1], memo, count)
+                if margin > 1e-9:
+                    # the largest index whose arc is <= arc[j] - margin (all between are hidden)
+                    j = _last_at_most(arc, arc[j] - margin + 1e-9, cur + 1, j - 1)
                     continue
             free, bx, by = segment_blocker(occ, ox, oy, p[j, 0], p[j, 1], closed)
             if free:
