@@ -59,3 +59,54 @@ def test_every_planner_on_a_fixture():
         assert r.path[0].tolist() == [1, 6] and r.path[-1].tolist() == [10, 6]
         assert dense_path_free(g, r.path), name
         assert r.params["planner"] == name
+
+
+@pytest.mark.parametrize(
+    ("planner", "params"),
+    [
+        ("astar", {}),
+        ("astar", {"corner_cutting": True}),
+        ("dijkstra", {"connectivity": 4}),
+        ("weighted_astar", {"w": 2.0}),
+        ("improved_astar", {"reopen": True}),
+        ("improved", {"clearance_m": 0.5}),
+        ("improved_bounded", {}),
+        ("theta_star", {"prune": "paper"}),
+        ("rrt", {"seed": 3}),
+    ],
+)
+def test_plan_many_equals_plan_query_by_query(planner, params):
+    from forestnav import plan_many
+
+    rm = random_map(48, ratio=0.3, seed=7)
+    rng = np.random.default_rng(1)
+    free = np.argwhere(~rm.grid.occupancy)[:, ::-1]
+    blocked = np.argwhere(rm.grid.occupancy)[:, ::-1]
+    starts = free[rng.choice(len(free), 24)]
+    goals = free[rng.choice(len(free), 24)]
+    starts[1] = blocked[0]  # a blocked start
+    goals[2] = (48, 3)  # off the map
+    goals[3] = starts[3]  # start == goal
+    many = plan_many(rm.grid, starts, goals, planner, **params)
+    assert len(many) == len(starts)
+    for a, start, goal in zip(many, starts.tolist(), goals.tolist(), strict=True):
+        one = plan(rm.grid, tuple(start), tuple(goal), planner, **params)
+        assert a.status is one.status and a.message == one.message
+        assert a.stats.expanded == one.stats.expanded
+        assert np.array_equal(a.path, one.path) and np.array_equal(a.path_world, one.path_world)
+        assert a.params == one.params and a.flags == one.flags
+        if a.ok:
+            clearance = float(params.get("clearance_m", 0.0))
+            assert a.stats.cost == one.stats.cost and dense_path_free(rm.grid, a.path, clearance)
+    assert many[1].status is Status.START_BLOCKED and many[2].status is Status.OUT_OF_BOUNDS
+
+
+def test_plan_many_rejects_mismatched_queries():
+    from forestnav import plan_many
+    from forestnav.errors import InvalidParameterError
+
+    g = GridMap(np.zeros((5, 5), bool))
+    with pytest.raises(InvalidParameterError, match="differ in number"):
+        plan_many(g, [(0, 0), (1, 1)], [(4, 4)])
+    with pytest.raises(InvalidParameterError, match="integer cells"):
+        plan_many(g, [(0.5, 0)], [(4, 4)])

@@ -5,7 +5,7 @@ __version__ = "0.1.0"
 from forestnav.collision import GridChecker
 from forestnav.maps import GridMap, load_map, save_map
 from forestnav.planning import PlanningProblem, PlanResult, SearchStats, Status
-from forestnav.registry import REGISTRY, plan
+from forestnav.registry import REGISTRY, plan, plan_many
 
 __all__ = [
     "REGISTRY",
@@ -18,5 +18,6 @@ __all__ = [
     "__version__",
     "load_map",
     "plan",
+    "plan_many",
     "save_map",
 ]

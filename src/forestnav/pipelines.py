@@ -35,7 +35,7 @@ from forestnav.planning.problem import PlanningProblem
 from forestnav.planning.result import PlanResult
 from forestnav.postprocess import prune_turning_points, smooth_bspline
 
-__all__ = ["run_pipeline"]
+__all__ = ["postprocess", "run_pipeline"]
 
 
 def run_pipeline(
@@ -71,12 +71,20 @@ def run_pipeline(
     """
     t0 = time.perf_counter()
     res = search(problem, search_config)
+    return postprocess(problem, res, post, name=name, search_s=time.perf_counter() - t0)
+
+
+def postprocess(
+    problem: PlanningProblem, res: PlanResult, post: PostConfig, *, name: str, search_s: float
+) -> PlanResult:
+    """The stages of ``post`` after a search result ``res`` (``search_s``: its seconds)."""
     params = {**res.params, "planner": name, **post.as_dict()}
     if not res.ok:
         return dataclasses.replace(res, planner=name, params=params)
     checker = problem.checker
     raw = res.path
     t1 = time.perf_counter()
+    t0 = t1 - search_s
     pruned = prune_turning_points(raw, checker, post.prune)
     t2 = time.perf_counter()
     stages = {"raw": raw, "pruned": pruned}

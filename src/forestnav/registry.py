@@ -22,12 +22,13 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
 from numpy.typing import ArrayLike
 
 from forestnav.collision.checker import GridChecker
 from forestnav.errors import InvalidParameterError
 from forestnav.maps.grid import GridMap
-from forestnav.pipelines import run_pipeline
+from forestnav.pipelines import postprocess, run_pipeline
 from forestnav.planning import grid_search as gs
 from forestnav.planning.apf import APFConfig, plan_apf
 from forestnav.planning.config import (
@@ -49,6 +50,7 @@ __all__ = [
     "PlannerSpec",
     "get_planner",
     "plan",
+    "plan_many",
     "planner_names",
     "run_planner",
 ]
@@ -214,8 +216,12 @@ def _execute(
     if post.active or spec.preset_of is not None:
         return run_pipeline(problem, spec.func, search, post, name=spec.name)
     res = spec.func(problem, search)
-    params = {**res.params, "planner": spec.name, **post.as_dict()}
-    return dataclasses.replace(res, planner=spec.name, params=params)
+    # the result is new and its params dict its own: complete it in place
+    res.params["planner"] = spec.name
+    res.params.update(post.as_dict())
+    if res.planner != spec.name:
+        res = dataclasses.replace(res, planner=spec.name)
+    return res
 
 
 def run_planner(problem: PlanningProblem, planner: str = "astar", **params: Any) -> PlanResult:
@@ -298,3 +304,77 @@ def plan(
         corner_cutting=validity.corner_cutting,
     )
     return _execute(spec, problem, search, post)
+
+
+def plan_many(
+    grid: GridMap | GridChecker,
+    starts: ArrayLike,
+    goals: ArrayLike,
+    planner: str = "astar",
+    **params: Any,
+) -> list[PlanResult]:
+    """Plan many queries on one map with one planner; the results of :func:`plan`, faster.
+
+    ``starts`` and ``goals`` are ``(N, 2)`` integer cells. Every query shares
+    the map's checker and search workspace; the grid searches (``astar``,
+    ``dijkstra``, ``weighted_astar``, ``improved_astar`` and the presets built
+    on them) run all queries in one compiled loop, the others one after the
+    other. Each result equals what :func:`plan` returns for its query (status,
+    path, cost, expansions; ``time_s`` of a compiled loop is shared out evenly).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from forestnav import GridMap
+    >>> grid = GridMap(np.zeros((8, 8), bool))
+    >>> rs = plan_many(grid, [(0, 0), (1, 1)], [(7, 7), (1, 6)], "astar")
+    >>> [round(r.stats.cost, 3) for r in rs]
+    [9.899, 5.0]
+    """
+    from forestnav.planning.grid_search import SETUPS, plan_many_searches
+
+    spec = get_planner(planner)
+    search, validity, post = spec.configs(params)
+    if isinstance(grid, GridChecker):
+        if VALIDITY_FIELDS & set(params):
+            raise InvalidParameterError(
+                "give clearance_m and corner_cutting either to the checker or to plan_many(), "
+                "not both",
+                field="clearance_m",
+            )
+        checker = grid
+    else:
+        checker = GridChecker.for_map(
+            grid, validity.clearance_m, corner_cutting=validity.corner_cutting
+        )
+    s = np.asarray(starts).reshape(-1, 2)
+    g = np.asarray(goals).reshape(-1, 2)
+    if s.shape != g.shape:
+        raise InvalidParameterError(
+            f"starts and goals differ in number: {s.shape[0]} and {g.shape[0]}", field="goals"
+        )
+    if not all(np.issubdtype(v.dtype, np.integer) or np.all(v == np.round(v)) for v in (s, g)):
+        raise InvalidParameterError("starts and goals must be integer cells (x, y)", field="starts")
+    s = s.astype(np.int64)
+    g = g.astype(np.int64)
+    if spec.func not in SETUPS:
+        return [
+            _execute(spec, PlanningProblem(checker, tuple(a), tuple(b)), search, post)
+            for a, b in zip(s.tolist(), g.tolist(), strict=True)
+        ]
+    found = plan_many_searches(checker, s, g, spec.func, search)
+    extra = {"planner": spec.name, **post.as_dict()}
+    if not (post.active or spec.preset_of is not None):
+        return [
+            dataclasses.replace(r, planner=spec.name, params={**r.params, **extra}) for r in found
+        ]
+    return [
+        postprocess(
+            PlanningProblem(checker, tuple(a), tuple(b)),
+            r,
+            post,
+            name=spec.name,
+            search_s=r.stats.time_s,
+        )
+        for a, b, r in zip(s.tolist(), g.tolist(), found, strict=True)
+    ]

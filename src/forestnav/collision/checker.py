@@ -166,8 +166,12 @@ class GridChecker:
 
     def cell_state(self, cell: ArrayLike) -> CellState:
         """Whether ``(x, y)`` is free, off the map, blocked, or free but inside the margin."""
-        x, y = (int(v) for v in np.asarray(cell).ravel()[:2])
-        if not self.in_bounds((x, y)):
+        if isinstance(cell, tuple) and len(cell) == 2 and type(cell[0]) is int is type(cell[1]):
+            x, y = cell  # the common case, without numpy
+        else:
+            x, y = (int(v) for v in np.asarray(cell).ravel()[:2])
+        h, w = self.occupancy.shape
+        if not (0 <= x < w and 0 <= y < h):
             return CellState.OUT_OF_BOUNDS
         if not self.occupancy[y, x]:
             return CellState.FREE

@@ -451,6 +451,72 @@ _ENTRIES = {
 }
 
 
+def _make_batch_entry(policy: int, consistent: bool) -> Callable[..., Any]:
+    """A compiled loop over many queries of one policy on one workspace (``plan_many``).
+
+    The body of one query is :func:`_best_first` inlined; the improved policy's
+    per-query parameters (``L`` and the segment threshold) come in as arrays.
+    Returns per-query status codes, costs, expansions and generations, and the
+    paths as one flat array of padded node indices with ``offsets``.
+    """
+
+    @nb.njit(cache=True, error_model="numpy", nogil=True)
+    def batch_entry(g, wp, starts, goals, offs, costs, cc, pp, big_l, thr, reopen, max_exp):
+        nq = starts.shape[0]
+        codes = np.empty(nq, np.int64)
+        cost_out = np.empty(nq, np.float64)
+        exp_out = np.empty(nq, np.int64)
+        gen_out = np.empty(nq, np.int64)
+        offsets = np.zeros(nq + 1, np.int64)
+        flat = np.empty(1024, np.int32)
+        for q in range(nq):
+            p = PolicyParams(
+                pp.w, pp.a, pp.b, thr[q], pp.segment_on_d, pp.segmented, pp.dynamic,
+                pp.steering, pp.k, big_l[q], pp.h_kind, pp.min_weight, pp.max_weight,
+            )  # fmt: skip
+            if consistent:
+                if cc:
+                    st, path, c, e, n = _best_first(
+                        g, wp, starts[q], goals[q], offs, costs, True, policy, p, False, True,
+                        max_exp,
+                    )  # fmt: skip
+                else:
+                    st, path, c, e, n = _best_first(
+                        g, wp, starts[q], goals[q], offs, costs, False, policy, p, False, True,
+                        max_exp,
+                    )  # fmt: skip
+            else:
+                st, path, c, e, n = _best_first(
+                    g, wp, starts[q], goals[q], offs, costs, cc, policy, p, reopen, False,
+                    max_exp,
+                )  # fmt: skip
+            codes[q] = st
+            cost_out[q] = c
+            exp_out[q] = e
+            gen_out[q] = n
+            need = offsets[q] + path.shape[0]
+            if need > flat.shape[0]:
+                bigger = np.empty(max(2 * flat.shape[0], need), np.int32)
+                bigger[: offsets[q]] = flat[: offsets[q]]
+                flat = bigger
+            flat[offsets[q] : need] = path
+            offsets[q + 1] = need
+        return codes, cost_out, exp_out, gen_out, flat[: offsets[nq]].copy(), offsets
+
+    return batch_entry
+
+
+_BATCH: dict[tuple[int, bool], Callable[..., Any]] = {}
+
+
+def batch_entry(policy: int, *, consistent: bool, reopen: bool) -> Callable[..., Any]:
+    """The compiled many-query loop of a policy and mode (made on first use)."""
+    key = (policy, bool(consistent and not reopen and policy != P_IMPROVED))
+    if key not in _BATCH:
+        _BATCH[key] = _make_batch_entry(*key)
+    return _BATCH[key]
+
+
 def search_entry(policy: int, *, consistent: bool, reopen: bool) -> Callable[..., Any]:
     """The compiled search of policy ``policy`` (a ``P_*`` id) for this mode.
 

@@ -12,14 +12,15 @@ import functools
 import math
 import time
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
+from forestnav.collision.checker import GridChecker
 from forestnav.planning import _kernel as K
 from forestnav.planning.config import BaseConfig, param
 from forestnav.planning.problem import PlanningProblem, Status
-from forestnav.planning.result import PlanResult, SearchStats, precheck
+from forestnav.planning.result import PlanResult, SearchStats, precheck, resolved_params_of
 from forestnav.planning.workspace import workspace
 
 __all__ = [
@@ -211,18 +212,11 @@ def _offsets(wp: int) -> np.ndarray:
     return K.neighbour_offsets(wp)
 
 
-def _run(
-    problem: PlanningProblem,
-    cfg: GridSearchConfig,
-    name: str,
-    policy: int,
-    pp: K.PolicyParams = _PLAIN,
-    *,
-    reopen: bool = False,
-    consistent: bool = False,
-) -> PlanResult:
-    """Run :func:`~forestnav.planning._kernel.best_first` with one policy and wrap the result."""
+def _run(problem: PlanningProblem, cfg: Any, setup: SearchSetup) -> PlanResult:
+    """Run the kernel for one query as ``setup`` says and wrap the result."""
     t0 = time.perf_counter()
+    name, policy, reopen, consistent = setup.name, setup.policy, setup.reopen, setup.consistent
+    pp = _for_query(setup, cfg, problem.start, problem.goal)
     params, failed = precheck(name, cfg, problem)
     if failed is not None:
         return failed
@@ -252,6 +246,60 @@ def _run(
     return PlanResult(Status.SUCCESS, name, path, world, stats, params)
 
 
+@dataclass(frozen=True)
+class SearchSetup:
+    """How a grid search runs the kernel: its name, policy, parameters and mode.
+
+    ``improved``: the policy's parameters depend on the query (``L`` and the
+    segment threshold, filled in by :func:`improved_params`).
+    """
+
+    name: str
+    policy: int
+    pp: K.PolicyParams
+    consistent: bool
+    reopen: bool = False
+    improved: bool = False
+
+
+def setup_astar(cfg: AStarConfig) -> SearchSetup:
+    """Traditional A*."""
+    # octile/euclidean/chebyshev/zero are consistent on both move sets; Manhattan only on 4
+    consistent = cfg.heuristic != "manhattan" or cfg.connectivity == 4
+    return SearchSetup("astar", K.PLAIN_POLICIES[cfg.heuristic], _PLAIN, consistent)
+
+
+def setup_dijkstra(cfg: DijkstraConfig) -> SearchSetup:
+    """Dijkstra's algorithm."""
+    return SearchSetup("dijkstra", K.PLAIN_POLICIES["zero"], _PLAIN, True)
+
+
+def setup_weighted_astar(cfg: WeightedAStarConfig) -> SearchSetup:
+    """Fixed-weight A*."""
+    consistent = cfg.w == 1.0 and cfg.heuristic != "manhattan"
+    return SearchSetup(
+        "weighted_astar", K.PLAIN_POLICIES[cfg.heuristic], K.PolicyParams(w=cfg.w), consistent
+    )
+
+
+def setup_improved_astar(cfg: ImprovedAStarConfig) -> SearchSetup:
+    """The paper's improved search (query-independent parameters; see :func:`improved_params`)."""
+    return SearchSetup(
+        "improved_astar",
+        K.IMPROVED_POLICY,
+        improved_params(cfg, (0, 0), (0, 0)),
+        False,
+        reopen=cfg.reopen,
+        improved=True,
+    )
+
+
+def _for_query(
+    setup: SearchSetup, cfg: Any, start: tuple[int, int], goal: tuple[int, int]
+) -> K.PolicyParams:
+    return improved_params(cfg, start, goal) if setup.improved else setup.pp
+
+
 def plan_astar(problem: PlanningProblem, config: AStarConfig | None = None) -> PlanResult:
     """Traditional A*: optimal octile-cost grid path (with an admissible heuristic).
 
@@ -265,15 +313,13 @@ def plan_astar(problem: PlanningProblem, config: AStarConfig | None = None) -> P
     ('SUCCESS', 6.828)
     """
     cfg = config or AStarConfig()
-    # octile/euclidean/chebyshev/zero are consistent on both move sets; Manhattan only on 4
-    consistent = cfg.heuristic != "manhattan" or cfg.connectivity == 4
-    return _run(problem, cfg, "astar", K.PLAIN_POLICIES[cfg.heuristic], consistent=consistent)
+    return _run(problem, cfg, setup_astar(cfg))
 
 
 def plan_dijkstra(problem: PlanningProblem, config: DijkstraConfig | None = None) -> PlanResult:
     """Dijkstra's algorithm (uniform-cost search) on the 8- or 4-connected grid."""
     cfg = config or DijkstraConfig()
-    return _run(problem, cfg, "dijkstra", K.PLAIN_POLICIES["zero"], consistent=True)
+    return _run(problem, cfg, setup_dijkstra(cfg))
 
 
 def plan_weighted_astar(
@@ -281,15 +327,7 @@ def plan_weighted_astar(
 ) -> PlanResult:
     """Fixed-weight A*, ``f = g + w h`` (the paper's ref. [38]); closed nodes are not reopened."""
     cfg = config or WeightedAStarConfig()
-    pp = K.PolicyParams(w=cfg.w)
-    return _run(
-        problem,
-        cfg,
-        "weighted_astar",
-        K.PLAIN_POLICIES[cfg.heuristic],
-        pp,
-        consistent=cfg.w == 1.0 and cfg.heuristic != "manhattan",
-    )
+    return _run(problem, cfg, setup_weighted_astar(cfg))
 
 
 def improved_params(
@@ -322,14 +360,85 @@ def plan_improved_astar(
 ) -> PlanResult:
     """The paper's improved A* search, Eq. (3)-(6); see :class:`ImprovedAStarConfig`."""
     cfg = config or ImprovedAStarConfig()
-    return _run(
-        problem,
-        cfg,
-        "improved_astar",
-        K.IMPROVED_POLICY,
-        improved_params(cfg, problem.start, problem.goal),
-        reopen=cfg.reopen,
+    return _run(problem, cfg, setup_improved_astar(cfg))
+
+
+#: the searches :func:`plan_many_searches` runs in one compiled loop
+SETUPS: dict[Any, Any] = {
+    plan_astar: setup_astar,
+    plan_dijkstra: setup_dijkstra,
+    plan_weighted_astar: setup_weighted_astar,
+    plan_improved_astar: setup_improved_astar,
+}
+
+
+def plan_many_searches(
+    checker: GridChecker, starts: np.ndarray, goals: np.ndarray, func: Any, config: Any
+) -> list[PlanResult]:
+    """Run one grid search on many queries of one checker in one compiled loop.
+
+    ``starts``, ``goals``: ``(N, 2)`` integer cells. Equal, query by query, to
+    ``func(PlanningProblem(checker, start, goal), config)`` (same statuses,
+    paths, costs and expansion counts; ``time_s`` is the loop's time shared out
+    evenly). Queries that fail the problem check get their failure result
+    without a search; the check is done for all queries at once.
+    """
+    setup = SETUPS[func](config)
+    n = starts.shape[0]
+    grid = checker.grid
+    wp = grid.width + 2
+    sx, sy, gx, gy = starts[:, 0], starts[:, 1], goals[:, 0], goals[:, 1]
+    inside = (
+        (sx >= 0) & (sx < grid.width) & (sy >= 0) & (sy < grid.height)
+        & (gx >= 0) & (gx < grid.width) & (gy >= 0) & (gy < grid.height)
+    )  # fmt: skip
+    ok = inside.copy()
+    ok[inside] = (
+        ~checker.occupancy[sy[inside], sx[inside]] & ~checker.occupancy[gy[inside], gx[inside]]
     )
+    params = resolved_params_of(setup.name, config, checker)
+    results: list[PlanResult | None] = [None] * n
+    for i in np.flatnonzero(~ok).tolist():
+        problem = PlanningProblem(checker, tuple(starts[i]), tuple(goals[i]))
+        status = problem.check()
+        assert status is not None
+        results[i] = PlanResult.failure(problem, setup.name, status, params=params)
+    todo = np.flatnonzero(ok)
+    if todo.size:
+        s_nodes = ((sy[todo] + 1) * wp + sx[todo] + 1).astype(np.int64)
+        g_nodes = ((gy[todo] + 1) * wp + gx[todo] + 1).astype(np.int64)
+        if setup.improved:
+            big_l = np.hypot(gx[todo] - sx[todo], gy[todo] - sy[todo]).astype(np.float64)
+            thr = config.segment_fraction * big_l
+        else:
+            big_l = np.zeros(todo.size)
+            thr = np.zeros(todo.size)
+        entry = K.batch_entry(setup.policy, consistent=setup.consistent, reopen=setup.reopen)
+        t0 = time.perf_counter()
+        with workspace(checker) as ws:
+            codes, costs, expanded, generated, flat, offsets = entry(
+                ws.g, wp, s_nodes, g_nodes, _offsets(wp), _costs(config.connectivity),
+                checker.corner_cutting, setup.pp, big_l, thr, setup.reopen, config.max_expansions,
+            )  # fmt: skip
+        share = (time.perf_counter() - t0) / todo.size
+        ox, oy, res, h = (
+            float(grid.origin[0]),
+            float(grid.origin[1]),
+            float(grid.resolution),
+            grid.height,
+        )
+        for k, i in enumerate(todo.tolist()):
+            e, g = int(expanded[k]), int(generated[k])
+            status = _STATUS[int(codes[k])]
+            if status is not Status.SUCCESS:
+                problem = PlanningProblem(checker, tuple(starts[i]), tuple(goals[i]))
+                stats = SearchStats(e, g, e, share)
+                results[i] = PlanResult.failure(problem, setup.name, status, stats, params)
+                continue
+            path, world = K.node_cells(flat[offsets[k] : offsets[k + 1]], wp, ox, oy, res, h)
+            stats = SearchStats(e, g, e, share, float(costs[k]), {"search": share})
+            results[i] = PlanResult(Status.SUCCESS, setup.name, path, world, stats, dict(params))
+    return [r for r in results if r is not None]
 
 
 def plan_theta_star(problem: PlanningProblem, config: ThetaStarConfig | None = None) -> PlanResult:

@@ -12,7 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 from forestnav.planning.config import BaseConfig
 from forestnav.planning.problem import PlanningProblem, Status
 
-__all__ = ["PlanResult", "SearchStats", "precheck", "resolved_params"]
+__all__ = ["PlanResult", "SearchStats", "precheck", "resolved_params", "resolved_params_of"]
 
 
 @dataclass(frozen=True)
@@ -103,7 +103,11 @@ class PlanResult:
 
 def resolved_params(planner: str, config: BaseConfig, problem: PlanningProblem) -> dict[str, Any]:
     """The configuration a planner ran with: its name, its config and the validity settings."""
-    ch = problem.checker
+    return resolved_params_of(planner, config, problem.checker)
+
+
+def resolved_params_of(planner: str, config: BaseConfig, ch: Any) -> dict[str, Any]:
+    """:func:`resolved_params` from the problem's checker."""
     return {
         "planner": planner,
         **config.as_dict(),
