@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from forestnav import GridChecker, GridMap, Status, load_map, plan, save_map
 from forestnav.collision import CellState
@@ -88,3 +90,34 @@ def test_checkers_are_shared_per_map_and_setting() -> None:
     assert GridChecker.for_map(grid, 0.5) is a
     assert GridChecker.for_map(grid, 0.5, corner_cutting=True) is not a
     assert a.padded_g() is a.padded_g() and not a.padded_g().flags.writeable
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 10**6),
+    density=st.sampled_from([0.0, 0.002, 0.05, 0.4]),
+    shape=st.sampled_from([(1, 1), (7, 30), (40, 40)]),
+)
+def test_clearances_equal_a_brute_force_search(seed, density, shape):
+    """The local ring search is exact: the distance to every obstacle centre, minimised."""
+    rng = np.random.default_rng(seed)
+    occ = rng.random(shape) < density
+    grid = GridMap(occ, resolution=0.25)
+    ch = GridChecker(grid)
+    h, w = shape
+    pts = np.column_stack([rng.uniform(-0.5, w - 0.5, 40), rng.uniform(-0.5, h - 0.5, 40)])
+    ys, xs = np.nonzero(occ)
+    if xs.size:
+        d = np.hypot(pts[:, None, 0] - xs[None], pts[:, None, 1] - ys[None]).min(axis=1) * 0.25
+    else:
+        d = np.full(len(pts), np.inf)
+    np.testing.assert_allclose(ch.clearance_at(pts), d, rtol=0, atol=1e-12)
+    # and the minimum along a path, with its shortcuts, equals the minimum over its samples
+    path = np.cumsum(rng.uniform(-3, 3, (12, 2)), axis=0) % [w - 0.5, h - 0.5] if w > 1 else pts[:2]
+    from forestnav.geometry import resample
+
+    samples = resample(path, 0.1)
+    expect = ch.clearance_at(samples).min()
+    assert ch.min_clearance(path) == pytest.approx(expect, abs=1e-12) or expect == ch.min_clearance(
+        path
+    )

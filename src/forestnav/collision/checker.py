@@ -38,9 +38,8 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.ndimage import binary_dilation
-from scipy.spatial import cKDTree
 
+from forestnav.collision.clearance import clearance_kernel, min_clearance_along
 from forestnav.collision.segment import segment_free_rule, segments_free_kernel
 from forestnav.errors import InvalidParameterError
 from forestnav.geometry import resample
@@ -212,30 +211,24 @@ class GridChecker:
 
         Cells outside the map do not count (the planners never leave the map,
         and counting its edge would make every corner start look unsafe); a map
-        without obstacles gives ``inf``.
+        without obstacles gives ``inf``. Exact, by a local search around each
+        point (:mod:`forestnav.collision.clearance`).
         """
-        pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-        tree = self._obstacle_tree()
-        if tree is None or pts.shape[0] == 0:
-            return np.full(pts.shape[0], np.inf)
-        d, _ = tree.query(pts)
-        return np.asarray(d, dtype=np.float64) * self.grid.resolution
+        pts = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 2))
+        return clearance_kernel(self.grid.raw_occupancy, pts) * self.grid.resolution
 
     def min_clearance(self, path: ArrayLike, spacing: float = CLEARANCE_SPACING) -> float:
-        """Smallest :meth:`clearance_at` over points every <= ``spacing`` cells along ``path``."""
+        """Smallest :meth:`clearance_at` over points every <= ``spacing`` cells along ``path``.
+
+        Computed without searching every sample
+        (:func:`~forestnav.collision.clearance.min_clearance_along`); the value
+        is the exact minimum over the samples.
+        """
         p = np.asarray(path, dtype=np.float64).reshape(-1, 2)
         if p.shape[0] == 0:
             return math.nan
-        return float(self.clearance_at(resample(p, spacing)).min())
-
-    def _obstacle_tree(self) -> Any:
-        """k-d tree of the raw obstacle cells that border free space (None without obstacles).
-
-        The nearest obstacle centre of a free point is always a border cell's.
-        Shared by every checker of the same map (the raw obstacles do not depend
-        on the clearance).
-        """
-        return _obstacle_tree(self.grid)
+        pts = np.ascontiguousarray(resample(p, spacing))
+        return float(min_clearance_along(self.grid.raw_occupancy, pts)) * self.grid.resolution
 
     def components(self) -> NDArray[np.int32]:
         """Connected components of the free cells under the move rule (0 = blocked; cached).
@@ -285,19 +278,6 @@ class GridChecker:
 _CHECKERS: weakref.WeakKeyDictionary[GridMap, dict[tuple[float, bool], GridChecker]] = (
     weakref.WeakKeyDictionary()
 )
-_TREES: weakref.WeakKeyDictionary[GridMap, Any] = weakref.WeakKeyDictionary()
-_NO_TREE = object()
-
-
-def _obstacle_tree(grid: GridMap) -> Any:
-    tree = _TREES.get(grid)
-    if tree is None:
-        occ = grid.raw_occupancy
-        border = occ & binary_dilation(~occ, structure=np.ones((3, 3), bool))
-        ys, xs = np.nonzero(border)
-        tree = cKDTree(np.stack([xs, ys], axis=1).astype(np.float64)) if xs.size else _NO_TREE
-        _TREES[grid] = tree
-    return None if tree is _NO_TREE else tree
 
 
 def as_checker(obj: GridChecker | GridMap) -> GridChecker:
