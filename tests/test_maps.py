@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from forestnav import GridMap, load_map, save_map
 from forestnav.errors import MapFormatError
 from forestnav.maps import (
+    Scenario,
     forest_map,
     random_map,
     read_ros_yaml,
@@ -95,7 +96,7 @@ def test_save_ros_yaml_unknown_and_extra(tmp_path):
 @pytest.mark.parametrize(
     ("text", "msg"),
     [
-        ("type octile\nheight 2\nwidth 2\nmap\n..\n", "rows"),
+        ("type octile\nheight 2\nwidth 2\nmap\n..\n", "row"),
         ("type octile\nheight 1\nwidth 2\nmap\n.X\n", "unknown terrain"),
         ("garbage", "Moving AI"),
     ],
@@ -180,3 +181,110 @@ def test_atomic_write_gives_plain_file_permissions(tmp_path: Path) -> None:
     plain.write_bytes(b"x")
     # the mode open() gives (0o666 less the umask), not a temporary file's 0o600
     assert stat.S_IMODE((tmp_path / "a.bin").stat().st_mode) == stat.S_IMODE(plain.stat().st_mode)
+
+
+# ------------------------------------------------------------ Moving AI, strict
+def _write(tmp_path: Path, name: str, data: bytes | str) -> Path:
+    f = tmp_path / name
+    f.write_bytes(data.encode("latin-1") if isinstance(data, str) else data)
+    return f
+
+
+@pytest.mark.parametrize(
+    ("text", "msg"),
+    [
+        ("type hexagonal\nheight 1\nwidth 2\nmap\n..\n", r"bad\.map:1: .*'hexagonal'.*octile"),
+        ("type tile\nheight 1\nwidth 2\nmap\n..\n", r":1: .*'tile'"),
+        ("type\nheight 1\nwidth 2\nmap\n..\n", r":1: .*octile"),
+        ("height 1\nwidth 2\nmap\n..\n", r"'type octile'"),
+        ("type octile\nheight 1\nwidth 2\nmap\n..@@\n", r":5: .*4 characters.*width 2"),
+        ("type octile\nheight 1\nwidth 2\nmap\n..\n@@\n", r":6: .*more rows than.*height 1"),
+        ("type octile\nheight 2\nwidth 2\nmap\n..\n", r"1 row.*height 2"),
+        ("type octile\nheight 2\nwidth 2\nmap\n..\n\n..\n", r":6: .*0 characters"),
+        ("type octile\nheight 1.5\nwidth 2\nmap\n..\n", r":2: .*'height'.*integer"),
+        ("type octile\nheight +1\nwidth 2\nmap\n..\n", r":2: .*integer"),
+        ("type octile\nheight 1\nwidth 2\nheight 1\nmap\n..\n", r":4: .*twice"),
+        ("type octile\nheight 1\nwidth 2\ncolour red\nmap\n..\n", r":4: .*'colour'"),
+        ("type octile\nheight 0\nwidth 2\nmap\n", r"positive"),
+        ("type octile\nheight 1\nwidth 2\nmap\n.X\n", r":5: .*'X'.*x=1, y=0"),
+    ],
+)
+def test_movingai_strict(tmp_path, text, msg):
+    with pytest.raises(MapFormatError, match=msg):
+        load_map(_write(tmp_path, "bad.map", text))
+
+
+def test_movingai_tolerated(tmp_path):
+    # trailing blank lines, CRLF, trailing spaces after a row and blank header lines are harmless
+    g = load_map(
+        _write(tmp_path, "ok.map", "type octile\r\n\r\nheight 1\r\nwidth 2\r\nmap\r\n.@ \r\n\r\n\n")
+    )
+    assert g.occupancy.tolist() == [[False, True]]
+    # width before height, and upper-case keywords
+    g = load_map(_write(tmp_path, "ok2.map", "TYPE Octile\nwidth 3\nheight 1\nMAP\n@.T\n"))
+    assert g.occupancy.tolist() == [[True, False, True]]
+
+
+def test_all_shared_movingai_maps_load():
+    root = require_data("movingai", "maps")
+    maps = sorted(root.glob("*/*.map"))
+    assert maps
+    for m in maps:
+        head = m.read_bytes().decode("latin-1").split()
+        g = load_map(m)
+        assert (g.height, g.width) == (int(head[3]), int(head[5])), m
+
+
+# ------------------------------------------------------------------ .scen, strict
+_SCEN_OK = "0\tm.map\t4\t3\t0\t0\t3\t2\t3.82842712\n"
+
+
+@pytest.mark.parametrize(
+    ("text", "msg"),
+    [
+        ("version 1\n0\tm.map\t4\t3\t0\t0\t3\t2\tnan\n", r"bad\.scen:2: .*optimal length.*'nan'"),
+        ("version 1\n0\tm.map\t4\t3\t0\t0\t3\t2\tinf\n", r":2: .*optimal length"),
+        ("version 1\n0\tm.map\t4\t3\t0\t0\t3\t2\t-1\n", r":2: .*optimal length.*'-1'"),
+        ("version 1\n0\tm.map\t4\t3\t0\t0\t3\t2\tabc\n", r":2: .*optimal length"),
+        ("version 1\n0\tm.map\t4\t3\t0\t0\t3\t2\t1e999\n", r":2: .*optimal length"),
+        ("version 1\n0\tm.map\t4\t3\t4\t0\t3\t2\t3\n", r":2: .*start \(4, 0\).*4x3"),
+        ("version 1\n0\tm.map\t4\t3\t0\t0\t3\t3\t3\n", r":2: .*goal \(3, 3\).*4x3"),
+        ("version 1\n" + _SCEN_OK + "0\tm.map\t4\t3\t0\t-1\t3\t2\t3\n", r":3: .*start y"),
+        ("version 1\n0\tm.map\t4\t3\t0.5\t0\t3\t2\t3\n", r":2: .*start x.*'0.5'"),
+        ("version 1\n0\tm.map\t0\t3\t0\t0\t0\t0\t0\n", r":2: .*width"),
+        ("version 1\n0\tm.map\t4\t3\t0\t0\t3\t2\n", r":2: .*9 .*got 8"),
+        ("version 1\n0\tm.map\t4\t3\t0\t0\t3\t2\t3\t7\n", r":2: .*9 .*got 10"),
+        ("version 1\n0\t\t4\t3\t0\t0\t3\t2\t3\n", r":2: .*map name"),
+        ("version 2\n" + _SCEN_OK, r":1: .*version 2"),
+        (_SCEN_OK, r":1: .*'version 1'"),
+        ("version 1\n", r"no scenario"),
+        ("version 1\nversion 1\n" + _SCEN_OK, r":2: .*9"),
+    ],
+)
+def test_scen_strict(tmp_path, text, msg):
+    with pytest.raises(MapFormatError, match=msg):
+        read_scen(_write(tmp_path, "bad.scen", text))
+
+
+def test_scen_tolerated(tmp_path):
+    sc = read_scen(_write(tmp_path, "ok.scen", "version 1.0\r\n" + _SCEN_OK + "\n\n"))
+    assert sc == [Scenario(0, "m.map", 4, 3, (0, 0), (3, 2), 3.82842712)]
+    # space-separated lines (a map name without spaces) read the same
+    sc = read_scen(_write(tmp_path, "sp.scen", "version 1\n" + _SCEN_OK.replace("\t", " ")))
+    assert sc[0].goal == (3, 2)
+
+
+def test_all_shared_scens_load():
+    root = require_data("movingai", "scenarios")
+    for s in sorted(root.glob("*/*.scen")):
+        lines = read_scen(s)
+        assert lines and all(0 <= sc.optimal_length < 1e5 for sc in lines), s
+
+
+def test_io_docstring_examples_run():
+    import doctest
+
+    import forestnav.maps.io as mio
+
+    res = doctest.testmod(mio, optionflags=doctest.ELLIPSIS)
+    assert res.failed == 0 and res.attempted >= 2

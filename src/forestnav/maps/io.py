@@ -25,7 +25,11 @@ failed write never leaves a half-written map.
 from __future__ import annotations
 
 import math
+import numbers
 import os
+import re
+import reprlib
+import stat
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,8 +40,9 @@ import yaml
 from numpy.typing import NDArray
 from PIL import Image, UnidentifiedImageError
 
-from forestnav.errors import MapFormatError
+from forestnav.errors import InvalidParameterError, MapFormatError
 from forestnav.fileio import OutputSet, atomic_write
+from forestnav.limits import check_allocation, format_bytes
 from forestnav.maps.grid import GridMap
 
 __all__ = [
@@ -57,52 +62,237 @@ __all__ = [
 
 _PASSABLE = frozenset(".GS")
 _BLOCKED = frozenset("@OTW")
+#: bounds of a map's resolution in metres per cell: finite, invertible, and a map
+#: that fits in any geographic frame (coordinates stay far from overflow)
+_MIN_RES, _MAX_RES = 1e-9, 1e9
 _IMAGE_EXT = {".png", ".pgm", ".ppm", ".bmp", ".jpg", ".jpeg", ".tif", ".tiff", ".gif"}
 
 
 # --------------------------------------------------------------------- helpers
-def _read_bytes(path: Path) -> bytes:
+def _read_bytes(path: Path, *, factor: float = 1.0, what: str = "map file") -> bytes:
+    """The bytes of a regular file, after checking its size against the memory limit.
+
+    ``factor`` is the peak memory of the reader per byte of the file. Folders,
+    FIFOs and devices are refused before anything is read (reading a FIFO would
+    block, ``/dev/zero`` never ends); the file is opened non-blocking so that a
+    FIFO swapped in after the check cannot hang the reader either.
+    """
     try:
-        return path.read_bytes()
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
     except FileNotFoundError:
-        raise MapFormatError(f"map file not found: {path}") from None
+        raise MapFormatError(f"{what} not found: {path}") from None
     except IsADirectoryError:
-        raise MapFormatError(f"map path is a folder, not a file: {path}") from None
+        raise MapFormatError(f"{what} is a folder, not a file: {path}") from None
+    except ValueError:  # an embedded NUL byte
+        raise MapFormatError(f"{what} name contains a NUL byte: {str(path)!r}") from None
     except OSError as exc:
-        raise MapFormatError(f"cannot read map file {path}: {exc.strerror}") from None
+        raise MapFormatError(f"cannot read {what} {path}: {exc.strerror or exc}") from None
+    with os.fdopen(fd, "rb") as fh:
+        st = os.fstat(fh.fileno())
+        if stat.S_ISDIR(st.st_mode):
+            raise MapFormatError(f"{what} is a folder, not a file: {path}")
+        if not stat.S_ISREG(st.st_mode):
+            raise MapFormatError(f"{what} is not a regular file (a FIFO or device?): {path}")
+        if st.st_size == 0:
+            raise MapFormatError(f"{what} is empty: {path}")
+        check_allocation(
+            st.st_size * max(1.0, factor), f"reading the {format_bytes(st.st_size)} file {path}"
+        )
+        try:
+            data = fh.read(st.st_size)
+        except OSError as exc:
+            raise MapFormatError(f"cannot read {what} {path}: {exc.strerror or exc}") from None
+    if not data:
+        raise MapFormatError(f"{what} is empty: {path}")
+    return data
+
+
+def _short(value: Any) -> str:
+    """``repr`` of a value for a message, bounded (a YAML alias bomb must not print)."""
+    return _REPR.repr(value)
+
+
+_REPR = reprlib.Repr()
+_REPR.maxstring = _REPR.maxother = 40
+_REPR.maxlevel = 2
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def _lines(text: str) -> list[str]:
+    """Lines of a text file whatever its line ends (LF, CRLF or CR)."""
+    return text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+
+
+def _check_resolution(resolution: Any) -> float:
+    """A reader's ``resolution`` option as a positive finite float."""
+    if isinstance(resolution, bool) or not isinstance(resolution, numbers.Real):
+        raise InvalidParameterError(
+            f"resolution must be a number of metres per cell, got {_short(resolution)}"
+        )
+    res = float(resolution)
+    if not (_MIN_RES <= res <= _MAX_RES):
+        raise InvalidParameterError(
+            f"resolution must be between {_MIN_RES:g} and {_MAX_RES:g} metres per cell, got {res}"
+        )
+    return res
+
+
+_MAGIC = (
+    (b"\x93NUMPY", "npy"),
+    (b"PK\x03\x04", "zip"),
+    (b"PK\x05\x06", "zip"),
+    (b"\x89PNG\r\n\x1a\n", "png"),
+    (b"\xff\xd8\xff", "jpeg"),
+    (b"GIF87a", "gif"),
+    (b"GIF89a", "gif"),
+    (b"BM", "bmp"),
+    (b"II*\x00", "tiff"),
+    (b"MM\x00*", "tiff"),
+)
+_DESCRIBE = {
+    "npy": "a .npy array",
+    "zip": "a zip archive (an .npz?)",
+    "png": "a PNG image",
+    "jpeg": "a JPEG image",
+    "gif": "a GIF image",
+    "bmp": "a BMP image",
+    "tiff": "a TIFF image",
+    "netpbm": "a Netpbm (PGM/PPM/PBM) image",
+    "movingai": "a Moving AI .map",
+    "scen": "a Moving AI .scen scenario file",
+    "yaml": "a ROS map YAML",
+}
+_IMAGE_KINDS = frozenset({"png", "jpeg", "gif", "bmp", "tiff", "netpbm"})
+_RENAME = {"npy": ".npy", "movingai": ".map", "yaml": ".yaml", "png": ".png", "netpbm": ".pgm"}
+
+
+def _sniff(data: bytes) -> str | None:
+    """The format a file's first bytes show (a key of ``_DESCRIBE``), or ``None``."""
+    for magic, kind in _MAGIC:
+        if data.startswith(magic):
+            return kind
+    if re.match(rb"P[1-6][ \t\n\r\v\f#]", data[:3]):
+        return "netpbm"
+    head = data[:4096]
+    first = head.lstrip().split(b"\n", 1)[0].strip().lower()
+    if first.startswith(b"type ") or first == b"type":
+        return "movingai"
+    if re.fullmatch(rb"version\s+[0-9.]+", first):
+        return "scen"
+    if re.search(rb"(?m)^(?:image|resolution)\s*:", head):
+        return "yaml"
+    return None
+
+
+def _refuse_other_format(p: Path, data: bytes, expected: str) -> None:
+    """Raise when ``data`` is recognisably another format than ``expected``.
+
+    ``expected`` is a key of ``_DESCRIBE``, or ``"image"`` for any image kind.
+    Text formats are only told apart from binary ones: a text file with an
+    unusual first line is left to the reader, which names what is wrong.
+    """
+    kind = _sniff(data)
+    if kind is None or kind == expected or (expected == "image" and kind in _IMAGE_KINDS):
+        return
+    if expected in ("movingai", "scen", "yaml") and kind in ("movingai", "scen", "yaml"):
+        return  # a text file: its own reader says which line is wrong
+    want = "an image" if expected == "image" else _DESCRIBE[expected]
+    ext = _RENAME.get(kind)
+    hint = f"; rename it to {ext} or" if ext else "; "
+    raise MapFormatError(
+        f"{p} is {_DESCRIBE[kind]}, not {want}{hint} pass the right file".replace(";  ", "; ")
+    )
 
 
 # ------------------------------------------------------------------- Moving AI
 def read_movingai(path: str | os.PathLike[str], *, resolution: float = 1.0) -> GridMap:
-    """Read a Moving AI ``.map`` file (x = column, y = row from the top)."""
+    """Read a Moving AI ``.map`` file (x = column, y = row from the top).
+
+    The header is ``type octile``, then ``height H`` and ``width W`` (either
+    order), then ``map``; exactly ``H`` rows of exactly ``W`` terrain characters
+    follow (see the module docstring). Anything else is refused, naming the line.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> f = pathlib.Path(tempfile.mkdtemp()) / "t.map"
+    >>> _ = f.write_text("type octile\\nheight 2\\nwidth 3\\nmap\\n..@\\nT.G\\n")
+    >>> read_movingai(f).occupancy.astype(int).tolist()
+    [[0, 0, 1], [1, 0, 0]]
+    """
     p = Path(path)
-    text = _read_bytes(p).decode("latin-1")
-    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
-    header: dict[str, str] = {}
+    res = _check_resolution(resolution)
+    data = _read_bytes(p, factor=6)
+    _refuse_other_format(p, data, "movingai")
+    lines = _lines(data.decode("latin-1"))
+    header: dict[str, int] = {}
     i = 0
-    while i < len(lines):
+    while True:
+        if i >= len(lines):
+            raise MapFormatError(f"{p}: not a Moving AI map (no 'map' line after the header)")
         line = lines[i].strip()
         i += 1
         if not line:
             continue
-        if line.lower() == "map":
-            break
         key, _, value = line.partition(" ")
-        header[key.lower()] = value.strip()
-    else:
-        raise MapFormatError(f"{p}: not a Moving AI map (no 'map' line after the header)")
-    try:
-        h = int(header["height"])
-        w = int(header["width"])
-    except (KeyError, ValueError):
-        raise MapFormatError(f"{p}: Moving AI header needs integer 'height' and 'width'") from None
+        key, value = key.lower(), value.strip()
+        if not header and key != "type":
+            raise MapFormatError(
+                f"{p}:{i}: a Moving AI map begins with 'type octile', got {_short(line)}"
+            )
+        if key == "map" and not value:
+            break
+        if key in header:
+            raise MapFormatError(f"{p}:{i}: {key!r} given twice in the Moving AI header")
+        if key == "type":
+            if value.lower() != "octile":
+                raise MapFormatError(
+                    f"{p}:{i}: Moving AI map type {_short(value)} is not supported: the "
+                    "format defines only 'type octile'"
+                )
+            header[key] = 0
+        elif key in ("height", "width"):
+            if not re.fullmatch(r"[0-9]{1,9}", value):
+                raise MapFormatError(
+                    f"{p}:{i}: Moving AI {key!r} must be a positive integer, got {_short(value)}"
+                )
+            header[key] = int(value)
+        else:
+            raise MapFormatError(
+                f"{p}:{i}: unknown Moving AI header key {_short(key)} "
+                "(expected type, height, width, map)"
+            )
+    if "height" not in header or "width" not in header:
+        raise MapFormatError(f"{p}: Moving AI header needs 'height' and 'width' before 'map'")
+    h, w = header["height"], header["width"]
     if h <= 0 or w <= 0:
         raise MapFormatError(f"{p}: map size must be positive, got {w}x{h}")
-    rows = [ln.rstrip() for ln in lines[i : i + h]]
-    if len(rows) < h or any(len(r) < w for r in rows):
-        raise MapFormatError(f"{p}: expected {h} rows of {w} characters after 'map'")
-    grid = np.frombuffer("".join(r[:w] for r in rows).encode("latin-1"), dtype=np.uint8)
-    grid = grid.reshape(h, w)
+    body = lines[i:]
+    # trailing blank lines are fine; spaces after a row are not terrain, so they go too
+    while body and not body[-1].strip():
+        body.pop()
+    for k, row in enumerate(body[:h]):
+        row = row.rstrip(" \t")
+        if len(row) != w:
+            raise MapFormatError(
+                f"{p}:{i + k + 1}: map row {k} has {len(row)} characters, the header says width {w}"
+            )
+        body[k] = row
+    if len(body) < h:
+        raise MapFormatError(
+            f"{p}: the file ends after {len(body)} row(s) of the map, the header says height {h}"
+        )
+    if len(body) > h:
+        raise MapFormatError(
+            f"{p}:{i + h + 1}: more rows than the header's height {h} (fix 'height' or "
+            "remove the extra rows)"
+        )
+    check_allocation(8.0 * h * w, f"the {w}x{h} cells of {p}")
+    grid = np.frombuffer("".join(body).encode("latin-1"), dtype=np.uint8).reshape(h, w)
     passable = np.isin(grid, np.frombuffer("".join(sorted(_PASSABLE)).encode(), np.uint8))
     blocked = np.isin(grid, np.frombuffer("".join(sorted(_BLOCKED)).encode(), np.uint8))
     unknown = ~(passable | blocked)
@@ -110,10 +300,10 @@ def read_movingai(path: str | os.PathLike[str], *, resolution: float = 1.0) -> G
         yx = np.argwhere(unknown)[0]
         ch = chr(grid[yx[0], yx[1]])
         raise MapFormatError(
-            f"{p}: unknown terrain character {ch!r} at x={yx[1]}, y={yx[0]} "
+            f"{p}:{i + yx[0] + 1}: unknown terrain character {ch!r} at x={yx[1]}, y={yx[0]} "
             "(passable: . G S; blocked: @ O T W)"
         )
-    return GridMap(blocked, resolution, meta={"source": str(p), "format": "movingai"})
+    return GridMap(blocked, res, meta={"source": str(p), "format": "movingai"})
 
 
 def save_movingai(grid: GridMap, path: str | os.PathLike[str]) -> None:
@@ -138,37 +328,94 @@ class Scenario:
     optimal_length: float
 
 
+_SCEN_FIELDS = (
+    "bucket",
+    "map name",
+    "map width",
+    "map height",
+    "start x",
+    "start y",
+    "goal x",
+    "goal y",
+    "optimal length",
+)
+_UINT = re.compile(r"[0-9]{1,9}")
+_UFLOAT = re.compile(r"(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+
+
 def read_scen(path: str | os.PathLike[str]) -> list[Scenario]:
-    """Read a Moving AI ``.scen`` file (``version 1`` header, tab-separated rows)."""
+    """Read a Moving AI ``.scen`` file.
+
+    The first line is ``version 1`` (or ``version 1.0``); every other non-blank
+    line has nine tab-separated fields: bucket, map name, map width, map height,
+    start x, start y, goal x, goal y (whole numbers, the cells inside the stated
+    width and height) and the optimal length (a finite number >= 0). Lines
+    without tabs may separate the fields by spaces. Anything else is refused,
+    naming the line.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> f = pathlib.Path(tempfile.mkdtemp()) / "t.map.scen"
+    >>> _ = f.write_text("version 1\\n0\\tt.map\\t3\\t2\\t0\\t0\\t2\\t1\\t2.41421356\\n")
+    >>> read_scen(f)[0].goal
+    (2, 1)
+    """
     p = Path(path)
-    text = _read_bytes(p).decode("latin-1").replace("\r\n", "\n")
+    data = _read_bytes(p, factor=40, what="scenario file")
+    _refuse_other_format(p, data, "scen")
     out: list[Scenario] = []
-    for lineno, line in enumerate(text.split("\n"), start=1):
-        if not line.strip() or line.lower().startswith("version"):
+    version_seen = False
+    for lineno, line in enumerate(_lines(data.decode("latin-1")), start=1):
+        if not line.strip():
             continue
-        parts = line.split("\t")
-        if len(parts) < 9:
-            parts = line.split()
-        if len(parts) < 9:
-            raise MapFormatError(
-                f"{p}:{lineno}: expected 9 fields in a scenario line, got {len(parts)}"
-            )
-        try:
-            sc = Scenario(
-                bucket=int(parts[0]),
-                map=parts[1],
-                width=int(parts[2]),
-                height=int(parts[3]),
-                start=(int(parts[4]), int(parts[5])),
-                goal=(int(parts[6]), int(parts[7])),
-                optimal_length=float(parts[8]),
-            )
-        except ValueError:
-            raise MapFormatError(f"{p}:{lineno}: malformed number in scenario line") from None
-        out.append(sc)
+        if not version_seen:
+            if not re.fullmatch(r"\s*version\s+1(?:\.0)?\s*", line, re.IGNORECASE):
+                raise MapFormatError(
+                    f"{p}:{lineno}: a scenario file begins with 'version 1', got {_short(line)}"
+                )
+            version_seen = True
+            continue
+        out.append(_scen_line(p, lineno, line))
     if not out:
         raise MapFormatError(f"{p}: no scenario lines found")
     return out
+
+
+def _scen_line(p: Path, lineno: int, line: str) -> Scenario:
+    parts = line.rstrip(" \t").split("\t")
+    if len(parts) != 9 and len(line.split()) == 9:
+        parts = line.split()
+    if len(parts) != 9:
+        raise MapFormatError(
+            f"{p}:{lineno}: expected 9 tab-separated fields ({', '.join(_SCEN_FIELDS)}), "
+            f"got {len(parts)}"
+        )
+    if not parts[1].strip():
+        raise MapFormatError(f"{p}:{lineno}: the map name is empty")
+    ints = []
+    for k in (0, 2, 3, 4, 5, 6, 7):
+        field = parts[k].strip()
+        if not _UINT.fullmatch(field):
+            raise MapFormatError(
+                f"{p}:{lineno}: {_SCEN_FIELDS[k]} must be a whole number >= 0, got {_short(field)}"
+            )
+        ints.append(int(field))
+    bucket, w, h, sx, sy, gx, gy = ints
+    if w <= 0 or h <= 0:
+        raise MapFormatError(f"{p}:{lineno}: map width and height must be positive, got {w}x{h}")
+    for name, (x, y) in (("start", (sx, sy)), ("goal", (gx, gy))):
+        if not (x < w and y < h):
+            raise MapFormatError(
+                f"{p}:{lineno}: {name} ({x}, {y}) lies outside the scenario's own {w}x{h} map"
+            )
+    field = parts[8].strip()
+    length = float(field) if _UFLOAT.fullmatch(field) else math.nan
+    if not math.isfinite(length):
+        raise MapFormatError(
+            f"{p}:{lineno}: optimal length must be a finite number >= 0, got {_short(field)}"
+        )
+    return Scenario(bucket, parts[1], w, h, (sx, sy), (gx, gy), length)
 
 
 # ----------------------------------------------------------------------- images
