@@ -288,3 +288,262 @@ def test_io_docstring_examples_run():
 
     res = doctest.testmod(mio, optionflags=doctest.ELLIPSIS)
     assert res.failed == 0 and res.attempted >= 2
+
+
+# ---------------------------------------------------------------------- images
+def _png(tmp_path: Path, name: str, img) -> Path:
+    f = tmp_path / name
+    img.save(f)
+    return f
+
+
+def test_16bit_png_is_scaled_not_clipped(tmp_path):
+    from PIL import Image
+
+    samples = np.array([[0, 30000, 205 * 257, 65535]], np.uint16)
+    img = Image.fromarray(samples)
+    assert img.mode == "I;16"
+    f = _png(tmp_path, "m.png", img)
+    # grey = 255 v / 65535: 0, 116.7, 205, 255; below 128 is an obstacle
+    assert load_map(f).occupancy.tolist() == [[True, True, False, False]]
+    (tmp_path / "m.yaml").write_text("image: m.png\nresolution: 0.1\norigin: [0, 0, 0]\n")
+    g = load_map(tmp_path / "m.yaml")
+    # p = 1 - v / 65535: 1.0 occupied, 0.54 unknown, 0.196 (ROS's unknown grey) unknown, 0 free
+    assert g.meta["unknown"].tolist() == [[False, True, True, False]]
+    assert g.occupancy.tolist() == [[True, True, True, False]]
+
+
+@pytest.mark.parametrize(
+    ("data", "occupied"),
+    [
+        (b"P5 4 1 65535\n" + np.array([0, 30000, 52685, 65535], ">u2").tobytes(), "TTFF"),
+        (b"P5 4 1 1000\n" + np.array([0, 499, 502, 1000], ">u2").tobytes(), "TTFF"),
+        (b"P5 4 1 100\n" + bytes([0, 50, 51, 100]), "TTFF"),
+        (b"P2\n# a comment\n4 1\n# another\n15\n0 7\n8 15\n", "TTFF"),
+        (b"P2 4 1 15#comment right after maxval\n0 7 8 15", "TTFF"),
+        (b"P1\n4 1\n0011\n", "FFTT"),  # PBM: 1 is black
+        (b"P1 4 1 0 0 1 1", "FFTT"),
+        (b"P4 4 1\n" + bytes([0b00110000]), "FFTT"),
+        (b"P3 2 1 255\n0 255 0  255 255 0\n", "TF"),  # grey = mean of R, G, B: 85, 170
+        (b"P6 2 1 255\n" + bytes([0, 255, 0, 255, 255, 0]), "TF"),
+    ],
+)
+def test_netpbm_scaled_by_maxval(tmp_path, data, occupied):
+    g = load_map(_write(tmp_path, "m.pgm", data))
+    assert "".join("T" if v else "F" for v in g.occupancy.ravel()) == occupied
+
+
+@pytest.mark.parametrize(
+    ("data", "msg"),
+    [
+        (b"P5 1 1 0\n\x00", r"m\.pgm: PGM maxval must be within 1\.\.65535, got 0"),
+        (b"P5 1 1 65536\n\x00\x00", r"maxval"),
+        (b"P2 2 1 255\n1 x\n", r"m\.pgm: plain PGM samples must be decimal.*'x'"),
+        (b"P2 1e9 1 255\n1\n", r"width must be a positive integer, got '1e9'"),
+        (b"P2 2.5 1 255\n1\n", r"width must be a positive integer, got '2.5'"),
+        (b"P2 2 1 2.5e2\n1 1\n", r"maxval must be a positive integer"),
+        (b"P5 2 0 255\n", r"2x0"),
+        (b"P5 20000 20000 255\n\x00", r"20000x20000 .*truncated"),
+        (b"P2 20000 20000 255\n0 1\n", r"20000x20000 .*truncated"),
+        (b"P5 2 2 255\n\x00\x00\x00", r"truncated"),
+        (b"P5 2 1 255\n\x00\xff\x00\x00" * 0 + b"P5 2", r"header ends before its height"),
+        (b"P2 1 1 10\n11\n", r"sample 11 exceeds the header's maxval 10"),
+        (b"P2 1 1 255\n1 2\n", r"2 samples, the header declares 1"),
+        (b"P2 3 1 255\n1 2   \n", r"2 samples, the header declares 3"),
+        (b"P2 1 1 65535\n0000000000001\n", r"more than 9 digits"),
+        (b"P1 2 1 0 2\n", r"0 or 1"),
+        (b"P5 1 1 255x\x00", r"maxval must be a positive integer, got '255x"),
+    ],
+)
+def test_bad_netpbm(tmp_path, data, msg):
+    with pytest.raises(MapFormatError, match=msg):
+        load_map(_write(tmp_path, "m.pgm", data))
+
+
+def _mode_image(mode: str):
+    """A 4-pixel image of the given mode and the obstacle mask the module docstring defines."""
+    from PIL import Image
+
+    colours = [(0, 0, 0), (0, 255, 0), (255, 255, 255), (90, 200, 100)]
+    # grey = mean of R, G, B: 0, 85, 255, 130 (by luma (0, 255, 0) would be 150: free)
+    if mode == "1":
+        return Image.fromarray(np.array([[0, 1, 1, 0]], bool)), "TFFT"
+    if mode == "L":
+        return Image.fromarray(np.array([[0, 127, 128, 255]], np.uint8)), "TTFF"
+    if mode == "RGB":
+        return Image.fromarray(np.array([colours], np.uint8)), "TTFF"
+    if mode == "RGBA":
+        rgba = np.array([[(*c, a) for c, a in zip(colours, [255, 255, 0, 254])]], np.uint8)
+        return Image.fromarray(rgba, "RGBA"), "TTTT"  # alpha < 255: unknown
+    if mode == "LA":
+        la = np.array([[(0, 255), (200, 255), (200, 0), (255, 254)]], np.uint8)
+        return Image.fromarray(la, "LA"), "TFTT"
+    if mode in ("P", "P+transparency"):
+        img = Image.fromarray(np.array([[0, 1, 2, 3]], np.uint8), "P")
+        img.putpalette([v for c in colours for v in c])
+        if mode == "P+transparency":
+            img.info["transparency"] = 2
+            return img, "TTTF"
+        return img, "TTFF"
+    if mode == "I;16":
+        return Image.fromarray(np.array([[0, 30000, 40000, 65535]], np.uint16)), "TTFF"
+    raise AssertionError(mode)
+
+
+@pytest.mark.parametrize("mode", ["1", "L", "RGB", "RGBA", "LA", "P", "P+transparency", "I;16"])
+@pytest.mark.parametrize("ext", [".png", ".tif", ".bmp", ".gif"])
+def test_image_modes(tmp_path, mode, ext):
+    img, expected = _mode_image(mode)
+    f = tmp_path / f"m{ext}"
+    try:
+        if mode == "P+transparency":
+            img.save(f, transparency=2)
+        else:
+            img.save(f)
+    except (OSError, ValueError, KeyError):
+        pytest.skip(f"Pillow cannot write mode {mode} as {ext}")
+    from PIL import Image
+
+    with Image.open(f) as back:
+        had_alpha = "A" in mode or "transparency" in mode
+        if had_alpha and "A" not in back.mode and "transparency" not in back.info:
+            pytest.skip(f"{ext} keeps no alpha")
+        if ext == ".gif" and mode in ("RGB", "RGBA", "LA", "I;16"):
+            pytest.skip("GIF quantises to a palette with one transparent entry")
+    g = load_map(f)
+    assert "".join("T" if v else "F" for v in g.occupancy.ravel()) == expected, (mode, ext)
+
+
+@pytest.mark.parametrize("mode", ["F", "I"])
+def test_image_modes_without_a_grey_scale_are_refused(tmp_path, mode):
+    from PIL import Image
+
+    arr = np.array([[0, 1]], np.float32 if mode == "F" else np.int32)
+    f = _png(tmp_path, "m.tif", Image.fromarray(arr, mode))
+    with pytest.raises(MapFormatError, match=rf"m\.tif: image mode '{mode}' has no defined grey"):
+        load_map(f)
+
+
+def test_cmyk_tiff_converted_to_rgb(tmp_path):
+    from PIL import Image
+
+    img = Image.frombytes("CMYK", (2, 1), bytes([0, 0, 0, 0, 0, 0, 0, 255]))
+    f = _png(tmp_path, "m.tif", img)
+    assert load_map(f).occupancy.tolist() == [[False, True]]
+
+
+def _png_bytes(w: int, h: int, idat: bytes) -> bytes:
+    import struct
+    import zlib
+
+    def chunk(kind: bytes, body: bytes) -> bytes:
+        return (
+            struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
+        )
+
+    ihdr = struct.pack(">IIBBBBB", w, h, 8, 0, 0, 0, 0)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", idat) + chunk(b"IEND", b"")
+
+
+def test_png_declaring_more_pixels_than_it_can_hold(tmp_path):
+    import zlib
+
+    f = _write(tmp_path, "bomb.png", _png_bytes(20000, 20000, zlib.compress(b"\x00" * 100)))
+    with pytest.raises(MapFormatError, match=r"bomb\.png: image declares 20000x20000 .*truncated"):
+        load_map(f)
+
+
+def test_bmp_declaring_more_pixels_than_it_holds(tmp_path):
+    import struct
+
+    from PIL import Image
+
+    f = _png(tmp_path, "b.bmp", Image.fromarray(np.zeros((2, 2), np.uint8)))
+    data = bytearray(f.read_bytes())
+    data[18:26] = struct.pack("<ii", 20000, 20000)
+    f.write_bytes(bytes(data))
+    with pytest.raises(MapFormatError, match=r"b\.bmp: image declares 20000x20000 .*truncated"):
+        load_map(f)
+
+
+def test_pillow_bomb_limit_lifted_for_maps_and_restored(tmp_path, monkeypatch):
+    from PIL import Image
+
+    f = _png(tmp_path, "m.png", Image.fromarray(np.zeros((30, 40), np.uint8)))
+    # a tiny Pillow limit stands in for its 179 Mpx one: our own checks replace it
+    monkeypatch.setattr(Image, "MAX_IMAGE_PIXELS", 100)
+    assert load_map(f).shape == (30, 40)
+    assert Image.MAX_IMAGE_PIXELS == 100
+
+
+def test_memory_limit_checked_before_decoding(tmp_path, monkeypatch):
+    from PIL import Image, ImageFile
+
+    from forestnav.errors import ResourceLimitError
+    from forestnav.limits import set_memory_limit
+
+    png = _png(tmp_path, "m.png", Image.fromarray(np.zeros((600, 600), np.uint8)))
+    pgm = _png(tmp_path, "m.pgm", Image.fromarray(np.zeros((600, 600), np.uint8)))
+
+    def no_decode(self):
+        raise AssertionError("decoded before the memory check")
+
+    monkeypatch.setattr(ImageFile.ImageFile, "load", no_decode)
+    set_memory_limit(1 << 20)
+    try:
+        for f in (png, pgm):
+            with pytest.raises(ResourceLimitError, match=r"600x600 pixels of .*m\.p[ng]"):
+                load_map(f)
+    finally:
+        set_memory_limit(None)
+
+
+@pytest.mark.parametrize(
+    ("name", "data", "msg"),
+    [
+        (
+            "m.png",
+            b"type octile\nheight 1\nwidth 1\nmap\n.\n",
+            r"m\.png is a Moving AI \.map, not an image; rename it to \.map",
+        ),
+        (
+            "m.png",
+            b"%!PS-Adobe-3.0 EPSF-3.0\n%%BoundingBox: 0 0 1 1\n",
+            r"not a PNG, BMP, GIF, JPEG, TIFF or Netpbm",
+        ),
+        ("m.png", b"\x93NUMPY\x01\x00", r"m\.png is a \.npy array, not an image"),
+        ("m.png", b"\x89PNG\r\n\x1a\n\x00\x00", r"cannot read image .*m\.png"),
+    ],
+)
+def test_image_that_is_another_format(tmp_path, name, data, msg):
+    with pytest.raises(MapFormatError, match=msg):
+        load_map(_write(tmp_path, name, data))
+
+
+def test_ico_not_opened_as_a_map(tmp_path):
+    from PIL import Image
+
+    f = tmp_path / "m.png"
+    Image.fromarray(np.zeros((16, 16), np.uint8)).save(f, format="ICO")
+    with pytest.raises(MapFormatError, match=r"not a PNG, BMP, GIF, JPEG, TIFF or Netpbm"):
+        load_map(f)
+
+
+@pytest.mark.parametrize(
+    ("options", "msg"),
+    [
+        ({"threshold": "abc"}, "threshold must be a number"),
+        ({"threshold": float("nan")}, "0..256"),
+        ({"threshold": 300}, "0..256"),
+        ({"resolution": 0}, "resolution must be between"),
+        ({"resolution": "1"}, "resolution must be a number"),
+        ({"origin": (0, "a")}, "origin must be two numbers"),
+        ({"origin": (0, float("inf"))}, "origin must be finite"),
+    ],
+)
+def test_image_options_checked(tmp_path, options, msg):
+    from forestnav.errors import InvalidParameterError
+
+    f = _write(tmp_path, "m.pgm", b"P2 1 1 255 0\n")
+    with pytest.raises(InvalidParameterError, match=msg):
+        load_map(f, **options)
