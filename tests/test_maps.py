@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -547,3 +548,189 @@ def test_image_options_checked(tmp_path, options, msg):
     f = _write(tmp_path, "m.pgm", b"P2 1 1 255 0\n")
     with pytest.raises(InvalidParameterError, match=msg):
         load_map(f, **options)
+
+
+# ------------------------------------------------------------------ ROS YAML
+_YAML = "image: m.png\nresolution: 0.1\norigin: [0.0, 0.0, 0.0]\n"
+
+
+def _nav2_cell(rgb, alpha, maxval, mode, negate, occ_t, free_t):
+    """One pixel as nav2_map_server's loadMapFromFile turns it into an OccupancyGrid value.
+
+    Written from nav2's map_io.cpp: R, G, B (and, in trinary mode for an image with
+    an alpha channel, the alpha) are averaged into a shade; raw mode keeps
+    round(255 shade) when it is 0..100 and ignores negate.
+    """
+    channels = list(rgb) + ([alpha] if mode == "trinary" and alpha is not None else [])
+    shade = sum(channels) / len(channels) / maxval
+    occ = shade if negate else 1.0 - shade
+    if mode == "raw":
+        v = math.floor(shade * 255 + 0.5)
+        return v if 0 <= v <= 100 else -1
+    if mode == "scale" and alpha is not None and alpha != maxval:
+        return -1
+    if occ_t < occ:
+        return 100
+    if occ < free_t:
+        return 0
+    return -1 if mode == "trinary" else round((occ - free_t) / (occ_t - free_t) * 100)
+
+
+def _forestnav_view(cell, mode):
+    """forestnav's boolean reading of a nav2 cell value: (occupied, unknown)."""
+    if mode == "raw":
+        return cell == 100, cell == -1
+    return cell == 100, cell not in (0, 100)  # scale's graded cells are blocked, as unknown
+
+
+@pytest.mark.parametrize("mode", ["trinary", "scale", "raw"])
+@pytest.mark.parametrize("negate", [0, 1])
+@pytest.mark.parametrize("kind", ["L", "LA", "RGB", "RGBA", "I;16"])
+def test_ros_modes_match_nav2_map_io(tmp_path, mode, negate, kind):
+    from PIL import Image
+
+    rng = np.random.default_rng(hash((mode, negate, kind)) % 2**32)
+    maxval = 65535 if kind == "I;16" else 255
+    bands = {"L": 1, "LA": 2, "RGB": 3, "RGBA": 4, "I;16": 1}[kind]
+    # the interesting values (ROS's 0, 205, 254, 255, raw 99-101, transparent) and random ones
+    special = [0, 1, 99, 100, 101, 127, 128, 205, 250, 254, 255]
+    n = 64
+    if kind == "I;16":
+        arr = rng.integers(0, 65536, (1, n)).astype(np.uint16)
+        arr[0, : len(special)] = np.array(special) * 257
+    else:
+        arr = rng.integers(0, 256, (1, n, bands)).astype(np.uint8)
+        arr[0, : len(special), 0] = special
+        if bands >= 3:
+            arr[0, : len(special), 1:3] = np.array(special)[:, None]
+        if bands in (2, 4):
+            arr[0, ::3, -1] = 255
+            arr[0, 1, -1] = 0
+        arr = arr[..., 0] if bands == 1 else arr
+    img = Image.fromarray(arr, None if kind in ("L", "I;16") else kind)
+    img.save(tmp_path / "m.png")
+    text = _YAML + f"mode: {mode}\nnegate: {negate}\noccupied_thresh: 0.65\nfree_thresh: 0.196\n"
+    (tmp_path / "m.yaml").write_text(text)
+    g = load_map(tmp_path / "m.yaml")
+    src = arr.reshape(1, n, -1)
+    for x in range(n):
+        px = src[0, x]
+        grey = [int(px[0])] * 3
+        rgb = grey if bands <= 2 else [int(v) for v in px[:3]]
+        alpha = int(px[-1]) if bands in (2, 4) else None
+        cell = _nav2_cell(rgb, alpha, maxval, mode, negate, 0.65, 0.196)
+        occ, unk = _forestnav_view(cell, mode)
+        assert bool(g.meta["unknown"][0, x]) == unk, (x, px.tolist(), cell)
+        assert bool(g.occupancy[0, x]) == (occ or unk), (x, px.tolist(), cell)
+
+
+def test_ros_trinary_transparent_pixels_are_not_free(tmp_path):
+    from PIL import Image
+
+    # white pixels: transparent, half transparent, opaque
+    rgba = np.array([[(255, 255, 255, 0), (255, 255, 255, 128), (255, 255, 255, 255)]], np.uint8)
+    Image.fromarray(rgba, "RGBA").save(tmp_path / "m.png")
+    (tmp_path / "m.yaml").write_text(_YAML + "mode: trinary\n")
+    g = load_map(tmp_path / "m.yaml")
+    # nav2 averages alpha in: shade 0.75 -> p 0.25 unknown; 0.875 -> p 0.125 free; 1 -> free
+    assert g.meta["unknown"].tolist() == [[True, False, False]]
+    assert g.occupancy.tolist() == [[True, False, False]]
+
+
+@pytest.mark.parametrize(
+    ("extra", "msg"),
+    [
+        ("occupied_thresh: -1\n", r"m\.yaml: 'occupied_thresh' and 'free_thresh' must satisfy"),
+        ("occupied_thresh: 1.5\n", r"0 <= free_thresh < occupied_thresh <= 1"),
+        ("free_thresh: -0.1\n", r"free_thresh=-0\.1"),
+        ("free_thresh: 0.7\n", r"free_thresh=0\.7"),
+        ("free_thresh: 0.65\n", r"free_thresh=0\.65"),
+        ("occupied_thresh: abc\n", r"'occupied_thresh' must be a number, got 'abc'"),
+        ("occupied_thresh: true\n", r"'occupied_thresh' must be a number, got True"),
+        ("occupied_thresh: .nan\n", r"'occupied_thresh' must be finite"),
+        ("negate: 2\n", r"'negate' must be 0 or 1 \(or true/false\), got 2"),
+        ("negate: 0.5\n", r"'negate' must be 0 or 1"),
+        ("negate: [1]\n", r"'negate' must be 0 or 1"),
+        ("mode: fancy\n", r"'mode' must be trinary, scale or raw, got 'fancy'"),
+        ("mode: [trinary]\n", r"'mode' must be trinary, scale or raw"),
+        ("crs: [1, 2]\n", r"'crs' must be a string"),
+        ("inflation_m: -1\n", r"'inflation_m' must be >= 0"),
+    ],
+)
+def test_ros_yaml_values_checked(tmp_path, extra, msg):
+    from PIL import Image
+
+    Image.fromarray(np.full((2, 2), 254, np.uint8)).save(tmp_path / "m.png")
+    (tmp_path / "m.yaml").write_text(_YAML + extra)
+    with pytest.raises(MapFormatError, match=msg):
+        load_map(tmp_path / "m.yaml")
+
+
+@pytest.mark.parametrize(
+    ("text", "msg"),
+    [
+        ("image: m.png\nresolution: 0.1\norigin: [0, 0, abc]\n", r"'origin' must be a list"),
+        ("image: m.png\nresolution: 0.1\norigin: [.nan, 0, 0]\n", r"m\.yaml: 'origin'.*finite"),
+        ("image: m.png\nresolution: 0.1\norigin: [0, 0, 0, 0]\n", r"'origin' must be a list"),
+        ("image: m.png\nresolution: 0.1\norigin: 5\n", r"'origin' must be a list"),
+        ("image: m.png\nresolution: 0.1\norigin: [0, 0, 0.5]\n", r"rotated"),
+        ("image: m.png\nresolution: 0.1\norigin: [1e10, 0, 0]\n", r"'origin'.*1e\+09"),
+        ("image: m.png\nresolution: 1" + "0" * 400 + "\n", r"'resolution' must be finite"),
+        ("image: m.png\nresolution: 1e300\n", r"'resolution' must be between"),
+        ("image: m.png\nresolution: 1e-300\n", r"'resolution' must be between"),
+        ("image: m.png\nresolution: 0\n", r"'resolution' must be between"),
+        ("image: m.png\nresolution: 1e9\n", r"spans 2e\+09 m"),
+        ("image: m.png\n", r"missing the required key 'resolution'"),
+        ('image: "m\\0.png"\nresolution: 0.1\n', r"'image' must be a file name without NUL"),
+        ("image: [1]\nresolution: 0.1\n", r"'image' must be a file name, got \[1\]"),
+        ("image: 12\nresolution: 0.1\n", r"'image' must be a file name, got 12"),
+        ("image: ''\nresolution: 0.1\n", r"'image' is empty"),
+        ("image: m.yaml\nresolution: 0.1\n", r"m\.yaml is a ROS map YAML, not an image"),
+        ("image: nope.png\nresolution: 0.1\n", r"image not found: .*nope\.png"),
+        ("image: .\nresolution: 0.1\n", r"image is a folder"),
+        ("- 1\n- 2\n", r"m\.yaml: a ROS map YAML is a mapping of keys .*got a list"),
+        ("just text\n", r"got a str"),
+        ("resolution: 0.1\n", r"needs an 'image' key"),
+        ("image: m.png\nresolution: " + "[" * 3000 + "\n", r"not valid YAML \(nested too deeply"),
+        (
+            "a: &a [1, 2]\nb: &b [*a, *a]\nc: &c [*b, *b]\n"
+            "resolution: [*c, *c, *c]\nimage: m.png\n",
+            r"'resolution' must be a number, got \[\[\[",
+        ),
+    ],
+)
+def test_ros_yaml_malformed(tmp_path, text, msg):
+    from PIL import Image
+
+    Image.fromarray(np.full((2, 2), 254, np.uint8)).save(tmp_path / "m.png")
+    (tmp_path / "m.yaml").write_text(text)
+    with pytest.raises(MapFormatError, match=msg):
+        load_map(tmp_path / "m.yaml")
+
+
+def test_ros_yaml_accepted_forms(tmp_path):
+    from PIL import Image
+
+    Image.fromarray(np.array([[0, 254]], np.uint8)).save(tmp_path / "m.png")
+    # numbers as PyYAML strings (5e-2 has no dot), negate as a bool, two-element origin, upper case
+    (tmp_path / "m.yaml").write_text(
+        "image: m.png\nresolution: 5e-2\norigin: [1, 2]\nnegate: false\nmode: Trinary\n"
+        "occupied_thresh: '0.65'\nfree_thresh: 0.196\n"
+    )
+    g = load_map(tmp_path / "m.yaml")
+    assert g.resolution == 0.05 and g.origin == (1.0, 2.0)
+    assert g.occupancy.tolist() == [[True, False]]
+
+
+def test_ros_yaml_that_is_binary(tmp_path):
+    from PIL import Image
+
+    Image.fromarray(np.zeros((2, 2), np.uint8)).save(tmp_path / "m.yaml", format="PNG")
+    with pytest.raises(MapFormatError, match=r"m\.yaml is a PNG image, not a ROS map YAML"):
+        load_map(tmp_path / "m.yaml")
+
+
+def test_ros_yaml_too_large(tmp_path):
+    (tmp_path / "m.yaml").write_text(_YAML + "# " + "x" * (2 << 20) + "\n")
+    with pytest.raises(MapFormatError, match=r"larger than 1 MiB"):
+        load_map(tmp_path / "m.yaml")

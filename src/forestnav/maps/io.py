@@ -3,14 +3,10 @@
 Formats
 -------
 * ROS map_server: a YAML file (``image``, ``resolution``, ``origin``, ``negate``,
-  ``occupied_thresh``, ``free_thresh``, ``mode``) beside a PGM/PNG image.
-  Occupancy probability of a pixel is ``p = (255 - v) / 255`` (``v / 255`` when
-  ``negate: 1``); ``p > occupied_thresh`` is an obstacle, ``p < free_thresh`` is
-  free, anything between is *unknown* and is treated as an obstacle (the mask is
-  kept in ``GridMap.meta["unknown"]``). ``trinary`` and ``scale`` modes read the
-  same way for a boolean grid; in ``scale`` mode a transparent pixel is unknown;
-  ``raw`` mode treats ``v >= 100`` (occupied in ROS ``OccupancyGrid``) as an obstacle.
-  Extra keys written by forestnav: ``crs``.
+  ``occupied_thresh``, ``free_thresh``, ``mode``) beside a PGM/PNG image, read as
+  nav2_map_server's ``map_io`` reads it (rules per mode below); *unknown* cells are
+  treated as obstacles and kept in ``GridMap.meta["unknown"]``. Extra keys written
+  by forestnav: ``crs``, ``inflation_m``, ``raw_image``.
 * Moving AI ``.map`` (``type octile / height / width / map`` header): ``.``, ``G``,
   ``S`` passable; ``@``, ``O``, ``T``, ``W`` blocked; CRLF tolerated. ``.scen``
   scenario files via :func:`read_scen`.
@@ -42,6 +38,32 @@ Pillow opens only PNG, BMP, GIF, JPEG and TIFF (its other plugins are no map
 formats), the first frame of each. Its decompression-bomb limit is lifted for our
 reads: the declared size is checked against the file size (raw and PNG data) and
 against :func:`forestnav.limits.check_allocation` before any pixel is decoded.
+
+ROS modes
+---------
+With ``s`` the shade above and ``a`` the alpha (both over maxval), nav2's map_io
+turns a pixel into an OccupancyGrid value; forestnav reads 0 as free, 100 as
+occupied and -1 as unknown (blocked); values 1..99 are blocked as unknown in scale
+mode and free in raw mode:
+
+* ``trinary`` (the default): ``s' = (R + G + B + A) / (4 maxval)`` when the image
+  has an alpha channel (nav2 averages the alpha in "to preserve existing
+  behavior"; so a transparent white pixel has ``p = 0.25``, unknown under the usual
+  thresholds), else ``s' = s``. ``p = s'`` when ``negate`` else ``1 - s'``;
+  ``p > occupied_thresh`` occupied, ``p < free_thresh`` free, else unknown.
+* ``scale``: a pixel with ``a`` below full opacity is unknown; otherwise ``p`` from
+  ``s`` (alpha not averaged in) as above, and a ``p`` between the thresholds gets
+  nav2's cost ``rint(100 (p - free_thresh) / (occupied_thresh - free_thresh))``: 0
+  is free, 100 occupied, any other cost blocked (forestnav has no costs).
+* ``raw``: the value ``round(255 s)`` is the occupancy itself; ``negate`` and alpha
+  are ignored, as in nav2. 0-99 are free (nav2's costmap default lethal threshold
+  is 100), 100 occupied, 101-255 unknown.
+
+The YAML is checked where nav2 would load nonsense: ``resolution`` within
+1e-9..1e9 m and the map's span within 1e9 m; ``origin`` two or three finite numbers
+(yaw 0); ``negate`` 0, 1 or a bool; ``0 <= free_thresh < occupied_thresh <= 1``
+(nav2's map_saver rule; its loader accepts any numbers); ``image`` a non-empty file
+name; ``mode`` trinary, scale or raw (any case).
 
 Errors
 ------
@@ -125,8 +147,8 @@ def _read_bytes(path: Path, *, factor: float = 1.0, what: str = "map file") -> b
         raise MapFormatError(f"{what} name contains a NUL byte: {str(path)!r}") from None
     except OSError as exc:
         raise MapFormatError(f"cannot read {what} {path}: {exc.strerror or exc}") from None
-    with os.fdopen(fd, "rb") as fh:
-        st = os.fstat(fh.fileno())
+    try:
+        st = os.fstat(fd)
         if stat.S_ISDIR(st.st_mode):
             raise MapFormatError(f"{what} is a folder, not a file: {path}")
         if not stat.S_ISREG(st.st_mode):
@@ -136,10 +158,19 @@ def _read_bytes(path: Path, *, factor: float = 1.0, what: str = "map file") -> b
         check_allocation(
             st.st_size * max(1.0, factor), f"reading the {format_bytes(st.st_size)} file {path}"
         )
-        try:
-            data = fh.read(st.st_size)
-        except OSError as exc:
-            raise MapFormatError(f"cannot read {what} {path}: {exc.strerror or exc}") from None
+        chunks = []
+        left = st.st_size
+        while left > 0:
+            chunk = os.read(fd, min(left, 1 << 24))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            left -= len(chunk)
+        data = b"".join(chunks)
+    except OSError as exc:
+        raise MapFormatError(f"cannot read {what} {path}: {exc.strerror or exc}") from None
+    finally:
+        os.close(fd)
     if not data:
         raise MapFormatError(f"{what} is empty: {path}")
     return data
@@ -850,56 +881,164 @@ def save_npy(grid: GridMap, path: str | os.PathLike[str]) -> None:
 
 
 # ------------------------------------------------------------------------- ROS
+#: a ROS map YAML is a dozen short keys; anything this large is not one
+_YAML_MAX_BYTES = 1 << 20
+_NUMBER = re.compile(r"\s*[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][-+]?[0-9]+)?\s*")
+
+
+def _number(value: Any, what: str, p: Path) -> float:
+    """A YAML scalar as a finite float (PyYAML leaves ``5e-2`` a string: accepted)."""
+    if isinstance(value, str) and _NUMBER.fullmatch(value):
+        value = float(value)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise MapFormatError(f"{p}: {what} must be a number, got {_short(value)}")
+    try:
+        v = float(value)
+    except OverflowError:  # an integer with hundreds of digits
+        v = math.inf
+    if not math.isfinite(v):
+        raise MapFormatError(f"{p}: {what} must be finite, got {_short(value)}")
+    return v
+
+
 def _yaml_float(doc: dict[str, Any], key: str, default: float | None, p: Path) -> float:
     if key not in doc:
         if default is None:
             raise MapFormatError(f"{p}: ROS map YAML is missing the required key '{key}'")
         return default
+    return _number(doc[key], f"'{key}'", p)
+
+
+def _yaml_origin(doc: dict[str, Any], p: Path) -> tuple[float, float]:
+    """``origin: [x, y, yaw]`` (``[x, y]`` accepted); yaw must be 0."""
+    origin = doc.get("origin", [0.0, 0.0, 0.0])
+    if not isinstance(origin, list | tuple) or len(origin) not in (2, 3):
+        raise MapFormatError(f"{p}: 'origin' must be a list [x, y, yaw], got {_short(origin)}")
     try:
-        v = float(doc[key])
-    except (TypeError, ValueError):
-        raise MapFormatError(f"{p}: '{key}' must be a number, got {doc[key]!r}") from None
-    if not math.isfinite(v):
-        raise MapFormatError(f"{p}: '{key}' must be finite, got {v}")
-    return v
+        vals = [_number(v, "'origin'", p) for v in origin]
+    except MapFormatError as exc:
+        if "finite" in str(exc):
+            raise
+        raise MapFormatError(
+            f"{p}: 'origin' must be a list [x, y, yaw] of numbers, got {_short(origin)}"
+        ) from None
+    if len(vals) == 3 and vals[2] != 0.0:
+        raise MapFormatError(f"{p}: rotated maps (origin yaw != 0) are not supported")
+    if max(abs(vals[0]), abs(vals[1])) > _MAX_RES:
+        raise MapFormatError(
+            f"{p}: 'origin' must lie within +-{_MAX_RES:g} m, got {_short(origin)}"
+        )
+    return vals[0], vals[1]
+
+
+def _yaml_negate(doc: dict[str, Any], p: Path) -> int:
+    """``negate``: 0 or 1, or a YAML bool (nav2 reads an int, else a bool)."""
+    v = doc.get("negate", 0)
+    if isinstance(v, str) and v.strip() in ("0", "1"):
+        v = int(v)
+    if isinstance(v, bool):
+        return int(v)
+    if isinstance(v, int) and v in (0, 1):
+        return v
+    raise MapFormatError(f"{p}: 'negate' must be 0 or 1 (or true/false), got {_short(v)}")
+
+
+def _yaml_mode(doc: dict[str, Any], p: Path) -> str:
+    mode = doc.get("mode", "trinary")
+    if not isinstance(mode, str) or mode.lower() not in {"trinary", "scale", "raw"}:
+        raise MapFormatError(f"{p}: 'mode' must be trinary, scale or raw, got {_short(mode)}")
+    return mode.lower()
+
+
+def _yaml_thresholds(doc: dict[str, Any], p: Path) -> tuple[float, float]:
+    """``(occupied_thresh, free_thresh)`` with ``0 <= free < occupied <= 1``.
+
+    nav2's map_server loads any two numbers; its map_saver refuses thresholds
+    outside this rule, and outside it a map reads as all blocked or all free.
+    """
+    occ_t = _yaml_float(doc, "occupied_thresh", 0.65, p)
+    free_t = _yaml_float(doc, "free_thresh", 0.196, p)
+    if not 0.0 <= free_t < occ_t <= 1.0:
+        raise MapFormatError(
+            f"{p}: 'occupied_thresh' and 'free_thresh' must satisfy "
+            f"0 <= free_thresh < occupied_thresh <= 1, got occupied_thresh={occ_t:g}, "
+            f"free_thresh={free_t:g}"
+        )
+    return occ_t, free_t
+
+
+def _yaml_image(doc: dict[str, Any], key: str, p: Path) -> Path:
+    """The image file a key names, relative to the YAML's folder unless absolute."""
+    name = doc[key]
+    if not isinstance(name, str):
+        raise MapFormatError(f"{p}: '{key}' must be a file name, got {_short(name)}")
+    if "\x00" in name:
+        raise MapFormatError(f"{p}: '{key}' must be a file name without NUL bytes")
+    if not name.strip():
+        raise MapFormatError(f"{p}: '{key}' is empty; name the map image")
+    return _beside(p, name)
+
+
+def _check_extent(p: Path, res: float, shape: tuple[int, ...]) -> None:
+    span = res * max(shape)
+    if span > _MAX_RES:
+        raise MapFormatError(
+            f"{p}: the map spans {span:g} m ({shape[1]}x{shape[0]} cells of {res:g} m), more "
+            f"than {_MAX_RES:g} m; check 'resolution'"
+        )
 
 
 def read_ros_yaml(path: str | os.PathLike[str]) -> GridMap:
-    """Read a ROS map_server YAML file and its image (see the module docstring)."""
+    """Read a ROS map_server YAML file and its image (see the module docstring).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = (d / "m.pgm").write_bytes(b"P2 3 1 255 0 205 254\\n")
+    >>> _ = (d / "m.yaml").write_text("image: m.pgm\\nresolution: 0.5\\norigin: [1, 2, 0]\\n")
+    >>> g = read_ros_yaml(d / "m.yaml")
+    >>> g.occupancy.tolist(), g.meta["unknown"].tolist(), g.origin
+    ([[True, True, False]], [[False, True, False]], (1.0, 2.0))
+    """
     p = Path(path)
-    raw = _read_bytes(p)
+    raw = _read_bytes(p, what="ROS map YAML")
+    if len(raw) > _YAML_MAX_BYTES:
+        raise MapFormatError(f"{p}: a ROS map YAML larger than 1 MiB is not a map description")
+    _refuse_other_format(p, raw, "yaml")
     try:
         doc = yaml.safe_load(raw.decode("utf-8"))
     except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise MapFormatError(f"{p}: not valid YAML ({first})") from None
-    if not isinstance(doc, dict) or "image" not in doc:
+        raise MapFormatError(f"{p}: not valid YAML ({_first_line(exc)})") from None
+    except RecursionError:
+        raise MapFormatError(f"{p}: not valid YAML (nested too deeply)") from None
+    if not isinstance(doc, dict):
+        raise MapFormatError(
+            f"{p}: a ROS map YAML is a mapping of keys (image, resolution, origin, ...), "
+            f"got a {type(doc).__name__}"
+        )
+    if "image" not in doc:
         raise MapFormatError(f"{p}: ROS map YAML needs an 'image' key")
     res = _yaml_float(doc, "resolution", None, p)
-    if res <= 0:
-        raise MapFormatError(f"{p}: 'resolution' must be > 0, got {res}")
-    origin = doc.get("origin", [0.0, 0.0, 0.0])
-    try:
-        ox, oy = float(origin[0]), float(origin[1])
-    except (TypeError, ValueError, IndexError, KeyError):
-        raise MapFormatError(f"{p}: 'origin' must be a list [x, y, yaw], got {origin!r}") from None
-    if len(origin) > 2 and float(origin[2]) != 0.0:
-        raise MapFormatError(f"{p}: rotated maps (origin yaw != 0) are not supported")
-    negate = int(_yaml_float(doc, "negate", 0.0, p))
-    occ_t = _yaml_float(doc, "occupied_thresh", 0.65, p)
-    free_t = _yaml_float(doc, "free_thresh", 0.196, p)
-    mode = str(doc.get("mode", "trinary")).lower()
-    if mode not in {"trinary", "scale", "raw"}:
-        raise MapFormatError(f"{p}: 'mode' must be trinary, scale or raw, got {mode!r}")
-    img_path = _beside(p, doc["image"])
+    if not _MIN_RES <= res <= _MAX_RES:
+        raise MapFormatError(
+            f"{p}: 'resolution' must be between {_MIN_RES:g} and {_MAX_RES:g} metres per "
+            f"cell, got {res:g}"
+        )
+    ox, oy = _yaml_origin(doc, p)
+    negate = _yaml_negate(doc, p)
+    occ_t, free_t = _yaml_thresholds(doc, p)
+    mode = _yaml_mode(doc, p)
+    img_path = _yaml_image(doc, "image", p)
     occ, unknown = _ros_pixels(img_path, mode, negate, occ_t, free_t)
+    _check_extent(p, res, occ.shape)
     inflation = _yaml_float(doc, "inflation_m", 0.0, p)
     if inflation < 0:
         raise MapFormatError(f"{p}: 'inflation_m' must be >= 0 metres, got {inflation}")
     obstacles = None
     if "raw_image" in doc:
         raw_occ, raw_unknown = _ros_pixels(
-            _beside(p, doc["raw_image"]), mode, negate, occ_t, free_t
+            _yaml_image(doc, "raw_image", p), mode, negate, occ_t, free_t
         )
         if raw_occ.shape != occ.shape:
             raise MapFormatError(
@@ -908,6 +1047,8 @@ def read_ros_yaml(path: str | os.PathLike[str]) -> GridMap:
             )
         obstacles = (raw_occ | raw_unknown) & (occ | unknown)
     crs = doc.get("crs")
+    if crs is not None and not isinstance(crs, str):
+        raise MapFormatError(f"{p}: 'crs' must be a string such as EPSG:32617, got {_short(crs)}")
     meta = {"source": str(p), "format": "ros", "unknown": unknown, "yaml": doc}
     return GridMap(
         occ | unknown,
@@ -920,29 +1061,41 @@ def read_ros_yaml(path: str | os.PathLike[str]) -> GridMap:
     )
 
 
-def _beside(yaml_path: Path, name: Any) -> Path:
+def _beside(yaml_path: Path, name: str) -> Path:
     """An image path of a ROS YAML, relative to the YAML's folder unless absolute."""
-    img = Path(str(name))
+    img = Path(name)
     return img if img.is_absolute() else yaml_path.parent / img
 
 
 def _ros_pixels(
     img_path: Path, mode: str, negate: int, occ_t: float, free_t: float
 ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
-    """The occupied and unknown masks of a ROS map image under the YAML's thresholds."""
+    """The occupied and unknown masks of a ROS map image, read as nav2's map_io reads it."""
     px = _read_pixels(img_path)
-    alpha = px.transparent if mode == "scale" else None
-    grey = px.shade * 255.0
+    if mode == "trinary" and px.alpha is not None:
+        # nav2 (like ROS 1 map_server) averages the alpha in with R, G, B in trinary mode
+        shade = (px.total + px.alpha) / (4.0 * px.maxval)
+    else:
+        shade = px.shade
     if mode == "raw":
-        occ = grey >= 100
-        return occ, np.zeros_like(occ)
-    prob = grey / 255.0 if negate else (255.0 - grey) / 255.0
+        # the value round(255 shade) is the occupancy itself (negate ignored, as in nav2)
+        value = np.floor(shade * 255.0 + 0.5)
+        return value == 100, value > 100
+    prob = shade if negate else np.subtract(1.0, shade, out=shade)
     occ = prob > occ_t
     free = prob < free_t
+    if mode == "scale":
+        # nav2 grades the band between the thresholds as rint(100 (p - free) / (occ - free));
+        # a grade of 0 is free and 100 occupied in its OccupancyGrid, anything else is a cost
+        band = ~(occ | free)
+        grade = np.rint((prob[band] - free_t) / (occ_t - free_t) * 100.0)
+        free[band] = grade == 0
+        occ[band] = grade == 100
     unknown = ~(occ | free)
-    if alpha is not None:
-        unknown |= alpha
-        occ &= ~alpha
+    if mode == "scale":
+        transparent = px.transparent
+        unknown |= transparent
+        occ &= ~transparent
     return occ, unknown
 
 
