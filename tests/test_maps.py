@@ -734,3 +734,78 @@ def test_ros_yaml_too_large(tmp_path):
     (tmp_path / "m.yaml").write_text(_YAML + "# " + "x" * (2 << 20) + "\n")
     with pytest.raises(MapFormatError, match=r"larger than 1 MiB"):
         load_map(tmp_path / "m.yaml")
+
+
+# ------------------------------------------------------------------------ .npy
+def _npy_header(shape, descr="<f8", fortran=False, version=(1, 0)) -> bytes:
+    """A .npy header written by hand (magic, version, length, padded dict)."""
+    d = f"{{'descr': '{descr}', 'fortran_order': {fortran}, 'shape': {shape!r}, }}"
+    nlen = 2 if version == (1, 0) else 4
+    pad = -(10 + nlen - 2 + len(d) + 1) % 64
+    body = (d + " " * pad + "\n").encode("latin-1")
+    return b"\x93NUMPY" + bytes(version) + len(body).to_bytes(nlen, "little") + body
+
+
+@pytest.mark.parametrize(
+    ("make", "msg"),
+    [
+        (lambda f: np.savez(f, a=np.zeros((2, 2))), r"m\.npy is a zip archive \(an \.npz\?\)"),
+        (
+            lambda f: f.write_bytes(_npy_header((200000, 200000))),
+            r"m\.npy: header declares a 200000x200000 float64 array \(298\.0 GiB\).*truncated",
+        ),
+        (lambda f: f.write_bytes(_npy_header((2, 2)) + b"\x00" * 31), r"truncated"),
+        (lambda f: np.save(f, np.array([[None, 1]], object)), r"dtype object.*pickle"),
+        (lambda f: np.save(f, np.zeros(())), r"expected a 2D array, got shape \(\)"),
+        (lambda f: np.save(f, np.zeros(5)), r"expected a 2D array, got shape \(5,\)"),
+        (lambda f: np.save(f, np.zeros((2, 2, 2))), r"expected a 2D array, got shape \(2, 2, 2\)"),
+        (lambda f: np.save(f, np.zeros((0, 5))), r"empty.*\(0, 5\)"),
+        (lambda f: np.save(f, np.zeros((2, 2), complex)), r"dtype complex128"),
+        (lambda f: np.save(f, np.zeros((2, 2), "U3")), r"dtype <U3"),
+        (lambda f: np.save(f, np.zeros((2, 2), [("a", "<i4")])), r"structured"),
+        (lambda f: np.save(f, np.array([[0.0, np.nan]])), r"NaN or infinite"),
+        (lambda f: f.write_bytes(b"\x93NUMPY\x01\x00\x10\x00{'descr': 'x'}\n"), r"\.npy header"),
+        (lambda f: f.write_bytes(b"\x93NUMPY\x09\x00\x10\x00"), r"version"),
+        (lambda f: f.write_bytes(_npy_header((2, 2), version=(3, 0)) + b"\0" * 32), r"3\.0"),
+        (lambda f: f.write_bytes(b"\x93NUMPY\x02\x00\xff\xff\xff\x7f{"), r"\.npy header"),
+        (lambda f: f.write_bytes(b"\x93NUM"), r"\.npy"),
+        (lambda f: f.write_bytes(b"P5 1 1 255\n\x00"), r"m\.npy is a Netpbm .*not a \.npy array"),
+    ],
+)
+def test_bad_npy(tmp_path, make, msg):
+    f = tmp_path / "m.npy"
+    f.touch()
+    make(f)
+    if not f.exists() or f.stat().st_size == 0:  # np.savez appends .npz
+        (tmp_path / "m.npy.npz").rename(f)
+    with pytest.raises(MapFormatError, match=msg):
+        load_map(f)
+
+
+def test_npy_memory_limit_from_the_header(tmp_path):
+    from forestnav.errors import ResourceLimitError
+    from forestnav.limits import set_memory_limit
+
+    f = tmp_path / "m.npy"
+    np.save(f, np.zeros((1000, 1000)))
+    set_memory_limit(1 << 20)
+    try:
+        with pytest.raises(ResourceLimitError, match=r"1000x1000 float64 array of .*m\.npy"):
+            load_map(f)
+    finally:
+        set_memory_limit(None)
+
+
+@pytest.mark.parametrize(
+    "arr",
+    [
+        np.array([[0, 1], [2, 0]], ">i4"),
+        np.asfortranarray(np.arange(12, dtype=np.uint8).reshape(3, 4) % 3),
+        np.array([[True, False, True]]),
+        np.array([[0.0, -0.0, 0.5]], "<f4"),
+    ],
+)
+def test_npy_matches_numpy(tmp_path, arr):
+    f = tmp_path / "m.npy"
+    np.save(f, arr)
+    assert np.array_equal(load_map(f).occupancy, np.load(f) != 0)

@@ -129,13 +129,12 @@ _IMAGE_EXT = {".png", ".pgm", ".ppm", ".bmp", ".jpg", ".jpeg", ".tif", ".tiff", 
 
 
 # --------------------------------------------------------------------- helpers
-def _read_bytes(path: Path, *, factor: float = 1.0, what: str = "map file") -> bytes:
-    """The bytes of a regular file, after checking its size against the memory limit.
+def _open_regular(path: Path, what: str) -> tuple[int, int]:
+    """``(fd, size)`` of a regular, non-empty file opened for reading.
 
-    ``factor`` is the peak memory of the reader per byte of the file. Folders,
-    FIFOs and devices are refused before anything is read (reading a FIFO would
-    block, ``/dev/zero`` never ends); the file is opened non-blocking so that a
-    FIFO swapped in after the check cannot hang the reader either.
+    Folders, FIFOs and devices are refused before anything is read (reading a
+    FIFO would block, ``/dev/zero`` never ends); the file is opened non-blocking
+    so that a FIFO swapped in after a check cannot hang the reader either.
     """
     try:
         fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
@@ -155,25 +154,49 @@ def _read_bytes(path: Path, *, factor: float = 1.0, what: str = "map file") -> b
             raise MapFormatError(f"{what} is not a regular file (a FIFO or device?): {path}")
         if st.st_size == 0:
             raise MapFormatError(f"{what} is empty: {path}")
-        check_allocation(
-            st.st_size * max(1.0, factor), f"reading the {format_bytes(st.st_size)} file {path}"
-        )
-        chunks = []
-        left = st.st_size
-        while left > 0:
-            chunk = os.read(fd, min(left, 1 << 24))
+    except BaseException:
+        os.close(fd)
+        raise
+    return fd, int(st.st_size)
+
+
+def _read_fd(fd: int, size: int, path: Path, what: str) -> bytes:
+    chunks = []
+    try:
+        while size > 0:
+            chunk = os.read(fd, min(size, 1 << 24))
             if not chunk:
                 break
             chunks.append(chunk)
-            left -= len(chunk)
-        data = b"".join(chunks)
+            size -= len(chunk)
     except OSError as exc:
         raise MapFormatError(f"cannot read {what} {path}: {exc.strerror or exc}") from None
-    finally:
-        os.close(fd)
+    data = b"".join(chunks)
     if not data:
         raise MapFormatError(f"{what} is empty: {path}")
     return data
+
+
+def _read_bytes(path: Path, *, factor: float = 1.0, what: str = "map file") -> bytes:
+    """The bytes of a regular file, after checking its size against the memory limit.
+
+    ``factor`` is the peak memory of the reader per byte of the file.
+    """
+    fd, size = _open_regular(path, what)
+    try:
+        check_allocation(size * max(1.0, factor), f"reading the {format_bytes(size)} file {path}")
+        return _read_fd(fd, size, path, what)
+    finally:
+        os.close(fd)
+
+
+def _read_head(path: Path, n: int, what: str = "map file") -> tuple[bytes, int]:
+    """The first ``n`` bytes of a regular file and its size."""
+    fd, size = _open_regular(path, what)
+    try:
+        return _read_fd(fd, min(n, size), path, what), size
+    finally:
+        os.close(fd)
 
 
 def _short(value: Any) -> str:
@@ -270,11 +293,13 @@ def _refuse_other_format(p: Path, data: bytes, expected: str) -> None:
     if expected in ("movingai", "scen", "yaml") and kind in ("movingai", "scen", "yaml"):
         return  # a text file: its own reader says which line is wrong
     want = "an image" if expected == "image" else _DESCRIBE[expected]
-    ext = _RENAME.get(kind)
-    hint = f"; rename it to {ext} or" if ext else "; "
-    raise MapFormatError(
-        f"{p} is {_DESCRIBE[kind]}, not {want}{hint} pass the right file".replace(";  ", "; ")
-    )
+    if kind == "zip":
+        hint = "save one 2D array with numpy.save"
+    elif kind in _RENAME:
+        hint = f"rename it to {_RENAME[kind]} or pass the right file"
+    else:
+        hint = "pass the right file"
+    raise MapFormatError(f"{p} is {_DESCRIBE[kind]}, not {want}; {hint}")
 
 
 # ------------------------------------------------------------------- Moving AI
@@ -857,21 +882,84 @@ def _write_image(
 
 # ------------------------------------------------------------------------- npy
 def read_npy(path: str | os.PathLike[str], *, resolution: float = 1.0) -> GridMap:
-    """Read a 2D ``.npy`` array; non-zero is an obstacle."""
+    """Read a 2D boolean or numeric ``.npy`` array; non-zero is an obstacle.
+
+    The header is read first: the declared shape and dtype must describe a
+    non-empty 2D boolean, integer or float array that the file holds in full
+    and that fits in the memory limit. Object (pickled), structured, complex
+    and text arrays are refused; so are NaN and infinite values.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> f = pathlib.Path(tempfile.mkdtemp()) / "t.npy"
+    >>> np.save(f, np.array([[0, 3], [0, 0]], np.int16))
+    >>> read_npy(f).occupancy.tolist()
+    [[False, True], [False, False]]
+    """
     p = Path(path)
-    try:
-        arr = np.load(p, allow_pickle=False)
-    except FileNotFoundError:
-        raise MapFormatError(f"map file not found: {p}") from None
-    except (ValueError, OSError, EOFError) as exc:
-        raise MapFormatError(f"cannot read {p} as a .npy array: {exc}") from None
-    if arr.ndim != 2:
-        raise MapFormatError(f"{p}: expected a 2D array, got shape {arr.shape}")
+    res = _check_resolution(resolution)
+    head, size = _read_head(p, _NPY_HEAD, ".npy file")
+    if not head.startswith(b"\x93NUMPY"):
+        _refuse_other_format(p, head, "npy")
+        raise MapFormatError(f"{p}: not a .npy file (no \\x93NUMPY magic)")
+    shape, fortran, dtype, offset = _npy_header(p, head)
+    if dtype.hasobject:
+        raise MapFormatError(
+            f"{p}: array of dtype object needs pickle to load, which is refused; save a "
+            "boolean or numeric array"
+        )
+    if dtype.fields is not None or dtype.subdtype is not None:
+        raise MapFormatError(f"{p}: structured dtype {dtype} refused; save a plain 2D array")
+    if dtype.kind not in "biuf":
+        raise MapFormatError(f"{p}: expected a boolean, integer or float array, got dtype {dtype}")
+    if len(shape) != 2:
+        raise MapFormatError(f"{p}: expected a 2D array, got shape {shape}")
+    h, w = shape
+    if h == 0 or w == 0:
+        raise MapFormatError(f"{p}: the array is empty, shape {shape}")
+    nbytes = h * w * dtype.itemsize
+    if offset + nbytes > size:
+        raise MapFormatError(
+            f"{p}: header declares a {h}x{w} {dtype} array ({format_bytes(nbytes)}) but the "
+            f"file holds {format_bytes(max(size - offset, 0))} after it; the file is truncated"
+        )
+    check_allocation(
+        offset + nbytes + 3.0 * h * w, f"the {h}x{w} {dtype} array of {p}", hint="use a smaller map"
+    )
+    data = _read_bytes(p, what=".npy file")
+    if len(data) < offset + nbytes:
+        raise MapFormatError(f"{p}: the file shrank while it was read")
+    arr = np.frombuffer(data, dtype, h * w, offset).reshape(shape, order="F" if fortran else "C")
     if arr.dtype.kind == "f" and not np.isfinite(arr).all():
         raise MapFormatError(f"{p}: array contains NaN or infinite values")
-    if arr.dtype.kind not in "biuf":
-        raise MapFormatError(f"{p}: expected a boolean or numeric array, got dtype {arr.dtype}")
-    return GridMap(arr != 0, resolution, meta={"source": str(p), "format": "npy"})
+    return GridMap(arr != 0, res, meta={"source": str(p), "format": "npy"})
+
+
+#: the magic, version and length fields plus numpy's largest header it reads safely
+_NPY_HEAD = 12 + 10000
+
+
+def _npy_header(p: Path, head: bytes) -> tuple[tuple[int, ...], bool, np.dtype[Any], int]:
+    """``(shape, fortran_order, dtype, data offset)`` from a .npy header (versions 1 and 2)."""
+    fh = io.BytesIO(head)
+    fmt = np.lib.format
+    try:
+        version = fmt.read_magic(fh)
+        if version == (1, 0):
+            shape, fortran, dtype = fmt.read_array_header_1_0(fh)
+        elif version == (2, 0):
+            shape, fortran, dtype = fmt.read_array_header_2_0(fh)
+        else:
+            raise MapFormatError(
+                f"{p}: .npy format version {version[0]}.{version[1]} is not supported "
+                "(1.0 and 2.0 are; 3.0 only adds unicode field names)"
+            )
+    except ForestnavError:
+        raise
+    except (ValueError, TypeError, SyntaxError, KeyError, EOFError, OverflowError) as exc:
+        raise MapFormatError(f"{p}: malformed .npy header ({_first_line(exc)})") from None
+    return tuple(int(n) for n in shape), bool(fortran), np.dtype(dtype), fh.tell()
 
 
 def save_npy(grid: GridMap, path: str | os.PathLike[str]) -> None:
