@@ -50,11 +50,11 @@ def test_frame_convention():
     assert g.world_to_index([[10.26, 21.7]]).tolist() == [[0, 0]]
 
 
-@pytest.mark.parametrize("ext", [".yaml", ".map", ".npy", ".png", ".pgm"])
+@pytest.mark.parametrize(
+    "ext", [".yaml", ".map", ".npy", ".png", ".pgm", ".ppm", ".bmp", ".tif", ".tiff", ".gif"]
+)
 def test_save_load_round_trip(tmp_path, ext):
-    g = grid_from(
-        FIXTURES["maze"], resolution=1.0 if ext in (".map", ".npy", ".png", ".pgm") else 0.25
-    )
+    g = grid_from(FIXTURES["maze"], resolution=0.25 if ext == ".yaml" else 1.0)
     f = tmp_path / f"m{ext}"
     save_map(g, f)
     back = load_map(f)
@@ -809,3 +809,96 @@ def test_npy_matches_numpy(tmp_path, arr):
     f = tmp_path / "m.npy"
     np.save(f, arr)
     assert np.array_equal(load_map(f).occupancy, np.load(f) != 0)
+
+
+# -------------------------------------------------------------------- load_map
+@pytest.mark.parametrize("name", ["m.map", "m.yaml", "m.npy", "m.png", "m.pgm", "m"])
+def test_load_map_unreadable_paths(tmp_path, name):
+    with pytest.raises(MapFormatError, match=r"not found: .*"):
+        load_map(tmp_path / name)
+    (tmp_path / name).mkdir()
+    with pytest.raises(MapFormatError, match=r"is a folder, not a file"):
+        load_map(tmp_path / name)
+    (tmp_path / name).rmdir()
+    (tmp_path / name).touch()
+    with pytest.raises(MapFormatError, match=r"is empty: .*"):
+        load_map(tmp_path / name)
+
+
+@pytest.mark.parametrize("name", ["fifo.map", "fifo.png", "fifo"])
+def test_load_map_fifo_does_not_block(tmp_path, name):
+    os = pytest.importorskip("os")
+    f = tmp_path / name
+    os.mkfifo(f)  # no writer: opening it for a blocking read would hang
+    with pytest.raises(MapFormatError, match=r"not a regular file \(a FIFO or device\?\)"):
+        load_map(f)
+
+
+def test_load_map_device_and_odd_names(tmp_path):
+    with pytest.raises(MapFormatError, match=r"not a regular file"):
+        load_map("/dev/zero")  # would never end
+    with pytest.raises(MapFormatError, match=r"NUL byte"):
+        load_map(str(tmp_path / "a\0b.map"))
+    with pytest.raises(MapFormatError, match=r"cannot read map file .*File name too long"):
+        load_map(tmp_path / ("x" * 300 + ".map"))
+
+
+def test_load_map_unreadable_file(tmp_path):
+    import os
+
+    if os.geteuid() == 0:
+        pytest.skip("root reads files without read permission")
+    f = _write(tmp_path, "m.map", "type octile\nheight 1\nwidth 1\nmap\n.\n")
+    f.chmod(0)
+    with pytest.raises(MapFormatError, match=r"cannot read map file .*Permission denied"):
+        load_map(f)
+
+
+@pytest.mark.parametrize(
+    ("name", "data", "msg"),
+    [
+        ("m.map", b"\x89PNG\r\n\x1a\n....", r"m\.map is a PNG image, not a Moving AI \.map"),
+        ("m.map", b"\x93NUMPY\x01\x00", r"m\.map is a \.npy array, not a Moving AI \.map"),
+        ("m.map", b"version 1\n0\tm.map\t1\t1\t0\t0\t0\t0\t0\n", r":1: .*'type octile'"),
+        ("m.yaml", b"\x93NUMPY\x01\x00", r"m\.yaml is a \.npy array, not a ROS map YAML"),
+        ("m.yaml", b"P5 1 1 255\n\x00", r"m\.yaml is a Netpbm .* rename it to \.pgm"),
+        ("m.npy", b"image: m.png\nresolution: 1\n", r"m\.npy is a ROS map YAML, not a \.npy"),
+        ("m.scen", b"version 1\n", r"m\.scen is a Moving AI \.scen scenario file, not a map"),
+        ("m", b"version 1\n", r"m is a Moving AI \.scen scenario file, not a map"),
+        ("m.bin", b"\x00\x01garbage", r"cannot tell the map format of .*m\.bin"),
+        ("m.txt", b"hello\n", r"cannot tell the map format"),
+    ],
+)
+def test_load_map_content_disagrees_with_name(tmp_path, name, data, msg):
+    with pytest.raises(MapFormatError, match=msg):
+        load_map(_write(tmp_path, name, data))
+
+
+def test_load_map_by_content(tmp_path):
+    from PIL import Image
+
+    g = grid_from(FIXTURES["maze"])
+    for ext in (".map", ".npy", ".png", ".pgm", ".yaml"):
+        save_map(g, tmp_path / f"m{ext}")
+        (tmp_path / f"m{ext}").rename(tmp_path / f"noext{ext[1:]}")
+        back = load_map(tmp_path / f"noext{ext[1:]}")
+        assert np.array_equal(back.occupancy, g.occupancy), ext
+    Image.fromarray(np.zeros((2, 2), np.uint8)).save(tmp_path / "p.dat", format="BMP")
+    assert load_map(tmp_path / "p.dat").occupancy.all()
+
+
+@pytest.mark.parametrize(
+    ("name", "options", "msg"),
+    [
+        ("m.map", {"threshold": 3}, r"'threshold' does not apply to Moving AI maps"),
+        ("m.yaml", {"resolution": 1.0}, r"'resolution' does not apply to ROS map YAML"),
+        ("m.npy", {"origin": (0, 0)}, r"'origin' does not apply"),
+        ("m.map", {"resolution": -1}, r"resolution must be between"),
+    ],
+)
+def test_load_map_options_checked(tmp_path, name, options, msg):
+    from forestnav.errors import InvalidParameterError
+
+    save_map(grid_from(FIXTURES["empty"]), tmp_path / name)
+    with pytest.raises(InvalidParameterError, match=msg):
+        load_map(tmp_path / name, **options)

@@ -125,7 +125,19 @@ _BLOCKED = frozenset("@OTW")
 #: bounds of a map's resolution in metres per cell: finite, invertible, and a map
 #: that fits in any geographic frame (coordinates stay far from overflow)
 _MIN_RES, _MAX_RES = 1e-9, 1e9
-_IMAGE_EXT = {".png", ".pgm", ".ppm", ".bmp", ".jpg", ".jpeg", ".tif", ".tiff", ".gif"}
+_IMAGE_EXT = {
+    ".png",
+    ".pgm",
+    ".ppm",
+    ".pbm",
+    ".pnm",
+    ".bmp",
+    ".jpg",
+    ".jpeg",
+    ".tif",
+    ".tiff",
+    ".gif",
+}
 
 
 # --------------------------------------------------------------------- helpers
@@ -875,9 +887,8 @@ def _write_image(
     pix = np.where(occupancy, 0, 254).astype(np.uint8)
     if unknown is not None:
         pix[np.asarray(unknown, bool)] = 205
-    ext = path.suffix.lower().lstrip(".") or "png"
-    fmt = "PPM" if ext in {"pgm", "ppm"} else ext.upper().replace("JPG", "JPEG")
-    Image.fromarray(pix, mode="L").save(fh, format=fmt)
+    ext = path.suffix.lower() if path.suffix.lower() in _SAVE_IMAGE_EXT else ".png"
+    Image.fromarray(pix, mode="L").save(fh, format=Image.registered_extensions()[ext])
 
 
 # ------------------------------------------------------------------------- npy
@@ -1240,45 +1251,84 @@ def save_ros_yaml(
 
 # --------------------------------------------------------------------- dispatch
 _READERS: dict[str, Callable[..., GridMap]] = {
-    ".yaml": read_ros_yaml,
-    ".yml": read_ros_yaml,
-    ".map": read_movingai,
-    ".npy": read_npy,
+    "yaml": read_ros_yaml,
+    "movingai": read_movingai,
+    "npy": read_npy,
+    "image": read_image,
 }
+_OPTIONS = {
+    "yaml": (),
+    "movingai": ("resolution",),
+    "npy": ("resolution",),
+    "image": ("resolution", "origin", "threshold"),
+}
+_FORMAT_NAME = {
+    "yaml": "ROS map YAML",
+    "movingai": "Moving AI maps",
+    "npy": ".npy arrays",
+    "image": "images",
+}
+#: image files a map can be saved as (8-bit grey): PBM cannot hold grey, so not .pbm/.pnm
+_SAVE_IMAGE_EXT = _IMAGE_EXT - {".pbm", ".pnm"}
+_KIND_BY_EXT = {".yaml": "yaml", ".yml": "yaml", ".map": "movingai", ".npy": "npy"}
+_KIND_BY_EXT.update(dict.fromkeys(_IMAGE_EXT, "image"))
 
 
 def load_map(path: str | os.PathLike[str], **options: Any) -> GridMap:
     """Load a grid map, choosing the reader by extension, else by content.
+
+    A file whose content is recognisably another format than its extension
+    says (a PNG named ``.map``, an ``.npz`` named ``.npy``) is refused with a
+    message naming both.
 
     Parameters
     ----------
     path
         ``.yaml``/``.yml`` (ROS), ``.map`` (Moving AI), ``.npy``, or an image.
     options
-        Passed to the reader (e.g. ``resolution=0.1`` or ``threshold=100`` for images).
+        Passed to the reader: ``resolution`` (Moving AI, ``.npy``, images),
+        ``origin`` and ``threshold`` (images). An option the chosen reader does
+        not take raises :class:`~forestnav.errors.InvalidParameterError`.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> f = pathlib.Path(tempfile.mkdtemp()) / "t.map"
+    >>> _ = f.write_text("type octile\\nheight 1\\nwidth 2\\nmap\\n.@\\n")
+    >>> load_map(f, resolution=0.5).resolution
+    0.5
     """
-    p = Path(path)
-    if not p.exists():
-        raise MapFormatError(f"map file not found: {p}")
-    if p.is_dir():
-        raise MapFormatError(f"map path is a folder, not a file: {p}")
+    try:
+        p = Path(path)
+    except TypeError:
+        raise InvalidParameterError(f"a map path must be a file name, got {_short(path)}") from None
     ext = p.suffix.lower()
-    if ext in _READERS:
-        return _READERS[ext](p, **options)
-    if ext in _IMAGE_EXT:
-        return read_image(p, **options)
-    head = _read_bytes(p)[:16]
-    if head.startswith(b"\x93NUMPY"):
-        return read_npy(p, **options)
-    if head.lower().startswith(b"type "):
-        return read_movingai(p, **options)
-    if head.startswith((b"\x89PNG", b"P5", b"P2", b"BM", b"\xff\xd8")):
-        return read_image(p, **options)
-    if head.startswith((b"image:", b"resolution:")):
-        return read_ros_yaml(p)
-    raise MapFormatError(
-        f"cannot tell the map format of {p}: use .yaml (ROS), .map (Moving AI), .npy or an image"
-    )
+    if ext == ".scen":
+        kind = "scen"
+    elif ext in _KIND_BY_EXT:
+        kind = _KIND_BY_EXT[ext]
+    else:
+        head, _ = _read_head(p, 4096)
+        sniffed = _sniff(head)
+        kind = "image" if sniffed in _IMAGE_KINDS else str(sniffed)
+    if kind == "scen":
+        raise MapFormatError(
+            f"{p} is a Moving AI .scen scenario file, not a map; pass the map it names "
+            "(or run forestnav scen on it)"
+        )
+    if kind not in _READERS:
+        raise MapFormatError(
+            f"cannot tell the map format of {p}: use .yaml (ROS), .map (Moving AI), .npy or "
+            "an image"
+        )
+    bad = sorted(set(options) - set(_OPTIONS[kind]))
+    if bad:
+        takes = ", ".join(_OPTIONS[kind]) or "none"
+        raise InvalidParameterError(
+            f"option {', '.join(map(repr, bad))} does not apply to {_FORMAT_NAME[kind]} "
+            f"({p}); options taken: {takes}"
+        )
+    return _READERS[kind](p, **options)
 
 
 def save_map(grid: GridMap, path: str | os.PathLike[str]) -> None:
@@ -1290,7 +1340,7 @@ def save_map(grid: GridMap, path: str | os.PathLike[str]) -> None:
         save_movingai(grid, path)
     elif ext == ".npy":
         save_npy(grid, path)
-    elif ext in _IMAGE_EXT:
+    elif ext in _SAVE_IMAGE_EXT:
         save_image(grid, path)
     else:
         raise MapFormatError(
