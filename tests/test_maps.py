@@ -760,6 +760,11 @@ def _npy_header(shape, descr="<f8", fortran=False, version=(1, 0)) -> bytes:
         (lambda f: np.save(f, np.zeros(5)), r"expected a 2D array, got shape \(5,\)"),
         (lambda f: np.save(f, np.zeros((2, 2, 2))), r"expected a 2D array, got shape \(2, 2, 2\)"),
         (lambda f: np.save(f, np.zeros((0, 5))), r"empty.*\(0, 5\)"),
+        (lambda f: f.write_bytes(_npy_header((-1, 2)) + b"\0" * 16), r"negative size.*\(-1, 2\)"),
+        (
+            lambda f: f.write_bytes(_npy_header((1, 1)).replace(b"(1, 1)", b")1, 1)") + b"\1"),
+            r"malformed \.npy header",
+        ),
         (lambda f: np.save(f, np.zeros((2, 2), complex)), r"dtype complex128"),
         (lambda f: np.save(f, np.zeros((2, 2), "U3")), r"dtype <U3"),
         (lambda f: np.save(f, np.zeros((2, 2), [("a", "<i4")])), r"structured"),
@@ -902,3 +907,9 @@ def test_load_map_options_checked(tmp_path, name, options, msg):
     save_map(grid_from(FIXTURES["empty"]), tmp_path / name)
     with pytest.raises(InvalidParameterError, match=msg):
         load_map(tmp_path / name, **options)
+
+
+def test_netpbm_comment_after_maxval_keeps_whitespace_samples(tmp_path):
+    # raster bytes 0x20 (space) and 0x0a (newline) right after the comment's line end
+    g = load_map(_write(tmp_path, "m.pgm", b"P5 3 1 255#c\n\x20\x0a\xff"))
+    assert g.occupancy.tolist() == [[True, True, False]]

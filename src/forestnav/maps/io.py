@@ -587,6 +587,7 @@ def _read_pixels(p: Path) -> _Pixels:
 _NETPBM_SKIP = re.compile(rb"(?:[ \t\n\r\v\f]+|#[^\n\r]*)*")
 _NETPBM_TOKEN = re.compile(rb"[^ \t\n\r\v\f#]*")
 _NETPBM_WS = b" \t\n\r\v\f"
+_NETPBM_EOL = re.compile(rb"[\n\r]")
 _NETPBM_KIND = {  # magic: (name, channels, plain, has maxval)
     b"P1": ("PBM", 1, True, False),
     b"P2": ("PGM", 1, True, True),
@@ -629,9 +630,11 @@ def _netpbm_header(p: Path, data: bytes) -> tuple[bytes, int, int, int, int]:
         raise MapFormatError(f"{p}: {name} header declares {w}x{h} pixels; both must be >= 1")
     if not 1 <= maxval <= 65535:
         raise MapFormatError(f"{p}: {name} maxval must be within 1..65535, got {maxval}")
-    if pos < len(data) and data[pos : pos + 1] == b"#":  # a comment right after the last number
-        end = _NETPBM_SKIP.match(data, pos)
-        pos = end.end() if end else pos
+    if data[pos : pos + 1] == b"#":
+        # a comment right after the last number: its line end is the one whitespace
+        # character before the raster (never skip further: raster bytes may be 0x20)
+        eol = _NETPBM_EOL.search(data, pos)
+        pos = eol.end() if eol else len(data)
     elif pos < len(data):
         if data[pos] not in _NETPBM_WS:
             raise MapFormatError(f"{p}: {name} header must end with whitespace after the {field}")
@@ -927,8 +930,8 @@ def read_npy(path: str | os.PathLike[str], *, resolution: float = 1.0) -> GridMa
     if len(shape) != 2:
         raise MapFormatError(f"{p}: expected a 2D array, got shape {shape}")
     h, w = shape
-    if h == 0 or w == 0:
-        raise MapFormatError(f"{p}: the array is empty, shape {shape}")
+    if h <= 0 or w <= 0:  # numpy's header reader lets a negative size through
+        raise MapFormatError(f"{p}: the array is empty or has a negative size, shape {shape}")
     nbytes = h * w * dtype.itemsize
     if offset + nbytes > size:
         raise MapFormatError(
@@ -968,7 +971,7 @@ def _npy_header(p: Path, head: bytes) -> tuple[tuple[int, ...], bool, np.dtype[A
             )
     except ForestnavError:
         raise
-    except (ValueError, TypeError, SyntaxError, KeyError, EOFError, OverflowError) as exc:
+    except Exception as exc:  # numpy's header parser fed hostile bytes (even tokenize errors)
         raise MapFormatError(f"{p}: malformed .npy header ({_first_line(exc)})") from None
     return tuple(int(n) for n in shape), bool(fortran), np.dtype(dtype), fh.tell()
 
