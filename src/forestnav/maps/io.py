@@ -8,8 +8,11 @@ Formats
   treated as obstacles and kept in ``GridMap.meta["unknown"]``. Extra keys written
   by forestnav: ``crs``, ``inflation_m``, ``raw_image``.
 * Moving AI ``.map`` (``type octile / height / width / map`` header): ``.``, ``G``,
-  ``S`` passable; ``@``, ``O``, ``T``, ``W`` blocked; CRLF tolerated. ``.scen``
-  scenario files via :func:`read_scen`.
+  ``S`` passable; ``@``, ``O``, ``T``, ``W`` blocked. Only ``type octile`` (the one
+  type the format defines); exactly ``height`` rows of exactly ``width`` characters;
+  CRLF, trailing blank lines and spaces after a row tolerated. ``.scen`` scenario
+  files via :func:`read_scen` (``version 1``, nine fields a line, cells inside the
+  stated map size, a finite optimal length >= 0).
 * Images (PNG, PGM/PPM/PBM, BMP, GIF, JPEG, TIFF): the grey value of a pixel,
   ``255 (R + G + B) / (3 maxval)``, below ``threshold`` is an obstacle (dark =
   obstacle); a pixel with alpha below full opacity is unknown (blocked). See
@@ -305,7 +308,7 @@ def _refuse_other_format(p: Path, data: bytes, expected: str) -> None:
     if expected in ("movingai", "scen", "yaml") and kind in ("movingai", "scen", "yaml"):
         return  # a text file: its own reader says which line is wrong
     want = "an image" if expected == "image" else _DESCRIBE[expected]
-    if kind == "zip":
+    if kind == "zip" and expected == "npy":
         hint = "save one 2D array with numpy.save"
     elif kind in _RENAME:
         hint = f"rename it to {_RENAME[kind]} or pass the right file"
@@ -529,7 +532,8 @@ def _scen_line(p: Path, lineno: int, line: str) -> Scenario:
 class _Pixels:
     """The samples of an image, reduced to what the map readers need.
 
-    ``total`` is ``R + G + B`` of every pixel (``3 * grey`` for grey images),
+    ``total`` is ``R + G + B`` of every pixel (``3 * grey`` for grey images, as
+    uint16 for samples up to 255, else uint32),
     ``alpha`` the alpha sample (``None`` when the image has no alpha channel),
     both in units of ``maxval``, the largest sample value (255 for 8-bit, 65535
     for 16-bit, 1 for 1-bit images, the header's maxval for Netpbm).
@@ -561,6 +565,11 @@ _PIL_FORMATS = ("PNG", "BMP", "GIF", "JPEG", "TIFF")  # JPEG covers MPO
 _PIL_LOCK = threading.Lock()
 #: deflate expands at most ~1032:1, so a PNG's file size bounds its pixel count
 _DEFLATE_RATIO = 1100
+
+
+def _total_dtype(maxval: int) -> type[np.unsignedinteger[Any]]:
+    """Smallest dtype that holds R + G + B + A of samples up to ``maxval``."""
+    return np.uint16 if maxval <= 255 else np.uint32
 
 
 def _check_pixels(p: Path, w: int, h: int, decoded_bpp: float) -> None:
@@ -676,9 +685,9 @@ def _netpbm_pixels(p: Path, data: bytes) -> _Pixels:
             f"{p}: {name} sample {int(samples.max())} exceeds the header's maxval {maxval}"
         )
     if channels == 3:
-        total = samples.reshape(h, w, 3).sum(axis=2, dtype=np.uint32)
+        total = samples.reshape(h, w, 3).sum(axis=2, dtype=_total_dtype(maxval))
     else:
-        total = samples.reshape(h, w) * np.uint32(3)
+        total = (samples.reshape(h, w) * np.uint32(3)).astype(_total_dtype(maxval))
     return _Pixels(total, None, maxval)
 
 
@@ -788,15 +797,15 @@ def _pil_arrays(p: Path, img: Image.Image) -> _Pixels:
     mode = img.mode
     a = np.asarray(img)
     if mode == "1":
-        return _Pixels(a.astype(np.uint32) * np.uint32(3), None, 1)
+        return _Pixels(a.astype(np.uint16) * np.uint16(3), None, 1)
     if mode == "L":
-        return _Pixels(a.astype(np.uint32) * np.uint32(3), None, 255)
+        return _Pixels(a.astype(np.uint16) * np.uint16(3), None, 255)
     if mode == "LA":
-        return _Pixels(a[..., 0].astype(np.uint32) * np.uint32(3), a[..., 1].astype(np.uint32), 255)
+        return _Pixels(a[..., 0].astype(np.uint16) * np.uint16(3), a[..., 1].astype(np.uint16), 255)
     if mode == "RGB":
-        return _Pixels(a.sum(axis=2, dtype=np.uint32), None, 255)
+        return _Pixels(a.sum(axis=2, dtype=np.uint16), None, 255)
     if mode == "RGBA":
-        return _Pixels(a[..., :3].sum(axis=2, dtype=np.uint32), a[..., 3].astype(np.uint32), 255)
+        return _Pixels(a[..., :3].sum(axis=2, dtype=np.uint16), a[..., 3].astype(np.uint16), 255)
     if mode.startswith("I;16") or (mode == "I" and img.format == "PNG"):
         v = a.astype(np.int64)
         if v.size and (v.min() < 0 or v.max() > 65535):
@@ -850,10 +859,9 @@ def read_image(
     if not 0 <= threshold <= 256:
         raise InvalidParameterError(f"image threshold must be within 0..256, got {threshold}")
     px = _read_pixels(p)
-    grey = px.shade
-    grey *= 255.0
     unknown = px.transparent
-    occ = (grey < float(threshold)) | unknown
+    # grey < threshold, as total < threshold 3 maxval / 255 (no float copy of a large image)
+    occ = (px.total < float(threshold) * 3.0 * px.maxval / 255.0) | unknown
     meta = {"source": str(p), "format": "image", "unknown": unknown}
     return GridMap(occ, res, org, meta=meta)
 
