@@ -23,7 +23,7 @@ from forestnav.pointcloud import (
     write_ply,
     write_xyz,
 )
-from forestnav.pointcloud._lzf import lzf_compress, lzf_decompress
+from forestnav.pointcloud.formats._lzf import lzf_compress, lzf_decompress
 
 
 def small_cloud(n: int = 50, seed: int = 0) -> PointCloud:

@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from forestnav.errors import ForestnavError, InvalidParameterError
-from forestnav.pointcloud.pipeline import (
+from forestnav.pointcloud.ingest import (
     IngestConfig,
     IngestResult,
     format_report,
@@ -283,7 +283,7 @@ def _run(args: argparse.Namespace) -> int:
                 fh.write(png)
             written.append(preview)
         if octomap is not None:
-            from forestnav.pointcloud.voxel import write_octomap
+            from forestnav.pointcloud.formats.octomap import write_octomap
 
             write_octomap(result.voxels, octomap, offset=offset)
     except BaseException:

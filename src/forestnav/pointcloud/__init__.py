@@ -1,18 +1,41 @@
 """Point clouds to flight-height occupancy grids (the paper's section 2.4).
 
-Read LAS/LAZ, PLY, PCD and XYZ/CSV clouds (:mod:`~forestnav.pointcloud.io`), give
-every point a height above ground (:mod:`~forestnav.pointcloud.ground`), filter
-(:mod:`~forestnav.pointcloud.filters`), voxelise (:mod:`~forestnav.pointcloud.voxel`)
-and rasterise (:mod:`~forestnav.pointcloud.raster`); :func:`ingest` runs the chain
-and :func:`build_forest_grid` is the paper's TLS setting. Previews are drawn by
-:mod:`forestnav.pointcloud.preview` (imported on demand: it needs matplotlib).
+Layout
+------
+* :mod:`~forestnav.pointcloud.cloud`: the :class:`PointCloud` type.
+* :mod:`~forestnav.pointcloud.formats`: one module per file format (LAS/LAZ, PLY,
+  PCD, XYZ/CSV, OctoMap ``.bt``) and :func:`read_cloud`, which picks the reader.
+* :mod:`~forestnav.pointcloud.ground`: heights above ground (a DTM).
+* :mod:`~forestnav.pointcloud.filters`: pass-through and outlier filters.
+* :mod:`~forestnav.pointcloud.voxel`: voxelisation.
+* :mod:`~forestnav.pointcloud.raster`: voxels to a 2D grid, coverage, morphology.
+* :mod:`~forestnav.pointcloud.ingest`: the chain as a list of named stages;
+  :func:`ingest` runs it and :func:`build_forest_grid` is the paper's TLS setting.
+* :mod:`~forestnav.pointcloud.preview`: preview images (imported on demand: it
+  needs matplotlib).
 """
 
+from forestnav.pointcloud.cloud import PointCloud
 from forestnav.pointcloud.filters import (
     band_mask,
     bounds_mask,
     radius_outlier_mask,
     statistical_outlier_mask,
+)
+from forestnav.pointcloud.formats import (
+    CLOUD_EXTENSIONS,
+    octomap_available,
+    read_cloud,
+    read_las,
+    read_octomap,
+    read_pcd,
+    read_ply,
+    read_xyz,
+    write_las,
+    write_octomap,
+    write_pcd,
+    write_ply,
+    write_xyz,
 )
 from forestnav.pointcloud.ground import (
     GroundModel,
@@ -21,20 +44,7 @@ from forestnav.pointcloud.ground import (
     ground_model,
     height_above_ground,
 )
-from forestnav.pointcloud.io import (
-    CLOUD_EXTENSIONS,
-    PointCloud,
-    read_cloud,
-    read_las,
-    read_pcd,
-    read_ply,
-    read_xyz,
-    write_las,
-    write_pcd,
-    write_ply,
-    write_xyz,
-)
-from forestnav.pointcloud.pipeline import (
+from forestnav.pointcloud.ingest import (
     IngestConfig,
     IngestResult,
     StageReport,
@@ -52,13 +62,7 @@ from forestnav.pointcloud.raster import (
     project_voxels,
     rerasterize,
 )
-from forestnav.pointcloud.voxel import (
-    VoxelGrid,
-    octomap_available,
-    read_octomap,
-    voxelize,
-    write_octomap,
-)
+from forestnav.pointcloud.voxel import VoxelGrid, voxelize
 
 __all__ = [
     "CLOUD_EXTENSIONS",

@@ -25,7 +25,7 @@ from scipy import ndimage
 from scipy.spatial import Delaunay, QhullError, cKDTree
 
 from forestnav.errors import InvalidParameterError, PointCloudError
-from forestnav.pointcloud.io import PointCloud
+from forestnav.pointcloud.cloud import PointCloud
 
 __all__ = [
     "GROUND_CLASSES",

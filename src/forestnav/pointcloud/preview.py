@@ -13,7 +13,7 @@ import numpy as np
 from scipy import ndimage
 
 from forestnav.fileio import atomic_write
-from forestnav.pointcloud.pipeline import IngestResult
+from forestnav.pointcloud.ingest import IngestResult
 
 __all__ = ["preview_png", "save_preview"]
 
@@ -35,7 +35,7 @@ def preview_png(
     Parameters
     ----------
     result
-        An :func:`~forestnav.pointcloud.pipeline.ingest` result.
+        An :func:`~forestnav.pointcloud.ingest.ingest` result.
     max_points
         At most this many band points are drawn (an even, deterministic subsample).
     dpi

@@ -1,4 +1,4 @@
-"""Voxelisation of a point cloud, and the optional OctoMap ``.bt`` export.
+"""Voxelisation of a point cloud.
 
 A :class:`VoxelGrid` holds the occupied voxels of a regular lattice of cubes of
 ``size`` metres: voxel ``(i, j, k)`` covers
@@ -7,34 +7,21 @@ origin ``(0, 0, 0)`` aligns the lattice with multiples of ``size`` in the cloud'
 frame, which is also OctoMap's lattice, so an exported voxel is exactly one OctoMap
 leaf.
 
-OctoMap (the paper's 3D map, section 2.4) is written and read natively
-(:mod:`forestnav.pointcloud._octomap`, OctoMap's binary ``.bt`` format), with no
-dependency on liboctomap. OctoMap addresses voxels with 16-bit keys, so a tree
-spans only ``+-32768 * size`` metres around its origin: clouds in projected
-coordinates (UTM) are exported relative to an ``offset`` that the caller keeps
-(``.bt`` files cannot store it).
+The OctoMap ``.bt`` export of a voxel grid is
+:mod:`forestnav.pointcloud.formats.octomap`.
 """
 
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from forestnav.errors import InvalidParameterError, PointCloudError
-from forestnav.pointcloud.io import PointCloud
+from forestnav.errors import InvalidParameterError
 
-__all__ = [
-    "VoxelGrid",
-    "octomap_available",
-    "read_octomap",
-    "voxelize",
-    "write_octomap",
-]
+__all__ = ["VoxelGrid", "voxelize"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -132,76 +119,3 @@ def voxelize(
         len(p),
         int(counts[keep].sum()),
     )
-
-
-# --------------------------------------------------------------------- OctoMap
-def octomap_available() -> bool:
-    """True: OctoMap ``.bt`` files are written and read natively (kept for compatibility)."""
-    return True
-
-
-def write_octomap(
-    voxels: VoxelGrid,
-    path: str | os.PathLike[str],
-    *,
-    offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
-) -> None:
-    """Write the occupied voxels as an OctoMap binary tree (``.bt``) at the voxel size.
-
-    Parameters
-    ----------
-    voxels
-        The voxels to mark occupied (every voxel becomes one occupied leaf; eight
-        occupied siblings are pruned into their parent, as OctoMap does).
-    path
-        Target ``.bt`` file; written to a temporary file beside it and renamed, so a
-        failed write leaves no partial file.
-    offset
-        Metres subtracted from the voxel centres; use a multiple of the voxel size so
-        voxels stay aligned with OctoMap's lattice, and keep it to place the tree back
-        in the cloud's frame.
-    """
-    from forestnav.fileio import atomic_write
-    from forestnav.pointcloud._octomap import KEY_OFFSET, encode_bt
-
-    target = Path(path)
-    if not target.parent.exists():
-        raise PointCloudError(f"cannot write {target}: folder {target.parent} does not exist")
-    centres = voxels.centers() - np.asarray(offset, dtype=np.float64)
-    span = KEY_OFFSET * voxels.size  # half the span of the 16-bit keys
-    if len(centres) and float(np.abs(centres).max()) >= span:
-        raise InvalidParameterError(
-            f"voxels reach {float(np.abs(centres).max()):.0f} m from the OctoMap origin, beyond "
-            f"its +-{span:.0f} m key range at {voxels.size} m voxels; pass an offset near the cloud"
-        )
-    keys = np.floor(centres / voxels.size).astype(np.int64) + KEY_OFFSET
-    data = encode_bt(keys, float(voxels.size))
-    with atomic_write(target, "wb") as fh:
-        fh.write(data)
-
-
-def read_octomap(
-    path: str | os.PathLike[str], *, offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
-) -> PointCloud:
-    """Read an OctoMap ``.bt`` file as the centres of its occupied voxels.
-
-    An occupied leaf above the finest level (OctoMap prunes eight occupied
-    siblings into one) gives the centres of all the finest voxels it covers.
-
-    Parameters
-    ----------
-    path
-        A binary OctoMap file.
-    offset
-        Metres added to the centres (the ``offset`` given to :func:`write_octomap`).
-    """
-    from forestnav.pointcloud._octomap import KEY_OFFSET, decode_bt
-
-    p = Path(path)
-    if not p.is_file():
-        raise PointCloudError(f"OctoMap file not found: {p}")
-    keys, res = decode_bt(p.read_bytes(), p)
-    xyz = np.asarray((keys - KEY_OFFSET + 0.5) * res + np.asarray(offset), dtype=np.float64)
-    if len(xyz) == 0:
-        raise PointCloudError(f"{p}: the OctoMap has no occupied voxels")
-    return PointCloud(xyz, source=str(p))

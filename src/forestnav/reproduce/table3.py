@@ -2,7 +2,7 @@
 
 Map. By default the TLS pine plot of the shared data
 (``forest/treeiso_LPine1_demo.laz``) goes through the ingest pipeline
-(:func:`~forestnav.pointcloud.pipeline.build_forest_grid`): heights above
+(:func:`~forestnav.pointcloud.ingest.build_forest_grid`): heights above
 ground, the trunk band 1.0-1.6 m, radius outlier removal, voxels, projection
 and re-rasterisation to 246 x 200 cells, as in the paper. Without the cloud, a
 generated plantation map of the same size (:func:`~forestnav.maps.forest_map`)
@@ -73,7 +73,7 @@ def build_map(cloud: str | Path | None, log: Any = print) -> tuple[GridMap, str,
     """The experiment's map: from the cloud through ingest, or a generated plantation."""
     path = Path(cloud) if cloud else data_path(*DEFAULT_CLOUD)
     if path.is_file():
-        from forestnav.pointcloud.pipeline import build_forest_grid
+        from forestnav.pointcloud.ingest import build_forest_grid
 
         res = build_forest_grid(path, grid=paper.TABLE3_SHAPE)
         info = {

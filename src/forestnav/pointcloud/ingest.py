@@ -1,8 +1,11 @@
-"""The point cloud -> flight-height occupancy grid pipeline (the paper's section 2.4).
+"""Ingest: a point cloud to a flight-height occupancy grid (the paper's section 2.4).
 
-Stages, each timed and reported in a :class:`StageReport`:
+Ingest is a list of :class:`Stage` objects (:data:`STAGES`), each a named
+function ``run(state) -> (state, note)`` over an explicit :class:`IngestState`
+that holds what the stages before it built; :func:`run_stages` runs the enabled
+stages in order and times each one into a :class:`StageReport`. The stages:
 
-1. **read** the cloud (:func:`~forestnav.pointcloud.io.read_cloud`);
+1. **read** the cloud (:func:`~forestnav.pointcloud.formats.read_cloud`);
 2. **bounds**: optional pass-through on x/y;
 3. **ground**: a DTM for heights above ground
    (:func:`~forestnav.pointcloud.ground.height_above_ground`);
@@ -21,7 +24,8 @@ Stages, each timed and reported in a :class:`StageReport`:
 10. **inflate** by the UAV radius plus a safety margin.
 
 :func:`ingest` runs them and returns an :class:`IngestResult`; it does no file
-output (see :func:`save_ingest` and :mod:`forestnav.pointcloud.preview`).
+output (see :func:`save_ingest` and :mod:`forestnav.pointcloud.preview`). A stage
+that finds nothing to keep raises :class:`~forestnav.errors.PointCloudError`.
 """
 
 from __future__ import annotations
@@ -29,8 +33,8 @@ from __future__ import annotations
 import math
 import os
 import time
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -40,15 +44,17 @@ from numpy.typing import NDArray
 from forestnav.errors import InvalidParameterError, PointCloudError
 from forestnav.maps.grid import GridMap
 from forestnav.maps.io import save_ros_yaml
+from forestnav.pointcloud.cloud import PointCloud
 from forestnav.pointcloud.filters import (
     band_mask,
     bounds_mask,
     radius_outlier_mask,
     statistical_outlier_mask,
 )
+from forestnav.pointcloud.formats import read_cloud
 from forestnav.pointcloud.ground import GroundMethod, GroundModel, ground_model
-from forestnav.pointcloud.io import PointCloud, read_cloud
 from forestnav.pointcloud.raster import (
+    GridFrame,
     close_obstacles,
     coverage_mask,
     fill_enclosed_holes,
@@ -59,13 +65,18 @@ from forestnav.pointcloud.raster import (
 from forestnav.pointcloud.voxel import VoxelGrid, voxelize
 
 __all__ = [
+    "STAGES",
     "IngestConfig",
     "IngestResult",
+    "IngestState",
     "ProgressCallback",
+    "Stage",
+    "StageNote",
     "StageReport",
     "build_forest_grid",
     "format_report",
     "ingest",
+    "run_stages",
     "save_ingest",
 ]
 
@@ -252,17 +263,93 @@ class IngestResult:
         return float(sum(s.seconds for s in self.report))
 
 
-class _Stages:
-    """Collects stage reports with their wall times."""
+@dataclass(frozen=True, eq=False)
+class IngestState:
+    """What the stages have built so far; every stage returns a new state.
 
-    def __init__(self) -> None:
-        self.reports: list[StageReport] = []
-        self._t = time.perf_counter()
+    A stage reads the fields of the stages before it and fills its own; fields of
+    later stages are ``None``.
 
-    def done(self, name: str, **fields: Any) -> None:
-        now = time.perf_counter()
-        self.reports.append(StageReport(name, now - self._t, **fields))
-        self._t = now
+    Attributes
+    ----------
+    config
+        The configuration of the run.
+    input
+        What :func:`ingest` was given: a cloud file or a :class:`PointCloud`.
+    progress
+        Optional ``progress(stage, done, total)``.
+    cloud
+        The cloud (after the optional x/y pass-through).
+    ground
+        The DTM (``None`` for ``ground="none"``).
+    candidates, heights
+        Indices into ``cloud`` of the points near the band, and their heights above
+        ground in metres (the band plus the outlier search margin).
+    keep
+        Mask over ``candidates`` of the band points kept so far.
+    band_xyz
+        ``(M, 3)`` x, y and height above ground of the kept band points.
+    voxels, fine, frame, obstacles, unknown, grid
+        Products of the voxel, projection, raster, morphology and inflation stages.
+    """
+
+    config: IngestConfig
+    input: str | os.PathLike[str] | PointCloud
+    progress: ProgressCallback | None = None
+    cloud: PointCloud | None = None
+    ground: GroundModel | None = None
+    candidates: NDArray[np.int64] | None = None
+    heights: NDArray[np.float64] | None = None
+    keep: NDArray[np.bool_] | None = None
+    band_xyz: NDArray[np.float64] | None = None
+    voxels: VoxelGrid | None = None
+    fine: GridMap | None = None
+    frame: GridFrame | None = None
+    obstacles: NDArray[np.bool_] | None = None
+    unknown: NDArray[np.bool_] | None = None
+    grid: GridMap | None = None
+
+    def need(self, name: str) -> Any:
+        """The field ``name``, which an earlier stage must have set."""
+        value = getattr(self, name)
+        if value is None:  # a stage list in the wrong order: a programming error
+            raise RuntimeError(f"ingest stage needs {name!r}, which no earlier stage produced")
+        return value
+
+
+@dataclass(frozen=True)
+class StageNote:
+    """What a stage reports besides its time (see :class:`StageReport`).
+
+    ``name`` overrides the stage's name in the report (the read stage reports
+    ``"input"`` for an in-memory cloud).
+    """
+
+    points_in: int | None = None
+    points_out: int | None = None
+    occupied_fraction: float | None = None
+    detail: str = ""
+    name: str | None = None
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One named step of :func:`ingest`.
+
+    Attributes
+    ----------
+    name
+        The name in the report.
+    run
+        ``run(state) -> (new_state, note)``.
+    enabled
+        ``enabled(config)``: whether the stage runs for a configuration (optional
+        filters and morphology run only when asked for).
+    """
+
+    name: str
+    run: Callable[[IngestState], tuple[IngestState, StageNote]]
+    enabled: Callable[[IngestConfig], bool] = field(default=lambda cfg: True)
 
 
 def _where(cloud: PointCloud) -> str:
@@ -297,6 +384,299 @@ def _empty_band_error(
         f"no points between {band[0]:g} and {band[1]:g} m above ground{_where(cloud)} "
         f"(its heights span {float(h.min()):.2f} to {float(h.max()):.2f} m); choose another band"
     )
+
+
+# -------------------------------------------------------------------- stages
+def _read(state: IngestState) -> tuple[IngestState, StageNote]:
+    """The cloud from a file (or the one given)."""
+    source = state.input
+    if isinstance(source, PointCloud):
+        cloud = source
+        note = StageNote(points_out=len(cloud), detail="in-memory cloud", name="input")
+    else:
+        progress = state.progress
+        cb = None if progress is None else (lambda d, t: progress("read", d, t))
+        cloud = read_cloud(source, progress=cb)
+        note = StageNote(points_out=len(cloud), detail=Path(source).name)
+    if len(cloud) == 0:
+        raise PointCloudError(f"the point cloud{_where(cloud)} has no points")
+    return replace(state, cloud=cloud), note
+
+
+def _bounds(state: IngestState) -> tuple[IngestState, StageNote]:
+    """x/y pass-through on ``config.bounds``."""
+    cloud: PointCloud = state.need("cloud")
+    bounds = state.need("config").bounds
+    n0 = len(cloud)
+    cloud = cloud.subset(bounds_mask(cloud.xyz, bounds))
+    if len(cloud) == 0:
+        b = ":".join(f"{v:g}" for v in bounds)
+        raise PointCloudError(f"no points inside the bounds {b}{_where(cloud)}")
+    return replace(state, cloud=cloud), StageNote(points_in=n0, points_out=len(cloud))
+
+
+def _ground(state: IngestState) -> tuple[IngestState, StageNote]:
+    """The DTM of ``config.ground``."""
+    cfg = state.config
+    cloud: PointCloud = state.need("cloud")
+    ground = ground_model(
+        cloud,
+        method=cfg.ground,
+        cell_m=cfg.ground_cell_m,
+        percentile=cfg.ground_percentile,
+        rank=cfg.ground_rank,
+        window_m=cfg.ground_window_m,
+        tolerance_m=cfg.ground_tolerance_m,
+        wide_tolerance_m=cfg.ground_wide_tolerance_m,
+    )
+    if ground is None:
+        detail = "none: z is height above ground"
+    else:
+        detail = (
+            f"{ground.method} DTM, {ground.elevation.shape[1]}x{ground.elevation.shape[0]} "
+            f"cells of {ground.cell_m:g} m from {ground.seeds} seeds, "
+            f"elevation {float(ground.elevation.min()):.2f}..{float(ground.elevation.max()):.2f} m"
+        )
+    note = StageNote(points_in=len(cloud), points_out=len(cloud), detail=detail)
+    return replace(state, ground=ground), note
+
+
+def _band(state: IngestState) -> tuple[IngestState, StageNote]:
+    """Points in the flight band, plus those within the outlier radius of it."""
+    cfg = state.config
+    cloud: PointCloud = state.need("cloud")
+    lo, hi = (float(v) for v in cfg.band_m)
+    margin = float(cfg.outlier_radius_m or 0.0)
+    idx, h = _band_candidates(cloud, state.ground, lo - margin, hi + margin)
+    in_band = (h >= lo) & (h <= hi)
+    n_band = int(in_band.sum())
+    if n_band == 0:
+        raise _empty_band_error(cloud, state.ground, (lo, hi))
+    detail = f"{lo:g}..{hi:g} m above ground"
+    if margin:
+        detail += f" (+{len(idx) - n_band} points within {margin:g} m for the outlier search)"
+    note = StageNote(points_in=len(cloud), points_out=n_band, detail=detail)
+    return replace(state, candidates=idx, heights=h, keep=in_band), note
+
+
+def _radius_outliers(state: IngestState) -> tuple[IngestState, StageNote]:
+    """Radius outlier removal; the search also sees the points of the margin."""
+    cfg = state.config
+    cloud: PointCloud = state.need("cloud")
+    idx: NDArray[np.int64] = state.need("candidates")
+    in_band: NDArray[np.bool_] = state.need("keep")
+    radius = float(state.need("config").outlier_radius_m)
+    progress = state.progress
+    cb = None if progress is None else (lambda d, t: progress("radius outliers", d, t))
+    ror = radius_outlier_mask(
+        cloud.xyz[idx], radius_m=radius, min_neighbors=cfg.outlier_min_neighbors, progress=cb
+    )
+    n_band = int(in_band.sum())
+    keep = in_band & ror
+    n_keep = int(keep.sum())
+    if n_keep == 0:
+        raise PointCloudError(
+            f"radius outlier removal ({cfg.outlier_min_neighbors} neighbours within "
+            f"{radius:g} m) removed all {n_band} band points; "
+            "raise the radius or lower the neighbour count"
+        )
+    note = StageNote(
+        points_in=n_band,
+        points_out=n_keep,
+        detail=f">= {cfg.outlier_min_neighbors} neighbours within {radius:g} m",
+    )
+    return replace(state, keep=keep), note
+
+
+def _statistical_outliers(state: IngestState) -> tuple[IngestState, StageNote]:
+    """Statistical outlier removal among the kept band points."""
+    cfg = state.config
+    cloud: PointCloud = state.need("cloud")
+    keep: NDArray[np.bool_] = state.need("keep")
+    idx = state.need("candidates")[keep]
+    h = state.need("heights")[keep]
+    k = int(state.need("config").statistical_k)
+    sor = statistical_outlier_mask(cloud.xyz[idx], k=k, std_ratio=cfg.statistical_std_ratio)
+    if not sor.any():
+        raise PointCloudError(
+            f"statistical outlier removal removed all {len(idx)} band points; raise the std ratio"
+        )
+    note = StageNote(
+        points_in=len(idx),
+        points_out=int(sor.sum()),
+        detail=f"k = {k}, {cfg.statistical_std_ratio:g} std",
+    )
+    return replace(
+        state, candidates=idx[sor], heights=h[sor], keep=np.ones(int(sor.sum()), bool)
+    ), note
+
+
+def _voxelise(state: IngestState) -> tuple[IngestState, StageNote]:
+    """Voxels of the kept band points in (x, y, height above ground)."""
+    cfg = state.config
+    cloud: PointCloud = state.need("cloud")
+    keep: NDArray[np.bool_] = state.need("keep")
+    idx = state.need("candidates")[keep]
+    h = state.need("heights")[keep]
+    band_xyz = np.column_stack([cloud.xyz[idx, 0], cloud.xyz[idx, 1], h])
+    voxels = voxelize(band_xyz, size_m=cfg.voxel_m, min_points=cfg.voxel_min_points)
+    if len(voxels) == 0:
+        raise PointCloudError(
+            f"no {cfg.voxel_m:g} m voxel of the band holds {cfg.voxel_min_points} points; "
+            "lower the minimum point count or enlarge the voxels"
+        )
+    note = StageNote(
+        points_in=len(band_xyz),
+        points_out=voxels.points_kept,
+        detail=f"{len(voxels)} voxels of {cfg.voxel_m:g} m with >= {cfg.voxel_min_points} points",
+    )
+    return replace(state, band_xyz=band_xyz, voxels=voxels), note
+
+
+def _project(state: IngestState) -> tuple[IngestState, StageNote]:
+    """The voxel columns on the ground plane at the voxel size (the fine grid)."""
+    cloud: PointCloud = state.need("cloud")
+    fine = project_voxels(state.need("voxels"), crs=cloud.crs)
+    note = StageNote(
+        occupied_fraction=fine.obstacle_ratio,
+        detail=f"{fine.width}x{fine.height} cells of {fine.resolution:g} m",
+    )
+    return replace(state, fine=fine), note
+
+
+def _extent(state: IngestState) -> tuple[float, float, float, float]:
+    """The x/y extent of the grid: the bounds when given, else the band's points."""
+    cfg = state.config
+    if cfg.bounds is not None:
+        return cfg.bounds
+    band_xyz: NDArray[np.float64] = state.need("band_xyz")
+    return (
+        float(band_xyz[:, 0].min()),
+        float(band_xyz[:, 1].min()),
+        float(band_xyz[:, 0].max()),
+        float(band_xyz[:, 1].max()),
+    )
+
+
+def _rasterise(state: IngestState) -> tuple[IngestState, StageNote]:
+    """The fine grid onto the target grid; cells outside the scan are unknown."""
+    cfg = state.config
+    cloud: PointCloud = state.need("cloud")
+    extent = _extent(state)
+    if cfg.grid_shape is not None:
+        frame = fit_frame(extent, shape=cfg.grid_shape)
+    else:
+        frame = fit_frame(
+            extent,
+            cell_m=cfg.cell_m if cfg.cell_m is not None else cfg.voxel_m,
+            align_m=None if cfg.bounds is not None else cfg.voxel_m,
+        )
+    obstacles = rerasterize(state.need("fine"), frame)
+    unknown = ~coverage_mask(cloud.xyz, frame, cell_m=cfg.coverage_m)
+    unknown &= ~obstacles  # a cell that shows an obstacle of the band is known
+    note = StageNote(
+        occupied_fraction=float(obstacles.mean()),
+        detail=(
+            f"{frame.width}x{frame.height} cells of {frame.resolution:.4g} m, origin "
+            f"({frame.origin[0]:.3f}, {frame.origin[1]:.3f}); "
+            f"{100 * float(unknown.mean()):.1f}% unknown (outside the scan)"
+        ),
+    )
+    return replace(state, frame=frame, obstacles=obstacles, unknown=unknown), note
+
+
+def _closing(state: IngestState) -> tuple[IngestState, StageNote]:
+    """Morphological closing of the obstacles (never into unknown cells)."""
+    n = state.config.closing_cells
+    obstacles: NDArray[np.bool_] = state.need("obstacles")
+    unknown: NDArray[np.bool_] = state.need("unknown")
+    obstacles = close_obstacles(obstacles, n) & ~unknown | obstacles
+    note = StageNote(occupied_fraction=float(obstacles.mean()), detail=f"radius {n} cells")
+    return replace(state, obstacles=obstacles), note
+
+
+def _fill_holes(state: IngestState) -> tuple[IngestState, StageNote]:
+    """Small enclosed free pockets (the insides of trunk rings) become obstacles."""
+    cfg = state.config
+    frame: GridFrame = state.need("frame")
+    cells = math.floor(cfg.max_hole_m2 / frame.resolution**2)
+    obstacles = fill_enclosed_holes(state.need("obstacles"), cells, blocked=state.need("unknown"))
+    note = StageNote(
+        occupied_fraction=float(obstacles.mean()),
+        detail=f"enclosed free pockets <= {cfg.max_hole_m2:g} m2 ({cells} cells)",
+    )
+    return replace(state, obstacles=obstacles), note
+
+
+def _inflate(state: IngestState) -> tuple[IngestState, StageNote]:
+    """The map to plan on: obstacles and unknown cells, grown by ``inflate_m``."""
+    cfg = state.config
+    cloud: PointCloud = state.need("cloud")
+    frame: GridFrame = state.need("frame")
+    obstacles: NDArray[np.bool_] = state.need("obstacles")
+    unknown: NDArray[np.bool_] = state.need("unknown")
+    meta: dict[str, Any] = {
+        "unknown": unknown,
+        "source": cloud.source,
+        "format": "ingest",
+        "band_m": tuple(float(v) for v in cfg.band_m),
+        "inflation_m": float(cfg.inflate_m),
+    }
+    obstacles.setflags(write=False)
+    unknown.setflags(write=False)
+    blocked = GridMap(obstacles | unknown, frame.resolution, frame.origin, cloud.crs, meta)
+    grid = blocked.inflate(cfg.inflate_m) if cfg.inflate_m > 0 else blocked
+    detail = (
+        f"{cfg.inflate_m:g} m, blocked incl. unknown"
+        if cfg.inflate_m > 0
+        else "none; blocked incl. unknown"
+    )
+    return replace(state, grid=grid), StageNote(
+        occupied_fraction=grid.obstacle_ratio, detail=detail
+    )
+
+
+#: The stages of :func:`ingest`, in order (see the module docstring).
+STAGES: tuple[Stage, ...] = (
+    Stage("read", _read),
+    Stage("bounds", _bounds, lambda cfg: cfg.bounds is not None),
+    Stage("ground", _ground),
+    Stage("band", _band),
+    Stage("radius outliers", _radius_outliers, lambda cfg: cfg.outlier_radius_m is not None),
+    Stage("statistical outliers", _statistical_outliers, lambda cfg: cfg.statistical_k is not None),
+    Stage("voxelise", _voxelise),
+    Stage("project", _project),
+    Stage("rasterise", _rasterise),
+    Stage("closing", _closing, lambda cfg: cfg.closing_cells > 0),
+    Stage("fill holes", _fill_holes, lambda cfg: cfg.max_hole_m2 > 0),
+    Stage("inflate", _inflate),
+)
+
+
+def run_stages(
+    state: IngestState, stages: Sequence[Stage] = STAGES
+) -> tuple[IngestState, list[StageReport]]:
+    """Run the enabled ``stages`` on ``state`` in order, timing each one.
+
+    Returns the final state and one :class:`StageReport` per stage that ran.
+    """
+    reports: list[StageReport] = []
+    for stage in stages:
+        if not stage.enabled(state.config):
+            continue
+        t0 = time.perf_counter()
+        state, note = stage.run(state)
+        reports.append(
+            StageReport(
+                note.name or stage.name,
+                time.perf_counter() - t0,
+                points_in=note.points_in,
+                points_out=note.points_out,
+                occupied_fraction=note.occupied_fraction,
+                detail=note.detail,
+            )
+        )
+    return state, reports
 
 
 def ingest(
@@ -347,197 +727,19 @@ def ingest(
     True
     """
     cfg = config or IngestConfig()
-    stages = _Stages()
-    if isinstance(source, PointCloud):
-        cloud = source
-        stages.done("input", points_out=len(cloud), detail="in-memory cloud")
-    else:
-        cb = None if progress is None else (lambda d, t: progress("read", d, t))
-        cloud = read_cloud(source, progress=cb)
-        stages.done("read", points_out=len(cloud), detail=Path(source).name)
-    if len(cloud) == 0:
-        raise PointCloudError(f"the point cloud{_where(cloud)} has no points")
-    src = cloud.source
-
-    if cfg.bounds is not None:
-        n0 = len(cloud)
-        cloud = cloud.subset(bounds_mask(cloud.xyz, cfg.bounds))
-        if len(cloud) == 0:
-            b = ":".join(f"{v:g}" for v in cfg.bounds)
-            raise PointCloudError(f"no points inside the bounds {b}{_where(cloud)}")
-        stages.done("bounds", points_in=n0, points_out=len(cloud))
-
-    ground = ground_model(
-        cloud,
-        method=cfg.ground,
-        cell_m=cfg.ground_cell_m,
-        percentile=cfg.ground_percentile,
-        rank=cfg.ground_rank,
-        window_m=cfg.ground_window_m,
-        tolerance_m=cfg.ground_tolerance_m,
-        wide_tolerance_m=cfg.ground_wide_tolerance_m,
-    )
-    if ground is None:
-        detail = "none: z is height above ground"
-    else:
-        detail = (
-            f"{ground.method} DTM, {ground.elevation.shape[1]}x{ground.elevation.shape[0]} "
-            f"cells of {ground.cell_m:g} m from {ground.seeds} seeds, "
-            f"elevation {float(ground.elevation.min()):.2f}..{float(ground.elevation.max()):.2f} m"
-        )
-    stages.done("ground", points_in=len(cloud), points_out=len(cloud), detail=detail)
-
-    lo, hi = (float(v) for v in cfg.band_m)
-    margin = float(cfg.outlier_radius_m or 0.0)
-    idx, h = _band_candidates(cloud, ground, lo - margin, hi + margin)
-    in_band = (h >= lo) & (h <= hi)
-    n_band = int(in_band.sum())
-    if n_band == 0:
-        raise _empty_band_error(cloud, ground, (lo, hi))
-    detail = f"{lo:g}..{hi:g} m above ground"
-    if margin:
-        detail += f" (+{len(idx) - n_band} points within {margin:g} m for the outlier search)"
-    stages.done("band", points_in=len(cloud), points_out=n_band, detail=detail)
-
-    keep = in_band
-    if cfg.outlier_radius_m is not None:
-        cb2 = None if progress is None else (lambda d, t: progress("radius outliers", d, t))
-        ror = radius_outlier_mask(
-            cloud.xyz[idx],
-            radius_m=cfg.outlier_radius_m,
-            min_neighbors=cfg.outlier_min_neighbors,
-            progress=cb2,
-        )
-        keep = in_band & ror
-        n_keep = int(keep.sum())
-        if n_keep == 0:
-            raise PointCloudError(
-                f"radius outlier removal ({cfg.outlier_min_neighbors} neighbours within "
-                f"{cfg.outlier_radius_m:g} m) removed all {n_band} band points; "
-                "raise the radius or lower the neighbour count"
-            )
-        stages.done(
-            "radius outliers",
-            points_in=n_band,
-            points_out=n_keep,
-            detail=f">= {cfg.outlier_min_neighbors} neighbours within {cfg.outlier_radius_m:g} m",
-        )
-    idx, h = idx[keep], h[keep]
-    if cfg.statistical_k is not None:
-        n0 = len(idx)
-        sor = statistical_outlier_mask(
-            cloud.xyz[idx], k=cfg.statistical_k, std_ratio=cfg.statistical_std_ratio
-        )
-        if not sor.any():
-            raise PointCloudError(
-                f"statistical outlier removal removed all {n0} band points; raise the std ratio"
-            )
-        idx, h = idx[sor], h[sor]
-        stages.done(
-            "statistical outliers",
-            points_in=n0,
-            points_out=len(idx),
-            detail=f"k = {cfg.statistical_k}, {cfg.statistical_std_ratio:g} std",
-        )
-
-    band_xyz = np.column_stack([cloud.xyz[idx, 0], cloud.xyz[idx, 1], h])
-    voxels = voxelize(band_xyz, size_m=cfg.voxel_m, min_points=cfg.voxel_min_points)
-    if len(voxels) == 0:
-        raise PointCloudError(
-            f"no {cfg.voxel_m:g} m voxel of the band holds {cfg.voxel_min_points} points; "
-            "lower the minimum point count or enlarge the voxels"
-        )
-    stages.done(
-        "voxelise",
-        points_in=len(band_xyz),
-        points_out=voxels.points_kept,
-        detail=f"{len(voxels)} voxels of {cfg.voxel_m:g} m with >= {cfg.voxel_min_points} points",
-    )
-
-    fine = project_voxels(voxels, crs=cloud.crs)
-    stages.done(
-        "project",
-        occupied_fraction=fine.obstacle_ratio,
-        detail=f"{fine.width}x{fine.height} cells of {fine.resolution:g} m",
-    )
-
-    if cfg.bounds is not None:
-        extent = cfg.bounds
-    else:
-        extent = (
-            float(band_xyz[:, 0].min()),
-            float(band_xyz[:, 1].min()),
-            float(band_xyz[:, 0].max()),
-            float(band_xyz[:, 1].max()),
-        )
-    if cfg.grid_shape is not None:
-        frame = fit_frame(extent, shape=cfg.grid_shape)
-    else:
-        frame = fit_frame(
-            extent,
-            cell_m=cfg.cell_m if cfg.cell_m is not None else cfg.voxel_m,
-            align_m=None if cfg.bounds is not None else cfg.voxel_m,
-        )
-    obstacles = rerasterize(fine, frame)
-    unknown = ~coverage_mask(cloud.xyz, frame, cell_m=cfg.coverage_m)
-    unknown &= ~obstacles  # a cell that shows an obstacle of the band is known
-    stages.done(
-        "rasterise",
-        occupied_fraction=float(obstacles.mean()),
-        detail=(
-            f"{frame.width}x{frame.height} cells of {frame.resolution:.4g} m, origin "
-            f"({frame.origin[0]:.3f}, {frame.origin[1]:.3f}); "
-            f"{100 * float(unknown.mean()):.1f}% unknown (outside the scan)"
-        ),
-    )
-
-    if cfg.closing_cells > 0:
-        obstacles = close_obstacles(obstacles, cfg.closing_cells) & ~unknown | obstacles
-        stages.done(
-            "closing",
-            occupied_fraction=float(obstacles.mean()),
-            detail=f"radius {cfg.closing_cells} cells",
-        )
-    if cfg.max_hole_m2 > 0:
-        cells = math.floor(cfg.max_hole_m2 / frame.resolution**2)
-        obstacles = fill_enclosed_holes(obstacles, cells, blocked=unknown)
-        stages.done(
-            "fill holes",
-            occupied_fraction=float(obstacles.mean()),
-            detail=f"enclosed free pockets <= {cfg.max_hole_m2:g} m2 ({cells} cells)",
-        )
-
-    meta: dict[str, Any] = {
-        "unknown": unknown,
-        "source": src,
-        "format": "ingest",
-        "band_m": (lo, hi),
-        "inflation_m": float(cfg.inflate_m),
-    }
-    obstacles.setflags(write=False)
-    unknown.setflags(write=False)
-    blocked = GridMap(obstacles | unknown, frame.resolution, frame.origin, cloud.crs, meta)
-    grid = blocked.inflate(cfg.inflate_m) if cfg.inflate_m > 0 else blocked
-    stages.done(
-        "inflate",
-        occupied_fraction=grid.obstacle_ratio,
-        detail=(
-            f"{cfg.inflate_m:g} m, blocked incl. unknown"
-            if cfg.inflate_m > 0
-            else "none; blocked incl. unknown"
-        ),
-    )
+    state, reports = run_stages(IngestState(cfg, source, progress))
+    cloud: PointCloud = state.need("cloud")
     return IngestResult(
-        grid=grid,
-        unknown=unknown,
-        obstacles=obstacles,
-        fine=fine,
-        voxels=voxels,
-        band_xyz=band_xyz,
-        ground=ground,
-        report=stages.reports,
+        grid=state.need("grid"),
+        unknown=state.need("unknown"),
+        obstacles=state.need("obstacles"),
+        fine=state.need("fine"),
+        voxels=state.need("voxels"),
+        band_xyz=state.need("band_xyz"),
+        ground=state.ground,
+        report=reports,
         config=cfg,
-        source=src,
+        source=cloud.source,
     )
 
 

@@ -1,4 +1,4 @@
-"""OctoMap binary tree files (``.bt``), written and read without liboctomap.
+"""OctoMap binary tree files (``.bt``), written and read without liboctomap (the paper's 3D map).
 
 The format is OctoMap's ``AbstractOccupancyOcTree::writeBinary`` output, as its
 readers (``octomap_server``, ``octovis``, ``readBinary``) expect it:
@@ -19,19 +19,37 @@ depth ``d`` (the root's children are at depth 0) is ``bx + 2 by + 4 bz`` with
 ``b`` the key bits at position ``15 - d``. Like OctoMap's ``writeBinary`` (which
 prunes the tree first), eight occupied siblings are written as one occupied leaf
 of the parent's size. Only occupied voxels are written; free space stays unknown.
+
+OctoMap addresses voxels with 16-bit keys, so a tree spans only
+``+-32768 * size`` metres around its origin: clouds in projected coordinates
+(UTM) are exported relative to an ``offset`` that the caller keeps (``.bt``
+files cannot store it).
 """
 
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
-from forestnav.errors import PointCloudError
+from forestnav.errors import InvalidParameterError, PointCloudError
+from forestnav.fileio import atomic_write
+from forestnav.pointcloud.cloud import PointCloud
+from forestnav.pointcloud.voxel import VoxelGrid
 
-__all__ = ["DEPTH", "HEADER", "KEY_OFFSET", "decode_bt", "encode_bt"]
+__all__ = [
+    "DEPTH",
+    "HEADER",
+    "KEY_OFFSET",
+    "decode_bt",
+    "encode_bt",
+    "octomap_available",
+    "read_octomap",
+    "write_octomap",
+]
 
 DEPTH = 16
 KEY_OFFSET = 1 << (DEPTH - 1)  # 32768: the key of coordinate 0
@@ -183,3 +201,70 @@ def decode_bt(data: bytes, path: Path) -> tuple[NDArray[np.int64], float]:
         out.append(np.column_stack([gx.ravel(), gy.ravel(), gz.ravel()]))
     keys = np.concatenate(out) if out else np.zeros((0, 3), dtype=np.int64)
     return keys, res
+
+
+def octomap_available() -> bool:
+    """True: OctoMap ``.bt`` files are written and read natively (kept for compatibility)."""
+    return True
+
+
+def write_octomap(
+    voxels: VoxelGrid,
+    path: str | os.PathLike[str],
+    *,
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
+) -> None:
+    """Write the occupied voxels as an OctoMap binary tree (``.bt``) at the voxel size.
+
+    Parameters
+    ----------
+    voxels
+        The voxels to mark occupied (every voxel becomes one occupied leaf; eight
+        occupied siblings are pruned into their parent, as OctoMap does).
+    path
+        Target ``.bt`` file; written to a temporary file beside it and renamed, so a
+        failed write leaves no partial file.
+    offset
+        Metres subtracted from the voxel centres; use a multiple of the voxel size so
+        voxels stay aligned with OctoMap's lattice, and keep it to place the tree back
+        in the cloud's frame.
+    """
+    target = Path(path)
+    if not target.parent.exists():
+        raise PointCloudError(f"cannot write {target}: folder {target.parent} does not exist")
+    centres = voxels.centers() - np.asarray(offset, dtype=np.float64)
+    span = KEY_OFFSET * voxels.size  # half the span of the 16-bit keys
+    if len(centres) and float(np.abs(centres).max()) >= span:
+        raise InvalidParameterError(
+            f"voxels reach {float(np.abs(centres).max()):.0f} m from the OctoMap origin, beyond "
+            f"its +-{span:.0f} m key range at {voxels.size} m voxels; pass an offset near the cloud"
+        )
+    keys = np.floor(centres / voxels.size).astype(np.int64) + KEY_OFFSET
+    data = encode_bt(keys, float(voxels.size))
+    with atomic_write(target, "wb") as fh:
+        fh.write(data)
+
+
+def read_octomap(
+    path: str | os.PathLike[str], *, offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+) -> PointCloud:
+    """Read an OctoMap ``.bt`` file as the centres of its occupied voxels.
+
+    An occupied leaf above the finest level (OctoMap prunes eight occupied
+    siblings into one) gives the centres of all the finest voxels it covers.
+
+    Parameters
+    ----------
+    path
+        A binary OctoMap file.
+    offset
+        Metres added to the centres (the ``offset`` given to :func:`write_octomap`).
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise PointCloudError(f"OctoMap file not found: {p}")
+    keys, res = decode_bt(p.read_bytes(), p)
+    xyz = np.asarray((keys - KEY_OFFSET + 0.5) * res + np.asarray(offset), dtype=np.float64)
+    if len(xyz) == 0:
+        raise PointCloudError(f"{p}: the OctoMap has no occupied voxels")
+    return PointCloud(xyz, source=str(p))

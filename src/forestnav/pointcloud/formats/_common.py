@@ -1,0 +1,59 @@
+"""Helpers shared by the point-cloud readers: file checks, one-line errors, attribute columns."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from forestnav.errors import PointCloudError
+from forestnav.pointcloud.cloud import PointCloud
+
+_INTENSITY_NAMES = ("intensity", "scalar_intensity", "i")
+_CLASS_NAMES = ("classification", "class", "scalar_classification", "label", "classes")
+
+
+def _open_error(path: Path, exc: OSError) -> PointCloudError:
+    if isinstance(exc, FileNotFoundError):
+        return PointCloudError(f"point cloud file not found: {path}")
+    if isinstance(exc, IsADirectoryError):
+        return PointCloudError(f"point cloud path is a folder, not a file: {path}")
+    return PointCloudError(f"cannot read point cloud {path}: {exc.strerror or exc}")
+
+
+def _check_file(path: Path) -> None:
+    try:
+        size = path.stat().st_size
+    except OSError as exc:
+        raise _open_error(path, exc) from None
+    if path.is_dir():
+        raise PointCloudError(f"point cloud path is a folder, not a file: {path}")
+    if size == 0:
+        raise PointCloudError(f"point cloud file is empty (0 bytes): {path}")
+
+
+def _read_bytes(path: Path) -> bytes:
+    _check_file(path)
+    try:
+        return path.read_bytes()
+    except OSError as exc:
+        raise _open_error(path, exc) from None
+
+
+def _no_points(path: Path) -> PointCloudError:
+    return PointCloudError(f"point cloud has no points: {path}")
+
+
+def _from_columns(cols: dict[str, NDArray[Any]], p: Path, crs: str | None = None) -> PointCloud:
+    xyz = np.column_stack([np.asarray(cols[k], dtype=np.float64) for k in ("x", "y", "z")])
+    inten = next((cols[k] for k in _INTENSITY_NAMES if k in cols), None)
+    cls_col = next((cols[k] for k in _CLASS_NAMES if k in cols), None)
+    cls = None
+    if cls_col is not None:
+        c = np.asarray(cls_col)
+        if c.dtype.kind == "f":
+            c = np.where(np.isfinite(c), c, 0)
+        cls = np.clip(c, 0, 255).astype(np.uint8)
+    return PointCloud(xyz, cls, None if inten is None else np.asarray(inten), crs, str(p))

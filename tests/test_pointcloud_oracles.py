@@ -1,0 +1,148 @@
+"""Independent oracles for the file formats: the real OctoMap library and pypcd4.
+
+Every ``.bt`` forestnav writes is read back by OctoMap (``pyoctomap``, the C++
+library's bindings) with the same occupied voxels, and trees built and written
+by OctoMap are read by forestnav; every PCD forestnav writes is read by pypcd4
+with the same points, and pypcd4's files are read by forestnav. Both oracles are
+dev-only dependencies; the tests skip when they are absent.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from forestnav.pointcloud import PointCloud, read_octomap, read_pcd, voxelize, write_octomap
+from forestnav.pointcloud import write_pcd as fn_write_pcd
+from forestnav.pointcloud.formats.octomap import KEY_OFFSET
+
+
+@pytest.fixture
+def octomap() -> Any:
+    """The OctoMap bindings, or a skip when they are not installed."""
+    return pytest.importorskip("pyoctomap", reason="OctoMap oracle (pip install pyoctomap)")
+
+
+@pytest.fixture
+def pypcd4() -> Any:
+    """pypcd4, or a skip when it is not installed."""
+    return pytest.importorskip("pypcd4", reason="PCD oracle (pip install pypcd4)")
+
+
+# ------------------------------------------------------------------- OctoMap
+def library_keys(octomap: Any, path: Path) -> tuple[set[tuple[int, int, int]], float]:
+    """Finest-level keys of the occupied leaves as OctoMap itself reads ``path``."""
+    tree = octomap.OcTree(0.1)
+    assert tree.readBinary(str(path))
+    res = float(tree.getResolution())
+    keys: set[tuple[int, int, int]] = set()
+    for leaf in tree.begin_leafs():
+        if not tree.isNodeOccupied(leaf):
+            continue
+        c = np.asarray(leaf.getCoordinate(), dtype=np.float64)
+        side = round(float(leaf.getSize()) / res)  # a pruned block: side**3 voxels
+        lo = np.floor((c - 0.5 * side * res) / res + 0.5).astype(np.int64) + KEY_OFFSET
+        r = np.arange(side)
+        for i in r:
+            for j in r:
+                for k in r:
+                    keys.add((int(lo[0] + i), int(lo[1] + j), int(lo[2] + k)))
+    return keys, res
+
+
+def our_keys(points: np.ndarray, res: float) -> set[tuple[int, int, int]]:
+    k = np.floor(points / res).astype(np.int64) + KEY_OFFSET
+    return {tuple(int(v) for v in row) for row in k}
+
+
+def scene(seed: int) -> np.ndarray:
+    """Scattered points, a full 2x2x2 block and a full 4x4x4 block (pruned by OctoMap)."""
+    rng = np.random.default_rng(seed)
+    res = 0.1
+    scattered = rng.uniform(-3, 3, (300, 3))
+    g = (np.arange(4) + 0.5) * res
+    block4 = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3) + 1.6
+    block2 = block4[(block4 < 1.6 + 2 * res).all(axis=1)] - 3.2
+    return np.vstack([scattered, block4, block2])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_bt_written_by_forestnav_is_read_by_octomap(
+    octomap: Any, tmp_path: Path, seed: int
+) -> None:
+    vox = voxelize(scene(seed), size_m=0.1, min_points=1)
+    path = tmp_path / "ours.bt"
+    write_octomap(vox, path)
+    keys, res = library_keys(octomap, path)
+    assert res == pytest.approx(0.1)
+    assert keys == our_keys(vox.centers(), 0.1)
+
+
+def test_bt_written_with_offset_is_read_by_octomap(octomap: Any, tmp_path: Path) -> None:
+    pts = scene(3) + np.array([481200.0, 3812900.0, 0.0])  # UTM-sized coordinates
+    vox = voxelize(pts, size_m=0.1, min_points=1)
+    offset = (481200.0, 3812900.0, 0.0)
+    path = tmp_path / "utm.bt"
+    write_octomap(vox, path, offset=offset)
+    keys, _ = library_keys(octomap, path)
+    assert keys == our_keys(vox.centers() - np.asarray(offset), 0.1)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_bt_written_by_octomap_is_read_by_forestnav(
+    octomap: Any, tmp_path: Path, seed: int
+) -> None:
+    rng = np.random.default_rng(seed)
+    tree = octomap.OcTree(0.2)
+    occupied = np.vstack([rng.uniform(-5, 5, (400, 3)), scene(seed) * 2])
+    free = rng.uniform(-5, 5, (200, 3))
+    for p in free:
+        tree.updateNode(p, False)
+    for p in occupied:
+        tree.updateNode(p, True)
+    path = tmp_path / "lib.bt"
+    assert tree.writeBinary(str(path))
+    want, res = library_keys(octomap, path)
+    cloud = read_octomap(path)
+    assert our_keys(cloud.xyz, res) == want
+    assert len(cloud) == len(want)  # every finest voxel once
+
+
+# ----------------------------------------------------------------------- PCD
+def cloud_for_pcd(n: int = 500, seed: int = 0) -> PointCloud:
+    rng = np.random.default_rng(seed)
+    xyz = np.column_stack(
+        [rng.uniform(0, 40, n), rng.uniform(-20, 20, n), rng.uniform(0, 30, n)]
+    ).round(2)
+    return PointCloud(xyz, rng.integers(1, 6, n).astype(np.uint8), rng.integers(0, 900, n))
+
+
+@pytest.mark.parametrize("mode", ["ascii", "binary", "binary_compressed"])
+def test_pcd_written_by_forestnav_is_read_by_pypcd4(pypcd4: Any, tmp_path: Path, mode: str) -> None:
+    c = cloud_for_pcd()
+    path = tmp_path / f"{mode}.pcd"
+    fn_write_pcd(c, path, data=mode)  # type: ignore[arg-type]
+    pc = pypcd4.PointCloud.from_path(path)
+    assert pc.fields[:3] == ("x", "y", "z")
+    np.testing.assert_allclose(pc.numpy(("x", "y", "z")), c.xyz, rtol=0, atol=1e-5)
+    assert pc.numpy(("label",))[:, 0].astype(int).tolist() == c.classification.tolist()
+
+
+@pytest.mark.parametrize("mode", ["ascii", "binary", "binary_compressed"])
+def test_pcd_written_by_pypcd4_is_read_by_forestnav(pypcd4: Any, tmp_path: Path, mode: str) -> None:
+    rng = np.random.default_rng(5)
+    # a lattice compresses, so pypcd4 really writes binary_compressed (it falls back
+    # to binary for incompressible data)
+    xyz = (rng.integers(0, 50, (2000, 3)) * 0.25).astype(np.float32)
+    inten = rng.integers(0, 4, 2000).astype(np.float32)
+    pc = pypcd4.PointCloud.from_xyzi_points(np.column_stack([xyz, inten]))
+    path = tmp_path / f"lib_{mode}.pcd"
+    pc.save(path, encoding=pypcd4.Encoding(mode))
+    assert f"DATA {mode}".encode() in path.read_bytes()[:400]
+    c = read_pcd(path)
+    np.testing.assert_allclose(c.xyz, xyz.astype(np.float64), rtol=0, atol=1e-6)
+    assert c.intensity is not None
+    np.testing.assert_array_equal(np.asarray(c.intensity, np.float32), inten)
