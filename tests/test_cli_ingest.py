@@ -68,11 +68,15 @@ def test_end_to_end_map_loads_with_origin_resolution_and_crs(
         assert m.occupancy[cy, cx]
     assert png.read_bytes()[:4] == b"\x89PNG"
     assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "forest.ground.asc",
+        "forest.ground.prj",
         "forest.pgm",
         "forest.raw.pgm",
         "forest.yaml",
         "preview.png",
     ]
+    assert m.ground is not None and m.ground.crs == "EPSG:32610"
+    assert "wrote ground model forest.ground.asc + forest.ground.prj" in captured.out
 
 
 def test_grid_shape_and_quiet(

@@ -129,7 +129,7 @@ def test_flat_ground_trunks_at_the_right_cells() -> None:
     assert r.grid.resolution == pytest.approx(0.1)
     names = [s.name for s in r.report]
     assert names == ["input", "ground", "band", "radius outliers", "voxelise", "project",
-                     "rasterise", "fill holes", "inflate"]  # fmt: skip
+                     "rasterise", "fill holes", "inflate", "ground raster"]  # fmt: skip
     outl = next(s for s in r.report if s.name == "radius outliers")
     assert outl.points_in is not None and outl.points_out is not None
     assert outl.points_in - outl.points_out >= 60  # every outlier removed

@@ -3,11 +3,13 @@
 A thin layer over :func:`forestnav.pointcloud.ingest`: parse the options into an
 :class:`~forestnav.pointcloud.IngestConfig`, run the pipeline (with a progress bar
 on the long stages when stderr is a terminal), write the map (YAML + PGM), the
-optional preview PNG and OctoMap, and print the stage report.
+optional preview PNG and OctoMap, and print the stage report. Every output
+(YAML, PGM, raw PGM, ground raster, preview, OctoMap) is checked before the
+cloud is read and written through one :class:`~forestnav.fileio.OutputSet`.
 
 Exit codes: 0 success, 2 bad input or usage. Errors are one line on stderr,
-``forestnav ingest: error: <message>``, never a traceback; no output file is
-left behind by a failed run.
+``forestnav ingest: error: <message>``, never a traceback; a failed run leaves
+no output file behind and every file that existed before it untouched.
 """
 
 from __future__ import annotations
@@ -21,12 +23,16 @@ from pathlib import Path
 from typing import Any
 
 from forestnav.errors import ForestnavError, InvalidParameterError
+from forestnav.fileio import OutputSet
+from forestnav.limits import parse_size, set_memory_limit
+from forestnav.maps.terrain import horizontal_unit
 from forestnav.pointcloud.ingest import (
     IngestConfig,
     IngestResult,
     format_report,
     ingest,
-    save_ingest,
+    ingest_targets,
+    stage_ingest,
 )
 
 __all__ = ["add_ingest_parser", "run_ingest"]
@@ -129,6 +135,12 @@ def add_ingest_parser(subparsers: Any) -> None:
         "--octomap",
         metavar="FILE.bt",
         help="also write the band's voxels as an OctoMap binary tree (.bt)",
+    )
+    p.add_argument(
+        "--max-memory",
+        metavar="SIZE",
+        help="refuse any allocation above SIZE (e.g. 4G, 512M; default: FORESTNAV_MAX_MEMORY, "
+        "else half the available memory)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar and no report")
 
@@ -249,6 +261,24 @@ def _summary(result: IngestResult, out: Path) -> str:
     )
 
 
+def _ground_summary(result: IngestResult, written: list[Path]) -> str:
+    """What the report says of the ground model: the raster written, or why there is none."""
+    g = result.grid.ground
+    if g is None:
+        return (
+            "no ground model written: --ground none takes z as height above ground, so "
+            "the map has no terrain elevation (missions fly a constant altitude)"
+        )
+    names = [p.name for p in written if p.suffix in {".asc", ".prj"}]
+    rows, cols = g.shape
+    datum = g.vertical_datum or "unknown vertical datum (heights as in the cloud)"
+    return (
+        f"wrote ground model {' + '.join(names)}: {cols}x{rows} cells of {g.resolution:g} "
+        f"{horizontal_unit(g.crs)}, "
+        f"{100 * g.coverage:.1f}% with data, elevations in {g.vertical_unit}, {datum}"
+    )
+
+
 def _octomap_offset(result: IngestResult) -> tuple[float, float, float]:
     """A voxel-aligned corner near the band, so OctoMap's 16-bit keys reach the cloud."""
     v = result.voxels
@@ -257,42 +287,39 @@ def _octomap_offset(result: IngestResult) -> tuple[float, float, float]:
 
 
 def _run(args: argparse.Namespace) -> int:
+    if args.max_memory is not None:
+        set_memory_limit(parse_size(args.max_memory))
     out = _check_output(args.out, (".yaml", ".yml"), "--out")
     preview = None if args.preview is None else _check_output(args.preview, (".png",), "--preview")
     octomap = None if args.octomap is None else _check_output(args.octomap, (".bt",), "--octomap")
     cfg = _config(args)
-    bars = None if args.quiet or not sys.stderr.isatty() else _ProgressBars()
-    try:
-        result = ingest(args.cloud, cfg, progress=bars)
-    finally:
-        if bars is not None:
-            bars.close()
-    png = None
-    if preview is not None:  # rendered before anything is written
-        from forestnav.pointcloud.preview import preview_png
+    # Every target is checked before any work, and everything is written through one
+    # OutputSet: a run that fails at any point leaves every existing file as it was.
+    targets = ingest_targets(cfg, out) + [p for p in (preview, octomap) if p is not None]
+    with OutputSet(targets) as files:
+        bars = None if args.quiet or not sys.stderr.isatty() else _ProgressBars()
+        try:
+            result = ingest(args.cloud, cfg, progress=bars)
+        finally:
+            if bars is not None:
+                bars.close()
+        offset = _octomap_offset(result)
+        extra = None if octomap is None else {"octomap_offset_m": list(offset)}
+        files.check()  # the run may have been long: the folders may have changed
+        stage_ingest(result, out, files, extra=extra)
+        if preview is not None:
+            from forestnav.pointcloud.preview import preview_png
 
-        png = preview_png(result)
-    offset = _octomap_offset(result)
-    extra = None if octomap is None else {"octomap_offset_m": list(offset)}
-    written = [out, save_ingest(result, out, extra=extra)]
-    try:
-        if preview is not None and png is not None:
-            from forestnav.fileio import atomic_write
-
-            with atomic_write(preview, "wb") as fh:
-                fh.write(png)
-            written.append(preview)
+            files.write_bytes(preview, preview_png(result))
         if octomap is not None:
-            from forestnav.pointcloud.formats.octomap import write_octomap
+            from forestnav.pointcloud.formats.octomap import octomap_bytes
 
-            write_octomap(result.voxels, octomap, offset=offset)
-    except BaseException:
-        for path in written:
-            path.unlink(missing_ok=True)
-        raise
+            files.write_bytes(octomap, octomap_bytes(result.voxels, offset=offset))
+        written = files.commit()
     if not args.quiet:
         print(format_report(result.report))
         print(_summary(result, out))
+        print(_ground_summary(result, written))
         if preview is not None:
             print(f"wrote {preview}")
         if octomap is not None:

@@ -1,4 +1,4 @@
-"""Grid maps: the :class:`GridMap` type, readers and writers, and generators."""
+"""Grid maps: the :class:`GridMap` type, the ground under it, readers and writers, generators."""
 
 from forestnav.maps.generate import RandomMap, forest_map, random_map
 from forestnav.maps.grid import GridMap, disk
@@ -16,9 +16,11 @@ from forestnav.maps.io import (
     save_npy,
     save_ros_yaml,
 )
+from forestnav.maps.terrain import GroundRaster
 
 __all__ = [
     "GridMap",
+    "GroundRaster",
     "RandomMap",
     "Scenario",
     "disk",

@@ -21,13 +21,16 @@ from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
 from forestnav.errors import InvalidParameterError, MapFormatError
+
+if TYPE_CHECKING:
+    from forestnav.maps.terrain import GroundRaster
 
 __all__ = ["GridMap", "dilate", "disk"]
 
@@ -60,6 +63,11 @@ class GridMap:
         The blocked cells *before* that inflation (occupied or unknown), when
         known: clearances are measured to these. ``None`` means ``occupancy``
         itself (always the case when ``inflation_m`` is 0).
+    ground
+        The ground elevation under the map
+        (:class:`~forestnav.maps.terrain.GroundRaster`, in the same frame), when
+        the map was built from a cloud with a ground model; ``None`` otherwise.
+        Derived maps (:meth:`with_occupancy`, :meth:`inflate`) keep it.
 
     Examples
     --------
@@ -78,6 +86,7 @@ class GridMap:
     meta: dict[str, Any] = field(default_factory=dict, compare=False)
     inflation_m: float = 0.0
     obstacles: NDArray[np.bool_] | None = None
+    ground: GroundRaster | None = None
 
     def __post_init__(self) -> None:
         occ = np.asarray(self.occupancy)
@@ -149,7 +158,9 @@ class GridMap:
         occ = np.asarray(occupancy, dtype=bool)
         if occ.shape != self.shape:
             raise MapFormatError(f"occupancy shape {occ.shape} != map shape {self.shape}")
-        return GridMap(occ, self.resolution, self.origin, self.crs, dict(self.meta))
+        return GridMap(
+            occ, self.resolution, self.origin, self.crs, dict(self.meta), ground=self.ground
+        )
 
     # ------------------------------------------------------------ conversions
     def cell_to_world(self, cells: ArrayLike) -> NDArray[np.float64]:
@@ -203,6 +214,7 @@ class GridMap:
             dict(self.meta),
             inflation_m=self.inflation_m + r,
             obstacles=self.raw_occupancy,
+            ground=self.ground,
         )
 
     def distance_field(self) -> NDArray[np.float64]:

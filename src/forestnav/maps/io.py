@@ -10,7 +10,9 @@ Formats
   kept in ``GridMap.meta["unknown"]``). ``trinary`` and ``scale`` modes read the
   same way for a boolean grid; in ``scale`` mode a transparent pixel is unknown;
   ``raw`` mode treats ``v >= 100`` (occupied in ROS ``OccupancyGrid``) as an obstacle.
-  Extra keys written by forestnav: ``crs``.
+  Extra keys written by forestnav: ``crs``, ``inflation_m`` and ``raw_image``
+  (the obstacles before inflation), ``ground_model`` (the terrain under the map,
+  an ESRI ASCII grid beside it: :mod:`forestnav.maps.terrain`).
 * Moving AI ``.map`` (``type octile / height / width / map`` header): ``.``, ``G``,
   ``S`` passable; ``@``, ``O``, ``T``, ``W`` blocked; CRLF tolerated. ``.scen``
   scenario files via :func:`read_scen`.
@@ -39,6 +41,7 @@ from PIL import Image, UnidentifiedImageError
 from forestnav.errors import MapFormatError
 from forestnav.fileio import OutputSet, atomic_write
 from forestnav.maps.grid import GridMap
+from forestnav.maps.terrain import ground_from_yaml, ground_yaml, prj_text, write_esri_ascii
 
 __all__ = [
     "Scenario",
@@ -48,11 +51,13 @@ __all__ = [
     "read_npy",
     "read_ros_yaml",
     "read_scen",
+    "ros_yaml_targets",
     "save_image",
     "save_map",
     "save_movingai",
     "save_npy",
     "save_ros_yaml",
+    "stage_ros_yaml",
 ]
 
 _PASSABLE = frozenset(".GS")
@@ -301,16 +306,20 @@ def read_ros_yaml(path: str | os.PathLike[str]) -> GridMap:
                 f"'image' is {occ.shape[1]}x{occ.shape[0]}; write both from one map"
             )
         obstacles = (raw_occ | raw_unknown) & (occ | unknown)
-    crs = doc.get("crs")
+    crs = None if doc.get("crs") is None else str(doc["crs"])
+    ground = None
+    if doc.get("ground_model") is not None:
+        ground = ground_from_yaml(doc["ground_model"], p, crs)
     meta = {"source": str(p), "format": "ros", "unknown": unknown, "yaml": doc}
     return GridMap(
         occ | unknown,
         res,
         (ox, oy),
-        None if crs is None else str(crs),
+        crs,
         meta,
         inflation_m=inflation,
         obstacles=obstacles,
+        ground=ground,
     )
 
 
@@ -342,21 +351,37 @@ def _ros_pixels(
     return occ, unknown
 
 
-def save_ros_yaml(
+def ros_yaml_targets(grid: GridMap, path: str | os.PathLike[str]) -> list[Path]:
+    """Every file :func:`save_ros_yaml` writes for ``grid`` at ``path`` (the YAML last).
+
+    The PGM; ``<stem>.raw.pgm`` when the map records an inflation and its
+    obstacles before it; ``<stem>.ground.asc`` and ``<stem>.ground.prj`` when it
+    has a ground model; then the YAML.
+    """
+    yml = Path(path)
+    out = [yml.with_suffix(".pgm")]
+    if grid.inflation_m > 0 and grid.obstacles is not None:
+        out.append(yml.with_suffix(".raw.pgm"))
+    if grid.ground is not None:
+        out.append(yml.with_suffix(".ground.asc"))
+        if prj_text(grid.ground.crs) is not None:
+            out.append(yml.with_suffix(".ground.prj"))
+    out.append(yml)
+    return out
+
+
+def stage_ros_yaml(
     grid: GridMap,
     path: str | os.PathLike[str],
+    out: OutputSet,
     *,
     unknown: NDArray[np.bool_] | None = None,
     extra: dict[str, Any] | None = None,
 ) -> Path:
-    """Write a ROS map_server YAML + PGM pair; returns the image path.
+    """Stage the files of :func:`save_ros_yaml` in ``out`` (committed by the caller).
 
-    The PGM is written beside the YAML with the same stem (0 = obstacle, 254 =
-    free, 205 = unknown); ``crs`` and ``extra`` keys are added to the YAML. A map
-    that records an inflation (``grid.inflation_m > 0``) also gets the key
-    ``inflation_m`` and, when its obstacles before inflation are known, a second
-    image ``<stem>.raw.pgm`` named by the key ``raw_image``, from which
-    clearances are measured. All files are written together or not at all.
+    For a caller that writes the map together with other files (a preview, an
+    OctoMap) as one :class:`~forestnav.fileio.OutputSet`. Returns the image path.
     """
     yml = Path(path)
     img = yml.with_suffix(".pgm")
@@ -381,14 +406,48 @@ def save_ros_yaml(
             doc["raw_image"] = raw_img.name
     if extra:
         doc.update(extra)
-    with OutputSet([img, yml] + ([raw_img] if raw_img else [])) as out:
-        with out.open(img) as fh:
-            _write_image(fh, grid.occupancy, unknown, img)
-        if raw_img is not None:
-            with out.open(raw_img) as fh:
-                _write_image(fh, grid.raw_occupancy, unknown, raw_img)
-        with out.open(yml, "w") as fh:
-            yaml.safe_dump(doc, fh, sort_keys=False)
+    if grid.ground is not None:
+        asc = yml.with_suffix(".ground.asc")
+        doc["ground_model"] = ground_yaml(grid.ground, asc.name)
+    with out.open(img) as fh:
+        _write_image(fh, grid.occupancy, unknown, img)
+    if raw_img is not None:
+        with out.open(raw_img) as fh:
+            _write_image(fh, grid.raw_occupancy, unknown, raw_img)
+    if grid.ground is not None:
+        with out.open(asc, "w") as fh:
+            write_esri_ascii(grid.ground, fh)
+        prj = prj_text(grid.ground.crs)
+        if prj is not None:
+            with out.open(yml.with_suffix(".ground.prj"), "w") as fh:
+                fh.write(prj + "\n")
+    with out.open(yml, "w") as fh:
+        yaml.safe_dump(doc, fh, sort_keys=False)
+    return img
+
+
+def save_ros_yaml(
+    grid: GridMap,
+    path: str | os.PathLike[str],
+    *,
+    unknown: NDArray[np.bool_] | None = None,
+    extra: dict[str, Any] | None = None,
+) -> Path:
+    """Write a ROS map_server YAML + PGM pair; returns the image path.
+
+    The PGM is written beside the YAML with the same stem (0 = obstacle, 254 =
+    free, 205 = unknown); ``crs`` and ``extra`` keys are added to the YAML. A map
+    that records an inflation (``grid.inflation_m > 0``) also gets the key
+    ``inflation_m`` and, when its obstacles before inflation are known, a second
+    image ``<stem>.raw.pgm`` named by the key ``raw_image``, from which
+    clearances are measured. A map with a ground model (``grid.ground``) gets
+    ``<stem>.ground.asc`` (an ESRI ASCII grid, with the horizontal CRS in
+    ``<stem>.ground.prj``) and the key ``ground_model``
+    (:func:`forestnav.maps.terrain.ground_yaml`). All files are written
+    together or not at all (:func:`ros_yaml_targets` lists them).
+    """
+    with OutputSet(ros_yaml_targets(grid, path)) as out:
+        img = stage_ros_yaml(grid, path, out, unknown=unknown, extra=extra)
         out.commit()
     return img
 

@@ -16,8 +16,9 @@ lie on slopes, still give heights above ground rather than elevations.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -27,6 +28,9 @@ from scipy.spatial import Delaunay, QhullError, cKDTree
 from forestnav.errors import InvalidParameterError, PointCloudError
 from forestnav.pointcloud.cloud import PointCloud
 
+if TYPE_CHECKING:
+    from forestnav.maps.terrain import GroundRaster
+
 __all__ = [
     "GROUND_CLASSES",
     "NOISE_CLASSES",
@@ -35,6 +39,7 @@ __all__ = [
     "estimate_ground",
     "ground_from_classified",
     "ground_model",
+    "ground_raster",
     "has_ground_class",
     "height_above_ground",
     "smooth_plane_preserving",
@@ -70,6 +75,9 @@ class GroundModel:
         ``"classified"`` or ``"estimated"``.
     seeds
         Number of ground samples the raster was interpolated from.
+    seeds_xy
+        ``(seeds, 2)`` world x/y of those samples (where the ground was seen), or
+        ``None`` when not kept.
     """
 
     elevation: NDArray[np.float64]
@@ -77,6 +85,15 @@ class GroundModel:
     cell_m: float
     method: str
     seeds: int
+    seeds_xy: NDArray[np.float64] | None = None
+
+    def support_distance(self, xy: ArrayLike) -> NDArray[np.float64]:
+        """Distance from world points ``(N, 2)`` to the nearest ground sample (``inf``: none)."""
+        pts = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        if self.seeds_xy is None or len(self.seeds_xy) == 0:
+            return np.full(len(pts), np.inf)
+        d, _ = cKDTree(self.seeds_xy).query(pts, k=1)
+        return np.asarray(d, dtype=np.float64)
 
     def elevation_at(self, xy: ArrayLike) -> NDArray[np.float64]:
         """Ground elevation in metres at world points ``(N, 2)``.
@@ -296,7 +313,7 @@ def ground_from_classified(cloud: PointCloud, *, cell_m: float) -> GroundModel:
     uniq, inv, cnt = np.unique(cid, return_inverse=True, return_counts=True)
     seeds = np.column_stack([np.bincount(inv, weights=g[:, k]) / cnt for k in range(3)])
     elev = _interpolate(seeds, (ox, oy), (ny, nx), cell)
-    return GroundModel(elev, (ox, oy), cell, "classified", len(uniq))
+    return GroundModel(elev, (ox, oy), cell, "classified", len(uniq), seeds[:, :2].copy())
 
 
 def _low_points(
@@ -444,7 +461,9 @@ def estimate_ground(
     elev = _interpolate(seeds, (ox, oy), (ny, nx), cell)
     if smooth:
         elev = smooth_plane_preserving(elev)
-    return GroundModel(np.asarray(elev, np.float64), (ox, oy), cell, "estimated", len(seeds))
+    return GroundModel(
+        np.asarray(elev, np.float64), (ox, oy), cell, "estimated", len(seeds), seeds[:, :2].copy()
+    )
 
 
 def ground_model(
@@ -537,3 +556,73 @@ def height_above_ground(
     if ground is None:
         return np.array(cloud.xyz[:, 2], dtype=np.float64), None
     return ground.height_of(cloud.xyz), ground
+
+
+def ground_raster(
+    ground: GroundModel,
+    extent: tuple[float, float, float, float],
+    *,
+    crs: str | None,
+    support_m: float,
+    cell_m: float | None = None,
+) -> GroundRaster:
+    """The DTM as a :class:`~forestnav.maps.terrain.GroundRaster` over a map's extent.
+
+    The raster has cells of ``cell_m`` (default: the DTM's cell), its lower-left
+    corner one cell below and left of the extent's, and reaches at least one cell
+    beyond its upper-right corner, so that every point of the extent lies between
+    four cell centres. Each cell holds the DTM's elevation at its centre
+    (:meth:`GroundModel.elevation_at`), or ``NaN`` when its centre is farther than
+    ``support_m`` from every ground sample the DTM was built from, or more than
+    one DTM cell outside the DTM's own raster (no ground was seen there: the DTM
+    would only be extrapolated, and a slope carried on as flat ground).
+
+    The horizontal CRS, vertical datum and unit come from ``crs``
+    (:func:`forestnav.maps.terrain.split_crs`; a cloud in a local frame gets metres
+    and no datum).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> xy = np.random.default_rng(0).uniform(0, 10, (800, 2))
+    >>> c = PointCloud(np.column_stack([xy, 100 + 0.1 * xy[:, 0]]), np.full(800, 2))
+    >>> r = ground_raster(ground_from_classified(c, cell_m=1.0), (0, 0, 10, 10),
+    ...                   crs=None, support_m=3.0)
+    >>> r.shape, round(float(r.elevation_at([[5.0, 5.0]])[0]), 3)
+    ((12, 12), 100.5)
+    """
+    from forestnav.limits import check_allocation
+    from forestnav.maps.terrain import GroundRaster, split_crs
+
+    cell = _check_cell(ground.cell_m if cell_m is None else cell_m)
+    xmin, ymin, xmax, ymax = (float(v) for v in extent)
+    cols_f = math.ceil((xmax - xmin) / cell - 1e-9) + 2
+    rows_f = math.ceil((ymax - ymin) / cell - 1e-9) + 2
+    check_allocation(
+        float(cols_f) * float(rows_f) * 8.0 * 6,
+        f"a {cols_f}x{rows_f} ground raster of {cell:g} cells (--ground-cell)",
+        hint=f"use --ground-cell {cell * math.sqrt(cols_f * rows_f / 1e7):.3g} or larger",
+    )
+    cols, rows = max(int(cols_f), 1), max(int(rows_f), 1)
+    ox, oy = xmin - cell, ymin - cell
+    xs = ox + (np.arange(cols) + 0.5) * cell
+    ys = oy + (rows - 0.5 - np.arange(rows)) * cell
+    gx, gy = np.meshgrid(xs, ys)
+    centres = np.column_stack([gx.ravel(), gy.ravel()])
+    elev = ground.elevation_at(centres)
+    elev[ground.support_distance(centres) > float(support_m)] = np.nan
+    ny, nx = ground.elevation.shape
+    lo = np.asarray(ground.origin) - 1.5 * ground.cell_m  # one DTM cell beyond its edge
+    hi = np.asarray(ground.origin) + (np.array([nx, ny]) + 0.5) * ground.cell_m
+    elev[((centres < lo) | (centres > hi)).any(axis=1)] = np.nan
+    horizontal, datum, unit, factor = split_crs(crs)
+    return GroundRaster(
+        elev.reshape(rows, cols),
+        cell,
+        (ox, oy),
+        crs=horizontal,
+        vertical_datum=datum,
+        vertical_unit=unit or "metre",
+        to_metres=factor or 1.0,
+        method=ground.method,
+    )

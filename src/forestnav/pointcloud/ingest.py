@@ -21,7 +21,12 @@ stages in order and times each one into a :class:`StageReport`. The stages:
    the band's extent) without losing an obstacle; cells outside the scanned
    footprint are *unknown* and treated as blocked;
 9. **closing** (optional) and **fill holes** (TLS trunk rings);
-10. **inflate** by the UAV radius plus a safety margin.
+10. **inflate** by the UAV radius plus a safety margin;
+11. **ground raster**: the DTM resampled over the grid's extent
+    (:func:`~forestnav.pointcloud.ground.ground_raster`) and kept in the map as
+    ``grid.ground`` (:class:`~forestnav.maps.terrain.GroundRaster`), so that an
+    exported flight can follow the terrain. Cells farther than
+    ``ground_window_m`` from every ground sample hold no data (NaN).
 
 :func:`ingest` runs them and returns an :class:`IngestResult`; it does no file
 output (see :func:`save_ingest` and :mod:`forestnav.pointcloud.preview`). A stage
@@ -42,8 +47,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from forestnav.errors import InvalidParameterError, PointCloudError
+from forestnav.fileio import OutputSet
 from forestnav.maps.grid import GridMap
-from forestnav.maps.io import save_ros_yaml
+from forestnav.maps.io import ros_yaml_targets, stage_ros_yaml
+from forestnav.maps.terrain import horizontal_unit
 from forestnav.pointcloud.cloud import PointCloud
 from forestnav.pointcloud.filters import (
     band_mask,
@@ -52,7 +59,7 @@ from forestnav.pointcloud.filters import (
     statistical_outlier_mask,
 )
 from forestnav.pointcloud.formats import read_cloud
-from forestnav.pointcloud.ground import GroundMethod, GroundModel, ground_model
+from forestnav.pointcloud.ground import GroundMethod, GroundModel, ground_model, ground_raster
 from forestnav.pointcloud.raster import (
     GridFrame,
     close_obstacles,
@@ -76,8 +83,10 @@ __all__ = [
     "build_forest_grid",
     "format_report",
     "ingest",
+    "ingest_targets",
     "run_stages",
     "save_ingest",
+    "stage_ingest",
 ]
 
 #: ``progress(stage, done, total)``: called during the long stages (read, radius outliers).
@@ -223,7 +232,8 @@ class IngestResult:
     ----------
     grid
         The map to plan on: inflated obstacles plus unknown cells, all blocked;
-        ``grid.meta["unknown"]`` holds the unknown mask, ``grid.crs`` the cloud's CRS.
+        ``grid.meta["unknown"]`` holds the unknown mask, ``grid.crs`` the cloud's
+        CRS and ``grid.ground`` the ground raster (``None`` without a DTM).
     unknown
         ``(H, W)`` cells outside the scanned footprint.
     obstacles
@@ -636,6 +646,30 @@ def _inflate(state: IngestState) -> tuple[IngestState, StageNote]:
     )
 
 
+def _ground_raster(state: IngestState) -> tuple[IngestState, StageNote]:
+    """The DTM as a :class:`~forestnav.maps.terrain.GroundRaster` over the grid, kept in it."""
+    cfg = state.config
+    grid: GridMap = state.need("grid")
+    ground = state.ground
+    if ground is None:
+        return state, StageNote(detail="none: ground 'none', z is already height above ground")
+    cloud: PointCloud = state.need("cloud")
+    w, h = grid.width * grid.resolution, grid.height * grid.resolution
+    extent = (grid.origin[0], grid.origin[1], grid.origin[0] + w, grid.origin[1] + h)
+    raster = ground_raster(ground, extent, crs=cloud.crs, support_m=cfg.ground_window_m)
+    rows, cols = raster.shape
+    finite = raster.elevation[np.isfinite(raster.elevation)]
+    span = f", elevation {finite.min():.2f}..{finite.max():.2f}" if len(finite) else ""
+    datum = raster.vertical_datum or "unknown vertical datum"
+    unit = horizontal_unit(raster.crs)
+    detail = (
+        f"{cols}x{rows} cells of {raster.resolution:g} {unit} over the grid, "
+        f"{100 * raster.coverage:.1f}% with ground within {cfg.ground_window_m:g} {unit}"
+        f"{span} {raster.vertical_unit} ({datum})"
+    )
+    return replace(state, grid=replace(grid, ground=raster)), StageNote(detail=detail)
+
+
 #: The stages of :func:`ingest`, in order (see the module docstring).
 STAGES: tuple[Stage, ...] = (
     Stage("read", _read),
@@ -650,6 +684,7 @@ STAGES: tuple[Stage, ...] = (
     Stage("closing", _closing, lambda cfg: cfg.closing_cells > 0),
     Stage("fill holes", _fill_holes, lambda cfg: cfg.max_hole_m2 > 0),
     Stage("inflate", _inflate),
+    Stage("ground raster", _ground_raster),
 )
 
 
@@ -804,6 +839,54 @@ closing_cells, inflate_m
     return ingest(cloud_path, cfg, progress=progress)
 
 
+def _map_keys(result: IngestResult, extra: dict[str, Any] | None) -> dict[str, Any]:
+    lo, hi = result.config.band_m
+    return {
+        "source": result.source,
+        "height_band_m": [float(lo), float(hi)],
+        "ground": "none" if result.ground is None else result.ground.method,
+        "inflation_m": float(result.config.inflate_m),
+        **(extra or {}),
+    }
+
+
+def _check_map_path(path: str | os.PathLike[str]) -> Path:
+    p = Path(path)
+    if p.suffix.lower() not in {".yaml", ".yml"}:
+        raise InvalidParameterError(f"the map must be a ROS .yaml file, got {p.name}")
+    return p
+
+
+def ingest_targets(config: IngestConfig, path: str | os.PathLike[str]) -> list[Path]:
+    """The files :func:`save_ingest` may write for ``config`` at ``path``, known before the run.
+
+    The PGM, the raw PGM when ``inflate_m > 0``, the ground raster (``.ground.asc``)
+    unless ``ground == "none"``, and the YAML. The ground raster's ``.prj`` is
+    written only for a cloud with a CRS, which is known after reading it.
+    """
+    p = _check_map_path(path)
+    out = [p.with_suffix(".pgm")]
+    if config.inflate_m > 0:
+        out.append(p.with_suffix(".raw.pgm"))
+    if config.ground != "none":
+        out.append(p.with_suffix(".ground.asc"))
+    out.append(p)
+    return out
+
+
+def stage_ingest(
+    result: IngestResult,
+    path: str | os.PathLike[str],
+    out: OutputSet,
+    *,
+    extra: dict[str, Any] | None = None,
+) -> Path:
+    """Stage the files of :func:`save_ingest` in ``out``; the caller commits. Returns the PGM."""
+    p = _check_map_path(path)
+    keys = _map_keys(result, extra)
+    return stage_ros_yaml(result.grid, p, out, unknown=result.unknown, extra=keys)
+
+
 def save_ingest(
     result: IngestResult, path: str | os.PathLike[str], *, extra: dict[str, Any] | None = None
 ) -> Path:
@@ -813,20 +896,16 @@ def save_ingest(
     CRS (when known) is the extra key ``crs``, beside ``source``, ``height_band_m``,
     ``ground``, ``inflation_m`` and any ``extra`` keys. Unknown cells are grey (205),
     which ROS and :func:`forestnav.maps.load_map` read as unknown and treat as
-    blocked. Both files are written atomically.
+    blocked. With an inflation the obstacles before it are ``<stem>.raw.pgm``; with
+    a ground model the ground raster is ``<stem>.ground.asc`` (+ ``.prj``), named
+    by the key ``ground_model`` (:mod:`forestnav.maps.terrain`). All files are
+    written together or not at all.
     """
-    p = Path(path)
-    if p.suffix.lower() not in {".yaml", ".yml"}:
-        raise InvalidParameterError(f"the map must be a ROS .yaml file, got {p.name}")
-    lo, hi = result.config.band_m
-    keys: dict[str, Any] = {
-        "source": result.source,
-        "height_band_m": [float(lo), float(hi)],
-        "ground": "none" if result.ground is None else result.ground.method,
-        "inflation_m": float(result.config.inflate_m),
-        **(extra or {}),
-    }
-    return save_ros_yaml(result.grid, p, unknown=result.unknown, extra=keys)
+    p = _check_map_path(path)
+    with OutputSet(ros_yaml_targets(result.grid, p)) as out:
+        img = stage_ingest(result, p, out, extra=extra)
+        out.commit()
+    return img
 
 
 def format_report(report: list[StageReport]) -> str:

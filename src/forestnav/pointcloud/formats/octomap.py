@@ -47,6 +47,7 @@ __all__ = [
     "decode_bt",
     "encode_bt",
     "octomap_available",
+    "octomap_bytes",
     "read_octomap",
     "write_octomap",
 ]
@@ -208,6 +209,21 @@ def octomap_available() -> bool:
     return True
 
 
+def octomap_bytes(
+    voxels: VoxelGrid, *, offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+) -> bytes:
+    """The ``.bt`` bytes of :func:`write_octomap` (for a caller that writes them itself)."""
+    centres = voxels.centers() - np.asarray(offset, dtype=np.float64)
+    span = KEY_OFFSET * voxels.size  # half the span of the 16-bit keys
+    if len(centres) and float(np.abs(centres).max()) >= span:
+        raise InvalidParameterError(
+            f"voxels reach {float(np.abs(centres).max()):.0f} m from the OctoMap origin, beyond "
+            f"its +-{span:.0f} m key range at {voxels.size} m voxels; pass an offset near the cloud"
+        )
+    keys = np.floor(centres / voxels.size).astype(np.int64) + KEY_OFFSET
+    return encode_bt(keys, float(voxels.size))
+
+
 def write_octomap(
     voxels: VoxelGrid,
     path: str | os.PathLike[str],
@@ -232,15 +248,7 @@ def write_octomap(
     target = Path(path)
     if not target.parent.exists():
         raise PointCloudError(f"cannot write {target}: folder {target.parent} does not exist")
-    centres = voxels.centers() - np.asarray(offset, dtype=np.float64)
-    span = KEY_OFFSET * voxels.size  # half the span of the 16-bit keys
-    if len(centres) and float(np.abs(centres).max()) >= span:
-        raise InvalidParameterError(
-            f"voxels reach {float(np.abs(centres).max()):.0f} m from the OctoMap origin, beyond "
-            f"its +-{span:.0f} m key range at {voxels.size} m voxels; pass an offset near the cloud"
-        )
-    keys = np.floor(centres / voxels.size).astype(np.int64) + KEY_OFFSET
-    data = encode_bt(keys, float(voxels.size))
+    data = octomap_bytes(voxels, offset=offset)
     with atomic_write(target, "wb") as fh:
         fh.write(data)
 
