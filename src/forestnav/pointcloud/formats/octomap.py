@@ -32,6 +32,7 @@ import math
 import os
 from pathlib import Path
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -151,57 +152,126 @@ def _read_header(data: bytes, path: Path) -> tuple[int, float, int]:
     return size, res, pos
 
 
-def decode_bt(data: bytes, path: Path) -> tuple[NDArray[np.int64], float]:
-    """Occupied leaf voxels of a ``.bt`` file: ``(M, 3)`` finest-level keys and the resolution.
+@numba.njit(cache=True, nogil=True)
+def _walk(body: NDArray[np.uint8], leaves: NDArray[np.int64]) -> tuple[int, int, int]:
+    """Walk the depth-first node stream; return ``(status, nodes, occupied leaves)``.
 
-    An occupied leaf above the finest level (a pruned block) expands to all its
-    voxels. Free leaves are skipped.
+    ``status`` is 0, or -1 for a truncated stream, -2 for a tree deeper than 16
+    levels. When ``leaves`` has room (``(M, 4)``: key x, y, z and depth) the
+    occupied leaves are written there; a first call with an empty array counts them.
     """
-    size, res, pos = _read_header(data, path)
-    if size == 0:
-        return np.zeros((0, 3), dtype=np.int64), res
-    body = np.frombuffer(data, dtype=np.uint8, offset=pos)
-    leaves: list[tuple[int, int, int, int]] = []  # (kx, ky, kz, depth of the leaf)
-    stack = [(0, 0, 0, 0)]  # inner nodes to read: key prefix bits and depth
+    stack = np.empty((DEPTH * 8 + 1, 4), np.int64)  # at most 8 pending children per level
+    stack[0, 0] = 0
+    stack[0, 1] = 0
+    stack[0, 2] = 0
+    stack[0, 3] = 0
+    top = 1
     read = 0
     nodes = 1
-    while stack:
-        kx, ky, kz, depth = stack.pop()
-        if 2 * read + 1 >= len(body):
-            raise PointCloudError(f"{path}: the OctoMap data is truncated")
-        lo, hi = int(body[2 * read]), int(body[2 * read + 1])
+    found = 0
+    room = leaves.shape[0]
+    n_bytes = body.shape[0]
+    while top > 0:
+        top -= 1
+        kx = stack[top, 0]
+        ky = stack[top, 1]
+        kz = stack[top, 2]
+        depth = stack[top, 3]
+        if 2 * read + 1 >= n_bytes:
+            return -1, nodes, found
+        lo = np.int64(body[2 * read])
+        hi = np.int64(body[2 * read + 1])
         read += 1
-        inner = []
+        bit = DEPTH - 1 - depth
+        # children in index order; the inner ones are pushed last-first, so that the
+        # first is read next (depth-first, children in index order)
+        first_inner = top
         for i in range(8):
             code = ((lo if i < 4 else hi) >> (2 * (i & 3))) & 3
             if code == 0:
                 continue
             nodes += 1
-            bit = DEPTH - 1 - depth
-            cx, cy, cz = kx | ((i & 1) << bit), ky | (((i >> 1) & 1) << bit), kz | ((i >> 2) << bit)
-            if code == _INNER:
+            cx = kx | ((i & 1) << bit)
+            cy = ky | (((i >> 1) & 1) << bit)
+            cz = kz | ((i >> 2) << bit)
+            if code == 3:
                 if depth + 1 >= DEPTH:
-                    raise PointCloudError(f"{path}: the OctoMap tree is deeper than 16 levels")
-                inner.append((cx, cy, cz, depth + 1))
-            elif code == _OCCUPIED:
-                leaves.append((cx, cy, cz, depth + 1))
-        stack.extend(reversed(inner))
+                    return -2, nodes, found
+                stack[top, 0] = cx
+                stack[top, 1] = cy
+                stack[top, 2] = cz
+                stack[top, 3] = depth + 1
+                top += 1
+            elif code == 2:
+                if found < room:
+                    leaves[found, 0] = cx
+                    leaves[found, 1] = cy
+                    leaves[found, 2] = cz
+                    leaves[found, 3] = depth + 1
+                found += 1
+        # reverse the children just pushed
+        a = first_inner
+        b = top - 1
+        while a < b:
+            for k in range(4):
+                t = stack[a, k]
+                stack[a, k] = stack[b, k]
+                stack[b, k] = t
+            a += 1
+            b -= 1
+    return 0, nodes, found
+
+
+@numba.njit(cache=True, nogil=True)
+def _expand(leaves: NDArray[np.int64], total: int) -> NDArray[np.int64]:
+    """Every finest voxel of the occupied leaves, block by block (x, then y, then z)."""
+    out = np.empty((total, 3), np.int64)
+    j = 0
+    for m in range(leaves.shape[0]):
+        side = np.int64(1) << (DEPTH - leaves[m, 3])
+        for a in range(side):
+            for b in range(side):
+                for c in range(side):
+                    out[j, 0] = leaves[m, 0] + a
+                    out[j, 1] = leaves[m, 1] + b
+                    out[j, 2] = leaves[m, 2] + c
+                    j += 1
+    return out
+
+
+def decode_bt(data: bytes, path: Path) -> tuple[NDArray[np.int64], float]:
+    """Occupied leaf voxels of a ``.bt`` file: ``(M, 3)`` finest-level keys and the resolution.
+
+    An occupied leaf above the finest level (a pruned block) expands to all its
+    voxels. Free leaves are skipped. The node stream is walked by a compiled
+    depth-first decoder (:func:`_walk`), twice: once to count and check the tree,
+    once to collect its leaves.
+    """
+    size, res, pos = _read_header(data, path)
+    if size == 0:
+        return np.zeros((0, 3), dtype=np.int64), res
+    body = np.frombuffer(data, dtype=np.uint8, offset=pos)
+    status, nodes, found = _walk(body, np.empty((0, 4), np.int64))
+    if status == -1:
+        raise PointCloudError(f"{path}: the OctoMap data is truncated")
+    if status == -2:
+        raise PointCloudError(f"{path}: the OctoMap tree is deeper than 16 levels")
     if nodes != size:
         raise PointCloudError(f"{path}: the OctoMap holds {nodes} nodes, its header says {size}")
-    out = []
-    total = 0
-    for kx, ky, kz, depth in leaves:
-        side = 1 << (DEPTH - depth)
-        total += side**3
-        if total > _MAX_LEAVES:
-            raise PointCloudError(
-                f"{path}: the OctoMap expands to more than {_MAX_LEAVES} voxels at its resolution"
-            )
-        r = np.arange(side, dtype=np.int64)
-        gx, gy, gz = np.meshgrid(kx + r, ky + r, kz + r, indexing="ij")
-        out.append(np.column_stack([gx.ravel(), gy.ravel(), gz.ravel()]))
-    keys = np.concatenate(out) if out else np.zeros((0, 3), dtype=np.int64)
-    return keys, res
+    leaves = np.empty((found, 4), np.int64)
+    _walk(body, leaves)
+    total = float((8.0 ** (DEPTH - leaves[:, 3].astype(np.float64))).sum()) if found else 0.0
+    if total > _MAX_LEAVES:
+        raise PointCloudError(
+            f"{path}: the OctoMap expands to {total:.3g} voxels at its resolution, more than "
+            f"{_MAX_LEAVES}; coarsen it (octomap's pruning at a larger resolution) first"
+        )
+    from forestnav.limits import check_allocation
+
+    check_allocation(
+        total * 48.0, f"the {total:.3g} voxels of {path.name}", hint="coarsen the OctoMap first"
+    )
+    return _expand(leaves, int(total)), res
 
 
 def octomap_available() -> bool:
