@@ -345,7 +345,11 @@ def run_ingest(args: argparse.Namespace) -> int:
         where = f": {exc.filename}" if exc.filename else ""
         print(f"forestnav ingest: error: {exc.strerror or exc}{where}", file=sys.stderr)
     except MemoryError:
+        # the ingest stages name their own cause (ResourceLimitError); this is what is
+        # left: the outputs (images, OctoMap, preview) after every stage succeeded
         print(
-            "forestnav ingest: error: out of memory; crop the cloud with --bounds", file=sys.stderr
+            "forestnav ingest: error: out of memory while writing the outputs; drop --preview "
+            "or --octomap, or use a coarser grid (--cell, --grid)",
+            file=sys.stderr,
         )
     return EXIT_BAD_INPUT

@@ -16,7 +16,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from forestnav.errors import PointCloudError
 
-__all__ = ["PointCloud"]
+__all__ = ["MAX_COORDINATE", "PointCloud"]
+
+#: Largest absolute coordinate a cloud may hold (a million kilometres): far beyond
+#: any Earth-bound frame (ECEF reaches 6.4e6 m), and small enough that every
+#: extent, square and voxel index computed from it stays finite and exact.
+MAX_COORDINATE = 1e9
 
 
 @dataclass(frozen=True, eq=False)
@@ -27,7 +32,8 @@ class PointCloud:
     ----------
     xyz
         ``(N, 3)`` coordinates in metres (x east, y north, z up) in the frame named
-        by ``crs``. Stored as float64; must be finite.
+        by ``crs``. Stored as float64; must be finite and within
+        ``+-MAX_COORDINATE``.
     classification
         Optional ``(N,)`` ASPRS class codes (2 = ground, 9 = water).
     intensity
@@ -66,6 +72,13 @@ class PointCloud:
             raise PointCloudError(
                 f"{int(bad.sum())} of {len(xyz)} points{where} have NaN or infinite coordinates;"
                 " remove them before ingesting"
+            )
+        if len(xyz) and float(np.abs(xyz).max()) > MAX_COORDINATE:
+            far = int((np.abs(xyz) > MAX_COORDINATE).any(axis=1).sum())
+            raise PointCloudError(
+                f"{far} of {len(xyz)} points{where} lie beyond +-{MAX_COORDINATE:g} from the"
+                " origin, which no cloud in metres or feet reaches; check the file's scale"
+                " and offset"
             )
         object.__setattr__(self, "xyz", _readonly(np.ascontiguousarray(xyz)))
         n = len(xyz)

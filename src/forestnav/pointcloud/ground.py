@@ -131,13 +131,31 @@ def _check_cell(cell_m: float) -> float:
     return c
 
 
+#: Peak bytes per DTM cell (elevation, low points, openings, TIN batches, smoothing).
+DTM_BYTES_PER_CELL = 64.0
+
+
 def _lattice(xy: NDArray[np.float64], cell: float) -> tuple[float, float, int, int]:
-    """Origin (first cell centre) and size of a raster covering ``xy``."""
+    """Origin (first cell centre) and size of a raster covering ``xy``.
+
+    Refuses (:class:`~forestnav.errors.ResourceLimitError`) a raster that would not
+    fit the memory limit, before it is allocated.
+    """
+    from forestnav.limits import check_allocation, memory_limit
+
     # Column by column: a reduction along axis 0 of a strided (N, 2) view is slow.
     x, y = xy[:, 0], xy[:, 1]
     x0, y0 = float(x.min()), float(y.min())
-    nx = int(np.floor((float(x.max()) - x0) / cell)) + 1
-    ny = int(np.floor((float(y.max()) - y0) / cell)) + 1
+    wx, wy = float(x.max()) - x0, float(y.max()) - y0
+    cells = (math.floor(wx / cell) + 1.0) * (math.floor(wy / cell) + 1.0)
+    fit = math.sqrt(max(wx * wy, cell * cell) * DTM_BYTES_PER_CELL / memory_limit())
+    check_allocation(
+        cells * DTM_BYTES_PER_CELL,
+        f"a ground model of {cells:.3g} cells of {cell:g} m over the cloud's {wx:.6g} x {wy:.6g} m",
+        hint=f"crop the cloud with --bounds, or use ground cells of {fit:.3g} m or larger",
+    )
+    nx = int(np.floor(wx / cell)) + 1
+    ny = int(np.floor(wy / cell)) + 1
     return x0 + 0.5 * cell, y0 + 0.5 * cell, nx, ny
 
 
@@ -558,6 +576,10 @@ def height_above_ground(
     return ground.height_of(cloud.xyz), ground
 
 
+#: Peak bytes per cell of :func:`ground_raster` (centres, elevations, distances).
+RASTER_BYTES_PER_CELL = 64.0
+
+
 def ground_raster(
     ground: GroundModel,
     extent: tuple[float, float, float, float],
@@ -596,12 +618,13 @@ def ground_raster(
 
     cell = _check_cell(ground.cell_m if cell_m is None else cell_m)
     xmin, ymin, xmax, ymax = (float(v) for v in extent)
-    cols_f = math.ceil((xmax - xmin) / cell - 1e-9) + 2
-    rows_f = math.ceil((ymax - ymin) / cell - 1e-9) + 2
+    cols_f = float(np.ceil((xmax - xmin) / cell - 1e-9)) + 2.0
+    rows_f = float(np.ceil((ymax - ymin) / cell - 1e-9)) + 2.0
     check_allocation(
-        float(cols_f) * float(rows_f) * 8.0 * 6,
-        f"a {cols_f}x{rows_f} ground raster of {cell:g} cells (--ground-cell)",
-        hint=f"use --ground-cell {cell * math.sqrt(cols_f * rows_f / 1e7):.3g} or larger",
+        cols_f * rows_f * RASTER_BYTES_PER_CELL,
+        f"a ground raster of {cols_f:.6g} x {rows_f:.6g} cells of {cell:g} over the grid's "
+        f"{xmax - xmin:.6g} x {ymax - ymin:.6g} (set by --cell or --grid)",
+        hint="use a smaller grid (--cell, --grid or --bounds)",
     )
     cols, rows = max(int(cols_f), 1), max(int(rows_f), 1)
     ox, oy = xmin - cell, ymin - cell

@@ -46,12 +46,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from forestnav.errors import InvalidParameterError, PointCloudError
+from forestnav.errors import InvalidParameterError, PointCloudError, ResourceLimitError
 from forestnav.fileio import OutputSet
+from forestnav.limits import check_allocation, memory_limit
 from forestnav.maps.grid import GridMap
 from forestnav.maps.io import ros_yaml_targets, stage_ros_yaml
 from forestnav.maps.terrain import horizontal_unit
-from forestnav.pointcloud.cloud import PointCloud
+from forestnav.pointcloud.cloud import MAX_COORDINATE, PointCloud
 from forestnav.pointcloud.filters import (
     band_mask,
     bounds_mask,
@@ -173,6 +174,11 @@ ground_wide_tolerance_m
         band_mask(np.zeros(0), self.band_m)  # validates LO < HI, finite
         if self.bounds is not None:
             bounds_mask(np.zeros((0, 2)), self.bounds)
+            if max(abs(float(v)) for v in self.bounds) > MAX_COORDINATE:
+                raise InvalidParameterError(
+                    f"bounds must lie within +-{MAX_COORDINATE:g} (no cloud reaches beyond), "
+                    f"got {':'.join(f'{float(v):g}' for v in self.bounds)}"
+                )
         if self.ground not in _GROUND_METHODS:
             raise InvalidParameterError(
                 f"ground must be one of {', '.join(_GROUND_METHODS)}, got {self.ground!r}"
@@ -529,6 +535,7 @@ def _voxelise(state: IngestState) -> tuple[IngestState, StageNote]:
     idx = state.need("candidates")[keep]
     h = state.need("heights")[keep]
     band_xyz = np.column_stack([cloud.xyz[idx, 0], cloud.xyz[idx, 1], h])
+    _check_fine_grid(band_xyz, cfg.voxel_m)
     voxels = voxelize(band_xyz, size_m=cfg.voxel_m, min_points=cfg.voxel_min_points)
     if len(voxels) == 0:
         raise PointCloudError(
@@ -554,6 +561,85 @@ def _project(state: IngestState) -> tuple[IngestState, StageNote]:
     return replace(state, fine=fine), note
 
 
+#: Peak bytes per cell of the target grid through rasterise, fill holes (int32
+#: labels), the map and image copies; measured 14 on a 18000 x 18000 grid.
+GRID_BYTES_PER_CELL = 24.0
+
+#: Extra bytes per cell of an inflation by a distance transform (above 8 cells:
+#: float64 distances and their squares, int32 feature indices).
+EDT_BYTES_PER_CELL = 32.0
+
+#: Bytes per cell of the fine (voxel-size) grid of :func:`project_voxels`.
+FINE_BYTES_PER_CELL = 2.0
+
+
+def _far_points_note(xy: NDArray[np.float64]) -> str:
+    """A hint when a few points lie far from the rest (they, not the plot, set the extent)."""
+    if len(xy) < 100:
+        return ""
+    lo = np.percentile(xy, 0.5, axis=0)
+    hi = np.percentile(xy, 99.5, axis=0)
+    core = float(np.max(hi - lo))
+    full = float(np.max(xy.max(axis=0) - xy.min(axis=0)))
+    if full <= 10 * max(core, 1e-9):
+        return ""
+    far = int((((xy < lo - core) | (xy > hi + core)).any(axis=1)).sum())
+    return (
+        f"; {far} point(s) lie far from the others and stretch the band to {full:.6g} m"
+        f" (99% of it spans {core:.6g} m): crop them with --bounds"
+    )
+
+
+def _check_fine_grid(band_xyz: NDArray[np.float64], voxel_m: float) -> None:
+    """Refuse a fine (voxel-size) grid that would not fit, naming --voxel and what fits."""
+    x, y = band_xyz[:, 0], band_xyz[:, 1]
+    wx, wy = float(x.max() - x.min()), float(y.max() - y.min())
+    cells = (math.floor(wx / voxel_m) + 1.0) * (math.floor(wy / voxel_m) + 1.0)
+    fit = math.sqrt(max(wx * wy, 1e-12) * FINE_BYTES_PER_CELL / memory_limit())
+    check_allocation(
+        cells * FINE_BYTES_PER_CELL,
+        f"the voxel columns of the {wx:.6g} x {wy:.6g} m band at {voxel_m:g} m voxels "
+        f"({cells:.3g} cells, --voxel)",
+        hint=f"use --voxel {max(fit, voxel_m * 1.0001):.3g} or larger"
+        + _far_points_note(band_xyz[:, :2]),
+    )
+
+
+def _check_frame(
+    cfg: IngestConfig, extent: tuple[float, float, float, float], note: str = ""
+) -> None:
+    """Refuse a target grid that would not fit, naming the option that sets its size."""
+    wx, wy = float(extent[2] - extent[0]), float(extent[3] - extent[1])
+    if cfg.grid_shape is not None:
+        w, h = (float(v) for v in cfg.grid_shape)
+        res = max(wx / w, wy / h)
+    else:
+        res = cfg.cell_m if cfg.cell_m is not None else cfg.voxel_m
+        w = float(np.ceil(wx / res)) + 1.0
+        h = float(np.ceil(wy / res)) + 1.0
+    per_cell = GRID_BYTES_PER_CELL
+    if cfg.inflate_m > 8 * res:
+        per_cell += EDT_BYTES_PER_CELL
+    limit_cells = memory_limit() / per_cell
+    if cfg.grid_shape is not None:
+        scale = math.sqrt(limit_cells / (w * h))
+        fh = max(1, min(int(h), int(h * scale)))
+        fw = max(1, min(int(w), int(limit_cells // fh)))
+        what = f"a {cfg.grid_shape[0]}x{cfg.grid_shape[1]} grid (--grid)"
+        hint = f"use at most {limit_cells:.3g} cells, e.g. --grid {fw}x{fh}"
+    else:
+        option = "--cell" if cfg.cell_m is not None else "--voxel, the default cell size"
+        source = "--bounds" if cfg.bounds is not None else "the band"
+        what = f"a grid of {w:.3g} x {h:.3g} cells of {res:g} m over {source} ({option})"
+        fit = math.sqrt(wx * wy / limit_cells) if math.isfinite(wx * wy) else math.inf
+        hint = (
+            f"use --cell {max(fit, res * 1.0001):.3g} or larger, or crop with --bounds"
+            if math.isfinite(fit)
+            else "crop with --bounds"
+        ) + note
+    check_allocation(w * h * per_cell, what, hint=hint)
+
+
 def _extent(state: IngestState) -> tuple[float, float, float, float]:
     """The x/y extent of the grid: the bounds when given, else the band's points."""
     cfg = state.config
@@ -573,6 +659,8 @@ def _rasterise(state: IngestState) -> tuple[IngestState, StageNote]:
     cfg = state.config
     cloud: PointCloud = state.need("cloud")
     extent = _extent(state)
+    far = "" if cfg.bounds is not None else _far_points_note(state.need("band_xyz")[:, :2])
+    _check_frame(cfg, extent, far)
     if cfg.grid_shape is not None:
         frame = fit_frame(extent, shape=cfg.grid_shape)
     else:
@@ -609,7 +697,7 @@ def _fill_holes(state: IngestState) -> tuple[IngestState, StageNote]:
     """Small enclosed free pockets (the insides of trunk rings) become obstacles."""
     cfg = state.config
     frame: GridFrame = state.need("frame")
-    cells = math.floor(cfg.max_hole_m2 / frame.resolution**2)
+    cells = math.floor(cfg.max_hole_m2 / frame.resolution / frame.resolution)  # no overflow
     obstacles = fill_enclosed_holes(state.need("obstacles"), cells, blocked=state.need("unknown"))
     note = StageNote(
         occupied_fraction=float(obstacles.mean()),
@@ -688,6 +776,24 @@ STAGES: tuple[Stage, ...] = (
 )
 
 
+#: What to change when a stage runs out of memory (it names the real cause).
+_MEMORY_HINTS = {
+    "read": "the cloud is too large for this machine; crop or thin it first",
+    "bounds": "the cloud is too large for this machine; crop or thin it first",
+    "ground": "crop the cloud with --bounds",
+    "band": "narrow --band or crop the cloud with --bounds",
+    "radius outliers": "use a smaller --outlier-radius, narrow --band or crop with --bounds",
+    "statistical outliers": "use a smaller K in --statistical or crop with --bounds",
+    "voxelise": "use a larger --voxel or crop with --bounds",
+    "project": "use a larger --voxel or crop with --bounds",
+    "rasterise": "use a larger --cell or a smaller --grid",
+    "closing": "use a smaller --closing",
+    "fill holes": "use a smaller --max-hole or a larger --cell",
+    "inflate": "use a smaller --inflate or a larger --cell",
+    "ground raster": "use a larger --cell or a smaller --grid",
+}
+
+
 def run_stages(
     state: IngestState, stages: Sequence[Stage] = STAGES
 ) -> tuple[IngestState, list[StageReport]]:
@@ -700,7 +806,14 @@ def run_stages(
         if not stage.enabled(state.config):
             continue
         t0 = time.perf_counter()
-        state, note = stage.run(state)
+        try:
+            state, note = stage.run(state)
+        except MemoryError:
+            cause = _MEMORY_HINTS.get(stage.name, "use a smaller cloud or grid")
+            raise ResourceLimitError(
+                f"out of memory in the ingest stage {stage.name!r}: {cause}, or lower "
+                "--max-memory so that the size is refused before it is allocated"
+            ) from None
         reports.append(
             StageReport(
                 note.name or stage.name,

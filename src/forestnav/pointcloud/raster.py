@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
 from forestnav.errors import InvalidParameterError
-from forestnav.maps.grid import GridMap, disk
+from forestnav.maps.grid import GridMap, dilate
 from forestnav.pointcloud.voxel import VoxelGrid
 
 __all__ = [
@@ -218,7 +218,9 @@ def coverage_mask(xy: ArrayLike, frame: GridFrame, *, cell_m: float) -> NDArray[
     The footprint is the set of square coverage cells of ``cell_m`` metres (laid from
     the frame's origin) that hold at least one point, with enclosed gaps filled (a
     lake or an occlusion shadow inside the plot is scanned ground). A frame cell is
-    scanned when its centre lies in the footprint.
+    scanned when its centre lies in the footprint. Coverage cells are never
+    smaller than the frame's cells (a frame of 2 m cells is covered at 2 m), so
+    the footprint never needs more cells than the frame.
 
     Parameters
     ----------
@@ -238,14 +240,17 @@ def coverage_mask(xy: ArrayLike, frame: GridFrame, *, cell_m: float) -> NDArray[
     c = float(cell_m)
     if not math.isfinite(c) or c <= 0:
         raise InvalidParameterError(f"coverage cell size must be > 0 metres, got {cell_m}")
+    c = max(c, frame.resolution)
     p = np.asarray(xy, dtype=np.float64)
     nx = max(1, math.ceil(frame.width * frame.resolution / c))
     ny = max(1, math.ceil(frame.height * frame.resolution / c))
-    ix = np.floor((p[:, 0] - frame.origin[0]) / c).astype(np.int64)
-    iy = np.floor((p[:, 1] - frame.origin[1]) / c).astype(np.int64)
-    ok = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
+    fx = (p[:, 0] - frame.origin[0]) / c
+    fy = (p[:, 1] - frame.origin[1]) / c
+    ok = (fx >= 0) & (fx < nx) & (fy >= 0) & (fy < ny)
+    ix = np.floor(fx[ok]).astype(np.int64)
+    iy = np.floor(fy[ok]).astype(np.int64)
     hit = np.zeros(ny * nx, dtype=bool)
-    hit[iy[ok] * nx + ix[ok]] = True
+    hit[iy * nx + ix] = True
     covered = ndimage.binary_fill_holes(hit.reshape(ny, nx))
     xs, ys = frame.cell_centres()
     jx = np.clip(np.floor((xs - frame.origin[0]) / c).astype(np.int64), 0, nx - 1)
@@ -283,9 +288,39 @@ def close_obstacles(occupancy: ArrayLike, radius_cells: int) -> NDArray[np.bool_
         raise InvalidParameterError(f"closing radius must be >= 0 cells, got {radius_cells}")
     if n == 0:
         return occ.copy()
+    from forestnav.limits import check_allocation
+
+    h, w = occ.shape
+    padded_cells = (h + 2.0 * (n + 1)) * (w + 2.0 * (n + 1))
+    check_allocation(
+        padded_cells * CLOSING_BYTES_PER_CELL,
+        f"a closing of {n} cells on a {w}x{h} grid (--closing {n}), padded by the radius",
+        hint=f"use --closing {_largest_closing(h, w)} or less",
+    )
     padded = np.pad(occ, n + 1, constant_values=False)
-    closed = ndimage.binary_closing(padded, structure=disk(n + 0.5))
+    # dilation then erosion (the dilation of the complement) with the same disk;
+    # :func:`~forestnav.maps.grid.dilate` switches to a distance transform for large
+    # radii, so the cost does not grow with the radius
+    grown = dilate(padded, n + 0.5)
+    closed = ~dilate(~grown, n + 0.5)
     return np.asarray(closed[n + 1 : -(n + 1), n + 1 : -(n + 1)] | occ)
+
+
+#: Peak bytes per cell of the padded grid in :func:`close_obstacles` (two
+#: distance transforms: float64 distances, int32 feature indices, temporaries).
+CLOSING_BYTES_PER_CELL = 48.0
+
+
+def _largest_closing(h: int, w: int) -> int:
+    """The largest closing radius whose padded grid fits the memory limit."""
+    from forestnav.limits import memory_limit
+
+    cells = memory_limit() / CLOSING_BYTES_PER_CELL
+    # (h + 2n + 2)(w + 2n + 2) <= cells, solved for n
+    a, b, c = 4.0, 2.0 * (h + w + 4), (h + 2.0) * (w + 2.0) - cells
+    if c > 0:
+        return 0
+    return max(0, int((-b + math.sqrt(b * b - 4 * a * c)) / (2 * a)))
 
 
 def fill_enclosed_holes(

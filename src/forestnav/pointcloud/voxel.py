@@ -100,7 +100,14 @@ def voxelize(
     if len(p) == 0:
         empty = np.zeros((0, 3), dtype=np.int64)
         return VoxelGrid(empty, np.zeros(0, np.int64), size, (o[0], o[1], o[2]), 0, 0)
-    idx = np.floor((p - np.asarray(o)) / size).astype(np.int64)
+    rel_f = (p - np.asarray(o)) / size
+    span = np.abs(rel_f).max(axis=0)
+    if not np.isfinite(span).all() or float(span.max()) >= 2.0**52:
+        raise InvalidParameterError(
+            f"voxel size {size:g} m is too small for the cloud's extent (voxel indices past "
+            "2**52); use larger voxels"
+        )
+    idx = np.floor(rel_f).astype(np.int64)
     lo = idx.min(axis=0)
     rel = idx - lo
     dims = rel.max(axis=0) + 1

@@ -34,8 +34,28 @@ def _check_file(path: Path) -> None:
         raise PointCloudError(f"point cloud file is empty (0 bytes): {path}")
 
 
+def _check_count(value: str, what: str, path: Path, *, minimum: int = 0) -> int:
+    """A header count as an int ``>= minimum``, or a one-line error naming it."""
+    try:
+        n = int(value)
+    except ValueError:
+        raise PointCloudError(f"{path}: {what} must be an integer, got {value!r}") from None
+    if n < minimum:
+        raise PointCloudError(
+            f"{path}: {what} must be >= {minimum}, got {n}; the header is corrupt"
+        )
+    return n
+
+
 def _read_bytes(path: Path) -> bytes:
     _check_file(path)
+    from forestnav.limits import check_allocation
+
+    check_allocation(
+        float(path.stat().st_size) * 3,
+        f"reading the {path.stat().st_size}-byte cloud {path.name} (and decoding it)",
+        hint="crop or subsample the cloud first",
+    )
     try:
         return path.read_bytes()
     except OSError as exc:

@@ -8,7 +8,9 @@ code, else as WKT; classification and intensity are kept.
 from __future__ import annotations
 
 import io
+import math
 import os
+import struct
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -20,7 +22,7 @@ from forestnav.fileio import atomic_write
 from forestnav.pointcloud.cloud import PointCloud
 from forestnav.pointcloud.formats._common import _check_file, _no_points, _open_error
 
-__all__ = ["read_las", "write_las"]
+__all__ = ["check_las_header", "read_las", "write_las"]
 
 
 def _crs_string(header: Any) -> str | None:
@@ -32,6 +34,86 @@ def _crs_string(header: Any) -> str | None:
         return None
     epsg = crs.to_epsg()
     return f"EPSG:{epsg}" if epsg else str(crs.to_wkt())
+
+
+#: Fixed sizes of the LAS format: the smallest public header (1.0-1.2), a VLR
+#: header and an EVLR header, in bytes.
+_MIN_HEADER, _VLR_HEADER, _EVLR_HEADER = 227, 54, 60
+
+
+def check_las_header(data: bytes, file_size: int, p: Path) -> int:
+    """Bound every count the LAS header declares by the file's size; returns the point count.
+
+    ``data`` is the start of the file (at least its public header and VLRs, when the
+    file has them). Refuses, with a one-line error, a header whose size, offset to
+    the points, VLR or EVLR count or point count cannot fit in ``file_size`` bytes,
+    and scales or offsets that are not finite, before laspy reads anything (a
+    header claiming 2**31 VLRs in a 247-byte file would otherwise keep it busy for
+    minutes).
+    """
+    if len(data) < _MIN_HEADER or not data.startswith(b"LASF"):
+        what = "not a LAS file" if not data.startswith(b"LASF") else "header is truncated"
+        raise PointCloudError(f"{p}: {what} ({file_size} bytes; a LAS header needs 227)")
+    major, minor = data[24], data[25]
+    (header_size,) = struct.unpack_from("<H", data, 94)
+    offset, n_vlrs = struct.unpack_from("<II", data, 96)
+    fmt_id, record_len, legacy_count = struct.unpack_from("<BHI", data, 104)
+    scales = struct.unpack_from("<3d", data, 131)
+    offsets = struct.unpack_from("<3d", data, 155)
+    if major != 1 or minor > 4:
+        raise PointCloudError(f"{p}: unsupported LAS version {major}.{minor} (1.0 to 1.4)")
+    if not _MIN_HEADER <= header_size <= min(offset, file_size, len(data) + 65536):
+        raise PointCloudError(
+            f"{p}: LAS header size {header_size} is not between 227 and the offset to the "
+            f"points ({offset}) within the {file_size}-byte file; the file is corrupt"
+        )
+    if offset > file_size:
+        raise PointCloudError(
+            f"{p}: LAS points start at byte {offset}, past the end of the {file_size}-byte file;"
+            " the file is truncated or corrupt"
+        )
+    if n_vlrs * _VLR_HEADER > offset - header_size:
+        raise PointCloudError(
+            f"{p}: the LAS header declares {n_vlrs} VLRs, more than fit in the "
+            f"{offset - header_size} bytes before the points; the file is corrupt"
+        )
+    if not all(math.isfinite(v) and v != 0 for v in scales) or not all(
+        math.isfinite(v) for v in offsets
+    ):
+        raise PointCloudError(
+            f"{p}: LAS scales {scales} / offsets {offsets} must be finite (scales non-zero);"
+            " the header is corrupt"
+        )
+    # walk the VLR headers: each must end before the points
+    pos = header_size
+    for _ in range(n_vlrs):
+        if pos + _VLR_HEADER > min(offset, len(data)):
+            if pos + _VLR_HEADER > offset:
+                raise PointCloudError(
+                    f"{p}: a LAS VLR runs into the point data; the file is corrupt"
+                )
+            break  # not read that far: laspy checks the rest
+        (length,) = struct.unpack_from("<H", data, pos + 20)
+        pos += _VLR_HEADER + length
+        if pos > offset:
+            raise PointCloudError(f"{p}: a LAS VLR runs into the point data; the file is corrupt")
+    n = legacy_count
+    if major == 1 and minor >= 4 and header_size >= 375 and len(data) >= 375:
+        evlr_start, n_evlrs = struct.unpack_from("<QI", data, 235)
+        (n64,) = struct.unpack_from("<Q", data, 247)
+        n = n64 or legacy_count
+        if n_evlrs and (evlr_start > file_size or n_evlrs * _EVLR_HEADER > file_size - evlr_start):
+            raise PointCloudError(
+                f"{p}: the LAS header declares {n_evlrs} EVLRs at byte {evlr_start}, more than "
+                f"fit in the {file_size}-byte file; the file is corrupt"
+            )
+    compressed = bool(fmt_id & 0xC0)  # LAZ marks the point format with bit 7 (or 6)
+    if not compressed and n * record_len > file_size - offset:
+        raise PointCloudError(
+            f"{p}: the LAS header promises {n} points of {record_len} bytes, more than the "
+            f"{file_size - offset} bytes of point data; the file is truncated or corrupt"
+        )
+    return int(n)
 
 
 def read_las(
@@ -65,6 +147,20 @@ def read_las(
     _check_file(p)
     if chunk_size < 1:
         raise PointCloudError(f"chunk_size must be >= 1 point, got {chunk_size}")
+    try:
+        file_size = p.stat().st_size
+        with p.open("rb") as fh:
+            start = fh.read(1 << 16)
+    except OSError as exc:
+        raise _open_error(p, exc) from None
+    declared = check_las_header(start, file_size, p)
+    from forestnav.limits import check_allocation
+
+    check_allocation(
+        float(declared) * 27.0,
+        f"the {declared} points declared by {p.name}",
+        hint="crop or thin the cloud first (e.g. with PDAL or lastools)",
+    )
     backends = [
         b for b in (laspy.LazBackend.LazrsParallel, laspy.LazBackend.Lazrs) if b.is_available()
     ]
@@ -109,11 +205,30 @@ def read_las(
     return PointCloud(xyz, cls, inten, crs, str(p))
 
 
+def _add_wkt1_crs(header: Any, crs: str) -> None:
+    """Put ``crs`` in the header as the OGC WKT (WKT1) VLR that LAS 1.4 R15 cites.
+
+    laspy's ``add_crs`` writes WKT2; readers that follow the specification (LAStools,
+    older PDAL and GDAL) expect WKT1. A CRS that WKT1 cannot express is written as
+    WKT2 rather than not at all.
+    """
+    import pyproj
+    from laspy.vlrs.known import WktCoordinateSystemVlr
+
+    c = pyproj.CRS.from_user_input(crs)
+    try:
+        wkt = c.to_wkt("WKT1_GDAL")
+    except Exception:  # pyproj raises CRSError for a CRS outside WKT1
+        wkt = None
+    header.vlrs.append(WktCoordinateSystemVlr(wkt or c.to_wkt()))
+    header.global_encoding.wkt = True
+
+
 def write_las(cloud: PointCloud, path: str | os.PathLike[str], *, scale: float = 0.001) -> None:
     """Write a LAS 1.4 (point format 6) or, for ``.laz``, a LAZ file.
 
     ``scale`` is the coordinate quantum in metres; offsets are the cloud's minimum.
-    A ``crs`` is written as a WKT VLR.
+    A ``crs`` is written as an OGC WKT (WKT1) VLR, as LAS 1.4 R15 specifies.
     """
     import laspy
 
@@ -124,9 +239,7 @@ def write_las(cloud: PointCloud, path: str | os.PathLike[str], *, scale: float =
     header.scales = np.array([scale, scale, scale])
     header.offsets = np.floor(cloud.xyz.min(axis=0))
     if cloud.crs:
-        import pyproj
-
-        header.add_crs(pyproj.CRS.from_user_input(cloud.crs))
+        _add_wkt1_crs(header, cloud.crs)
     las = laspy.LasData(header)
     las.x = cloud.xyz[:, 0]
     las.y = cloud.xyz[:, 1]

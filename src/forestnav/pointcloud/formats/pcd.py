@@ -18,7 +18,12 @@ from numpy.typing import NDArray
 from forestnav.errors import PointCloudError
 from forestnav.fileio import atomic_write
 from forestnav.pointcloud.cloud import PointCloud
-from forestnav.pointcloud.formats._common import _from_columns, _no_points, _read_bytes
+from forestnav.pointcloud.formats._common import (
+    _check_count,
+    _from_columns,
+    _no_points,
+    _read_bytes,
+)
 
 __all__ = ["read_pcd", "write_pcd"]
 
@@ -49,19 +54,30 @@ def read_pcd(path: str | os.PathLike[str]) -> PointCloud:
             header[tok[0].upper()] = tok[1:]
     mode = m.group(1).decode("latin-1").lower()
     body = m.end()
-    try:
-        names = [f.lower() for f in header["FIELDS"]]
-        sizes = [int(s) for s in header.get("SIZE", ["4"] * len(names))]
-        types = [t.upper() for t in header.get("TYPE", ["F"] * len(names))]
-        counts = [int(c) for c in header.get("COUNT", ["1"] * len(names))]
-        if "POINTS" in header:
-            n = int(header["POINTS"][0])
-        else:
-            n = int(header["WIDTH"][0]) * int(header.get("HEIGHT", ["1"])[0])
-    except (KeyError, ValueError, IndexError):
-        raise PointCloudError(
-            f"{p}: malformed PCD header (FIELDS, SIZE, TYPE, COUNT, POINTS)"
-        ) from None
+    if "FIELDS" not in header or not header["FIELDS"]:
+        raise PointCloudError(f"{p}: malformed PCD header (no FIELDS line)")
+    names = [f.lower() for f in header["FIELDS"]]
+    sizes = [
+        _check_count(v, "PCD SIZE", p, minimum=1) for v in header.get("SIZE", ["4"] * len(names))
+    ]
+    types = [t.upper() for t in header.get("TYPE", ["F"] * len(names))]
+    counts = [
+        _check_count(v, "PCD COUNT", p, minimum=1) for v in header.get("COUNT", ["1"] * len(names))
+    ]
+    n = None
+    if header.get("WIDTH") or header.get("HEIGHT"):
+        width = _check_count((header.get("WIDTH") or ["1"])[0], "PCD WIDTH", p)
+        height = _check_count((header.get("HEIGHT") or ["1"])[0], "PCD HEIGHT", p)
+        n = width * height
+    if header.get("POINTS"):
+        points = _check_count(header["POINTS"][0], "PCD POINTS", p)
+        if n is not None and points != n:
+            raise PointCloudError(
+                f"{p}: PCD POINTS {points} differs from WIDTH x HEIGHT = {n}; the header is corrupt"
+            )
+        n = points
+    if n is None:
+        raise PointCloudError(f"{p}: malformed PCD header (no POINTS or WIDTH)")
     if not (len(names) == len(sizes) == len(types) == len(counts)):
         raise PointCloudError(f"{p}: PCD header FIELDS, SIZE, TYPE and COUNT differ in length")
     if not {"x", "y", "z"} <= set(names):
@@ -83,6 +99,11 @@ def read_pcd(path: str | os.PathLike[str]) -> PointCloud:
     first = {name: keys[j] for j, name in reversed(list(enumerate(names)))}
     cols: dict[str, NDArray[Any]] = {}
     if mode == "ascii":
+        # every row takes at least two bytes: bound the promised count by the file size
+        if n > len(data) - body:
+            raise PointCloudError(
+                f"{p}: PCD promises {n} points in {len(data) - body} bytes; the file is truncated"
+            )
         text = data[body:].decode("latin-1").splitlines()
         rows = [r for r in text if r.strip()][:n]
         if len(rows) < n:
@@ -95,7 +116,7 @@ def read_pcd(path: str | os.PathLike[str]) -> PointCloud:
             raise PointCloudError(
                 f"{p}: malformed PCD data row ({str(exc).splitlines()[0]})"
             ) from None
-        if table.shape[1] < sum(counts):
+        if table.shape[0] != n or table.shape[1] < sum(counts):
             raise PointCloudError(
                 f"{p}: PCD rows have {table.shape[1]} values, header needs {sum(counts)}"
             )
@@ -123,6 +144,11 @@ def read_pcd(path: str | os.PathLike[str]) -> PointCloud:
                 )
             if len(data) - body - 8 < csize:
                 raise PointCloudError(f"{p}: compressed PCD data is truncated")
+            from forestnav.limits import check_allocation
+
+            check_allocation(
+                2.0 * usize, f"decompressing {usize} bytes of {p.name}", hint="use a smaller cloud"
+            )
             raw = _lzf_decompress(data[body + 8 : body + 8 + csize], usize, p)
             # binary_compressed stores the fields one after another (structure of arrays).
             off = 0

@@ -19,7 +19,12 @@ from numpy.typing import NDArray
 from forestnav.errors import PointCloudError
 from forestnav.fileio import atomic_write
 from forestnav.pointcloud.cloud import PointCloud
-from forestnav.pointcloud.formats._common import _from_columns, _no_points, _read_bytes
+from forestnav.pointcloud.formats._common import (
+    _check_count,
+    _from_columns,
+    _no_points,
+    _read_bytes,
+)
 
 __all__ = ["read_ply", "write_ply"]
 
@@ -56,11 +61,16 @@ def read_ply(path: str | os.PathLike[str]) -> PointCloud:
         if tok[0] == "format" and len(tok) >= 2:
             fmt = tok[1]
         elif tok[0] == "element" and len(tok) == 3:
-            try:
-                elements.append((tok[1], int(tok[2]), [], False))
-            except ValueError:
-                raise PointCloudError(f"{p}: malformed PLY element line {raw!r}") from None
-        elif tok[0] == "property" and elements:
+            count = _check_count(tok[2], f"PLY element {tok[1]!r} count", p)
+            elements.append((tok[1], count, [], False))
+        elif tok[0] == "element":
+            raise PointCloudError(f"{p}: malformed PLY element line {raw!r}")
+        elif tok[0] == "property" and (not elements or len(tok) < 3):
+            raise PointCloudError(
+                f"{p}: malformed PLY property line {raw!r} (needs a type and a name,"
+                " after an element line)"
+            )
+        elif tok[0] == "property":
             name, count, props, has_list = elements[-1]
             if tok[1] == "list" and len(tok) == 5:
                 props.append((tok[4], "list"))
@@ -88,9 +98,14 @@ def read_ply(path: str | os.PathLike[str]) -> PointCloud:
     if n == 0:
         raise _no_points(p)
     if fmt == "ascii":
+        # every row takes at least two bytes: bound the promised count by the file size
+        if n > len(data) - body:
+            raise PointCloudError(
+                f"{p}: PLY promises {n} vertices in {len(data) - body} bytes; the file is truncated"
+            )
         text = data[body:].decode("latin-1").splitlines()
         skip = sum(e[1] for e in elements[:vi])
-        rows = text[skip : skip + n]
+        rows = [r for r in text[skip : skip + n] if r.strip()]
         if len(rows) < n:
             raise PointCloudError(
                 f"{p}: PLY promises {n} vertices but has {len(rows)} rows; the file is truncated"
@@ -101,6 +116,8 @@ def read_ply(path: str | os.PathLike[str]) -> PointCloud:
             raise PointCloudError(
                 f"{p}: malformed PLY vertex row ({str(exc).splitlines()[0]})"
             ) from None
+        if table.shape[0] != n:
+            raise PointCloudError(f"{p}: PLY vertex rows are malformed ({table.shape[0]} of {n})")
         cols = {name: table[:, j] for j, name in enumerate(pnames)}
     else:
         order = "<" if fmt == "binary_little_endian" else ">"

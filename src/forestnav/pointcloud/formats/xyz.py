@@ -42,7 +42,8 @@ def read_xyz(path: str | os.PathLike[str]) -> PointCloud:
     text = _read_bytes(p).decode("latin-1")
     lines = [
         ln
-        for ln in text.replace("\r", "").split("\n")
+        # CR LF (Windows), LF and a lone CR (classic Mac OS) all end a row
+        for ln in text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
         if ln.strip() and not ln.lstrip().startswith("#")
     ]
     if not lines:
