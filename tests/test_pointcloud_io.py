@@ -164,9 +164,17 @@ def test_ply_errors(tmp_path: Path) -> None:
 def test_pcd_round_trip(tmp_path: Path, mode: str) -> None:
     c = small_cloud()
     path = tmp_path / "c.pcd"
-    write_pcd(c, path, data=mode)  # type: ignore[arg-type]
+    # float64: exact
+    assert write_pcd(c, path, data=mode, precision="float64") == (0.0, 0.0, 0.0)  # type: ignore[arg-type]
     back = read_pcd(path)
     np.testing.assert_array_equal(back.xyz, c.xyz)
+    # float32 (the default): relative to an offset near the UTM cloud, to float32 steps
+    offset = write_pcd(c, path, data=mode)  # type: ignore[arg-type]
+    assert offset == (481000.0, 3813000.0, 0.0)
+    head = path.read_bytes()[:400]
+    assert b"SIZE 4 4 4" in head and b"# forestnav offset 481000.0 3813000.0 0.0" in head
+    back = read_pcd(path)
+    np.testing.assert_allclose(back.xyz, c.xyz, rtol=0, atol=1e-5)
     assert back.classification is not None and c.classification is not None
     np.testing.assert_array_equal(back.classification, c.classification)
 
@@ -253,7 +261,7 @@ def test_pcd_binary_compressed_is_smaller(tmp_path: Path) -> None:
     write_pcd(c, tmp_path / "c.pcd", data="binary_compressed")
     assert (tmp_path / "c.pcd").stat().st_size < 0.8 * (tmp_path / "b.pcd").stat().st_size
     back = read_pcd(tmp_path / "c.pcd")
-    np.testing.assert_array_equal(back.xyz, xyz)
+    np.testing.assert_array_equal(back.xyz, xyz.astype(np.float32).astype(np.float64))
 
 
 def test_pcd_binary_compressed_from_pcl_layout(tmp_path: Path) -> None:
@@ -360,6 +368,6 @@ def test_binary_round_trips_are_exact(
     d = tmp_path_factory.mktemp("rt")
     c = PointCloud(xyz)
     write_ply(c, d / "a.ply")
-    write_pcd(c, d / "a.pcd", data="binary")
+    write_pcd(c, d / "a.pcd", data="binary", precision="float64")
     np.testing.assert_array_equal(read_cloud(d / "a.ply").xyz, xyz)
     np.testing.assert_array_equal(read_cloud(d / "a.pcd").xyz, xyz)

@@ -127,8 +127,29 @@ def test_pcd_written_by_forestnav_is_read_by_pypcd4(pypcd4: Any, tmp_path: Path,
     fn_write_pcd(c, path, data=mode)  # type: ignore[arg-type]
     pc = pypcd4.PointCloud.from_path(path)
     assert pc.fields[:3] == ("x", "y", "z")
+    assert pc.types[:3] == (np.float32,) * 3  # PCL's PointXYZ layout
     np.testing.assert_allclose(pc.numpy(("x", "y", "z")), c.xyz, rtol=0, atol=1e-5)
     assert pc.numpy(("label",))[:, 0].astype(int).tolist() == c.classification.tolist()
+
+
+@pytest.mark.parametrize("mode", ["ascii", "binary", "binary_compressed"])
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+def test_georeferenced_pcd_is_read_by_pypcd4_relative_to_its_offset(
+    pypcd4: Any, tmp_path: Path, mode: str, precision: str
+) -> None:
+    c = cloud_for_pcd()
+    utm = PointCloud(c.xyz + np.array([481260.0, 3812921.0, 2300.0]), c.classification)
+    path = tmp_path / f"utm_{mode}.pcd"
+    offset = fn_write_pcd(utm, path, data=mode, precision=precision)  # type: ignore[arg-type]
+    assert offset == ((481000.0, 3813000.0, 0.0) if precision == "float32" else (0.0, 0.0, 0.0))
+    pc = pypcd4.PointCloud.from_path(path)
+    want_type = np.float32 if precision == "float32" else np.float64
+    assert pc.types[:3] == (want_type,) * 3
+    np.testing.assert_allclose(
+        pc.numpy(("x", "y", "z")).astype(np.float64) + np.asarray(offset), utm.xyz, atol=1e-3
+    )
+    # forestnav adds the offset back
+    np.testing.assert_allclose(read_pcd(path).xyz, utm.xyz, rtol=0, atol=1e-3)
 
 
 @pytest.mark.parametrize("mode", ["ascii", "binary", "binary_compressed"])
@@ -146,3 +167,32 @@ def test_pcd_written_by_pypcd4_is_read_by_forestnav(pypcd4: Any, tmp_path: Path,
     np.testing.assert_allclose(c.xyz, xyz.astype(np.float64), rtol=0, atol=1e-6)
     assert c.intensity is not None
     np.testing.assert_array_equal(np.asarray(c.intensity, np.float32), inten)
+
+
+# -------------------------------------------------------------------- Open3D
+@pytest.fixture
+def open3d() -> Any:
+    """Open3D if it installs and imports here (it is large and optional), else a skip."""
+    import warnings
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            import open3d as o3d
+    except Exception as exc:  # absent, or a shared library it needs is missing
+        pytest.skip(f"Open3D oracle not available ({type(exc).__name__}: {exc})")
+    return o3d
+
+
+@pytest.mark.parametrize("mode", ["ascii", "binary", "binary_compressed"])
+def test_pcd_written_by_forestnav_is_read_by_open3d(open3d: Any, tmp_path: Path, mode: str) -> None:
+    """Open3D's default reader (float32 x/y/z) sees the cloud relative to the offset.
+
+    A float64 binary PCD, as forestnav wrote before, reads as all zeros there.
+    """
+    c = cloud_for_pcd()
+    utm = PointCloud(c.xyz + np.array([481260.0, 3812921.0, 2300.0]), c.classification)
+    path = tmp_path / f"o3d_{mode}.pcd"
+    offset = fn_write_pcd(utm, path, data=mode)  # type: ignore[arg-type]
+    pts = np.asarray(open3d.io.read_point_cloud(str(path)).points)
+    np.testing.assert_allclose(pts + np.asarray(offset), utm.xyz, rtol=0, atol=1e-3)

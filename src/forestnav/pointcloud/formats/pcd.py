@@ -2,11 +2,15 @@
 
 Fields ``x y z`` and optionally ``intensity`` and ``label`` / ``classification``;
 ``binary_compressed`` payloads are LZF (:mod:`forestnav.pointcloud.formats._lzf`).
+Written with float32 coordinates by default (what PCL's ``PointXYZ`` and Open3D
+read), relative to an offset for georeferenced clouds that the header records
+as ``# forestnav offset X Y Z`` and the reader adds back.
 """
 
 from __future__ import annotations
 
 import io
+import math
 import os
 import re
 from pathlib import Path
@@ -25,7 +29,7 @@ from forestnav.pointcloud.formats._common import (
     _read_bytes,
 )
 
-__all__ = ["read_pcd", "write_pcd"]
+__all__ = ["OFFSET_THRESHOLD", "pcd_offset", "read_pcd", "write_pcd"]
 
 
 def _lzf_decompress(src: bytes, out_len: int, p: Path) -> bytes:
@@ -160,7 +164,53 @@ def read_pcd(path: str | os.PathLike[str]) -> PointCloud:
         raise PointCloudError(
             f"{p}: unknown PCD DATA mode {mode!r} (ascii, binary or binary_compressed)"
         )
-    return _from_columns({name: cols[key] for name, key in first.items()}, p)
+    cloud_cols = {name: cols[key] for name, key in first.items()}
+    m_off = _OFFSET_COMMENT.search(data[: m.start()])
+    if m_off is not None:
+        try:
+            shift = [float(v) for v in m_off.groups()]
+        except ValueError:
+            raise PointCloudError(
+                f"{p}: malformed forestnav offset comment in the header"
+            ) from None
+        if not all(math.isfinite(v) for v in shift):
+            raise PointCloudError(f"{p}: the forestnav offset in the header is not finite")
+        for k, name in enumerate(("x", "y", "z")):
+            cloud_cols[name] = np.asarray(cloud_cols[name], dtype=np.float64) + shift[k]
+    return _from_columns(cloud_cols, p)
+
+
+#: A coordinate above this magnitude gets an offset in a float32 PCD: float32
+#: keeps about 1 mm up to 8 km (2**23 steps of 1 mm) and 0.06 m at 500 km.
+OFFSET_THRESHOLD = 10_000.0
+
+_OFFSET_COMMENT = re.compile(rb"(?m)^#[ \t]*forestnav offset[ \t]+(\S+)[ \t]+(\S+)[ \t]+(\S+)")
+
+
+def pcd_offset(cloud: PointCloud) -> tuple[float, float, float]:
+    """The offset a float32 PCD of ``cloud`` is written relative to.
+
+    Per axis: 0 when every coordinate lies within ``OFFSET_THRESHOLD``, else the
+    cloud's centre rounded to the kilometre (a georeferenced cloud in UTM:
+    ``(481000, 3813000, 0)``), as CloudCompare's global shift does.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> pcd_offset(PointCloud(np.array([[481260.0, 3812921.0, 30.0]])))
+    (481000.0, 3813000.0, 0.0)
+    """
+    if len(cloud) == 0:
+        return (0.0, 0.0, 0.0)
+    lo = cloud.xyz.min(axis=0)
+    hi = cloud.xyz.max(axis=0)
+    out = []
+    for k in range(3):
+        big = max(abs(float(lo[k])), abs(float(hi[k]))) > OFFSET_THRESHOLD
+        out.append(
+            float(round(0.5 * (float(lo[k]) + float(hi[k])) / 1000.0) * 1000.0) if big else 0.0
+        )
+    return (out[0], out[1], out[2])
 
 
 def write_pcd(
@@ -168,17 +218,50 @@ def write_pcd(
     path: str | os.PathLike[str],
     *,
     data: Literal["ascii", "binary", "binary_compressed"] = "binary",
-) -> None:
-    """Write a PCL ``.pcd`` v0.7 file: ``x y z`` as float64, then intensity and label.
+    precision: Literal["float32", "float64"] = "float32",
+    offset: tuple[float, float, float] | None = None,
+) -> tuple[float, float, float]:
+    """Write a PCL ``.pcd`` v0.7 file: ``x y z``, then intensity and label.
 
-    ``binary_compressed`` stores the fields one after another (PCL's layout),
-    LZF-compressed (:func:`forestnav.pointcloud.formats._lzf.lzf_compress`).
+    Parameters
+    ----------
+    cloud
+        The cloud.
+    path
+        Target ``.pcd`` (written to a temporary file and renamed).
+    data
+        ``ascii``, ``binary`` or ``binary_compressed`` (the fields one after another,
+        PCL's layout, LZF-compressed by
+        :func:`forestnav.pointcloud.formats._lzf.lzf_compress`).
+    precision
+        ``float32`` (default): x, y, z as ``SIZE 4 TYPE F``, the type PCL's
+        ``pcl::PointXYZ`` and Open3D's reader expect (they read a float64 PCD as
+        zeros), relative to ``offset``. ``float64``: ``SIZE 8`` doubles, exact.
+    offset
+        Subtracted from the coordinates before they are stored; recorded in the
+        header as the comment ``# forestnav offset X Y Z``, which :func:`read_pcd`
+        adds back (other readers see the shifted cloud, as with CloudCompare's
+        global shift). Default: :func:`pcd_offset` for float32, none for float64.
+
+    Returns
+    -------
+    tuple
+        The offset used, ``(0, 0, 0)`` when none.
     """
+    if precision not in {"float32", "float64"}:
+        raise PointCloudError(f"PCD precision must be float32 or float64, got {precision!r}")
+    if offset is None:
+        offset = pcd_offset(cloud) if precision == "float32" else (0.0, 0.0, 0.0)
+    off = tuple(float(v) for v in offset)
+    if len(off) != 3 or not all(math.isfinite(v) for v in off):
+        raise PointCloudError(f"PCD offset must be three finite numbers, got {offset!r}")
     n = len(cloud)
+    size = 4 if precision == "float32" else 8
+    rel = cloud.xyz - np.asarray(off) if any(off) else cloud.xyz
     fields: list[tuple[str, str, int, NDArray[Any]]] = [
-        ("x", "F", 8, cloud.xyz[:, 0]),
-        ("y", "F", 8, cloud.xyz[:, 1]),
-        ("z", "F", 8, cloud.xyz[:, 2]),
+        ("x", "F", size, rel[:, 0]),
+        ("y", "F", size, rel[:, 1]),
+        ("z", "F", size, rel[:, 2]),
     ]
     if cloud.intensity is not None:
         fields.append(("intensity", "F", 4, np.asarray(cloud.intensity)))
@@ -186,6 +269,7 @@ def write_pcd(
         fields.append(("label", "U", 4, cloud.classification))
     head = [
         "# .PCD v0.7 - Point Cloud Data file format",
+        *([f"# forestnav offset {off[0]!r} {off[1]!r} {off[2]!r}"] if any(off) else []),
         "VERSION 0.7",
         "FIELDS " + " ".join(f[0] for f in fields),
         "SIZE " + " ".join(str(f[2]) for f in fields),
@@ -201,7 +285,13 @@ def write_pcd(
     out.write(("\n".join(head) + "\n").encode("ascii"))
     codes = ["<" + {"F": "f", "U": "u"}[t] + str(s) for _, t, s, _ in fields]
     if data == "ascii":
-        table = np.column_stack([np.asarray(a, dtype=np.float64) for *_, a in fields])
+        # each column as the type it is declared, so ascii and binary hold the same values
+        table = np.column_stack(
+            [
+                np.asarray(a).astype(c).astype(np.float64)
+                for (*_, a), c in zip(fields, codes, strict=True)
+            ]
+        )
         fmts = ["%.17g" if c == "<f8" else ("%.9g" if c == "<f4" else "%d") for c in codes]
         np.savetxt(out, table, fmt=fmts)
     elif data == "binary":
@@ -224,3 +314,4 @@ def write_pcd(
         )
     with atomic_write(path, "wb") as fh:
         fh.write(out.getvalue())
+    return (off[0], off[1], off[2])
