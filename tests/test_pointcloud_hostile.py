@@ -413,3 +413,29 @@ def test_library_errors_are_forestnav_errors() -> None:
             ground_from_classified(c, cell_m=1.0)
     finally:
         set_memory_limit(None)
+
+
+# ------------------------------------------------- found by the fuzz suite
+def test_pcd_huge_count_is_refused_before_building_a_dtype(tmp_path: Path) -> None:
+    p = tmp_path / "count.pcd"
+    p.write_bytes(pcd_bytes({"COUNT": "2147483647 1 1", "DATA": "binary"}, BODIES["binary"]))
+    with pytest.raises(PointCloudError, match="does not fit"):
+        read_pcd(p)
+
+
+def test_pcd_lzf_size_beyond_what_lzf_can_expand_is_refused(tmp_path: Path) -> None:
+    head = pcd_bytes({"POINTS": "2", "DATA": "binary_compressed"}, b"")
+    p = tmp_path / "ratio.pcd"
+    p.write_bytes(head + np.array([4, 4_000_000], "<u4").tobytes() + b"\x00abc")
+    with pytest.raises(PointCloudError, match="more than LZF can"):
+        read_pcd(p)
+
+
+def test_octomap_resolution_beyond_the_coordinate_range_is_refused(tmp_path: Path) -> None:
+    from forestnav.pointcloud import read_octomap, voxelize, write_octomap
+
+    p = tmp_path / "res.bt"
+    write_octomap(voxelize(np.array([[0.05, 0.05, 0.05]]), size_m=0.1, min_points=1), p)
+    p.write_bytes(p.read_bytes().replace(b"res 0.1\n", b"res 1e308\n"))
+    with pytest.raises(PointCloudError, match="resolution"):
+        read_octomap(p)

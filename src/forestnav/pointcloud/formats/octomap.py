@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 
 from forestnav.errors import InvalidParameterError, PointCloudError
 from forestnav.fileio import atomic_write
-from forestnav.pointcloud.cloud import PointCloud
+from forestnav.pointcloud.cloud import MAX_COORDINATE, PointCloud
 from forestnav.pointcloud.voxel import VoxelGrid
 
 __all__ = [
@@ -149,6 +149,11 @@ def _read_header(data: bytes, path: Path) -> tuple[int, float, int]:
         raise PointCloudError(f"{path}: OctoMap tree type {tree_id!r} is not an OcTree")
     if size < 0 or not (math.isfinite(res) and res > 0):
         raise PointCloudError(f"{path}: the OctoMap header lacks a valid size or resolution")
+    if res * KEY_OFFSET > MAX_COORDINATE:
+        raise PointCloudError(
+            f"{path}: OctoMap resolution {res:g} m puts its voxels beyond +-{MAX_COORDINATE:g} m;"
+            " the header is corrupt"
+        )
     return size, res, pos
 
 

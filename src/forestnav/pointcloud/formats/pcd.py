@@ -44,6 +44,10 @@ def _lzf_decompress(src: bytes, out_len: int, p: Path) -> bytes:
     return out.tobytes()
 
 
+#: LZF expands at most 264 bytes from a 2-byte back-reference (ratio 132).
+_LZF_MAX_RATIO = 133
+
+
 def read_pcd(path: str | os.PathLike[str]) -> PointCloud:
     """Read a PCL ``.pcd`` file (``DATA ascii``, ``binary`` or ``binary_compressed``)."""
     p = Path(path)
@@ -88,6 +92,15 @@ def read_pcd(path: str | os.PathLike[str]) -> PointCloud:
         raise PointCloudError(f"{p}: PCD file needs x, y and z fields, has {', '.join(names)}")
     if n == 0:
         raise _no_points(p)
+    # bound the declared layout by the file before any dtype or array is built
+    record = sum(size * count for size, count in zip(sizes, counts, strict=True))
+    if mode == "ascii":
+        record = sum(counts)  # at least one character per value
+    if record > len(data):
+        raise PointCloudError(
+            f"{p}: a PCD point of {record} bytes (SIZE x COUNT) does not fit in the "
+            f"{len(data)}-byte file; the header is corrupt"
+        )
     try:
         codes = [
             {"F": "f", "I": "i", "U": "u"}[t] + str(s) for t, s in zip(types, sizes, strict=True)
@@ -142,6 +155,11 @@ def read_pcd(path: str | os.PathLike[str]) -> PointCloud:
             if len(data) - body < 8:
                 raise PointCloudError(f"{p}: compressed PCD data is missing; the file is truncated")
             csize, usize = (int(v) for v in np.frombuffer(data, "<u4", 2, body))
+            if usize > _LZF_MAX_RATIO * csize + 64:
+                raise PointCloudError(
+                    f"{p}: compressed PCD claims {usize} bytes from {csize}, more than LZF can"
+                    " expand; the file is corrupt"
+                )
             if usize != n * dt.itemsize:
                 raise PointCloudError(
                     f"{p}: compressed PCD holds {usize} bytes, header needs {n * dt.itemsize}"
