@@ -439,3 +439,43 @@ def test_octomap_resolution_beyond_the_coordinate_range_is_refused(tmp_path: Pat
     p.write_bytes(p.read_bytes().replace(b"res 0.1\n", b"res 1e308\n"))
     with pytest.raises(PointCloudError, match="resolution"):
         read_octomap(p)
+
+
+def test_statistical_k_is_bounded_by_the_memory_limit(
+    small_laz: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    set_memory_limit("16M")
+    try:
+        one_line_exit_2([str(small_laz), "--out", str(tmp_path / "m.yaml"), "--band", "0:5",
+                         "--statistical", "2000"], capsys, "--statistical")  # fmt: skip
+    finally:
+        set_memory_limit(None)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_laz_chunk_table_with_billions_of_chunks_is_refused(tmp_path: Path) -> None:
+    """lazrs allocated the declared chunk table (60 GB) and aborted the process.
+
+    Read in a child process, so that a regression shows as a failed test rather
+    than as the end of the test run.
+    """
+    import subprocess
+    import sys
+
+    p = tmp_path / "chunks.laz"
+    rng = np.random.default_rng(0)
+    write_las(PointCloud(rng.uniform(0, 10, (40, 3))), p)
+    raw = bytearray(p.read_bytes())
+    (offset,) = struct.unpack_from("<I", raw, 96)
+    (table,) = struct.unpack_from("<q", raw, offset)
+    struct.pack_into("<I", raw, table + 4, 3_757_529_459)
+    p.write_bytes(bytes(raw))
+    code = (
+        "import sys\nfrom forestnav.errors import PointCloudError\n"
+        "from forestnav.pointcloud import read_las\n"
+        f"try:\n    read_las({str(p)!r})\nexcept PointCloudError as e:\n"
+        "    print(e)\n    sys.exit(3)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 3, done.stderr[-500:]
+    assert "3757529459 chunks" in done.stdout

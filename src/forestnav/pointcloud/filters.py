@@ -201,6 +201,14 @@ def statistical_outlier_mask(xyz: ArrayLike, *, k: int, std_ratio: float) -> NDA
     n = len(p)
     if n <= kk:
         return np.zeros(n, dtype=bool)
+    from forestnav.limits import check_allocation, memory_limit
+
+    # the query returns (n, k + 1) distances and indices, 16 bytes each
+    check_allocation(
+        float(n) * (kk + 1) * 16.0,
+        f"statistical outlier removal with k = {kk} over {n} points (--statistical K)",
+        hint=f"use --statistical {max(1, int(memory_limit() / (16.0 * n)) - 1)} or less",
+    )
     dist, _ = cKDTree(p).query(p, k=kk + 1, workers=-1)
     mean_d = np.asarray(dist, dtype=np.float64)[:, 1:].mean(axis=1)
     return np.asarray(mean_d <= mean_d.mean() + ratio * mean_d.std())

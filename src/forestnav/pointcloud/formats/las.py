@@ -41,6 +41,39 @@ def _crs_string(header: Any) -> str | None:
 _MIN_HEADER, _VLR_HEADER, _EVLR_HEADER = 227, 54, 60
 
 
+def _check_chunk_table(data: bytes, offset: int, file_size: int, n: int, p: Path) -> None:
+    """Bound the chunk count of a LAZ chunk table by the file's size.
+
+    The point data of a LAZ file starts with the offset of its chunk table, whose
+    header holds a version and the number of chunks. lazrs allocates that many
+    entries before reading them, and aborts the process when the allocation
+    fails, so the count is checked first: every chunk holds at least one point
+    and at least one byte.
+    """
+    (table,) = struct.unpack_from("<q", data, offset)
+    if table < 0 or table == 0:
+        return  # no table written (a file being streamed): lazrs reads chunk by chunk
+    if table + 8 > file_size:
+        raise PointCloudError(
+            f"{p}: the LAZ chunk table lies at byte {table}, past the end of the "
+            f"{file_size}-byte file; the file is truncated or corrupt"
+        )
+    if table + 8 <= len(data):
+        (chunks,) = struct.unpack_from("<I", data, table + 4)
+    else:
+        with p.open("rb") as fh:
+            fh.seek(table + 4)
+            raw = fh.read(4)
+        if len(raw) < 4:
+            raise PointCloudError(f"{p}: the LAZ chunk table is truncated")
+        (chunks,) = struct.unpack_from("<I", raw)
+    if chunks > min(max(n, 1), file_size):
+        raise PointCloudError(
+            f"{p}: the LAZ chunk table declares {chunks} chunks, more than the file's "
+            f"{n} points or {file_size} bytes can hold; the file is corrupt"
+        )
+
+
 def check_las_header(data: bytes, file_size: int, p: Path) -> int:
     """Bound every count the LAS header declares by the file's size; returns the point count.
 
@@ -108,6 +141,8 @@ def check_las_header(data: bytes, file_size: int, p: Path) -> int:
                 f"fit in the {file_size}-byte file; the file is corrupt"
             )
     compressed = bool(fmt_id & 0xC0)  # LAZ marks the point format with bit 7 (or 6)
+    if compressed and len(data) >= offset + 8:
+        _check_chunk_table(data, offset, file_size, n, p)
     if not compressed and n * record_len > file_size - offset:
         raise PointCloudError(
             f"{p}: the LAS header promises {n} points of {record_len} bytes, more than the "
@@ -156,6 +191,12 @@ def read_las(
     declared = check_las_header(start, file_size, p)
     from forestnav.limits import check_allocation
 
+    (record_len,) = struct.unpack_from("<H", start, 105)
+    check_allocation(
+        float(min(declared, chunk_size)) * record_len * 2.0,
+        f"decoding chunks of {min(declared, chunk_size)} points of {record_len} bytes of {p.name}",
+        hint="use a smaller chunk_size",
+    )
     check_allocation(
         float(declared) * 27.0,
         f"the {declared} points declared by {p.name}",
