@@ -479,3 +479,36 @@ def test_laz_chunk_table_with_billions_of_chunks_is_refused(tmp_path: Path) -> N
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 3, done.stderr[-500:]
     assert "3757529459 chunks" in done.stdout
+
+
+def test_a_panic_in_the_laz_decoder_is_a_point_cloud_error(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """pyo3 turns a Rust panic into PanicException, a BaseException: not a traceback."""
+    import laspy
+
+    class PanicException(BaseException):  # the name pyo3 gives it
+        pass
+
+    p = tmp_path / "ok.laz"
+    write_las(PointCloud(np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]])), p)
+
+    def panics(*args: object, **kwargs: object) -> None:
+        raise PanicException("index out of bounds")
+
+    monkeypatch.setattr(laspy, "open", panics)
+    with pytest.raises(PointCloudError, match="decompressor failed"):
+        read_las(p)
+
+
+def test_laz_layer_of_4_gb_is_refused_before_lazrs_allocates_it(tmp_path: Path) -> None:
+    """A layer size of 2**32 - 1 in a 1.6 KB file: lazrs zeroed 4 GB (5 s) per layer."""
+    p = tmp_path / "layer.laz"
+    rng = np.random.default_rng(0)
+    write_las(PointCloud(rng.uniform(0, 10, (40, 3))), p)  # point format 6: layered
+    raw = bytearray(p.read_bytes())
+    (offset,) = struct.unpack_from("<I", raw, 96)
+    struct.pack_into("<I", raw, offset + 8 + 30 + 4 + 4, 2**32 - 1)  # the second layer
+    p.write_bytes(bytes(raw))
+    with pytest.raises(PointCloudError, match="LAZ chunk"):
+        read_las(p)

@@ -41,7 +41,7 @@ def _crs_string(header: Any) -> str | None:
 _MIN_HEADER, _VLR_HEADER, _EVLR_HEADER = 227, 54, 60
 
 
-def _check_chunk_table(data: bytes, offset: int, file_size: int, n: int, p: Path) -> None:
+def _check_chunk_table(data: bytes, offset: int, file_size: int, n: int, p: Path) -> int:
     """Bound the chunk count of a LAZ chunk table by the file's size.
 
     The point data of a LAZ file starts with the offset of its chunk table, whose
@@ -51,8 +51,8 @@ def _check_chunk_table(data: bytes, offset: int, file_size: int, n: int, p: Path
     and at least one byte.
     """
     (table,) = struct.unpack_from("<q", data, offset)
-    if table < 0 or table == 0:
-        return  # no table written (a file being streamed): lazrs reads chunk by chunk
+    if table <= 0:
+        return 0  # no table written (a file being streamed): lazrs reads chunk by chunk
     if table + 8 > file_size:
         raise PointCloudError(
             f"{p}: the LAZ chunk table lies at byte {table}, past the end of the "
@@ -72,6 +72,65 @@ def _check_chunk_table(data: bytes, offset: int, file_size: int, n: int, p: Path
             f"{p}: the LAZ chunk table declares {chunks} chunks, more than the file's "
             f"{n} points or {file_size} bytes can hold; the file is corrupt"
         )
+    return int(table)
+
+
+#: Layers per item of the layered (LAZ 1.4, point formats 6-10) compression:
+#: POINT14, RGB14, RGBNIR14, WAVEPACKET14; BYTE14 has one layer per byte.
+_LAYERS = {10: 9, 11: 1, 12: 2, 13: 1}
+_BYTE14 = 14
+
+
+def _layers_per_point(laszip: bytes | None) -> tuple[int, int] | None:
+    """``(raw bytes of a first point, layer count)`` of a layered LAZ, else ``None``."""
+    if laszip is None or len(laszip) < 34:
+        return None
+    (n_items,) = struct.unpack_from("<H", laszip, 32)
+    if len(laszip) < 34 + 6 * n_items:
+        return None
+    raw, layers = 0, 0
+    for k in range(n_items):
+        kind, size, _ = struct.unpack_from("<HHH", laszip, 34 + 6 * k)
+        if kind == _BYTE14:
+            layers += size
+        elif kind in _LAYERS:
+            layers += _LAYERS[kind]
+        else:
+            return None  # point-wise (LAZ 1.0-1.3) compression: no layer sizes
+        raw += size
+    return raw, layers
+
+
+def _check_layered_chunks(
+    p: Path, start: int, end: int, file_size: int, n: int, layout: tuple[int, int]
+) -> None:
+    """Walk the chunks of a layered LAZ and bound every layer size by the file.
+
+    A layered chunk holds the first point raw, its point count (u32), one u32 size
+    per layer and then the layers; lazrs allocates (and zeroes) each layer's
+    declared size before reading it, so a corrupt size of 4 GB costs seconds and
+    a few of them abort the process. The chunks follow each other up to the
+    chunk table, so all of them are checked by their headers alone.
+    """
+    raw, layers = layout
+    head = raw + 4 + 4 * layers
+    pos, points = start, 0
+    with p.open("rb") as fh:
+        while pos < end and points < n:
+            fh.seek(pos)
+            block = fh.read(head)
+            if len(block) < head:
+                return  # a truncated chunk: lazrs reports it
+            (count,) = struct.unpack_from("<I", block, raw)
+            sizes = struct.unpack_from(f"<{layers}I", block, raw + 4)
+            body = sum(sizes)
+            if count == 0 or count > n or pos + head + body > end:
+                raise PointCloudError(
+                    f"{p}: a LAZ chunk at byte {pos} declares {count} points in {body} bytes of "
+                    f"layers, beyond the {end - pos} bytes left before its end; the file is corrupt"
+                )
+            points += count
+            pos += head + body
 
 
 def check_las_header(data: bytes, file_size: int, p: Path) -> int:
@@ -119,6 +178,7 @@ def check_las_header(data: bytes, file_size: int, p: Path) -> int:
         )
     # walk the VLR headers: each must end before the points
     pos = header_size
+    laszip: bytes | None = None
     for _ in range(n_vlrs):
         if pos + _VLR_HEADER > min(offset, len(data)):
             if pos + _VLR_HEADER > offset:
@@ -127,6 +187,8 @@ def check_las_header(data: bytes, file_size: int, p: Path) -> int:
                 )
             break  # not read that far: laspy checks the rest
         (length,) = struct.unpack_from("<H", data, pos + 20)
+        if data[pos + 2 : pos + 16] == b"laszip encoded":
+            laszip = data[pos + _VLR_HEADER : pos + _VLR_HEADER + length]
         pos += _VLR_HEADER + length
         if pos > offset:
             raise PointCloudError(f"{p}: a LAS VLR runs into the point data; the file is corrupt")
@@ -142,7 +204,10 @@ def check_las_header(data: bytes, file_size: int, p: Path) -> int:
             )
     compressed = bool(fmt_id & 0xC0)  # LAZ marks the point format with bit 7 (or 6)
     if compressed and len(data) >= offset + 8:
-        _check_chunk_table(data, offset, file_size, n, p)
+        table = _check_chunk_table(data, offset, file_size, n, p)
+        layers = _layers_per_point(laszip)
+        if layers is not None:
+            _check_layered_chunks(p, offset + 8, table or file_size, file_size, n, layers)
     if not compressed and n * record_len > file_size - offset:
         raise PointCloudError(
             f"{p}: the LAS header promises {n} points of {record_len} bytes, more than the "
@@ -239,11 +304,25 @@ def read_las(
         raise PointCloudError(
             f"cannot read {p} as LAS/LAZ (truncated or corrupt?): {msg}"
         ) from None
+    except BaseException as exc:
+        # a panic inside lazrs reaches Python as pyo3's PanicException, which derives
+        # from BaseException; anything else (KeyboardInterrupt, SystemExit) goes on
+        if type(exc).__name__ != "PanicException":
+            raise
+        raise PointCloudError(
+            f"cannot read {p} as LAZ: the decompressor failed ({_first_line(exc)}); the file"
+            " is corrupt"
+        ) from None
     if i != n:
         raise PointCloudError(
             f"{p}: header promises {n} points but only {i} could be read; the file is truncated"
         )
     return PointCloud(xyz, cls, inten, crs, str(p))
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).splitlines()
+    return text[0] if text else type(exc).__name__
 
 
 def _add_wkt1_crs(header: Any, crs: str) -> None:
