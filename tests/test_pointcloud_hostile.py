@@ -512,3 +512,12 @@ def test_laz_layer_of_4_gb_is_refused_before_lazrs_allocates_it(tmp_path: Path) 
     p.write_bytes(bytes(raw))
     with pytest.raises(PointCloudError, match="LAZ chunk"):
         read_las(p)
+
+
+def test_pcd_signalling_nan_is_a_point_cloud_error_not_a_warning(tmp_path: Path) -> None:
+    body = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0], "<f4").tobytes()
+    snan = body[:4] + b"\x01\x00\x80\x7f" + body[8:]  # y of the first point: 0x7f800001
+    p = tmp_path / "snan.pcd"
+    p.write_bytes(pcd_bytes({"DATA": "binary"}, snan))
+    with pytest.raises(PointCloudError, match="NaN or infinite"):
+        read_pcd(p)

@@ -562,7 +562,8 @@ def _project(state: IngestState) -> tuple[IngestState, StageNote]:
 
 
 #: Peak bytes per cell of the target grid through rasterise, fill holes (int32
-#: labels), the map and image copies; measured 14 on a 18000 x 18000 grid.
+#: labels), the map and image copies; measured 15 (4.9 GB peak RSS) on an
+#: 18000 x 18000 grid (lidR_MixedConifer at --cell 0.005).
 GRID_BYTES_PER_CELL = 24.0
 
 #: Extra bytes per cell of an inflation by a distance transform (above 8 cells:

@@ -67,13 +67,17 @@ def _no_points(path: Path) -> PointCloudError:
 
 
 def _from_columns(cols: dict[str, NDArray[Any]], p: Path, crs: str | None = None) -> PointCloud:
-    xyz = np.column_stack([np.asarray(cols[k], dtype=np.float64) for k in ("x", "y", "z")])
+    # a signalling NaN in a float32 file raises the "invalid" flag when widened; the
+    # cloud refuses non-finite coordinates anyway, with a one-line error
+    with np.errstate(invalid="ignore", over="ignore"):
+        xyz = np.column_stack([np.asarray(cols[k], dtype=np.float64) for k in ("x", "y", "z")])
     inten = next((cols[k] for k in _INTENSITY_NAMES if k in cols), None)
     cls_col = next((cols[k] for k in _CLASS_NAMES if k in cols), None)
     cls = None
     if cls_col is not None:
         c = np.asarray(cls_col)
-        if c.dtype.kind == "f":
-            c = np.where(np.isfinite(c), c, 0)
-        cls = np.clip(c, 0, 255).astype(np.uint8)
+        with np.errstate(invalid="ignore", over="ignore"):
+            if c.dtype.kind == "f":
+                c = np.where(np.isfinite(c), c, 0)
+            cls = np.clip(c, 0, 255).astype(np.uint8)
     return PointCloud(xyz, cls, None if inten is None else np.asarray(inten), crs, str(p))
