@@ -1,6 +1,6 @@
 """Ingest benchmark: point cloud -> occupancy grid, stage by stage, on the real forest clouds.
 
-Clouds (the shared data folder, see ``forestnav.data``):
+Clouds (the shared data folder, see ``forestnav.fileio``):
 
 * ``treeiso_LPine1_demo.laz``: TLS, 1.5 M points; the paper's setting
   (:func:`forestnav.pointcloud.build_forest_grid`: band 1.0-1.6 m, 2 cm voxels,

@@ -128,7 +128,7 @@ def main(argv: list[str] | None = None) -> int:
         "--root",
         type=Path,
         default=None,
-        help="Moving AI folder (default: forestnav.data.data_path('movingai'))",
+        help="Moving AI folder (default: forestnav.fileio.data_path('movingai'))",
     )
     ap.add_argument("--tol", type=float, default=0.01, help="allowed |cost - optimal_length|")
     ap.add_argument(

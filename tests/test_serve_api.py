@@ -346,7 +346,7 @@ def test_one_checker_per_setting_under_threads(session):
 # ----------------------------------------------------------------------------- CLI
 def test_serve_cli_bad_input(capsys, map_file):
     assert main(["serve", "missing.yaml"]) == 2
-    assert "map file not found" in capsys.readouterr().err
+    assert "not found: missing.yaml" in capsys.readouterr().err
     assert main(["serve", str(map_file), "--band", "1:3"]) == 2
     err = capsys.readouterr().err.strip()
     assert err == (

@@ -79,13 +79,13 @@ def add_parser(sub: Any) -> None:
 def load(args: argparse.Namespace) -> Any:
     """The map of ``args.map``: read, or ingested from a point cloud with the ingest options."""
     from forestnav.maps.io import load_map
-    from forestnav.pointcloud.io import CLOUD_EXTENSIONS
+    from forestnav.pointcloud.formats import CLOUD_EXTENSIONS
 
     path = Path(args.map)
     given = [d for d in INGEST_OPTIONS if getattr(args, d, None) is not None]
     if path.suffix.lower() in CLOUD_EXTENSIONS:
         from forestnav.cli.ingest import _config
-        from forestnav.pointcloud.pipeline import ingest
+        from forestnav.pointcloud import ingest
 
         for d in INGEST_OPTIONS:  # _config reads every option; absent ones are None
             setattr(args, d, getattr(args, d, None))
