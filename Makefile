@@ -11,6 +11,7 @@ $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PIP) install --quiet --upgrade pip
 	$(PIP) install --quiet -e .
+	$(PY) -m forestnav._warmup
 	touch $@
 
 $(VENV)/.installed-dev: $(VENV)/.installed pyproject.toml

@@ -24,20 +24,53 @@ _NUMERIC_OPTIONS = frozenset(
 )
 
 
-def build_parser() -> Parser:
-    """The parser of every subcommand."""
-    from forestnav.cli import ingest, reproduce
+#: subcommand -> (one-line help, the function that adds its full parser)
+def _ingest(sub: Any) -> None:
+    from forestnav.cli.ingest import add_ingest_parser
 
+    add_ingest_parser(sub)
+
+
+def _reproduce(sub: Any) -> None:
+    from forestnav.cli.reproduce import add_reproduce_parser
+
+    add_reproduce_parser(sub)
+
+
+_COMMANDS: dict[str, tuple[str, Any]] = {
+    "plan": ("plan a path on a map", plan.add_parser),
+    "scen": ("run a Moving AI scenario file", scen.add_parser),
+    "planners": ("list the planners and their parameters", planners.add_parser),
+    "ingest": ("point cloud -> occupancy grid at flight height (ROS YAML + PGM)", _ingest),
+    "reproduce": ("reproduce the paper's experiments (Tables 1-3)", _reproduce),
+    "serve": ("serve a map on an interactive planning page", serve.add_parser),
+}
+
+
+def build_parser(only: str | None = None) -> Parser:
+    """The parser of every subcommand, or, with ``only``, the full parser of that one.
+
+    The other subcommands then get a stub that only names them, so that
+    ``forestnav plan`` does not import the point-cloud stack that ``ingest``'s
+    options come from (about half a second of start-up).
+    """
     ap = Parser(prog="forestnav", description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--version", action="version", version=f"forestnav {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, parser_class=Parser)
-    plan.add_parser(sub)
-    scen.add_parser(sub)
-    planners.add_parser(sub)
-    ingest.add_ingest_parser(sub)
-    reproduce.add_reproduce_parser(sub)
-    serve.add_parser(sub)
+    for name, (summary, add) in _COMMANDS.items():
+        if only is None or name == only:
+            add(sub)
+        else:
+            sub.add_parser(name, help=summary)
     return ap
+
+
+def _command(argv: Sequence[str]) -> str | None:
+    """The subcommand named in ``argv`` (the first word that is not an option), if any."""
+    for a in argv:
+        if not a.startswith("-"):
+            return a if a in _COMMANDS else None
+    return None
 
 
 def _flags() -> dict[str, str]:
@@ -49,7 +82,7 @@ def _flags() -> dict[str, str]:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     args_in = list(sys.argv[1:] if argv is None else argv)
-    parser = build_parser()
+    parser = build_parser(_command(args_in))
     args = parser.parse_args(join_negative_values(args_in, _NUMERIC_OPTIONS))
     handlers: dict[str, Any] = {
         "plan": plan.run,

@@ -25,7 +25,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import ndimage
 
 from forestnav.errors import InvalidParameterError, MapFormatError
 
@@ -225,6 +224,8 @@ class GridMap:
         A map without obstacles still gets finite distances (to the border).
         """
         padded = np.pad(~self.occupancy, 1, constant_values=False)
+        from scipy import ndimage  # imported here: scipy.ndimage takes ~0.4 s to import
+
         edt = ndimage.distance_transform_edt(padded)
         return np.asarray(edt, dtype=np.float64)[1:-1, 1:-1] * self.resolution
 
@@ -236,6 +237,8 @@ class GridMap:
         cells are reachable from each other exactly when they are 4-connected;
         with ``corner_cutting=True`` diagonal contact also connects.
         """
+        from scipy import ndimage
+
         structure = (
             np.ones((3, 3), bool) if corner_cutting else ndimage.generate_binary_structure(2, 1)
         )
@@ -262,9 +265,12 @@ def dilate(occupancy: ArrayLike, radius_cells: float) -> NDArray[np.bool_]:
     Examples
     --------
     >>> occ = np.zeros((7, 7), bool); occ[3, 3] = True
+    >>> from scipy import ndimage
     >>> bool((dilate(occ, 2.5) == ndimage.binary_dilation(occ, structure=disk(2.5))).all())
     True
     """
+    from scipy import ndimage
+
     occ = np.asarray(occupancy, dtype=bool)
     r = float(radius_cells)
     if r < 1.0 or not occ.any():

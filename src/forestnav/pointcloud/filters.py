@@ -23,7 +23,6 @@ from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial import cKDTree
 
 from forestnav.errors import InvalidParameterError
 
@@ -158,6 +157,8 @@ def radius_outlier_mask(
     keep = counts[inverse] > k
     todo = np.flatnonzero(~keep)
     if len(todo):
+        from scipy.spatial import cKDTree  # imported on use: scipy.spatial is slow to import
+
         tree = cKDTree(p)
         for start in range(0, len(todo), _QUERY_CHUNK):
             chunk = todo[start : start + _QUERY_CHUNK]
@@ -209,6 +210,8 @@ def statistical_outlier_mask(xyz: ArrayLike, *, k: int, std_ratio: float) -> NDA
         f"statistical outlier removal with k = {kk} over {n} points (--statistical K)",
         hint=f"use --statistical {max(1, int(memory_limit() / (16.0 * n)) - 1)} or less",
     )
+    from scipy.spatial import cKDTree
+
     dist, _ = cKDTree(p).query(p, k=kk + 1, workers=-1)
     mean_d = np.asarray(dist, dtype=np.float64)[:, 1:].mean(axis=1)
     return np.asarray(mean_d <= mean_d.mean() + ratio * mean_d.std())
