@@ -85,7 +85,10 @@ def test_table3_generated_fallback(tmp_path, monkeypatch, capsys):
         )
         assert p["results"]["improved"]["success"]
     assert "GENERATED" in (tmp_path / "report.md").read_text()
-    assert (tmp_path / "table3_fig8_pair1.png").exists()
+    assert [site["key"] for site in s["sites"]] == ["plantation", "tls"]
+    for key in ("plantation", "tls"):
+        assert (tmp_path / f"table3_{key}_fig8_pair1.png").exists()
+        assert (tmp_path / f"table3_{key}_map.yaml").exists()
 
 
 def test_paper_coordinates():

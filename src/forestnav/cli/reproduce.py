@@ -18,7 +18,10 @@ def add_reproduce_parser(sub: Any) -> None:
     p.add_argument("experiment", choices=[*EXPERIMENTS, "all"], help="which experiment")
     p.add_argument("--out", default="results", help="output folder (default results/)")
     p.add_argument("--quick", action="store_true", help="a small run that finishes in seconds")
-    p.add_argument("--cloud", help="point cloud for table3 (default: the shared TLS plot)")
+    p.add_argument(
+        "--cloud",
+        help="point cloud for table3 (default: the shared plantation plot, then the TLS plot)",
+    )
     p.add_argument(
         "--repeats",
         type=int,
@@ -65,11 +68,11 @@ def _print(doc: dict[str, Any]) -> None:
             )
         )
         print(f"table2: collisions {doc['table2']['collisions']}")
-    if "table3" in doc:
-        for i, p in enumerate(doc["table3"]["pairs"]):
+    for site in doc.get("table3", {}).get("sites", []):
+        for i, p in enumerate(site["pairs"]):
             res = p["results"]
             print(
-                f"table3 pair {i + 1}: "
+                f"table3 {site['key']} pair {i + 1}: "
                 + "  ".join(
                     f"{n} {r['length']:.1f}/{r['total_turning_angle_deg']:.0f}deg"
                     for n, r in res.items()

@@ -1,17 +1,25 @@
-"""Table 3 / Fig. 8: the algorithms on a real forest map (sections 2.4, 3.3).
+"""Table 3 / Fig. 8: the algorithms on real forest maps (sections 2.4, 3.3).
 
-Map. By default the TLS pine plot of the shared data
-(``forest/treeiso_LPine1_demo.laz``) goes through the ingest pipeline
+Maps (:data:`SITES`). The paper's map is a plantation with trees in rows, so
+the first and main site is the shared plantation plot
+(``forest/TreeLS_square.laz``: 32 stems on a ~3 x 3 m grid, undergrowth at
+1-3 m); the second is the TLS pine plot (``forest/treeiso_LPine1_demo.laz``),
+a sparse natural stand. Each cloud goes through the ingest pipeline
 (:func:`~forestnav.pointcloud.ingest.build_forest_grid`): heights above
 ground, the trunk band 1.0-1.6 m, radius outlier removal, voxels, projection
-and re-rasterisation to 246 x 200 cells, as in the paper. Without the cloud, a
+and re-rasterisation to 246 x 200 cells, as in the paper. ``--cloud FILE``
+runs one site on that cloud instead. A missing cloud is replaced by a
 generated plantation map of the same size (:func:`~forestnav.maps.forest_map`)
-is used and the report says so.
+and the report says so.
 
-Coordinates. The paper's pairs are 1-based with y counted from the bottom
-(its random maps start at (1, N), the top-left): cell = (X - 1, 200 - Y). An
-endpoint that falls in an obstacle or outside the scanned area is moved to the
-nearest free cell of the largest free region, and the report says so.
+Coordinates. Pairs are given the paper's way, 1-based with y counted from the
+bottom (its random maps start at (1, N), the top-left): cell = (X - 1, 200 - Y).
+On the TLS plot they are the paper's four pairs; on the plantation they are the
+paper's pairs too, except that the third (``(8, 112) -> (206, 138)``, nearly
+along a row there) is made steeper, ``(8, 60) -> (206, 140)``, so that every
+pair crosses the rows of trees. An endpoint that falls in an obstacle or
+outside the scanned area is moved to the nearest free cell of the largest free
+region, and the report says so.
 
 Algorithms: traditional A*, the fixed-weight A* of ref. [38], RRT (mean over
 ``rrt_seeds`` seeds), APF, the improved A* (Optimizations 1+2+3), and Theta*.
@@ -20,6 +28,7 @@ Algorithms: traditional A*, the fixed-weight A* of ref. [38], RRT (mean over
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -41,7 +50,34 @@ from forestnav.reproduce.common import (
 )
 from forestnav.reproduce.spec import MapSpec, RunSpec, build_map, run_specs
 
-DEFAULT_CLOUD = ("forest", "treeiso_LPine1_demo.laz")
+
+@dataclass(frozen=True)
+class Site:
+    """One map of the comparison: a key, the cloud (in the shared data) and its pairs."""
+
+    key: str
+    cloud: tuple[str, ...]
+    pairs: tuple[tuple[tuple[int, int], tuple[int, int]], ...]
+    title: str
+
+
+PLANTATION_PAIRS = (
+    paper.TABLE3_PAIRS[0],
+    paper.TABLE3_PAIRS[1],
+    ((8, 60), (206, 140)),  # the paper's third pair, steeper: it crosses the rows
+    paper.TABLE3_PAIRS[3],
+)
+SITES = (
+    Site(
+        "plantation",
+        ("forest", "TreeLS_square.laz"),
+        PLANTATION_PAIRS,
+        "the plantation plot (trees in rows, as the paper's map)",
+    ),
+    Site(
+        "tls", ("forest", "treeiso_LPine1_demo.laz"), tuple(paper.TABLE3_PAIRS), "the TLS pine plot"
+    ),
+)
 ALGORITHMS: dict[str, dict[str, Any]] = {
     "astar": {},
     "weighted_astar": {},
@@ -68,35 +104,44 @@ COLORS = {
 }
 
 
-def map_spec(cloud: str | Path | None) -> MapSpec:
-    """The experiment's map: the cloud through ingest, or a generated plantation."""
-    path = Path(cloud) if cloud else data_path(*DEFAULT_CLOUD)
-    if path.is_file():
-        return MapSpec("cloud", path=str(path), shape=paper.TABLE3_SHAPE)
+def sites(cloud: str | Path | None) -> list[tuple[Site, MapSpec]]:
+    """The sites to run and their map specs (``cloud``: one site on that cloud instead)."""
     if cloud:
-        from forestnav.errors import InvalidParameterError
+        path = Path(cloud)
+        if not path.is_file():
+            from forestnav.errors import InvalidParameterError
 
-        raise InvalidParameterError(f"cloud not found: {path}; give an existing --cloud file")
-    return MapSpec("plantation", seed=0, shape=paper.TABLE3_SHAPE, resolution=0.2)
+            raise InvalidParameterError(f"cloud not found: {path}; give an existing --cloud file")
+        site = Site(path.stem, (), tuple(paper.TABLE3_PAIRS), f"`{path.name}`")
+        return [(site, MapSpec("cloud", path=str(path), shape=paper.TABLE3_SHAPE))]
+    out = []
+    for i, site in enumerate(SITES):
+        path = data_path(*site.cloud)
+        if path.is_file():
+            spec = MapSpec("cloud", path=str(path), shape=paper.TABLE3_SHAPE)
+        else:
+            spec = MapSpec("plantation", seed=i, shape=paper.TABLE3_SHAPE, resolution=0.2)
+        out.append((site, spec))
+    return out
 
 
-def describe_map(spec: MapSpec, log: Any = print) -> tuple[str, dict[str, Any]]:
+def describe_map(site: Site, spec: MapSpec, log: Any = print) -> tuple[str, dict[str, Any]]:
     """The map's source and facts for the report, logged once."""
     built = build_map(spec)
     g = built.grid
     if spec.kind == "cloud":
         band = built.info["band_m"]
         log(
-            f"table3: map from {Path(spec.path).name}: {g.width}x{g.height} cells of "
-            f"{g.resolution:.3f} m, band {band[0]:g}-{band[1]:g} m"
+            f"table3: {site.key} map from {Path(spec.path).name}: {g.width}x{g.height} cells "
+            f"of {g.resolution:.3f} m, band {band[0]:g}-{band[1]:g} m"
         )
         return spec.path, built.info
     w, h = paper.TABLE3_SHAPE
     log(
-        f"table3: no point cloud at {data_path(*DEFAULT_CLOUD)}: using a GENERATED plantation "
-        f"map {w}x{h} (set FORESTNAV_DATA or pass --cloud)"
+        f"table3: no point cloud at {data_path(*site.cloud)}: using a GENERATED plantation "
+        f"map {w}x{h} for {site.key} (set FORESTNAV_DATA or pass --cloud)"
     )
-    return "generated", {"source": "generated", "generator": "forest_map(plantation, seed=0)"}
+    return "generated", {"source": "generated", "generator": f"forest_map(seed={spec.seed})"}
 
 
 def place(grid: GridMap, cell: tuple[int, int]) -> tuple[tuple[int, int], str]:
@@ -115,10 +160,10 @@ def place(grid: GridMap, cell: tuple[int, int]) -> tuple[tuple[int, int], str]:
     return (nx, ny), f"cell {cell[0]},{cell[1]} {why}: moved to {nx},{ny}"
 
 
-def pairs(grid: GridMap) -> list[dict[str, Any]]:
-    """The paper's four start/goal pairs on ``grid``, each placed in the main free region."""
+def pairs(grid: GridMap, site_pairs: Any = paper.TABLE3_PAIRS) -> list[dict[str, Any]]:
+    """A site's start/goal pairs on ``grid``, each placed in the main free region."""
     out = []
-    for ps, pg in paper.TABLE3_PAIRS:
+    for ps, pg in site_pairs:
         s, ns = place(grid, paper.paper_to_cell(ps, grid.height))
         g, ng = place(grid, paper.paper_to_cell(pg, grid.height))
         out.append(
@@ -133,10 +178,14 @@ def pairs(grid: GridMap) -> list[dict[str, Any]]:
     return out
 
 
-def specs(ctx: Context, spec: MapSpec, placed: list[dict[str, Any]]) -> list[RunSpec]:
-    """Every run of the comparison: per pair each algorithm (RRT once per seed)."""
+def _label(site: Site, spec: MapSpec) -> str:
+    return Path(spec.path).name if spec.kind == "cloud" else f"generated-{site.key}"
+
+
+def specs(ctx: Context, site: Site, spec: MapSpec, placed: list[dict[str, Any]]) -> list[RunSpec]:
+    """Every run of one site: per pair each algorithm (RRT once per seed)."""
     rrt_seeds = 3 if ctx.quick else 20
-    label = Path(spec.path).name if spec.kind == "cloud" else "generated"
+    label = _label(site, spec)
     out = []
     for i, pinfo in enumerate(placed):
         s, g = tuple(pinfo["start"]), tuple(pinfo["goal"])
@@ -161,27 +210,46 @@ def specs(ctx: Context, spec: MapSpec, placed: list[dict[str, Any]]) -> list[Run
 
 
 def run(ctx: Context, cloud: str | Path | None = None) -> list[dict[str, Any]]:
-    """Run the comparison; write ``table3.csv``, ``table3_map.yaml`` and ``table3_paths.json``."""
-    spec = map_spec(cloud)
-    source, info = describe_map(spec, ctx.log)
-    grid = build_map(spec).grid
-    save_ros_yaml(
-        grid,
-        ctx.out / "table3_map.yaml",
-        unknown=grid.meta.get("unknown"),
-        extra={"source": source},
-    )
-    placed = pairs(grid)
-    for i, pinfo in enumerate(placed):
-        for n in pinfo["notes"]:
-            ctx.log(f"table3: pair {i + 1}: {n}")
-    todo = specs(ctx, spec, placed)
-    paths: dict[str, Any] = {str(i): {} for i in range(len(placed))}
+    """Run the comparison on every site.
+
+    Writes ``table3.csv`` (every site; the ``map`` column tells them apart),
+    ``table3_sites.json`` (the sites in order) and per site
+    ``table3_<key>_map.yaml`` and ``table3_<key>_paths.json``. Returns the rows.
+    """
+    todo: list[RunSpec] = []
+    paths: dict[str, dict[str, Any]] = {}
+    labels: dict[str, str] = {}
+    metas: dict[str, dict[str, Any]] = {}
+    for site, spec in sites(cloud):
+        source, info = describe_map(site, spec, ctx.log)
+        grid = build_map(spec).grid
+        save_ros_yaml(
+            grid,
+            ctx.out / f"table3_{site.key}_map.yaml",
+            unknown=grid.meta.get("unknown"),
+            extra={"source": source},
+        )
+        placed = pairs(grid, site.pairs)
+        for i, pinfo in enumerate(placed):
+            for n in pinfo["notes"]:
+                ctx.log(f"table3: {site.key} pair {i + 1}: {n}")
+        todo += specs(ctx, site, spec, placed)
+        labels[_label(site, spec)] = site.key
+        paths[site.key] = {str(i): {} for i in range(len(placed))}
+        metas[site.key] = {
+            "key": site.key,
+            "title": site.title,
+            "map": f"table3_{site.key}_map.yaml",
+            "source": source,
+            "label": _label(site, spec),
+            "info": info,
+            "pairs": placed,
+        }
 
     def keep_paths(run: RunSpec, row: dict[str, Any], res: Any) -> None:
         if dict(run.params).get("seed", 0) != 0 and run.planner == "rrt":
             return
-        ex = paths[str(row["pair"])]
+        ex = paths[labels[row["map"]]][str(row["pair"])]
         ex[run.planner] = res.path.tolist()
         if res.stages:
             ex[run.planner + ":stages"] = {k: v.tolist() for k, v in res.stages.items()}
@@ -190,21 +258,15 @@ def run(ctx: Context, cloud: str | Path | None = None) -> list[dict[str, Any]]:
         rows = run_specs(
             todo, ctx.out / "table3.csv", COLUMNS, on_result=keep_paths, progress=bar.update
         )
-    write_json(
-        ctx.out / "table3_paths.json",
-        {
-            "map": "table3_map.yaml",
-            "source": source,
-            "info": info,
-            "pairs": placed,
-            "paths": paths,
-        },
-    )
+    for key, meta in metas.items():
+        write_json(ctx.out / f"table3_{key}_paths.json", {**meta, "paths": paths[key]})
+    write_json(ctx.out / "table3_sites.json", list(metas))
     return rows
 
 
 def summarize(rows: list[dict[str, Any]], meta: dict[str, Any]) -> dict[str, Any]:
-    """The ``summary.json`` shape of the issue, plus the paper-style reductions."""
+    """One site's summary: the ``summary.json`` shape of the issue, plus the reductions."""
+    rows = [r for r in rows if r["map"] == meta.get("label", r["map"])]
     pairs = []
     for i, pinfo in enumerate(meta["pairs"]):
         res: dict[str, Any] = {}
@@ -249,6 +311,8 @@ def summarize(rows: list[dict[str, Any]], meta: dict[str, Any]) -> dict[str, Any
         reductions[other] = red
     h = meta.get("info", {})
     return {
+        "key": meta.get("key", ""),
+        "title": meta.get("title", ""),
         "map": {
             "source": meta["source"],
             "width": int(paper.TABLE3_SHAPE[0]),
@@ -262,51 +326,66 @@ def summarize(rows: list[dict[str, Any]], meta: dict[str, Any]) -> dict[str, Any
     }
 
 
+def _metas(ctx: Context) -> list[dict[str, Any]]:
+    keys = json.loads((ctx.out / "table3_sites.json").read_text())
+    return [json.loads((ctx.out / f"table3_{k}_paths.json").read_text()) for k in keys]
+
+
 def figures(ctx: Context) -> list[str]:
-    """One Fig. 8 analogue per pair, drawn from the saved map and paths."""
+    """One Fig. 8 analogue per site and pair, drawn from the saved maps and paths."""
     import matplotlib.pyplot as plt
 
     from forestnav.plotting import draw_map, draw_paths, save_figure
 
-    meta = json.loads((ctx.out / "table3_paths.json").read_text())
-    grid = load_map(ctx.out / meta["map"])
     files = []
-    for i, pinfo in enumerate(meta["pairs"]):
-        fig, ax = plt.subplots(figsize=(11, 8.5))
-        draw_map(ax, grid, unknown=grid.meta.get("unknown"))
-        ps = {name: np.asarray(p) for name, p in meta["paths"][str(i)].items() if ":" not in name}
-        draw_paths(
-            ax,
-            ps,
-            pinfo["start"],
-            pinfo["goal"],
-            styles={
-                n: {"color": COLORS.get(n, "k"), "lw": 1.6, "label": LABELS.get(n, n)} for n in ps
-            },
-        )
-        ax.set_title(
-            f"Fig. 8 analogue, pair {i + 1}: paper {tuple(pinfo['paper_start'])} -> "
-            f"{tuple(pinfo['paper_goal'])}; cells {tuple(pinfo['start'])} -> "
-            f"{tuple(pinfo['goal'])}"
-        )
-        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
-        name = f"table3_fig8_pair{i + 1}.png"
-        save_figure(fig, ctx.out / name)
-        files.append(name)
+    for meta in _metas(ctx):
+        grid = load_map(ctx.out / meta["map"])
+        for i, pinfo in enumerate(meta["pairs"]):
+            fig, ax = plt.subplots(figsize=(11, 8.5))
+            draw_map(ax, grid, unknown=grid.meta.get("unknown"))
+            ps = {n: np.asarray(p) for n, p in meta["paths"][str(i)].items() if ":" not in n}
+            draw_paths(
+                ax,
+                ps,
+                pinfo["start"],
+                pinfo["goal"],
+                styles={
+                    n: {"color": COLORS.get(n, "k"), "lw": 1.6, "label": LABELS.get(n, n)}
+                    for n in ps
+                },
+            )
+            ax.set_title(
+                f"Fig. 8 analogue, {meta['key']} pair {i + 1}: paper "
+                f"{tuple(pinfo['paper_start'])} -> {tuple(pinfo['paper_goal'])}; cells "
+                f"{tuple(pinfo['start'])} -> {tuple(pinfo['goal'])}"
+            )
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+            name = f"table3_{meta['key']}_fig8_pair{i + 1}.png"
+            save_figure(fig, ctx.out / name)
+            files.append(name)
     return files
 
 
 def load_summary(ctx: Context) -> dict[str, Any]:
-    """Summary from the written files only."""
-    meta = json.loads((ctx.out / "table3_paths.json").read_text())
-    return summarize(read_rows(ctx.out / "table3.csv"), meta)
+    """Summary from the written files only: the main site's, with every site under ``sites``."""
+    rows = read_rows(ctx.out / "table3.csv")
+    per = [summarize(rows, meta) for meta in _metas(ctx)]
+    return {**per[0], "sites": per}
 
 
 def report(s: dict[str, Any]) -> str:
-    """Markdown section: Table 3 beside the paper."""
+    """Markdown section: Table 3 on every site, beside the paper."""
+    parts = ["## Table 3: the forest maps (sections 2.4, 3.3)", ""]
+    for site in s.get("sites", [s]):
+        parts.append(_site_report(site))
+    return "\n".join(parts)
+
+
+def _site_report(s: dict[str, Any]) -> str:
+    """One site's tables beside the paper."""
     m = s["map"]
     src = m["source"]
-    lines = ["## Table 3: the forest map (sections 2.4, 3.3)", ""]
+    lines = [f"### {s.get('title') or s.get('key', 'map')}", ""]
     if src == "generated":
         lines.append(
             "**No point cloud was available: this run used a GENERATED plantation map "
@@ -328,7 +407,7 @@ def report(s: dict[str, Any]) -> str:
     ]
     for i, p in enumerate(s["pairs"]):
         lines.append(
-            f"### Pair {i + 1}: paper {tuple(p['paper_start'])} -> "
+            f"#### Pair {i + 1}: paper {tuple(p['paper_start'])} -> "
             f"{tuple(p['paper_goal'])}, cells {tuple(p['start'])} -> {tuple(p['goal'])}"
         )
         for n in p["notes"]:
@@ -376,9 +455,9 @@ def report(s: dict[str, Any]) -> str:
         "slowest-of-all APF. Theta* is not in the paper; it is the any-angle reference that "
         "the improved pipeline's length should be compared with.",
     ]
-    if m["source"] != "generated":
+    if m["source"] != "generated" and s.get("key") == "tls":
         lines.append(
-            f"The real TLS plot has {m.get('obstacle_fraction', 0):.1%} obstacle cells (a "
+            f"The TLS plot has {m.get('obstacle_fraction', 0):.1%} obstacle cells (a "
             "handful of trunks in a 15 x 12 m plot), much sparser than the paper's plantation "
             "map, so every planner's path is nearly straight and the turning-angle differences "
             "are driven by the few trunks and the scan's unknown border."
