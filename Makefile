@@ -14,11 +14,11 @@ $(VENV)/.installed: pyproject.toml
 	touch $@
 
 $(VENV)/.installed-dev: $(VENV)/.installed pyproject.toml
-	$(PIP) install --quiet -e '.[dev]'
+	$(PIP) install --quiet -e '.[dev,dask]'
 	touch $@
 
 $(VENV)/.installed-bench: $(VENV)/.installed-dev pyproject.toml
-	$(PIP) install --quiet -e '.[dev,bench]'
+	$(PIP) install --quiet -e '.[dev,dask,bench]'
 	touch $@
 
 venv: $(VENV)/.installed
@@ -27,7 +27,7 @@ venv: $(VENV)/.installed
 demo: $(VENV)/.installed
 	$(VENV)/bin/forestnav reproduce all --out $(OUT)
 
-## ruff, mypy and the test suite
+## ruff, mypy and the test suite (with the dask extra: the batch tests start clusters)
 test: $(VENV)/.installed-dev
 	$(VENV)/bin/ruff check src tests benchmarks scripts
 	$(VENV)/bin/ruff format --check src tests benchmarks scripts

@@ -8,6 +8,7 @@ and exits with code 2.
 from __future__ import annotations
 
 __all__ = [
+    "CampaignError",
     "ForestnavError",
     "InvalidParameterError",
     "MapFormatError",
@@ -15,6 +16,7 @@ __all__ = [
     "PointCloudError",
     "ProblemError",
     "ResourceLimitError",
+    "StoreError",
 ]
 
 
@@ -53,3 +55,11 @@ class PointCloudError(ForestnavError):
 
 class ResourceLimitError(ForestnavError):
     """A request would exceed a hard limit (memory, item count, time); nothing was allocated."""
+
+
+class CampaignError(ForestnavError):
+    """A campaign spec (``forestnav batch SPEC.yaml``) is malformed or names missing files."""
+
+
+class StoreError(ForestnavError):
+    """A results store is not a forestnav store, is of another schema, or cannot be opened."""

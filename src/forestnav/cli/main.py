@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from forestnav import __version__
-from forestnav.cli import plan, planners, scen
+from forestnav.cli import batch, plan, planners, scen
 from forestnav.cli.common import Parser, join_negative_values, report_error
 from forestnav.errors import ForestnavError
 
@@ -36,6 +36,7 @@ def build_parser() -> Parser:
     planners.add_parser(sub)
     ingest.add_ingest_parser(sub)
     reproduce.add_reproduce_parser(sub)
+    batch.add_parser(sub)
     return ap
 
 
@@ -50,7 +51,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     args_in = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     args = parser.parse_args(join_negative_values(args_in, _NUMERIC_OPTIONS))
-    handlers: dict[str, Any] = {"plan": plan.run, "scen": scen.run, "planners": planners.run}
+    handlers: dict[str, Any] = {
+        "plan": plan.run,
+        "scen": scen.run,
+        "planners": planners.run,
+        "batch": batch.run,
+    }
     try:
         if args.command == "ingest":
             from forestnav.cli.ingest import run_ingest

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from forestnav import __version__
-from forestnav.maps.grid import GridMap
+from forestnav.maps.grid import GridMap, occupancy_digest
 from forestnav.planning.result import PlanResult
 
 __all__ = [
@@ -35,6 +35,8 @@ __all__ = [
     "RunSpec",
     "build_map",
     "execute",
+    "map_digest",
+    "provide_map",
     "reference_cost",
     "run_one",
     "run_specs",
@@ -54,7 +56,9 @@ class MapSpec:
       :func:`~forestnav.pointcloud.build_forest_grid` onto ``shape`` (W, H) cells;
     * ``"plantation"``: :func:`~forestnav.maps.forest_map` of ``shape`` cells of
       ``resolution`` metres, seeded;
-    * ``"file"``: a map file ``path`` read by :func:`~forestnav.maps.load_map`.
+    * ``"file"``: a map file ``path`` read by :func:`~forestnav.maps.load_map`;
+      with a ``digest`` (:func:`map_digest` of the map it was planned on) a file
+      whose content has changed since is an error, not a silently different map.
     """
 
     kind: str
@@ -66,6 +70,7 @@ class MapSpec:
     path: str = ""
     shape: tuple[int, int] | None = None
     resolution: float = 0.2
+    digest: str = ""
 
     @property
     def label(self) -> str:
@@ -88,9 +93,59 @@ class BuiltMap:
     info: dict[str, Any] = field(default_factory=dict)
 
 
-@functools.lru_cache(maxsize=16)
+def map_digest(grid: GridMap) -> str:
+    """A hash of a map's content: shape, cell size, origin and occupancy (raw and blocked).
+
+    Two files that hold the same map (a ``.map`` and its ``.npy``) have the same
+    digest; a changed cell changes it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> a = GridMap(np.zeros((3, 4), bool))
+    >>> occ = np.zeros((3, 4), bool); occ[1, 2] = True
+    >>> map_digest(a) == map_digest(GridMap(np.zeros((3, 4), bool)))
+    True
+    >>> map_digest(a) == map_digest(GridMap(occ))
+    False
+    """
+    h = hashlib.blake2b(digest_size=16)
+    h.update(json.dumps([list(grid.shape), grid.resolution, list(grid.origin)]).encode())
+    h.update(occupancy_digest(grid.occupancy))
+    h.update(occupancy_digest(grid.raw_occupancy))
+    return h.hexdigest()
+
+
+#: maps handed to this process ready-built (see :func:`provide_map`), by spec
+_PROVIDED: dict[MapSpec, BuiltMap] = {}
+_PROVIDED_MAX = 16
+
+
+def provide_map(spec: MapSpec, grid: GridMap) -> None:
+    """Hand this process the map of ``spec`` ready-built (a worker that got it from its client).
+
+    :func:`build_map` then returns it instead of reading or generating the map;
+    a ``spec.digest`` must match the grid's content. At most 16 maps are held.
+    """
+    if spec in _PROVIDED:
+        return
+    if spec.digest and map_digest(grid) != spec.digest:
+        from forestnav.errors import MapFormatError
+
+        raise MapFormatError(f"the map handed over for {spec.label} does not match its digest")
+    if len(_PROVIDED) >= _PROVIDED_MAX:
+        _PROVIDED.pop(next(iter(_PROVIDED)))
+    _PROVIDED[spec] = BuiltMap(grid, info={"source": spec.path})
+
+
 def build_map(spec: MapSpec) -> BuiltMap:
     """Build (once per process) the map a :class:`MapSpec` describes."""
+    provided = _PROVIDED.get(spec)
+    return provided if provided is not None else _build_map(spec)
+
+
+@functools.lru_cache(maxsize=16)
+def _build_map(spec: MapSpec) -> BuiltMap:
     if spec.kind == "random":
         from forestnav.maps.generate import random_map
 
@@ -123,7 +178,14 @@ def build_map(spec: MapSpec) -> BuiltMap:
     if spec.kind == "file":
         from forestnav.maps.io import load_map
 
-        return BuiltMap(load_map(spec.path), info={"source": spec.path})
+        grid = load_map(spec.path)
+        if spec.digest and map_digest(grid) != spec.digest:
+            from forestnav.errors import MapFormatError
+
+            raise MapFormatError(
+                f"map file {spec.path} has changed since the runs were planned (content digest)"
+            )
+        return BuiltMap(grid, info={"source": spec.path})
     from forestnav.errors import InvalidParameterError
 
     raise InvalidParameterError(
@@ -149,6 +211,8 @@ class RunSpec:
     the length with the optimal cost of the same query (``optimal_cost`` and
     ``rel_length``); ``is_reference``: this run *is* that optimum (its
     ``rel_length`` is 1 by definition, whatever the rounding of its own length).
+    ``optimal``: the query's optimal cost when it is known beforehand (a Moving AI
+    scenario's ``optimal_length``); it is then the reference, not a computed one.
     """
 
     experiment: str
@@ -161,6 +225,7 @@ class RunSpec:
     labels: tuple[tuple[str, Any], ...] = ()
     reference: bool = True
     is_reference: bool = False
+    optimal: float | None = None
 
     @classmethod
     def make(
@@ -214,7 +279,10 @@ def execute(spec: RunSpec) -> tuple[dict[str, Any], PlanResult]:
         "attempt": built.attempt,
         **labels,
     }
-    optimal = reference_cost(spec.map, start, goal) if spec.reference else None
+    if spec.optimal is not None:
+        optimal: float | None = float(spec.optimal)
+    else:
+        optimal = reference_cost(spec.map, start, goal) if spec.reference else None
     row, result = run_row(
         built.grid,
         start,

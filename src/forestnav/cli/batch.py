@@ -1,0 +1,170 @@
+"""``forestnav batch``: a campaign on Dask into a resumable SQLite store; its summary and plot.
+
+::
+
+    forestnav batch SPEC.yaml --store STORE.sqlite [--workers N | --scheduler ADDR] [--json]
+    forestnav batch --summary STORE.sqlite [--csv OUT.csv]
+    forestnav batch --plot STORE.sqlite OUT.png
+
+A thin layer over :mod:`forestnav.batch`; Dask is imported only to run a campaign
+with workers (``--workers 0`` runs it in this process).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from forestnav.cli.common import EXIT_OK, UsageError
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub: Any) -> None:
+    """Add ``batch`` to an argparse ``add_subparsers()`` object."""
+    p = sub.add_parser(
+        "batch",
+        help="run a campaign (scenarios x planners) on Dask into a SQLite store",
+        description=(
+            "Run every query of a campaign spec with every planner configuration on a Dask "
+            "cluster; each finished run is committed to the store at once, and a rerun skips "
+            "the runs already stored. --summary and --plot read a store."
+        ),
+    )
+    p.add_argument("spec", nargs="?", metavar="SPEC.yaml", help="campaign spec (YAML)")
+    p.add_argument("--store", metavar="STORE.sqlite", help="results store (created if missing)")
+    engine = p.add_mutually_exclusive_group()
+    engine.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="local Dask cluster of N worker processes (default: the cores; 0: in this process)",
+    )
+    engine.add_argument(
+        "--scheduler", metavar="tcp://HOST:PORT", help="an existing Dask scheduler's address"
+    )
+    p.add_argument("--chunk", type=int, metavar="N", help="runs per task (default: automatic)")
+    p.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="run again the stored runs whose status is error",
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--summary", metavar="STORE.sqlite", help="print the per-map, per-planner table")
+    p.add_argument("--csv", metavar="OUT.csv", help="with --summary: also write it as CSV")
+    p.add_argument(
+        "--plot",
+        nargs=2,
+        metavar=("STORE.sqlite", "OUT.png"),
+        help="draw the per-planner distributions of a store",
+    )
+
+
+def _progress(total: int, enabled: bool) -> Any:
+    from forestnav.reproduce.common import Progress
+
+    return Progress(total, "batch", enabled)
+
+
+def _check_png(path: str) -> Path:
+    p = Path(path)
+    if p.suffix.lower() != ".png":
+        raise UsageError(f"--plot writes a .png file, got {p.name}")
+    return p
+
+
+def _reading(args: argparse.Namespace) -> int:
+    from forestnav.batch import Store, format_summary, plot_store, summarize, write_summary_csv
+
+    if args.summary:
+        with Store(args.summary, create=False) as store:
+            summary = summarize(store.iter_rows())
+        if args.csv:
+            write_summary_csv(args.csv, summary)
+        if args.json:
+            print(json.dumps(summary))
+        else:
+            print(format_summary(summary))
+        return EXIT_OK
+    out = _check_png(args.plot[1])
+    with Store(args.plot[0], create=False) as store:
+        plot_store(store, out)
+    if not args.json:
+        print(f"wrote {out}")
+    return EXIT_OK
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``forestnav batch`` for parsed ``args``; returns the exit code."""
+    modes = sum(bool(v) for v in (args.spec, args.summary, args.plot))
+    if modes != 1:
+        raise UsageError(
+            "give one of SPEC.yaml (with --store), --summary STORE or --plot STORE PNG"
+        )
+    if args.csv and not args.summary:
+        raise UsageError("--csv goes with --summary")
+    if not args.spec:
+        return _reading(args)
+    if not args.store:
+        raise UsageError("a campaign needs --store STORE.sqlite")
+    if args.workers is not None and args.workers < 0:
+        raise UsageError(f"--workers must be >= 0, got {args.workers}")
+    if args.chunk is not None and args.chunk < 1:
+        raise UsageError(f"--chunk must be >= 1, got {args.chunk}")
+
+    from forestnav.batch import SerialExecutor, Store, load_campaign, run_batch
+    from forestnav.batch.tasks import ERROR
+
+    campaign = load_campaign(args.spec)
+    executor: Any
+    if args.workers == 0:
+        executor = SerialExecutor()
+    else:
+        from forestnav.batch.dask_engine import DaskExecutor, require_dask
+
+        require_dask()
+        executor = DaskExecutor(args.workers, scheduler=args.scheduler)
+    with Store(args.store) as store:
+        if args.retry_failed:
+            store.delete("status = ?", (ERROR,))
+        todo = len(campaign.runs) - len(store.keys() & {r.key for r in campaign.runs})
+        show = not args.no_progress and todo > 0
+        with _enter(executor), _progress(todo, show) as bar:
+            counts = run_batch(
+                campaign.runs,
+                store,
+                executor,
+                maps=campaign.maps,
+                name=campaign.name,
+                spec_text=campaign.text,
+                chunk=args.chunk,
+                progress=bar.update,
+            )
+    if args.json:
+        print(json.dumps({**counts.as_dict(), "store": str(args.store)}))
+    else:
+        print(
+            f"batch {campaign.name}: {counts.total} runs: {counts.skipped} skipped (stored), "
+            f"{counts.ran} ran, {counts.failed} failed; store {args.store} "
+            f"({counts.seconds:.1f} s on {counts.engine}, {counts.workers} workers)"
+        )
+    return EXIT_OK
+
+
+class _enter:
+    """``with`` for an executor that may or may not be a context manager."""
+
+    def __init__(self, executor: Any) -> None:
+        self.executor = executor
+
+    def __enter__(self) -> Any:
+        enter = getattr(self.executor, "__enter__", None)
+        return enter() if enter is not None else self.executor
+
+    def __exit__(self, *exc: object) -> None:
+        leave = getattr(self.executor, "__exit__", None)
+        if leave is not None:
+            leave(*exc)

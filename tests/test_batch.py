@@ -1,0 +1,383 @@
+"""forestnav batch without a cluster: spec expansion, keys, the store, the driver, the CLI."""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from forestnav import GridMap
+from forestnav.batch import (
+    SerialExecutor,
+    Store,
+    load_campaign,
+    random_pairs,
+    resolved_params,
+    run_batch,
+    run_key,
+    summarize,
+)
+from forestnav.batch.engine import make_chunks
+from forestnav.batch.tasks import ERROR
+from forestnav.cli import main
+from forestnav.errors import CampaignError, StoreError
+from forestnav.maps.io import read_scen, save_map
+from forestnav.reproduce.spec import map_digest
+
+from conftest import require_data
+
+ARENA = ("movingai", "maps", "dao", "arena.map")
+ARENA_SCEN = ("movingai", "scenarios", "dao", "arena.map.scen")
+
+
+def _grid() -> GridMap:
+    occ = np.zeros((12, 16), bool)
+    occ[2:10, 7] = True  # a wall with gaps at the top and bottom rows
+    return GridMap(occ)
+
+
+def write_spec(folder, body: str, name: str = "spec.yaml"):
+    p = folder / name
+    p.write_text(textwrap.dedent(body))
+    return p
+
+
+@pytest.fixture
+def small(tmp_path):
+    """A 16x12 map file and a two-planner campaign of random pairs on it."""
+    save_map(_grid(), tmp_path / "wall.npy")
+    spec = write_spec(
+        tmp_path,
+        """
+        runs:
+          - {map: wall.npy, random: {count: 6, seed: 3, min_distance: 5}}
+        planners:
+          - {name: astar}
+          - {name: improved_astar, grid: {a: [1, 2], k: [0, 0.5]}}
+        """,
+    )
+    return spec
+
+
+# ----------------------------------------------------------------- campaign
+def test_expansion_every_query_times_every_configuration(small):
+    c = load_campaign(small)
+    assert len(c.runs) == 6 * (1 + 4)
+    assert len({r.key for r in c.runs}) == len(c.runs)
+    configs = list(dict.fromkeys(r.config for r in c.runs))
+    assert configs == [
+        "astar",
+        "improved_astar a=1 k=0",
+        "improved_astar a=1 k=0.5",
+        "improved_astar a=2 k=0",
+        "improved_astar a=2 k=0.5",
+    ]
+    # the key is the map's content, the query, the planner and its *resolved* parameters
+    r = c.runs[0]
+    digest = map_digest(_grid())
+    assert r.spec.map.digest == digest
+    assert r.key == run_key(digest, r.spec.start, r.spec.goal, "astar", resolved_params("astar"))
+    # pairs come from the largest component and respect min_distance, as drawn
+    pairs = random_pairs(_grid(), 6, seed=3, min_distance=5)
+    assert [(r.spec.start, r.spec.goal) for r in c.runs[:6]] == pairs
+    assert all(np.hypot(s[0] - g[0], s[1] - g[1]) >= 5 for s, g in pairs)
+
+
+def test_key_follows_content_not_path(tmp_path, small):
+    # the same map saved under another name and format gives the same keys
+    save_map(_grid(), tmp_path / "copy.map")
+    other = write_spec(
+        tmp_path,
+        """
+        runs:
+          - {map: copy.map, random: {count: 6, seed: 3, min_distance: 5}}
+        planners:
+          - {name: astar, params: {corner_cutting: false}}
+        """,
+        "other.yaml",
+    )
+    a = {r.key for r in load_campaign(small).runs if r.spec.planner == "astar"}
+    b = {r.key for r in load_campaign(other).runs}
+    assert a == b  # corner_cutting: false is the default: the same resolved configuration
+    # one changed cell changes every key
+    g = _grid()
+    occ = g.occupancy.copy()
+    occ[0, 0] = True
+    save_map(GridMap(occ), tmp_path / "copy.map")
+    assert not a & {r.key for r in load_campaign(other).runs}
+
+
+def test_scenario_runs_carry_the_optimum(tmp_path):
+    m, s = require_data(*ARENA), require_data(*ARENA_SCEN)
+    spec = write_spec(
+        tmp_path,
+        f"""
+        runs:
+          - {{map: {m}, scen: {s}, limit: 7}}
+        planners:
+          - {{name: astar}}
+        """,
+    )
+    c = load_campaign(spec)
+    lines = read_scen(s)[:7]
+    assert [(r.spec.start, r.spec.goal, r.spec.optimal) for r in c.runs] == [
+        (sc.start, sc.goal, sc.optimal_length) for sc in lines
+    ]
+    assert [r.query for r in c.runs] == list(range(7))
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        ("runs: []\nplanners: [{name: astar}]", "runs must be a non-empty list"),
+        ("runs: [{map: nope.map, random: {count: 1}}]\nplanners: [{name: astar}]", "not found"),
+        ("runs: [{map: wall.npy, random: {count: 2}}]\nplanners: [{name: nope}]", "nope"),
+        (
+            "runs: [{map: wall.npy, random: {count: 2}}]\n"
+            "planners: [{name: astar, params: {clearance_m: -1}}]",
+            "clearance_m",
+        ),
+        (
+            "runs: [{map: wall.npy, random: {count: 2}}]\nplanners: [{name: astar, grid: {w: 2}}]",
+            "non-empty list",
+        ),
+        ("runs: [{map: wall.npy}]\nplanners: [{name: astar}]", "either scen"),
+        (
+            "runs: [{map: wall.npy, random: {count: 2}, limit: 3}]\nplanners: [{name: astar}]",
+            "limit",
+        ),
+        (
+            "runs: [{map: wall.npy, random: {count: 2, min_distance: 99}}]\n"
+            "planners: [{name: astar}]",
+            "lower min_distance",
+        ),
+        ("runs: [{map: wall.npy, random: {count: 1}}]\nplanner: []", "unknown key 'planner'"),
+        ("runs: [a: b", "not valid YAML"),
+    ],
+)
+def test_malformed_specs_are_one_line_errors(tmp_path, body, message):
+    save_map(_grid(), tmp_path / "wall.npy")
+    spec = write_spec(tmp_path, body)
+    with pytest.raises(CampaignError, match=message) as info:
+        load_campaign(spec)
+    assert "\n" not in str(info.value)
+
+
+# -------------------------------------------------------------------- store
+def test_store_schema_and_first_result_wins(tmp_path):
+    path = tmp_path / "s.sqlite"
+    with Store(path) as s:
+        assert s.add([{"key": "a", "status": "success", "cost": 1.0}]) == 1
+        assert s.add([{"key": "a", "status": "error"}, {"key": "b", "status": "no_path"}]) == 1
+        assert s.rows("key = 'a'")[0]["status"] == "success"
+        with pytest.raises(StoreError, match="unknown store columns"):
+            s.add([{"key": "c", "colour": "red"}])
+        assert s.count() == 2
+    db = sqlite3.connect(path)
+    assert db.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    cols = {r[1] for r in db.execute("PRAGMA table_info(runs)")}
+    contract = {"key", "map", "planner", "params", "start_x", "start_y", "goal_x", "goal_y"}
+    contract |= {"status", "cost", "length", "expanded", "time_s", "optimal"}
+    assert contract <= cols
+    db.close()
+
+
+def test_store_refuses_other_files(tmp_path):
+    junk = tmp_path / "junk.sqlite"
+    junk.write_bytes(b"this is not a database" * 100)
+    with pytest.raises(StoreError, match="not a forestnav store"):
+        Store(junk)
+    other = tmp_path / "other.sqlite"
+    db = sqlite3.connect(other)
+    db.execute("CREATE TABLE runs (x)")
+    db.commit()
+    db.close()
+    with pytest.raises(StoreError, match="not a forestnav store"):
+        Store(other)
+    with pytest.raises(StoreError, match="not found"):
+        Store(tmp_path / "missing.sqlite", create=False)
+
+
+# ------------------------------------------------------------------- driver
+def test_serial_campaign_resumes_and_summarizes(small, tmp_path):
+    c = load_campaign(small)
+    with Store(tmp_path / "s.sqlite") as store:
+        # a first run stops after two chunks: what finished is stored
+        first = c.runs[:9]
+        counts = run_batch(first, store, SerialExecutor(), maps=c.maps, chunk=4)
+        assert (counts.total, counts.ran, counts.skipped, counts.chunks) == (9, 9, 0, 3)
+        counts = run_batch(c.runs, store, SerialExecutor(), maps=c.maps, chunk=4)
+        assert (counts.total, counts.skipped, counts.ran, counts.failed) == (30, 9, 21, 0)
+        rows = store.rows()
+        assert sorted(r["key"] for r in rows) == sorted(r.key for r in c.runs)
+        assert all(r["status"] == "success" and r["collision"] == 0 for r in rows)
+
+        # A* is optimal: no configuration finds a cheaper path for the same query
+        def q(r):
+            return r["start_x"], r["start_y"], r["goal_x"], r["goal_y"]
+
+        best = {q(r): r["cost"] for r in rows if r["planner"] == "astar"}
+        assert all(r["cost"] >= best[q(r)] - 1e-9 for r in rows)
+        assert len(store.experiments()) == 2
+        s = summarize(store.iter_rows())
+    assert [x["runs"] for x in s] == [6] * 5
+    assert all(x["success_rate"] == 1.0 and x["mean_rel_length"] is None for x in s)
+
+
+def test_chunks_never_span_maps(small, tmp_path):
+    save_map(_grid(), tmp_path / "b.map")
+    occ = _grid().occupancy.copy()
+    occ[0, 0] = True
+    save_map(GridMap(occ), tmp_path / "c.map")
+    spec = write_spec(
+        tmp_path,
+        """
+        runs:
+          - {map: wall.npy, random: {count: 5, seed: 1}}
+          - {map: c.map, random: {count: 3, seed: 1}}
+        planners: [{name: astar}]
+        """,
+        "two.yaml",
+    )
+    c = load_campaign(spec)
+    chunks = make_chunks(c.runs, 4)
+    assert [len(ch.runs) for ch in chunks] == [4, 1, 3]
+    assert all(len({r.spec.map for r in ch.runs}) == 1 for ch in chunks)
+
+
+def test_failing_run_is_stored_with_its_error_and_the_rest_goes_on(small, tmp_path, monkeypatch):
+    import forestnav.batch.tasks as tasks
+
+    c = load_campaign(small)
+    bad = c.runs[2]
+    real = tasks.execute
+
+    def flaky(spec):
+        if spec is bad.spec:
+            raise RuntimeError("planner crashed")
+        return real(spec)
+
+    monkeypatch.setattr(tasks, "execute", flaky)
+    with Store(tmp_path / "s.sqlite") as store:
+        counts = run_batch(c.runs, store, SerialExecutor(), maps=c.maps, chunk=4)
+        assert (counts.ran, counts.failed) == (30, 1)
+        (row,) = store.rows("status = ?", (ERROR,))
+        assert row["key"] == bad.key and row["message"] == "RuntimeError: planner crashed"
+        assert store.count() == 30
+        # a rerun skips it (it is stored) ...
+        assert run_batch(c.runs, store, SerialExecutor(), maps=c.maps).ran == 0
+
+
+def test_failed_task_stores_every_run_of_it(small, tmp_path, monkeypatch):
+    import forestnav.batch.engine as engine
+
+    c = load_campaign(small)
+    calls = {"n": 0}
+    real = engine.run_chunk
+
+    def sometimes(chunk, grid=None):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise MemoryError("worker ran out of memory")
+        return real(chunk, grid)
+
+    monkeypatch.setattr(engine, "run_chunk", sometimes)
+    with Store(tmp_path / "s.sqlite") as store:
+        counts = run_batch(c.runs, store, SerialExecutor(), maps=c.maps, chunk=4)
+        assert (counts.ran, counts.failed) == (30, 4)
+        errs = store.rows("status = ?", (ERROR,))
+        assert {r["key"] for r in errs} == {r.key for r in c.runs[4:8]}
+        assert all(r["message"].startswith("task failed: MemoryError") for r in errs)
+
+
+# ---------------------------------------------------------------------- CLI
+def test_cli_campaign_json_summary_plot_and_retry(small, tmp_path, capsys):
+    store = tmp_path / "s.sqlite"
+    args = [str(small), "--store", str(store), "--workers", "0", "--json"]
+    assert main(["batch", *args]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert {k: doc[k] for k in ("total", "skipped", "ran", "failed")} == {
+        "total": 30,
+        "skipped": 0,
+        "ran": 30,
+        "failed": 0,
+    }
+    assert main(["batch", *args]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert (doc["skipped"], doc["ran"]) == (30, 0)
+
+    csv_path = tmp_path / "sum.csv"
+    assert main(["batch", "--summary", str(store), "--csv", str(csv_path)]) == 0
+    text = capsys.readouterr().out
+    assert "map wall.npy" in text and "improved_astar a=2 k=0.5" in text
+    lines = csv_path.read_text().splitlines()
+    assert lines[0].startswith("map,config,runs,success_rate") and len(lines) == 6
+
+    png = tmp_path / "dist.png"
+    assert main(["batch", "--plot", str(store), str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert capsys.readouterr().out == f"wrote {png}\n"
+
+    # --retry-failed runs the error rows again
+    with Store(store) as s:
+        s.add([])
+        s.delete("key = ?", (load_campaign(small).runs[0].key,))
+        s.add([{"key": load_campaign(small).runs[0].key, "status": ERROR}])
+    assert main(["batch", *args]) == 0
+    assert json.loads(capsys.readouterr().out)["ran"] == 0
+    assert main(["batch", *args, "--retry-failed"]) == 0
+    assert json.loads(capsys.readouterr().out)["ran"] == 1
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["batch"], "give one of"),
+        (["batch", "SPEC"], "needs --store"),
+        (["batch", "--summary", "missing.sqlite"], "store not found"),
+        (["batch", "spec.yaml", "--store", "s.sqlite", "--workers", "-1"], "--workers"),
+        (["batch", "--plot", "s.sqlite", "out.jpg"], ".png"),
+        (["batch", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1", "x"], "not allowed"),
+    ],
+)
+def test_cli_bad_input_exits_2_with_one_line(argv, message, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) if "--scheduler" in argv else _nullcontext():
+        assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+class _nullcontext:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+
+def test_bad_spec_writes_no_store(tmp_path, capsys):
+    spec = write_spec(tmp_path, "runs: [{map: nope.map, random: {count: 1}}]\nplanners: []")
+    store = tmp_path / "s.sqlite"
+    assert main(["batch", str(spec), "--store", str(store), "--workers", "0"]) == 2
+    assert "batch: error:" in capsys.readouterr().err
+    assert not store.exists()
+
+
+def test_single_plan_paths_never_import_dask(tmp_path):
+    save_map(_grid(), tmp_path / "m.npy")
+    code = (
+        "import sys; from forestnav.cli import main; "
+        f"rc = main(['plan', {str(tmp_path / 'm.npy')!r}, '--start', '0,0', '--goal', '15,11', "
+        "'--json']); "
+        "import forestnav.batch; "
+        "assert rc == 0, rc; "
+        "bad = [m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed')]; "
+        "assert not bad, bad"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, timeout=120)
