@@ -1,0 +1,322 @@
+"""forestnav batch on Dask: a killed client resumes, a killed worker's tasks rerun, failures stay.
+
+Every cluster runs on 127.0.0.1 and is started by the test that needs it; every
+wait is bounded, and every process a test starts is killed at its end.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import textwrap
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import require_data
+
+pytest.importorskip("distributed")
+
+from forestnav import GridMap
+from forestnav.batch import Campaign, Store, load_campaign, run_batch
+from forestnav.batch.dask_engine import DaskExecutor
+from forestnav.batch.tasks import ERROR
+from forestnav.maps.io import save_map
+from forestnav.reproduce.spec import MapSpec
+
+pytestmark = pytest.mark.slow
+
+CLI = [sys.executable, "-m", "forestnav.cli.main"]
+
+
+def campaign_spec(folder: Path, arena_lines: int = 160, pairs: int = 60) -> Path:
+    """Moving AI arena scenarios (optimum known) plus slow far queries on a 512x512 map."""
+    arena = require_data("movingai", "maps", "dao", "arena.map")
+    scen = require_data("movingai", "scenarios", "dao", "arena.map.scen")
+    big = require_data("movingai", "maps", "random", "random512-10-0.map")
+    p = folder / "campaign.yaml"
+    p.write_text(
+        textwrap.dedent(
+            f"""
+            runs:
+              - {{map: {arena}, scen: {scen}, limit: {arena_lines}}}
+              - {{map: {big}, random: {{count: {pairs}, seed: 5, min_distance: 300}}}}
+            planners:
+              - {{name: astar}}
+              - {{name: dijkstra}}
+            """
+        )
+    )
+    return p
+
+
+def check_store(store: Path, campaign: Campaign) -> list[dict]:
+    """Every run of the campaign exactly once, all solved, optimal costs where they are known."""
+    db = sqlite3.connect(store)
+    try:
+        assert db.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+        keys = [r[0] for r in db.execute("SELECT key FROM runs")]
+    finally:
+        db.close()
+    assert sorted(keys) == sorted(r.key for r in campaign.runs)
+    with Store(store) as s:
+        rows = s.rows()
+    assert all(r["status"] == "success" for r in rows), {r["status"] for r in rows}
+    known = [r for r in rows if r["optimal"] is not None]
+    assert len(known) == sum(r.spec.optimal is not None for r in campaign.runs)
+    # A* and Dijkstra are optimal: their costs are the Moving AI optima
+    assert known and all(abs(r["cost"] - r["optimal"]) < 1e-3 for r in known)
+    return rows
+
+
+def count_rows(store: Path) -> int:
+    if not store.exists():
+        return 0
+    try:
+        db = sqlite3.connect(store, timeout=5)
+        try:
+            return int(db.execute("SELECT COUNT(*) FROM runs").fetchone()[0])
+        finally:
+            db.close()
+    except sqlite3.OperationalError:  # not created yet
+        return 0
+
+
+def wait_for(cond: Callable[[], bool], timeout_s: float, what: str, step_s: float = 0.05) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if cond():
+            return
+        time.sleep(step_s)
+    raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what}")
+
+
+class Processes:
+    """Processes a test starts, each in its own session; all killed at teardown."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+        self.started: list[subprocess.Popen] = []
+
+    def start(self, cmd: list[str], name: str) -> subprocess.Popen:
+        log = open(self.folder / f"{name}.log", "wb")
+        p = subprocess.Popen(
+            cmd,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+        log.close()
+        self.started.append(p)
+        return p
+
+    def kill_group(self, p: subprocess.Popen) -> None:
+        """Kill ``p``'s whole session (the client and the local cluster it started)."""
+        try:
+            os.killpg(p.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        p.wait(timeout=30)
+
+    def stop_all(self) -> None:
+        for p in self.started:
+            self.kill_group(p)
+
+
+@pytest.fixture
+def procs(tmp_path) -> Iterator[Processes]:
+    ps = Processes(tmp_path)
+    try:
+        yield ps
+    finally:
+        ps.stop_all()
+
+
+def _alive(p: subprocess.Popen, folder: Path, name: str) -> None:
+    if p.poll() is not None:
+        log = (folder / f"{name}.log").read_text(errors="replace")[-2000:]
+        raise AssertionError(f"{name} exited with {p.returncode}:\n{log}")
+
+
+# ----------------------------------------------------------------- the client
+def test_client_sigkill_mid_campaign_then_resume(tmp_path, procs):
+    spec = campaign_spec(tmp_path, pairs=100)
+    campaign = load_campaign(spec)
+    total = len(campaign.runs)
+    store = tmp_path / "runs.sqlite"
+    cmd = [*CLI, "batch", str(spec), "--store", str(store), "--workers", "2", "--chunk", "2"]
+    cmd += ["--json", "--no-progress"]
+    client = procs.start(cmd, "client")
+
+    def some_rows() -> bool:
+        _alive(client, tmp_path, "client")
+        return count_rows(store) >= 20
+
+    wait_for(some_rows, 240, "the first committed rows")
+    seen = time.time()
+    os.kill(client.pid, signal.SIGKILL)  # the client only: no chance to clean up
+    client.wait(timeout=30)
+    stored = count_rows(store)
+    procs.kill_group(client)  # the orphaned local cluster
+    assert 20 <= stored < total, "the campaign finished before the client was killed"
+    # rows are committed as their runs finish, not held back: the newest one is fresh
+    with Store(store) as s:
+        lag = seen - max(r["finished"] for r in s.rows())
+    assert lag < 3.0, f"the newest committed row finished {lag:.1f} s before it was seen"
+
+    with Store(store) as s:  # what was committed is intact and has no partial row
+        rows = s.rows()
+    assert len(rows) == stored and all(r["status"] == "success" for r in rows)
+
+    out = subprocess.run(
+        cmd, capture_output=True, timeout=600, start_new_session=True, stdin=subprocess.DEVNULL
+    )
+    assert out.returncode == 0, out.stderr.decode()[-2000:]
+    doc = json.loads(out.stdout)
+    assert (doc["total"], doc["skipped"], doc["ran"], doc["failed"]) == (
+        total,
+        stored,
+        total - stored,
+        0,
+    )
+    check_store(store, campaign)
+
+
+# ----------------------------------------------------------------- the workers
+def test_worker_killed_mid_campaign_its_tasks_rerun(tmp_path):
+    campaign = load_campaign(campaign_spec(tmp_path, arena_lines=40, pairs=40))
+    killed: list[int] = []
+    with Store(tmp_path / "runs.sqlite") as store, DaskExecutor(2) as ex:
+
+        def kill_one_worker(n: int) -> None:
+            if killed:
+                return
+            pids = sorted(ex.client.run(os.getpid).values())
+            os.kill(pids[0], signal.SIGKILL)  # the nanny starts a new one
+            killed.append(pids[0])
+
+        counts = run_batch(
+            campaign.runs, store, ex, maps=campaign.maps, chunk=2, progress=kill_one_worker
+        )
+        left = store.count()
+    assert killed
+    assert (counts.ran, counts.failed, left) == (len(campaign.runs), 0, len(campaign.runs))
+    rows = check_store(tmp_path / "runs.sqlite", campaign)
+    assert len({r["worker"] for r in rows}) >= 2
+
+
+def test_external_scheduler_and_two_workers_one_killed(tmp_path, procs):
+    sched_file = tmp_path / "scheduler.json"
+    sched = procs.start(
+        [
+            sys.executable,
+            "-m",
+            "distributed.cli.dask_scheduler",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            "0",
+            "--no-dashboard",
+            "--scheduler-file",
+            str(sched_file),
+        ],
+        "scheduler",
+    )
+
+    def scheduler_up() -> bool:
+        _alive(sched, tmp_path, "scheduler")
+        return sched_file.exists() and sched_file.stat().st_size > 0
+
+    wait_for(scheduler_up, 60, "the scheduler file")
+    address = json.loads(sched_file.read_text())["address"]
+    assert address.startswith("tcp://127.0.0.1:")
+    workers = [
+        procs.start(
+            [
+                sys.executable,
+                "-m",
+                "distributed.cli.dask_worker",
+                address,
+                "--nthreads",
+                "1",
+                "--no-nanny",
+                "--no-dashboard",
+                "--host",
+                "127.0.0.1",
+                "--name",
+                f"w{i}",
+            ],
+            f"worker{i}",
+        )
+        for i in range(2)
+    ]
+    spec = campaign_spec(tmp_path, arena_lines=60, pairs=40)
+    campaign = load_campaign(spec)
+    store = tmp_path / "runs.sqlite"
+    cmd = [*CLI, "batch", str(spec), "--store", str(store), "--scheduler", address]
+    cmd += ["--chunk", "2", "--json", "--no-progress"]
+    client = procs.start(cmd, "client")
+
+    def some_rows() -> bool:
+        for i, w in enumerate(workers):
+            _alive(w, tmp_path, f"worker{i}")
+        _alive(client, tmp_path, "client")
+        return count_rows(store) >= 20
+
+    wait_for(some_rows, 240, "the first committed rows")
+    os.kill(workers[0].pid, signal.SIGKILL)  # no nanny: this worker is gone for good
+    assert count_rows(store) < len(campaign.runs)
+    wait_for(lambda: client.poll() is not None, 600, "the campaign to finish")
+    assert client.returncode == 0, (tmp_path / "client.log").read_text()[-2000:]
+    doc = json.loads((tmp_path / "client.log").read_text().strip().splitlines()[-1])
+    assert (doc["ran"], doc["failed"], doc["engine"]) == (len(campaign.runs), 0, "dask")
+    rows = check_store(store, campaign)
+    pids = {int(r["worker"].rsplit(":", 1)[1]) for r in rows}
+    assert pids <= {w.pid for w in workers} and workers[1].pid in pids
+
+
+# ----------------------------------------------------------------- failures
+def test_failing_runs_and_tasks_are_stored_not_retried(tmp_path):
+    occ = np.zeros((12, 16), bool)
+    occ[2:10, 7] = True
+    save_map(GridMap(occ), tmp_path / "wall.npy")
+    (tmp_path / "spec.yaml").write_text(
+        "runs: [{map: wall.npy, random: {count: 6, seed: 3}}]\nplanners: [{name: astar}]\n"
+    )
+    c = load_campaign(tmp_path / "spec.yaml")
+    # runs on a map that was not sent and whose file is gone: each run fails on the worker
+    ghost = MapSpec("file", path=str(tmp_path / "gone.map"), digest="0" * 32)
+    # a map sent with content that does not match its digest: the whole task fails
+    wrong = MapSpec("file", path=str(tmp_path / "wall.npy"), digest="1" * 32)
+
+    def moved(spec: MapSpec, tag: str) -> list:
+        return [
+            dataclasses.replace(r, spec=dataclasses.replace(r.spec, map=spec), key=r.key + tag)
+            for r in c.runs[:3]
+        ]
+
+    runs = [*moved(ghost, "g"), *c.runs, *moved(wrong, "w")]
+    maps = {**c.maps, wrong: GridMap(occ)}
+    with Store(tmp_path / "runs.sqlite") as store, DaskExecutor(2) as ex:
+        counts = run_batch(runs, store, ex, maps=maps, chunk=3)
+        assert (counts.total, counts.ran, counts.failed) == (12, 12, 6)
+        errors = {r["key"]: r["message"] for r in store.rows("status = ?", (ERROR,))}
+        ok = store.rows("status = 'success'")
+        assert len(ok) == 6
+        assert all("MapFormatError" in errors[r.key + "g"] for r in c.runs[:3])
+        assert all(
+            errors[r.key + "w"].startswith("task failed: MapFormatError")
+            and "digest" in errors[r.key + "w"]
+            for r in c.runs[:3]
+        )
+        # stored, so a rerun does not try them again
+        assert run_batch(runs, store, ex, maps=maps, chunk=3).ran == 0
