@@ -226,6 +226,8 @@ def test_external_scheduler_and_two_workers_one_killed(tmp_path, procs):
             "--port",
             "0",
             "--no-dashboard",
+            "--dashboard-address",
+            "127.0.0.1:0",
             "--scheduler-file",
             str(sched_file),
         ],

@@ -24,9 +24,9 @@ from typing import Any, TypeVar
 from forestnav.batch.tasks import Chunk, Outcome, run_chunk
 from forestnav.errors import ForestnavError
 from forestnav.maps.grid import GridMap
-from forestnav.reproduce.spec import MapSpec
+from forestnav.reproduce.spec import BuiltMap, MapSpec
 
-__all__ = ["DaskExecutor", "EngineError", "default_workers", "require_dask"]
+__all__ = ["DaskExecutor", "EngineError", "default_workers", "quiet_logs", "require_dask"]
 
 T = TypeVar("T")
 
@@ -46,12 +46,27 @@ def require_dask() -> None:
         ) from None
 
 
+def quiet_logs() -> None:
+    """Only errors from Dask's loggers (for the command line, whose output is its report)."""
+    import logging
+
+    for name in ("distributed", "dask"):
+        logging.getLogger(name).setLevel(logging.ERROR)
+
+
 def default_workers() -> int:
     """The cores this process may use."""
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover - not on Linux
         return max(1, os.cpu_count() or 1)
+
+
+#: Dask's nannies start workers with ``MALLOC_TRIM_THRESHOLD_=65536``, which also turns
+#: off glibc's adaptive mmap threshold: every search's multi-megabyte arrays on a large
+#: map are then mapped and faulted in afresh, and A* on a 512x512 map runs 4-6x slower.
+#: The local cluster unsets it; see the README for workers started by ``dask worker``.
+_TRIM = "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_"
 
 
 def _identity(value: T) -> T:
@@ -90,6 +105,7 @@ class DaskExecutor:
         """Connect to the scheduler, or start the local cluster (once; :meth:`run` calls it)."""
         if self.client is not None:
             return
+        import dask
         from distributed import Client, LocalCluster
 
         try:
@@ -98,13 +114,16 @@ class DaskExecutor:
                 n = len(self.client.scheduler_info(n_workers=-1).get("workers", {}))
                 self.workers = max(1, n)
             else:
-                self._cluster = LocalCluster(
-                    n_workers=self.workers,
-                    threads_per_worker=1,
-                    processes=True,
-                    host="127.0.0.1",
-                    dashboard_address=None,
-                )
+                with dask.config.set({_TRIM: None}):
+                    self._cluster = LocalCluster(
+                        n_workers=self.workers,
+                        threads_per_worker=1,
+                        processes=True,
+                        host="127.0.0.1",
+                        dashboard_address=None,
+                        # the scheduler's HTTP endpoint: loopback, any free port
+                        scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                    )
                 self.client = Client(self._cluster)
         except OSError as exc:  # includes TimeoutError
             self.close()
@@ -115,8 +134,18 @@ class DaskExecutor:
         """Submit one task with a unique key (never deduplicated against earlier ones)."""
         return self.client.submit(func, *args, key=f"{key}-{uuid.uuid4().hex[:8]}", pure=False)
 
+    def map_ordered(self, func: Callable[[Any], T], items: Sequence[Any], *, key: str) -> list[T]:
+        """``[func(x) for x in items]`` as one task per item; the first failure is raised."""
+        self.start()
+        futures = [self.submit(func, x, key=f"{key}-{i}") for i, x in enumerate(items)]
+        try:
+            return list(self.client.gather(futures))
+        finally:
+            for f in futures:
+                f.release()
+
     def run(
-        self, chunks: Sequence[Chunk], maps: Mapping[MapSpec, GridMap]
+        self, chunks: Sequence[Chunk], maps: Mapping[MapSpec, GridMap | BuiltMap]
     ) -> Iterator[tuple[Chunk, list[Outcome] | BaseException]]:
         from distributed import as_completed
 

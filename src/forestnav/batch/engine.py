@@ -23,7 +23,7 @@ from forestnav.batch.campaign import BatchRun
 from forestnav.batch.store import Store
 from forestnav.batch.tasks import ERROR, Chunk, Outcome, error_row, one_line, run_chunk
 from forestnav.maps.grid import GridMap
-from forestnav.reproduce.spec import MapSpec
+from forestnav.reproduce.spec import BuiltMap, MapSpec
 
 __all__ = [
     "MAX_CHUNK",
@@ -80,7 +80,7 @@ class Executor(Protocol):
     workers: int
 
     def run(
-        self, chunks: Sequence[Chunk], maps: Mapping[MapSpec, GridMap]
+        self, chunks: Sequence[Chunk], maps: Mapping[MapSpec, GridMap | BuiltMap]
     ) -> Iterator[tuple[Chunk, list[Outcome] | BaseException]]:
         """Yield ``(chunk, outcomes)``, or ``(chunk, exception)`` when its task failed."""
         ...
@@ -93,7 +93,7 @@ class SerialExecutor:
     workers = 1
 
     def run(
-        self, chunks: Sequence[Chunk], maps: Mapping[MapSpec, GridMap]
+        self, chunks: Sequence[Chunk], maps: Mapping[MapSpec, GridMap | BuiltMap]
     ) -> Iterator[tuple[Chunk, list[Outcome] | BaseException]]:
         for chunk in chunks:
             try:
@@ -138,7 +138,7 @@ def run_batch(
     store: Store,
     executor: Executor,
     *,
-    maps: Mapping[MapSpec, GridMap] | None = None,
+    maps: Mapping[MapSpec, GridMap | BuiltMap] | None = None,
     name: str = "campaign",
     spec_text: str = "",
     chunk: int | None = None,

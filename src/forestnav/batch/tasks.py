@@ -19,8 +19,9 @@ import numpy as np
 
 from forestnav import __version__
 from forestnav.batch.campaign import BatchRun
+from forestnav.batch.store import RUN_COLUMNS
 from forestnav.maps.grid import GridMap
-from forestnav.reproduce.spec import MapSpec, execute, provide_map
+from forestnav.reproduce.spec import BuiltMap, MapSpec, execute, provide_map
 
 __all__ = [
     "ERROR",
@@ -90,6 +91,7 @@ def _base_row(run: BatchRun) -> dict[str, Any]:
         "worker": _worker(),
         "finished": time.time(),
         "forestnav": __version__,
+        **{k: v for k, v in spec.labels if k in RUN_COLUMNS},
         **dict(run.extra),
     }
 
@@ -100,7 +102,6 @@ def error_row(run: BatchRun, message: str) -> dict[str, Any]:
 
 
 _RENAMED = {"nodes": "expanded", "optimal_cost": "optimal"}
-_SKIPPED = {"experiment", "map"}  # the base row names these
 
 
 def run_task(run: BatchRun) -> Outcome:
@@ -111,7 +112,7 @@ def run_task(run: BatchRun) -> Outcome:
         return error_row(run, one_line(exc)), None
     out = _base_row(run)
     for k, v in row.items():
-        if k not in _SKIPPED and v is not None:
+        if v is not None:
             out[_RENAMED.get(k, k)] = v
     out["waypoints"] = int(result.path.shape[0])
     if not result.ok:
@@ -148,7 +149,7 @@ def warm_up(planner: str, params: tuple[tuple[str, Any], ...]) -> None:
         pass
 
 
-def run_chunk(chunk: Chunk, grid: GridMap | None = None) -> list[Outcome]:
+def run_chunk(chunk: Chunk, grid: GridMap | BuiltMap | None = None) -> list[Outcome]:
     """Run every run of a chunk, in order; ``grid`` is the chunk's map when the client sent it."""
     if grid is not None:
         provide_map(chunk.map, grid)

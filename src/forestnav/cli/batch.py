@@ -123,9 +123,10 @@ def run(args: argparse.Namespace) -> int:
     if args.workers == 0:
         executor = SerialExecutor()
     else:
-        from forestnav.batch.dask_engine import DaskExecutor, require_dask
+        from forestnav.batch.dask_engine import DaskExecutor, quiet_logs, require_dask
 
         require_dask()
+        quiet_logs()
         executor = DaskExecutor(args.workers, scheduler=args.scheduler)
     with Store(args.store) as store:
         if args.retry_failed:
