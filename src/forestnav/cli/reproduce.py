@@ -26,6 +26,22 @@ def add_reproduce_parser(sub: Any) -> None:
         help="timed repeats per run, the median is kept (default 3)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    engine = p.add_mutually_exclusive_group()
+    engine.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="run on a local Dask cluster of N worker processes (0: this process), into the "
+        "store; an interrupted run resumes",
+    )
+    engine.add_argument(
+        "--scheduler", metavar="tcp://HOST:PORT", help="run on an existing Dask scheduler"
+    )
+    p.add_argument(
+        "--store",
+        metavar="STORE.sqlite",
+        help="results store of the runs (default OUT/runs.sqlite with --workers/--scheduler)",
+    )
 
 
 def run_reproduce(args: argparse.Namespace) -> int:
@@ -33,6 +49,13 @@ def run_reproduce(args: argparse.Namespace) -> int:
 
     if args.repeats < 1:
         raise InvalidParameterError(f"--repeats must be >= 1, got {args.repeats}")
+    if args.workers is not None and args.workers < 0:
+        raise InvalidParameterError(f"--workers must be >= 0, got {args.workers}")
+    if args.workers or args.scheduler:
+        from forestnav.batch.dask_engine import quiet_logs, require_dask
+
+        require_dask()
+        quiet_logs()
     doc = reproduce(
         args.experiment,
         args.out,
@@ -41,6 +64,9 @@ def run_reproduce(args: argparse.Namespace) -> int:
         repeats=args.repeats,
         progress=not args.no_progress,
         log=lambda m: print(m, file=sys.stderr),
+        workers=args.workers,
+        scheduler=args.scheduler,
+        store=args.store,
     )
     _print(doc)
     print(f"report: {args.out}/report.md  summary: {args.out}/summary.json")

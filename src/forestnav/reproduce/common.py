@@ -243,6 +243,17 @@ class Context:
     progress: bool = True
     repeats: int = 3
     log: Callable[[str], None] = print
+    #: runs a list of specs into a CSV, like :func:`~forestnav.reproduce.spec.run_specs`
+    #: (the default); :class:`~forestnav.reproduce.engine.StoreRunner` runs them on an
+    #: engine into a results store and writes the CSV from the store
+    runner: Callable[..., list[dict[str, Any]]] | None = None
+
+    def run_specs(self, specs: Any, csv_path: Path, **kw: Any) -> list[dict[str, Any]]:
+        """Run ``specs`` into ``csv_path`` with this context's runner."""
+        from forestnav.reproduce.spec import run_specs
+
+        runner = self.runner or run_specs
+        return runner(specs, csv_path, COLUMNS, **kw)
 
 
 def group(

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import json
 import platform
 import time
@@ -40,11 +42,21 @@ def reproduce(
     repeats: int = 3,
     progress: bool = True,
     log: Callable[[str], None] = print,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    store: str | Path | None = None,
 ) -> dict[str, Any]:
     """Run the chosen experiments into ``out`` and write figures, ``report.md``, ``summary.json``.
 
     Experiments that are not run this time but whose CSV is already in ``out``
     are kept in the report and the summary.
+
+    With ``workers`` (a local Dask cluster of that many processes; 0: this
+    process), ``scheduler`` (a Dask scheduler's address) or ``store``, the runs
+    go through the batch engine into the results store ``store`` (default
+    ``out/runs.sqlite``): each row is committed as it finishes, a rerun skips
+    the runs already stored, and the CSVs, report and figures are written from
+    the store (:class:`~forestnav.reproduce.engine.StoreRunner`).
     """
     names = (
         list(EXPERIMENTS) if which == "all" else [which] if isinstance(which, str) else list(which)
@@ -52,23 +64,12 @@ def reproduce(
     outp = Path(out)
     outp.mkdir(parents=True, exist_ok=True)
     ctx = Context(out=outp, quick=quick, progress=progress, repeats=repeats, log=log)
-    timings = {}
-    figs: list[str] = []
-    for name in names:
-        t0 = time.perf_counter()
-        log(f"{name}: running{' (quick)' if quick else ''} ...")
-        if name == "table1":
-            table1.run(ctx)
-            figs += table1.figures(ctx)
-        elif name == "table2":
-            table2.run(ctx)
-            figs += table2.figures(ctx)
-        elif name == "table3":
-            table3.run(ctx, cloud)
-            figs += table3.figures(ctx)
-        timings[name] = time.perf_counter() - t0
-        log(f"{name}: done in {timings[name]:.1f} s")
+    with contextlib.ExitStack() as stack:
+        if workers is not None or scheduler or store:
+            ctx = _engine_context(ctx, stack, workers, scheduler, store)
+        timings, figs = _run_all(ctx, names, cloud)
     present = [n for n in EXPERIMENTS if (outp / f"{n}.csv").exists()]
+
     summary = _summaries(ctx, present)
     prev_path = outp / "summary.json"
     prev = json.loads(prev_path.read_text()) if prev_path.exists() else {}
@@ -89,6 +90,53 @@ def reproduce(
     with atomic_write(outp / "report.md", "w") as fh:
         fh.write(md)
     return doc
+
+
+def _engine_context(
+    ctx: Context,
+    stack: contextlib.ExitStack,
+    workers: int | None,
+    scheduler: str | None,
+    store: str | Path | None,
+) -> Context:
+    """The context whose runner goes through the batch engine into the store."""
+    from forestnav.batch.engine import Executor, SerialExecutor
+    from forestnav.batch.store import Store
+    from forestnav.reproduce.engine import StoreRunner
+
+    executor: Executor
+    if scheduler or workers:
+        from forestnav.batch.dask_engine import DaskExecutor
+
+        executor = stack.enter_context(DaskExecutor(workers, scheduler=scheduler))
+    else:
+        executor = SerialExecutor()
+    st = stack.enter_context(Store(Path(store) if store else ctx.out / "runs.sqlite"))
+    return dataclasses.replace(ctx, runner=StoreRunner(st, executor, log=ctx.log))
+
+
+def _run_all(
+    ctx: Context, names: Sequence[str], cloud: str | Path | None
+) -> tuple[dict[str, float], list[str]]:
+    log = ctx.log
+    quick = ctx.quick
+    timings: dict[str, float] = {}
+    figs: list[str] = []
+    for name in names:
+        t0 = time.perf_counter()
+        log(f"{name}: running{' (quick)' if quick else ''} ...")
+        if name == "table1":
+            table1.run(ctx)
+            figs += table1.figures(ctx)
+        elif name == "table2":
+            table2.run(ctx)
+            figs += table2.figures(ctx)
+        elif name == "table3":
+            table3.run(ctx, cloud)
+            figs += table3.figures(ctx)
+        timings[name] = time.perf_counter() - t0
+        log(f"{name}: done in {timings[name]:.1f} s")
+    return timings, figs
 
 
 def _compact(summary: dict[str, Any]) -> dict[str, Any]:

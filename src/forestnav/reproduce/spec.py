@@ -121,21 +121,23 @@ _PROVIDED: dict[MapSpec, BuiltMap] = {}
 _PROVIDED_MAX = 16
 
 
-def provide_map(spec: MapSpec, grid: GridMap) -> None:
+def provide_map(spec: MapSpec, grid: GridMap | BuiltMap) -> None:
     """Hand this process the map of ``spec`` ready-built (a worker that got it from its client).
 
-    :func:`build_map` then returns it instead of reading or generating the map;
-    a ``spec.digest`` must match the grid's content. At most 16 maps are held.
+    :func:`build_map` then returns it instead of reading or generating the map
+    (a :class:`BuiltMap` keeps the generator's query and attempt); a
+    ``spec.digest`` must match the grid's content. At most 16 maps are held.
     """
     if spec in _PROVIDED:
         return
-    if spec.digest and map_digest(grid) != spec.digest:
+    built = grid if isinstance(grid, BuiltMap) else BuiltMap(grid, info={"source": spec.path})
+    if spec.digest and map_digest(built.grid) != spec.digest:
         from forestnav.errors import MapFormatError
 
         raise MapFormatError(f"the map handed over for {spec.label} does not match its digest")
     if len(_PROVIDED) >= _PROVIDED_MAX:
         _PROVIDED.pop(next(iter(_PROVIDED)))
-    _PROVIDED[spec] = BuiltMap(grid, info={"source": spec.path})
+    _PROVIDED[spec] = built
 
 
 def build_map(spec: MapSpec) -> BuiltMap:

@@ -22,8 +22,8 @@ from typing import Any
 import numpy as np
 
 from forestnav.reproduce import paper
-from forestnav.reproduce.common import COLUMNS, Context, Progress, group, mean, read_rows
-from forestnav.reproduce.spec import MapSpec, RunSpec, run_specs
+from forestnav.reproduce.common import Context, Progress, group, mean, read_rows
+from forestnav.reproduce.spec import MapSpec, RunSpec
 
 A_VALUES = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
 B_VALUES = [0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0]
@@ -81,7 +81,7 @@ def run(ctx: Context) -> list[dict[str, Any]]:
     """Run the sweep, streaming ``table1.csv``; returns the rows."""
     todo = specs(ctx)
     with Progress(len(todo), "table1", ctx.progress) as bar:
-        return run_specs(todo, ctx.out / "table1.csv", COLUMNS, progress=bar.update)
+        return ctx.run_specs(todo, ctx.out / "table1.csv", progress=bar.update)
 
 
 def aggregate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:

@@ -33,7 +33,6 @@ import numpy as np
 
 from forestnav.reproduce import paper
 from forestnav.reproduce.common import (
-    COLUMNS,
     Context,
     Progress,
     group,
@@ -41,7 +40,7 @@ from forestnav.reproduce.common import (
     read_rows,
     write_json,
 )
-from forestnav.reproduce.spec import MapSpec, RunSpec, build_map, run_specs
+from forestnav.reproduce.spec import MapSpec, RunSpec, build_map
 
 SIZES = [20, 30, 40, 50]
 RATIO = 0.4
@@ -106,8 +105,8 @@ def run(ctx: Context) -> list[dict[str, Any]]:
         ex["paths"][dict(spec.labels)["stage"]] = result.path.tolist()
 
     with Progress(len(todo), "table2", ctx.progress) as bar:
-        rows = run_specs(
-            todo, ctx.out / "table2.csv", COLUMNS, on_result=keep_example, progress=bar.update
+        rows = ctx.run_specs(
+            todo, ctx.out / "table2.csv", on_result=keep_example, progress=bar.update
         )
     write_json(ctx.out / "table2_paths.json", examples)
     return rows

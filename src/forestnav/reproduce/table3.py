@@ -31,7 +31,6 @@ from forestnav.maps.grid import GridMap
 from forestnav.maps.io import load_map, save_ros_yaml
 from forestnav.reproduce import paper
 from forestnav.reproduce.common import (
-    COLUMNS,
     Context,
     Progress,
     group,
@@ -39,7 +38,7 @@ from forestnav.reproduce.common import (
     read_rows,
     write_json,
 )
-from forestnav.reproduce.spec import MapSpec, RunSpec, build_map, run_specs
+from forestnav.reproduce.spec import MapSpec, RunSpec, build_map
 
 DEFAULT_CLOUD = ("forest", "treeiso_LPine1_demo.laz")
 ALGORITHMS: dict[str, dict[str, Any]] = {
@@ -187,8 +186,8 @@ def run(ctx: Context, cloud: str | Path | None = None) -> list[dict[str, Any]]:
             ex[run.planner + ":stages"] = {k: v.tolist() for k, v in res.stages.items()}
 
     with Progress(len(todo), "table3", ctx.progress) as bar:
-        rows = run_specs(
-            todo, ctx.out / "table3.csv", COLUMNS, on_result=keep_paths, progress=bar.update
+        rows = ctx.run_specs(
+            todo, ctx.out / "table3.csv", on_result=keep_paths, progress=bar.update
         )
     write_json(
         ctx.out / "table3_paths.json",
