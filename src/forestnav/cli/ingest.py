@@ -54,7 +54,24 @@ def add_ingest_parser(subparsers: Any) -> None:
             "cloud's coordinates. Cells outside the scan are unknown (grey) and blocked."
         ),
     )
-    p.add_argument("cloud", metavar="CLOUD", help="LAS/LAZ, PLY, PCD, XYZ/CSV or OctoMap .bt")
+    p.add_argument(
+        "cloud",
+        metavar="CLOUD",
+        nargs="+",
+        help="LAS/LAZ, PLY, PCD, XYZ/CSV or OctoMap .bt; several files or a folder are the "
+        "tiles of one survey, read in parallel and ingested as one cloud",
+    )
+    engine = p.add_mutually_exclusive_group()
+    engine.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="tiles: read them on a local Dask cluster of N processes (default: the cores "
+        "when Dask is installed; 0: in this process)",
+    )
+    engine.add_argument(
+        "--scheduler", metavar="tcp://HOST:PORT", help="tiles: read them on this Dask cluster"
+    )
     p.add_argument("--out", required=True, metavar="MAP.yaml", help="output ROS map YAML")
     p.add_argument(
         "--band",
@@ -261,12 +278,17 @@ def _run(args: argparse.Namespace) -> int:
     preview = None if args.preview is None else _check_output(args.preview, (".png",), "--preview")
     octomap = None if args.octomap is None else _check_output(args.octomap, (".bt",), "--octomap")
     cfg = _config(args)
-    bars = None if args.quiet or not sys.stderr.isatty() else _ProgressBars()
-    try:
-        result = ingest(args.cloud, cfg, progress=bars)
-    finally:
-        if bars is not None:
-            bars.close()
+    if len(args.cloud) > 1 or Path(args.cloud[0]).is_dir():
+        result = _ingest_tiles(args, cfg)
+    else:
+        if args.workers is not None or args.scheduler:
+            raise InvalidParameterError("--workers and --scheduler apply to several tiles")
+        bars = None if args.quiet or not sys.stderr.isatty() else _ProgressBars()
+        try:
+            result = ingest(args.cloud[0], cfg, progress=bars)
+        finally:
+            if bars is not None:
+                bars.close()
     png = None
     if preview is not None:  # rendered before anything is written
         from forestnav.pointcloud.preview import preview_png
@@ -301,6 +323,28 @@ def _run(args: argparse.Namespace) -> int:
                 f"minus the offset ({offset[0]:g}, {offset[1]:g}, 0) m"
             )
     return EXIT_OK
+
+
+def _ingest_tiles(args: argparse.Namespace, cfg: IngestConfig) -> IngestResult:
+    """The tiles read on the engine (:mod:`forestnav.batch.tiles`), ingested as one cloud."""
+    from forestnav.batch.tiles import ingest_tiles, tile_paths
+
+    if args.workers is not None and args.workers < 0:
+        raise InvalidParameterError(f"--workers must be >= 0, got {args.workers}")
+    paths = tile_paths(args.cloud)  # every tile checked before a cluster starts
+    if args.workers == 0 or len(paths) == 1:
+        return ingest_tiles(paths, cfg)
+    from forestnav.batch.dask_engine import DaskExecutor, quiet_logs, require_dask
+
+    if args.workers is None and not args.scheduler:
+        try:
+            require_dask()
+        except ForestnavError:  # no engine installed: read the tiles here
+            return ingest_tiles(paths, cfg)
+    workers = None if args.workers is None else min(args.workers, len(paths))
+    quiet_logs()
+    with DaskExecutor(workers, scheduler=args.scheduler) as executor:
+        return ingest_tiles(paths, cfg, executor=executor)
 
 
 def _one_line(exc: BaseException) -> str:
