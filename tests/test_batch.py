@@ -31,6 +31,7 @@ from forestnav.reproduce.spec import map_digest
 
 from conftest import require_data
 
+CLI = [sys.executable, "-c", "import sys; from forestnav.cli import main; sys.exit(main())"]
 ARENA = ("movingai", "maps", "dao", "arena.map")
 ARENA_SCEN = ("movingai", "scenarios", "dao", "arena.map.scen")
 
@@ -381,3 +382,58 @@ def test_single_plan_paths_never_import_dask(tmp_path):
         "assert not bad, bad"
     )
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, timeout=120)
+
+
+def _stderr_on_a_terminal(argv: list[str]) -> str:
+    """Run the CLI with stderr on a pseudo-terminal (120 columns); what it wrote there."""
+    import fcntl
+    import os
+    import pty
+    import struct
+    import termios
+
+    leader, follower = pty.openpty()
+    # a new pty has 0 columns, into which tqdm fits no bar at all
+    fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 120, 0, 0))
+    try:
+        proc = subprocess.run(
+            [*CLI, *argv],
+            stdout=subprocess.DEVNULL,
+            stderr=follower,
+            stdin=subprocess.DEVNULL,
+            timeout=120,
+            check=True,
+        )
+        assert proc.returncode == 0
+        os.close(follower)
+        follower = -1
+        chunks = []
+        while True:
+            try:
+                data = os.read(leader, 65536)
+            except OSError:  # the terminal is closed once everything is read
+                break
+            if not data:
+                break
+            chunks.append(data)
+        return b"".join(chunks).decode(errors="replace")
+    finally:
+        os.close(leader)
+        if follower != -1:
+            os.close(follower)
+
+
+def test_progress_bar_on_a_terminal_only(small, tmp_path):
+    argv = [str(small), "--store", str(tmp_path / "a.sqlite"), "--workers", "0", "--chunk", "3"]
+    shown = _stderr_on_a_terminal(["batch", *argv])
+    # runs done of the total, elapsed<left and the rate (tqdm updates it at most every 0.1 s)
+    assert shown.startswith("\rbatch:") and "| 0/30 [00:00<?, ?run/s]" in shown
+    argv = [str(small), "--store", str(tmp_path / "b.sqlite"), "--workers", "0", "--no-progress"]
+    assert "run/s" not in _stderr_on_a_terminal(["batch", *argv])
+    out = subprocess.run(
+        [*CLI, "batch", *argv[:-1]],
+        capture_output=True,
+        timeout=120,
+        check=True,
+    )
+    assert out.stderr == b""  # not a terminal: no bar, and the store already has every run

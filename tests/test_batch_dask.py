@@ -34,7 +34,7 @@ from forestnav.reproduce.spec import MapSpec
 
 pytestmark = pytest.mark.slow
 
-CLI = [sys.executable, "-m", "forestnav.cli.main"]
+CLI = [sys.executable, "-c", "import sys; from forestnav.cli import main; sys.exit(main())"]
 
 
 def campaign_spec(folder: Path, arena_lines: int = 160, pairs: int = 60) -> Path:
