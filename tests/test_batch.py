@@ -10,11 +10,14 @@ import textwrap
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from forestnav import GridMap
 from forestnav.batch import (
     SerialExecutor,
     Store,
+    chunk_size,
     load_campaign,
     random_pairs,
     resolved_params,
@@ -437,3 +440,38 @@ def test_progress_bar_on_a_terminal_only(small, tmp_path):
         check=True,
     )
     assert out.stderr == b""  # not a terminal: no bar, and the store already has every run
+
+
+@given(
+    maps=st.lists(st.integers(0, 3), max_size=80),
+    size=st.integers(1, 9),
+)
+def test_chunks_keep_order_respect_size_and_hold_one_map(maps, size):
+    from forestnav.batch.campaign import BatchRun
+    from forestnav.reproduce.spec import MapSpec, RunSpec
+
+    runs = [
+        BatchRun(RunSpec("x", MapSpec("file", path=f"m{m}"), "astar"), f"k{i}", "astar", "{}")
+        for i, m in enumerate(maps)
+    ]
+    chunks = make_chunks(runs, size)
+    assert [r.key for ch in chunks for r in ch.runs] == [r.key for r in runs]
+    assert all(1 <= len(ch.runs) <= size for ch in chunks)
+    assert all({r.spec.map for r in ch.runs} == {ch.map} for ch in chunks)
+    # a chunk ends only when it is full or the next run is on another map
+    for a, b in zip(chunks, chunks[1:]):
+        assert len(a.runs) == size or a.map != b.map
+
+
+@given(n=st.integers(0, 10**6), workers=st.integers(1, 512))
+def test_chunk_rule_bounds(n, workers):
+    from forestnav.batch.engine import MAX_CHUNK, TASKS_PER_WORKER
+
+    c = chunk_size(n, workers)
+    assert 1 <= c <= MAX_CHUNK
+    # the smallest chunk that makes at most 4 tasks per worker, unless capped at MAX_CHUNK
+    target = TASKS_PER_WORKER * workers
+    if c < MAX_CHUNK:
+        assert -(-n // c) <= target
+    if c > 1:
+        assert -(-n // (c - 1)) > target

@@ -194,24 +194,40 @@ def test_client_sigkill_mid_campaign_then_resume(tmp_path, procs):
 # ----------------------------------------------------------------- the workers
 def test_worker_killed_mid_campaign_its_tasks_rerun(tmp_path):
     campaign = load_campaign(campaign_spec(tmp_path, arena_lines=40, pairs=40))
-    killed: list[int] = []
+    killed: list[tuple[int, int]] = []
     with Store(tmp_path / "runs.sqlite") as store, DaskExecutor(2) as ex:
 
-        def kill_one_worker(n: int) -> None:
+        def kill_a_busy_worker(n: int) -> None:
             if killed:
                 return
-            pids = sorted(ex.client.run(os.getpid).values())
-            os.kill(pids[0], signal.SIGKILL)  # the nanny starts a new one
-            killed.append(pids[0])
+            busy = {w: ts for w, ts in ex.client.processing().items() if ts}
+            if not busy:
+                return
+            pids = ex.client.run(os.getpid)
+            victim = sorted(busy)[0]
+            os.kill(pids[victim], signal.SIGKILL)  # the nanny starts a new one
+            killed.append((pids[victim], len(busy[victim])))
 
         counts = run_batch(
-            campaign.runs, store, ex, maps=campaign.maps, chunk=2, progress=kill_one_worker
+            campaign.runs, store, ex, maps=campaign.maps, chunk=2, progress=kill_a_busy_worker
         )
         left = store.count()
-    assert killed
+    assert killed and killed[0][1] >= 1  # the worker died with tasks of its own
     assert (counts.ran, counts.failed, left) == (len(campaign.runs), 0, len(campaign.runs))
     rows = check_store(tmp_path / "runs.sqlite", campaign)
     assert len({r["worker"] for r in rows}) >= 2
+
+
+def test_unreachable_scheduler_is_one_line_and_leaves_no_store(tmp_path):
+    spec = campaign_spec(tmp_path, arena_lines=5, pairs=1)
+    store = tmp_path / "runs.sqlite"
+    env = {**os.environ, "DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "1s"}
+    cmd = [*CLI, "batch", str(spec), "--store", str(store), "--scheduler", "tcp://127.0.0.1:9"]
+    out = subprocess.run(cmd, capture_output=True, timeout=120, env=env, stdin=subprocess.DEVNULL)
+    err = out.stderr.decode()
+    assert out.returncode == 2 and err.startswith("forestnav batch: error: cannot reach")
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert not list(tmp_path.glob("runs.sqlite*"))
 
 
 def test_external_scheduler_and_two_workers_one_killed(tmp_path, procs):

@@ -202,6 +202,15 @@ def _mapping(value: Any, where: str, keys: set[str]) -> dict[str, Any]:
     return value
 
 
+def _dict(value: Any, where: str) -> dict[str, Any]:
+    """A mapping of any keys (``None``: empty)."""
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise _fail(where, f"expected a mapping, got {type(value).__name__}")
+    return {str(k): v for k, v in value.items()}
+
+
 def _int(value: Any, where: str, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise _fail(where, f"must be an integer >= {minimum}, got {value!r}")
@@ -240,8 +249,8 @@ def _planner_configs(planners: Any, where: str) -> list[tuple[str, dict[str, Any
             get_planner(name)
         except ForestnavError as exc:
             raise _fail(w, str(exc)) from None
-        fixed = _mapping(e.get("params") or {}, f"{w}.params", set(map(str, e.get("params") or {})))
-        grid = _mapping(e.get("grid") or {}, f"{w}.grid", set(map(str, e.get("grid") or {})))
+        fixed = _dict(e.get("params"), f"{w}.params")
+        grid = _dict(e.get("grid"), f"{w}.grid")
         both = sorted(set(fixed) & set(grid))
         if both:
             raise _fail(w, f"parameter {both[0]!r} is in both params and grid")
@@ -251,7 +260,7 @@ def _planner_configs(planners: Any, where: str) -> list[tuple[str, dict[str, Any
                 raise _fail(f"{w}.grid.{k}", "must be a non-empty list of values")
             axes.append([(str(k), v) for v in values])
         for combo in itertools.product(*axes):
-            params = {str(k): v for k, v in fixed.items()} | dict(combo)
+            params = fixed | dict(combo)
             try:
                 resolved_params(str(name), params)
             except ForestnavError as exc:

@@ -88,7 +88,7 @@ class DaskExecutor:
         workers: int | None = None,
         *,
         scheduler: str | None = None,
-        timeout_s: float = 30.0,
+        timeout_s: float | None = None,
     ) -> None:
         require_dask()
         self.scheduler = scheduler
@@ -110,7 +110,9 @@ class DaskExecutor:
 
         try:
             if self.scheduler:
-                self.client = Client(self.scheduler, timeout=self.timeout_s)
+                # default: Dask's distributed.comm.timeouts.connect (30 s)
+                wait = {} if self.timeout_s is None else {"timeout": self.timeout_s}
+                self.client = Client(self.scheduler, **wait)
                 n = len(self.client.scheduler_info(n_workers=-1).get("workers", {}))
                 self.workers = max(1, n)
             else:

@@ -37,7 +37,7 @@ __all__ = [
 
 #: most runs in one task: bounds the work lost with a worker and the wait for a commit
 MAX_CHUNK = 64
-#: fewest tasks per worker the chunk rule aims for (load balance at the end)
+#: tasks per worker the chunk rule aims for, when the cap allows (load balance at the end)
 TASKS_PER_WORKER = 4
 
 
@@ -45,9 +45,13 @@ def chunk_size(n_runs: int, workers: int, *, max_chunk: int = MAX_CHUNK) -> int:
     """Runs per task: ``ceil(n_runs / (4 * workers))``, clamped to ``[1, max_chunk]``.
 
     A Dask task costs a few milliseconds of scheduling and transfer, more than
-    a short grid query, so short queries travel in chunks; at least four tasks
-    per worker keep the workers busy to the end, and at most ``max_chunk`` runs
-    per task bound what a lost worker takes with it.
+    a short grid query (7-8 ms against 0.3-3 ms, ``benchmarks/bench_batch.py``),
+    so short queries travel in chunks. The chunk is the smallest that makes at
+    most four tasks per worker, so that the workers stay busy to the end (a
+    worker that finishes early takes another task) while the tasks are few; at
+    most ``max_chunk`` runs per task bound what a lost worker takes with it and
+    how long a finished run waits for its commit. Large campaigns are capped,
+    and then have more tasks per worker.
 
     Examples
     --------

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from forestnav.cli.common import EXIT_OK, UsageError
+from forestnav.errors import ForestnavError
 
 __all__ = ["add_parser", "run"]
 
@@ -128,22 +129,28 @@ def run(args: argparse.Namespace) -> int:
         require_dask()
         quiet_logs()
         executor = DaskExecutor(args.workers, scheduler=args.scheduler)
-    with Store(args.store) as store:
-        if args.retry_failed:
-            store.delete("status = ?", (ERROR,))
-        todo = len(campaign.runs) - len(store.keys() & {r.key for r in campaign.runs})
-        show = not args.no_progress and todo > 0
-        with _enter(executor), _progress(todo, show) as bar:
-            counts = run_batch(
-                campaign.runs,
-                store,
-                executor,
-                maps=campaign.maps,
-                name=campaign.name,
-                spec_text=campaign.text,
-                chunk=args.chunk,
-                progress=bar.update,
-            )
+    new_store = not Path(args.store).exists()
+    try:
+        with Store(args.store) as store:
+            if args.retry_failed:
+                store.delete("status = ?", (ERROR,))
+            todo = len(campaign.runs) - len(store.keys() & {r.key for r in campaign.runs})
+            show = not args.no_progress and todo > 0
+            with _enter(executor), _progress(todo, show) as bar:
+                counts = run_batch(
+                    campaign.runs,
+                    store,
+                    executor,
+                    maps=campaign.maps,
+                    name=campaign.name,
+                    spec_text=campaign.text,
+                    chunk=args.chunk,
+                    progress=bar.update,
+                )
+    except ForestnavError:
+        if new_store:  # e.g. the cluster was not reached: leave no empty store behind
+            _remove_if_empty(Path(args.store))
+        raise
     if args.json:
         print(json.dumps({**counts.as_dict(), "store": str(args.store)}))
     else:
@@ -153,6 +160,19 @@ def run(args: argparse.Namespace) -> int:
             f"({counts.seconds:.1f} s on {counts.engine}, {counts.workers} workers)"
         )
     return EXIT_OK
+
+
+def _remove_if_empty(path: Path) -> None:
+    from forestnav.batch import Store
+
+    try:
+        with Store(path, create=False) as store:
+            empty = store.count() == 0
+    except ForestnavError:
+        return
+    if empty:
+        for suffix in ("", "-wal", "-shm"):
+            path.with_name(path.name + suffix).unlink(missing_ok=True)
 
 
 class _enter:
