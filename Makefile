@@ -15,11 +15,11 @@ $(VENV)/.installed: pyproject.toml
 	touch $@
 
 $(VENV)/.installed-dev: $(VENV)/.installed pyproject.toml
-	$(PIP) install --quiet -e '.[dev,serve]'
+	$(PIP) install --quiet -e '.[dev,serve,dask]'
 	touch $@
 
 $(VENV)/.installed-bench: $(VENV)/.installed-dev pyproject.toml
-	$(PIP) install --quiet -e '.[dev,serve,bench]'
+	$(PIP) install --quiet -e '.[dev,serve,dask,bench]'
 	touch $@
 
 venv: $(VENV)/.installed
@@ -28,7 +28,7 @@ venv: $(VENV)/.installed
 demo: $(VENV)/.installed
 	$(VENV)/bin/forestnav reproduce all --out $(OUT)
 
-## ruff, mypy and the test suite
+## ruff, mypy and the test suite (with the dask extra: the batch tests start clusters)
 test: $(VENV)/.installed-dev
 	$(VENV)/bin/ruff check src tests benchmarks scripts
 	$(VENV)/bin/ruff format --check src tests benchmarks scripts

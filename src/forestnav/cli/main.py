@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from forestnav import __version__
-from forestnav.cli import plan, planners, scen, serve
+from forestnav.cli import batch, plan, planners, scen, serve
 from forestnav.cli.common import Parser, join_negative_values, report_error
 from forestnav.errors import ForestnavError
 
@@ -44,6 +44,7 @@ _COMMANDS: dict[str, tuple[str, Any]] = {
     "ingest": ("point cloud -> occupancy grid at flight height (ROS YAML + PGM)", _ingest),
     "reproduce": ("reproduce the paper's experiments (Tables 1-3)", _reproduce),
     "serve": ("serve a map on an interactive planning page", serve.add_parser),
+    "batch": ("run a campaign of plans into a resumable store (Dask)", batch.add_parser),
 }
 
 
@@ -89,6 +90,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "scen": scen.run,
         "planners": planners.run,
         "serve": serve.run,
+        "batch": batch.run,
     }
     try:
         if args.command == "ingest":
