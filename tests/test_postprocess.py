@@ -193,8 +193,9 @@ def test_bspline_matches_scipy(seed, n_ctrl):
 @settings(max_examples=int(os.environ.get("FORESTNAV_BSPLINE_EXAMPLES", "60")), deadline=None)
 @given(seed=st.integers(0, 10**6), n=st.integers(3, 9))
 def test_one_pass_sampler_lies_on_the_curve_and_keeps_its_bounds(seed, n):
-    """The smoother's samples are points of scipy's B-spline of its control polygon,
-    at most 0.1 cell apart where the curve bends, turning by at most 10 degrees per chord."""
+    """The smoother's samples are points of scipy's B-spline of its control polygon;
+    the polyline they make follows that curve within the tolerance (0.01 cell), its
+    chords are at most ``spacing`` long and turn by at most 10 degrees each."""
     from scipy.interpolate import BSpline
 
     from forestnav.postprocess.bspline import MAX_SAMPLE_TURN, _clamped_knots, _smooth_kernel
@@ -208,8 +209,8 @@ def test_one_pass_sampler_lies_on_the_curve_and_keeps_its_bounds(seed, n):
     radii = np.minimum(0.6, 0.45 * np.minimum(seg[:-1], seg[1:]))
     lo = poly.min(axis=0)  # shifted into an empty map: the walker is not what is tested here
     curve, ctrl, _, it, fallback = _smooth_kernel(
-        np.ascontiguousarray(poly - lo + 1), radii, np.zeros((200, 200), bool), True, 0.1,
-        MAX_SAMPLE_TURN, 0,
+        np.ascontiguousarray(poly - lo + 1), radii, np.zeros((200, 200), bool), True, 1.0,
+        MAX_SAMPLE_TURN, 0, 0.01,
     )  # fmt: skip
     assert not fallback and it == 0
     curve = curve + lo - 1
@@ -221,6 +222,16 @@ def test_one_pass_sampler_lies_on_the_curve_and_keeps_its_bounds(seed, n):
 
     d, _ = cKDTree(dense).query(curve)
     assert d.max() < 2e-3  # the dense reference is a sampling itself
+    # every point of the curve is within the tolerance of the polyline
+    a, b = curve[:-1], curve[1:]
+    ab = b - a
+    L2 = np.maximum((ab * ab).sum(axis=1), 1e-300)
+    worst = 0.0
+    for q in dense[::10]:
+        t = np.clip(((q - a) * ab).sum(axis=1) / L2, 0.0, 1.0)
+        worst = max(worst, float(np.hypot(*(a + t[:, None] * ab - q).T).min()))
+    assert worst <= 0.01 + 1e-6
+    assert np.hypot(*np.diff(curve, axis=0).T).max() <= max(1.0, seg.max()) + 1e-9
     # the turn from each chord to the next one that has a direction (>= 1e-4 cell long)
     chords = [c for c in np.diff(curve, axis=0) if np.hypot(*c) >= 1e-4]
     turn = heading_changes(np.cumsum([curve[0], *chords], axis=0))

@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 from forestnav.collision.checker import GridChecker, as_checker
 from forestnav.collision.segment import segment_free_rule
 from forestnav.errors import InvalidParameterError
-from forestnav.geometry import dedupe
+from forestnav.geometry import dedupe, point_segment_distance
 from forestnav.maps.grid import GridMap
 from forestnav.postprocess.pruning import corner_points
 
@@ -81,14 +81,15 @@ def _mix(t: NDArray[np.float64], lo: int, hi: int, u: float) -> float:
 
 
 @nb.njit(cache=True, inline="always")
-def _point_at(
+def _last_level(
     ctrl: NDArray[np.float64], t: NDArray[np.float64], j: int, u: float
-) -> tuple[float, float]:
-    """Point of the cubic B-spline at ``u`` in span ``j`` (control points j..j+3), de Boor.
+) -> tuple[float, float, float, float]:
+    """The two points of the last level of de Boor's triangle at ``u`` in span ``j``.
 
-    The triangle of de Boor's algorithm, unrolled on scalars: level ``r``
-    blends ``d_{s-1}`` and ``d_s`` for ``s = 3 .. r`` with weight
-    ``(u - t[s + j]) / (t[s + j + 4 - r] - t[s + j])``.
+    The curve's point lies between them (:func:`_point_at`) and the curve's
+    tangent points from the first to the second. The triangle is unrolled on
+    scalars: level ``r`` blends ``d_{s-1}`` and ``d_s`` for ``s = 3 .. r`` with
+    weight ``(u - t[s + j]) / (t[s + j + 4 - r] - t[s + j])``.
     """
     x0, y0 = ctrl[j, 0], ctrl[j, 1]
     x1, y1 = ctrl[j + 1, 0], ctrl[j + 1, 1]
@@ -104,6 +105,15 @@ def _point_at(
     a2 = _mix(t, j + 2, j + 4, u)
     x3, y3 = (1 - a3) * x2 + a3 * x3, (1 - a3) * y2 + a3 * y3
     x2, y2 = (1 - a2) * x1 + a2 * x2, (1 - a2) * y1 + a2 * y2
+    return x2, y2, x3, y3
+
+
+@nb.njit(cache=True, inline="always")
+def _point_at(
+    ctrl: NDArray[np.float64], t: NDArray[np.float64], j: int, u: float
+) -> tuple[float, float]:
+    """Point of the cubic B-spline at ``u`` in span ``j`` (control points j..j+3), de Boor."""
+    x2, y2, x3, y3 = _last_level(ctrl, t, j, u)
     a3 = _mix(t, j + 3, j + 4, u)
     return (1 - a3) * x2 + a3 * x3, (1 - a3) * y2 + a3 * y3
 
@@ -208,17 +218,22 @@ def _smooth_kernel(
     spacing: float,
     max_turn: float,
     max_iterations: int,
+    tolerance: float = 0.01,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], int, bool]:
     """Control polygon, sampling and collision check of the smoothed curve, in one pass.
 
     Returns ``(curve, control_points, radii, iterations, fallback)``; see
     :func:`smooth_bspline` for the construction. Per span of the clamped cubic
     B-spline: a straight span (four collinear control points) is one chord; a
-    curved span is evaluated at ``m`` equal parameter steps, ``m`` doubled until
-    every chord is at most ``spacing`` long and turns by at most ``max_turn``
-    from the one before it (the chord before the span included; chords shorter
-    than 1e-4 cell count as having no direction; at most 2048 steps a span, for
-    the tip of an almost reversing corner, where the bound cannot hold). Every chord
+    curved span is sampled at ``m`` parameter values, placed evenly in a measure
+    of the samples the span needs (by length, turning and deviation, from a
+    coarse evaluation), ``m`` doubled until every chord is at most ``spacing``
+    long, strays at most ``tolerance`` from the curve (the curve's point at the
+    chord's middle parameter against the chord) and turns by at most
+    ``max_turn`` from the one before it (the chord before the span included;
+    chords shorter than 1e-4 cell count as having no direction; at most 2048
+    steps a span, for the tip of an almost reversing corner, where the turn
+    bound cannot hold). Every chord
     is checked with the walker as it is made; the corners shaping a span with a
     colliding chord have their radii halved (below 1e-3 cell: 0) and the curve
     is rebuilt, at most ``max_iterations`` times.
@@ -236,6 +251,7 @@ def _smooth_kernel(
     rad = radii.copy()
     spacing2 = spacing * spacing
     cos_max = math.cos(max_turn)
+    cos_half = math.cos(0.5 * max_turn)
     out = np.empty((64, 2))
     buf = np.empty((64, 2))  # the points of one span
     wsum = np.empty(9)  # cumulative sample need along a span's fine evaluation
@@ -268,23 +284,32 @@ def _smooth_kernel(
                 fine = 8
                 while True:
                     qx, qy = sx, sy
-                    lx, ly = 0.0, 0.0
+                    lx, ly = px, py
                     wsum[0] = 0.0
                     for k in range(1, fine + 1):
                         uk = u0 + (u1 - u0) * k / fine
                         cx, cy = (ex, ey) if k == fine else _point_at(ctrl, knots, j, uk)
                         dx, dy = cx - qx, cy - qy
+                        ds = math.hypot(dx, dy)
+                        dth = _turn(lx, ly, dx, dy)
                         wsum[k] = (
-                            wsum[k - 1] + math.hypot(dx, dy) / (0.9 * spacing)
-                            + (_turn(lx, ly, dx, dy) if k > 1 else 0.0) / (0.9 * max_turn)
+                            wsum[k - 1] + ds / (0.9 * spacing) + dth / (0.9 * max_turn)
+                            + math.sqrt(dth * ds / (8.0 * tolerance)) / 0.9
                         )  # fmt: skip
-                        lx, ly = dx, dy
+                        if ds >= _MIN_CHORD:
+                            lx, ly = dx, dy
                         qx, qy = cx, cy
                     if wsum[fine] <= 2.0 * fine or fine >= 512:
                         break
                     fine *= 4
                     if fine + 1 > wsum.shape[0]:
                         wsum = np.empty(fine + 1)
+                # a tenth of the measure is spread evenly in the parameter, so that
+                # doubling ``m`` refines every part of the span, also where the coarse
+                # evaluation saw no need
+                total = wsum[fine]
+                for k in range(1, fine + 1):
+                    wsum[k] = 0.9 * wsum[k] + 0.1 * total * k / fine
                 m = max(2, int(math.ceil(wsum[fine])) + 1)
                 while True:  # refine until both bounds hold
                     if m > buf.shape[0]:
@@ -293,9 +318,11 @@ def _smooth_kernel(
                     lx, ly = px, py
                     qx, qy = sx, sy
                     f = 0
+                    u_prev = u0
                     for k in range(1, m + 1):
                         if k == m:
                             cx, cy = ex, ey
+                            uk = u1
                         else:
                             target = wsum[fine] * k / m
                             while f < fine - 1 and wsum[f + 1] < target:
@@ -308,12 +335,21 @@ def _smooth_kernel(
                         buf[k - 1, 1] = cy
                         dx = cx - qx
                         dy = cy - qy
-                        if ok and (
-                            dx * dx + dy * dy > spacing2 or _turns_more(lx, ly, dx, dy, cos_max)
-                        ):
+                        bad = dx * dx + dy * dy > spacing2 or _turns_more(lx, ly, dx, dy, cos_max)
+                        if not bad:
+                            mx, my = _point_at(ctrl, knots, j, 0.5 * (u_prev + uk))
+                            bad = point_segment_distance(mx, my, qx, qy, cx, cy) > tolerance
+                        if not bad and k == m:
+                            # the last chord keeps within half the bound of the curve's
+                            # tangent at the span's end, so that the next span's first
+                            # chord (which refining brings to that tangent) can meet it
+                            ax, ay, bx, by = _last_level(ctrl, knots, j, u1)
+                            bad = _turns_more(dx, dy, bx - ax, by - ay, cos_half)
+                        if ok and bad:
                             ok = False
                             if m < _MAX_STEPS:
                                 break
+                        u_prev = uk
                         if dx * dx + dy * dy >= _MIN_CHORD * _MIN_CHORD:
                             lx, ly = dx, dy
                         qx, qy = cx, cy
@@ -356,7 +392,8 @@ def smooth_bspline(
     checker: GridChecker | GridMap,
     *,
     radius: float = 0.6,
-    spacing: float = 0.1,
+    spacing: float = 1.0,
+    tolerance: float = 0.01,
     adaptive: bool = False,
     max_radius: float = 3.0,
     max_iterations: int = 12,
@@ -379,8 +416,10 @@ def smooth_bspline(
 
     The curve is sampled in one compiled pass (:func:`_smooth_kernel`): a
     straight span is one chord, a curved span is sampled so that chords are at
-    most ``spacing`` cells long and turn by at most 10 degrees
-    (:data:`MAX_SAMPLE_TURN`) from one to the next, and every chord is checked
+    most ``spacing`` cells long, stray at most ``tolerance`` cells from the
+    curve and turn by at most 10 degrees (:data:`MAX_SAMPLE_TURN`) from one to
+    the next, so that the polyline that is returned, checked and flown follows
+    the spline within ``tolerance``; and every chord is checked
     by ``checker`` (the planner's validity checker: its clearance and corner
     rule; a map means its checker without clearance) as it is made. The result
     is exactly the polyline that was checked.
@@ -407,8 +446,10 @@ def smooth_bspline(
     >>> res.fallback, res.curve[0].tolist(), res.curve[-1].tolist()
     (False, [0.0, 0.0], [4.0, 4.0])
     """
-    if radius < 0 or spacing <= 0 or max_radius < 0:
-        raise InvalidParameterError("radius and max_radius must be >= 0 and spacing > 0 (cells)")
+    if radius < 0 or spacing <= 0 or max_radius < 0 or not tolerance > 0:
+        raise InvalidParameterError(
+            "radius and max_radius must be >= 0, spacing and tolerance > 0 (cells)"
+        )
     ch = as_checker(checker)
     # drop repeated points, then collinear vertices (they are not corners)
     p = dedupe(path)
@@ -436,6 +477,7 @@ def smooth_bspline(
         float(spacing),
         MAX_SAMPLE_TURN,
         int(max_iterations),
+        float(tolerance),
     )
     if not fallback:
         return SmoothResult(curve, ctrl, used, iterations=iterations)
