@@ -191,8 +191,13 @@ def test_bspline_matches_scipy(seed, n_ctrl):
 
 
 @settings(max_examples=int(os.environ.get("FORESTNAV_BSPLINE_EXAMPLES", "60")), deadline=None)
-@given(seed=st.integers(0, 10**6), n=st.integers(3, 9))
-def test_one_pass_sampler_lies_on_the_curve_and_keeps_its_bounds(seed, n):
+@given(
+    seed=st.integers(0, 10**6),
+    n=st.integers(3, 9),
+    spacing=st.sampled_from([1.0, np.inf]),
+    radius=st.sampled_from([0.6, 3.0]),
+)
+def test_one_pass_sampler_lies_on_the_curve_and_keeps_its_bounds(seed, n, spacing, radius):
     """The smoother's samples are points of scipy's B-spline of its control polygon;
     the polyline they make follows that curve within the tolerance (0.01 cell), its
     chords are at most ``spacing`` long and turn by at most 10 degrees each."""
@@ -206,10 +211,10 @@ def test_one_pass_sampler_lies_on_the_curve_and_keeps_its_bounds(seed, n):
     if len(poly) < 3 or np.degrees(heading_changes(poly)).max() > 150:
         return  # the tip of an almost reversing corner cannot keep the turn bound
     seg = np.hypot(*np.diff(poly, axis=0).T)
-    radii = np.minimum(0.6, 0.45 * np.minimum(seg[:-1], seg[1:]))
+    radii = np.minimum(radius, 0.45 * np.minimum(seg[:-1], seg[1:]))
     lo = poly.min(axis=0)  # shifted into an empty map: the walker is not what is tested here
     curve, ctrl, _, it, fallback = _smooth_kernel(
-        np.ascontiguousarray(poly - lo + 1), radii, np.zeros((200, 200), bool), True, 1.0,
+        np.ascontiguousarray(poly - lo + 1), radii, np.zeros((200, 200), bool), True, spacing,
         MAX_SAMPLE_TURN, 0, 0.01,
     )  # fmt: skip
     assert not fallback and it == 0
@@ -231,7 +236,8 @@ def test_one_pass_sampler_lies_on_the_curve_and_keeps_its_bounds(seed, n):
         t = np.clip(((q - a) * ab).sum(axis=1) / L2, 0.0, 1.0)
         worst = max(worst, float(np.hypot(*(a + t[:, None] * ab - q).T).min()))
     assert worst <= 0.01 + 1e-6
-    assert np.hypot(*np.diff(curve, axis=0).T).max() <= max(1.0, seg.max()) + 1e-9
+    if spacing < np.inf:  # chords of curved spans are at most spacing long
+        assert np.hypot(*np.diff(curve, axis=0).T).max() <= max(spacing, seg.max()) + 1e-9
     # the turn from each chord to the next one that has a direction (>= 1e-4 cell long)
     chords = [c for c in np.diff(curve, axis=0) if np.hypot(*c) >= 1e-4]
     turn = heading_changes(np.cumsum([curve[0], *chords], axis=0))

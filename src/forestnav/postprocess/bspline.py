@@ -392,7 +392,7 @@ def smooth_bspline(
     checker: GridChecker | GridMap,
     *,
     radius: float = 0.6,
-    spacing: float = 1.0,
+    spacing: float = math.inf,
     tolerance: float = 0.01,
     adaptive: bool = False,
     max_radius: float = 3.0,
@@ -415,11 +415,13 @@ def smooth_bspline(
     order.
 
     The curve is sampled in one compiled pass (:func:`_smooth_kernel`): a
-    straight span is one chord, a curved span is sampled so that chords are at
-    most ``spacing`` cells long, stray at most ``tolerance`` cells from the
-    curve and turn by at most 10 degrees (:data:`MAX_SAMPLE_TURN`) from one to
-    the next, so that the polyline that is returned, checked and flown follows
-    the spline within ``tolerance``; and every chord is checked
+    straight span is one chord, a curved span is sampled so that chords stray
+    at most ``tolerance`` cells from the curve, turn by at most 10 degrees
+    (:data:`MAX_SAMPLE_TURN`) from one to the next and, if ``spacing`` is
+    finite, are at most ``spacing`` cells long (the default bounds the shape,
+    not the length: exporters place waypoints themselves), so that the polyline
+    that is returned, checked and flown follows the spline within
+    ``tolerance``; and every chord is checked
     by ``checker`` (the planner's validity checker: its clearance and corner
     rule; a map means its checker without clearance) as it is made. The result
     is exactly the polyline that was checked.
