@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numba as nb
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -317,3 +318,56 @@ def test_workspace_is_left_as_the_template_after_every_query():
     plan(ch, queries[1][0], queries[1][1], "astar", max_expansions=3)
     with workspace(ch) as ws:
         assert np.array_equal(ws.g, ch.padded_g())
+
+
+@nb.njit
+def _improved_key(pp, ng, i, cx, cy, gx, gy):
+    """The compiled policy's (f, h) of move ``i`` from ``(cx, cy)``, as the kernel calls it."""
+    ga = K.prepare(K.P_IMPROVED, pp, cx, cy, gx, gy)
+    return K.evaluate(
+        K.P_IMPROVED, pp, ng, K._COST[i], cx, cy, K.DXT[i], K.DYT[i], gx, gy, K.ANGT[i], ga
+    )
+
+
+def _improved_reference(cfg, big_l, ng, i, cx, cy, gx, gy):
+    """Eq. (3)-(6) written out directly: beta from the dot product and acos (Eq. 4)."""
+    dx, dy = K.DXT[i], K.DYT[i]
+    nx, ny = cx + dx, cy + dy
+    hd = math.hypot(nx - gx, ny - gy)
+    h = hd
+    vx, vy = gx - cx, gy - cy
+    if cfg.steering and (vx or vy):
+        cos_b = (dx * vx + dy * vy) / (math.hypot(dx, dy) * math.hypot(vx, vy))
+        h = (1 + cfg.k * math.acos(max(-1.0, min(1.0, cos_b)))) * hd
+    rho = hd / big_l if cfg.dynamic else 1.0
+    if cfg.segmented and h >= cfg.segment_fraction * big_l:
+        w = min(max(cfg.b + rho, cfg.a * cfg.min_weight), cfg.a * (cfg.max_weight or math.inf))
+        return cfg.a * ng + w * h, h
+    return ng + min(max(rho, cfg.min_weight), cfg.max_weight or math.inf) * h, h
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    cx=st.integers(0, 60),
+    cy=st.integers(0, 60),
+    gx=st.integers(0, 60),
+    gy=st.integers(0, 60),
+    i=st.integers(0, 7),
+    ng=st.floats(0, 200),
+    k=st.sampled_from([0.0, 0.25, 2.0]),
+    min_weight=st.sampled_from([0.0, 1.0]),
+    steering=st.booleans(),
+)
+def test_improved_policy_is_the_papers_equations(cx, cy, gx, gy, i, ng, k, min_weight, steering):
+    """The kernel's improved policy (beta as a difference of directions, computed once per
+    expanded node) against Eq. (3)-(6) written out with acos per move."""
+    from forestnav.planning.grid_search import improved_params
+
+    cfg = ImprovedAStarConfig(k=k, min_weight=min_weight, steering=steering)
+    start = (0, 0) if (gx, gy) != (0, 0) else (60, 60)
+    big_l = math.hypot(gx - start[0], gy - start[1])
+    pp = improved_params(cfg, start, (gx, gy))
+    f, h = _improved_key(pp, ng, i, cx, cy, gx, gy)
+    rf, rh = _improved_reference(cfg, big_l, ng, i, cx, cy, gx, gy)
+    assert h == pytest.approx(rh, rel=1e-12, abs=1e-12)
+    assert f == pytest.approx(rf, rel=1e-12, abs=1e-12)

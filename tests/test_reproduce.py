@@ -23,6 +23,14 @@ def test_table1_and_table2_quick(tmp_path):
         ["table1", "table2"], tmp_path, quick=True, repeats=1, progress=False, log=lambda m: None
     )
     assert set(doc["table1"]["selected"]) >= {"a", "b", "k"}
+    # the whole-pipeline k sweep: both pipelines at every k, no collision, a k selected
+    pipe = doc["table1"]["pipeline"]
+    assert {(r["planner"], r["k"]) for r in pipe} == {
+        (p, k) for p in ("improved", "improved_bounded") for k in (0.0, 0.25, 2.0)
+    }
+    assert all(r["collisions"] == 0 and r["success"] == r["maps"] for r in pipe)
+    assert set(doc["table1"]["pipeline_selected"]) == {"improved", "improved_bounded"}
+    assert {"opt1+2+3-k2", "bounded"} <= set(doc["table2"]["stages"])
     t2 = doc["table2"]
     assert t2["maps_per_size"] == 5 and t2["collisions"] == 0
     assert set(t2["stages"]) >= {"traditional", "opt1", "opt1+2", "opt1+2+3"}
@@ -43,6 +51,7 @@ def test_table1_and_table2_quick(tmp_path):
         "summary.json",
         "table2_fig7_20.png",
         "table1_fig5_heatmaps.png",
+        "table1_k_tradeoff.png",
     ):
         assert (tmp_path / name).stat().st_size > 0
     report = (tmp_path / "report.md").read_text()
@@ -123,3 +132,16 @@ def test_missing_cloud(tmp_path, capsys, cloud):
         ]
     )
     assert code == 2 and "cloud not found" in capsys.readouterr().err
+
+
+def test_pipeline_k_rule_takes_the_fewest_nodes_within_half_a_percent():
+    from forestnav.reproduce.table1 import select_k
+
+    def row(k, nodes, rel):
+        return {"planner": "improved", "k": k, "nodes": nodes, "rel_length": rel}
+
+    agg = [row(0.0, 120, 0.910), row(0.5, 90, 0.9140), row(2.0, 70, 0.9150), row(4.0, 60, 0.95)]
+    # best 0.910: within 0.5% means <= 0.91455; k = 2 (0.915) is just outside
+    assert select_k(agg)["improved"]["k"] == 0.5
+    agg[2]["rel_length"] = 0.9145
+    assert select_k(agg)["improved"]["k"] == 2.0

@@ -64,6 +64,8 @@ ST_LIMIT = 2
 SQRT2 = math.sqrt(2.0)
 DXT = (1, -1, 0, 0, 1, -1, 1, -1)
 DYT = (0, 0, 1, -1, 1, 1, -1, -1)
+#: the direction of each move, atan2(dy, dx) (for the steering angle of Eq. 4)
+ANGT = tuple(math.atan2(dy, dx) for dx, dy in zip(DXT, DYT, strict=True))
 _DX = np.array(DXT, dtype=np.int64)
 _DY = np.array(DYT, dtype=np.int64)
 _COST = np.array([1.0, 1.0, 1.0, 1.0, SQRT2, SQRT2, SQRT2, SQRT2])
@@ -155,7 +157,7 @@ class PolicyParams(NamedTuple):
 
 
 @nb.njit(cache=True, inline="always")
-def _pol_octile(pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
+def _pol_octile(pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga):
     dx = float(abs(cx + dxi - gx))
     dy = float(abs(cy + dyi - gy))
     h = pp.w * (dx + dy + (1.4142135623730951 - 2.0) * min(dx, dy))
@@ -163,7 +165,7 @@ def _pol_octile(pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
 
 
 @nb.njit(cache=True, inline="always")
-def _pol_euclidean(pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
+def _pol_euclidean(pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga):
     dx = float(cx + dxi - gx)
     dy = float(cy + dyi - gy)
     h = pp.w * math.sqrt(dx * dx + dy * dy)
@@ -171,38 +173,40 @@ def _pol_euclidean(pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
 
 
 @nb.njit(cache=True, inline="always")
-def _pol_manhattan(pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
+def _pol_manhattan(pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga):
     h = pp.w * float(abs(cx + dxi - gx) + abs(cy + dyi - gy))
     return ng + h, h
 
 
 @nb.njit(cache=True, inline="always")
-def _pol_chebyshev(pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
+def _pol_chebyshev(pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga):
     h = pp.w * float(max(abs(cx + dxi - gx), abs(cy + dyi - gy)))
     return ng + h, h
 
 
 @nb.njit(cache=True, inline="always")
-def _pol_zero(pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
+def _pol_zero(pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga):
     return ng, 0.0
 
 
-@nb.njit(cache=True)
-def _pol_improved(pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
-    """The paper's Eq. (3)-(6); see ``ImprovedAStarConfig`` for the reading."""
+@nb.njit(cache=True, inline="always")
+def _pol_improved(pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga):
+    """The paper's Eq. (3)-(6); see ``ImprovedAStarConfig`` for the reading.
+
+    ``ang`` is the direction of the move, ``ga`` that from the expanded node to
+    the goal (:func:`prepare`, once per expansion); the steering angle ``beta``
+    of Eq. (4) is the unsigned difference, in ``[0, pi]``.
+    """
     ddx = float(abs(cx + dxi - gx))
     ddy = float(abs(cy + dyi - gy))
     hd = hdist(pp.h_kind, ddx, ddy)
     h = hd
-    if pp.steering:
-        vx = float(gx - cx)
-        vy = float(gy - cy)
-        nv = math.sqrt(vx * vx + vy * vy)
-        if nv > 0.0:
-            cb = (dxi * vx + dyi * vy) / (nv * cost)
-            cb = min(1.0, max(-1.0, cb))
-            h = (1.0 + pp.k * math.acos(cb)) * hd  # Eq. (6), beta from Eq. (4)
-    d = math.sqrt(ddx * ddx + ddy * ddy)
+    if pp.steering and ga == ga:
+        beta = abs(ga - ang)
+        if beta > math.pi:
+            beta = 2.0 * math.pi - beta
+        h = (1.0 + pp.k * beta) * hd  # Eq. (6), beta from Eq. (4)
+    d = hd if pp.h_kind == H_EUCLIDEAN else math.sqrt(ddx * ddx + ddy * ddy)
     rho = d / pp.big_l if (pp.dynamic and pp.big_l > 0.0) else 1.0
     test = d if pp.segment_on_d else h
     if pp.segmented and test >= pp.threshold:  # Eq. (3), far segment
@@ -216,22 +220,33 @@ P_ZERO, P_OCTILE, P_EUCLIDEAN, P_MANHATTAN, P_CHEBYSHEV, P_IMPROVED = range(6)
 
 
 @nb.njit(cache=True, inline="always")
-def evaluate(policy, pp, ng, cost, cx, cy, dxi, dyi, gx, gy):
+def prepare(policy, pp, cx, cy, gx, gy):
+    """What a policy computes once per expanded node ``(cx, cy)``: the improved
+    policy's direction to the goal (NaN at the goal or without steering); 0 otherwise."""
+    if policy == P_IMPROVED and pp.steering and (cx != gx or cy != gy):
+        return math.atan2(float(gy - cy), float(gx - cx))
+    if policy == P_IMPROVED:
+        return np.nan
+    return 0.0
+
+
+@nb.njit(cache=True, inline="always")
+def evaluate(policy, pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga):
     """Dispatch to a policy by its id (an integer, so that the compiled kernel is cached).
 
     The branch taken is the same for a whole search, so it is perfectly predicted.
     """
     if policy == P_OCTILE:
-        return _pol_octile(pp, ng, cost, cx, cy, dxi, dyi, gx, gy)
+        return _pol_octile(pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga)
     if policy == P_IMPROVED:
-        return _pol_improved(pp, ng, cost, cx, cy, dxi, dyi, gx, gy)
+        return _pol_improved(pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga)
     if policy == P_EUCLIDEAN:
-        return _pol_euclidean(pp, ng, cost, cx, cy, dxi, dyi, gx, gy)
+        return _pol_euclidean(pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga)
     if policy == P_MANHATTAN:
-        return _pol_manhattan(pp, ng, cost, cx, cy, dxi, dyi, gx, gy)
+        return _pol_manhattan(pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga)
     if policy == P_CHEBYSHEV:
-        return _pol_chebyshev(pp, ng, cost, cx, cy, dxi, dyi, gx, gy)
-    return _pol_zero(pp, ng, cost, cx, cy, dxi, dyi, gx, gy)
+        return _pol_chebyshev(pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga)
+    return _pol_zero(pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga)
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
@@ -264,9 +279,10 @@ def _best_first(
     they also cannot alias ``g``, which keeps the inner loop as tight as a
     search on private arrays. ``wp`` is the padded width; ``start``, ``goal`` and the path are node
     indices on the padded grid (see the module docstring). ``policy`` is a policy
-    id (``P_*``); ``evaluate(policy, pp, g_new, step_cost, cx, cy, dx, dy, gx, gy)
-    -> (f, h)`` evaluates the neighbour ``(cx + dx, cy + dy)`` of the expanded
-    node ``(cx, cy)``.
+    id (``P_*``); ``prepare(policy, pp, cx, cy, gx, gy) -> ga`` runs once per
+    expanded node ``(cx, cy)`` and ``evaluate(policy, pp, g_new, step_cost, cx,
+    cy, dx, dy, gx, gy, ang, ga) -> (f, h)`` evaluates its neighbour
+    ``(cx + dx, cy + dy)`` (``ang``: the move's direction).
 
     ``consistent`` declares that the policy's heuristic is consistent (A* with
     an admissible metric and weight 1): a closed node can then be improved only
@@ -328,6 +344,7 @@ def _best_first(
         cy = cur // wp
         cx = cur - cy * wp
         gc = g[cur]
+        ga = prepare(policy, pp, cx, cy, gx, gy)
         best_key = np.inf
         best = -1
         for i in range(8):
@@ -353,7 +370,7 @@ def _best_first(
             g[nb_] = ng
             if reopen:
                 parent[nb_] = cur
-            f, h = evaluate(policy, pp, ng, costs[i], cx, cy, DXT[i], DYT[i], gx, gy)
+            f, h = evaluate(policy, pp, ng, costs[i], cx, cy, DXT[i], DYT[i], gx, gy, ANGT[i], ga)
             key = f + TIE * h
             generated += 1
             if p >= 0:

@@ -11,6 +11,14 @@ path length relative to the optimal A* length on the same query are recorded.
 Selection rule (the paper picks the shortest relative length, section 3.1): the
 smallest mean relative length; among the configurations within 0.5% of it, the
 fewest mean nodes traversed, then the shortest mean time.
+
+Beyond the paper, the steering weight ``k`` is also chosen by what the whole
+pipeline delivers: on the same maps and queries, ``improved`` (the paper's
+pipeline: search, Fig. 2b pruning, B-spline) and ``improved_bounded`` run at the
+paper's ``a = 2, b = 1`` for every ``k`` of :data:`PIPELINE_K`, recording nodes,
+search time and the *final* (pruned and smoothed) length relative to the optimal
+A* length. The rule: the fewest mean nodes among the ``k`` whose mean final
+length is within 0.5% of the best ``k``'s (stage ``pipeline`` of the rows).
 """
 
 from __future__ import annotations
@@ -28,6 +36,8 @@ from forestnav.reproduce.spec import MapSpec, RunSpec
 A_VALUES = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
 B_VALUES = [0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0]
 K_VALUES = [0.0, 0.25, 0.5, 1.0, 2.0]
+PIPELINE_K = [0.0, 0.25, 0.5, 1.0, 2.0, 4.0]
+PIPELINE_PLANNERS = ["improved", "improved_bounded"]
 SIZE = 30
 RATIO = 0.4
 TOLERANCE = 0.005
@@ -74,6 +84,18 @@ def specs(ctx: Context) -> list[RunSpec]:
             )
             for a, b, k in grid_abk
         ]
+        out += [
+            RunSpec.make(
+                "table1",
+                m,
+                planner,
+                {"k": k},
+                repeats=ctx.repeats,
+                labels={"pair": i, "stage": "pipeline"},
+            )
+            for planner in PIPELINE_PLANNERS
+            for k in ([0.0, 0.25, 2.0] if ctx.quick else PIPELINE_K)
+        ]
     return out
 
 
@@ -110,8 +132,50 @@ def select(agg: list[dict[str, Any]]) -> dict[str, Any]:
     return min(near, key=lambda r: (r["nodes"], r["time_s"]))
 
 
+def pipeline_sweep(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per (planner, k) of the ``pipeline`` stage: means of nodes, times and final lengths.
+
+    ``rel_nodes`` is the mean nodes over the optimal A*'s mean nodes on the same maps.
+    """
+    opt = [r for r in rows if r["stage"] == "optimal" and r["success"]]
+    astar_nodes = mean(r["nodes"] for r in opt)
+    out = []
+    pipe = [r for r in rows if r["stage"] == "pipeline"]
+    for (planner, k), rs in group(pipe, "planner", "k"):
+        ok = [r for r in rs if r["success"]]
+        nodes = mean(r["nodes"] for r in ok)
+        out.append(
+            {
+                "planner": planner,
+                "k": k,
+                "maps": len(rs),
+                "success": len(ok),
+                "collisions": sum(bool(r["collision"]) for r in ok),
+                "nodes": nodes,
+                "rel_nodes": nodes / astar_nodes if astar_nodes else float("nan"),
+                "search_time_s": mean(r["search_time_s"] for r in ok),
+                "time_s": mean(r["time_s"] for r in ok),
+                "rel_length": mean(r["rel_length"] for r in ok),
+                "turning_angle_deg": mean(r["total_turning_angle_deg"] for r in ok),
+            }
+        )
+    return out
+
+
+def select_k(agg: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Per planner, the ``k`` of the pipeline rule (module docstring)."""
+    out = {}
+    for planner in sorted({r["planner"] for r in agg}):
+        rs = [r for r in agg if r["planner"] == planner]
+        best = min(r["rel_length"] for r in rs)
+        near = [r for r in rs if r["rel_length"] <= best * (1 + TOLERANCE)]
+        out[planner] = min(near, key=lambda r: (r["nodes"], r["k"]))
+    return out
+
+
 def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """The numbers of the report and ``summary.json`` (from the CSV rows only)."""
+    pipe = pipeline_sweep(rows)
     agg = aggregate(rows)
     sel = select(agg)
     paper_ab = [r for r in agg if r["a"] == 2.0 and r["b"] == 1.0]
@@ -161,6 +225,8 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
         },
         "table1": table,
         "grid": agg,
+        "pipeline": pipe,
+        "pipeline_selected": select_k(pipe) if pipe else {},
     }
 
 
@@ -234,7 +300,54 @@ def figures(ctx: Context, rows: list[dict[str, Any]] | None = None) -> list[str]
         ax.set_title("steering weight k at a = 2, b = 1")
         save_figure(fig, ctx.out / "table1_k_sweep.png")
         files.append("table1_k_sweep.png")
+    if s["pipeline"]:
+        files.append(_tradeoff_figure(ctx, s))
     return files
+
+
+def _tradeoff_figure(ctx: Context, s: dict[str, Any]) -> str:
+    """Nodes against final length per k, for both pipelines, with the paper's point."""
+    import matplotlib.pyplot as plt
+
+    from forestnav.plotting import save_figure
+
+    fig, ax = plt.subplots(figsize=(7, 4.8))
+    for planner, style, dy in zip(PIPELINE_PLANNERS, ("o-", "s--"), (4, -11), strict=True):
+        rs = sorted([r for r in s["pipeline"] if r["planner"] == planner], key=lambda r: r["k"])
+        if not rs:
+            continue
+        line = ax.plot(
+            [r["rel_nodes"] for r in rs], [r["rel_length"] for r in rs], style, label=planner
+        )[0]
+        for r in rs:
+            ax.annotate(
+                f"k={r['k']:g}",
+                (r["rel_nodes"], r["rel_length"]),
+                textcoords="offset points",
+                xytext=(4, dy),
+                fontsize=7,
+                color=line.get_color(),
+            )
+        sel = s["pipeline_selected"].get(planner)
+        if sel:
+            ax.plot(sel["rel_nodes"], sel["rel_length"], "*", ms=14, color=line.get_color())
+    head = paper.TABLE2_HEADLINE
+    ax.plot(
+        1 - head["nodes"] / 100,
+        1 - head["length"] / 100,
+        "kX",
+        ms=10,
+        label="paper, opt1+2+3 vs A* (Table 2, its own maps)",
+    )
+    ax.axhline(1.0, color="0.6", lw=0.8)
+    ax.axvline(1.0, color="0.6", lw=0.8)
+    ax.set_xlabel("mean nodes traversed / optimal A*'s")
+    ax.set_ylabel("mean final length / optimal A* length")
+    ax.set_title(f"k trade-off, {s['maps']} random 30x30 maps (a = 2, b = 1; star: selected k)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    save_figure(fig, ctx.out / "table1_k_tradeoff.png")
+    return "table1_k_tradeoff.png"
 
 
 def report(s: dict[str, Any]) -> str:
@@ -281,4 +394,46 @@ def report(s: dict[str, Any]) -> str:
     else:
         lines.append("Our sweep reproduces the paper's choice a = 2, b = 1.")
     lines.append("")
+    if s.get("pipeline"):
+        lines += _pipeline_report(s)
     return "\n".join(lines)
+
+
+def _pipeline_report(s: dict[str, Any]) -> list[str]:
+    """The k sweep of the whole pipeline (beyond the paper)."""
+    from forestnav.planning.grid_search import ImprovedAStarConfig
+
+    default_k = ImprovedAStarConfig().k
+    lines = [
+        "### k chosen by the whole pipeline (beyond the paper)",
+        "",
+        "Same maps and queries, a = 2, b = 1; the final path is the pruned and smoothed one. "
+        "Nodes and lengths are relative to the optimal A* on the same query. Rule: the fewest "
+        f"nodes among the k whose mean final length is within {TOLERANCE:.1%} of the best.",
+        "",
+        "| planner | k | nodes | nodes / A* | search (ms) | total (ms) | final length / optimal "
+        "| turning angle (deg) | success | collisions |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in sorted(s["pipeline"], key=lambda r: (r["planner"], r["k"])):
+        mark = (
+            " (selected)" if s["pipeline_selected"].get(r["planner"], {}).get("k") == r["k"] else ""
+        )
+        lines.append(
+            f"| {r['planner']} | {r['k']:g}{mark} | {r['nodes']:.1f} | {r['rel_nodes']:.3f} | "
+            f"{r['search_time_s'] * 1e3:.3f} | {r['time_s'] * 1e3:.3f} | {r['rel_length']:.4f} | "
+            f"{r['turning_angle_deg']:.1f} | {r['success']}/{r['maps']} | {r['collisions']} |"
+        )
+    lines.append("")
+    for planner, sel in s["pipeline_selected"].items():
+        verdict = (
+            "the planner's default"
+            if sel["k"] == default_k
+            else f"**not** the planner's default k = {default_k:g}"
+        )
+        lines.append(
+            f"- {planner}: the rule selects k = {sel['k']:g} ({verdict}): "
+            f"{sel['nodes']:.1f} nodes, final length {sel['rel_length']:.4f} x optimal."
+        )
+    lines.append("")
+    return lines

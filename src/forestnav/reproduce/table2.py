@@ -14,11 +14,16 @@ opt1+2            ``improved`` with ``smooth=false`` (``paper`` pruning)
 opt1+2+3          ``improved`` (pruning + B-spline)
 ================  =====================================================
 
-plus two rows beyond the paper: ``opt1-steering`` (opt1 with the steering term
-off), which isolates the steering heuristic, and ``traditional-euclidean`` (A*
+plus rows beyond the paper: ``opt1-steering`` (opt1 with the steering term
+off), which isolates the steering heuristic; ``traditional-euclidean`` (A*
 with the Euclidean instead of the octile heuristic; the paper does not say which
 distance its traditional A* used, and the weaker Euclidean heuristic expands
-more nodes, so it shows how much of a "reduction" depends on the baseline).
+more nodes, so it shows how much of a "reduction" depends on the baseline);
+``opt1-k2`` and ``opt1+2+3-k2``, the paper's method at the steering weight
+``k = 2`` (:data:`ALT_K`) beside the default ``k = 0.25`` that the Table 1
+pipeline sweep selects (a greedier search, whose extra length pruning removes);
+and ``bounded`` / ``bounded-search``, the ``improved_bounded`` pipeline and its
+search alone (the heuristic's weight kept at least A*'s).
 Time is the planner's total time (search plus the post-processing of the
 stage), the median of ``repeats`` runs.
 Reductions are computed the paper's way: per size, ``(A* - stage) / A*`` of the
@@ -44,6 +49,8 @@ from forestnav.reproduce.spec import MapSpec, RunSpec, build_map
 
 SIZES = [20, 30, 40, 50]
 RATIO = 0.4
+#: the other steering weight the ablation reports beside the default
+ALT_K = 2.0
 STAGES: dict[str, tuple[str, dict[str, Any]]] = {
     "traditional": ("astar", {}),
     "opt1": ("improved", {"prune": "none", "smooth": False}),
@@ -51,6 +58,10 @@ STAGES: dict[str, tuple[str, dict[str, Any]]] = {
     "opt1+2+3": ("improved", {}),
     "opt1-steering": ("improved", {"prune": "none", "smooth": False, "steering": False}),
     "traditional-euclidean": ("astar", {"heuristic": "euclidean"}),
+    "opt1-k2": ("improved", {"prune": "none", "smooth": False, "k": ALT_K}),
+    "opt1+2+3-k2": ("improved", {"k": ALT_K}),
+    "bounded-search": ("improved_bounded", {"prune": "none", "smooth": False}),
+    "bounded": ("improved_bounded", {}),
 }
 PAPER_STAGES = ["traditional", "opt1", "opt1+2", "opt1+2+3"]
 METRICS = {
@@ -279,8 +290,23 @@ def report(s: dict[str, Any]) -> str:
             f"- {name}: ours {ours[name]:.2f}%, paper {p[name]:.2f}% "
             f"({gap:+.2f} points): {verdict}."
         )
-    lines += ["", "Likely reasons for the gaps:", ""]
+    alt = s["reduction_pct"].get("opt1+2+3-k2")
+    if alt:
+        lines.append(
+            f"- at k = {ALT_K:g} (row opt1+2+3-k2): nodes {alt['nodes']:.2f}%, total turning "
+            f"angle {alt['total_turning_angle']:.2f}%, length {alt['length']:.2f}% fewer/less/"
+            "shorter than traditional A*; the default k comes from the Table 1 pipeline sweep."
+        )
     ps = s["per_size"]
+    for size in ("40", "50"):
+        st = ps.get(size, {})
+        if "opt1" in st and "traditional" in st:
+            o, t = st["opt1"]["search_time"], st["traditional"]["search_time"]
+            lines.append(
+                f"- search time of opt1 at {size}x{size}: {o * 1e3:.4f} ms against traditional "
+                f"A*'s {t * 1e3:.4f} ms ({o / t:.2f}x)."
+            )
+    lines += ["", "Likely reasons for the gaps:", ""]
     ours_t = [ps[z]["traditional"]["nodes"] for z in ps if "traditional" in ps[z]]
     ours_o = [ps[z]["opt1"]["nodes"] for z in ps if "opt1" in ps[z]]
     pap_t = [paper.TABLE2[int(z)]["traditional"][1] for z in ps if int(z) in paper.TABLE2]
