@@ -35,6 +35,7 @@ __all__ = [
     "median",
     "octile_cost",
     "path_problem",
+    "room_map",
     "time_once",
     "write_json",
 ]
@@ -125,6 +126,65 @@ def maze_map(size: int, corridor: int = 1, seed: int = 0) -> Case:
             "seed": seed,
             "blocked": float(occ.mean()),
         },
+    )
+
+
+def room_map(size: int, room: int = 31, door: int = 4, extra: float = 0.3, seed: int = 0) -> Case:
+    """Square rooms of ``room`` cells behind 1-cell walls, joined by doors ``door`` cells wide.
+
+    The doors of a random spanning tree of the rooms keep every room reachable; each
+    other wall between two rooms gets a door too with probability ``extra``. Start
+    ``(0, 0)`` and goal ``(size-1, size-1)`` lie in opposite corner rooms (the last
+    row and column of rooms take the remainder of the map).
+
+    Randomness: ``numpy.random.default_rng(seed)``.
+    """
+    pitch = room + 1
+    n = (size + 1) // pitch
+    if n < 2 or door > room:
+        raise ValueError(f"a {size}x{size} map is too small for rooms of {room} cells")
+    lo = np.arange(n) * pitch
+    hi = lo + room
+    hi[-1] = size
+    occ = np.ones((size, size), dtype=bool)
+    for a, b in zip(lo, hi, strict=True):
+        for c, d in zip(lo, hi, strict=True):
+            occ[a:b, c:d] = False
+    rng = np.random.default_rng(seed)
+    # walls: (cell, neighbour) pairs; a random spanning tree by randomised Kruskal
+    walls = [(y * n + x, y * n + x + 1) for y in range(n) for x in range(n - 1)]
+    walls += [(y * n + x, (y + 1) * n + x) for y in range(n - 1) for x in range(n)]
+    order = rng.permutation(len(walls))
+    parent = list(range(n * n))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for k in order:
+        a, b = walls[k]
+        ra, rb = find(a), find(b)
+        if ra != rb or rng.random() < extra:
+            parent[ra] = rb
+            ay, ax = divmod(a, n)
+            by = b // n
+            if ay == by:  # vertical wall after column ax
+                x = hi[ax]
+                y0 = lo[ay] + int(rng.integers(0, hi[ay] - lo[ay] - door + 1))
+                occ[y0 : y0 + door, x] = False
+            else:  # horizontal wall after row ay
+                y = hi[ay]
+                x0 = lo[ax] + int(rng.integers(0, hi[ax] - lo[ax] - door + 1))
+                occ[y, x0 : x0 + door] = False
+    return Case(
+        name=f"rooms{size}-r{room}-s{seed}",
+        family="rooms",
+        occ=occ,
+        start=(0, 0),
+        goal=(size - 1, size - 1),
+        meta={"generator": "room_grid", "room": room, "door": door, "extra": extra, "seed": seed},
     )
 
 
