@@ -21,6 +21,7 @@ import pytest
 pytest.importorskip("starlette")
 
 from forestnav import GridMap
+from forestnav.geometry import resample
 from forestnav.maps import forest_map
 from forestnav.serve import MapSession, create_app
 from forestnav.serve.app import BackgroundServer
@@ -162,8 +163,12 @@ def test_two_clicks_plan_and_match_the_api(page, server, tmp_path):
     assert shown["status"] == expected["status"] == "success"
     assert shown["planner"] == "improved"
     assert float(shown["length"] or "nan") == expected["metrics"]["length"]
-    # the path is drawn where its cells are: its middle sample is the planner's red
-    mid = expected["path"][len(expected["path"]) // 2]
+    # the path is drawn where its cells are: where no compared baseline runs close to
+    # it (they are drawn too), its pixels are the planner's red
+    dense = resample(expected["path"], 0.25)
+    others = [resample(api_plan(server, n)["path"], 0.25) for n in ("astar", "theta_star")]
+    away = [min(np.hypot(*(o - q).T).min() for o in others) for q in dense]
+    mid = dense[int(np.argmax(away))]
     r, g, b, _ = page.pixel(mid)
     assert r > 150 and g < 110 and b < 110, (r, g, b)
     table = page.page.locator("#metrics table").inner_text()

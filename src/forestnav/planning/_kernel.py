@@ -60,6 +60,7 @@ CLOSED = -2  # ``pos`` of an expanded node
 ST_SUCCESS = 0
 ST_NO_PATH = 1
 ST_LIMIT = 2
+ST_TIME = 3  # the time budget's flag was set (forestnav.planning.budget)
 
 SQRT2 = math.sqrt(2.0)
 DXT = (1, -1, 0, 0, 1, -1, 1, -1)
@@ -263,6 +264,7 @@ def _best_first(
     reopen,
     consistent,
     max_expansions,
+    stop,
 ):
     """Best-first search on a reusable cost array.
 
@@ -340,6 +342,9 @@ def _best_first(
             break
         if max_expansions > 0 and expanded >= max_expansions:
             status = ST_LIMIT
+            break
+        if (expanded & 255) == 0 and stop[0] != 0:  # the time budget ran out
+            status = ST_TIME
             break
         cy = cur // wp
         cx = cur - cy * wp
@@ -440,22 +445,25 @@ def _make_entry(policy: int, consistent: bool) -> Callable[..., Any]:
     if consistent:
 
         @nb.njit(cache=True, error_model="numpy", nogil=True)
-        def consistent_entry(g, wp, start, goal, offs, costs, corner_cutting, pp, reopen, max_exp):
+        def consistent_entry(
+            g, wp, start, goal, offs, costs, corner_cutting, pp, reopen, max_exp, stop
+        ):
             if corner_cutting:
                 return _best_first(
-                    g, wp, start, goal, offs, costs, True, policy, pp, False, True, max_exp
+                    g, wp, start, goal, offs, costs, True, policy, pp, False, True, max_exp, stop
                 )
             return _best_first(
-                g, wp, start, goal, offs, costs, False, policy, pp, False, True, max_exp
+                g, wp, start, goal, offs, costs, False, policy, pp, False, True, max_exp, stop
             )
 
         return consistent_entry
 
     @nb.njit(cache=True, error_model="numpy", nogil=True)
-    def general_entry(g, wp, start, goal, offs, costs, corner_cutting, pp, reopen, max_exp):
+    def general_entry(g, wp, start, goal, offs, costs, corner_cutting, pp, reopen, max_exp, stop):
         return _best_first(
-            g, wp, start, goal, offs, costs, corner_cutting, policy, pp, reopen, False, max_exp
-        )
+            g, wp, start, goal, offs, costs, corner_cutting, policy, pp, reopen, False, max_exp,
+            stop,
+        )  # fmt: skip
 
     return general_entry
 
@@ -478,7 +486,7 @@ def _make_batch_entry(policy: int, consistent: bool) -> Callable[..., Any]:
     """
 
     @nb.njit(cache=True, error_model="numpy", nogil=True)
-    def batch_entry(g, wp, starts, goals, offs, costs, cc, pp, big_l, thr, reopen, max_exp):
+    def batch_entry(g, wp, starts, goals, offs, costs, cc, pp, big_l, thr, reopen, max_exp, stop):
         nq = starts.shape[0]
         codes = np.empty(nq, np.int64)
         cost_out = np.empty(nq, np.float64)
@@ -495,17 +503,17 @@ def _make_batch_entry(policy: int, consistent: bool) -> Callable[..., Any]:
                 if cc:
                     st, path, c, e, n = _best_first(
                         g, wp, starts[q], goals[q], offs, costs, True, policy, p, False, True,
-                        max_exp,
+                        max_exp, stop,
                     )  # fmt: skip
                 else:
                     st, path, c, e, n = _best_first(
                         g, wp, starts[q], goals[q], offs, costs, False, policy, p, False, True,
-                        max_exp,
+                        max_exp, stop,
                     )  # fmt: skip
             else:
                 st, path, c, e, n = _best_first(
                     g, wp, starts[q], goals[q], offs, costs, cc, policy, p, reopen, False,
-                    max_exp,
+                    max_exp, stop,
                 )  # fmt: skip
             codes[q] = st
             cost_out[q] = c
@@ -539,7 +547,7 @@ def search_entry(policy: int, *, consistent: bool, reopen: bool) -> Callable[...
 
     A consistent search without reopening gets the specialised entry. Every
     entry takes ``(g, wp, start, goal, offs, costs, corner_cutting, pp, reopen,
-    max_expansions)`` (``g`` from a
+    max_expansions, stop)`` (``g`` from a
     :class:`~forestnav.planning.workspace.SearchWorkspace`) and returns what
     :func:`_best_first` returns.
     """
@@ -656,7 +664,7 @@ def _trace(parent: NDArray[np.int32], start: int, goal: int) -> NDArray[np.int32
     return out
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def theta_star_kernel(
     occ: NDArray[np.bool_],
     g: NDArray[np.float64],
@@ -669,6 +677,7 @@ def theta_star_kernel(
     w: float,
     corner_cutting: bool,
     max_expansions: int,
+    stop: NDArray[np.uint8],
 ) -> tuple[int, NDArray[np.int32], float, int, int]:
     """Basic Theta* (Nash et al. 2007) on the 8-connected grid, Euclidean heuristic.
 
@@ -707,6 +716,9 @@ def theta_star_kernel(
             break
         if max_expansions > 0 and expanded >= max_expansions:
             status = ST_LIMIT
+            break
+        if (expanded & 255) == 0 and stop[0] != 0:
+            status = ST_TIME
             break
         cy = cur // wp
         cx = cur - cy * wp

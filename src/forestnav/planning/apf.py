@@ -39,7 +39,8 @@ from numpy.typing import NDArray
 
 from forestnav.collision.segment import segment_free_rule
 from forestnav.maps.grid import GridMap
-from forestnav.planning.config import BaseConfig, param
+from forestnav.planning.budget import time_budget
+from forestnav.planning.config import PlannerConfig, param
 from forestnav.planning.problem import PlanningProblem, Status
 from forestnav.planning.result import PlanResult, SearchStats, precheck
 
@@ -49,11 +50,13 @@ _SUCCESS = 0
 _LOCAL_MINIMUM = 1
 _LIMIT = 2
 _WALLED_IN = 3
+_TIME = 4
 _STATUS = {
     _SUCCESS: Status.SUCCESS,
     _LOCAL_MINIMUM: Status.LOCAL_MINIMUM,
     _LIMIT: Status.ITERATION_LIMIT,
     _WALLED_IN: Status.NO_PATH,
+    _TIME: Status.TIME_LIMIT,
 }
 _ESCAPE_VIRTUAL = 0
 _ESCAPE_WALK = 1
@@ -63,7 +66,7 @@ _DY = np.array([0, 0, 1, -1, 1, 1, -1, -1], dtype=np.int64)
 
 
 @dataclass(frozen=True)
-class APFConfig(BaseConfig):
+class APFConfig(PlannerConfig):
     """Parameters of :func:`plan_apf` (distances in cells, potentials unitless).
 
     Attributes
@@ -184,7 +187,7 @@ def _potential_core(
 
 
 # --------------------------------------------------------------- compiled core
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _descend(
     occ: NDArray[np.bool_],
     closed: bool,
@@ -200,6 +203,7 @@ def _descend(
     height: float,
     walk_steps: int,
     rng: np.random.Generator,
+    stop: NDArray[np.uint8],
 ) -> tuple[int, NDArray[np.int64], int, int, int]:
     """Descend from the start. Returns (code, loop-free path cells, steps, escapes, visited)."""
     h, w = occ.shape
@@ -226,6 +230,9 @@ def _descend(
             break
         if steps >= max_steps:
             code = _LIMIT
+            break
+        if (steps & 255) == 0 and stop[0] != 0:  # the time budget ran out
+            code = _TIME
             break
         n_allowed = 0
         best = -1
@@ -361,22 +368,24 @@ def plan_apf(problem: PlanningProblem, config: APFConfig | None = None) -> PlanR
     t_field = time.perf_counter() - t0
     (sx, sy), (gx, gy) = problem.start, problem.goal
     mode = _ESCAPE_WALK if cfg.escape == "random_walk" else _ESCAPE_VIRTUAL
-    code, cells, steps, escapes, n_seen = _descend(
-        ch.occupancy,
-        ch.closed,
-        u,
-        sx,
-        sy,
-        gx,
-        gy,
-        int(cfg.max_steps),
-        int(cfg.max_escapes),
-        mode,
-        float(cfg.escape_radius),
-        float(cfg.escape_height),
-        int(cfg.walk_steps),
-        np.random.default_rng(cfg.seed),
-    )
+    with time_budget(cfg.max_time_s) as stop:
+        code, cells, steps, escapes, n_seen = _descend(
+            ch.occupancy,
+            ch.closed,
+            u,
+            sx,
+            sy,
+            gx,
+            gy,
+            int(cfg.max_steps),
+            int(cfg.max_escapes),
+            mode,
+            float(cfg.escape_radius),
+            float(cfg.escape_height),
+            int(cfg.walk_steps),
+            np.random.default_rng(cfg.seed),
+            stop,
+        )
     status = _STATUS[int(code)]
     t = time.perf_counter() - t0
     times = {"field": t_field, "search": t - t_field}

@@ -23,6 +23,7 @@ from forestnav.errors import InvalidParameterError
 __all__ = [
     "BaseConfig",
     "ParamInfo",
+    "PlannerConfig",
     "PostConfig",
     "PruneMethod",
     "ValidityConfig",
@@ -176,6 +177,24 @@ def _as_dict(cfg: BaseConfig) -> dict[str, Any]:
 
 
 PruneMethod = Literal["none", "classic", "paper", "optimal"]
+
+
+@dataclass(frozen=True)
+class PlannerConfig(BaseConfig):
+    """Base of the planners' configs: what every planner accepts.
+
+    Attributes
+    ----------
+    max_time_s
+        Wall-time budget of the planner's search in seconds: when it runs out the
+        result is ``TIME_LIMIT`` (never an exception). ``None`` (default): no
+        budget. Post-processing (pruning, smoothing) runs after a successful
+        search and is not part of the budget.
+    """
+
+    max_time_s: float | None = param(
+        None, "wall-time budget of the search (none = no limit)", unit="s", min=0
+    )
 
 
 @dataclass(frozen=True)

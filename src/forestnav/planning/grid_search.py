@@ -18,7 +18,8 @@ import numpy as np
 
 from forestnav.collision.checker import GridChecker
 from forestnav.planning import _kernel as K
-from forestnav.planning.config import BaseConfig, param
+from forestnav.planning.budget import time_budget
+from forestnav.planning.config import PlannerConfig, param
 from forestnav.planning.problem import PlanningProblem, Status
 from forestnav.planning.result import PlanResult, SearchStats, precheck, resolved_params_of
 from forestnav.planning.workspace import workspace
@@ -40,7 +41,7 @@ Heuristic = Literal["octile", "euclidean", "manhattan", "chebyshev", "zero"]
 
 
 @dataclass(frozen=True)
-class GridSearchConfig(BaseConfig):
+class GridSearchConfig(PlannerConfig):
     """Move set and limits shared by the grid searches.
 
     The move *rule* (whether diagonal moves may cut corners) and the clearance
@@ -160,7 +161,7 @@ class ImprovedAStarConfig(GridSearchConfig):
 
 
 @dataclass(frozen=True)
-class ThetaStarConfig(BaseConfig):
+class ThetaStarConfig(PlannerConfig):
     """Theta* (Nash, Daniel, Koenig & Felner 2007): any-angle A* on the grid.
 
     Attributes
@@ -193,6 +194,7 @@ _STATUS = {
     K.ST_SUCCESS: Status.SUCCESS,
     K.ST_NO_PATH: Status.NO_PATH,
     K.ST_LIMIT: Status.ITERATION_LIMIT,
+    K.ST_TIME: Status.TIME_LIMIT,
 }
 
 
@@ -223,7 +225,7 @@ def _run(problem: PlanningProblem, cfg: Any, setup: SearchSetup) -> PlanResult:
     ch = problem.checker
     wp = problem.grid.width + 2
     search = K.search_entry(policy, consistent=consistent, reopen=reopen)
-    with workspace(ch) as ws:
+    with workspace(ch) as ws, time_budget(cfg.max_time_s) as stop:
         code, nodes, cost, expanded, generated = search(
             ws.g,
             wp,
@@ -235,6 +237,7 @@ def _run(problem: PlanningProblem, cfg: Any, setup: SearchSetup) -> PlanResult:
             pp,
             reopen,
             cfg.max_expansions,
+            stop,
         )
     status = _STATUS[int(code)]
     if status is not Status.SUCCESS:
@@ -415,10 +418,11 @@ def plan_many_searches(
             thr = np.zeros(todo.size)
         entry = K.batch_entry(setup.policy, consistent=setup.consistent, reopen=setup.reopen)
         t0 = time.perf_counter()
-        with workspace(checker) as ws:
+        with workspace(checker) as ws, time_budget(config.max_time_s) as stop:
             codes, costs, expanded, generated, flat, offsets = entry(
                 ws.g, wp, s_nodes, g_nodes, _offsets(wp), _costs(config.connectivity),
                 checker.corner_cutting, setup.pp, big_l, thr, setup.reopen, config.max_expansions,
+                stop,
             )  # fmt: skip
         share = (time.perf_counter() - t0) / todo.size
         ox, oy, res, h = (
@@ -451,19 +455,21 @@ def plan_theta_star(problem: PlanningProblem, config: ThetaStarConfig | None = N
         return failed
     ch = problem.checker
     wp = problem.grid.width + 2
-    code, nodes, cost, expanded, generated = K.theta_star_kernel(
-        ch.occupancy,
-        ch.padded_g().copy(),
-        _node(problem.start, wp),
-        _node(problem.goal, wp),
-        _offsets(wp),
-        K._DX,
-        K._DY,
-        K._COST,
-        cfg.w,
-        ch.corner_cutting,
-        cfg.max_expansions,
-    )
+    with time_budget(cfg.max_time_s) as stop:
+        code, nodes, cost, expanded, generated = K.theta_star_kernel(
+            ch.occupancy,
+            ch.padded_g().copy(),
+            _node(problem.start, wp),
+            _node(problem.goal, wp),
+            _offsets(wp),
+            K._DX,
+            K._DY,
+            K._COST,
+            cfg.w,
+            ch.corner_cutting,
+            cfg.max_expansions,
+            stop,
+        )
     status = _STATUS[int(code)]
     if status is not Status.SUCCESS:
         stats = SearchStats(int(expanded), int(generated), int(expanded), time.perf_counter() - t0)

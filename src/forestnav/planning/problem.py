@@ -30,6 +30,8 @@ class Status(enum.Enum):
     OUT_OF_BOUNDS = "out_of_bounds"
     NO_PATH = "no_path"
     ITERATION_LIMIT = "iteration_limit"
+    #: the planner's time budget (``max_time_s``) ran out before it reached the goal
+    TIME_LIMIT = "time_limit"
     LOCAL_MINIMUM = "local_minimum"
 
     @property
@@ -187,6 +189,11 @@ class PlanningProblem:
         if status is Status.ITERATION_LIMIT:
             return (
                 "the planner stopped at its iteration or expansion limit before reaching the goal"
+            )
+        if status is Status.TIME_LIMIT:
+            return (
+                "the planner stopped at its time budget (max_time_s) before reaching the goal: "
+                "raise max_time_s or leave it unset"
             )
         if status is Status.LOCAL_MINIMUM:
             return "the potential field got stuck in a local minimum"

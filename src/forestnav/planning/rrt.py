@@ -29,7 +29,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from forestnav.collision.segment import segment_free_rule
-from forestnav.planning.config import BaseConfig, param
+from forestnav.planning.budget import time_budget
+from forestnav.planning.config import PlannerConfig, param
 from forestnav.planning.problem import PlanningProblem, Status
 from forestnav.planning.result import PlanResult, SearchStats, precheck
 
@@ -37,13 +38,14 @@ __all__ = ["RRTConfig", "plan_rrt"]
 
 _SUCCESS = 0
 _LIMIT = 1
+_TIME = 2
 # below this many tree nodes the nearest neighbour is found by brute force;
 # beyond it the bucket index pays for its ring scan
 _BRUTE_FORCE_NODES = 64
 
 
 @dataclass(frozen=True)
-class RRTConfig(BaseConfig):
+class RRTConfig(PlannerConfig):
     """Parameters of :func:`plan_rrt`.
 
     Attributes
@@ -141,7 +143,7 @@ def _nearest(
     return best
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _rrt_kernel(
     occ: NDArray[np.bool_],
     closed: bool,
@@ -154,6 +156,7 @@ def _rrt_kernel(
     tol: float,
     max_iter: int,
     rng: np.random.Generator,
+    stop: NDArray[np.uint8],
 ) -> tuple[int, NDArray[np.float64], NDArray[np.float64], NDArray[np.int64], int, int, int]:
     """Grow the tree. Returns (code, xs, ys, parent, n_nodes, goal_node, iterations)."""
     h, w = occ.shape
@@ -185,6 +188,8 @@ def _rrt_kernel(
     span_x = float(w - 1)
     span_y = float(h - 1)
     for it in range(max_iter):
+        if (it & 255) == 0 and stop[0] != 0:  # the time budget ran out
+            return _TIME, xs, ys, parent, n, -1, it
         # sample: the goal with probability goal_bias, else uniform over the
         # rectangle of cell centres [0, W-1] x [0, H-1]
         if rng.random() < goal_bias:
@@ -293,23 +298,26 @@ def plan_rrt(problem: PlanningProblem, config: RRTConfig | None = None) -> PlanR
         return PlanResult.failure(problem, name, Status.NO_PATH, stats, params)
     (sx, sy), (gx, gy) = problem.start, problem.goal
     rng = np.random.default_rng(cfg.seed)
-    code, xs, ys, parent, n_nodes, goal_node, iters = _rrt_kernel(
-        ch.occupancy,
-        ch.closed,
-        float(sx),
-        float(sy),
-        float(gx),
-        float(gy),
-        float(cfg.step),
-        float(cfg.goal_bias),
-        float(cfg.goal_tolerance),
-        int(cfg.max_iterations),
-        rng,
-    )
+    with time_budget(cfg.max_time_s) as stop:
+        code, xs, ys, parent, n_nodes, goal_node, iters = _rrt_kernel(
+            ch.occupancy,
+            ch.closed,
+            float(sx),
+            float(sy),
+            float(gx),
+            float(gy),
+            float(cfg.step),
+            float(cfg.goal_bias),
+            float(cfg.goal_tolerance),
+            int(cfg.max_iterations),
+            rng,
+            stop,
+        )
     t = time.perf_counter() - t0
     if code != _SUCCESS:
         stats = SearchStats(int(iters), int(n_nodes) - 1, int(iters), t, stage_times={"search": t})
-        return PlanResult.failure(problem, name, Status.ITERATION_LIMIT, stats, params)
+        status = Status.TIME_LIMIT if code == _TIME else Status.ITERATION_LIMIT
+        return PlanResult.failure(problem, name, status, stats, params)
     path = _branch(xs, ys, parent, int(goal_node))
     cost = float(np.hypot(*np.diff(path, axis=0).T).sum())
     t = time.perf_counter() - t0
