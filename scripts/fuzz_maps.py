@@ -1,7 +1,7 @@
-"""Run the grid-map fuzz suite long: fresh random examples, round after round.
+"""Run the grid-map and planner fuzz suites long: fresh random examples, round after round.
 
-Each round runs ``tests/test_fuzz_maps.py`` under pytest with
-``FORESTNAV_FUZZ_RANDOM=1`` (new examples, not the suite's fixed ones),
+Each round runs ``tests/test_fuzz_maps.py`` and ``tests/test_fuzz_plan.py`` under
+pytest with ``FORESTNAV_FUZZ_RANDOM=1`` (new examples, not the suite's fixed ones),
 ``FORESTNAV_FUZZ_EXAMPLES=--examples`` per test and a new ``--hypothesis-seed``.
 It stops at the first failing round (printing pytest's report and the seed that
 reproduces it) or when ``--minutes`` or ``--rounds`` are spent, then prints the
@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-SUITE = ROOT / "tests" / "test_fuzz_maps.py"
+SUITES = [ROOT / "tests" / "test_fuzz_maps.py", ROOT / "tests" / "test_fuzz_plan.py"]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.monotonic()
     rounds = examples = 0
     while True:
-        cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(SUITE)]
+        cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *map(str, SUITES)]
         cmd += [f"--hypothesis-seed={seed}"] + (["-k", args.k] if args.k else [])
         run = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
         rounds += 1
@@ -54,7 +54,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"FAILED in round {rounds}; reproduce with:")
             print(
                 f"  FORESTNAV_FUZZ_RANDOM=1 FORESTNAV_FUZZ_EXAMPLES={args.examples} "
-                f"pytest {SUITE.relative_to(ROOT)} --hypothesis-seed={seed}"
+                f"pytest {' '.join(str(x.relative_to(ROOT)) for x in SUITES)} "
+                f"--hypothesis-seed={seed}"
             )
             break
         seed = (seed * 1103515245 + 12345) % 2**31

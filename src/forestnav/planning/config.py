@@ -193,7 +193,7 @@ class PlannerConfig(BaseConfig):
     """
 
     max_time_s: float | None = param(
-        None, "wall-time budget of the search (none = no limit)", unit="s", min=0
+        None, "wall-time budget of the search (none = no limit)", unit="s", min=0, max=1e6
     )
 
 
