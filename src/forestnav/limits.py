@@ -25,6 +25,7 @@ __all__ = [
     "DEFAULT_FRACTION",
     "available_memory",
     "check_allocation",
+    "check_planner_memory",
     "format_bytes",
     "memory_limit",
     "parse_size",
@@ -138,3 +139,13 @@ def check_allocation(nbytes: float, what: str, *, hint: str = "") -> None:
             f"{what} would need {need}, more than the memory limit of "
             f"{format_bytes(memory_limit())}{tail} the limit with --max-memory"
         )
+
+
+def check_planner_memory(nbytes: float, planner: str, shape: tuple[int, ...]) -> None:
+    """:func:`check_allocation` for a planner's arrays on a map of ``shape`` (rows, cols)."""
+    size = "x".join(str(v) for v in reversed(shape))
+    check_allocation(
+        nbytes,
+        f"{planner} on the {size} map",
+        hint="plan on a coarser or cropped map (forestnav ingest --cell or --bounds)",
+    )

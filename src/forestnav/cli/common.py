@@ -117,3 +117,21 @@ def report_error(command: str, exc: BaseException, flags: dict[str, str] | None 
         text = str(exc)
     print(f"forestnav {command}: error: {text}", file=sys.stderr)
     return EXIT_BAD_INPUT
+
+
+def add_max_memory(p: argparse.ArgumentParser) -> None:
+    """The ``--max-memory SIZE`` option of the commands that allocate by the input's size."""
+    p.add_argument(
+        "--max-memory",
+        metavar="SIZE",
+        help="refuse any allocation above SIZE (e.g. 4G, 512M; default: FORESTNAV_MAX_MEMORY, "
+        "else half the available memory)",
+    )
+
+
+def apply_max_memory(args: argparse.Namespace) -> None:
+    """Set the memory limit from ``--max-memory`` when it was given."""
+    if getattr(args, "max_memory", None) is not None:
+        from forestnav.limits import parse_size, set_memory_limit
+
+        set_memory_limit(parse_size(args.max_memory))

@@ -22,9 +22,9 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
+from forestnav.cli.common import add_max_memory, apply_max_memory
 from forestnav.errors import ForestnavError, InvalidParameterError
 from forestnav.fileio import OutputSet
-from forestnav.limits import parse_size, set_memory_limit
 from forestnav.maps.terrain import horizontal_unit
 from forestnav.pointcloud.ingest import (
     IngestConfig,
@@ -153,12 +153,7 @@ def add_ingest_parser(subparsers: Any) -> None:
         metavar="FILE.bt",
         help="also write the band's voxels as an OctoMap binary tree (.bt)",
     )
-    p.add_argument(
-        "--max-memory",
-        metavar="SIZE",
-        help="refuse any allocation above SIZE (e.g. 4G, 512M; default: FORESTNAV_MAX_MEMORY, "
-        "else half the available memory)",
-    )
+    add_max_memory(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar and no report")
 
 
@@ -304,8 +299,7 @@ def _octomap_offset(result: IngestResult) -> tuple[float, float, float]:
 
 
 def _run(args: argparse.Namespace) -> int:
-    if args.max_memory is not None:
-        set_memory_limit(parse_size(args.max_memory))
+    apply_max_memory(args)
     out = _check_output(args.out, (".yaml", ".yml"), "--out")
     preview = None if args.preview is None else _check_output(args.preview, (".png",), "--preview")
     octomap = None if args.octomap is None else _check_output(args.octomap, (".bt",), "--octomap")

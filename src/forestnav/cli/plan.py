@@ -9,7 +9,15 @@ from typing import Any
 
 import numpy as np
 
-from forestnav.cli.common import EXIT_NO_PATH, EXIT_OK, UsageError, parse_sets, parse_xy
+from forestnav.cli.common import (
+    EXIT_NO_PATH,
+    EXIT_OK,
+    UsageError,
+    add_max_memory,
+    apply_max_memory,
+    parse_sets,
+    parse_xy,
+)
 from forestnav.collision.checker import GridChecker
 from forestnav.errors import InvalidParameterError
 from forestnav.fileio import OutputSet
@@ -58,6 +66,7 @@ def add_parser(sub: Any) -> None:
     )
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--plot", metavar="FILE.png", help="draw the map, path, start and goal")
+    add_max_memory(p)
     add_export_arguments(p)
 
 
@@ -78,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
     """Run ``forestnav plan`` for parsed ``args``; returns the exit code."""
     from forestnav.cli.export import check_exports, export_options
 
+    apply_max_memory(args)
     spec = get_planner(args.planner)
     params = parse_sets(args.set)
     _, validity, _ = spec.configs(params)

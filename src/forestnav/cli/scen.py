@@ -9,7 +9,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-from forestnav.cli.common import EXIT_NO_PATH, EXIT_OK, UsageError, parse_sets
+from forestnav.cli.common import (
+    EXIT_NO_PATH,
+    EXIT_OK,
+    UsageError,
+    add_max_memory,
+    apply_max_memory,
+    parse_sets,
+)
 from forestnav.collision.checker import GridChecker
 from forestnav.errors import InvalidParameterError
 from forestnav.maps.io import load_map, read_scen
@@ -34,6 +41,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="planner parameter")
     p.add_argument("--limit", type=int, default=0, help="first N scenarios only (0 = all)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_max_memory(p)
 
 
 def resolve_scen_map(scen_path: Path, map_field: str) -> Path:
@@ -57,6 +65,7 @@ def resolve_scen_map(scen_path: Path, map_field: str) -> Path:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``forestnav scen`` for parsed ``args``; returns the exit code."""
+    apply_max_memory(args)
     scen_path = Path(args.scen)
     spec = get_planner(args.planner)
     params = parse_sets(args.set)

@@ -278,6 +278,14 @@ def dilate(occupancy: ArrayLike, radius_cells: float) -> NDArray[np.bool_]:
     elif r <= _DISK_MAX_CELLS:
         out = ndimage.binary_dilation(occ, structure=disk(r))
     else:
+        from forestnav.limits import check_allocation
+
+        # the transform's float64 distances and its int index arrays, about 32 B a cell
+        check_allocation(
+            32.0 * occ.size,
+            f"inflating the {occ.shape[1]}x{occ.shape[0]} map by {r:g} cells",
+            hint="use a smaller clearance or a coarser map",
+        )
         # squared distance to the nearest True centre is an integer dx^2 + dy^2
         d = ndimage.distance_transform_edt(~occ)
         out = np.rint(np.square(d)) <= r * r + 1e-9

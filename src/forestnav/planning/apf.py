@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from forestnav.collision.segment import segment_free_rule
+from forestnav.limits import check_planner_memory
 from forestnav.maps.grid import GridMap
 from forestnav.planning.budget import time_budget
 from forestnav.planning.config import PlannerConfig, param
@@ -363,6 +364,9 @@ def plan_apf(problem: PlanningProblem, config: APFConfig | None = None) -> PlanR
     if failed is not None:
         return failed
     ch = problem.checker
+    # the distance field, the potential and its copy (8 B each), the walk's index arrays
+    # (8 B each for the path and the positions), the seen flags, temporaries
+    check_planner_memory(64.0 * ch.grid.width * ch.grid.height, name, ch.grid.shape)
     grid = ch.grid.with_occupancy(ch.occupancy)
     u = potential(grid, problem.goal, cfg)
     t_field = time.perf_counter() - t0

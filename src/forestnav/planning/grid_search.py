@@ -17,6 +17,7 @@ from typing import Any, Literal
 import numpy as np
 
 from forestnav.collision.checker import GridChecker
+from forestnav.limits import check_planner_memory
 from forestnav.planning import _kernel as K
 from forestnav.planning.budget import time_budget
 from forestnav.planning.config import PlannerConfig, param
@@ -224,6 +225,9 @@ def _run(problem: PlanningProblem, cfg: Any, setup: SearchSetup) -> PlanResult:
         return failed
     ch = problem.checker
     wp = problem.grid.width + 2
+    # g (8 B), heap (16 B), heap positions and touched cells (4 B each), parents (4 B)
+    check_planner_memory((36 if reopen else 32) * wp * (problem.grid.height + 2), name,
+                         problem.grid.shape)  # fmt: skip
     search = K.search_entry(policy, consistent=consistent, reopen=reopen)
     with workspace(ch) as ws, time_budget(cfg.max_time_s) as stop:
         code, nodes, cost, expanded, generated = search(
@@ -416,6 +420,7 @@ def plan_many_searches(
         else:
             big_l = np.zeros(todo.size)
             thr = np.zeros(todo.size)
+        check_planner_memory(36 * wp * (grid.height + 2), setup.name, grid.shape)
         entry = K.batch_entry(setup.policy, consistent=setup.consistent, reopen=setup.reopen)
         t0 = time.perf_counter()
         with workspace(checker) as ws, time_budget(config.max_time_s) as stop:
@@ -455,6 +460,8 @@ def plan_theta_star(problem: PlanningProblem, config: ThetaStarConfig | None = N
         return failed
     ch = problem.checker
     wp = problem.grid.width + 2
+    # g (8 B), parents (4 B), closed flags (1 B), heap entries (12 B, grows with the open list)
+    check_planner_memory(25 * wp * (problem.grid.height + 2), name, problem.grid.shape)
     with time_budget(cfg.max_time_s) as stop:
         code, nodes, cost, expanded, generated = K.theta_star_kernel(
             ch.occupancy,

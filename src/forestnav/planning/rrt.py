@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from forestnav.collision.segment import segment_free_rule
+from forestnav.limits import check_allocation
 from forestnav.planning.budget import time_budget
 from forestnav.planning.config import PlannerConfig, param
 from forestnav.planning.problem import PlanningProblem, Status
@@ -297,6 +298,12 @@ def plan_rrt(problem: PlanningProblem, config: RRTConfig | None = None) -> PlanR
         stats = SearchStats(time_s=time.perf_counter() - t0)
         return PlanResult.failure(problem, name, Status.NO_PATH, stats, params)
     (sx, sy), (gx, gy) = problem.start, problem.goal
+    # four float64/int64 arrays of max_iterations + 2 tree nodes, and the buckets
+    check_allocation(
+        32.0 * (cfg.max_iterations + 2) + 8.0 * problem.grid.width * problem.grid.height,
+        f"rrt with max_iterations={cfg.max_iterations}",
+        hint="lower max_iterations",
+    )
     rng = np.random.default_rng(cfg.seed)
     with time_budget(cfg.max_time_s) as stop:
         code, xs, ys, parent, n_nodes, goal_node, iters = _rrt_kernel(
