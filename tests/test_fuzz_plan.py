@@ -16,29 +16,17 @@ raw search path it came from.
 from __future__ import annotations
 
 import math
-import os
 from typing import Any
 
 import numpy as np
-from hypothesis import HealthCheck, event, given, settings
+from hypothesis import event, given
 from hypothesis import strategies as st
 
 from forestnav import GridChecker, GridMap, plan
 from forestnav.errors import ForestnavError
 from forestnav.geometry import path_length
 from forestnav.registry import REGISTRY
-from test_fuzz_maps import _no_hang
-
-EXAMPLES = int(os.environ.get("FORESTNAV_FUZZ_EXAMPLES", "300"))
-RANDOM = os.environ.get("FORESTNAV_FUZZ_RANDOM") == "1"
-
-FUZZ = settings(
-    max_examples=EXAMPLES,
-    deadline=None,
-    derandomize=not RANDOM,
-    database=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
-)
+from test_fuzz_maps import FUZZ, _no_hang
 
 _HOSTILE: list[Any] = [
     -1,
