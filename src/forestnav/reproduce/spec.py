@@ -268,7 +268,7 @@ class RunSpec:
 
 def execute(spec: RunSpec) -> tuple[dict[str, Any], PlanResult]:
     """Run one spec: the CSV row and the planner's result (for figures of example paths)."""
-    from forestnav.reproduce.common import run_row
+    from forestnav.reproduce.rows import run_row
 
     built = build_map(spec.map)
     start, goal = spec.query()
@@ -320,7 +320,7 @@ def run_specs(
     complete and an interrupted run leaves its rows so far. ``on_result`` sees
     each spec, row and result (for example paths); ``progress`` is called per run.
     """
-    from forestnav.reproduce.common import format_row
+    from forestnav.reproduce.rows import format_row
 
     target = Path(csv_path)
     partial = target.with_name(target.name + ".partial")
