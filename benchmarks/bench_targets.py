@@ -19,8 +19,10 @@ baseline; below 1 means faster):
    family (``bench_astar.py``'s maps and the Moving AI 512^2 maps).
 5. The post-processing cost (pruning + smoothing) against the raw path length: the
    log-log slope from 1024^2 to 4096^2 per family of target 2.
-6. Start-up: a warm ``forestnav plan`` on a small map end to end (median of 5 processes),
+6. Start-up: a warm ``forestnav plan`` on a small map end to end (median of 7 processes),
    and whether the first plan in a fresh process compiles anything.
+7. Many queries on one map: ``plan_many`` against a Python loop over ``plan()`` and a loop
+   over pyastar2d, in queries per second (Moving AI ``random512-10-0`` scenarios).
 
 Run ``.venv/bin/python benchmarks/bench_targets.py [--quick] [--only 1,2,...] [--json FILE]``.
 """
@@ -454,6 +456,96 @@ def target_slope(data: list[dict[str, Any]]) -> tuple[str, list[Verdict]]:
     ]
 
 
+# ------------------------------------------------------------------ target 7
+def target_batch(quick: bool, log: Callable[[str], None]) -> tuple[str, list[Verdict]]:
+    """Queries per second: plan_many against a loop over plan() and a loop over pyastar2d."""
+    import importlib.util
+
+    from forestnav import plan, plan_many
+    from forestnav.maps.io import read_movingai, read_scen
+
+    path = data_path("movingai", "maps", "random", "random512-10-0.map")
+    scen = data_path("movingai", "scenarios", "random", "random512-10-0.map.scen")
+    if not path.is_file() or not scen.is_file():
+        return "Moving AI random512-10-0 missing", []
+    grid = read_movingai(path)
+    entries = read_scen(scen)[: 200 if quick else 2000]
+    starts = np.array([e.start for e in entries])
+    goals = np.array([e.goal for e in entries])
+    n = len(entries)
+    rows, out = [], []
+    have_pa = importlib.util.find_spec("pyastar2d") is not None
+    for planner in ("astar", "improved_bounded"):
+        plan_many(grid, starts[:5], goals[:5], planner)  # warm-up
+        t_batch, t_loop, t_pa = [], [], []
+        for _ in range(2 if quick else 3):
+            t0 = time.perf_counter()
+            rs = plan_many(grid, starts, goals, planner)
+            t_batch.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            for s, g in zip(starts, goals, strict=True):
+                plan(grid, (int(s[0]), int(s[1])), (int(g[0]), int(g[1])), planner)
+            t_loop.append(time.perf_counter() - t0)
+            if have_pa and planner == "astar":
+                import pyastar2d
+
+                w = np.where(grid.occupancy, np.inf, 1.0).astype(np.float32)
+                t0 = time.perf_counter()
+                for s, g in zip(starts, goals, strict=True):
+                    pyastar2d.astar_path(
+                        w, (int(s[1]), int(s[0])), (int(g[1]), int(g[0])), allow_diagonal=True
+                    )
+                t_pa.append(time.perf_counter() - t0)
+        ok = sum(r.ok for r in rs)
+        qb, ql = n / statistics.median(t_batch), n / statistics.median(t_loop)
+        qp = n / statistics.median(t_pa) if t_pa else math.nan
+        rows.append(
+            [
+                planner,
+                str(n),
+                str(ok),
+                fmt(qb, 0),
+                fmt(ql, 0),
+                fmt(qb / ql, 2),
+                fmt(qp, 0),
+                fmt(qb / qp, 2) if t_pa else "-",
+            ]
+        )
+        if planner == "astar":
+            out.append(
+                verdict(
+                    "7. plan_many queries/s over a loop of plan() (astar)",
+                    qb / ql,
+                    "> 1 (reported)",
+                    qb > ql,
+                )
+            )
+            if t_pa:
+                out.append(
+                    verdict(
+                        "7. plan_many queries/s over a loop of pyastar2d (astar)",
+                        qb / qp,
+                        "reported",
+                        True,
+                        "pyastar2d cuts corners; forestnav does not",
+                    )
+                )
+    table = markdown_table(
+        [
+            "planner",
+            "queries",
+            "solved",
+            "plan_many q/s",
+            "loop of plan() q/s",
+            "ratio",
+            "loop of pyastar2d q/s",
+            "plan_many / pyastar2d",
+        ],
+        rows,
+    )
+    return f"Moving AI random512-10-0, its first {n} scenarios\n\n" + table, out
+
+
 # ------------------------------------------------------------------ target 6
 PROBE = """
 import json, time
@@ -528,7 +620,7 @@ def target_startup(quick: bool, log: Callable[[str], None]) -> tuple[str, list[V
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer maps, sizes and repeats")
-    ap.add_argument("--only", default="1,2,3,4,5,6", help="targets to run (default all)")
+    ap.add_argument("--only", default="1,2,3,4,5,6,7", help="targets to run (default all)")
     ap.add_argument("--json", help="write every number to this JSON file")
     args = ap.parse_args()
     only = {int(x) for x in args.only.split(",")}
@@ -565,6 +657,10 @@ def main() -> None:
     if 6 in only:
         t, v = target_startup(args.quick, log)
         sections.append(("6. start-up", t))
+        verdicts += v
+    if 7 in only:
+        t, v = target_batch(args.quick, log)
+        sections.append(("7. many queries on one map", t))
         verdicts += v
     for title, table in sections:
         print(f"\n## {title}\n\n{table}")
