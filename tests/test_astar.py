@@ -7,7 +7,7 @@ import math
 import numba as nb
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
@@ -330,15 +330,17 @@ def _improved_key(pp, ng, i, cx, cy, gx, gy):
 
 
 def _improved_reference(cfg, big_l, ng, i, cx, cy, gx, gy):
-    """Eq. (3)-(6) written out directly: beta from the dot product and acos (Eq. 4)."""
+    """Eq. (3)-(6) written out directly: beta the angle between the move and the goal
+    direction (Eq. 4), as atan2(|cross|, dot): acos of the cosine would lose half the
+    digits near beta = pi (acos(-1 + e) = pi - sqrt(2 e))."""
     dx, dy = K.DXT[i], K.DYT[i]
     nx, ny = cx + dx, cy + dy
     hd = math.hypot(nx - gx, ny - gy)
     h = hd
     vx, vy = gx - cx, gy - cy
     if cfg.steering and (vx or vy):
-        cos_b = (dx * vx + dy * vy) / (math.hypot(dx, dy) * math.hypot(vx, vy))
-        h = (1 + cfg.k * math.acos(max(-1.0, min(1.0, cos_b)))) * hd
+        beta = math.atan2(abs(dx * vy - dy * vx), dx * vx + dy * vy)
+        h = (1 + cfg.k * beta) * hd
     rho = hd / big_l if cfg.dynamic else 1.0
     if cfg.segmented and h >= cfg.segment_fraction * big_l:
         w = min(max(cfg.b + rho, cfg.a * cfg.min_weight), cfg.a * (cfg.max_weight or math.inf))
@@ -347,6 +349,7 @@ def _improved_reference(cfg, big_l, ng, i, cx, cy, gx, gy):
 
 
 @settings(max_examples=300, deadline=None)
+@example(cx=0, cy=1, gx=1, gy=0, i=5, ng=0.0, k=2.0, min_weight=0.0, steering=True)  # beta = pi
 @given(
     cx=st.integers(0, 60),
     cy=st.integers(0, 60),
