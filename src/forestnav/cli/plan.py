@@ -14,7 +14,7 @@ from forestnav.collision.checker import GridChecker
 from forestnav.errors import InvalidParameterError
 from forestnav.fileio import OutputSet
 from forestnav.maps.grid import GridMap
-from forestnav.maps.io import load_map
+from forestnav.maps.io import load_grid
 from forestnav.metrics import path_metrics
 from forestnav.planning.problem import PlanningProblem
 from forestnav.planning.result import PlanResult
@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     spec = get_planner(args.planner)
     params = parse_sets(args.set)
     _, validity, _ = spec.configs(params)
-    grid = load_map(args.map)
+    grid = load_grid(args.map)
     checker = GridChecker.for_map(
         grid, validity.clearance_m, corner_cutting=validity.corner_cutting
     )

@@ -12,7 +12,7 @@ from typing import Any
 from forestnav.cli.common import EXIT_NO_PATH, EXIT_OK, UsageError, parse_sets
 from forestnav.collision.checker import GridChecker
 from forestnav.errors import InvalidParameterError
-from forestnav.maps.io import load_map, read_scen
+from forestnav.maps.io import load_grid, read_scen
 from forestnav.planning.problem import PlanningProblem
 from forestnav.registry import get_planner, run_planner
 from forestnav.serialize import jsonable
@@ -68,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
         scens = scens[: args.limit]
     if not scens:
         raise InvalidParameterError(f"{scen_path}: no scenarios in the file")
-    grid = load_map(args.map) if args.map else load_map(resolve_scen_map(scen_path, scens[0].map))
+    grid = load_grid(args.map) if args.map else load_grid(resolve_scen_map(scen_path, scens[0].map))
     checker = GridChecker.for_map(
         grid, validity.clearance_m, corner_cutting=validity.corner_cutting
     )

@@ -78,7 +78,7 @@ def add_parser(sub: Any) -> None:
 
 def load(args: argparse.Namespace) -> Any:
     """The map of ``args.map``: read, or ingested from a point cloud with the ingest options."""
-    from forestnav.maps.io import load_map
+    from forestnav.maps.io import load_grid
     from forestnav.pointcloud.formats import CLOUD_EXTENSIONS
 
     path = Path(args.map)
@@ -93,7 +93,7 @@ def load(args: argparse.Namespace) -> Any:
     if given:
         flag = "--" + given[0].replace("_", "-")
         raise UsageError(f"{flag} is an option for point clouds; {path.name} is a map file")
-    return load_map(path)
+    return load_grid(path)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -4,6 +4,7 @@ from forestnav.maps.generate import RandomMap, forest_map, random_map
 from forestnav.maps.grid import GridMap, disk
 from forestnav.maps.io import (
     Scenario,
+    load_grid,
     load_map,
     read_image,
     read_movingai,
@@ -25,6 +26,7 @@ __all__ = [
     "Scenario",
     "disk",
     "forest_map",
+    "load_grid",
     "load_map",
     "random_map",
     "read_image",

@@ -93,7 +93,7 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
 import yaml
@@ -111,8 +111,13 @@ from forestnav.limits import check_allocation, format_bytes
 from forestnav.maps.grid import GridMap
 from forestnav.maps.terrain import ground_from_yaml, ground_yaml, prj_text, write_esri_ascii
 
+if TYPE_CHECKING:
+    from forestnav.maps.voxel import VoxelMap
+
 __all__ = [
     "Scenario",
+    "is_voxel_map_file",
+    "load_grid",
     "load_map",
     "read_image",
     "read_movingai",
@@ -1344,8 +1349,57 @@ _KIND_BY_EXT = {".yaml": "yaml", ".yml": "yaml", ".map": "movingai", ".npy": "np
 _KIND_BY_EXT.update(dict.fromkeys(_IMAGE_EXT, "image"))
 
 
-def load_map(path: str | os.PathLike[str], **options: Any) -> GridMap:
-    """Load a grid map, choosing the reader by extension, else by content.
+def load_map(path: str | os.PathLike[str], **options: Any) -> GridMap | VoxelMap:
+    """Load a map: a 3D :class:`~forestnav.maps.voxel.VoxelMap` or a 2D grid map.
+
+    A voxel map YAML (one with a ``voxels`` key) and an OctoMap ``.bt`` give a
+    :class:`~forestnav.maps.voxel.VoxelMap` (the ``.bt`` reader takes the options
+    ``offset`` and ``unknown``: :func:`~forestnav.maps.voxel.read_voxel_octomap`);
+    anything else is a 2D map read by :func:`load_grid`.
+    """
+    ext = _suffix(path)
+    if ext in {".yaml", ".yml", ".bt"}:
+        from forestnav.maps import voxel
+
+        if ext == ".bt":
+            bad = sorted(set(options) - {"offset", "unknown"})
+            if bad:
+                raise InvalidParameterError(
+                    f"option {', '.join(map(repr, bad))} does not apply to OctoMap files "
+                    f"({path}); options taken: offset, unknown"
+                )
+            return voxel.read_voxel_octomap(Path(path), **options)
+        if voxel.is_voxel_yaml(Path(path)):
+            if options:
+                raise InvalidParameterError(
+                    f"option {', '.join(map(repr, sorted(options)))} does not apply to voxel "
+                    f"map YAML ({path}); options taken: none"
+                )
+            return voxel.read_voxel_yaml(Path(path))
+    return load_grid(path, **options)
+
+
+def is_voxel_map_file(path: str | os.PathLike[str]) -> bool:
+    """True when :func:`load_map` reads ``path`` as a voxel map (a ``.bt`` or a voxel YAML)."""
+    ext = _suffix(path)
+    if ext == ".bt":
+        return True
+    if ext in {".yaml", ".yml"}:
+        from forestnav.maps.voxel import is_voxel_yaml
+
+        return is_voxel_yaml(Path(path))
+    return False
+
+
+def _suffix(path: Any) -> str:
+    try:
+        return Path(path).suffix.lower()
+    except TypeError:
+        raise InvalidParameterError(f"a map path must be a file name, got {_short(path)}") from None
+
+
+def load_grid(path: str | os.PathLike[str], **options: Any) -> GridMap:
+    """Load a 2D grid map, choosing the reader by extension, else by content.
 
     A file whose content is recognisably another format than its extension
     says (a PNG named ``.map``, an ``.npz`` named ``.npy``) is refused with a
@@ -1365,7 +1419,7 @@ def load_map(path: str | os.PathLike[str], **options: Any) -> GridMap:
     >>> import tempfile, pathlib
     >>> f = pathlib.Path(tempfile.mkdtemp()) / "t.map"
     >>> _ = f.write_text("type octile\\nheight 1\\nwidth 2\\nmap\\n.@\\n")
-    >>> load_map(f, resolution=0.5).resolution
+    >>> load_grid(f, resolution=0.5).resolution
     0.5
     """
     try:
@@ -1386,6 +1440,14 @@ def load_map(path: str | os.PathLike[str], **options: Any) -> GridMap:
             f"{p} is a Moving AI .scen scenario file, not a map; pass the map it names "
             "(or run forestnav scen on it)"
         )
+    if ext in {".yaml", ".yml", ".bt"}:
+        from forestnav.maps.voxel import is_voxel_yaml
+
+        if ext == ".bt" or is_voxel_yaml(p):
+            raise MapFormatError(
+                f"{p} is a 3D voxel map; this needs a 2D grid map (plan on it with forestnav "
+                "plan, or project a band of its layers with VoxelMap.project)"
+            )
     if kind not in _READERS:
         raise MapFormatError(
             f"cannot tell the map format of {p}: use .yaml (ROS), .map (Moving AI), .npy or "

@@ -121,9 +121,9 @@ def build_map(spec: MapSpec) -> BuiltMap:
             g, info={"source": "generated", "generator": f"forest_map(seed={spec.seed})"}
         )
     if spec.kind == "file":
-        from forestnav.maps.io import load_map
+        from forestnav.maps.io import load_grid
 
-        return BuiltMap(load_map(spec.path), info={"source": spec.path})
+        return BuiltMap(load_grid(spec.path), info={"source": spec.path})
     from forestnav.errors import InvalidParameterError
 
     raise InvalidParameterError(

@@ -28,7 +28,7 @@ from scipy import ndimage
 
 from forestnav.fileio import data_path
 from forestnav.maps.grid import GridMap
-from forestnav.maps.io import load_map, save_ros_yaml
+from forestnav.maps.io import load_grid, save_ros_yaml
 from forestnav.reproduce import paper
 from forestnav.reproduce.common import (
     COLUMNS,
@@ -269,7 +269,7 @@ def figures(ctx: Context) -> list[str]:
     from forestnav.plotting import draw_map, draw_paths, save_figure
 
     meta = json.loads((ctx.out / "table3_paths.json").read_text())
-    grid = load_map(ctx.out / meta["map"])
+    grid = load_grid(ctx.out / meta["map"])
     files = []
     for i, pinfo in enumerate(meta["pairs"]):
         fig, ax = plt.subplots(figsize=(11, 8.5))
