@@ -26,8 +26,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from forestnav.collision.checker import GridChecker
+from forestnav.collision.voxel import VoxelChecker
 from forestnav.errors import InvalidParameterError
 from forestnav.maps.grid import GridMap
+from forestnav.maps.voxel import VoxelMap
 from forestnav.pipelines import postprocess, run_pipeline
 from forestnav.planning import grid_search as gs
 from forestnav.planning.apf import APFConfig, plan_apf
@@ -246,7 +248,7 @@ def run_planner(problem: PlanningProblem, planner: str = "astar", **params: Any)
 
 
 def plan(
-    grid: GridMap | GridChecker,
+    grid: GridMap | GridChecker | VoxelMap | VoxelChecker,
     start: ArrayLike,
     goal: ArrayLike,
     planner: str = "astar",
@@ -275,6 +277,10 @@ def plan(
     malformed input raises :class:`~forestnav.errors.ForestnavError` with a
     one-line message.
 
+    A :class:`~forestnav.maps.voxel.VoxelMap` (or its
+    :class:`~forestnav.collision.voxel.VoxelChecker`) plans in 3D:
+    :func:`forestnav.registry3d.plan3d`, with ``(x, y, z)`` voxels.
+
     Examples
     --------
     >>> import numpy as np
@@ -287,6 +293,10 @@ def plan(
     >>> r.stages["raw"].shape[0] > r.path.shape[0], r.params["prune"]
     (True, 'paper')
     """
+    if isinstance(grid, VoxelMap | VoxelChecker):
+        from forestnav.registry3d import plan3d  # a voxel map: the 3D planners
+
+        return plan3d(grid, start, goal, planner, **params)
     if isinstance(grid, GridChecker):
         if VALIDITY_FIELDS & set(params):
             raise InvalidParameterError(
@@ -307,7 +317,7 @@ def plan(
 
 
 def plan_many(
-    grid: GridMap | GridChecker,
+    grid: GridMap | GridChecker | VoxelMap | VoxelChecker,
     starts: ArrayLike,
     goals: ArrayLike,
     planner: str = "astar",
@@ -333,6 +343,15 @@ def plan_many(
     """
     from forestnav.planning.grid_search import SETUPS, plan_many_searches
 
+    if isinstance(grid, VoxelMap | VoxelChecker):
+        from forestnav.registry3d import plan3d  # a voxel map: query by query
+
+        s3, g3 = np.asarray(starts).reshape(-1, 3), np.asarray(goals).reshape(-1, 3)
+        if s3.shape != g3.shape:
+            raise InvalidParameterError(
+                f"starts and goals differ in number: {s3.shape[0]} and {g3.shape[0]}", field="goals"
+            )
+        return [plan3d(grid, a, b, planner, **params) for a, b in zip(s3, g3, strict=True)]
     spec = get_planner(planner)
     search, validity, post = spec.configs(params)
     if isinstance(grid, GridChecker):
