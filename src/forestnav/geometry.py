@@ -31,6 +31,7 @@ __all__ = [
     "REPEAT_TOL",
     "TURN_EPS",
     "as_points",
+    "climb_angles",
     "corner_indices",
     "dedupe",
     "heading_changes",
@@ -150,6 +151,23 @@ def heading_changes(path: ArrayLike) -> NDArray[np.float64]:
         return np.zeros(0)
     d = np.diff(p, axis=0)
     return _turn_angles(d[:-1], d[1:])
+
+
+def climb_angles(path: ArrayLike) -> NDArray[np.float64]:
+    """Climb angle (rad, in ``[0, pi/2]``) of each segment of an ``(N, D)`` path, repeats dropped.
+
+    The last coordinate is up: a segment ``d`` climbs (or descends) at
+    ``atan(|d_up| / |d_horizontal|)``, 90 degrees for a vertical one.
+
+    >>> np.degrees(climb_angles([[0, 0, 0], [1, 0, 1], [1, 0, 1], [3, 0, 1]])).round(6).tolist()
+    [45.0, 0.0]
+    """
+    p = dedupe(path)
+    if p.shape[0] < 2:
+        return np.zeros(0)
+    d = np.diff(p, axis=0)
+    horizontal = np.sqrt(np.einsum("ij,ij->i", d[:, :-1], d[:, :-1]))
+    return np.arctan2(np.abs(d[:, -1]), horizontal)
 
 
 def corner_indices(path: ArrayLike, eps: float) -> NDArray[np.int64]:

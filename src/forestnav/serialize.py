@@ -17,9 +17,10 @@ import numpy as np
 
 if TYPE_CHECKING:
     from forestnav.maps.grid import GridMap
+    from forestnav.maps.voxel import VoxelMap
     from forestnav.planning.result import PlanResult
 
-__all__ = ["jsonable", "map_json", "registry_json", "result_json"]
+__all__ = ["jsonable", "map_json", "registry_json", "result_json", "voxel_map_json"]
 
 
 def jsonable(obj: Any) -> Any:
@@ -74,16 +75,48 @@ def map_json(grid: GridMap) -> dict[str, Any]:
     }
 
 
+def voxel_map_json(vmap: VoxelMap) -> dict[str, Any]:
+    """The frame of a voxel map: ``size`` (``[nx, ny, nz]``), ``resolution``, ``origin``.
+
+    Also ``nx``, ``ny``, ``nz``, ``crs``, ``inflation_m``, ``height_band_m`` (the
+    heights above ground of the layers' bottom and top faces) and ``z_frame``.
+
+    Examples
+    --------
+    >>> from forestnav.maps.voxel import VoxelMap
+    >>> doc = voxel_map_json(VoxelMap(np.zeros((2, 3, 4), bool), 0.5, (0.0, 0.0, 1.0)))
+    >>> doc["size"], doc["origin"], doc["height_band_m"]
+    ([4, 3, 2], [0.0, 0.0, 1.0], [1.0, 2.0])
+    """
+    return {
+        "dim": 3,
+        "size": [vmap.nx, vmap.ny, vmap.nz],
+        "nx": vmap.nx,
+        "ny": vmap.ny,
+        "nz": vmap.nz,
+        "resolution": vmap.resolution,
+        "origin": list(vmap.origin),
+        "crs": vmap.crs,
+        "inflation_m": vmap.inflation_m,
+        "height_band_m": list(vmap.band_m),
+        "z_frame": vmap.meta.get("z_frame", "height_above_ground"),
+    }
+
+
 def result_json(
-    grid: GridMap, result: PlanResult, metrics: Mapping[str, Any] | None = None
+    grid: GridMap | VoxelMap, result: PlanResult, metrics: Mapping[str, Any] | None = None
 ) -> dict[str, Any]:
     """The JSON object of one plan (what ``forestnav plan --json`` prints).
 
     Keys: ``status`` (lowercase status name), ``planner``, ``params`` (the
     resolved configuration), ``path`` and ``path_world`` (``(N, 2)`` lists),
-    ``metrics``, ``map`` (:func:`map_json`), ``flags``, ``stage_times``,
+    ``metrics``, ``map`` (:func:`map_json`, :func:`voxel_map_json` for a voxel
+    map, whose paths are ``(N, 3)``), ``flags``, ``stage_times``,
     ``stages`` for pipelines, and ``message`` when the plan failed.
     """
+    from forestnav.maps.voxel import VoxelMap
+
+    frame = voxel_map_json(grid) if isinstance(grid, VoxelMap) else map_json(grid)
     doc: dict[str, Any] = {
         "status": result.status.value,
         "planner": result.planner,
@@ -91,7 +124,7 @@ def result_json(
         "path": result.path.tolist(),
         "path_world": result.path_world.tolist(),
         "metrics": dict(metrics or {}),
-        "map": map_json(grid),
+        "map": frame,
         "flags": result.flags,
         "stage_times": result.stats.stage_times,
     }

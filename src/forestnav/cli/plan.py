@@ -14,7 +14,7 @@ from forestnav.collision.checker import GridChecker
 from forestnav.errors import InvalidParameterError
 from forestnav.fileio import OutputSet
 from forestnav.maps.grid import GridMap
-from forestnav.maps.io import load_grid
+from forestnav.maps.io import is_voxel_map_file, load_grid
 from forestnav.metrics import path_metrics
 from forestnav.planning.problem import PlanningProblem
 from forestnav.planning.result import PlanResult
@@ -34,15 +34,21 @@ def add_parser(sub: Any) -> None:
     p = sub.add_parser(
         "plan",
         help="plan a path on a map",
-        description="Plan a path on a grid map (YAML+PGM, .map, image, .npy).",
+        description="Plan a path on a grid map (YAML+PGM, .map, image, .npy) or on a voxel "
+        "map (a voxel YAML from `forestnav ingest --3d`, or an OctoMap .bt).",
     )
     p.add_argument("map", help="map file")
-    p.add_argument("--start", required=True, help="start X,Y (cells: column,row from the top)")
-    p.add_argument("--goal", required=True, help="goal X,Y")
+    p.add_argument(
+        "--start",
+        required=True,
+        help="start X,Y (cells: column,row from the top); X,Y,Z on a voxel map (z: layer "
+        "from the bottom)",
+    )
+    p.add_argument("--goal", required=True, help="goal X,Y (X,Y,Z on a voxel map)")
     p.add_argument(
         "--world",
         action="store_true",
-        help="read --start/--goal as world metres in the map's frame",
+        help="read --start/--goal as world metres in the map's frame (Z: metres above ground)",
     )
     p.add_argument(
         "--planner",
@@ -78,6 +84,10 @@ def run(args: argparse.Namespace) -> int:
     """Run ``forestnav plan`` for parsed ``args``; returns the exit code."""
     from forestnav.cli.export import check_exports, export_options
 
+    if is_voxel_map_file(args.map):  # a 3D voxel map: X,Y,Z queries
+        from forestnav.cli.plan3d import run3d
+
+        return run3d(args)
     spec = get_planner(args.planner)
     params = parse_sets(args.set)
     _, validity, _ = spec.configs(params)

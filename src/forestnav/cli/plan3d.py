@@ -1,0 +1,147 @@
+"""``forestnav plan`` on a voxel map: ``--start X,Y,Z --goal X,Y,Z``, 3D metrics and figure.
+
+:mod:`forestnav.cli.plan` hands a voxel map file (a voxel YAML or an OctoMap
+``.bt``, :func:`~forestnav.maps.io.is_voxel_map_file`) to :func:`run3d`. The
+options are those of the 2D command; ``--start``/``--goal`` take three numbers
+(voxels ``x`` column, ``y`` row from the top, ``z`` layer from the bottom; with
+``--world`` metres ``X, Y`` in the map's frame and ``Z`` above ground, moved to
+the nearest voxel), ``--set`` takes the 3D validity parameters too
+(``max_climb_deg``, ``min_height_m``, ``max_height_m``), ``--plot`` draws the
+perspective view and side profile. Every output is checked before planning and
+written only when all are ready.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+import numpy as np
+
+from forestnav.cli.common import EXIT_NO_PATH, EXIT_OK, UsageError, parse_sets, parse_xy
+from forestnav.collision.voxel import VoxelChecker
+from forestnav.errors import InvalidParameterError
+from forestnav.fileio import OutputSet
+from forestnav.maps.io import load_map
+from forestnav.maps.voxel import VoxelMap
+from forestnav.metrics3d import path_metrics3d
+from forestnav.planning.result import PlanResult
+from forestnav.planning.search3d import VoxelProblem
+from forestnav.registry3d import get_planner3d, run_planner3d
+from forestnav.serialize import result_json
+
+__all__ = ["query_voxel", "run3d"]
+
+
+def query_voxel(
+    vmap: VoxelMap, xyz: tuple[float, ...], what: str, world: bool
+) -> tuple[int, int, int]:
+    """A ``--start``/``--goal`` value as a voxel (world metres go to the nearest voxel)."""
+    if world:
+        c = vmap.world_to_voxel(np.array([xyz]))[0]
+        if not np.isfinite(c).all() or np.abs(c).max() > 2**62:
+            raise UsageError(f"{what} {xyz[0]:g},{xyz[1]:g},{xyz[2]:g} is far off the map")
+        c = np.floor(c + 0.5)
+        return int(c[0]), int(c[1]), int(c[2])
+    if not all(float(v).is_integer() for v in xyz):
+        raise UsageError(
+            f"{what} must be integer voxel coordinates X,Y,Z, got "
+            f"{xyz[0]:g},{xyz[1]:g},{xyz[2]:g} (or pass --world for metres)"
+        )
+    return int(xyz[0]), int(xyz[1]), int(xyz[2])
+
+
+def run3d(args: argparse.Namespace) -> int:
+    """Run ``forestnav plan`` on a voxel map for parsed ``args``; returns the exit code."""
+    spec = get_planner3d(args.planner)
+    params = parse_sets(args.set)
+    _, validity, _ = spec.configs(params)
+    start_in = parse_xy(args.start, "--start", dims=3)
+    goal_in = parse_xy(args.goal, "--goal", dims=3)
+    if args.export:
+        raise InvalidParameterError(
+            "--export of a 3D path needs the terrain-following mission export (per-waypoint "
+            "altitude), which is not available yet; export a 2D plan, or use --json for the "
+            "path with heights above ground",
+            field="export",
+        )
+    vmap = load_map(args.map)
+    if not isinstance(vmap, VoxelMap):  # pragma: no cover - plan.py dispatches voxel files only
+        raise InvalidParameterError(f"{args.map} is not a voxel map")
+    checker = VoxelChecker.for_map(
+        vmap,
+        validity.clearance_m,
+        corner_cutting=validity.corner_cutting,
+        min_height_m=validity.min_height_m,
+        max_height_m=validity.max_height_m,
+        max_climb_deg=validity.max_climb_deg,
+    )
+    start = query_voxel(vmap, start_in, "--start", args.world)
+    goal = query_voxel(vmap, goal_in, "--goal", args.world)
+    problem = VoxelProblem(checker, start, goal)
+    with OutputSet([args.plot] if args.plot else []) as out:
+        result = run_planner3d(problem, spec.name, **params)
+        if result.status.bad_input:
+            raise InvalidParameterError(result.message)
+        metrics = (
+            path_metrics3d(_checker_of(result, checker), result.path, result)
+            if result.ok
+            else {
+                "nodes_expanded": result.stats.expanded,
+                "nodes_generated": result.stats.generated,
+                "time_s": result.stats.time_s,
+            }
+        )
+        doc = result_json(vmap, result, metrics)
+        if result.ok:
+            if args.plot:
+                from forestnav.plotting3d import render_plan3d_png
+
+                out.write_bytes(args.plot, render_plan3d_png(vmap, result))
+            out.commit()
+    if args.json:
+        print(json.dumps(doc))
+    else:
+        _print_plan(vmap, result, metrics)
+    if not result.ok:
+        print(f"forestnav plan: {result.status.value}: {result.message}", file=sys.stderr)
+        return EXIT_NO_PATH
+    return EXIT_OK
+
+
+def _checker_of(result: PlanResult, given: VoxelChecker) -> VoxelChecker:
+    """The checker the result was planned on (an entry's defaults may differ from ``given``)."""
+    p = result.params
+    return VoxelChecker.for_map(
+        given.grid,
+        float(p.get("clearance_m", given.clearance_m)),
+        min_height_m=p.get("min_height_m", given.min_height_m),
+        max_height_m=p.get("max_height_m", given.max_height_m),
+        max_climb_deg=float(p.get("max_climb_deg", given.max_climb_deg)),
+    )
+
+
+def _print_plan(vmap: VoxelMap, result: PlanResult, m: dict[str, Any]) -> None:
+    print(f"planner   {result.planner}   status {result.status.value}")
+    print(f"map       {vmap.nx}x{vmap.ny}x{vmap.nz} voxels of {vmap.resolution:g} m")
+    if not result.ok:
+        return
+    print(f"length    {m['length']:.3f} voxels = {m['length_m']:.3f} m   ({m['waypoints']} points)")
+    print(
+        f"turns     {m['turning_points']} turning points, "
+        f"total turning angle {m['total_turning_angle_deg']:.2f} deg"
+    )
+    print(
+        f"climb     steepest {m['max_climb_deg']:.1f} deg, up {m['total_ascent_m']:.2f} m, "
+        f"down {m['total_descent_m']:.2f} m, heights {m['min_height_m']:.2f}.."
+        f"{m['max_height_m']:.2f} m above ground"
+    )
+    print(f"clearance {m['min_clearance_m']:.3f} m (minimum, to the raw obstacles)")
+    print(
+        f"search    {m['nodes_expanded']} nodes expanded, {m['nodes_generated']} generated, "
+        f"{m['time_s'] * 1e3:.2f} ms"
+    )
+    if result.flags.get("smoothing_fallback"):
+        print("smoothing no valid B-spline was found; the path is the pruned polyline")
