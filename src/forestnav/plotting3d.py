@@ -24,7 +24,14 @@ from numpy.typing import ArrayLike, NDArray
 from forestnav.maps.voxel import VoxelMap
 from forestnav.plotting import STAGE_STYLE, figure_png
 
-__all__ = ["MAX_POINTS", "draw_profile", "draw_voxels3d", "figure3d", "render_plan3d_png"]
+__all__ = [
+    "MAX_POINTS",
+    "draw_profile",
+    "draw_voxels3d",
+    "figure3d",
+    "render_map3d_png",
+    "render_plan3d_png",
+]
 
 #: most obstacle voxels drawn in a perspective view
 MAX_POINTS = 40_000
@@ -184,5 +191,38 @@ def render_plan3d_png(vmap: VoxelMap, result: Any, *, title: str | None = None) 
         paths,
         title=title or f"{result.planner}: {result.status.value}",
         limits=(p.get("min_height_m"), p.get("max_height_m")),
+    )
+    return figure_png(fig)
+
+
+def render_map3d_png(vmap: VoxelMap, *, title: str = "") -> bytes:
+    """A voxel map alone: perspective view (left) and the highest obstacle per column (right)."""
+    fig = plt.figure(figsize=(16, 6.2))
+    grid = fig.add_gridspec(1, 2, width_ratios=(1.15, 1.0), wspace=0.22)
+    ax3 = fig.add_subplot(grid[0, 0], projection="3d")
+    draw_voxels3d(ax3, vmap)
+    ax = fig.add_subplot(grid[0, 1])
+    raw = vmap.raw_occupancy
+    top = np.where(raw.any(axis=0), raw.shape[0] - 1 - np.argmax(raw[::-1], axis=0), -1)
+    heights = np.where(top >= 0, vmap.origin[2] + (top + 1) * vmap.resolution, np.nan)
+    unknown = vmap.meta.get("unknown")
+    x0, y0 = vmap.origin[0], vmap.origin[1]
+    extent = (x0, x0 + vmap.nx * vmap.resolution, y0, y0 + vmap.ny * vmap.resolution)
+    im = ax.imshow(heights, cmap="viridis", origin="upper", extent=extent, interpolation="nearest")
+    if unknown is not None:
+        mask = np.asarray(unknown).all(axis=0)
+        ax.imshow(
+            np.where(mask, 1.0, np.nan), cmap="Greys", vmin=0, vmax=2, origin="upper",
+            extent=extent, interpolation="nearest",
+        )  # fmt: skip
+    fig.colorbar(im, ax=ax, label="top of the highest obstacle voxel (m above ground)")
+    ax.set_xlabel("X (m)")
+    ax.set_ylabel("Y (m)")
+    ax.set_aspect("equal")
+    ax.set_title("top view (grey: outside the scan)")
+    lo, hi = vmap.band_m
+    fig.suptitle(
+        f"{title + ': ' if title else ''}{vmap.nx}x{vmap.ny}x{vmap.nz} voxels of "
+        f"{vmap.resolution:g} m, {lo:g}..{hi:g} m above ground"
     )
     return figure_png(fig)

@@ -143,6 +143,13 @@ def add_ingest_parser(subparsers: Any) -> None:
         "else half the available memory)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar and no report")
+    p.add_argument(
+        "--3d",
+        dest="three_d",
+        action="store_true",
+        help="write a 3D voxel map of the band instead (a YAML beside an .npz; voxels of --cell, "
+        "layers from the band's bottom); --preview draws it in perspective",
+    )
 
 
 # ------------------------------------------------------------------- parsing
@@ -289,6 +296,10 @@ def _octomap_offset(result: IngestResult) -> tuple[float, float, float]:
 def _run(args: argparse.Namespace) -> int:
     if args.max_memory is not None:
         set_memory_limit(parse_size(args.max_memory))
+    if getattr(args, "three_d", False):  # a voxel map (forestnav.cli.ingest3d)
+        from forestnav.cli.ingest3d import run_ingest3d
+
+        return run_ingest3d(args, _config(args))
     out = _check_output(args.out, (".yaml", ".yml"), "--out")
     preview = None if args.preview is None else _check_output(args.preview, (".png",), "--preview")
     octomap = None if args.octomap is None else _check_output(args.octomap, (".bt",), "--octomap")
