@@ -41,8 +41,10 @@ def graph_distance(occ: np.ndarray, start, goal, table) -> float:
         for i in range(table.size):
             tx, ty, tz = x + table.dx[i], y + table.dy[i], z + table.dz[i]
             box = range(table.box_start[i], table.box_start[i + 1])
-            if all(ok(x + table.box_dx[q], y + table.box_dy[q], z + table.box_dz[q]) for q in box):
-                assert ok(tx, ty, tz)  # the target is in the box
+            box_free = all(
+                ok(x + table.box_dx[q], y + table.box_dy[q], z + table.box_dz[q]) for q in box
+            )
+            if box_free and ok(tx, ty, tz):
                 rows.append((z * ny + y) * nx + x)
                 cols.append((tz * ny + ty) * nx + tx)
                 w.append(table.cost[i])
@@ -68,8 +70,8 @@ def test_unit_move_boxes_are_bounding_boxes():
             for q in range(t.box_start[i], t.box_start[i + 1])
         }
         ranges = [range(min(0, v), max(0, v) + 1) for v in m]
-        bbox = {(a, b, c) for a in ranges[0] for b in ranges[1] for c in ranges[2]} - {(0, 0, 0)}
-        assert box == bbox
+        bbox = {(a, b, c) for a in ranges[0] for b in ranges[1] for c in ranges[2]}
+        assert box == bbox - {(0, 0, 0), tuple(m.tolist())}
         assert t.cost[i] == pytest.approx(float(np.linalg.norm(m)))
 
 

@@ -19,13 +19,14 @@ PAD``. Blocked voxels hold ``g = -inf``, free ones ``+inf`` (:func:`padded_g3`).
 Moves
 -----
 A move set is a :class:`MoveTable`: per move its offset ``(dx, dy, dz)``, its
-Euclidean cost and the *box*: the voxels other than the source that a straight
-motion along it touches under the strict rule (:func:`~forestnav.collision.voxel.segment_blocker3`,
-computed by the walker itself). A move is allowed only when its target and its
-whole box are free. For the 26 unit moves the box is the move's bounding box
-(2 voxels for a face move, 4 for an edge move, 8 for a corner move): the 3D
-no-corner-cutting rule. :func:`move_table` builds the set for a connectivity
-and a climb limit; see its docstring for which moves remain.
+Euclidean cost and the *box*: the voxels besides its source and target that a
+straight motion along it touches under the strict rule
+(:func:`~forestnav.collision.voxel.segment_blocker3`, computed by the walker
+itself). A move is allowed only when its target and its whole box are free. For
+the 26 unit moves the box and the two ends make up the move's bounding box (2
+voxels for a face move, 4 for an edge move, 8 for a corner move): the 3D
+no-corner-cutting rule. :func:`move_table` builds the set for a connectivity and
+a climb limit; see its docstring for which moves remain.
 
 Deterministic tie-breaking as in 2D: the open list pops the smallest
 ``f + 2**-30 h``; exact ties go by the heap's fixed sift order.
@@ -109,8 +110,9 @@ class MoveTable(NamedTuple):
 
     ``dx, dy, dz``: ``(M,)`` offsets in voxels (y grows southwards, z upwards);
     ``cost``: ``(M,)`` Euclidean lengths; the box of move ``i`` is
-    ``box_dx/dy/dz[box_start[i]:box_start[i + 1]]`` (offsets from the source,
-    the target included); ``long``: True when the set has moves longer than one
+    ``box_dx/dy/dz[box_start[i]:box_start[i + 1]]`` (offsets from the source; the
+    source and the target are left out: the search reads the target's own ``g``,
+    ``-inf`` when blocked); ``long``: True when the set has moves longer than one
     voxel along an axis (then the 26-connected octile distance is no lower bound).
     """
 
@@ -147,7 +149,7 @@ def climb_angle_deg(dx: float, dy: float, dz: float) -> float:
 
 
 def _box(dx: int, dy: int, dz: int) -> list[tuple[int, int, int]]:
-    """The voxels (offsets, the source excluded) that the motion 0 -> (dx, dy, dz) touches.
+    """The voxels that the motion 0 -> (dx, dy, dz) touches besides its source and target.
 
     Found by the walker itself: a voxel is in the box when the motion is blocked on a
     map where only that voxel is.
@@ -157,7 +159,7 @@ def _box(dx: int, dy: int, dz: int) -> list[tuple[int, int, int]]:
     for oz in range(-PAD, PAD + 1):
         for oy in range(-PAD, PAD + 1):
             for ox in range(-PAD, PAD + 1):
-                if (ox, oy, oz) == (0, 0, 0):
+                if (ox, oy, oz) in ((0, 0, 0), (dx, dy, dz)):
                     continue
                 occ = np.zeros((span, span, span), bool)
                 occ[oz + PAD, oy + PAD, ox + PAD] = True
@@ -203,7 +205,7 @@ def move_table(connectivity: int = 26, max_climb_deg: float = 90.0) -> MoveTable
     [26, 24, 16, 40, 16, 8]
     >>> t = move_table(26, 90)
     >>> sorted({int(t.box_start[i + 1] - t.box_start[i]) for i in range(t.size)})
-    [1, 3, 7]
+    [0, 2, 6]
     """
     if connectivity not in (6, 26):
         raise InvalidParameterError(
@@ -324,7 +326,7 @@ def evaluate3(policy, pp, ng, cost, cx, cy, cz, dxi, dyi, dzi, gx, gy, gz):
     ay = float(abs(cy + dyi - gy))
     az = float(abs(cz + dzi - gz))
     if policy == P_OCTILE:
-        h = pp.w * hdist3(pp.h_kind, ax, ay, az)  # octile, or Euclidean for long moves
+        h = pp.w * hdist3(H_OCTILE, ax, ay, az)
     elif policy == P_EUCLIDEAN:
         h = pp.w * hdist3(H_EUCLIDEAN, ax, ay, az)
     elif policy == P_MANHATTAN:
@@ -467,16 +469,32 @@ def _best_first3(
 
 
 def _make_entry3(policy: int, consistent: bool) -> Callable[..., Any]:
-    """The compiled entry of one policy and search kind (the policy id a closure constant)."""
+    """The compiled entry of one policy and search kind (the policy id a closure constant).
+
+    The consistent kind (A*, Dijkstra) passes its mode as literals, so that the
+    tests of the mode fold away from the inner loop.
+    """
+    if consistent:
+
+        @nb.njit(cache=True, error_model="numpy", nogil=True)
+        def consistent3(
+            g, sy, sz, start, goal, offs, costs, mdx, mdy, mdz, bs, bo, pp, reopen, max_exp
+        ):
+            return _best_first3(
+                g, sy, sz, start, goal, offs, costs, mdx, mdy, mdz, bs, bo,
+                policy, pp, False, True, max_exp,
+            )  # fmt: skip
+
+        return consistent3
 
     @nb.njit(cache=True, error_model="numpy", nogil=True)
-    def entry3(g, sy, sz, start, goal, offs, costs, mdx, mdy, mdz, bs, bo, pp, reopen, max_exp):
+    def general3(g, sy, sz, start, goal, offs, costs, mdx, mdy, mdz, bs, bo, pp, reopen, max_exp):
         return _best_first3(
             g, sy, sz, start, goal, offs, costs, mdx, mdy, mdz, bs, bo,
-            policy, pp, reopen and not consistent, consistent, max_exp,
+            policy, pp, reopen, False, max_exp,
         )  # fmt: skip
 
-    return entry3
+    return general3
 
 
 _ENTRIES: dict[tuple[int, bool], Callable[..., Any]] = {}

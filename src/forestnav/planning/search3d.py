@@ -355,7 +355,7 @@ def _plain(name: str, heuristic: str, w: float, table: K3.MoveTable, connectivit
     used = "euclidean" if heuristic == "octile" and table.long else heuristic
     consistent = w == 1.0 and (used != "manhattan" or connectivity == 6)
     pp = K3.PolicyParams(w=w, h_kind=K3.HEURISTICS[used])
-    policy = K3.PLAIN_POLICIES[heuristic]
+    policy = K3.PLAIN_POLICIES[used]
     return Setup3(name, policy, pp, consistent, heuristic_used=used if used != heuristic else "")
 
 
