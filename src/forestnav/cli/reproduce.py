@@ -12,7 +12,7 @@ from forestnav.reproduce.runner import EXPERIMENTS, reproduce
 def add_reproduce_parser(sub: Any) -> None:
     p = sub.add_parser(
         "reproduce",
-        help="reproduce the paper's experiments (Tables 1-3)",
+        help="reproduce the paper's experiments (Tables 1-3) and the 3D comparison (Table 4)",
         description="Run the paper's experiments; write CSV, figures, report.md and summary.json.",
     )
     p.add_argument("experiment", choices=[*EXPERIMENTS, "all"], help="which experiment")
@@ -74,5 +74,15 @@ def _print(doc: dict[str, Any]) -> None:
                     f"{n} {r['length']:.1f}/{r['total_turning_angle_deg']:.0f}deg"
                     for n, r in res.items()
                     if r["length"] == r["length"]
+                )
+            )
+    if "table4" in doc:
+        for mp, entries in doc["table4"]["maps"].items():
+            print(
+                f"table4 {mp}: "
+                + "  ".join(
+                    f"{k} {e['length_m']:.1f}m/{e['collisions']}coll"
+                    for k, e in entries.items()
+                    if k.endswith(":improved")
                 )
             )

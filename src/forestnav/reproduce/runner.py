@@ -14,11 +14,11 @@ import numpy as np
 
 from forestnav import __version__
 from forestnav.fileio import atomic_write
-from forestnav.reproduce import table1, table2, table3
+from forestnav.reproduce import table1, table2, table3, table4
 from forestnav.reproduce.common import Context, read_rows, write_json
 from forestnav.reproduce.html import write_report_html
 
-EXPERIMENTS = ("table1", "table2", "table3")
+EXPERIMENTS = ("table1", "table2", "table3", "table4")
 
 
 def _summaries(ctx: Context, names: Sequence[str]) -> dict[str, Any]:
@@ -29,6 +29,8 @@ def _summaries(ctx: Context, names: Sequence[str]) -> dict[str, Any]:
         out["table2"] = table2.summarize(read_rows(ctx.out / "table2.csv"))
     if "table3" in names and (ctx.out / "table3.csv").exists():
         out["table3"] = table3.load_summary(ctx)
+    if "table4" in names and (ctx.out / "table4.csv").exists():
+        out["table4"] = table4.load_summary(ctx)
     return out
 
 
@@ -67,6 +69,9 @@ def reproduce(
         elif name == "table3":
             table3.run(ctx, cloud)
             figs += table3.figures(ctx)
+        elif name == "table4":
+            table4.run(ctx)
+            figs += table4.figures(ctx)
         timings[name] = time.perf_counter() - t0
         log(f"{name}: done in {timings[name]:.1f} s")
     present = [n for n in EXPERIMENTS if (outp / f"{n}.csv").exists()]
@@ -123,6 +128,8 @@ def _report(summary: dict[str, Any], run: dict[str, Any], figs: list[str]) -> st
         parts.append(table2.report(summary["table2"]))
     if "table3" in summary:
         parts.append(table3.report(summary["table3"]))
+    if "table4" in summary:
+        parts.append(table4.report(summary["table4"]))
     if figs:
         parts += ["## Figures", ""] + [f"![{f}]({f})" for f in figs] + [""]
     return "\n".join(parts)

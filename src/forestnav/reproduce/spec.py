@@ -23,7 +23,7 @@ import os
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from forestnav import __version__
 from forestnav.maps.grid import GridMap
@@ -54,7 +54,12 @@ class MapSpec:
       :func:`~forestnav.pointcloud.build_forest_grid` onto ``shape`` (W, H) cells;
     * ``"plantation"``: :func:`~forestnav.maps.forest_map` of ``shape`` cells of
       ``resolution`` metres, seeded;
-    * ``"file"``: a map file ``path`` read by :func:`~forestnav.maps.load_map`.
+    * ``"file"``: a map file ``path`` read by :func:`~forestnav.maps.load_grid`;
+    * ``"cloud3d"``: the point cloud ``path`` through
+      :func:`~forestnav.pointcloud.voxelmap.ingest_voxels`: a voxel map of the
+      height ``band`` (metres above ground) in voxels of ``resolution`` metres.
+      Its runs are executed by :func:`forestnav.reproduce.table4.execute3d`, with
+      voxel queries ``(x, y, z)``.
     """
 
     kind: str
@@ -66,13 +71,14 @@ class MapSpec:
     path: str = ""
     shape: tuple[int, int] | None = None
     resolution: float = 0.2
+    band: tuple[float, float] | None = None
 
     @property
     def label(self) -> str:
         """A short name for the map column of the rows."""
         if self.kind == "random":
             return f"random{self.size}-{round(100 * self.ratio)}-s{self.seed}"
-        if self.kind in ("cloud", "file"):
+        if self.kind in ("cloud", "file", "cloud3d"):
             return Path(self.path).name
         return f"plantation-s{self.seed}"
 
@@ -155,8 +161,9 @@ class RunSpec:
     map: MapSpec
     planner: str
     params: tuple[tuple[str, Any], ...] = ()
-    start: tuple[int, int] | None = None
-    goal: tuple[int, int] | None = None
+    #: cells ``(x, y)``; voxels ``(x, y, z)`` on a 3D map (``MapSpec`` kind ``cloud3d``)
+    start: tuple[int, ...] | None = None
+    goal: tuple[int, ...] | None = None
     repeats: int = 1
     labels: tuple[tuple[str, Any], ...] = ()
     reference: bool = True
@@ -191,7 +198,7 @@ class RunSpec:
             from forestnav.errors import InvalidParameterError
 
             raise InvalidParameterError(f"run on {self.map.label} needs a start and a goal")
-        return s, g
+        return cast("tuple[int, int]", s), cast("tuple[int, int]", g)
 
     def key(self) -> str:
         """A stable hash of everything the row depends on (and the forestnav version)."""
@@ -202,6 +209,11 @@ class RunSpec:
 def execute(spec: RunSpec) -> tuple[dict[str, Any], PlanResult]:
     """Run one spec: the CSV row and the planner's result (for figures of example paths)."""
     from forestnav.reproduce.common import run_row
+
+    if spec.map.kind == "cloud3d":  # a voxel map: the 3D runner
+        from forestnav.reproduce.table4 import execute3d
+
+        return execute3d(spec)
 
     built = build_map(spec.map)
     start, goal = spec.query()
