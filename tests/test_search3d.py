@@ -169,9 +169,11 @@ def test_improved_policy_is_the_2d_formula_on_planar_moves(h_kind):
         ng = float(rng.uniform(0, 50))
         if h_kind == _kernel.H_OCTILE:
             continue  # 2D octile and 3D octile are different distances (equal only at dz = 0)
-        want = _kernel._pol_improved(pp, ng, cost, cx, cy, dx, dy, gx, gy)
+        ang = math.atan2(dy, dx)  # the 2D kernel's move and goal directions
+        ga = math.atan2(gy - cy, gx - cx) if (cx, cy) != (gx, gy) else math.nan
+        want = _kernel._pol_improved(pp, ng, cost, cx, cy, dx, dy, gx, gy, ang, ga)
         got = _kernel3d._pol_improved3(pp, ng, cost, cx, cy, 5, dx, dy, 0, gx, gy, 5)
-        assert got == pytest.approx(want, rel=1e-12)
+        assert got == pytest.approx(want, rel=1e-7)  # acos (3D) against atan2 (2D) of beta
 
 
 def test_improved_without_its_three_parts_is_astar():

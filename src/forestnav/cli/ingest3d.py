@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 from forestnav.errors import InvalidParameterError
 from forestnav.fileio import OutputSet
@@ -46,10 +47,20 @@ def run_ingest3d(args: argparse.Namespace, cfg: IngestConfig) -> int:
     out = _check_output(args.out, (".yaml", ".yml"), "--out")
     preview = None if args.preview is None else _check_output(args.preview, (".png",), "--preview")
     targets = _targets(cfg, out) + ([preview] if preview is not None else [])
+    clouds = args.cloud if isinstance(args.cloud, list) else [args.cloud]
+    if getattr(args, "workers", None) is not None or getattr(args, "scheduler", None):
+        raise InvalidParameterError("--workers and --scheduler do not apply to a voxel map (--3d)")
     with OutputSet(targets) as files:
+        if len(clouds) > 1 or Path(clouds[0]).is_dir():  # tiles of one survey: one cloud
+            from forestnav.batch.tiles import merge_clouds, read_tiles, tile_paths
+
+            paths = tile_paths(clouds)
+            source: Any = merge_clouds(read_tiles(paths, None), f"{len(paths)} tiles")
+        else:
+            source = clouds[0]
         bars = None if args.quiet or not sys.stderr.isatty() else _ProgressBars()
         try:
-            result = ingest_voxels(args.cloud, cfg, progress=bars)
+            result = ingest_voxels(source, cfg, progress=bars)
         finally:
             if bars is not None:
                 bars.close()
@@ -59,7 +70,7 @@ def run_ingest3d(args: argparse.Namespace, cfg: IngestConfig) -> int:
         if preview is not None:
             from forestnav.plotting3d import render_map3d_png
 
-            files.write_bytes(preview, render_map3d_png(vm, title=Path(args.cloud).name))
+            files.write_bytes(preview, render_map3d_png(vm, title=Path(clouds[0]).name))
         written = files.commit()
     if not args.quiet:
         print(format_report(result.report))
