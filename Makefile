@@ -39,6 +39,7 @@ test: $(VENV)/.installed-dev
 bench: $(VENV)/.installed-bench
 	$(PY) benchmarks/bench_astar.py
 	$(PY) benchmarks/bench_planners.py
+	$(PY) benchmarks/bench_3d.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .mypy_cache .ruff_cache
