@@ -3,7 +3,9 @@
 __version__ = "0.1.0"
 
 from forestnav.collision import GridChecker
+from forestnav.collision.voxel import VoxelChecker
 from forestnav.maps import GridMap, load_map, save_map
+from forestnav.maps.voxel import VoxelMap
 from forestnav.planning import PlanningProblem, PlanResult, SearchStats, Status
 from forestnav.registry import REGISTRY, plan, plan_many
 
@@ -15,6 +17,8 @@ __all__ = [
     "PlanningProblem",
     "SearchStats",
     "Status",
+    "VoxelChecker",
+    "VoxelMap",
     "__version__",
     "load_map",
     "plan",

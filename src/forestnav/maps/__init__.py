@@ -1,4 +1,5 @@
-"""Grid maps: the :class:`GridMap` type, the ground under it, readers and writers, generators."""
+"""Maps: the :class:`GridMap` type and the 3D :class:`VoxelMap`, the ground under them,
+readers and writers, generators."""
 
 from forestnav.maps.generate import RandomMap, forest_map, random_map
 from forestnav.maps.grid import GridMap, disk
@@ -18,12 +19,14 @@ from forestnav.maps.io import (
     save_ros_yaml,
 )
 from forestnav.maps.terrain import GroundRaster
+from forestnav.maps.voxel import VoxelMap
 
 __all__ = [
     "GridMap",
     "GroundRaster",
     "RandomMap",
     "Scenario",
+    "VoxelMap",
     "disk",
     "forest_map",
     "load_grid",
