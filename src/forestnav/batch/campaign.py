@@ -275,7 +275,7 @@ def parse_campaign(doc: Any, base: str | os.PathLike[str] = ".", *, name: str = 
     Raises :class:`~forestnav.errors.CampaignError` (one line) for a malformed
     document, a missing file or an invalid planner parameter, before any run.
     """
-    from forestnav.maps.io import load_map, read_scen
+    from forestnav.maps.io import load_grid, read_scen
     from forestnav.reproduce.spec import provide_map
 
     where = name or "campaign"
@@ -296,7 +296,7 @@ def parse_campaign(doc: Any, base: str | os.PathLike[str] = ".", *, name: str = 
         w = f"{where}: runs[{i}]"
         e = _mapping(entry, w, _RUN_KEYS)
         map_path = _file(basep, e.get("map"), f"{w}.map")
-        grid = load_map(map_path)
+        grid = load_grid(map_path)
         digest = map_digest(grid)
         mspec = MapSpec("file", path=str(map_path), digest=digest)
         maps[mspec] = grid

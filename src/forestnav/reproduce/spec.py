@@ -23,7 +23,7 @@ import os
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from forestnav import __version__
 from forestnav.maps.grid import GridMap, occupancy_digest
@@ -56,9 +56,14 @@ class MapSpec:
       :func:`~forestnav.pointcloud.build_forest_grid` onto ``shape`` (W, H) cells;
     * ``"plantation"``: :func:`~forestnav.maps.forest_map` of ``shape`` cells of
       ``resolution`` metres, seeded;
-    * ``"file"``: a map file ``path`` read by :func:`~forestnav.maps.load_map`;
+    * ``"file"``: a map file ``path`` read by :func:`~forestnav.maps.load_grid`;
       with a ``digest`` (:func:`map_digest` of the map it was planned on) a file
-      whose content has changed since is an error, not a silently different map.
+      whose content has changed since is an error, not a silently different map;
+    * ``"cloud3d"``: the point cloud ``path`` through
+      :func:`~forestnav.pointcloud.voxelmap.ingest_voxels`: a voxel map of the
+      height ``band`` (metres above ground) in voxels of ``resolution`` metres.
+      Its runs are executed by :func:`forestnav.reproduce.table4.execute3d`, with
+      voxel queries ``(x, y, z)``.
     """
 
     kind: str
@@ -71,13 +76,14 @@ class MapSpec:
     shape: tuple[int, int] | None = None
     resolution: float = 0.2
     digest: str = ""
+    band: tuple[float, float] | None = None
 
     @property
     def label(self) -> str:
         """A short name for the map column of the rows."""
         if self.kind == "random":
             return f"random{self.size}-{round(100 * self.ratio)}-s{self.seed}"
-        if self.kind in ("cloud", "file"):
+        if self.kind in ("cloud", "file", "cloud3d"):
             return Path(self.path).name
         return f"plantation-s{self.seed}"
 
@@ -178,9 +184,9 @@ def _build_map(spec: MapSpec) -> BuiltMap:
             g, info={"source": "generated", "generator": f"forest_map(seed={spec.seed})"}
         )
     if spec.kind == "file":
-        from forestnav.maps.io import load_map
+        from forestnav.maps.io import load_grid
 
-        grid = load_map(spec.path)
+        grid = load_grid(spec.path)
         if spec.digest and map_digest(grid) != spec.digest:
             from forestnav.errors import MapFormatError
 
@@ -221,8 +227,9 @@ class RunSpec:
     map: MapSpec
     planner: str
     params: tuple[tuple[str, Any], ...] = ()
-    start: tuple[int, int] | None = None
-    goal: tuple[int, int] | None = None
+    #: cells ``(x, y)``; voxels ``(x, y, z)`` on a 3D map (``MapSpec`` kind ``cloud3d``)
+    start: tuple[int, ...] | None = None
+    goal: tuple[int, ...] | None = None
     repeats: int = 1
     labels: tuple[tuple[str, Any], ...] = ()
     reference: bool = True
@@ -258,7 +265,7 @@ class RunSpec:
             from forestnav.errors import InvalidParameterError
 
             raise InvalidParameterError(f"run on {self.map.label} needs a start and a goal")
-        return s, g
+        return cast("tuple[int, int]", s), cast("tuple[int, int]", g)
 
     def key(self) -> str:
         """A stable hash of everything the row depends on (and the forestnav version)."""
@@ -269,6 +276,11 @@ class RunSpec:
 def execute(spec: RunSpec) -> tuple[dict[str, Any], PlanResult]:
     """Run one spec: the CSV row and the planner's result (for figures of example paths)."""
     from forestnav.reproduce.rows import run_row
+
+    if spec.map.kind == "cloud3d":  # a voxel map: the 3D runner
+        from forestnav.reproduce.table4 import execute3d
+
+        return execute3d(spec)
 
     built = build_map(spec.map)
     start, goal = spec.query()

@@ -37,7 +37,7 @@ from scipy import ndimage
 
 from forestnav.fileio import data_path
 from forestnav.maps.grid import GridMap
-from forestnav.maps.io import load_map, save_ros_yaml
+from forestnav.maps.io import load_grid, save_ros_yaml
 from forestnav.reproduce import paper
 from forestnav.reproduce.common import (
     Context,
@@ -338,7 +338,7 @@ def figures(ctx: Context) -> list[str]:
 
     files = []
     for meta in _metas(ctx):
-        grid = load_map(ctx.out / meta["map"])
+        grid = load_grid(ctx.out / meta["map"])
         for i, pinfo in enumerate(meta["pairs"]):
             fig, ax = plt.subplots(figsize=(11, 8.5))
             draw_map(ax, grid, unknown=grid.meta.get("unknown"))
