@@ -90,3 +90,15 @@ def test_cli_time_limit_is_one_line_and_exit_1(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert code != 0 and len(err) == 1 and "time budget" in err[0]
     assert not out.exists()
+
+
+def test_a_spent_budget_stops_every_3d_planner():
+    from forestnav.maps.voxel import VoxelMap
+    from forestnav.registry3d import REGISTRY3D
+
+    occ = np.zeros((6, 60, 60), bool)
+    occ[:, 30, 1:-1] = True  # a wall over every layer: the goal is behind it
+    vm = VoxelMap(occ)
+    for planner in sorted(REGISTRY3D):
+        r = plan(vm, (30, 5, 2), (30, 55, 2), planner, max_time_s=0)
+        assert r.status is Status.TIME_LIMIT, (planner, r.status)

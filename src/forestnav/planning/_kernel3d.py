@@ -62,6 +62,7 @@ from forestnav.planning._kernel import (
     ST_LIMIT,
     ST_NO_PATH,
     ST_SUCCESS,
+    ST_TIME,
     PolicyParams,
 )
 
@@ -348,7 +349,7 @@ def _box_free(g, cur, box_off, b0, b1):
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def _best_first3(
     g, sy, sz, start, goal, offs, costs, mdx, mdy, mdz, box_start, box_off,
-    policy, pp, reopen, consistent, max_expansions,
+    policy, pp, reopen, consistent, max_expansions, stop,
 ):  # fmt: skip
     """Best-first search on a reusable padded cost array: the 2D ``_best_first`` in 3D.
 
@@ -400,6 +401,9 @@ def _best_first3(
             break
         if max_expansions > 0 and expanded >= max_expansions:
             status = ST_LIMIT
+            break
+        if (expanded & 255) == 0 and stop[0] != 0:  # the time budget ran out
+            status = ST_TIME
             break
         cz = cur // sz
         rem = cur - cz * sz
@@ -478,20 +482,22 @@ def _make_entry3(policy: int, consistent: bool) -> Callable[..., Any]:
 
         @nb.njit(cache=True, error_model="numpy", nogil=True)
         def consistent3(
-            g, sy, sz, start, goal, offs, costs, mdx, mdy, mdz, bs, bo, pp, reopen, max_exp
+            g, sy, sz, start, goal, offs, costs, mdx, mdy, mdz, bs, bo, pp, reopen, max_exp, stop
         ):
             return _best_first3(
                 g, sy, sz, start, goal, offs, costs, mdx, mdy, mdz, bs, bo,
-                policy, pp, False, True, max_exp,
+                policy, pp, False, True, max_exp, stop,
             )  # fmt: skip
 
         return consistent3
 
     @nb.njit(cache=True, error_model="numpy", nogil=True)
-    def general3(g, sy, sz, start, goal, offs, costs, mdx, mdy, mdz, bs, bo, pp, reopen, max_exp):
+    def general3(
+        g, sy, sz, start, goal, offs, costs, mdx, mdy, mdz, bs, bo, pp, reopen, max_exp, stop
+    ):
         return _best_first3(
             g, sy, sz, start, goal, offs, costs, mdx, mdy, mdz, bs, bo,
-            policy, pp, reopen, False, max_exp,
+            policy, pp, reopen, False, max_exp, stop,
         )  # fmt: skip
 
     return general3
@@ -504,7 +510,8 @@ def search_entry3(policy: int, *, consistent: bool, reopen: bool) -> Callable[..
     """The compiled 3D search of policy ``policy`` (made on first use).
 
     Every entry takes ``(g, sy, sz, start, goal, offs, costs, dx, dy, dz,
-    box_start, box_off, pp, reopen, max_expansions)``.
+    box_start, box_off, pp, reopen, max_expansions, stop)`` (``stop``: the time
+    budget's flag, :mod:`forestnav.planning.budget`).
     """
     key = (policy, bool(consistent and not reopen and policy != P_IMPROVED))
     if key not in _ENTRIES:
@@ -594,10 +601,10 @@ def node_voxels(nodes: NDArray[np.int32], sy: int, sz: int) -> NDArray[np.float6
 
 
 # ----------------------------------------------------------------- Theta*
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def theta_star_kernel3(
     occ, climb_tan, g, sy, sz, start, goal, offs, costs, mdx, mdy, mdz,
-    box_start, box_off, w, max_expansions,
+    box_start, box_off, w, max_expansions, stop,
 ):  # fmt: skip
     """Basic Theta* (Nash et al. 2007) in 3D, Euclidean heuristic.
 
@@ -637,6 +644,9 @@ def theta_star_kernel3(
             break
         if max_expansions > 0 and expanded >= max_expansions:
             status = ST_LIMIT
+            break
+        if (expanded & 255) == 0 and stop[0] != 0:
+            status = ST_TIME
             break
         cz = cur // sz
         rem = cur - cz * sz

@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from forestnav.collision.voxel import segment_valid3
+from forestnav.planning.budget import time_budget
 from forestnav.planning.problem import Status
 from forestnav.planning.result import PlanResult, SearchStats
 from forestnav.planning.rrt import RRTConfig
@@ -30,6 +31,7 @@ __all__ = ["plan_rrt3d"]
 
 _SUCCESS = 0
 _LIMIT = 1
+_TIME = 2
 _BRUTE_FORCE_NODES = 64
 
 
@@ -77,7 +79,7 @@ def _nearest3(px, py, pz, xs, ys, zs, n, head, nxt, bsize, nbx, nby, nbz):
     return best
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _rrt_kernel3(
     occ: NDArray[np.bool_],
     climb_tan: float,
@@ -90,6 +92,7 @@ def _rrt_kernel3(
     tol: float,
     max_iter: int,
     rng: np.random.Generator,
+    stop: NDArray[np.uint8],
 ) -> tuple[int, NDArray[np.float64], NDArray[np.int64], int, int, int]:
     """Grow the tree; returns ``(code, nodes (n, 3), parent, n_nodes, goal_node, iterations)``."""
     nz, ny, nx = occ.shape
@@ -127,6 +130,8 @@ def _rrt_kernel3(
         parent[1] = 0
         return _SUCCESS, pts, parent, 2, 1, 0
     for it in range(max_iter):
+        if (it & 255) == 0 and stop[0] != 0:  # the time budget ran out
+            return _TIME, pts, parent, n, -1, it
         if rng.random() < goal_bias:
             qx, qy, qz = gx, gy, gz
         else:
@@ -201,23 +206,26 @@ def plan_rrt3d(problem: VoxelProblem, config: RRTConfig | None = None) -> PlanRe
         return failure3(problem, name, Status.NO_PATH, stats, params)
     layers = np.flatnonzero(ch.height_ok)
     rng = np.random.default_rng(cfg.seed)
-    code, pts, parent, n_nodes, goal_node, iters = _rrt_kernel3(
-        ch.occupancy,
-        ch.climb_tan,
-        np.asarray(problem.start, np.float64),
-        np.asarray(problem.goal, np.float64),
-        float(layers.min()),
-        float(layers.max()),
-        float(cfg.step),
-        float(cfg.goal_bias),
-        float(cfg.goal_tolerance),
-        int(cfg.max_iterations),
-        rng,
-    )
+    with time_budget(cfg.max_time_s) as stop:
+        code, pts, parent, n_nodes, goal_node, iters = _rrt_kernel3(
+            ch.occupancy,
+            ch.climb_tan,
+            np.asarray(problem.start, np.float64),
+            np.asarray(problem.goal, np.float64),
+            float(layers.min()),
+            float(layers.max()),
+            float(cfg.step),
+            float(cfg.goal_bias),
+            float(cfg.goal_tolerance),
+            int(cfg.max_iterations),
+            rng,
+            stop,
+        )
     t = time.perf_counter() - t0
     if code != _SUCCESS:
         stats = SearchStats(int(iters), int(n_nodes) - 1, int(iters), t, stage_times={"search": t})
-        return failure3(problem, name, Status.ITERATION_LIMIT, stats, params)
+        status = Status.TIME_LIMIT if code == _TIME else Status.ITERATION_LIMIT
+        return failure3(problem, name, status, stats, params)
     idx = []
     k = int(goal_node)
     while k >= 0:

@@ -32,6 +32,7 @@ from forestnav.errors import ProblemError
 from forestnav.maps.voxel import VoxelMap
 from forestnav.planning import _kernel3d as K3
 from forestnav.planning import grid_search as gs
+from forestnav.planning.budget import time_budget
 from forestnav.planning.config import BaseConfig, ValidityConfig, param
 from forestnav.planning.problem import Status
 from forestnav.planning.result import PlanResult, SearchStats
@@ -335,6 +336,7 @@ _STATUS = {
     K3.ST_SUCCESS: Status.SUCCESS,
     K3.ST_NO_PATH: Status.NO_PATH,
     K3.ST_LIMIT: Status.ITERATION_LIMIT,
+    K3.ST_TIME: Status.TIME_LIMIT,
 }
 
 
@@ -395,7 +397,7 @@ def _run3(problem: VoxelProblem, cfg: Any, setup: Setup3) -> PlanResult:
         if setup.heuristic_used:  # octile overestimates the two-voxel climbing moves
             pp = pp._replace(h_kind=K3.HEURISTICS[setup.heuristic_used])
     search = K3.search_entry3(setup.policy, consistent=setup.consistent, reopen=setup.reopen)
-    with workspace(cast(Any, ch)) as ws:
+    with workspace(cast(Any, ch)) as ws, time_budget(cfg.max_time_s) as stop:
         code, nodes, cost, expanded, generated = search(
             ws.g,
             sy,
@@ -412,6 +414,7 @@ def _run3(problem: VoxelProblem, cfg: Any, setup: Setup3) -> PlanResult:
             pp,
             setup.reopen,
             cfg.max_expansions,
+            stop,
         )
     status = _STATUS[int(code)]
     if status is not Status.SUCCESS:
@@ -491,24 +494,26 @@ def plan_theta_star3d(
     table = moves_of(ch, 26)
     sy, sz = strides(problem.grid)
     offs, box_off = table.offsets(sy, sz)
-    code, nodes, cost, expanded, generated = K3.theta_star_kernel3(
-        ch.occupancy,
-        ch.climb_tan,
-        ch.padded_g().copy(),
-        sy,
-        sz,
-        node_of(problem.start, sy, sz),
-        node_of(problem.goal, sy, sz),
-        offs,
-        table.cost,
-        table.dx,
-        table.dy,
-        table.dz,
-        table.box_start,
-        box_off,
-        float(cfg.w),
-        cfg.max_expansions,
-    )
+    with time_budget(cfg.max_time_s) as stop:
+        code, nodes, cost, expanded, generated = K3.theta_star_kernel3(
+            ch.occupancy,
+            ch.climb_tan,
+            ch.padded_g().copy(),
+            sy,
+            sz,
+            node_of(problem.start, sy, sz),
+            node_of(problem.goal, sy, sz),
+            offs,
+            table.cost,
+            table.dx,
+            table.dy,
+            table.dz,
+            table.box_start,
+            box_off,
+            float(cfg.w),
+            cfg.max_expansions,
+            stop,
+        )
     status = _STATUS[int(code)]
     if status is not Status.SUCCESS:
         t = time.perf_counter() - t0
