@@ -35,6 +35,14 @@ def warm() -> float:
             plan(checker, (1, 6), (10, 6), "astar", heuristic=heuristic)
         plan(checker, (1, 6), (10, 6), "improved_astar", reopen=True)
         checker.min_clearance([[0, 0], [5, 5]])
+    from forestnav.maps.voxel import VoxelMap
+    from forestnav.registry3d import REGISTRY3D
+
+    vox = np.zeros((4, 8, 8), bool)
+    vox[:, 3:6, 4] = True
+    voxels = VoxelMap(vox)
+    for name in REGISTRY3D:  # the 3D planners (voxel maps)
+        plan(voxels, (1, 4, 1), (6, 4, 2), name)
     return time.perf_counter() - t0
 
 
