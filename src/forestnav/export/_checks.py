@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 from forestnav.errors import InvalidParameterError
 from forestnav.geometry import as_points
 
-__all__ = ["points", "positive"]
+__all__ = ["bounded", "points", "positive"]
 
 
 def positive(
@@ -40,6 +40,44 @@ def positive(
         bound = ">= 0" if allow_zero else "> 0"
         raise InvalidParameterError(
             f"{name} must be a finite number {bound}{in_unit}, got {value!r}", field=name
+        )
+    return v
+
+
+def bounded(
+    name: str, value: Any, lo: float, hi: float, unit: str = "", *, lo_open: bool = True
+) -> float:
+    """``value`` as a float within ``(lo, hi]`` (``[lo, hi]`` when ``lo_open`` is false).
+
+    The sane range of an export number: a value outside it (``--altitude 1e308``)
+    is a typo, not a mission.
+
+    Raises
+    ------
+    InvalidParameterError
+        One line naming ``name``, the range and ``unit``.
+
+    Examples
+    --------
+    >>> bounded("speed_mps", "2.5", 0.0, 30.0, "m/s")
+    2.5
+    >>> bounded("speed_mps", 1e308, 0.0, 30.0, "m/s")
+    Traceback (most recent call last):
+    ...
+    forestnav.errors.InvalidParameterError: speed_mps must be within (0, 30] m/s, got 1e+308
+    """
+    in_unit = f" {unit}" if unit else ""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(
+            f"{name} must be a number{in_unit}, got {value!r}", field=name
+        ) from None
+    low_ok = v > lo if lo_open else v >= lo
+    if not (math.isfinite(v) and low_ok and v <= hi):
+        left = "(" if lo_open else "["
+        raise InvalidParameterError(
+            f"{name} must be within {left}{lo:g}, {hi:g}]{in_unit}, got {value!r}", field=name
         )
     return v
 

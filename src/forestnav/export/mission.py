@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike
 
 from forestnav.collision.checker import GridChecker, as_checker
 from forestnav.errors import ForestnavError
-from forestnav.export._checks import positive
+from forestnav.export._checks import bounded
 from forestnav.export.flight import (
     DEFAULT_ACCEL_MPS2,
     DEFAULT_LATERAL_ACCEL_MPS2,
@@ -32,12 +32,34 @@ from forestnav.geometry import dedupe
 from forestnav.maps.grid import GridMap
 from forestnav.serialize import jsonable
 
-__all__ = ["ExportOptions", "check_export_request", "export_mission"]
+__all__ = ["LIMITS", "ExportOptions", "check_export_request", "export_mission"]
+
+#: Sane range ``(low, high, unit)`` of every number of :class:`ExportOptions`; a
+#: value outside it is refused with a one-line error naming the option. The lower
+#: bounds are open (``> low``) except for ``waypoint_spacing_m`` and
+#: ``max_deviation_m``, whose lower bounds are the smallest useful values.
+#:
+#: * altitude: 500 m, far above any forest mission (regulations stop at 120 m);
+#: * speed: 30 m/s, above the horizontal speed limits of ArduPilot and PX4 (20 m/s);
+#: * acceptance radius: 100 m;
+#: * accelerations: 50 m/s^2 (5 g);
+#: * waypoint spacing: 0.1 m (below GNSS accuracy) to 100 km;
+#: * deviation: 1 mm to 100 m.
+LIMITS: dict[str, tuple[float, float, str]] = {
+    "altitude_m": (0.0, 500.0, "metres"),
+    "speed_mps": (0.0, 30.0, "m/s"),
+    "acceptance_radius_m": (0.0, 100.0, "metres"),
+    "waypoint_spacing_m": (0.1, 100_000.0, "metres"),
+    "max_deviation_m": (0.001, 100.0, "metres"),
+    "max_lateral_accel_mps2": (0.0, 50.0, "m/s^2"),
+    "max_accel_mps2": (0.0, 50.0, "m/s^2"),
+}
+_CLOSED_BELOW = frozenset({"waypoint_spacing_m", "max_deviation_m"})
 
 
 @dataclass(frozen=True)
 class ExportOptions:
-    """Options of a mission export; validated on construction.
+    """Options of a mission export; validated on construction (ranges: :data:`LIMITS`).
 
     Parameters
     ----------
@@ -80,15 +102,11 @@ class ExportOptions:
     land: bool = False
 
     def __post_init__(self) -> None:
-        positive("altitude_m", self.altitude_m, "metres above take-off")
-        positive("speed_mps", self.speed_mps, "m/s")
-        positive("acceptance_radius_m", self.acceptance_radius_m, "metres")
-        if self.waypoint_spacing_m is not None:
-            positive("waypoint_spacing_m", self.waypoint_spacing_m, "metres")
-        if self.max_deviation_m is not None:
-            positive("max_deviation_m", self.max_deviation_m, "metres")
-        positive("max_lateral_accel_mps2", self.max_lateral_accel_mps2, "m/s^2")
-        positive("max_accel_mps2", self.max_accel_mps2, "m/s^2")
+        for name, (lo, hi, unit) in LIMITS.items():
+            value = getattr(self, name)
+            if value is not None:
+                v = bounded(name, value, lo, hi, unit, lo_open=name not in _CLOSED_BELOW)
+                object.__setattr__(self, name, v)
         if self.geo_origin is not None:
             parse_geo_origin(self.geo_origin)
 
