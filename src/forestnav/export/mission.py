@@ -7,6 +7,7 @@ run before planning, so bad options fail fast and nothing is written.
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -15,7 +16,7 @@ from typing import Any
 from numpy.typing import ArrayLike
 
 from forestnav.collision.checker import GridChecker, as_checker
-from forestnav.errors import ForestnavError
+from forestnav.errors import ForestnavError, ResourceLimitError
 from forestnav.export._checks import bounded
 from forestnav.export.flight import (
     DEFAULT_ACCEL_MPS2,
@@ -28,11 +29,22 @@ from forestnav.export.formats import check_export_paths, mission_data_of, write_
 from forestnav.export.geo import Georeference, georeference_for, parse_geo_origin
 from forestnav.export.waypoints import thin_waypoints
 from forestnav.fileio import OutputSet
-from forestnav.geometry import dedupe
+from forestnav.geometry import as_points, dedupe, segment_lengths
 from forestnav.maps.grid import GridMap
 from forestnav.serialize import jsonable
 
-__all__ = ["LIMITS", "ExportOptions", "check_export_request", "export_mission"]
+__all__ = [
+    "LIMITS",
+    "MAX_MISSION_ITEMS",
+    "ExportOptions",
+    "check_export_request",
+    "export_mission",
+    "mission_item_count",
+]
+
+#: Most items a MAVLink mission holds, home included: ``MISSION_COUNT.count`` and
+#: ``MISSION_ITEM_INT.seq`` are 16-bit.
+MAX_MISSION_ITEMS = 65_535
 
 #: Sane range ``(low, high, unit)`` of every number of :class:`ExportOptions`; a
 #: value outside it is refused with a one-line error naming the option. The lower
@@ -111,6 +123,38 @@ class ExportOptions:
             parse_geo_origin(self.geo_origin)
 
 
+def mission_item_count(waypoints: int, options: ExportOptions) -> int:
+    """Items of the mission with ``waypoints`` waypoints: home, take-off, waypoints, landing.
+
+    >>> mission_item_count(10, ExportOptions(land=True))
+    13
+    """
+    return 1 + int(options.takeoff) + int(waypoints) + int(options.land)
+
+
+def _check_item_count(path_cells: ArrayLike, grid: GridMap, opts: ExportOptions) -> None:
+    """Refuse, before any waypoint is made, a spacing that needs more items than MAVLink holds.
+
+    Legs of at most ``spacing`` along a path of length ``L`` need at least
+    ``ceil(L / spacing) + 1`` waypoints, whatever the thinning does.
+    """
+    if opts.waypoint_spacing_m is None:
+        return
+    length = float(segment_lengths(as_points(path_cells, 2)).sum()) * grid.resolution
+    least = math.ceil(length / opts.waypoint_spacing_m - 1e-9) + 1
+    items = mission_item_count(least, opts)
+    if items > MAX_MISSION_ITEMS:
+        fit = length / (MAX_MISSION_ITEMS - mission_item_count(1, opts))
+        step = 10.0 ** (math.floor(math.log10(fit)) - 2)
+        fit = math.ceil(fit / step) * step  # 3 significant digits, rounded up
+        raise ResourceLimitError(
+            f"waypoint_spacing_m {opts.waypoint_spacing_m:g} m along {length:.6g} m of path "
+            f"needs at least {items:,} mission items, more than the {MAX_MISSION_ITEMS:,} "
+            f"a MAVLink mission holds (16-bit count); use waypoint_spacing_m {fit:.3g} or more",
+            field="waypoint_spacing_m",
+        )
+
+
 def check_export_request(
     grid: GridMap, paths: Sequence[str | os.PathLike[str]], options: ExportOptions
 ) -> Georeference | None:
@@ -173,17 +217,29 @@ def export_mission(
     ForestnavError
         Bad targets (nothing written), or a path whose straight legs would
         touch an obstacle of the map (nothing written).
+    ResourceLimitError
+        A mission of more than :data:`MAX_MISSION_ITEMS` items (checked from the
+        spacing before any waypoint is made, and again after thinning), or a
+        densified curve beyond the memory limit; nothing written.
     """
     ch = as_checker(checker)
     grid = ch.grid
     opts = ExportOptions() if options is None else options
     georef = check_export_request(grid, paths, opts)
+    _check_item_count(path_cells, grid, opts)
     wp = thin_waypoints(
         ch,
         path_cells,
         max_deviation_m=opts.max_deviation_m,
         waypoint_spacing_m=opts.waypoint_spacing_m,
     )
+    items = mission_item_count(wp.count, opts)
+    if items > MAX_MISSION_ITEMS:
+        raise ResourceLimitError(
+            f"the mission would have {items:,} items, more than the {MAX_MISSION_ITEMS:,} a "
+            f"MAVLink mission holds (16-bit count); nothing was written (use a larger "
+            f"max_deviation_m or waypoint_spacing_m, or split the path)"
+        )
     if not wp.legs_free:
         raise ForestnavError(
             "the path to export crosses an obstacle of the map, so its mission legs would too; "

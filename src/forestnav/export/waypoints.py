@@ -44,7 +44,8 @@ from forestnav.collision.checker import GridChecker, as_checker
 from forestnav.collision.segment import segment_free_rule
 from forestnav.errors import InvalidParameterError
 from forestnav.export._checks import points, positive
-from forestnav.geometry import dedupe, point_segment_distance, resample
+from forestnav.geometry import dedupe, point_segment_distance, resample, segment_lengths
+from forestnav.limits import check_allocation
 from forestnav.maps.grid import GridMap
 
 __all__ = [
@@ -287,6 +288,17 @@ def thin_waypoints(
         else positive("waypoint_spacing_m", waypoint_spacing_m, "metres", allow_inf=True)
     )
     res = grid.resolution
+    if math.isfinite(spacing):
+        # the densified curve: one point per `spacing` of path, plus the samples;
+        # about 6 arrays of 16 bytes a point live at once (points, keep, waypoints)
+        length = float(segment_lengths(dedupe(pts)).sum())
+        n = length * res / spacing + pts.shape[0]
+        check_allocation(
+            n * 96.0,
+            f"waypoints every {spacing:g} m along {length * res:.6g} m of path "
+            "(waypoint_spacing_m)",
+            hint="use a larger waypoint_spacing_m",
+        )
     dense = np.ascontiguousarray(densify(pts, spacing / res))
     occ = ch.occupancy
     if dense.shape[0] == 1:
