@@ -7,6 +7,7 @@ screen. Files are written atomically (temp file + rename).
 from __future__ import annotations
 
 import io
+import math
 import os
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -16,13 +17,15 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from forestnav.fileio import atomic_write
 from forestnav.maps.grid import GridMap
 
 __all__ = [
+    "MAX_DISPLAY_PIXELS",
     "STAGE_STYLE",
+    "display_image",
     "draw_map",
     "draw_paths",
     "figure_png",
@@ -46,11 +49,77 @@ STAGE_STYLE: dict[str, dict[str, Any]] = {
 }
 
 
-def draw_map(ax: Any, grid: GridMap, *, unknown: np.ndarray | None = None) -> None:
-    """Obstacles black on white in cell coordinates (x right, y down, row 0 at the top)."""
-    img = np.where(grid.occupancy, 0.0, 1.0)
-    if unknown is not None:
-        img = np.where(unknown, 0.75, img)
+#: Longest side of the map image drawn, pixels; larger maps are max-pooled to it.
+MAX_DISPLAY_PIXELS = 2000
+
+_FREE, _UNKNOWN, _OBSTACLE = 1.0, 0.75, 0.0
+#: Resolution of saved figures, dots per inch.
+_DPI = 130
+
+
+def _pool_any(mask: NDArray[np.bool_], k: int) -> NDArray[np.bool_]:
+    """``True`` per block of ``k`` columns where any cell of the rows is ``True``."""
+    rows = np.logical_or.reduce(mask, axis=0) if mask.shape[0] > 1 else mask[0]
+    starts = np.arange(0, rows.shape[0], k)
+    return np.asarray(np.logical_or.reduceat(rows, starts), dtype=bool)
+
+
+def display_image(
+    grid: GridMap,
+    unknown: NDArray[np.bool_] | None = None,
+    *,
+    max_pixels: int = MAX_DISPLAY_PIXELS,
+) -> tuple[NDArray[np.float32], int]:
+    """The map as a grey image of at most ``max_pixels`` a side, and its block size ``k``.
+
+    Each pixel shows a block of ``k x k`` cells (``k = 1`` for a map that fits):
+    black (0) when any cell of the block is a known obstacle, else grey (0.75)
+    when any is unknown, else white (1). Taking the maximum over a block, never
+    the mean, keeps every obstacle visible however large the map; the blocks
+    are pooled a strip of rows at a time, so no full-size temporary is made.
+
+    Examples
+    --------
+    >>> occ = np.zeros((5, 5), bool); occ[4, 4] = True
+    >>> img, k = display_image(GridMap(occ), max_pixels=2)
+    >>> k, img.tolist()
+    (3, [[1.0, 1.0], [1.0, 0.0]])
+    """
+    occ = grid.occupancy
+    h, w = occ.shape
+    k = max(1, math.ceil(max(h, w) / max_pixels))
+    img = np.empty((math.ceil(h / k), math.ceil(w / k)), dtype=np.float32)
+    for i, r in enumerate(range(0, h, k)):
+        block = occ[r : r + k]
+        if unknown is None:
+            known, unk = block, None
+        else:
+            unk = unknown[r : r + k]
+            known = block & ~unk
+        line = np.full(img.shape[1], _FREE, dtype=np.float32)
+        if unk is not None:
+            line[_pool_any(unk, k)] = _UNKNOWN
+        line[_pool_any(known, k)] = _OBSTACLE
+        img[i] = line
+    return img, k
+
+
+def draw_map(
+    ax: Any,
+    grid: GridMap,
+    *,
+    unknown: np.ndarray | None = None,
+    max_pixels: int = MAX_DISPLAY_PIXELS,
+) -> None:
+    """Obstacles black on white in cell coordinates (x right, y down, row 0 at the top).
+
+    Unknown cells are grey. A map larger than ``max_pixels`` a side is drawn
+    max-pooled (:func:`display_image`); the axes stay in cells, so paths drawn
+    over it keep their full precision. Give the pixels the axes will have in
+    the saved figure, so that the image is never shrunk when it is rendered
+    (which would drop obstacle pixels again).
+    """
+    img, k = display_image(grid, unknown, max_pixels=max_pixels)
     ax.imshow(
         img,
         cmap="gray",
@@ -58,7 +127,8 @@ def draw_map(ax: Any, grid: GridMap, *, unknown: np.ndarray | None = None) -> No
         vmax=1,
         origin="upper",
         interpolation="nearest",
-        extent=(-0.5, grid.width - 0.5, grid.height - 0.5, -0.5),
+        # a pixel covers k cells; the last block may reach past the map's edge
+        extent=(-0.5, img.shape[1] * k - 0.5, img.shape[0] * k - 0.5, -0.5),
     )
     ax.set_xlim(-0.5, grid.width - 0.5)
     ax.set_ylim(grid.height - 0.5, -0.5)
@@ -87,13 +157,13 @@ def draw_paths(
     ax.plot(*goal, "*", color="red", mec="k", ms=14, label="goal", zorder=5)
 
 
-def save_figure(fig: Any, path: str | os.PathLike[str], dpi: int = 130) -> None:
+def save_figure(fig: Any, path: str | os.PathLike[str], dpi: int = _DPI) -> None:
     """Save a figure as PNG atomically and close it."""
     with atomic_write(path, "wb") as fh:
         fh.write(figure_png(fig, dpi))
 
 
-def figure_png(fig: Any, dpi: int = 130) -> bytes:
+def figure_png(fig: Any, dpi: int = _DPI) -> bytes:
     """A figure as PNG bytes; the figure is closed."""
     buf = io.BytesIO()
     try:
@@ -116,12 +186,21 @@ def plot_plan(
         fh.write(png)
 
 
+def _map_pixels(fig: Any, ax: Any, grid: GridMap, dpi: float) -> int:
+    """Pixels of the map's long side in the saved figure (aspect equal in the axes box)."""
+    box = ax.get_position()
+    fw, fh = fig.get_size_inches()
+    scale = min(box.width * fw / grid.width, box.height * fh / grid.height)  # inches/cell
+    return max(1, int(scale * max(grid.width, grid.height) * dpi))
+
+
 def render_plan_png(grid: GridMap, result: Any, *, title: str | None = None) -> bytes:
     """:func:`plot_plan` as PNG bytes, for callers that write several files together."""
     h, w = grid.shape
     scale = 7.0 / max(h, w)
     fig, ax = plt.subplots(figsize=(max(4.0, w * scale + 1.5), max(4.0, h * scale + 0.8)))
-    draw_map(ax, grid, unknown=grid.meta.get("unknown"))
+    pixels = min(MAX_DISPLAY_PIXELS, _map_pixels(fig, ax, grid, _DPI))
+    draw_map(ax, grid, unknown=grid.meta.get("unknown"), max_pixels=pixels)
     paths = dict(result.stages) if result.stages else {"path": result.path}
     start = result.path[0] if len(result.path) else None
     goal = result.path[-1] if len(result.path) else None
