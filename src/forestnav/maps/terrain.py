@@ -36,6 +36,7 @@ no-data as ``-9999``.
 
 from __future__ import annotations
 
+import functools
 import io
 import math
 import os
@@ -44,6 +45,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -52,6 +54,8 @@ from forestnav.errors import InvalidParameterError, MapFormatError
 __all__ = [
     "NODATA",
     "GroundRaster",
+    "bilinear",
+    "elevations",
     "ground_from_yaml",
     "ground_yaml",
     "horizontal_unit",
@@ -65,6 +69,54 @@ NODATA = -9999.0
 
 #: Decimals of the elevations written to an ESRI ASCII grid.
 _DECIMALS = 4
+
+
+@nb.njit(cache=True)
+def bilinear(e: NDArray[np.float64], fx: float, fy: float) -> float:
+    """The one interpolation of the ground: ``e`` (row 0 at the bottom) at ``(fx, fy)``.
+
+    ``fx``, ``fy`` are the continuous column and row of the point, 0 at the first
+    cell centre (:meth:`GroundRaster.lattice`). Bilinear between the four centres
+    around the point; within the outer half cell the coordinate is clamped to
+    the outermost centres. ``NaN`` outside ``[-0.5, n - 0.5]`` and wherever a
+    corner with a weight above 0 is ``NaN``. Compiled, so that the waypoint
+    thinning reads the ground exactly as :meth:`GroundRaster.elevation_at` does.
+    """
+    rows, cols = e.shape
+    if not (-0.5 <= fx <= cols - 0.5 and -0.5 <= fy <= rows - 0.5):  # NaN fails too
+        return math.nan
+    fx = min(max(fx, 0.0), cols - 1.0)
+    fy = min(max(fy, 0.0), rows - 1.0)
+    i0 = min(int(math.floor(fx)), max(cols - 2, 0))
+    j0 = min(int(math.floor(fy)), max(rows - 2, 0))
+    tx = fx - i0
+    ty = fy - j0
+    i1 = min(i0 + 1, cols - 1)
+    j1 = min(j0 + 1, rows - 1)
+    out = 0.0
+    for v, w in (
+        (e[j0, i0], (1 - tx) * (1 - ty)),
+        (e[j0, i1], tx * (1 - ty)),
+        (e[j1, i0], (1 - tx) * ty),
+        (e[j1, i1], tx * ty),
+    ):
+        # a NaN corner with zero weight (a point on a centre line) does not count
+        if w > 0:
+            if math.isnan(v):
+                return math.nan
+            out += v * w
+    return out
+
+
+@nb.njit(cache=True)
+def elevations(
+    e: NDArray[np.float64], fx: NDArray[np.float64], fy: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """:func:`bilinear` at every ``(fx[k], fy[k])``."""
+    out = np.empty(fx.shape[0])
+    for k in range(fx.shape[0]):
+        out[k] = bilinear(e, fx[k], fy[k])
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -180,35 +232,26 @@ class GroundRaster:
             ``(N,)`` elevations.
         """
         pts = np.asarray(xy_world, dtype=np.float64).reshape(-1, 2)
-        rows, cols = self.shape
+        fx, fy = self.lattice(pts)
+        return elevations(self.bottom_up, fx, fy)
+
+    def lattice(self, xy_world: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Continuous ``(column, row from the bottom)`` of world points, 0 at the first centre.
+
+        The coordinates :func:`bilinear` reads :attr:`bottom_up` at.
+        """
+        pts = np.asarray(xy_world, dtype=np.float64).reshape(-1, 2)
         r = self.resolution
-        # continuous column / row-from-the-bottom of the point, 0 at the first centre
         fx = (pts[:, 0] - self.origin[0]) / r - 0.5
         fy = (pts[:, 1] - self.origin[1]) / r - 0.5
-        inside = (fx >= -0.5) & (fx <= cols - 0.5) & (fy >= -0.5) & (fy <= rows - 0.5)
-        inside &= np.isfinite(fx) & np.isfinite(fy)
-        fx = np.clip(np.where(inside, fx, 0.0), 0.0, cols - 1.0)
-        fy = np.clip(np.where(inside, fy, 0.0), 0.0, rows - 1.0)
-        i0 = np.minimum(np.floor(fx).astype(np.int64), max(cols - 2, 0))
-        j0 = np.minimum(np.floor(fy).astype(np.int64), max(rows - 2, 0))
-        tx = fx - i0
-        ty = fy - j0
-        i1 = np.minimum(i0 + 1, cols - 1)
-        j1 = np.minimum(j0 + 1, rows - 1)
-        e = self.elevation[::-1]  # row 0 at the bottom, as fy counts
-        corners = (
-            (e[j0, i0], (1 - tx) * (1 - ty)),
-            (e[j0, i1], tx * (1 - ty)),
-            (e[j1, i0], (1 - tx) * ty),
-            (e[j1, i1], tx * ty),
-        )
-        out = np.zeros(len(pts))
-        for value, weight in corners:
-            # a NaN corner with zero weight (a point on a centre line) does not count
-            out += np.where(weight > 0, value * weight, 0.0)
-            out[(weight > 0) & np.isnan(value)] = np.nan
-        out[~inside] = np.nan
-        return out
+        return np.asarray(fx, np.float64), np.asarray(fy, np.float64)
+
+    @functools.cached_property
+    def bottom_up(self) -> NDArray[np.float64]:
+        """``elevation`` with row 0 at the bottom (south), C-contiguous, read-only."""
+        e = np.ascontiguousarray(self.elevation[::-1])
+        e.setflags(write=False)
+        return e
 
     def sample_along(
         self, segment_world: ArrayLike, spacing: float
