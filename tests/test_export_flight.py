@@ -141,3 +141,46 @@ def test_bad_limits(kwargs: dict[str, Any]) -> None:
 def test_bad_power_model(kwargs: dict[str, float]) -> None:
     with pytest.raises(InvalidParameterError):
         QuadrotorPowerModel(**kwargs)
+
+
+# ------------------------------------------------------------ climb and descent
+def test_climb_and_descent_of_a_profile() -> None:
+    pts = [[0.0, 0.0], [10.0, 0.0], [10.0, 0.0], [10.0, 20.0], [30.0, 20.0]]
+    alt = [2.0, 4.0, 4.0, 3.0, 6.0]  # the repeated vertex goes with its altitude
+    model = QuadrotorPowerModel()
+    s = flight_summary(pts, altitudes=alt, power_model=model, speed=2.0, max_accel=1.0)
+    assert s["ascent_m"] == pytest.approx(2.0 + 3.0)
+    assert s["descent_m"] == pytest.approx(1.0)
+    assert s["max_climb_gradient"] == pytest.approx(0.2)  # 2 m over 10 m
+    assert s["max_descent_gradient"] == pytest.approx(0.05)  # 1 m over 20 m
+    # momentum theory: the climb adds at most m g h of ideal work, over the figure of merit
+    climb = model.mass_kg * GRAVITY * 5.0 / model.figure_of_merit
+    assert s["climb_energy_j"] == pytest.approx(climb)
+    flat = flight_summary(pts, power_model=model, speed=2.0, max_accel=1.0)
+    assert s["energy_j"] == pytest.approx(flat["energy_j"] + climb)
+    assert s["time_s"] == flat["time_s"]  # the speeds are horizontal
+    assert (flat["ascent_m"], flat["max_climb_gradient"], flat["climb_energy_j"]) == (0, 0, 0)
+    # the fastest vertical speed: a gradient times the peak speed of its leg
+    assert 0 < s["max_vertical_speed_mps"] <= 2.0 * 0.2 + 1e-12
+
+
+def test_climb_energy_bounds_the_momentum_theory_power() -> None:
+    """Leishman Eq. 2.39: P_c/P_h = Vc/(2 v_h) + sqrt((Vc/(2 v_h))^2 + 1); the extra
+    ideal energy of climbing h at any constant rate is below T h."""
+    model = QuadrotorPowerModel()
+    thrust = model.mass_kg * GRAVITY
+    v_h = math.sqrt(thrust / (2 * model.air_density_kg_m3 * model.disc_area_m2))
+    p_h = thrust * v_h  # ideal hover power
+    h = 7.0
+    for rate in (0.05, 0.5, 3.0, 20.0):
+        x = rate / (2 * v_h)
+        extra = p_h * (x + math.sqrt(x * x + 1) - 1) * (h / rate)
+        assert extra <= thrust * h
+        assert model.climb_energy_j(h) == pytest.approx(thrust * h / model.figure_of_merit)
+
+
+def test_altitudes_must_match_the_vertices() -> None:
+    with pytest.raises(InvalidParameterError, match="one per vertex"):
+        flight_summary([[0, 0], [1, 0]], altitudes=[1.0])
+    with pytest.raises(InvalidParameterError, match="finite"):
+        flight_summary([[0, 0], [1, 0]], altitudes=[1.0, float("nan")])

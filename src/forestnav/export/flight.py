@@ -18,7 +18,16 @@ backward pass ``v_k <= sqrt(v_{k+1}^2 + 2 a_max l_k)``. Within each segment the
 fastest profile between its end speeds (accelerate at ``a_max``, cruise at
 ``speed``, decelerate at ``a_max``) gives the segment time in closed form, so a
 straight line of length ``D >= speed^2 / a_max`` takes ``D / speed + speed / a_max``.
-Altitude is constant; take-off and landing are not included.
+The speeds are horizontal (ArduPilot's ``WPNAV_SPEED`` and PX4's cruise speed are);
+take-off and landing are not included.
+
+Climb and descent
+-----------------
+With the altitude of each vertex (a mission that follows the ground), every leg
+climbs or descends ``dz_k`` over its horizontal length ``l_k``: the summary adds
+the total ascent and descent, the steepest climb and descent gradients
+``dz_k / l_k`` and the fastest vertical speed (the gradient times the leg's peak
+speed).
 
 Energy
 ------
@@ -30,9 +39,17 @@ Helicopter Aerodynamics*, 2nd ed., Cambridge University Press 2006, Eqs. 2.14 an
 
 held for the whole flight time. At the low speeds of flight under a canopy
 (a few m/s) the induced power stays close to its hover value and parasitic
-power is small, so hover power is a fair, slightly conservative estimate. The
-result is power at the rotor shafts; divide by the motor/ESC efficiency (about
-0.8) for battery energy.
+power is small, so hover power is a fair, slightly conservative estimate.
+
+A climb at rate ``V_c`` needs, by the same momentum theory (Leishman Eq. 2.39),
+``P_c / P_h = V_c / (2 v_h) + sqrt((V_c / (2 v_h))^2 + 1)`` with ``v_h`` the hover
+induced velocity, so the extra ideal power is at most ``T V_c`` whatever the
+rate; over the flight it adds at most ``T * ascent = m g * ascent`` of ideal
+energy, counted in full and divided by the figure of merit like the hover
+power (``climb_energy_j``). Descents are credited nothing (momentum theory does
+not hold in the vortex-ring state of a slow descent), so the estimate stays an
+upper bound. The result is power at the rotor shafts; divide by the motor/ESC
+efficiency (about 0.8) for battery energy.
 """
 
 from __future__ import annotations
@@ -46,7 +63,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from forestnav.errors import InvalidParameterError
 from forestnav.export._checks import points, positive
-from forestnav.geometry import dedupe, heading_changes, segment_lengths
+from forestnav.geometry import REPEAT_TOL, dedupe, heading_changes, segment_lengths
 
 __all__ = [
     "DEFAULT_ACCEL_MPS2",
@@ -111,6 +128,17 @@ class QuadrotorPowerModel:
         thrust = self.mass_kg * GRAVITY
         ideal = thrust**1.5 / math.sqrt(2.0 * self.air_density_kg_m3 * self.disc_area_m2)
         return ideal / self.figure_of_merit
+
+    def climb_energy_j(self, ascent_m: float) -> float:
+        """Shaft energy of climbing ``ascent_m`` metres beyond hovering, joules: ``m g h / FM``.
+
+        An upper bound of the momentum-theory climb power integrated over the
+        climb (see the module docstring).
+
+        >>> round(QuadrotorPowerModel().climb_energy_j(10.0), 1)
+        245.2
+        """
+        return self.mass_kg * GRAVITY * float(ascent_m) / self.figure_of_merit
 
 
 def _polyline(path_world: ArrayLike) -> NDArray[np.float64]:
@@ -216,35 +244,59 @@ def flight_summary(
     max_lateral_accel: float = DEFAULT_LATERAL_ACCEL_MPS2,
     max_accel: float = DEFAULT_ACCEL_MPS2,
     power_model: QuadrotorPowerModel | None = None,
+    altitudes: ArrayLike | None = None,
 ) -> dict[str, Any]:
     """Estimate flight time, distance and mean speed along a polyline (world metres).
 
     Parameters
     ----------
     path_world
-        ``(N, 2)`` polyline in metres, flown from rest to rest at constant altitude.
+        ``(N, 2)`` polyline in metres, flown from rest to rest; repeated points
+        are dropped (with their altitudes).
     speed, max_lateral_accel, max_accel
         Cruise speed (m/s), lateral and longitudinal acceleration limits (m/s^2);
         see :func:`speed_profile`.
     power_model
         When given, also estimate energy with :class:`QuadrotorPowerModel`.
+    altitudes
+        ``(N,)`` altitude of each vertex, metres (any common reference); ``None``:
+        constant altitude.
 
     Returns
     -------
     dict
-        ``distance_m``, ``time_s``, ``mean_speed_mps``, ``max_speed_mps``
-        (highest speed reached), the limits used, and with a power model
-        ``hover_power_w``, ``energy_j``, ``energy_wh`` and ``power_model``
-        (its parameters).
+        ``distance_m`` (horizontal), ``time_s``, ``mean_speed_mps``,
+        ``max_speed_mps`` (highest speed reached), the limits used;
+        ``ascent_m``, ``descent_m``, ``max_climb_gradient``,
+        ``max_descent_gradient`` (rise over run, >= 0) and
+        ``max_vertical_speed_mps`` (all 0 at constant altitude); and with a
+        power model ``hover_power_w``, ``climb_energy_j``, ``energy_j``
+        (hover over the flight time plus the climb), ``energy_wh`` and
+        ``power_model`` (its parameters).
 
     Examples
     --------
     >>> s = flight_summary([[0, 0], [10, 0]], speed=2.0, max_accel=1.0)
     >>> s["distance_m"], s["time_s"]
     (10.0, 7.0)
+    >>> s = flight_summary([[0, 0], [10, 0], [20, 0]], altitudes=[0.0, 1.0, 0.5])
+    >>> s["ascent_m"], s["descent_m"], s["max_climb_gradient"], s["max_descent_gradient"]
+    (1.0, 0.5, 0.1, 0.05)
     """
     speed, max_lateral_accel, max_accel = _limits(speed, max_lateral_accel, max_accel)
-    return summary_of(_polyline(path_world), speed, max_lateral_accel, max_accel, power_model)
+    pts = points(path_world, "flight path", "metres")
+    alt = None
+    if altitudes is not None:
+        alt = np.asarray(altitudes, dtype=np.float64).reshape(-1)
+        if alt.shape[0] != pts.shape[0] or not np.isfinite(alt).all():
+            raise InvalidParameterError(
+                f"altitudes must be {pts.shape[0]} finite numbers, one per vertex",
+                field="altitudes",
+            )
+        # the vertices dedupe() keeps: those that differ from the one before
+        keep = np.r_[True, np.any(np.abs(np.diff(pts, axis=0)) > REPEAT_TOL, axis=1)]
+        alt = alt[keep]
+    return summary_of(_polyline(pts), speed, max_lateral_accel, max_accel, power_model, alt)
 
 
 def summary_of(
@@ -253,21 +305,24 @@ def summary_of(
     max_lateral_accel: float,
     max_accel: float,
     power_model: QuadrotorPowerModel | None,
+    altitudes: NDArray[np.float64] | None = None,
 ) -> dict[str, Any]:
     """:func:`flight_summary` of a de-duplicated polyline with limits already validated.
 
-    For callers that validated the limits once (:class:`~forestnav.export.ExportOptions`).
+    For callers that validated the limits once (:class:`~forestnav.export.ExportOptions`);
+    ``altitudes`` (one per vertex of ``p``) are finite metres or ``None``.
     """
     v, lengths = _profile(p, speed, max_lateral_accel, max_accel)
     times = _times(v, lengths, speed, max_accel)
     distance = float(lengths.sum())
     total = float(times.sum())
-    if lengths.size:
-        # highest speed reached inside any segment (peak of its profile)
-        peak = np.sqrt((2 * max_accel * lengths + v[:-1] ** 2 + v[1:] ** 2) / 2)
-        top = float(min(np.max(peak), speed))
-    else:
-        top = 0.0
+    peak = np.minimum(np.sqrt((2 * max_accel * lengths + v[:-1] ** 2 + v[1:] ** 2) / 2), speed)
+    # highest speed reached inside any segment (peak of its profile)
+    top = float(np.max(peak)) if lengths.size else 0.0
+    dz = np.zeros(lengths.size) if altitudes is None else np.diff(altitudes)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        grade = np.where(lengths > 0, dz / np.where(lengths > 0, lengths, 1.0), 0.0)
+    ascent = float(dz[dz > 0].sum())
     out: dict[str, Any] = {
         "distance_m": distance,
         "time_s": total,
@@ -276,11 +331,18 @@ def summary_of(
         "speed_limit_mps": float(speed),
         "max_lateral_accel_mps2": float(max_lateral_accel),
         "max_accel_mps2": float(max_accel),
+        "ascent_m": ascent,
+        "descent_m": float(-dz[dz < 0].sum()),
+        "max_climb_gradient": float(max(grade.max(initial=0.0), 0.0)),
+        "max_descent_gradient": float(max(-grade.min(initial=0.0), 0.0)),
+        "max_vertical_speed_mps": float(np.max(np.abs(grade) * peak, initial=0.0)),
     }
     if power_model is not None:
         power = power_model.hover_power_w()
+        climb = power_model.climb_energy_j(ascent)
         out["hover_power_w"] = power
-        out["energy_j"] = power * total
-        out["energy_wh"] = power * total / 3600.0
+        out["climb_energy_j"] = climb
+        out["energy_j"] = power * total + climb
+        out["energy_wh"] = out["energy_j"] / 3600.0
         out["power_model"] = asdict(power_model)
     return out
