@@ -163,7 +163,10 @@ def test_geojson_is_valid_wgs84(exported: Exported) -> None:
     assert props["metrics"] == {"length_m": 12.5}
     assert props["export"]["waypoints"] == summary["waypoints"]
     assert props["export"]["flight"]["time_s"] == pytest.approx(summary["flight"]["time_s"])
-    assert props["altitude_m_above_takeoff"] == 3.5
+    # a map without ground: every waypoint 3.5 m above take-off
+    assert props["altitude_m_above_takeoff"] == [3.5] * summary["waypoints"]
+    assert props["height_above_ground_m"] == 3.5 and props["altitude"] is None
+    assert props["altitude_mode"].startswith("constant altitude above take-off")
 
 
 # ------------------------------------------------------------------ CSV
@@ -172,7 +175,10 @@ def test_csv_rows_are_the_waypoints(exported: Exported) -> None:
     cells = _expected_cells(grid)
     with open(folder / "m.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
-    assert list(rows[0]) == ["cell_x", "cell_y", "world_x", "world_y", "lat", "lon", "alt_m"]
+    assert list(rows[0]) == [
+        "cell_x", "cell_y", "world_x", "world_y", "lat", "lon", "alt_m", "ground_m", "agl_m"
+    ]  # fmt: skip
+    assert all(r["ground_m"] == "" and r["agl_m"] == "" for r in rows)  # no ground model
     got = np.array([[float(r["cell_x"]), float(r["cell_y"])] for r in rows])
     np.testing.assert_array_equal(got, cells)
     world = np.array([[float(r["world_x"]), float(r["world_y"])] for r in rows])
@@ -294,14 +300,7 @@ def test_existing_file_is_replaced_whole(tmp_path: Path) -> None:
     target = tmp_path / "a.csv"
     target.write_text("old\n")
     grid = _disc_grid()
-    data = mission_data(
-        grid,
-        _expected_cells(grid),
-        georeference=None,
-        altitude_m=2.0,
-        acceptance_radius_m=0.5,
-        speed_mps=2.0,
-    )
+    data = mission_data(grid, _expected_cells(grid), ExportOptions(altitude_m=2.0))
     write_exports([target], data)
     assert target.read_text() == render_csv(data)
     assert _listing(tmp_path) == ["a.csv"]

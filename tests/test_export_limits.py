@@ -32,7 +32,7 @@ def test_every_export_number_is_bounded(name: str, value: float) -> None:
 def test_the_bounds_themselves_are_accepted(name: str) -> None:
     lo, hi, _ = LIMITS[name]
     assert getattr(ExportOptions(**{name: hi}), name) == hi
-    if name in ("waypoint_spacing_m", "max_deviation_m"):
+    if name in ("waypoint_spacing_m", "max_deviation_m", "vertical_margin_m"):
         assert getattr(ExportOptions(**{name: lo}), name) == lo
     else:
         with pytest.raises(InvalidParameterError):

@@ -276,7 +276,7 @@ def test_mission_geojson_and_options(client):
     assert opts["options"]["altitude_m"] == {
         "type": "float",
         "default": 2.0,
-        "doc": "Flight altitude, metres above take-off",
+        "doc": "Flight height above ground, metres",
     }
     assert opts["georeferenced"] is False
 

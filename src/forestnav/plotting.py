@@ -10,7 +10,7 @@ import io
 import math
 import os
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -22,12 +22,16 @@ from numpy.typing import ArrayLike, NDArray
 from forestnav.fileio import atomic_write
 from forestnav.maps.grid import GridMap
 
+if TYPE_CHECKING:
+    from forestnav.export.mission import Mission
+
 __all__ = [
     "MAX_DISPLAY_PIXELS",
     "STAGE_STYLE",
     "display_image",
     "draw_map",
     "draw_paths",
+    "draw_profile",
     "figure_png",
     "plot_plan",
     "render_plan_png",
@@ -46,6 +50,14 @@ STAGE_STYLE: dict[str, dict[str, Any]] = {
     },
     "smoothed": {"color": "tab:red", "lw": 2.0, "ls": "-", "label": "B-spline"},
     "path": {"color": "tab:red", "lw": 2.0, "ls": "-", "label": "path"},
+    "mission": {
+        "color": "tab:purple",
+        "lw": 1.0,
+        "ls": "-",
+        "marker": "s",
+        "ms": 3,
+        "label": "mission legs",
+    },
 }
 
 
@@ -194,18 +206,137 @@ def _map_pixels(fig: Any, ax: Any, grid: GridMap, dpi: float) -> int:
     return max(1, int(scale * max(grid.width, grid.height) * dpi))
 
 
-def render_plan_png(grid: GridMap, result: Any, *, title: str | None = None) -> bytes:
-    """:func:`plot_plan` as PNG bytes, for callers that write several files together."""
+def render_plan_png(
+    grid: GridMap, result: Any, *, title: str | None = None, mission: Mission | None = None
+) -> bytes:
+    """:func:`plot_plan` as PNG bytes, for callers that write several files together.
+
+    With a ``mission`` (:func:`~forestnav.export.build_mission`) its legs are
+    drawn over the map, and when the map has a ground model a profile panel
+    below it (:func:`draw_profile`).
+    """
     h, w = grid.shape
     scale = 7.0 / max(h, w)
-    fig, ax = plt.subplots(figsize=(max(4.0, w * scale + 1.5), max(4.0, h * scale + 0.8)))
+    width, height = max(4.0, w * scale + 1.5), max(4.0, h * scale + 0.8)
+    profile = None if mission is None else mission.data.profile
+    if profile is None:
+        fig, ax = plt.subplots(figsize=(width, height))
+    else:
+        fig, (ax, pax, hax) = plt.subplots(
+            3,
+            1,
+            figsize=(width, height + 4.6),
+            gridspec_kw={"height_ratios": [height, 2.6, 1.4], "hspace": 0.45},
+        )
     pixels = min(MAX_DISPLAY_PIXELS, _map_pixels(fig, ax, grid, _DPI))
     draw_map(ax, grid, unknown=grid.meta.get("unknown"), max_pixels=pixels)
     paths = dict(result.stages) if result.stages else {"path": result.path}
+    if mission is not None:
+        paths["mission"] = mission.waypoints.cells
     start = result.path[0] if len(result.path) else None
     goal = result.path[-1] if len(result.path) else None
     if start is not None and goal is not None:
         draw_paths(ax, paths, start, goal)
     ax.set_title(title or f"{result.planner}: {result.status.value}")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+    if mission is not None and profile is not None:
+        draw_profile(pax, mission, heights=hax)
     return figure_png(fig)
+
+
+def draw_profile(ax: Any, mission: Mission, *, heights: Any | None = None) -> None:
+    """The vertical profile of a mission: ground, band and flight along the path.
+
+    x is the horizontal distance from the start (metres), y the elevation in
+    metres of the ground model's datum. The ground is brown, the flight band
+    above it shaded (the band less the vertical margin dashed), the flight a
+    blue line through the waypoints (squares): straight between them when the
+    altitudes follow the ground, the ground plus the height in the terrain frame.
+    With ``heights`` (a second axes), the flight's height above ground is drawn
+    there against the band, at the scale of the band.
+    """
+    data = mission.data
+    p = data.profile
+    if p is None:
+        return
+    mode = data.mode
+    d = p.distance_m
+    ax.plot(d, p.ground_m, color="saddlebrown", lw=1.2, label="ground")
+    bottom = float(np.nanmin(p.ground_m)) if np.isfinite(p.ground_m).any() else 0.0
+    ax.fill_between(d, bottom - 1.0, p.ground_m, color="peru", alpha=0.35, lw=0)
+    if mode.band_m is not None:
+        lo, hi = mode.band_m
+        ax.fill_between(
+            d,
+            p.ground_m + lo,
+            p.ground_m + hi,
+            color="tab:green",
+            alpha=0.18,
+            lw=0,
+            label=f"flight band {lo:g}..{hi:g} m",
+        )
+    window = mode.window_m
+    if window is not None and mode.margin_m > 0:
+        for k, edge in enumerate(window):
+            ax.plot(
+                d,
+                p.ground_m + edge,
+                color="tab:green",
+                lw=0.8,
+                ls="--",
+                label=f"band less {mode.margin_m:g} m margin" if k == 0 else None,
+            )
+    ax.plot(d, p.flight_m, color="tab:blue", lw=1.6, label=f"flight ({mode.frame} frame)")
+    ax.plot(
+        p.waypoint_distance_m,
+        p.waypoint_ground_m + data.height_m,
+        "s",
+        color="tab:purple",
+        ms=3,
+        label="waypoints",
+    )
+    ground = mode.ground
+    datum = (
+        "unknown datum"
+        if ground is None or not ground.vertical_datum
+        else str(ground.vertical_datum)
+    )
+    ax.set_xlabel("distance along the path (m)")
+    ax.set_ylabel(f"elevation (m, {datum})")
+    splits = mission.waypoints.vertical_splits
+    ax.set_title(
+        f"profile: {data.height_m:g} m above ground; {splits} legs split for the ground",
+        fontsize=9,
+    )
+    ax.set_xlim(float(d[0]), float(d[-1]) if d[-1] > d[0] else float(d[0]) + 1.0)
+    top = float(np.nanmax(p.flight_m)) if np.isfinite(p.flight_m).any() else bottom
+    if mode.band_m is not None and np.isfinite(p.ground_m).any():
+        top = max(top, float(np.nanmax(p.ground_m)) + mode.band_m[1])
+    ax.set_ylim(bottom - 1.0, top + 1.0)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+    if heights is not None:
+        _draw_heights(heights, mission)
+
+
+def _draw_heights(ax: Any, mission: Mission) -> None:
+    """Height above ground along the path, with the band and its margin."""
+    data = mission.data
+    p = data.profile
+    if p is None:
+        return
+    mode = data.mode
+    d = p.distance_m
+    h = p.height_m
+    if mode.band_m is not None:
+        lo, hi = mode.band_m
+        ax.axhspan(lo, hi, color="tab:green", alpha=0.18, lw=0, label=f"band {lo:g}..{hi:g} m")
+        window = mode.window_m
+        if window is not None and mode.margin_m > 0:
+            for edge in window:
+                ax.axhline(edge, color="tab:green", lw=0.8, ls="--")
+        ax.set_ylim(lo - 0.5, hi + 0.5)
+    ax.plot(d, h, color="tab:blue", lw=1.2, label="height above ground")
+    ax.set_xlim(*p.distance_m[[0, -1]] if d[-1] > d[0] else (float(d[0]), float(d[0]) + 1.0))
+    ax.set_xlabel("distance along the path (m)")
+    ax.set_ylabel("above ground (m)")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)

@@ -22,7 +22,10 @@ import argparse
 import os
 from collections.abc import Sequence
 
+from forestnav.errors import InvalidParameterError
+from forestnav.export.altitude import ALTITUDE_FRAMES
 from forestnav.export.formats import FORMATS
+from forestnav.export.geo import Georeference
 from forestnav.export.mission import ExportOptions, check_export_request
 from forestnav.maps.grid import GridMap
 
@@ -40,6 +43,9 @@ FLAGS = {
     "max_deviation_m": "--max-deviation",
     "max_lateral_accel_mps2": "--max-lateral-accel",
     "max_accel_mps2": "--max-accel",
+    "altitude_frame": "--altitude-frame",
+    "vertical_margin_m": "--vertical-margin",
+    "height_band_m": "--height-band",
     "export": "--export",
 }
 
@@ -47,9 +53,10 @@ FLAGS = {
 def add_export_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the export options to the ``forestnav plan`` parser (an argument group).
 
-    Destinations: ``export`` (list or ``None``), ``altitude``, ``speed``,
-    ``acceptance_radius``, ``geo_origin``, ``waypoint_spacing``, ``max_deviation``,
-    ``max_lateral_accel``, ``max_accel``, ``takeoff``, ``land``.
+    Destinations: ``export`` (list or ``None``), ``altitude``, ``altitude_frame``,
+    ``vertical_margin``, ``height_band``, ``speed``, ``acceptance_radius``,
+    ``geo_origin``, ``waypoint_spacing``, ``max_deviation``, ``max_lateral_accel``,
+    ``max_accel``, ``takeoff``, ``land``.
     """
     g = parser.add_argument_group(
         "export",
@@ -67,7 +74,32 @@ def add_export_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="M",
         type=float,
         default=_DEFAULTS.altitude_m,
-        help=f"flight altitude in metres above take-off (default {_DEFAULTS.altitude_m})",
+        help="flight height above ground in metres, inside the map's flight band less "
+        f"--vertical-margin (default {_DEFAULTS.altitude_m}); with a ground model the "
+        "waypoints follow it, without one the mission flies this high above take-off",
+    )
+    g.add_argument(
+        "--altitude-frame",
+        choices=sorted(ALTITUDE_FRAMES),
+        default=_DEFAULTS.altitude_frame,
+        help="relative: MAV_FRAME_GLOBAL_RELATIVE_ALT with altitudes from the ground model "
+        "(default); terrain: MAV_FRAME_GLOBAL_TERRAIN_ALT at the constant height, for a "
+        "vehicle that follows the terrain itself (a rangefinder; ArduPilot)",
+    )
+    g.add_argument(
+        "--vertical-margin",
+        metavar="M",
+        type=float,
+        default=_DEFAULTS.vertical_margin_m,
+        help="kept inside the flight band on each side, metres: the ground model's error "
+        f"plus the autopilot's altitude hold (default {_DEFAULTS.vertical_margin_m})",
+    )
+    g.add_argument(
+        "--height-band",
+        metavar="LO:HI",
+        default=None,
+        help="the flight band in metres above ground, for a map with a ground model whose "
+        "YAML records none (height_band_m)",
     )
     g.add_argument(
         "--speed",
@@ -134,10 +166,27 @@ def add_export_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _band(text: str | None) -> tuple[float, float] | None:
+    if text is None:
+        return None
+    parts = str(text).split(":")
+    try:
+        lo, hi = (float(v) for v in parts)
+    except ValueError:
+        raise InvalidParameterError(
+            f"height_band_m must be LO:HI in metres above ground, e.g. 1:3; got {text!r}",
+            field="height_band_m",
+        ) from None
+    return (lo, hi)
+
+
 def export_options(args: argparse.Namespace) -> ExportOptions:
     """Build (and so validate) :class:`ExportOptions` from parsed arguments."""
     return ExportOptions(
         altitude_m=args.altitude,
+        altitude_frame=args.altitude_frame,
+        vertical_margin_m=args.vertical_margin,
+        height_band_m=_band(args.height_band),
         speed_mps=args.speed,
         acceptance_radius_m=args.acceptance_radius,
         geo_origin=args.geo_origin,
@@ -152,10 +201,11 @@ def export_options(args: argparse.Namespace) -> ExportOptions:
 
 def check_exports(
     grid: GridMap, files: Sequence[str | os.PathLike[str]], options: ExportOptions
-) -> None:
+) -> Georeference | None:
     """Raise :class:`~forestnav.errors.ForestnavError` (one line) when export targets are bad.
 
-    Checks the file extensions and folders, and that lat/lon formats have a
-    georeference (map CRS or ``--geo-origin``); writes nothing.
+    Checks the file extensions and folders, that lat/lon formats have a
+    georeference (map CRS or ``--geo-origin``), and the altitude against the map's
+    flight band; writes nothing. Returns the georeference (``None`` without one).
     """
-    check_export_request(grid, list(files), options)
+    return check_export_request(grid, list(files), options)

@@ -20,7 +20,7 @@ __all__ = ["build_parser", "main"]
 
 #: options whose values may start with a minus sign (coordinates, bounds, origins)
 _NUMERIC_OPTIONS = frozenset(
-    {"--start", "--goal", "--geo-origin", "--bounds", "--band", "--origin"}
+    {"--start", "--goal", "--geo-origin", "--bounds", "--band", "--origin", "--height-band"}
 )
 
 

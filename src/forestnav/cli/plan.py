@@ -91,8 +91,14 @@ def run(args: argparse.Namespace) -> int:
     # every output is checked before planning and written only when all are ready
     options = export_options(args)
     files = list(args.export or [])
+    # a mission is made for the files, and for the profile panel of a plot over ground
+    need_mission = bool(files) or (bool(args.plot) and grid.ground is not None)
     with OutputSet([*files, *([args.plot] if args.plot else [])]) as out:
-        check_exports(grid, files, options)
+        georef = check_exports(grid, files, options)
+        if need_mission:
+            from forestnav.export.altitude import altitude_mode
+
+            altitude_mode(grid, options)
         result = run_planner(problem, spec.name, **params)
         if result.status.bad_input:
             raise InvalidParameterError(result.message)
@@ -106,18 +112,21 @@ def run(args: argparse.Namespace) -> int:
             }
         )
         doc = result_json(grid, result, metrics)
+        mission = None
         if result.ok:
-            if files:
-                from forestnav.export.mission import export_mission
+            if need_mission:
+                from forestnav.export.formats import write_exports
+                from forestnav.export.mission import build_mission
 
-                summary = export_mission(
-                    checker, result.path, files, options, metrics=metrics, out=out
+                mission = build_mission(
+                    checker, result.path, options, georeference=georef, metrics=metrics
                 )
-                doc["export"] = jsonable(summary)
+                written = write_exports(files, mission.data, out)
+                doc["export"] = jsonable({**mission.summary, "files": written})
             if args.plot:
                 from forestnav.plotting import render_plan_png
 
-                out.write_bytes(args.plot, render_plan_png(grid, result))
+                out.write_bytes(args.plot, render_plan_png(grid, result, mission=mission))
             out.commit()
     if args.json:
         print(json.dumps(doc))
@@ -147,5 +156,22 @@ def _print_plan(grid: GridMap, result: PlanResult, m: dict[str, Any], doc: dict[
     if result.flags.get("smoothing_fallback"):
         print("smoothing no valid B-spline was found; the path is the pruned polyline")
     if "export" in doc:
-        for f in doc["export"].get("files", []):
+        export = doc["export"]
+        alt = export["altitude"]
+        print(f"altitude  {alt['mode']}")
+        flight = export["flight"]
+        if alt["follows_ground"]:
+            print(
+                f"ground    height above ground {alt['min_height_above_ground_m']:.2f}.."
+                f"{alt['max_height_above_ground_m']:.2f} m along every leg, "
+                f"ascent {flight['ascent_m']:.2f} m, descent {flight['descent_m']:.2f} m, "
+                f"steepest climb {100 * flight['max_climb_gradient']:.1f} %, "
+                f"{alt['legs_split_for_ground']} legs split for the ground"
+            )
+        print(
+            f"mission   {export['waypoints']} waypoints ({export['mission_items']} items), "
+            f"{flight['distance_m']:.1f} m in {flight['time_s']:.1f} s"
+            + (f", {flight['energy_wh']:.2f} Wh" if "energy_wh" in flight else "")
+        )
+        for f in export.get("files", []):
             print(f"wrote     {f}")

@@ -13,15 +13,19 @@ extension           format     needs latitude/longitude
 =================== ========== ==============================================
 
 Mission conventions (WPL and ``.plan``): the home position is the first
-waypoint at altitude 0 (its height above mean sea level is unknown to the
-planner; ArduPilot and PX4 replace home with the arming position anyway). The
-mission items are, in order: a ``MAV_CMD_NAV_TAKEOFF`` (22) at the first
-waypoint to the flight altitude (unless ``takeoff`` is off, for a vehicle that is
-already airborne: ArduCopter starts AUTO from the ground only with a take-off
-item, and PX4 wants one too); one item per waypoint; and a ``MAV_CMD_NAV_LAND``
-(21) at the last waypoint when ``land`` is on (otherwise the vehicle holds there
-when the mission ends). All items are in ``MAV_FRAME_GLOBAL_RELATIVE_ALT`` (3),
-i.e. altitude in metres above take-off. Every waypoint is one
+waypoint, at the ground elevation there above mean sea level when the map's
+ground model has a known vertical datum, else at 0 (unknown; ArduPilot and PX4
+replace home with the arming position anyway). The mission items are, in order:
+a ``MAV_CMD_NAV_TAKEOFF`` (22) at the first waypoint to the flight height
+(unless ``takeoff`` is off, for a vehicle that is already airborne: ArduCopter
+starts AUTO from the ground only with a take-off item, and PX4 wants one too);
+one item per waypoint; and a ``MAV_CMD_NAV_LAND`` (21) at the last waypoint when
+``land`` is on (otherwise the vehicle holds there when the mission ends). The
+altitudes are those of :mod:`forestnav.export.altitude`: all items are in
+``MAV_FRAME_GLOBAL_RELATIVE_ALT`` (3), metres above home, each waypoint at the
+flight height plus the ground's rise from home when the map has a ground model;
+or all in ``MAV_FRAME_GLOBAL_TERRAIN_ALT`` (10) at the flight height above
+terrain (``altitude_frame="terrain"``). Every waypoint is one
 ``MAV_CMD_NAV_WAYPOINT`` (16) with params ``hold = 0 s``,
 ``acceptance radius``, ``pass radius = 0`` (fly through) and ``yaw`` = the
 geodesic bearing of the leg leaving the waypoint (the arrival bearing at the
@@ -44,19 +48,29 @@ import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pyproj
 from numpy.typing import ArrayLike, NDArray
 
 from forestnav.errors import InvalidParameterError
-from forestnav.export._checks import positive
+from forestnav.export.altitude import (
+    MAV_FRAME_GLOBAL_RELATIVE_ALT,
+    MAV_FRAME_GLOBAL_TERRAIN_ALT,
+    AltitudeMode,
+    VerticalProfile,
+    altitude_mode,
+    vertical_profile,
+)
 from forestnav.export.geo import Georeference
 from forestnav.fileio import OutputSet
 from forestnav.geometry import as_points
 from forestnav.maps.grid import GridMap
 from forestnav.serialize import jsonable
+
+if TYPE_CHECKING:
+    from forestnav.export.mission import ExportOptions
 
 __all__ = [
     "FORMATS",
@@ -66,12 +80,12 @@ __all__ = [
     "MAV_CMD_NAV_WAYPOINT",
     "MAV_FRAME_GLOBAL",
     "MAV_FRAME_GLOBAL_RELATIVE_ALT",
+    "MAV_FRAME_GLOBAL_TERRAIN_ALT",
     "MissionData",
     "check_export_paths",
     "export_format",
     "jsonable",
     "mission_data",
-    "mission_data_of",
     "mission_items",
     "render",
     "render_csv",
@@ -85,7 +99,9 @@ MAV_CMD_NAV_WAYPOINT = 16
 MAV_CMD_NAV_LAND = 21
 MAV_CMD_NAV_TAKEOFF = 22
 MAV_FRAME_GLOBAL = 0
-MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
+#: QGroundControl's ``AltitudeMode`` per MAVLink frame (its ``AltitudeFrame`` enum:
+#: 1 relative to home, 4 terrain frame).
+_QGC_ALTITUDE_MODE = {MAV_FRAME_GLOBAL_RELATIVE_ALT: 1, MAV_FRAME_GLOBAL_TERRAIN_ALT: 4}
 #: ``MAV_AUTOPILOT_PX4``; QGroundControl loads the plan for any firmware.
 MAV_AUTOPILOT_PX4 = 12
 #: ``MAV_TYPE_QUADROTOR``.
@@ -103,7 +119,17 @@ FORMATS: dict[str, str] = {
 GEO_FORMATS = frozenset({"wpl", "plan", "geojson"})
 
 _FORMAT_NAMES = {"wpl": "a WPL mission", "plan": "a QGroundControl .plan", "geojson": "GeoJSON"}
-_CSV_COLUMNS = ("cell_x", "cell_y", "world_x", "world_y", "lat", "lon", "alt_m")
+_CSV_COLUMNS = (
+    "cell_x",
+    "cell_y",
+    "world_x",
+    "world_y",
+    "lat",
+    "lon",
+    "alt_m",
+    "ground_m",
+    "agl_m",
+)
 _NO_GEO_HINT = (
     "give a geo origin (geo_origin; --geo-origin LAT,LON[,HEADING] on the command line) "
     "or use a map with a CRS"
@@ -167,7 +193,7 @@ def check_export_paths(
 
 @dataclass(frozen=True, eq=False)
 class MissionData:
-    """Everything a writer needs, decided before any file is opened.
+    """Everything a writer needs, decided (and verified) before any file is opened.
 
     Attributes
     ----------
@@ -179,7 +205,26 @@ class MissionData:
         ``(M,)`` yaw per waypoint, degrees clockwise from true north (zeros without
         a georeference).
     altitude_m
-        Flight altitude in metres above take-off (> 0).
+        ``(M,)`` altitude of each waypoint in ``frame``, metres: above home in the
+        relative frame (the flight height plus the ground's rise from home when
+        the ground is followed), the flight height above terrain in the terrain frame.
+    frame
+        MAVLink frame of the mission items: 3 (relative) or 10 (terrain).
+    height_m
+        The flight height above ground, metres (``ExportOptions.altitude_m``): the
+        take-off altitude.
+    ground_m
+        ``(M,)`` ground elevation under each waypoint, metres of ``vertical_datum``;
+        ``None`` without a ground model.
+    home_amsl_m
+        Altitude of home above mean sea level, metres: the ground at the start when
+        the datum is known, else ``None`` (written as 0).
+    mode
+        The :class:`~forestnav.export.altitude.AltitudeMode` the altitudes follow.
+    profile
+        The :class:`~forestnav.export.altitude.VerticalProfile` along the legs
+        (verified when the altitudes follow the ground) when the map has a ground
+        model, else ``None``.
     acceptance_radius_m
         Waypoint acceptance radius in metres (> 0).
     speed_mps
@@ -200,7 +245,13 @@ class MissionData:
     world: NDArray[np.float64]
     lonlat: NDArray[np.float64] | None
     yaw_deg: NDArray[np.float64]
-    altitude_m: float
+    altitude_m: NDArray[np.float64]
+    frame: int
+    height_m: float
+    ground_m: NDArray[np.float64] | None
+    home_amsl_m: float | None
+    mode: AltitudeMode
+    profile: VerticalProfile | None
     acceptance_radius_m: float
     speed_mps: float
     georeference: Georeference | None
@@ -213,6 +264,24 @@ class MissionData:
     def count(self) -> int:
         """Number of waypoints."""
         return int(self.cells.shape[0])
+
+    @property
+    def relative_altitude_m(self) -> NDArray[np.float64]:
+        """``(M,)`` altitude above home of each waypoint, metres (the ground's rise
+        added in the terrain frame when the ground model knows it)."""
+        if self.frame == MAV_FRAME_GLOBAL_RELATIVE_ALT or self.ground_m is None:
+            return self.altitude_m
+        return np.asarray(self.height_m + self.ground_m - self.ground_m[0])
+
+    @property
+    def amsl_m(self) -> NDArray[np.float64] | None:
+        """``(M,)`` altitude of each waypoint above mean sea level, or ``None`` when unknown
+        (no datum, or a waypoint over ground without data in the terrain frame)."""
+        if self.home_amsl_m is None or self.ground_m is None:
+            return None
+        if not np.isfinite(self.ground_m).all():
+            return None
+        return np.asarray(self.ground_m + self.height_m)
 
 
 def _yaws(lonlat: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -230,68 +299,61 @@ def _yaws(lonlat: NDArray[np.float64]) -> NDArray[np.float64]:
 def mission_data(
     grid: GridMap,
     waypoint_cells: ArrayLike,
+    options: ExportOptions | None = None,
     *,
-    georeference: Georeference | None,
-    altitude_m: float,
-    acceptance_radius_m: float,
-    speed_mps: float,
+    georeference: Georeference | None = None,
     properties: Mapping[str, Any] | None = None,
-    takeoff: bool = True,
-    land: bool = False,
 ) -> MissionData:
-    """Convert waypoints (cells) to world metres and lat/lon and validate the mission values.
+    """The mission of the waypoints (cells) with the (already validated) ``options``.
+
+    Converts the waypoints to world metres and lat/lon, sets the altitudes of
+    :mod:`forestnav.export.altitude` and, when they follow the ground model,
+    verifies every leg against it (:func:`~forestnav.export.altitude.vertical_profile`).
+    The waypoints are used as given: :func:`~forestnav.export.export_mission`
+    thins a path to them so that this verification passes.
 
     Raises
     ------
-    InvalidParameterError
-        Altitude, acceptance radius or speed not finite and > 0; waypoints malformed.
+    ForestnavError
+        Waypoints malformed; an altitude outside the map's band; ground without
+        data under a waypoint or leg, or a leg that leaves the band (naming where).
     """
-    alt = positive("altitude_m", altitude_m, "metres above take-off")
-    acc = positive("acceptance_radius_m", acceptance_radius_m, "metres")
-    spd = positive("speed_mps", speed_mps, "m/s")
-    return mission_data_of(
-        grid,
-        as_points(waypoint_cells, 2, what="waypoints"),
-        georeference=georeference,
-        altitude_m=alt,
-        acceptance_radius_m=acc,
-        speed_mps=spd,
-        properties=properties,
-        takeoff=takeoff,
-        land=land,
-    )
+    from forestnav.export.mission import ExportOptions
 
-
-def mission_data_of(
-    grid: GridMap,
-    cells: NDArray[np.float64],
-    *,
-    georeference: Georeference | None,
-    altitude_m: float,
-    acceptance_radius_m: float,
-    speed_mps: float,
-    properties: Mapping[str, Any] | None = None,
-    takeoff: bool = True,
-    land: bool = False,
-) -> MissionData:
-    """:func:`mission_data` for values validated before (by ``ExportOptions``)."""
-    alt, acc, spd = altitude_m, acceptance_radius_m, speed_mps
+    opts = ExportOptions() if options is None else options
+    cells = as_points(waypoint_cells, 2, what="waypoints")
+    mode = altitude_mode(grid, opts)
     world = grid.cell_to_world(cells)
     lonlat = None if georeference is None else georeference.to_lonlat(world)
     yaw = np.zeros(cells.shape[0]) if lonlat is None else _yaws(lonlat)
+    ground = None if mode.ground is None else mode.ground_m(world)
+    profile = None if mode.ground is None else vertical_profile(mode, world)
+    if mode.follows_ground and ground is not None:
+        altitude = mode.height_m + ground - ground[0]
+    else:
+        altitude = np.full(cells.shape[0], mode.height_m)
+    home = None
+    if mode.datum_known and ground is not None and np.isfinite(ground[0]):
+        home = float(ground[0])
     return MissionData(
         cells=cells,
         world=world,
         lonlat=lonlat,
         yaw_deg=yaw,
-        altitude_m=alt,
-        acceptance_radius_m=acc,
-        speed_mps=spd,
+        altitude_m=np.asarray(altitude, dtype=np.float64),
+        frame=mode.mav_frame,
+        height_m=mode.height_m,
+        ground_m=ground,
+        home_amsl_m=home,
+        mode=mode,
+        profile=profile,
+        acceptance_radius_m=opts.acceptance_radius_m,
+        speed_mps=opts.speed_mps,
         georeference=georeference,
         map_crs=None if grid.crs is None else str(grid.crs),
         properties=jsonable(dict(properties or {})),
-        takeoff=bool(takeoff),
-        land=bool(land),
+        takeoff=bool(opts.takeoff),
+        land=bool(opts.land),
     )
 
 
@@ -309,16 +371,27 @@ def mission_items(
     """The mission items after home, as ``(command, p1, p2, p3, p4, lat, lon, alt)``.
 
     Take-off (if on), one ``NAV_WAYPOINT`` per waypoint, landing (if on); see the
-    module docstring. Both mission formats are written from this one list.
+    module docstring. Both mission formats are written from this one list; every
+    item is in ``data.frame``.
     """
     ll = _need_lonlat(data, "a mission")
-    alt = data.altitude_m
+    alt = [float(v) for v in data.altitude_m]
     yaw = [float(v) for v in data.yaw_deg]
     items = []
     if data.takeoff:
-        # param1: minimum pitch (planes only); param4: yaw, along the first leg
+        # param1: minimum pitch (planes only); param4: yaw, along the first leg. Home is
+        # the first waypoint, on the ground: the take-off climbs to the flight height
         items.append(
-            (MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 0.0, yaw[0], float(ll[0, 1]), float(ll[0, 0]), alt)
+            (
+                MAV_CMD_NAV_TAKEOFF,
+                0.0,
+                0.0,
+                0.0,
+                yaw[0],
+                float(ll[0, 1]),
+                float(ll[0, 0]),
+                data.height_m,
+            )
         )
     for k in range(data.count):
         items.append(
@@ -330,7 +403,7 @@ def mission_items(
                 yaw[k],
                 float(ll[k, 1]),
                 float(ll[k, 0]),
-                alt,
+                alt[k],
             )
         )
     if data.land:
@@ -341,8 +414,16 @@ def mission_items(
     return items
 
 
+def _home_altitude(data: MissionData) -> float:
+    """Home's altitude above mean sea level, metres; 0 when unknown."""
+    return 0.0 if data.home_amsl_m is None else float(data.home_amsl_m)
+
+
 def render_wpl(data: MissionData) -> str:
     """QGC WPL 110 text: a home line (index 0, current 1), then the :func:`mission_items`.
+
+    Home is in ``MAV_FRAME_GLOBAL`` (0) at its altitude above mean sea level
+    (0 when unknown), the items in ``data.frame``.
 
     Columns (tab separated): index, current, frame, command, param1, param2,
     param3, param4, latitude, longitude, altitude (m), autocontinue.
@@ -360,11 +441,11 @@ def render_wpl(data: MissionData) -> str:
         0.0,
         ll[0, 1],
         ll[0, 0],
-        0.0,
+        _home_altitude(data),
     )
     rows = [home]
     for k, (cmd, p1, p2, p3, p4, lat, lon, alt) in enumerate(mission_items(data), start=1):
-        rows.append((k, 0, MAV_FRAME_GLOBAL_RELATIVE_ALT, cmd, p1, p2, p3, p4, lat, lon, alt))
+        rows.append((k, 0, data.frame, cmd, p1, p2, p3, p4, lat, lon, alt))
     for seq, cur, frame, cmd, p1, p2, p3, p4, lat, lon, alt in rows:
         lines.append(
             f"{seq}\t{cur}\t{frame}\t{cmd}\t{p1:.6f}\t{p2:.6f}\t{p3:.6f}\t{p4:.6f}"
@@ -374,19 +455,25 @@ def render_wpl(data: MissionData) -> str:
 
 
 def render_plan(data: MissionData, *, firmware_type: int = MAV_AUTOPILOT_PX4) -> str:
-    """QGroundControl ``.plan`` JSON (``fileType: Plan``, version 1, mission version 2)."""
+    """QGroundControl ``.plan`` JSON (``fileType: Plan``, version 1, mission version 2).
+
+    ``plannedHomePosition`` is ``[lat, lon, altitude above mean sea level]`` (0 when
+    unknown); every item carries QGroundControl's ``AltitudeMode`` of its frame
+    (1 relative, 4 terrain frame), as does ``globalPlanAltitudeMode``.
+    """
     ll = _need_lonlat(data, "QGroundControl .plan")
     items = []
+    mode = _QGC_ALTITUDE_MODE[data.frame]
     for k, (cmd, p1, p2, p3, p4, lat, lon, alt) in enumerate(mission_items(data), start=1):
         items.append(
             {
                 "AMSLAltAboveTerrain": None,
                 "Altitude": alt,
-                "AltitudeMode": 1,
+                "AltitudeMode": mode,
                 "autoContinue": True,
                 "command": cmd,
                 "doJumpId": k,
-                "frame": MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                "frame": data.frame,
                 "params": [p1, p2, p3, p4, lat, lon, alt],
                 "type": "SimpleItem",
             }
@@ -398,10 +485,10 @@ def render_plan(data: MissionData, *, firmware_type: int = MAV_AUTOPILOT_PX4) ->
         "mission": {
             "cruiseSpeed": data.speed_mps,
             "firmwareType": int(firmware_type),
-            "globalPlanAltitudeMode": 1,
+            "globalPlanAltitudeMode": mode,
             "hoverSpeed": data.speed_mps,
             "items": items,
-            "plannedHomePosition": [float(ll[0, 1]), float(ll[0, 0]), 0.0],
+            "plannedHomePosition": [float(ll[0, 1]), float(ll[0, 0]), _home_altitude(data)],
             "vehicleType": MAV_TYPE_QUADROTOR,
             "version": 2,
         },
@@ -415,11 +502,19 @@ def render_geojson(data: MissionData) -> str:
     """A GeoJSON Feature: WGS84 ``[lon, lat]`` LineString and the metrics as properties.
 
     A one-waypoint path is written as a LineString of that point twice (a
-    LineString needs two positions). Altitude is a property (metres above
-    take-off), not a third coordinate, because GeoJSON heights are ellipsoidal.
+    LineString needs two positions). When the altitude above mean sea level is
+    known (a ground model with a vertical datum), it is the third value of each
+    position: the ground plus the flight height, in metres of that datum -- an
+    orthometric height, which the ``altitude`` property states, not the
+    ellipsoidal height RFC 7946 means (converting needs a geoid model the planner
+    does not carry). The relative altitudes are properties in every case.
     """
     ll = _need_lonlat(data, "GeoJSON")
-    coords = [[float(lon), float(lat)] for lon, lat in ll]
+    amsl = data.amsl_m
+    if amsl is None:
+        coords = [[float(lon), float(lat)] for lon, lat in ll]
+    else:
+        coords = [[float(lon), float(lat), float(z)] for (lon, lat), z in zip(ll, amsl)]
     if len(coords) == 1:
         coords = coords * 2
     props: dict[str, Any] = {
@@ -427,7 +522,10 @@ def render_geojson(data: MissionData) -> str:
         "coordinates": "WGS84 (EPSG:4326) longitude, latitude in degrees",
         "map_crs": data.map_crs,
         "georeference": None if data.georeference is None else data.georeference.description,
-        "altitude_m_above_takeoff": data.altitude_m,
+        "altitude": None if amsl is None else _amsl_note(data),
+        "altitude_mode": data.mode.describe(),
+        "height_above_ground_m": data.height_m,
+        "altitude_m_above_takeoff": [float(v) for v in data.relative_altitude_m],
         "acceptance_radius_m": data.acceptance_radius_m,
         "waypoint_count": data.count,
     }
@@ -440,16 +538,32 @@ def render_geojson(data: MissionData) -> str:
     return json.dumps(doc, indent=2, allow_nan=False) + "\n"
 
 
+def _amsl_note(data: MissionData) -> str:
+    datum = data.mode.ground.vertical_datum if data.mode.ground is not None else None
+    return (
+        f"third coordinate: metres above mean sea level ({datum}, an orthometric height, "
+        "not the WGS84 ellipsoidal height of RFC 7946)"
+    )
+
+
 def render_csv(data: MissionData) -> str:
-    """CSV, one row per waypoint: ``cell_x, cell_y, world_x, world_y, lat, lon, alt_m``.
+    """CSV, one row per waypoint: ``cell_x, cell_y, world_x, world_y, lat, lon, alt_m,
+    ground_m, agl_m``.
 
     World coordinates are in the map's frame (metres); ``lat``/``lon`` (WGS84
-    degrees) are empty without a georeference. Numbers are written at full
-    double precision.
+    degrees) are empty without a georeference. ``alt_m`` is the altitude the
+    mission item carries (metres above home in the relative frame; above terrain
+    in the terrain frame), ``ground_m`` the ground elevation under the waypoint
+    (metres of the ground model's datum) and ``agl_m`` the flight height above it;
+    both are empty without a ground model (and ``ground_m`` where it has no data).
+    Numbers are written at full double precision.
     """
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(_CSV_COLUMNS)
+    # the height above ground is known where the ground is, or held by the vehicle
+    known = data.ground_m is not None or data.frame == MAV_FRAME_GLOBAL_TERRAIN_ALT
+    agl = data.height_m if known else None
     for k in range(data.count):
         lat = "" if data.lonlat is None else repr(float(data.lonlat[k, 1]))
         lon = "" if data.lonlat is None else repr(float(data.lonlat[k, 0]))
@@ -461,10 +575,18 @@ def render_csv(data: MissionData) -> str:
                 repr(float(data.world[k, 1])),
                 lat,
                 lon,
-                repr(data.altitude_m),
+                repr(float(data.altitude_m[k])),
+                _number(None if data.ground_m is None else data.ground_m[k]),
+                _number(agl),
             ]
         )
     return buf.getvalue()
+
+
+def _number(value: float | None) -> str:
+    if value is None or not np.isfinite(value):
+        return ""
+    return repr(float(value))
 
 
 _RENDERERS = {

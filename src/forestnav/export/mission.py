@@ -1,8 +1,11 @@
 """One call from a planned path to mission files: thin, check, estimate, write.
 
 :func:`export_mission` is what ``forestnav plan --export`` runs (through
-:mod:`forestnav.cli.export`); :func:`check_export_request` is the part that can
-run before planning, so bad options fail fast and nothing is written.
+:mod:`forestnav.cli.export`); :func:`build_mission` is the same without the
+files (the mission, its checks and its summary, for a figure or a web page);
+:func:`check_export_request` is the part that can run before planning, so bad
+options fail fast and nothing is written. The altitudes are those of
+:mod:`forestnav.export.altitude`.
 """
 
 from __future__ import annotations
@@ -13,11 +16,19 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from numpy.typing import ArrayLike
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from forestnav.collision.checker import GridChecker, as_checker
-from forestnav.errors import ForestnavError, ResourceLimitError
+from forestnav.errors import ForestnavError, InvalidParameterError, ResourceLimitError
 from forestnav.export._checks import bounded
+from forestnav.export.altitude import (
+    ALTITUDE_FRAMES,
+    DEFAULT_VERTICAL_MARGIN_M,
+    AltitudeMode,
+    altitude_mode,
+    parse_band,
+)
 from forestnav.export.flight import (
     DEFAULT_ACCEL_MPS2,
     DEFAULT_LATERAL_ACCEL_MPS2,
@@ -25,11 +36,11 @@ from forestnav.export.flight import (
     QuadrotorPowerModel,
     summary_of,
 )
-from forestnav.export.formats import check_export_paths, mission_data_of, write_exports
+from forestnav.export.formats import MissionData, check_export_paths, mission_data, write_exports
 from forestnav.export.geo import Georeference, georeference_for, parse_geo_origin
-from forestnav.export.waypoints import thin_waypoints
+from forestnav.export.waypoints import Waypoints, thin_waypoints
 from forestnav.fileio import OutputSet
-from forestnav.geometry import as_points, dedupe, segment_lengths
+from forestnav.geometry import REPEAT_TOL, as_points, dedupe, segment_lengths
 from forestnav.maps.grid import GridMap
 from forestnav.serialize import jsonable
 
@@ -37,6 +48,8 @@ __all__ = [
     "LIMITS",
     "MAX_MISSION_ITEMS",
     "ExportOptions",
+    "Mission",
+    "build_mission",
     "check_export_request",
     "export_mission",
     "mission_item_count",
@@ -56,7 +69,8 @@ MAX_MISSION_ITEMS = 65_535
 #: * acceptance radius: 100 m;
 #: * accelerations: 50 m/s^2 (5 g);
 #: * waypoint spacing: 0.1 m (below GNSS accuracy) to 100 km;
-#: * deviation: 1 mm to 100 m.
+#: * deviation: 1 mm to 100 m;
+#: * vertical margin: 0 to 10 m.
 LIMITS: dict[str, tuple[float, float, str]] = {
     "altitude_m": (0.0, 500.0, "metres"),
     "speed_mps": (0.0, 30.0, "m/s"),
@@ -65,8 +79,9 @@ LIMITS: dict[str, tuple[float, float, str]] = {
     "max_deviation_m": (0.001, 100.0, "metres"),
     "max_lateral_accel_mps2": (0.0, 50.0, "m/s^2"),
     "max_accel_mps2": (0.0, 50.0, "m/s^2"),
+    "vertical_margin_m": (0.0, 10.0, "metres"),
 }
-_CLOSED_BELOW = frozenset({"waypoint_spacing_m", "max_deviation_m"})
+_CLOSED_BELOW = frozenset({"waypoint_spacing_m", "max_deviation_m", "vertical_margin_m"})
 
 
 @dataclass(frozen=True)
@@ -76,7 +91,8 @@ class ExportOptions:
     Parameters
     ----------
     altitude_m
-        Flight altitude, metres above take-off (``--altitude``).
+        Flight height above ground, metres (``--altitude``); inside the map's
+        flight band less ``vertical_margin_m`` (:mod:`forestnav.export.altitude`).
     speed_mps
         Cruise speed, m/s (``--speed``), written to ``.plan`` and used by the estimate.
     acceptance_radius_m
@@ -99,6 +115,17 @@ class ExportOptions:
     land
         End the mission with a landing at the goal (``--land``); otherwise the
         vehicle holds at the last waypoint.
+    altitude_frame
+        ``"relative"`` (default: ``MAV_FRAME_GLOBAL_RELATIVE_ALT`` with altitudes
+        from the ground model) or ``"terrain"`` (``MAV_FRAME_GLOBAL_TERRAIN_ALT`` at
+        the constant height, for a vehicle with a rangefinder; ``--altitude-frame``).
+    vertical_margin_m
+        Kept inside the flight band on each side, metres (``--vertical-margin``):
+        the ground model's error plus the autopilot's altitude hold.
+    height_band_m
+        The flight band ``(lo, hi)`` in metres above ground, for a map with a
+        ground model whose YAML records none (``--height-band``); ``None``: the
+        map's own.
     """
 
     altitude_m: float = 2.0
@@ -112,6 +139,9 @@ class ExportOptions:
     power_model: QuadrotorPowerModel | None = field(default_factory=QuadrotorPowerModel)
     takeoff: bool = True
     land: bool = False
+    altitude_frame: str = "relative"
+    vertical_margin_m: float = DEFAULT_VERTICAL_MARGIN_M
+    height_band_m: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         for name, (lo, hi, unit) in LIMITS.items():
@@ -119,6 +149,22 @@ class ExportOptions:
             if value is not None:
                 v = bounded(name, value, lo, hi, unit, lo_open=name not in _CLOSED_BELOW)
                 object.__setattr__(self, name, v)
+        if self.altitude_frame not in ALTITUDE_FRAMES:
+            raise InvalidParameterError(
+                f"altitude_frame must be one of {', '.join(ALTITUDE_FRAMES)}, "
+                f"got {self.altitude_frame!r}",
+                field="altitude_frame",
+            )
+        if self.height_band_m is not None:
+            name = "height_band_m"
+            band = parse_band(self.height_band_m, name, InvalidParameterError, name)
+            if band[0] < 0 or band[1] > LIMITS["altitude_m"][1]:
+                raise InvalidParameterError(
+                    f"height_band_m must lie within 0..{LIMITS['altitude_m'][1]:g} m above "
+                    f"ground, got {band[0]:g}:{band[1]:g}",
+                    field="height_band_m",
+                )
+            object.__setattr__(self, "height_band_m", band)
         if self.geo_origin is not None:
             parse_geo_origin(self.geo_origin)
 
@@ -158,19 +204,169 @@ def _check_item_count(path_cells: ArrayLike, grid: GridMap, opts: ExportOptions)
 def check_export_request(
     grid: GridMap, paths: Sequence[str | os.PathLike[str]], options: ExportOptions
 ) -> Georeference | None:
-    """Validate export targets and georeferencing before planning; return the georeference.
+    """Validate export targets, georeferencing and altitudes before planning.
+
+    Returns the georeference (``None`` without one).
 
     Raises
     ------
     InvalidParameterError
         Unknown extension, missing folder, a lat/lon format without a georeference,
-        a CRS pyproj cannot parse, or a map CRS together with ``geo_origin``.
+        a CRS pyproj cannot parse, a map CRS together with ``geo_origin``, or (with
+        ``paths``) an altitude outside the map's flight band
+        (:func:`~forestnav.export.altitude.altitude_mode`).
     """
     georef = None
     if paths or options.geo_origin is not None:
         georef = georeference_for(grid, options.geo_origin)
     check_export_paths(paths, georef is not None)
+    if paths:
+        altitude_mode(grid, options)
     return georef
+
+
+@dataclass(frozen=True, eq=False)
+class Mission:
+    """A path made a mission: its waypoints, the files' data and the JSON summary.
+
+    Attributes
+    ----------
+    waypoints
+        The thinned :class:`~forestnav.export.waypoints.Waypoints` and their checks.
+    data
+        The :class:`~forestnav.export.formats.MissionData` every writer renders
+        (altitudes set and verified).
+    summary
+        JSON-able summary (see :func:`export_mission`), without ``files``.
+    """
+
+    waypoints: Waypoints
+    data: MissionData
+    summary: dict[str, Any]
+
+    @property
+    def mode(self) -> AltitudeMode:
+        """How the altitudes were set."""
+        return self.data.mode
+
+
+def build_mission(
+    checker: GridChecker | GridMap,
+    path_cells: ArrayLike,
+    options: ExportOptions | None = None,
+    *,
+    georeference: Georeference | None = None,
+    metrics: Mapping[str, Any] | None = None,
+) -> Mission:
+    """Thin ``path_cells`` to waypoints, set and verify their altitudes, estimate the flight.
+
+    :func:`export_mission` without writing; the parameters are its own.
+    ``georeference`` comes from :func:`check_export_request` (``None``: none).
+
+    Raises
+    ------
+    ForestnavError
+        As :func:`export_mission`.
+    """
+    ch = as_checker(checker)
+    grid = ch.grid
+    opts = ExportOptions() if options is None else options
+    mode = altitude_mode(grid, opts)
+    _check_item_count(path_cells, grid, opts)
+    wp = thin_waypoints(
+        ch,
+        path_cells,
+        max_deviation_m=opts.max_deviation_m,
+        waypoint_spacing_m=opts.waypoint_spacing_m,
+        vertical=mode.vertical_bound(grid),
+    )
+    items = mission_item_count(wp.count, opts)
+    if items > MAX_MISSION_ITEMS:
+        raise ResourceLimitError(
+            f"the mission would have {items:,} items, more than the {MAX_MISSION_ITEMS:,} a "
+            f"MAVLink mission holds (16-bit count); nothing was written (use a larger "
+            f"max_deviation_m or waypoint_spacing_m, or split the path)"
+        )
+    if not wp.legs_free:
+        raise ForestnavError(
+            "the path to export crosses an obstacle of the map, so its mission legs would too; "
+            "nothing was written (export a collision-free path)"
+        )
+    summary: dict[str, Any] = {
+        "waypoints": wp.count,
+        "mission_items": items,
+        "worst_leg_clearance_m": wp.worst_leg_clearance_m,
+        "clearance_margin_m": wp.clearance_m,
+        "legs_within_margin": wp.legs_within_margin,
+        "forced_legs": wp.forced_legs,
+        "max_deviation_m": wp.max_deviation_m,
+        "deviation_tolerance_m": wp.tolerance_m,
+        "waypoint_spacing_m": wp.spacing_m,
+        "altitude_m": opts.altitude_m,
+        "acceptance_radius_m": opts.acceptance_radius_m,
+        "takeoff": opts.takeoff,
+        "land": opts.land,
+        "map_crs": grid.crs,
+        "georeference": None if georeference is None else georeference.description,
+    }
+    # the altitudes are set and every leg verified against the ground here
+    data = mission_data(
+        grid,
+        wp.cells,
+        opts,
+        georeference=georeference,
+        properties={"metrics": dict(metrics or {}), "export": summary},
+    )
+    summary["altitude"] = _altitude_summary(data, wp)
+    # the options were validated once, when ExportOptions was built
+    summary["flight"] = summary_of(
+        dedupe(data.world),
+        opts.speed_mps,
+        opts.max_lateral_accel_mps2,
+        opts.max_accel_mps2,
+        opts.power_model,
+        _climb_altitudes(data),
+    )
+    summary = jsonable(summary)
+    # the GeoJSON properties carry the whole summary, flight estimate included
+    data.properties["export"] = summary
+    return Mission(waypoints=wp, data=data, summary=summary)
+
+
+def _climb_altitudes(data: MissionData) -> NDArray[np.float64] | None:
+    """Altitudes for the flight estimate: above home, known at every (de-duplicated) waypoint."""
+    if data.ground_m is None:
+        return None
+    alt = data.relative_altitude_m
+    keep = np.r_[True, np.any(np.abs(np.diff(data.world, axis=0)) > REPEAT_TOL, axis=1)]
+    alt = alt[keep]
+    return alt if np.isfinite(alt).all() else None
+
+
+def _altitude_summary(data: MissionData, wp: Waypoints) -> dict[str, Any]:
+    """The ``altitude`` entry of the summary: mode, band, datum and what was verified."""
+    mode = data.mode
+    out: dict[str, Any] = {
+        "mode": mode.describe(),
+        "frame": mode.frame,
+        "mav_frame": mode.mav_frame,
+        "follows_ground": mode.follows_ground,
+        "height_above_ground_m": mode.height_m,
+        "band_m": mode.band_m,
+        "vertical_margin_m": mode.margin_m,
+        "window_m": mode.window_m,
+        "vertical_datum": None if mode.ground is None else mode.ground.vertical_datum,
+        "home_amsl_m": data.home_amsl_m,
+        "legs_split_for_ground": wp.vertical_splits,
+    }
+    p = data.profile
+    if p is not None and mode.follows_ground:
+        h = p.height_m
+        out["ground_samples"] = int(h.size)
+        out["ground_sample_spacing_m"] = None if mode.ground is None else mode.ground.resolution / 4
+        out["min_height_above_ground_m"] = float(h.min())
+        out["max_height_above_ground_m"] = float(h.max())
+    return out
 
 
 def export_mission(
@@ -206,82 +402,33 @@ def export_mission(
     Returns
     -------
     dict
-        JSON-able summary: ``waypoints`` (count), ``worst_leg_clearance_m``
-        (:func:`~forestnav.export.waypoints.leg_clearances`), ``max_deviation_m`` (measured),
-        the bounds used, ``legs_within_margin``, ``forced_legs``,
-        ``georeference``, ``files`` (in order) and ``flight``
-        (:func:`~forestnav.export.flight.flight_summary`).
+        JSON-able summary: ``waypoints`` (count), ``mission_items``,
+        ``worst_leg_clearance_m`` (:func:`~forestnav.export.waypoints.leg_clearances`),
+        ``max_deviation_m`` (measured), the bounds used, ``legs_within_margin``,
+        ``forced_legs``, ``georeference``, ``altitude`` (the mode line, frame,
+        band, margin, datum, home altitude, ``legs_split_for_ground`` and the
+        verified lowest and highest height above ground along the legs),
+        ``files`` (in order) and ``flight``
+        (:func:`~forestnav.export.flight.flight_summary`, with the climb).
 
     Raises
     ------
     ForestnavError
-        Bad targets (nothing written), or a path whose straight legs would
-        touch an obstacle of the map (nothing written).
+        Bad targets (nothing written); a path whose straight legs would touch an
+        obstacle of the map; an altitude outside the map's flight band; ground
+        without data under the path, or legs that cannot keep the band (each
+        naming where; nothing written).
     ResourceLimitError
         A mission of more than :data:`MAX_MISSION_ITEMS` items (checked from the
         spacing before any waypoint is made, and again after thinning), or a
         densified curve beyond the memory limit; nothing written.
     """
     ch = as_checker(checker)
-    grid = ch.grid
     opts = ExportOptions() if options is None else options
-    georef = check_export_request(grid, paths, opts)
-    _check_item_count(path_cells, grid, opts)
-    wp = thin_waypoints(
-        ch,
-        path_cells,
-        max_deviation_m=opts.max_deviation_m,
-        waypoint_spacing_m=opts.waypoint_spacing_m,
-    )
-    items = mission_item_count(wp.count, opts)
-    if items > MAX_MISSION_ITEMS:
-        raise ResourceLimitError(
-            f"the mission would have {items:,} items, more than the {MAX_MISSION_ITEMS:,} a "
-            f"MAVLink mission holds (16-bit count); nothing was written (use a larger "
-            f"max_deviation_m or waypoint_spacing_m, or split the path)"
-        )
-    if not wp.legs_free:
-        raise ForestnavError(
-            "the path to export crosses an obstacle of the map, so its mission legs would too; "
-            "nothing was written (export a collision-free path)"
-        )
-    # the options were validated once, when ExportOptions was built
-    flight = summary_of(
-        dedupe(grid.cell_to_world(wp.cells)),
-        opts.speed_mps,
-        opts.max_lateral_accel_mps2,
-        opts.max_accel_mps2,
-        opts.power_model,
-    )
-    summary: dict[str, Any] = {
-        "waypoints": wp.count,
-        "worst_leg_clearance_m": wp.worst_leg_clearance_m,
-        "clearance_margin_m": wp.clearance_m,
-        "legs_within_margin": wp.legs_within_margin,
-        "forced_legs": wp.forced_legs,
-        "max_deviation_m": wp.max_deviation_m,
-        "deviation_tolerance_m": wp.tolerance_m,
-        "waypoint_spacing_m": wp.spacing_m,
-        "altitude_m": opts.altitude_m,
-        "acceptance_radius_m": opts.acceptance_radius_m,
-        "takeoff": opts.takeoff,
-        "land": opts.land,
-        "map_crs": grid.crs,
-        "georeference": None if georef is None else georef.description,
-        "flight": flight,
-    }
-    data = mission_data_of(
-        grid,
-        wp.cells,
-        georeference=georef,
-        altitude_m=opts.altitude_m,
-        acceptance_radius_m=opts.acceptance_radius_m,
-        speed_mps=opts.speed_mps,
-        properties={"metrics": dict(metrics or {}), "export": summary},
-        takeoff=opts.takeoff,
-        land=opts.land,
-    )
-    written = write_exports(paths, data, out)
+    georef = check_export_request(ch.grid, paths, opts)
+    mission = build_mission(ch, path_cells, opts, georeference=georef, metrics=metrics)
+    written = write_exports(paths, mission.data, out)
+    summary = dict(mission.summary)
     summary["files"] = [os.fspath(p) for p in written]
     result: dict[str, Any] = jsonable(summary)
     return result
