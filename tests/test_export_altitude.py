@@ -463,3 +463,21 @@ def test_cli_terrain_frame_and_profile_plot(
     assert main(_plan(_saved(flat, None, band=None), "--plot", str(flat / "t.png"))) == 0
     with Image.open(png) as a, Image.open(flat / "t.png") as b:
         assert a.size[1] > b.size[1] + 300  # taller by the profile and the height panels
+
+
+def test_cli_plot_alone_draws_the_plan_when_no_mission_can_be_made(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from forestnav.cli import main
+
+    yaml = _saved(tmp_path, raster_of(plane))
+    png = tmp_path / "p.png"
+    # 2.8 m is outside the band: no mission, but the figure of the plan is still made
+    assert main(_plan(yaml, "--plot", str(png), "--altitude", "2.8")) == 0
+    captured = capsys.readouterr()
+    assert png.is_file() and "altitude " not in captured.out
+    assert "note: the figure has no profile panel: --altitude 2.8 m is outside" in captured.err
+    # with a file to write, the same altitude is an error, and nothing is written
+    assert main(_plan(yaml, "--plot", str(png), "--export", str(tmp_path / "a.csv"),
+                      "--altitude", "2.8")) == 2  # fmt: skip
+    assert not (tmp_path / "a.csv").exists()

@@ -17,6 +17,7 @@ __all__ = [
     "EXIT_OK",
     "Parser",
     "UsageError",
+    "error_text",
     "join_negative_values",
     "parse_sets",
     "parse_xy",
@@ -99,6 +100,15 @@ def parse_sets(items: Sequence[str] | None) -> dict[str, str]:
     return out
 
 
+def error_text(exc: ForestnavError, flags: dict[str, str] | None = None) -> str:
+    """The one line of ``exc``, its ``field`` told in its command-line spelling from ``flags``."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    field = getattr(exc, "field", None)
+    if flags and field in flags:
+        text = re.sub(rf"(parameter )?\b{re.escape(field)}\b", flags[field], text)
+    return text
+
+
 def report_error(command: str, exc: BaseException, flags: dict[str, str] | None = None) -> int:
     """Print one line for ``exc`` on stderr; return exit code 2.
 
@@ -106,10 +116,7 @@ def report_error(command: str, exc: BaseException, flags: dict[str, str] | None 
     spelling in ``flags`` is told in that spelling (``altitude_m`` -> ``--altitude``).
     """
     if isinstance(exc, ForestnavError):
-        text = " ".join(str(exc).split()) or type(exc).__name__
-        field = getattr(exc, "field", None)
-        if flags and field in flags:
-            text = re.sub(rf"(parameter )?\b{re.escape(field)}\b", flags[field], text)
+        text = error_text(exc, flags)
     elif isinstance(exc, OSError):
         where = f": {exc.filename}" if exc.filename else ""
         text = f"{exc.strerror or exc}{where}"

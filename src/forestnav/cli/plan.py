@@ -9,9 +9,16 @@ from typing import Any
 
 import numpy as np
 
-from forestnav.cli.common import EXIT_NO_PATH, EXIT_OK, UsageError, parse_sets, parse_xy
+from forestnav.cli.common import (
+    EXIT_NO_PATH,
+    EXIT_OK,
+    UsageError,
+    error_text,
+    parse_sets,
+    parse_xy,
+)
 from forestnav.collision.checker import GridChecker
-from forestnav.errors import InvalidParameterError
+from forestnav.errors import ForestnavError, InvalidParameterError
 from forestnav.fileio import OutputSet
 from forestnav.maps.grid import GridMap
 from forestnav.maps.io import load_map
@@ -91,14 +98,11 @@ def run(args: argparse.Namespace) -> int:
     # every output is checked before planning and written only when all are ready
     options = export_options(args)
     files = list(args.export or [])
-    # a mission is made for the files, and for the profile panel of a plot over ground
-    need_mission = bool(files) or (bool(args.plot) and grid.ground is not None)
+    # a plot over a ground model shows the mission's profile too, when one can be made
+    profile_only = not files and bool(args.plot) and grid.ground is not None
+    note = None
     with OutputSet([*files, *([args.plot] if args.plot else [])]) as out:
         georef = check_exports(grid, files, options)
-        if need_mission:
-            from forestnav.export.altitude import altitude_mode
-
-            altitude_mode(grid, options)
         result = run_planner(problem, spec.name, **params)
         if result.status.bad_input:
             raise InvalidParameterError(result.message)
@@ -114,13 +118,23 @@ def run(args: argparse.Namespace) -> int:
         doc = result_json(grid, result, metrics)
         mission = None
         if result.ok:
-            if need_mission:
+            if files or profile_only:
                 from forestnav.export.formats import write_exports
                 from forestnav.export.mission import build_mission
 
-                mission = build_mission(
-                    checker, result.path, options, georeference=georef, metrics=metrics
-                )
+                try:
+                    mission = build_mission(
+                        checker, result.path, options, georeference=georef, metrics=metrics
+                    )
+                except ForestnavError as exc:
+                    if files:
+                        raise
+                    # only the figure wanted it: draw the plan, say why there is no profile
+                    from forestnav.cli.export import FLAGS as EXPORT_FLAGS
+
+                    why = error_text(exc, {**FLAGS, **EXPORT_FLAGS})
+                    note = f"the figure has no profile panel: {why}"
+            if mission is not None:
                 written = write_exports(files, mission.data, out)
                 doc["export"] = jsonable({**mission.summary, "files": written})
             if args.plot:
@@ -132,6 +146,8 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(doc))
     else:
         _print_plan(grid, result, metrics, doc)
+    if note is not None:
+        print(f"forestnav plan: note: {note}", file=sys.stderr)
     if not result.ok:
         print(f"forestnav plan: {result.status.value}: {result.message}", file=sys.stderr)
         return EXIT_NO_PATH
