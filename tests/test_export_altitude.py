@@ -233,11 +233,81 @@ def test_the_thinning_bound_itself_keeps_the_band() -> None:
     bound = mode.vertical_bound(grid)
     assert bound is not None and (bound.up_m, bound.down_m) == (0.5, 0.5)
     wp = thin_waypoints(grid, straight(), vertical=bound)
-    assert wp.vertical_forced == 0 and wp.vertical_splits >= 1
+    assert wp.vertical_forced == 0 and wp.vertical_splits == 1
+    assert wp.vertical_added == wp.count - 2
     world = grid.cell_to_world(wp.cells)
     g = tent(1.2)(world[:, 0], world[:, 1])
     h = dense_heights(tent(1.2), world, 2.0 + g, step=0.01)
     assert h.min() >= 1.5 - 1e-6 and h.max() <= 2.5 + 1e-6
+
+
+def test_the_check_after_the_cuts_splits_what_they_missed(monkeypatch: pytest.MonkeyPatch) -> None:
+    import forestnav.export.altitude as altitude
+
+    # cuts that cut nothing: the re-check of every part must do all the splitting
+    monkeypatch.setattr(altitude, "_reach", lambda s, z, up, down: np.array([0, len(s) - 1]))
+    f = tent(1.2)
+    grid = grid_on(raster_of(f))
+    bound = altitude_mode(grid, ExportOptions(altitude_m=2.0)).vertical_bound(grid)
+    wp = thin_waypoints(grid, straight(), vertical=bound)
+    assert wp.vertical_added >= 2 and wp.vertical_forced == 0
+    world = grid.cell_to_world(wp.cells)
+    g = f(world[:, 0], world[:, 1])
+    h = dense_heights(f, world, 2.0 + g, step=0.01)
+    assert h.min() >= 1.5 - 1e-6 and h.max() <= 2.5 + 1e-6
+
+
+def test_the_split_keeps_the_horizontal_track() -> None:
+    grid = grid_on(raster_of(lambda x, y: 500.0 + 1.5 * np.sin((x - X0) / 2.0) + 0.0 * y))
+    lateral = thin_waypoints(grid, curve())
+    bound = altitude_mode(grid, ExportOptions()).vertical_bound(grid)
+    wp = thin_waypoints(grid, curve(), vertical=bound)
+    assert wp.vertical_added >= 3 and wp.count == lateral.count + wp.vertical_added
+    # every waypoint lies on a leg of the lateral thinning, in order along it
+    legs = lateral.cells
+    k = 0
+    for p in wp.cells:
+        while True:
+            a, b = legs[k], legs[min(k + 1, len(legs) - 1)]
+            ab = b - a
+            t = float(np.dot(p - a, ab) / max(np.dot(ab, ab), 1e-300))
+            cross = ab[0] * (p - a)[1] - ab[1] * (p - a)[0]
+            off = abs(cross) / max(float(np.hypot(*ab)), 1e-300)
+            if -1e-9 <= t <= 1 + 1e-9 and off < 1e-9:
+                break
+            k += 1
+    assert k == len(legs) - 2
+    # so the clearance checks of the legs still hold
+    assert wp.legs_free and wp.worst_leg_clearance_m == pytest.approx(lateral.worst_leg_clearance_m)
+
+
+def _brute_cuts(
+    s: NDArray[np.float64], z: NDArray[np.float64], up: float, down: float
+) -> list[int]:
+    """Farthest reach by checking every candidate against every sample between."""
+    cuts, i = [0], 0
+    while i < len(s) - 1:
+        best = i + 1
+        for j in range(i + 1, len(s)):
+            line = z[i] + (z[j] - z[i]) * (s[i + 1 : j] - s[i]) / (s[j] - s[i])
+            d = z[i + 1 : j] - line
+            if np.all(d <= up + 1e-12) and np.all(-d <= down + 1e-12):
+                best = j
+        cuts.append(best)
+        i = best
+    return cuts
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_reach_is_the_farthest_reach_of_brute_force(seed: int) -> None:
+    from forestnav.export.altitude import _reach
+
+    rng = np.random.default_rng(seed)
+    n = 60
+    s = np.cumsum(rng.uniform(0.05, 0.3, n)) - 0.05
+    z = np.cumsum(rng.normal(0, 0.25, n))
+    up, down = rng.uniform(0.1, 0.6, 2)
+    assert _reach(s, z, up, down).tolist() == _brute_cuts(s, z, up, down)
 
 
 # ---------------------------------------------------------------- no data
@@ -481,3 +551,11 @@ def test_cli_plot_alone_draws_the_plan_when_no_mission_can_be_made(
     assert main(_plan(yaml, "--plot", str(png), "--export", str(tmp_path / "a.csv"),
                       "--altitude", "2.8")) == 2  # fmt: skip
     assert not (tmp_path / "a.csv").exists()
+
+
+def test_a_bound_no_leg_can_keep_is_refused_rather_than_split_forever() -> None:
+    from forestnav.export.altitude import VerticalBound
+
+    grid = grid_on(raster_of(tent(1.2)))
+    with pytest.raises(InvalidParameterError, match="up_m, down_m >= 0"):
+        VerticalBound(grid, raster_of(tent(1.2)), 0.5, -0.3, 0.25)

@@ -179,6 +179,12 @@ def test_climb_energy_bounds_the_momentum_theory_power() -> None:
         assert model.climb_energy_j(h) == pytest.approx(thrust * h / model.figure_of_merit)
 
 
+def test_a_climb_only_descends_zero_metres() -> None:
+    s = flight_summary([[0, 0], [5, 0], [9, 0]], altitudes=[0.0, 1.0, 3.0])
+    assert (s["ascent_m"], s["descent_m"], s["max_descent_gradient"]) == (3.0, 0.0, 0.0)
+    assert math.copysign(1.0, s["descent_m"]) == 1.0  # not -0.0 in the JSON
+
+
 def test_altitudes_must_match_the_vertices() -> None:
     with pytest.raises(InvalidParameterError, match="one per vertex"):
         flight_summary([[0, 0], [1, 0]], altitudes=[1.0])

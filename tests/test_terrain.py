@@ -246,3 +246,29 @@ def test_drone_cloud_gets_its_vertical_datum() -> None:
     assert g.vertical_unit == "metre" and g.to_metres == 1.0
     finite = g.elevation[np.isfinite(g.elevation)]
     assert 2270 < finite.min() < finite.max() < 2300  # NAVD88 heights of the site
+
+
+def test_sample_along_with_breaks_sees_every_bend_of_the_bilinear_ground() -> None:
+    # a ridge peaked on a column of centres and a ditch on a row: bends between even samples
+    rows, cols = 9, 12
+    xs = np.arange(cols) + 0.5
+    ys = rows - 0.5 - np.arange(rows)
+    gx, gy = np.meshgrid(xs, ys)
+    e = 10.0 + np.clip(2.0 - np.abs(gx - 5.5), 0, None) - np.clip(1.0 - np.abs(gy - 3.5), 0, None)
+    g = GroundRaster(e, 1.0, (0.0, 0.0))
+    leg = np.array([[0.7, 0.9], [11.2, 8.1]])
+    d, xy, z = g.sample_along(leg, spacing=0.45, breaks=True)
+    assert np.all(np.diff(d) > 0) and np.diff(d).max() <= 0.45 + 1e-12
+    fx, fy = xy[:, 0] - 0.5, xy[:, 1] - 0.5
+    # every crossing of a centre line is a sample ...
+    for f, span in ((fx, (0.2, 10.7)), (fy, (0.4, 7.6))):
+        for k in range(int(np.ceil(span[0])), int(np.floor(span[1])) + 1):
+            assert np.isclose(f, k, atol=1e-9).any()
+    # ... so the ridge's peak and the ditch's floor along the leg are seen (dense brute
+    # force: never beyond them, and within its own step)
+    t = np.linspace(0, 1, 200001)
+    dense = g.elevation_at(leg[0] + t[:, None] * (leg[1] - leg[0]))
+    assert dense.max() - 1e-4 <= z.max() and z.max() >= dense.max() - 1e-12
+    assert z.min() <= dense.min() + 1e-12 and z.min() >= dense.min() - 1e-4
+    _, _, plain = g.sample_along(leg, spacing=0.45)
+    assert plain.max() < dense.max() - 1e-3  # even samples alone miss it

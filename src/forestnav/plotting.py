@@ -303,9 +303,10 @@ def draw_profile(ax: Any, mission: Mission, *, heights: Any | None = None) -> No
     )
     ax.set_xlabel("distance along the path (m)")
     ax.set_ylabel(f"elevation (m, {datum})")
-    splits = mission.waypoints.vertical_splits
+    wp = mission.waypoints
     ax.set_title(
-        f"profile: {data.height_m:g} m above ground; {splits} legs split for the ground",
+        f"profile: {data.height_m:g} m above ground; {wp.vertical_splits} legs split for "
+        f"the ground ({wp.vertical_added} waypoints added)",
         fontsize=9,
     )
     ax.set_xlim(float(d[0]), float(d[-1]) if d[-1] > d[0] else float(d[0]) + 1.0)

@@ -182,7 +182,8 @@ def _print_plan(grid: GridMap, result: PlanResult, m: dict[str, Any], doc: dict[
                 f"{alt['max_height_above_ground_m']:.2f} m along every leg, "
                 f"ascent {flight['ascent_m']:.2f} m, descent {flight['descent_m']:.2f} m, "
                 f"steepest climb {100 * flight['max_climb_gradient']:.1f} %, "
-                f"{alt['legs_split_for_ground']} legs split for the ground"
+                f"{alt['legs_split_for_ground']} legs split for the ground "
+                f"(+{alt['waypoints_added_for_ground']} waypoints)"
             )
         print(
             f"mission   {export['waypoints']} waypoints ({export['mission_items']} items), "

@@ -21,14 +21,16 @@ feet is converted; MAVLink altitudes are metres). An autopilot flies the straigh
 between waypoints the height above ground is ``M`` plus the straight altitude
 line minus the ground under it. The thinning
 (:func:`~forestnav.export.waypoints.thin_waypoints`) splits every leg where the
-ground departs from that line by more than the band allows, and
-:func:`vertical_profile` verifies every leg of the mission again, sampling the
-ground every quarter of a ground cell (at most one cell, as the issue asks),
-before any file is written. Home's altitude above mean sea level (the WPL's item
-0, the ``.plan``'s ``plannedHomePosition``) is the ground elevation at the start
-when the vertical datum is known (a gravity-related height such as NAVD88), and
-0 otherwise, as before. The CLI says: ``altitudes follow the ground model
-(NAVD88, m)``.
+ground departs from that line by more than the band allows, at points on the
+leg (:meth:`VerticalBound.split`: the horizontal track stays the one checked
+for obstacles), and :func:`vertical_profile` verifies every leg of the mission
+again before any file is written, sampling the ground every quarter of a ground
+cell (at most one cell) and at every crossing of the lines through the ground
+cells' centres, where the bilinear model can bend. Home's altitude above mean
+sea level (the WPL's item 0, the ``.plan``'s ``plannedHomePosition``) is the
+ground elevation at the start when the vertical datum is known (a
+gravity-related height such as NAVD88), and 0 otherwise, as before. The CLI
+says: ``altitudes follow the ground model (NAVD88, m)``.
 
 *The map has no ground model* (Moving AI, plain images, height-normalised
 clouds): every waypoint flies ``M`` above take-off in the relative frame, which
@@ -81,7 +83,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from forestnav.errors import ForestnavError, InvalidParameterError, MapFormatError
 from forestnav.maps.grid import GridMap
-from forestnav.maps.terrain import GroundRaster, bilinear
+from forestnav.maps.terrain import GroundRaster
 
 if TYPE_CHECKING:
     from forestnav.export.mission import ExportOptions
@@ -96,7 +98,6 @@ __all__ = [
     "VerticalProfile",
     "altitude_mode",
     "flight_band",
-    "leg_in_band",
     "parse_band",
     "vertical_profile",
 ]
@@ -267,22 +268,12 @@ class AltitudeMode:
         return (self.height_m - window[0], window[1] - self.height_m)
 
     def vertical_bound(self, grid: GridMap) -> VerticalBound | None:
-        """The bound the thinning keeps, in the map's cells; ``None`` unless following ground."""
+        """The bound the thinning keeps; ``None`` unless the altitudes follow the ground."""
         if not self.follows_ground or self.ground is None:
             return None
         g = self.ground
         up, down = self.leg_limits()
-        # ground lattice coordinates as affine functions of the map's cell coordinates
-        k = grid.resolution / g.resolution
-        ax = (grid.origin[0] - g.origin[0]) / g.resolution + 0.5 * k - 0.5
-        ay = (grid.origin[1] - g.origin[1]) / g.resolution + (grid.height - 0.5) * k - 0.5
-        return VerticalBound(
-            ground_m=np.ascontiguousarray(g.bottom_up * g.to_metres),
-            affine=np.array([ax, k, ay, -k]),
-            up_m=up,
-            down_m=down,
-            step_cells=g.resolution / SAMPLES_PER_GROUND_CELL / grid.resolution,
-        )
+        return VerticalBound(grid, g, up, down, g.resolution / SAMPLES_PER_GROUND_CELL)
 
 
 def altitude_mode(grid: GridMap, options: ExportOptions) -> AltitudeMode:
@@ -348,67 +339,150 @@ def altitude_mode(grid: GridMap, options: ExportOptions) -> AltitudeMode:
 # ------------------------------------------------------------ the thinning
 @dataclass(frozen=True, eq=False)
 class VerticalBound:
-    """The ground bound of the thinning, in the map's cell coordinates.
+    """The ground bound of the waypoint thinning: legs that break it are split on themselves.
 
     Attributes
     ----------
-    ground_m
-        The ground model in metres, row 0 at the bottom (``GroundRaster.bottom_up``).
-    affine
-        ``(ax, bx, ay, by)``: the ground lattice coordinates of map cell ``(x, y)``
-        are ``(ax + bx x, ay + by y)``.
+    grid
+        The map (its cells are the waypoints' coordinates).
+    ground
+        The ground model.
     up_m, down_m
         How far the ground may rise above / fall below a leg's altitude line, metres.
-    step_cells
-        Largest distance between ground samples along a leg, map cells.
+    step
+        Largest distance between ground samples along a leg, in the map's
+        horizontal units (a quarter of a ground cell).
     """
 
-    ground_m: NDArray[np.float64]
-    affine: NDArray[np.float64]
+    grid: GridMap
+    ground: GroundRaster
     up_m: float
     down_m: float
-    step_cells: float
+    step: float
+
+    def __post_init__(self) -> None:
+        # a negative bound has no leg that keeps it: the splitting would never end
+        if not (self.up_m >= 0 and self.down_m >= 0 and self.step > 0):
+            raise InvalidParameterError(
+                f"the vertical bound needs up_m, down_m >= 0 and step > 0, got "
+                f"{self.up_m:g}, {self.down_m:g}, {self.step:g} (altitude outside the band?)"
+            )
+
+    def _profile(
+        self, a: NDArray[np.float64], b: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Distances and ground in metres along the leg ``a -> b`` (cells), as verified."""
+        w = self.grid.cell_to_world(np.stack([a, b]))
+        d, _, z = self.ground.sample_along(w, self.step, breaks=True)
+        return d, np.asarray(z * self.ground.to_metres)
+
+    def worst(self, a: NDArray[np.float64], b: NDArray[np.float64]) -> float | None:
+        """Where on the leg ``a -> b`` (cells) the ground leaves the bound the most.
+
+        The ground is sampled as :func:`vertical_profile` samples it (at most
+        ``step`` apart, both ends included). Returns the fraction ``t`` of the
+        leg at the sample of the largest excess, ``None`` when the leg keeps the
+        bound, or ``NaN`` when a sample has no ground data.
+        """
+        d, z = self._profile(a, b)
+        if np.isnan(z).any():
+            return math.nan
+        t = d / d[-1] if d[-1] > 0 else np.zeros_like(d)
+        d = z - (z[0] + t * (z[-1] - z[0]))  # the ground above the leg's altitude line
+        if d.size < 3:
+            return None  # the ends lie on the line; nothing between them to split at
+        excess = np.maximum(d[1:-1] - self.up_m, -d[1:-1] - self.down_m)
+        k = int(np.argmax(excess))
+        if excess[k] <= 1e-9:
+            return None
+        return float(t[k + 1])
+
+    def split(self, cells: NDArray[np.float64]) -> tuple[NDArray[np.float64], int, int, int]:
+        """Split every leg of the waypoints ``cells`` until each keeps the bound.
+
+        Along a leg that breaks it, the ground is sampled (at most ``step``
+        apart) and the leg is cut at samples by a farthest-reach pass
+        (:func:`_reach`: from each cut, the farthest sample whose straight
+        altitude line keeps every sample in between within the bound). Each
+        part is then checked once more as :func:`vertical_profile` samples it
+        and, should it still break the bound between the samples, split at its
+        worst sample until it keeps it (a part shorter than the step has only
+        its ends as samples, so this ends). The cuts lie on the leg: the
+        horizontal track never changes. Legs over ground without data are kept
+        whole.
+
+        Returns
+        -------
+        cells, split, added, no_data
+            The waypoints with the added ones, the legs split, the waypoints
+            added, the legs over ground without data.
+        """
+        pts = np.asarray(cells, dtype=np.float64).reshape(-1, 2)
+        out = [pts[:1]]
+        split = added = no_data = 0
+        for a, b in zip(pts[:-1], pts[1:], strict=True):
+            t = self.worst(a, b)
+            if t is None or math.isnan(t):
+                no_data += int(t is not None)
+                out.append(b[None, :])
+                continue
+            d, z = self._profile(a, b)
+            cuts = _reach(d, z, self.up_m, self.down_m)
+            frac = d[cuts] / d[-1]
+            parts = a + frac[:, None] * (b - a)
+            stack = [(parts[k], parts[k + 1]) for k in range(len(parts) - 2, -1, -1)]
+            before = added
+            added += len(parts) - 2
+            while stack:
+                s, e = stack.pop()
+                u = self.worst(s, e)
+                if u is None or math.isnan(u):
+                    no_data += int(u is not None)
+                    out.append(e[None, :])
+                    continue
+                p = s + u * (e - s)
+                added += 1
+                stack.append((p, e))
+                stack.append((s, p))  # the first part first: waypoints stay in order
+            split += int(added > before)
+        return np.concatenate(out), split, added, no_data
 
 
 @nb.njit(cache=True)
-def _ground_at(e: NDArray[np.float64], aff: NDArray[np.float64], x: float, y: float) -> float:
-    return bilinear(e, aff[0] + aff[1] * x, aff[2] + aff[3] * y)
+def _reach(s: NDArray[np.float64], z: NDArray[np.float64], up: float, down: float) -> Any:
+    """Cuts of a profile ``z(s)`` (``s`` increasing): farthest reach within ``[-down, up]``.
 
-
-@nb.njit(cache=True)
-def leg_in_band(
-    e: NDArray[np.float64],
-    aff: NDArray[np.float64],
-    ax: float,
-    ay: float,
-    bx: float,
-    by: float,
-    up: float,
-    down: float,
-    step: float,
-) -> bool:
-    """True when the ground under the leg ``a -> b`` (cells) stays within the bound.
-
-    The altitude line joins the heights ``M`` above the ground at both ends; the
-    ground is sampled at ``ceil(length / step) + 1`` evenly spaced points (both
-    ends included) and must lie no more than ``up`` above and ``down`` below the
-    line, and have data everywhere.
+    From each cut ``i`` the next is the farthest sample ``j`` such that every
+    sample ``k`` between lies no more than ``up`` above and ``down`` below the
+    straight line from ``(s_i, z_i)`` to ``(s_j, z_j)``. That holds exactly when
+    the line's slope lies between ``max_k (z_k - z_i - up) / (s_k - s_i)`` and
+    ``min_k (z_k - z_i + down) / (s_k - s_i)``, bounds that only tighten as ``j``
+    grows: one pass per cut, and it stops when they cross. The next sample is
+    always reachable, so the pass ends. Returns the indices of the cuts, first
+    and last sample included.
     """
-    ga = _ground_at(e, aff, ax, ay)
-    gb = _ground_at(e, aff, bx, by)
-    if math.isnan(ga) or math.isnan(gb):
-        return False
-    length = math.hypot(bx - ax, by - ay)
-    n = max(1, int(math.ceil(length / step - 1e-9)))
-    for k in range(1, n):
-        t = k / n
-        g = _ground_at(e, aff, ax + t * (bx - ax), ay + t * (by - ay))
-        if math.isnan(g):
-            return False
-        d = g - (ga + t * (gb - ga))
-        if d > up + 1e-9 or -d > down + 1e-9:
-            return False
-    return True
+    n = s.shape[0]
+    keep = np.empty(n, dtype=np.int64)
+    keep[0] = 0
+    m = 1
+    i = 0
+    while i < n - 1:
+        lo = -math.inf
+        hi = math.inf
+        best = i + 1
+        for j in range(i + 1, n):
+            ds = s[j] - s[i]
+            slope = (z[j] - z[i]) / ds
+            if lo - 1e-12 <= slope <= hi + 1e-12:
+                best = j
+            lo = max(lo, (z[j] - z[i] - up) / ds)
+            hi = min(hi, (z[j] - z[i] + down) / ds)
+            if lo > hi:
+                break
+        keep[m] = best
+        m += 1
+        i = best
+    return keep[:m]
 
 
 # ---------------------------------------------------------- the verification
@@ -457,12 +531,16 @@ def _where(xy: NDArray[np.float64], d: float, leg: int) -> str:
 def vertical_profile(mode: AltitudeMode, world: ArrayLike) -> VerticalProfile:
     """Sample the ground along every leg of the waypoints ``world``; verify the band.
 
-    Samples are at most a quarter of a ground cell apart
-    (:meth:`~forestnav.maps.terrain.GroundRaster.sample_along`), both ends of
-    every leg included. When the altitudes follow the ground, the flight along
-    every leg is the straight line between the heights ``M`` above the ground at
-    its ends, and it is verified: ground data everywhere, the height above ground
-    inside the band less the margin everywhere. In the terrain frame the vehicle
+    Samples are at most a quarter of a ground cell apart, both ends of every leg
+    included, plus every point where a leg crosses a line through the ground
+    cells' centres, where the bilinear ground can bend
+    (:meth:`~forestnav.maps.terrain.GroundRaster.sample_along` with ``breaks``):
+    between two samples the ground is one smooth quadratic, exact for a ground
+    that is linear between the centres along the leg. When the altitudes follow
+    the ground, the flight along every leg is the straight line between the
+    heights ``M`` above the ground at its ends, and it is verified: ground data
+    everywhere, the height above ground inside the band less the margin
+    everywhere. In the terrain frame the vehicle
     holds ``M`` above the ground itself: the flight is the ground plus ``M``,
     nothing is verified and samples without data stay ``NaN`` (for a figure).
 
@@ -499,7 +577,7 @@ def vertical_profile(mode: AltitudeMode, world: ArrayLike) -> VerticalProfile:
     wp_dist = [0.0]
     for k in range(legs):
         a, b = pts[k], pts[min(k + 1, pts.shape[0] - 1)]
-        d, xy, z = g.sample_along(np.stack([a, b]), step)
+        d, xy, z = g.sample_along(np.stack([a, b]), step, breaks=True)
         z = z * g.to_metres
         bad = np.flatnonzero(np.isnan(z))
         if verify and bad.size:

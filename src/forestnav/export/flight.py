@@ -332,7 +332,7 @@ def summary_of(
         "max_lateral_accel_mps2": float(max_lateral_accel),
         "max_accel_mps2": float(max_accel),
         "ascent_m": ascent,
-        "descent_m": float(-dz[dz < 0].sum()),
+        "descent_m": float(np.sum(-dz[dz < 0])),  # no -0.0 for a climb only
         "max_climb_gradient": float(max(grade.max(initial=0.0), 0.0)),
         "max_descent_gradient": float(max(-grade.min(initial=0.0), 0.0)),
         "max_vertical_speed_mps": float(np.max(np.abs(grade) * peak, initial=0.0)),

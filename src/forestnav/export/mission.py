@@ -358,6 +358,7 @@ def _altitude_summary(data: MissionData, wp: Waypoints) -> dict[str, Any]:
         "vertical_datum": None if mode.ground is None else mode.ground.vertical_datum,
         "home_amsl_m": data.home_amsl_m,
         "legs_split_for_ground": wp.vertical_splits,
+        "waypoints_added_for_ground": wp.vertical_added,
     }
     p = data.profile
     if p is not None and mode.follows_ground:
@@ -406,8 +407,9 @@ def export_mission(
         ``worst_leg_clearance_m`` (:func:`~forestnav.export.waypoints.leg_clearances`),
         ``max_deviation_m`` (measured), the bounds used, ``legs_within_margin``,
         ``forced_legs``, ``georeference``, ``altitude`` (the mode line, frame,
-        band, margin, datum, home altitude, ``legs_split_for_ground`` and the
-        verified lowest and highest height above ground along the legs),
+        band, margin, datum, home altitude, ``legs_split_for_ground`` and
+        ``waypoints_added_for_ground``, and the verified lowest and highest
+        height above ground along the legs),
         ``files`` (in order) and ``flight``
         (:func:`~forestnav.export.flight.flight_summary`, with the climb).
 

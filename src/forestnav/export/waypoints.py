@@ -16,22 +16,24 @@ can while every straight leg between consecutive waypoints
 4. for a mission whose altitudes follow the ground (:mod:`forestnav.export.altitude`),
    keeps the height above ground inside the flight band: the ground under the
    leg, sampled every quarter ground cell, departs from the straight altitude
-   line between the leg's ends by no more than the band less the margin allows
-   (:func:`~forestnav.export.altitude.leg_in_band`).
+   line between the leg's ends by no more than the band less the margin allows.
 
 Algorithm: the curve is first densified by linear interpolation so that no
-sample gap exceeds the spacing (and half a ground cell with a vertical bound; the
-curve polyline itself is unchanged). Then a greedy farthest-reach pass starts at
-the first sample and, from each waypoint, tries the following samples in order
-until the length or deviation bound first fails; the farthest sample whose leg
-is also collision-free (and in the band) becomes the next waypoint. The first
-and last samples are always kept. A leg between two consecutive samples is
-always accepted when the curve itself is free with the margin, so thinning never
-fails on a valid curve; where even consecutive samples collide with the inflated
-map the pass keeps every sample there ("forced" legs, reported) -- the fall-back
-of keeping the samples. Where consecutive samples break the vertical bound (a
-step in the ground, or no ground data) they are kept too and counted as
-``vertical_forced``; the export then refuses the mission.
+sample gap exceeds the spacing (the curve polyline itself is unchanged). Then a
+greedy farthest-reach pass starts at the first sample and, from each waypoint,
+tries the following samples in order until the length or deviation bound first
+fails; the farthest sample whose leg is also collision-free becomes the next
+waypoint. The first and last samples are always kept. A leg between two
+consecutive samples is always accepted when the curve itself is free with the
+margin, so thinning never fails on a valid curve; where even consecutive samples
+collide with the inflated map the pass keeps every sample there ("forced" legs,
+reported) -- the fall-back of keeping the samples.
+
+The vertical bound (4) then splits the legs that break it, at points *on* the
+leg (:meth:`~forestnav.export.altitude.VerticalBound.split`): the horizontal
+track is unchanged, so bounds 1-3 still hold, and only the altitude line gets
+more corners. A leg over ground without data cannot be split into the band; it
+is kept and counted (``vertical_forced``), and the export refuses the mission.
 
 Leg clearance (:func:`leg_clearances`) is the project's clearance metric
 (:mod:`forestnav.metrics`) along each leg, so it compares directly with the
@@ -52,7 +54,7 @@ from forestnav.collision.checker import GridChecker, as_checker
 from forestnav.collision.segment import segment_free_rule
 from forestnav.errors import InvalidParameterError
 from forestnav.export._checks import points, positive
-from forestnav.export.altitude import VerticalBound, leg_in_band
+from forestnav.export.altitude import VerticalBound
 from forestnav.geometry import dedupe, point_segment_distance, resample, segment_lengths
 from forestnav.limits import check_allocation
 from forestnav.maps.grid import GridMap
@@ -97,12 +99,12 @@ class Waypoints:
     legs_free
         True when every leg is free on the raw (not inflated) map.
     vertical_splits
-        Legs that the vertical bound ended before the lateral bounds would have
-        (each one a leg split where the ground departs from its altitude line).
+        Legs of the lateral thinning that the vertical bound split.
+    vertical_added
+        Waypoints added on those legs for the ground.
     vertical_forced
-        Legs between consecutive curve samples kept although they break the
-        vertical bound or cross ground without data (the mission cannot keep the
-        band there; the export refuses it).
+        Legs kept although they cross ground without data (the height above
+        ground is unknown there; the export refuses the mission).
     """
 
     cells: NDArray[np.float64]
@@ -115,6 +117,7 @@ class Waypoints:
     forced_legs: int
     legs_free: bool
     vertical_splits: int = 0
+    vertical_added: int = 0
     vertical_forced: int = 0
 
     @property
@@ -145,24 +148,15 @@ def _greedy(
     pts: NDArray[np.float64],
     max_dev: float,
     max_len: float,
-    vertical: bool,
-    ground: NDArray[np.float64],
-    affine: NDArray[np.float64],
-    up: float,
-    down: float,
-    step: float,
-) -> tuple[NDArray[np.int64], int, int, int]:
+) -> tuple[NDArray[np.int64], int]:
     n = pts.shape[0]
     keep = np.empty(n, dtype=np.int64)
     keep[0] = 0
     m = 1
     forced = 0
-    vertical_forced = 0
-    vertical_splits = 0
     i = 0
     while i < n - 1:
         best = -1
-        lateral_best = -1
         j = i + 1
         while j < n:
             dx = pts[j, 0] - pts[i, 0]
@@ -182,24 +176,15 @@ def _greedy(
                 if not dev_ok:
                     break
             if segment_free_rule(occ, pts[i, 0], pts[i, 1], pts[j, 0], pts[j, 1], closed):
-                lateral_best = j
-                if not vertical or leg_in_band(
-                    ground, affine, pts[i, 0], pts[i, 1], pts[j, 0], pts[j, 1], up, down, step
-                ):
-                    best = j
+                best = j
             j += 1
         if best < 0:
-            if lateral_best < 0:
-                forced += 1
-            else:
-                vertical_forced += 1
             best = i + 1
-        elif lateral_best > best:
-            vertical_splits += 1
+            forced += 1
         keep[m] = best
         m += 1
         i = best
-    return keep[:m], forced, vertical_forced, vertical_splits
+    return keep[:m], forced
 
 
 def _as_curve(curve_cells: ArrayLike) -> NDArray[np.float64]:
@@ -299,10 +284,10 @@ def thin_waypoints(
         Longest allowed leg, metres; ``None`` means no bound.
     vertical
         The ground bound of a mission whose altitudes follow the ground
-        (:meth:`~forestnav.export.altitude.AltitudeMode.vertical_bound`): every
-        leg must also pass :func:`~forestnav.export.altitude.leg_in_band`, and
-        the curve is densified to samples at most half a ground cell apart, so
-        that short legs can always be found. ``None``: no vertical bound.
+        (:meth:`~forestnav.export.altitude.AltitudeMode.vertical_bound`): legs
+        that break it are split on themselves
+        (:meth:`~forestnav.export.altitude.VerticalBound.split`). ``None``: no
+        vertical bound.
 
     Returns
     -------
@@ -331,47 +316,29 @@ def thin_waypoints(
         else positive("waypoint_spacing_m", waypoint_spacing_m, "metres", allow_inf=True)
     )
     res = grid.resolution
-    gap = spacing / res
-    if vertical is not None:
-        # consecutive samples closer than the ground samples of a leg
-        gap = min(gap, 2.0 * vertical.step_cells)
-    if math.isfinite(gap):
-        # the densified curve: one point per `gap` of path, plus the samples;
+    if math.isfinite(spacing):
+        # the densified curve: one point per `spacing` of path, plus the samples;
         # about 6 arrays of 16 bytes a point live at once (points, keep, waypoints)
         length = float(segment_lengths(dedupe(pts)).sum())
-        n = length / gap + pts.shape[0]
-        what = (
-            f"waypoints every {spacing:g} m along {length * res:.6g} m of path (waypoint_spacing_m)"
-            if gap * res == spacing
-            else f"the ground check of {length * res:.6g} m of path every {gap * res:g} m"
+        n = length * res / spacing + pts.shape[0]
+        check_allocation(
+            n * 96.0,
+            f"waypoints every {spacing:g} m along {length * res:.6g} m of path "
+            "(waypoint_spacing_m)",
+            hint="use a larger waypoint_spacing_m",
         )
-        check_allocation(n * 96.0, what, hint="use a larger waypoint_spacing_m")
-    dense = np.ascontiguousarray(densify(pts, gap))
+    dense = np.ascontiguousarray(densify(pts, spacing / res))
     occ = ch.occupancy
-    v_forced = v_splits = 0
     if dense.shape[0] == 1:
         keep = np.zeros(1, dtype=np.int64)
         forced = 0 if ch.segment_is_free(dense[0], dense[0]) else 1
     else:
-        v = vertical
-        ground = np.zeros((1, 1)) if v is None else v.ground_m
-        affine = np.zeros(4) if v is None else v.affine
-        up, down, step = (0.0, 0.0, 1.0) if v is None else (v.up_m, v.down_m, v.step_cells)
         # tiny slack so a leg of exactly the bound is accepted despite rounding
-        keep, forced, v_forced, v_splits = _greedy(
-            occ,
-            ch.closed,
-            dense,
-            tol / res + 1e-9,
-            spacing / res + 1e-9,
-            v is not None,
-            ground,
-            affine,
-            up,
-            down,
-            step,
-        )
+        keep, forced = _greedy(occ, ch.closed, dense, tol / res + 1e-9, spacing / res + 1e-9)
     cells = dense[keep]
+    split = added = v_forced = 0
+    if vertical is not None:
+        cells, split, added, v_forced = vertical.split(cells)
     legs_a = cells[:-1] if cells.shape[0] > 1 else cells
     legs_b = cells[1:] if cells.shape[0] > 1 else cells
     raw = GridChecker.for_map(grid, corner_cutting=ch.corner_cutting)
@@ -391,6 +358,7 @@ def thin_waypoints(
         clearance_m=ch.clearance_m,
         forced_legs=int(forced),
         legs_free=legs_free,
-        vertical_splits=int(v_splits),
+        vertical_splits=int(split),
+        vertical_added=int(added),
         vertical_forced=int(v_forced),
     )

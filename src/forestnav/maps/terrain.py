@@ -254,7 +254,7 @@ class GroundRaster:
         return e
 
     def sample_along(
-        self, segment_world: ArrayLike, spacing: float
+        self, segment_world: ArrayLike, spacing: float, *, breaks: bool = False
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """The ground along a polyline, sampled at most ``spacing`` apart.
 
@@ -263,12 +263,20 @@ class GroundRaster:
         ``spacing`` goes unchecked. Use a spacing of at most ``resolution`` to see
         every ground cell a leg crosses.
 
+        With ``breaks``, every point where a leg crosses a line through the cell
+        centres (a column's or a row's) is a sample too. The bilinear surface
+        can bend only there: between two consecutive samples it is then one
+        smooth quadratic along the leg (linear along a leg parallel to an axis),
+        so the samples see its ridges and valleys wherever they lie.
+
         Parameters
         ----------
         segment_world
             ``(K, 2)`` world points (``K >= 1``; two for one leg).
         spacing
             Largest distance between samples, in the map's horizontal units (> 0).
+        breaks
+            Also sample where the legs cross the lines through the cell centres.
 
         Returns
         -------
@@ -295,10 +303,14 @@ class GroundRaster:
             raise InvalidParameterError("polyline points must be finite")
         legs = np.hypot(*np.diff(pts, axis=0).T) if len(pts) > 1 else np.zeros(0)
         parts = np.maximum(np.ceil(legs / step - 1e-9), 1).astype(np.int64)
+        fx, fy = self.lattice(pts)
+        lines = np.zeros(len(legs))
+        if breaks and len(legs):
+            lines = np.abs(np.diff(fx)) + np.abs(np.diff(fy)) + 2
         from forestnav.limits import check_allocation
 
         check_allocation(
-            float(parts.sum() + 1) * 48.0,
+            float(parts.sum() + lines.sum() + 1) * 48.0,
             f"sampling {float(legs.sum()):.6g} units of path every {step:g}",
             hint="use a larger spacing",
         )
@@ -307,6 +319,9 @@ class GroundRaster:
         start = 0.0
         for k in range(len(legs)):
             t = np.arange(1, parts[k] + 1, dtype=np.float64) / parts[k]
+            if breaks:
+                t = np.union1d(t, _crossings(fx[k], fx[k + 1], fy[k], fy[k + 1]))
+                t = t[np.r_[True, np.diff(t) > 1e-12]]  # a crossing on an even sample
             xy.append(pts[k] + t[:, None] * (pts[k + 1] - pts[k]))
             dist.append(start + t * legs[k])
             start += float(legs[k])
@@ -326,6 +341,18 @@ class GroundRaster:
     def in_metres(self) -> NDArray[np.float64]:
         """``elevation * to_metres``: the raster in metres."""
         return np.asarray(self.elevation * self.to_metres, dtype=np.float64)
+
+
+def _crossings(x0: float, x1: float, y0: float, y1: float) -> NDArray[np.float64]:
+    """Fractions ``t`` in ``(0, 1)`` of a leg where its lattice coordinates pass an integer."""
+    out = []
+    for a, b in ((x0, x1), (y0, y1)):
+        if b != a:
+            lo, hi = sorted((a, b))
+            k = np.arange(math.floor(lo) + 1, math.ceil(hi), dtype=np.float64)
+            out.append((k - a) / (b - a))
+    t = np.concatenate(out) if out else np.zeros(0)
+    return np.asarray(t[(t > 0) & (t < 1)], dtype=np.float64)
 
 
 # ------------------------------------------------------------------- CRS
