@@ -7,24 +7,31 @@ screen. Files are written atomically (temp file + rename).
 from __future__ import annotations
 
 import io
+import math
 import os
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from forestnav.fileio import atomic_write
 from forestnav.maps.grid import GridMap
 
+if TYPE_CHECKING:
+    from forestnav.export.mission import Mission
+
 __all__ = [
+    "MAX_DISPLAY_PIXELS",
     "STAGE_STYLE",
+    "display_image",
     "draw_map",
     "draw_paths",
+    "draw_profile",
     "figure_png",
     "plot_plan",
     "render_plan_png",
@@ -43,14 +50,88 @@ STAGE_STYLE: dict[str, dict[str, Any]] = {
     },
     "smoothed": {"color": "tab:red", "lw": 2.0, "ls": "-", "label": "B-spline"},
     "path": {"color": "tab:red", "lw": 2.0, "ls": "-", "label": "path"},
+    "mission": {
+        "color": "tab:purple",
+        "lw": 1.0,
+        "ls": "-",
+        "marker": "s",
+        "ms": 3,
+        "label": "mission legs",
+    },
 }
 
 
-def draw_map(ax: Any, grid: GridMap, *, unknown: np.ndarray | None = None) -> None:
-    """Obstacles black on white in cell coordinates (x right, y down, row 0 at the top)."""
-    img = np.where(grid.occupancy, 0.0, 1.0)
-    if unknown is not None:
-        img = np.where(unknown, 0.75, img)
+#: Longest side of the map image drawn, pixels; larger maps are max-pooled to it.
+MAX_DISPLAY_PIXELS = 2000
+
+_FREE, _UNKNOWN, _OBSTACLE = 1.0, 0.75, 0.0
+#: Resolution of saved figures, dots per inch.
+_DPI = 130
+
+
+def _pool_any(mask: NDArray[np.bool_], k: int) -> NDArray[np.bool_]:
+    """``True`` per block of ``k`` columns where any cell of the rows is ``True``."""
+    rows = np.logical_or.reduce(mask, axis=0) if mask.shape[0] > 1 else mask[0]
+    starts = np.arange(0, rows.shape[0], k)
+    return np.asarray(np.logical_or.reduceat(rows, starts), dtype=bool)
+
+
+def display_image(
+    grid: GridMap,
+    unknown: NDArray[np.bool_] | None = None,
+    *,
+    max_pixels: int = MAX_DISPLAY_PIXELS,
+) -> tuple[NDArray[np.float32], int]:
+    """The map as a grey image of at most ``max_pixels`` a side, and its block size ``k``.
+
+    Each pixel shows a block of ``k x k`` cells (``k = 1`` for a map that fits):
+    black (0) when any cell of the block is a known obstacle, else grey (0.75)
+    when any is unknown, else white (1). Taking the maximum over a block, never
+    the mean, keeps every obstacle visible however large the map; the blocks
+    are pooled a strip of rows at a time, so no full-size temporary is made.
+
+    Examples
+    --------
+    >>> occ = np.zeros((5, 5), bool); occ[4, 4] = True
+    >>> img, k = display_image(GridMap(occ), max_pixels=2)
+    >>> k, img.tolist()
+    (3, [[1.0, 1.0], [1.0, 0.0]])
+    """
+    occ = grid.occupancy
+    h, w = occ.shape
+    k = max(1, math.ceil(max(h, w) / max_pixels))
+    img = np.empty((math.ceil(h / k), math.ceil(w / k)), dtype=np.float32)
+    for i, r in enumerate(range(0, h, k)):
+        block = occ[r : r + k]
+        if unknown is None:
+            known, unk = block, None
+        else:
+            unk = unknown[r : r + k]
+            known = block & ~unk
+        line = np.full(img.shape[1], _FREE, dtype=np.float32)
+        if unk is not None:
+            line[_pool_any(unk, k)] = _UNKNOWN
+        line[_pool_any(known, k)] = _OBSTACLE
+        img[i] = line
+    return img, k
+
+
+def draw_map(
+    ax: Any,
+    grid: GridMap,
+    *,
+    unknown: np.ndarray | None = None,
+    max_pixels: int = MAX_DISPLAY_PIXELS,
+) -> None:
+    """Obstacles black on white in cell coordinates (x right, y down, row 0 at the top).
+
+    Unknown cells are grey. A map larger than ``max_pixels`` a side is drawn
+    max-pooled (:func:`display_image`); the axes stay in cells, so paths drawn
+    over it keep their full precision. Give the pixels the axes will have in
+    the saved figure, so that the image is never shrunk when it is rendered
+    (which would drop obstacle pixels again).
+    """
+    img, k = display_image(grid, unknown, max_pixels=max_pixels)
     ax.imshow(
         img,
         cmap="gray",
@@ -58,7 +139,8 @@ def draw_map(ax: Any, grid: GridMap, *, unknown: np.ndarray | None = None) -> No
         vmax=1,
         origin="upper",
         interpolation="nearest",
-        extent=(-0.5, grid.width - 0.5, grid.height - 0.5, -0.5),
+        # a pixel covers k cells; the last block may reach past the map's edge
+        extent=(-0.5, img.shape[1] * k - 0.5, img.shape[0] * k - 0.5, -0.5),
     )
     ax.set_xlim(-0.5, grid.width - 0.5)
     ax.set_ylim(grid.height - 0.5, -0.5)
@@ -87,13 +169,13 @@ def draw_paths(
     ax.plot(*goal, "*", color="red", mec="k", ms=14, label="goal", zorder=5)
 
 
-def save_figure(fig: Any, path: str | os.PathLike[str], dpi: int = 130) -> None:
+def save_figure(fig: Any, path: str | os.PathLike[str], dpi: int = _DPI) -> None:
     """Save a figure as PNG atomically and close it."""
     with atomic_write(path, "wb") as fh:
         fh.write(figure_png(fig, dpi))
 
 
-def figure_png(fig: Any, dpi: int = 130) -> bytes:
+def figure_png(fig: Any, dpi: int = _DPI) -> bytes:
     """A figure as PNG bytes; the figure is closed."""
     buf = io.BytesIO()
     try:
@@ -116,17 +198,146 @@ def plot_plan(
         fh.write(png)
 
 
-def render_plan_png(grid: GridMap, result: Any, *, title: str | None = None) -> bytes:
-    """:func:`plot_plan` as PNG bytes, for callers that write several files together."""
+def _map_pixels(fig: Any, ax: Any, grid: GridMap, dpi: float) -> int:
+    """Pixels of the map's long side in the saved figure (aspect equal in the axes box)."""
+    box = ax.get_position()
+    fw, fh = fig.get_size_inches()
+    scale = min(box.width * fw / grid.width, box.height * fh / grid.height)  # inches/cell
+    return max(1, int(scale * max(grid.width, grid.height) * dpi))
+
+
+def render_plan_png(
+    grid: GridMap, result: Any, *, title: str | None = None, mission: Mission | None = None
+) -> bytes:
+    """:func:`plot_plan` as PNG bytes, for callers that write several files together.
+
+    With a ``mission`` (:func:`~forestnav.export.build_mission`) its legs are
+    drawn over the map, and when the map has a ground model a profile panel
+    below it (:func:`draw_profile`).
+    """
     h, w = grid.shape
     scale = 7.0 / max(h, w)
-    fig, ax = plt.subplots(figsize=(max(4.0, w * scale + 1.5), max(4.0, h * scale + 0.8)))
-    draw_map(ax, grid, unknown=grid.meta.get("unknown"))
+    width, height = max(4.0, w * scale + 1.5), max(4.0, h * scale + 0.8)
+    profile = None if mission is None else mission.data.profile
+    if profile is None:
+        fig, ax = plt.subplots(figsize=(width, height))
+    else:
+        fig, (ax, pax, hax) = plt.subplots(
+            3,
+            1,
+            figsize=(width, height + 4.6),
+            gridspec_kw={"height_ratios": [height, 2.6, 1.4], "hspace": 0.45},
+        )
+    pixels = min(MAX_DISPLAY_PIXELS, _map_pixels(fig, ax, grid, _DPI))
+    draw_map(ax, grid, unknown=grid.meta.get("unknown"), max_pixels=pixels)
     paths = dict(result.stages) if result.stages else {"path": result.path}
+    if mission is not None:
+        paths["mission"] = mission.waypoints.cells
     start = result.path[0] if len(result.path) else None
     goal = result.path[-1] if len(result.path) else None
     if start is not None and goal is not None:
         draw_paths(ax, paths, start, goal)
     ax.set_title(title or f"{result.planner}: {result.status.value}")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+    if mission is not None and profile is not None:
+        draw_profile(pax, mission, heights=hax)
     return figure_png(fig)
+
+
+def draw_profile(ax: Any, mission: Mission, *, heights: Any | None = None) -> None:
+    """The vertical profile of a mission: ground, band and flight along the path.
+
+    x is the horizontal distance from the start (metres), y the elevation in
+    metres of the ground model's datum. The ground is brown, the flight band
+    above it shaded (the band less the vertical margin dashed), the flight a
+    blue line through the waypoints (squares): straight between them when the
+    altitudes follow the ground, the ground plus the height in the terrain frame.
+    With ``heights`` (a second axes), the flight's height above ground is drawn
+    there against the band, at the scale of the band.
+    """
+    data = mission.data
+    p = data.profile
+    if p is None:
+        return
+    mode = data.mode
+    d = p.distance_m
+    ax.plot(d, p.ground_m, color="saddlebrown", lw=1.2, label="ground")
+    bottom = float(np.nanmin(p.ground_m)) if np.isfinite(p.ground_m).any() else 0.0
+    ax.fill_between(d, bottom - 1.0, p.ground_m, color="peru", alpha=0.35, lw=0)
+    if mode.band_m is not None:
+        lo, hi = mode.band_m
+        ax.fill_between(
+            d,
+            p.ground_m + lo,
+            p.ground_m + hi,
+            color="tab:green",
+            alpha=0.18,
+            lw=0,
+            label=f"flight band {lo:g}..{hi:g} m",
+        )
+    window = mode.window_m
+    if window is not None and mode.margin_m > 0:
+        for k, edge in enumerate(window):
+            ax.plot(
+                d,
+                p.ground_m + edge,
+                color="tab:green",
+                lw=0.8,
+                ls="--",
+                label=f"band less {mode.margin_m:g} m margin" if k == 0 else None,
+            )
+    ax.plot(d, p.flight_m, color="tab:blue", lw=1.6, label=f"flight ({mode.frame} frame)")
+    ax.plot(
+        p.waypoint_distance_m,
+        p.waypoint_ground_m + data.height_m,
+        "s",
+        color="tab:purple",
+        ms=3,
+        label="waypoints",
+    )
+    ground = mode.ground
+    datum = (
+        "unknown datum"
+        if ground is None or not ground.vertical_datum
+        else str(ground.vertical_datum)
+    )
+    ax.set_xlabel("distance along the path (m)")
+    ax.set_ylabel(f"elevation (m, {datum})")
+    wp = mission.waypoints
+    ax.set_title(
+        f"profile: {data.height_m:g} m above ground; {wp.vertical_splits} legs split for "
+        f"the ground ({wp.vertical_added} waypoints added)",
+        fontsize=9,
+    )
+    ax.set_xlim(float(d[0]), float(d[-1]) if d[-1] > d[0] else float(d[0]) + 1.0)
+    top = float(np.nanmax(p.flight_m)) if np.isfinite(p.flight_m).any() else bottom
+    if mode.band_m is not None and np.isfinite(p.ground_m).any():
+        top = max(top, float(np.nanmax(p.ground_m)) + mode.band_m[1])
+    ax.set_ylim(bottom - 1.0, top + 1.0)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+    if heights is not None:
+        _draw_heights(heights, mission)
+
+
+def _draw_heights(ax: Any, mission: Mission) -> None:
+    """Height above ground along the path, with the band and its margin."""
+    data = mission.data
+    p = data.profile
+    if p is None:
+        return
+    mode = data.mode
+    d = p.distance_m
+    h = p.height_m
+    if mode.band_m is not None:
+        lo, hi = mode.band_m
+        ax.axhspan(lo, hi, color="tab:green", alpha=0.18, lw=0, label=f"band {lo:g}..{hi:g} m")
+        window = mode.window_m
+        if window is not None and mode.margin_m > 0:
+            for edge in window:
+                ax.axhline(edge, color="tab:green", lw=0.8, ls="--")
+        ax.set_ylim(lo - 0.5, hi + 0.5)
+    ax.plot(d, h, color="tab:blue", lw=1.2, label="height above ground")
+    ax.set_xlim(*p.distance_m[[0, -1]] if d[-1] > d[0] else (float(d[0]), float(d[0]) + 1.0))
+    ax.set_xlabel("distance along the path (m)")
+    ax.set_ylabel("above ground (m)")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)

@@ -15,11 +15,12 @@ from forestnav.cli.common import (
     UsageError,
     add_max_memory,
     apply_max_memory,
+    error_text,
     parse_sets,
     parse_xy,
 )
 from forestnav.collision.checker import GridChecker
-from forestnav.errors import InvalidParameterError
+from forestnav.errors import ForestnavError, InvalidParameterError
 from forestnav.fileio import OutputSet
 from forestnav.maps.grid import GridMap
 from forestnav.maps.io import is_voxel_map_file, load_grid
@@ -111,8 +112,11 @@ def run(args: argparse.Namespace) -> int:
     # every output is checked before planning and written only when all are ready
     options = export_options(args)
     files = list(args.export or [])
+    # a plot over a ground model shows the mission's profile too, when one can be made
+    profile_only = not files and bool(args.plot) and grid.ground is not None
+    note = None
     with OutputSet([*files, *([args.plot] if args.plot else [])]) as out:
-        check_exports(grid, files, options)
+        georef = check_exports(grid, files, options)
         result = run_planner(problem, spec.name, **params)
         if result.status.bad_input:
             raise InvalidParameterError(result.message)
@@ -126,23 +130,38 @@ def run(args: argparse.Namespace) -> int:
             }
         )
         doc = result_json(grid, result, metrics)
+        mission = None
         if result.ok:
-            if files:
-                from forestnav.export.mission import export_mission
+            if files or profile_only:
+                from forestnav.export.formats import write_exports
+                from forestnav.export.mission import build_mission
 
-                summary = export_mission(
-                    checker, result.path, files, options, metrics=metrics, out=out
-                )
-                doc["export"] = jsonable(summary)
+                try:
+                    mission = build_mission(
+                        checker, result.path, options, georeference=georef, metrics=metrics
+                    )
+                except ForestnavError as exc:
+                    if files:
+                        raise
+                    # only the figure wanted it: draw the plan, say why there is no profile
+                    from forestnav.cli.export import FLAGS as EXPORT_FLAGS
+
+                    why = error_text(exc, {**FLAGS, **EXPORT_FLAGS})
+                    note = f"the figure has no profile panel: {why}"
+            if mission is not None:
+                written = write_exports(files, mission.data, out)
+                doc["export"] = jsonable({**mission.summary, "files": written})
             if args.plot:
                 from forestnav.plotting import render_plan_png
 
-                out.write_bytes(args.plot, render_plan_png(grid, result))
+                out.write_bytes(args.plot, render_plan_png(grid, result, mission=mission))
             out.commit()
     if args.json:
         print(json.dumps(doc))
     else:
         _print_plan(grid, result, metrics, doc)
+    if note is not None:
+        print(f"forestnav plan: note: {note}", file=sys.stderr)
     if not result.ok:
         print(f"forestnav plan: {result.status.value}: {result.message}", file=sys.stderr)
         return EXIT_NO_PATH
@@ -167,5 +186,23 @@ def _print_plan(grid: GridMap, result: PlanResult, m: dict[str, Any], doc: dict[
     if result.flags.get("smoothing_fallback"):
         print("smoothing no valid B-spline was found; the path is the pruned polyline")
     if "export" in doc:
-        for f in doc["export"].get("files", []):
+        export = doc["export"]
+        alt = export["altitude"]
+        print(f"altitude  {alt['mode']}")
+        flight = export["flight"]
+        if alt["follows_ground"]:
+            print(
+                f"ground    height above ground {alt['min_height_above_ground_m']:.2f}.."
+                f"{alt['max_height_above_ground_m']:.2f} m along every leg, "
+                f"ascent {flight['ascent_m']:.2f} m, descent {flight['descent_m']:.2f} m, "
+                f"steepest climb {100 * flight['max_climb_gradient']:.1f} %, "
+                f"{alt['legs_split_for_ground']} legs split for the ground "
+                f"(+{alt['waypoints_added_for_ground']} waypoints)"
+            )
+        print(
+            f"mission   {export['waypoints']} waypoints ({export['mission_items']} items), "
+            f"{flight['distance_m']:.1f} m in {flight['time_s']:.1f} s"
+            + (f", {flight['energy_wh']:.2f} Wh" if "energy_wh" in flight else "")
+        )
+        for f in export.get("files", []):
             print(f"wrote     {f}")

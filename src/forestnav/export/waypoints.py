@@ -12,7 +12,11 @@ can while every straight leg between consecutive waypoints
    polyline curve equals the largest distance of the curve's samples on that
    stretch to the leg (the curve projects continuously onto the whole leg, so no
    point of the leg is farther from the curve than that);
-3. is at most ``waypoint_spacing_m`` long.
+3. is at most ``waypoint_spacing_m`` long;
+4. for a mission whose altitudes follow the ground (:mod:`forestnav.export.altitude`),
+   keeps the height above ground inside the flight band: the ground under the
+   leg, sampled every quarter ground cell, departs from the straight altitude
+   line between the leg's ends by no more than the band less the margin allows.
 
 Algorithm: the curve is first densified by linear interpolation so that no
 sample gap exceeds the spacing (the curve polyline itself is unchanged). Then a
@@ -24,6 +28,12 @@ consecutive samples is always accepted when the curve itself is free with the
 margin, so thinning never fails on a valid curve; where even consecutive samples
 collide with the inflated map the pass keeps every sample there ("forced" legs,
 reported) -- the fall-back of keeping the samples.
+
+The vertical bound (4) then splits the legs that break it, at points *on* the
+leg (:meth:`~forestnav.export.altitude.VerticalBound.split`): the horizontal
+track is unchanged, so bounds 1-3 still hold, and only the altitude line gets
+more corners. A leg over ground without data cannot be split into the band; it
+is kept and counted (``vertical_forced``), and the export refuses the mission.
 
 Leg clearance (:func:`leg_clearances`) is the project's clearance metric
 (:mod:`forestnav.metrics`) along each leg, so it compares directly with the
@@ -44,7 +54,9 @@ from forestnav.collision.checker import GridChecker, as_checker
 from forestnav.collision.segment import segment_free_rule
 from forestnav.errors import InvalidParameterError
 from forestnav.export._checks import points, positive
-from forestnav.geometry import dedupe, point_segment_distance, resample
+from forestnav.export.altitude import VerticalBound
+from forestnav.geometry import dedupe, point_segment_distance, resample, segment_lengths
+from forestnav.limits import check_allocation
 from forestnav.maps.grid import GridMap
 
 __all__ = [
@@ -86,6 +98,13 @@ class Waypoints:
         (0 whenever the input curve is free with the margin).
     legs_free
         True when every leg is free on the raw (not inflated) map.
+    vertical_splits
+        Legs of the lateral thinning that the vertical bound split.
+    vertical_added
+        Waypoints added on those legs for the ground.
+    vertical_forced
+        Legs kept although they cross ground without data (the height above
+        ground is unknown there; the export refuses the mission).
     """
 
     cells: NDArray[np.float64]
@@ -97,6 +116,9 @@ class Waypoints:
     clearance_m: float
     forced_legs: int
     legs_free: bool
+    vertical_splits: int = 0
+    vertical_added: int = 0
+    vertical_forced: int = 0
 
     @property
     def count(self) -> int:
@@ -244,8 +266,9 @@ def thin_waypoints(
     *,
     max_deviation_m: float | None = None,
     waypoint_spacing_m: float | None = None,
+    vertical: VerticalBound | None = None,
 ) -> Waypoints:
-    """Thin a sampled curve to waypoints whose straight legs stay clear.
+    """Thin a sampled curve to waypoints whose straight legs stay clear (and in the band).
 
     Parameters
     ----------
@@ -259,6 +282,12 @@ def thin_waypoints(
         ``None`` means ``DEFAULT_DEVIATION_CELLS * grid.resolution`` (a quarter cell).
     waypoint_spacing_m
         Longest allowed leg, metres; ``None`` means no bound.
+    vertical
+        The ground bound of a mission whose altitudes follow the ground
+        (:meth:`~forestnav.export.altitude.AltitudeMode.vertical_bound`): legs
+        that break it are split on themselves
+        (:meth:`~forestnav.export.altitude.VerticalBound.split`). ``None``: no
+        vertical bound.
 
     Returns
     -------
@@ -287,6 +316,17 @@ def thin_waypoints(
         else positive("waypoint_spacing_m", waypoint_spacing_m, "metres", allow_inf=True)
     )
     res = grid.resolution
+    if math.isfinite(spacing):
+        # the densified curve: one point per `spacing` of path, plus the samples;
+        # about 6 arrays of 16 bytes a point live at once (points, keep, waypoints)
+        length = float(segment_lengths(dedupe(pts)).sum())
+        n = length * res / spacing + pts.shape[0]
+        check_allocation(
+            n * 96.0,
+            f"waypoints every {spacing:g} m along {length * res:.6g} m of path "
+            "(waypoint_spacing_m)",
+            hint="use a larger waypoint_spacing_m",
+        )
     dense = np.ascontiguousarray(densify(pts, spacing / res))
     occ = ch.occupancy
     if dense.shape[0] == 1:
@@ -296,6 +336,9 @@ def thin_waypoints(
         # tiny slack so a leg of exactly the bound is accepted despite rounding
         keep, forced = _greedy(occ, ch.closed, dense, tol / res + 1e-9, spacing / res + 1e-9)
     cells = dense[keep]
+    split = added = v_forced = 0
+    if vertical is not None:
+        cells, split, added, v_forced = vertical.split(cells)
     legs_a = cells[:-1] if cells.shape[0] > 1 else cells
     legs_b = cells[1:] if cells.shape[0] > 1 else cells
     raw = GridChecker.for_map(grid, corner_cutting=ch.corner_cutting)
@@ -315,4 +358,7 @@ def thin_waypoints(
         clearance_m=ch.clearance_m,
         forced_legs=int(forced),
         legs_free=legs_free,
+        vertical_splits=int(split),
+        vertical_added=int(added),
+        vertical_forced=int(v_forced),
     )
