@@ -1,6 +1,7 @@
-"""Run the grid-map and planner fuzz suites long: fresh random examples, round after round.
+"""Run the reader and planner fuzz suites long: fresh random examples, round after round.
 
-Each round runs ``tests/test_fuzz_maps.py`` and ``tests/test_fuzz_plan.py`` under
+Each round runs ``tests/test_fuzz_maps.py`` (grid maps), ``tests/test_pointcloud_fuzz.py``
+(point clouds and OctoMap) and ``tests/test_fuzz_plan.py`` (``plan()``) under
 pytest with ``FORESTNAV_FUZZ_RANDOM=1`` (new examples, not the suite's fixed ones),
 ``FORESTNAV_FUZZ_EXAMPLES=--examples`` per test and a new ``--hypothesis-seed``.
 It stops at the first failing round (printing pytest's report and the seed that
@@ -23,7 +24,11 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-SUITES = [ROOT / "tests" / "test_fuzz_maps.py", ROOT / "tests" / "test_fuzz_plan.py"]
+SUITES = [
+    ROOT / "tests" / "test_fuzz_maps.py",
+    ROOT / "tests" / "test_pointcloud_fuzz.py",
+    ROOT / "tests" / "test_fuzz_plan.py",
+]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -272,6 +272,9 @@ def test_bad_parameters():
         plan(grid, (0, 0), (1, 1), "astar", corner_cutting="maybe")
     with pytest.raises(InvalidParameterError, match="finite"):
         plan(grid, (0, 0), (1, 1), "weighted_astar", w="nan")
+    # an integer beyond the compiled counters names the cap it broke, not "[0, inf)"
+    with pytest.raises(InvalidParameterError, match=r"\[0, 4611686018427387904\] \(2\^62\)"):
+        plan(grid, (0, 0), (1, 1), "astar", max_expansions=2**64)
 
 
 @pytest.mark.parametrize(

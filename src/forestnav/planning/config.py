@@ -145,6 +145,9 @@ def _check_range(info: ParamInfo, v: Any) -> None:
     bad_hi = hi is not None and (v > hi or (info.max_open and v == hi))
     if bad_lo or bad_hi:
         rng = info.range_text() or f"[{lo if lo is not None else '-inf'}, {hi}]"
+        if isinstance(v, int) and info.max is None:
+            # the integer cap of the compiled counters, not the documented open range
+            rng = f"[{lo if lo is not None else '-inf'}, {INT_MAX}] (2^62)"
         unit = f" {info.unit}" if info.unit else ""
         raise InvalidParameterError(
             f"parameter {info.name} must be in {rng}{unit}, got {v!r}", field=info.name
