@@ -268,3 +268,57 @@ def test_shadow_skipping_keeps_exactly_the_plain_sweep(
     plain = prune_turning_points(r.path, ch, "paper", skip=False)
     assert np.array_equal(fast, plain)
     assert ch.path_is_free(fast)
+
+
+def _maze(size: int, corridor: int, seed: int) -> np.ndarray:
+    """A perfect maze (randomised DFS), corridors ``corridor`` wide behind 1-cell walls."""
+    rng = np.random.default_rng(seed)
+    n = (size + 1) // (corridor + 1)
+    occ = np.ones((size, size), bool)
+    seen = np.zeros((n, n), bool)
+    stack = [(0, 0)]
+    seen[0, 0] = True
+    pitch = corridor + 1
+
+    def open_cell(i: int, j: int) -> None:
+        occ[j * pitch : j * pitch + corridor, i * pitch : i * pitch + corridor] = False
+
+    open_cell(0, 0)
+    while stack:
+        i, j = stack[-1]
+        nbrs = [(i + di, j + dj) for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1))
+                if 0 <= i + di < n and 0 <= j + dj < n and not seen[j + dj, i + di]]  # fmt: skip
+        if not nbrs:
+            stack.pop()
+            continue
+        a, b = nbrs[rng.integers(len(nbrs))]
+        seen[b, a] = True
+        open_cell(a, b)
+        # the wall between the two cells
+        x0, x1 = sorted((i * pitch, a * pitch))
+        y0, y1 = sorted((j * pitch, b * pitch))
+        occ[y0 : y1 + corridor, x0 : x1 + corridor] = False
+        stack.append((a, b))
+    return occ
+
+
+@pytest.mark.parametrize("corner_cutting", [False, True])
+@pytest.mark.parametrize(("corridor", "seed", "clearance"), [(1, 0, 0.0), (1, 1, 0.0),
+                                                             (3, 2, 0.0), (4, 3, 1.0)])  # fmt: skip
+def test_monotone_region_candidates_keep_exactly_the_plain_sweep_in_mazes(
+    corridor: int, seed: int, clearance: float, corner_cutting: bool
+) -> None:
+    """In corridors the sweeps walk only the monotone region's nodes: the nodes of the scan."""
+    occ = _maze(63, corridor, seed)
+    grid = GridMap(occ)
+    ch = GridChecker.for_map(grid, clearance, corner_cutting=corner_cutting)
+    free = np.argwhere(~ch.occupancy)  # outside the margin too
+    start = tuple(int(v) for v in free[0][::-1])
+    goal = tuple(int(v) for v in free[-1][::-1])
+    for planner in ("astar", "theta_star"):
+        r = plan(ch, start, goal, planner)
+        assert r.ok and len(r.path) > 20
+        fast = prune_turning_points(r.path, ch, "paper")
+        plain = prune_turning_points(r.path, ch, "paper", skip=False)
+        assert np.array_equal(fast, plain)
+        assert ch.path_is_free(fast)

@@ -173,23 +173,221 @@ def _arc(p: NDArray[np.float64]) -> NDArray[np.float64]:
     return out
 
 
+# Candidates from the monotone region. Between integer endpoints (cell centres)
+# the walker's cells form a chain that is monotone in x and in y: each step moves
+# one cell along x or along y, or (through a grid vertex) along both, and under the
+# strict rule the two cells beside such a diagonal step are touched too, so there
+# is a 4-connected monotone chain of free cells; under the touching rule the chain
+# is 8-connected. Every path node that a free segment from the current node
+# reaches therefore lies in the union, over the four quadrants, of the free cells
+# reachable from the current node by monotone steps of that quadrant. In corridors
+# (mazes, rooms, dense stands) that region is small: it is grown breadth-first up
+# to a budget of cells, and the path nodes in it are the only candidates to walk,
+# in the scan's order, so the sweep keeps the very nodes of the plain scan. A
+# region over its budget (open ground) falls back to the shadow scan; the budget
+# starts small and grows where the scans turn out costly, and after cheap scans
+# the next 1, 2, 4, ... 64 nodes scan without a region (:func:`_adapt`).
+_REGION_BUDGET = 4096  # largest region grown, cells
+_REGION_FIRST = 256  # the first regions' budget
+_REGION_BACKOFF = 64
+_REGION_COSTLY = 32  # segment walks of a scan that make a larger region worth trying
+
+
+@nb.njit(cache=True, inline="always")
+def _adapt(
+    walks: int, failed: bool, budget: int, wait: int, backoff: int, most: int
+) -> tuple[int, int, int]:
+    """The region budget and wait after a shadow scan of ``walks`` segment walks.
+
+    A costly scan asks for a region at the next node (a larger one if this
+    node's region was over its budget); a cheap scan after a failed region waits
+    1, 2, 4, ... nodes before trying again.
+    """
+    if walks > _REGION_COSTLY:
+        return (min(4 * budget, most) if failed else budget), 0, backoff
+    if failed:
+        backoff = min(2 * backoff, _REGION_BACKOFF)
+        return budget, backoff, backoff
+    return budget, wait, backoff
+
+
+@nb.njit(cache=True, inline="always")
+def _slot(key: int, mask: int) -> int:
+    k = (key ^ (key >> 32)) & 0xFFFFFFFF
+    return ((k * 1327217885) >> 7) & mask
+
+
+@nb.njit(cache=True)
+def _index_path(p: NDArray[np.float64], w: int, h: int) -> tuple[NDArray[np.int64], bool]:
+    """A hash table cell -> path index of ``p`` (keys then values, linear probing).
+
+    The second value is False when the nodes are not distinct integer cells of
+    the map (then the region candidates do not apply).
+    """
+    n = p.shape[0]
+    cap = 1
+    while cap < 2 * n:
+        cap *= 2
+    table = np.full(2 * cap, -1, np.int64)
+    mask = cap - 1
+    for i in range(n):
+        x = p[i, 0]
+        y = p[i, 1]
+        if x != math.floor(x) or y != math.floor(y) or not (0 <= x < w and 0 <= y < h):
+            return table, False
+        key = int(y) * w + int(x)
+        s = _slot(key, mask)
+        while table[s] >= 0:
+            if table[s] == key:
+                return table, False  # a cell visited twice
+            s = (s + 1) & mask
+        table[s] = key
+        table[cap + s] = i
+    return table, True
+
+
+@nb.njit(cache=True)
+def _region_candidates(
+    occ: NDArray[np.bool_],
+    closed: bool,
+    ox: int,
+    oy: int,
+    path_table: NDArray[np.int64],
+    seen: NDArray[np.int64],
+    tick: int,
+    queue: NDArray[np.int64],
+    budget: int,
+    out: NDArray[np.int64],
+    lo: int,
+    hi: int,
+) -> int:
+    """Path indices in ``[lo, hi]`` of the nodes in the monotone region of ``(ox, oy)``.
+
+    Writes them to ``out`` (unsorted, possibly repeated) and returns how many,
+    or ``-1`` when the region has more than ``budget`` cells (at most the size of
+    ``queue``). ``seen`` is
+    a hash set of ``(cell, stamp)`` pairs whose stale stamps count as empty, so
+    it is never cleared; it has at least twice the slots of ``queue``.
+    """
+    h, w = occ.shape
+    pcap = path_table.shape[0] // 2
+    pmask = pcap - 1
+    scap = seen.shape[0] // 2
+    smask = scap - 1
+    m = 0
+    used = 0
+    for quad in range(4):
+        sx = 1 if quad & 1 else -1
+        sy = 1 if quad & 2 else -1
+        t = 4 * tick + quad
+        head = 0
+        tail = 0
+        c0 = oy * w + ox
+        s = _slot(c0, smask)
+        while seen[scap + s] == t:
+            s = (s + 1) & smask
+        seen[s] = c0
+        seen[scap + s] = t
+        queue[tail] = c0
+        tail += 1
+        while head < tail:
+            c = queue[head]
+            head += 1
+            s = _slot(c, pmask)
+            while path_table[s] >= 0:
+                if path_table[s] == c:
+                    v = path_table[pcap + s]
+                    if lo <= v <= hi:
+                        out[m] = v
+                        m += 1
+                    break
+                s = (s + 1) & pmask
+            cy = c // w
+            cx = c - cy * w
+            for step in range(3):
+                if step == 2 and closed:
+                    break
+                nx = cx + (sx if step != 1 else 0)
+                ny = cy + (sy if step != 0 else 0)
+                if nx < 0 or ny < 0 or nx >= w or ny >= h or occ[ny, nx]:
+                    continue
+                nc = ny * w + nx
+                s = _slot(nc, smask)
+                found = False
+                while seen[scap + s] == t:
+                    if seen[s] == nc:
+                        found = True
+                        break
+                    s = (s + 1) & smask
+                if found:
+                    continue
+                if used + tail >= budget:
+                    return -1
+                seen[s] = nc
+                seen[scap + s] = t
+                queue[tail] = nc
+                tail += 1
+        used += tail
+    return m
+
+
 @nb.njit(cache=True)
 def _sweep_backward(
-    occ: NDArray[np.bool_], closed: bool, p: NDArray[np.float64], skip: bool
-) -> NDArray[np.int64]:
-    """Fig. 2b, one sweep: from P_g find the first node from the start that it sees, and repeat."""
+    occ: NDArray[np.bool_],
+    closed: bool,
+    p: NDArray[np.float64],
+    skip: bool,
+    path_table: NDArray[np.int64],
+    seen: NDArray[np.int64],
+    queue: NDArray[np.int64],
+    tick0: int,
+) -> tuple[NDArray[np.int64], int]:
+    """Fig. 2b, one sweep: from P_g find the first node from the start that it sees, and repeat.
+
+    With a non-empty ``queue`` (integer, distinct path cells indexed by ``path_table``)
+    the candidates come from the monotone region first (:func:`_region_candidates`).
+    Returns the kept indices and the next free region tick.
+    """
     n = p.shape[0]
     rev = np.empty(n, np.int64)
     memo = np.empty((_MEMORY, 6), np.float64)
     arc = _arc(p)
+    cand = np.empty(queue.shape[0] + 1, np.int64)
+    tick = tick0
+    wait = 0
+    backoff = 1
+    budget = min(_REGION_FIRST, queue.shape[0])
     k = 0
     cur = n - 1
     rev[k] = cur
     k += 1
     while cur > 0:
+        ox, oy = p[cur, 0], p[cur, 1]
+        wait -= 1
+        failed = False
+        if queue.shape[0] > 0 and cur > 1 and wait <= 0:
+            m = _region_candidates(
+                occ, closed, int(ox), int(oy), path_table, seen, tick, queue, budget, cand,
+                0, cur - 2,
+            )  # fmt: skip
+            tick += 1
+            failed = m < 0
+            if not failed:
+                backoff = 1
+                c = np.sort(cand[:m])
+                j = cur - 1
+                for t in range(m):
+                    i = c[t]
+                    if segment_free_rule(occ, p[i, 0], p[i, 1], ox, oy, closed):
+                        j = i
+                        break
+                cur = j
+                rev[k] = cur
+                k += 1
+                continue
         j = 0
         count = 0
-        ox, oy = p[cur, 0], p[cur, 1]
+        walks = 0
         while j < cur - 1:
             if skip and count > 0:
                 margin = _shadow_margin(ox, oy, p[j, 0], p[j, 1], memo, count)
@@ -208,32 +406,69 @@ def _sweep_backward(
                 _shadow_of(ox, oy, float(bx), float(by), memo, count % _MEMORY)
                 count += 1
             j += 1
+            walks += 1
+        budget, wait, backoff = _adapt(walks, failed, budget, wait, backoff, queue.shape[0])
         cur = j
         rev[k] = cur
         k += 1
     out = np.empty(k, np.int64)
     for i in range(k):
         out[i] = rev[k - 1 - i]
-    return out
+    return out, tick
 
 
 @nb.njit(cache=True)
 def _sweep_forward(
-    occ: NDArray[np.bool_], closed: bool, p: NDArray[np.float64], skip: bool
-) -> NDArray[np.int64]:
+    occ: NDArray[np.bool_],
+    closed: bool,
+    p: NDArray[np.float64],
+    skip: bool,
+    path_table: NDArray[np.int64],
+    seen: NDArray[np.int64],
+    queue: NDArray[np.int64],
+    tick0: int,
+) -> tuple[NDArray[np.int64], int]:
     """The mirrored sweep: from P_s find the last node towards the goal that it sees."""
     n = p.shape[0]
     out = np.empty(n, np.int64)
     memo = np.empty((_MEMORY, 6), np.float64)
     arc = _arc(p)
+    cand = np.empty(queue.shape[0] + 1, np.int64)
+    tick = tick0
+    wait = 0
+    backoff = 1
+    budget = min(_REGION_FIRST, queue.shape[0])
     k = 0
     cur = 0
     out[k] = cur
     k += 1
     while cur < n - 1:
+        ox, oy = p[cur, 0], p[cur, 1]
+        wait -= 1
+        failed = False
+        if queue.shape[0] > 0 and cur < n - 2 and wait <= 0:
+            m = _region_candidates(
+                occ, closed, int(ox), int(oy), path_table, seen, tick, queue, budget, cand,
+                cur + 2, n - 1,
+            )  # fmt: skip
+            tick += 1
+            failed = m < 0
+            if not failed:
+                backoff = 1
+                c = np.sort(cand[:m])
+                j = cur + 1
+                for t in range(m - 1, -1, -1):
+                    i = c[t]
+                    if segment_free_rule(occ, ox, oy, p[i, 0], p[i, 1], closed):
+                        j = i
+                        break
+                cur = j
+                out[k] = cur
+                k += 1
+                continue
         j = n - 1
         count = 0
-        ox, oy = p[cur, 0], p[cur, 1]
+        walks = 0
         while j > cur + 1:
             if skip and count > 0:
                 margin = _shadow_margin(ox, oy, p[j, 0], p[j, 1], memo, count)
@@ -248,10 +483,12 @@ def _sweep_forward(
                 _shadow_of(ox, oy, float(bx), float(by), memo, count % _MEMORY)
                 count += 1
             j -= 1
+            walks += 1
+        budget, wait, backoff = _adapt(walks, failed, budget, wait, backoff, queue.shape[0])
         cur = j
         out[k] = cur
         k += 1
-    return out[:k]
+    return out[:k], tick
 
 
 @nb.njit(cache=True)
@@ -327,9 +564,13 @@ def prune_turning_points(
     max_iterations
         Most sweeps of ``"paper"``.
     skip
-        Skip, without walking their segments, the candidates that a blocked cell
-        met by an earlier check of the same scan provably hides (exact: the kept
-        nodes are those of the plain scan, ``skip=False``, which the tests check).
+        Skip, without walking their segments, the candidates that provably
+        cannot be seen: those a blocked cell met by an earlier check of the same
+        scan hides, and, for paths of distinct integer cells (every grid
+        search's), those outside the current node's monotone region (in
+        corridors the region is small and its nodes are the only ones walked).
+        Exact: the kept nodes are those of the plain scan, ``skip=False``, which
+        the tests check on random maps and mazes under both corner rules.
 
     Returns
     -------
@@ -360,11 +601,29 @@ def prune_turning_points(
     if method == "optimal":
         q = p[_prune_optimal(occ, closed, p)]
         return q[corner_points(q)]  # equal-length chains may keep collinear nodes
-    q = p[_sweep_backward(occ, closed, p, skip)]
+    seen = np.full(4 * _REGION_BUDGET, -1, np.int64)  # 2 x budget slots: keys, stamps
+    keep, tick = _sweep_backward(occ, closed, p, skip, *_region_args(occ, p, skip, seen), 0)
+    q = p[keep]
     for it in range(max_iterations - 1):
         sweep = _sweep_forward if it % 2 == 0 else _sweep_backward
-        r = q[sweep(occ, closed, q, skip)]
+        keep, tick = sweep(occ, closed, q, skip, *_region_args(occ, q, skip, seen), tick)
+        r = q[keep]
         if r.shape[0] == q.shape[0]:
             break
         q = r
     return q[corner_points(q)]
+
+
+_NO_TABLE = np.full(2, -1, np.int64)
+_NO_QUEUE = np.zeros(0, np.int64)
+
+
+def _region_args(
+    occ: NDArray[np.bool_], p: NDArray[np.float64], skip: bool, seen: NDArray[np.int64]
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """The arguments of the region candidates for the nodes ``p``, or none (see above)."""
+    if skip and p.shape[0] >= 3:
+        table, ok = _index_path(p, occ.shape[1], occ.shape[0])
+        if ok:
+            return table, seen, np.empty(_REGION_BUDGET, np.int64)
+    return _NO_TABLE, _NO_TABLE, _NO_QUEUE
