@@ -200,14 +200,16 @@ def _adapt(
     """The region budget and wait after a shadow scan of ``walks`` segment walks.
 
     A costly scan asks for a region at the next node (a larger one if this
-    node's region was over its budget); a cheap scan after a failed region waits
-    1, 2, 4, ... nodes before trying again.
+    node's region was over a budget below the largest); a failed region
+    otherwise waits 1, 2, 4, ... nodes before the next try.
     """
-    if walks > _REGION_COSTLY:
-        return (min(4 * budget, most) if failed else budget), 0, backoff
     if failed:
+        if walks > _REGION_COSTLY and budget < most:
+            return min(4 * budget, most), 0, backoff
         backoff = min(2 * backoff, _REGION_BACKOFF)
         return budget, backoff, backoff
+    if walks > _REGION_COSTLY:
+        return budget, 0, backoff
     return budget, wait, backoff
 
 
