@@ -79,7 +79,8 @@ def test_plan_world_coordinates_and_settings(capsys, voxel_file):
         (["--start", "0,5,0", "--goal", "11,5,0", "--planner", "apf"], "voxel maps"),
         (["--start", "0,5,0", "--goal", "11,5,0", "--set", "max_climb_deg=0"], "max_climb_deg"),
         (["--start", "0,5,0", "--goal", "11,5,0", "--set", "max_height_m=0.6"], "height limits"),
-        (["--start", "0,5,0", "--goal", "11,5,0", "--export", "x.plan"], "export"),
+        (["--start", "0,5,0", "--goal", "11,5,0", "--export", "x.plan"], "latitude/longitude"),
+        (["--start", "0,5,0", "--goal", "11,5,0", "--altitude", "2"], "--altitude"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(capsys, voxel_file, tmp_path, argv, needle):

@@ -51,7 +51,10 @@ def _forest() -> tuple[GridMap, NDArray[np.float64]]:
 def test_defaults() -> None:
     a = _args()
     assert a.export is None
-    assert (a.altitude, a.speed, a.acceptance_radius) == (2.0, 2.0, 0.5)
+    # --altitude is None unless given (a voxel map refuses it), 2 m once made options
+    assert (a.altitude, a.speed, a.acceptance_radius) == (None, 2.0, 0.5)
+    assert export_options(a).altitude_m == 2.0
+    assert export_options(_args("--altitude", "2.5")).altitude_m == 2.5
     assert a.geo_origin is None and a.waypoint_spacing is None and a.max_deviation is None
     assert (a.max_lateral_accel, a.max_accel) == (1.0, 1.0)
     b = _args("--export", "a.csv", "--export", "b.plan", "--geo-origin", "47,8,10")

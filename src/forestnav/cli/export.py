@@ -73,10 +73,11 @@ def add_export_arguments(parser: argparse.ArgumentParser) -> None:
         "--altitude",
         metavar="M",
         type=float,
-        default=_DEFAULTS.altitude_m,
+        default=None,
         help="flight height above ground in metres, inside the map's flight band less "
         f"--vertical-margin (default {_DEFAULTS.altitude_m}); with a ground model the "
-        "waypoints follow it, without one the mission flies this high above take-off",
+        "waypoints follow it, without one the mission flies this high above take-off; not "
+        "for a voxel map (a 3D path carries its heights)",
     )
     g.add_argument(
         "--altitude-frame",
@@ -183,7 +184,7 @@ def _band(text: str | None) -> tuple[float, float] | None:
 def export_options(args: argparse.Namespace) -> ExportOptions:
     """Build (and so validate) :class:`ExportOptions` from parsed arguments."""
     return ExportOptions(
-        altitude_m=args.altitude,
+        altitude_m=_DEFAULTS.altitude_m if args.altitude is None else args.altitude,
         altitude_frame=args.altitude_frame,
         vertical_margin_m=args.vertical_margin,
         height_band_m=_band(args.height_band),

@@ -21,8 +21,12 @@ from typing import Any
 import numpy as np
 
 from forestnav.cli.common import EXIT_NO_PATH, EXIT_OK, UsageError, parse_sets, parse_xy
+from forestnav.cli.export import export_options
 from forestnav.collision.voxel import VoxelChecker
 from forestnav.errors import InvalidParameterError
+from forestnav.export.formats import check_export_paths, write_exports
+from forestnav.export.geo import georeference_for
+from forestnav.export.mission3d import build_mission3d, plane_of
 from forestnav.fileio import OutputSet
 from forestnav.maps.io import load_map
 from forestnav.maps.voxel import VoxelMap
@@ -30,7 +34,7 @@ from forestnav.metrics3d import path_metrics3d
 from forestnav.planning.result import PlanResult
 from forestnav.planning.search3d import VoxelProblem
 from forestnav.registry3d import get_planner3d, run_planner3d
-from forestnav.serialize import result_json
+from forestnav.serialize import jsonable, result_json
 
 __all__ = ["query_voxel", "run3d"]
 
@@ -60,13 +64,18 @@ def run3d(args: argparse.Namespace) -> int:
     _, validity, _ = spec.configs(params)
     start_in = parse_xy(args.start, "--start", dims=3)
     goal_in = parse_xy(args.goal, "--goal", dims=3)
-    if args.export:
+    if getattr(args, "altitude", None) is not None:
         raise InvalidParameterError(
-            "--export of a 3D path needs the terrain-following mission export (per-waypoint "
-            "altitude), which is not available yet; export a 2D plan, or use --json for the "
-            "path with heights above ground",
+            "--altitude does not apply to a voxel map: a 3D path carries its heights above "
+            "ground and every waypoint flies its own; drop --altitude",
             field="export",
         )
+    if getattr(args, "height_band", None) is not None:
+        raise InvalidParameterError(
+            "--height-band does not apply to a voxel map: its layers are the band; drop it",
+            field="export",
+        )
+    files = list(getattr(args, "export", None) or [])
     vmap = load_map(args.map)
     if not isinstance(vmap, VoxelMap):  # pragma: no cover - plan.py dispatches voxel files only
         raise InvalidParameterError(f"{args.map} is not a voxel map")
@@ -81,7 +90,13 @@ def run3d(args: argparse.Namespace) -> int:
     start = query_voxel(vmap, start_in, "--start", args.world)
     goal = query_voxel(vmap, goal_in, "--goal", args.world)
     problem = VoxelProblem(checker, start, goal)
-    with OutputSet([args.plot] if args.plot else []) as out:
+    options = export_options(args) if files else None
+    georef = None
+    if files and options is not None:
+        plane = plane_of(vmap)
+        georef = georeference_for(plane, options.geo_origin)
+        check_export_paths(files, georef is not None)
+    with OutputSet([*files, *([args.plot] if args.plot else [])]) as out:
         result = run_planner3d(problem, spec.name, **params)
         if result.status.bad_input:
             raise InvalidParameterError(result.message)
@@ -96,6 +111,16 @@ def run3d(args: argparse.Namespace) -> int:
         )
         doc = result_json(vmap, result, metrics)
         if result.ok:
+            if files and options is not None:
+                mission = build_mission3d(
+                    _checker_of(result, checker),
+                    result.path,
+                    options,
+                    georeference=georef,
+                    metrics=metrics,
+                )
+                written = write_exports(files, mission.data, out)
+                doc["export"] = jsonable({**mission.summary, "files": written})
             if args.plot:
                 from forestnav.plotting3d import render_plan3d_png
 
@@ -104,7 +129,7 @@ def run3d(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(doc))
     else:
-        _print_plan(vmap, result, metrics)
+        _print_plan(vmap, result, metrics, doc)
     if not result.ok:
         print(f"forestnav plan: {result.status.value}: {result.message}", file=sys.stderr)
         return EXIT_NO_PATH
@@ -123,7 +148,7 @@ def _checker_of(result: PlanResult, given: VoxelChecker) -> VoxelChecker:
     )
 
 
-def _print_plan(vmap: VoxelMap, result: PlanResult, m: dict[str, Any]) -> None:
+def _print_plan(vmap: VoxelMap, result: PlanResult, m: dict[str, Any], doc: dict[str, Any]) -> None:
     print(f"planner   {result.planner}   status {result.status.value}")
     print(f"map       {vmap.nx}x{vmap.ny}x{vmap.nz} voxels of {vmap.resolution:g} m")
     if not result.ok:
@@ -145,3 +170,30 @@ def _print_plan(vmap: VoxelMap, result: PlanResult, m: dict[str, Any]) -> None:
     )
     if result.flags.get("smoothing_fallback"):
         print("smoothing no valid B-spline was found; the path is the pruned polyline")
+    if "export" in doc:
+        _print_export(doc["export"])
+
+
+def _print_export(export: dict[str, Any]) -> None:
+    alt = export["altitude"]
+    flight = export["flight"]
+    print(f"altitude  {alt['mode']}")
+    ground = "the ground model" if alt["follows_ground"] else "flat ground"
+    print(
+        f"flown     height above ground {alt['min_height_above_ground_m']:.2f}.."
+        f"{alt['max_height_above_ground_m']:.2f} m over {ground}, "
+        f"{alt['flight_samples']} samples checked in the voxels, "
+        f"{alt['legs_split_for_ground']} legs split for the ground "
+        f"(+{alt['waypoints_added_for_ground']} waypoints)"
+    )
+    print(
+        f"climb     ascent {flight['ascent_m']:.2f} m, descent {flight['descent_m']:.2f} m, "
+        f"steepest climb {100 * flight['max_climb_gradient']:.1f} % (altitudes above home)"
+    )
+    print(
+        f"mission   {export['waypoints']} waypoints ({export['mission_items']} items), "
+        f"{flight['distance_m']:.1f} m in {flight['time_s']:.1f} s"
+        + (f", {flight['energy_wh']:.2f} Wh" if "energy_wh" in flight else "")
+    )
+    for f in export.get("files", []):
+        print(f"wrote     {f}")

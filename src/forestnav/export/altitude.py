@@ -196,6 +196,10 @@ class AltitudeMode:
         The flight band ``(lo, hi)`` in metres above ground, or ``None`` when unknown.
     margin_m
         The vertical margin, metres.
+    planned_m
+        For a path that carries its own heights (a 3D plan): the lowest and
+        highest planned height above ground of its waypoints, metres; ``None``
+        for a 2D path flown at ``height_m``.
     """
 
     frame: str
@@ -203,6 +207,7 @@ class AltitudeMode:
     ground: GroundRaster | None
     band_m: tuple[float, float] | None
     margin_m: float
+    planned_m: tuple[float, float] | None = None
 
     @property
     def mav_frame(self) -> int:
@@ -228,6 +233,8 @@ class AltitudeMode:
 
     def describe(self) -> str:
         """The one line the CLI prints about the altitudes of the mission."""
+        if self.planned_m is not None:
+            return self._describe_planned(self.planned_m)
         band = ""
         if self.band_m is not None:
             lo, hi = self.band_m
@@ -247,6 +254,28 @@ class AltitudeMode:
         return (
             f"altitudes follow the ground model ({_datum_label(g.vertical_datum)}, {unit}): "
             f"{self.height_m:g} m above ground{band}"
+        )
+
+    def _describe_planned(self, planned: tuple[float, float]) -> str:
+        heights = f"{planned[0]:.2f}..{planned[1]:.2f} m"
+        band = ""
+        if self.band_m is not None:
+            band = f", layers {self.band_m[0]:g}..{self.band_m[1]:g} m"
+        if self.frame == "terrain":
+            return (
+                "heights above terrain held by the vehicle (MAV_FRAME_GLOBAL_TERRAIN_ALT): "
+                f"each waypoint at its planned height, {heights}{band}"
+            )
+        if self.ground is None:
+            return (
+                "heights above take-off: the map has no ground model (flat ground assumed; "
+                f"each waypoint at its planned height, {heights}{band})"
+            )
+        g = self.ground
+        unit = "m" if g.to_metres == 1.0 else f"{g.vertical_unit} as m"
+        return (
+            f"altitudes follow the ground model ({_datum_label(g.vertical_datum)}, {unit}): "
+            f"each waypoint at its planned height above ground, {heights}{band}"
         )
 
     def ground_m(self, xy_world: ArrayLike) -> NDArray[np.float64]:

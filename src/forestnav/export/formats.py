@@ -239,6 +239,10 @@ class MissionData:
         Begin the mission with a take-off item (see the module docstring).
     land
         End the mission with a landing item at the last waypoint.
+    heights_m
+        ``(M,)`` planned height above ground of each waypoint, metres, for a path
+        that carries its own heights (a 3D plan, :mod:`forestnav.export.mission3d`);
+        ``None``: every waypoint at ``height_m``.
     """
 
     cells: NDArray[np.float64]
@@ -259,6 +263,7 @@ class MissionData:
     properties: dict[str, Any] = field(default_factory=dict)
     takeoff: bool = True
     land: bool = False
+    heights_m: NDArray[np.float64] | None = None
 
     @property
     def count(self) -> int:
@@ -266,12 +271,19 @@ class MissionData:
         return int(self.cells.shape[0])
 
     @property
+    def agl_m(self) -> NDArray[np.float64]:
+        """``(M,)`` height above ground of each waypoint, metres (planned or ``height_m``)."""
+        if self.heights_m is not None:
+            return self.heights_m
+        return np.full(self.count, self.height_m)
+
+    @property
     def relative_altitude_m(self) -> NDArray[np.float64]:
         """``(M,)`` altitude above home of each waypoint, metres (the ground's rise
         added in the terrain frame when the ground model knows it)."""
         if self.frame == MAV_FRAME_GLOBAL_RELATIVE_ALT or self.ground_m is None:
             return self.altitude_m
-        return np.asarray(self.height_m + self.ground_m - self.ground_m[0])
+        return np.asarray(self.agl_m + self.ground_m - self.ground_m[0])
 
     @property
     def amsl_m(self) -> NDArray[np.float64] | None:
@@ -281,7 +293,7 @@ class MissionData:
             return None
         if not np.isfinite(self.ground_m).all():
             return None
-        return np.asarray(self.ground_m + self.height_m)
+        return np.asarray(self.ground_m + self.agl_m)
 
 
 def _yaws(lonlat: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -563,7 +575,7 @@ def render_csv(data: MissionData) -> str:
     writer.writerow(_CSV_COLUMNS)
     # the height above ground is known where the ground is, or held by the vehicle
     known = data.ground_m is not None or data.frame == MAV_FRAME_GLOBAL_TERRAIN_ALT
-    agl = data.height_m if known else None
+    agl = data.agl_m
     for k in range(data.count):
         lat = "" if data.lonlat is None else repr(float(data.lonlat[k, 1]))
         lon = "" if data.lonlat is None else repr(float(data.lonlat[k, 0]))
@@ -577,7 +589,7 @@ def render_csv(data: MissionData) -> str:
                 lon,
                 repr(float(data.altitude_m[k])),
                 _number(None if data.ground_m is None else data.ground_m[k]),
-                _number(agl),
+                _number(float(agl[k]) if known else None),
             ]
         )
     return buf.getvalue()
