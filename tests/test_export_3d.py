@@ -49,6 +49,11 @@ def ridge(x: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.float64]
     return np.asarray(50.0 + np.maximum(0.0, 2.5 - 2.5 * np.abs(x - (OX + 10.25))) + 0 * y)
 
 
+def narrow_ridge(x: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Flat at 50 m with a 2.5 m tent one cell wide on each side of X = OX + 10.25."""
+    return np.asarray(50.0 + np.maximum(0.0, 2.5 - 5.0 * np.abs(x - (OX + 10.25))) + 0 * y)
+
+
 def valley(x: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.asarray(2 * 50.0 - ridge(x, y))
 
@@ -219,6 +224,10 @@ def _wall_map() -> VoxelMap:
         (ridge, [[2, 5, 3], [37, 5, 3]], "outside the map's layers"),
         # across the valley, at the top layer: the flight leaves the layers above
         (valley, [[2, 5, 7], [37, 5, 7]], "outside the map's layers"),
+        # a crest half-way between two even samples (0.0625 m from each): 2.75 - 2.5 m
+        # there, 0.56 m at the samples, so only the sample at the crest (a break of the
+        # bilinear ground) sees the flight leave the layers
+        (narrow_ridge, [[2.125, 5, 4], [37.125, 5, 4]], "outside the map's layers"),
     ],
 )
 def test_waypoints_handed_in_are_verified(monkeypatch, ground, waypoints, needle) -> None:
