@@ -178,16 +178,21 @@ def _print_export(export: dict[str, Any]) -> None:
     alt = export["altitude"]
     flight = export["flight"]
     print(f"altitude  {alt['mode']}")
-    ground = "the ground model" if alt["follows_ground"] else "flat ground"
+    if alt["frame"] == "terrain":
+        ground = "held above the terrain"
+    elif alt["follows_ground"]:
+        ground = "over the ground model"
+    else:
+        ground = "over flat ground (assumed)"
     print(
         f"flown     height above ground {alt['min_height_above_ground_m']:.2f}.."
-        f"{alt['max_height_above_ground_m']:.2f} m over {ground}, "
+        f"{alt['max_height_above_ground_m']:.2f} m {ground}, "
         f"{alt['flight_samples']} samples checked in the voxels, "
         f"{alt['legs_split_for_ground']} legs split for the ground "
         f"(+{alt['waypoints_added_for_ground']} waypoints)"
     )
     print(
-        f"climb     ascent {flight['ascent_m']:.2f} m, descent {flight['descent_m']:.2f} m, "
+        f"profile   ascent {flight['ascent_m']:.2f} m, descent {flight['descent_m']:.2f} m, "
         f"steepest climb {100 * flight['max_climb_gradient']:.1f} % (altitudes above home)"
     )
     print(
