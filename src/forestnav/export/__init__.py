@@ -6,7 +6,9 @@
 * :mod:`~forestnav.export.waypoints`: thinning a smooth path to straight legs that stay clear;
 * :mod:`~forestnav.export.flight`: speed profile, flight time and energy estimate;
 * :mod:`~forestnav.export.formats`: the file writers;
-* :mod:`~forestnav.export.mission`: the one-call pipeline used by ``forestnav plan --export``.
+* :mod:`~forestnav.export.mission`: the one-call pipeline used by ``forestnav plan --export``;
+* :mod:`~forestnav.export.mission3d`: the same for 3D paths on voxel maps (per-waypoint
+  heights above ground, every flown leg verified in the voxels).
 """
 
 from forestnav.export.altitude import AltitudeMode, altitude_mode, flight_band
@@ -27,6 +29,7 @@ from forestnav.export.mission import (
     check_export_request,
     export_mission,
 )
+from forestnav.export.mission3d import build_mission3d
 from forestnav.export.waypoints import Waypoints, leg_clearances, thin_waypoints
 
 __all__ = [
@@ -40,6 +43,7 @@ __all__ = [
     "Waypoints",
     "altitude_mode",
     "build_mission",
+    "build_mission3d",
     "check_export_request",
     "export_format",
     "export_mission",

@@ -43,6 +43,11 @@ for a vehicle that follows the terrain itself with a rangefinder: every item is
 the height between waypoints, so legs are not split for the ground (ArduPilot
 supports the frame; PX4 does not fly it).
 
+*A 3D path* (a plan on a voxel map, :mod:`forestnav.export.mission3d`) carries
+its own heights: waypoint ``k`` flies its planned height ``h_k`` instead of ``M``
+(``alt_k = h_k + ground(waypoint_k) - ground(home)``, the same frames and home),
+and its flight is verified against the voxels rather than a band.
+
 Band, margin and datum
 ----------------------
 ``M`` must lie in ``[lo + margin, hi - margin]``, and so must the height above
