@@ -43,6 +43,11 @@ for a vehicle that follows the terrain itself with a rangefinder: every item is
 the height between waypoints, so legs are not split for the ground (ArduPilot
 supports the frame; PX4 does not fly it).
 
+*A 3D path* (a plan on a voxel map, :mod:`forestnav.export.mission3d`) carries
+its own heights: waypoint ``k`` flies its planned height ``h_k`` instead of ``M``
+(``alt_k = h_k + ground(waypoint_k) - ground(home)``, the same frames and home),
+and its flight is verified against the voxels rather than a band.
+
 Band, margin and datum
 ----------------------
 ``M`` must lie in ``[lo + margin, hi - margin]``, and so must the height above
@@ -196,6 +201,10 @@ class AltitudeMode:
         The flight band ``(lo, hi)`` in metres above ground, or ``None`` when unknown.
     margin_m
         The vertical margin, metres.
+    planned_m
+        For a path that carries its own heights (a 3D plan): the lowest and
+        highest planned height above ground of its waypoints, metres; ``None``
+        for a 2D path flown at ``height_m``.
     """
 
     frame: str
@@ -203,6 +212,7 @@ class AltitudeMode:
     ground: GroundRaster | None
     band_m: tuple[float, float] | None
     margin_m: float
+    planned_m: tuple[float, float] | None = None
 
     @property
     def mav_frame(self) -> int:
@@ -228,6 +238,8 @@ class AltitudeMode:
 
     def describe(self) -> str:
         """The one line the CLI prints about the altitudes of the mission."""
+        if self.planned_m is not None:
+            return self._describe_planned(self.planned_m)
         band = ""
         if self.band_m is not None:
             lo, hi = self.band_m
@@ -247,6 +259,28 @@ class AltitudeMode:
         return (
             f"altitudes follow the ground model ({_datum_label(g.vertical_datum)}, {unit}): "
             f"{self.height_m:g} m above ground{band}"
+        )
+
+    def _describe_planned(self, planned: tuple[float, float]) -> str:
+        heights = f"{planned[0]:.2f}..{planned[1]:.2f} m"
+        band = ""
+        if self.band_m is not None:
+            band = f", layers {self.band_m[0]:g}..{self.band_m[1]:g} m"
+        if self.frame == "terrain":
+            return (
+                "heights above terrain held by the vehicle (MAV_FRAME_GLOBAL_TERRAIN_ALT): "
+                f"each waypoint at its planned height, {heights}{band}"
+            )
+        if self.ground is None:
+            return (
+                "heights above take-off: the map has no ground model (flat ground assumed; "
+                f"each waypoint at its planned height, {heights}{band})"
+            )
+        g = self.ground
+        unit = "m" if g.to_metres == 1.0 else f"{g.vertical_unit} as m"
+        return (
+            f"altitudes follow the ground model ({_datum_label(g.vertical_datum)}, {unit}): "
+            f"each waypoint at its planned height above ground, {heights}{band}"
         )
 
     def ground_m(self, xy_world: ArrayLike) -> NDArray[np.float64]:
