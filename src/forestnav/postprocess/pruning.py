@@ -185,8 +185,9 @@ def _arc(p: NDArray[np.float64]) -> NDArray[np.float64]:
 # to a budget of cells, and the path nodes in it are the only candidates to walk,
 # in the scan's order, so the sweep keeps the very nodes of the plain scan. A
 # region over its budget (open ground) falls back to the shadow scan; the budget
-# starts small and grows where the scans turn out costly, and after cheap scans
-# the next 1, 2, 4, ... 64 nodes scan without a region (:func:`_adapt`).
+# starts small and grows where the scans turn out costly, and after a region that
+# failed at its budget the next 1, 2, 4, ... 64 nodes scan without one
+# (:func:`_adapt`).
 _REGION_BUDGET = 4096  # largest region grown, cells
 _REGION_FIRST = 256  # the first regions' budget
 _REGION_BACKOFF = 64
@@ -199,18 +200,18 @@ def _adapt(
 ) -> tuple[int, int, int]:
     """The region budget and wait after a shadow scan of ``walks`` segment walks.
 
-    A costly scan asks for a region at the next node (a larger one if this
-    node's region was over a budget below the largest); a failed region
-    otherwise waits 1, 2, 4, ... nodes before the next try.
+    Called after a scan that a region did not replace: ``failed`` when this
+    node's region was over its budget (otherwise the node waited). A failed
+    region after a costly scan is retried at the next node with four times the
+    budget, up to the largest; any other failure waits 1, 2, 4, ... 64 nodes
+    before the next try. Waiting nodes keep waiting.
     """
-    if failed:
-        if walks > _REGION_COSTLY and budget < most:
-            return min(4 * budget, most), 0, backoff
-        backoff = min(2 * backoff, _REGION_BACKOFF)
-        return budget, backoff, backoff
-    if walks > _REGION_COSTLY:
-        return budget, 0, backoff
-    return budget, wait, backoff
+    if not failed:
+        return budget, wait, backoff
+    if walks > _REGION_COSTLY and budget < most:
+        return min(4 * budget, most), 0, backoff
+    backoff = min(2 * backoff, _REGION_BACKOFF)
+    return budget, backoff, backoff
 
 
 @nb.njit(cache=True, inline="always")
