@@ -121,3 +121,19 @@ def test_clearances_equal_a_brute_force_search(seed, density, shape):
     assert ch.min_clearance(path) == pytest.approx(expect, abs=1e-12) or expect == ch.min_clearance(
         path
     )
+
+
+def test_an_inflated_map_without_its_raw_obstacles_grows_by_what_is_missing() -> None:
+    """A map that records 0.2 m of inflation but not the obstacles before it (a
+    hand-edited YAML): a clearance of 0.5 m grows the inflated map by 0.3 m."""
+    occ = np.zeros((21, 21), bool)
+    occ[10, 10] = True
+    raw = GridMap(occ, resolution=0.1)
+    inflated = raw.inflate(0.2)
+    blind = GridMap(inflated.occupancy, resolution=0.1, inflation_m=0.2)  # no obstacles
+    assert blind.obstacles is None
+    got = GridChecker(blind, 0.5).occupancy
+    # the inflated disk (0.2 m) grown by the 0.3 m still missing
+    want = inflated.occupancy | inflated_oracle(inflated.occupancy, 0.3 / 0.1)
+    assert np.array_equal(got, want)
+    assert got.sum() > inflated.occupancy.sum()  # the margin was added, not assumed
