@@ -75,9 +75,23 @@ def run_pipeline(
 
 
 def postprocess(
-    problem: PlanningProblem, res: PlanResult, post: PostConfig, *, name: str, search_s: float
+    problem: Any,
+    res: PlanResult,
+    post: PostConfig,
+    *,
+    name: str,
+    search_s: float,
+    prune: Callable[..., Any] = prune_turning_points,
+    smooth: Callable[..., Any] = smooth_bspline,
+    to_world: Callable[[Any], Any] | None = None,
 ) -> PlanResult:
-    """The stages of ``post`` after a search result ``res`` (``search_s``: its seconds)."""
+    """The stages of ``post`` after a search result ``res`` (``search_s``: its seconds).
+
+    ``problem`` has a ``checker`` and a ``grid``; ``prune``, ``smooth`` and
+    ``to_world`` (default the grid's ``cell_to_world``) are the stages of its
+    dimension, so the 3D pipeline (:func:`forestnav.registry3d.postprocess3d`)
+    is this one with the voxel stages.
+    """
     params = {**res.params, "planner": name, **post.as_dict()}
     if not res.ok:
         return dataclasses.replace(res, planner=name, params=params)
@@ -85,7 +99,7 @@ def postprocess(
     raw = res.path
     t1 = time.perf_counter()
     t0 = t1 - search_s
-    pruned = prune_turning_points(raw, checker, post.prune)
+    pruned = prune(raw, checker, post.prune)
     t2 = time.perf_counter()
     stages = {"raw": raw, "pruned": pruned}
     final = pruned
@@ -96,7 +110,7 @@ def postprocess(
         "sharp_corners": 0,
     }
     if post.smooth:
-        sm = smooth_bspline(
+        sm = smooth(
             pruned,
             checker,
             radius=post.radius,
@@ -127,7 +141,7 @@ def postprocess(
         res,
         planner=name,
         path=path,
-        path_world=problem.grid.cell_to_world(path),
+        path_world=(to_world or problem.grid.cell_to_world)(path),
         stats=stats,
         params=params,
         stages=stages,

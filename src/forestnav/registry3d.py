@@ -30,12 +30,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
 from numpy.typing import ArrayLike
 
 from forestnav.collision.voxel import VoxelChecker
 from forestnav.errors import InvalidParameterError
 from forestnav.maps.voxel import VoxelMap
+from forestnav.pipelines import postprocess
 from forestnav.planning import grid_search as gs
 from forestnav.planning import search3d as s3
 from forestnav.planning.config import (
@@ -225,64 +225,19 @@ def postprocess3d(
 ) -> PlanResult:
     """Pruning and smoothing of a 3D search result on the problem's checker.
 
-    The 3D form of :func:`forestnav.pipelines.postprocess`: ``stages`` holds
-    ``raw``, ``pruned`` and, when smoothing, ``smoothed``; ``flags`` ``curve``,
-    ``smoothing_fallback``, ``sharp_corners`` and ``smoothing_iterations``.
+    :func:`forestnav.pipelines.postprocess` with the voxel stages: ``stages``
+    holds ``raw``, ``pruned`` and, when smoothing, ``smoothed``; ``flags``
+    ``curve``, ``smoothing_fallback``, ``sharp_corners`` and ``smoothing_iterations``.
     """
-    params = {**res.params, "planner": name, **post.as_dict()}
-    if not res.ok:
-        return dataclasses.replace(res, planner=name, params=params)
-    ch = problem.checker
-    raw = res.path
-    t1 = time.perf_counter()
-    t0 = t1 - search_s
-    pruned = prune_turning_points3(raw, ch, post.prune)
-    t2 = time.perf_counter()
-    stages = {"raw": raw, "pruned": pruned}
-    final = pruned
-    flags: dict[str, Any] = {
-        **res.flags,
-        "curve": False,
-        "smoothing_fallback": False,
-        "sharp_corners": 0,
-    }
-    if post.smooth:
-        sm = smooth_bspline3(
-            pruned,
-            ch,
-            radius=post.radius,
-            adaptive=post.adaptive_radius,
-            max_radius=post.max_radius,
-        )
-        final = sm.curve
-        stages["smoothed"] = sm.curve
-        flags.update(
-            curve=not sm.fallback,
-            smoothing_fallback=sm.fallback,
-            sharp_corners=int((sm.radii == 0).sum()),
-            smoothing_iterations=sm.iterations,
-        )
-    t3 = time.perf_counter()
-    path = np.asarray(final, dtype=np.float64)
-    stats = dataclasses.replace(
-        res.stats,
-        time_s=t3 - t0,
-        stage_times={
-            **res.stats.stage_times,
-            "search": t1 - t0,
-            "prune": t2 - t1,
-            "smooth": t3 - t2,
-        },
-    )
-    return dataclasses.replace(
+    return postprocess(
+        problem,
         res,
-        planner=name,
-        path=path,
-        path_world=problem.grid.voxel_to_world(path),
-        stats=stats,
-        params=params,
-        stages=stages,
-        flags=flags,
+        post,
+        name=name,
+        search_s=search_s,
+        prune=prune_turning_points3,
+        smooth=smooth_bspline3,
+        to_world=problem.grid.voxel_to_world,
     )
 
 
