@@ -51,6 +51,8 @@ __all__ = [
     "Mission",
     "build_mission",
     "check_export_request",
+    "check_item_total",
+    "check_spacing_items",
     "export_mission",
     "mission_item_count",
 ]
@@ -184,9 +186,14 @@ def _check_item_count(path_cells: ArrayLike, grid: GridMap, opts: ExportOptions)
     Legs of at most ``spacing`` along a path of length ``L`` need at least
     ``ceil(L / spacing) + 1`` waypoints, whatever the thinning does.
     """
+    length = float(segment_lengths(as_points(path_cells, 2)).sum()) * grid.resolution
+    check_spacing_items(length, opts)
+
+
+def check_spacing_items(length: float, opts: ExportOptions) -> None:
+    """:func:`_check_item_count` for a path ``length`` metres long (any dimension)."""
     if opts.waypoint_spacing_m is None:
         return
-    length = float(segment_lengths(as_points(path_cells, 2)).sum()) * grid.resolution
     least = math.ceil(length / opts.waypoint_spacing_m - 1e-9) + 1
     items = mission_item_count(least, opts)
     if items > MAX_MISSION_ITEMS:
@@ -199,6 +206,18 @@ def _check_item_count(path_cells: ArrayLike, grid: GridMap, opts: ExportOptions)
             f"a MAVLink mission holds (16-bit count); use waypoint_spacing_m {fit:.3g} or more",
             field="waypoint_spacing_m",
         )
+
+
+def check_item_total(waypoints: int, opts: ExportOptions) -> int:
+    """The mission's item count for ``waypoints``; refused above :data:`MAX_MISSION_ITEMS`."""
+    items = mission_item_count(waypoints, opts)
+    if items > MAX_MISSION_ITEMS:
+        raise ResourceLimitError(
+            f"the mission would have {items:,} items, more than the {MAX_MISSION_ITEMS:,} a "
+            f"MAVLink mission holds (16-bit count); nothing was written (use a larger "
+            f"max_deviation_m or waypoint_spacing_m, or split the path)"
+        )
+    return items
 
 
 def check_export_request(
@@ -280,13 +299,7 @@ def build_mission(
         waypoint_spacing_m=opts.waypoint_spacing_m,
         vertical=mode.vertical_bound(grid),
     )
-    items = mission_item_count(wp.count, opts)
-    if items > MAX_MISSION_ITEMS:
-        raise ResourceLimitError(
-            f"the mission would have {items:,} items, more than the {MAX_MISSION_ITEMS:,} a "
-            f"MAVLink mission holds (16-bit count); nothing was written (use a larger "
-            f"max_deviation_m or waypoint_spacing_m, or split the path)"
-        )
+    items = check_item_total(wp.count, opts)
     if not wp.legs_free:
         raise ForestnavError(
             "the path to export crosses an obstacle of the map, so its mission legs would too; "

@@ -70,7 +70,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from forestnav.collision.voxel import VoxelChecker, segment_blocker3, segment_valid3
-from forestnav.errors import ForestnavError, InvalidParameterError, ResourceLimitError
+from forestnav.errors import ForestnavError, InvalidParameterError
 from forestnav.export._checks import positive
 from forestnav.export.altitude import (
     SAMPLES_PER_GROUND_CELL,
@@ -84,7 +84,8 @@ from forestnav.export.mission import (
     MAX_MISSION_ITEMS,
     ExportOptions,
     Mission,
-    mission_item_count,
+    check_item_total,
+    check_spacing_items,
 )
 from forestnav.export.waypoints import Waypoints
 from forestnav.geometry import REPEAT_TOL, as_points, dedupe, resample, segment_lengths
@@ -558,16 +559,7 @@ def build_mission3d(
     vmap = checker.grid
     opts = ExportOptions() if options is None else options
     pts = as_points(path_voxels, 3, what="path", unit="voxels")
-    if opts.waypoint_spacing_m is not None:
-        length = float(segment_lengths(dedupe(pts)).sum()) * vmap.resolution
-        least = math.ceil(length / opts.waypoint_spacing_m - 1e-9) + 1
-        if mission_item_count(least, opts) > MAX_MISSION_ITEMS:
-            raise ResourceLimitError(
-                f"waypoint_spacing_m {opts.waypoint_spacing_m:g} m along {length:.6g} m of "
-                f"path needs more than the {MAX_MISSION_ITEMS:,} items a MAVLink mission "
-                "holds (16-bit count); use a larger waypoint_spacing_m",
-                field="waypoint_spacing_m",
-            )
+    check_spacing_items(float(segment_lengths(dedupe(pts)).sum()) * vmap.resolution, opts)
     heights = vmap.voxel_to_world(pts)[:, 2]
     mode = altitude_mode3d(vmap, opts, heights)
     wp = thin_waypoints3d(
@@ -582,13 +574,7 @@ def build_mission3d(
             "nothing was written (export a collision-free path)"
         )
     cells, split, added = split_for_ground(checker, mode, wp.cells)
-    items = mission_item_count(cells.shape[0], opts)
-    if items > MAX_MISSION_ITEMS:
-        raise ResourceLimitError(
-            f"the mission would have {items:,} items, more than the {MAX_MISSION_ITEMS:,} a "
-            f"MAVLink mission holds (16-bit count); nothing was written (use a larger "
-            f"max_deviation_m or waypoint_spacing_m, or split the path)"
-        )
+    items = check_item_total(cells.shape[0], opts)
     wp = _waypoints(
         checker, cells, wp.max_deviation_m, wp.tolerance_m, wp.spacing_m, wp.forced_legs,
         split, added,
