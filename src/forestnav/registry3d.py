@@ -320,6 +320,7 @@ def plan3d(
 
     Examples
     --------
+    >>> import numpy as np
     >>> occ = np.zeros((4, 6, 6), bool); occ[:3, :, 3] = True  # a wall with a gap on top
     >>> r = plan3d(VoxelMap(occ), (0, 2, 0), (5, 2, 0), "astar")
     >>> r.status.name, r.path.shape[1], int(r.path[:, 2].max()), round(r.stats.cost, 3)
