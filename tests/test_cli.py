@@ -175,6 +175,20 @@ def test_planners_listing(capsys):
     assert doc["improved"]["parameters"]["prune"]["default"] == "paper"
 
 
+def test_planners_listing_of_voxel_maps(capsys):
+    code, out, _ = run(capsys, "planners", "--3d", "--json")
+    doc = json.loads(out)
+    # the 3D registry: no APF, a climb limit and height limits, the presets' own defaults
+    assert code == 0 and "apf" not in doc and {"astar", "improved", "rrt", "theta_star"} <= set(doc)
+    imp = doc["improved"]["parameters"]
+    assert imp["max_climb_deg"]["default"] == 30.0 and imp["prune"]["default"] == "paper"
+    assert doc["astar"]["parameters"]["max_climb_deg"]["default"] == 90.0
+    assert doc["improved_bounded"]["parameters"]["min_weight"]["default"] == 1.0
+    assert {"min_height_m", "max_height_m", "connectivity"} <= set(doc["astar"]["parameters"])
+    code, out, _ = run(capsys, "planners", "--3d")
+    assert code == 0 and out.startswith("astar: traditional A* on voxels")
+
+
 def test_console_script_no_traceback(tmp_path):
     code = subprocess.run(
         [

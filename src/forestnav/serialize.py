@@ -136,16 +136,19 @@ def result_json(
     return out
 
 
-def registry_json() -> dict[str, Any]:
+def registry_json(voxel: bool = False) -> dict[str, Any]:
     """The planner registry: per planner its summary and every parameter's metadata.
 
     ``{name: {"summary", "stochastic", "preset_of", "parameters": {param: {"type",
-    "default", "unit", "min", "max", "min_open", "max_open", "choices", "doc"}}}}``
+    "default", "unit", "min", "max", "min_open", "max_open", "choices", "doc"}}}}``;
+    with ``voxel`` the planners of voxel maps (:data:`forestnav.registry3d.REGISTRY3D`).
     """
     from forestnav.registry import REGISTRY
+    from forestnav.registry3d import REGISTRY3D
 
     out: dict[str, Any] = {}
-    for name, spec in REGISTRY.items():
+    specs: dict[str, Any] = dict(REGISTRY3D if voxel else REGISTRY)
+    for name, spec in specs.items():
         out[name] = {
             "summary": spec.summary,
             "stochastic": spec.stochastic,

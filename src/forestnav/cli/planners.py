@@ -8,6 +8,7 @@ from typing import Any
 
 from forestnav.cli.common import EXIT_OK
 from forestnav.registry import REGISTRY
+from forestnav.registry3d import REGISTRY3D
 from forestnav.serialize import registry_json
 
 __all__ = ["add_parser", "run"]
@@ -17,14 +18,22 @@ def add_parser(sub: Any) -> None:
     """Add ``planners`` to an argparse ``add_subparsers()`` object."""
     p = sub.add_parser("planners", help="list the planners and their parameters")
     p.add_argument("--json", action="store_true", help="print the registry as JSON")
+    p.add_argument(
+        "--3d",
+        dest="voxel",
+        action="store_true",
+        help="the planners of voxel maps (ingest --3d, OctoMap) and their parameters",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     """Print the registry (text, or JSON with ``--json``)."""
+    voxel = bool(getattr(args, "voxel", False))
     if args.json:
-        print(json.dumps(registry_json(), indent=1))
+        print(json.dumps(registry_json(voxel), indent=1))
         return EXIT_OK
-    for name, s in REGISTRY.items():
+    specs: dict[str, Any] = dict(REGISTRY3D if voxel else REGISTRY)
+    for name, s in specs.items():
         print(f"{name}: {s.summary}")
         for p in s.parameters():
             unit = f" {p.unit}" if p.unit else ""
