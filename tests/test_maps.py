@@ -692,6 +692,8 @@ def test_ros_yaml_values_checked(tmp_path, extra, msg):
         ("just text\n", r"got a str"),
         ("resolution: 0.1\n", r"needs an 'image' key"),
         ("image: m.png\nresolution: " + "[" * 3000 + "\n", r"not valid YAML \(nested too deeply"),
+        # an escape beyond Unicode: PyYAML raises ValueError from chr(), not YAMLError
+        ('image: "\\U10010000"\nresolution: 0.1\n', r"not valid YAML \(chr\(\) arg"),
         (
             "a: &a [1, 2]\nb: &b [*a, *a]\nc: &c [*b, *b]\n"
             "resolution: [*c, *c, *c]\nimage: m.png\n",

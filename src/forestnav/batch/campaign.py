@@ -370,8 +370,10 @@ def load_campaign(path: str | os.PathLike[str]) -> Campaign:
         raise CampaignError(f"cannot read campaign spec {p}: {exc}") from None
     try:
         doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
+    except (yaml.YAMLError, ValueError, OverflowError) as exc:  # ValueError: "\U10010000"
         first = " ".join(str(exc).split())
         raise CampaignError(f"{p.name}: not valid YAML: {first}") from None
+    except RecursionError:
+        raise CampaignError(f"{p.name}: not valid YAML (nested too deeply)") from None
     c = parse_campaign(doc, p.resolve().parent, name=p.name)
     return Campaign(c.name, c.runs, c.maps, text, c.duplicates)

@@ -234,6 +234,21 @@ _REPR.maxstring = _REPR.maxother = 40
 _REPR.maxlevel = 2
 
 
+def parse_yaml(raw: bytes, p: Path) -> Any:
+    """The document of a map YAML; any failure of the parser is one :class:`MapFormatError`.
+
+    PyYAML raises more than ``YAMLError``: an escape beyond Unicode
+    (``"\\U10010000"``) is a ``ValueError`` from ``chr``, deep nesting a
+    ``RecursionError``.
+    """
+    try:
+        return yaml.safe_load(raw.decode("utf-8"))
+    except (yaml.YAMLError, UnicodeDecodeError, ValueError, OverflowError) as exc:
+        raise MapFormatError(f"{p}: not valid YAML ({_first_line(exc)})") from None
+    except RecursionError:
+        raise MapFormatError(f"{p}: not valid YAML (nested too deeply)") from None
+
+
 def _first_line(exc: BaseException) -> str:
     text = str(exc).strip()
     return text.splitlines()[0] if text else type(exc).__name__
@@ -1126,12 +1141,7 @@ def read_ros_yaml(path: str | os.PathLike[str]) -> GridMap:
     if len(raw) > _YAML_MAX_BYTES:
         raise MapFormatError(f"{p}: a ROS map YAML larger than 1 MiB is not a map description")
     _refuse_other_format(p, raw, "yaml")
-    try:
-        doc = yaml.safe_load(raw.decode("utf-8"))
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise MapFormatError(f"{p}: not valid YAML ({_first_line(exc)})") from None
-    except RecursionError:
-        raise MapFormatError(f"{p}: not valid YAML (nested too deeply)") from None
+    doc = parse_yaml(raw, p)
     if not isinstance(doc, dict):
         raise MapFormatError(
             f"{p}: a ROS map YAML is a mapping of keys (image, resolution, origin, ...), "

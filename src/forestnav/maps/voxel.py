@@ -506,17 +506,12 @@ def save_voxel_map(
 
 
 def _load_yaml(p: Path) -> dict[str, Any]:
-    from forestnav.maps.io import _YAML_MAX_BYTES, _first_line, _read_bytes
+    from forestnav.maps.io import _YAML_MAX_BYTES, _read_bytes, parse_yaml
 
     raw = _read_bytes(p, what="voxel map YAML")
     if len(raw) > _YAML_MAX_BYTES:
         raise MapFormatError(f"{p}: a map YAML larger than 1 MiB is not a map description")
-    try:
-        doc = yaml.safe_load(raw.decode("utf-8"))
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise MapFormatError(f"{p}: not valid YAML ({_first_line(exc)})") from None
-    except RecursionError:
-        raise MapFormatError(f"{p}: not valid YAML (nested too deeply)") from None
+    doc = parse_yaml(raw, p)
     if not isinstance(doc, dict):
         raise MapFormatError(f"{p}: a map YAML is a mapping of keys, got a {type(doc).__name__}")
     return doc
