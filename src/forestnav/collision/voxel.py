@@ -62,7 +62,6 @@ from typing import Any
 import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import ndimage
 
 from forestnav.collision.checker import CLEARANCE_SPACING, CellState
 from forestnav.errors import InvalidParameterError
@@ -598,6 +597,8 @@ class VoxelChecker:
                     f"the clearance field of {raw.size:,} voxels (a distance transform)",
                     hint="use a coarser voxel map",
                 )
+                from scipy import ndimage
+
                 edt = np.asarray(ndimage.distance_transform_edt(~raw), dtype=np.float32)
             edt.setflags(write=False)
             self._edt = edt

@@ -51,7 +51,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import yaml
 from numpy.typing import ArrayLike, NDArray
-from scipy import ndimage
 
 from forestnav.errors import InvalidParameterError, MapFormatError
 from forestnav.fileio import OutputSet
@@ -349,6 +348,8 @@ class VoxelMap:
         face-connected chain, so two free voxels in different components cannot
         be joined by any valid motion.
         """
+        from scipy import ndimage  # scipy.ndimage costs 0.2 s to import: only when used
+
         six = ndimage.generate_binary_structure(3, 1)
         labels, _ = ndimage.label(~self.occupancy, structure=six)
         return np.asarray(labels, dtype=np.int32)
@@ -376,10 +377,13 @@ def dilate3d(occupancy: ArrayLike, radius_cells: float) -> NDArray[np.bool_]:
 
     Examples
     --------
+    >>> from scipy import ndimage
     >>> occ = np.zeros((7, 7, 7), bool); occ[3, 3, 3] = True
     >>> bool((dilate3d(occ, 3.5) == ndimage.binary_dilation(occ, structure=ball(3.5))).all())
     True
     """
+    from scipy import ndimage
+
     occ = np.asarray(occupancy, dtype=bool)
     r = float(radius_cells)
     if r < 1.0 or not occ.any():
