@@ -363,3 +363,22 @@ def test_cli_real_cloud_end_to_end(capsys, tmp_path: Path) -> None:
     assert dist.max() <= export["deviation_tolerance_m"] + 1e-3
     plan = load_plan(json.loads(files[1].read_text()))
     np.testing.assert_allclose([it[4] for it in plan["items"][1:]], [w.z for w in wps], atol=1e-5)
+
+
+def test_an_octomap_in_its_own_frame_makes_no_mission(capsys, tmp_path: Path) -> None:
+    """An OctoMap's z is its builder's frame: flying it above take-off could hit the ground."""
+    from forestnav.pointcloud import voxelize, write_octomap
+
+    # a few occupied voxels, in a frame whose z starts at 100 m
+    pts = np.array([[0.0, 0.0, 100.0], [9.5, 4.5, 103.5], [5.0, 2.0, 101.0]])
+    write_octomap(voxelize(pts, size_m=0.5, min_points=1), tmp_path / "o.bt")
+    code, _, err = _run(
+        capsys, "plan", tmp_path / "o.bt", "--start", "1,1,1", "--goal", "15,6,1",
+        "--export", tmp_path / "m.csv",
+    )  # fmt: skip
+    assert code == 2 and "not heights above ground" in err and "\n" not in err.strip()
+    assert not (tmp_path / "m.csv").exists()
+    # planning on it still works, only the mission is refused
+    code, out, err = _run(capsys, "plan", tmp_path / "o.bt", "--start", "1,1,1", "--goal", "15,6,1")
+    assert "status success" in out
+    assert code == 0, err

@@ -14,9 +14,11 @@ Waypoint ``k`` at planned height ``h_k`` above ground is written, as in 2D
 * ``MAV_FRAME_GLOBAL_RELATIVE_ALT`` (3) at ``alt_k = h_k + ground(k) - ground(home)``
   when the map has a ground model (home is the start; its altitude above mean
   sea level is the ground there when the vertical datum is known);
-* the same frame at ``alt_k = h_k`` when the map has no ground model (an OctoMap,
-  a synthetic map): ``h_k`` above take-off, which is ``h_k`` above ground only
-  on level ground (stated in the altitude line);
+* the same frame at ``alt_k = h_k`` when the map has no ground model (a
+  synthetic map in heights above ground): ``h_k`` above take-off, which is
+  ``h_k`` above ground only on level ground (stated in the altitude line). An
+  OctoMap's heights are in its builder's frame (``z_frame: octomap``), which says
+  nothing of the ground: no mission is made from it;
 * ``MAV_FRAME_GLOBAL_TERRAIN_ALT`` (10) at ``h_k`` with ``altitude_frame="terrain"``:
   the vehicle holds its height above the terrain itself.
 
@@ -91,7 +93,7 @@ from forestnav.export.waypoints import Waypoints
 from forestnav.geometry import REPEAT_TOL, as_points, dedupe, resample, segment_lengths
 from forestnav.limits import check_allocation
 from forestnav.maps.grid import GridMap
-from forestnav.maps.voxel import VoxelMap
+from forestnav.maps.voxel import Z_ABOVE_GROUND, VoxelMap
 from forestnav.serialize import jsonable
 
 __all__ = [
@@ -551,12 +553,22 @@ def build_mission3d(
     Raises
     ------
     ForestnavError
-        A path whose legs cross an obstacle of the map; ground without data
+        A map whose heights are not heights above ground (an OctoMap's own
+        frame); a path whose legs cross an obstacle of the map; ground without data
         under the flight; a flight that leaves the free voxels (naming where).
     ResourceLimitError
         More than :data:`~forestnav.export.mission.MAX_MISSION_ITEMS` items.
     """
     vmap = checker.grid
+    frame = str(vmap.meta.get("z_frame", Z_ABOVE_GROUND))
+    if frame != Z_ABOVE_GROUND:
+        # an OctoMap's z is the frame its builder used (sensor, odometry, sea level):
+        # flying it as a height above take-off could put the vehicle into the ground
+        raise ForestnavError(
+            f"the voxel map's heights are in its own frame ({frame!r}), not heights above "
+            "ground, so no mission altitude can be derived from them; nothing was written "
+            "(ingest the cloud with `forestnav ingest --3d` for a map in heights above ground)"
+        )
     opts = ExportOptions() if options is None else options
     pts = as_points(path_voxels, 3, what="path", unit="voxels")
     check_spacing_items(float(segment_lengths(dedupe(pts)).sum()) * vmap.resolution, opts)
