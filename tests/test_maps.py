@@ -165,6 +165,31 @@ def test_forest_map():
     assert not np.array_equal(n.occupancy, f.occupancy)
 
 
+def _hard_core_all_pairs(rng, width_m, height_m, density_per_ha, min_spacing_m):
+    """The hard-core process as first written: every draw against every kept stem."""
+    n_target = rng.poisson(density_per_ha * width_m * height_m / 10_000.0)
+    pts, tries = [], 0
+    while len(pts) < n_target and tries < 50 * max(n_target, 1):
+        tries += 1
+        px, py = rng.uniform(0, width_m), rng.uniform(0, height_m)
+        if all((px - qx) ** 2 + (py - qy) ** 2 >= min_spacing_m**2 for qx, qy in pts):
+            pts.append((px, py))
+    return pts
+
+
+@pytest.mark.parametrize(
+    ("width", "height", "density", "spacing", "seed"),
+    [(49.2, 40.0, 600.0, 1.5, 1), (30.0, 20.0, 3000.0, 1.5, 2), (20.0, 20.0, 5000.0, 0.7, 3),
+     (30.0, 20.0, 2000.0, 0.0, 4), (40.0, 30.0, 600.0, 2.95, 5)],
+)  # fmt: skip
+def test_hard_core_buckets_keep_the_all_pairs_stems(width, height, density, spacing, seed):
+    from forestnav.maps.generate import _hard_core
+
+    got = _hard_core(np.random.default_rng(seed), width, height, density, spacing)
+    want = _hard_core_all_pairs(np.random.default_rng(seed), width, height, density, spacing)
+    assert got == want and len(got) > 10
+
+
 def test_read_scen_sample():
     p = require_data("movingai", "scenarios", "dao", "arena.map.scen")
     sc = read_scen(p)

@@ -104,6 +104,46 @@ def random_map(
     )
 
 
+def _hard_core(
+    rng: np.random.Generator,
+    width_m: float,
+    height_m: float,
+    density_per_ha: float,
+    min_spacing_m: float,
+) -> list[tuple[float, float]]:
+    """Stems of a hard-core Poisson process: uniform draws, each kept when no kept stem
+    is closer than ``min_spacing_m`` (up to 50 draws per stem of the Poisson target).
+
+    The accepted stems are binned in square buckets of the spacing, so a draw is
+    compared with the stems of the 3 x 3 buckets around it only: every stem closer
+    than the spacing lies in one of them, and the comparison is the one of the
+    plain all-pairs test, so the stems are the same draw for draw (linear instead
+    of quadratic in the stem count).
+    """
+    n_target = rng.poisson(density_per_ha * width_m * height_m / 10_000.0)
+    pts: list[tuple[float, float]] = []
+    s2 = min_spacing_m**2
+    size = abs(min_spacing_m)
+    buckets: dict[tuple[int, int], list[tuple[float, float]]] = {}
+    tries = 0
+    while len(pts) < n_target and tries < 50 * max(n_target, 1):
+        tries += 1
+        px, py = rng.uniform(0, width_m), rng.uniform(0, height_m)
+        if size > 0:
+            bx, by = int(px // size), int(py // size)
+            near = (
+                q
+                for i in (bx - 1, bx, bx + 1)
+                for j in (by - 1, by, by + 1)
+                for q in buckets.get((i, j), ())
+            )
+            if not all((px - qx) ** 2 + (py - qy) ** 2 >= s2 for qx, qy in near):
+                continue
+            buckets.setdefault((bx, by), []).append((px, py))
+        pts.append((px, py))
+    return pts
+
+
 def forest_map(
     width_m: float = 49.2,
     height_m: float = 40.0,
@@ -166,14 +206,7 @@ def forest_map(
         inside = (xs > -1) & (xs < width_m + 1) & (ys > -1) & (ys < height_m + 1)
         xs, ys = xs[inside], ys[inside]
     else:
-        n_target = rng.poisson(density_per_ha * width_m * height_m / 10_000.0)
-        pts: list[tuple[float, float]] = []
-        tries = 0
-        while len(pts) < n_target and tries < 50 * max(n_target, 1):
-            tries += 1
-            px, py = rng.uniform(0, width_m), rng.uniform(0, height_m)
-            if all((px - qx) ** 2 + (py - qy) ** 2 >= min_spacing_m**2 for qx, qy in pts):
-                pts.append((px, py))
+        pts = _hard_core(rng, width_m, height_m, density_per_ha, min_spacing_m)
         xs = np.array([q[0] for q in pts])
         ys = np.array([q[1] for q in pts])
     diam = np.clip(rng.normal(trunk_diameter_m, trunk_diameter_sd_m, xs.size), resolution, None)
