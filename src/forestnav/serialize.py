@@ -45,6 +45,10 @@ def jsonable(obj: Any) -> Any:
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
     if isinstance(obj, np.ndarray):
+        # whole numeric arrays in one C pass (paths have 10^5 points); the slow
+        # element walk only where a NaN or an infinity must become None
+        if obj.dtype.kind in "biu" or (obj.dtype.kind == "f" and np.isfinite(obj).all()):
+            return obj.tolist()
         return jsonable(obj.tolist())
     if isinstance(obj, Mapping):
         return {str(k): jsonable(v) for k, v in obj.items()}
