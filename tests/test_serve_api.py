@@ -411,3 +411,47 @@ def test_serve_cli_point_cloud_with_ingest_options():
         assert code == 200 and plan["status"] == "success"
     finally:
         assert _stop(proc) == 0
+
+
+# ------------------------------------------------------------- the expanded cells
+@pytest.mark.parametrize(
+    ("planner", "params"),
+    [("astar", {}), ("improved", {"clearance_m": 0.2}), ("improved_bounded", {}),
+     ("dijkstra", {"corner_cutting": True})],
+)  # fmt: skip
+def test_expanded_cells_are_the_plans_nodes(client, session, planner, params):
+    body = {"start": START, "goal": GOAL, "planner": planner, "params": params}
+    plan = client.post("/api/plan", json=body).json()
+    r = client.post("/api/expanded", json=body)
+    assert r.status_code == 200, r.text
+    doc = r.json()
+    grid = session.grid
+    mask = unpack_mask(doc["mask"], grid.width, grid.height)
+    # the very count of the plan; a cell is counted once however often it was expanded
+    assert doc["expanded"] == plan["metrics"]["nodes_expanded"] > 0
+    assert 0.95 * doc["expanded"] <= int(mask.sum()) <= doc["expanded"]
+    assert mask[START[1], START[0]] and mask[GOAL[1], GOAL[0]]
+    ch = GridChecker.for_map(grid, params.get("clearance_m", 0.0))
+    assert not (mask & ch.occupancy).any()  # only free cells are expanded
+    # the search's own path runs through expanded cells only (its last node excepted)
+    raw = np.asarray(plan["stages"]["raw"] if "stages" in plan else plan["path"], int)
+    assert mask[raw[:, 1], raw[:, 0]].all()
+
+
+def test_expanded_cells_of_the_paper_search_outnumber_astar_s(client):
+    """The figure the layer exists for: Eq. (3) as written floods the last third."""
+
+    def count(planner: str) -> int:
+        body = {"start": START, "goal": GOAL, "planner": planner, "params": {}}
+        return int(client.post("/api/expanded", json=body).json()["expanded"])
+
+    assert count("improved") > count("improved_bounded")
+
+
+@pytest.mark.parametrize("planner", ["rrt", "theta_star", "apf"])
+def test_planners_without_an_expansion_record_get_422(client, planner):
+    body = {"start": START, "goal": GOAL, "planner": planner}
+    r = client.post("/api/expanded", json=body)
+    assert r.status_code == 422 and "records no expanded cells" in r.json()["error"]
+    assert registry_json()[planner]["records_expanded"] is False
+    assert registry_json()["astar"]["records_expanded"] is True

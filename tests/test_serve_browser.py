@@ -220,6 +220,53 @@ def test_layers_toggle_on_the_canvas(page, grid):
     assert page.pixel(free)[:3] != [255, 255, 255]
 
 
+def test_expanded_nodes_layer_shows_the_search(page, server, grid):
+    from forestnav.serve.session import unpack_mask
+
+    seq = page.seq()
+    page.click_cell(START)
+    page.click_cell(GOAL)
+    page.wait_answer(seq)
+    body = {"start": list(START), "goal": list(GOAL), "planner": "improved", "params": {}}
+    req = urllib.request.Request(
+        server.url + "/api/expanded", json.dumps(body).encode(), method="POST"
+    )
+    with urllib.request.urlopen(req, timeout=60) as r:
+        doc = json.loads(r.read())
+    mask = unpack_mask(doc["mask"], grid.width, grid.height)
+    # an expanded cell away from every drawn path
+    shown_paths = ("improved", "astar", "theta_star")
+    paths = [resample(api_plan(server, n)["path"], 0.25) for n in shown_paths]
+    ys, xs = np.nonzero(mask)
+    far = [min(np.hypot(*(p - (x, y)).T).min() for p in paths) for x, y in zip(xs, ys, strict=True)]
+    k = int(np.argmax(far))
+    cell = (int(xs[k]), int(ys[k]))
+    before = page.pixel(cell)[:3]
+    page.page.check("#layer-expanded")
+    page.page.wait_for_function(
+        "document.querySelector('#metrics').dataset.expanded > 0", timeout=WAIT_MS
+    )
+    shown = page.page.locator("#metrics").get_attribute("data-expanded")
+    assert (
+        int(shown or 0)
+        == doc["expanded"]
+        == api_plan(server, "improved")["metrics"]["nodes_expanded"]
+    )
+    r, g, b = page.pixel(cell)[:3]
+    assert (r, g, b) != tuple(before) and r > 200 and b < 160, (before, (r, g, b))
+    page.page.uncheck("#layer-expanded")
+    assert page.pixel(cell)[:3] == before
+    # a planner without a record says so, and nothing is requested (no console error)
+    seq = page.seq()
+    page.page.check("#layer-expanded")
+    page.page.select_option("#planner", "rrt")
+    page.wait_answer(seq)
+    page.page.wait_for_function(
+        "document.querySelector('#hint').textContent.includes('records no expanded cells')",
+        timeout=WAIT_MS,
+    )
+
+
 def test_bad_parameter_shows_the_server_error(page):
     page.click_cell(START)
     page.click_cell(GOAL)

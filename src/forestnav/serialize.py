@@ -143,10 +143,12 @@ def result_json(
 def registry_json(voxel: bool = False) -> dict[str, Any]:
     """The planner registry: per planner its summary and every parameter's metadata.
 
-    ``{name: {"summary", "stochastic", "preset_of", "parameters": {param: {"type",
-    "default", "unit", "min", "max", "min_open", "max_open", "choices", "doc"}}}}``;
+    ``{name: {"summary", "stochastic", "preset_of", "records_expanded", "parameters":
+    {param: {"type", "default", "unit", "min", "max", "min_open", "max_open",
+    "choices", "doc"}}}}``;
     with ``voxel`` the planners of voxel maps (:data:`forestnav.registry3d.REGISTRY3D`).
     """
+    from forestnav.planning.grid_search import SETUPS
     from forestnav.registry import REGISTRY
     from forestnav.registry3d import REGISTRY3D
 
@@ -157,6 +159,8 @@ def registry_json(voxel: bool = False) -> dict[str, Any]:
             "summary": spec.summary,
             "stochastic": spec.stochastic,
             "preset_of": spec.preset_of,
+            # its search can record the cells it expands (grid_search.expanded_cells)
+            "records_expanded": not voxel and spec.func in SETUPS,
             "parameters": {
                 p.name: {
                     "type": p.type,

@@ -265,10 +265,14 @@ def _best_first(
     consistent,
     max_expansions,
     stop,
+    closed_out,
 ):
     """Best-first search on a reusable cost array.
 
     Returns ``(status, path as padded node indices, cost, expanded, generated)``.
+    The first ``len(closed_out)`` expanded nodes are written to ``closed_out`` in
+    the order of expansion (an empty array records nothing; the figures of the
+    search use it).
 
     ``g`` (a :class:`~forestnav.planning.workspace.SearchWorkspace`'s) is the
     padded cost-to-come array, ``+inf`` on every free cell and ``-inf`` on
@@ -336,6 +340,8 @@ def _best_first(
             if size > 0:
                 sift_down(hh, hi, pos, 0, size, last_key, last_node)
         pos[cur] = CLOSED
+        if expanded < closed_out.shape[0]:
+            closed_out[expanded] = cur
         expanded += 1
         if cur == goal:
             status = ST_SUCCESS
@@ -446,23 +452,27 @@ def _make_entry(policy: int, consistent: bool) -> Callable[..., Any]:
 
         @nb.njit(cache=True, error_model="numpy", nogil=True)
         def consistent_entry(
-            g, wp, start, goal, offs, costs, corner_cutting, pp, reopen, max_exp, stop
+            g, wp, start, goal, offs, costs, corner_cutting, pp, reopen, max_exp, stop, rec
         ):
             if corner_cutting:
                 return _best_first(
-                    g, wp, start, goal, offs, costs, True, policy, pp, False, True, max_exp, stop
-                )
+                    g, wp, start, goal, offs, costs, True, policy, pp, False, True, max_exp, stop,
+                    rec,
+                )  # fmt: skip
             return _best_first(
-                g, wp, start, goal, offs, costs, False, policy, pp, False, True, max_exp, stop
-            )
+                g, wp, start, goal, offs, costs, False, policy, pp, False, True, max_exp, stop,
+                rec,
+            )  # fmt: skip
 
         return consistent_entry
 
     @nb.njit(cache=True, error_model="numpy", nogil=True)
-    def general_entry(g, wp, start, goal, offs, costs, corner_cutting, pp, reopen, max_exp, stop):
+    def general_entry(
+        g, wp, start, goal, offs, costs, corner_cutting, pp, reopen, max_exp, stop, rec
+    ):
         return _best_first(
             g, wp, start, goal, offs, costs, corner_cutting, policy, pp, reopen, False, max_exp,
-            stop,
+            stop, rec,
         )  # fmt: skip
 
     return general_entry
@@ -494,6 +504,7 @@ def _make_batch_entry(policy: int, consistent: bool) -> Callable[..., Any]:
         gen_out = np.empty(nq, np.int64)
         offsets = np.zeros(nq + 1, np.int64)
         flat = np.empty(1024, np.int32)
+        no_rec = np.empty(0, np.int32)  # the batch records no expansions
         for q in range(nq):
             p = PolicyParams(
                 pp.w, pp.a, pp.b, thr[q], pp.segment_on_d, pp.segmented, pp.dynamic,
@@ -503,17 +514,17 @@ def _make_batch_entry(policy: int, consistent: bool) -> Callable[..., Any]:
                 if cc:
                     st, path, c, e, n = _best_first(
                         g, wp, starts[q], goals[q], offs, costs, True, policy, p, False, True,
-                        max_exp, stop,
+                        max_exp, stop, no_rec,
                     )  # fmt: skip
                 else:
                     st, path, c, e, n = _best_first(
                         g, wp, starts[q], goals[q], offs, costs, False, policy, p, False, True,
-                        max_exp, stop,
+                        max_exp, stop, no_rec,
                     )  # fmt: skip
             else:
                 st, path, c, e, n = _best_first(
                     g, wp, starts[q], goals[q], offs, costs, cc, policy, p, reopen, False,
-                    max_exp, stop,
+                    max_exp, stop, no_rec,
                 )  # fmt: skip
             codes[q] = st
             cost_out[q] = c

@@ -17,6 +17,7 @@ from typing import Any, Literal
 import numpy as np
 
 from forestnav.collision.checker import GridChecker
+from forestnav.errors import InvalidParameterError
 from forestnav.limits import check_planner_memory
 from forestnav.planning import _kernel as K
 from forestnav.planning.budget import time_budget
@@ -31,6 +32,7 @@ __all__ = [
     "ImprovedAStarConfig",
     "ThetaStarConfig",
     "WeightedAStarConfig",
+    "expanded_cells",
     "plan_astar",
     "plan_dijkstra",
     "plan_improved_astar",
@@ -215,8 +217,20 @@ def _offsets(wp: int) -> np.ndarray:
     return K.neighbour_offsets(wp)
 
 
-def _run(problem: PlanningProblem, cfg: Any, setup: SearchSetup) -> PlanResult:
-    """Run the kernel for one query as ``setup`` says and wrap the result."""
+_NO_RECORD = np.empty(0, np.int32)
+
+
+def _run(
+    problem: PlanningProblem,
+    cfg: Any,
+    setup: SearchSetup,
+    record: np.ndarray = _NO_RECORD,
+) -> PlanResult:
+    """Run the kernel for one query as ``setup`` says and wrap the result.
+
+    ``record`` (int32, padded node indices) receives the first ``len(record)``
+    expanded nodes in order (:func:`expanded_cells`).
+    """
     t0 = time.perf_counter()
     name, policy, reopen, consistent = setup.name, setup.policy, setup.reopen, setup.consistent
     pp = _for_query(setup, cfg, problem.start, problem.goal)
@@ -242,6 +256,7 @@ def _run(problem: PlanningProblem, cfg: Any, setup: SearchSetup) -> PlanResult:
             reopen,
             cfg.max_expansions,
             stop,
+            record,
         )
     status = _STATUS[int(code)]
     if status is not Status.SUCCESS:
@@ -377,6 +392,43 @@ SETUPS: dict[Any, Any] = {
     plan_weighted_astar: setup_weighted_astar,
     plan_improved_astar: setup_improved_astar,
 }
+
+
+def expanded_cells(
+    problem: PlanningProblem, func: Any, config: Any
+) -> tuple[PlanResult, np.ndarray]:
+    """The search ``func`` (a grid search of :data:`SETUPS`) with its expanded cells.
+
+    Returns the search's result, the very one ``func(problem, config)`` returns,
+    and the ``(E, 2)`` cells ``(x, y)`` it expanded ("nodes traversed"), in
+    order of expansion: ``E == result.stats.expanded``. The array costs 4 bytes
+    per cell of the map, so it is a separate call, for figures and the page.
+
+    Examples
+    --------
+    >>> from forestnav import GridMap
+    >>> occ = np.zeros((3, 4), bool)
+    >>> r, cells = expanded_cells(PlanningProblem(GridMap(occ), (0, 1), (3, 1)), plan_astar,
+    ...                           AStarConfig())
+    >>> r.stats.expanded, cells.tolist()
+    (4, [[0, 1], [1, 1], [2, 1], [3, 1]])
+    """
+    if func not in SETUPS:
+        raise InvalidParameterError(
+            "expanded cells are recorded for the A* family only (astar, dijkstra, "
+            "weighted_astar, improved_astar and the presets built on them)",
+            field="planner",
+        )
+    grid = problem.grid
+    wp = grid.width + 2
+    n = wp * (grid.height + 2)
+    check_planner_memory(4.0 * n, "recording the expanded cells", grid.shape)
+    record = np.empty(n, np.int32)
+    res = _run(problem, config, SETUPS[func](config), record)
+    k = min(int(res.stats.expanded), n)
+    nodes = record[:k].astype(np.int64)
+    cells = np.stack([nodes % wp - 1, nodes // wp - 1], axis=1)
+    return res, cells
 
 
 def plan_many_searches(

@@ -9,6 +9,7 @@ Routes
 ``GET /api/margin``       :meth:`MapSession.margin_document` (``?clearance_m=&corner_cutting=``)
 ``GET /api/distance``     :meth:`MapSession.distance_document`
 ``POST /api/plan``        :meth:`MapSession.plan`
+``POST /api/expanded``    :meth:`MapSession.expanded_document` (the search's expanded cells)
 ``GET /api/mission``      :meth:`MapSession.mission_options`
 ``POST /api/mission``     :meth:`MapSession.mission` (a file download)
 
@@ -94,6 +95,10 @@ def create_app(session: MapSession) -> Starlette:
         body = await _json_body(request)
         return JSONResponse(await run_in_threadpool(session.plan, body))
 
+    async def post_expanded(request: Request) -> Response:
+        body = await _json_body(request)
+        return JSONResponse(await run_in_threadpool(session.expanded_document, body))
+
     async def get_mission(request: Request) -> Response:
         return JSONResponse(session.mission_options())
 
@@ -128,6 +133,7 @@ def create_app(session: MapSession) -> Starlette:
         Route("/api/margin", get_margin),
         Route("/api/distance", get_distance),
         Route("/api/plan", post_plan, methods=["POST"]),
+        Route("/api/expanded", post_expanded, methods=["POST"]),
         Route("/api/mission", get_mission, methods=["GET"]),
         Route("/api/mission", post_mission, methods=["POST"]),
         Mount("/static", StaticFiles(directory=STATIC), name="static"),

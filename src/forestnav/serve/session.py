@@ -273,6 +273,38 @@ class MapSession:
             raise RequestError(result.message)
         return plan_document(self.grid, problem.checker, result)
 
+    def expanded_document(self, body: Any) -> dict[str, Any]:
+        """Answer ``POST /api/expanded``: the cells the planner's search expanded.
+
+        ``body`` is a plan request. The search of the planner (the A* family and
+        the presets built on it) runs again with its expansions recorded
+        (:func:`~forestnav.planning.grid_search.expanded_cells`): ``expanded`` is
+        its count, the very ``nodes_expanded`` of the plan, and ``mask`` the
+        cells, packed as the margin is. Other planners (Theta*, RRT, APF) have no
+        such record: 422.
+        """
+        from forestnav.planning.grid_search import SETUPS, expanded_cells
+
+        body = _object(body, _PLAN_KEYS, "an expanded-nodes request")
+        name, params, problem = self._query(body)
+        spec = get_planner(name)
+        if spec.func not in SETUPS:
+            raise RequestError(
+                f"{name} records no expanded cells (the A* family and its presets do)",
+                status=422,
+                field="planner",
+            )
+        search, _, _ = spec.configs(params)
+        result, cells = expanded_cells(problem, spec.func, search)
+        mask = np.zeros(self.grid.shape, dtype=bool)
+        mask[cells[:, 1], cells[:, 0]] = True
+        return {
+            "planner": name,
+            "status": result.status.value,
+            "expanded": int(result.stats.expanded),
+            "mask": pack_mask(mask),
+        }
+
     # ------------------------------------------------------------------ mission
     def mission_options(self) -> dict[str, Any]:
         """Answer ``GET /api/mission``: the download formats and the export options.

@@ -18,6 +18,7 @@ const state = {
   map: null, planners: {}, mission: null, W: 0, H: 0,
   masks: {}, margin: null, marginKey: "", distance: null,
   start: null, goal: null, results: [], seq: 0, base: null, compare: new Set(),
+  expanded: null, // { key, count, image }: the chosen planner's expanded cells
 };
 
 // ------------------------------------------------------------------ requests
@@ -124,6 +125,10 @@ function draw() {
   const sx = canvas.width / state.W, sy = canvas.height / state.H;
   ctx.imageSmoothingEnabled = false;
   ctx.drawImage(state.base, 0, 0, canvas.width, canvas.height);
+  const ex = state.expanded;
+  if (on("layer-expanded") && ex && ex.image && ex.key === queryKey()) {
+    ctx.drawImage(ex.image, 0, 0, canvas.width, canvas.height);
+  }
   // the chosen planner's stages, its final path, then the baselines thinner on top
   const main = state.results.find((r) => r.main && r.doc && r.doc.path.length);
   if (main) {
@@ -277,6 +282,47 @@ async function refreshMargin(params) {
   } catch (err) { /* the plan request reports the bad value */ }
 }
 
+function queryKey() {
+  return JSON.stringify([state.start, state.goal, $("planner").value, readForm($("params"))]);
+}
+
+async function refreshExpanded() {
+  // the chosen planner's expanded cells, fetched when the layer is on and the query is new
+  const main = $("planner").value, spec = state.planners[main];
+  if (!on("layer-expanded") || !state.start || !state.goal || !spec) return;
+  const key = queryKey();
+  if (state.expanded && state.expanded.key === key) return;
+  const box = $("metrics");
+  if (!spec.records_expanded) {
+    state.expanded = { key, count: null, image: null };
+    box.dataset.expanded = "";
+    hint(`${main} records no expanded cells (the A* family and its presets do)`);
+    draw();
+    return;
+  }
+  const body = { start: state.start, goal: state.goal, planner: main, params: readForm($("params")) };
+  try {
+    const doc = await getJSON("/api/expanded", body);
+    if (key !== queryKey()) return; // a newer query meanwhile
+    const mask = unpack(doc.mask, state.W * state.H);
+    const img = new ImageData(state.W, state.H);
+    for (let i = 0; i < mask.length; i++) {
+      if (!mask[i]) continue;
+      img.data[4 * i] = 255; img.data[4 * i + 1] = 200; img.data[4 * i + 2] = 0; img.data[4 * i + 3] = 150;
+    }
+    const off = document.createElement("canvas");
+    off.width = state.W; off.height = state.H;
+    off.getContext("2d").putImageData(img, 0, 0);
+    state.expanded = { key, count: doc.expanded, image: off };
+    box.dataset.expanded = String(doc.expanded);
+  } catch (err) {
+    state.expanded = { key, count: null, image: null };
+    box.dataset.expanded = "";
+    showError(`expanded nodes: ${err.message}`);
+  }
+  draw();
+}
+
 async function planAll() {
   if (!state.start || !state.goal) return;
   const seq = ++state.seq;
@@ -303,6 +349,7 @@ async function planAll() {
   draw();
   showMetrics();
   hint(first.doc ? `${main}: ${first.doc.status}. Click to set a new start.` : "bad request; see below");
+  refreshExpanded();
 }
 
 function fmt(v, digits) { return v === null || v === undefined ? "-" : Number(v).toFixed(digits); }
@@ -442,6 +489,7 @@ async function init() {
   $("mission-options").addEventListener("submit", (e) => e.preventDefault());
   for (const id of ["layer-obstacles", "layer-unknown", "layer-margin"]) $(id).addEventListener("change", () => { buildBase(); draw(); });
   for (const id of ["layer-raw", "layer-pruned", "layer-smoothed"]) $(id).addEventListener("change", draw);
+  $("layer-expanded").addEventListener("change", () => { refreshExpanded(); draw(); });
   $("layer-distance").addEventListener("change", async () => {
     if ($("layer-distance").checked && !state.distance) {
       const d = await getJSON("/api/distance");
