@@ -223,3 +223,20 @@ def test_every_search_returns_valid_paths_and_statuses():
     assert r.ok
     r = plan_astar3d(VoxelProblem(VoxelMap(walled), (0, 0, 0), (1, 0, 2), max_height_m=1.0))
     assert r.status is Status.OUT_OF_BOUNDS and "height limits" in r.message
+
+
+def test_endpoints_inside_an_obstacle_or_its_margin_have_their_statuses():
+    from forestnav import plan
+
+    occ = np.zeros((5, 9, 9), bool)
+    occ[2, 4, 4] = True  # one blocked voxel, 0.1 m voxels
+    vmap = VoxelMap(occ, 0.1)
+    far = (8, 8, 4)
+    assert plan(vmap, (4, 4, 2), far).status is Status.START_BLOCKED
+    assert plan(vmap, far, (4, 4, 2)).status is Status.GOAL_BLOCKED
+    # 0.2 m from the obstacle, closer than 0.3 m: free, but inside the margin
+    r = plan(vmap, (4, 2, 2), far, clearance_m=0.3)
+    assert r.status is Status.START_IN_MARGIN and r.status.bad_input
+    assert plan(vmap, far, (4, 2, 2), clearance_m=0.3).status is Status.GOAL_IN_MARGIN
+    assert plan(vmap, (4, 2, 2), far, clearance_m=0.15).ok
+    assert plan(vmap, (9, 0, 0), far).status is Status.OUT_OF_BOUNDS

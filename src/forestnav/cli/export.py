@@ -20,7 +20,8 @@ from __future__ import annotations
 
 import argparse
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 from forestnav.errors import InvalidParameterError
 from forestnav.export.altitude import ALTITUDE_FRAMES
@@ -210,3 +211,15 @@ def check_exports(
     flight band; writes nothing. Returns the georeference (``None`` without one).
     """
     return check_export_request(grid, list(files), options)
+
+
+def print_mission(export: Mapping[str, Any]) -> None:
+    """The ``mission`` and ``wrote`` lines of a plan's export summary (2D and 3D)."""
+    flight = export["flight"]
+    print(
+        f"mission   {export['waypoints']} waypoints ({export['mission_items']} items), "
+        f"{flight['distance_m']:.1f} m in {flight['time_s']:.1f} s"
+        + (f", {flight['energy_wh']:.2f} Wh" if "energy_wh" in flight else "")
+    )
+    for f in export.get("files", []):
+        print(f"wrote     {f}")

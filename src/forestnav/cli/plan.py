@@ -186,6 +186,8 @@ def _print_plan(grid: GridMap, result: PlanResult, m: dict[str, Any], doc: dict[
     if result.flags.get("smoothing_fallback"):
         print("smoothing no valid B-spline was found; the path is the pruned polyline")
     if "export" in doc:
+        from forestnav.cli.export import print_mission
+
         export = doc["export"]
         alt = export["altitude"]
         print(f"altitude  {alt['mode']}")
@@ -199,10 +201,4 @@ def _print_plan(grid: GridMap, result: PlanResult, m: dict[str, Any], doc: dict[
                 f"{alt['legs_split_for_ground']} legs split for the ground "
                 f"(+{alt['waypoints_added_for_ground']} waypoints)"
             )
-        print(
-            f"mission   {export['waypoints']} waypoints ({export['mission_items']} items), "
-            f"{flight['distance_m']:.1f} m in {flight['time_s']:.1f} s"
-            + (f", {flight['energy_wh']:.2f} Wh" if "energy_wh" in flight else "")
-        )
-        for f in export.get("files", []):
-            print(f"wrote     {f}")
+        print_mission(export)

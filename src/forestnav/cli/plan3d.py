@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from forestnav.cli.common import EXIT_NO_PATH, EXIT_OK, UsageError, parse_sets, parse_xy
-from forestnav.cli.export import export_options
+from forestnav.cli.export import export_options, print_mission
 from forestnav.collision.voxel import VoxelChecker
 from forestnav.errors import InvalidParameterError
 from forestnav.export.formats import check_export_paths, write_exports
@@ -195,10 +195,4 @@ def _print_export(export: dict[str, Any]) -> None:
         f"profile   ascent {flight['ascent_m']:.2f} m, descent {flight['descent_m']:.2f} m, "
         f"steepest climb {100 * flight['max_climb_gradient']:.1f} % (altitudes above home)"
     )
-    print(
-        f"mission   {export['waypoints']} waypoints ({export['mission_items']} items), "
-        f"{flight['distance_m']:.1f} m in {flight['time_s']:.1f} s"
-        + (f", {flight['energy_wh']:.2f} Wh" if "energy_wh" in flight else "")
-    )
-    for f in export.get("files", []):
-        print(f"wrote     {f}")
+    print_mission(export)

@@ -208,6 +208,34 @@ def check_spacing_items(length: float, opts: ExportOptions) -> None:
         )
 
 
+def legs_summary(
+    wp: Waypoints,
+    items: int,
+    opts: ExportOptions,
+    crs: str | None,
+    georeference: Georeference | None,
+    **extra: Any,
+) -> dict[str, Any]:
+    """The summary keys of a mission's waypoints and legs, 2D or 3D (``extra`` in order)."""
+    return {
+        "waypoints": wp.count,
+        "mission_items": items,
+        "worst_leg_clearance_m": wp.worst_leg_clearance_m,
+        "clearance_margin_m": wp.clearance_m,
+        "legs_within_margin": wp.legs_within_margin,
+        "forced_legs": wp.forced_legs,
+        "max_deviation_m": wp.max_deviation_m,
+        "deviation_tolerance_m": wp.tolerance_m,
+        "waypoint_spacing_m": wp.spacing_m,
+        **extra,
+        "acceptance_radius_m": opts.acceptance_radius_m,
+        "takeoff": opts.takeoff,
+        "land": opts.land,
+        "map_crs": crs,
+        "georeference": None if georeference is None else georeference.description,
+    }
+
+
 def check_item_total(waypoints: int, opts: ExportOptions) -> int:
     """The mission's item count for ``waypoints``; refused above :data:`MAX_MISSION_ITEMS`."""
     items = mission_item_count(waypoints, opts)
@@ -305,23 +333,7 @@ def build_mission(
             "the path to export crosses an obstacle of the map, so its mission legs would too; "
             "nothing was written (export a collision-free path)"
         )
-    summary: dict[str, Any] = {
-        "waypoints": wp.count,
-        "mission_items": items,
-        "worst_leg_clearance_m": wp.worst_leg_clearance_m,
-        "clearance_margin_m": wp.clearance_m,
-        "legs_within_margin": wp.legs_within_margin,
-        "forced_legs": wp.forced_legs,
-        "max_deviation_m": wp.max_deviation_m,
-        "deviation_tolerance_m": wp.tolerance_m,
-        "waypoint_spacing_m": wp.spacing_m,
-        "altitude_m": opts.altitude_m,
-        "acceptance_radius_m": opts.acceptance_radius_m,
-        "takeoff": opts.takeoff,
-        "land": opts.land,
-        "map_crs": grid.crs,
-        "georeference": None if georeference is None else georeference.description,
-    }
+    summary = legs_summary(wp, items, opts, grid.crs, georeference, altitude_m=opts.altitude_m)
     # the altitudes are set and every leg verified against the ground here
     data = mission_data(
         grid,

@@ -88,6 +88,7 @@ from forestnav.export.mission import (
     Mission,
     check_item_total,
     check_spacing_items,
+    legs_summary,
 )
 from forestnav.export.waypoints import Waypoints
 from forestnav.geometry import REPEAT_TOL, as_points, dedupe, resample, segment_lengths
@@ -594,23 +595,8 @@ def build_mission3d(
     data, profile = mission_data3d(
         checker, cells, opts, georeference=georeference, properties={"metrics": dict(metrics or {})}
     )
-    summary: dict[str, Any] = {
-        "waypoints": wp.count,
-        "mission_items": items,
-        "worst_leg_clearance_m": wp.worst_leg_clearance_m,
-        "clearance_margin_m": wp.clearance_m,
-        "legs_within_margin": wp.legs_within_margin,
-        "forced_legs": wp.forced_legs,
-        "max_deviation_m": wp.max_deviation_m,
-        "deviation_tolerance_m": wp.tolerance_m,
-        "waypoint_spacing_m": wp.spacing_m,
-        "acceptance_radius_m": opts.acceptance_radius_m,
-        "takeoff": opts.takeoff,
-        "land": opts.land,
-        "map_crs": vmap.crs,
-        "georeference": None if georeference is None else georeference.description,
-        "altitude": _altitude_summary(data, wp, profile),
-    }
+    summary = legs_summary(wp, items, opts, vmap.crs, georeference)
+    summary["altitude"] = _altitude_summary(data, wp, profile)
     alt = data.relative_altitude_m
     keep = np.r_[True, np.any(np.abs(np.diff(data.world, axis=0)) > REPEAT_TOL, axis=1)]
     climb = alt[keep] if np.isfinite(alt).all() else None

@@ -12,7 +12,7 @@ from forestnav.collision.checker import CellState, GridChecker
 from forestnav.errors import ProblemError
 from forestnav.maps.grid import GridMap
 
-__all__ = ["PlanningProblem", "Status"]
+__all__ = ["PlanningProblem", "Status", "endpoint_status"]
 
 
 class Status(enum.Enum):
@@ -81,6 +81,26 @@ def _cell(value: ArrayLike, name: str) -> tuple[int, int]:
     return (int(arr[0]), int(arr[1]))
 
 
+def endpoint_status(start: CellState, goal: CellState) -> Status | None:
+    """The status of a query whose start and goal cells (or voxels) are in these states.
+
+    Off the map first, then inside an obstacle or unknown space, then inside the
+    clearance margin (start before goal); ``None`` when both are free. The one
+    rule of the 2D and the 3D problems.
+    """
+    if CellState.OUT_OF_BOUNDS in (start, goal):
+        return Status.OUT_OF_BOUNDS
+    if start is CellState.BLOCKED:
+        return Status.START_BLOCKED
+    if goal is CellState.BLOCKED:
+        return Status.GOAL_BLOCKED
+    if start is CellState.IN_MARGIN:
+        return Status.START_IN_MARGIN
+    if goal is CellState.IN_MARGIN:
+        return Status.GOAL_IN_MARGIN
+    return None
+
+
 @dataclass(frozen=True, init=False)
 class PlanningProblem:
     """A validity checker, a start cell and a goal cell ``(x, y)`` (x = column, y = row).
@@ -134,19 +154,7 @@ class PlanningProblem:
     def check(self) -> Status | None:
         """The status the problem fails with before any search, or ``None``."""
         ch = self.checker
-        s = ch.cell_state(self.start)
-        g = ch.cell_state(self.goal)
-        if CellState.OUT_OF_BOUNDS in (s, g):
-            return Status.OUT_OF_BOUNDS
-        if s is CellState.BLOCKED:
-            return Status.START_BLOCKED
-        if g is CellState.BLOCKED:
-            return Status.GOAL_BLOCKED
-        if s is CellState.IN_MARGIN:
-            return Status.START_IN_MARGIN
-        if g is CellState.IN_MARGIN:
-            return Status.GOAL_IN_MARGIN
-        return None
+        return endpoint_status(ch.cell_state(self.start), ch.cell_state(self.goal))
 
     def _margin_text(self, which: str, cell: tuple[int, int]) -> str:
         ch = self.checker

@@ -34,7 +34,7 @@ from forestnav.planning import _kernel3d as K3
 from forestnav.planning import grid_search as gs
 from forestnav.planning.budget import time_budget
 from forestnav.planning.config import BaseConfig, ValidityConfig, param
-from forestnav.planning.problem import Status
+from forestnav.planning.problem import Status, endpoint_status
 from forestnav.planning.result import PlanResult, SearchStats
 from forestnav.planning.workspace import workspace
 
@@ -152,19 +152,7 @@ class VoxelProblem:
     def check(self) -> Status | None:
         """The status the problem fails with before any search, or ``None``."""
         ch = self.checker
-        s = ch.cell_state(self.start)
-        g = ch.cell_state(self.goal)
-        if CellState.OUT_OF_BOUNDS in (s, g):
-            return Status.OUT_OF_BOUNDS
-        if s is CellState.BLOCKED:
-            return Status.START_BLOCKED
-        if g is CellState.BLOCKED:
-            return Status.GOAL_BLOCKED
-        if s is CellState.IN_MARGIN:
-            return Status.START_IN_MARGIN
-        if g is CellState.IN_MARGIN:
-            return Status.GOAL_IN_MARGIN
-        return None
+        return endpoint_status(ch.cell_state(self.start), ch.cell_state(self.goal))
 
     def describe_failure(self, status: Status) -> str:
         """A one-line explanation of a failure status."""
