@@ -26,6 +26,7 @@ from forestnav.errors import InvalidParameterError
 from forestnav.geometry import TURN_EPS, corner_indices
 from forestnav.maps.voxel import VoxelMap
 from forestnav.planning.config import PruneMethod
+from forestnav.postprocess.pruning import chain_of
 
 __all__ = ["prune_turning_points3"]
 
@@ -127,17 +128,7 @@ def _prune_optimal3(occ, climb_tan, p):
             if _free(occ, climb_tan, p, i, j):
                 dist[j] = dist[i] + dij
                 prev[j] = i
-    count = 1
-    v = n - 1
-    while v != 0:
-        v = prev[v]
-        count += 1
-    out = np.empty(count, np.int64)
-    v = n - 1
-    for i in range(count - 1, -1, -1):
-        out[i] = v
-        v = prev[v]
-    return out
+    return chain_of(prev)
 
 
 def prune_turning_points3(

@@ -334,6 +334,50 @@ def _region_candidates(
     return m
 
 
+@nb.njit(cache=True, inline="always")
+def _region_pick(
+    occ: NDArray[np.bool_],
+    closed: bool,
+    p: NDArray[np.float64],
+    cur: int,
+    path_table: NDArray[np.int64],
+    seen: NDArray[np.int64],
+    tick: int,
+    queue: NDArray[np.int64],
+    budget: int,
+    cand: NDArray[np.int64],
+    backward: bool,
+) -> int:
+    """The node a sweep keeps after ``cur``, found among its monotone region's nodes.
+
+    The backward sweep takes the first node from the start that ``cur`` sees
+    (``cur - 1`` when none does), the forward sweep the last one towards the
+    goal (``cur + 1``); each walks its segments in the plain scan's direction.
+    Returns ``-1`` when the region is over ``budget`` (then the shadow scan runs).
+    """
+    n = p.shape[0]
+    lo, hi = (0, cur - 2) if backward else (cur + 2, n - 1)
+    m = _region_candidates(
+        occ, closed, int(p[cur, 0]), int(p[cur, 1]), path_table, seen, tick, queue, budget,
+        cand, lo, hi,
+    )  # fmt: skip
+    if m < 0:
+        return -1
+    c = np.sort(cand[:m])
+    ox, oy = p[cur, 0], p[cur, 1]
+    if backward:
+        for t in range(m):
+            i = c[t]
+            if segment_free_rule(occ, p[i, 0], p[i, 1], ox, oy, closed):
+                return i
+        return cur - 1
+    for t in range(m - 1, -1, -1):
+        i = c[t]
+        if segment_free_rule(occ, ox, oy, p[i, 0], p[i, 1], closed):
+            return i
+    return cur + 1
+
+
 @nb.njit(cache=True)
 def _sweep_backward(
     occ: NDArray[np.bool_],
@@ -369,21 +413,11 @@ def _sweep_backward(
         wait -= 1
         failed = False
         if queue.shape[0] > 0 and cur > 1 and wait <= 0:
-            m = _region_candidates(
-                occ, closed, int(ox), int(oy), path_table, seen, tick, queue, budget, cand,
-                0, cur - 2,
-            )  # fmt: skip
+            j = _region_pick(occ, closed, p, cur, path_table, seen, tick, queue, budget, cand, True)
             tick += 1
-            failed = m < 0
+            failed = j < 0
             if not failed:
                 backoff = 1
-                c = np.sort(cand[:m])
-                j = cur - 1
-                for t in range(m):
-                    i = c[t]
-                    if segment_free_rule(occ, p[i, 0], p[i, 1], ox, oy, closed):
-                        j = i
-                        break
                 cur = j
                 rev[k] = cur
                 k += 1
@@ -450,21 +484,13 @@ def _sweep_forward(
         wait -= 1
         failed = False
         if queue.shape[0] > 0 and cur < n - 2 and wait <= 0:
-            m = _region_candidates(
-                occ, closed, int(ox), int(oy), path_table, seen, tick, queue, budget, cand,
-                cur + 2, n - 1,
-            )  # fmt: skip
+            j = _region_pick(
+                occ, closed, p, cur, path_table, seen, tick, queue, budget, cand, False
+            )
             tick += 1
-            failed = m < 0
+            failed = j < 0
             if not failed:
                 backoff = 1
-                c = np.sort(cand[:m])
-                j = cur + 1
-                for t in range(m - 1, -1, -1):
-                    i = c[t]
-                    if segment_free_rule(occ, ox, oy, p[i, 0], p[i, 1], closed):
-                        j = i
-                        break
                 cur = j
                 out[k] = cur
                 k += 1
@@ -495,6 +521,23 @@ def _sweep_forward(
 
 
 @nb.njit(cache=True)
+def chain_of(prev: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Indices ``0 ... n-1`` of the chain that ``prev`` (each node's predecessor) ends with."""
+    n = prev.shape[0]
+    count = 1
+    v = n - 1
+    while v != 0:
+        v = prev[v]
+        count += 1
+    out = np.empty(count, np.int64)
+    v = n - 1
+    for i in range(count - 1, -1, -1):
+        out[i] = v
+        v = prev[v]
+    return out
+
+
+@nb.njit(cache=True)
 def _prune_optimal(
     occ: NDArray[np.bool_], closed: bool, p: NDArray[np.float64]
 ) -> NDArray[np.int64]:
@@ -515,17 +558,7 @@ def _prune_optimal(
             if _free(occ, closed, p, i, j):
                 dist[j] = dist[i] + dij
                 prev[j] = i
-    count = 1
-    v = n - 1
-    while v != 0:
-        v = prev[v]
-        count += 1
-    out = np.empty(count, np.int64)
-    v = n - 1
-    for i in range(count - 1, -1, -1):
-        out[i] = v
-        v = prev[v]
-    return out
+    return chain_of(prev)
 
 
 def prune_turning_points(
