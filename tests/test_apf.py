@@ -158,7 +158,7 @@ def test_blocked_endpoints() -> None:
     assert plan_apf(PlanningProblem(grid, (-1, 0), (8, 8))).status is Status.OUT_OF_BOUNDS
     inflated = plan_apf(PlanningProblem(grid, (3, 2), (8, 8), clearance_m=1.0), APFConfig())
     assert inflated.status is Status.START_IN_MARGIN
-    assert "1 m from an obstacle, closer than clearance_m=1" in inflated.message
+    assert "its cell comes within 0 m of an obstacle, closer than clearance_m=1" in inflated.message
 
 
 # ----------------------------------------------------------------- potential

@@ -173,9 +173,11 @@ def test_path_descent_exact_and_after_a_lowered_g():
 
 
 def test_world_path_is_the_grid_conversion():
-    rm = random_map(30, ratio=0.3, seed=3)
-    grid = GridMap(rm.grid.occupancy, resolution=0.37, origin=(512.25, -81.5))
-    for planner, kw in (("astar", {}), ("astar", {"clearance_m": 0.2}), ("theta_star", {})):
+    # (with a clearance, the sparser map: the margin blocks whole cells of 0.37 m)
+    for ratio, planner, kw in ((0.3, "astar", {}), (0.05, "astar", {"clearance_m": 0.2}),
+                               (0.3, "theta_star", {})):  # fmt: skip
+        rm = random_map(30, ratio=ratio, seed=3)
+        grid = GridMap(rm.grid.occupancy, resolution=0.37, origin=(512.25, -81.5))
         r = plan(grid, rm.start, rm.goal, planner, **kw)
         assert r.ok
         assert np.array_equal(r.path_world, grid.cell_to_world(r.path))

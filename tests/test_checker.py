@@ -42,10 +42,14 @@ def test_start_in_the_margin_has_its_own_status() -> None:
     grid = GridMap(occ, resolution=0.1)
     r = plan(grid, (4, 2), (8, 8), "astar", clearance_m=0.3)
     assert r.status is Status.START_IN_MARGIN and r.status.bad_input
-    assert r.message.startswith("start 4,2 is 0.2 m from an obstacle, closer than clearance_m=0.3")
+    assert r.message.startswith(
+        "start 4,2: its cell comes within 0.1 m of an obstacle, closer than clearance_m=0.3"
+    )
     assert plan(grid, (4, 4), (8, 8), clearance_m=0.3).status is Status.START_BLOCKED
     assert plan(grid, (8, 8), (4, 3), clearance_m=0.3).status is Status.GOAL_IN_MARGIN
-    assert plan(grid, (4, 2), (8, 8), clearance_m=0.15).ok
+    # the start cell's square is 0.1 m from the obstacle's: that much margin fits, no more
+    assert plan(grid, (4, 2), (8, 8), clearance_m=0.1).ok
+    assert plan(grid, (4, 2), (8, 8), clearance_m=0.11).status is Status.START_IN_MARGIN
 
 
 def _ingested_like(tmp_path: Path, inflation_m: float) -> GridMap:
@@ -99,7 +103,7 @@ def test_checkers_are_shared_per_map_and_setting() -> None:
     shape=st.sampled_from([(1, 1), (7, 30), (40, 40)]),
 )
 def test_clearances_equal_a_brute_force_search(seed, density, shape):
-    """The local ring search is exact: the distance to every obstacle centre, minimised."""
+    """The local ring search is exact: the distance to every obstacle cell's square, minimised."""
     rng = np.random.default_rng(seed)
     occ = rng.random(shape) < density
     grid = GridMap(occ, resolution=0.25)
@@ -108,7 +112,9 @@ def test_clearances_equal_a_brute_force_search(seed, density, shape):
     pts = np.column_stack([rng.uniform(-0.5, w - 0.5, 40), rng.uniform(-0.5, h - 0.5, 40)])
     ys, xs = np.nonzero(occ)
     if xs.size:
-        d = np.hypot(pts[:, None, 0] - xs[None], pts[:, None, 1] - ys[None]).min(axis=1) * 0.25
+        gx = np.maximum(np.abs(pts[:, None, 0] - xs[None]) - 0.5, 0.0)
+        gy = np.maximum(np.abs(pts[:, None, 1] - ys[None]) - 0.5, 0.0)
+        d = np.hypot(gx, gy).min(axis=1) * 0.25
     else:
         d = np.full(len(pts), np.inf)
     np.testing.assert_allclose(ch.clearance_at(pts), d, rtol=0, atol=1e-12)
@@ -137,3 +143,69 @@ def test_an_inflated_map_without_its_raw_obstacles_grows_by_what_is_missing() ->
     want = inflated.occupancy | inflated_oracle(inflated.occupancy, 0.3 / 0.1)
     assert np.array_equal(got, want)
     assert got.sum() > inflated.occupancy.sum()  # the margin was added, not assumed
+
+
+# ------------------------------------------------- the margin, to the whole cell
+@settings(max_examples=80, deadline=None)
+@given(
+    seed=st.integers(0, 10**6),
+    resolution=st.sampled_from([0.05, 0.1, 0.5, 1.0]),
+    clearance=st.sampled_from([0.0, 0.07, 0.3, 0.5, 0.71, 1.0]),
+    corner_cutting=st.booleans(),
+)
+def test_no_accepted_segment_comes_closer_than_the_clearance(
+    seed, resolution, clearance, corner_cutting
+):
+    """Every segment the checker accepts keeps ``clearance_m`` from every point of every
+    obstacle cell (exact segment-to-square distances), at every cell size."""
+    from conftest import segment_box_distance
+
+    rng = np.random.default_rng(seed)
+    occ = rng.random((14, 16)) < 0.04
+    ch = GridChecker(GridMap(occ, resolution), clearance, corner_cutting=corner_cutting)
+    centres = np.argwhere(occ)[:, ::-1].astype(float)
+    pts = rng.uniform(-0.5, [15.5, 13.5], (120, 2))
+    # segments between random points, and grid moves between cell centres
+    a, b = pts[:60], pts[60:]
+    cells = rng.integers(0, [16, 14], (60, 2)).astype(float)
+    step = rng.integers(-1, 2, (60, 2))
+    a = np.vstack([a, cells])
+    b = np.vstack([b, np.clip(cells + step, 0, [15, 13])])
+    free = ch.segments_are_free(a, b)
+    for p, q in zip(a[free], b[free], strict=True):
+        if centres.size:
+            d = segment_box_distance(p, q, centres).min() * resolution
+            assert d >= clearance - 1e-9, (p, q, d)
+
+
+def test_paths_of_every_stage_keep_the_clearance_to_the_cells() -> None:
+    """The planners, pruning and the B-spline: the final path keeps the margin to every
+    point of every obstacle cell, measured exactly (not to the cells' centres)."""
+    from forestnav.maps import forest_map
+
+    grid = forest_map(seed=3)  # the README's example
+    for planner in ("astar", "improved", "theta_star", "rrt", "apf"):
+        r = plan(grid, (5, 20), (240, 180), planner, clearance_m=0.3, prune="paper", smooth=True)
+        assert r.ok, (planner, r.message)
+        assert dense_path_free(grid, r.path, 0.3), planner
+        # the reported clearance uses the same definition and keeps the margin too
+        assert path_metrics(grid, r.path, r)["min_clearance_m"] >= 0.3 - 1e-9
+
+
+def test_a_legacy_inflated_map_is_trusted_only_for_what_its_rule_kept(tmp_path: Path) -> None:
+    """A map inflated from cell centres by an earlier version, without its raw obstacles:
+    it is trusted for ``inflation_m - sqrt(2) * resolution`` only."""
+    import yaml
+
+    occ = np.zeros((20, 20), bool)
+    occ[10, 10] = True
+    save_map(GridMap(occ, resolution=0.1).inflate(0.3), tmp_path / "m.yaml")
+    doc = yaml.safe_load((tmp_path / "m.yaml").read_text())
+    assert doc["inflation_rule"] == "cells"
+    assert load_map(tmp_path / "m.yaml").inflation_m == pytest.approx(0.3)
+    del doc["inflation_rule"], doc["raw_image"]
+    (tmp_path / "m.yaml").write_text(yaml.safe_dump(doc))
+    old = load_map(tmp_path / "m.yaml")
+    assert old.obstacles is None and old.inflation_m == pytest.approx(0.3 - 2**0.5 * 0.1)
+    # a clearance of 0.3 m is then grown on top of it, not assumed
+    assert GridChecker(old, 0.3).occupancy.sum() > old.occupancy.sum()

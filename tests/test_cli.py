@@ -218,7 +218,8 @@ def test_start_in_margin_is_bad_input_with_its_distance(capsys, tmp_path):
     code, _, err = run(capsys, "plan", tmp_path / "m.yaml", "--start", "4,2", "--goal", "8,8",
                        "--set", "clearance_m=0.3")  # fmt: skip
     assert code == 2 and err.count("\n") == 1
-    assert "start 4,2 is 0.2 m from an obstacle, closer than clearance_m=0.3" in err
+    want = "start 4,2: its cell comes within 0.1 m of an obstacle, closer than clearance_m=0.3"
+    assert want in err
 
 
 def test_negative_values_in_both_spellings(capsys, tmp_path):

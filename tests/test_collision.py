@@ -178,7 +178,10 @@ def test_path_is_free_with_clearance():
     occ = np.zeros((7, 7), bool)
     occ[3, 3] = True
     g = GridMap(occ, 1.0)
-    line = [[0, 1], [6, 1]]
+    line = [[0, 1], [6, 1]]  # 1.5 cells from the obstacle's square, along cells 1.0 from it
     assert path_is_free(g, line)
-    assert GridChecker(g, 1.5).path_is_free(line)
-    assert not GridChecker(g, 2.0).path_is_free(line)
+    # the margin is kept by whole cells: a motion may lie anywhere in the cells it
+    # passes, so the cells of row 1 (their squares 1.0 from the obstacle's) pass 1.0
+    assert GridChecker(g, 1.0).path_is_free(line)
+    assert not GridChecker(g, 1.01).path_is_free(line)
+    assert not GridChecker(g, 1.5).path_is_free(line)

@@ -258,7 +258,7 @@ def test_thinning_keeps_spacing_deviation_and_the_obstacles() -> None:
     occ[:5, 3:8, 18:22] = True  # a block the path climbs over
     vm = vmap_with(plane, occ)
     ch = VoxelChecker.for_map(vm, 0.5)
-    path = np.array([[2, 5, 1], [15, 5, 1], [17, 5, 7], [23, 5, 7], [25, 5, 1], [37, 5, 1]], float)
+    path = np.array([[2, 5, 1], [13, 5, 1], [15, 5, 7], [25, 5, 7], [27, 5, 1], [37, 5, 1]], float)
     assert ch.path_is_free(path)
     wp = m3.thin_waypoints3d(ch, path, waypoint_spacing_m=2.0, max_deviation_m=0.1)
     legs = np.diff(wp.cells, axis=0)
@@ -322,7 +322,7 @@ def test_cli_real_cloud_end_to_end(capsys, tmp_path: Path) -> None:
                  "--out", str(yaml)]) == 0  # fmt: skip
     files = [tmp_path / n for n in ("m.waypoints", "m.plan", "m.geojson", "m.csv")]
     code, out, err = _run(
-        capsys, "plan", yaml, "--start", "60,230,1", "--goal", "150,160,2", "--json",
+        capsys, "plan", yaml, "--start", "99,215,0", "--goal", "150,160,2", "--json",
         "--set", "clearance_m=1", *(x for f in files for x in ("--export", f)),
     )  # fmt: skip
     assert code == 0, err

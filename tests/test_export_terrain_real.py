@@ -32,7 +32,7 @@ CASES = {
     "lidR_Topography.laz": {
         "ingest": ["--cell", "0.5", "--closing", "1"],
         "start": "87,558",
-        "goal": "564,5",
+        "goal": "537,76",
         "clearance": "0.5",
         "crs": "EPSG:2949",
         "datum": False,
@@ -40,8 +40,8 @@ CASES = {
     # drone lidar, compound CRS NAD83(2011) / UTM 12N + NAVD88 height, z not normalised
     "spanner_UAS_Clip.laz": {
         "ingest": ["--cell", "0.1"],
-        "start": "21,231",
-        "goal": "249,31",
+        "start": "21,232",
+        "goal": "250,32",
         "clearance": "0.3",
         "crs": "EPSG:6341",
         "datum": True,

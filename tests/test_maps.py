@@ -133,10 +133,13 @@ def test_inflate_and_distance_field():
     g = GridMap(occ, 0.5)
     inf = g.inflate(1.0)  # 2 cells
     ys, xs = np.nonzero(inf.occupancy)
-    assert np.hypot(xs - 4, ys - 4).max() <= 2.0 + 1e-9 and inf.occupancy.sum() == 13
+    # every cell whose square comes closer than 2 cells to the obstacle's: gap < 2
+    gap = np.hypot(np.maximum(np.abs(xs - 4) - 1, 0), np.maximum(np.abs(ys - 4) - 1, 0))
+    assert gap.max() < 2.0 and inf.occupancy.sum() == 25
     assert not g.occupancy[4, 5]  # the original is untouched
     df = g.distance_field()
-    assert df[4, 4] == 0 and df[4, 6] == pytest.approx(1.0) and df[0, 4] == pytest.approx(0.5)
+    # to the obstacle's square (1.5 cells), and to the map's edge (half a cell)
+    assert df[4, 4] == 0 and df[4, 6] == pytest.approx(0.75) and df[0, 4] == pytest.approx(0.25)
 
 
 def test_components():

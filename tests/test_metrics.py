@@ -41,10 +41,13 @@ def test_clearance_exact():
     occ = np.zeros((5, 5), bool)
     occ[2, 2] = True
     g = GridMap(occ, 0.5)
-    assert clearances(g, [[2, 0]]).tolist() == [pytest.approx(1.0)]
-    assert clearances(g, [[0.5, 2]])[0] == pytest.approx(0.75)
+    # to the obstacle cell's square [1.5, 2.5]^2, not its centre
+    assert clearances(g, [[2, 0]]).tolist() == [pytest.approx(0.75)]
+    assert clearances(g, [[0.5, 2]])[0] == pytest.approx(0.5)
+    assert clearances(g, [[0, 0]])[0] == pytest.approx(0.5 * math.hypot(1.5, 1.5))
+    assert clearances(g, [[2.2, 1.6]])[0] == 0.0  # inside the cell
     # the map edge does not count: the nearest obstacle of (0, 4)-(4, 4) is (2, 2)
-    assert min_clearance(g, [[0, 4], [4, 4]]) == pytest.approx(1.0)
+    assert min_clearance(g, [[0, 4], [4, 4]]) == pytest.approx(0.75)
     assert min_clearance(GridMap(np.zeros((3, 3), bool)), [[0, 0], [2, 2]]) == math.inf
     assert resample([[0, 0], [1, 0]], 0.1).shape[0] == 11
 

@@ -97,7 +97,9 @@ def test_plan_many_equals_plan_query_by_query(planner, params):
         assert a.params == one.params and a.flags == one.flags
         if a.ok:
             clearance = float(params.get("clearance_m", 0.0))
-            assert a.stats.cost == one.stats.cost and dense_path_free(rm.grid, a.path, clearance)
+            closed = not params.get("corner_cutting", False)
+            assert a.stats.cost == one.stats.cost
+            assert dense_path_free(rm.grid, a.path, clearance, closed=closed)
     assert many[1].status is Status.START_BLOCKED and many[2].status is Status.OUT_OF_BOUNDS
 
 

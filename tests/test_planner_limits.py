@@ -44,7 +44,7 @@ def test_batch_and_rrt_budget(small_limit):
 def test_inflation_by_a_large_clearance_is_estimated(small_limit):
     occ = np.zeros((300, 300), bool)
     occ[150, 150] = True
-    with pytest.raises(ResourceLimitError, match="inflating"):
+    with pytest.raises(ResourceLimitError, match="clearance margin of 20 m"):
         plan(GridMap(occ, resolution=0.2), (0, 0), (5, 5), "astar", clearance_m=20)
 
 

@@ -102,8 +102,9 @@ def test_smoothing_falls_back_to_an_invalid_input_and_says_so():
 
 @pytest.mark.parametrize("planner", sorted(REGISTRY3D))
 def test_every_3d_planner_through_plan(planner):
-    vm = forest(7, shape=(8, 20, 20))
-    ch = VoxelChecker(vm)
+    # sparser blobs: the 0.25 m margin blocks the 26 voxels around each of them
+    vm = forest(7, shape=(8, 20, 20), density=0.04)
+    ch = VoxelChecker(vm, 0.25)
     free = np.argwhere(~ch.occupancy)
     start = tuple(int(v) for v in free[0][::-1])
     goal = tuple(int(v) for v in free[-1][::-1])

@@ -142,7 +142,7 @@ def test_blocked_endpoints() -> None:
     # the start is free on the raw map but inside the clearance margin: its own status
     inflated = plan_rrt(PlanningProblem(grid, (3, 2), (8, 8), clearance_m=1.0), RRTConfig())
     assert inflated.status is Status.START_IN_MARGIN
-    assert "1 m from an obstacle, closer than clearance_m=1" in inflated.message
+    assert "its cell comes within 0 m of an obstacle, closer than clearance_m=1" in inflated.message
 
 
 # --------------------------------------------------------------- random maps

@@ -234,9 +234,11 @@ def test_endpoints_inside_an_obstacle_or_its_margin_have_their_statuses():
     far = (8, 8, 4)
     assert plan(vmap, (4, 4, 2), far).status is Status.START_BLOCKED
     assert plan(vmap, far, (4, 4, 2)).status is Status.GOAL_BLOCKED
-    # 0.2 m from the obstacle, closer than 0.3 m: free, but inside the margin
+    # its voxel's cube 0.1 m from the obstacle's, closer than 0.3 m: free, but in the margin
     r = plan(vmap, (4, 2, 2), far, clearance_m=0.3)
     assert r.status is Status.START_IN_MARGIN and r.status.bad_input
+    assert "its voxel comes within 0.1 m of an obstacle" in r.message
     assert plan(vmap, far, (4, 2, 2), clearance_m=0.3).status is Status.GOAL_IN_MARGIN
-    assert plan(vmap, (4, 2, 2), far, clearance_m=0.15).ok
+    assert plan(vmap, (4, 2, 2), far, clearance_m=0.15).status is Status.START_IN_MARGIN
+    assert plan(vmap, (4, 2, 2), far, clearance_m=0.1).ok
     assert plan(vmap, (9, 0, 0), far).status is Status.OUT_OF_BOUNDS

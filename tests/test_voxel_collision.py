@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
-from scipy.spatial import cKDTree
 
 from forestnav.collision.voxel import VoxelChecker, segment_blocker3
 from forestnav.errors import InvalidParameterError
-from forestnav.maps.voxel import VoxelMap, ball, dilate3d
+from forestnav.maps.morphology import ball, grow
+from forestnav.maps.voxel import VoxelMap
 
 N = 6  # the random maps are N x N x N voxels
 
@@ -160,11 +160,13 @@ def test_outside_and_non_finite_are_blocked():
 
 # ------------------------------------------------------------------ checker
 def brute_clearance(raw: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Exact point-to-cube distance (voxels) to the nearest True voxel's closed cube."""
     zz, yy, xx = np.nonzero(raw)
     c = np.column_stack([xx, yy, zz]).astype(float)
     if len(c) == 0:
         return np.full(len(pts), np.inf)
-    return np.sqrt(((pts[:, None, :] - c[None]) ** 2).sum(axis=2)).min(axis=1)
+    gap = np.maximum(np.abs(pts[:, None, :] - c[None]) - 0.5, 0.0)
+    return np.sqrt((gap**2).sum(axis=2)).min(axis=1)
 
 
 @settings(max_examples=60, deadline=None)
@@ -190,16 +192,21 @@ def test_clearance_equals_brute_force(seed, density):
 def test_inflation_equals_brute_force(radius):
     rng = np.random.default_rng(int(radius * 10))
     occ = rng.random((8, 12, 14)) < 0.02
-    got = dilate3d(occ, radius)
+    got = grow(occ, radius)
+    # brute force: a voxel is in the margin when its cube comes closer than the radius
+    # to an obstacle's cube, i.e. when some point of it lies closer than the radius
     zz, yy, xx = np.nonzero(occ)
-    tree = cKDTree(np.column_stack([xx, yy, zz]).astype(float))
+    obst = np.column_stack([xx, yy, zz]).astype(float)
     gz, gy, gx = np.mgrid[0:8, 0:12, 0:14]
-    d, _ = tree.query(np.column_stack([gx.ravel(), gy.ravel(), gz.ravel()]).astype(float))
-    want = (d.reshape(occ.shape) <= radius + 1e-9) | occ
+    cells = np.column_stack([gx.ravel(), gy.ravel(), gz.ravel()]).astype(float)
+    gap = np.maximum(np.abs(cells[:, None, :] - obst[None]) - 1.0, 0.0)
+    d = np.sqrt((gap**2).sum(axis=2)).min(axis=1)
+    want = (d.reshape(occ.shape) < radius - 1e-9) | occ
     assert (got == want).all()
-    dot = np.zeros((9, 9, 9), bool)
-    dot[4, 4, 4] = True
-    assert (dilate3d(dot, min(radius, 4.0))[1:8, 1:8, 1:8].sum()) >= ball(min(radius, 3.0)).sum()
+    # and the margin holds at least the ball of centres within the radius + 1
+    dot = np.zeros((11, 11, 11), bool)
+    dot[5, 5, 5] = True
+    assert grow(dot, radius)[5 - 3 : 5 + 4, 2:9, 2:9].sum() >= ball(min(radius, 3.0), 3).sum()
 
 
 def test_checker_clearance_height_limits_and_states():
@@ -239,3 +246,28 @@ def test_climb_limit_applies_to_every_motion(limit, move, ok):
     assert ch.segment_is_free(a, a + move) is ok
     assert ch.segment_is_free(a + move, a) is ok  # descents too
     assert ch.segment_is_collision_free(a, a + move)
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    seed=st.integers(0, 10**6),
+    resolution=st.sampled_from([0.1, 0.5, 1.0]),
+    clearance=st.sampled_from([0.0, 0.05, 0.3, 0.5, 1.0]),
+)
+def test_no_accepted_3d_segment_comes_closer_than_the_clearance(seed, resolution, clearance):
+    """Every 3D motion the checker accepts keeps ``clearance_m`` from every point of every
+    obstacle voxel (exact segment-to-cube distances)."""
+    from conftest import segment_box_distance
+
+    rng = np.random.default_rng(seed)
+    occ = rng.random((6, 8, 9)) < 0.03
+    ch = VoxelChecker(VoxelMap(occ, resolution), clearance)
+    centres = np.argwhere(occ)[:, ::-1].astype(float)
+    a = rng.uniform(-0.5, [8.5, 7.5, 5.5], (50, 3))
+    b = rng.uniform(-0.5, [8.5, 7.5, 5.5], (50, 3))
+    cells = rng.integers(0, [9, 8, 6], (50, 3)).astype(float)
+    a = np.vstack([a, cells])
+    b = np.vstack([b, np.clip(cells + rng.integers(-1, 2, (50, 3)), 0, [8, 7, 5])])
+    for p, q, ok in zip(a, b, ch.segments_are_free(a, b), strict=True):
+        if ok and centres.size:
+            assert segment_box_distance(p, q, centres).min() * resolution >= clearance - 1e-9

@@ -62,7 +62,8 @@ def test_layers_and_projection_are_grid_maps_on_the_same_cells():
     assert np.allclose(lay.cell_to_world([[2, 1]]), vm.voxel_to_world([[2, 1, 0]])[:, :2])
     grown = vm.inflate(0.5)
     assert grown.inflation_m == 0.5 and int(grown.raw_occupancy.sum()) == 2
-    assert int(grown.occupancy.sum()) == 2 + 5 + 3  # each dot's face neighbours on the map
+    # every voxel whose cube comes closer than one voxel: the 3x3x3 boxes, clipped by the map
+    assert int(grown.occupancy.sum()) == 2 * 3 * 3 + 2 * 2 * 2 - 1  # the boxes share one
 
 
 def test_files_round_trip_with_raw_unknown_and_ground(tmp_path):

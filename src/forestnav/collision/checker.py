@@ -15,18 +15,27 @@ for a cell, :meth:`~GridChecker.segment_is_free` for a straight motion,
 
 Clearance
 ---------
-``clearance_m`` is the total margin a path must keep from the obstacles. A map
-may already be inflated (``GridMap.inflation_m``, e.g. by ``forestnav ingest
---inflate``): the checker adds only what is missing, so the two margins never
-stack. With the obstacles before inflation known (``GridMap.obstacles``), the
-effective map is the map's own blocked cells plus every cell within
-``clearance_m`` of a raw obstacle, exactly as if the raw map had been inflated
-by ``clearance_m``; without them, the inflated map is grown by the difference.
-A smaller ``clearance_m`` than the map's own inflation keeps the map's margin.
+``clearance_m`` is the total margin a path must keep from the obstacles, and
+an obstacle is the whole of its cell: a LiDAR return may lie anywhere in an
+occupied cell's square, so every point of that square may be a trunk. The
+margin guarantees that every point of every motion the checker accepts (the
+search's moves, RRT's edges, pruned and smoothed segments, mission legs) keeps
+``clearance_m`` from every point of every raw obstacle cell: the effective map
+blocks each cell whose square comes closer than ``clearance_m`` to an obstacle
+cell's square (:func:`~forestnav.maps.morphology.grow`), and the line walker
+accepts only motions that touch no blocked cell.
 
-Clearances are always measured to the raw obstacles (cells blocked before any
-inflation, unknown cells included): the distance from a point to the centre
-of the nearest such cell, in metres, the same convention as the inflation.
+A map may already be inflated (``GridMap.inflation_m``, e.g. by ``forestnav
+ingest --inflate``): the two margins never stack. With the obstacles before
+inflation known (``GridMap.obstacles``), the effective map is the map's own
+blocked cells plus the margin of ``max(clearance_m, inflation_m)`` grown from the
+raw obstacles; without them, the inflated map is grown by the difference
+(a point outside the inflated cells keeps ``inflation_m`` already).
+
+Clearances are always measured the same way, to the raw obstacles (cells
+blocked before any inflation, unknown cells included): the distance in metres
+from a point to the nearest point of the nearest such cell's square
+(:mod:`forestnav.collision.clearance`), 0 inside one.
 """
 
 from __future__ import annotations
@@ -39,11 +48,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from forestnav.collision.clearance import clearance_kernel, min_clearance_along
+from forestnav.collision.clearance import (
+    cell_clearance_kernel,
+    clearance_kernel,
+    min_clearance_along,
+)
 from forestnav.collision.segment import segment_free_rule, segments_free_kernel
 from forestnav.errors import InvalidParameterError
 from forestnav.geometry import resample
-from forestnav.maps.grid import GridMap, dilate
+from forestnav.maps.grid import GridMap
+from forestnav.maps.morphology import grow
 
 __all__ = ["CLEARANCE_SPACING", "CellState", "GridChecker", "as_checker"]
 
@@ -88,8 +102,8 @@ class GridChecker:
     ('BLOCKED', 'IN_MARGIN', 'FREE')
     >>> ch.segment_is_free((0, 0), (4, 0)), ch.segment_is_free((0, 1), (4, 1))
     (True, False)
-    >>> ch.clearance_at([[0, 0], [2, 0]]).round(3).tolist()
-    [2.828, 2.0]
+    >>> ch.clearance_at([[0, 0], [2, 0], [2, 1.5], [2, 2]]).round(3).tolist()
+    [2.121, 1.5, 0.0, 0.0]
     """
 
     dim = 2
@@ -117,12 +131,23 @@ class GridChecker:
     # ------------------------------------------------------------ construction
     @staticmethod
     def _effective(grid: GridMap, c: float) -> NDArray[np.bool_]:
-        if c <= grid.inflation_m + 1e-12:
+        res = grid.resolution
+        if grid.obstacles is not None or grid.inflation_m == 0:
+            # the raw obstacles are known: the margin is grown from them, at least the
+            # map's own inflation (a map written before the margin kept whole cells
+            # clear is then made safe too)
+            need = max(c, grid.inflation_m)
             occ = grid.occupancy
-        elif grid.obstacles is not None or grid.inflation_m == 0:
-            occ = grid.occupancy | dilate(grid.raw_occupancy, c / grid.resolution)
-        else:  # inflated, raw obstacles unknown: grow the inflated map by what is missing
-            occ = grid.occupancy | dilate(grid.occupancy, (c - grid.inflation_m) / grid.resolution)
+            if need > 0:
+                occ = occ | grow(grid.raw_occupancy, need / res, what=_what(grid, need))
+        elif c > grid.inflation_m + 1e-12:
+            # inflated, raw obstacles unknown: grow the inflated map by what is missing
+            # (a point outside the inflated cells keeps inflation_m from the raw
+            # obstacles, so one more c - inflation_m from those cells makes c)
+            extra = c - grid.inflation_m
+            occ = grid.occupancy | grow(grid.occupancy, extra / res, what=_what(grid, extra))
+        else:
+            occ = grid.occupancy
         out = np.ascontiguousarray(occ, dtype=np.bool_)
         out.setflags(write=False)
         return out
@@ -207,7 +232,7 @@ class GridChecker:
 
     # -------------------------------------------------------------- clearance
     def clearance_at(self, points: ArrayLike) -> NDArray[np.float64]:
-        """Distance in metres from each point to the centre of the nearest raw obstacle cell.
+        """Distance in metres from each point to the nearest raw obstacle cell (its square).
 
         Cells outside the map do not count (the planners never leave the map,
         and counting its edge would make every corner start look unsafe); a map
@@ -216,6 +241,15 @@ class GridChecker:
         """
         pts = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 2))
         return clearance_kernel(self.grid.raw_occupancy, pts) * self.grid.resolution
+
+    def cell_clearance(self, cells: ArrayLike) -> NDArray[np.float64]:
+        """Distance in metres from the whole square of each cell ``(x, y)`` to the raw obstacles.
+
+        The clearance the margin judges a cell by: a cell is in the margin when
+        this is below ``clearance_m`` (0 for an obstacle cell and its neighbours).
+        """
+        c = np.ascontiguousarray(np.asarray(cells, dtype=np.int64).reshape(-1, 2))
+        return cell_clearance_kernel(self.grid.raw_occupancy, c) * self.grid.resolution
 
     def min_clearance(self, path: ArrayLike, spacing: float = CLEARANCE_SPACING) -> float:
         """Smallest :meth:`clearance_at` over points every <= ``spacing`` cells along ``path``.
@@ -273,6 +307,13 @@ class GridChecker:
             f"GridChecker({g.width}x{g.height} cells of {g.resolution:g} m, "
             f"clearance_m={self.clearance_m:g}, corner_cutting={self.corner_cutting})"
         )
+
+
+def _what(grid: GridMap, margin_m: float) -> str:
+    return (
+        f"the clearance margin of {margin_m:g} m on the {grid.width}x{grid.height} map "
+        f"({margin_m / grid.resolution:g} cells)"
+    )
 
 
 _CHECKERS: weakref.WeakKeyDictionary[GridMap, dict[tuple[float, bool], GridChecker]] = (

@@ -42,15 +42,21 @@ and pruning and smoothing cannot make a path steeper than the search did.
 
 Clearance
 ---------
-The clearance of a point is the distance in metres to the centre of the
-nearest raw obstacle voxel (blocked before any inflation, unknown included),
-the same convention as the inflation; voxels outside the map do not count. It
-is exact: a shell search around the point (:func:`nearest_obstacle`), bounded
-from both sides by a 3D Euclidean distance transform of the raw obstacles
-(built once per checker, 4 bytes per voxel): the distance ``D(c)`` from the
-nearest voxel centre ``c`` gives ``D(c) - |p - c| <= clearance(p) <= D(c) +
-|p - c|``, so the search stops at the upper bound, and along a path a sample whose
-lower bound cannot lower the minimum is not searched at all.
+An obstacle is the whole of its voxel: the clearance of a point is the distance
+in metres to the nearest point of the nearest raw obstacle voxel's closed cube
+(blocked before any inflation, unknown included; 0 inside one), and the margin
+``clearance_m`` blocks every voxel whose cube comes closer than that to an
+obstacle voxel's cube (:func:`~forestnav.maps.morphology.grow`), so every
+point of every accepted motion keeps ``clearance_m`` from every point of every
+obstacle voxel (as in 2D, :mod:`forestnav.collision.checker`); voxels outside
+the map do not count. It is exact: a shell search around the point
+(:func:`nearest_obstacle`), bounded from both sides by a 3D Euclidean distance
+transform of the raw obstacles' centres (built once per checker, 4 bytes per
+voxel): the distance ``D(c)`` from the nearest voxel centre ``c`` gives
+``D(c) - |p - c| - sqrt(3)/2 <= clearance(p) <= D(c) + |p - c|`` (every point
+of a cube lies within ``sqrt(3)/2`` of its centre), so the search stops at the
+upper bound, and along a path a sample whose lower bound cannot lower the
+minimum is not searched at all.
 """
 
 from __future__ import annotations
@@ -67,7 +73,8 @@ from forestnav.collision.checker import CLEARANCE_SPACING, CellState
 from forestnav.errors import InvalidParameterError
 from forestnav.geometry import resample
 from forestnav.limits import check_allocation
-from forestnav.maps.voxel import EDT_BYTES_PER_VOXEL, VoxelMap, dilate3d
+from forestnav.maps.morphology import grow
+from forestnav.maps.voxel import EDT_BYTES_PER_VOXEL, VoxelMap
 
 __all__ = [
     "VoxelChecker",
@@ -81,6 +88,8 @@ __all__ = [
 ]
 
 _EPS = 1e-9
+#: half the diagonal of a unit cube: the farthest a point of a voxel lies from its centre
+_HALF_DIAGONAL3 = 0.5 * math.sqrt(3.0)
 
 
 # ==================================================================== walker
@@ -263,14 +272,21 @@ def _segments_valid3(
 # ================================================================= clearance
 @nb.njit(cache=True)
 def nearest_obstacle(
-    raw: NDArray[np.bool_], px: float, py: float, pz: float, best: float, cap: float
+    raw: NDArray[np.bool_],
+    px: float,
+    py: float,
+    pz: float,
+    best: float,
+    cap: float,
+    half: float = 0.0,
 ) -> float:
-    """Distance (voxels) from ``p`` to the nearest ``True`` voxel centre, searched up to ``cap``.
+    """Distance (voxels) from ``p`` to the nearest ``True`` voxel's cube, searched up to ``cap``.
 
-    Scans cubic shells of voxels around the voxel ``c`` nearest to ``p``: a voxel of
-    shell ``r`` (Chebyshev distance ``r`` from ``c``) lies at least ``r - 1/2`` from
-    ``p``, so the scan stops at the first shell that cannot beat ``min(best, cap)``.
-    Returns the distance found when it is below that, else ``best``.
+    Scans cubic shells of voxels around the voxel ``c`` nearest to ``p``: the cube
+    of a voxel of shell ``r`` (Chebyshev distance ``r`` from ``c``) lies at least
+    ``r - 1`` from ``p``, so the scan stops at the first shell that cannot beat
+    ``min(best, cap)``. Returns the distance found when it is below that, else ``best``.
+    With ``half = 0.5`` the distance from the cube of the voxel centred at ``p``.
     """
     nz, ny, nx = raw.shape
     cx = int(math.floor(px + 0.5))
@@ -279,7 +295,7 @@ def nearest_obstacle(
     reach = max(cx, nx - 1 - cx, cy, ny - 1 - cy, cz, nz - 1 - cz) + 1
     limit = min(best, cap)
     r = 0
-    while r <= reach and r - 0.5 < limit:
+    while r <= reach and r - 1.0 - half < limit:
         for z in range(max(cz - r, 0), min(cz + r, nz - 1) + 1):
             zface = z == cz - r or z == cz + r
             for y in range(max(cy - r, 0), min(cy + r, ny - 1) + 1):
@@ -287,7 +303,10 @@ def nearest_obstacle(
                 x = cx - r
                 while x <= cx + r:
                     if 0 <= x < nx and raw[z, y, x]:
-                        d = math.sqrt((x - px) ** 2 + (y - py) ** 2 + (z - pz) ** 2)
+                        gx = max(abs(x - px) - 0.5 - half, 0.0)
+                        gy = max(abs(y - py) - 0.5 - half, 0.0)
+                        gz = max(abs(z - pz) - 0.5 - half, 0.0)
+                        d = math.sqrt(gx * gx + gy * gy + gz * gz)
                         if d < best:
                             best = d
                             limit = min(best, cap)
@@ -299,7 +318,11 @@ def nearest_obstacle(
 
 @nb.njit(cache=True, inline="always")
 def _edt_bounds(edt: NDArray[np.float32], px: float, py: float, pz: float) -> tuple[float, float]:
-    """Lower and upper bound of the clearance of ``p`` from the distance transform (voxels)."""
+    """Lower and upper bound of the clearance of ``p`` from the distance transform (voxels).
+
+    The transform holds centre-to-centre distances; the cube of the nearest
+    obstacle is up to ``sqrt(3)/2`` nearer than its centre.
+    """
     nz, ny, nx = edt.shape
     cx = min(max(int(math.floor(px + 0.5)), 0), nx - 1)
     cy = min(max(int(math.floor(py + 0.5)), 0), ny - 1)
@@ -307,7 +330,7 @@ def _edt_bounds(edt: NDArray[np.float32], px: float, py: float, pz: float) -> tu
     off = math.sqrt((px - cx) ** 2 + (py - cy) ** 2 + (pz - cz) ** 2)
     d = float(edt[cz, cy, cx])
     # float32 distances: widen by a relative 1e-6 so the bounds stay bounds
-    return d * (1.0 - 1e-6) - off - 1e-6, d * (1.0 + 1e-6) + off + 1e-6
+    return d * (1.0 - 1e-6) - off - _HALF_DIAGONAL3 - 1e-6, d * (1.0 + 1e-6) + off + 1e-6
 
 
 @nb.njit(cache=True)
@@ -385,8 +408,8 @@ class VoxelChecker:
     (True, False)
     >>> VoxelChecker(VoxelMap(occ), max_climb_deg=30).segment_is_free((0, 0, 0), (1, 0, 1))
     False
-    >>> ch.clearance_at([[0, 2, 1]]).tolist()
-    [2.0]
+    >>> ch.clearance_at([[0, 2, 1]]).tolist()  # to the cube's face at x = 1.5
+    [1.5]
     """
 
     dim = 3
@@ -458,14 +481,19 @@ class VoxelChecker:
 
     @staticmethod
     def _effective(vmap: VoxelMap, c: float, height_ok: NDArray[np.bool_]) -> NDArray[np.bool_]:
-        if c <= vmap.inflation_m + 1e-12:
+        # the rule of the 2D checker (forestnav.collision.checker): the margin from the
+        # raw obstacles' cubes, at least the map's own inflation
+        res = vmap.resolution
+        what = f"the clearance margin of {c:g} m on {vmap.occupancy.size:,} voxels"
+        if vmap.obstacles is not None or vmap.inflation_m == 0:
+            need = max(c, vmap.inflation_m)
             occ = vmap.occupancy
-        elif vmap.obstacles is not None or vmap.inflation_m == 0:
-            occ = vmap.occupancy | dilate3d(vmap.raw_occupancy, c / vmap.resolution)
-        else:  # inflated, raw obstacles unknown: grow the inflated map by what is missing
-            occ = vmap.occupancy | dilate3d(
-                vmap.occupancy, (c - vmap.inflation_m) / vmap.resolution
-            )
+            if need > 0:
+                occ = occ | grow(vmap.raw_occupancy, need / res, what=what)
+        elif c > vmap.inflation_m + 1e-12:  # inflated, raw obstacles unknown
+            occ = vmap.occupancy | grow(vmap.occupancy, (c - vmap.inflation_m) / res, what=what)
+        else:
+            occ = vmap.occupancy
         if not height_ok.all():
             occ = occ | ~height_ok[:, None, None]
         out = np.ascontiguousarray(occ, dtype=np.bool_)
@@ -605,13 +633,21 @@ class VoxelChecker:
         return self._edt
 
     def clearance_at(self, points: ArrayLike) -> NDArray[np.float64]:
-        """Distance in metres from each point to the centre of the nearest raw obstacle voxel.
+        """Distance in metres from each point to the nearest raw obstacle voxel (its cube).
 
         Voxels outside the map do not count; a map without obstacles gives ``inf``.
         """
         pts = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3))
         d = clearance_kernel3(self.grid.raw_occupancy, self.distance_transform(), pts)
         return np.asarray(d * self.grid.resolution, dtype=np.float64)
+
+    def cell_clearance(self, cells: ArrayLike) -> NDArray[np.float64]:
+        """Distance in metres from the whole cube of each voxel ``(x, y, z)`` to the obstacles."""
+        c = np.asarray(cells, dtype=np.float64).reshape(-1, 3)
+        raw = self.grid.raw_occupancy
+        inf = np.inf
+        out = np.array([nearest_obstacle(raw, x, y, z, inf, inf, 0.5) for x, y, z in c.tolist()])
+        return np.asarray(out * self.grid.resolution, dtype=np.float64)
 
     def min_clearance(self, path: ArrayLike, spacing: float = CLEARANCE_SPACING) -> float:
         """Smallest :meth:`clearance_at` over points every <= ``spacing`` voxels along ``path``."""

@@ -234,7 +234,7 @@ def leg_clearances(grid: GridMap | GridChecker, points: ArrayLike) -> NDArray[np
     """Clearance in metres of each leg of the polyline ``points`` (N x 2 cells).
 
     The project's clearance metric (:meth:`forestnav.collision.GridChecker.min_clearance`):
-    distance to the nearest raw obstacle cell centre, minimised over points
+    distance to the nearest point of a raw obstacle cell, minimised over points
     sampled every <= 0.1 cell along the leg. A leg that touches an obstacle of
     the raw map (by the checker's corner rule) has clearance 0. A single point
     is one zero-length leg.
@@ -245,7 +245,7 @@ def leg_clearances(grid: GridMap | GridChecker, points: ArrayLike) -> NDArray[np
     >>> occ = np.zeros((5, 9), bool); occ[2, 8] = True
     >>> g = GridMap(occ, resolution=0.5)
     >>> leg_clearances(g, [[2, 1], [2, 3], [5, 3]]).round(3).tolist()
-    [3.0, 1.581]
+    [2.75, 1.275]
     """
     ch = as_checker(grid)
     raw = GridChecker.for_map(ch.grid, corner_cutting=ch.corner_cutting)

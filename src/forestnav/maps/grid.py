@@ -27,11 +27,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from forestnav.errors import InvalidParameterError, MapFormatError
+from forestnav.maps.morphology import ball, dilate, grow
 
 if TYPE_CHECKING:
     from forestnav.maps.terrain import GroundRaster
 
-__all__ = ["GridMap", "dilate", "disk"]
+__all__ = ["GridMap", "dilate", "disk", "grow"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -186,25 +187,26 @@ class GridMap:
     def inflate(self, radius_m: float) -> GridMap:
         """Return a new map whose obstacles are grown by ``radius_m`` metres.
 
-        A free cell becomes blocked when its centre lies within ``radius_m`` of
-        the centre of a blocked cell (:func:`dilate`). The new map records the
-        grown margin (``inflation_m`` adds ``radius_m``) and keeps the cells
-        blocked before it in :attr:`obstacles`. ``radius_m = 0`` returns the
-        same map.
+        A free cell becomes blocked when its square comes closer than
+        ``radius_m`` to the square of a blocked cell (:func:`~forestnav.maps.morphology.grow`:
+        every point of a free cell then keeps ``radius_m`` from every point of
+        every blocked cell). The new map records the grown margin
+        (``inflation_m`` adds ``radius_m``) and keeps the cells blocked before it
+        in :attr:`obstacles`. ``radius_m = 0`` returns the same map.
 
         Examples
         --------
         >>> occ = np.zeros((5, 5), bool); occ[2, 2] = True
         >>> g = GridMap(occ).inflate(1.0)
         >>> int(g.occupancy.sum()), g.inflation_m, int(g.raw_occupancy.sum())
-        (5, 1.0, 1)
+        (9, 1.0, 1)
         """
         r = float(radius_m)
         if not np.isfinite(r) or r < 0:
             raise InvalidParameterError(f"inflation radius must be >= 0 metres, got {radius_m}")
         if r == 0:
             return self
-        grown = dilate(self.occupancy, r / self.resolution)
+        grown = grow(self.occupancy, r / self.resolution)
         return GridMap(
             grown,
             self.resolution,
@@ -216,18 +218,41 @@ class GridMap:
             ground=self.ground,
         )
 
-    def distance_field(self) -> NDArray[np.float64]:
-        """Euclidean distance in metres from each cell centre to the nearest obstacle centre.
+    def distance_field(self, *, edge: bool = True) -> NDArray[np.float64]:
+        """Distance in metres from each cell centre to the nearest obstacle cell (its square).
 
-        Obstacle cells are 0. Outside the map counts as obstacle, so a cell on the
-        border of an empty map has distance ``1 * resolution`` to the outside.
-        A map without obstacles still gets finite distances (to the border).
+        The clearance of the project (:mod:`forestnav.collision.clearance`) at
+        every cell centre: 0 on obstacle cells, ``resolution / 2`` beside one.
+        With ``edge`` (the default), outside the map counts as obstacle (a
+        potential field's walls), so a cell on the border of an empty map is
+        ``resolution / 2`` from it; without, it does not count, as for the
+        checker's clearances (``inf`` on a map without obstacles).
+        Exact: a Euclidean distance transform on the lattice of half cells,
+        where the nearest point of a square to a cell centre is a lattice point.
         """
-        padded = np.pad(~self.occupancy, 1, constant_values=False)
         from scipy import ndimage  # imported here: scipy.ndimage takes ~0.4 s to import
 
-        edt = ndimage.distance_transform_edt(padded)
-        return np.asarray(edt, dtype=np.float64)[1:-1, 1:-1] * self.resolution
+        from forestnav.limits import check_allocation
+
+        h, w = self.shape
+        # lattice point (i, j) is at cell coordinates (j / 2 - 1.5, i / 2 - 1.5): the map
+        # and a ring of outside cells, each cell's closed square 3 x 3 points
+        check_allocation(
+            (2.0 * h + 5) * (2.0 * w + 5) * 17.0,
+            f"the distance field of the {w}x{h} map",
+            hint="use a coarser map",
+        )
+        blocked = np.pad(self.occupancy, 1, constant_values=edge)
+        if not blocked.any():
+            return np.full(self.shape, np.inf)
+        lattice = np.zeros((2 * h + 5, 2 * w + 5), bool)
+        ys, xs = np.nonzero(blocked)
+        for dy in range(3):
+            for dx in range(3):
+                lattice[2 * ys + dy, 2 * xs + dx] = True
+        edt = ndimage.distance_transform_edt(~lattice)
+        centres = np.asarray(edt, dtype=np.float64)[3 : 2 * h + 2 : 2, 3 : 2 * w + 2 : 2]
+        return centres * (0.5 * self.resolution)
 
     def components(self, *, corner_cutting: bool = False) -> NDArray[np.int32]:
         """Label the connected components of free space (0 = obstacle).
@@ -255,49 +280,6 @@ class GridMap:
         return bool(labels[a[1], a[0]] == labels[b[1], b[0]] != 0)
 
 
-def dilate(occupancy: ArrayLike, radius_cells: float) -> NDArray[np.bool_]:
-    """Cells whose centre lies within ``radius_cells`` of the centre of a ``True`` cell.
-
-    The same set as a binary dilation with :func:`disk`; above a radius of a few
-    cells it is computed from a Euclidean distance transform, whose cost does
-    not grow with the radius. The result is a new read-only array.
-
-    Examples
-    --------
-    >>> occ = np.zeros((7, 7), bool); occ[3, 3] = True
-    >>> from scipy import ndimage
-    >>> bool((dilate(occ, 2.5) == ndimage.binary_dilation(occ, structure=disk(2.5))).all())
-    True
-    """
-    from scipy import ndimage
-
-    occ = np.asarray(occupancy, dtype=bool)
-    r = float(radius_cells)
-    if r < 1.0 or not occ.any():
-        out = occ.copy()
-    elif r <= _DISK_MAX_CELLS:
-        out = ndimage.binary_dilation(occ, structure=disk(r))
-    else:
-        from forestnav.limits import check_allocation
-
-        # the transform's float64 distances and its int index arrays, about 32 B a cell
-        check_allocation(
-            32.0 * occ.size,
-            f"inflating the {occ.shape[1]}x{occ.shape[0]} map by {r:g} cells",
-            hint="use a smaller clearance or a coarser map",
-        )
-        # squared distance to the nearest True centre is an integer dx^2 + dy^2
-        d = ndimage.distance_transform_edt(~occ)
-        out = np.rint(np.square(d)) <= r * r + 1e-9
-    out = np.ascontiguousarray(out, dtype=bool)
-    out.setflags(write=False)
-    return out
-
-
-#: largest radius (cells) dilated with a disk; above it a distance transform is cheaper
-_DISK_MAX_CELLS = 8.0
-
-
 def occupancy_digest(occ: NDArray[np.bool_]) -> bytes:
     """A content hash of a boolean array (for caches of derived maps)."""
     return hashlib.blake2b(np.packbits(occ).tobytes(), digest_size=16).digest()
@@ -305,6 +287,4 @@ def occupancy_digest(occ: NDArray[np.bool_]) -> bytes:
 
 def disk(radius_cells: float) -> NDArray[np.bool_]:
     """Disk structuring element: offsets whose length is at most ``radius_cells``."""
-    r = int(np.floor(radius_cells + 1e-9))
-    yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
-    return np.asarray(xx * xx + yy * yy <= radius_cells * radius_cells + 1e-9)
+    return ball(radius_cells, 2)

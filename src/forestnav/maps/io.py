@@ -7,8 +7,12 @@ Formats
   nav2_map_server's ``map_io`` reads it (rules per mode below); *unknown* cells are
   treated as obstacles and kept in ``GridMap.meta["unknown"]``. Extra keys written
   by forestnav: ``crs``, ``inflation_m`` and ``raw_image`` (the obstacles before
-  inflation), ``ground_model`` (the terrain under the map, an ESRI ASCII grid
-  beside it: :mod:`forestnav.maps.terrain`).
+  inflation), ``inflation_rule: cells`` (the margin keeps whole cells clear,
+  :mod:`forestnav.maps.morphology`; a map written before it was grown from cell
+  centres and, without its ``raw_image``, is trusted only for the margin that
+  rule guaranteed, ``inflation_m - sqrt(2) * resolution``), ``ground_model``
+  (the terrain under the map, an ESRI ASCII grid beside it:
+  :mod:`forestnav.maps.terrain`).
 * Moving AI ``.map`` (``type octile / height / width / map`` header): ``.``, ``G``,
   ``S`` passable; ``@``, ``O``, ``T``, ``W`` blocked. Only ``type octile`` (the one
   type the format defines); exactly ``height`` rows of exactly ``width`` characters;
@@ -133,6 +137,8 @@ __all__ = [
     "stage_ros_yaml",
 ]
 
+#: the YAML key ``inflation_rule`` of a map whose inflation keeps whole cells clear
+INFLATION_RULE = "cells"
 _PASSABLE = frozenset(".GS")
 _BLOCKED = frozenset("@OTW")
 #: bounds of a map's resolution in metres per cell: finite, invertible, and a map
@@ -1176,6 +1182,10 @@ def read_ros_yaml(path: str | os.PathLike[str]) -> GridMap:
                 f"'image' is {occ.shape[1]}x{occ.shape[0]}; write both from one map"
             )
         obstacles = (raw_occ | raw_unknown) & (occ | unknown)
+    elif inflation > 0 and doc.get("inflation_rule") != INFLATION_RULE:
+        # grown from cell centres by an earlier version: a free cell's points keep
+        # only inflation_m - sqrt(2) * resolution from the obstacles' points
+        inflation = max(0.0, inflation - math.sqrt(2.0) * res)
     crs = doc.get("crs")
     if crs is not None and not isinstance(crs, str):
         raise MapFormatError(f"{p}: 'crs' must be a string such as EPSG:32617, got {_short(crs)}")
@@ -1283,6 +1293,7 @@ def stage_ros_yaml(
     raw_img = None
     if grid.inflation_m > 0:
         doc["inflation_m"] = float(grid.inflation_m)
+        doc["inflation_rule"] = INFLATION_RULE
         if grid.obstacles is not None:
             raw_img = yml.with_suffix(".raw.pgm")
             doc["raw_image"] = raw_img.name

@@ -56,6 +56,7 @@ from forestnav.errors import InvalidParameterError, MapFormatError
 from forestnav.fileio import OutputSet
 from forestnav.limits import check_allocation, format_bytes
 from forestnav.maps.grid import GridMap
+from forestnav.maps.morphology import grow
 
 if TYPE_CHECKING:
     from forestnav.maps.terrain import GroundRaster
@@ -63,8 +64,6 @@ if TYPE_CHECKING:
 __all__ = [
     "VOXEL_FORMAT",
     "VoxelMap",
-    "ball",
-    "dilate3d",
     "is_voxel_yaml",
     "read_voxel_octomap",
     "read_voxel_yaml",
@@ -280,25 +279,26 @@ class VoxelMap:
         )
 
     def inflate(self, radius_m: float) -> VoxelMap:
-        """A new map whose obstacles are grown by ``radius_m`` metres (a ball, :func:`dilate3d`).
+        """A new map whose obstacles are grown by the margin ``radius_m`` metres.
 
-        A free voxel becomes blocked when its centre lies within ``radius_m`` of the
-        centre of a blocked voxel; the new map records the margin and keeps the
-        voxels blocked before it in :attr:`obstacles`.
+        A free voxel becomes blocked when its cube comes closer than ``radius_m``
+        to the cube of a blocked voxel (:func:`~forestnav.maps.morphology.grow`);
+        the new map records the margin and keeps the voxels blocked before it in
+        :attr:`obstacles`.
 
         Examples
         --------
         >>> occ = np.zeros((5, 5, 5), bool); occ[2, 2, 2] = True
         >>> vm = VoxelMap(occ).inflate(1.0)
         >>> int(vm.occupancy.sum()), vm.inflation_m, int(vm.raw_occupancy.sum())
-        (7, 1.0, 1)
+        (27, 1.0, 1)
         """
         r = float(radius_m)
         if not math.isfinite(r) or r < 0:
             raise InvalidParameterError(f"inflation radius must be >= 0 metres, got {radius_m}")
         if r == 0:
             return self
-        grown = dilate3d(self.occupancy, r / self.resolution)
+        grown = grow(self.occupancy, r / self.resolution)
         return VoxelMap(
             grown,
             self.resolution,
@@ -355,52 +355,8 @@ class VoxelMap:
         return np.asarray(labels, dtype=np.int32)
 
 
-def ball(radius_cells: float) -> NDArray[np.bool_]:
-    """Ball structuring element: offsets whose length is at most ``radius_cells``."""
-    r = int(np.floor(radius_cells + 1e-9))
-    zz, yy, xx = np.mgrid[-r : r + 1, -r : r + 1, -r : r + 1]
-    return np.asarray(xx * xx + yy * yy + zz * zz <= radius_cells * radius_cells + 1e-9)
-
-
-#: largest radius (voxels) dilated with a ball; above it a distance transform is cheaper
-_BALL_MAX_CELLS = 3.0
 #: peak bytes per voxel of scipy's distance transform (float64 distances, int32 features)
 EDT_BYTES_PER_VOXEL = 22.0
-
-
-def dilate3d(occupancy: ArrayLike, radius_cells: float) -> NDArray[np.bool_]:
-    """Voxels whose centre lies within ``radius_cells`` of the centre of a ``True`` voxel.
-
-    The same set as a binary dilation with :func:`ball`; above a radius of a few
-    voxels it is computed from a Euclidean distance transform (its memory is
-    checked first). The result is a new read-only array.
-
-    Examples
-    --------
-    >>> from scipy import ndimage
-    >>> occ = np.zeros((7, 7, 7), bool); occ[3, 3, 3] = True
-    >>> bool((dilate3d(occ, 3.5) == ndimage.binary_dilation(occ, structure=ball(3.5))).all())
-    True
-    """
-    from scipy import ndimage
-
-    occ = np.asarray(occupancy, dtype=bool)
-    r = float(radius_cells)
-    if r < 1.0 or not occ.any():
-        out = occ.copy()
-    elif r <= _BALL_MAX_CELLS:
-        out = ndimage.binary_dilation(occ, structure=ball(r))
-    else:
-        check_allocation(
-            occ.size * EDT_BYTES_PER_VOXEL,
-            f"inflating {occ.size:,} voxels by {r:g} voxels (a distance transform)",
-            hint="use a smaller inflation or larger voxels",
-        )
-        d = ndimage.distance_transform_edt(~occ)
-        out = np.rint(np.square(d)) <= r * r + 1e-9
-    out = np.ascontiguousarray(out, dtype=bool)
-    out.setflags(write=False)
-    return out
 
 
 # ========================================================================= files
@@ -462,6 +418,7 @@ def stage_voxel_map(
         doc["crs"] = vmap.crs
     if vmap.inflation_m > 0:
         doc["inflation_m"] = float(vmap.inflation_m)
+        doc["inflation_rule"] = "cells"  # the margin keeps whole voxels clear
     if extra:
         doc.update(extra)
     arrays: dict[str, NDArray[np.bool_]] = {"occupancy": vmap.occupancy}
@@ -614,6 +571,10 @@ def read_voxel_yaml(path: str | os.PathLike[str]) -> VoxelMap:
         raw = raw & occ
         if inflation == 0:
             raw = None  # without inflation the occupancy is the raw map
+    elif inflation > 0 and doc.get("inflation_rule") != "cells":
+        # grown from voxel centres by an earlier version: a free voxel's points keep
+        # only inflation_m - sqrt(3) * resolution from the obstacles' points
+        inflation = max(0.0, inflation - math.sqrt(3.0) * res)
     ground = None
     if doc.get("ground_model") is not None:
         ground = ground_from_yaml(doc["ground_model"], p, crs)

@@ -13,10 +13,11 @@ Potential of cell ``c`` (:func:`potential`)::
 ``d*`` is ``conic_distance`` (0 keeps the quadratic bowl everywhere). The conic
 tail keeps the attractive slope at ``k_att d*`` per cell however far the goal
 is, so one ``k_rep`` balances attraction everywhere on a 246x200 map. ``rho``
-is :meth:`GridMap.distance_field` of the inflated map (metres from the cell
-centre to the nearest obstacle centre, the map's outside counting as
-obstacle) divided by ``resolution``, i.e. cells; ``rho0`` is the influence
-distance in cells.
+is the distance in cells from the cell's centre to the nearest obstacle
+cell's *centre* on the inflated map, the map's outside counting as obstacle
+(:func:`centre_distances`: the potential's own measure, one cell beside an
+obstacle; the path's clearance is the checker's, to the whole cells);
+``rho0`` is the influence distance in cells.
 
 The paper (section 3.3, Table 3) gives no gains; it reports that APF paths are
 short (about 1.6% longer than the improved A*) but that APF is the slowest
@@ -142,7 +143,7 @@ def potential(grid: GridMap, goal: tuple[int, int], config: APFConfig) -> NDArra
     >>> float(u[0, 0]), float(u[0, 10]), float(u[0, 20])
     (0.0, 50.0, 150.0)
     """
-    rho = grid.distance_field() / grid.resolution
+    rho = centre_distances(grid.occupancy)
     return _potential_core(
         np.ascontiguousarray(grid.occupancy),
         rho,
@@ -153,6 +154,19 @@ def potential(grid: GridMap, goal: tuple[int, int], config: APFConfig) -> NDArra
         float(config.k_rep),
         float(config.rho0),
     )
+
+
+def centre_distances(occupancy: NDArray[np.bool_]) -> NDArray[np.float64]:
+    """Distance in cells from each cell centre to the nearest blocked cell's centre.
+
+    Outside the map counts as blocked, so a border cell of an empty map is 1
+    from it; blocked cells are 0.
+    """
+    from scipy import ndimage  # scipy.ndimage takes ~0.4 s to import: only when used
+
+    padded = np.pad(~np.asarray(occupancy, bool), 1, constant_values=False)
+    edt = ndimage.distance_transform_edt(padded)
+    return np.asarray(edt, dtype=np.float64)[1:-1, 1:-1]
 
 
 @nb.njit(cache=True)

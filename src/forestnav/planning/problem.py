@@ -119,7 +119,8 @@ class PlanningProblem:
     ('GOAL_BLOCKED', 'goal 1,1 is inside an obstacle or unknown space: choose a free cell')
     >>> p = PlanningProblem(GridMap(occ), (1, 0), (3, 2), clearance_m=1.0)
     >>> print(p.describe_failure(p.check()).replace(": ", ":\\n"))
-    start 1,0 is 1 m from an obstacle, closer than clearance_m=1:
+    start 1,0:
+    its cell comes within 0 m of an obstacle, closer than clearance_m=1:
     choose a cell farther from the obstacles or lower clearance_m
     """
 
@@ -158,7 +159,7 @@ class PlanningProblem:
 
     def _margin_text(self, which: str, cell: tuple[int, int]) -> str:
         ch = self.checker
-        d = float(ch.clearance_at([cell])[0])
+        d = float(ch.cell_clearance([cell])[0])
         inflation = ch.grid.inflation_m
         if ch.clearance_m <= inflation:
             why = f"the map's own inflation of {inflation:g} m"
@@ -167,8 +168,8 @@ class PlanningProblem:
         else:
             why = f"clearance_m={ch.clearance_m:g}"
         return (
-            f"{which} {cell[0]},{cell[1]} is {d:.3g} m from an obstacle, closer than {why}: "
-            "choose a cell farther from the obstacles or lower clearance_m"
+            f"{which} {cell[0]},{cell[1]}: its cell comes within {d:.3g} m of an obstacle, "
+            f"closer than {why}: choose a cell farther from the obstacles or lower clearance_m"
         )
 
     def describe_failure(self, status: Status) -> str:

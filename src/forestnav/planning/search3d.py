@@ -185,11 +185,11 @@ class VoxelProblem:
             which, c = (
                 ("start", self.start) if status is Status.START_IN_MARGIN else ("goal", self.goal)
             )
-            d = float(ch.clearance_at([c])[0])
+            d = float(ch.cell_clearance([c])[0])
             return (
-                f"{which} {c[0]},{c[1]},{c[2]} is {d:.3g} m from an obstacle, closer than "
-                f"clearance_m={max(ch.clearance_m, g.inflation_m):g}: choose a voxel farther "
-                "from the obstacles or lower clearance_m"
+                f"{which} {c[0]},{c[1]},{c[2]}: its voxel comes within {d:.3g} m of an obstacle, "
+                f"closer than clearance_m={max(ch.clearance_m, g.inflation_m):g}: choose a "
+                "voxel farther from the obstacles or lower clearance_m"
             )
         if status is Status.NO_PATH:
             if ch.max_climb_deg < 90:

@@ -28,7 +28,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import ndimage
 
 from forestnav.collision.checker import GridChecker
 from forestnav.errors import ForestnavError
@@ -403,8 +402,9 @@ class MapSession:
     def distance_document(self) -> dict[str, Any]:
         """Answer ``GET /api/distance``: metres from each cell to the nearest raw obstacle.
 
-        Measured like the checker's clearance (cell centre to obstacle cell
-        centre, obstacles and unknown cells counted, the map's edge not), and
+        Measured like the checker's clearance (cell centre to the nearest point
+        of an obstacle cell, obstacles and unknown cells counted, the map's edge
+        not; :meth:`~forestnav.maps.grid.GridMap.distance_field`), and
         sent as base64 bytes ``round(255 * min(d, max_m) / max_m)``; ``null``
         data for a map without obstacles.
         """
@@ -414,7 +414,7 @@ class MapSession:
                 if not raw.any():
                     self._distance = {"max_m": None, "data": None}
                 else:
-                    d = ndimage.distance_transform_edt(~raw) * self.grid.resolution
+                    d = self.grid.with_occupancy(raw).distance_field(edge=False)
                     top = float(d.max()) or 1.0
                     q = np.round(255.0 * d / top).astype(np.uint8)
                     self._distance = {
