@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from forestnav import GridChecker, GridMap, Status, load_map, plan, save_map
 from forestnav.collision import CellState
-from forestnav.export import export_mission
+from forestnav.export import ExportOptions, export_mission
 from forestnav.metrics import path_metrics
 
 from conftest import dense_path_free, inflated_oracle
@@ -32,7 +32,7 @@ def test_corner_cutting_paths_pass_the_same_rule_downstream(planner: str, tmp_pa
     if planner == "improved":
         assert not r.flags["smoothing_fallback"]
     # the exporter judges the path by the plan's rule, so it writes the mission
-    out = export_mission(checker, r.path, [tmp_path / "m.csv"])
+    out = export_mission(checker, r.path, [tmp_path / "m.csv"], ExportOptions(uav_radius_m=0))
     assert out["files"] == [str(tmp_path / "m.csv")] and out["legs_within_margin"]
 
 

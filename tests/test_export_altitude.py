@@ -75,7 +75,10 @@ def straight() -> NDArray[np.float64]:
 
 
 def export(grid: GridMap, path: NDArray[np.float64], folder: Path, **opts: Any) -> dict[str, Any]:
-    return export_mission(grid, path, [folder / n for n in FILES], ExportOptions(**opts))
+    # a point vehicle: these tests are about altitudes, not the airframe's margin
+    return export_mission(
+        grid, path, [folder / n for n in FILES], ExportOptions(**{"uav_radius_m": 0.0, **opts})
+    )
 
 
 def csv_rows(path: Path) -> list[dict[str, str]]:
@@ -342,7 +345,7 @@ def test_no_data_under_home_is_refused(tmp_path: Path) -> None:
 def test_the_terrain_frame_flies_over_ground_without_data(tmp_path: Path) -> None:
     # the vehicle measures the ground itself: a gap in the model is no reason to refuse
     grid = grid_on(_holed(20, 23))
-    mission = build_mission(grid, curve(), ExportOptions(altitude_frame="terrain"))
+    mission = build_mission(grid, curve(), ExportOptions(altitude_frame="terrain", uav_radius_m=0))
     assert mission.data.profile is not None and np.isnan(mission.data.profile.ground_m).any()
     assert mission.summary["flight"]["ascent_m"] == 0.0  # unknown climb: not estimated
     export(grid, curve(), tmp_path, altitude_frame="terrain")
@@ -412,7 +415,7 @@ def test_a_bad_frame_is_refused() -> None:
 # ------------------------------------------------------- the mission object
 def test_the_mission_profile_is_what_was_verified() -> None:
     grid = grid_on(raster_of(tent(1.2)))
-    mission = build_mission(grid, straight(), ExportOptions(altitude_m=2.0))
+    mission = build_mission(grid, straight(), ExportOptions(altitude_m=2.0, uav_radius_m=0))
     p = mission.data.profile
     assert p is not None and p.window_m == (1.5, 2.5)
     assert np.diff(p.distance_m).max() <= 0.25 + 1e-9  # a quarter of a 1 m ground cell

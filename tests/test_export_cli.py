@@ -132,8 +132,9 @@ def test_run_exports_end_to_end(tmp_path: Path) -> None:
     files = [tmp_path / n for n in ("f.waypoints", "f.plan", "f.geojson", "f.csv")]
     argv = [x for f in files for x in ("--export", str(f))]
     args = _args(
-        *argv, "--geo-origin", "47.3769,8.5417,15", "--waypoint-spacing", "4", "--altitude", "3"
-    )
+        *argv, "--geo-origin", "47.3769,8.5417,15", "--waypoint-spacing", "4", "--altitude", "3",
+        "--uav-radius", "0",
+    )  # fmt: skip
     validate_export_args(args, grid)
     out = export_mission(grid, path, args.export, export_options(args), metrics={"length_m": 1.0})
     json.dumps(out, allow_nan=False)

@@ -97,7 +97,8 @@ def test_wpl_loads_in_pymavlink(exported: Exported) -> None:
             assert w.x == pytest.approx(lonlat[k - 2, 1], abs=1e-11)
             assert w.y == pytest.approx(lonlat[k - 2, 0], abs=1e-11)
             assert w.z == 3.5
-            assert (w.param1, w.param2, w.param3) == (0.0, 0.4, 0.0)
+            # each waypoint's own acceptance radius: at most the one asked for
+            assert (w.param1, w.param3) == (0.0, 0.0) and 0.0 < w.param2 <= 0.4
             assert 0.0 <= w.param4 < 360.0
     text = (folder / "m.waypoints").read_text()
     assert text.startswith("QGC WPL 110\n")
@@ -140,7 +141,7 @@ def test_plan_json_fields(exported: Exported) -> None:
         assert item["AMSLAltAboveTerrain"] is None
         assert (item["Altitude"], item["AltitudeMode"]) == (3.5, 1)
         hold, acc, pass_r, yaw, lat, lon, alt = item["params"]
-        assert (hold, acc, pass_r, alt) == (0.0, 0.4, 0.0, 3.5)
+        assert (hold, pass_r, alt) == (0.0, 0.0, 3.5) and 0.0 < acc <= 0.4
         assert -90 < lat < 90 and -180 < lon < 180 and 0 <= yaw < 360
     home = mission["plannedHomePosition"]
     assert home[:2] == items[0]["params"][4:6] and len(home) == 3
@@ -306,16 +307,17 @@ def test_existing_file_is_replaced_whole(tmp_path: Path) -> None:
     assert _listing(tmp_path) == ["a.csv"]
 
 
-def test_margin_violation_is_reported_not_hidden(tmp_path: Path) -> None:
+def test_a_path_that_leaves_the_margin_is_refused(tmp_path: Path) -> None:
     grid = _disc_grid()
-    summary = export_mission(GridChecker(grid, 2.0), _curve(), [tmp_path / "a.csv"])
-    assert summary["legs_within_margin"] is False and summary["forced_legs"] > 0
-    json.dumps(summary, allow_nan=False)
+    with pytest.raises(ForestnavError, match="closer than the clearance margin of 2 m"):
+        export_mission(GridChecker(grid, 2.0), _curve(), [tmp_path / "a.csv"])
+    assert not (tmp_path / "a.csv").exists()
 
 
 def test_single_waypoint_geojson_is_valid(tmp_path: Path) -> None:
     grid = _disc_grid()
-    export_mission(grid, [[5.0, 5.0]], [tmp_path / "p.geojson", tmp_path / "p.waypoints"])
+    point = ExportOptions(uav_radius_m=0)
+    export_mission(grid, [[5.0, 5.0]], [tmp_path / "p.geojson", tmp_path / "p.waypoints"], point)
     assert geojson.loads((tmp_path / "p.geojson").read_text()).is_valid
     loader = mavwp.MAVWPLoader()
     assert loader.load(str(tmp_path / "p.waypoints")) == 3  # home, take-off, the waypoint
@@ -324,7 +326,7 @@ def test_single_waypoint_geojson_is_valid(tmp_path: Path) -> None:
 def test_mission_without_takeoff_and_with_landing(tmp_path: Path) -> None:
     grid = _disc_grid()
     cells = _expected_cells(grid)
-    opts = ExportOptions(takeoff=False, land=True)
+    opts = ExportOptions(takeoff=False, land=True, uav_radius_m=0)
     summary = export_mission(grid, _curve(), [tmp_path / "l.waypoints", tmp_path / "l.plan"], opts)
     assert (summary["takeoff"], summary["land"]) == (False, True)
     loader = mavwp.MAVWPLoader()

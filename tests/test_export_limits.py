@@ -32,7 +32,7 @@ def test_every_export_number_is_bounded(name: str, value: float) -> None:
 def test_the_bounds_themselves_are_accepted(name: str) -> None:
     lo, hi, _ = LIMITS[name]
     assert getattr(ExportOptions(**{name: hi}), name) == hi
-    if name in ("waypoint_spacing_m", "max_deviation_m", "vertical_margin_m"):
+    if name in ("waypoint_spacing_m", "max_deviation_m", "vertical_margin_m", "uav_radius_m"):
         assert getattr(ExportOptions(**{name: lo}), name) == lo
     else:
         with pytest.raises(InvalidParameterError):
@@ -69,7 +69,9 @@ def test_more_items_than_mavlink_counts_are_refused_before_densifying(
 
     monkeypatch.setattr(waypoints, "densify", no_densify)
     with pytest.raises(ResourceLimitError) as info:
-        export_mission(grid, path, [tmp_path / "a.csv"], ExportOptions(waypoint_spacing_m=0.1))
+        export_mission(
+            grid, path, [tmp_path / "a.csv"], ExportOptions(waypoint_spacing_m=0.1, uav_radius_m=0)
+        )
     msg = str(info.value)
     assert "65,535" in msg and "74,004" in msg and "\n" not in msg
     assert info.value.field == "waypoint_spacing_m"
@@ -90,10 +92,11 @@ def test_a_thinned_mission_beyond_the_count_is_refused(
 
     grid, path = _line_map()  # a straight line: two waypoints, four items
     monkeypatch.setattr(mission, "MAX_MISSION_ITEMS", 4)
-    export_mission(grid, path, [tmp_path / "ok.csv"])
+    point = ExportOptions(uav_radius_m=0)
+    export_mission(grid, path, [tmp_path / "ok.csv"], point)
     monkeypatch.setattr(mission, "MAX_MISSION_ITEMS", 3)
     with pytest.raises(ResourceLimitError, match="4 items"):
-        export_mission(grid, path, [tmp_path / "a.csv"])
+        export_mission(grid, path, [tmp_path / "a.csv"], point)
     assert [p.name for p in tmp_path.iterdir()] == ["ok.csv"]
 
 

@@ -341,3 +341,62 @@ def _draw_heights(ax: Any, mission: Mission) -> None:
     ax.set_xlabel("distance along the path (m)")
     ax.set_ylabel("above ground (m)")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+
+
+def render_verify_png(grid: GridMap, plan: Any, report: Any) -> bytes:
+    """The verified flight of a mission (``forestnav verify --plot``) as PNG bytes.
+
+    Top: the map, every leg coloured by its clearance to the obstacle cells
+    (red at 0, green at twice the clearance asked for and beyond), each corner
+    triangle filled in its own colour, failures outlined; bottom: the height
+    above ground along the flight against the band less the margin.
+    """
+    from matplotlib.collections import LineCollection
+    from matplotlib.patches import Polygon
+
+    from forestnav.export.corners import corner_triangles
+    from forestnav.export.verify import _leg_heights
+
+    h, w = grid.shape
+    scale = 7.0 / max(h, w)
+    width, height = max(5.0, w * scale + 2.0), max(4.0, h * scale + 0.8)
+    fig, (ax, pax) = plt.subplots(
+        2, 1, figsize=(width, height + 2.8), gridspec_kw={"height_ratios": [height, 2.2]}
+    )
+    pixels = min(MAX_DISPLAY_PIXELS, _map_pixels(fig, ax, grid, _DPI))
+    draw_map(ax, grid, unknown=grid.meta.get("unknown"), max_pixels=pixels)
+    cells = grid.world_to_cell(plan.xy)
+    top = max(2.0 * report.clearance_m, 1e-6)
+    cmap = plt.get_cmap("RdYlGn")
+    norm = matplotlib.colors.Normalize(vmin=0.0, vmax=top)
+    if cells.shape[0] > 1:
+        segs = np.stack([cells[:-1], cells[1:]], axis=1)
+        values = [min(r["clearance_cells_m"], top) for r in report.legs]
+        lc = LineCollection(list(segs), cmap=cmap, norm=norm, linewidths=2.5, zorder=4)
+        lc.set_array(np.asarray(values))
+        ax.add_collection(lc)
+        fig.colorbar(lc, ax=ax, fraction=0.04, pad=0.02, label="clearance to obstacle cells (m)")
+    tris = corner_triangles(cells, np.asarray(report.cut_m) / grid.resolution)
+    by_wp = {r["waypoint"]: r for r in report.corners}
+    for k, row in by_wp.items():
+        c = cmap(norm(min(row["clearance_cells_m"], top)))
+        ax.add_patch(Polygon(tris[k - 1], closed=True, fc=c, ec="k", lw=0.4, alpha=0.8, zorder=5))
+    ax.plot(*cells[0], "o", color="limegreen", mec="k", ms=9, label="take-off", zorder=6)
+    ax.plot(*cells[-1], "*", color="red", mec="k", ms=14, label="last waypoint", zorder=6)
+    verdict = "keeps the clearance and the band" if report.ok else "REFUSED"
+    ax.set_title(f"verify: {len(report.legs)} legs, {len(report.corners)} corners, {verdict}")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.15, 1.0), fontsize=8)
+    start = 0.0
+    for k in range(max(plan.count - 1, 0)):
+        hts, xy = _leg_heights(grid, plan, k)
+        d = start + np.hypot(*(xy - xy[0]).T)
+        pax.plot(d, hts, color="tab:blue", lw=1.4, label="flight" if k == 0 else None)
+        start = float(d[-1])
+    if report.window_m is not None:
+        lo, hi = report.window_m
+        pax.axhspan(lo, hi, color="tab:green", alpha=0.15, label="band less margin")
+    pax.set_xlabel("distance along the flight (m)")
+    pax.set_ylabel("height above ground (m)")
+    pax.legend(loc="upper right", fontsize=8)
+    pax.grid(alpha=0.3)
+    return figure_png(fig)

@@ -25,9 +25,11 @@ from typing import Any
 
 from forestnav.errors import InvalidParameterError
 from forestnav.export.altitude import ALTITUDE_FRAMES
+from forestnav.export.corners import AUTOPILOTS
 from forestnav.export.formats import FORMATS
 from forestnav.export.geo import Georeference
 from forestnav.export.mission import ExportOptions, check_export_request
+from forestnav.export.vehicle import DEFAULT_SAFETY_MARGIN_M
 from forestnav.maps.grid import GridMap
 
 __all__ = ["FLAGS", "add_export_arguments", "check_exports", "export_options"]
@@ -47,6 +49,10 @@ FLAGS = {
     "altitude_frame": "--altitude-frame",
     "vertical_margin_m": "--vertical-margin",
     "height_band_m": "--height-band",
+    "min_acceptance_radius_m": "--min-acceptance-radius",
+    "autopilot": "--autopilot",
+    "wpnav_accel_mps2": "--wpnav-accel",
+    "uav_radius_m": "--uav-radius",
     "export": "--export",
 }
 
@@ -115,7 +121,46 @@ def add_export_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="M",
         type=float,
         default=_DEFAULTS.acceptance_radius_m,
-        help=f"waypoint acceptance radius in metres (default {_DEFAULTS.acceptance_radius_m})",
+        help="largest waypoint acceptance radius in metres: each waypoint gets the largest "
+        "radius up to it whose corner cut (the triangle the vehicle may fly across once "
+        f"inside the radius) keeps the clearance and the band (default "
+        f"{_DEFAULTS.acceptance_radius_m})",
+    )
+    g.add_argument(
+        "--uav-radius",
+        metavar="M",
+        type=float,
+        default=_DEFAULTS.uav_radius_m,
+        help="the vehicle's radius, propellers included, metres (default "
+        f"{_DEFAULTS.uav_radius_m}): a plan made for a mission without --set clearance_m "
+        f"keeps this plus {DEFAULT_SAFETY_MARGIN_M} m from the obstacles; a smaller "
+        "clearance is refused",
+    )
+    g.add_argument(
+        "--min-acceptance-radius",
+        metavar="M",
+        type=float,
+        default=_DEFAULTS.min_acceptance_radius_m,
+        help="smallest acceptance radius a corner may get before the mission is refused, "
+        f"metres (default {_DEFAULTS.min_acceptance_radius_m}, PX4's smallest NAV_ACC_RAD)",
+    )
+    g.add_argument(
+        "--autopilot",
+        choices=AUTOPILOTS,
+        default=_DEFAULTS.autopilot,
+        help="whose corner rule to check and write the mission for: px4 (default; the "
+        "vehicle switches legs inside each waypoint's acceptance radius) or ardupilot "
+        "(Copter ignores the radius and blends the legs over its braking distance; corners "
+        "whose blend is not clear get a 1 s hold, where it stops)",
+    )
+    g.add_argument(
+        "--wpnav-accel",
+        metavar="M/S2",
+        type=float,
+        default=_DEFAULTS.wpnav_accel_mps2,
+        help="ArduPilot's WPNAV_ACCEL in m/s^2, for --autopilot ardupilot: the blend of two "
+        f"legs starts speed^2 / (2 WPNAV_ACCEL) before the corner (default "
+        f"{_DEFAULTS.wpnav_accel_mps2})",
     )
     g.add_argument(
         "--no-takeoff",
@@ -198,6 +243,10 @@ def export_options(args: argparse.Namespace) -> ExportOptions:
         max_accel_mps2=args.max_accel,
         takeoff=args.takeoff,
         land=args.land,
+        min_acceptance_radius_m=args.min_acceptance_radius,
+        autopilot=args.autopilot,
+        wpnav_accel_mps2=args.wpnav_accel,
+        uav_radius_m=args.uav_radius,
     )
 
 
@@ -214,12 +263,45 @@ def check_exports(
 
 
 def print_mission(export: Mapping[str, Any]) -> None:
-    """The ``mission`` and ``wrote`` lines of a plan's export summary (2D and 3D)."""
+    """The ``mission``, ``safety`` and ``wrote`` lines of a plan's export summary (2D and 3D)."""
     flight = export["flight"]
     print(
         f"mission   {export['waypoints']} waypoints ({export['mission_items']} items), "
         f"{flight['distance_m']:.1f} m in {flight['time_s']:.1f} s"
         + (f", {flight['energy_wh']:.2f} Wh" if "energy_wh" in flight else "")
     )
+    corners = export.get("corners")
+    if corners:
+        smallest = corners.get("smallest_acceptance_radius_m")
+        print(
+            f"corners   {corners['autopilot']}: acceptance radius up to "
+            f"{corners['acceptance_radius_m']:g} m, smallest "
+            + ("-" if smallest is None else f"{smallest:.2f} m")
+            + f", {corners['corners_reduced']} reduced for the cut"
+            + (f", {corners['corners_held']} holds" if corners["autopilot"] == "ardupilot" else "")
+        )
+    safety = export.get("safety")
+    if safety:
+        closest = ", ".join(
+            f"{r['leg']} ({r['clearance_cells_m']:.2f} m)" for r in safety["closest_legs"]
+        )
+        print(
+            f"safety    every leg and corner keeps {safety['clearance_m']:g} m from the obstacle "
+            f"cells (closest {safety['min_clearance_cells_m']:.3f} m; vehicle radius "
+            f"{safety['uav_radius_m']:g} m); closest legs {closest}"
+        )
+        lo, hi = safety["min_height_above_ground_m"], safety["max_height_above_ground_m"]
+        unknown = safety["nearest_unknown_m"]
+        print(
+            "          "
+            + (f"height above ground {lo:.2f}..{hi:.2f} m; " if lo is not None else "")
+            + (
+                "no unknown cell within 20 m"
+                if unknown is None or unknown >= 20.0
+                else f"nearest unknown cell {unknown:.2f} m"
+            )
+        )
+    for w in export.get("warnings", []):
+        print(f"warning   {w}")
     for f in export.get("files", []):
         print(f"wrote     {f}")

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from forestnav import __version__
-from forestnav.cli import batch, plan, planners, scen, serve
+from forestnav.cli import batch, plan, planners, scen, serve, verify
 from forestnav.cli.common import Parser, join_negative_values, report_error
 from forestnav.errors import ForestnavError
 
@@ -45,6 +45,10 @@ _COMMANDS: dict[str, tuple[str, Any]] = {
     "reproduce": ("reproduce the paper's experiments (Tables 1-3)", _reproduce),
     "serve": ("serve a map on an interactive planning page", serve.add_parser),
     "batch": ("run a campaign of plans into a resumable store (Dask)", batch.add_parser),
+    "verify": (
+        "fly a mission file over a map and its cloud: clearance and band",
+        verify.add_parser,
+    ),
 }
 
 
@@ -91,6 +95,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "planners": planners.run,
         "serve": serve.run,
         "batch": batch.run,
+        "verify": verify.run,
     }
     try:
         if args.command == "ingest":

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from typing import Any
@@ -101,20 +102,35 @@ def run(args: argparse.Namespace) -> int:
         return run3d(args)
     spec = get_planner(args.planner)
     params = parse_sets(args.set)
+    # every output is checked before planning and written only when all are ready
+    options = export_options(args)
+    files = list(args.export or [])
+    note = margin = None
+    if files:  # the export stages, imported only when there is something to export
+        from forestnav.export.mission import check_vehicle_margin
+        from forestnav.export.vehicle import DEFAULT_SAFETY_MARGIN_M, mission_clearance
+    if files and "clearance_m" not in params:
+        # a mission never flies without a margin: the vehicle's radius plus the safety margin
+        params["clearance_m"] = repr(mission_clearance(None, options.uav_radius_m))
+        margin = (
+            f"margin    the mission keeps {params['clearance_m']} m from the obstacles: the "
+            f"vehicle's radius {options.uav_radius_m:g} m (--uav-radius) plus "
+            f"{DEFAULT_SAFETY_MARGIN_M:g} m (--set clearance_m=M to choose)"
+        )
     _, validity, _ = spec.configs(params)
     grid = load_grid(args.map)
     checker = GridChecker.for_map(
         grid, validity.clearance_m, corner_cutting=validity.corner_cutting
     )
+    if files:
+        check_vehicle_margin(checker.margin_to_raw_m, options)
     start = query_cell(grid, parse_xy(args.start, "--start"), "--start", args.world)
     goal = query_cell(grid, parse_xy(args.goal, "--goal"), "--goal", args.world)
     problem = PlanningProblem(checker, start, goal)
-    # every output is checked before planning and written only when all are ready
-    options = export_options(args)
-    files = list(args.export or [])
     # a plot over a ground model shows the mission's profile too, when one can be made
     profile_only = not files and bool(args.plot) and grid.ground is not None
-    note = None
+    if profile_only:  # a figure, not a flight file: the legs drawn as the plan keeps them
+        options = dataclasses.replace(options, uav_radius_m=0.0)
     with OutputSet([*files, *([args.plot] if args.plot else [])]) as out:
         georef = check_exports(grid, files, options)
         result = run_planner(problem, spec.name, **params)
@@ -159,6 +175,8 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(doc))
     else:
+        if margin is not None:
+            print(margin)
         _print_plan(grid, result, metrics, doc)
     if note is not None:
         print(f"forestnav plan: note: {note}", file=sys.stderr)

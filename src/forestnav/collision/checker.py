@@ -172,6 +172,19 @@ class GridChecker:
                 per_map.pop(next(iter(per_map)))
         return checker
 
+    @property
+    def margin_to_raw_m(self) -> float:
+        """The distance every accepted motion keeps from the map's raw obstacle cells, metres.
+
+        ``max(clearance_m, inflation_m)`` when the raw obstacles are known; for an
+        inflated map without them (its raw cells are its inflated ones), what the
+        clearance adds beyond the map's own inflation.
+        """
+        g = self.grid
+        if g.obstacles is None and g.inflation_m > 0:
+            return max(0.0, self.clearance_m - g.inflation_m)
+        return max(self.clearance_m, g.inflation_m)
+
     # ------------------------------------------------------------------ cells
     @property
     def shape(self) -> tuple[int, int]:

@@ -26,8 +26,10 @@ altitudes are those of :mod:`forestnav.export.altitude`: all items are in
 flight height plus the ground's rise from home when the map has a ground model;
 or all in ``MAV_FRAME_GLOBAL_TERRAIN_ALT`` (10) at the flight height above
 terrain (``altitude_frame="terrain"``). Every waypoint is one
-``MAV_CMD_NAV_WAYPOINT`` (16) with params ``hold = 0 s``,
-``acceptance radius``, ``pass radius = 0`` (fly through) and ``yaw`` = the
+``MAV_CMD_NAV_WAYPOINT`` (16) with params ``hold`` (0 s, except where the
+ArduPilot model stops at a corner), the waypoint's own ``acceptance radius``
+(the largest whose corner cut is clear, :mod:`forestnav.export.corners`),
+``pass radius = 0`` (fly through) and ``yaw`` = the
 geodesic bearing of the leg leaving the waypoint (the arrival bearing at the
 last one; 0 for a one-waypoint path), degrees clockwise from true north, so the
 vehicle faces along its track. Latitude and longitude are written with 12
@@ -63,6 +65,7 @@ from forestnav.export.altitude import (
     altitude_mode,
     vertical_profile,
 )
+from forestnav.export.corners import Corners
 from forestnav.export.geo import Georeference
 from forestnav.fileio import OutputSet
 from forestnav.geometry import as_points
@@ -226,7 +229,7 @@ class MissionData:
         (verified when the altitudes follow the ground) when the map has a ground
         model, else ``None``.
     acceptance_radius_m
-        Waypoint acceptance radius in metres (> 0).
+        The acceptance radius asked for, metres (> 0).
     speed_mps
         Cruise speed written to ``.plan`` (``cruiseSpeed``, ``hoverSpeed``), m/s.
     georeference
@@ -243,6 +246,11 @@ class MissionData:
         ``(M,)`` planned height above ground of each waypoint, metres, for a path
         that carries its own heights (a 3D plan, :mod:`forestnav.export.mission3d`);
         ``None``: every waypoint at ``height_m``.
+    corners
+        The :class:`~forestnav.export.corners.Corners` of the waypoints: each
+        item's own acceptance radius (``param2``) and delay (``param1``), and the
+        cut the flight model flies; ``None``: ``acceptance_radius_m`` everywhere,
+        no delay.
     """
 
     cells: NDArray[np.float64]
@@ -264,6 +272,7 @@ class MissionData:
     takeoff: bool = True
     land: bool = False
     heights_m: NDArray[np.float64] | None = None
+    corners: Corners | None = None
 
     @property
     def count(self) -> int:
@@ -315,6 +324,7 @@ def mission_data(
     *,
     georeference: Georeference | None = None,
     properties: Mapping[str, Any] | None = None,
+    corners: Corners | None = None,
 ) -> MissionData:
     """The mission of the waypoints (cells) with the (already validated) ``options``.
 
@@ -366,6 +376,7 @@ def mission_data(
         properties=jsonable(dict(properties or {})),
         takeoff=bool(opts.takeoff),
         land=bool(opts.land),
+        corners=corners,
     )
 
 
@@ -405,12 +416,13 @@ def mission_items(
                 data.height_m,
             )
         )
+    c = data.corners
     for k in range(data.count):
         items.append(
             (
                 MAV_CMD_NAV_WAYPOINT,
-                0.0,
-                data.acceptance_radius_m,
+                0.0 if c is None else float(c.hold_s[k]),
+                data.acceptance_radius_m if c is None else float(c.acceptance_m[k]),
                 0.0,
                 yaw[k],
                 float(ll[k, 1]),

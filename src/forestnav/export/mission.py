@@ -10,6 +10,7 @@ options fail fast and nothing is written. The altitudes are those of
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from collections.abc import Mapping, Sequence
@@ -29,6 +30,15 @@ from forestnav.export.altitude import (
     altitude_mode,
     parse_band,
 )
+from forestnav.export.corners import (
+    AUTOPILOTS,
+    DEFAULT_MIN_ACCEPTANCE_M,
+    DEFAULT_WPNAV_ACCEL_MPS2,
+    Corners,
+    plan_corners,
+    triangle_band_ok,
+    triangle_cells_free,
+)
 from forestnav.export.flight import (
     DEFAULT_ACCEL_MPS2,
     DEFAULT_LATERAL_ACCEL_MPS2,
@@ -38,6 +48,12 @@ from forestnav.export.flight import (
 )
 from forestnav.export.formats import MissionData, check_export_paths, mission_data, write_exports
 from forestnav.export.geo import Georeference, georeference_for, parse_geo_origin
+from forestnav.export.vehicle import (
+    DEFAULT_SAFETY_MARGIN_M,
+    DEFAULT_UAV_RADIUS_M,
+    margin_warnings,
+)
+from forestnav.export.verify import flight_of, raise_if_failed, verify_flight
 from forestnav.export.waypoints import Waypoints, thin_waypoints
 from forestnav.fileio import OutputSet
 from forestnav.geometry import REPEAT_TOL, as_points, dedupe, segment_lengths
@@ -72,7 +88,9 @@ MAX_MISSION_ITEMS = 65_535
 #: * accelerations: 50 m/s^2 (5 g);
 #: * waypoint spacing: 0.1 m (below GNSS accuracy) to 100 km;
 #: * deviation: 1 mm to 100 m;
-#: * vertical margin: 0 to 10 m.
+#: * vertical margin: 0 to 10 m;
+#: * the floor of the acceptance radii: above PX4's 0.001 m (below it PX4 takes its
+#:   own ``NAV_ACC_RAD`` instead) up to 100 m; ArduPilot's ``WPNAV_ACCEL`` up to 50 m/s^2.
 LIMITS: dict[str, tuple[float, float, str]] = {
     "altitude_m": (0.0, 500.0, "metres"),
     "speed_mps": (0.0, 30.0, "m/s"),
@@ -82,8 +100,13 @@ LIMITS: dict[str, tuple[float, float, str]] = {
     "max_lateral_accel_mps2": (0.0, 50.0, "m/s^2"),
     "max_accel_mps2": (0.0, 50.0, "m/s^2"),
     "vertical_margin_m": (0.0, 10.0, "metres"),
+    "min_acceptance_radius_m": (0.001, 100.0, "metres"),
+    "wpnav_accel_mps2": (0.0, 50.0, "m/s^2"),
+    "uav_radius_m": (0.0, 10.0, "metres"),
 }
-_CLOSED_BELOW = frozenset({"waypoint_spacing_m", "max_deviation_m", "vertical_margin_m"})
+_CLOSED_BELOW = frozenset(
+    {"waypoint_spacing_m", "max_deviation_m", "vertical_margin_m", "uav_radius_m"}
+)
 
 
 @dataclass(frozen=True)
@@ -98,7 +121,22 @@ class ExportOptions:
     speed_mps
         Cruise speed, m/s (``--speed``), written to ``.plan`` and used by the estimate.
     acceptance_radius_m
-        Waypoint acceptance radius, metres (``--acceptance-radius``).
+        The largest waypoint acceptance radius, metres (``--acceptance-radius``):
+        each waypoint gets the largest radius up to it whose corner cut keeps the
+        clearance and the band (:mod:`forestnav.export.corners`).
+    min_acceptance_radius_m
+        The smallest radius a corner may get before the mission is refused,
+        metres (``--min-acceptance-radius``; at most ``acceptance_radius_m``).
+    autopilot
+        ``"px4"`` (default) or ``"ardupilot"``: whose corner rule the mission is
+        checked and written for (``--autopilot``; :mod:`forestnav.export.corners`).
+    wpnav_accel_mps2
+        ArduPilot's ``WPNAV_ACCEL``, m/s^2 (``--wpnav-accel``): how far before a
+        corner its blend may start, for ``autopilot="ardupilot"``.
+    uav_radius_m
+        The vehicle's radius, propellers included, metres (``--uav-radius``;
+        :mod:`forestnav.export.vehicle`): a mission whose clearance is smaller is
+        refused, one that keeps no margin beyond it is written with a warning.
     geo_origin
         ``"LAT,LON[,HEADING]"`` placing the map's origin (lower-left corner) on
         the globe, for maps without a CRS (``--geo-origin``; see :mod:`forestnav.export.geo`).
@@ -144,6 +182,10 @@ class ExportOptions:
     altitude_frame: str = "relative"
     vertical_margin_m: float = DEFAULT_VERTICAL_MARGIN_M
     height_band_m: tuple[float, float] | None = None
+    min_acceptance_radius_m: float = DEFAULT_MIN_ACCEPTANCE_M
+    autopilot: str = "px4"
+    wpnav_accel_mps2: float = DEFAULT_WPNAV_ACCEL_MPS2
+    uav_radius_m: float = DEFAULT_UAV_RADIUS_M
 
     def __post_init__(self) -> None:
         for name, (lo, hi, unit) in LIMITS.items():
@@ -151,6 +193,11 @@ class ExportOptions:
             if value is not None:
                 v = bounded(name, value, lo, hi, unit, lo_open=name not in _CLOSED_BELOW)
                 object.__setattr__(self, name, v)
+        if self.autopilot not in AUTOPILOTS:
+            raise InvalidParameterError(
+                f"autopilot must be one of {', '.join(AUTOPILOTS)}, got {self.autopilot!r}",
+                field="autopilot",
+            )
         if self.altitude_frame not in ALTITUDE_FRAMES:
             raise InvalidParameterError(
                 f"altitude_frame must be one of {', '.join(ALTITUDE_FRAMES)}, "
@@ -169,6 +216,18 @@ class ExportOptions:
             object.__setattr__(self, "height_band_m", band)
         if self.geo_origin is not None:
             parse_geo_origin(self.geo_origin)
+
+
+def check_vehicle_margin(clearance_m: float, opts: ExportOptions) -> None:
+    """Refuse a mission whose clearance is below the vehicle's radius (one line)."""
+    if clearance_m < opts.uav_radius_m - 1e-12:
+        raise InvalidParameterError(
+            f"the plan keeps {clearance_m:g} m from the obstacles, less than the vehicle's "
+            f"radius of {opts.uav_radius_m:g} m (uav_radius_m): the airframe would touch what "
+            "the mission is said to clear; nothing was written (plan with clearance_m at least "
+            f"{opts.uav_radius_m + DEFAULT_SAFETY_MARGIN_M:g}, or give the real uav_radius_m)",
+            field="clearance_m",
+        )
 
 
 def mission_item_count(waypoints: int, options: ExportOptions) -> int:
@@ -318,6 +377,7 @@ def build_mission(
     ch = as_checker(checker)
     grid = ch.grid
     opts = ExportOptions() if options is None else options
+    check_vehicle_margin(ch.margin_to_raw_m, opts)
     mode = altitude_mode(grid, opts)
     _check_item_count(path_cells, grid, opts)
     wp = thin_waypoints(
@@ -326,12 +386,19 @@ def build_mission(
         max_deviation_m=opts.max_deviation_m,
         waypoint_spacing_m=opts.waypoint_spacing_m,
         vertical=mode.vertical_bound(grid),
+        corner_m=opts.min_acceptance_radius_m,
     )
     items = check_item_total(wp.count, opts)
     if not wp.legs_free:
         raise ForestnavError(
             "the path to export crosses an obstacle of the map, so its mission legs would too; "
             "nothing was written (export a collision-free path)"
+        )
+    if not wp.legs_within_margin:
+        raise ForestnavError(
+            f"{wp.forced_legs} legs of the path come closer than the clearance margin of "
+            f"{ch.clearance_m:g} m to an obstacle; nothing was written (export a path planned "
+            "with this clearance_m)"
         )
     summary = legs_summary(wp, items, opts, grid.crs, georeference, altitude_m=opts.altitude_m)
     # the altitudes are set and every leg verified against the ground here
@@ -341,6 +408,26 @@ def build_mission(
         opts,
         georeference=georeference,
         properties={"metrics": dict(metrics or {}), "export": summary},
+    )
+    # then each corner gets its acceptance radius (the legs are known to be good)
+    corners = corners_2d(ch, wp.cells, mode, opts)
+    summary["corners"] = corners.summary()
+    data = dataclasses.replace(data, corners=corners)
+    # and the mission is flown as the autopilot flies it, measured exactly: the check
+    # `forestnav verify` runs on any mission file
+    report = verify_flight(
+        grid,
+        flight_of(data),
+        clearance_m=ch.margin_to_raw_m,
+        window_m=mode.window_m if mode.follows_ground else None,
+        autopilot=opts.autopilot,
+        wpnav_accel_mps2=opts.wpnav_accel_mps2,
+    )
+    raise_if_failed(report)
+    summary["safety"] = report.summary()
+    summary["safety"]["uav_radius_m"] = opts.uav_radius_m
+    summary["warnings"] = margin_warnings(
+        ch.margin_to_raw_m, opts.uav_radius_m, mode.margin_m if mode.follows_ground else 1.0
     )
     summary["altitude"] = _altitude_summary(data, wp)
     # the options were validated once, when ExportOptions was built
@@ -356,6 +443,53 @@ def build_mission(
     # the GeoJSON properties carry the whole summary, flight estimate included
     data.properties["export"] = summary
     return Mission(waypoints=wp, data=data, summary=summary)
+
+
+def corners_2d(
+    checker: GridChecker, cells: NDArray[np.float64], mode: AltitudeMode, opts: ExportOptions
+) -> Corners:
+    """The corners of 2D waypoints ``cells``: each triangle clear for the checker, and
+    in the band when the altitudes follow the ground (:mod:`forestnav.export.corners`)."""
+    grid = checker.grid
+    world = grid.cell_to_world(cells)
+    follows = mode.follows_ground and mode.ground is not None and mode.window_m is not None
+    flight = mode.height_m + mode.ground_m(world) if follows else None
+    step = 1.0 if mode.ground is None else mode.ground.resolution / 4
+
+    def ok(k: int, r: float) -> bool:
+        a, w, b = cells[k - 1], cells[k], cells[k + 1]
+        tri = np.stack(
+            [w, w + (a - w) * (r / np.hypot(*(a - w))), w + (b - w) * (r / np.hypot(*(b - w)))]
+        )
+        if not triangle_cells_free(checker, tri):
+            return False
+        if flight is None or mode.window_m is None:
+            return True
+        la, lb = np.hypot(*(a - w)), np.hypot(*(b - w))
+        f = np.array(
+            [
+                flight[k],
+                flight[k] + (r / la) * (flight[k - 1] - flight[k]),
+                flight[k] + (r / lb) * (flight[k + 1] - flight[k]),
+            ]
+        )
+        return triangle_band_ok(mode.ground, grid.cell_to_world(tri), f, mode.window_m, step)
+
+    def where(k: int) -> str:
+        x, y = world[k]
+        return f"waypoint {k + 1} ({x:.2f}, {y:.2f})"
+
+    return plan_corners(
+        cells,
+        ok,
+        unit_m=grid.resolution,
+        acceptance_radius_m=opts.acceptance_radius_m,
+        min_acceptance_radius_m=opts.min_acceptance_radius_m,
+        autopilot=opts.autopilot,
+        speed_mps=opts.speed_mps,
+        wpnav_accel_mps2=opts.wpnav_accel_mps2,
+        where=where,
+    )
 
 
 def _climb_altitudes(data: MissionData) -> NDArray[np.float64] | None:

@@ -12,7 +12,9 @@ can while every straight leg between consecutive waypoints
    polyline curve equals the largest distance of the curve's samples on that
    stretch to the leg (the curve projects continuously onto the whole leg, so no
    point of the leg is farther from the curve than that);
-3. is at most ``waypoint_spacing_m`` long;
+3. is at most ``waypoint_spacing_m`` long, and leaves room at its start for the
+   smallest corner cut (``corner_m``: the corner triangle there is free,
+   :mod:`forestnav.export.corners`);
 4. for a mission whose altitudes follow the ground (:mod:`forestnav.export.altitude`),
    keeps the height above ground inside the flight band: the ground under the
    leg, sampled every quarter ground cell, departs from the straight altitude
@@ -52,6 +54,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from forestnav.collision.checker import GridChecker, as_checker
 from forestnav.collision.segment import segment_free_rule
+from forestnav.collision.triangle import triangle_free
 from forestnav.errors import InvalidParameterError
 from forestnav.export._checks import points, positive
 from forestnav.export.altitude import VerticalBound
@@ -142,12 +145,43 @@ def _stretch_deviation(pts: NDArray[np.float64], i: int, j: int) -> float:
 
 
 @nb.njit(cache=True)
+def _corner_free(
+    occ: NDArray[np.bool_],
+    closed: bool,
+    pts: NDArray[np.float64],
+    h: int,
+    i: int,
+    j: int,
+    corner: float,
+) -> bool:
+    """True when the corner triangle at ``i`` (legs ``h -> i -> j``) of radius ``corner`` is free.
+
+    The radius is capped at half of each leg, as :mod:`forestnav.export.corners` caps it.
+    """
+    ax = pts[h, 0] - pts[i, 0]
+    ay = pts[h, 1] - pts[i, 1]
+    bx = pts[j, 0] - pts[i, 0]
+    by = pts[j, 1] - pts[i, 1]
+    la = math.sqrt(ax * ax + ay * ay)
+    lb = math.sqrt(bx * bx + by * by)
+    if la <= 0.0 or lb <= 0.0:
+        return True
+    r = min(corner, 0.5 * la, 0.5 * lb)
+    wx = pts[i, 0]
+    wy = pts[i, 1]
+    return triangle_free(
+        occ, wx, wy, wx + ax * r / la, wy + ay * r / la, wx + bx * r / lb, wy + by * r / lb, closed
+    )
+
+
+@nb.njit(cache=True)
 def _greedy(
     occ: NDArray[np.bool_],
     closed: bool,
     pts: NDArray[np.float64],
     max_dev: float,
     max_len: float,
+    corner: float,
 ) -> tuple[NDArray[np.int64], int]:
     n = pts.shape[0]
     keep = np.empty(n, dtype=np.int64)
@@ -155,6 +189,7 @@ def _greedy(
     m = 1
     forced = 0
     i = 0
+    h = -1  # the waypoint before i: the corner at i is h -> i -> j
     while i < n - 1:
         best = -1
         j = i + 1
@@ -176,13 +211,16 @@ def _greedy(
                 if not dev_ok:
                     break
             if segment_free_rule(occ, pts[i, 0], pts[i, 1], pts[j, 0], pts[j, 1], closed):
-                best = j
+                # the vehicle cuts the corner at i: its smallest triangle must be free too
+                if h < 0 or corner <= 0.0 or _corner_free(occ, closed, pts, h, i, j, corner):
+                    best = j
             j += 1
         if best < 0:
             best = i + 1
             forced += 1
         keep[m] = best
         m += 1
+        h = i
         i = best
     return keep[:m], forced
 
@@ -267,6 +305,7 @@ def thin_waypoints(
     max_deviation_m: float | None = None,
     waypoint_spacing_m: float | None = None,
     vertical: VerticalBound | None = None,
+    corner_m: float = 0.0,
 ) -> Waypoints:
     """Thin a sampled curve to waypoints whose straight legs stay clear (and in the band).
 
@@ -288,6 +327,12 @@ def thin_waypoints(
         that break it are split on themselves
         (:meth:`~forestnav.export.altitude.VerticalBound.split`). ``None``: no
         vertical bound.
+    corner_m
+        The smallest corner cut a waypoint must leave room for, metres (the
+        export's ``min_acceptance_radius_m``): a waypoint is kept only where the
+        corner triangle of that radius (capped at half of each leg) is free too,
+        so that :mod:`forestnav.export.corners` finds a radius for every corner.
+        0: corners are not looked at.
 
     Returns
     -------
@@ -334,7 +379,9 @@ def thin_waypoints(
         forced = 0 if ch.segment_is_free(dense[0], dense[0]) else 1
     else:
         # tiny slack so a leg of exactly the bound is accepted despite rounding
-        keep, forced = _greedy(occ, ch.closed, dense, tol / res + 1e-9, spacing / res + 1e-9)
+        keep, forced = _greedy(
+            occ, ch.closed, dense, tol / res + 1e-9, spacing / res + 1e-9, corner_m / res
+        )
     cells = dense[keep]
     split = added = v_forced = 0
     if vertical is not None:

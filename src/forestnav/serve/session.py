@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from forestnav.collision.checker import GridChecker
 from forestnav.errors import ForestnavError
 from forestnav.export.mission import ExportOptions, export_mission
+from forestnav.export.vehicle import DEFAULT_UAV_RADIUS_M, mission_clearance
 from forestnav.fileio import OutputSet
 from forestnav.maps.grid import GridMap
 from forestnav.metrics import path_metrics
@@ -327,6 +328,8 @@ class MapSession:
             "formats": list(MISSION_TYPES),
             "options": options,
             "georeferenced": georeferenced,
+            # what a mission keeps from the obstacles when the plan sets no clearance
+            "default_clearance_m": mission_clearance(None, DEFAULT_UAV_RADIUS_M),
         }
 
     def mission(self, body: Any) -> tuple[bytes, str, str]:
@@ -347,6 +350,11 @@ class MapSession:
         ext = "." + fmt.lstrip(".").lower()
         options = _export_options(body.get("options"))
         query = {k: v for k, v in body.items() if k in _PLAN_KEYS}
+        params = query.get("params")
+        if params is None or (isinstance(params, dict) and "clearance_m" not in params):
+            # as plan --export: a mission never flies without the vehicle's margin
+            default = mission_clearance(None, options.uav_radius_m)
+            query["params"] = {**(params or {}), "clearance_m": default}
         result, problem = self._run(query, _PLAN_KEYS, "a mission request")
         if not result.ok:
             raise RequestError(f"no path to export: {result.message}", status=422)

@@ -218,9 +218,12 @@ function buildParams() {
   const keep = readForm(form); // validity settings carry over to the next planner
   form.innerHTML = "";
   for (const [p, info] of Object.entries(spec.parameters)) {
-    const value = VALIDITY.includes(p) && p in keep ? keep[p] : info.default;
+    let value = VALIDITY.includes(p) && p in keep ? keep[p] : info.default;
+    // the page starts with the margin a mission keeps: the vehicle's radius plus its margin
+    if (p === "clearance_m" && !(p in keep) && !state.started) value = state.mission.default_clearance_m;
     form.append(field(p, info, value));
   }
+  state.started = true;
   $("summary").textContent = spec.summary;
 }
 

@@ -1,0 +1,655 @@
+"""Fly a mission over the map: the check a pilot runs before a flight under the canopy.
+
+:func:`verify_flight` takes any mission (one forestnav wrote, or one made in a
+ground station: :func:`read_mission` reads QGroundControl ``.plan`` and QGC WPL
+``.waypoints`` files) and flies it over a map, its ground model and, when given,
+the cloud's own returns in the flight band, under the flight model of
+:mod:`forestnav.export.corners`:
+
+* the vehicle takes off at home and flies **straight legs** between the
+  position items (``NAV_WAYPOINT``; a ``NAV_TAKEOFF`` climbs where it is; a
+  ``NAV_LAND`` descends at its position), its altitude linear along each leg in
+  the item's frame: above home (``GLOBAL_RELATIVE_ALT``: home on the ground
+  model at the take-off), above mean sea level (``GLOBAL``, only with a ground
+  model of known vertical datum), or above the terrain (``GLOBAL_TERRAIN_ALT``,
+  the height itself linear);
+* at each interior waypoint it may fly anywhere in the **corner triangle** of
+  the item's acceptance radius (``param2``; 0 means the autopilot's default,
+  ``--default-acceptance-radius``, 2 m, PX4's ``NAV_ACC_RAD`` for multicopters
+  in ``ROMFS/px4fmu_common/init.d/rc.mc_defaults``), capped at half of each leg;
+  for ArduPilot, the triangle of its braking distance unless the item holds
+  (``param1 > 0``), where it stops;
+* in a corner its altitude lies between those of the triangle's vertices.
+
+What is measured, per leg and per corner:
+
+* the **clearance to the map's obstacle cells**: the exact distance from the
+  leg (a segment) or the corner (a triangle, inside included) to the nearest
+  point of a raw obstacle cell's square, unknown cells included
+  (:func:`forestnav.collision.clearance.polygon_clearance`);
+* with returns, the **clearance to the returns**: the exact distance to the
+  nearest return of the cloud whose height above ground lies in the flight band;
+* the **height above ground**, lowest and highest: along each leg sampled as
+  the export verifies it (a quarter ground cell and every crossing of the lines
+  through the ground cells' centres), and in each corner from the extremes of
+  the ground under the triangle (:func:`~forestnav.export.corners.triangle_band_ok`);
+* the **unknown cells** each leg and corner touches.
+
+A mission *fails* when any leg or corner comes closer than ``clearance_m`` to
+an obstacle cell or a return, leaves the band less the vertical margin, flies
+over ground without data, or leaves the map.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from forestnav.collision.clearance import polygon_clearance
+from forestnav.errors import ForestnavError, MapFormatError
+from forestnav.export.altitude import SAMPLES_PER_GROUND_CELL
+from forestnav.export.corners import DEFAULT_WPNAV_ACCEL_MPS2, corner_triangles
+from forestnav.export.geo import Georeference
+from forestnav.maps.grid import GridMap
+
+__all__ = [
+    "DEFAULT_ACCEPTANCE_M",
+    "FlightPlan",
+    "VerifyReport",
+    "flight_of",
+    "read_mission",
+    "verify_flight",
+]
+
+#: The acceptance radius of an item whose ``param2`` is 0: PX4's ``NAV_ACC_RAD``
+#: for multicopters (``rc.mc_defaults``), metres.
+DEFAULT_ACCEPTANCE_M = 2.0
+#: How far clearances are measured, metres: a leg farther than this from every
+#: obstacle reports this value (it is a lower bound).
+CLEARANCE_CAP_M = 20.0
+
+_NAV_WAYPOINT, _NAV_LAND, _NAV_TAKEOFF = 16, 21, 22
+_MAV_FRAME_GLOBAL = (0, 5)
+_RELATIVE = (3, 6)
+_TERRAIN = (10, 11)
+#: NAV commands at or above this number are DO/CONDITION commands without a position
+_FIRST_NON_NAV = 80
+#: the position commands forestnav flies as waypoints (loiters hold at their position)
+_POSITION_COMMANDS = {16: "NAV_WAYPOINT", 17: "NAV_LOITER_UNLIM", 18: "NAV_LOITER_TURNS",
+                      19: "NAV_LOITER_TIME", 21: "NAV_LAND", 22: "NAV_TAKEOFF"}  # fmt: skip
+
+
+@dataclass(frozen=True, eq=False)
+class FlightPlan:
+    """A mission in the map's frame, as the flight model flies it.
+
+    Attributes
+    ----------
+    xy
+        ``(M, 2)`` world positions of the waypoints the vehicle flies through, in order
+        (the take-off position first).
+    altitude
+        ``(M,)`` their altitudes: elevations in metres of the ground's datum
+        (``reference="elevation"``) or heights above ground (``"height"``).
+    reference
+        ``"elevation"`` (relative and global frames) or ``"height"`` (terrain frame).
+    acceptance_m, hold_s
+        ``(M,)`` each waypoint's acceptance radius and delay.
+    items
+        ``(M,)`` the mission item number of each waypoint (for messages).
+    speed_mps
+        Cruise speed, m/s (the ArduPilot corner model).
+    """
+
+    xy: NDArray[np.float64]
+    altitude: NDArray[np.float64]
+    reference: str
+    acceptance_m: NDArray[np.float64]
+    hold_s: NDArray[np.float64]
+    items: NDArray[np.int64]
+    speed_mps: float = 2.0
+
+    @property
+    def count(self) -> int:
+        """Number of waypoints."""
+        return int(self.xy.shape[0])
+
+
+@dataclass(frozen=True, eq=False)
+class VerifyReport:
+    """What :func:`verify_flight` measured (JSON-able through :meth:`as_dict`).
+
+    Attributes
+    ----------
+    legs, corners
+        One dict per leg and per interior waypoint (see the module docstring).
+    failures
+        One line per failure; empty when the mission keeps everything.
+    clearance_m, window_m
+        The clearance and the band less the margin the mission was held to.
+    cut_m
+        ``(M,)`` the corner radius flown at each waypoint, metres.
+    """
+
+    legs: list[dict[str, Any]]
+    corners: list[dict[str, Any]]
+    failures: list[str]
+    clearance_m: float
+    window_m: tuple[float, float] | None
+    cut_m: NDArray[np.float64]
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        """True when nothing failed."""
+        return not self.failures
+
+    def minimum(self, key: str) -> float | None:
+        """The smallest ``key`` over legs and corners (``None`` when none has it)."""
+        vals = [r[key] for r in (*self.legs, *self.corners) if r.get(key) is not None]
+        return float(min(vals)) if vals else None
+
+    def maximum(self, key: str) -> float | None:
+        """The largest ``key`` over legs and corners."""
+        vals = [r[key] for r in (*self.legs, *self.corners) if r.get(key) is not None]
+        return float(max(vals)) if vals else None
+
+    def summary(self) -> dict[str, Any]:
+        """The safety summary: minimum clearances, heights, the closest legs."""
+        closest = sorted(self.legs, key=lambda r: r["clearance_cells_m"])[:3]
+        return {
+            "ok": self.ok,
+            "clearance_m": self.clearance_m,
+            "min_clearance_cells_m": self.minimum("clearance_cells_m"),
+            "min_clearance_returns_m": self.minimum("clearance_returns_m"),
+            "min_height_above_ground_m": self.minimum("min_agl_m"),
+            "max_height_above_ground_m": self.maximum("max_agl_m"),
+            "window_m": self.window_m,
+            "unknown_cells_touched": int(sum(r["unknown_cells"] for r in self.legs))
+            + int(sum(r["unknown_cells"] for r in self.corners)),
+            "nearest_unknown_m": self.minimum("clearance_unknown_m"),
+            "closest_legs": [
+                {"leg": r["leg"], "clearance_cells_m": r["clearance_cells_m"]} for r in closest
+            ],
+            "failures": list(self.failures),
+            "notes": list(self.notes),
+        }
+
+    def as_dict(self) -> dict[str, Any]:
+        """Everything, JSON-able."""
+        return {"summary": self.summary(), "legs": self.legs, "corners": self.corners}
+
+
+# ---------------------------------------------------------------- the mission
+def flight_of(data: Any) -> FlightPlan:
+    """The :class:`FlightPlan` of a mission forestnav built (``MissionData``)."""
+    from forestnav.export.formats import MissionData
+
+    d: MissionData = data
+    m = d.count
+    if d.mode.frame == "terrain":
+        altitude = np.asarray(d.agl_m, dtype=np.float64)
+        reference = "height"
+    elif d.ground_m is not None and d.mode.follows_ground:
+        altitude = np.asarray(d.ground_m[0] + d.altitude_m, dtype=np.float64)
+        reference = "elevation"
+    else:  # no ground model: heights above take-off over the flat ground assumed
+        altitude = np.asarray(d.altitude_m, dtype=np.float64)
+        reference = "height"
+    c = d.corners
+    return FlightPlan(
+        xy=np.asarray(d.world, dtype=np.float64),
+        altitude=altitude,
+        reference=reference,
+        acceptance_m=np.full(m, d.acceptance_radius_m) if c is None else c.acceptance_m,
+        hold_s=np.zeros(m) if c is None else c.hold_s,
+        items=np.arange(m, dtype=np.int64) + 1 + int(d.takeoff),
+        speed_mps=float(d.speed_mps),
+    )
+
+
+def _wpl_rows(path: Path) -> tuple[list[list[float]], int]:
+    lines = path.read_text(encoding="utf-8", errors="replace").splitlines()
+    if not lines or not lines[0].strip().startswith("QGC WPL"):
+        raise MapFormatError(f"{path}: not a QGC WPL mission (its first line is 'QGC WPL 110')")
+    rows = []
+    for n, line in enumerate(lines[1:], start=2):
+        if not line.strip():
+            continue
+        parts = line.split("\t") if "\t" in line else line.split()
+        if len(parts) < 12:
+            raise MapFormatError(f"{path}: line {n} has {len(parts)} fields, a WPL item has 12")
+        try:
+            rows.append([float(v) for v in parts[:12]])
+        except ValueError:
+            raise MapFormatError(f"{path}: line {n} has a field that is not a number") from None
+    if not rows:
+        raise MapFormatError(f"{path}: the mission has no items")
+    return rows, 0
+
+
+def _plan_rows(path: Path) -> tuple[list[list[float]], float, list[float]]:
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+        mission = doc["mission"]
+        home = [float(v) for v in mission["plannedHomePosition"]]
+        speed = float(mission.get("cruiseSpeed") or mission.get("hoverSpeed") or 0.0)
+        raw = mission["items"]
+    except (ValueError, KeyError, TypeError) as exc:
+        raise MapFormatError(f"{path}: not a QGroundControl .plan mission ({exc})") from None
+    rows: list[list[float]] = [[0, 1, 0, 16, 0, 0, 0, 0, home[0], home[1], home[2], 1]]
+    for k, item in enumerate(raw, start=1):
+        if not isinstance(item, dict) or item.get("type") != "SimpleItem":
+            kind = item.get("complexItemType", item.get("type")) if isinstance(item, dict) else item
+            raise MapFormatError(
+                f"{path}: item {k} is a {kind!r}; only simple items can be verified (convert "
+                "surveys and corridors to waypoints in QGroundControl first)"
+            )
+        p = [float("nan") if v is None else float(v) for v in item["params"]]
+        rows.append([k, 0, float(item["frame"]), float(item["command"]), *p[:7], 1])
+    return rows, speed, home
+
+
+def read_mission(
+    path: str | os.PathLike[str], georeference: Georeference, grid: GridMap
+) -> tuple[FlightPlan, list[str]]:
+    """A ``.plan`` or ``.waypoints`` file as a :class:`FlightPlan` in ``grid``'s frame.
+
+    Returns the plan and notes (commands that were skipped). Relative altitudes
+    are placed on the ground model at home; without a ground model they stay
+    heights above take-off (flat ground assumed, noted).
+
+    Raises
+    ------
+    MapFormatError
+        A malformed file, a complex item, a command that is not modelled, frames
+        that mix references, AMSL altitudes without a ground datum.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise MapFormatError(f"mission file not found: {p}")
+    speed = 0.0
+    if p.suffix.lower() == ".plan":
+        rows, speed, _ = _plan_rows(p)
+    else:
+        rows, _ = _wpl_rows(p)
+    notes: list[str] = []
+    home = rows[0]
+    lonlat_home = np.array([[home[9], home[8]]])
+    home_xy = georeference.to_world(lonlat_home)[0]
+    g = grid.ground
+    home_ground = math.nan
+    if g is not None:
+        home_ground = float(g.elevation_at([home_xy])[0] * g.to_metres)
+    xy: list[NDArray[np.float64]] = []
+    alt: list[float] = []
+    acc: list[float] = []
+    hold: list[float] = []
+    seqs: list[int] = []
+    refs: set[str] = set()
+    here = home_xy
+    for row in rows[1:]:
+        seq, frame, cmd = int(row[0]), int(row[2]), int(row[3])
+        p1, p2, lat, lon, a = row[4], row[5], row[8], row[9], row[10]
+        if cmd >= _FIRST_NON_NAV:
+            notes.append(f"item {seq}: command {cmd} has no position, skipped")
+            continue
+        if cmd not in _POSITION_COMMANDS:
+            raise MapFormatError(
+                f"{p}: item {seq} is command {cmd}, which forestnav's flight model does not fly "
+                "(only NAV_WAYPOINT, NAV_TAKEOFF, NAV_LAND and the loiters at a position)"
+            )
+        has_pos = math.isfinite(lat) and math.isfinite(lon) and not (lat == 0 and lon == 0)
+        pos = georeference.to_world([[lon, lat]])[0] if has_pos else here
+        if frame in _TERRAIN:
+            ref, value = "height", a
+        elif frame in _RELATIVE:
+            if g is None or not math.isfinite(home_ground):
+                ref, value = "height", a  # above take-off, on flat ground
+            else:
+                ref, value = "elevation", home_ground + a
+        elif frame in _MAV_FRAME_GLOBAL:
+            if g is None or not g.vertical_datum:
+                raise MapFormatError(
+                    f"{p}: item {seq} is in MAV_FRAME_GLOBAL (above mean sea level), but the "
+                    "map's ground model has no known vertical datum to compare it with"
+                )
+            ref, value = "elevation", a
+        else:
+            raise MapFormatError(f"{p}: item {seq} uses MAVLink frame {frame}, not modelled")
+        if cmd == _NAV_LAND:
+            # flown to at the altitude it has, then straight down: the descent is not a leg
+            notes.append(f"item {seq}: the landing's descent is not verified")
+            if not has_pos or not alt:
+                continue
+            value = alt[-1]
+        if cmd == _NAV_TAKEOFF and not xy:
+            # the take-off climbs where the vehicle stands (home) to its altitude; a
+            # take-off position elsewhere is then flown to at that altitude
+            refs.add(ref)
+            xy.append(np.asarray(here, dtype=np.float64))
+            alt.append(float(value))
+            acc.append(0.0)
+            hold.append(0.0)
+            seqs.append(seq)
+            if not has_pos or float(np.hypot(*(pos - here))) < 1e-6:
+                continue
+        refs.add(ref)
+        if xy and float(np.hypot(*(np.asarray(pos) - xy[-1]))) < 1e-6:
+            # a waypoint where the vehicle already is (the take-off's): one point, its item
+            xy.pop(), alt.pop(), acc.pop(), hold.pop(), seqs.pop()
+        xy.append(np.asarray(pos, dtype=np.float64))
+        alt.append(float(value))
+        acc.append(float(p2) if math.isfinite(p2) else 0.0)
+        hold.append(float(p1) if math.isfinite(p1) and cmd == _NAV_WAYPOINT else 0.0)
+        seqs.append(seq)
+        here = pos
+    if not xy:
+        raise MapFormatError(f"{p}: the mission has no item with a position")
+    if len(refs) > 1:
+        raise MapFormatError(
+            f"{p}: the items mix terrain-frame heights with altitudes above home or sea "
+            "level; use one frame"
+        )
+    if g is None:
+        notes.append("the map has no ground model: heights are above take-off (flat ground)")
+    return (
+        FlightPlan(
+            xy=np.asarray(xy),
+            altitude=np.asarray(alt),
+            reference=refs.pop(),
+            acceptance_m=np.asarray(acc),
+            hold_s=np.asarray(hold),
+            items=np.asarray(seqs, dtype=np.int64),
+            speed_mps=speed if speed > 0 else 2.0,
+        ),
+        notes,
+    )
+
+
+# ------------------------------------------------------------------ flying it
+def _cuts(
+    plan: FlightPlan,
+    autopilot: str,
+    default_acceptance_m: float,
+    wpnav_accel_mps2: float,
+) -> NDArray[np.float64]:
+    """The corner radius the model flies at each waypoint, metres (module docstring)."""
+    m = plan.count
+    cut = np.zeros(m)
+    legs = np.hypot(*np.diff(plan.xy, axis=0).T) if m > 1 else np.zeros(0)
+    braking = plan.speed_mps**2 / (2.0 * wpnav_accel_mps2)
+    for k in range(1, m - 1):
+        half = 0.5 * min(legs[k - 1], legs[k])
+        if autopilot == "ardupilot":
+            cut[k] = 0.0 if plan.hold_s[k] > 0 else min(braking, half)
+        else:
+            r = plan.acceptance_m[k]
+            r = default_acceptance_m if not r > 0.001 else r
+            cut[k] = min(r, half)
+    return cut
+
+
+def _ground_m(grid: GridMap, xy: NDArray[np.float64]) -> NDArray[np.float64]:
+    g = grid.ground
+    if g is None:
+        return np.zeros(xy.shape[0])
+    return np.asarray(g.elevation_at(xy) * g.to_metres, dtype=np.float64)
+
+
+def _leg_heights(
+    grid: GridMap, plan: FlightPlan, k: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Heights above ground along leg ``k`` (samples as the export's verification) and xy."""
+    a, b = plan.xy[k], plan.xy[k + 1]
+    g = grid.ground
+    if g is not None:
+        step = g.resolution / SAMPLES_PER_GROUND_CELL
+        d, xy, z = g.sample_along(np.stack([a, b]), step, breaks=True)
+        z = z * g.to_metres
+    else:
+        xy = np.stack([a, b])
+        d = np.array([0.0, float(np.hypot(*(b - a)))])
+        z = np.zeros(2)
+    t = d / d[-1] if d[-1] > 0 else np.zeros_like(d)
+    h0, h1 = plan.altitude[k], plan.altitude[k + 1]
+    line = h0 + t * (h1 - h0)
+    heights = line if plan.reference == "height" else line - z
+    return np.asarray(heights, dtype=np.float64), np.asarray(xy, dtype=np.float64)
+
+
+def _corner_heights(
+    grid: GridMap, plan: FlightPlan, k: int, tri_world: NDArray[np.float64], r: float
+) -> tuple[float, float]:
+    """Lowest and highest height above ground the corner at ``k`` can fly (module docs)."""
+    p = plan.altitude
+    la = float(np.hypot(*(plan.xy[k] - plan.xy[k - 1])))
+    lb = float(np.hypot(*(plan.xy[k + 1] - plan.xy[k])))
+    f = np.array([p[k], p[k] + (r / la) * (p[k - 1] - p[k]), p[k] + (r / lb) * (p[k + 1] - p[k])])
+    if plan.reference == "height" or grid.ground is None:
+        return float(f.min()), float(f.max())
+    from forestnav.export.corners import _centres_inside
+
+    g = grid.ground
+    loop = np.vstack([tri_world, tri_world[:1]])
+    _, _, z = g.sample_along(loop, g.resolution / SAMPLES_PER_GROUND_CELL, breaks=True)
+    inner = _centres_inside(g, tri_world)
+    if inner.size:
+        z = np.concatenate([z, g.elevation_at(inner)])
+    z = np.asarray(z, dtype=np.float64) * g.to_metres
+    if not np.isfinite(z).all():
+        return math.nan, math.nan
+    return float(f.min() - z.max()), float(f.max() - z.min())
+
+
+def _returns_distance(
+    tree: Any, pts: NDArray[np.float64], poly: NDArray[np.float64], cap: float
+) -> float:
+    """Exact distance (world units) from a segment or triangle to the nearest return."""
+    centre = poly.mean(axis=0)
+    radius = float(np.max(np.hypot(*(poly - centre).T))) + cap
+    idx = tree.query_ball_point(centre, radius)
+    if not idx:
+        return cap
+    q = pts[np.asarray(idx)]
+    best = np.full(q.shape[0], np.inf)
+    n = poly.shape[0]
+    for e in range(n if n == 3 else 1):
+        a, b = poly[e], poly[(e + 1) % n]
+        ab = b - a
+        ll = float(ab @ ab)
+        t = np.clip(((q - a) @ ab) / ll, 0.0, 1.0) if ll > 0 else np.zeros(q.shape[0])
+        best = np.minimum(best, np.hypot(*(a + t[:, None] * ab - q).T))
+    if n == 3:
+        a, b, c = poly
+        det = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+        if abs(det) > 1e-15:
+
+            def side(u: Any, v: Any) -> Any:
+                return (v[0] - u[0]) * (q[:, 1] - u[1]) - (v[1] - u[1]) * (q[:, 0] - u[0])
+
+            s = np.sign(det)
+            inside = (s * side(a, b) >= 0) & (s * side(b, c) >= 0) & (s * side(c, a) >= 0)
+            best[inside] = 0.0
+    return float(min(best.min(), cap))
+
+
+def verify_flight(
+    grid: GridMap,
+    plan: FlightPlan,
+    *,
+    clearance_m: float,
+    window_m: tuple[float, float] | None,
+    autopilot: str = "px4",
+    default_acceptance_m: float = DEFAULT_ACCEPTANCE_M,
+    wpnav_accel_mps2: float = DEFAULT_WPNAV_ACCEL_MPS2,
+    returns_xy: ArrayLike | None = None,
+    notes: list[str] | None = None,
+) -> VerifyReport:
+    """Fly ``plan`` over ``grid`` under the flight model; measure and judge (module docstring).
+
+    Parameters
+    ----------
+    grid
+        The map: its raw obstacles (unknown cells included) are what the
+        clearance is measured to; its ground model gives the heights above ground.
+    plan
+        The mission (:func:`flight_of`, :func:`read_mission`).
+    clearance_m
+        The clearance every leg and corner must keep, metres.
+    window_m
+        Heights above ground to keep (the band less the vertical margin), or
+        ``None`` (not judged).
+    autopilot, default_acceptance_m, wpnav_accel_mps2
+        The corner model (:mod:`forestnav.export.corners`).
+    returns_xy
+        ``(N, 2)`` world positions of the cloud's returns in the flight band, or ``None``.
+    """
+    res = grid.resolution
+    raw = np.ascontiguousarray(grid.raw_occupancy)
+    unknown = grid.meta.get("unknown")
+    unknown = None if unknown is None else np.ascontiguousarray(np.asarray(unknown, bool))
+    tree = pts = None
+    if returns_xy is not None:
+        from scipy.spatial import cKDTree
+
+        pts = np.asarray(returns_xy, dtype=np.float64).reshape(-1, 2)
+        tree = cKDTree(pts) if pts.shape[0] else None
+    cut = _cuts(plan, autopilot, default_acceptance_m, wpnav_accel_mps2)
+    failures: list[str] = []
+    cells = grid.world_to_cell(plan.xy)
+    legs: list[dict[str, Any]] = []
+    h, w = grid.shape
+
+    def on_map(poly: NDArray[np.float64]) -> bool:
+        return bool(
+            (poly >= -0.5).all() and (poly[:, 0] <= w - 0.5).all() and (poly[:, 1] <= h - 0.5).all()
+        )
+
+    def exact(occ: NDArray[np.bool_], poly_cells: NDArray[np.float64]) -> float:
+        # widening searches: the cost grows with the search's reach, and most legs
+        # have an obstacle within the first
+        poly = np.ascontiguousarray(poly_cells)
+        for cap in (1.0, 4.0, CLEARANCE_CAP_M):
+            d = float(polygon_clearance(occ, poly, cap / res))
+            if d < cap / res:
+                return d * res
+        return CLEARANCE_CAP_M
+
+    def clearances(poly_cells: NDArray[np.float64], poly_world: NDArray[np.float64]) -> Any:
+        c = exact(raw, poly_cells)
+        r = None
+        if tree is not None and pts is not None:
+            r = _returns_distance(tree, pts, poly_world, CLEARANCE_CAP_M)
+        u_d = None
+        touched = 0
+        if unknown is not None:
+            u_d = exact(unknown, poly_cells)
+            touched = int(u_d <= 0.0)
+        return c, r, u_d, touched
+
+    for k in range(max(plan.count - 1, 0)):
+        seg_c = cells[k : k + 2]
+        seg_w = plan.xy[k : k + 2]
+        c, r, u_d, touched = clearances(seg_c, seg_w)
+        heights, _ = _leg_heights(grid, plan, k)
+        row = {
+            "leg": k + 1,
+            "from_item": int(plan.items[k]),
+            "to_item": int(plan.items[k + 1]),
+            "length_m": float(np.hypot(*(seg_w[1] - seg_w[0]))),
+            "clearance_cells_m": c,
+            "clearance_returns_m": r,
+            "clearance_unknown_m": u_d,
+            "min_agl_m": float(np.min(heights)) if heights.size else None,
+            "max_agl_m": float(np.max(heights)) if heights.size else None,
+            "unknown_cells": touched,
+        }
+        legs.append(row)
+        name = f"leg {k + 1} (items {row['from_item']}-{row['to_item']})"
+        _judge(failures, name, row, clearance_m, window_m, on_map(seg_c))
+    corners: list[dict[str, Any]] = []
+    tris_world = corner_triangles(plan.xy, cut)
+    for k in range(1, plan.count - 1):
+        if cut[k] <= 0:
+            continue
+        tri_w = tris_world[k]
+        tri_c = grid.world_to_cell(tri_w)
+        c, r, u_d, touched = clearances(tri_c, tri_w)
+        lo, hi = _corner_heights(grid, plan, k, tri_w, cut[k])
+        row = {
+            "waypoint": k + 1,
+            "item": int(plan.items[k]),
+            "radius_m": float(cut[k]),
+            "hold_s": float(plan.hold_s[k]),
+            "clearance_cells_m": c,
+            "clearance_returns_m": r,
+            "clearance_unknown_m": u_d,
+            "min_agl_m": None if math.isnan(lo) else lo,
+            "max_agl_m": None if math.isnan(hi) else hi,
+            "unknown_cells": touched,
+        }
+        corners.append(row)
+        name = f"the corner at item {row['item']} (radius {cut[k]:.2f} m)"
+        _judge(failures, name, row, clearance_m, window_m, on_map(tri_c))
+    return VerifyReport(
+        legs=legs,
+        corners=corners,
+        failures=failures,
+        clearance_m=float(clearance_m),
+        window_m=window_m,
+        cut_m=cut,
+        notes=list(notes or []),
+    )
+
+
+def _judge(
+    failures: list[str],
+    name: str,
+    row: dict[str, Any],
+    clearance_m: float,
+    window_m: tuple[float, float] | None,
+    on_map: bool,
+) -> None:
+    """Add one line to ``failures`` for each way ``row`` breaks the mission's bounds."""
+    tol = 1e-9
+    if not on_map:
+        failures.append(f"{name} leaves the map")
+    c = row["clearance_cells_m"]
+    if c < clearance_m - tol:
+        failures.append(
+            f"{name} comes {c:.3f} m from an obstacle cell, closer than the clearance "
+            f"{clearance_m:g} m"
+        )
+    r = row.get("clearance_returns_m")
+    if r is not None and r < clearance_m - tol:
+        failures.append(
+            f"{name} comes {r:.3f} m from a return of the cloud in the band, closer than the "
+            f"clearance {clearance_m:g} m"
+        )
+    if window_m is not None:
+        lo, hi = row.get("min_agl_m"), row.get("max_agl_m")
+        if lo is None or hi is None:
+            failures.append(f"{name} flies over ground without data (height above ground unknown)")
+        elif lo < window_m[0] - 1e-6 or hi > window_m[1] + 1e-6:
+            failures.append(
+                f"{name} flies {lo:.2f}..{hi:.2f} m above ground, outside "
+                f"{window_m[0]:g}..{window_m[1]:g} m (the band less the margin)"
+            )
+
+
+def raise_if_failed(report: VerifyReport) -> None:
+    """Raise the first failure of ``report`` as a one-line :class:`ForestnavError`."""
+    if report.failures:
+        more = f" (and {len(report.failures) - 1} more)" if len(report.failures) > 1 else ""
+        raise ForestnavError(
+            f"the flight verification refused the mission: {report.failures[0]}{more}; "
+            "nothing was written"
+        )
