@@ -29,13 +29,17 @@ from forestnav.export.mission import ExportOptions
 from forestnav.maps.terrain import GroundRaster, read_esri_ascii
 from forestnav.maps.voxel import VoxelMap, save_voxel_map
 
-from conftest import require_data
+from conftest import point_box_distance, require_data
 from qgc import load_plan
 
 UTM = "EPSG:32617"
 OX, OY = 500_000.0, 4_500_000.0
 RES = 0.5
 NZ, NY, NX = 8, 10, 40  # layers 0.5..4.5 m above ground
+#: a point vehicle and no vertical margin: these tests are about the altitudes and the
+#: voxel checks; the margins have their own tests (test_corners_verify.py)
+POINT = {"uav_radius_m": 0.0, "vertical_margin_m": 0.0}
+POINT_FLAGS = ("--uav-radius", "0", "--vertical-margin", "0")
 
 Ground = Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]]
 
@@ -101,7 +105,7 @@ def test_altitudes_on_a_tilted_plane_are_exact(tmp_path: Path) -> None:
     ch = VoxelChecker.for_map(vm)
     path = np.array([[2, 5, 2], [20, 5, 4], [37, 3, 3]], float)
     geo = Georeference.from_crs(UTM)
-    mission = m3.build_mission3d(ch, path, ExportOptions(), georeference=geo)
+    mission = m3.build_mission3d(ch, path, ExportOptions(**POINT), georeference=geo)
     data = mission.data
     assert mission.summary["waypoints"] == 3  # the corners: straight legs are the path
     np.testing.assert_allclose(data.heights_m, hag(path[:, 2]), atol=1e-12)
@@ -147,7 +151,7 @@ def test_altitudes_on_a_tilted_plane_are_exact(tmp_path: Path) -> None:
 def test_terrain_frame_writes_the_planned_heights(tmp_path: Path) -> None:
     vm = vmap_with(ridge)
     path = np.array([[2, 5, 3], [37, 5, 5]], float)
-    opts = ExportOptions(altitude_frame="terrain")
+    opts = ExportOptions(altitude_frame="terrain", **POINT)
     mission = m3.build_mission3d(
         VoxelChecker.for_map(vm), path, opts, georeference=Georeference.from_crs(UTM)
     )
@@ -162,7 +166,7 @@ def test_terrain_frame_writes_the_planned_heights(tmp_path: Path) -> None:
 def test_without_a_ground_model_heights_are_above_take_off() -> None:
     vm = vmap_with(None, crs=None)
     path = np.array([[2, 5, 1], [37, 5, 6]], float)
-    mission = m3.build_mission3d(VoxelChecker.for_map(vm), path)
+    mission = m3.build_mission3d(VoxelChecker.for_map(vm), path, ExportOptions(**POINT))
     np.testing.assert_allclose(mission.data.altitude_m, hag(path[:, 2]))
     assert mission.data.ground_m is None
     alt = mission.summary["altitude"]
@@ -174,7 +178,7 @@ def test_without_a_ground_model_heights_are_above_take_off() -> None:
 def test_a_ridge_splits_the_leg_and_the_flight_is_verified() -> None:
     vm = vmap_with(ridge)
     path = np.array([[2, 5, 3], [37, 5, 3]], float)  # 2.25 m above ground; the ridge is 2.5 m
-    mission = m3.build_mission3d(VoxelChecker.for_map(vm), path)
+    mission = m3.build_mission3d(VoxelChecker.for_map(vm), path, ExportOptions(**POINT))
     alt = mission.summary["altitude"]
     assert alt["legs_split_for_ground"] == 1 and alt["waypoints_added_for_ground"] >= 2
     data = mission.data
@@ -193,7 +197,7 @@ def test_without_the_split_the_verification_refuses_the_ridge(monkeypatch) -> No
     path = np.array([[2, 5, 3], [37, 5, 3]], float)
     monkeypatch.setattr(m3, "split_for_ground", lambda checker, mode, w: (w, 0, 0))
     with pytest.raises(ForestnavError, match=r"leg 1 would go outside the map's layers 0\.5\.\.4"):
-        m3.build_mission3d(VoxelChecker.for_map(vm), path)
+        m3.build_mission3d(VoxelChecker.for_map(vm), path, ExportOptions(**POINT))
     # ... and the one leg really flies below the band: 2.25 - 2.5 m at the crest
     world = vm.voxel_to_world(path)
     _, h = flown_heights(ridge, world[:, :2], world[:, 2], n=4001)
@@ -203,7 +207,7 @@ def test_without_the_split_the_verification_refuses_the_ridge(monkeypatch) -> No
 def test_a_valley_under_a_high_leg_is_split_too() -> None:
     vm = vmap_with(valley)
     path = np.array([[2, 5, 6], [37, 5, 6]], float)  # 3.75 m; over the valley 6.25 m unsplit
-    mission = m3.build_mission3d(VoxelChecker.for_map(vm), path)
+    mission = m3.build_mission3d(VoxelChecker.for_map(vm), path, ExportOptions(**POINT))
     _, h = flown_heights(valley, mission.data.world, mission.data.altitude_m)
     assert h.max() <= 4.5 and mission.summary["altitude"]["legs_split_for_ground"] == 1
 
@@ -265,17 +269,21 @@ def test_thinning_keeps_spacing_deviation_and_the_obstacles() -> None:
     assert np.linalg.norm(legs, axis=1).max() * RES <= 2.0 + 1e-9
     assert ch.path_is_free(wp.cells) and wp.legs_free and wp.forced_legs == 0
     assert wp.max_deviation_m <= 0.1 + 1e-9
-    mission = m3.build_mission3d(ch, path, ExportOptions(waypoint_spacing_m=2.0))
+    mission = m3.build_mission3d(ch, path, ExportOptions(waypoint_spacing_m=2.0, **POINT))
     assert mission.summary["waypoint_spacing_m"] == 2.0
     # 10 km at the smallest spacing: more items than MAVLink counts, refused before thinning
     far = np.array([[2, 5, 1], [20_002, 5, 1]], float)
     with pytest.raises(ResourceLimitError, match="65,535"):
-        m3.build_mission3d(ch, far, ExportOptions(waypoint_spacing_m=0.1))
+        m3.build_mission3d(ch, far, ExportOptions(waypoint_spacing_m=0.1, **POINT))
 
 
 def test_a_path_through_an_obstacle_is_refused() -> None:
     with pytest.raises(ForestnavError, match="crosses an obstacle"):
-        m3.build_mission3d(VoxelChecker.for_map(_wall_map()), np.array([[2, 5, 3], [37, 5, 3]]))
+        m3.build_mission3d(
+            VoxelChecker.for_map(_wall_map()),
+            np.array([[2, 5, 3], [37, 5, 3]]),
+            ExportOptions(**POINT),
+        )
 
 
 # ------------------------------------------------------------------- CLI
@@ -289,7 +297,8 @@ def test_cli_refuses_altitude_and_a_failing_flight(capsys, tmp_path: Path, monke
     save_voxel_map(vmap_with(ridge), tmp_path / "r.yaml")
     files = [tmp_path / n for n in ("m.waypoints", "m.plan", "m.geojson", "m.csv")]
     exports = [x for f in files for x in ("--export", f)]
-    base = ["plan", tmp_path / "r.yaml", "--start", "2,5,3", "--goal", "37,5,3", *exports]
+    base = ["plan", tmp_path / "r.yaml", "--start", "2,5,3", "--goal", "37,5,3", *exports,
+            *POINT_FLAGS]  # fmt: skip
     code, out, err = _run(capsys, *base, "--altitude", "2")
     assert code == 2 and "--altitude" in err and err.count("\n") == 1, err
     assert not any(f.exists() for f in files)
@@ -307,7 +316,7 @@ def test_cli_without_ground_says_so(capsys, tmp_path: Path) -> None:
     save_voxel_map(vmap_with(None, crs=None), tmp_path / "f.yaml")
     code, out, err = _run(
         capsys, "plan", tmp_path / "f.yaml", "--start", "2,5,1", "--goal", "37,5,6",
-        "--export", tmp_path / "m.csv",
+        "--export", tmp_path / "m.csv", *POINT_FLAGS,
     )  # fmt: skip
     assert code == 0, err
     assert "heights above take-off: the map has no ground model (flat ground assumed" in out
@@ -322,7 +331,7 @@ def test_cli_real_cloud_end_to_end(capsys, tmp_path: Path) -> None:
                  "--out", str(yaml)]) == 0  # fmt: skip
     files = [tmp_path / n for n in ("m.waypoints", "m.plan", "m.geojson", "m.csv")]
     code, out, err = _run(
-        capsys, "plan", yaml, "--start", "99,215,0", "--goal", "150,160,2", "--json",
+        capsys, "plan", yaml, "--start", "102,219,1", "--goal", "150,160,2", "--json",
         "--set", "clearance_m=1", *(x for f in files for x in ("--export", f)),
     )  # fmt: skip
     assert code == 0, err
@@ -348,7 +357,8 @@ def test_cli_real_cloud_end_to_end(capsys, tmp_path: Path) -> None:
     heights = np.array([w.z for w in wps]) - (g - g[0])
     rows = list(csv.DictReader(files[3].read_text().splitlines()))
     np.testing.assert_allclose(heights, [float(r["agl_m"]) for r in rows], atol=1e-4)
-    assert heights.min() >= 1.0 and heights.max() <= 6.0
+    # the 1..6 m layers less the 0.5 m vertical margin: voxels between 2 and 5 m
+    assert heights.min() >= 2.0 and heights.max() <= 5.0
     # each waypoint lies on the planned 3D path (within the deviation bound), at its height
     from forestnav.maps.io import load_map
 
@@ -382,3 +392,46 @@ def test_an_octomap_in_its_own_frame_makes_no_mission(capsys, tmp_path: Path) ->
     code, out, err = _run(capsys, "plan", tmp_path / "o.bt", "--start", "1,1,1", "--goal", "15,6,1")
     assert "status success" in out
     assert code == 0, err
+
+
+# ------------------------------------------- the vehicle, the vertical margin, corners
+def test_a_3d_mission_keeps_the_vertical_margin_and_the_vehicle() -> None:
+    vm = vmap_with(plane)  # layers 0.5..4.5 m: centres 0.75..4.25 m
+    ch = VoxelChecker.for_map(vm, 0.55)
+    low = np.array([[2, 5, 0], [37, 5, 0]], float)  # layer 0: its voxels reach 0.5 m
+    with pytest.raises(ForestnavError, match="vertical margin"):
+        m3.build_mission3d(ch, low, ExportOptions())
+    mid = np.array([[2, 5, 3], [20, 5, 4], [37, 3, 3]], float)
+    mission = m3.build_mission3d(ch, mid, ExportOptions())
+    assert mission.summary["corners"]["autopilot"] == "px4"
+    # the export's checker: layers whose voxels lie within 0.5 + 0.5 .. 4.5 - 0.5 m
+    kept = m3.export_checker3d(ch, ExportOptions()).height_ok
+    assert kept.tolist() == [False, True, True, True, True, True, True, False]
+    with pytest.raises(ForestnavError, match="less than the vehicle's radius"):
+        m3.build_mission3d(VoxelChecker.for_map(vm), mid, ExportOptions())
+
+
+def test_a_3d_corner_gets_a_radius_whose_flown_cut_is_free() -> None:
+    occ = np.zeros((NZ, NY, NX), bool)
+    occ[:, 5, 27] = True  # a trunk inside the corner (27, 5): 2 voxels from each leg
+    vm = vmap_with(None, occ)
+    ch = VoxelChecker.for_map(vm, 0.3)
+    path = np.array([[2, 8, 3], [30, 8, 3], [30, 1, 3]], float)
+    assert ch.path_is_free(path)
+    opts = ExportOptions(acceptance_radius_m=3.0, uav_radius_m=0.2)
+    mission = m3.build_mission3d(ch, path, opts)
+    c = mission.data.corners
+    assert c is not None
+    k = int(np.argmax(c.cut_m))  # the corner at (30, 8)
+    r = c.acceptance_m[k] / RES
+    wps = mission.waypoints.cells
+    assert 0.05 / RES <= r < 3.0 / RES and c.reduced >= 1
+    a, w, b = wps[k - 1], wps[k], wps[k + 1]
+    ua, ub = (a - w) / np.linalg.norm(a - w), (b - w) / np.linalg.norm(b - w)
+    tri = np.stack([w, w + ua * r, w + ub * r])
+    # dense samples of the flown triangle (flat ground: at the waypoints' height)
+    u, v = np.meshgrid(np.linspace(0, 1, 121), np.linspace(0, 1, 121))
+    keep = u + v <= 1
+    pts = tri[0] + u[keep, None] * (tri[1] - tri[0]) + v[keep, None] * (tri[2] - tri[0])
+    d = point_box_distance(pts, np.argwhere(occ)[:, ::-1].astype(float)).min() * RES
+    assert d >= 0.3 - 0.01 * RES

@@ -282,25 +282,30 @@ def print_mission(export: Mapping[str, Any]) -> None:
         )
     safety = export.get("safety")
     if safety:
+
+        def metres(v: float | None, digits: int) -> str:
+            return "no obstacle" if v is None else f"{v:.{digits}f} m"
+
         closest = ", ".join(
-            f"{r['leg']} ({r['clearance_cells_m']:.2f} m)" for r in safety["closest_legs"]
+            f"{r['leg']} ({metres(r['clearance_cells_m'], 2)})" for r in safety["closest_legs"]
         )
         print(
             f"safety    every leg and corner keeps {safety['clearance_m']:g} m from the obstacle "
-            f"cells (closest {safety['min_clearance_cells_m']:.3f} m; vehicle radius "
+            f"cells (closest {metres(safety['min_clearance_cells_m'], 3)}; vehicle radius "
             f"{safety['uav_radius_m']:g} m); closest legs {closest}"
         )
         lo, hi = safety["min_height_above_ground_m"], safety["max_height_above_ground_m"]
         unknown = safety["nearest_unknown_m"]
-        print(
-            "          "
-            + (f"height above ground {lo:.2f}..{hi:.2f} m; " if lo is not None else "")
-            + (
-                "no unknown cell within 20 m"
-                if unknown is None or unknown >= 20.0
-                else f"nearest unknown cell {unknown:.2f} m"
+        parts = []
+        if lo is not None:
+            parts.append(f"height above ground {lo:.2f}..{hi:.2f} m")
+        if unknown is not None:
+            near = unknown < 20.0
+            parts.append(
+                f"nearest unknown cell {unknown:.2f} m" if near else "no unknown cell within 20 m"
             )
-        )
+        if parts:
+            print("          " + "; ".join(parts))
     for w in export.get("warnings", []):
         print(f"warning   {w}")
     for f in export.get("files", []):

@@ -61,6 +61,19 @@ def run3d(args: argparse.Namespace) -> int:
     """Run ``forestnav plan`` on a voxel map for parsed ``args``; returns the exit code."""
     spec = get_planner3d(args.planner)
     params = parse_sets(args.set)
+    files = list(getattr(args, "export", None) or [])
+    options = export_options(args) if files else None
+    margin = None
+    if files and options is not None and "clearance_m" not in params:
+        # a mission never flies without a margin: the vehicle's radius plus the safety margin
+        from forestnav.export.vehicle import DEFAULT_SAFETY_MARGIN_M, mission_clearance
+
+        params["clearance_m"] = repr(mission_clearance(None, options.uav_radius_m))
+        margin = (
+            f"margin    the mission keeps {params['clearance_m']} m from the obstacles: the "
+            f"vehicle's radius {options.uav_radius_m:g} m (--uav-radius) plus "
+            f"{DEFAULT_SAFETY_MARGIN_M:g} m (--set clearance_m=M to choose)"
+        )
     _, validity, _ = spec.configs(params)
     start_in = parse_xy(args.start, "--start", dims=3)
     goal_in = parse_xy(args.goal, "--goal", dims=3)
@@ -75,7 +88,6 @@ def run3d(args: argparse.Namespace) -> int:
             "--height-band does not apply to a voxel map: its layers are the band; drop it",
             field="export",
         )
-    files = list(getattr(args, "export", None) or [])
     vmap = load_map(args.map)
     if not isinstance(vmap, VoxelMap):  # pragma: no cover - plan.py dispatches voxel files only
         raise InvalidParameterError(f"{args.map} is not a voxel map")
@@ -87,10 +99,19 @@ def run3d(args: argparse.Namespace) -> int:
         max_height_m=validity.max_height_m,
         max_climb_deg=validity.max_climb_deg,
     )
+    if files and options is not None:
+        # the mission's checker: the vehicle's margin, and the layers the vertical margin leaves
+        from forestnav.export.mission import check_vehicle_margin
+        from forestnav.export.mission3d import export_checker3d
+
+        check_vehicle_margin(checker.margin_to_raw_m, options)
+        checker = export_checker3d(checker, options)
+        params = {k: v for k, v in params.items() if k not in ("min_height_m", "max_height_m")}
+        params["min_height_m"] = repr(checker.min_height_m)
+        params["max_height_m"] = repr(checker.max_height_m)
     start = query_voxel(vmap, start_in, "--start", args.world)
     goal = query_voxel(vmap, goal_in, "--goal", args.world)
     problem = VoxelProblem(checker, start, goal)
-    options = export_options(args) if files else None
     georef = None
     if files and options is not None:
         plane = plane_of(vmap)
@@ -129,6 +150,8 @@ def run3d(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(doc))
     else:
+        if margin is not None:
+            print(margin)
         _print_plan(vmap, result, metrics, doc)
     if not result.ok:
         print(f"forestnav plan: {result.status.value}: {result.message}", file=sys.stderr)

@@ -535,6 +535,17 @@ class VoxelChecker:
                 per_map.pop(next(iter(per_map)))
         return checker
 
+    @property
+    def margin_to_raw_m(self) -> float:
+        """The distance every accepted motion keeps from the raw obstacle voxels, metres.
+
+        As :attr:`forestnav.collision.GridChecker.margin_to_raw_m`.
+        """
+        g = self.grid
+        if g.obstacles is None and g.inflation_m > 0:
+            return max(0.0, self.clearance_m - g.inflation_m)
+        return max(self.clearance_m, g.inflation_m)
+
     # ----------------------------------------------------------------- voxels
     @property
     def shape(self) -> tuple[int, int, int]:

@@ -58,10 +58,26 @@ hollow, higher. So:
 In the terrain frame, and without a ground model (flat ground assumed), the
 flown height is the planned one interpolated: the legs are checked in voxel
 coordinates as they are.
+
+The vertical margin and the corners
+-----------------------------------
+As in 2D, the flight keeps ``vertical_margin_m`` inside the map's band: the
+export's checker (:func:`export_checker3d`) blocks every layer whose voxels
+reach below ``lo + margin`` or above ``hi - margin``, so a vehicle anywhere in a
+free voxel keeps the band less the margin; ``forestnav plan --export`` plans on
+that checker. Each waypoint's acceptance radius is the largest whose corner cut
+keeps the voxels free (:mod:`forestnav.export.corners`; the ArduPilot model
+likewise): the cut's surface, the triangle between the waypoint and the points
+at the radius along its legs with the flown height over every point of it
+(the planned heights linear over the triangle, plus the ground's plane through
+its corners less the ground), sampled at most a quarter voxel and a quarter
+ground cell apart and its small triangles checked against the voxels
+(:func:`~forestnav.collision.triangle.triangle_free3`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -71,6 +87,7 @@ import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from forestnav.collision.triangle import triangle_free3
 from forestnav.collision.voxel import VoxelChecker, segment_blocker3, segment_valid3
 from forestnav.errors import ForestnavError, InvalidParameterError
 from forestnav.export._checks import positive
@@ -79,6 +96,7 @@ from forestnav.export.altitude import (
     AltitudeMode,
     VerticalBound,
 )
+from forestnav.export.corners import plan_corners
 from forestnav.export.flight import summary_of
 from forestnav.export.formats import MissionData, _yaws
 from forestnav.export.geo import Georeference
@@ -88,8 +106,10 @@ from forestnav.export.mission import (
     Mission,
     check_item_total,
     check_spacing_items,
+    check_vehicle_margin,
     legs_summary,
 )
+from forestnav.export.vehicle import margin_warnings
 from forestnav.export.waypoints import Waypoints
 from forestnav.geometry import REPEAT_TOL, as_points, dedupe, resample, segment_lengths
 from forestnav.limits import check_allocation
@@ -535,6 +555,91 @@ def split_for_ground(
     return np.concatenate(out), split, added
 
 
+# ------------------------------------------------------------------ corners
+def export_checker3d(checker: VoxelChecker, options: ExportOptions) -> VoxelChecker:
+    """The checker of a 3D mission: ``checker`` with the layers the vertical margin leaves.
+
+    A layer is kept when its voxels lie within ``[lo + margin, hi - margin]`` of the
+    map's band ``[lo, hi]`` (its centre half a voxel inside), and within the
+    checker's own height limits.
+    """
+    vmap = checker.grid
+    m = float(options.vertical_margin_m)
+    if m <= 0:
+        return checker
+    lo, hi = vmap.band_m
+    half = 0.5 * vmap.resolution
+    low = lo + m + half
+    high = hi - m - half
+    if checker.min_height_m is not None:
+        low = max(low, checker.min_height_m)
+    if checker.max_height_m is not None:
+        high = min(high, checker.max_height_m)
+    if low > high:
+        raise InvalidParameterError(
+            f"the voxel map's layers {lo:g}..{hi:g} m leave no voxel inside the vertical margin "
+            f"of {m:g} m (voxels of {vmap.resolution:g} m); lower vertical_margin_m",
+            field="vertical_margin_m",
+        )
+    return VoxelChecker.for_map(
+        vmap,
+        checker.clearance_m,
+        min_height_m=low,
+        max_height_m=high,
+        max_climb_deg=checker.max_climb_deg,
+    )
+
+
+def _corner_ok3d(checker: VoxelChecker, mode: AltitudeMode, pts: NDArray[np.float64]) -> Any:
+    """``ok(k, r)`` of the 3D corners: the flown surface of the cut is free (module docs)."""
+    vmap = checker.grid
+    g = mode.ground
+    follows = mode.follows_ground and g is not None
+    step = _step(vmap)
+
+    def ok(k: int, r: float) -> bool:
+        a, w, b = pts[k - 1], pts[k], pts[k + 1]
+        la = float(np.hypot(*(a[:2] - w[:2])))
+        lb = float(np.hypot(*(b[:2] - w[:2])))
+        if la <= 0 or lb <= 0:
+            return True
+        tri = np.stack([w, w + (a - w) * (r / la), w + (b - w) * (r / lb)])
+        xy = vmap.voxel_to_world(tri)[:, :2]
+        edge = max(float(np.hypot(*(xy[i] - xy[j]))) for i, j in ((0, 1), (1, 2), (2, 0)))
+        n = max(int(math.ceil(edge / step - 1e-9)), 1)
+        # the barycentric lattice of the triangle, n parts a side
+        idx = [(i, j) for i in range(n + 1) for j in range(n + 1 - i)]
+        bary = np.array([[i / n, j / n, 1.0 - (i + j) / n] for i, j in idx])
+        q_xy = bary @ xy
+        planned = bary @ vmap.voxel_to_world(tri)[:, 2]
+        if follows and g is not None:
+            z = np.asarray(g.elevation_at(q_xy) * g.to_metres, dtype=np.float64)
+            corner_ground = z[[idx.index((n, 0)), idx.index((0, n)), idx.index((0, 0))]]
+            if not np.isfinite(z).all():
+                return False
+            flown = planned + bary @ corner_ground - z
+        else:
+            flown = planned
+        vox = np.column_stack(
+            [bary @ tri[:, 0], bary @ tri[:, 1], (flown - vmap.origin[2]) / vmap.resolution - 0.5]
+        )
+        pos = {ij: t for t, ij in enumerate(idx)}
+        occ = checker.occupancy
+        for i, j in idx:
+            here = pos[(i, j)]
+            if (i + 1, j) in pos and (i, j + 1) in pos:
+                up = np.ascontiguousarray(vox[[here, pos[(i + 1, j)], pos[(i, j + 1)]]])
+                if not triangle_free3(occ, up):
+                    return False
+            if (i + 1, j - 1) in pos and (i + 1, j) in pos and j > 0:
+                down = np.ascontiguousarray(vox[[here, pos[(i + 1, j - 1)], pos[(i + 1, j)]]])
+                if not triangle_free3(occ, down):
+                    return False
+        return True
+
+    return ok
+
+
 # ------------------------------------------------------------------ mission
 def build_mission3d(
     checker: VoxelChecker,
@@ -571,6 +676,8 @@ def build_mission3d(
             "(ingest the cloud with `forestnav ingest --3d` for a map in heights above ground)"
         )
     opts = ExportOptions() if options is None else options
+    check_vehicle_margin(checker.margin_to_raw_m, opts)
+    checker = export_checker3d(checker, opts)
     pts = as_points(path_voxels, 3, what="path", unit="voxels")
     check_spacing_items(float(segment_lengths(dedupe(pts)).sum()) * vmap.resolution, opts)
     heights = vmap.voxel_to_world(pts)[:, 2]
@@ -592,10 +699,33 @@ def build_mission3d(
         checker, cells, wp.max_deviation_m, wp.tolerance_m, wp.spacing_m, wp.forced_legs,
         split, added,
     )  # fmt: skip
+    if wp.forced_legs:
+        raise ForestnavError(
+            f"{wp.forced_legs} legs of the path leave the free voxels of the mission's checker "
+            f"(the clearance of {checker.clearance_m:g} m and the layers inside the "
+            f"{opts.vertical_margin_m:g} m vertical margin); nothing was written (plan on "
+            "those layers: forestnav plan --export does)"
+        )
     data, profile = mission_data3d(
         checker, cells, opts, georeference=georeference, properties={"metrics": dict(metrics or {})}
     )
+    corners = plan_corners(
+        cells[:, :2],
+        _corner_ok3d(checker, data.mode, cells),
+        unit_m=vmap.resolution,
+        acceptance_radius_m=opts.acceptance_radius_m,
+        min_acceptance_radius_m=opts.min_acceptance_radius_m,
+        autopilot=opts.autopilot,
+        speed_mps=opts.speed_mps,
+        wpnav_accel_mps2=opts.wpnav_accel_mps2,
+    )
+    data = dataclasses.replace(data, corners=corners)
     summary = legs_summary(wp, items, opts, vmap.crs, georeference)
+    summary["corners"] = corners.summary()
+    summary["warnings"] = margin_warnings(
+        checker.margin_to_raw_m, opts.uav_radius_m, opts.vertical_margin_m
+    )
+    summary["safety"] = _safety3d(checker, wp, profile, opts)
     summary["altitude"] = _altitude_summary(data, wp, profile)
     alt = data.relative_altitude_m
     keep = np.r_[True, np.any(np.abs(np.diff(data.world, axis=0)) > REPEAT_TOL, axis=1)]
@@ -667,6 +797,31 @@ def mission_data3d(
         heights_m=heights,
     )
     return data, profile
+
+
+def _safety3d(
+    checker: VoxelChecker, wp: Waypoints, profile: FlownProfile, opts: ExportOptions
+) -> dict[str, Any]:
+    """The safety summary of a 3D mission: the flight's clearance and heights (as 2D's)."""
+    raw = VoxelChecker.for_map(checker.grid)
+    flown = float(raw.min_clearance(profile.voxels)) if profile.voxels.shape[0] else None
+    order = np.argsort(wp.leg_clearance_m)[:3]
+    lo, hi = checker.grid.band_m
+    m = opts.vertical_margin_m
+    return {
+        "ok": True,
+        "clearance_m": checker.margin_to_raw_m,
+        "min_clearance_cells_m": flown,
+        "min_clearance_returns_m": None,
+        "min_height_above_ground_m": float(profile.height_m.min()),
+        "max_height_above_ground_m": float(profile.height_m.max()),
+        "window_m": (lo + m, hi - m),
+        "nearest_unknown_m": None,
+        "closest_legs": [
+            {"leg": int(k) + 1, "clearance_cells_m": float(wp.leg_clearance_m[k])} for k in order
+        ],
+        "uav_radius_m": opts.uav_radius_m,
+    }
 
 
 def _altitude_summary(data: MissionData, wp: Waypoints, p: FlownProfile) -> dict[str, Any]:
