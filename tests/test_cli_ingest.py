@@ -69,6 +69,7 @@ def test_end_to_end_map_loads_with_origin_resolution_and_crs(
     assert png.read_bytes()[:4] == b"\x89PNG"
     assert sorted(p.name for p in tmp_path.iterdir()) == [
         "forest.ground.asc",
+        "forest.ground.gap.asc",
         "forest.ground.prj",
         "forest.pgm",
         "forest.raw.pgm",

@@ -54,7 +54,7 @@ def test_voxel_map_of_the_band_loads_and_follows_the_terrain(sloped_laz, tmp_pat
     assert doc["z_frame"] == "height_above_ground" and doc["inflation_m"] == 0.2
     assert doc["ground_model"]["file"] == "v.ground.asc" and doc["resolution"] == 0.25
     assert sorted(p.name for p in tmp_path.iterdir()) == [
-        "v.ground.asc", "v.ground.prj", "v.npz", "v.png", "v.yaml",
+        "v.ground.asc", "v.ground.gap.asc", "v.ground.prj", "v.npz", "v.png", "v.yaml",
     ]  # fmt: skip
     vm = load_map(out)
     assert isinstance(vm, VoxelMap)

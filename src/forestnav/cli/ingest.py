@@ -22,6 +22,8 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from forestnav.cli.common import add_max_memory, apply_max_memory
 from forestnav.errors import ForestnavError, InvalidParameterError
 from forestnav.fileio import OutputSet
@@ -126,6 +128,33 @@ def add_ingest_parser(subparsers: Any) -> None:
         help="heights above ground from class-2 points (classified), an estimated ground "
         "(estimate), either (auto), or z as is (none); default " + _default("ground"),
     )
+    p.add_argument(
+        "--ground-cell",
+        type=float,
+        metavar="M",
+        help=f"ground model (DTM) cell size in metres ({_default('ground_cell_m')})",
+    )
+    p.add_argument(
+        "--ground-window",
+        type=float,
+        metavar="M",
+        help="how far past the ground returns' hull the ground model is extrapolated, and "
+        "the estimated ground's opening window, metres (" + _default("ground_window_m") + ")",
+    )
+    p.add_argument(
+        "--ground-percentile",
+        type=float,
+        metavar="P",
+        help="estimated ground: percentile of z taken per ground cell "
+        f"({_default('ground_percentile')})",
+    )
+    p.add_argument(
+        "--ground-tolerance",
+        metavar="M[:WIDE]",
+        help="estimated ground: metres a cell's low point may lie above the opened surface, "
+        f"and above the one of twice the window ({_default('ground_tolerance_m')}:"
+        f"{_default('ground_wide_tolerance_m')})",
+    )
     p.add_argument("--bounds", metavar="XMIN:YMIN:XMAX:YMAX", help="x/y pass-through in metres")
     p.add_argument(
         "--inflate",
@@ -200,6 +229,16 @@ def _config(args: argparse.Namespace) -> IngestConfig:
         kw["grid_shape"] = _grid_shape(args.grid)
     if args.outlier_min is not None and args.outlier_radius is None:
         raise InvalidParameterError("--outlier-min needs --outlier-radius M")
+    if args.ground_tolerance is not None:
+        tol_text, _, wide_text = args.ground_tolerance.partition(":")
+        if not re.fullmatch(_NUM, tol_text) or (wide_text and not re.fullmatch(_NUM, wide_text)):
+            raise InvalidParameterError(
+                f"--ground-tolerance must be M or M:WIDE metres, e.g. 0.5:3, "
+                f"got {args.ground_tolerance!r}"
+            )
+        kw["ground_tolerance_m"] = float(tol_text)
+        if wide_text:
+            kw["ground_wide_tolerance_m"] = float(wide_text)
     if args.statistical is not None:
         k_text, _, std_text = args.statistical.partition(":")
         if not re.fullmatch(r"\d+", k_text) or (std_text and not re.fullmatch(_NUM, std_text)):
@@ -216,6 +255,9 @@ def _config(args: argparse.Namespace) -> IngestConfig:
         "outlier_radius": "outlier_radius_m",
         "outlier_min": "outlier_min_neighbors",
         "ground": "ground",
+        "ground_cell": "ground_cell_m",
+        "ground_window": "ground_window_m",
+        "ground_percentile": "ground_percentile",
         "inflate": "inflate_m",
         "closing": "closing_cells",
         "max_hole": "max_hole_m2",
@@ -286,15 +328,41 @@ def _ground_summary(result: IngestResult, written: list[Path]) -> str:
     if g is None:
         return (
             "no ground model written: --ground none takes z as height above ground, so "
-            "the map has no terrain elevation (missions fly a constant altitude)"
+            "the map has no terrain elevation (plan --export needs --ground-model DTM or "
+            "--flat-ground)"
         )
-    names = [p.name for p in written if p.suffix in {".asc", ".prj"}]
+    names = [p.name for p in written if p.suffix in {".asc", ".prj"} and ".gap" not in p.name]
+    gaps = [p.name for p in written if p.name.endswith(".gap.asc")]
     rows, cols = g.shape
     datum = g.vertical_datum or "unknown vertical datum (heights as in the cloud)"
+    unit = horizontal_unit(g.crs)
+    gap = ""
+    if g.gap is not None and gaps:
+        known = g.gap[np.isfinite(g.elevation) & np.isfinite(g.gap)]
+        top = f", at most {float(known.max()):.2f} {unit}" if known.size else ""
+        extrapolated = float((np.isfinite(g.elevation) & np.isnan(g.gap)).mean())
+        gap = (
+            f"; gaps to the nearest ground sample in {gaps[0]}{top}, "
+            f"{100 * extrapolated:.1f}% extrapolated past the ground returns"
+        )
     return (
         f"wrote ground model {' + '.join(names)}: {cols}x{rows} cells of {g.resolution:g} "
-        f"{horizontal_unit(g.crs)}, "
-        f"{100 * g.coverage:.1f}% with data, elevations in {g.vertical_unit}, {datum}"
+        f"{unit}, {100 * g.coverage:.1f}% with data, elevations in {g.vertical_unit}, {datum}"
+        f"{gap}"
+    )
+
+
+def _normalised_summary(result: Any) -> str | None:
+    """The report's line on a height-normalised cloud (``None`` when it is not one).
+
+    ``result`` is an ingest result, 2D or 3D (anything with ``normalised``).
+    """
+    check = result.normalised
+    if check is None or not check.normalised:
+        return None
+    return (
+        f"{check.describe()}; the map records height_normalised: true, and plan --export "
+        "follows no terrain from it without --ground-model DTM or --flat-ground"
     )
 
 
@@ -347,6 +415,9 @@ def _run(args: argparse.Namespace) -> int:
         print(format_report(result.report))
         print(_summary(result, out))
         print(_ground_summary(result, written))
+        normalised = _normalised_summary(result)
+        if normalised is not None:
+            print(normalised)
         if preview is not None:
             print(f"wrote {preview}")
         if octomap is not None:

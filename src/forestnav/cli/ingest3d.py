@@ -29,13 +29,13 @@ __all__ = ["run_ingest3d"]
 def _targets(cfg: IngestConfig, out: Path) -> list[Path]:
     files = [out.with_suffix(".npz")]
     if cfg.ground != "none":
-        files.append(out.with_suffix(".ground.asc"))
+        files.extend([out.with_suffix(".ground.asc"), out.with_suffix(".ground.gap.asc")])
     return [*files, out]
 
 
 def run_ingest3d(args: argparse.Namespace, cfg: IngestConfig) -> int:
     """Run ``forestnav ingest --3d`` for parsed ``args`` and their config; returns 0."""
-    from forestnav.cli.ingest import EXIT_OK, _check_output, _ProgressBars
+    from forestnav.cli.ingest import EXIT_OK, _check_output, _normalised_summary, _ProgressBars
     from forestnav.maps.voxel import stage_voxel_map
     from forestnav.pointcloud.voxelmap import ingest_voxels
 
@@ -66,7 +66,10 @@ def run_ingest3d(args: argparse.Namespace, cfg: IngestConfig) -> int:
                 bars.close()
         files.check()
         vm = result.vmap
-        stage_voxel_map(vm, out, files, extra={"source": result.source})
+        check = result.normalised
+        normalised = bool(check is not None and check.normalised)
+        extra = {"source": result.source, "height_normalised": normalised}
+        stage_voxel_map(vm, out, files, extra=extra)
         if preview is not None:
             from forestnav.plotting3d import render_map3d_png
 
@@ -91,6 +94,9 @@ def run_ingest3d(args: argparse.Namespace, cfg: IngestConfig) -> int:
                 f"wrote ground model {names}: {g.shape[1]}x{g.shape[0]} cells of "
                 f"{g.resolution:g} {horizontal_unit(g.crs)}, {100 * g.coverage:.1f}% with data"
             )
+        note = _normalised_summary(result)
+        if note is not None:
+            print(note)
         if preview is not None:
             print(f"wrote {preview}")
     return EXIT_OK

@@ -109,7 +109,7 @@ from forestnav.errors import (
 from forestnav.fileio import OutputSet, atomic_write
 from forestnav.limits import check_allocation, format_bytes
 from forestnav.maps.grid import GridMap
-from forestnav.maps.terrain import ground_from_yaml, ground_yaml, prj_text, write_esri_ascii
+from forestnav.maps.terrain import ground_files, ground_from_yaml, stage_ground
 
 if TYPE_CHECKING:
     from forestnav.maps.voxel import VoxelMap
@@ -1237,17 +1237,16 @@ def ros_yaml_targets(grid: GridMap, path: str | os.PathLike[str]) -> list[Path]:
     """Every file :func:`save_ros_yaml` writes for ``grid`` at ``path`` (the YAML last).
 
     The PGM; ``<stem>.raw.pgm`` when the map records an inflation and its
-    obstacles before it; ``<stem>.ground.asc`` and ``<stem>.ground.prj`` when it
-    has a ground model; then the YAML.
+    obstacles before it; the ground model's files when it has one
+    (:func:`~forestnav.maps.terrain.ground_files`: ``<stem>.ground.asc``, its gap
+    grid ``<stem>.ground.gap.asc`` and ``<stem>.ground.prj``); then the YAML.
     """
     yml = Path(path)
     out = [yml.with_suffix(".pgm")]
     if grid.inflation_m > 0 and grid.obstacles is not None:
         out.append(yml.with_suffix(".raw.pgm"))
     if grid.ground is not None:
-        out.append(yml.with_suffix(".ground.asc"))
-        if prj_text(grid.ground.crs) is not None:
-            out.append(yml.with_suffix(".ground.prj"))
+        out.extend(ground_files(grid.ground, yml))
     out.append(yml)
     return out
 
@@ -1288,21 +1287,13 @@ def stage_ros_yaml(
             doc["raw_image"] = raw_img.name
     if extra:
         doc.update(extra)
-    if grid.ground is not None:
-        asc = yml.with_suffix(".ground.asc")
-        doc["ground_model"] = ground_yaml(grid.ground, asc.name)
     with out.open(img) as fh:
         _write_image(fh, grid.occupancy, unknown, img)
     if raw_img is not None:
         with out.open(raw_img) as fh:
             _write_image(fh, grid.raw_occupancy, unknown, raw_img)
     if grid.ground is not None:
-        with out.open(asc, "w") as fh:
-            write_esri_ascii(grid.ground, fh)
-        prj = prj_text(grid.ground.crs)
-        if prj is not None:
-            with out.open(yml.with_suffix(".ground.prj"), "w") as fh:
-                fh.write(prj + "\n")
+        doc["ground_model"] = stage_ground(grid.ground, yml, out)
     with out.open(yml, "w") as fh:
         yaml.safe_dump(doc, fh, sort_keys=False)
     return img
@@ -1324,7 +1315,8 @@ def save_ros_yaml(
     image ``<stem>.raw.pgm`` named by the key ``raw_image``, from which
     clearances are measured. A map with a ground model (``grid.ground``) gets
     ``<stem>.ground.asc`` (an ESRI ASCII grid, with the horizontal CRS in
-    ``<stem>.ground.prj``) and the key ``ground_model``
+    ``<stem>.ground.prj`` and the gaps in ``<stem>.ground.gap.asc``) and the key
+    ``ground_model``
     (:func:`forestnav.maps.terrain.ground_yaml`). All files are written
     together or not at all (:func:`ros_yaml_targets` lists them).
     """

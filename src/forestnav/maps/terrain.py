@@ -21,6 +21,20 @@ Elevations are in ``vertical_unit`` (``to_metres`` converts them) above the
 ``vertical_datum`` when it is known (the vertical part of a compound CRS, such as
 ``EPSG:5703`` NAVD88 height); ``NaN`` marks cells without ground support.
 
+Gap
+---
+Beside the elevations a raster built from a cloud keeps ``gap``: for every cell,
+the distance in the map's horizontal units from its centre to the nearest
+ground sample the DTM was interpolated from (:mod:`forestnav.pointcloud.ground`).
+The ground at a point is the bilinear blend of the four cell centres around it,
+so the gap *at a point* is the largest gap of the cells that blend carries
+weight on (:meth:`GroundRaster.gap_at`): the farthest any of those elevations is
+from a measurement. The export widens its vertical margin with it and refuses
+ground whose gap is too large (:mod:`forestnav.export.altitude`);
+:meth:`GroundRaster.usable_cells` tells a planner which map cells it may fly.
+A raster without ``gap`` (a map written before gaps were recorded) has unknown
+gaps.
+
 File format
 -----------
 An ESRI ASCII grid (``.asc``: ``ncols``, ``nrows``, ``xllcorner``,
@@ -31,7 +45,16 @@ are, it needs no dependency to write, and it is readable text beside a ROS map
 that is text too. Its header cannot hold the vertical datum and unit, so the map
 YAML's ``ground_model`` key names the file and keeps them (see
 :func:`ground_yaml`). Values are written with 4 decimals (0.1 mm in metres),
-no-data as ``-9999``.
+no-data as ``-9999``. The gap is a second grid of the same shape,
+``<stem>.ground.gap.asc``, named by the entry's ``gap_file``.
+
+DTM files
+---------
+:func:`read_dtm` reads a terrain model made elsewhere (an ESRI ASCII grid with
+its ``.prj``, or a GeoTIFF with its GeoKeys) and :func:`dtm_on_map` resamples it
+onto a map's frame, reprojecting with pyproj when its CRS differs from the
+map's, so that it can stand in for the map's own ground
+(``forestnav plan --ground-model``).
 """
 
 from __future__ import annotations
@@ -43,7 +66,7 @@ import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 import numba as nb
 import numpy as np
@@ -51,16 +74,26 @@ from numpy.typing import ArrayLike, NDArray
 
 from forestnav.errors import InvalidParameterError, MapFormatError
 
+if TYPE_CHECKING:
+    from forestnav.fileio import OutputSet
+    from forestnav.maps.grid import GridMap
+
 __all__ = [
     "NODATA",
     "GroundRaster",
     "bilinear",
+    "dtm_on_map",
     "elevations",
+    "ground_files",
     "ground_from_yaml",
     "ground_yaml",
     "horizontal_unit",
+    "read_dtm",
     "read_esri_ascii",
     "split_crs",
+    "stage_ground",
+    "stencil_max",
+    "stencil_maxima",
     "write_esri_ascii",
 ]
 
@@ -119,6 +152,50 @@ def elevations(
     return out
 
 
+@nb.njit(cache=True)
+def stencil_max(g: NDArray[np.float64], fx: float, fy: float) -> float:
+    """The largest ``g`` among the cells :func:`bilinear` weighs at ``(fx, fy)``.
+
+    The same stencil as :func:`bilinear` (the four centres around the point, a
+    corner counted only when its weight is above 0, the outer half cell clamped);
+    ``NaN`` where :func:`bilinear` of an array with the same ``NaN`` cells is.
+    """
+    rows, cols = g.shape
+    if not (-0.5 <= fx <= cols - 0.5 and -0.5 <= fy <= rows - 0.5):  # NaN fails too
+        return math.nan
+    fx = min(max(fx, 0.0), cols - 1.0)
+    fy = min(max(fy, 0.0), rows - 1.0)
+    i0 = min(int(math.floor(fx)), max(cols - 2, 0))
+    j0 = min(int(math.floor(fy)), max(rows - 2, 0))
+    tx = fx - i0
+    ty = fy - j0
+    i1 = min(i0 + 1, cols - 1)
+    j1 = min(j0 + 1, rows - 1)
+    out = -math.inf
+    for v, w in (
+        (g[j0, i0], (1 - tx) * (1 - ty)),
+        (g[j0, i1], tx * (1 - ty)),
+        (g[j1, i0], (1 - tx) * ty),
+        (g[j1, i1], tx * ty),
+    ):
+        if w > 0:
+            if math.isnan(v):
+                return math.nan
+            out = max(out, v)
+    return out
+
+
+@nb.njit(cache=True)
+def stencil_maxima(
+    g: NDArray[np.float64], fx: NDArray[np.float64], fy: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """:func:`stencil_max` at every ``(fx[k], fy[k])``."""
+    out = np.empty(fx.shape[0])
+    for k in range(fx.shape[0]):
+        out[k] = stencil_max(g, fx[k], fy[k])
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class GroundRaster:
     """Ground elevation on a regular raster, aligned with a map's frame.
@@ -144,7 +221,17 @@ class GroundRaster:
     to_metres
         Metres per ``vertical_unit`` (1.0 for metres, 1200/3937 for US survey feet).
     method
-        How the ground was obtained (``"classified"``, ``"estimated"``), for reports.
+        How the ground was obtained (``"classified"``, ``"estimated"``, ``"dtm"``),
+        for reports.
+    gap
+        ``(rows, cols)`` distance from every cell centre to the nearest ground
+        sample, in the map's horizontal units (``NaN``: unknown for that cell), or
+        ``None`` when the gaps are not known at all (see the module docstring).
+        Stored as a read-only copy.
+    normalised
+        True when the ground is flat only because the cloud was height-normalised
+        (its z were heights above ground): the raster then says nothing of the
+        terrain (:func:`forestnav.pointcloud.ground.normalised_check`).
 
     Examples
     --------
@@ -162,6 +249,8 @@ class GroundRaster:
     vertical_unit: str = "metre"
     to_metres: float = 1.0
     method: str = ""
+    gap: NDArray[np.float64] | None = None
+    normalised: bool = False
 
     def __post_init__(self) -> None:
         e = np.array(self.elevation, dtype=np.float64, copy=True, order="C")
@@ -170,6 +259,17 @@ class GroundRaster:
         if np.isinf(e).any():
             raise MapFormatError("ground elevation must be finite or NaN (no data), not infinite")
         e.setflags(write=False)
+        if self.gap is not None:
+            gap = np.array(self.gap, dtype=np.float64, copy=True, order="C")
+            if gap.shape != e.shape:
+                raise MapFormatError(
+                    f"ground gap raster shape {gap.shape} differs from the elevation's {e.shape}"
+                )
+            if np.isinf(gap).any() or (gap < 0).any():
+                raise MapFormatError("ground gaps must be finite distances >= 0 or NaN (unknown)")
+            gap.setflags(write=False)
+            object.__setattr__(self, "gap", gap)
+        object.__setattr__(self, "normalised", bool(self.normalised))
         res = float(self.resolution)
         if not math.isfinite(res) or res <= 0:
             raise MapFormatError(f"ground resolution must be > 0, got {self.resolution}")
@@ -252,6 +352,101 @@ class GroundRaster:
         e = np.ascontiguousarray(self.elevation[::-1])
         e.setflags(write=False)
         return e
+
+    @functools.cached_property
+    def _gap_bottom_up(self) -> NDArray[np.float64]:
+        """The gap where there is ground (``inf`` where unknown), ``NaN`` where there is none."""
+        finite = np.isfinite(self.elevation)
+        if self.gap is None:
+            g = np.where(finite, np.inf, np.nan)
+        else:
+            g = np.where(finite, np.where(np.isnan(self.gap), np.inf, self.gap), np.nan)
+        out = np.ascontiguousarray(g[::-1], dtype=np.float64)
+        out.setflags(write=False)
+        return out
+
+    def gap_at(self, xy_world: ArrayLike) -> NDArray[np.float64]:
+        """The gap at world points ``(N, 2)``: the largest of the cells the ground there blends.
+
+        :meth:`elevation_at` at a point is a blend of up to four cell centres;
+        this is the largest gap among the cells with a weight above 0
+        (:func:`stencil_max`), in the map's horizontal units. ``NaN`` exactly
+        where :meth:`elevation_at` is ``NaN``; ``inf`` where the gap is not
+        known (no ``gap`` raster, or a ``NaN`` cell in it).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> g = GroundRaster(np.zeros((2, 2)), 1.0, (0.0, 0.0),
+        ...                  gap=np.array([[0.0, 3.0], [1.0, 2.0]]))
+        >>> g.gap_at([[0.5, 0.5], [1.0, 1.0], [1.5, 1.0]]).tolist()
+        [1.0, 3.0, 3.0]
+        """
+        pts = np.asarray(xy_world, dtype=np.float64).reshape(-1, 2)
+        fx, fy = self.lattice(pts)
+        return stencil_maxima(self._gap_bottom_up, fx, fy)
+
+    def usable(self, max_gap: float) -> NDArray[np.bool_]:
+        """``(rows, cols)``: cells with an elevation and a gap of at most ``max_gap``.
+
+        With unknown gaps (``gap`` is ``None``) every cell with an elevation
+        counts; a ``NaN`` cell of ``gap`` never does.
+        """
+        ok = np.isfinite(self.elevation)
+        if self.gap is not None:
+            ok &= self.gap <= float(max_gap)  # NaN (unknown) compares False
+        return np.asarray(ok, dtype=np.bool_)
+
+    def usable_cells(self, grid: GridMap, max_gap: float) -> NDArray[np.bool_]:
+        """``(H, W)`` cells of ``grid`` over whose whole square the ground is usable.
+
+        A map cell is usable when :meth:`elevation_at` has a value and
+        :meth:`gap_at` is at most ``max_gap`` at *every* point of its closed
+        square. The ground at a point blends the four raster centres around it
+        (those with a weight above 0), so over the square's lattice interval
+        ``[a, b]`` (:meth:`lattice` of its edges, clamped to the outer centres as
+        :func:`bilinear` clamps) the raster columns ``floor(a) .. ceil(b)`` are
+        blended somewhere, and likewise the rows; the cell is usable exactly
+        when every raster cell of that rectangle is :meth:`usable` and the
+        square lies on the raster. Counted with a summed-area table, so the
+        cost is one pass over each grid.
+
+        Parameters
+        ----------
+        grid
+            A map in the raster's frame (its ``GridMap.ground``).
+        max_gap
+            Largest usable gap, in the map's horizontal units.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> e = np.zeros((4, 4)); e[0, 3] = np.nan              # one raster cell without data
+        >>> g = GroundRaster(e, 1.0, (-1.0, -1.0), gap=np.zeros((4, 4)))
+        >>> from forestnav.maps.grid import GridMap
+        >>> g.usable_cells(GridMap(np.zeros((2, 2), bool)), max_gap=1.0).astype(int).tolist()
+        [[1, 0], [1, 1]]
+        """
+        rows, cols = self.shape
+        ok = self.usable(max_gap)[::-1]  # row 0 at the bottom, as the lattice counts rows
+        bad = np.zeros((rows + 1, cols + 1), dtype=np.int64)
+        bad[1:, 1:] = np.cumsum(np.cumsum(~ok, axis=0), axis=1)
+        h, w = grid.shape
+        xs = grid.origin[0] + np.arange(w + 1, dtype=np.float64) * grid.resolution
+        ys = grid.origin[1] + np.arange(h + 1, dtype=np.float64) * grid.resolution
+        fx, _ = self.lattice(np.column_stack([xs, np.full(w + 1, self.origin[1])]))
+        _, fy = self.lattice(np.column_stack([np.full(h + 1, self.origin[0]), ys]))
+        c0, c1, col_on = _blended(fx[:-1], fx[1:], cols)
+        r0, r1, row_on = _blended(fy[:-1], fy[1:], rows)
+        # grid row y (from the top) spans the lattice rows of world band h - 1 - y
+        r0, r1, row_on = r0[::-1], r1[::-1], row_on[::-1]
+        count = (
+            bad[r1[:, None] + 1, c1[None, :] + 1]
+            - bad[r0[:, None], c1[None, :] + 1]
+            - bad[r1[:, None] + 1, c0[None, :]]
+            + bad[r0[:, None], c0[None, :]]
+        )
+        return np.asarray((count == 0) & row_on[:, None] & col_on[None, :], dtype=np.bool_)
 
     def sample_along(
         self, segment_world: ArrayLike, spacing: float, *, breaks: bool = False
@@ -343,6 +538,19 @@ class GroundRaster:
         return np.asarray(self.elevation * self.to_metres, dtype=np.float64)
 
 
+def _blended(
+    a: NDArray[np.float64], b: NDArray[np.float64], n: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.bool_]]:
+    """Raster indices ``lo..hi`` that :func:`bilinear` weighs over lattice intervals ``[a, b]``.
+
+    Also whether each interval lies on the raster (``[-0.5, n - 0.5]``).
+    """
+    on = (a >= -0.5) & (b <= n - 0.5)
+    lo = np.floor(np.clip(a, 0.0, n - 1.0)).astype(np.int64)
+    hi = np.ceil(np.clip(b, 0.0, n - 1.0)).astype(np.int64)
+    return np.minimum(lo, n - 1), np.minimum(hi, n - 1), on
+
+
 def _crossings(x0: float, x1: float, y0: float, y1: float) -> NDArray[np.float64]:
     """Fractions ``t`` in ``(0, 1)`` of a leg where its lattice coordinates pass an integer."""
     out = []
@@ -429,19 +637,28 @@ def _unit(c: Any) -> tuple[str | None, float | None]:
 
 
 # ---------------------------------------------------------- ESRI ASCII grid
-def write_esri_ascii(raster: GroundRaster, fh: IO[Any]) -> None:
-    """Write ``raster`` as an ESRI ASCII grid to the text file ``fh`` (no-data ``-9999``)."""
+def write_esri_ascii(
+    raster: GroundRaster, fh: IO[Any], values: NDArray[np.float64] | None = None
+) -> None:
+    """Write ``raster`` as an ESRI ASCII grid to the text file ``fh`` (no-data ``-9999``).
+
+    ``values`` (the raster's shape) are written instead of its elevations: the
+    gap grid is written this way, on the same lattice.
+    """
     rows, cols = raster.shape
+    data = raster.elevation if values is None else np.asarray(values, dtype=np.float64)
+    if data.shape != (rows, cols):
+        raise InvalidParameterError(f"values of shape {data.shape} for a raster of {(rows, cols)}")
     fh.write(
         f"ncols {cols}\nnrows {rows}\nxllcorner {raster.origin[0]!r}\n"
         f"yllcorner {raster.origin[1]!r}\ncellsize {raster.resolution!r}\n"
         f"NODATA_value {NODATA:g}\n"
     )
-    e = np.round(raster.elevation, _DECIMALS)
+    e = np.round(data, _DECIMALS)
     e = np.where(np.isnan(e), NODATA, e)
-    if np.any(e[np.isfinite(raster.elevation)] == NODATA):
+    if np.any(e[np.isfinite(data)] == NODATA):
         raise InvalidParameterError(
-            f"a ground elevation equals the no-data value {NODATA:g}; cannot write it as .asc"
+            f"a ground value equals the no-data value {NODATA:g}; cannot write it as .asc"
         )
     buf = io.StringIO()
     np.savetxt(buf, e, fmt=f"%.{_DECIMALS}f")
@@ -556,11 +773,50 @@ def _read_prj(path: Path) -> str | None:
 
 
 # -------------------------------------------------------------- map YAML key
-def ground_yaml(raster: GroundRaster, file_name: str) -> dict[str, Any]:
+def ground_files(raster: GroundRaster, yaml_path: str | os.PathLike[str]) -> list[Path]:
+    """The files :func:`stage_ground` writes beside the map YAML ``yaml_path``.
+
+    ``<stem>.ground.asc``, ``<stem>.ground.gap.asc`` when the gaps are known,
+    and ``<stem>.ground.prj`` when the raster has a CRS that has a WKT.
+    """
+    yml = Path(yaml_path)
+    out = [yml.with_suffix(".ground.asc")]
+    if raster.gap is not None:
+        out.append(yml.with_suffix(".ground.gap.asc"))
+    if prj_text(raster.crs) is not None:
+        out.append(yml.with_suffix(".ground.prj"))
+    return out
+
+
+def stage_ground(
+    raster: GroundRaster, yaml_path: str | os.PathLike[str], out: OutputSet
+) -> dict[str, Any]:
+    """Stage the ground files of a map YAML in ``out``; returns its ``ground_model`` entry."""
+    yml = Path(yaml_path)
+    asc = yml.with_suffix(".ground.asc")
+    gap = yml.with_suffix(".ground.gap.asc") if raster.gap is not None else None
+    with out.open(asc, "w") as fh:
+        write_esri_ascii(raster, fh)
+    if gap is not None:
+        with out.open(gap, "w") as fh:
+            write_esri_ascii(raster, fh, raster.gap)
+    prj = prj_text(raster.crs)
+    if prj is not None:
+        with out.open(yml.with_suffix(".ground.prj"), "w") as fh:
+            fh.write(prj + "\n")
+    return ground_yaml(raster, asc.name, None if gap is None else gap.name)
+
+
+def ground_yaml(
+    raster: GroundRaster, file_name: str, gap_file: str | None = None
+) -> dict[str, Any]:
     """The ``ground_model`` entry of a ROS map YAML for ``raster`` stored in ``file_name``.
 
     It names the file and keeps what the ``.asc`` cannot hold: the vertical
-    datum, the vertical unit and its factor to metres, and the method.
+    datum, the vertical unit and its factor to metres, the method, the file of
+    the gap grid (``gap_file``, in the map's horizontal units; absent when the
+    gaps are unknown) and ``normalised`` (the ground is flat because the cloud
+    was height-normalised).
 
     Examples
     --------
@@ -569,7 +825,7 @@ def ground_yaml(raster: GroundRaster, file_name: str) -> dict[str, Any]:
     >>> ground_yaml(g, "map.ground.asc")["vertical_datum"]
     'EPSG:5703'
     """
-    return {
+    entry: dict[str, Any] = {
         "file": file_name,
         "format": "esri_ascii",
         "vertical_datum": raster.vertical_datum,
@@ -577,10 +833,19 @@ def ground_yaml(raster: GroundRaster, file_name: str) -> dict[str, Any]:
         "to_metres": float(raster.to_metres),
         "method": raster.method or None,
     }
+    if gap_file is not None:
+        entry["gap_file"] = gap_file
+    entry["normalised"] = bool(raster.normalised)
+    return entry
 
 
 def ground_from_yaml(entry: Any, yaml_path: Path, crs: str | None) -> GroundRaster:
-    """Read the raster named by a map YAML's ``ground_model`` entry (relative to the YAML)."""
+    """Read the raster named by a map YAML's ``ground_model`` entry (relative to the YAML).
+
+    The gap grid named by ``gap_file`` is read too and must have the elevation
+    grid's lattice; an entry without it (a map written before gaps were
+    recorded) gives a raster whose gaps are unknown (``gap`` is ``None``).
+    """
     if isinstance(entry, str):
         entry = {"file": entry}
     if not isinstance(entry, dict) or not isinstance(entry.get("file"), str):
@@ -596,15 +861,292 @@ def ground_from_yaml(entry: Any, yaml_path: Path, crs: str | None) -> GroundRast
         factor = float(entry.get("to_metres", 1.0))
     except (TypeError, ValueError):
         raise MapFormatError(f"{yaml_path}: ground_model to_metres must be a number") from None
+    normalised = entry.get("normalised", False)
+    if not isinstance(normalised, bool):
+        raise MapFormatError(
+            f"{yaml_path}: ground_model normalised must be true or false, got {normalised!r}"
+        )
     datum = entry.get("vertical_datum")
     fields: dict[str, Any] = {
         "vertical_datum": None if datum is None else str(datum),
         "vertical_unit": str(entry.get("vertical_unit") or "metre"),
         "to_metres": factor,
         "method": str(entry.get("method") or ""),
+        "normalised": normalised,
     }
     raster = read_esri_ascii(path, **fields)
-    if raster.crs is None and crs is not None:
+    gap_name = entry.get("gap_file")
+    if gap_name is not None:
+        if not isinstance(gap_name, str):
+            raise MapFormatError(f"{yaml_path}: ground_model gap_file must be a file name")
+        g = Path(gap_name)
+        gap = read_esri_ascii(g if g.is_absolute() else yaml_path.parent / g, crs=None)
+        same = (
+            gap.shape == raster.shape
+            and math.isclose(gap.resolution, raster.resolution, rel_tol=1e-9)
+            and np.allclose(gap.origin, raster.origin, rtol=0, atol=1e-6 * raster.resolution)
+        )
+        if not same:
+            raise MapFormatError(
+                f"{yaml_path}: the gap grid {g.name} does not share the ground grid's cells "
+                f"({gap.shape[1]}x{gap.shape[0]} vs {raster.shape[1]}x{raster.shape[0]}); "
+                "write both from one map"
+            )
+        fields["gap"] = gap.elevation
+    h = raster.crs
+    if h is None and crs is not None:
         h = split_crs(crs)[0]
-        raster = GroundRaster(raster.elevation, raster.resolution, raster.origin, h, **fields)
-    return raster
+    return GroundRaster(raster.elevation, raster.resolution, raster.origin, h, **fields)
+
+
+# ------------------------------------------------------------------ DTM files
+#: File endings :func:`read_dtm` reads.
+DTM_SUFFIXES = (".asc", ".tif", ".tiff")
+
+# GeoTIFF (OGC 19-008r4) tags and keys
+_PIXEL_SCALE, _TIEPOINT, _TRANSFORMATION, _GEOKEYS, _GDAL_NODATA = 33550, 33922, 34264, 34735, 42113
+_GT_RASTER_TYPE, _GEOGRAPHIC_TYPE, _PROJECTED_TYPE, _VERTICAL_TYPE = 1025, 2048, 3072, 4096
+_PIXEL_IS_POINT = 2
+_USER_DEFINED = 32767
+
+
+def read_dtm(path: str | os.PathLike[str]) -> GroundRaster:
+    """A terrain model file as a :class:`GroundRaster` in its own CRS and lattice.
+
+    * ``.asc``: an ESRI ASCII grid, its CRS from the ``.prj`` of the same stem;
+    * ``.tif`` / ``.tiff``: a single-band GeoTIFF, its lattice from the
+      ``ModelPixelScale`` and ``ModelTiepoint`` tags (north-up; a rotated
+      ``ModelTransformation`` is refused), its CRS from the GeoKeys (the EPSG code
+      of ``ProjectedCSTypeGeoKey`` or ``GeographicTypeGeoKey``, with
+      ``VerticalCSTypeGeoKey`` as the vertical datum), no-data from
+      ``GDAL_NODATA`` or ``NaN``. ``PixelIsPoint`` rasters are shifted by half a
+      pixel, as GDAL does.
+
+    The elevations' unit is that of the vertical CRS when one is given, else
+    the horizontal CRS's (metres for a raster without a CRS). Every cell with
+    an elevation has gap 0: the file is taken as a measured terrain model.
+
+    Raises
+    ------
+    MapFormatError
+        An unknown ending, a missing or malformed file, a GeoTIFF without its
+        georeferencing tags; one line naming the file.
+    """
+    p = Path(path)
+    suffix = p.suffix.lower()
+    if suffix not in DTM_SUFFIXES:
+        raise MapFormatError(
+            f"a ground model file must be an ESRI ASCII grid (.asc) or a GeoTIFF (.tif), "
+            f"got {p.name}"
+        )
+    if suffix == ".asc":
+        raster = read_esri_ascii(p, method="dtm")
+        crs = raster.crs
+        elevation, cell, origin = raster.elevation, raster.resolution, raster.origin
+    else:
+        elevation, cell, origin, crs = _read_geotiff(p)
+    horizontal, datum, unit, factor = split_crs(crs)
+    return GroundRaster(
+        elevation,
+        cell,
+        origin,
+        horizontal,
+        vertical_datum=datum,
+        vertical_unit=unit or "metre",
+        to_metres=factor or 1.0,
+        method="dtm",
+        gap=np.where(np.isfinite(elevation), 0.0, np.nan),
+    )
+
+
+def _read_geotiff(p: Path) -> tuple[NDArray[np.float64], float, tuple[float, float], str | None]:
+    """Elevations (row 0 north), cell size, lower-left corner and CRS of a GeoTIFF DTM."""
+    try:
+        import tifffile
+    except ImportError:  # pragma: no cover - a declared dependency
+        raise MapFormatError("reading a GeoTIFF ground model needs the tifffile package") from None
+    try:
+        with tifffile.TiffFile(p) as tif:
+            page = tif.pages.first
+            tags = {t.code: t.value for t in page.tags.values()}
+            data = np.asarray(page.asarray(), dtype=np.float64)
+    except FileNotFoundError:
+        raise MapFormatError(f"ground model file not found: {p}") from None
+    except Exception as exc:  # tifffile raises many kinds for a file that is not a TIFF
+        raise MapFormatError(f"{p}: not a readable GeoTIFF ({exc})") from None
+    if data.ndim == 3 and 1 in (data.shape[0], data.shape[-1]):
+        data = data.reshape(data.shape[1:] if data.shape[0] == 1 else data.shape[:2])
+    if data.ndim != 2:
+        raise MapFormatError(f"{p}: a ground model GeoTIFF must have one band, got {data.shape}")
+    if _TRANSFORMATION in tags and (_PIXEL_SCALE not in tags or _TIEPOINT not in tags):
+        m = np.asarray(tags[_TRANSFORMATION], dtype=np.float64).reshape(4, 4)
+        if m[0, 1] != 0 or m[1, 0] != 0 or m[0, 0] <= 0 or m[1, 1] >= 0:
+            raise MapFormatError(f"{p}: a rotated GeoTIFF is not supported; warp it north-up")
+        scale = [float(m[0, 0]), float(-m[1, 1])]
+        tie = [0.0, 0.0, 0.0, float(m[0, 3]), float(m[1, 3]), 0.0]
+    elif _PIXEL_SCALE in tags and _TIEPOINT in tags:
+        scale = [float(v) for v in tags[_PIXEL_SCALE][:2]]
+        tie = [float(v) for v in tags[_TIEPOINT][:6]]
+    else:
+        raise MapFormatError(
+            f"{p}: a GeoTIFF needs ModelPixelScale and ModelTiepoint tags to place it"
+        )
+    sx, sy = scale
+    if not (math.isfinite(sx) and sx > 0 and math.isfinite(sy) and sy > 0):
+        raise MapFormatError(f"{p}: bad GeoTIFF pixel scale {sx:g}, {sy:g}")
+    if not math.isclose(sx, sy, rel_tol=1e-6):
+        raise MapFormatError(
+            f"{p}: the GeoTIFF's pixels are {sx:g} x {sy:g}; a ground model needs square cells"
+        )
+    keys = _geokeys(tags.get(_GEOKEYS))
+    i, j, _, x, y, _ = tie
+    left = x - i * sx
+    top = y + j * sy
+    if keys.get(_GT_RASTER_TYPE) == _PIXEL_IS_POINT:  # the tiepoint is a pixel's centre
+        left -= 0.5 * sx
+        top += 0.5 * sy
+    nodata = tags.get(_GDAL_NODATA)
+    if nodata is not None:
+        try:
+            value = float(str(nodata).strip().strip("\x00"))
+        except ValueError:
+            raise MapFormatError(f"{p}: bad GDAL_NODATA value {nodata!r}") from None
+        data[data == value] = np.nan
+    data[~np.isfinite(data)] = np.nan
+    rows = data.shape[0]
+    return data, sx, (left, top - rows * sy), _geokey_crs(keys)
+
+
+def _geokeys(directory: Any) -> dict[int, Any]:
+    """The short (SHORT-valued) GeoKeys of a GeoKeyDirectory tag, by key id."""
+    if directory is None:
+        return {}
+    d = [int(v) for v in directory]
+    out: dict[int, Any] = {}
+    for k in range(4, 4 + 4 * d[3], 4):
+        key, location, _, value = d[k : k + 4]
+        if location == 0:  # stored in the directory itself
+            out[key] = value
+    return out
+
+
+def _geokey_crs(keys: dict[int, Any]) -> str | None:
+    """``"EPSG:h"`` or ``"EPSG:h+v"`` from the GeoKeys (``None`` without a code)."""
+    h = keys.get(_PROJECTED_TYPE) or keys.get(_GEOGRAPHIC_TYPE)
+    if not h or h == _USER_DEFINED:
+        return None
+    v = keys.get(_VERTICAL_TYPE)
+    return f"EPSG:{h}+{v}" if v and v != _USER_DEFINED else f"EPSG:{h}"
+
+
+def dtm_on_map(dtm: GroundRaster, grid: GridMap) -> GroundRaster:
+    """The DTM resampled onto ``grid``'s frame, to stand in for its ground model.
+
+    The result covers the grid and one cell more on every side. When the DTM's
+    horizontal CRS is the map's (or either is unknown: a DTM without a CRS is
+    taken to be in the map's frame), the result keeps the DTM's own cells,
+    shifted by whole cells, so every elevation is the file's. Otherwise its cells
+    are about the DTM's size in the map's units, and each centre is projected
+    into the DTM's CRS with pyproj and read there (:meth:`GroundRaster.elevation_at`).
+    Gaps are 0 where there is an elevation; the vertical datum and unit are the
+    DTM's.
+
+    Raises
+    ------
+    MapFormatError
+        A map in a local frame with a DTM in a CRS (nothing places one on the
+        other), a CRS pyproj cannot relate, or a DTM that covers no part of the map.
+    """
+    from forestnav.limits import check_allocation
+
+    map_crs = split_crs(grid.crs)[0] if grid.crs else None
+    w, h = grid.width * grid.resolution, grid.height * grid.resolution
+    x0, y0 = grid.origin
+    transform = None
+    if map_crs is None and dtm.crs is not None:
+        raise MapFormatError(
+            f"the ground model is in {dtm.crs} but the map has no CRS (a local frame): nothing "
+            "places one on the other; give a DTM in the map's frame, without a .prj"
+        )
+    if map_crs is not None and dtm.crs is not None and not _same_crs(map_crs, dtm.crs):
+        import pyproj
+
+        try:
+            transform = pyproj.Transformer.from_crs(map_crs, dtm.crs, always_xy=True)
+        except Exception as exc:
+            raise MapFormatError(f"cannot relate {dtm.crs} to the map's {map_crs}: {exc}") from None
+    if transform is None:
+        cell = dtm.resolution
+        ox = dtm.origin[0] + math.floor((x0 - cell - dtm.origin[0]) / cell) * cell
+        oy = dtm.origin[1] + math.floor((y0 - cell - dtm.origin[1]) / cell) * cell
+    else:
+        mid = np.array([[x0 + 0.5 * w, y0 + 0.5 * h]])
+        step = max(grid.resolution, 1e-3)
+        a = np.column_stack(transform.transform(mid[:, 0], mid[:, 1]))
+        b = np.column_stack(transform.transform(mid[:, 0] + step, mid[:, 1]))
+        per_unit = float(np.hypot(*(b - a)[0])) / step  # DTM units per map unit
+        if not math.isfinite(per_unit) or per_unit <= 0:
+            raise MapFormatError(f"cannot project the map's {map_crs} into {dtm.crs}")
+        cell = dtm.resolution / per_unit
+        ox, oy = x0 - cell, y0 - cell
+    cols = int(math.ceil((x0 + w + cell - ox) / cell - 1e-9))
+    rows = int(math.ceil((y0 + h + cell - oy) / cell - 1e-9))
+    check_allocation(
+        float(cols) * rows * 48.0,
+        f"the ground model resampled onto the map: {cols}x{rows} cells of {cell:.4g}",
+        hint="use a coarser DTM",
+    )
+    if transform is None:
+        # whole-cell shifts of the DTM's own lattice: its values, as they are
+        dr, dc = dtm.shape
+        c0 = round((ox - dtm.origin[0]) / cell)
+        r0 = round((dtm.origin[1] + dr * cell - (oy + rows * cell)) / cell)  # rows from the top
+        elev = np.full((rows, cols), np.nan)
+        rs, re_ = max(r0, 0), min(r0 + rows, dr)
+        cs, ce = max(c0, 0), min(c0 + cols, dc)
+        if rs < re_ and cs < ce:
+            elev[rs - r0 : re_ - r0, cs - c0 : ce - c0] = dtm.elevation[rs:re_, cs:ce]
+    else:
+        xs = ox + (np.arange(cols) + 0.5) * cell
+        ys = oy + (rows - 0.5 - np.arange(rows)) * cell
+        gx, gy = np.meshgrid(xs, ys)
+        px, py = transform.transform(gx.ravel(), gy.ravel())
+        elev = dtm.elevation_at(np.column_stack([px, py])).reshape(rows, cols)
+    out = GroundRaster(
+        elev,
+        cell,
+        (ox, oy),
+        map_crs,
+        vertical_datum=dtm.vertical_datum,
+        vertical_unit=dtm.vertical_unit,
+        to_metres=dtm.to_metres,
+        method="dtm",
+        gap=np.where(np.isfinite(elev), 0.0, np.nan),
+    )
+    inner = out.elevation_at(grid.cell_to_world(_corners_and_centre(grid)))
+    if not np.isfinite(inner).any():
+        e = dtm.extent
+        raise MapFormatError(
+            f"the ground model covers {e[0]:.6g}..{e[2]:.6g} x {e[1]:.6g}..{e[3]:.6g} "
+            f"({dtm.crs or 'no CRS'}), no part of the map; give a DTM of the map's area"
+        )
+    return out
+
+
+def _corners_and_centre(grid: GridMap) -> NDArray[np.float64]:
+    """Cell centres of a sparse lattice over the grid (every 1/16 of each side)."""
+    xs = np.linspace(0, grid.width - 1, 17)
+    ys = np.linspace(0, grid.height - 1, 17)
+    gx, gy = np.meshgrid(xs, ys)
+    return np.column_stack([gx.ravel(), gy.ravel()])
+
+
+def _same_crs(a: str, b: str) -> bool:
+    if a == b:
+        return True
+    try:
+        import pyproj
+
+        return bool(pyproj.CRS.from_user_input(a).equals(pyproj.CRS.from_user_input(b)))
+    except Exception:
+        return False

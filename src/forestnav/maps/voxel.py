@@ -409,14 +409,12 @@ _ARRAYS = ("occupancy", "obstacles", "unknown")
 
 def voxel_map_targets(vmap: VoxelMap, path: str | os.PathLike[str]) -> list[Path]:
     """Every file :func:`save_voxel_map` writes for ``vmap`` at ``path`` (the YAML last)."""
-    from forestnav.maps.terrain import prj_text
+    from forestnav.maps.terrain import ground_files
 
     yml = _check_yaml_path(path)
     out = [yml.with_suffix(".npz")]
     if vmap.ground is not None:
-        out.append(yml.with_suffix(".ground.asc"))
-        if prj_text(vmap.ground.crs) is not None:
-            out.append(yml.with_suffix(".ground.prj"))
+        out.extend(ground_files(vmap.ground, yml))
     out.append(yml)
     return out
 
@@ -439,7 +437,7 @@ def stage_voxel_map(
 
     Returns the ``.npz`` path.
     """
-    from forestnav.maps.terrain import ground_yaml, prj_text, write_esri_ascii
+    from forestnav.maps.terrain import stage_ground
 
     yml = _check_yaml_path(path)
     npz = yml.with_suffix(".npz")
@@ -469,18 +467,10 @@ def stage_voxel_map(
         arrays["obstacles"] = vmap.obstacles
     if unknown is not None:
         arrays["unknown"] = np.asarray(unknown, dtype=bool)
-    if vmap.ground is not None:
-        asc = yml.with_suffix(".ground.asc")
-        doc["ground_model"] = ground_yaml(vmap.ground, asc.name)
     with out.open(npz) as fh:
         np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
     if vmap.ground is not None:
-        with out.open(asc, "w") as fh:
-            write_esri_ascii(vmap.ground, fh)
-        prj = prj_text(vmap.ground.crs)
-        if prj is not None:
-            with out.open(yml.with_suffix(".ground.prj"), "w") as fh:
-                fh.write(prj + "\n")
+        doc["ground_model"] = stage_ground(vmap.ground, yml, out)
     with out.open(yml, "w") as fh:
         yaml.safe_dump(doc, fh, sort_keys=False)
     return npz

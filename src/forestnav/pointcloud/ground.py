@@ -16,6 +16,7 @@ lie on slopes, still give heights above ground rather than elevations.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
@@ -23,7 +24,7 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
-from scipy.spatial import Delaunay, QhullError, cKDTree
+from scipy.spatial import ConvexHull, Delaunay, QhullError, cKDTree
 
 from forestnav.errors import InvalidParameterError, PointCloudError
 from forestnav.pointcloud.cloud import PointCloud
@@ -36,12 +37,14 @@ __all__ = [
     "NOISE_CLASSES",
     "GroundMethod",
     "GroundModel",
+    "NormalisedCheck",
     "estimate_ground",
     "ground_from_classified",
     "ground_model",
     "ground_raster",
     "has_ground_class",
     "height_above_ground",
+    "normalised_check",
     "smooth_plane_preserving",
 ]
 
@@ -77,7 +80,11 @@ class GroundModel:
         Number of ground samples the raster was interpolated from.
     seeds_xy
         ``(seeds, 2)`` world x/y of those samples (where the ground was seen), or
-        ``None`` when not kept.
+        ``None`` when not kept. For classified ground a sample is the centroid of
+        the ground returns of one DTM cell; for estimated ground, the accepted
+        low point of one cell.
+    seeds_z
+        ``(seeds,)`` their elevations in the cloud's vertical unit, or ``None``.
     """
 
     elevation: NDArray[np.float64]
@@ -86,6 +93,22 @@ class GroundModel:
     method: str
     seeds: int
     seeds_xy: NDArray[np.float64] | None = None
+    seeds_z: NDArray[np.float64] | None = None
+
+    @functools.cached_property
+    def hull(self) -> NDArray[np.float64] | None:
+        """``(K, 2)`` vertices of the seeds' convex hull, counter-clockwise; ``None`` if flat.
+
+        The TIN covers exactly this polygon; outside it the DTM is extrapolated.
+        ``None`` with fewer than 3 seeds or seeds on a line (no TIN at all).
+        """
+        if self.seeds_xy is None or len(self.seeds_xy) < 3:
+            return None
+        try:
+            h = ConvexHull(self.seeds_xy)
+        except QhullError:
+            return None
+        return np.asarray(self.seeds_xy[h.vertices], dtype=np.float64)
 
     def support_distance(self, xy: ArrayLike) -> NDArray[np.float64]:
         """Distance from world points ``(N, 2)`` to the nearest ground sample (``inf``: none)."""
@@ -331,7 +354,9 @@ def ground_from_classified(cloud: PointCloud, *, cell_m: float) -> GroundModel:
     uniq, inv, cnt = np.unique(cid, return_inverse=True, return_counts=True)
     seeds = np.column_stack([np.bincount(inv, weights=g[:, k]) / cnt for k in range(3)])
     elev = _interpolate(seeds, (ox, oy), (ny, nx), cell)
-    return GroundModel(elev, (ox, oy), cell, "classified", len(uniq), seeds[:, :2].copy())
+    return GroundModel(
+        elev, (ox, oy), cell, "classified", len(uniq), seeds[:, :2].copy(), seeds[:, 2].copy()
+    )
 
 
 def _low_points(
@@ -480,7 +505,13 @@ def estimate_ground(
     if smooth:
         elev = smooth_plane_preserving(elev)
     return GroundModel(
-        np.asarray(elev, np.float64), (ox, oy), cell, "estimated", len(seeds), seeds[:, :2].copy()
+        np.asarray(elev, np.float64),
+        (ox, oy),
+        cell,
+        "estimated",
+        len(seeds),
+        seeds[:, :2].copy(),
+        seeds[:, 2].copy(),
     )
 
 
@@ -587,6 +618,7 @@ def ground_raster(
     crs: str | None,
     support_m: float,
     cell_m: float | None = None,
+    normalised: bool = False,
 ) -> GroundRaster:
     """The DTM as a :class:`~forestnav.maps.terrain.GroundRaster` over a map's extent.
 
@@ -594,14 +626,25 @@ def ground_raster(
     corner one cell below and left of the extent's, and reaches at least one cell
     beyond its upper-right corner, so that every point of the extent lies between
     four cell centres. Each cell holds the DTM's elevation at its centre
-    (:meth:`GroundModel.elevation_at`), or ``NaN`` when its centre is farther than
-    ``support_m`` from every ground sample the DTM was built from, or more than
-    one DTM cell outside the DTM's own raster (no ground was seen there: the DTM
-    would only be extrapolated, and a slope carried on as flat ground).
+    (:meth:`GroundModel.elevation_at`) and its *gap*, the distance from its
+    centre to the nearest ground sample (:meth:`GroundModel.support_distance`).
+
+    Inside the samples' convex hull (:attr:`GroundModel.hull`) every cell has an
+    elevation, however far the nearest sample: the TIN spans the gap there, as
+    lidR's ``rasterize_terrain(tin())`` and PDAL do, and the gap says how far it
+    reached. Outside the hull the DTM is only extrapolated (local planes), so a
+    cell is ``NaN`` when its centre is farther than ``support_m`` from every
+    sample, or more than one DTM cell outside the DTM's own raster (a slope
+    would otherwise be carried on as flat ground); an extrapolated cell keeps
+    its elevation (heights of the points there, a figure) but has no gap
+    (``NaN``): the error of extrapolated ground was measured to exceed the
+    export's gap-widened margin (*Ground gaps* in
+    :mod:`forestnav.export.altitude`), so no mission flies over it.
 
     The horizontal CRS, vertical datum and unit come from ``crs``
     (:func:`forestnav.maps.terrain.split_crs`; a cloud in a local frame gets metres
-    and no datum).
+    and no datum); ``normalised`` marks the ground of a height-normalised cloud
+    (:func:`normalised_check`).
 
     Examples
     --------
@@ -612,6 +655,8 @@ def ground_raster(
     ...                   crs=None, support_m=3.0)
     >>> r.shape, round(float(r.elevation_at([[5.0, 5.0]])[0]), 3)
     ((12, 12), 100.5)
+    >>> bool(np.nanmax(r.gap) < 3.0)
+    True
     """
     from forestnav.limits import check_allocation
     from forestnav.maps.terrain import GroundRaster, split_crs
@@ -633,7 +678,9 @@ def ground_raster(
     gx, gy = np.meshgrid(xs, ys)
     centres = np.column_stack([gx.ravel(), gy.ravel()])
     elev = ground.elevation_at(centres)
-    elev[ground.support_distance(centres) > float(support_m)] = np.nan
+    gap = ground.support_distance(centres)
+    inside = _inside_convex(ground.hull, xs, ys).ravel()
+    elev[~inside & (gap > float(support_m))] = np.nan
     ny, nx = ground.elevation.shape
     lo = np.asarray(ground.origin) - 1.5 * ground.cell_m  # one DTM cell beyond its edge
     hi = np.asarray(ground.origin) + (np.array([nx, ny]) + 0.5) * ground.cell_m
@@ -648,4 +695,128 @@ def ground_raster(
         vertical_unit=unit or "metre",
         to_metres=factor or 1.0,
         method=ground.method,
+        # extrapolated ground has no gap: the TIN did not reach it (see the docstring)
+        gap=np.where(inside & np.isfinite(gap), gap, np.nan).reshape(rows, cols),
+        normalised=normalised,
     )
+
+
+def _inside_convex(
+    hull: NDArray[np.float64] | None, xs: NDArray[np.float64], ys: NDArray[np.float64]
+) -> NDArray[np.bool_]:
+    """``(len(ys), len(xs))``: which points of the lattice ``xs`` x ``ys`` lie in a convex polygon.
+
+    A horizontal line crosses a convex polygon in one interval; it is found for
+    every row from the polygon's edges (one vectorised pass per edge), and a
+    point is inside when its x lies in its row's interval (boundary included,
+    within a micrometre).
+    """
+    if hull is None:
+        return np.zeros((len(ys), len(xs)), dtype=np.bool_)
+    eps = 1e-6
+    lo = np.full(len(ys), np.inf)
+    hi = np.full(len(ys), -np.inf)
+    for p, q in zip(hull, np.roll(hull, -1, axis=0), strict=True):
+        y0, y1 = min(p[1], q[1]), max(p[1], q[1])
+        rows = (ys >= y0 - eps) & (ys <= y1 + eps)
+        if not rows.any():
+            continue
+        if q[1] == p[1]:
+            x_lo, x_hi = min(p[0], q[0]), max(p[0], q[0])
+            lo[rows] = np.minimum(lo[rows], x_lo)
+            hi[rows] = np.maximum(hi[rows], x_hi)
+            continue
+        t = np.clip((ys[rows] - p[1]) / (q[1] - p[1]), 0.0, 1.0)
+        x = p[0] + t * (q[0] - p[0])
+        lo[rows] = np.minimum(lo[rows], x)
+        hi[rows] = np.maximum(hi[rows], x)
+    return np.asarray(
+        (xs[None, :] >= lo[:, None] - eps) & (xs[None, :] <= hi[:, None] + eps), dtype=np.bool_
+    )
+
+
+# ------------------------------------------------------------ normalised clouds
+#: A height-normalised cloud's ground lies within these heights, metres (1st and
+#: 99th percentile of the ground samples; see :func:`normalised_check`).
+NORMALISED_LOW_M = -0.5
+NORMALISED_HIGH_M = 1.0
+#: ... and spreads over at most this much (99th minus 1st percentile), metres.
+NORMALISED_SPREAD_M = 0.5
+
+
+@dataclass(frozen=True)
+class NormalisedCheck:
+    """Whether a cloud's z look like heights above ground, and why.
+
+    Attributes
+    ----------
+    normalised
+        The verdict of :func:`normalised_check`.
+    low_m, median_m, high_m
+        1st, 50th and 99th percentile of the ground samples' z, metres (``NaN``
+        when there were none).
+    samples
+        How many ground samples were looked at.
+    declared
+        True when the user said so (``ground="none"``) rather than the data.
+    """
+
+    normalised: bool
+    low_m: float
+    median_m: float
+    high_m: float
+    samples: int
+    declared: bool = False
+
+    def describe(self) -> str:
+        """One line for the ingest report."""
+        if self.declared:
+            return "height-normalised: declared (--ground none takes z as height above ground)"
+        span = f"ground samples at {self.low_m:.2f}..{self.high_m:.2f} m (1st-99th percentile)"
+        if self.normalised:
+            return (
+                f"height-normalised: detected, {span}: z is height above ground, the ground "
+                "model is flat and says nothing of the terrain"
+            )
+        return f"not height-normalised: {span}"
+
+
+def normalised_check(ground: GroundModel, *, to_metres: float = 1.0) -> NormalisedCheck:
+    """Does a DTM's ground look like the flat zero of a height-normalised cloud?
+
+    A cloud normalised against a DTM (lidR's ``normalize_height``, PDAL's
+    ``filters.hag_*``) has its ground returns at that DTM's residuals: within a
+    few decimetres of z = 0, and no relief. Real elevations lie far from 0
+    (above a datum), and a scanner's local frame puts the ground below the
+    scanner and with its relief. The test, on the z of the ground samples the
+    DTM was built from (``seeds_z``, in metres with ``to_metres``): the 1st
+    percentile at or above :data:`NORMALISED_LOW_M`, the 99th at or below
+    :data:`NORMALISED_HIGH_M`, and the 99th minus the 1st at most
+    :data:`NORMALISED_SPREAD_M`.
+
+    On the shared clouds (1st / 99th percentile of the seeds, metres):
+    ``lidR_MixedConifer.laz`` 0.01 / 0.17, ``TreeLS_square.laz`` (estimated
+    ground) 0.00 / 0.13, ``spanner_MLSSparseCloud.laz`` 0.18 / 0.49: normalised;
+    ``lidR_Topography.laz`` 792.3 / 813.3, ``spanner_UAS_Clip.laz`` 2279.2 /
+    2286.2 and the TLS plot ``treeiso_LPine1_demo.laz`` (estimated ground in the
+    scanner's frame, 8 x 14 m) -1.06 / -0.14, a relief of 0.92 m: not. A real
+    site this flat at z = 0 is taken as normalised too; that is safe, it only
+    asks for a terrain model or ``--flat-ground`` at export.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> xyz = np.column_stack([rng.uniform(0, 30, (2000, 2)), np.abs(rng.normal(0, 0.03, 2000))])
+    >>> flat = PointCloud(xyz, np.full(2000, 2))
+    >>> normalised_check(ground_from_classified(flat, cell_m=1.0)).normalised
+    True
+    """
+    z = np.zeros(0) if ground.seeds_z is None else np.asarray(ground.seeds_z) * float(to_metres)
+    if len(z) == 0:
+        return NormalisedCheck(False, math.nan, math.nan, math.nan, 0)
+    low, median, high = (float(v) for v in np.percentile(z, [1.0, 50.0, 99.0]))
+    verdict = (
+        low >= NORMALISED_LOW_M and high <= NORMALISED_HIGH_M and high - low <= NORMALISED_SPREAD_M
+    )
+    return NormalisedCheck(bool(verdict), low, median, high, len(z))

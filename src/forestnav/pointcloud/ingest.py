@@ -25,8 +25,16 @@ stages in order and times each one into a :class:`StageReport`. The stages:
 11. **ground raster**: the DTM resampled over the grid's extent
     (:func:`~forestnav.pointcloud.ground.ground_raster`) and kept in the map as
     ``grid.ground`` (:class:`~forestnav.maps.terrain.GroundRaster`), so that an
-    exported flight can follow the terrain. Cells farther than
-    ``ground_window_m`` from every ground sample hold no data (NaN).
+    exported flight can follow the terrain. Inside the ground samples' convex
+    hull every cell has an elevation (the TIN spans the gaps); outside it, cells
+    farther than ``ground_window_m`` from every ground sample hold no data (NaN).
+    Every cell keeps its gap, the distance to the nearest ground sample.
+
+The ground stage also tells whether the cloud was already height-normalised
+(:func:`~forestnav.pointcloud.ground.normalised_check`; ``ground="none"`` says so
+by itself): its ground model is then flat whatever the terrain, which the map
+records (``height_normalised`` in its YAML, ``GroundRaster.normalised``) so that
+an export does not take it for the terrain.
 
 :func:`ingest` runs them and returns an :class:`IngestResult`; it does no file
 output (see :func:`save_ingest` and :mod:`forestnav.pointcloud.preview`). A stage
@@ -51,7 +59,7 @@ from forestnav.fileio import OutputSet
 from forestnav.limits import check_allocation, memory_limit
 from forestnav.maps.grid import GridMap
 from forestnav.maps.io import ros_yaml_targets, stage_ros_yaml
-from forestnav.maps.terrain import horizontal_unit
+from forestnav.maps.terrain import horizontal_unit, split_crs
 from forestnav.pointcloud.cloud import MAX_COORDINATE, PointCloud
 from forestnav.pointcloud.filters import (
     band_mask,
@@ -60,7 +68,14 @@ from forestnav.pointcloud.filters import (
     statistical_outlier_mask,
 )
 from forestnav.pointcloud.formats import read_cloud
-from forestnav.pointcloud.ground import GroundMethod, GroundModel, ground_model, ground_raster
+from forestnav.pointcloud.ground import (
+    GroundMethod,
+    GroundModel,
+    NormalisedCheck,
+    ground_model,
+    ground_raster,
+    normalised_check,
+)
 from forestnav.pointcloud.raster import (
     GridFrame,
     close_obstacles,
@@ -260,6 +275,9 @@ class IngestResult:
         The configuration used.
     source
         The cloud's file path (or its ``source``).
+    normalised
+        Whether the cloud's z were already heights above ground
+        (:func:`~forestnav.pointcloud.ground.normalised_check`).
     """
 
     grid: GridMap
@@ -272,6 +290,7 @@ class IngestResult:
     report: list[StageReport]
     config: IngestConfig
     source: str | None = None
+    normalised: NormalisedCheck | None = None
 
     @property
     def seconds(self) -> float:
@@ -298,6 +317,8 @@ class IngestState:
         The cloud (after the optional x/y pass-through).
     ground
         The DTM (``None`` for ``ground="none"``).
+    normalised
+        Whether the cloud's z were already heights above ground (the ground stage).
     candidates, heights
         Indices into ``cloud`` of the points near the band, and their heights above
         ground in metres (the band plus the outlier search margin).
@@ -314,6 +335,7 @@ class IngestState:
     progress: ProgressCallback | None = None
     cloud: PointCloud | None = None
     ground: GroundModel | None = None
+    normalised: NormalisedCheck | None = None
     candidates: NDArray[np.int64] | None = None
     heights: NDArray[np.float64] | None = None
     keep: NDArray[np.bool_] | None = None
@@ -446,15 +468,18 @@ def _ground(state: IngestState) -> tuple[IngestState, StageNote]:
         wide_tolerance_m=cfg.ground_wide_tolerance_m,
     )
     if ground is None:
+        check = NormalisedCheck(True, math.nan, math.nan, math.nan, 0, declared=True)
         detail = "none: z is height above ground"
     else:
+        check = normalised_check(ground, to_metres=split_crs(cloud.crs)[3] or 1.0)
         detail = (
             f"{ground.method} DTM, {ground.elevation.shape[1]}x{ground.elevation.shape[0]} "
             f"cells of {ground.cell_m:g} m from {ground.seeds} seeds, "
             f"elevation {float(ground.elevation.min()):.2f}..{float(ground.elevation.max()):.2f} m"
+            f"; {check.describe()}"
         )
     note = StageNote(points_in=len(cloud), points_out=len(cloud), detail=detail)
-    return replace(state, ground=ground), note
+    return replace(state, ground=ground, normalised=check), note
 
 
 def _band(state: IngestState) -> tuple[IngestState, StageNote]:
@@ -745,7 +770,14 @@ def _ground_raster(state: IngestState) -> tuple[IngestState, StageNote]:
     cloud: PointCloud = state.need("cloud")
     w, h = grid.width * grid.resolution, grid.height * grid.resolution
     extent = (grid.origin[0], grid.origin[1], grid.origin[0] + w, grid.origin[1] + h)
-    raster = ground_raster(ground, extent, crs=cloud.crs, support_m=cfg.ground_window_m)
+    check = state.normalised
+    raster = ground_raster(
+        ground,
+        extent,
+        crs=cloud.crs,
+        support_m=cfg.ground_window_m,
+        normalised=bool(check is not None and check.normalised),
+    )
     rows, cols = raster.shape
     finite = raster.elevation[np.isfinite(raster.elevation)]
     span = f", elevation {finite.min():.2f}..{finite.max():.2f}" if len(finite) else ""
@@ -753,10 +785,20 @@ def _ground_raster(state: IngestState) -> tuple[IngestState, StageNote]:
     unit = horizontal_unit(raster.crs)
     detail = (
         f"{cols}x{rows} cells of {raster.resolution:g} {unit} over the grid, "
-        f"{100 * raster.coverage:.1f}% with ground within {cfg.ground_window_m:g} {unit}"
-        f"{span} {raster.vertical_unit} ({datum})"
+        f"{100 * raster.coverage:.1f}% with ground (TIN inside the ground's hull, "
+        f"{cfg.ground_window_m:g} {unit} beyond it){span} {raster.vertical_unit} ({datum}); "
+        f"{_gap_note(raster)}"
     )
     return replace(state, grid=replace(grid, ground=raster)), StageNote(detail=detail)
+
+
+def _gap_note(raster: Any) -> str:
+    """The distribution of the gaps over the cells with ground, for the report."""
+    gap = raster.gap[np.isfinite(raster.elevation)] if raster.gap is not None else np.zeros(0)
+    if gap.size == 0:
+        return "no gaps"
+    p50, p90, top = np.percentile(gap, [50.0, 90.0, 100.0])
+    return f"gap to the nearest ground sample {p50:.2f} (median), {p90:.2f} (90%), {top:.2f} (max)"
 
 
 #: The stages of :func:`ingest`, in order (see the module docstring).
@@ -889,6 +931,7 @@ def ingest(
         report=reports,
         config=cfg,
         source=cloud.source,
+        normalised=state.normalised,
     )
 
 
@@ -955,10 +998,12 @@ closing_cells, inflate_m
 
 def _map_keys(result: IngestResult, extra: dict[str, Any] | None) -> dict[str, Any]:
     lo, hi = result.config.band_m
+    check = result.normalised
     return {
         "source": result.source,
         "height_band_m": [float(lo), float(hi)],
         "ground": "none" if result.ground is None else result.ground.method,
+        "height_normalised": bool(check is not None and check.normalised),
         "inflation_m": float(result.config.inflate_m),
         **(extra or {}),
     }
@@ -974,16 +1019,17 @@ def _check_map_path(path: str | os.PathLike[str]) -> Path:
 def ingest_targets(config: IngestConfig, path: str | os.PathLike[str]) -> list[Path]:
     """The files :func:`save_ingest` may write for ``config`` at ``path``, known before the run.
 
-    The PGM, the raw PGM when ``inflate_m > 0``, the ground raster (``.ground.asc``)
-    unless ``ground == "none"``, and the YAML. The ground raster's ``.prj`` is
-    written only for a cloud with a CRS, which is known after reading it.
+    The PGM, the raw PGM when ``inflate_m > 0``, the ground raster and its gaps
+    (``.ground.asc``, ``.ground.gap.asc``) unless ``ground == "none"``, and the
+    YAML. The ground raster's ``.prj`` is written only for a cloud with a CRS,
+    which is known after reading it.
     """
     p = _check_map_path(path)
     out = [p.with_suffix(".pgm")]
     if config.inflate_m > 0:
         out.append(p.with_suffix(".raw.pgm"))
     if config.ground != "none":
-        out.append(p.with_suffix(".ground.asc"))
+        out.extend([p.with_suffix(".ground.asc"), p.with_suffix(".ground.gap.asc")])
     out.append(p)
     return out
 
@@ -1008,10 +1054,12 @@ def save_ingest(
 
     The YAML's ``origin`` and ``resolution`` place the map in the cloud's frame; the
     CRS (when known) is the extra key ``crs``, beside ``source``, ``height_band_m``,
-    ``ground``, ``inflation_m`` and any ``extra`` keys. Unknown cells are grey (205),
-    which ROS and :func:`forestnav.maps.load_map` read as unknown and treat as
-    blocked. With an inflation the obstacles before it are ``<stem>.raw.pgm``; with
-    a ground model the ground raster is ``<stem>.ground.asc`` (+ ``.prj``), named
+    ``ground``, ``height_normalised`` (the cloud's z were heights above ground,
+    detected or declared by ``ground="none"``), ``inflation_m`` and any ``extra``
+    keys. Unknown cells are grey (205), which ROS and :func:`forestnav.maps.load_map`
+    read as unknown and treat as blocked. With an inflation the obstacles before it
+    are ``<stem>.raw.pgm``; with a ground model the ground raster is
+    ``<stem>.ground.asc`` (+ ``.prj``) and its gaps ``<stem>.ground.gap.asc``, named
     by the key ``ground_model`` (:mod:`forestnav.maps.terrain`). All files are
     written together or not at all.
     """

@@ -40,7 +40,7 @@ from forestnav.errors import PointCloudError
 from forestnav.limits import check_allocation
 from forestnav.maps.voxel import EDT_BYTES_PER_VOXEL, VoxelMap
 from forestnav.pointcloud.cloud import PointCloud
-from forestnav.pointcloud.ground import ground_raster
+from forestnav.pointcloud.ground import NormalisedCheck, ground_raster
 from forestnav.pointcloud.ingest import (
     STAGES,
     IngestConfig,
@@ -76,6 +76,7 @@ class VoxelIngestResult:
     report: list[StageReport]
     config: IngestConfig
     source: str | None = None
+    normalised: NormalisedCheck | None = None
 
     @property
     def seconds(self) -> float:
@@ -178,7 +179,14 @@ def voxel_map_stage(state: IngestState) -> tuple[IngestState, StageNote]:
             frame.origin[0] + nx * r,
             frame.origin[1] + ny * r,
         )
-        raster = ground_raster(ground, extent, crs=cloud.crs, support_m=cfg.ground_window_m)
+        check = state.normalised
+        raster = ground_raster(
+            ground,
+            extent,
+            crs=cloud.crs,
+            support_m=cfg.ground_window_m,
+            normalised=bool(check is not None and check.normalised),
+        )
         vmap = replace(vmap, ground=raster)
     note = StageNote(
         points_in=len(band_xyz),
@@ -244,4 +252,5 @@ def ingest_voxels(
         report=reports,
         config=cfg,
         source=cloud.source,
+        normalised=state.normalised,
     )
