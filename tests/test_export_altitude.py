@@ -48,15 +48,19 @@ def tent(height: float, at: float = 25.5, half: float = 3.0) -> Callable[..., An
 def raster_of(
     f: Callable[..., Any], *, datum: str | None = "EPSG:5703", unit: str = "metre", k: float = 1.0
 ) -> GroundRaster:
-    """The ground ``f`` sampled at the centres of 1 m cells, one cell beyond the map."""
+    """The ground ``f`` sampled at the centres of 1 m cells, one cell beyond the map.
+
+    Every cell is measured (gap 0): these tests are about the shape of the ground.
+    """
     w, h = SHAPE[1] * RES, SHAPE[0] * RES
     cols, rows = int(w) + 2, int(h) + 2
     xs = X0 - 1.0 + np.arange(cols) + 0.5
     ys = Y0 - 1.0 + rows - 0.5 - np.arange(rows)
     gx, gy = np.meshgrid(xs, ys)
     return GroundRaster(
-        f(gx, gy), 1.0, (X0 - 1.0, Y0 - 1.0), UTM, datum, unit, k, method="classified"
-    )
+        f(gx, gy), 1.0, (X0 - 1.0, Y0 - 1.0), UTM, datum, unit, k, method="classified",
+        gap=np.zeros((rows, cols)),
+    )  # fmt: skip
 
 
 def grid_on(ground: GroundRaster | None, band: tuple[float, float] | None = BAND) -> GridMap:
@@ -315,7 +319,9 @@ def _holed(col_lo: int, col_hi: int) -> GroundRaster:
     g = raster_of(plane)
     e = g.elevation.copy()
     e[:, col_lo:col_hi] = np.nan
-    return GroundRaster(e, g.resolution, g.origin, g.crs, g.vertical_datum, method="classified")
+    return GroundRaster(
+        e, g.resolution, g.origin, g.crs, g.vertical_datum, method="classified", gap=g.gap
+    )
 
 
 def test_ground_without_data_under_the_path_is_refused_naming_where(tmp_path: Path) -> None:
@@ -365,15 +371,27 @@ def test_the_altitude_must_lie_in_the_band_less_the_margin() -> None:
     assert info.value.field == "vertical_margin_m"
 
 
-def test_a_map_without_ground_still_checks_its_band() -> None:
+def test_a_map_with_a_band_but_no_ground_needs_flat_ground_and_checks_its_band() -> None:
+    # a band without a ground model: a cloud ingested with --ground none (heights above
+    # ground), whose terrain nothing records
     grid = grid_on(None, band=(1.0, 1.6))
+    with pytest.raises(InvalidParameterError, match="no ground model") as info:
+        altitude_mode(grid, ExportOptions(altitude_m=1.3, vertical_margin_m=0.2))
+    assert info.value.field == "ground_model" and info.value.also == ("flat_ground",)
+    flat = {"flat_ground": True, "vertical_margin_m": 0.2}
     with pytest.raises(InvalidParameterError, match=r"band 1\.\.1\.6 m"):
-        altitude_mode(grid, ExportOptions(altitude_m=2.0))
-    mode = altitude_mode(grid, ExportOptions(altitude_m=1.3, vertical_margin_m=0.2))
-    assert mode.describe().startswith(
+        altitude_mode(grid, ExportOptions(altitude_m=2.0, **flat))
+    mode = altitude_mode(grid, ExportOptions(altitude_m=1.3, **flat))
+    assert mode.flat_ground and mode.ground is None
+    assert mode.describe().startswith("constant altitude above take-off: the site is flat")
+    # the terrain frame needs no ground of the map
+    terrain = ExportOptions(altitude_m=1.3, vertical_margin_m=0.2, altitude_frame="terrain")
+    assert not altitude_mode(grid, terrain).flat_ground
+    # a map without a band (a Moving AI map, an image) flies above take-off as before
+    plain = altitude_mode(grid_on(None, band=None), ExportOptions(altitude_m=40.0))
+    assert plain.band_m is None and plain.describe().startswith(
         "constant altitude above take-off: the map has no ground model"
     )
-    assert altitude_mode(grid_on(None, band=None), ExportOptions(altitude_m=40.0)).band_m is None
 
 
 def test_a_ground_model_needs_a_band() -> None:

@@ -28,11 +28,13 @@ BAND = (1.0, 3.0)
 ALTITUDE = 2.0
 
 CASES = {
-    # ALS over 26 m of relief, no vertical datum in the header
+    # ALS over 26 m of relief, no vertical datum in the header; from the lowest to the
+    # highest cell of the largest stretch whose ground returns are dense enough for the
+    # band (0.1 returns per m2: much of the plot is not, and plan --export blocks it)
     "lidR_Topography.laz": {
         "ingest": ["--cell", "0.5", "--closing", "1"],
-        "start": "87,558",
-        "goal": "564,5",
+        "start": "387,320",
+        "goal": "282,374",
         "clearance": "0.5",
         "crs": "EPSG:2949",
         "datum": False,

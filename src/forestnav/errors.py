@@ -25,12 +25,16 @@ class ForestnavError(ValueError):
 
     ``field`` names the parameter or option field the message is about, when
     there is one (``"altitude_m"``, ``"clearance_m"``); front ends use it to
-    speak of their own spelling (the CLI's ``--altitude``).
+    speak of their own spelling (the CLI's ``--altitude``). ``also`` names the
+    other fields the message mentions (told in the front end's spelling too).
     """
 
-    def __init__(self, message: str = "", *, field: str | None = None) -> None:
+    def __init__(
+        self, message: str = "", *, field: str | None = None, also: tuple[str, ...] = ()
+    ) -> None:
         super().__init__(message)
         self.field = field
+        self.also = tuple(also)
 
 
 class MapFormatError(ForestnavError):

@@ -275,16 +275,19 @@ def draw_profile(ax: Any, mission: Mission, *, heights: Any | None = None) -> No
             lw=0,
             label=f"flight band {lo:g}..{hi:g} m",
         )
-    window = mode.window_m
-    if window is not None and mode.margin_m > 0:
-        for k, edge in enumerate(window):
+    edges = _margin_edges(mission)
+    if edges is not None:
+        label = f"band less {mode.margin_m:g} m margin"
+        if p.margin_m is not None and float(np.max(p.margin_m)) > mode.margin_m + 1e-9:
+            label += " (widened for ground gaps)"
+        for k, edge in enumerate(edges):
             ax.plot(
                 d,
                 p.ground_m + edge,
                 color="tab:green",
                 lw=0.8,
                 ls="--",
-                label=f"band less {mode.margin_m:g} m margin" if k == 0 else None,
+                label=label if k == 0 else None,
             )
     ax.plot(d, p.flight_m, color="tab:blue", lw=1.6, label=f"flight ({mode.frame} frame)")
     ax.plot(
@@ -319,6 +322,21 @@ def draw_profile(ax: Any, mission: Mission, *, heights: Any | None = None) -> No
         _draw_heights(heights, mission)
 
 
+def _margin_edges(mission: Mission) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+    """Heights above ground the flight keeps at each profile sample: the band less the margin.
+
+    The margin widens with the ground gap at each sample (the profile's ``margin_m``);
+    ``None`` without a band or a margin.
+    """
+    p = mission.data.profile
+    mode = mission.data.mode
+    if p is None or mode.band_m is None or mode.margin_m <= 0:
+        return None
+    lo, hi = mode.band_m
+    m = np.full(p.distance_m.shape, mode.margin_m) if p.margin_m is None else p.margin_m
+    return np.asarray(lo + m, dtype=np.float64), np.asarray(hi - m, dtype=np.float64)
+
+
 def _draw_heights(ax: Any, mission: Mission) -> None:
     """Height above ground along the path, with the band and its margin."""
     data = mission.data
@@ -331,10 +349,10 @@ def _draw_heights(ax: Any, mission: Mission) -> None:
     if mode.band_m is not None:
         lo, hi = mode.band_m
         ax.axhspan(lo, hi, color="tab:green", alpha=0.18, lw=0, label=f"band {lo:g}..{hi:g} m")
-        window = mode.window_m
-        if window is not None and mode.margin_m > 0:
-            for edge in window:
-                ax.axhline(edge, color="tab:green", lw=0.8, ls="--")
+        edges = _margin_edges(mission)
+        if edges is not None:
+            for edge in edges:
+                ax.plot(d, edge, color="tab:green", lw=0.8, ls="--")
         ax.set_ylim(lo - 0.5, hi + 0.5)
     ax.plot(d, h, color="tab:blue", lw=1.2, label="height above ground")
     ax.set_xlim(*p.distance_m[[0, -1]] if d[-1] > d[0] else (float(d[0]), float(d[0]) + 1.0))

@@ -103,9 +103,9 @@ def parse_sets(items: Sequence[str] | None) -> dict[str, str]:
 def error_text(exc: ForestnavError, flags: dict[str, str] | None = None) -> str:
     """The one line of ``exc``, its ``field`` told in its command-line spelling from ``flags``."""
     text = " ".join(str(exc).split()) or type(exc).__name__
-    field = getattr(exc, "field", None)
-    if flags and field in flags:
-        text = re.sub(rf"(parameter )?\b{re.escape(field)}\b", flags[field], text)
+    for field in (getattr(exc, "field", None), *getattr(exc, "also", ())):
+        if flags and field in flags:
+            text = re.sub(rf"(parameter )?\b{re.escape(field)}\b", flags[field], text)
     return text
 
 

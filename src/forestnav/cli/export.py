@@ -47,6 +47,9 @@ FLAGS = {
     "altitude_frame": "--altitude-frame",
     "vertical_margin_m": "--vertical-margin",
     "height_band_m": "--height-band",
+    "max_ground_gap_m": "--max-ground-gap",
+    "ground_model": "--ground-model",
+    "flat_ground": "--flat-ground",
     "export": "--export",
 }
 
@@ -55,9 +58,10 @@ def add_export_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the export options to the ``forestnav plan`` parser (an argument group).
 
     Destinations: ``export`` (list or ``None``), ``altitude``, ``altitude_frame``,
-    ``vertical_margin``, ``height_band``, ``speed``, ``acceptance_radius``,
-    ``geo_origin``, ``waypoint_spacing``, ``max_deviation``, ``max_lateral_accel``,
-    ``max_accel``, ``takeoff``, ``land``.
+    ``vertical_margin``, ``height_band``, ``max_ground_gap``, ``ground_model``,
+    ``flat_ground``, ``speed``, ``acceptance_radius``, ``geo_origin``,
+    ``waypoint_spacing``, ``max_deviation``, ``max_lateral_accel``, ``max_accel``,
+    ``takeoff``, ``land``.
     """
     g = parser.add_argument_group(
         "export",
@@ -102,6 +106,30 @@ def add_export_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="the flight band in metres above ground, for a map with a ground model whose "
         "YAML records none (height_band_m)",
+    )
+    g.add_argument(
+        "--max-ground-gap",
+        metavar="M",
+        type=float,
+        default=_DEFAULTS.max_ground_gap_m,
+        help="fly only over ground within M metres of a ground return; the vertical margin "
+        f"widens with that gap, and plan --export blocks the cells beyond it "
+        f"(default {_DEFAULTS.max_ground_gap_m:g})",
+    )
+    ground = g.add_mutually_exclusive_group()
+    ground.add_argument(
+        "--ground-model",
+        metavar="DTM",
+        default=None,
+        help="a terrain model (GeoTIFF, or ESRI ASCII .asc with its .prj) whose elevations "
+        "the altitudes follow instead of the map's ground; needed for a map of a "
+        "height-normalised cloud",
+    )
+    ground.add_argument(
+        "--flat-ground",
+        action="store_true",
+        help="for a map of a height-normalised cloud: the site is flat, fly --altitude above "
+        "take-off (recorded as flat_ground in the summary)",
     )
     g.add_argument(
         "--speed",
@@ -189,6 +217,9 @@ def export_options(args: argparse.Namespace) -> ExportOptions:
         altitude_frame=args.altitude_frame,
         vertical_margin_m=args.vertical_margin,
         height_band_m=_band(args.height_band),
+        max_ground_gap_m=args.max_ground_gap,
+        ground_model=args.ground_model,
+        flat_ground=args.flat_ground,
         speed_mps=args.speed,
         acceptance_radius_m=args.acceptance_radius,
         geo_origin=args.geo_origin,

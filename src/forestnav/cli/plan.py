@@ -90,9 +90,38 @@ def query_cell(grid: GridMap, xy: tuple[float, ...], what: str, world: bool) -> 
     return int(xy[0]), int(xy[1])
 
 
+def _check_ground_under(
+    grid: GridMap,
+    usable: np.ndarray,
+    options: Any,
+    what: str,
+    cell: tuple[int, int],
+) -> None:
+    """A one-line error when a free start or goal lies over ground the export cannot use."""
+    x, y = cell
+    if not (0 <= x < grid.width and 0 <= y < grid.height) or grid.occupancy[y, x]:
+        return  # off the map or blocked: the planner's own status says so
+    if usable[y, x]:
+        return
+    from forestnav.export.altitude import altitude_mode
+
+    mode = altitude_mode(grid, options)
+    t = np.linspace(-0.5, 0.5, 9)  # the cell's square, edges included
+    square = grid.cell_to_world(np.array([[x + u, y + v] for u in t for v in t]))
+    raise InvalidParameterError(
+        f"{what} {x},{y} lies over ground the export cannot use: "
+        f"{mode.unusable_reason(square)}; choose another "
+        f"{what[2:]} (plan --export blocks such cells), or give a terrain model with "
+        "ground_model",
+        field="ground_model",
+        also=("max_ground_gap_m",),
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``forestnav plan`` for parsed ``args``; returns the exit code."""
     from forestnav.cli.export import check_exports, export_options
+    from forestnav.export.mission import ground_usable_map
 
     apply_max_memory(args)
     if is_voxel_map_file(args.map):  # a 3D voxel map: X,Y,Z queries
@@ -103,12 +132,8 @@ def run(args: argparse.Namespace) -> int:
     params = parse_sets(args.set)
     _, validity, _ = spec.configs(params)
     grid = load_grid(args.map)
-    checker = GridChecker.for_map(
-        grid, validity.clearance_m, corner_cutting=validity.corner_cutting
-    )
     start = query_cell(grid, parse_xy(args.start, "--start"), "--start", args.world)
     goal = query_cell(grid, parse_xy(args.goal, "--goal"), "--goal", args.world)
-    problem = PlanningProblem(checker, start, goal)
     # every output is checked before planning and written only when all are ready
     options = export_options(args)
     files = list(args.export or [])
@@ -117,6 +142,16 @@ def run(args: argparse.Namespace) -> int:
     note = None
     with OutputSet([*files, *([args.plot] if args.plot else [])]) as out:
         georef = check_exports(grid, files, options)
+        plan_grid, usable = grid, None
+        if files:  # plan only where the export can fly: unusable ground is blocked
+            plan_grid, usable = ground_usable_map(grid, options)
+            if usable is not None:
+                for what, cell in (("--start", start), ("--goal", goal)):
+                    _check_ground_under(grid, usable, options, what, cell)
+        checker = GridChecker.for_map(
+            plan_grid, validity.clearance_m, corner_cutting=validity.corner_cutting
+        )
+        problem = PlanningProblem(checker, start, goal)
         result = run_planner(problem, spec.name, **params)
         if result.status.bad_input:
             raise InvalidParameterError(result.message)
@@ -130,6 +165,9 @@ def run(args: argparse.Namespace) -> int:
             }
         )
         doc = result_json(grid, result, metrics)
+        blocked = _ground_blocked(grid, usable)
+        if blocked is not None:
+            doc["ground_blocked"] = blocked
         mission = None
         if result.ok:
             if files or profile_only:
@@ -163,14 +201,35 @@ def run(args: argparse.Namespace) -> int:
     if note is not None:
         print(f"forestnav plan: note: {note}", file=sys.stderr)
     if not result.ok:
-        print(f"forestnav plan: {result.status.value}: {result.message}", file=sys.stderr)
+        extra = ""
+        if blocked is not None and blocked["cells"]:
+            extra = (
+                f" ({blocked['cells']} free cells, {100 * blocked['fraction']:.1f}% of them, "
+                "are blocked because the export cannot use the ground under them)"
+            )
+        print(f"forestnav plan: {result.status.value}: {result.message}{extra}", file=sys.stderr)
         return EXIT_NO_PATH
     return EXIT_OK
+
+
+def _ground_blocked(grid: GridMap, usable: np.ndarray | None) -> dict[str, Any] | None:
+    """How many free cells of ``grid`` were blocked for lack of usable ground."""
+    if usable is None:
+        return None
+    free = ~grid.occupancy
+    cells = int((free & ~usable).sum())
+    return {"cells": cells, "fraction": cells / max(int(free.sum()), 1)}
 
 
 def _print_plan(grid: GridMap, result: PlanResult, m: dict[str, Any], doc: dict[str, Any]) -> None:
     print(f"planner   {result.planner}   status {result.status.value}")
     print(f"map       {grid.width}x{grid.height} cells of {grid.resolution:g} m")
+    blocked = doc.get("ground_blocked")
+    if blocked is not None and blocked["cells"]:
+        print(
+            f"ground    {blocked['cells']} free cells ({100 * blocked['fraction']:.1f}%) "
+            "blocked: the export cannot use the ground under them"
+        )
     if not result.ok:
         return
     print(f"length    {m['length']:.3f} cells = {m['length_m']:.3f} m   ({m['waypoints']} points)")

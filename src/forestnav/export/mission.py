@@ -24,9 +24,12 @@ from forestnav.errors import ForestnavError, InvalidParameterError, ResourceLimi
 from forestnav.export._checks import bounded
 from forestnav.export.altitude import (
     ALTITUDE_FRAMES,
+    DEFAULT_MAX_GROUND_GAP_M,
     DEFAULT_VERTICAL_MARGIN_M,
     AltitudeMode,
     altitude_mode,
+    gap_margin,
+    not_terrain,
     parse_band,
 )
 from forestnav.export.flight import (
@@ -54,6 +57,7 @@ __all__ = [
     "check_item_total",
     "check_spacing_items",
     "export_mission",
+    "ground_usable_map",
     "mission_item_count",
 ]
 
@@ -72,7 +76,10 @@ MAX_MISSION_ITEMS = 65_535
 #: * accelerations: 50 m/s^2 (5 g);
 #: * waypoint spacing: 0.1 m (below GNSS accuracy) to 100 km;
 #: * deviation: 1 mm to 100 m;
-#: * vertical margin: 0 to 10 m.
+#: * vertical margin: 0 to 10 m;
+#: * ground gap: above 0 to 100 m (beyond the 10 m default the margin is over
+#:   3.8 m, and the leave-out experiment of :mod:`forestnav.export.altitude`
+#:   measured nothing beyond 30 m).
 LIMITS: dict[str, tuple[float, float, str]] = {
     "altitude_m": (0.0, 500.0, "metres"),
     "speed_mps": (0.0, 30.0, "m/s"),
@@ -82,6 +89,7 @@ LIMITS: dict[str, tuple[float, float, str]] = {
     "max_lateral_accel_mps2": (0.0, 50.0, "m/s^2"),
     "max_accel_mps2": (0.0, 50.0, "m/s^2"),
     "vertical_margin_m": (0.0, 10.0, "metres"),
+    "max_ground_gap_m": (0.0, 100.0, "metres"),
 }
 _CLOSED_BELOW = frozenset({"waypoint_spacing_m", "max_deviation_m", "vertical_margin_m"})
 
@@ -128,6 +136,19 @@ class ExportOptions:
         The flight band ``(lo, hi)`` in metres above ground, for a map with a
         ground model whose YAML records none (``--height-band``); ``None``: the
         map's own.
+    max_ground_gap_m
+        Largest distance from the ground under the path to the nearest ground
+        return, metres (``--max-ground-gap``): beyond it the ground model is not
+        used (*Ground gaps* in :mod:`forestnav.export.altitude`, which also
+        widens the margin with the gap).
+    ground_model
+        A terrain model file (GeoTIFF or ESRI ASCII grid, ``--ground-model``)
+        whose elevations the altitudes follow instead of the map's ground; needed
+        for a map of a height-normalised cloud unless ``flat_ground``.
+    flat_ground
+        The user's word that the site is flat (``--flat-ground``): for a map of a
+        height-normalised cloud, fly ``altitude_m`` above take-off; the summary
+        records ``flat_ground: true``.
     """
 
     altitude_m: float = 2.0
@@ -144,6 +165,9 @@ class ExportOptions:
     altitude_frame: str = "relative"
     vertical_margin_m: float = DEFAULT_VERTICAL_MARGIN_M
     height_band_m: tuple[float, float] | None = None
+    max_ground_gap_m: float = DEFAULT_MAX_GROUND_GAP_M
+    ground_model: str | None = None
+    flat_ground: bool = False
 
     def __post_init__(self) -> None:
         for name, (lo, hi, unit) in LIMITS.items():
@@ -169,6 +193,21 @@ class ExportOptions:
             object.__setattr__(self, "height_band_m", band)
         if self.geo_origin is not None:
             parse_geo_origin(self.geo_origin)
+        if self.ground_model is not None:
+            if not isinstance(self.ground_model, str | os.PathLike) or not str(self.ground_model):
+                raise InvalidParameterError(
+                    f"ground_model must name a terrain model file, got {self.ground_model!r}",
+                    field="ground_model",
+                )
+            object.__setattr__(self, "ground_model", os.fspath(self.ground_model))
+            if self.flat_ground:
+                raise InvalidParameterError(
+                    "ground_model and flat_ground exclude each other: a terrain model says "
+                    "where the ground is, flat_ground that it is level; give one",
+                    field="ground_model",
+                    also=("flat_ground",),
+                )
+        object.__setattr__(self, "flat_ground", bool(self.flat_ground))
 
 
 def mission_item_count(waypoints: int, options: ExportOptions) -> int:
@@ -272,6 +311,51 @@ def check_export_request(
     return georef
 
 
+def ground_usable_map(
+    grid: GridMap, options: ExportOptions
+) -> tuple[GridMap, NDArray[np.bool_] | None]:
+    """The map to plan a path on that this export will fly: unusable ground blocked.
+
+    When the altitudes follow a ground (:func:`~forestnav.export.altitude.altitude_mode`),
+    the cells over which the export cannot use it
+    (:meth:`~forestnav.export.altitude.AltitudeMode.usable_cells`: no data, a
+    gap beyond ``max_ground_gap_m`` or extrapolated ground, or a gap whose
+    widened margin leaves no room for ``altitude_m`` in the band) are blocked, so
+    a path planned on the result is never refused for the ground. They are
+    blocked in the occupancy only: the raw obstacles (``GridMap.obstacles``)
+    stay those of ``grid``, so a planner's clearance is measured to real
+    obstacles and not grown around them (they hold no obstacle, only uncertain
+    ground; every point of a leg lies in the closed square of a usable cell,
+    which is all the verification samples).
+
+    Returns
+    -------
+    grid, usable
+        The map to plan on (``grid`` itself when every cell is usable or the
+        altitudes follow no ground) and the ``(H, W)`` usable mask (``None``
+        when the altitudes follow no ground).
+    """
+    mode = altitude_mode(grid, options)
+    if not mode.follows_ground:
+        return grid, None
+    usable = mode.usable_cells(grid)
+    if usable.all():
+        return grid, usable
+    meta = dict(grid.meta)
+    meta["ground_unusable"] = ~usable
+    blocked = GridMap(
+        grid.occupancy | ~usable,
+        grid.resolution,
+        grid.origin,
+        grid.crs,
+        meta,
+        inflation_m=grid.inflation_m,
+        obstacles=grid.raw_occupancy,
+        ground=grid.ground,
+    )
+    return blocked, usable
+
+
 @dataclass(frozen=True, eq=False)
 class Mission:
     """A path made a mission: its waypoints, the files' data and the JSON summary.
@@ -342,7 +426,7 @@ def build_mission(
         georeference=georeference,
         properties={"metrics": dict(metrics or {}), "export": summary},
     )
-    summary["altitude"] = _altitude_summary(data, wp)
+    summary["altitude"] = _altitude_summary(data, wp, grid)
     # the options were validated once, when ExportOptions was built
     summary["flight"] = summary_of(
         dedupe(data.world),
@@ -368,7 +452,7 @@ def _climb_altitudes(data: MissionData) -> NDArray[np.float64] | None:
     return alt if np.isfinite(alt).all() else None
 
 
-def _altitude_summary(data: MissionData, wp: Waypoints) -> dict[str, Any]:
+def _altitude_summary(data: MissionData, wp: Waypoints, grid: GridMap) -> dict[str, Any]:
     """The ``altitude`` entry of the summary: mode, band, datum and what was verified."""
     mode = data.mode
     out: dict[str, Any] = {
@@ -384,6 +468,11 @@ def _altitude_summary(data: MissionData, wp: Waypoints) -> dict[str, Any]:
         "home_amsl_m": data.home_amsl_m,
         "legs_split_for_ground": wp.vertical_splits,
         "waypoints_added_for_ground": wp.vertical_added,
+        "flat_ground": mode.flat_ground,
+        "ground_source": mode.ground_source if mode.follows_ground else None,
+        "height_normalised_map": not_terrain(grid) is not None,
+        "max_ground_gap_m": mode.max_gap_m,
+        "ground_gaps_known": mode.gaps_known if mode.follows_ground else None,
     }
     p = data.profile
     if p is not None and mode.follows_ground:
@@ -392,6 +481,9 @@ def _altitude_summary(data: MissionData, wp: Waypoints) -> dict[str, Any]:
         out["ground_sample_spacing_m"] = None if mode.ground is None else mode.ground.resolution / 4
         out["min_height_above_ground_m"] = float(h.min())
         out["max_height_above_ground_m"] = float(h.max())
+        if p.gap_m is not None and p.gap_m.size:
+            out["max_ground_gap_along_m"] = float(p.gap_m.max())
+            out["max_vertical_margin_m"] = float(gap_margin(mode.margin_m, p.gap_m.max()))
     return out
 
 

@@ -78,6 +78,7 @@ from forestnav.export.altitude import (
     SAMPLES_PER_GROUND_CELL,
     AltitudeMode,
     VerticalBound,
+    export_ground,
 )
 from forestnav.export.flight import summary_of
 from forestnav.export.formats import MissionData, _yaws
@@ -127,11 +128,19 @@ def altitude_mode3d(
 ) -> AltitudeMode:
     """The :class:`AltitudeMode` of a 3D path with planned heights ``heights_m``.
 
+    As in 2D (:func:`~forestnav.export.altitude.altitude_mode`), a voxel map of a
+    height-normalised cloud (its ground model marked ``normalised``, or ingested
+    from a cloud without a ground model: ``--ground none``) is refused in the relative frame unless
+    ``ground_model`` gives the terrain (it replaces the map's ground) or
+    ``flat_ground`` vouches for a flat site (heights above take-off).
+
     Raises
     ------
     InvalidParameterError
-        ``height_band_m`` given (the voxel layers are the band), or a ground
-        model not in metres (the voxel heights are metres).
+        ``height_band_m`` given (the voxel layers are the band), a ground
+        model not in metres (the voxel heights are metres), a height-normalised
+        map without ``ground_model`` or ``flat_ground``, or ``flat_ground`` for a
+        map with a real ground model.
     """
     if options.height_band_m is not None:
         raise InvalidParameterError(
@@ -139,7 +148,30 @@ def altitude_mode3d(
             "drop it",
             field="height_band_m",
         )
-    g = vmap.ground
+    relative = options.altitude_frame == "relative"
+    own = vmap.ground
+    normalised = own.normalised if own is not None else _from_cloud(vmap)
+    if relative and options.flat_ground and not normalised:
+        raise InvalidParameterError(
+            "flat_ground is for a map whose ground is not the terrain (a height-normalised "
+            "cloud); this voxel map has a ground model of the terrain; drop flat_ground",
+            field="flat_ground",
+        )
+    if relative and normalised and options.ground_model is None and not options.flat_ground:
+        what = (
+            "ground model is flat because its cloud was height-normalised"
+            if own is not None
+            else "heights are above a ground it does not hold (--ground none)"
+        )
+        raise InvalidParameterError(
+            f"the voxel map's {what}, so nothing says where the terrain is: following it "
+            "would fly flat over the real terrain; nothing was written (give a terrain "
+            "model of the site with ground_model DTM.tif|DTM.asc, or flat_ground if the "
+            "site is flat)",
+            field="ground_model",
+            also=("flat_ground",),
+        )
+    g, source = export_ground(plane_of(vmap), options) if relative else (own, "map")
     if g is not None and g.to_metres != 1.0:
         raise InvalidParameterError(
             f"the voxel map's ground model is in {g.vertical_unit}, not metres; a 3D mission "
@@ -153,7 +185,16 @@ def altitude_mode3d(
         band_m=vmap.band_m,
         margin_m=0.0,
         planned_m=(float(h.min()), float(h.max())),
+        max_gap_m=options.max_ground_gap_m,
+        flat_ground=bool(options.flat_ground and relative),
+        ground_source=source,
     )
+
+
+def _from_cloud(vmap: VoxelMap) -> bool:
+    """True for a voxel map ingested from a cloud (in memory, or its YAML names the source)."""
+    doc = vmap.meta.get("yaml")
+    return vmap.meta.get("format") == "ingest" or (isinstance(doc, dict) and "source" in doc)
 
 
 # ------------------------------------------------------------------ thinning
@@ -449,6 +490,24 @@ def verify_flight3d(
                     "height above ground is unknown there, so nothing was written (plan "
                     "around it, or ingest with a larger ground window)"
                 )
+            gap = mode.gaps(xy)
+            far = np.flatnonzero(~(gap <= mode.max_gap_m))
+            if far.size:
+                i = int(far[0])
+                what = (
+                    "is extrapolated past the last ground returns"
+                    if math.isinf(gap[i])
+                    else f"is {gap[i]:.1f} m from the nearest ground return, more than "
+                    f"max_ground_gap_m {mode.max_gap_m:g} m"
+                )
+                raise ForestnavError(
+                    f"the ground under the path near ({xy[i, 0]:.2f}, {xy[i, 1]:.2f}) on leg "
+                    f"{k + 1}, {dist[i]:.1f} m from the start, {what}: the height above ground "
+                    "is not known well enough there, so nothing was written (plan around it, "
+                    "or give a terrain model, ground_model)",
+                    field="max_ground_gap_m",
+                    also=("ground_model",),
+                )
         vox = _to_voxels(vmap, a, b, t, flown)
         hit, x, y, z = _first_blocked(checker.occupancy, vox)
         if hit >= 0:
@@ -691,4 +750,8 @@ def _altitude_summary(data: MissionData, wp: Waypoints, p: FlownProfile) -> dict
         "min_height_above_ground_m": float(p.height_m.min()),
         "max_height_above_ground_m": float(p.height_m.max()),
         "flat_ground_assumed": mode.ground is None,
+        "flat_ground": mode.flat_ground,
+        "ground_source": mode.ground_source if mode.follows_ground else None,
+        "max_ground_gap_m": mode.max_gap_m,
+        "ground_gaps_known": mode.gaps_known if mode.follows_ground else None,
     }

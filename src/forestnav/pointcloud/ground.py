@@ -794,12 +794,14 @@ def normalised_check(ground: GroundModel, *, to_metres: float = 1.0) -> Normalis
     :data:`NORMALISED_HIGH_M`, and the 99th minus the 1st at most
     :data:`NORMALISED_SPREAD_M`.
 
-    On the shared clouds (1st / 99th percentile of the seeds, metres):
-    ``lidR_MixedConifer.laz`` 0.01 / 0.17, ``TreeLS_square.laz`` (estimated
-    ground) 0.00 / 0.13, ``spanner_MLSSparseCloud.laz`` 0.18 / 0.49: normalised;
-    ``lidR_Topography.laz`` 792.3 / 813.3, ``spanner_UAS_Clip.laz`` 2279.2 /
-    2286.2 and the TLS plot ``treeiso_LPine1_demo.laz`` (estimated ground in the
-    scanner's frame, 8 x 14 m) -1.06 / -0.14, a relief of 0.92 m: not. A real
+    On the shared clouds (1st / 99th percentile of the seeds, metres, with the
+    default ground options): ``lidR_MixedConifer.laz`` 0.00 / 0.22,
+    ``TreeLS_square.laz`` (estimated ground) 0.00 / 0.23,
+    ``spanner_MLSSparseCloud.laz`` 0.18 / 0.49 (its normalising DTM was not its
+    own class 2): normalised; ``lidR_Topography.laz`` 792.3 / 813.3,
+    ``spanner_UAS_Clip.laz`` 2279.1 / 2286.2 and the TLS plot
+    ``treeiso_LPine1_demo.laz`` (unclassified, estimated ground in the scanner's
+    frame over 14 x 8 m) -1.08 / -0.13, a relief of 0.95 m: not. A real
     site this flat at z = 0 is taken as normalised too; that is safe, it only
     asks for a terrain model or ``--flat-ground`` at export.
 
