@@ -275,6 +275,11 @@ def test_ingest_records_a_normalised_cloud(tmp_path: Path) -> None:
     assert doc["height_normalised"] is True and doc["ground_model"]["normalised"] is True
     loaded = load_map(tmp_path / "n.yaml").ground
     assert loaded is not None and loaded.normalised
+    # a map written before the flag: its flat ground at z = 0 tells
+    del doc["height_normalised"], doc["ground_model"]["normalised"]
+    (tmp_path / "n.yaml").write_text(yaml.safe_dump(doc))
+    old = load_map(tmp_path / "n.yaml").ground
+    assert old is not None and old.normalised
     # --ground none says so itself
     none = ingest(PointCloud(cloud.xyz), IngestConfig(band_m=(1.0, 2.0), cell_m=0.5, ground="none"))
     assert none.normalised is not None and none.normalised.declared

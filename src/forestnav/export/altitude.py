@@ -630,9 +630,8 @@ def altitude_mode(grid: GridMap, options: ExportOptions) -> AltitudeMode:
             field="ground_model",
             also=("flat_ground",),
         )
-    ground, source = export_ground(grid, options)
-    if not relative:
-        ground, source = grid.ground, "map"
+    # the terrain frame follows no ground of ours: the map's, for a figure only
+    ground, source = export_ground(grid, options) if relative else (grid.ground, "map")
     factor = 1.0 if grid.ground is None else grid.ground.to_metres
     recorded = flight_band(grid)
     given = options.height_band_m

@@ -332,8 +332,9 @@ def ground_usable_map(
     -------
     grid, usable
         The map to plan on (``grid`` itself when every cell is usable or the
-        altitudes follow no ground) and the ``(H, W)`` usable mask (``None``
-        when the altitudes follow no ground).
+        altitudes follow no ground; else a copy whose ``meta["ground_unusable"]``
+        holds the blocked cells) and the ``(H, W)`` usable mask (``None`` when
+        the altitudes follow no ground).
     """
     mode = altitude_mode(grid, options)
     if not mode.follows_ground:

@@ -844,7 +844,12 @@ def ground_from_yaml(entry: Any, yaml_path: Path, crs: str | None) -> GroundRast
 
     The gap grid named by ``gap_file`` is read too and must have the elevation
     grid's lattice; an entry without it (a map written before gaps were
-    recorded) gives a raster whose gaps are unknown (``gap`` is ``None``).
+    recorded) gives a raster whose gaps are unknown (``gap`` is ``None``). An
+    entry without ``normalised`` (written before the flag) is taken as
+    normalised when its elevations themselves pass
+    :func:`~forestnav.pointcloud.ground.looks_normalised` (a flat ground at
+    z = 0: a height-normalised cloud's), so an old map of such a cloud is not
+    taken for the terrain.
     """
     if isinstance(entry, str):
         entry = {"file": entry}
@@ -861,8 +866,8 @@ def ground_from_yaml(entry: Any, yaml_path: Path, crs: str | None) -> GroundRast
         factor = float(entry.get("to_metres", 1.0))
     except (TypeError, ValueError):
         raise MapFormatError(f"{yaml_path}: ground_model to_metres must be a number") from None
-    normalised = entry.get("normalised", False)
-    if not isinstance(normalised, bool):
+    normalised = entry.get("normalised")
+    if normalised is not None and not isinstance(normalised, bool):
         raise MapFormatError(
             f"{yaml_path}: ground_model normalised must be true or false, got {normalised!r}"
         )
@@ -872,9 +877,14 @@ def ground_from_yaml(entry: Any, yaml_path: Path, crs: str | None) -> GroundRast
         "vertical_unit": str(entry.get("vertical_unit") or "metre"),
         "to_metres": factor,
         "method": str(entry.get("method") or ""),
-        "normalised": normalised,
     }
+    fields["normalised"] = bool(normalised)
     raster = read_esri_ascii(path, **fields)
+    if normalised is None:
+        # a map written before the flag: the raster itself tells (a flat ground at z = 0)
+        from forestnav.pointcloud.ground import looks_normalised
+
+        fields["normalised"] = looks_normalised(raster.elevation * factor).normalised
     gap_name = entry.get("gap_file")
     if gap_name is not None:
         if not isinstance(gap_name, str):

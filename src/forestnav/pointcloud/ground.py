@@ -44,6 +44,7 @@ __all__ = [
     "ground_raster",
     "has_ground_class",
     "height_above_ground",
+    "looks_normalised",
     "normalised_check",
     "smooth_plane_preserving",
 ]
@@ -815,6 +816,17 @@ def normalised_check(ground: GroundModel, *, to_metres: float = 1.0) -> Normalis
     True
     """
     z = np.zeros(0) if ground.seeds_z is None else np.asarray(ground.seeds_z) * float(to_metres)
+    return looks_normalised(z)
+
+
+def looks_normalised(z_m: ArrayLike) -> NormalisedCheck:
+    """The test of :func:`normalised_check` on ground elevations ``z_m`` in metres (NaN ignored).
+
+    >>> looks_normalised([0.0, 0.1, 0.05, float("nan")]).normalised
+    True
+    """
+    z = np.asarray(z_m, dtype=np.float64).ravel()
+    z = z[np.isfinite(z)]
     if len(z) == 0:
         return NormalisedCheck(False, math.nan, math.nan, math.nan, 0)
     low, median, high = (float(v) for v in np.percentile(z, [1.0, 50.0, 99.0]))
