@@ -279,6 +279,10 @@ def test_mission_geojson_and_options(client):
         "doc": "Flight height above ground, metres",
     }
     assert opts["georeferenced"] is False
+    # the page may vouch for a flat site or bound the ground gap, but names no server file
+    assert opts["options"]["flat_ground"]["type"] == "bool"
+    assert opts["options"]["max_ground_gap_m"]["default"] == 10.0
+    assert "ground_model" not in opts["options"]
 
 
 @pytest.mark.parametrize(
@@ -287,6 +291,7 @@ def test_mission_geojson_and_options(client):
         ({"format": ".kml"}, 400, "format must be one of"),
         ({"format": ".plan"}, 400, "needs latitude/longitude but the map has no CRS"),
         ({"format": ".csv", "options": {"altitude": 2}}, 400, "unknown export option altitude"),
+        ({"format": ".csv", "options": {"ground_model": "x.tif"}}, 400, "option ground_model"),
         ({"format": ".csv", "options": {"altitude_m": "high"}}, 400, "must be a float"),
         ({"format": ".csv", "options": {"altitude_m": -1}}, 400, "altitude_m"),
         ({"format": ".csv", "options": [1]}, 400, "options must be a JSON object"),

@@ -28,6 +28,7 @@ from forestnav.export.mission import (
     build_mission,
     check_export_request,
     export_mission,
+    ground_usable_map,
 )
 from forestnav.export.mission3d import build_mission3d
 from forestnav.export.waypoints import Waypoints, leg_clearances, thin_waypoints
@@ -50,6 +51,7 @@ __all__ = [
     "flight_band",
     "flight_summary",
     "georeference_for",
+    "ground_usable_map",
     "leg_clearances",
     "mission_data",
     "parse_geo_origin",

@@ -432,11 +432,17 @@ def _warm(ch: GridChecker) -> GridChecker:
     return ch
 
 
+#: ExportOptions fields a page may not set: ``ground_model`` names a file on the server.
+_SERVER_ONLY = frozenset({"ground_model"})
+
+
 def _export_fields() -> dict[str, tuple[str, Any]]:
     """JSON-typed fields of ExportOptions: name -> (type name, default)."""
     hints = typing.get_type_hints(ExportOptions)
     out: dict[str, tuple[str, Any]] = {}
     for f in dataclasses.fields(ExportOptions):
+        if f.name in _SERVER_ONLY:
+            continue
         t = hints[f.name]
         args = set(typing.get_args(t)) or {t}
         base = args - {type(None)}
