@@ -196,7 +196,8 @@ def test_a_start_over_unusable_ground_is_a_one_line_error(capsys, tmp_path: Path
 
 def test_an_old_map_without_gaps_is_taken_at_the_largest_gap(capsys, tmp_path: Path) -> None:
     yaml_path = save(grid_on(ground_of(slope, None)), tmp_path / "m.yaml")
-    assert load_map(yaml_path).ground.gap is None  # type: ignore[union-attr]
+    ground = load_map(yaml_path).ground
+    assert ground is not None and ground.gap is None
     argv = ["--start", "6,30", "--goal", "94,30", "--export", tmp_path / "m.csv"]
     code, _, err = plan(capsys, yaml_path, *argv)
     assert code == 2 and "no gap grid" in err and "--max-ground-gap" in err
@@ -317,3 +318,34 @@ def test_sparse_als_plans_never_fail_for_lack_of_ground(capsys, tmp_path: Path, 
         assert code == 0, err
         alt = json.loads(out)["export"]["altitude"]
         assert alt["max_ground_gap_along_m"] <= altitude_mode(grid, ExportOptions()).usable_gap_m
+
+
+# -------------------------------------------------------------- voxel maps
+def test_a_voxel_map_of_a_normalised_cloud_is_refused_unless_flat_ground(tmp_path: Path) -> None:
+    import forestnav.export.mission3d as m3
+    from forestnav.collision.voxel import VoxelChecker
+    from forestnav.maps.voxel import VoxelMap
+
+    nz, ny, nx, res = 8, 10, 40, 0.5
+    rows, cols = ny + 2, nx + 2
+    flat = GroundRaster(np.zeros((rows, cols)), res, (X0 - res, Y0 - res), UTM,
+                        gap=np.zeros((rows, cols)), normalised=True)  # fmt: skip
+    vm = VoxelMap(np.zeros((nz, ny, nx), bool), res, (X0, Y0, 0.5), UTM,
+                  {"height_band_m": (0.5, 4.5)}, ground=flat)  # fmt: skip
+    path = np.array([[2, 5, 1], [37, 5, 6]], float)
+    with pytest.raises(InvalidParameterError, match="height-normalised") as e:
+        m3.build_mission3d(VoxelChecker.for_map(vm), path)
+    assert e.value.field == "ground_model" and e.value.also == ("flat_ground",)
+    mission = m3.build_mission3d(VoxelChecker.for_map(vm), path, ExportOptions(flat_ground=True))
+    alt = mission.summary["altitude"]
+    assert alt["flat_ground"] is True and mission.data.ground_m is None
+    # a terrain model replaces the flat ground: the heights follow it
+    tif, _ = _write_dtms(tmp_path, slope)
+    mission = m3.build_mission3d(
+        VoxelChecker.for_map(vm), path, ExportOptions(ground_model=str(tif))
+    )
+    world = mission.data.world
+    want = (
+        mission.data.heights_m + slope(world[:, 0], world[:, 1]) - slope(world[:1, 0], world[:1, 1])
+    )
+    np.testing.assert_allclose(mission.data.altitude_m, want, atol=2e-3)
