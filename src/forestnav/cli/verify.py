@@ -34,6 +34,7 @@ _CLEARANCE_HELP = (
 
 def add_parser(sub: Any) -> None:
     """Add ``verify`` to an argparse ``add_subparsers()`` object."""
+    from forestnav.export.altitude import DEFAULT_MAX_GROUND_GAP_M
     from forestnav.export.corners import AUTOPILOTS, DEFAULT_WPNAV_ACCEL_MPS2
     from forestnav.export.vehicle import DEFAULT_UAV_RADIUS_M
     from forestnav.export.verify import DEFAULT_ACCEPTANCE_M
@@ -70,6 +71,14 @@ def add_parser(sub: Any) -> None:
     )
     p.add_argument("--height-band", metavar="LO:HI", default=None, help="the flight band, for a "
                    "map that records none")  # fmt: skip
+    p.add_argument(
+        "--max-ground-gap",
+        metavar="M",
+        type=float,
+        default=DEFAULT_MAX_GROUND_GAP_M,
+        help="largest distance from the ground under the flight to a ground return, metres "
+        f"(default {DEFAULT_MAX_GROUND_GAP_M:g}; the margin widens with it as for plan --export)",
+    )
     p.add_argument(
         "--autopilot",
         choices=AUTOPILOTS,
@@ -120,7 +129,12 @@ def _band_returns(cloud_path: str, grid: Any, band: tuple[float, float]) -> Any:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``forestnav verify``; returns the exit code."""
-    from forestnav.export.altitude import DEFAULT_VERTICAL_MARGIN_M, flight_band, parse_band
+    from forestnav.export.altitude import (
+        DEFAULT_VERTICAL_MARGIN_M,
+        flight_band,
+        not_terrain,
+        parse_band,
+    )
     from forestnav.export.geo import georeference_for
     from forestnav.export.vehicle import mission_clearance
     from forestnav.export.verify import read_mission, verify_flight
@@ -144,7 +158,6 @@ def run(args: argparse.Namespace) -> int:
     if args.height_band is not None:
         band = parse_band(str(args.height_band).split(":"), "--height-band", InvalidParameterError)
     margin = DEFAULT_VERTICAL_MARGIN_M if args.vertical_margin is None else args.vertical_margin
-    window = None if band is None else (band[0] + margin, band[1] - margin)
     plan, notes = read_mission(args.mission, georef, grid)
     returns = None
     if args.cloud:
@@ -157,13 +170,17 @@ def run(args: argparse.Namespace) -> int:
         notes.append(
             f"{returns.shape[0]:,} returns of the cloud in the band {band[0]:g}..{band[1]:g} m"
         )
-    if grid.ground is None and window is not None:
-        notes.append("no ground model: heights are above take-off (flat ground assumed)")
+    flat = not_terrain(grid)
+    if flat is not None:
+        notes.append(f"{flat}: heights are taken above take-off, on level ground")
+    judged = band if grid.ground is not None or plan.reference == "height" else None
     report = verify_flight(
         grid,
         plan,
         clearance_m=clearance,
-        window_m=window if grid.ground is not None or plan.reference == "height" else None,
+        band_m=judged,
+        margin_m=margin,
+        max_ground_gap_m=args.max_ground_gap,
         autopilot=args.autopilot,
         default_acceptance_m=args.default_acceptance_radius,
         wpnav_accel_mps2=args.wpnav_accel,

@@ -55,14 +55,14 @@ the clearance and the vertical margin must still absorb.
 
 The band in corners
 -------------------
-When the altitudes follow the ground, the flight in a corner lies between the
-lowest and highest altitude of the triangle's vertices (on the legs' altitude
-lines), and the ground under the triangle between its lowest and highest value
-there: along the triangle's edges sampled as the legs are
-(:meth:`~forestnav.maps.terrain.GroundRaster.sample_along` with breaks) and at
-every ground-cell centre inside it (a bilinear surface has its extremes on the
-lines through the centres). The lowest flight less the highest ground and the
-highest flight less the lowest ground must both lie in the band less the margin.
+When the altitudes follow the ground, the altitude over a corner's triangle is
+taken linear, as it is along each leg: the plane through the altitudes of the
+triangle's vertices (on the legs' altitude lines; :func:`plane_at`). At every
+ground sample under the triangle (along its edges sampled as the legs are,
+:meth:`~forestnav.maps.terrain.GroundRaster.sample_along` with breaks, and at
+every ground-cell centre inside it: a bilinear surface has its extremes on the
+lines through the centres), that altitude less the ground must lie in the band
+less the margin there.
 """
 
 from __future__ import annotations
@@ -86,7 +86,10 @@ __all__ = [
     "Corners",
     "corner_triangles",
     "plan_corners",
+    "plane_at",
     "triangle_band_ok",
+    "triangle_cells_free",
+    "triangle_ground",
 ]
 
 #: Autopilots whose corner rules forestnav models (the module docstring).
@@ -284,14 +287,38 @@ def triangle_cells_free(checker: object, tri: NDArray[np.float64]) -> bool:
     return bool(triangle_free(occ, ax, ay, bx, by, qx, qy, closed))
 
 
+def triangle_ground(
+    ground: object, tri_world: NDArray[np.float64], step: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The ground under a triangle where its extremes can lie: ``(xy (S, 2), metres (S,))``.
+
+    Along the triangle's edges sampled as the legs are (at most ``step`` apart
+    and at every crossing of the lines through the ground cells' centres) and
+    at every ground-cell centre inside it: a bilinear surface has its extremes
+    on those lines (the module docstring). ``NaN`` where the ground has no data.
+    """
+    g = ground
+    loop = np.vstack([tri_world, tri_world[:1]])
+    _, xy, z = g.sample_along(loop, step, breaks=True)  # type: ignore[attr-defined]
+    inner = _centres_inside(g, tri_world)
+    if inner.size:
+        xy = np.vstack([xy, inner])
+        z = np.concatenate([z, g.elevation_at(inner)])  # type: ignore[attr-defined]
+    return (
+        np.asarray(xy, dtype=np.float64),
+        np.asarray(z, dtype=np.float64) * g.to_metres,  # type: ignore[attr-defined]
+    )
+
+
 def triangle_band_ok(
     ground: object,
     tri_world: NDArray[np.float64],
     flight_m: NDArray[np.float64],
-    window_m: tuple[float, float],
+    band_m: tuple[float, float],
+    margin: Callable[[NDArray[np.float64]], NDArray[np.float64]],
     step: float,
 ) -> bool:
-    """True when the flight over the triangle keeps the band (the module docstring).
+    """True when the flight over the triangle keeps the band less the margin (module docs).
 
     Parameters
     ----------
@@ -301,23 +328,55 @@ def triangle_band_ok(
         ``(3, 2)`` world corners.
     flight_m
         ``(3,)`` flown elevation at the corners, metres (in the ground's datum).
-    window_m
-        Heights above ground to keep, metres.
+    band_m
+        The flight band, metres above ground.
+    margin
+        The vertical margin at world points ``(S, 2)`` (widened with the ground
+        gap, :func:`~forestnav.export.altitude.gap_margin`), kept at each sample.
     step
         Ground sample spacing along the edges, in world units.
     """
-    g = ground
-    loop = np.vstack([tri_world, tri_world[:1]])
-    _, _, z = g.sample_along(loop, step, breaks=True)  # type: ignore[attr-defined]
-    inner = _centres_inside(g, tri_world)
-    if inner.size:
-        z = np.concatenate([z, g.elevation_at(inner)])  # type: ignore[attr-defined]
-    z = np.asarray(z, dtype=np.float64) * g.to_metres  # type: ignore[attr-defined]
+    xy, z = triangle_ground(ground, tri_world, step)
     if not np.isfinite(z).all():
         return False
-    low = float(np.min(flight_m)) - float(z.max())
-    high = float(np.max(flight_m)) - float(z.min())
-    return low >= window_m[0] - 1e-6 and high <= window_m[1] + 1e-6
+    m = np.asarray(margin(xy), dtype=np.float64)
+    if not np.isfinite(m).all():
+        return False
+    h = plane_at(tri_world, flight_m, xy) - z  # the flight over each ground sample
+    return bool(np.all(h >= band_m[0] + m - 1e-6) and np.all(h <= band_m[1] - m + 1e-6))
+
+
+def plane_at(
+    tri: NDArray[np.float64], values: NDArray[np.float64], xy: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """The plane through ``values`` at the corners of ``tri`` (3 x 2), at points ``xy``.
+
+    The points are those of the triangle (its edges and inside): their
+    barycentric coordinates are clipped to it, so rounding cannot extrapolate.
+    A degenerate or very thin triangle (a nearly straight corner) gives the
+    linear interpolation along its longest edge.
+
+    >>> plane_at(np.array([[0., 0.], [1., 0.], [0., 1.]]), np.array([1., 2., 3.]),
+    ...          np.array([[0.5, 0.5]])).tolist()
+    [2.5]
+    """
+    a = tri[1] - tri[0]
+    b = tri[2] - tri[0]
+    det = a[0] * b[1] - a[1] * b[0]
+    d = xy - tri[0]
+    longest = max(float(a @ a), float(b @ b), float((b - a) @ (b - a)), 1e-300)
+    if abs(det) > 1e-6 * longest:
+        u = np.clip((d[:, 0] * b[1] - d[:, 1] * b[0]) / det, 0.0, 1.0)
+        v = np.clip((a[0] * d[:, 1] - a[1] * d[:, 0]) / det, 0.0, 1.0)
+        s = np.maximum(u + v, 1.0)
+        u, v = u / s, v / s
+        return np.asarray(values[0] + u * (values[1] - values[0]) + v * (values[2] - values[0]))
+    edges = [(0, 1), (0, 2), (1, 2)]
+    i, j = max(edges, key=lambda e: float(np.sum((tri[e[1]] - tri[e[0]]) ** 2)))
+    e = tri[j] - tri[i]
+    ll = float(e @ e)
+    t = np.zeros(len(xy)) if ll <= 0 else np.clip(((xy - tri[i]) @ e) / ll, 0.0, 1.0)
+    return np.asarray(values[i] + t * (values[j] - values[i]))
 
 
 def _centres_inside(ground: object, tri: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -25,9 +25,12 @@ from forestnav.errors import ForestnavError, InvalidParameterError, ResourceLimi
 from forestnav.export._checks import bounded
 from forestnav.export.altitude import (
     ALTITUDE_FRAMES,
+    DEFAULT_MAX_GROUND_GAP_M,
     DEFAULT_VERTICAL_MARGIN_M,
     AltitudeMode,
     altitude_mode,
+    gap_margin,
+    not_terrain,
     parse_band,
 )
 from forestnav.export.corners import (
@@ -70,6 +73,7 @@ __all__ = [
     "check_item_total",
     "check_spacing_items",
     "export_mission",
+    "ground_usable_map",
     "mission_item_count",
 ]
 
@@ -91,6 +95,9 @@ MAX_MISSION_ITEMS = 65_535
 #: * vertical margin: 0 to 10 m;
 #: * the floor of the acceptance radii: above PX4's 0.001 m (below it PX4 takes its
 #:   own ``NAV_ACC_RAD`` instead) up to 100 m; ArduPilot's ``WPNAV_ACCEL`` up to 50 m/s^2.
+#: * ground gap: above 0 to 100 m (beyond the 10 m default the margin is over
+#:   3.8 m, and the leave-out experiment of :mod:`forestnav.export.altitude`
+#:   measured nothing beyond 30 m).
 LIMITS: dict[str, tuple[float, float, str]] = {
     "altitude_m": (0.0, 500.0, "metres"),
     "speed_mps": (0.0, 30.0, "m/s"),
@@ -103,6 +110,7 @@ LIMITS: dict[str, tuple[float, float, str]] = {
     "min_acceptance_radius_m": (0.001, 100.0, "metres"),
     "wpnav_accel_mps2": (0.0, 50.0, "m/s^2"),
     "uav_radius_m": (0.0, 10.0, "metres"),
+    "max_ground_gap_m": (0.0, 100.0, "metres"),
 }
 _CLOSED_BELOW = frozenset(
     {"waypoint_spacing_m", "max_deviation_m", "vertical_margin_m", "uav_radius_m"}
@@ -166,6 +174,19 @@ class ExportOptions:
         The flight band ``(lo, hi)`` in metres above ground, for a map with a
         ground model whose YAML records none (``--height-band``); ``None``: the
         map's own.
+    max_ground_gap_m
+        Largest distance from the ground under the path to the nearest ground
+        return, metres (``--max-ground-gap``): beyond it the ground model is not
+        used (*Ground gaps* in :mod:`forestnav.export.altitude`, which also
+        widens the margin with the gap).
+    ground_model
+        A terrain model file (GeoTIFF or ESRI ASCII grid, ``--ground-model``)
+        whose elevations the altitudes follow instead of the map's ground; needed
+        for a map of a height-normalised cloud unless ``flat_ground``.
+    flat_ground
+        The user's word that the site is flat (``--flat-ground``): for a map of a
+        height-normalised cloud, fly ``altitude_m`` above take-off; the summary
+        records ``flat_ground: true``.
     """
 
     altitude_m: float = 2.0
@@ -186,6 +207,9 @@ class ExportOptions:
     autopilot: str = "px4"
     wpnav_accel_mps2: float = DEFAULT_WPNAV_ACCEL_MPS2
     uav_radius_m: float = DEFAULT_UAV_RADIUS_M
+    max_ground_gap_m: float = DEFAULT_MAX_GROUND_GAP_M
+    ground_model: str | None = None
+    flat_ground: bool = False
 
     def __post_init__(self) -> None:
         for name, (lo, hi, unit) in LIMITS.items():
@@ -216,6 +240,21 @@ class ExportOptions:
             object.__setattr__(self, "height_band_m", band)
         if self.geo_origin is not None:
             parse_geo_origin(self.geo_origin)
+        if self.ground_model is not None:
+            if not isinstance(self.ground_model, str | os.PathLike) or not str(self.ground_model):
+                raise InvalidParameterError(
+                    f"ground_model must name a terrain model file, got {self.ground_model!r}",
+                    field="ground_model",
+                )
+            object.__setattr__(self, "ground_model", os.fspath(self.ground_model))
+            if self.flat_ground:
+                raise InvalidParameterError(
+                    "ground_model and flat_ground exclude each other: a terrain model says "
+                    "where the ground is, flat_ground that it is level; give one",
+                    field="ground_model",
+                    also=("flat_ground",),
+                )
+        object.__setattr__(self, "flat_ground", bool(self.flat_ground))
 
 
 def check_vehicle_margin(clearance_m: float, opts: ExportOptions) -> None:
@@ -331,6 +370,52 @@ def check_export_request(
     return georef
 
 
+def ground_usable_map(
+    grid: GridMap, options: ExportOptions
+) -> tuple[GridMap, NDArray[np.bool_] | None]:
+    """The map to plan a path on that this export will fly: unusable ground blocked.
+
+    When the altitudes follow a ground (:func:`~forestnav.export.altitude.altitude_mode`),
+    the cells over which the export cannot use it
+    (:meth:`~forestnav.export.altitude.AltitudeMode.usable_cells`: no data, a
+    gap beyond ``max_ground_gap_m`` or extrapolated ground, or a gap whose
+    widened margin leaves no room for ``altitude_m`` in the band) are blocked, so
+    a path planned on the result is never refused for the ground. They are
+    blocked in the occupancy only: the raw obstacles (``GridMap.obstacles``)
+    stay those of ``grid``, so a planner's clearance is measured to real
+    obstacles and not grown around them (they hold no obstacle, only uncertain
+    ground; every point of a leg lies in the closed square of a usable cell,
+    which is all the verification samples).
+
+    Returns
+    -------
+    grid, usable
+        The map to plan on (``grid`` itself when every cell is usable or the
+        altitudes follow no ground; else a copy whose ``meta["ground_unusable"]``
+        holds the blocked cells) and the ``(H, W)`` usable mask (``None`` when
+        the altitudes follow no ground).
+    """
+    mode = altitude_mode(grid, options)
+    if not mode.follows_ground:
+        return grid, None
+    usable = mode.usable_cells(grid)
+    if usable.all():
+        return grid, usable
+    meta = dict(grid.meta)
+    meta["ground_unusable"] = ~usable
+    blocked = GridMap(
+        grid.occupancy | ~usable,
+        grid.resolution,
+        grid.origin,
+        grid.crs,
+        meta,
+        inflation_m=grid.inflation_m,
+        obstacles=grid.raw_occupancy,
+        ground=grid.ground,
+    )
+    return blocked, usable
+
+
 @dataclass(frozen=True, eq=False)
 class Mission:
     """A path made a mission: its waypoints, the files' data and the JSON summary.
@@ -419,7 +504,10 @@ def build_mission(
         grid,
         flight_of(data),
         clearance_m=ch.margin_to_raw_m,
-        window_m=mode.window_m if mode.follows_ground else None,
+        band_m=mode.band_m if mode.follows_ground else None,
+        margin_m=mode.margin_m,
+        max_ground_gap_m=mode.max_gap_m,
+        ground=mode.ground if mode.follows_ground else None,
         autopilot=opts.autopilot,
         wpnav_accel_mps2=opts.wpnav_accel_mps2,
     )
@@ -429,7 +517,7 @@ def build_mission(
     summary["warnings"] = margin_warnings(
         ch.margin_to_raw_m, opts.uav_radius_m, mode.margin_m if mode.follows_ground else 1.0
     )
-    summary["altitude"] = _altitude_summary(data, wp)
+    summary["altitude"] = _altitude_summary(data, wp, grid)
     # the options were validated once, when ExportOptions was built
     summary["flight"] = summary_of(
         dedupe(data.world),
@@ -452,7 +540,7 @@ def corners_2d(
     in the band when the altitudes follow the ground (:mod:`forestnav.export.corners`)."""
     grid = checker.grid
     world = grid.cell_to_world(cells)
-    follows = mode.follows_ground and mode.ground is not None and mode.window_m is not None
+    follows = mode.follows_ground and mode.ground is not None and mode.band_m is not None
     flight = mode.height_m + mode.ground_m(world) if follows else None
     step = 1.0 if mode.ground is None else mode.ground.resolution / 4
 
@@ -463,7 +551,7 @@ def corners_2d(
         )
         if not triangle_cells_free(checker, tri):
             return False
-        if flight is None or mode.window_m is None:
+        if flight is None or mode.band_m is None:
             return True
         la, lb = np.hypot(*(a - w)), np.hypot(*(b - w))
         f = np.array(
@@ -473,7 +561,13 @@ def corners_2d(
                 flight[k] + (r / lb) * (flight[k + 1] - flight[k]),
             ]
         )
-        return triangle_band_ok(mode.ground, grid.cell_to_world(tri), f, mode.window_m, step)
+        return triangle_band_ok(mode.ground, grid.cell_to_world(tri), f, mode.band_m, margin, step)
+
+    def margin(xy: NDArray[np.float64]) -> NDArray[np.float64]:
+        gaps = mode.gaps(xy)
+        if np.any(gaps > mode.max_gap_m):
+            return np.full(len(xy), np.inf)  # ground the export does not fly over
+        return gap_margin(mode.margin_m, gaps)
 
     def where(k: int) -> str:
         x, y = world[k]
@@ -502,7 +596,7 @@ def _climb_altitudes(data: MissionData) -> NDArray[np.float64] | None:
     return alt if np.isfinite(alt).all() else None
 
 
-def _altitude_summary(data: MissionData, wp: Waypoints) -> dict[str, Any]:
+def _altitude_summary(data: MissionData, wp: Waypoints, grid: GridMap) -> dict[str, Any]:
     """The ``altitude`` entry of the summary: mode, band, datum and what was verified."""
     mode = data.mode
     out: dict[str, Any] = {
@@ -518,6 +612,11 @@ def _altitude_summary(data: MissionData, wp: Waypoints) -> dict[str, Any]:
         "home_amsl_m": data.home_amsl_m,
         "legs_split_for_ground": wp.vertical_splits,
         "waypoints_added_for_ground": wp.vertical_added,
+        "flat_ground": mode.flat_ground,
+        "ground_source": mode.ground_source if mode.follows_ground else None,
+        "height_normalised_map": not_terrain(grid) is not None,
+        "max_ground_gap_m": mode.max_gap_m,
+        "ground_gaps_known": mode.gaps_known if mode.follows_ground else None,
     }
     p = data.profile
     if p is not None and mode.follows_ground:
@@ -526,6 +625,9 @@ def _altitude_summary(data: MissionData, wp: Waypoints) -> dict[str, Any]:
         out["ground_sample_spacing_m"] = None if mode.ground is None else mode.ground.resolution / 4
         out["min_height_above_ground_m"] = float(h.min())
         out["max_height_above_ground_m"] = float(h.max())
+        if p.gap_m is not None and p.gap_m.size:
+            out["max_ground_gap_along_m"] = float(p.gap_m.max())
+            out["max_vertical_margin_m"] = float(gap_margin(mode.margin_m, p.gap_m.max()))
     return out
 
 

@@ -19,7 +19,8 @@ the cloud's own returns in the flight band, under the flight model of
   in ``ROMFS/px4fmu_common/init.d/rc.mc_defaults``), capped at half of each leg;
   for ArduPilot, the triangle of its braking distance unless the item holds
   (``param1 > 0``), where it stops;
-* in a corner its altitude lies between those of the triangle's vertices.
+* in a corner its altitude is linear over the triangle (the plane through the
+  altitudes of its vertices), as it is along each leg.
 
 What is measured, per leg and per corner:
 
@@ -32,7 +33,10 @@ What is measured, per leg and per corner:
 * the **height above ground**, lowest and highest: along each leg sampled as
   the export verifies it (a quarter ground cell and every crossing of the lines
   through the ground cells' centres), and in each corner from the extremes of
-  the ground under the triangle (:func:`~forestnav.export.corners.triangle_band_ok`);
+  the ground under the triangle (:func:`~forestnav.export.corners.triangle_ground`),
+  against the band less the vertical margin widened with the ground gap at each
+  sample (:func:`~forestnav.export.altitude.gap_margin`; ground farther than
+  ``max_ground_gap_m`` from a ground return, or extrapolated, is not flown over);
 * the **unknown cells** each leg and corner touches.
 
 A mission *fails* when any leg or corner comes closer than ``clearance_m`` to
@@ -42,6 +46,7 @@ over ground without data, or leaves the map.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -54,8 +59,17 @@ from numpy.typing import ArrayLike, NDArray
 
 from forestnav.collision.clearance import polygon_clearance
 from forestnav.errors import ForestnavError, MapFormatError
-from forestnav.export.altitude import SAMPLES_PER_GROUND_CELL
-from forestnav.export.corners import DEFAULT_WPNAV_ACCEL_MPS2, corner_triangles
+from forestnav.export.altitude import (
+    DEFAULT_MAX_GROUND_GAP_M,
+    SAMPLES_PER_GROUND_CELL,
+    gap_margin,
+)
+from forestnav.export.corners import (
+    DEFAULT_WPNAV_ACCEL_MPS2,
+    corner_triangles,
+    plane_at,
+    triangle_ground,
+)
 from forestnav.export.geo import Georeference
 from forestnav.maps.grid import GridMap
 
@@ -427,26 +441,21 @@ def _leg_heights(
 
 def _corner_heights(
     grid: GridMap, plan: FlightPlan, k: int, tri_world: NDArray[np.float64], r: float
-) -> tuple[float, float]:
-    """Lowest and highest height above ground the corner at ``k`` can fly (module docs)."""
+) -> tuple[float, float, NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Lowest and highest height above ground the corner at ``k`` can fly (module docs),
+    the ground samples they were found at, and the lowest and highest height at each."""
     p = plan.altitude
     la = float(np.hypot(*(plan.xy[k] - plan.xy[k - 1])))
     lb = float(np.hypot(*(plan.xy[k + 1] - plan.xy[k])))
     f = np.array([p[k], p[k] + (r / la) * (p[k - 1] - p[k]), p[k] + (r / lb) * (p[k + 1] - p[k])])
     if plan.reference == "height" or grid.ground is None:
-        return float(f.min()), float(f.max())
-    from forestnav.export.corners import _centres_inside
-
+        return float(f.min()), float(f.max()), tri_world, np.full(3, f.min()), np.full(3, f.max())
     g = grid.ground
-    loop = np.vstack([tri_world, tri_world[:1]])
-    _, _, z = g.sample_along(loop, g.resolution / SAMPLES_PER_GROUND_CELL, breaks=True)
-    inner = _centres_inside(g, tri_world)
-    if inner.size:
-        z = np.concatenate([z, g.elevation_at(inner)])
-    z = np.asarray(z, dtype=np.float64) * g.to_metres
+    xy, z = triangle_ground(g, tri_world, g.resolution / SAMPLES_PER_GROUND_CELL)
     if not np.isfinite(z).all():
-        return math.nan, math.nan
-    return float(f.min() - z.max()), float(f.max() - z.min())
+        return math.nan, math.nan, xy, z, z
+    h = plane_at(tri_world, f, xy) - z  # the altitude linear over the triangle, as on a leg
+    return float(h.min()), float(h.max()), xy, h, h
 
 
 def _returns_distance(
@@ -486,12 +495,15 @@ def verify_flight(
     plan: FlightPlan,
     *,
     clearance_m: float,
-    window_m: tuple[float, float] | None,
+    band_m: tuple[float, float] | None,
+    margin_m: float = 0.5,
+    max_ground_gap_m: float = DEFAULT_MAX_GROUND_GAP_M,
     autopilot: str = "px4",
     default_acceptance_m: float = DEFAULT_ACCEPTANCE_M,
     wpnav_accel_mps2: float = DEFAULT_WPNAV_ACCEL_MPS2,
     returns_xy: ArrayLike | None = None,
     notes: list[str] | None = None,
+    ground: Any = "map",
 ) -> VerifyReport:
     """Fly ``plan`` over ``grid`` under the flight model; measure and judge (module docstring).
 
@@ -504,13 +516,20 @@ def verify_flight(
         The mission (:func:`flight_of`, :func:`read_mission`).
     clearance_m
         The clearance every leg and corner must keep, metres.
-    window_m
-        Heights above ground to keep (the band less the vertical margin), or
-        ``None`` (not judged).
+    band_m
+        The flight band in metres above ground, or ``None`` (heights not judged).
+    margin_m, max_ground_gap_m
+        The vertical margin kept inside the band (widened with the ground gap
+        where the ground model records it; unknown gaps count as larger than
+        any), and the largest ground gap flown over.
     autopilot, default_acceptance_m, wpnav_accel_mps2
         The corner model (:mod:`forestnav.export.corners`).
     returns_xy
         ``(N, 2)`` world positions of the cloud's returns in the flight band, or ``None``.
+    ground
+        The :class:`~forestnav.maps.terrain.GroundRaster` the altitudes refer to
+        (a terrain model given for the export), ``None`` for level ground, or
+        ``"map"`` (default): the map's own ground model.
     """
     res = grid.resolution
     raw = np.ascontiguousarray(grid.raw_occupancy)
@@ -523,6 +542,24 @@ def verify_flight(
         pts = np.asarray(returns_xy, dtype=np.float64).reshape(-1, 2)
         tree = cKDTree(pts) if pts.shape[0] else None
     cut = _cuts(plan, autopilot, default_acceptance_m, wpnav_accel_mps2)
+    window_m = None if band_m is None else (band_m[0] + margin_m, band_m[1] - margin_m)
+    if isinstance(ground, str):
+        ground = grid.ground
+    if ground is not grid.ground:
+        grid = dataclasses.replace(grid, ground=ground)
+    follow = band_m is not None and ground is not None and plan.reference == "elevation"
+
+    def margins(xy: NDArray[np.float64]) -> tuple[float, float]:
+        """The widest margin and the largest gap over the samples ``xy``."""
+        if not follow or ground is None or xy.shape[0] == 0:
+            return margin_m, 0.0
+        if ground.gap is None:  # a map written before gaps were kept: the largest trusted
+            return float(gap_margin(margin_m, max_ground_gap_m)), max_ground_gap_m
+        worst = float(np.max(ground.gap_at(xy)))  # inf: extrapolated; NaN: no data
+        if math.isnan(worst):
+            worst = math.inf
+        return float(gap_margin(margin_m, worst)), worst
+
     failures: list[str] = []
     cells = grid.world_to_cell(plan.xy)
     legs: list[dict[str, Any]] = []
@@ -559,7 +596,10 @@ def verify_flight(
         seg_c = cells[k : k + 2]
         seg_w = plan.xy[k : k + 2]
         c, r, u_d, touched = clearances(seg_c, seg_w)
-        heights, _ = _leg_heights(grid, plan, k)
+        heights, xy = _leg_heights(grid, plan, k)
+        widest, gap = margins(xy)
+        # the band at each sample, with the margin widened for the gap there
+        excess = _excess(heights, xy, band_m, margin_m, ground if follow else None)
         row = {
             "leg": k + 1,
             "from_item": int(plan.items[k]),
@@ -568,13 +608,16 @@ def verify_flight(
             "clearance_cells_m": c,
             "clearance_returns_m": r,
             "clearance_unknown_m": u_d,
-            "min_agl_m": float(np.min(heights)) if heights.size else None,
-            "max_agl_m": float(np.max(heights)) if heights.size else None,
+            "min_agl_m": _finite(np.min(heights)) if heights.size else None,
+            "max_agl_m": _finite(np.max(heights)) if heights.size else None,
             "unknown_cells": touched,
+            "margin_m": widest,
+            "ground_gap_m": gap if follow else None,
+            "band_excess_m": excess,
         }
         legs.append(row)
         name = f"leg {k + 1} (items {row['from_item']}-{row['to_item']})"
-        _judge(failures, name, row, clearance_m, window_m, on_map(seg_c))
+        _judge(failures, name, row, clearance_m, band_m, max_ground_gap_m, on_map(seg_c))
     corners: list[dict[str, Any]] = []
     tris_world = corner_triangles(plan.xy, cut)
     for k in range(1, plan.count - 1):
@@ -583,7 +626,13 @@ def verify_flight(
         tri_w = tris_world[k]
         tri_c = grid.world_to_cell(tri_w)
         c, r, u_d, touched = clearances(tri_c, tri_w)
-        lo, hi = _corner_heights(grid, plan, k, tri_w, cut[k])
+        lo, hi, xy, lows, highs = _corner_heights(grid, plan, k, tri_w, cut[k])
+        widest, gap = margins(xy)
+        excess = None
+        if band_m is not None and np.isfinite(lows).all():
+            e_lo = _excess(lows, xy, band_m, margin_m, ground if follow else None)
+            e_hi = _excess(highs, xy, band_m, margin_m, ground if follow else None)
+            excess = max(v for v in (e_lo, e_hi) if v is not None) if e_lo is not None else None
         row = {
             "waypoint": k + 1,
             "item": int(plan.items[k]),
@@ -595,10 +644,13 @@ def verify_flight(
             "min_agl_m": None if math.isnan(lo) else lo,
             "max_agl_m": None if math.isnan(hi) else hi,
             "unknown_cells": touched,
+            "margin_m": widest,
+            "ground_gap_m": gap if follow else None,
+            "band_excess_m": excess,
         }
         corners.append(row)
         name = f"the corner at item {row['item']} (radius {cut[k]:.2f} m)"
-        _judge(failures, name, row, clearance_m, window_m, on_map(tri_c))
+        _judge(failures, name, row, clearance_m, band_m, max_ground_gap_m, on_map(tri_c))
     return VerifyReport(
         legs=legs,
         corners=corners,
@@ -610,12 +662,42 @@ def verify_flight(
     )
 
 
+def _excess(
+    heights: NDArray[np.float64],
+    xy: NDArray[np.float64],
+    band_m: tuple[float, float] | None,
+    margin_m: float,
+    ground: Any,
+) -> float | None:
+    """How far the heights leave the band less the margin at their own samples (<= 0: inside).
+
+    The margin is widened with the ground gap at each sample (unknown gaps: none
+    here; :func:`verify_flight` refuses those from the gap itself).
+    """
+    if band_m is None or heights.size == 0:
+        return None
+    m = np.full(heights.shape, margin_m)
+    if ground is not None and ground.gap is not None:
+        gap = ground.gap_at(xy)
+        m = gap_margin(margin_m, np.where(np.isfinite(gap), gap, 0.0))
+    lo = band_m[0] + m - heights
+    hi = heights - (band_m[1] - m)
+    worst = np.maximum(lo, hi)
+    return float(np.nanmax(worst)) if np.isfinite(worst).any() else None
+
+
+def _finite(v: Any) -> float | None:
+    f = float(v)
+    return f if math.isfinite(f) else None
+
+
 def _judge(
     failures: list[str],
     name: str,
     row: dict[str, Any],
     clearance_m: float,
-    window_m: tuple[float, float] | None,
+    band_m: tuple[float, float] | None,
+    max_gap: float,
     on_map: bool,
 ) -> None:
     """Add one line to ``failures`` for each way ``row`` breaks the mission's bounds."""
@@ -634,14 +716,26 @@ def _judge(
             f"{name} comes {r:.3f} m from a return of the cloud in the band, closer than the "
             f"clearance {clearance_m:g} m"
         )
-    if window_m is not None:
+    if band_m is not None:
         lo, hi = row.get("min_agl_m"), row.get("max_agl_m")
+        gap = row.get("ground_gap_m")
+        m = row.get("margin_m", 0.0)
         if lo is None or hi is None:
             failures.append(f"{name} flies over ground without data (height above ground unknown)")
-        elif lo < window_m[0] - 1e-6 or hi > window_m[1] + 1e-6:
+        elif gap is not None and not gap <= max_gap:
+            far = "unknown" if not math.isfinite(gap) else f"{gap:.1f} m"
+            failures.append(
+                f"{name} flies over ground {far} from the nearest ground return, farther than "
+                f"the {max_gap:g} m the ground model is trusted for (or extrapolated)"
+            )
+        elif (
+            row["band_excess_m"] > 1e-6
+            if row.get("band_excess_m") is not None
+            else (lo < band_m[0] + m - 1e-6 or hi > band_m[1] - m + 1e-6)
+        ):
             failures.append(
                 f"{name} flies {lo:.2f}..{hi:.2f} m above ground, outside "
-                f"{window_m[0]:g}..{window_m[1]:g} m (the band less the margin)"
+                f"{band_m[0] + m:g}..{band_m[1] - m:g} m (the band less the {m:.2f} m margin)"
             )
 
 
