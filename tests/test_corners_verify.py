@@ -241,3 +241,23 @@ def test_build_mission_refuses_a_clearance_below_the_radius() -> None:
     # the caller who says the vehicle is a point gets the mission, and a warning
     ok = build_mission(GridChecker.for_map(grid), r.path, ExportOptions(uav_radius_m=0))
     assert ok.summary["warnings"] and math.isfinite(ok.summary["safety"]["min_clearance_cells_m"])
+
+
+def test_the_export_is_refused_when_its_corners_would_cut_a_trunk(monkeypatch) -> None:
+    """The flight verification is the export's last check: corners written wider than their
+    triangles allow (a broken corner stage, simulated here) are refused before any file."""
+    import forestnav.export.mission as mission
+    from forestnav.export.corners import Corners
+
+    grid = forest_map(seed=3)
+    r = plan(grid, (5, 20), (240, 180), "improved", clearance_m=0.3)
+    ch = GridChecker.for_map(grid, 0.3)
+
+    def too_wide(checker, cells, mode, opts):
+        m = len(cells)
+        wide = np.full(m, 5.0)
+        return Corners(wide, np.zeros(m), wide, 5.0, 0.05, "px4", 0, 0)
+
+    monkeypatch.setattr(mission, "corners_2d", too_wide)
+    with pytest.raises(ForestnavError, match=r"flight verification refused .* corner at item"):
+        build_mission(ch, r.path, ExportOptions(acceptance_radius_m=5.0))

@@ -190,10 +190,13 @@ def _greedy(
     forced = 0
     i = 0
     h = -1  # the waypoint before i: the corner at i is h -> i -> j
+    cap = n  # the next waypoint is chosen below cap (lowered when backing up)
+    backups = 4 * n  # a bound on the backing up: the pass ends
     while i < n - 1:
         best = -1
+        free = -1
         j = i + 1
-        while j < n:
+        while j < cap:
             dx = pts[j, 0] - pts[i, 0]
             dy = pts[j, 1] - pts[i, 1]
             if j > i + 1:
@@ -211,10 +214,21 @@ def _greedy(
                 if not dev_ok:
                     break
             if segment_free_rule(occ, pts[i, 0], pts[i, 1], pts[j, 0], pts[j, 1], closed):
+                free = j
                 # the vehicle cuts the corner at i: its smallest triangle must be free too
                 if h < 0 or corner <= 0.0 or _corner_free(occ, closed, pts, h, i, j, corner):
                     best = j
             j += 1
+        if best < 0 and free > i and h >= 0 and backups > 0 and i > h + 1:
+            # no corner at i has room: i was a bad choice from h; choose an earlier one
+            backups -= 1
+            m -= 1
+            cap = i
+            i = h
+            h = keep[m - 2] if m >= 2 else -1
+            continue
+        if best < 0 and free > i:
+            best = free  # no corner with room: the farthest free leg (corners.py decides)
         if best < 0:
             best = i + 1
             forced += 1
@@ -222,6 +236,7 @@ def _greedy(
         m += 1
         h = i
         i = best
+        cap = n
     return keep[:m], forced
 
 
