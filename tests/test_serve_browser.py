@@ -143,8 +143,16 @@ def page(browser: Any, server: BackgroundServer, grid: GridMap) -> Iterator[Page
     assert p.errors == []
 
 
+def page_params() -> dict[str, Any]:
+    """What the page sends before the user changes a field: the margin a mission keeps."""
+    from forestnav.export.vehicle import DEFAULT_UAV_RADIUS_M, mission_clearance
+
+    return {"clearance_m": mission_clearance(None, DEFAULT_UAV_RADIUS_M)}
+
+
 def api_plan(server: BackgroundServer, planner: str, params: dict[str, Any] | None = None) -> Any:
-    body = {"start": list(START), "goal": list(GOAL), "planner": planner, "params": params or {}}
+    params = page_params() if params is None else params
+    body = {"start": list(START), "goal": list(GOAL), "planner": planner, "params": params}
     req = urllib.request.Request(server.url + "/api/plan", json.dumps(body).encode(), method="POST")
     with urllib.request.urlopen(req, timeout=60) as r:
         return json.loads(r.read())
@@ -227,7 +235,8 @@ def test_expanded_nodes_layer_shows_the_search(page, server, grid):
     page.click_cell(START)
     page.click_cell(GOAL)
     page.wait_answer(seq)
-    body = {"start": list(START), "goal": list(GOAL), "planner": "improved", "params": {}}
+    body = {"start": list(START), "goal": list(GOAL), "planner": "improved"}
+    body["params"] = page_params()
     req = urllib.request.Request(
         server.url + "/api/expanded", json.dumps(body).encode(), method="POST"
     )
