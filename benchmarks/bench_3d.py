@@ -56,6 +56,7 @@ from forestnav.planning import _kernel3d as K3
 from forestnav.planning.grid_search import plan_astar, plan_dijkstra
 from forestnav.planning.problem import PlanningProblem
 from forestnav.planning.search3d import VoxelProblem, plan_astar3d, plan_dijkstra3d
+from forestnav.planning.workspace import held_bytes
 from forestnav.pointcloud.ingest import IngestConfig
 from forestnav.pointcloud.voxelmap import ingest_voxels
 
@@ -248,7 +249,7 @@ def big_map(repeats: int) -> tuple[list[list[str]], dict[str, Any]]:
     r = plan(vm, s, g, "improved_bounded")
     n = vm.occupancy.size
     persistent = vm.occupancy.nbytes + ch.occupancy.nbytes * (ch.occupancy is not vm.occupancy)
-    persistent += ch.padded_g().nbytes + sum(w.nbytes for w in ch.workspaces)
+    persistent += held_bytes(ch)
     astar = plan(vm, s, g, "astar")
     data = {
         "cold_process": cold,

@@ -306,7 +306,7 @@ def test_pinned_counts_of_deterministic_planners(
 def test_workspace_is_left_as_the_template_after_every_query():
     """A reused workspace gives the same answers in any order, and is clean after each."""
     from forestnav.collision import GridChecker
-    from forestnav.planning.workspace import workspace
+    from forestnav.planning.workspace import template, workspace
 
     rm = random_map(40, ratio=0.3, seed=4)
     ch = GridChecker(rm.grid)
@@ -322,7 +322,7 @@ def test_workspace_is_left_as_the_template_after_every_query():
     plan(ch, queries[0][0], queries[0][1], "improved_astar", reopen=True)
     plan(ch, queries[1][0], queries[1][1], "astar", max_expansions=3)
     with workspace(ch) as ws:
-        assert np.array_equal(ws.g, ch.padded_g())
+        assert np.array_equal(ws.g, template(ch))
 
 
 @nb.njit

@@ -93,7 +93,9 @@ def test_checkers_are_shared_per_map_and_setting() -> None:
     a = GridChecker.for_map(grid, 0.5)
     assert GridChecker.for_map(grid, 0.5) is a
     assert GridChecker.for_map(grid, 0.5, corner_cutting=True) is not a
-    assert a.padded_g() is a.padded_g() and not a.padded_g().flags.writeable
+    from forestnav.planning.workspace import template
+
+    assert template(a) is template(a) and not template(a).flags.writeable
 
 
 @settings(max_examples=60, deadline=None)

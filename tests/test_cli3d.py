@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from forestnav.cli import main
-from forestnav.maps.voxel import VoxelMap, save_voxel_map
+from forestnav.maps import VoxelMap, save_voxel_map
 
 from conftest import dense_path_free3
 

@@ -23,7 +23,8 @@ from forestnav.errors import ForestnavError
 from forestnav.export import export_mission
 from forestnav.export.altitude import altitude_mode
 from forestnav.export.corners import plan_corners
-from forestnav.export.mission import ExportOptions, build_mission, corners_2d
+from forestnav.export.mission import build_mission, corners_2d
+from forestnav.export.options import ExportOptions
 from forestnav.maps import forest_map
 
 from conftest import segment_box_distance

@@ -25,9 +25,9 @@ from forestnav.collision.voxel import VoxelChecker
 from forestnav.errors import ForestnavError, ResourceLimitError
 from forestnav.export.formats import write_exports
 from forestnav.export.geo import Georeference
-from forestnav.export.mission import ExportOptions
+from forestnav.export.options import ExportOptions
+from forestnav.maps import VoxelMap, save_voxel_map
 from forestnav.maps.terrain import GroundRaster, read_esri_ascii
-from forestnav.maps.voxel import VoxelMap, save_voxel_map
 
 from conftest import point_box_distance, require_data
 from qgc import load_plan

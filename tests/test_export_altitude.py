@@ -495,7 +495,7 @@ def test_cli_says_which_altitudes_a_mission_flies(
         (["--altitude-frame", "amsl"], "invalid choice"),
         (["--height-band", "0.5:4"], "--height-band 0.5:4 differs"),
         (["--height-band", "x"], "--height-band must be LO:HI"),
-        (["--altitude", "1e308"], "--altitude must be within (0, 500]"),
+        (["--altitude", "1e308"], "--altitude must be in (0, 500] m, got 1e+308"),
     ],
 )
 def test_cli_refuses_altitudes_the_map_cannot_take(

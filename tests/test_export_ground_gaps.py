@@ -25,7 +25,8 @@ from forestnav.export.altitude import (
     gap_margin,
     vertical_profile,
 )
-from forestnav.export.mission import ExportOptions, build_mission, ground_usable_map
+from forestnav.export.mission import build_mission, ground_usable_map
+from forestnav.export.options import ExportOptions
 from forestnav.maps import GridMap, load_map, save_ros_yaml
 from forestnav.maps.terrain import GroundRaster, prj_text, write_esri_ascii
 

@@ -34,7 +34,8 @@ from scipy.spatial import cKDTree
 
 from forestnav import GridChecker, load_map
 from forestnav.cli import main
-from forestnav.export.mission import ExportOptions, ground_usable_map
+from forestnav.export.mission import ground_usable_map
+from forestnav.export.options import ExportOptions
 
 from conftest import require_data
 

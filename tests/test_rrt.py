@@ -9,9 +9,9 @@ from hypothesis import strategies as st
 
 from forestnav import GridMap, PlanningProblem, Status
 from forestnav.collision import segment_is_free
+from forestnav.config import make_config
 from forestnav.errors import InvalidParameterError
 from forestnav.maps import random_map
-from forestnav.planning.config import make_config
 from forestnav.planning.rrt import RRTConfig, plan_rrt
 
 from conftest import dense_path_free, empty_grid, wall_with_gap_grid

@@ -23,7 +23,7 @@ from forestnav.planning.search3d import (
     plan_theta_star3d,
     plan_weighted_astar3d,
 )
-from forestnav.planning.workspace import workspace
+from forestnav.planning.workspace import template, workspace
 
 from conftest import dense_path_free3, max_climb_deg
 
@@ -146,7 +146,7 @@ def test_workspace_is_left_as_the_template_and_queries_repeat():
     assert a.stats.cost == c.stats.cost and a.stats.expanded == c.stats.expanded
     assert np.array_equal(a.path, c.path) and b.status is a.status
     with workspace(ch) as ws:  # type: ignore[arg-type]
-        assert np.array_equal(ws.g, ch.padded_g())
+        assert np.array_equal(ws.g, template(ch))
 
 
 @pytest.mark.parametrize("h_kind", sorted(_kernel.HEURISTICS.values()))

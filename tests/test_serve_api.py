@@ -273,11 +273,17 @@ def test_mission_geojson_and_options(client):
     assert json.loads(r.content)["geometry"]["type"] == "LineString"
     opts = client.get("/api/mission").json()
     assert opts["formats"] == [".plan", ".waypoints", ".geojson", ".csv"]
-    assert opts["options"]["altitude_m"] == {
-        "type": "float",
-        "default": 2.0,
-        "doc": "Flight height above ground, metres",
-    }
+    alt = opts["options"]["altitude_m"]
+    assert (alt["type"], alt["default"], alt["unit"], alt["min"], alt["max"]) == (
+        "float",
+        2.0,
+        "m",
+        0,
+        500,
+    )
+    assert alt["min_open"] and not alt["max_open"] and alt["doc"].startswith("flight height")
+    # choices come from the field's type; the page shows them as a list
+    assert opts["options"]["autopilot"]["choices"] == ["px4", "ardupilot"]
     assert opts["georeferenced"] is False
     # the page may vouch for a flat site or bound the ground gap, but names no server file
     assert opts["options"]["flat_ground"]["type"] == "bool"

@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 
-from forestnav.maps.voxel import read_voxel_yaml
+from forestnav.maps import read_voxel_yaml
 from forestnav.reproduce import table4
 from forestnav.reproduce.runner import reproduce
 

@@ -12,9 +12,9 @@ from hypothesis import strategies as st
 
 from forestnav import GridMap, load_map
 from forestnav.errors import ForestnavError, MapFormatError
+from forestnav.maps import VoxelMap, read_voxel_octomap, save_voxel_map
 from forestnav.maps.io import is_voxel_map_file, load_grid
 from forestnav.maps.terrain import GroundRaster
-from forestnav.maps.voxel import VoxelMap, read_voxel_octomap, save_voxel_map
 
 
 def test_frame_matches_the_contract():

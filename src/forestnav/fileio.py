@@ -6,6 +6,9 @@ run never leaves a half-written file and never removes a file that existed
 before it: new contents go to temporary files beside their targets, which are
 renamed into place only when all of them are complete.
 
+JSON values (:func:`jsonable`: numpy, enums, paths and non-finite floats made
+plain) are written with :func:`write_json`.
+
 Data
 ----
 Tests, benchmarks and experiments reach the Moving AI maps and forest clouds
@@ -18,16 +21,20 @@ directory.
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
+from enum import Enum
 from pathlib import Path
 from typing import IO, Any
 
+import numpy as np
+
 from forestnav.errors import OutputError
 
-__all__ = ["OutputSet", "atomic_write", "data_dir", "data_path", "write_json"]
+__all__ = ["OutputSet", "atomic_write", "data_dir", "data_path", "jsonable", "write_json"]
 
 
 # ------------------------------------------------------------------------ data
@@ -204,8 +211,43 @@ class OutputSet:
 
 def write_json(path: str | os.PathLike[str], doc: Any) -> None:
     """Write ``doc`` as indented JSON, atomically (numpy values converted, NaN/inf as null)."""
-    from forestnav.serialize import jsonable
-
     with atomic_write(path, "w") as fh:
         json.dump(jsonable(doc), fh, indent=1)
         fh.write("\n")
+
+
+# ------------------------------------------------------------------------ JSON
+def jsonable(obj: Any) -> Any:
+    """Convert ``obj`` to plain JSON types; non-finite floats become ``None``.
+
+    NumPy scalars and arrays, tuples, sets, paths and enums are converted;
+    anything else unknown becomes its ``str``.
+
+    Examples
+    --------
+    >>> jsonable({"a": np.float64(1.5), "b": (1, float("inf")), "c": np.arange(2)})
+    {'a': 1.5, 'b': [1, None], 'c': [0, 1]}
+    """
+    if obj is None or isinstance(obj, bool | str):
+        return obj
+    if isinstance(obj, Enum):
+        return jsonable(obj.value if isinstance(obj.value, int | float | str) else obj.name)
+    if isinstance(obj, np.generic):
+        return jsonable(obj.item())
+    if isinstance(obj, int):
+        return int(obj)
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, np.ndarray):
+        # whole numeric arrays in one C pass (paths have 10^5 points); the slow
+        # element walk only where a NaN or an infinity must become None
+        if obj.dtype.kind in "biu" or (obj.dtype.kind == "f" and np.isfinite(obj).all()):
+            return obj.tolist()
+        return jsonable(obj.tolist())
+    if isinstance(obj, Mapping):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple | set | frozenset):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
+    return str(obj)

@@ -23,6 +23,7 @@ from forestnav.errors import InvalidParameterError, ResourceLimitError
 
 __all__ = [
     "DEFAULT_FRACTION",
+    "MAX_COORDINATE",
     "available_memory",
     "check_allocation",
     "check_planner_memory",
@@ -31,6 +32,11 @@ __all__ = [
     "parse_size",
     "set_memory_limit",
 ]
+
+#: Largest absolute coordinate a cloud or a map may hold (a million kilometres): far beyond
+#: any Earth-bound frame (ECEF reaches 6.4e6 m), and small enough that every
+#: extent, square and voxel index computed from it stays finite and exact.
+MAX_COORDINATE = 1e9
 
 #: share of the available memory that one run may allocate by default
 DEFAULT_FRACTION = 0.5

@@ -30,7 +30,8 @@ from typing import Any
 
 import numpy as np
 
-from forestnav.planning.config import BaseConfig, PostConfig
+from forestnav.config import BaseConfig
+from forestnav.planning.config import PostConfig
 from forestnav.planning.problem import PlanningProblem
 from forestnav.planning.result import PlanResult
 from forestnav.postprocess import prune_turning_points, smooth_bspline

@@ -27,20 +27,14 @@ from numpy.typing import ArrayLike
 
 from forestnav.collision.checker import GridChecker
 from forestnav.collision.voxel import VoxelChecker
+from forestnav.config import BaseConfig, ParamInfo, make_config, parameters
 from forestnav.errors import InvalidParameterError
 from forestnav.maps.grid import GridMap
 from forestnav.maps.voxel import VoxelMap
 from forestnav.pipelines import postprocess, run_pipeline
 from forestnav.planning import grid_search as gs
 from forestnav.planning.apf import APFConfig, plan_apf
-from forestnav.planning.config import (
-    BaseConfig,
-    ParamInfo,
-    PostConfig,
-    ValidityConfig,
-    make_config,
-    parameters,
-)
+from forestnav.planning.config import PostConfig, ValidityConfig
 from forestnav.planning.problem import PlanningProblem
 from forestnav.planning.result import PlanResult
 from forestnav.planning.rrt import RRTConfig, plan_rrt

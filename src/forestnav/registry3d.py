@@ -33,18 +33,13 @@ from typing import Any
 from numpy.typing import ArrayLike
 
 from forestnav.collision.voxel import VoxelChecker
+from forestnav.config import BaseConfig, ParamInfo, make_config, parameters
 from forestnav.errors import InvalidParameterError
 from forestnav.maps.voxel import VoxelMap
 from forestnav.pipelines import postprocess
 from forestnav.planning import grid_search as gs
 from forestnav.planning import search3d as s3
-from forestnav.planning.config import (
-    BaseConfig,
-    ParamInfo,
-    PostConfig,
-    make_config,
-    parameters,
-)
+from forestnav.planning.config import PostConfig
 from forestnav.planning.result import PlanResult
 from forestnav.planning.rrt import RRTConfig
 from forestnav.planning.rrt3d import plan_rrt3d

@@ -7,56 +7,18 @@ consumer sees the same keys.
 
 from __future__ import annotations
 
-import math
-import os
 from collections.abc import Mapping
-from enum import Enum
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
+from forestnav.fileio import jsonable
 
 if TYPE_CHECKING:
+    from forestnav.config import ParamInfo
     from forestnav.maps.grid import GridMap
     from forestnav.maps.voxel import VoxelMap
     from forestnav.planning.result import PlanResult
 
-__all__ = ["jsonable", "map_json", "registry_json", "result_json", "voxel_map_json"]
-
-
-def jsonable(obj: Any) -> Any:
-    """Convert ``obj`` to plain JSON types; non-finite floats become ``None``.
-
-    NumPy scalars and arrays, tuples, sets, paths and enums are converted;
-    anything else unknown becomes its ``str``.
-
-    Examples
-    --------
-    >>> jsonable({"a": np.float64(1.5), "b": (1, float("inf")), "c": np.arange(2)})
-    {'a': 1.5, 'b': [1, None], 'c': [0, 1]}
-    """
-    if obj is None or isinstance(obj, bool | str):
-        return obj
-    if isinstance(obj, Enum):
-        return jsonable(obj.value if isinstance(obj.value, int | float | str) else obj.name)
-    if isinstance(obj, np.generic):
-        return jsonable(obj.item())
-    if isinstance(obj, int):
-        return int(obj)
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, np.ndarray):
-        # whole numeric arrays in one C pass (paths have 10^5 points); the slow
-        # element walk only where a NaN or an infinity must become None
-        if obj.dtype.kind in "biu" or (obj.dtype.kind == "f" and np.isfinite(obj).all()):
-            return obj.tolist()
-        return jsonable(obj.tolist())
-    if isinstance(obj, Mapping):
-        return {str(k): jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple | set | frozenset):
-        return [jsonable(v) for v in obj]
-    if isinstance(obj, os.PathLike):
-        return os.fspath(obj)
-    return str(obj)
+__all__ = ["map_json", "param_json", "registry_json", "result_json", "voxel_map_json"]
 
 
 def map_json(grid: GridMap) -> dict[str, Any]:
@@ -64,6 +26,7 @@ def map_json(grid: GridMap) -> dict[str, Any]:
 
     Examples
     --------
+    >>> import numpy as np
     >>> from forestnav import GridMap
     >>> doc = map_json(GridMap(np.zeros((2, 3), bool), 0.5))
     >>> doc["width"], doc["height"], doc["resolution"], doc["origin"], doc["inflation_m"]
@@ -87,6 +50,7 @@ def voxel_map_json(vmap: VoxelMap) -> dict[str, Any]:
 
     Examples
     --------
+    >>> import numpy as np
     >>> from forestnav.maps.voxel import VoxelMap
     >>> doc = voxel_map_json(VoxelMap(np.zeros((2, 3, 4), bool), 0.5, (0.0, 0.0, 1.0)))
     >>> doc["size"], doc["origin"], doc["height_band_m"]
@@ -140,6 +104,21 @@ def result_json(
     return out
 
 
+def param_json(p: ParamInfo) -> dict[str, Any]:
+    """One parameter for a front end: type, default, unit, range, choices and doc."""
+    return {
+        "type": p.type,
+        "default": jsonable(p.default),
+        "unit": p.unit,
+        "min": p.min,
+        "max": p.max,
+        "min_open": p.min_open,
+        "max_open": p.max_open,
+        "choices": None if p.choices is None else list(p.choices),
+        "doc": p.doc,
+    }
+
+
 def registry_json(voxel: bool = False) -> dict[str, Any]:
     """The planner registry: per planner its summary and every parameter's metadata.
 
@@ -161,20 +140,7 @@ def registry_json(voxel: bool = False) -> dict[str, Any]:
             "preset_of": spec.preset_of,
             # its search can record the cells it expands (grid_search.expanded_cells)
             "records_expanded": not voxel and spec.func in SETUPS,
-            "parameters": {
-                p.name: {
-                    "type": p.type,
-                    "default": p.default,
-                    "unit": p.unit,
-                    "min": p.min,
-                    "max": p.max,
-                    "min_open": p.min_open,
-                    "max_open": p.max_open,
-                    "choices": None if p.choices is None else list(p.choices),
-                    "doc": p.doc,
-                }
-                for p in spec.parameters()
-            },
+            "parameters": {p.name: param_json(p) for p in spec.parameters()},
         }
     doc: dict[str, Any] = jsonable(out)
     return doc

@@ -42,9 +42,9 @@ import numpy as np
 
 from forestnav import __version__
 from forestnav.errors import CampaignError, ForestnavError
+from forestnav.fileio import jsonable
 from forestnav.maps.grid import GridMap
 from forestnav.reproduce.spec import MapSpec, RunSpec, map_digest
-from forestnav.serialize import jsonable
 
 __all__ = [
     "BatchRun",

@@ -28,7 +28,8 @@ from forestnav.export.altitude import ALTITUDE_FRAMES
 from forestnav.export.corners import AUTOPILOTS
 from forestnav.export.formats import FORMATS
 from forestnav.export.geo import Georeference
-from forestnav.export.mission import ExportOptions, check_export_request
+from forestnav.export.mission import check_export_request
+from forestnav.export.options import ExportOptions
 from forestnav.export.vehicle import DEFAULT_SAFETY_MARGIN_M
 from forestnav.maps.grid import GridMap
 

@@ -3,7 +3,7 @@
 The 3D branch of :mod:`forestnav.cli.ingest`: the same options parsed into the
 same :class:`~forestnav.pointcloud.IngestConfig`, then
 :func:`~forestnav.pointcloud.voxelmap.ingest_voxels`; the map is written by
-:func:`~forestnav.maps.voxel.stage_voxel_map` (the YAML, its ``.npz`` and the
+:func:`~forestnav.maps.formats.voxel.stage_voxel_map` (the YAML, its ``.npz`` and the
 ground raster) and the optional ``--preview`` (a perspective view of the
 voxels and a top view of the highest obstacle per column) through one
 :class:`~forestnav.fileio.OutputSet`, every target checked before the cloud is
@@ -36,7 +36,7 @@ def _targets(cfg: IngestConfig, out: Path) -> list[Path]:
 def run_ingest3d(args: argparse.Namespace, cfg: IngestConfig) -> int:
     """Run ``forestnav ingest --3d`` for parsed ``args`` and their config; returns 0."""
     from forestnav.cli.ingest import EXIT_OK, _check_output, _normalised_summary, _ProgressBars
-    from forestnav.maps.voxel import stage_voxel_map
+    from forestnav.maps import stage_voxel_map
     from forestnav.pointcloud.voxelmap import ingest_voxels
 
     for option, value in (("--octomap", args.octomap), ("--closing", args.closing)):

@@ -22,14 +22,14 @@ from forestnav.cli.common import (
 )
 from forestnav.collision.checker import GridChecker
 from forestnav.errors import ForestnavError, InvalidParameterError
-from forestnav.fileio import OutputSet
+from forestnav.fileio import OutputSet, jsonable
 from forestnav.maps.grid import GridMap
 from forestnav.maps.io import is_voxel_map_file, load_grid
 from forestnav.metrics import path_metrics
 from forestnav.planning.problem import PlanningProblem
 from forestnav.planning.result import PlanResult
 from forestnav.registry import get_planner, run_planner
-from forestnav.serialize import jsonable, result_json
+from forestnav.serialize import result_json
 
 __all__ = ["FLAGS", "add_parser", "run"]
 

@@ -27,14 +27,14 @@ from forestnav.errors import InvalidParameterError
 from forestnav.export.formats import check_export_paths, write_exports
 from forestnav.export.geo import georeference_for
 from forestnav.export.mission3d import build_mission3d, plane_of
-from forestnav.fileio import OutputSet
+from forestnav.fileio import OutputSet, jsonable
 from forestnav.maps.io import load_map
 from forestnav.maps.voxel import VoxelMap
 from forestnav.metrics3d import path_metrics3d
 from forestnav.planning.result import PlanResult
 from forestnav.planning.search3d import VoxelProblem
 from forestnav.registry3d import get_planner3d, run_planner3d
-from forestnav.serialize import jsonable, result_json
+from forestnav.serialize import result_json
 
 __all__ = ["query_voxel", "run3d"]
 

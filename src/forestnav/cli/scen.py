@@ -19,10 +19,10 @@ from forestnav.cli.common import (
 )
 from forestnav.collision.checker import GridChecker
 from forestnav.errors import InvalidParameterError
+from forestnav.fileio import jsonable
 from forestnav.maps.io import load_grid, read_scen
 from forestnav.planning.problem import PlanningProblem
 from forestnav.registry import get_planner, run_planner
-from forestnav.serialize import jsonable
 
 __all__ = ["add_parser", "resolve_scen_map", "run"]
 

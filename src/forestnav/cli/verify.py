@@ -194,7 +194,7 @@ def run(args: argparse.Namespace) -> int:
             out.write_bytes(args.plot, render_verify_png(grid, plan, report))
             out.commit()
     if args.json:
-        from forestnav.serialize import jsonable
+        from forestnav.fileio import jsonable
 
         print(json.dumps(jsonable({"mission": str(args.mission), **report.as_dict()})))
     else:

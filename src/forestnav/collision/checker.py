@@ -43,7 +43,6 @@ from __future__ import annotations
 import enum
 import math
 import weakref
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -123,10 +122,7 @@ class GridChecker:
         self.closed = not self.corner_cutting
         self.added_m = max(0.0, c - grid.inflation_m)
         self.occupancy = self._effective(grid, c)
-        self._g0: NDArray[np.float64] | None = None
         self._labels: NDArray[np.int32] | None = None
-        #: pooled search workspaces (:mod:`forestnav.planning.workspace`)
-        self.workspaces: list[Any] = []
 
     # ------------------------------------------------------------ construction
     @staticmethod
@@ -297,22 +293,6 @@ class GridChecker:
         lab = self.components()
         (ax, ay), (bx, by) = (tuple(int(v) for v in np.asarray(c).ravel()[:2]) for c in (a, b))
         return bool(lab[ay, ax] == lab[by, bx] != 0)
-
-    # ----------------------------------------------------------------- search
-    def padded_g(self) -> NDArray[np.float64]:
-        """The search's cost-to-come template on the padded grid (built once; copy before use).
-
-        ``+inf`` on free cells, ``-inf`` on blocked cells and on the one-cell
-        border, row-major with padded width ``W + 2`` (see
-        :mod:`forestnav.planning._kernel`).
-        """
-        if self._g0 is None:
-            from forestnav.planning._kernel import padded_g
-
-            g0 = padded_g(self.occupancy)
-            g0.setflags(write=False)
-            self._g0 = g0
-        return self._g0
 
     def __repr__(self) -> str:
         g = self.grid

@@ -5,7 +5,7 @@ The 3D twin of :mod:`forestnav.collision.segment` and
 (:meth:`~VoxelChecker.is_free`, :meth:`~VoxelChecker.cell_state`,
 :meth:`~VoxelChecker.segment_is_free`, :meth:`~VoxelChecker.segments_are_free`,
 :meth:`~VoxelChecker.path_is_free`, :meth:`~VoxelChecker.clearance_at`,
-:meth:`~VoxelChecker.min_clearance`, :meth:`~VoxelChecker.padded_g`,
+:meth:`~VoxelChecker.min_clearance`,
 :meth:`~VoxelChecker.for_map`). Every 3D stage (the searches, Theta*'s line of
 sight, RRT edges, pruning, B-spline verification, the metrics) calls
 :func:`segment_blocker3` through a checker: there is no second 3D walker.
@@ -463,11 +463,8 @@ class VoxelChecker:
         self.added_m = max(0.0, c - vmap.inflation_m)
         self.height_ok = self._height_mask(vmap)
         self.occupancy = self._effective(vmap, c, self.height_ok)
-        self._g0: NDArray[np.float64] | None = None
         self._edt: NDArray[np.float32] | None = None
         self._labels: NDArray[np.int32] | None = None
-        #: pooled search workspaces (:mod:`forestnav.planning.workspace`)
-        self.workspaces: list[Any] = []
 
     # ------------------------------------------------------------ construction
     def _height_mask(self, vmap: VoxelMap) -> NDArray[np.bool_]:
@@ -686,21 +683,6 @@ class VoxelChecker:
         lab = self.components()
         (ax, ay, az), (bx, by, bz) = self._voxel(a), self._voxel(b)
         return bool(lab[az, ay, ax] == lab[bz, by, bx] != 0)
-
-    # ----------------------------------------------------------------- search
-    def padded_g(self) -> NDArray[np.float64]:
-        """The search's cost-to-come template on the padded voxel grid (built once).
-
-        ``+inf`` on free voxels, ``-inf`` on blocked ones and on a border of
-        :data:`~forestnav.planning._kernel3d.PAD` voxels (see that module).
-        """
-        if self._g0 is None:
-            from forestnav.planning._kernel3d import padded_g3
-
-            g0 = padded_g3(self.occupancy)
-            g0.setflags(write=False)
-            self._g0 = g0
-        return self._g0
 
     def __repr__(self) -> str:
         g = self.grid

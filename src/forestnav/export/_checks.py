@@ -1,4 +1,4 @@
-"""Input checks shared by the export modules: positive numbers and ``(N, 2)`` paths.
+"""Input checks shared by the export modules: positive numbers, bands and ``(N, 2)`` paths.
 
 Errors name the field (``altitude_m``), and carry it as ``field``, so the CLI
 can speak of its option (``--altitude``) instead.
@@ -12,10 +12,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from forestnav.errors import InvalidParameterError
+from forestnav.errors import ForestnavError, InvalidParameterError
 from forestnav.geometry import as_points
 
-__all__ = ["bounded", "points", "positive"]
+__all__ = ["bounded", "parse_band", "points", "positive"]
 
 
 def positive(
@@ -85,3 +85,20 @@ def bounded(
 def points(value: ArrayLike, what: str, unit: str) -> NDArray[np.float64]:
     """``value`` as a finite ``(N, 2)`` float array with ``N >= 1`` (``what``: for messages)."""
     return as_points(value, 2, what=what, unit=unit)
+
+
+def parse_band(
+    value: Any, where: str, error: type[ForestnavError], field: str | None = None
+) -> tuple[float, float]:
+    """``value`` as a band ``(lo, hi)``, finite and ``lo < hi``; else ``error`` naming ``where``.
+
+    >>> parse_band([1, 3], "height_band_m", InvalidParameterError)
+    (1.0, 3.0)
+    """
+    try:
+        lo, hi = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise error(f"{where} must be two numbers [LO, HI], got {value!r}", field=field) from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise error(f"{where} must be two finite numbers LO < HI, got {value!r}", field=field)
+    return (lo, hi)

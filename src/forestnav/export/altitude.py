@@ -159,18 +159,21 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from forestnav.errors import ForestnavError, InvalidParameterError, MapFormatError
+from forestnav.export._checks import parse_band
+from forestnav.export.options import (
+    DEFAULT_MAX_GROUND_GAP_M,
+    DEFAULT_VERTICAL_MARGIN_M,
+    ExportOptions,
+)
 from forestnav.maps.grid import GridMap
 from forestnav.maps.terrain import GroundRaster, dtm_on_map, read_dtm
-
-if TYPE_CHECKING:
-    from forestnav.export.mission import ExportOptions
 
 __all__ = [
     "ALTITUDE_FRAMES",
@@ -200,16 +203,12 @@ ALTITUDE_FRAMES = {
     "relative": MAV_FRAME_GLOBAL_RELATIVE_ALT,
     "terrain": MAV_FRAME_GLOBAL_TERRAIN_ALT,
 }
-#: Default vertical margin, metres: ground model error plus altitude hold (module docstring).
-DEFAULT_VERTICAL_MARGIN_M = 0.5
 #: The ground model's share of the default margin, metres (module docstring).
 GROUND_SHARE_M = 0.25
 #: The gap up to which the margin is not widened, metres (*Ground gaps*).
 GAP_FREE_M = 0.5
 #: Metres of margin added per metre of gap beyond :data:`GAP_FREE_M` (*Ground gaps*).
 GAP_ERROR_PER_M = 0.35
-#: Default largest gap to the nearest ground sample the export flies over, metres.
-DEFAULT_MAX_GROUND_GAP_M = 10.0
 
 
 def gap_margin(margin_m: float, gap: ArrayLike) -> NDArray[np.float64]:
@@ -257,23 +256,6 @@ def flight_band(grid: GridMap) -> tuple[float, float] | None:
     if value is None:
         return None
     return parse_band(value, where, MapFormatError)
-
-
-def parse_band(
-    value: Any, where: str, error: type[ForestnavError], field: str | None = None
-) -> tuple[float, float]:
-    """``value`` as a band ``(lo, hi)``, finite and ``lo < hi``; else ``error`` naming ``where``.
-
-    >>> parse_band([1, 3], "height_band_m", InvalidParameterError)
-    (1.0, 3.0)
-    """
-    try:
-        lo, hi = (float(v) for v in value)
-    except (TypeError, ValueError):
-        raise error(f"{where} must be two numbers [LO, HI], got {value!r}", field=field) from None
-    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-        raise error(f"{where} must be two finite numbers LO < HI, got {value!r}", field=field)
-    return (lo, hi)
 
 
 def _datum_label(datum: str | None) -> str:
@@ -966,7 +948,7 @@ def vertical_profile(mode: AltitudeMode, world: ArrayLike) -> VerticalProfile:
     Examples
     --------
     >>> import numpy as np
-    >>> from forestnav.export.mission import ExportOptions
+    >>> from forestnav.export.options import ExportOptions
     >>> xs = np.arange(10) + 0.5
     >>> ground = GroundRaster(np.tile(0.1 * xs, (4, 1)), 1.0, (0.0, 0.0),  # a 10 % slope
     ...                       gap=np.full((4, 10), 0.5))

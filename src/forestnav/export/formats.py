@@ -67,13 +67,12 @@ from forestnav.export.altitude import (
 )
 from forestnav.export.corners import Corners
 from forestnav.export.geo import Georeference
-from forestnav.fileio import OutputSet
+from forestnav.fileio import OutputSet, jsonable
 from forestnav.geometry import as_points
 from forestnav.maps.grid import GridMap
-from forestnav.serialize import jsonable
 
 if TYPE_CHECKING:
-    from forestnav.export.mission import ExportOptions
+    from forestnav.export.options import ExportOptions
 
 __all__ = [
     "FORMATS",
@@ -340,7 +339,7 @@ def mission_data(
         Waypoints malformed; an altitude outside the map's band; ground without
         data under a waypoint or leg, or a leg that leaves the band (naming where).
     """
-    from forestnav.export.mission import ExportOptions
+    from forestnav.export.options import ExportOptions
 
     opts = ExportOptions() if options is None else options
     cells = as_points(waypoint_cells, 2, what="waypoints")

@@ -14,7 +14,7 @@ import dataclasses
 import math
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -22,46 +22,33 @@ from numpy.typing import ArrayLike, NDArray
 
 from forestnav.collision.checker import GridChecker, as_checker
 from forestnav.errors import ForestnavError, InvalidParameterError, ResourceLimitError
-from forestnav.export._checks import bounded
 from forestnav.export.altitude import (
-    ALTITUDE_FRAMES,
-    DEFAULT_MAX_GROUND_GAP_M,
-    DEFAULT_VERTICAL_MARGIN_M,
     AltitudeMode,
     altitude_mode,
     gap_margin,
     not_terrain,
-    parse_band,
 )
 from forestnav.export.corners import (
-    AUTOPILOTS,
-    DEFAULT_MIN_ACCEPTANCE_M,
-    DEFAULT_WPNAV_ACCEL_MPS2,
     Corners,
     plan_corners,
     triangle_band_ok,
     triangle_cells_free,
 )
 from forestnav.export.flight import (
-    DEFAULT_ACCEL_MPS2,
-    DEFAULT_LATERAL_ACCEL_MPS2,
-    DEFAULT_SPEED_MPS,
-    QuadrotorPowerModel,
     summary_of,
 )
 from forestnav.export.formats import MissionData, check_export_paths, mission_data, write_exports
-from forestnav.export.geo import Georeference, georeference_for, parse_geo_origin
+from forestnav.export.geo import Georeference, georeference_for
+from forestnav.export.options import LIMITS, ExportOptions
 from forestnav.export.vehicle import (
     DEFAULT_SAFETY_MARGIN_M,
-    DEFAULT_UAV_RADIUS_M,
     margin_warnings,
 )
 from forestnav.export.verify import flight_of, raise_if_failed, verify_flight
 from forestnav.export.waypoints import Waypoints, thin_waypoints
-from forestnav.fileio import OutputSet
+from forestnav.fileio import OutputSet, jsonable
 from forestnav.geometry import REPEAT_TOL, as_points, dedupe, segment_lengths
 from forestnav.maps.grid import GridMap
-from forestnav.serialize import jsonable
 
 __all__ = [
     "LIMITS",
@@ -80,181 +67,6 @@ __all__ = [
 #: Most items a MAVLink mission holds, home included: ``MISSION_COUNT.count`` and
 #: ``MISSION_ITEM_INT.seq`` are 16-bit.
 MAX_MISSION_ITEMS = 65_535
-
-#: Sane range ``(low, high, unit)`` of every number of :class:`ExportOptions`; a
-#: value outside it is refused with a one-line error naming the option. The lower
-#: bounds are open (``> low``) except for ``waypoint_spacing_m`` and
-#: ``max_deviation_m``, whose lower bounds are the smallest useful values.
-#:
-#: * altitude: 500 m, far above any forest mission (regulations stop at 120 m);
-#: * speed: 30 m/s, above the horizontal speed limits of ArduPilot and PX4 (20 m/s);
-#: * acceptance radius: 100 m;
-#: * accelerations: 50 m/s^2 (5 g);
-#: * waypoint spacing: 0.1 m (below GNSS accuracy) to 100 km;
-#: * deviation: 1 mm to 100 m;
-#: * vertical margin: 0 to 10 m;
-#: * the floor of the acceptance radii: above PX4's 0.001 m (below it PX4 takes its
-#:   own ``NAV_ACC_RAD`` instead) up to 100 m; ArduPilot's ``WPNAV_ACCEL`` up to 50 m/s^2.
-#: * ground gap: above 0 to 100 m (beyond the 10 m default the margin is over
-#:   3.8 m, and the leave-out experiment of :mod:`forestnav.export.altitude`
-#:   measured nothing beyond 30 m).
-LIMITS: dict[str, tuple[float, float, str]] = {
-    "altitude_m": (0.0, 500.0, "metres"),
-    "speed_mps": (0.0, 30.0, "m/s"),
-    "acceptance_radius_m": (0.0, 100.0, "metres"),
-    "waypoint_spacing_m": (0.1, 100_000.0, "metres"),
-    "max_deviation_m": (0.001, 100.0, "metres"),
-    "max_lateral_accel_mps2": (0.0, 50.0, "m/s^2"),
-    "max_accel_mps2": (0.0, 50.0, "m/s^2"),
-    "vertical_margin_m": (0.0, 10.0, "metres"),
-    "min_acceptance_radius_m": (0.001, 100.0, "metres"),
-    "wpnav_accel_mps2": (0.0, 50.0, "m/s^2"),
-    "uav_radius_m": (0.0, 10.0, "metres"),
-    "max_ground_gap_m": (0.0, 100.0, "metres"),
-}
-_CLOSED_BELOW = frozenset(
-    {"waypoint_spacing_m", "max_deviation_m", "vertical_margin_m", "uav_radius_m"}
-)
-
-
-@dataclass(frozen=True)
-class ExportOptions:
-    """Options of a mission export; validated on construction (ranges: :data:`LIMITS`).
-
-    Parameters
-    ----------
-    altitude_m
-        Flight height above ground, metres (``--altitude``); inside the map's
-        flight band less ``vertical_margin_m`` (:mod:`forestnav.export.altitude`).
-    speed_mps
-        Cruise speed, m/s (``--speed``), written to ``.plan`` and used by the estimate.
-    acceptance_radius_m
-        The largest waypoint acceptance radius, metres (``--acceptance-radius``):
-        each waypoint gets the largest radius up to it whose corner cut keeps the
-        clearance and the band (:mod:`forestnav.export.corners`).
-    min_acceptance_radius_m
-        The smallest radius a corner may get before the mission is refused,
-        metres (``--min-acceptance-radius``; at most ``acceptance_radius_m``).
-    autopilot
-        ``"px4"`` (default) or ``"ardupilot"``: whose corner rule the mission is
-        checked and written for (``--autopilot``; :mod:`forestnav.export.corners`).
-    wpnav_accel_mps2
-        ArduPilot's ``WPNAV_ACCEL``, m/s^2 (``--wpnav-accel``): how far before a
-        corner its blend may start, for ``autopilot="ardupilot"``.
-    uav_radius_m
-        The vehicle's radius, propellers included, metres (``--uav-radius``;
-        :mod:`forestnav.export.vehicle`): a mission whose clearance is smaller is
-        refused, one that keeps no margin beyond it is written with a warning.
-    geo_origin
-        ``"LAT,LON[,HEADING]"`` placing the map's origin (lower-left corner) on
-        the globe, for maps without a CRS (``--geo-origin``; see :mod:`forestnav.export.geo`).
-    waypoint_spacing_m
-        Longest leg, metres (``--waypoint-spacing``); ``None``: no bound.
-    max_deviation_m
-        Largest leg-to-curve distance, metres (``--max-deviation``); ``None``: a
-        quarter cell (:data:`~forestnav.export.waypoints.DEFAULT_DEVIATION_CELLS`).
-    max_lateral_accel_mps2, max_accel_mps2
-        Acceleration limits of the flight estimate, m/s^2.
-    power_model
-        Energy model of the estimate; ``None`` skips energy.
-    takeoff
-        Begin the mission with a take-off to ``altitude_m`` at the start
-        (``--no-takeoff`` turns it off, for a vehicle that is already airborne).
-    land
-        End the mission with a landing at the goal (``--land``); otherwise the
-        vehicle holds at the last waypoint.
-    altitude_frame
-        ``"relative"`` (default: ``MAV_FRAME_GLOBAL_RELATIVE_ALT`` with altitudes
-        from the ground model) or ``"terrain"`` (``MAV_FRAME_GLOBAL_TERRAIN_ALT`` at
-        the constant height, for a vehicle with a rangefinder; ``--altitude-frame``).
-    vertical_margin_m
-        Kept inside the flight band on each side, metres (``--vertical-margin``):
-        the ground model's error plus the autopilot's altitude hold.
-    height_band_m
-        The flight band ``(lo, hi)`` in metres above ground, for a map with a
-        ground model whose YAML records none (``--height-band``); ``None``: the
-        map's own.
-    max_ground_gap_m
-        Largest distance from the ground under the path to the nearest ground
-        return, metres (``--max-ground-gap``): beyond it the ground model is not
-        used (*Ground gaps* in :mod:`forestnav.export.altitude`, which also
-        widens the margin with the gap).
-    ground_model
-        A terrain model file (GeoTIFF or ESRI ASCII grid, ``--ground-model``)
-        whose elevations the altitudes follow instead of the map's ground; needed
-        for a map of a height-normalised cloud unless ``flat_ground``.
-    flat_ground
-        The user's word that the site is flat (``--flat-ground``): for a map of a
-        height-normalised cloud, fly ``altitude_m`` above take-off; the summary
-        records ``flat_ground: true``.
-    """
-
-    altitude_m: float = 2.0
-    speed_mps: float = DEFAULT_SPEED_MPS
-    acceptance_radius_m: float = 0.5
-    geo_origin: str | None = None
-    waypoint_spacing_m: float | None = None
-    max_deviation_m: float | None = None
-    max_lateral_accel_mps2: float = DEFAULT_LATERAL_ACCEL_MPS2
-    max_accel_mps2: float = DEFAULT_ACCEL_MPS2
-    power_model: QuadrotorPowerModel | None = field(default_factory=QuadrotorPowerModel)
-    takeoff: bool = True
-    land: bool = False
-    altitude_frame: str = "relative"
-    vertical_margin_m: float = DEFAULT_VERTICAL_MARGIN_M
-    height_band_m: tuple[float, float] | None = None
-    min_acceptance_radius_m: float = DEFAULT_MIN_ACCEPTANCE_M
-    autopilot: str = "px4"
-    wpnav_accel_mps2: float = DEFAULT_WPNAV_ACCEL_MPS2
-    uav_radius_m: float = DEFAULT_UAV_RADIUS_M
-    max_ground_gap_m: float = DEFAULT_MAX_GROUND_GAP_M
-    ground_model: str | None = None
-    flat_ground: bool = False
-
-    def __post_init__(self) -> None:
-        for name, (lo, hi, unit) in LIMITS.items():
-            value = getattr(self, name)
-            if value is not None:
-                v = bounded(name, value, lo, hi, unit, lo_open=name not in _CLOSED_BELOW)
-                object.__setattr__(self, name, v)
-        if self.autopilot not in AUTOPILOTS:
-            raise InvalidParameterError(
-                f"autopilot must be one of {', '.join(AUTOPILOTS)}, got {self.autopilot!r}",
-                field="autopilot",
-            )
-        if self.altitude_frame not in ALTITUDE_FRAMES:
-            raise InvalidParameterError(
-                f"altitude_frame must be one of {', '.join(ALTITUDE_FRAMES)}, "
-                f"got {self.altitude_frame!r}",
-                field="altitude_frame",
-            )
-        if self.height_band_m is not None:
-            name = "height_band_m"
-            band = parse_band(self.height_band_m, name, InvalidParameterError, name)
-            if band[0] < 0 or band[1] > LIMITS["altitude_m"][1]:
-                raise InvalidParameterError(
-                    f"height_band_m must lie within 0..{LIMITS['altitude_m'][1]:g} m above "
-                    f"ground, got {band[0]:g}:{band[1]:g}",
-                    field="height_band_m",
-                )
-            object.__setattr__(self, "height_band_m", band)
-        if self.geo_origin is not None:
-            parse_geo_origin(self.geo_origin)
-        if self.ground_model is not None:
-            if not isinstance(self.ground_model, str | os.PathLike) or not str(self.ground_model):
-                raise InvalidParameterError(
-                    f"ground_model must name a terrain model file, got {self.ground_model!r}",
-                    field="ground_model",
-                )
-            object.__setattr__(self, "ground_model", os.fspath(self.ground_model))
-            if self.flat_ground:
-                raise InvalidParameterError(
-                    "ground_model and flat_ground exclude each other: a terrain model says "
-                    "where the ground is, flat_ground that it is level; give one",
-                    field="ground_model",
-                    also=("flat_ground",),
-                )
-        object.__setattr__(self, "flat_ground", bool(self.flat_ground))
 
 
 def check_vehicle_margin(clearance_m: float, opts: ExportOptions) -> None:

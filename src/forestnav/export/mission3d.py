@@ -112,11 +112,11 @@ from forestnav.export.mission import (
 )
 from forestnav.export.vehicle import margin_warnings
 from forestnav.export.waypoints import Waypoints
+from forestnav.fileio import jsonable
 from forestnav.geometry import REPEAT_TOL, as_points, dedupe, resample, segment_lengths
 from forestnav.limits import check_allocation
 from forestnav.maps.grid import GridMap
 from forestnav.maps.voxel import Z_ABOVE_GROUND, VoxelMap
-from forestnav.serialize import jsonable
 
 __all__ = [
     "GROUND_TOLERANCE_VOXELS",

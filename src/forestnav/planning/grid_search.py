@@ -17,14 +17,15 @@ from typing import Any, Literal
 import numpy as np
 
 from forestnav.collision.checker import GridChecker
+from forestnav.config import param
 from forestnav.errors import InvalidParameterError
 from forestnav.limits import check_planner_memory
 from forestnav.planning import _kernel as K
 from forestnav.planning.budget import time_budget
-from forestnav.planning.config import PlannerConfig, param
+from forestnav.planning.config import PlannerConfig
 from forestnav.planning.problem import PlanningProblem, Status
 from forestnav.planning.result import PlanResult, SearchStats, precheck, resolved_params_of
-from forestnav.planning.workspace import workspace
+from forestnav.planning.workspace import template, workspace
 
 __all__ = [
     "AStarConfig",
@@ -517,7 +518,7 @@ def plan_theta_star(problem: PlanningProblem, config: ThetaStarConfig | None = N
     with time_budget(cfg.max_time_s) as stop:
         code, nodes, cost, expanded, generated = K.theta_star_kernel(
             ch.occupancy,
-            ch.padded_g().copy(),
+            template(ch).copy(),
             _node(problem.start, wp),
             _node(problem.goal, wp),
             _offsets(wp),

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from forestnav.planning.config import BaseConfig
+from forestnav.config import BaseConfig
 from forestnav.planning.problem import PlanningProblem, Status
 
 __all__ = ["PlanResult", "SearchStats", "precheck", "resolved_params", "resolved_params_of"]

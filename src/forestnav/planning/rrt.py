@@ -29,9 +29,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from forestnav.collision.segment import segment_free_rule
+from forestnav.config import param
 from forestnav.limits import check_allocation
 from forestnav.planning.budget import time_budget
-from forestnav.planning.config import PlannerConfig, param
+from forestnav.planning.config import PlannerConfig
 from forestnav.planning.problem import PlanningProblem, Status
 from forestnav.planning.result import PlanResult, SearchStats, precheck
 

@@ -28,15 +28,16 @@ from numpy.typing import ArrayLike
 
 from forestnav.collision.checker import CellState
 from forestnav.collision.voxel import VoxelChecker
+from forestnav.config import BaseConfig, param
 from forestnav.errors import ProblemError
 from forestnav.maps.voxel import VoxelMap
 from forestnav.planning import _kernel3d as K3
 from forestnav.planning import grid_search as gs
 from forestnav.planning.budget import time_budget
-from forestnav.planning.config import BaseConfig, ValidityConfig, param
+from forestnav.planning.config import ValidityConfig
 from forestnav.planning.problem import Status, endpoint_status
 from forestnav.planning.result import PlanResult, SearchStats
-from forestnav.planning.workspace import workspace
+from forestnav.planning.workspace import template, workspace
 
 __all__ = [
     "AStar3DConfig",
@@ -486,7 +487,7 @@ def plan_theta_star3d(
         code, nodes, cost, expanded, generated = K3.theta_star_kernel3(
             ch.occupancy,
             ch.climb_tan,
-            ch.padded_g().copy(),
+            template(ch).copy(),
             sy,
             sz,
             node_of(problem.start, sy, sz),

@@ -15,13 +15,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from forestnav.errors import PointCloudError
+from forestnav.limits import MAX_COORDINATE
 
 __all__ = ["MAX_COORDINATE", "PointCloud"]
-
-#: Largest absolute coordinate a cloud may hold (a million kilometres): far beyond
-#: any Earth-bound frame (ECEF reaches 6.4e6 m), and small enough that every
-#: extent, square and voxel index computed from it stays finite and exact.
-MAX_COORDINATE = 1e9
 
 
 @dataclass(frozen=True, eq=False)

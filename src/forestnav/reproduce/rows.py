@@ -15,13 +15,12 @@ from collections.abc import Iterable
 from typing import Any
 
 from forestnav.collision import GridChecker
-from forestnav.fileio import atomic_write
+from forestnav.fileio import atomic_write, jsonable
 from forestnav.maps.grid import GridMap
 from forestnav.metrics import path_metrics
 from forestnav.planning.problem import PlanningProblem
 from forestnav.planning.result import PlanResult
 from forestnav.registry import run_planner
-from forestnav.serialize import jsonable
 
 __all__ = ["COLUMNS", "format_row", "read_rows", "run_row", "write_rows"]
 

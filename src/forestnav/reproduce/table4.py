@@ -44,17 +44,17 @@ from typing import Any
 import numpy as np
 
 from forestnav.collision.voxel import VoxelChecker
-from forestnav.fileio import data_path
+from forestnav.fileio import data_path, jsonable
+from forestnav.maps import read_voxel_yaml, save_voxel_map
 from forestnav.maps.generate3d import free_voxel_near
 from forestnav.maps.grid import GridMap
-from forestnav.maps.voxel import VoxelMap, read_voxel_yaml, save_voxel_map
+from forestnav.maps.voxel import VoxelMap
 from forestnav.metrics3d import path_metrics3d
 from forestnav.planning.problem import PlanningProblem
 from forestnav.planning.result import PlanResult
 from forestnav.planning.search3d import VoxelProblem
 from forestnav.reproduce.common import Context, Progress, group, mean, write_json
 from forestnav.reproduce.spec import MapSpec, RunSpec, run_specs
-from forestnav.serialize import jsonable
 
 __all__ = ["COLUMNS4", "execute3d", "figures", "load_summary", "report", "run", "summarize"]
 

@@ -16,11 +16,9 @@ failures, answered with their status.
 from __future__ import annotations
 
 import base64
-import dataclasses
 import math
 import re
 import threading
-import typing
 from collections import OrderedDict
 from collections.abc import Mapping
 from pathlib import Path
@@ -30,16 +28,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from forestnav.collision.checker import GridChecker
+from forestnav.config import ParamInfo, parameters
 from forestnav.errors import ForestnavError
-from forestnav.export.mission import ExportOptions, export_mission
+from forestnav.export.mission import export_mission
+from forestnav.export.options import ExportOptions
 from forestnav.export.vehicle import DEFAULT_UAV_RADIUS_M, mission_clearance
-from forestnav.fileio import OutputSet
+from forestnav.fileio import OutputSet, jsonable
 from forestnav.maps.grid import GridMap
 from forestnav.metrics import path_metrics
 from forestnav.planning.problem import PlanningProblem, Status
 from forestnav.planning.result import PlanResult
+from forestnav.planning.workspace import template
 from forestnav.registry import VALIDITY_FIELDS, get_planner, run_planner
-from forestnav.serialize import jsonable, map_json, result_json
+from forestnav.serialize import map_json, param_json, result_json
 
 __all__ = [
     "MISSION_TYPES",
@@ -148,23 +149,6 @@ def _params(value: Any) -> dict[str, Any]:
         if v is not None and not isinstance(v, str | int | float | bool):
             raise RequestError(f"parameter {k} must be a number, a boolean or a string", field=k)
     return dict(value)
-
-
-def _docstring_params(cls: type) -> dict[str, str]:
-    """Parameter descriptions from a numpydoc ``Parameters`` section (first sentence each)."""
-    text = cls.__doc__ or ""
-    section = text.split("Parameters\n", 1)[-1]
-    out: dict[str, str] = {}
-    names: list[str] = []
-    for line in section.splitlines()[1:]:
-        if re.fullmatch(r"    [a-z_][a-z0-9_, ]*", line):
-            names = [n.strip() for n in line.split(",")]
-        elif line.startswith("        ") and names:
-            for n in names:
-                out[n] = (out.get(n, "") + " " + line.strip()).strip()
-        elif line.strip() and not line.startswith("    "):
-            break
-    return {k: v.split(" (")[0].split("; ")[0] for k, v in out.items()}
 
 
 class _MemoryOutput(OutputSet):
@@ -313,11 +297,7 @@ class MapSession:
         (JSON-typed ones), with their defaults and docs, so options added there
         appear on the page without changes here.
         """
-        docs = _docstring_params(ExportOptions)
-        options = {
-            name: {"type": kind, "default": default, "doc": docs.get(name, "")}
-            for name, (kind, default) in _export_fields().items()
-        }
+        options = {p.name: param_json(p) for p in _export_fields().values()}
         from forestnav.export.geo import georeference_for
 
         try:
@@ -394,7 +374,8 @@ class MapSession:
 
     def margin_document(self, query: Mapping[str, str]) -> dict[str, Any]:
         """Answer ``GET /api/margin?clearance_m=..&corner_cutting=..``: cells the clearance adds."""
-        from forestnav.planning.config import ValidityConfig, make_config
+        from forestnav.config import make_config
+        from forestnav.planning.config import ValidityConfig
 
         unknown = sorted(set(query) - VALIDITY_FIELDS)
         if unknown:
@@ -434,7 +415,7 @@ class MapSession:
 
 def _warm(ch: GridChecker) -> GridChecker:
     """Build a checker's lazy parts now, so that threads sharing it only read."""
-    ch.padded_g()
+    template(ch)
     ch.components()
     ch.clearance_at([[0.0, 0.0]])
     return ch
@@ -444,22 +425,23 @@ def _warm(ch: GridChecker) -> GridChecker:
 _SERVER_ONLY = frozenset({"ground_model"})
 
 
-def _export_fields() -> dict[str, tuple[str, Any]]:
-    """JSON-typed fields of ExportOptions: name -> (type name, default)."""
-    hints = typing.get_type_hints(ExportOptions)
-    out: dict[str, tuple[str, Any]] = {}
-    for f in dataclasses.fields(ExportOptions):
-        if f.name in _SERVER_ONLY:
-            continue
-        t = hints[f.name]
-        args = set(typing.get_args(t)) or {t}
-        base = args - {type(None)}
-        if len(base) != 1 or not base <= {float, int, bool, str}:
-            continue  # objects such as the power model are not set from the page
-        kind = next(iter(base)).__name__ + ("|None" if type(None) in args else "")
-        default = None if f.default is dataclasses.MISSING else f.default
-        out[f.name] = (kind, default)
+def _export_fields() -> dict[str, ParamInfo]:
+    """The ExportOptions fields a page sets: one JSON value each (a number, a flag, a text)."""
+    out: dict[str, ParamInfo] = {}
+    for p in parameters(ExportOptions):
+        base = p.type.removesuffix(" | None")
+        if p.name not in _SERVER_ONLY and (base in _JSON_TYPES or p.choices is not None):
+            out[p.name] = p
     return out
+
+
+#: the JSON values each field type takes (``bool`` is not a number here)
+_JSON_TYPES: dict[str, tuple[type, ...]] = {
+    "float": (int, float),
+    "int": (int,),
+    "bool": (bool,),
+    "str": (str,),
+}
 
 
 def _export_options(value: Any) -> ExportOptions:
@@ -468,25 +450,17 @@ def _export_options(value: Any) -> ExportOptions:
     if not isinstance(value, dict):
         raise RequestError(f"options must be a JSON object, got {type(value).__name__}")
     fields = _export_fields()
-    kw: dict[str, Any] = {}
     for k, v in value.items():
         if k not in fields:
             raise RequestError(f"unknown export option {k}; known: {', '.join(fields)}", field=k)
-        kind = fields[k][0]
-        if v is None and kind.endswith("|None"):
-            kw[k] = None
-            continue
-        base = kind.split("|")[0]
-        if base == "bool":
-            good = isinstance(v, bool)
-        elif base in ("float", "int"):
-            good = isinstance(v, int | float) and not isinstance(v, bool)
-        else:
-            good = isinstance(v, str)
-        if not good:
+        p = fields[k]
+        base = p.type.removesuffix(" | None")
+        if (v is None and p.type.endswith(" | None")) or p.choices is not None:
+            continue  # ExportOptions checks the choices
+        types = _JSON_TYPES[base]
+        if isinstance(v, bool) != (base == "bool") or not isinstance(v, types):
             raise RequestError(f"export option {k} must be a {base}, got {v!r}", field=k)
-        kw[k] = float(v) if base == "float" else v
-    return ExportOptions(**kw)
+    return ExportOptions(**value)
 
 
 def _georef_fit(grid: GridMap) -> dict[str, Any] | None:

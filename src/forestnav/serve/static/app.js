@@ -230,7 +230,7 @@ function buildParams() {
 function buildMission() {
   const form = $("mission-options");
   for (const [name, info] of Object.entries(state.mission.options)) {
-    form.append(field(name, { ...info, unit: "", min: null, max: null, choices: null }, info.default));
+    form.append(field(name, info, info.default));
   }
   for (const fmt of state.mission.formats) {
     const b = document.createElement("button");
