@@ -106,7 +106,7 @@ def compare(
 # ------------------------------------------------------------------ target 1
 def target_real_clouds(quick: bool, log: Callable[[str], None]) -> tuple[str, list[Verdict]]:
     from forestnav.reproduce import table3
-    from forestnav.reproduce.spec import build_map
+    from forestnav.batch.spec import build_map
 
     rows, ratios, bounded = [], [], []
     for site, spec in table3.sites(None):

@@ -30,7 +30,7 @@ from forestnav.batch.tasks import ERROR
 from forestnav.cli import main
 from forestnav.errors import CampaignError, StoreError
 from forestnav.maps.io import read_scen, save_map
-from forestnav.reproduce.spec import map_digest
+from forestnav.batch.spec import map_digest
 
 from conftest import require_data
 
@@ -450,7 +450,7 @@ def test_progress_bar_on_a_terminal_only(small, tmp_path):
 )
 def test_chunks_keep_order_respect_size_and_hold_one_map(maps, size):
     from forestnav.batch.campaign import BatchRun
-    from forestnav.reproduce.spec import MapSpec, RunSpec
+    from forestnav.batch.spec import MapSpec, RunSpec
 
     runs = [
         BatchRun(RunSpec("x", MapSpec("file", path=f"m{m}"), "astar"), f"k{i}", "astar", "{}")

@@ -30,7 +30,7 @@ from forestnav.batch import Campaign, Store, load_campaign, run_batch
 from forestnav.batch.dask_engine import DaskExecutor
 from forestnav.batch.tasks import ERROR
 from forestnav.maps.io import save_map
-from forestnav.reproduce.spec import MapSpec
+from forestnav.batch.spec import MapSpec
 
 pytestmark = pytest.mark.slow
 

@@ -15,11 +15,14 @@ import time
 
 import numpy as np
 
+from forestnav import GridChecker, GridMap, plan, plan_many
+from forestnav.maps.voxel import VoxelMap
+from forestnav.registry import REGISTRY
+from forestnav.registry3d import REGISTRY3D
+
 
 def warm() -> float:
     """Call every kernel once; returns the seconds it took."""
-    from forestnav import GridChecker, GridMap, plan, plan_many
-    from forestnav.registry import REGISTRY
 
     t0 = time.perf_counter()
     occ = np.zeros((12, 12), bool)
@@ -35,8 +38,6 @@ def warm() -> float:
             plan(checker, (1, 6), (10, 6), "astar", heuristic=heuristic)
         plan(checker, (1, 6), (10, 6), "improved_astar", reopen=True)
         checker.min_clearance([[0, 0], [5, 5]])
-    from forestnav.maps.voxel import VoxelMap
-    from forestnav.registry3d import REGISTRY3D
 
     vox = np.zeros((4, 8, 8), bool)
     vox[:, 3:6, 4] = True

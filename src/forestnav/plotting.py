@@ -10,7 +10,7 @@ import io
 import math
 import os
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import matplotlib
 
@@ -19,11 +19,11 @@ import matplotlib.pyplot as plt
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from forestnav.export.corners import corner_triangles
+from forestnav.export.mission import Mission
+from forestnav.export.verify import _leg_heights
 from forestnav.fileio import atomic_write
 from forestnav.maps.grid import GridMap
-
-if TYPE_CHECKING:
-    from forestnav.export.mission import Mission
 
 __all__ = [
     "MAX_DISPLAY_PIXELS",
@@ -371,9 +371,6 @@ def render_verify_png(grid: GridMap, plan: Any, report: Any) -> bytes:
     """
     from matplotlib.collections import LineCollection
     from matplotlib.patches import Polygon
-
-    from forestnav.export.corners import corner_triangles
-    from forestnav.export.verify import _leg_heights
 
     h, w = grid.shape
     scale = 7.0 / max(h, w)

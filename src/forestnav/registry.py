@@ -35,9 +35,11 @@ from forestnav.pipelines import postprocess, run_pipeline
 from forestnav.planning import grid_search as gs
 from forestnav.planning.apf import APFConfig, plan_apf
 from forestnav.planning.config import PostConfig, ValidityConfig
+from forestnav.planning.grid_search import SETUPS, plan_many_searches
 from forestnav.planning.problem import PlanningProblem
 from forestnav.planning.result import PlanResult
 from forestnav.planning.rrt import RRTConfig, plan_rrt
+from forestnav.registry3d import plan3d
 
 __all__ = [
     "POST_FIELDS",
@@ -288,8 +290,6 @@ def plan(
     (True, 'paper')
     """
     if isinstance(grid, VoxelMap | VoxelChecker):
-        from forestnav.registry3d import plan3d  # a voxel map: the 3D planners
-
         return plan3d(grid, start, goal, planner, **params)
     if isinstance(grid, GridChecker):
         if VALIDITY_FIELDS & set(params):
@@ -335,11 +335,8 @@ def plan_many(
     >>> [round(r.stats.cost, 3) for r in rs]
     [9.899, 5.0]
     """
-    from forestnav.planning.grid_search import SETUPS, plan_many_searches
 
     if isinstance(grid, VoxelMap | VoxelChecker):
-        from forestnav.registry3d import plan3d  # a voxel map: query by query
-
         s3, g3 = np.asarray(starts).reshape(-1, 3), np.asarray(goals).reshape(-1, 3)
         if s3.shape != g3.shape:
             raise InvalidParameterError(

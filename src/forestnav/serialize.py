@@ -8,15 +8,16 @@ consumer sees the same keys.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
+from forestnav.config import ParamInfo
 from forestnav.fileio import jsonable
-
-if TYPE_CHECKING:
-    from forestnav.config import ParamInfo
-    from forestnav.maps.grid import GridMap
-    from forestnav.maps.voxel import VoxelMap
-    from forestnav.planning.result import PlanResult
+from forestnav.maps.grid import GridMap
+from forestnav.maps.voxel import VoxelMap
+from forestnav.planning.grid_search import SETUPS
+from forestnav.planning.result import PlanResult
+from forestnav.registry import REGISTRY
+from forestnav.registry3d import REGISTRY3D
 
 __all__ = ["map_json", "param_json", "registry_json", "result_json", "voxel_map_json"]
 
@@ -82,7 +83,6 @@ def result_json(
     map, whose paths are ``(N, 3)``), ``flags``, ``stage_times``,
     ``stages`` for pipelines, and ``message`` when the plan failed.
     """
-    from forestnav.maps.voxel import VoxelMap
 
     frame = voxel_map_json(grid) if isinstance(grid, VoxelMap) else map_json(grid)
     doc: dict[str, Any] = {
@@ -127,9 +127,6 @@ def registry_json(voxel: bool = False) -> dict[str, Any]:
     "choices", "doc"}}}}``;
     with ``voxel`` the planners of voxel maps (:data:`forestnav.registry3d.REGISTRY3D`).
     """
-    from forestnav.planning.grid_search import SETUPS
-    from forestnav.registry import REGISTRY
-    from forestnav.registry3d import REGISTRY3D
 
     out: dict[str, Any] = {}
     specs: dict[str, Any] = dict(REGISTRY3D if voxel else REGISTRY)

@@ -21,7 +21,7 @@ configuration of its ``planners`` entries::
   more configuration. Parameters are validated before anything runs.
 
 Paths are relative to the spec file. Maps are read once, on the client: their
-content digest (:func:`~forestnav.reproduce.spec.map_digest`) is part of every
+content digest (:func:`~forestnav.batch.spec.map_digest`) is part of every
 run's :func:`run_key`, so a store keeps results apart by what the map *is*, not
 where its file lies.
 """
@@ -41,10 +41,12 @@ from typing import Any
 import numpy as np
 
 from forestnav import __version__
+from forestnav.batch.spec import MapSpec, RunSpec, map_digest, provide_map
 from forestnav.errors import CampaignError, ForestnavError
 from forestnav.fileio import jsonable
 from forestnav.maps.grid import GridMap
-from forestnav.reproduce.spec import MapSpec, RunSpec, map_digest
+from forestnav.maps.io import load_grid, read_scen
+from forestnav.registry import get_planner
 
 __all__ = [
     "BatchRun",
@@ -66,7 +68,7 @@ _PLANNER_KEYS = {"name", "params", "grid"}
 class BatchRun:
     """One run of a campaign: what a worker executes and how the store knows it.
 
-    ``spec`` is the :class:`~forestnav.reproduce.spec.RunSpec` (map, query,
+    ``spec`` is the :class:`~forestnav.batch.spec.RunSpec` (map, query,
     planner, parameters, the known ``optimal``); ``key`` its :func:`run_key`;
     ``config`` a short label of the planner configuration (the name and the
     parameters the spec gave); ``params`` the resolved configuration as JSON;
@@ -109,7 +111,6 @@ def resolved_params(planner: str, params: Mapping[str, Any] | None = None) -> di
     >>> resolved_params("astar") == resolved_params("astar", {"corner_cutting": False})
     True
     """
-    from forestnav.registry import get_planner
 
     search, validity, post = get_planner(planner).configs(dict(params or {}))
     doc: dict[str, Any] = jsonable({**search.as_dict(), **validity.as_dict(), **post.as_dict()})
@@ -234,8 +235,6 @@ def _label(name: str, params: Mapping[str, Any]) -> str:
 
 
 def _planner_configs(planners: Any, where: str) -> list[tuple[str, dict[str, Any]]]:
-    from forestnav.registry import get_planner
-
     if not isinstance(planners, list) or not planners:
         raise _fail(where, "planners must be a non-empty list of {name, params, grid}")
     out: list[tuple[str, dict[str, Any]]] = []
@@ -275,8 +274,6 @@ def parse_campaign(doc: Any, base: str | os.PathLike[str] = ".", *, name: str = 
     Raises :class:`~forestnav.errors.CampaignError` (one line) for a malformed
     document, a missing file or an invalid planner parameter, before any run.
     """
-    from forestnav.maps.io import load_grid, read_scen
-    from forestnav.reproduce.spec import provide_map
 
     where = name or "campaign"
     top = _mapping(doc, where, _TOP_KEYS)

@@ -21,10 +21,10 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from types import TracebackType
 from typing import Any, TypeVar
 
+from forestnav.batch.spec import BuiltMap, MapSpec
 from forestnav.batch.tasks import Chunk, Outcome, run_chunk
 from forestnav.errors import ForestnavError
 from forestnav.maps.grid import GridMap
-from forestnav.reproduce.spec import BuiltMap, MapSpec
 
 __all__ = ["DaskExecutor", "EngineError", "default_workers", "quiet_logs", "require_dask"]
 

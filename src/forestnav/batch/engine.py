@@ -20,10 +20,10 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from forestnav.batch.campaign import BatchRun
+from forestnav.batch.spec import BuiltMap, MapSpec
 from forestnav.batch.store import Store
 from forestnav.batch.tasks import ERROR, Chunk, Outcome, error_row, one_line, run_chunk
 from forestnav.maps.grid import GridMap
-from forestnav.reproduce.spec import BuiltMap, MapSpec
 
 __all__ = [
     "MAX_CHUNK",

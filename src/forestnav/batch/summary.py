@@ -160,6 +160,7 @@ def plot_store(store: Store, path: str | os.PathLike[str]) -> None:
     """
     import matplotlib.pyplot as plt
 
+    # matplotlib: loaded only when a figure is drawn
     from forestnav.plotting import save_figure
 
     rows = [r for r in store.iter_rows() if r.get("status") != ERROR]

@@ -19,9 +19,10 @@ import numpy as np
 
 from forestnav import __version__
 from forestnav.batch.campaign import BatchRun
+from forestnav.batch.spec import BuiltMap, MapSpec, execute, provide_map
 from forestnav.batch.store import RUN_COLUMNS
 from forestnav.maps.grid import GridMap
-from forestnav.reproduce.spec import BuiltMap, MapSpec, execute, provide_map
+from forestnav.registry import plan
 
 __all__ = [
     "ERROR",
@@ -141,7 +142,6 @@ def warm_up(planner: str, params: tuple[tuple[str, Any], ...]) -> None:
     if key in _WARM:
         return
     _WARM.add(key)
-    from forestnav.registry import plan
 
     try:
         plan(GridMap(np.zeros((8, 8), bool)), (0, 0), (7, 7), planner, **dict(params))

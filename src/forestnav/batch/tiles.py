@@ -27,6 +27,7 @@ from forestnav.pointcloud import (
     IngestConfig,
     IngestResult,
     PointCloud,
+    StageReport,
     read_cloud,
 )
 from forestnav.pointcloud import ingest as run_ingest
@@ -126,8 +127,6 @@ def ingest_tiles(
     merged = merge_clouds(clouds, source)
     result = run_ingest(merged, config)
     from dataclasses import replace
-
-    from forestnav.pointcloud import StageReport
 
     how = "in parallel" if executor is not None else "one after another"
     read = StageReport(

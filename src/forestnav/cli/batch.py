@@ -17,8 +17,20 @@ import json
 from pathlib import Path
 from typing import Any
 
+from forestnav.batch import (
+    SerialExecutor,
+    Store,
+    format_summary,
+    load_campaign,
+    plot_store,
+    run_batch,
+    summarize,
+    write_summary_csv,
+)
+from forestnav.batch.tasks import ERROR
 from forestnav.cli.common import EXIT_OK, UsageError
 from forestnav.errors import ForestnavError
+from forestnav.reproduce.common import Progress
 
 __all__ = ["add_parser", "run"]
 
@@ -65,8 +77,6 @@ def add_parser(sub: Any) -> None:
 
 
 def _progress(total: int, enabled: bool) -> Any:
-    from forestnav.reproduce.common import Progress
-
     return Progress(total, "batch", enabled)
 
 
@@ -78,8 +88,6 @@ def _check_png(path: str) -> Path:
 
 
 def _reading(args: argparse.Namespace) -> int:
-    from forestnav.batch import Store, format_summary, plot_store, summarize, write_summary_csv
-
     if args.summary:
         with Store(args.summary, create=False) as store:
             summary = summarize(store.iter_rows())
@@ -116,14 +124,12 @@ def run(args: argparse.Namespace) -> int:
     if args.chunk is not None and args.chunk < 1:
         raise UsageError(f"--chunk must be >= 1, got {args.chunk}")
 
-    from forestnav.batch import SerialExecutor, Store, load_campaign, run_batch
-    from forestnav.batch.tasks import ERROR
-
     campaign = load_campaign(args.spec)
     executor: Any
     if args.workers == 0:
         executor = SerialExecutor()
     else:
+        # Dask: an optional extra (forestnav[dask])
         from forestnav.batch.dask_engine import DaskExecutor, quiet_logs, require_dask
 
         require_dask()
@@ -163,8 +169,6 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _remove_if_empty(path: Path) -> None:
-    from forestnav.batch import Store
-
     try:
         with Store(path, create=False) as store:
             empty = store.count() == 0

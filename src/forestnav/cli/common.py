@@ -10,6 +10,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from forestnav.errors import ForestnavError
+from forestnav.limits import parse_size, set_memory_limit
 
 __all__ = [
     "EXIT_BAD_INPUT",
@@ -139,6 +140,4 @@ def add_max_memory(p: argparse.ArgumentParser) -> None:
 def apply_max_memory(args: argparse.Namespace) -> None:
     """Set the memory limit from ``--max-memory`` when it was given."""
     if getattr(args, "max_memory", None) is not None:
-        from forestnav.limits import parse_size, set_memory_limit
-
         set_memory_limit(parse_size(args.max_memory))

@@ -7,12 +7,12 @@ never a traceback; a failed run writes no file and removes none.
 
 from __future__ import annotations
 
+import importlib
 import sys
 from collections.abc import Sequence
 from typing import Any
 
 from forestnav import __version__
-from forestnav.cli import batch, plan, planners, scen, serve, verify
 from forestnav.cli.common import Parser, join_negative_values, report_error
 from forestnav.errors import ForestnavError
 
@@ -24,47 +24,62 @@ _NUMERIC_OPTIONS = frozenset(
 )
 
 
-#: subcommand -> (one-line help, the function that adds its full parser)
-def _ingest(sub: Any) -> None:
-    from forestnav.cli.ingest import add_ingest_parser
-
-    add_ingest_parser(sub)
-
-
-def _reproduce(sub: Any) -> None:
-    from forestnav.cli.reproduce import add_reproduce_parser
-
-    add_reproduce_parser(sub)
-
-
-_COMMANDS: dict[str, tuple[str, Any]] = {
-    "plan": ("plan a path on a map", plan.add_parser),
-    "scen": ("run a Moving AI scenario file", scen.add_parser),
-    "planners": ("list the planners and their parameters", planners.add_parser),
-    "ingest": ("point cloud -> occupancy grid at flight height (ROS YAML + PGM)", _ingest),
-    "reproduce": ("reproduce the paper's experiments (Tables 1-3)", _reproduce),
-    "serve": ("serve a map on an interactive planning page", serve.add_parser),
-    "batch": ("run a campaign of plans into a resumable store (Dask)", batch.add_parser),
+#: subcommand -> (one-line help, its module, the module's parser and run functions)
+_COMMANDS: dict[str, tuple[str, str, str, str]] = {
+    "plan": ("plan a path on a map", "plan", "add_parser", "run"),
+    "scen": ("run a Moving AI scenario file", "scen", "add_parser", "run"),
+    "planners": ("list the planners and their parameters", "planners", "add_parser", "run"),
+    "ingest": (
+        "point cloud -> occupancy grid at flight height (ROS YAML + PGM)",
+        "ingest",
+        "add_ingest_parser",
+        "run_ingest",
+    ),
+    "reproduce": (
+        "reproduce the paper's experiments (Tables 1-3)",
+        "reproduce",
+        "add_reproduce_parser",
+        "run_reproduce",
+    ),
+    "serve": ("serve a map on an interactive planning page", "serve", "add_parser", "run"),
+    "batch": (
+        "run a campaign of plans into a resumable store (Dask)",
+        "batch",
+        "add_parser",
+        "run",
+    ),
     "verify": (
         "fly a mission file over a map and its cloud: clearance and band",
-        verify.add_parser,
+        "verify",
+        "add_parser",
+        "run",
     ),
 }
+
+
+def _load(name: str, which: int) -> Any:
+    """A subcommand's parser (``which`` 2) or run function (3), its module imported now.
+
+    Each subcommand's module is imported only when its parser is built or it
+    runs, so that ``forestnav plan`` does not load the point-cloud stack or the
+    batch engine (about half a second of start-up each).
+    """
+    entry = _COMMANDS[name]
+    module = importlib.import_module(f"forestnav.cli.{entry[1]}")
+    return getattr(module, entry[which])
 
 
 def build_parser(only: str | None = None) -> Parser:
     """The parser of every subcommand, or, with ``only``, the full parser of that one.
 
-    The other subcommands then get a stub that only names them, so that
-    ``forestnav plan`` does not import the point-cloud stack that ``ingest``'s
-    options come from (about half a second of start-up).
+    The other subcommands then get a stub that only names them (see :func:`_load`).
     """
     ap = Parser(prog="forestnav", description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--version", action="version", version=f"forestnav {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, parser_class=Parser)
-    for name, (summary, add) in _COMMANDS.items():
+    for name, (summary, *_) in _COMMANDS.items():
         if only is None or name == only:
-            add(sub)
+            _load(name, 2)(sub)
         else:
             sub.add_parser(name, help=summary)
     return ap
@@ -79,9 +94,10 @@ def _command(argv: Sequence[str]) -> str | None:
 
 
 def _flags() -> dict[str, str]:
-    from forestnav.cli.export import FLAGS as EXPORT_FLAGS
-
-    return {**plan.FLAGS, **EXPORT_FLAGS}
+    """Parameter name -> option (``altitude_m`` -> ``--altitude``), for error messages."""
+    plan = importlib.import_module("forestnav.cli.plan")
+    export = importlib.import_module("forestnav.cli.export")
+    return {**plan.FLAGS, **export.FLAGS}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -89,24 +105,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args_in = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser(_command(args_in))
     args = parser.parse_args(join_negative_values(args_in, _NUMERIC_OPTIONS))
-    handlers: dict[str, Any] = {
-        "plan": plan.run,
-        "scen": scen.run,
-        "planners": planners.run,
-        "serve": serve.run,
-        "batch": batch.run,
-        "verify": verify.run,
-    }
     try:
-        if args.command == "ingest":
-            from forestnav.cli.ingest import run_ingest
-
-            return int(run_ingest(args))
-        if args.command == "reproduce":
-            from forestnav.cli.reproduce import run_reproduce
-
-            return int(run_reproduce(args))
-        return int(handlers[args.command](args))
+        return int(_load(args.command, 3)(args))
     except (ForestnavError, OSError) as exc:
         return report_error(args.command, exc, _flags())
     except KeyboardInterrupt:

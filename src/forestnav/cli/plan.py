@@ -20,8 +20,15 @@ from forestnav.cli.common import (
     parse_sets,
     parse_xy,
 )
+from forestnav.cli.export import FLAGS as EXPORT_FLAGS
+from forestnav.cli.export import add_export_arguments, check_exports, export_options, print_mission
+from forestnav.cli.plan3d import run3d
 from forestnav.collision.checker import GridChecker
 from forestnav.errors import ForestnavError, InvalidParameterError
+from forestnav.export.altitude import altitude_mode
+from forestnav.export.formats import write_exports
+from forestnav.export.mission import build_mission, check_vehicle_margin, ground_usable_map
+from forestnav.export.vehicle import DEFAULT_SAFETY_MARGIN_M, mission_clearance
 from forestnav.fileio import OutputSet, jsonable
 from forestnav.maps.grid import GridMap
 from forestnav.maps.io import is_voxel_map_file, load_grid
@@ -39,7 +46,6 @@ FLAGS: dict[str, str] = {}
 
 def add_parser(sub: Any) -> None:
     """Add ``plan`` to an argparse ``add_subparsers()`` object."""
-    from forestnav.cli.export import add_export_arguments
 
     p = sub.add_parser(
         "plan",
@@ -104,7 +110,6 @@ def _check_ground_under(
         return  # off the map or blocked: the planner's own status says so
     if usable[y, x]:
         return
-    from forestnav.export.altitude import altitude_mode
 
     mode = altitude_mode(grid, options)
     t = np.linspace(-0.5, 0.5, 9)  # the cell's square, edges included
@@ -121,12 +126,9 @@ def _check_ground_under(
 
 def run(args: argparse.Namespace) -> int:
     """Run ``forestnav plan`` for parsed ``args``; returns the exit code."""
-    from forestnav.cli.export import check_exports, export_options
 
     apply_max_memory(args)
     if is_voxel_map_file(args.map):  # a 3D voxel map: X,Y,Z queries
-        from forestnav.cli.plan3d import run3d
-
         return run3d(args)
     spec = get_planner(args.planner)
     params = parse_sets(args.set)
@@ -134,9 +136,6 @@ def run(args: argparse.Namespace) -> int:
     options = export_options(args)
     files = list(args.export or [])
     note = margin = None
-    if files:  # the export stages, imported only when there is something to export
-        from forestnav.export.mission import check_vehicle_margin, ground_usable_map
-        from forestnav.export.vehicle import DEFAULT_SAFETY_MARGIN_M, mission_clearance
     if files and "clearance_m" not in params:
         # a mission never flies without a margin: the vehicle's radius plus the safety margin
         params["clearance_m"] = repr(mission_clearance(None, options.uav_radius_m))
@@ -186,9 +185,6 @@ def run(args: argparse.Namespace) -> int:
         mission = None
         if result.ok:
             if files or profile_only:
-                from forestnav.export.formats import write_exports
-                from forestnav.export.mission import build_mission
-
                 try:
                     mission = build_mission(
                         checker, result.path, options, georeference=georef, metrics=metrics
@@ -197,15 +193,13 @@ def run(args: argparse.Namespace) -> int:
                     if files:
                         raise
                     # only the figure wanted it: draw the plan, say why there is no profile
-                    from forestnav.cli.export import FLAGS as EXPORT_FLAGS
-
                     why = error_text(exc, {**FLAGS, **EXPORT_FLAGS})
                     note = f"the figure has no profile panel: {why}"
             if mission is not None:
                 written = write_exports(files, mission.data, out)
                 doc["export"] = jsonable({**mission.summary, "files": written})
             if args.plot:
-                from forestnav.plotting import render_plan_png
+                from forestnav.plotting import render_plan_png  # matplotlib: only for a figure
 
                 out.write_bytes(args.plot, render_plan_png(grid, result, mission=mission))
             out.commit()
@@ -262,8 +256,6 @@ def _print_plan(grid: GridMap, result: PlanResult, m: dict[str, Any], doc: dict[
     if result.flags.get("smoothing_fallback"):
         print("smoothing no valid B-spline was found; the path is the pruned polyline")
     if "export" in doc:
-        from forestnav.cli.export import print_mission
-
         export = doc["export"]
         alt = export["altitude"]
         print(f"altitude  {alt['mode']}")

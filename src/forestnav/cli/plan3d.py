@@ -26,7 +26,9 @@ from forestnav.collision.voxel import VoxelChecker
 from forestnav.errors import InvalidParameterError
 from forestnav.export.formats import check_export_paths, write_exports
 from forestnav.export.geo import georeference_for
-from forestnav.export.mission3d import build_mission3d, plane_of
+from forestnav.export.mission import check_vehicle_margin
+from forestnav.export.mission3d import build_mission3d, export_checker3d, plane_of
+from forestnav.export.vehicle import DEFAULT_SAFETY_MARGIN_M, mission_clearance
 from forestnav.fileio import OutputSet, jsonable
 from forestnav.maps.io import load_map
 from forestnav.maps.voxel import VoxelMap
@@ -66,7 +68,6 @@ def run3d(args: argparse.Namespace) -> int:
     margin = None
     if files and options is not None and "clearance_m" not in params:
         # a mission never flies without a margin: the vehicle's radius plus the safety margin
-        from forestnav.export.vehicle import DEFAULT_SAFETY_MARGIN_M, mission_clearance
 
         params["clearance_m"] = repr(mission_clearance(None, options.uav_radius_m))
         margin = (
@@ -101,8 +102,6 @@ def run3d(args: argparse.Namespace) -> int:
     )
     if files and options is not None:
         # the mission's checker: the vehicle's margin, and the layers the vertical margin leaves
-        from forestnav.export.mission import check_vehicle_margin
-        from forestnav.export.mission3d import export_checker3d
 
         check_vehicle_margin(checker.margin_to_raw_m, options)
         checker = export_checker3d(checker, options)
@@ -143,6 +142,7 @@ def run3d(args: argparse.Namespace) -> int:
                 written = write_exports(files, mission.data, out)
                 doc["export"] = jsonable({**mission.summary, "files": written})
             if args.plot:
+                # matplotlib: loaded only when a figure is drawn
                 from forestnav.plotting3d import render_plan3d_png
 
                 out.write_bytes(args.plot, render_plan3d_png(vmap, result))

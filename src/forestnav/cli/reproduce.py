@@ -6,6 +6,7 @@ import argparse
 import sys
 from typing import Any
 
+from forestnav.errors import InvalidParameterError
 from forestnav.reproduce.runner import EXPERIMENTS, reproduce
 
 
@@ -48,13 +49,12 @@ def add_reproduce_parser(sub: Any) -> None:
 
 
 def run_reproduce(args: argparse.Namespace) -> int:
-    from forestnav.errors import InvalidParameterError
-
     if args.repeats < 1:
         raise InvalidParameterError(f"--repeats must be >= 1, got {args.repeats}")
     if args.workers is not None and args.workers < 0:
         raise InvalidParameterError(f"--workers must be >= 0, got {args.workers}")
     if args.workers or args.scheduler:
+        # Dask: an optional extra (forestnav[dask])
         from forestnav.batch.dask_engine import quiet_logs, require_dask
 
         require_dask()

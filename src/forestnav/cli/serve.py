@@ -14,6 +14,11 @@ from pathlib import Path
 from typing import Any
 
 from forestnav.cli.common import EXIT_OK, UsageError
+from forestnav.cli.ingest import _config, add_ingest_parser
+from forestnav.maps.io import load_grid
+from forestnav.pointcloud import ingest
+from forestnav.pointcloud.formats import CLOUD_EXTENSIONS
+from forestnav.serve.session import MapSession
 
 __all__ = ["INGEST_OPTIONS", "add_parser", "run"]
 
@@ -45,7 +50,6 @@ def _ingest_actions() -> list[argparse.Action]:
     Built from that parser rather than copied, so the two never drift apart
     (its outputs, ``--out``, ``--preview``, ``--octomap``, are left out).
     """
-    from forestnav.cli.ingest import add_ingest_parser
 
     holder = argparse.ArgumentParser(add_help=False)
     add_ingest_parser(holder.add_subparsers())
@@ -82,15 +86,10 @@ def add_parser(sub: Any) -> None:
 
 def load(args: argparse.Namespace) -> Any:
     """The map of ``args.map``: read, or ingested from a point cloud with the ingest options."""
-    from forestnav.maps.io import load_grid
-    from forestnav.pointcloud.formats import CLOUD_EXTENSIONS
 
     path = Path(args.map)
     given = [d for d in INGEST_OPTIONS if getattr(args, d, None) is not None]
     if path.suffix.lower() in CLOUD_EXTENSIONS:
-        from forestnav.cli.ingest import _config
-        from forestnav.pointcloud import ingest
-
         for d in INGEST_OPTIONS:  # _config reads every option; absent ones are None
             setattr(args, d, getattr(args, d, None))
         return ingest(path, _config(args)).grid
@@ -102,15 +101,13 @@ def load(args: argparse.Namespace) -> Any:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``forestnav serve`` for parsed ``args``; returns the exit code."""
-    try:
+    try:  # starlette and uvicorn: the serve extra
         from forestnav.serve.app import bind, create_app, make_server
     except ImportError as exc:
         raise UsageError(
             f"forestnav serve needs the serve extra ({exc.name} is missing): "
             "pip install 'forestnav[serve]'"
         ) from None
-    from forestnav.serve.session import MapSession
-
     if not 0 <= args.port <= 65535:
         raise UsageError(f"--port must be 0..65535, got {args.port}")
     grid = load(args)

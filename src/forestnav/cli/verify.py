@@ -20,7 +20,20 @@ import numpy as np
 
 from forestnav.cli.common import EXIT_NO_PATH, EXIT_OK, add_max_memory, apply_max_memory
 from forestnav.errors import InvalidParameterError
-from forestnav.fileio import OutputSet
+from forestnav.export.altitude import (
+    DEFAULT_MAX_GROUND_GAP_M,
+    DEFAULT_VERTICAL_MARGIN_M,
+    flight_band,
+    not_terrain,
+    parse_band,
+)
+from forestnav.export.corners import AUTOPILOTS, DEFAULT_WPNAV_ACCEL_MPS2
+from forestnav.export.geo import georeference_for
+from forestnav.export.vehicle import DEFAULT_UAV_RADIUS_M, mission_clearance
+from forestnav.export.verify import DEFAULT_ACCEPTANCE_M, read_mission, verify_flight
+from forestnav.fileio import OutputSet, jsonable
+from forestnav.maps.io import is_voxel_map_file, load_grid
+from forestnav.pointcloud import read_cloud
 
 __all__ = ["add_parser", "run"]
 
@@ -34,10 +47,6 @@ _CLEARANCE_HELP = (
 
 def add_parser(sub: Any) -> None:
     """Add ``verify`` to an argparse ``add_subparsers()`` object."""
-    from forestnav.export.altitude import DEFAULT_MAX_GROUND_GAP_M
-    from forestnav.export.corners import AUTOPILOTS, DEFAULT_WPNAV_ACCEL_MPS2
-    from forestnav.export.vehicle import DEFAULT_UAV_RADIUS_M
-    from forestnav.export.verify import DEFAULT_ACCEPTANCE_M
 
     p = sub.add_parser(
         "verify",
@@ -114,7 +123,6 @@ def add_parser(sub: Any) -> None:
 
 def _band_returns(cloud_path: str, grid: Any, band: tuple[float, float]) -> Any:
     """World x/y of the cloud's returns whose height above the map's ground is in ``band``."""
-    from forestnav.pointcloud import read_cloud
 
     cloud = read_cloud(cloud_path)
     xyz = np.asarray(cloud.xyz, dtype=np.float64)
@@ -129,16 +137,6 @@ def _band_returns(cloud_path: str, grid: Any, band: tuple[float, float]) -> Any:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``forestnav verify``; returns the exit code."""
-    from forestnav.export.altitude import (
-        DEFAULT_VERTICAL_MARGIN_M,
-        flight_band,
-        not_terrain,
-        parse_band,
-    )
-    from forestnav.export.geo import georeference_for
-    from forestnav.export.vehicle import mission_clearance
-    from forestnav.export.verify import read_mission, verify_flight
-    from forestnav.maps.io import is_voxel_map_file, load_grid
 
     apply_max_memory(args)
     if is_voxel_map_file(args.map):
@@ -188,14 +186,13 @@ def run(args: argparse.Namespace) -> int:
         notes=notes,
     )
     if args.plot:
+        # matplotlib: loaded only when a figure is drawn
         from forestnav.plotting import render_verify_png
 
         with OutputSet([args.plot]) as out:
             out.write_bytes(args.plot, render_verify_png(grid, plan, report))
             out.commit()
     if args.json:
-        from forestnav.fileio import jsonable
-
         print(json.dumps(jsonable({"mission": str(args.mission), **report.as_dict()})))
     else:
         _print(report, args)

@@ -50,7 +50,7 @@ import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import pyproj
@@ -67,12 +67,10 @@ from forestnav.export.altitude import (
 )
 from forestnav.export.corners import Corners
 from forestnav.export.geo import Georeference
+from forestnav.export.options import ExportOptions
 from forestnav.fileio import OutputSet, jsonable
 from forestnav.geometry import as_points
 from forestnav.maps.grid import GridMap
-
-if TYPE_CHECKING:
-    from forestnav.export.options import ExportOptions
 
 __all__ = [
     "FORMATS",
@@ -339,7 +337,6 @@ def mission_data(
         Waypoints malformed; an altitude outside the map's band; ground without
         data under a waypoint or leg, or a leg that leaves the band (naming where).
     """
-    from forestnav.export.options import ExportOptions
 
     opts = ExportOptions() if options is None else options
     cells = as_points(waypoint_cells, 2, what="waypoints")

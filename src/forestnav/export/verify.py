@@ -70,6 +70,7 @@ from forestnav.export.corners import (
     plane_at,
     triangle_ground,
 )
+from forestnav.export.formats import MissionData
 from forestnav.export.geo import Georeference
 from forestnav.maps.grid import GridMap
 
@@ -204,7 +205,6 @@ class VerifyReport:
 # ---------------------------------------------------------------- the mission
 def flight_of(data: Any) -> FlightPlan:
     """The :class:`FlightPlan` of a mission forestnav built (``MissionData``)."""
-    from forestnav.export.formats import MissionData
 
     d: MissionData = data
     m = d.count

@@ -21,16 +21,15 @@ from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from forestnav.errors import InvalidParameterError, MapFormatError
+from forestnav.limits import check_allocation
 from forestnav.maps.morphology import ball, dilate, grow
-
-if TYPE_CHECKING:
-    from forestnav.maps.terrain import GroundRaster
+from forestnav.maps.terrain import GroundRaster
 
 __all__ = ["GridMap", "dilate", "disk", "grow"]
 
@@ -231,8 +230,6 @@ class GridMap:
         where the nearest point of a square to a cell centre is a lattice point.
         """
         from scipy import ndimage  # imported here: scipy.ndimage takes ~0.4 s to import
-
-        from forestnav.limits import check_allocation
 
         h, w = self.shape
         # lattice point (i, j) is at cell coordinates (j / 2 - 1.5, i / 2 - 1.5): the map

@@ -38,6 +38,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from forestnav.limits import check_allocation
+
 __all__ = ["ball", "dilate", "grow", "grow_element"]
 
 #: largest radius (cells) dilated with a structuring element; above it a distance
@@ -114,8 +116,6 @@ def grow(occupancy: ArrayLike, radius_cells: float, *, what: str = "") -> NDArra
     else:
         from scipy import ndimage
 
-        from forestnav.limits import check_allocation
-
         shape = "x".join(str(s) for s in occ.shape[::-1])
         check_allocation(
             EDT_BYTES_PER_CELL * occ.size,
@@ -155,8 +155,6 @@ def dilate(occupancy: ArrayLike, radius_cells: float) -> NDArray[np.bool_]:
     elif r <= _ELEMENT_MAX_CELLS / (1.0 if occ.ndim <= 2 else 2.67):
         out = ndimage.binary_dilation(occ, structure=ball(r, occ.ndim))
     else:
-        from forestnav.limits import check_allocation
-
         shape = "x".join(str(s) for s in occ.shape[::-1])
         check_allocation(
             EDT_BYTES_PER_CELL * occ.size,

@@ -66,17 +66,15 @@ import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, TYPE_CHECKING, Any
+from typing import IO, Any, Protocol
 
 import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from forestnav.errors import InvalidParameterError, MapFormatError
-
-if TYPE_CHECKING:
-    from forestnav.fileio import OutputSet
-    from forestnav.maps.grid import GridMap
+from forestnav.fileio import OutputSet
+from forestnav.limits import check_allocation
 
 __all__ = [
     "NODATA",
@@ -194,6 +192,24 @@ def stencil_maxima(
     for k in range(fx.shape[0]):
         out[k] = stencil_max(g, fx[k], fy[k])
     return out
+
+
+class _Frame(Protocol):
+    """The frame of a map (a :class:`~forestnav.maps.grid.GridMap`; the ground sits below it)."""
+
+    @property
+    def shape(self) -> tuple[int, int]: ...
+    @property
+    def width(self) -> int: ...
+    @property
+    def height(self) -> int: ...
+    @property
+    def resolution(self) -> float: ...
+    @property
+    def origin(self) -> tuple[float, float]: ...
+    @property
+    def crs(self) -> str | None: ...
+    def cell_to_world(self, cells: ArrayLike) -> NDArray[np.float64]: ...
 
 
 @dataclass(frozen=True, eq=False)
@@ -397,7 +413,7 @@ class GroundRaster:
             ok &= self.gap <= float(max_gap)  # NaN (unknown) compares False
         return np.asarray(ok, dtype=np.bool_)
 
-    def usable_cells(self, grid: GridMap, max_gap: float) -> NDArray[np.bool_]:
+    def usable_cells(self, grid: _Frame, max_gap: float) -> NDArray[np.bool_]:
         """``(H, W)`` cells of ``grid`` over whose whole square the ground is usable.
 
         A map cell is usable when :meth:`elevation_at` has a value and
@@ -414,7 +430,8 @@ class GroundRaster:
         Parameters
         ----------
         grid
-            A map in the raster's frame (its ``GridMap.ground``).
+            A map in the raster's frame (its ``GridMap.ground``): anything with
+            ``shape``, ``resolution`` and ``origin``.
         max_gap
             Largest usable gap, in the map's horizontal units.
 
@@ -502,7 +519,6 @@ class GroundRaster:
         lines = np.zeros(len(legs))
         if breaks and len(legs):
             lines = np.abs(np.diff(fx)) + np.abs(np.diff(fy)) + 2
-        from forestnav.limits import check_allocation
 
         check_allocation(
             float(parts.sum() + lines.sum() + 1) * 48.0,
@@ -725,7 +741,6 @@ def read_esri_ascii(path: str | os.PathLike[str], **fields: Any) -> GroundRaster
     if not math.isfinite(cell) or cell <= 0:
         raise MapFormatError(f"{p}: cellsize must be > 0, got {cell:g}")
     ncols, nrows = int(cols), int(rows)
-    from forestnav.limits import check_allocation
 
     check_allocation(
         float(ncols) * nrows * 24.0,
@@ -847,7 +862,7 @@ def ground_from_yaml(entry: Any, yaml_path: Path, crs: str | None) -> GroundRast
     recorded) gives a raster whose gaps are unknown (``gap`` is ``None``). An
     entry without ``normalised`` (written before the flag) is taken as
     normalised when its elevations themselves pass
-    :func:`~forestnav.pointcloud.ground.looks_normalised` (a flat ground at
+    :func:`looks_normalised` (a flat ground at
     z = 0: a height-normalised cloud's), so an old map of such a cloud is not
     taken for the terrain.
     """
@@ -882,8 +897,6 @@ def ground_from_yaml(entry: Any, yaml_path: Path, crs: str | None) -> GroundRast
     raster = read_esri_ascii(path, **fields)
     if normalised is None:
         # a map written before the flag: the raster itself tells (a flat ground at z = 0)
-        from forestnav.pointcloud.ground import looks_normalised
-
         fields["normalised"] = looks_normalised(raster.elevation * factor).normalised
     gap_name = entry.get("gap_file")
     if gap_name is not None:
@@ -1049,7 +1062,7 @@ def _geokey_crs(keys: dict[int, Any]) -> str | None:
     return f"EPSG:{h}+{v}" if v and v != _USER_DEFINED else f"EPSG:{h}"
 
 
-def dtm_on_map(dtm: GroundRaster, grid: GridMap) -> GroundRaster:
+def dtm_on_map(dtm: GroundRaster, grid: _Frame) -> GroundRaster:
     """The DTM resampled onto ``grid``'s frame, to stand in for its ground model.
 
     The result covers the grid and one cell more on every side. When the DTM's
@@ -1067,7 +1080,6 @@ def dtm_on_map(dtm: GroundRaster, grid: GridMap) -> GroundRaster:
         A map in a local frame with a DTM in a CRS (nothing places one on the
         other), a CRS pyproj cannot relate, or a DTM that covers no part of the map.
     """
-    from forestnav.limits import check_allocation
 
     map_crs = split_crs(grid.crs)[0] if grid.crs else None
     w, h = grid.width * grid.resolution, grid.height * grid.resolution
@@ -1143,7 +1155,7 @@ def dtm_on_map(dtm: GroundRaster, grid: GridMap) -> GroundRaster:
     return out
 
 
-def _corners_and_centre(grid: GridMap) -> NDArray[np.float64]:
+def _corners_and_centre(grid: _Frame) -> NDArray[np.float64]:
     """Cell centres of a sparse lattice over the grid (every 1/16 of each side)."""
     xs = np.linspace(0, grid.width - 1, 17)
     ys = np.linspace(0, grid.height - 1, 17)
@@ -1160,3 +1172,70 @@ def _same_crs(a: str, b: str) -> bool:
         return bool(pyproj.CRS.from_user_input(a).equals(pyproj.CRS.from_user_input(b)))
     except Exception:
         return False
+
+
+# ------------------------------------------------------------ normalised clouds
+#: A height-normalised cloud's ground lies within these heights, metres (1st and
+#: 99th percentile of the ground samples; see :func:`normalised_check`).
+NORMALISED_LOW_M = -0.5
+
+
+NORMALISED_HIGH_M = 1.0
+
+
+#: ... and spreads over at most this much (99th minus 1st percentile), metres.
+NORMALISED_SPREAD_M = 0.5
+
+
+@dataclass(frozen=True)
+class NormalisedCheck:
+    """Whether a cloud's z look like heights above ground, and why.
+
+    Attributes
+    ----------
+    normalised
+        The verdict of :func:`normalised_check`.
+    low_m, median_m, high_m
+        1st, 50th and 99th percentile of the ground samples' z, metres (``NaN``
+        when there were none).
+    samples
+        How many ground samples were looked at.
+    declared
+        True when the user said so (``ground="none"``) rather than the data.
+    """
+
+    normalised: bool
+    low_m: float
+    median_m: float
+    high_m: float
+    samples: int
+    declared: bool = False
+
+    def describe(self) -> str:
+        """One line for the ingest report."""
+        if self.declared:
+            return "height-normalised: declared (--ground none takes z as height above ground)"
+        span = f"ground samples at {self.low_m:.2f}..{self.high_m:.2f} m (1st-99th percentile)"
+        if self.normalised:
+            return (
+                f"height-normalised: detected, {span}: z is height above ground, the ground "
+                "model is flat and says nothing of the terrain"
+            )
+        return f"not height-normalised: {span}"
+
+
+def looks_normalised(z_m: ArrayLike) -> NormalisedCheck:
+    """The test of :func:`normalised_check` on ground elevations ``z_m`` in metres (NaN ignored).
+
+    >>> looks_normalised([0.0, 0.1, 0.05, float("nan")]).normalised
+    True
+    """
+    z = np.asarray(z_m, dtype=np.float64).ravel()
+    z = z[np.isfinite(z)]
+    if len(z) == 0:
+        return NormalisedCheck(False, math.nan, math.nan, math.nan, 0)
+    low, median, high = (float(v) for v in np.percentile(z, [1.0, 50.0, 99.0]))
+    verdict = (
+        low >= NORMALISED_LOW_M and high <= NORMALISED_HIGH_M and high - low <= NORMALISED_SPREAD_M
+    )
+    return NormalisedCheck(bool(verdict), low, median, high, len(z))

@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -51,9 +51,7 @@ from numpy.typing import ArrayLike, NDArray
 from forestnav.errors import InvalidParameterError, MapFormatError
 from forestnav.maps.grid import GridMap
 from forestnav.maps.morphology import grow
-
-if TYPE_CHECKING:
-    from forestnav.maps.terrain import GroundRaster
+from forestnav.maps.terrain import GroundRaster
 
 __all__ = ["MAP_BYTES_PER_VOXEL", "VOXEL_FORMAT", "Z_ABOVE_GROUND", "VoxelMap"]
 

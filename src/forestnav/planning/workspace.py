@@ -32,6 +32,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from forestnav.planning._kernel import padded_g
+from forestnav.planning._kernel3d import padded_g3
+
 __all__ = ["SearchWorkspace", "held_bytes", "template", "workspace"]
 
 _LOCK = threading.Lock()
@@ -56,12 +59,8 @@ def template(checker: Any) -> NDArray[np.float64]:
     g0 = _TEMPLATES.get(checker)
     if g0 is None:
         if checker.dim == 3:
-            from forestnav.planning._kernel3d import padded_g3
-
             g0 = padded_g3(checker.occupancy)
         else:
-            from forestnav.planning._kernel import padded_g
-
             g0 = padded_g(checker.occupancy)
         g0.setflags(write=False)
         with _LOCK:

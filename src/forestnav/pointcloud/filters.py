@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from forestnav.errors import InvalidParameterError
+from forestnav.limits import check_allocation, memory_limit
 
 __all__ = [
     "band_mask",
@@ -202,7 +203,6 @@ def statistical_outlier_mask(xyz: ArrayLike, *, k: int, std_ratio: float) -> NDA
     n = len(p)
     if n <= kk:
         return np.zeros(n, dtype=bool)
-    from forestnav.limits import check_allocation, memory_limit
 
     # the query returns (n, k + 1) distances and indices, 16 bytes each
     check_allocation(

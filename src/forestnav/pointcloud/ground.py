@@ -19,7 +19,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -27,10 +27,9 @@ from scipy import ndimage
 from scipy.spatial import ConvexHull, Delaunay, QhullError, cKDTree
 
 from forestnav.errors import InvalidParameterError, PointCloudError
+from forestnav.limits import check_allocation, memory_limit
+from forestnav.maps.terrain import GroundRaster, NormalisedCheck, looks_normalised, split_crs
 from forestnav.pointcloud.cloud import PointCloud
-
-if TYPE_CHECKING:
-    from forestnav.maps.terrain import GroundRaster
 
 __all__ = [
     "GROUND_CLASSES",
@@ -165,7 +164,6 @@ def _lattice(xy: NDArray[np.float64], cell: float) -> tuple[float, float, int, i
     Refuses (:class:`~forestnav.errors.ResourceLimitError`) a raster that would not
     fit the memory limit, before it is allocated.
     """
-    from forestnav.limits import check_allocation, memory_limit
 
     # Column by column: a reduction along axis 0 of a strided (N, 2) view is slow.
     x, y = xy[:, 0], xy[:, 1]
@@ -659,8 +657,6 @@ def ground_raster(
     >>> bool(np.nanmax(r.gap) < 3.0)
     True
     """
-    from forestnav.limits import check_allocation
-    from forestnav.maps.terrain import GroundRaster, split_crs
 
     cell = _check_cell(ground.cell_m if cell_m is None else cell_m)
     xmin, ymin, xmax, ymax = (float(v) for v in extent)
@@ -736,52 +732,6 @@ def _inside_convex(
     )
 
 
-# ------------------------------------------------------------ normalised clouds
-#: A height-normalised cloud's ground lies within these heights, metres (1st and
-#: 99th percentile of the ground samples; see :func:`normalised_check`).
-NORMALISED_LOW_M = -0.5
-NORMALISED_HIGH_M = 1.0
-#: ... and spreads over at most this much (99th minus 1st percentile), metres.
-NORMALISED_SPREAD_M = 0.5
-
-
-@dataclass(frozen=True)
-class NormalisedCheck:
-    """Whether a cloud's z look like heights above ground, and why.
-
-    Attributes
-    ----------
-    normalised
-        The verdict of :func:`normalised_check`.
-    low_m, median_m, high_m
-        1st, 50th and 99th percentile of the ground samples' z, metres (``NaN``
-        when there were none).
-    samples
-        How many ground samples were looked at.
-    declared
-        True when the user said so (``ground="none"``) rather than the data.
-    """
-
-    normalised: bool
-    low_m: float
-    median_m: float
-    high_m: float
-    samples: int
-    declared: bool = False
-
-    def describe(self) -> str:
-        """One line for the ingest report."""
-        if self.declared:
-            return "height-normalised: declared (--ground none takes z as height above ground)"
-        span = f"ground samples at {self.low_m:.2f}..{self.high_m:.2f} m (1st-99th percentile)"
-        if self.normalised:
-            return (
-                f"height-normalised: detected, {span}: z is height above ground, the ground "
-                "model is flat and says nothing of the terrain"
-            )
-        return f"not height-normalised: {span}"
-
-
 def normalised_check(ground: GroundModel, *, to_metres: float = 1.0) -> NormalisedCheck:
     """Does a DTM's ground look like the flat zero of a height-normalised cloud?
 
@@ -817,20 +767,3 @@ def normalised_check(ground: GroundModel, *, to_metres: float = 1.0) -> Normalis
     """
     z = np.zeros(0) if ground.seeds_z is None else np.asarray(ground.seeds_z) * float(to_metres)
     return looks_normalised(z)
-
-
-def looks_normalised(z_m: ArrayLike) -> NormalisedCheck:
-    """The test of :func:`normalised_check` on ground elevations ``z_m`` in metres (NaN ignored).
-
-    >>> looks_normalised([0.0, 0.1, 0.05, float("nan")]).normalised
-    True
-    """
-    z = np.asarray(z_m, dtype=np.float64).ravel()
-    z = z[np.isfinite(z)]
-    if len(z) == 0:
-        return NormalisedCheck(False, math.nan, math.nan, math.nan, 0)
-    low, median, high = (float(v) for v in np.percentile(z, [1.0, 50.0, 99.0]))
-    verdict = (
-        low >= NORMALISED_LOW_M and high <= NORMALISED_HIGH_M and high - low <= NORMALISED_SPREAD_M
-    )
-    return NormalisedCheck(bool(verdict), low, median, high, len(z))

@@ -23,6 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
 from forestnav.errors import InvalidParameterError
+from forestnav.limits import check_allocation, memory_limit
 from forestnav.maps.grid import GridMap, dilate
 from forestnav.pointcloud.voxel import VoxelGrid
 
@@ -288,7 +289,6 @@ def close_obstacles(occupancy: ArrayLike, radius_cells: int) -> NDArray[np.bool_
         raise InvalidParameterError(f"closing radius must be >= 0 cells, got {radius_cells}")
     if n == 0:
         return occ.copy()
-    from forestnav.limits import check_allocation
 
     h, w = occ.shape
     padded_cells = (h + 2.0 * (n + 1)) * (w + 2.0 * (n + 1))
@@ -313,7 +313,6 @@ CLOSING_BYTES_PER_CELL = 48.0
 
 def _largest_closing(h: int, w: int) -> int:
     """The largest closing radius whose padded grid fits the memory limit."""
-    from forestnav.limits import memory_limit
 
     cells = memory_limit() / CLOSING_BYTES_PER_CELL
     # (h + 2n + 2)(w + 2n + 2) <= cells, solved for n

@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from forestnav.errors import PointCloudError
-from forestnav.limits import check_allocation
+from forestnav.limits import check_allocation, memory_limit
 from forestnav.maps.voxel import EDT_BYTES_PER_VOXEL, VoxelMap
 from forestnav.pointcloud.cloud import PointCloud
 from forestnav.pointcloud.ground import NormalisedCheck, ground_raster
@@ -123,8 +123,6 @@ def _check_size(cfg: IngestConfig, band_xyz: NDArray[np.float64]) -> None:
 
 
 def _limit() -> float:
-    from forestnav.limits import memory_limit
-
     return float(memory_limit())
 
 

@@ -1,7 +1,7 @@
 """Shared machinery of the experiments: their context, progress and grouping of rows.
 
 The rows themselves (one run -> one typed CSV row, CSV in and out) are
-:mod:`forestnav.reproduce.rows`, whose names are also available from here.
+:mod:`forestnav.batch.rows`, whose names are also available from here.
 
 Experiments write data (CSV rows, path files); figures and reports read those
 files and never re-run a planner.
@@ -17,8 +17,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from forestnav.batch.rows import COLUMNS, format_row, read_rows, run_row, write_rows
+from forestnav.batch.spec import run_specs
 from forestnav.fileio import write_json
-from forestnav.reproduce.rows import COLUMNS, format_row, read_rows, run_row, write_rows
 
 __all__ = [
     "COLUMNS",
@@ -74,15 +75,13 @@ class Context:
     progress: bool = True
     repeats: int = 3
     log: Callable[[str], None] = print
-    #: runs a list of specs into a CSV, like :func:`~forestnav.reproduce.spec.run_specs`
+    #: runs a list of specs into a CSV, like :func:`~forestnav.batch.spec.run_specs`
     #: (the default); :class:`~forestnav.reproduce.engine.StoreRunner` runs them on an
     #: engine into a results store and writes the CSV from the store
     runner: Callable[..., list[dict[str, Any]]] | None = None
 
     def run_specs(self, specs: Any, csv_path: Path, **kw: Any) -> list[dict[str, Any]]:
         """Run ``specs`` into ``csv_path`` with this context's runner."""
-        from forestnav.reproduce.spec import run_specs
-
         runner = self.runner or run_specs
         return runner(specs, csv_path, COLUMNS, **kw)
 

@@ -1,8 +1,8 @@
 """The paper's experiments on the batch engine: specs as store runs, CSVs written from the store.
 
-:class:`StoreRunner` takes the place of :func:`~forestnav.reproduce.spec.run_specs`
+:class:`StoreRunner` takes the place of :func:`~forestnav.batch.spec.run_specs`
 in an experiment's :class:`~forestnav.reproduce.common.Context`: it turns each
-:class:`~forestnav.reproduce.spec.RunSpec` into a store run (keyed by the map's
+:class:`~forestnav.batch.spec.RunSpec` into a store run (keyed by the map's
 content, the query, the planner, its resolved parameters, the forestnav
 version and the experiment's labels and repeats), runs the ones not yet stored
 on an executor (in this process, or Dask), commits each row as it comes back,
@@ -23,9 +23,9 @@ import numpy as np
 
 from forestnav.batch.campaign import BatchRun, resolved_params, run_key
 from forestnav.batch.engine import Executor, run_batch
+from forestnav.batch.spec import RunSpec, build_map, map_digest
 from forestnav.batch.store import Store
 from forestnav.reproduce.common import COLUMNS, write_rows
-from forestnav.reproduce.spec import RunSpec, build_map, map_digest
 
 __all__ = ["StoreRunner", "batch_run", "csv_row"]
 
@@ -92,7 +92,7 @@ class StoreRunner:
         on_result: Callable[[RunSpec, dict[str, Any], Any], None] | None = None,
         progress: Callable[..., None] | None = None,
     ) -> list[dict[str, Any]]:
-        """Like :func:`~forestnav.reproduce.spec.run_specs`, through the store.
+        """Like :func:`~forestnav.batch.spec.run_specs`, through the store.
 
         ``on_result`` sees each spec, its row and an object with the stored
         ``path`` and ``stages`` (the runs of an experiment with ``on_result``

@@ -15,9 +15,12 @@ import numba
 import numpy as np
 
 from forestnav import __version__
+from forestnav.batch.engine import Executor, SerialExecutor
+from forestnav.batch.store import Store
 from forestnav.fileio import atomic_write
 from forestnav.reproduce import table1, table2, table3, table4
 from forestnav.reproduce.common import Context, read_rows, write_json
+from forestnav.reproduce.engine import StoreRunner
 from forestnav.reproduce.html import write_report_html
 
 EXPERIMENTS = ("table1", "table2", "table3", "table4")
@@ -104,12 +107,10 @@ def _engine_context(
     store: str | Path | None,
 ) -> Context:
     """The context whose runner goes through the batch engine into the store."""
-    from forestnav.batch.engine import Executor, SerialExecutor
-    from forestnav.batch.store import Store
-    from forestnav.reproduce.engine import StoreRunner
 
     executor: Executor
     if scheduler or workers:
+        # Dask: an optional extra (forestnav[dask])
         from forestnav.batch.dask_engine import DaskExecutor
 
         executor = stack.enter_context(DaskExecutor(workers, scheduler=scheduler))

@@ -29,9 +29,10 @@ from typing import Any
 
 import numpy as np
 
+from forestnav.batch.spec import MapSpec, RunSpec
+from forestnav.planning.grid_search import ImprovedAStarConfig
 from forestnav.reproduce import paper
 from forestnav.reproduce.common import Context, Progress, group, mean, read_rows
-from forestnav.reproduce.spec import MapSpec, RunSpec
 
 A_VALUES = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
 B_VALUES = [0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0]
@@ -234,6 +235,7 @@ def figures(ctx: Context, rows: list[dict[str, Any]] | None = None) -> list[str]
     """Fig. 5 (heat maps of time and nodes), Fig. 6 (relative length) and the k sweep."""
     import matplotlib.pyplot as plt
 
+    # matplotlib: loaded only when a figure is drawn
     from forestnav.plotting import save_figure
 
     rows = rows if rows is not None else read_rows(ctx.out / "table1.csv")
@@ -309,6 +311,7 @@ def _tradeoff_figure(ctx: Context, s: dict[str, Any]) -> str:
     """Nodes against final length per k, for both pipelines, with the paper's point."""
     import matplotlib.pyplot as plt
 
+    # matplotlib: loaded only when a figure is drawn
     from forestnav.plotting import save_figure
 
     fig, ax = plt.subplots(figsize=(7, 4.8))
@@ -401,7 +404,6 @@ def report(s: dict[str, Any]) -> str:
 
 def _pipeline_report(s: dict[str, Any]) -> list[str]:
     """The k sweep of the whole pipeline (beyond the paper)."""
-    from forestnav.planning.grid_search import ImprovedAStarConfig
 
     default_k = ImprovedAStarConfig().k
     lines = [

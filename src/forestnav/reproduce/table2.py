@@ -36,6 +36,8 @@ from typing import Any
 
 import numpy as np
 
+from forestnav.batch.spec import MapSpec, RunSpec, build_map
+from forestnav.maps.grid import GridMap
 from forestnav.reproduce import paper
 from forestnav.reproduce.common import (
     Context,
@@ -45,7 +47,6 @@ from forestnav.reproduce.common import (
     read_rows,
     write_json,
 )
-from forestnav.reproduce.spec import MapSpec, RunSpec, build_map
 
 SIZES = [20, 30, 40, 50]
 RATIO = 0.4
@@ -176,7 +177,7 @@ def figures(ctx: Context) -> list[str]:
 
     import matplotlib.pyplot as plt
 
-    from forestnav.maps.grid import GridMap
+    # matplotlib: loaded only when a figure is drawn
     from forestnav.plotting import draw_map, draw_paths, save_figure
 
     files = []

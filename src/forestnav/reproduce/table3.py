@@ -35,6 +35,8 @@ from typing import Any
 import numpy as np
 from scipy import ndimage
 
+from forestnav.batch.spec import MapSpec, RunSpec, build_map
+from forestnav.errors import InvalidParameterError
 from forestnav.fileio import data_path
 from forestnav.maps.grid import GridMap
 from forestnav.maps.io import load_grid, save_ros_yaml
@@ -47,7 +49,6 @@ from forestnav.reproduce.common import (
     read_rows,
     write_json,
 )
-from forestnav.reproduce.spec import MapSpec, RunSpec, build_map
 
 
 @dataclass(frozen=True)
@@ -108,8 +109,6 @@ def sites(cloud: str | Path | None) -> list[tuple[Site, MapSpec]]:
     if cloud:
         path = Path(cloud)
         if not path.is_file():
-            from forestnav.errors import InvalidParameterError
-
             raise InvalidParameterError(f"cloud not found: {path}; give an existing --cloud file")
         site = Site(path.stem, (), tuple(paper.TABLE3_PAIRS), f"`{path.name}`")
         return [(site, MapSpec("cloud", path=str(path), shape=paper.TABLE3_SHAPE))]
@@ -334,6 +333,7 @@ def figures(ctx: Context) -> list[str]:
     """One Fig. 8 analogue per site and pair, drawn from the saved maps and paths."""
     import matplotlib.pyplot as plt
 
+    # matplotlib: loaded only when a figure is drawn
     from forestnav.plotting import draw_map, draw_paths, save_figure
 
     files = []

@@ -5,7 +5,7 @@ plantation plot ``TreeLS_square.laz`` and the MLS stand
 ``spanner_MLSSparseCloud.laz``) through ``ingest --3d``
 (:func:`~forestnav.pointcloud.voxelmap.ingest_voxels`): voxels of
 :data:`CELL_M` over the band :data:`BAND_M` above ground, a
-:class:`~forestnav.reproduce.spec.MapSpec` of kind ``cloud3d``.
+:class:`~forestnav.batch.spec.MapSpec` of kind ``cloud3d``.
 
 Queries. At each flight height of :data:`HEIGHTS_M`, two pairs across the plot
 (near opposite corners, and the other diagonal), both ends at that height and
@@ -34,29 +34,22 @@ turning angles, climbs and clearances are in metres and degrees
 
 from __future__ import annotations
 
-import functools
 import json
-import math
-import statistics
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from forestnav.collision.voxel import VoxelChecker
-from forestnav.fileio import data_path, jsonable
+from forestnav.batch.spec import MapSpec, RunSpec, build_voxels, grid_of, run_specs
+from forestnav.collision.checker import GridChecker
+from forestnav.fileio import data_path
 from forestnav.maps import read_voxel_yaml, save_voxel_map
 from forestnav.maps.generate3d import free_voxel_near
-from forestnav.maps.grid import GridMap
 from forestnav.maps.voxel import VoxelMap
-from forestnav.metrics3d import path_metrics3d
-from forestnav.planning.problem import PlanningProblem
 from forestnav.planning.result import PlanResult
-from forestnav.planning.search3d import VoxelProblem
 from forestnav.reproduce.common import Context, Progress, group, mean, write_json
-from forestnav.reproduce.spec import MapSpec, RunSpec, run_specs
 
-__all__ = ["COLUMNS4", "execute3d", "figures", "load_summary", "report", "run", "summarize"]
+__all__ = ["COLUMNS4", "figures", "load_summary", "report", "run", "summarize"]
 
 CLOUDS = ("treeiso_LPine1_demo.laz", "TreeLS_square.laz", "spanner_MLSSparseCloud.laz")
 BAND_M = (0.5, 6.0)
@@ -122,39 +115,13 @@ def map_spec(name: str) -> MapSpec:
     return MapSpec("cloud3d", path=str(data_path("forest", name)), resolution=CELL_M, band=BAND_M)
 
 
-@functools.lru_cache(maxsize=8)
-def build_voxels(spec: MapSpec) -> VoxelMap:
-    """The voxel map of a ``cloud3d`` spec (once per process)."""
-    from forestnav.pointcloud.ingest import IngestConfig
-    from forestnav.pointcloud.voxelmap import ingest_voxels
-
-    band = spec.band or BAND_M
-    cfg = IngestConfig(band_m=(float(band[0]), float(band[1])), cell_m=spec.resolution)
-    return ingest_voxels(spec.path, cfg).vmap
-
-
-def band_layers(vm: VoxelMap, z: int, margin_m: float) -> tuple[int, int]:
-    """The layers within ``margin_m`` above and below layer ``z`` (what a ball of it reaches)."""
-    k = int(math.floor(margin_m / vm.resolution + 1e-9))
-    return max(0, z - k), min(vm.nz - 1, z + k)
-
-
-def grid_of(vm: VoxelMap, variant: str, z: int) -> GridMap:
-    """The 2D map of a variant at layer ``z``: the layer itself, or the band around it."""
-    if variant == "slice":
-        return vm.layer(z)
-    return vm.project(*band_layers(vm, z, CLEARANCE_M))
-
-
 def queries(vm: VoxelMap, quick: bool) -> list[dict[str, Any]]:
     """Start and goal voxels per height and pair, in the largest free region of the band map."""
-    from forestnav.collision.checker import GridChecker
-
     out = []
     heights = HEIGHTS_M[1:2] if quick else HEIGHTS_M
     for h in heights:
         z = vm.layer_of(h)
-        ch = GridChecker(grid_of(vm, "band", z), CLEARANCE_M)
+        ch = GridChecker(grid_of(vm, "band", z, CLEARANCE_M), CLEARANCE_M)
         lab = ch.components()
         sizes = np.bincount(lab.ravel())
         sizes[0] = 0
@@ -217,82 +184,6 @@ def specs(ctx: Context) -> list[RunSpec]:
                             )
                         )
     return out
-
-
-# --------------------------------------------------------------------- runs
-def _flown(result: PlanResult, z: int) -> np.ndarray:
-    """A 2D path flown at layer ``z``: ``(N, 3)`` voxels."""
-    p = result.path
-    return np.column_stack([p[:, 0], p[:, 1], np.full(len(p), float(z))])
-
-
-def execute3d(spec: RunSpec) -> tuple[dict[str, Any], PlanResult]:
-    """One row of table 4 (a ``cloud3d`` run): plan, measure in 3D, re-check in 3D."""
-    from forestnav.registry import run_planner
-    from forestnav.registry3d import run_planner3d
-
-    vm = build_voxels(spec.map)
-    labels = dict(spec.labels)
-    variant = labels.pop("variant", "3d")
-    params = dict(spec.params)
-    clearance = float(params.get("clearance_m", 0.0))
-    assert spec.start is not None and spec.goal is not None
-    s = tuple(int(v) for v in spec.start)
-    g = tuple(int(v) for v in spec.goal)
-    z = s[2]
-    times, search = [], []
-    result: PlanResult | None = None
-    grid = None if variant == "3d" else grid_of(vm, variant, z)
-    # one untimed call first: it builds the checker and loads (or compiles) the kernels
-    for k in range(max(1, spec.repeats) + 1):
-        if grid is None:
-            result = run_planner3d(VoxelProblem(vm, s, g), spec.planner, **params)
-        else:
-            result = run_planner(PlanningProblem(grid, s[:2], g[:2]), spec.planner, **params)
-        if k == 0:
-            continue
-        times.append(result.stats.time_s)
-        search.append(result.stats.stage_times.get("search", result.stats.time_s))
-    assert result is not None
-    row: dict[str, Any] = {
-        "experiment": spec.experiment,
-        **labels,
-        "variant": variant,
-        "planner": spec.planner,
-        "start_x": s[0], "start_y": s[1], "start_z": s[2],
-        "goal_x": g[0], "goal_y": g[1], "goal_z": g[2],
-        "status": result.status.value,
-        "success": result.ok,
-        "time_s": statistics.median(times),
-        "search_time_s": statistics.median(search),
-        "nodes": result.stats.expanded,
-        "generated": result.stats.generated,
-        "climb_limit_deg": float(result.params.get("max_climb_deg", 0.0)),
-        "params": json.dumps(jsonable(result.params), sort_keys=True),
-    }  # fmt: skip
-    if "seed" in result.params:
-        row["run_seed"] = result.params["seed"]
-    if result.ok:
-        path = result.path if variant == "3d" else _flown(result, z)
-        check = VoxelChecker.for_map(vm, clearance)  # the same margin, no climb limit: obstacles
-        m = path_metrics3d(check, path, result, curve=bool(result.flags.get("curve", False)))
-        hits = ~check.segments_are_free(path[:-1], path[1:]) if len(path) > 1 else np.zeros(0, bool)
-        row.update(
-            length_m=m["length_m"],
-            turning_points=m["turning_points"],
-            total_turning_angle_deg=m["total_turning_angle_deg"],
-            max_climb_deg=m["max_climb_deg"],
-            total_ascent_m=m["total_ascent_m"],
-            total_descent_m=m["total_descent_m"],
-            min_height_m=m["min_height_m"],
-            max_height_m=m["max_height_m"],
-            min_clearance_m=m["min_clearance_m"],
-            collision=bool(hits.any()),
-            smoothing_fallback=bool(result.flags.get("smoothing_fallback", False)),
-        )
-        if variant != "3d":
-            result.flags["flown"] = path  # the lifted path, for the figures
-    return row, result
 
 
 def run(ctx: Context) -> list[dict[str, Any]]:
@@ -420,7 +311,10 @@ def report(s: dict[str, Any]) -> str:
 
 def figures(ctx: Context) -> list[str]:
     """Per map, the first query: the 3D pipeline's path and the slice's, in 3D and in profile."""
+    # matplotlib: loaded only when a figure is drawn
     from forestnav.plotting import save_figure
+
+    # matplotlib: loaded only when a figure is drawn
     from forestnav.plotting3d import figure3d
 
     if not (ctx.out / "table4_paths.json").exists():

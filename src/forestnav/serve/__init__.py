@@ -16,6 +16,7 @@ __all__ = ["MapSession", "RequestError", "create_app", "plan_document"]
 
 def create_app(session: MapSession) -> Any:
     """The ASGI app of ``session`` (imports Starlette only when called)."""
+    # Starlette: an optional extra (forestnav[serve])
     from forestnav.serve.app import create_app as _create
 
     return _create(session)

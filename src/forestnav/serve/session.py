@@ -28,14 +28,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from forestnav.collision.checker import GridChecker
-from forestnav.config import ParamInfo, parameters
+from forestnav.config import ParamInfo, make_config, parameters
 from forestnav.errors import ForestnavError
+from forestnav.export.geo import georeference_for
 from forestnav.export.mission import export_mission
 from forestnav.export.options import ExportOptions
 from forestnav.export.vehicle import DEFAULT_UAV_RADIUS_M, mission_clearance
 from forestnav.fileio import OutputSet, jsonable
 from forestnav.maps.grid import GridMap
 from forestnav.metrics import path_metrics
+from forestnav.planning.config import ValidityConfig
+from forestnav.planning.grid_search import SETUPS, expanded_cells
 from forestnav.planning.problem import PlanningProblem, Status
 from forestnav.planning.result import PlanResult
 from forestnav.planning.workspace import template
@@ -267,7 +270,6 @@ class MapSession:
         cells, packed as the margin is. Other planners (Theta*, RRT, APF) have no
         such record: 422.
         """
-        from forestnav.planning.grid_search import SETUPS, expanded_cells
 
         body = _object(body, _PLAN_KEYS, "an expanded-nodes request")
         name, params, problem = self._query(body)
@@ -298,7 +300,6 @@ class MapSession:
         appear on the page without changes here.
         """
         options = {p.name: param_json(p) for p in _export_fields().values()}
-        from forestnav.export.geo import georeference_for
 
         try:
             georeferenced = georeference_for(self.grid) is not None
@@ -374,8 +375,6 @@ class MapSession:
 
     def margin_document(self, query: Mapping[str, str]) -> dict[str, Any]:
         """Answer ``GET /api/margin?clearance_m=..&corner_cutting=..``: cells the clearance adds."""
-        from forestnav.config import make_config
-        from forestnav.planning.config import ValidityConfig
 
         unknown = sorted(set(query) - VALIDITY_FIELDS)
         if unknown:
@@ -467,7 +466,6 @@ def _georef_fit(grid: GridMap) -> dict[str, Any] | None:
     """lon, lat ~ c0 + c1 X + c2 Y over the map (least squares on a 9 x 9 lattice)."""
     if not grid.crs:
         return None
-    from forestnav.export.geo import georeference_for
 
     try:
         geo = georeference_for(grid)

@@ -276,8 +276,6 @@ def decode_bt(data: bytes, path: Path) -> tuple[NDArray[np.int64], float]:
             f"{path}: the OctoMap expands to {total:.3g} voxels at its resolution, more than "
             f"{_MAX_LEAVES}; coarsen it (octomap's pruning at a larger resolution) first"
         )
-    from forestnav.limits import check_allocation
-
     check_allocation(
         total * 48.0, f"the {total:.3g} voxels of {path.name}", hint="coarsen the OctoMap first"
     )
@@ -312,9 +310,6 @@ def read_voxel_octomap(
     >>> vm.size, vm.origin, int(vm.occupancy.sum()), vm.meta["unknown_policy"]
     ((4, 2, 3), (0.0, 0.0, 0.0), 2, 'free')
     """
-    from forestnav.errors import MapFormatError
-    from forestnav.pointcloud.formats.octomap import KEY_OFFSET, decode_bt
-
     p = Path(path)
     if unknown not in ("auto", "blocked", "free"):
         raise InvalidParameterError(f"unknown must be auto, blocked or free, got {unknown!r}")

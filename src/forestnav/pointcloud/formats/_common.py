@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from forestnav.errors import PointCloudError
+from forestnav.limits import check_allocation
 from forestnav.pointcloud.cloud import PointCloud
 
 _INTENSITY_NAMES = ("intensity", "scalar_intensity", "i")
@@ -49,7 +50,6 @@ def _check_count(value: str, what: str, path: Path, *, minimum: int = 0) -> int:
 
 def _read_bytes(path: Path) -> bytes:
     _check_file(path)
-    from forestnav.limits import check_allocation
 
     check_allocation(
         float(path.stat().st_size) * 3,

@@ -19,6 +19,7 @@ import numpy as np
 
 from forestnav.errors import PointCloudError
 from forestnav.fileio import atomic_write
+from forestnav.limits import check_allocation
 from forestnav.pointcloud.cloud import PointCloud
 from forestnav.pointcloud.formats._common import _check_file, _no_points, _open_error
 
@@ -254,7 +255,6 @@ def read_las(
     except OSError as exc:
         raise _open_error(p, exc) from None
     declared = check_las_header(start, file_size, p)
-    from forestnav.limits import check_allocation
 
     (record_len,) = struct.unpack_from("<H", start, 105)
     check_allocation(

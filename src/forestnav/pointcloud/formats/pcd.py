@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 
 from forestnav.errors import PointCloudError
 from forestnav.fileio import atomic_write
+from forestnav.limits import check_allocation
 from forestnav.pointcloud.cloud import PointCloud
 from forestnav.pointcloud.formats._common import (
     _check_count,
@@ -28,13 +29,13 @@ from forestnav.pointcloud.formats._common import (
     _no_points,
     _read_bytes,
 )
+from forestnav.pointcloud.formats._lzf import lzf_compress, lzf_decompress
 
 __all__ = ["OFFSET_THRESHOLD", "pcd_offset", "read_pcd", "write_pcd"]
 
 
 def _lzf_decompress(src: bytes, out_len: int, p: Path) -> bytes:
     """Decompress an LZF block (the ``binary_compressed`` PCD payload)."""
-    from forestnav.pointcloud.formats._lzf import lzf_decompress
 
     arr = np.frombuffer(src, dtype=np.uint8)
     out = np.empty(out_len, dtype=np.uint8)
@@ -166,7 +167,6 @@ def read_pcd(path: str | os.PathLike[str]) -> PointCloud:
                 )
             if len(data) - body - 8 < csize:
                 raise PointCloudError(f"{p}: compressed PCD data is truncated")
-            from forestnav.limits import check_allocation
 
             check_allocation(
                 2.0 * usize, f"decompressing {usize} bytes of {p.name}", hint="use a smaller cloud"
@@ -321,7 +321,6 @@ def write_pcd(
         raw = b"".join(
             np.asarray(a).astype(c).tobytes() for (*_, a), c in zip(fields, codes, strict=True)
         )
-        from forestnav.pointcloud.formats._lzf import lzf_compress
 
         comp = lzf_compress(np.frombuffer(raw, np.uint8)).tobytes()
         out.write(np.array([len(comp), len(raw)], dtype="<u4").tobytes())

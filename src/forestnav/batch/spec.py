@@ -19,15 +19,34 @@ import csv
 import functools
 import hashlib
 import json
+import math
 import os
+import statistics
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, cast
 
+import numpy as np
+
 from forestnav import __version__
+from forestnav.batch.rows import format_row, run_row
+from forestnav.collision.voxel import VoxelChecker
+from forestnav.errors import InvalidParameterError, MapFormatError
+from forestnav.fileio import jsonable
+from forestnav.maps.generate import forest_map, random_map
 from forestnav.maps.grid import GridMap, occupancy_digest
+from forestnav.maps.io import load_grid
+from forestnav.maps.voxel import VoxelMap
+from forestnav.metrics3d import path_metrics3d
+from forestnav.planning.problem import PlanningProblem
 from forestnav.planning.result import PlanResult
+from forestnav.planning.search3d import VoxelProblem
+from forestnav.pointcloud import build_forest_grid
+from forestnav.pointcloud.ingest import IngestConfig
+from forestnav.pointcloud.voxelmap import ingest_voxels
+from forestnav.registry import plan, run_planner
+from forestnav.registry3d import run_planner3d
 
 __all__ = [
     "BuiltMap",
@@ -62,7 +81,7 @@ class MapSpec:
     * ``"cloud3d"``: the point cloud ``path`` through
       :func:`~forestnav.pointcloud.voxelmap.ingest_voxels`: a voxel map of the
       height ``band`` (metres above ground) in voxels of ``resolution`` metres.
-      Its runs are executed by :func:`forestnav.reproduce.table4.execute3d`, with
+      Its runs are executed by :func:`execute3d`, with
       voxel queries ``(x, y, z)``.
     """
 
@@ -138,8 +157,6 @@ def provide_map(spec: MapSpec, grid: GridMap | BuiltMap) -> None:
         return
     built = grid if isinstance(grid, BuiltMap) else BuiltMap(grid, info={"source": spec.path})
     if spec.digest and map_digest(built.grid) != spec.digest:
-        from forestnav.errors import MapFormatError
-
         raise MapFormatError(f"the map handed over for {spec.label} does not match its digest")
     if len(_PROVIDED) >= _PROVIDED_MAX:
         _PROVIDED.pop(next(iter(_PROVIDED)))
@@ -155,15 +172,11 @@ def build_map(spec: MapSpec) -> BuiltMap:
 @functools.lru_cache(maxsize=16)
 def _build_map(spec: MapSpec) -> BuiltMap:
     if spec.kind == "random":
-        from forestnav.maps.generate import random_map
-
         rm = random_map(
             spec.size, ratio=spec.ratio, seed=spec.seed, start=spec.start, goal=spec.goal
         )
         return BuiltMap(rm.grid, rm.start, rm.goal, rm.attempt)
     if spec.kind == "cloud":
-        from forestnav.pointcloud import build_forest_grid
-
         res = build_forest_grid(spec.path, grid=spec.shape)
         info = {
             "source": spec.path,
@@ -175,8 +188,6 @@ def _build_map(spec: MapSpec) -> BuiltMap:
         }
         return BuiltMap(res.grid, info=info)
     if spec.kind == "plantation":
-        from forestnav.maps.generate import forest_map
-
         w, h = spec.shape or (246, 200)
         r = spec.resolution
         g = forest_map(width_m=w * r, height_m=h * r, resolution=r, seed=spec.seed)
@@ -184,18 +195,12 @@ def _build_map(spec: MapSpec) -> BuiltMap:
             g, info={"source": "generated", "generator": f"forest_map(seed={spec.seed})"}
         )
     if spec.kind == "file":
-        from forestnav.maps.io import load_grid
-
         grid = load_grid(spec.path)
         if spec.digest and map_digest(grid) != spec.digest:
-            from forestnav.errors import MapFormatError
-
             raise MapFormatError(
                 f"map file {spec.path} has changed since the runs were planned (content digest)"
             )
         return BuiltMap(grid, info={"source": spec.path})
-    from forestnav.errors import InvalidParameterError
-
     raise InvalidParameterError(
         f"unknown map kind {spec.kind!r}; use random, cloud, plantation or file"
     )
@@ -204,8 +209,6 @@ def _build_map(spec: MapSpec) -> BuiltMap:
 @functools.lru_cache(maxsize=4096)
 def reference_cost(spec: MapSpec, start: tuple[int, int], goal: tuple[int, int]) -> float:
     """The optimal octile cost of a query (A*, no corner cutting): what lengths are compared to."""
-    from forestnav.registry import plan
-
     r = plan(build_map(spec).grid, start, goal, "astar")
     return float(r.stats.cost) if r.ok else float("nan")
 
@@ -262,8 +265,6 @@ class RunSpec:
         s = self.start if self.start is not None else built.start
         g = self.goal if self.goal is not None else built.goal
         if s is None or g is None:
-            from forestnav.errors import InvalidParameterError
-
             raise InvalidParameterError(f"run on {self.map.label} needs a start and a goal")
         return cast("tuple[int, int]", s), cast("tuple[int, int]", g)
 
@@ -275,11 +276,7 @@ class RunSpec:
 
 def execute(spec: RunSpec) -> tuple[dict[str, Any], PlanResult]:
     """Run one spec: the CSV row and the planner's result (for figures of example paths)."""
-    from forestnav.reproduce.rows import run_row
-
     if spec.map.kind == "cloud3d":  # a voxel map: the 3D runner
-        from forestnav.reproduce.table4 import execute3d
-
         return execute3d(spec)
 
     built = build_map(spec.map)
@@ -332,8 +329,6 @@ def run_specs(
     complete and an interrupted run leaves its rows so far. ``on_result`` sees
     each spec, row and result (for example paths); ``progress`` is called per run.
     """
-    from forestnav.reproduce.rows import format_row
-
     target = Path(csv_path)
     partial = target.with_name(target.name + ".partial")
     cols = list(columns)
@@ -358,3 +353,106 @@ def iter_rows(specs: Iterable[RunSpec]) -> Iterator[dict[str, Any]]:
     """The rows of ``specs``, one at a time (for callers that store rows elsewhere)."""
     for spec in specs:
         yield run_one(spec)
+
+
+@functools.lru_cache(maxsize=8)
+def build_voxels(spec: MapSpec) -> VoxelMap:
+    """The voxel map of a ``cloud3d`` spec (once per process; the ingest's band by default)."""
+    band = spec.band or IngestConfig().band_m
+    cfg = IngestConfig(band_m=(float(band[0]), float(band[1])), cell_m=spec.resolution)
+    return ingest_voxels(spec.path, cfg).vmap
+
+
+def band_layers(vm: VoxelMap, z: int, margin_m: float) -> tuple[int, int]:
+    """The layers within ``margin_m`` above and below layer ``z`` (what a ball of it reaches)."""
+    k = int(math.floor(margin_m / vm.resolution + 1e-9))
+    return max(0, z - k), min(vm.nz - 1, z + k)
+
+
+def grid_of(vm: VoxelMap, variant: str, z: int, margin_m: float) -> GridMap:
+    """The 2D map of a variant at layer ``z``: the layer itself (``slice``), or the band.
+
+    ``band``: the layers within ``margin_m`` above and below ``z``, projected
+    (what a flight at that height keeping the margin can touch).
+    """
+    if variant == "slice":
+        return vm.layer(z)
+    return vm.project(*band_layers(vm, z, margin_m))
+
+
+# --------------------------------------------------------------------- runs
+def _flown(result: PlanResult, z: int) -> np.ndarray:
+    """A 2D path flown at layer ``z``: ``(N, 3)`` voxels."""
+    p = result.path
+    return np.column_stack([p[:, 0], p[:, 1], np.full(len(p), float(z))])
+
+
+def execute3d(spec: RunSpec) -> tuple[dict[str, Any], PlanResult]:
+    """One row of a ``cloud3d`` run: plan (in 3D, or on a 2D variant), measure and re-check in 3D.
+
+    The label ``variant`` picks the map: ``3d`` the voxels, ``slice`` or
+    ``band`` the 2D map of :func:`grid_of` at the start's layer, with the run's
+    ``clearance_m`` as the band's margin; a 2D path is flown at that layer.
+    """
+    vm = build_voxels(spec.map)
+    labels = dict(spec.labels)
+    variant = labels.pop("variant", "3d")
+    params = dict(spec.params)
+    clearance = float(params.get("clearance_m", 0.0))
+    assert spec.start is not None and spec.goal is not None
+    s = tuple(int(v) for v in spec.start)
+    g = tuple(int(v) for v in spec.goal)
+    z = s[2]
+    times, search = [], []
+    result: PlanResult | None = None
+    grid = None if variant == "3d" else grid_of(vm, variant, z, clearance)
+    # one untimed call first: it builds the checker and loads (or compiles) the kernels
+    for k in range(max(1, spec.repeats) + 1):
+        if grid is None:
+            result = run_planner3d(VoxelProblem(vm, s, g), spec.planner, **params)
+        else:
+            result = run_planner(PlanningProblem(grid, s[:2], g[:2]), spec.planner, **params)
+        if k == 0:
+            continue
+        times.append(result.stats.time_s)
+        search.append(result.stats.stage_times.get("search", result.stats.time_s))
+    assert result is not None
+    row: dict[str, Any] = {
+        "experiment": spec.experiment,
+        **labels,
+        "variant": variant,
+        "planner": spec.planner,
+        "start_x": s[0], "start_y": s[1], "start_z": s[2],
+        "goal_x": g[0], "goal_y": g[1], "goal_z": g[2],
+        "status": result.status.value,
+        "success": result.ok,
+        "time_s": statistics.median(times),
+        "search_time_s": statistics.median(search),
+        "nodes": result.stats.expanded,
+        "generated": result.stats.generated,
+        "climb_limit_deg": float(result.params.get("max_climb_deg", 0.0)),
+        "params": json.dumps(jsonable(result.params), sort_keys=True),
+    }  # fmt: skip
+    if "seed" in result.params:
+        row["run_seed"] = result.params["seed"]
+    if result.ok:
+        path = result.path if variant == "3d" else _flown(result, z)
+        check = VoxelChecker.for_map(vm, clearance)  # the same margin, no climb limit: obstacles
+        m = path_metrics3d(check, path, result, curve=bool(result.flags.get("curve", False)))
+        hits = ~check.segments_are_free(path[:-1], path[1:]) if len(path) > 1 else np.zeros(0, bool)
+        row.update(
+            length_m=m["length_m"],
+            turning_points=m["turning_points"],
+            total_turning_angle_deg=m["total_turning_angle_deg"],
+            max_climb_deg=m["max_climb_deg"],
+            total_ascent_m=m["total_ascent_m"],
+            total_descent_m=m["total_descent_m"],
+            min_height_m=m["min_height_m"],
+            max_height_m=m["max_height_m"],
+            min_clearance_m=m["min_clearance_m"],
+            collision=bool(hits.any()),
+            smoothing_fallback=bool(result.flags.get("smoothing_fallback", False)),
+        )
+        if variant != "3d":
+            result.flags["flown"] = path  # the lifted path, for the figures
+    return row, result
