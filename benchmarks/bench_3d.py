@@ -52,10 +52,12 @@ from forestnav.fileio import data_path
 from forestnav.geometry import path_length
 from forestnav.maps.generate3d import forest_voxel_map, free_voxel_near
 from forestnav.maps.voxel import VoxelMap
-from forestnav.planning import _kernel3d as K3
+from forestnav.planning import _kernel as K3
 from forestnav.planning.grid_search import plan_astar, plan_dijkstra
+from forestnav.planning.grid_search import plan_astar as plan_astar3d
+from forestnav.planning.grid_search import plan_dijkstra as plan_dijkstra3d
 from forestnav.planning.problem import PlanningProblem
-from forestnav.planning.search3d import VoxelProblem, plan_astar3d, plan_dijkstra3d
+from forestnav.planning.problem import PlanningProblem as VoxelProblem
 from forestnav.planning.workspace import held_bytes
 from forestnav.pointcloud.ingest import IngestConfig
 from forestnav.pointcloud.voxelmap import ingest_voxels

@@ -159,7 +159,7 @@ def test_path_descent_exact_and_after_a_lowered_g():
     g[node(2, 1)] = 3.0
     g[node(2, 0)] = np.inf  # not generated: (2, 1) cannot descend through it
     for cc in (False, True):
-        path = K._descend(g, pos, node(0, 0), node(2, 1), offs, K._COST, cc)
+        path = K.descend2(g, pos, node(0, 0), node(2, 1), offs, K._COST, cc)
         cells = K.node_cells(path, wp)[0]
         assert cells[0].tolist() == [0.0, 0.0] and cells[-1].tolist() == [2.0, 1.0]
         steps = np.abs(np.diff(cells, axis=0))
@@ -168,7 +168,7 @@ def test_path_descent_exact_and_after_a_lowered_g():
         assert cost <= 3.0
     # the exact relation is preferred: (2, 0) -> (1, 0) -> (0, 0) costs exactly g = 2
     g[node(2, 0)] = 2.0
-    path = K._descend(g, pos, node(0, 0), node(2, 0), offs, K._COST, False)
+    path = K.descend2(g, pos, node(0, 0), node(2, 0), offs, K._COST, False)
     assert K.node_cells(path, wp)[0].tolist() == [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]
 
 

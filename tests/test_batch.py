@@ -26,11 +26,11 @@ from forestnav.batch import (
     summarize,
 )
 from forestnav.batch.engine import make_chunks
+from forestnav.batch.spec import map_digest
 from forestnav.batch.tasks import ERROR
 from forestnav.cli import main
 from forestnav.errors import CampaignError, StoreError
 from forestnav.maps.io import read_scen, save_map
-from forestnav.batch.spec import map_digest
 
 from conftest import require_data
 

@@ -94,11 +94,11 @@ def test_cli_time_limit_is_one_line_and_exit_1(tmp_path, capsys):
 
 def test_a_spent_budget_stops_every_3d_planner():
     from forestnav.maps.voxel import VoxelMap
-    from forestnav.registry3d import REGISTRY3D
+    from forestnav.registry import planner_names
 
     occ = np.zeros((6, 60, 60), bool)
     occ[:, 30, 1:-1] = True  # a wall over every layer: the goal is behind it
     vm = VoxelMap(occ)
-    for planner in sorted(REGISTRY3D):
+    for planner in sorted(planner_names("voxel")):
         r = plan(vm, (30, 5, 2), (30, 55, 2), planner, max_time_s=0)
         assert r.status is Status.TIME_LIMIT, (planner, r.status)

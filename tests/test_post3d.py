@@ -13,11 +13,11 @@ from forestnav.collision.voxel import VoxelChecker
 from forestnav.errors import ForestnavError, InvalidParameterError
 from forestnav.geometry import path_length
 from forestnav.maps.voxel import VoxelMap
-from forestnav.planning.problem import Status
-from forestnav.planning.search3d import VoxelProblem, plan_astar3d
+from forestnav.planning.grid_search import plan_astar
+from forestnav.planning.problem import PlanningProblem, Status
 from forestnav.postprocess.bspline3d import smooth_bspline3
 from forestnav.postprocess.prune3d import prune_turning_points3
-from forestnav.registry3d import REGISTRY3D
+from forestnav.registry import planner_names
 
 from conftest import dense_path_free3, max_climb_deg
 
@@ -50,7 +50,7 @@ def test_pruning_and_smoothing_keep_paths_valid(seed, limit):
     rng = np.random.default_rng(seed)
     for _ in range(3):
         a, b = free[rng.choice(len(free), 2, replace=False)]
-        r = plan_astar3d(VoxelProblem(ch, a[::-1], b[::-1]))
+        r = plan_astar(PlanningProblem(ch, a[::-1], b[::-1]))
         if not r.ok:
             continue
         for method in ("paper", "classic", "optimal"):
@@ -100,7 +100,7 @@ def test_smoothing_falls_back_to_an_invalid_input_and_says_so():
     assert sm.fallback and np.array_equal(sm.curve, bad) and sm.notes
 
 
-@pytest.mark.parametrize("planner", sorted(REGISTRY3D))
+@pytest.mark.parametrize("planner", sorted(planner_names("voxel")))
 def test_every_3d_planner_through_plan(planner):
     # sparser blobs: the 0.25 m margin blocks the 26 voxels around each of them
     vm = forest(7, shape=(8, 20, 20), density=0.04)
@@ -154,7 +154,7 @@ def test_rrt3d_is_seeded_valid_and_knows_apart_regions():
     ch = VoxelChecker(vm, max_climb_deg=40)
     free = np.argwhere(~ch.occupancy)[:, ::-1]
     s, g = tuple(free[0]), tuple(free[-1])
-    runs = [plan_rrt3d(VoxelProblem(ch, s, g), RRTConfig(seed=k, step=2.0)) for k in (3, 3, 4)]
+    runs = [plan_rrt3d(PlanningProblem(ch, s, g), RRTConfig(seed=k, step=2.0)) for k in (3, 3, 4)]
     assert np.array_equal(runs[0].path, runs[1].path) and runs[0].params["seed"] == 3
     successes = 0
     for r in runs:
@@ -165,10 +165,10 @@ def test_rrt3d_is_seeded_valid_and_knows_apart_regions():
     assert successes >= 2
     walled = np.zeros((3, 6, 6), bool)
     walled[:, :, 3] = True
-    r = plan_rrt3d(VoxelProblem(VoxelMap(walled), (0, 0, 0), (5, 5, 2)))
+    r = plan_rrt3d(PlanningProblem(VoxelMap(walled), (0, 0, 0), (5, 5, 2)))
     assert r.status is Status.NO_PATH and r.stats.expanded == 0
     r = plan_rrt3d(
-        VoxelProblem(VoxelMap(walled), (0, 0, 0), (5, 5, 2)),
+        PlanningProblem(VoxelMap(walled), (0, 0, 0), (5, 5, 2)),
         RRTConfig(check_connectivity=False, max_iterations=200),
     )
     assert r.status is Status.ITERATION_LIMIT

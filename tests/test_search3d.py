@@ -11,18 +11,17 @@ from scipy.sparse.csgraph import dijkstra
 
 from forestnav.collision.voxel import VoxelChecker
 from forestnav.maps.voxel import VoxelMap
-from forestnav.planning import _kernel, _kernel3d
-from forestnav.planning.problem import Status
-from forestnav.planning.search3d import (
+from forestnav.planning import _kernel
+from forestnav.planning.grid_search import (
     AStar3DConfig,
     ImprovedAStar3DConfig,
-    VoxelProblem,
-    plan_astar3d,
-    plan_dijkstra3d,
-    plan_improved_astar3d,
-    plan_theta_star3d,
-    plan_weighted_astar3d,
+    plan_astar,
+    plan_dijkstra,
+    plan_improved_astar,
+    plan_theta_star,
+    plan_weighted_astar,
 )
+from forestnav.planning.problem import PlanningProblem, Status
 from forestnav.planning.workspace import template, workspace
 
 from conftest import dense_path_free3, max_climb_deg
@@ -62,7 +61,7 @@ def random_query(rng, occ):
 
 
 def test_unit_move_boxes_are_bounding_boxes():
-    t = _kernel3d.move_table(26, 90)
+    t = _kernel.move_table(26, 90)
     for i in range(t.size):
         m = np.array([t.dx[i], t.dy[i], t.dz[i]])
         box = {
@@ -83,7 +82,7 @@ def test_unit_move_boxes_are_bounding_boxes():
 )  # fmt: skip
 def test_moves_that_remain_under_a_climb_limit(limit, count, climbing):
     """The move set per climb limit, as move_table's docstring states it (cubic voxels)."""
-    t = _kernel3d.move_table(26, limit)
+    t = _kernel.move_table(26, limit)
     assert t.size == count
     assert int((t.dz != 0).sum()) == climbing
     angles = [
@@ -94,14 +93,14 @@ def test_moves_that_remain_under_a_climb_limit(limit, count, climbing):
     # the set is symmetric: every move has its reverse
     moves = set(zip(t.dx.tolist(), t.dy.tolist(), t.dz.tolist(), strict=True))
     assert all((-a, -b, -c) in moves for a, b, c in moves)
-    assert _kernel3d.move_table(6, 90).size == 6 and _kernel3d.move_table(6, 60).size == 4
+    assert _kernel.move_table(6, 90).size == 6 and _kernel.move_table(6, 60).size == 4
 
 
 @pytest.mark.parametrize("limit", [90.0, 40.0, 30.0])
 def test_astar_and_dijkstra_equal_scipy_on_random_maps(limit):
     """Optimal: the cost equals scipy's Dijkstra on the same graph, path checked move by move."""
     rng = np.random.default_rng(int(limit))
-    table = _kernel3d.move_table(26, limit)
+    table = _kernel.move_table(26, limit)
     agree = 0
     for trial in range(12):
         occ = rng.random((5, 7, 8)) < [0.15, 0.3, 0.45][trial % 3]
@@ -111,8 +110,8 @@ def test_astar_and_dijkstra_equal_scipy_on_random_maps(limit):
         ch = VoxelChecker(vm, max_climb_deg=limit)
         s, g = random_query(rng, occ)
         want = graph_distance(occ, s, g, table)
-        for plan in (plan_astar3d, plan_dijkstra3d):
-            r = plan(VoxelProblem(ch, s, g))
+        for plan in (plan_astar, plan_dijkstra):
+            r = plan(PlanningProblem(ch, s, g))
             if math.isinf(want):
                 assert r.status is Status.NO_PATH
                 continue
@@ -129,9 +128,9 @@ def test_astar_and_dijkstra_equal_scipy_on_random_maps(limit):
 
 def test_exact_expansions_on_an_empty_map():
     vm = VoxelMap(np.zeros((5, 5, 5), bool))
-    r = plan_astar3d(VoxelProblem(vm, (0, 0, 0), (4, 4, 4)))
+    r = plan_astar(PlanningProblem(vm, (0, 0, 0), (4, 4, 4)))
     assert (r.stats.cost, r.stats.expanded) == (pytest.approx(4 * math.sqrt(3)), 5)
-    r = plan_astar3d(VoxelProblem(vm, (0, 0, 0), (4, 2, 0)))
+    r = plan_astar(PlanningProblem(vm, (0, 0, 0), (4, 2, 0)))
     assert (r.stats.cost, r.stats.expanded) == (pytest.approx(2 + 2 * math.sqrt(2)), 5)
 
 
@@ -140,9 +139,9 @@ def test_workspace_is_left_as_the_template_and_queries_repeat():
     occ = rng.random((6, 9, 9)) < 0.25
     ch = VoxelChecker(VoxelMap(occ))
     s, g = random_query(rng, occ)
-    a = plan_astar3d(VoxelProblem(ch, s, g))
-    b = plan_improved_astar3d(VoxelProblem(ch, s, g))
-    c = plan_astar3d(VoxelProblem(ch, s, g))
+    a = plan_astar(PlanningProblem(ch, s, g))
+    b = plan_improved_astar(PlanningProblem(ch, s, g))
+    c = plan_astar(PlanningProblem(ch, s, g))
     assert a.stats.cost == c.stats.cost and a.stats.expanded == c.stats.expanded
     assert np.array_equal(a.path, c.path) and b.status is a.status
     with workspace(ch) as ws:  # type: ignore[arg-type]
@@ -171,8 +170,10 @@ def test_improved_policy_is_the_2d_formula_on_planar_moves(h_kind):
             continue  # 2D octile and 3D octile are different distances (equal only at dz = 0)
         ang = math.atan2(dy, dx)  # the 2D kernel's move and goal directions
         ga = math.atan2(gy - cy, gx - cx) if (cx, cy) != (gx, gy) else math.nan
-        want = _kernel._pol_improved(pp, ng, cost, cx, cy, dx, dy, gx, gy, ang, ga)
-        got = _kernel3d._pol_improved3(pp, ng, cost, cx, cy, 5, dx, dy, 0, gx, gy, 5)
+        want = _kernel.evaluate(_kernel.P_IMPROVED, pp, ng, cost, cx, cy, dx, dy, gx, gy, ang, ga)
+        nv = _kernel.prepare3(_kernel.P_IMPROVED, pp, cx, cy, 5, gx, gy, 5)
+        p = _kernel.P_IMPROVED
+        got = _kernel.evaluate3(p, pp, ng, cost, cx, cy, 5, dx, dy, 0, gx, gy, 5, nv)
         assert got == pytest.approx(want, rel=1e-7)  # acos (3D) against atan2 (2D) of beta
 
 
@@ -183,8 +184,8 @@ def test_improved_without_its_three_parts_is_astar():
     for _ in range(5):
         s, g = random_query(rng, occ)
         off = ImprovedAStar3DConfig(segmented=False, dynamic=False, steering=False)
-        r = plan_improved_astar3d(VoxelProblem(ch, s, g), off)
-        a = plan_astar3d(VoxelProblem(ch, s, g), AStar3DConfig(heuristic="euclidean"))
+        r = plan_improved_astar(PlanningProblem(ch, s, g), off)
+        a = plan_astar(PlanningProblem(ch, s, g), AStar3DConfig(heuristic="euclidean"))
         assert r.status is a.status
         if a.ok:
             assert r.stats.cost == pytest.approx(a.stats.cost)
@@ -197,9 +198,9 @@ def test_every_search_returns_valid_paths_and_statuses():
     vm = VoxelMap(occ, resolution=0.5)
     for limit in (90.0, 30.0):
         ch = VoxelChecker(vm, clearance_m=0.0, max_climb_deg=limit)
-        best = plan_astar3d(VoxelProblem(ch, (0, 0, 0), (15, 15, 7)))
-        for plan in (plan_weighted_astar3d, plan_improved_astar3d, plan_theta_star3d):
-            r = plan(VoxelProblem(ch, (0, 0, 0), (15, 15, 7)))
+        best = plan_astar(PlanningProblem(ch, (0, 0, 0), (15, 15, 7)))
+        for plan in (plan_weighted_astar, plan_improved_astar, plan_theta_star):
+            r = plan(PlanningProblem(ch, (0, 0, 0), (15, 15, 7)))
             assert r.status is best.status
             if not r.ok:
                 continue
@@ -207,21 +208,21 @@ def test_every_search_returns_valid_paths_and_statuses():
             assert ch.path_is_free(r.path) and dense_path_free3(vm, r.path)
             assert max_climb_deg(r.path) <= limit + 1e-9
             assert np.allclose(r.path_world, vm.voxel_to_world(r.path))
-            if plan is plan_theta_star3d:
+            if plan is plan_theta_star:
                 assert r.stats.cost <= best.stats.cost + 1e-9
     ch = VoxelChecker(vm, clearance_m=0.6)
     occ2 = occ.copy()
     occ2[1, 1, 1] = True
     vm2 = VoxelMap(occ2)
-    assert plan_astar3d(VoxelProblem(vm2, (1, 1, 1), (0, 0, 0))).status is Status.START_BLOCKED
-    assert plan_astar3d(VoxelProblem(vm2, (0, 0, 0), (16, 0, 0))).status is Status.OUT_OF_BOUNDS
+    assert plan_astar(PlanningProblem(vm2, (1, 1, 1), (0, 0, 0))).status is Status.START_BLOCKED
+    assert plan_astar(PlanningProblem(vm2, (0, 0, 0), (16, 0, 0))).status is Status.OUT_OF_BOUNDS
     walled = np.zeros((3, 5, 5), bool)
     walled[:, :, 2] = True
-    r = plan_astar3d(VoxelProblem(VoxelMap(walled), (0, 0, 0), (4, 4, 2)))
+    r = plan_astar(PlanningProblem(VoxelMap(walled), (0, 0, 0), (4, 4, 2)))
     assert r.status is Status.NO_PATH and r.path.shape == (0, 3)
-    r = plan_astar3d(VoxelProblem(VoxelMap(walled), (0, 0, 0), (1, 0, 2), min_height_m=0.0))
+    r = plan_astar(PlanningProblem(VoxelMap(walled), (0, 0, 0), (1, 0, 2), min_height_m=0.0))
     assert r.ok
-    r = plan_astar3d(VoxelProblem(VoxelMap(walled), (0, 0, 0), (1, 0, 2), max_height_m=1.0))
+    r = plan_astar(PlanningProblem(VoxelMap(walled), (0, 0, 0), (1, 0, 2), max_height_m=1.0))
     assert r.status is Status.OUT_OF_BOUNDS and "height limits" in r.message
 
 
@@ -242,3 +243,32 @@ def test_endpoints_inside_an_obstacle_or_its_margin_have_their_statuses():
     assert plan(vmap, (4, 2, 2), far, clearance_m=0.15).status is Status.START_IN_MARGIN
     assert plan(vmap, (4, 2, 2), far, clearance_m=0.1).ok
     assert plan(vmap, (9, 0, 0), far).status is Status.OUT_OF_BOUNDS
+
+
+@pytest.mark.parametrize("planner", ["astar", "dijkstra", "weighted_astar", "improved"])
+def test_plan_many_on_voxels_is_plan_per_query(planner: str) -> None:
+    """The compiled many-query loop in 3D: every query as plan() returns it."""
+    from forestnav import plan, plan_many
+    from forestnav.planning.grid_search import ImprovedAStar3DConfig as Cfg
+    from forestnav.planning.grid_search import expanded_cells, plan_improved_astar
+
+    rng = np.random.default_rng(5)
+    occ = rng.random((6, 14, 14)) < 0.2
+    vm = VoxelMap(occ)
+    free = np.argwhere(~occ)[:, ::-1]  # (x, y, z)
+    pick = rng.choice(len(free), size=(12, 2))
+    starts, goals = free[pick[:, 0]], free[pick[:, 1]]
+    goals[1] = (14, 0, 0)  # off the map: a failure status, no search
+    many = plan_many(vm, starts, goals, planner)
+    assert len(many) == len(starts)
+    for a, b, r in zip(starts, goals, many, strict=True):
+        one = plan(vm, a, b, planner)
+        assert r.status is one.status and r.stats.expanded == one.stats.expanded
+        assert np.array_equal(r.path, one.path) and r.path.shape[1] == 3
+    # the expanded voxels of one search, in order, as many as it counts
+    problem = PlanningProblem(vm, tuple(starts[2]), tuple(goals[2]))
+    res, cells = expanded_cells(problem, plan_improved_astar, Cfg())
+    assert cells.shape == (res.stats.expanded, 3)
+    assert (
+        tuple(cells[0]) == tuple(starts[2]) and not occ[cells[:, 2], cells[:, 1], cells[:, 0]].any()
+    )

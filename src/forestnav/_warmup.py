@@ -17,8 +17,7 @@ import numpy as np
 
 from forestnav import GridChecker, GridMap, plan, plan_many
 from forestnav.maps.voxel import VoxelMap
-from forestnav.registry import REGISTRY
-from forestnav.registry3d import REGISTRY3D
+from forestnav.registry import REGISTRY, planner_names
 
 
 def warm() -> float:
@@ -42,7 +41,7 @@ def warm() -> float:
     vox = np.zeros((4, 8, 8), bool)
     vox[:, 3:6, 4] = True
     voxels = VoxelMap(vox)
-    for name in REGISTRY3D:  # the 3D planners (voxel maps)
+    for name in planner_names("voxel"):  # the planners of voxel maps
         plan(voxels, (1, 4, 1), (6, 4, 2), name)
     return time.perf_counter() - t0
 

@@ -35,6 +35,8 @@ from forestnav.planning.config import PostConfig
 from forestnav.planning.problem import PlanningProblem
 from forestnav.planning.result import PlanResult
 from forestnav.postprocess import prune_turning_points, smooth_bspline
+from forestnav.postprocess.bspline3d import smooth_bspline3
+from forestnav.postprocess.prune3d import prune_turning_points3
 
 __all__ = ["postprocess", "run_pipeline"]
 
@@ -76,23 +78,17 @@ def run_pipeline(
 
 
 def postprocess(
-    problem: Any,
-    res: PlanResult,
-    post: PostConfig,
-    *,
-    name: str,
-    search_s: float,
-    prune: Callable[..., Any] = prune_turning_points,
-    smooth: Callable[..., Any] = smooth_bspline,
-    to_world: Callable[[Any], Any] | None = None,
+    problem: PlanningProblem, res: PlanResult, post: PostConfig, *, name: str, search_s: float
 ) -> PlanResult:
     """The stages of ``post`` after a search result ``res`` (``search_s``: its seconds).
 
-    ``problem`` has a ``checker`` and a ``grid``; ``prune``, ``smooth`` and
-    ``to_world`` (default the grid's ``cell_to_world``) are the stages of its
-    dimension, so the 3D pipeline (:func:`forestnav.registry3d.postprocess3d`)
-    is this one with the voxel stages.
+    The stages run on the problem's checker, in the problem's dimension (cells
+    or voxels).
     """
+    prune: Callable[..., Any] = prune_turning_points
+    smooth: Callable[..., Any] = smooth_bspline
+    if problem.dim == 3:
+        prune, smooth = prune_turning_points3, smooth_bspline3
     params = {**res.params, "planner": name, **post.as_dict()}
     if not res.ok:
         return dataclasses.replace(res, planner=name, params=params)
@@ -142,7 +138,7 @@ def postprocess(
         res,
         planner=name,
         path=path,
-        path_world=(to_world or problem.grid.cell_to_world)(path),
+        path_world=problem.to_world(path),
         stats=stats,
         params=params,
         stages=stages,

@@ -16,8 +16,7 @@ from forestnav.maps.grid import GridMap
 from forestnav.maps.voxel import VoxelMap
 from forestnav.planning.grid_search import SETUPS
 from forestnav.planning.result import PlanResult
-from forestnav.registry import REGISTRY
-from forestnav.registry3d import REGISTRY3D
+from forestnav.registry import REGISTRY, planner_names
 
 __all__ = ["map_json", "param_json", "registry_json", "result_json", "voxel_map_json"]
 
@@ -125,19 +124,20 @@ def registry_json(voxel: bool = False) -> dict[str, Any]:
     ``{name: {"summary", "stochastic", "preset_of", "records_expanded", "parameters":
     {param: {"type", "default", "unit", "min", "max", "min_open", "max_open",
     "choices", "doc"}}}}``;
-    with ``voxel`` the planners of voxel maps (:data:`forestnav.registry3d.REGISTRY3D`).
+    with ``voxel`` the planners of voxel maps, on them.
     """
-
+    kind = "voxel" if voxel else "grid"
     out: dict[str, Any] = {}
-    specs: dict[str, Any] = dict(REGISTRY3D if voxel else REGISTRY)
-    for name, spec in specs.items():
+    for name in planner_names(kind):
+        spec = REGISTRY[name]
+        on = spec.on(kind)
         out[name] = {
-            "summary": spec.summary,
+            "summary": on.summary,
             "stochastic": spec.stochastic,
             "preset_of": spec.preset_of,
             # its search can record the cells it expands (grid_search.expanded_cells)
-            "records_expanded": not voxel and spec.func in SETUPS,
-            "parameters": {p.name: param_json(p) for p in spec.parameters()},
+            "records_expanded": on.func in SETUPS,
+            "parameters": {p.name: param_json(p) for p in spec.parameters(kind)},
         }
     doc: dict[str, Any] = jsonable(out)
     return doc

@@ -41,12 +41,10 @@ from forestnav.maps.voxel import VoxelMap
 from forestnav.metrics3d import path_metrics3d
 from forestnav.planning.problem import PlanningProblem
 from forestnav.planning.result import PlanResult
-from forestnav.planning.search3d import VoxelProblem
 from forestnav.pointcloud import build_forest_grid
 from forestnav.pointcloud.ingest import IngestConfig
 from forestnav.pointcloud.voxelmap import ingest_voxels
 from forestnav.registry import plan, run_planner
-from forestnav.registry3d import run_planner3d
 
 __all__ = [
     "BuiltMap",
@@ -409,7 +407,7 @@ def execute3d(spec: RunSpec) -> tuple[dict[str, Any], PlanResult]:
     # one untimed call first: it builds the checker and loads (or compiles) the kernels
     for k in range(max(1, spec.repeats) + 1):
         if grid is None:
-            result = run_planner3d(VoxelProblem(vm, s, g), spec.planner, **params)
+            result = run_planner(PlanningProblem(vm, s, g), spec.planner, **params)
         else:
             result = run_planner(PlanningProblem(grid, s[:2], g[:2]), spec.planner, **params)
         if k == 0:

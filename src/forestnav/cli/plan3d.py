@@ -33,9 +33,9 @@ from forestnav.fileio import OutputSet, jsonable
 from forestnav.maps.io import load_map
 from forestnav.maps.voxel import VoxelMap
 from forestnav.metrics3d import path_metrics3d
+from forestnav.planning.problem import PlanningProblem
 from forestnav.planning.result import PlanResult
-from forestnav.planning.search3d import VoxelProblem
-from forestnav.registry3d import get_planner3d, run_planner3d
+from forestnav.registry import get_planner, run_planner
 from forestnav.serialize import result_json
 
 __all__ = ["query_voxel", "run3d"]
@@ -61,7 +61,8 @@ def query_voxel(
 
 def run3d(args: argparse.Namespace) -> int:
     """Run ``forestnav plan`` on a voxel map for parsed ``args``; returns the exit code."""
-    spec = get_planner3d(args.planner)
+    spec = get_planner(args.planner)
+    spec.on("voxel")
     params = parse_sets(args.set)
     files = list(getattr(args, "export", None) or [])
     options = export_options(args) if files else None
@@ -75,7 +76,7 @@ def run3d(args: argparse.Namespace) -> int:
             f"vehicle's radius {options.uav_radius_m:g} m (--uav-radius) plus "
             f"{DEFAULT_SAFETY_MARGIN_M:g} m (--set clearance_m=M to choose)"
         )
-    _, validity, _ = spec.configs(params)
+    _, validity, _ = spec.configs(params, "voxel")
     start_in = parse_xy(args.start, "--start", dims=3)
     goal_in = parse_xy(args.goal, "--goal", dims=3)
     if getattr(args, "altitude", None) is not None:
@@ -92,14 +93,7 @@ def run3d(args: argparse.Namespace) -> int:
     vmap = load_map(args.map)
     if not isinstance(vmap, VoxelMap):  # pragma: no cover - plan.py dispatches voxel files only
         raise InvalidParameterError(f"{args.map} is not a voxel map")
-    checker = VoxelChecker.for_map(
-        vmap,
-        validity.clearance_m,
-        corner_cutting=validity.corner_cutting,
-        min_height_m=validity.min_height_m,
-        max_height_m=validity.max_height_m,
-        max_climb_deg=validity.max_climb_deg,
-    )
+    checker = VoxelChecker.for_map(vmap, **validity.as_dict())
     if files and options is not None:
         # the mission's checker: the vehicle's margin, and the layers the vertical margin leaves
 
@@ -110,14 +104,14 @@ def run3d(args: argparse.Namespace) -> int:
         params["max_height_m"] = repr(checker.max_height_m)
     start = query_voxel(vmap, start_in, "--start", args.world)
     goal = query_voxel(vmap, goal_in, "--goal", args.world)
-    problem = VoxelProblem(checker, start, goal)
+    problem = PlanningProblem(checker, start, goal)
     georef = None
     if files and options is not None:
         plane = plane_of(vmap)
         georef = georeference_for(plane, options.geo_origin)
         check_export_paths(files, georef is not None)
     with OutputSet([*files, *([args.plot] if args.plot else [])]) as out:
-        result = run_planner3d(problem, spec.name, **params)
+        result = run_planner(problem, spec.name, **params)
         if result.status.bad_input:
             raise InvalidParameterError(result.message)
         metrics = (

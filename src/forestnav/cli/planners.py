@@ -7,8 +7,7 @@ import json
 from typing import Any
 
 from forestnav.cli.common import EXIT_OK
-from forestnav.registry import REGISTRY
-from forestnav.registry3d import REGISTRY3D
+from forestnav.registry import REGISTRY, planner_names
 from forestnav.serialize import registry_json
 
 __all__ = ["add_parser", "run"]
@@ -32,10 +31,11 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(registry_json(voxel), indent=1))
         return EXIT_OK
-    specs: dict[str, Any] = dict(REGISTRY3D if voxel else REGISTRY)
-    for name, s in specs.items():
-        print(f"{name}: {s.summary}")
-        for p in s.parameters():
+    kind = "voxel" if voxel else "grid"
+    for name in planner_names(kind):
+        s = REGISTRY[name]
+        print(f"{name}: {s.on(kind).summary}")
+        for p in s.parameters(kind):
             unit = f" {p.unit}" if p.unit else ""
             rng = f" in {p.range_text()}" if p.range_text() else ""
             print(f"    {p.name} ({p.type}) = {p.default!r}{unit}{rng}: {p.doc}")

@@ -1,27 +1,39 @@
-"""The one compiled best-first grid search of forestnav.
+"""The one compiled best-first search of forestnav, on grids and on voxel maps.
 
 Traditional A*, Dijkstra, fixed-weight A* and the paper's improved A* are
 *policies* of one best-first search (:func:`search_entry`): the evaluation
 function and heuristic are chosen by a policy id, and their parameters travel
 as one :class:`PolicyParams` named tuple, not as copies of the loop. One body
-(``_best_first``) is inlined into compiled entry points that
-:func:`_make_entry` generates, one per policy and search kind, so each policy
-gets its own machine code and numba caches it
-(the policy id is a constant of the entry's closure, which numba's cache key
-includes). Theta* (:func:`theta_star_kernel`) reuses the same padded grid,
-neighbour tables and heap functions, and the project's one line walker for
-line of sight.
+(``_best_first``) serves both dimensions. What depends on the dimension is a
+handful of inline pieces (how a node index decodes into coordinates, the
+corner rule of a move, the heuristics and the steering angle), each written
+once per dimension and chosen while the body is compiled: the entry passes the
+dimension as a constant, each piece branches on it, and the branch of the other
+dimension folds away in the entry's machine code (Theta*'s line-of-sight
+walkers take occupancy arrays of their own rank, so it gets both, one a
+placeholder). :func:`_make_entry` generates the compiled entry points, one per
+dimension, policy and search kind; numba caches each (the dimension and the
+policy id are constants of the entry's closure, which its cache key includes).
+The many-query loop (:func:`batch_entry`) and Theta* (:func:`theta_star_entry`)
+are built the same way.
 
-Grid layout: the search works on a flat cost-to-come array ``g`` over the
-occupancy padded by one blocked cell on every side (row-major, padded width
-``wp = W + 2``), so a neighbour is ``node + offset`` with no bounds test. Node
-``(x, y)`` has index ``(y + 1) * wp + (x + 1)``. Blocked cells hold ``g = -inf``,
-so the occupancy itself is read only once, to build ``g`` (:func:`padded_g`).
+Layout. The search works on a flat cost-to-come array ``g`` over the occupancy
+padded with blocked cells (row-major; strides ``sy`` and ``sz``), so a
+neighbour is ``node + offset`` with no bounds test. In 2D the pad is one cell,
+``sy = W + 2``, and cell ``(x, y)`` is node ``(y + 1) sy + x + 1``; in 3D it is
+:data:`PAD` voxels (room for the two-voxel climbing moves), ``sy = nx + 4``,
+``sz = sy (ny + 4)``, and voxel ``(x, y, z)`` is node ``(z + 2) sz + (y + 2) sy +
+x + 2``. Blocked cells hold ``g = -inf``, free ones ``+inf``
+(:func:`padded_g`), so the occupancy is read only once, to build ``g``.
 
-Neighbour order: E, W, S, N, SE, SW, NE, NW (y grows downwards). The first
-four are the 4-connected moves. A diagonal move needs both orthogonal
-neighbours free unless ``corner_cutting`` is set, in which case only the target
-cell must be free (the rule of pyastar2d and many game-grid libraries).
+Moves. In 2D the eight neighbours in the order E, W, S, N, SE, SW, NE, NW (y
+grows downwards; the first four are the 4-connected moves); a diagonal move
+needs both orthogonal neighbours free unless ``corner_cutting`` is set (then
+only the target; the rule of pyastar2d and many game-grid libraries). In 3D a
+:class:`MoveTable` (:func:`move_table`): per move its offset, its Euclidean cost
+and its *box*, the voxels besides its ends that a straight motion along it
+touches under the strict rule; a move is allowed only when its target and its
+whole box are free.
 
 Deterministic tie-breaking: the open list pops the smallest ``f + 2**-30 h``
 (ties in f go to the node nearer the goal); exact ties in that key go by the
@@ -31,6 +43,7 @@ heap's fixed sift order, so a search is repeatable (see
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from typing import Any, NamedTuple
@@ -40,6 +53,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from forestnav.collision.segment import segment_free_rule
+from forestnav.collision.voxel import segment_blocker3, segment_valid3
+from forestnav.errors import InvalidParameterError
 from forestnav.planning._heap import TIE, grow, pop, push, sift_down, sift_up
 
 H_ZERO = 0
@@ -63,26 +78,252 @@ ST_LIMIT = 2
 ST_TIME = 3  # the time budget's flag was set (forestnav.planning.budget)
 
 SQRT2 = math.sqrt(2.0)
+#: blocked border of the padded voxel grid: room for the longest move (two voxels)
+PAD = 2
+
+# ------------------------------------------------------------------ 2D moves
 DXT = (1, -1, 0, 0, 1, -1, 1, -1)
 DYT = (0, 0, 1, -1, 1, 1, -1, -1)
 #: the direction of each move, atan2(dy, dx) (for the steering angle of Eq. 4)
 ANGT = tuple(math.atan2(dy, dx) for dx, dy in zip(DXT, DYT, strict=True))
 _DX = np.array(DXT, dtype=np.int64)
 _DY = np.array(DYT, dtype=np.int64)
+_DZ = np.zeros(8, dtype=np.int64)
 _COST = np.array([1.0, 1.0, 1.0, 1.0, SQRT2, SQRT2, SQRT2, SQRT2])
 # the orthogonal neighbours (E/W, then S/N) beside each diagonal move SE, SW, NE, NW
 DIAG_A = np.array([0, 1, 0, 1], dtype=np.int64)
 DIAG_B = np.array([2, 2, 3, 3], dtype=np.int64)
+#: the box arguments of a 2D search (its corner rule needs none)
+NO_BOX = np.zeros(9, dtype=np.int64)
 
 
 def neighbour_offsets(wp: int) -> NDArray[np.int64]:
-    """Flat offsets of the eight neighbours, in the documented order."""
+    """Flat offsets of the eight 2D neighbours for padded width ``wp``, in the documented order."""
     return _DY * wp + _DX
 
 
+# ----------------------------------------------------------------- 3D moves
+class MoveTable(NamedTuple):
+    """A 3D move set: offsets, costs and the box of voxels each move must find free.
+
+    ``dx, dy, dz``: ``(M,)`` offsets in voxels (y grows southwards, z upwards);
+    ``cost``: ``(M,)`` Euclidean lengths; the box of move ``i`` is
+    ``box_dx/dy/dz[box_start[i]:box_start[i + 1]]`` (offsets from the source; the
+    source and the target are left out: the search reads the target's own ``g``,
+    ``-inf`` when blocked); ``long``: True when the set has moves longer than one
+    voxel along an axis (then the 26-connected octile distance is no lower bound).
+    """
+
+    dx: NDArray[np.int64]
+    dy: NDArray[np.int64]
+    dz: NDArray[np.int64]
+    cost: NDArray[np.float64]
+    box_start: NDArray[np.int64]
+    box_dx: NDArray[np.int64]
+    box_dy: NDArray[np.int64]
+    box_dz: NDArray[np.int64]
+    long: bool
+
+    @property
+    def size(self) -> int:
+        """Number of moves."""
+        return int(self.dx.shape[0])
+
+    def offsets(self, sy: int, sz: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """Flat node offsets of the moves and of their boxes for padded strides ``sy, sz``."""
+        return (
+            np.ascontiguousarray(self.dz * sz + self.dy * sy + self.dx),
+            np.ascontiguousarray(self.box_dz * sz + self.box_dy * sy + self.box_dx),
+        )
+
+
+def climb_angle_deg(dx: float, dy: float, dz: float) -> float:
+    """Climb angle of a move on cubic voxels, ``atan(|dz| / hypot(dx, dy))`` in degrees.
+
+    >>> [round(climb_angle_deg(*m), 2) for m in [(1, 0, 0), (1, 1, 1), (1, 0, 1), (0, 0, 1)]]
+    [0.0, 35.26, 45.0, 90.0]
+    """
+    return math.degrees(math.atan2(abs(dz), math.hypot(dx, dy)))
+
+
+def _box(dx: int, dy: int, dz: int) -> list[tuple[int, int, int]]:
+    """The voxels that the motion 0 -> (dx, dy, dz) touches besides its source and target.
+
+    Found by the walker itself: a voxel is in the box when the motion is blocked on a
+    map where only that voxel is.
+    """
+    span = 2 * PAD + 1
+    out = []
+    for oz in range(-PAD, PAD + 1):
+        for oy in range(-PAD, PAD + 1):
+            for ox in range(-PAD, PAD + 1):
+                if (ox, oy, oz) in ((0, 0, 0), (dx, dy, dz)):
+                    continue
+                occ = np.zeros((span, span, span), bool)
+                occ[oz + PAD, oy + PAD, ox + PAD] = True
+                free, *_ = segment_blocker3(occ, PAD, PAD, PAD, PAD + dx, PAD + dy, PAD + dz)
+                if not free:
+                    out.append((ox, oy, oz))
+    return out
+
+
+@functools.lru_cache(maxsize=32)
+def move_table(connectivity: int = 26, max_climb_deg: float = 90.0) -> MoveTable:
+    """The moves of a 3D search for a neighbourhood and a climb limit.
+
+    Parameters
+    ----------
+    connectivity
+        26 (faces, edges and corners of the voxel: costs 1, sqrt 2, sqrt 3) or 6
+        (faces only).
+    max_climb_deg
+        Moves climbing or descending more steeply are left out (90: none is).
+
+    Which moves remain. On cubic voxels a move ``(dx, dy, dz)`` climbs at
+    ``atan(|dz| / hypot(dx, dy))``: the 8 level moves at 0 degrees, the 8 corner
+    moves ``(+-1, +-1, +-1)`` at 35.26, the 8 edge moves that climb (``(+-1, 0,
+    +-1)``, ``(0, +-1, +-1)``) at 45 and the 2 vertical moves at 90. So a limit
+    below 35.26 degrees keeps 8 of the 26, from 35.26 below 45 keeps 16, from 45
+    below 90 keeps 24, and 90 keeps all 26 (6-connectivity: 4 below 90, 6 at 90).
+    A set without any climbing move would confine the search to its start
+    layer, so below 35.26 degrees (26-connectivity) the climbing moves of the
+    next ring are added: ``(dx, dy, +-1)`` with ``max(|dx|, |dy|) = 2`` that keep
+    the limit: ``(+-2, +-2, +-1)`` (19.47 degrees, 8 moves) from 19.47 degrees,
+    ``(+-2, +-1, +-1)`` and ``(+-1, +-2, +-1)`` (24.09, 16 moves) from 24.09, and
+    ``(+-2, 0, +-1)``, ``(0, +-2, +-1)`` (26.57, 8 moves) from 26.57; at the
+    default flight limit of 30 degrees that is 8 + 32 = 40 moves. Their box is the
+    voxels the straight motion touches (not their whole bounding box). Below
+    19.47 degrees nothing climbs: the search stays in its layer.
+
+    Order: by cost, then by ``(dz, dy, dx)``.
+
+    Examples
+    --------
+    >>> [move_table(26, a).size for a in (90, 60, 40, 30, 20, 10)]
+    [26, 24, 16, 40, 16, 8]
+    >>> t = move_table(26, 90)
+    >>> sorted({int(t.box_start[i + 1] - t.box_start[i]) for i in range(t.size)})
+    [0, 2, 6]
+    """
+    if connectivity not in (6, 26):
+        raise InvalidParameterError(
+            f"connectivity of a voxel search must be 6 or 26, got {connectivity}",
+            field="connectivity",
+        )
+    limit = float(max_climb_deg)
+    tol = 1e-9
+    moves = []
+    for dz in (-1, 0, 1):
+        for dy in (-1, 0, 1):
+            for dx in (-1, 0, 1):
+                if (dx, dy, dz) == (0, 0, 0):
+                    continue
+                if connectivity == 6 and abs(dx) + abs(dy) + abs(dz) > 1:
+                    continue
+                if climb_angle_deg(dx, dy, dz) <= limit + tol:
+                    moves.append((dx, dy, dz))
+    long = False
+    if connectivity == 26 and not any(m[2] for m in moves):
+        for dz in (-1, 1):
+            for dy in range(-2, 3):
+                for dx in range(-2, 3):
+                    if max(abs(dx), abs(dy)) == 2 and climb_angle_deg(dx, dy, dz) <= limit + tol:
+                        moves.append((dx, dy, dz))
+                        long = True
+    moves.sort(key=lambda m: (m[0] ** 2 + m[1] ** 2 + m[2] ** 2, m[2], m[1], m[0]))
+    boxes = [_box(*m) for m in moves]
+    starts = np.zeros(len(moves) + 1, np.int64)
+    starts[1:] = np.cumsum([len(b) for b in boxes])
+    flat = [v for b in boxes for v in b]
+    arr = np.asarray(moves, dtype=np.int64).reshape(-1, 3)
+    bx = np.asarray(flat, dtype=np.int64).reshape(-1, 3)
+    return MoveTable(
+        np.ascontiguousarray(arr[:, 0]),
+        np.ascontiguousarray(arr[:, 1]),
+        np.ascontiguousarray(arr[:, 2]),
+        np.sqrt((arr * arr).sum(axis=1)).astype(np.float64),
+        starts,
+        np.ascontiguousarray(bx[:, 0]),
+        np.ascontiguousarray(bx[:, 1]),
+        np.ascontiguousarray(bx[:, 2]),
+        long,
+    )
+
+
+# ------------------------------------------------------------------- layout
+@nb.njit(cache=True, error_model="numpy")
+def _padded(occ: NDArray[np.bool_], pz: int, pad: int) -> NDArray[np.float64]:
+    nz, ny, nx = occ.shape
+    sy = nx + 2 * pad
+    sz = sy * (ny + 2 * pad)
+    g = np.full(sz * (nz + 2 * pz), -np.inf)
+    for z in range(nz):
+        for y in range(ny):
+            row = (z + pz) * sz + (y + pad) * sy + pad
+            for x in range(nx):
+                if not occ[z, y, x]:
+                    g[row + x] = np.inf
+    return g
+
+
+def padded_g(occ: NDArray[np.bool_]) -> NDArray[np.float64]:
+    """Cost-to-come array on the padded grid: ``+inf`` on free cells, ``-inf`` elsewhere.
+
+    ``occ`` is ``(H, W)`` (pad 1) or ``(nz, ny, nx)`` (pad :data:`PAD`). With
+    ``-inf`` on obstacles the relaxation test ``g_new >= g[nb]`` rejects a
+    blocked neighbour without reading the occupancy, and ``g[q] != +inf`` tells
+    whether node ``q`` has been generated.
+    """
+    occ = np.ascontiguousarray(occ, dtype=np.bool_)
+    if occ.ndim == 2:
+        return _padded(occ.reshape(1, *occ.shape), 0, 1)
+    return _padded(occ, PAD, PAD)
+
+
+# -------------------------------------------------------- dimension pieces
+# Each piece branches on ``ndim``, a constant of the entry that inlines it, so
+# the branch of the other dimension folds away when the entry is compiled.
+
+
+@nb.njit(cache=True, inline="always")
+def decode(ndim: int, q: int, sy: int, sz: int) -> tuple[int, int, int]:
+    """Padded coordinates ``(x, y, z)`` of node ``q`` (``z = 0`` in 2D)."""
+    if ndim == 2:
+        y = q // sy
+        return q - y * sy, y, 0
+    z = q // sz
+    rem = q - z * sz
+    y = rem // sy
+    return rem - y * sy, y, z
+
+
+@nb.njit(cache=True, inline="always")
+def move_ok(ndim, g, cur, offs, i, cc, box_start, box_off):
+    """The corner rule of move ``i`` from ``cur`` (the target's own ``g`` is tested apart).
+
+    2D: a diagonal move needs both orthogonal neighbours free unless ``cc``
+    (corner cutting); 3D: every voxel of the move's box must be free.
+    """
+    # one expression and one return per dimension: early returns from an inlined
+    # piece cost the 2D inner loop 13-15% (measured)
+    if ndim == 2:
+        return (
+            i < 4
+            or cc
+            or (g[cur + offs[DIAG_A[i - 4]]] != -np.inf and g[cur + offs[DIAG_B[i - 4]]] != -np.inf)
+        )
+    ok = True
+    for q in range(box_start[i], box_start[i + 1]):
+        if g[cur + box_off[q]] == -np.inf:
+            ok = False
+            break
+    return ok
+
+
+# --------------------------------------------------------------- heuristics
 @nb.njit(cache=True, inline="always")
 def hdist(kind: int, dx: float, dy: float) -> float:
-    """Distance-based heuristic for absolute offsets ``dx, dy`` (cells)."""
+    """Distance-based heuristic for absolute 2D offsets ``dx, dy`` (cells)."""
     if kind == 1:
         return dx + dy + (1.4142135623730951 - 2.0) * min(dx, dy)
     if kind == 2:
@@ -94,28 +335,25 @@ def hdist(kind: int, dx: float, dy: float) -> float:
     return 0.0
 
 
-@nb.njit(cache=True, error_model="numpy")
-def padded_g(occ: NDArray[np.bool_]) -> NDArray[np.float64]:
-    """Cost-to-come array on the padded grid: +inf on free cells, -inf on blocked ones.
+@nb.njit(cache=True, inline="always")
+def hdist3(kind: int, dx: float, dy: float, dz: float) -> float:
+    """Distance-based heuristic for absolute 3D offsets (voxels); octile is the 26-connected one.
 
-    Built straight from the ``H x W`` occupancy, with the one-cell border blocked.
-    With ``-inf`` on obstacles the relaxation test ``g_new >= g[nb]`` rejects a
-    blocked neighbour without reading the occupancy, and ``g[q] != +inf`` tells
-    whether node ``q`` has been generated.
+    Octile: with ``a >= b >= c`` the sorted offsets, ``a + (sqrt 2 - 1) b +
+    (sqrt 3 - sqrt 2) c``, the exact cost on an empty 26-connected map.
     """
-    h, w = occ.shape
-    wp = w + 2
-    g = np.empty((h + 2) * wp, np.float64)
-    for x in range(wp):
-        g[x] = -np.inf
-        g[(h + 1) * wp + x] = -np.inf
-    for y in range(h):
-        row = (y + 1) * wp
-        g[row] = -np.inf
-        g[row + wp - 1] = -np.inf
-        for x in range(w):
-            g[row + 1 + x] = -np.inf if occ[y, x] else np.inf
-    return g
+    if kind == H_OCTILE:
+        a = max(dx, dy, dz)
+        c = min(dx, dy, dz)
+        b = dx + dy + dz - a - c
+        return a + (1.4142135623730951 - 1.0) * b + (1.7320508075688772 - 1.4142135623730951) * c
+    if kind == H_EUCLIDEAN:
+        return math.sqrt(dx * dx + dy * dy + dz * dz)
+    if kind == H_MANHATTAN:
+        return dx + dy + dz
+    if kind == H_CHEBYSHEV:
+        return max(dx, dy, dz)
+    return 0.0
 
 
 # ----------------------------------------------------------------- policies
@@ -157,57 +395,31 @@ class PolicyParams(NamedTuple):
     max_weight: float = np.inf
 
 
-@nb.njit(cache=True, inline="always")
-def _pol_octile(pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga):
-    dx = float(abs(cx + dxi - gx))
-    dy = float(abs(cy + dyi - gy))
-    h = pp.w * (dx + dy + (1.4142135623730951 - 2.0) * min(dx, dy))
-    return ng + h, h
+# policy ids
+P_ZERO, P_OCTILE, P_EUCLIDEAN, P_MANHATTAN, P_CHEBYSHEV, P_IMPROVED = range(6)
+PLAIN_POLICIES = {
+    "zero": P_ZERO,
+    "octile": P_OCTILE,
+    "euclidean": P_EUCLIDEAN,
+    "manhattan": P_MANHATTAN,
+    "chebyshev": P_CHEBYSHEV,
+}
+IMPROVED_POLICY = P_IMPROVED
+#: the heuristic of each plain policy
+_POLICY_H = (H_ZERO, H_OCTILE, H_EUCLIDEAN, H_MANHATTAN, H_CHEBYSHEV)
 
 
 @nb.njit(cache=True, inline="always")
-def _pol_euclidean(pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga):
-    dx = float(cx + dxi - gx)
-    dy = float(cy + dyi - gy)
-    h = pp.w * math.sqrt(dx * dx + dy * dy)
-    return ng + h, h
+def improved_weighting(pp: Any, ng: float, h: float, d: float) -> tuple[float, float]:
+    """The paper's Eq. (3) from ``g``, ``h`` and the distance ``d`` to the goal: ``(f, h)``.
 
-
-@nb.njit(cache=True, inline="always")
-def _pol_manhattan(pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga):
-    h = pp.w * float(abs(cx + dxi - gx) + abs(cy + dyi - gy))
-    return ng + h, h
-
-
-@nb.njit(cache=True, inline="always")
-def _pol_chebyshev(pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga):
-    h = pp.w * float(max(abs(cx + dxi - gx), abs(cy + dyi - gy)))
-    return ng + h, h
-
-
-@nb.njit(cache=True, inline="always")
-def _pol_zero(pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga):
-    return ng, 0.0
-
-
-@nb.njit(cache=True, inline="always")
-def _pol_improved(pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga):
-    """The paper's Eq. (3)-(6); see ``ImprovedAStarConfig`` for the reading.
-
-    ``ang`` is the direction of the move, ``ga`` that from the expanded node to
-    the goal (:func:`prepare`, once per expansion); the steering angle ``beta``
-    of Eq. (4) is the unsigned difference, in ``[0, pi]``.
+    Far segment (``h >= threshold``, or ``d`` with ``segment_on_d``):
+    ``f = a g + (b + d/L) h``; near segment: ``f = g + (d/L) h``; ``d/L`` is 1
+    without the dynamic weight, and the weight of ``h`` relative to that of ``g``
+    is clamped to ``[min_weight, max_weight]`` in both (see
+    :class:`~forestnav.planning.grid_search.ImprovedAStarConfig`). Nothing here
+    depends on the dimension.
     """
-    ddx = float(abs(cx + dxi - gx))
-    ddy = float(abs(cy + dyi - gy))
-    hd = hdist(pp.h_kind, ddx, ddy)
-    h = hd
-    if pp.steering and ga == ga:
-        beta = abs(ga - ang)
-        if beta > math.pi:
-            beta = 2.0 * math.pi - beta
-        h = (1.0 + pp.k * beta) * hd  # Eq. (6), beta from Eq. (4)
-    d = hd if pp.h_kind == H_EUCLIDEAN else math.sqrt(ddx * ddx + ddy * ddy)
     rho = d / pp.big_l if (pp.dynamic and pp.big_l > 0.0) else 1.0
     test = d if pp.segment_on_d else h
     if pp.segmented and test >= pp.threshold:  # Eq. (3), far segment
@@ -216,14 +428,10 @@ def _pol_improved(pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga):
     return ng + min(max(rho, pp.min_weight), pp.max_weight) * h, h  # Eq. (3), near segment
 
 
-# policy ids (the entries and the tables that name them are below the kernel)
-P_ZERO, P_OCTILE, P_EUCLIDEAN, P_MANHATTAN, P_CHEBYSHEV, P_IMPROVED = range(6)
-
-
 @nb.njit(cache=True, inline="always")
 def prepare(policy, pp, cx, cy, gx, gy):
-    """What a policy computes once per expanded node ``(cx, cy)``: the improved
-    policy's direction to the goal (NaN at the goal or without steering); 0 otherwise."""
+    """What the 2D improved policy computes once per expanded node ``(cx, cy)``: the
+    direction to the goal (NaN at the goal or without steering); 0 for the others."""
     if policy == P_IMPROVED and pp.steering and (cx != gx or cy != gy):
         return math.atan2(float(gy - cy), float(gx - cx))
     if policy == P_IMPROVED:
@@ -233,41 +441,86 @@ def prepare(policy, pp, cx, cy, gx, gy):
 
 @nb.njit(cache=True, inline="always")
 def evaluate(policy, pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga):
-    """Dispatch to a policy by its id (an integer, so that the compiled kernel is cached).
+    """``(f, h)`` of the 2D neighbour ``(cx + dxi, cy + dyi)`` under policy ``policy``.
 
-    The branch taken is the same for a whole search, so it is perfectly predicted.
+    ``ang`` is the direction of the move, ``ga`` that from the expanded node to
+    the goal (:func:`prepare`); the steering angle ``beta`` of Eq. (4) is the
+    unsigned difference, in ``[0, pi]``. The branch taken is the same for a
+    whole search, so it is perfectly predicted (and folds away in an entry).
     """
-    if policy == P_OCTILE:
-        return _pol_octile(pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga)
+    ax = float(abs(cx + dxi - gx))
+    ay = float(abs(cy + dyi - gy))
     if policy == P_IMPROVED:
-        return _pol_improved(pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga)
-    if policy == P_EUCLIDEAN:
-        return _pol_euclidean(pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga)
-    if policy == P_MANHATTAN:
-        return _pol_manhattan(pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga)
-    if policy == P_CHEBYSHEV:
-        return _pol_chebyshev(pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga)
-    return _pol_zero(pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga)
+        hd = hdist(pp.h_kind, ax, ay)
+        h = hd
+        if pp.steering and ga == ga:
+            beta = abs(ga - ang)
+            if beta > math.pi:
+                beta = 2.0 * math.pi - beta
+            h = (1.0 + pp.k * beta) * hd  # Eq. (6), beta from Eq. (4)
+        d = hd if pp.h_kind == H_EUCLIDEAN else math.sqrt(ax * ax + ay * ay)
+        return improved_weighting(pp, ng, h, d)
+    if policy == P_ZERO:
+        return ng, 0.0
+    h = pp.w * hdist(_POLICY_H[policy], ax, ay)
+    return ng + h, h
 
 
+@nb.njit(cache=True, inline="always")
+def prepare3(policy, pp, cx, cy, cz, gx, gy, gz):
+    """What the 3D improved policy computes once per expanded node: the length of the
+    vector to the goal (0 at the goal); 0 for the other policies."""
+    if policy == P_IMPROVED and pp.steering:
+        vx = float(gx - cx)
+        vy = float(gy - cy)
+        vz = float(gz - cz)
+        return math.sqrt(vx * vx + vy * vy + vz * vz)
+    return 0.0
+
+
+@nb.njit(cache=True, inline="always")
+def evaluate3(policy, pp, ng, cost, cx, cy, cz, dxi, dyi, dzi, gx, gy, gz, nv):
+    """``(f, h)`` of the 3D neighbour ``c + d``: Eq. (4)-(6) with beta between 3D vectors."""
+    ax = float(abs(cx + dxi - gx))
+    ay = float(abs(cy + dyi - gy))
+    az = float(abs(cz + dzi - gz))
+    if policy == P_IMPROVED:
+        hd = hdist3(pp.h_kind, ax, ay, az)
+        h = hd
+        if pp.steering and nv > 0.0:
+            dot = dxi * float(gx - cx) + dyi * float(gy - cy) + dzi * float(gz - cz)
+            cb = min(1.0, max(-1.0, dot / (nv * cost)))
+            h = (1.0 + pp.k * math.acos(cb)) * hd  # Eq. (6), beta from Eq. (4)
+        return improved_weighting(pp, ng, h, math.sqrt(ax * ax + ay * ay + az * az))
+    if policy == P_ZERO:
+        return ng, 0.0
+    h = pp.w * hdist3(_POLICY_H[policy], ax, ay, az)
+    return ng + h, h
+
+
+@nb.njit(cache=True, inline="always")
+def prepare_node(ndim, policy, pp, cx, cy, cz, gx, gy, gz):
+    """The per-expansion part of a policy in ``ndim`` dimensions."""
+    if ndim == 2:
+        return prepare(policy, pp, cx, cy, gx, gy)
+    return prepare3(policy, pp, cx, cy, cz, gx, gy, gz)
+
+
+@nb.njit(cache=True, inline="always")
+def evaluate_move(ndim, policy, pp, ng, cost, cx, cy, cz, i, mdx, mdy, mdz, gx, gy, gz, ga):
+    """``(f, h)`` of move ``i`` in ``ndim`` dimensions."""
+    if ndim == 2:
+        return evaluate(policy, pp, ng, cost, cx, cy, DXT[i], DYT[i], gx, gy, ANGT[i], ga)
+    return evaluate3(policy, pp, ng, cost, cx, cy, cz, mdx[i], mdy[i], mdz[i], gx, gy, gz, ga)
+
+
+# ------------------------------------------------------------------- search
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def _best_first(
-    g,
-    wp,
-    start,
-    goal,
-    offs,
-    costs,
-    corner_cutting,
-    policy,
-    pp,
-    reopen,
-    consistent,
-    max_expansions,
-    stop,
-    closed_out,
-):
-    """Best-first search on a reusable cost array.
+    ndim, g, sy, sz, start, goal, offs, costs, mdx, mdy, mdz, box_start, box_off,
+    corner_cutting, policy, pp, reopen, consistent, max_expansions, stop, closed_out,
+):  # fmt: skip
+    """Best-first search on a reusable cost array, in ``ndim`` (a constant) dimensions.
 
     Returns ``(status, path as padded node indices, cost, expanded, generated)``.
     The first ``len(closed_out)`` expanded nodes are written to ``closed_out`` in
@@ -283,12 +536,13 @@ def _best_first(
     (heap, heap positions, touched list, parents) are allocated here without
     being filled, so they cost only the pages the search touches; being fresh,
     they also cannot alias ``g``, which keeps the inner loop as tight as a
-    search on private arrays. ``wp`` is the padded width; ``start``, ``goal`` and the path are node
-    indices on the padded grid (see the module docstring). ``policy`` is a policy
-    id (``P_*``); ``prepare(policy, pp, cx, cy, gx, gy) -> ga`` runs once per
-    expanded node ``(cx, cy)`` and ``evaluate(policy, pp, g_new, step_cost, cx,
-    cy, dx, dy, gx, gy, ang, ga) -> (f, h)`` evaluates its neighbour
-    ``(cx + dx, cy + dy)`` (``ang``: the move's direction).
+    search on private arrays. ``start``, ``goal`` and the path are node indices
+    on the padded grid (see the module docstring); ``offs``/``costs`` the moves
+    (in 3D with their offsets ``mdx, mdy, mdz`` and boxes ``box_start, box_off``;
+    in 2D those are unused and ``corner_cutting`` picks the corner rule).
+    ``policy`` is a policy id (``P_*``), evaluated by :func:`evaluate` (2D) or
+    :func:`evaluate3` (3D), with its per-expansion part computed once per
+    expanded node.
 
     ``consistent`` declares that the policy's heuristic is consistent (A* with
     an admissible metric and weight 1): a closed node can then be improved only
@@ -305,6 +559,7 @@ def _best_first(
     ``generated`` counts every improved neighbour, bypassed ones included.
     """
     n = g.shape[0]
+    m = 8 if ndim == 2 else offs.shape[0]
     # The path is recovered afterwards by descending g (:func:`_descend`); only
     # reopening keeps parents, to return exactly the path the search built.
     parent = np.empty(n if reopen else 1, dtype=np.int32)
@@ -315,8 +570,7 @@ def _best_first(
     hh[0] = np.inf
     pos = np.empty(n, dtype=np.int32)
     touched = np.empty(n, dtype=np.int32)  # each cell at most once: when first written
-    gy = goal // wp
-    gx = goal - gy * wp
+    gx, gy, gz = decode(ndim, goal, sy, sz)
     g[start] = 0.0
     touched[0] = start
     nt = 1
@@ -352,24 +606,19 @@ def _best_first(
         if (expanded & 255) == 0 and stop[0] != 0:  # the time budget ran out
             status = ST_TIME
             break
-        cy = cur // wp
-        cx = cur - cy * wp
+        cx, cy, cz = decode(ndim, cur, sy, sz)
         gc = g[cur]
-        ga = prepare(policy, pp, cx, cy, gx, gy)
+        ga = prepare_node(ndim, policy, pp, cx, cy, cz, gx, gy, gz)
         best_key = np.inf
         best = -1
-        for i in range(8):
+        for i in range(m):
             nb_ = cur + offs[i]
             ng = gc + costs[i]
             og = g[nb_]
             if ng >= og:
                 continue  # blocked (g = -inf) or no improvement
-            if i >= 4 and not corner_cutting:
-                if (
-                    g[cur + offs[DIAG_A[i - 4]]] == -np.inf
-                    or g[cur + offs[DIAG_B[i - 4]]] == -np.inf
-                ):
-                    continue
+            if not move_ok(ndim, g, cur, offs, i, corner_cutting, box_start, box_off):
+                continue
             p = -1
             if og != np.inf:  # generated before: open (p >= 0) or closed
                 p = pos[nb_]
@@ -381,7 +630,9 @@ def _best_first(
             g[nb_] = ng
             if reopen:
                 parent[nb_] = cur
-            f, h = evaluate(policy, pp, ng, costs[i], cx, cy, DXT[i], DYT[i], gx, gy, ANGT[i], ga)
+            f, h = evaluate_move(
+                ndim, policy, pp, ng, costs[i], cx, cy, cz, i, mdx, mdy, mdz, gx, gy, gz, ga
+            )
             key = f + TIE * h
             generated += 1
             if p >= 0:
@@ -416,172 +667,22 @@ def _best_first(
     elif reopen:
         path = _trace(parent, start, goal)
     else:
-        path = _descend(g, pos, start, goal, offs, costs, corner_cutting)
+        path = _descend(ndim, g, pos, start, goal, offs, costs, corner_cutting, box_start, box_off)
     for k in range(nt):  # leave the workspace as the template
         g[touched[k]] = np.inf
     return status, path, cost, expanded, generated
 
 
-# Compiled entry points, generated: the shared body is inlined into each with the
-# policy id as a constant of the entry's closure, so the dispatch in ``evaluate``
-# folds away. Two kinds:
-#
-# * ``consistent=False``: any mode (``reopen`` as given), one inline; used by the
-#   weighted and improved searches.
-# * ``consistent=True``: the consistent searches (A*, Dijkstra), which run on large
-#   maps. Their mode is a constant and the body is inlined twice, once per corner
-#   rule, so neither the mode nor the corner test is decided in the inner loop
-#   (about 8% faster on 1024x1024 mazes, for about 2 s more of one-time compile).
-#
-# numba compiles each entry on its first call and caches it (its cache key holds
-# the closure's constants, so the entries of one ``def`` do not collide), so a
-# process pays only for the entries it uses.
-PLAIN_POLICIES = {
-    "zero": P_ZERO,
-    "octile": P_OCTILE,
-    "euclidean": P_EUCLIDEAN,
-    "manhattan": P_MANHATTAN,
-    "chebyshev": P_CHEBYSHEV,
-}
-IMPROVED_POLICY = P_IMPROVED
-
-
-def _make_entry(policy: int, consistent: bool) -> Callable[..., Any]:
-    """The compiled entry of one policy and search kind (see the comment above)."""
-    if consistent:
-
-        @nb.njit(cache=True, error_model="numpy", nogil=True)
-        def consistent_entry(
-            g, wp, start, goal, offs, costs, corner_cutting, pp, reopen, max_exp, stop, rec
-        ):
-            if corner_cutting:
-                return _best_first(
-                    g, wp, start, goal, offs, costs, True, policy, pp, False, True, max_exp, stop,
-                    rec,
-                )  # fmt: skip
-            return _best_first(
-                g, wp, start, goal, offs, costs, False, policy, pp, False, True, max_exp, stop,
-                rec,
-            )  # fmt: skip
-
-        return consistent_entry
-
-    @nb.njit(cache=True, error_model="numpy", nogil=True)
-    def general_entry(
-        g, wp, start, goal, offs, costs, corner_cutting, pp, reopen, max_exp, stop, rec
-    ):
-        return _best_first(
-            g, wp, start, goal, offs, costs, corner_cutting, policy, pp, reopen, False, max_exp,
-            stop, rec,
-        )  # fmt: skip
-
-    return general_entry
-
-
-_ENTRIES = {
-    (p, c): _make_entry(p, c)
-    for p in (P_ZERO, P_OCTILE, P_EUCLIDEAN, P_MANHATTAN, P_CHEBYSHEV, P_IMPROVED)
-    for c in (False, True)
-    if not (c and p == P_IMPROVED)
-}
-
-
-def _make_batch_entry(policy: int, consistent: bool) -> Callable[..., Any]:
-    """A compiled loop over many queries of one policy on one workspace (``plan_many``).
-
-    The body of one query is :func:`_best_first` inlined; the improved policy's
-    per-query parameters (``L`` and the segment threshold) come in as arrays.
-    Returns per-query status codes, costs, expansions and generations, and the
-    paths as one flat array of padded node indices with ``offsets``.
-    """
-
-    @nb.njit(cache=True, error_model="numpy", nogil=True)
-    def batch_entry(g, wp, starts, goals, offs, costs, cc, pp, big_l, thr, reopen, max_exp, stop):
-        nq = starts.shape[0]
-        codes = np.empty(nq, np.int64)
-        cost_out = np.empty(nq, np.float64)
-        exp_out = np.empty(nq, np.int64)
-        gen_out = np.empty(nq, np.int64)
-        offsets = np.zeros(nq + 1, np.int64)
-        flat = np.empty(1024, np.int32)
-        no_rec = np.empty(0, np.int32)  # the batch records no expansions
-        for q in range(nq):
-            p = PolicyParams(
-                pp.w, pp.a, pp.b, thr[q], pp.segment_on_d, pp.segmented, pp.dynamic,
-                pp.steering, pp.k, big_l[q], pp.h_kind, pp.min_weight, pp.max_weight,
-            )  # fmt: skip
-            if consistent:
-                if cc:
-                    st, path, c, e, n = _best_first(
-                        g, wp, starts[q], goals[q], offs, costs, True, policy, p, False, True,
-                        max_exp, stop, no_rec,
-                    )  # fmt: skip
-                else:
-                    st, path, c, e, n = _best_first(
-                        g, wp, starts[q], goals[q], offs, costs, False, policy, p, False, True,
-                        max_exp, stop, no_rec,
-                    )  # fmt: skip
-            else:
-                st, path, c, e, n = _best_first(
-                    g, wp, starts[q], goals[q], offs, costs, cc, policy, p, reopen, False,
-                    max_exp, stop, no_rec,
-                )  # fmt: skip
-            codes[q] = st
-            cost_out[q] = c
-            exp_out[q] = e
-            gen_out[q] = n
-            need = offsets[q] + path.shape[0]
-            if need > flat.shape[0]:
-                bigger = np.empty(max(2 * flat.shape[0], need), np.int32)
-                bigger[: offsets[q]] = flat[: offsets[q]]
-                flat = bigger
-            flat[offsets[q] : need] = path
-            offsets[q + 1] = need
-        return codes, cost_out, exp_out, gen_out, flat[: offsets[nq]].copy(), offsets
-
-    return batch_entry
-
-
-_BATCH: dict[tuple[int, bool], Callable[..., Any]] = {}
-
-
-def batch_entry(policy: int, *, consistent: bool, reopen: bool) -> Callable[..., Any]:
-    """The compiled many-query loop of a policy and mode (made on first use)."""
-    key = (policy, bool(consistent and not reopen and policy != P_IMPROVED))
-    if key not in _BATCH:
-        _BATCH[key] = _make_batch_entry(*key)
-    return _BATCH[key]
-
-
-def search_entry(policy: int, *, consistent: bool, reopen: bool) -> Callable[..., Any]:
-    """The compiled search of policy ``policy`` (a ``P_*`` id) for this mode.
-
-    A consistent search without reopening gets the specialised entry. Every
-    entry takes ``(g, wp, start, goal, offs, costs, corner_cutting, pp, reopen,
-    max_expansions, stop)`` (``g`` from a
-    :class:`~forestnav.planning.workspace.SearchWorkspace`) and returns what
-    :func:`_best_first` returns.
-    """
-    return _ENTRIES[(policy, bool(consistent and not reopen and policy != P_IMPROVED))]
-
-
-@nb.njit(cache=True)
-def _descend(
-    g: NDArray[np.float64],
-    pos: NDArray[np.int32],
-    start: int,
-    goal: int,
-    offs: NDArray[np.int64],
-    costs: NDArray[np.float64],
-    corner_cutting: bool,
-) -> NDArray[np.int32]:
+@nb.njit(cache=True, inline="always")
+def _descend(ndim, g, pos, start, goal, offs, costs, corner_cutting, box_start, box_off):
     """The path from ``start`` to ``goal`` recovered from the g values of a search.
 
     Without reopening, a closed node's g never changes (the ``skip`` mode), so
     the node ``w`` that last lowered ``g[v]`` still satisfies ``g[w] + cost ==
     g[v]`` exactly: from ``v = goal`` the walk steps to the first closed
-    neighbour (in the neighbour order, by a legal move: the corner rule applies)
-    with that equality, which retraces the search's own path. A consistent search
+    neighbour (in the move order, by a legal move: the corner rule applies; the
+    move set is symmetric and a motion touches the same cells both ways) with
+    that equality, which retraces the search's own path. A consistent search
     may lower a closed node's g afterwards (by rounding or tie order, at the
     ulp level); where no exact predecessor is left, the walk takes the first
     generated neighbour with ``g[u] + cost <= g[v]``, which always exists because
@@ -590,6 +691,7 @@ def _descend(
     path costs at most ``g[goal]``. ``pos`` tells closed nodes (``CLOSED``) and is
     read only where g is finite.
     """
+    m = 8 if ndim == 2 else offs.shape[0]
     rev = np.empty(64, np.int32)
     count = 0
     v = goal
@@ -605,7 +707,7 @@ def _descend(
         gv = g[v]
         nxt = -1
         fallback = -1
-        for i in range(8):
+        for i in range(m):
             u = v + offs[i]
             gu = g[u]
             if gu < 0.0:
@@ -613,9 +715,8 @@ def _descend(
             d = gu + costs[i]
             if d > gv:
                 continue  # not a predecessor (or never generated: g = +inf)
-            if i >= 4 and not corner_cutting:
-                if g[v + offs[DIAG_A[i - 4]]] == -np.inf or g[v + offs[DIAG_B[i - 4]]] == -np.inf:
-                    continue
+            if not move_ok(ndim, g, v, offs, i, corner_cutting, box_start, box_off):
+                continue
             if d == gv and pos[u] == CLOSED:
                 nxt = u
                 break  # the exact parent relation, the usual case
@@ -633,6 +734,180 @@ def _descend(
 
 
 @nb.njit(cache=True)
+def descend2(g, pos, start, goal, offs, costs, corner_cutting):
+    """The 2D path recovery of a search's g values (:func:`_descend`), compiled on its own."""
+    return _descend(2, g, pos, start, goal, offs, costs, corner_cutting, NO_BOX, NO_BOX)
+
+
+@nb.njit(cache=True)
+def _trace(parent: NDArray[np.int32], start: int, goal: int) -> NDArray[np.int32]:
+    count = 1
+    v = goal
+    while v != start:
+        v = parent[v]
+        count += 1
+    out = np.empty(count, dtype=np.int32)
+    v = goal
+    for i in range(count - 1, -1, -1):
+        out[i] = v
+        v = parent[v]
+    return out
+
+
+# Compiled entry points, generated: the shared body is inlined into each with the
+# dimension and the policy id as constants of the entry's closure, so the pieces
+# of the dimension are chosen at compile time and the policy dispatch folds away.
+# Two kinds:
+#
+# * ``consistent=False``: any mode (``reopen`` as given), one inline; used by the
+#   weighted and improved searches.
+# * ``consistent=True``: the consistent searches (A*, Dijkstra), which run on large
+#   maps. Their mode is a constant and in 2D the body is inlined twice, once per
+#   corner rule, so neither the mode nor the corner test is decided in the inner
+#   loop (about 8% faster on 1024x1024 mazes, for about 2 s more of one-time
+#   compile); the 3D rule is the box, with no choice.
+#
+# numba compiles each entry on its first call and caches it (its cache key holds
+# the closure's constants, so the entries of one ``def`` do not collide), so a
+# process pays only for the entries it uses. Every entry takes ``(g, sy, sz,
+# start, goal, offs, costs, mdx, mdy, mdz, box_start, box_off, corner_cutting,
+# pp, reopen, max_expansions, stop, record)``.
+
+
+def _make_entry(ndim: int, policy: int, consistent: bool) -> Callable[..., Any]:
+    """The compiled entry of one dimension, policy and search kind (see the comment above)."""
+    if consistent and ndim == 2:
+
+        @nb.njit(cache=True, error_model="numpy", nogil=True)
+        def consistent_entry(
+            g, sy, sz, start, goal, offs, costs, mdx, mdy, mdz, bs, bo, cc, pp, reopen, max_exp,
+            stop, rec,
+        ):  # fmt: skip
+            if cc:
+                return _best_first(
+                    ndim, g, sy, sz, start, goal, offs, costs, mdx, mdy, mdz, bs, bo, True,
+                    policy, pp, False, True, max_exp, stop, rec,
+                )  # fmt: skip
+            return _best_first(
+                ndim, g, sy, sz, start, goal, offs, costs, mdx, mdy, mdz, bs, bo, False,
+                policy, pp, False, True, max_exp, stop, rec,
+            )  # fmt: skip
+
+        return consistent_entry
+
+    @nb.njit(cache=True, error_model="numpy", nogil=True)
+    def general_entry(
+        g, sy, sz, start, goal, offs, costs, mdx, mdy, mdz, bs, bo, cc, pp, reopen, max_exp,
+        stop, rec,
+    ):  # fmt: skip
+        return _best_first(
+            ndim, g, sy, sz, start, goal, offs, costs, mdx, mdy, mdz, bs, bo, cc,
+            policy, pp, reopen and not consistent, consistent, max_exp, stop, rec,
+        )  # fmt: skip
+
+    return general_entry
+
+
+def _kind(policy: int, consistent: bool, reopen: bool) -> bool:
+    return bool(consistent and not reopen and policy != P_IMPROVED)
+
+
+_ENTRIES: dict[tuple[int, int, bool], Callable[..., Any]] = {}
+
+
+def search_entry(
+    policy: int, *, consistent: bool, reopen: bool, ndim: int = 2
+) -> Callable[..., Any]:
+    """The compiled search of policy ``policy`` (a ``P_*`` id) in ``ndim`` dimensions.
+
+    A consistent search without reopening gets the specialised entry (made on
+    first use). The arguments are listed in the comment above
+    :func:`_make_entry`; it returns what :func:`_best_first` returns.
+    """
+    key = (ndim, policy, _kind(policy, consistent, reopen))
+    if key not in _ENTRIES:
+        _ENTRIES[key] = _make_entry(*key)
+    return _ENTRIES[key]
+
+
+def _make_batch_entry(ndim: int, policy: int, consistent: bool) -> Callable[..., Any]:
+    """A compiled loop over many queries of one policy on one workspace (``plan_many``).
+
+    The body of one query is :func:`_best_first` inlined; the improved policy's
+    per-query parameters (``L`` and the segment threshold) come in as arrays.
+    Returns per-query status codes, costs, expansions and generations, and the
+    paths as one flat array of padded node indices with ``offsets``.
+    """
+
+    @nb.njit(cache=True, error_model="numpy", nogil=True)
+    def batch(
+        g, sy, sz, starts, goals, offs, costs, mdx, mdy, mdz, bs, bo, cc, pp, big_l, thr,
+        reopen, max_exp, stop,
+    ):  # fmt: skip
+        nq = starts.shape[0]
+        codes = np.empty(nq, np.int64)
+        cost_out = np.empty(nq, np.float64)
+        exp_out = np.empty(nq, np.int64)
+        gen_out = np.empty(nq, np.int64)
+        offsets = np.zeros(nq + 1, np.int64)
+        flat = np.empty(1024, np.int32)
+        no_rec = np.empty(0, np.int32)  # the batch records no expansions
+        for q in range(nq):
+            p = PolicyParams(
+                pp.w, pp.a, pp.b, thr[q], pp.segment_on_d, pp.segmented, pp.dynamic,
+                pp.steering, pp.k, big_l[q], pp.h_kind, pp.min_weight, pp.max_weight,
+            )  # fmt: skip
+            if consistent and ndim == 2 and cc:
+                st, path, c, e, n = _best_first(
+                    ndim, g, sy, sz, starts[q], goals[q], offs, costs, mdx, mdy, mdz, bs, bo,
+                    True, policy, p, False, True, max_exp, stop, no_rec,
+                )  # fmt: skip
+            elif consistent:
+                st, path, c, e, n = _best_first(
+                    ndim, g, sy, sz, starts[q], goals[q], offs, costs, mdx, mdy, mdz, bs, bo,
+                    False, policy, p, False, True, max_exp, stop, no_rec,
+                )  # fmt: skip
+            else:
+                st, path, c, e, n = _best_first(
+                    ndim, g, sy, sz, starts[q], goals[q], offs, costs, mdx, mdy, mdz, bs, bo,
+                    cc, policy, p, reopen, False, max_exp, stop, no_rec,
+                )  # fmt: skip
+            codes[q] = st
+            cost_out[q] = c
+            exp_out[q] = e
+            gen_out[q] = n
+            need = offsets[q] + path.shape[0]
+            if need > flat.shape[0]:
+                bigger = np.empty(max(2 * flat.shape[0], need), np.int32)
+                bigger[: offsets[q]] = flat[: offsets[q]]
+                flat = bigger
+            flat[offsets[q] : need] = path
+            offsets[q + 1] = need
+        return codes, cost_out, exp_out, gen_out, flat[: offsets[nq]].copy(), offsets
+
+    return batch
+
+
+_BATCH: dict[tuple[int, int, bool], Callable[..., Any]] = {}
+
+
+def batch_entry(
+    policy: int, *, consistent: bool, reopen: bool, ndim: int = 2
+) -> Callable[..., Any]:
+    """The compiled many-query loop of a policy and mode in ``ndim`` dimensions (made on first use).
+
+    It takes the arguments of :func:`search_entry`'s entries with ``starts``,
+    ``goals`` (node arrays) for ``start``, ``goal``, and ``big_l``, ``thr`` (per
+    query) after ``pp``, and no record.
+    """
+    key = (ndim, policy, _kind(policy, consistent, reopen))
+    if key not in _BATCH:
+        _BATCH[key] = _make_batch_entry(*key)
+    return _BATCH[key]
+
+
+# -------------------------------------------------------------- node output
+@nb.njit(cache=True)
 def node_cells(
     nodes: NDArray[np.int32],
     wp: int,
@@ -641,7 +916,7 @@ def node_cells(
     resolution: float = 1.0,
     height: int = 0,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Padded node indices to ``N x 2`` cells ``(x, y)`` and world metres ``(X, Y)``.
+    """Padded 2D node indices to ``N x 2`` cells ``(x, y)`` and world metres ``(X, Y)``.
 
     The world conversion is :meth:`forestnav.maps.GridMap.cell_to_world` (origin at
     the map's lower-left corner, ``height`` rows), done in the same pass.
@@ -661,52 +936,77 @@ def node_cells(
 
 
 @nb.njit(cache=True)
-def _trace(parent: NDArray[np.int32], start: int, goal: int) -> NDArray[np.int32]:
-    count = 1
-    v = goal
-    while v != start:
-        v = parent[v]
-        count += 1
-    out = np.empty(count, dtype=np.int32)
-    v = goal
-    for i in range(count - 1, -1, -1):
-        out[i] = v
-        v = parent[v]
+def node_voxels(nodes: NDArray[np.int32], sy: int, sz: int) -> NDArray[np.float64]:
+    """Padded 3D node indices to ``(N, 3)`` voxels ``(x, y, z)``."""
+    out = np.empty((nodes.shape[0], 3), np.float64)
+    for i in range(nodes.shape[0]):
+        x, y, z = decode(3, nodes[i], sy, sz)
+        out[i, 0] = float(x - PAD)
+        out[i, 1] = float(y - PAD)
+        out[i, 2] = float(z - PAD)
     return out
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True)
-def theta_star_kernel(
-    occ: NDArray[np.bool_],
-    g: NDArray[np.float64],
-    start: int,
-    goal: int,
-    offs: NDArray[np.int64],
-    dxs: NDArray[np.int64],
-    dys: NDArray[np.int64],
-    costs: NDArray[np.float64],
-    w: float,
-    corner_cutting: bool,
-    max_expansions: int,
-    stop: NDArray[np.uint8],
-) -> tuple[int, NDArray[np.int32], float, int, int]:
-    """Basic Theta* (Nash et al. 2007) on the 8-connected grid, Euclidean heuristic.
+# ------------------------------------------------------------------ Theta*
+@nb.njit(cache=True, inline="always")
+def sees(ndim, occ2, occ3, climb_tan, strict, px, py, pz, nx, ny, nz):
+    """Line of sight between two padded cells: the walker of the dimension.
 
-    When the parent of the expanded node sees the neighbour (the project's
-    :func:`~forestnav.collision.segment_free_rule`, strict unless
-    ``corner_cutting``), the neighbour is linked to that parent with the
-    straight-line cost; otherwise to the expanded node by a grid move, under
-    the same corner rule. Same padded layout (``g`` a fresh copy of the
-    template), heap and key as :func:`best_first`.
+    2D: :func:`~forestnav.collision.segment_free_rule` on ``occ2`` (strict
+    unless corners may be cut); 3D: the checker's motion rule on ``occ3``
+    (:func:`~forestnav.collision.voxel.segment_valid3`: collision-free and within
+    the climb limit). The occupancy of the other dimension is a placeholder.
     """
-    wp = occ.shape[1] + 2
+    if ndim == 2:
+        seen = segment_free_rule(
+            occ2, float(px - 1), float(py - 1), float(nx - 1), float(ny - 1), strict
+        )
+    else:
+        seen = _valid3(occ3, climb_tan, px, py, pz, nx, ny, nz)
+    return seen
+
+
+@nb.njit(cache=True)
+def _valid3(occ, climb_tan, px, py, pz, nx, ny, nz):
+    # a call, not inlined: the 3D walker inlined beside the 2D one slows 2D Theta* 2x
+    return segment_valid3(
+        occ, climb_tan,
+        float(px - PAD), float(py - PAD), float(pz - PAD),
+        float(nx - PAD), float(ny - PAD), float(nz - PAD),
+    )  # fmt: skip
+
+
+@nb.njit(cache=True, inline="always")
+def euclid(ndim, dx, dy, dz):
+    """The Euclidean heuristic of the dimension."""
+    if ndim == 2:
+        return hdist(H_EUCLIDEAN, dx, dy)
+    return hdist3(H_EUCLIDEAN, dx, dy, dz)
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _theta_star(
+    ndim, occ2, occ3, climb_tan, g, sy, sz, start, goal, offs, costs, mdx, mdy, mdz, box_start,
+    box_off, w, corner_cutting, max_expansions, stop,
+):  # fmt: skip
+    """Basic Theta* (Nash et al. 2007), Euclidean heuristic, in ``ndim`` dimensions.
+
+    When the parent of the expanded node sees the neighbour (2D: the project's
+    :func:`~forestnav.collision.segment_free_rule`, strict unless
+    ``corner_cutting``; 3D: the checker's motion rule,
+    :func:`~forestnav.collision.voxel.segment_valid3`, collision-free and within
+    the climb limit ``climb_tan``), the neighbour is linked to that parent with
+    the straight-line cost; otherwise to the expanded node by a move, under the
+    same corner rule. Same padded layout (``g`` a fresh copy of the template)
+    and key as :func:`_best_first`, with the lazy-deletion heap.
+    """
     n = g.shape[0]
+    m = 8 if ndim == 2 else offs.shape[0]
     parent = np.empty(n, dtype=np.int32)
     closed = np.zeros(n, dtype=np.uint8)
     hk = np.empty(4096, np.float64)
     hn = np.empty(4096, np.int32)
-    gx = goal % wp
-    gy = goal // wp
+    gx, gy, gz = decode(ndim, goal, sy, sz)
     g[start] = 0.0
     parent[start] = start
     hk[0] = 0.0
@@ -731,27 +1031,21 @@ def theta_star_kernel(
         if (expanded & 255) == 0 and stop[0] != 0:
             status = ST_TIME
             break
-        cy = cur // wp
-        cx = cur - cy * wp
+        cx, cy, cz = decode(ndim, cur, sy, sz)
         par = parent[cur]
-        py = par // wp
-        px = par - py * wp
-        for i in range(8):
+        px, py, pz = decode(ndim, par, sy, sz)
+        for i in range(m):
             nb_ = cur + offs[i]
             if g[nb_] == -np.inf or closed[nb_]:
                 continue
-            if i >= 4 and not corner_cutting:
-                if (
-                    g[cur + offs[DIAG_A[i - 4]]] == -np.inf
-                    or g[cur + offs[DIAG_B[i - 4]]] == -np.inf
-                ):
-                    continue
-            nx = cx + dxs[i]
-            ny = cy + dys[i]
-            if par != cur and segment_free_rule(
-                occ, float(px - 1), float(py - 1), float(nx - 1), float(ny - 1), not corner_cutting
-            ):
-                ng = g[par] + math.sqrt(float((nx - px) ** 2 + (ny - py) ** 2))
+            if not move_ok(ndim, g, cur, offs, i, corner_cutting, box_start, box_off):
+                continue
+            nx = cx + mdx[i]
+            ny = cy + mdy[i]
+            nz = cz + mdz[i]
+            strict = not corner_cutting
+            if par != cur and sees(ndim, occ2, occ3, climb_tan, strict, px, py, pz, nx, ny, nz):
+                ng = g[par] + math.sqrt(float((nx - px) ** 2 + (ny - py) ** 2 + (nz - pz) ** 2))
                 via = par
             else:
                 ng = g[cur] + costs[i]
@@ -760,7 +1054,7 @@ def theta_star_kernel(
                 continue
             g[nb_] = ng
             parent[nb_] = via
-            h = w * hdist(H_EUCLIDEAN, float(abs(nx - gx)), float(abs(ny - gy)))
+            h = w * euclid(ndim, float(abs(nx - gx)), float(abs(ny - gy)), float(abs(nz - gz)))
             if size >= hk.shape[0]:
                 hk, hn = grow(hk, hn)
             push(hk, hn, size, ng + h + TIE * h, nb_)
@@ -769,3 +1063,29 @@ def theta_star_kernel(
     if status != ST_SUCCESS:
         return status, np.empty(0, dtype=np.int32), np.inf, expanded, generated
     return status, _trace(parent, start, goal), g[goal], expanded, generated
+
+
+def _make_theta(ndim: int) -> Callable[..., Any]:
+    @nb.njit(cache=True, error_model="numpy", nogil=True)
+    def theta(
+        occ2, occ3, climb_tan, g, sy, sz, start, goal, offs, costs, mdx, mdy, mdz, bs, bo, w, cc,
+        max_exp, stop,
+    ):  # fmt: skip
+        return _theta_star(
+            ndim, occ2, occ3, climb_tan, g, sy, sz, start, goal, offs, costs, mdx, mdy, mdz, bs, bo,
+            w, cc, max_exp, stop,
+        )  # fmt: skip
+
+    return theta
+
+
+_THETA: dict[int, Callable[..., Any]] = {}
+
+
+def theta_star_entry(ndim: int = 2) -> Callable[..., Any]:
+    """The compiled Theta* of a dimension: ``(occ2, occ3, climb_tan, g, sy, sz, start, goal,
+    offs, costs, mdx, mdy, mdz, box_start, box_off, w, corner_cutting, max_expansions,
+    stop)``; ``occ2`` the 2D occupancy, ``occ3`` the 3D one (the other a placeholder)."""
+    if ndim not in _THETA:
+        _THETA[ndim] = _make_theta(ndim)
+    return _THETA[ndim]

@@ -383,7 +383,7 @@ def plan_apf(problem: PlanningProblem, config: APFConfig | None = None) -> PlanR
     # (8 B each for the path and the positions), the seen flags, temporaries
     check_planner_memory(64.0 * ch.grid.width * ch.grid.height, name, ch.grid.shape)
     grid = ch.grid.with_occupancy(ch.occupancy)
-    u = potential(grid, problem.goal, cfg)
+    u = potential(grid, (problem.goal[0], problem.goal[1]), cfg)
     t_field = time.perf_counter() - t0
     (sx, sy), (gx, gy) = problem.start, problem.goal
     mode = _ESCAPE_WALK if cfg.escape == "random_walk" else _ESCAPE_VIRTUAL

@@ -12,7 +12,7 @@ from typing import Literal
 
 from forestnav.config import BaseConfig, param
 
-__all__ = ["PlannerConfig", "PostConfig", "PruneMethod", "ValidityConfig"]
+__all__ = ["PlannerConfig", "PostConfig", "PruneMethod", "ValidityConfig", "VoxelValidityConfig"]
 
 
 PruneMethod = Literal["none", "classic", "paper", "optimal"]
@@ -60,6 +60,37 @@ class ValidityConfig(BaseConfig):
     )
     corner_cutting: bool = param(
         False, "diagonal moves and motions may touch obstacle corners (pyastar2d's rule)"
+    )
+
+
+@dataclass(frozen=True)
+class VoxelValidityConfig(ValidityConfig):
+    """What a valid voxel and a valid motion are on a voxel map.
+
+    Attributes
+    ----------
+    clearance_m
+        Total safety margin from the raw obstacles, metres (a ball around every
+        obstacle voxel; the map's own inflation counts).
+    corner_cutting
+        Must stay False: 3D motions use the strict rule.
+    min_height_m, max_height_m
+        Vertical limits in metres above ground (``None``: the map's layers).
+    max_climb_deg
+        Steepest climb or descent of any motion, degrees (90: no limit). The
+        searches leave out the moves steeper than this, and pruning and smoothing
+        check it on every segment they make.
+    """
+
+    min_height_m: float | None = param(None, "lowest allowed height above ground", unit="m")
+    max_height_m: float | None = param(None, "highest allowed height above ground", unit="m")
+    max_climb_deg: float = param(
+        90.0,
+        "steepest climb or descent of a motion (90 = no limit)",
+        unit="deg",
+        min=0,
+        max=90,
+        min_open=True,
     )
 
 

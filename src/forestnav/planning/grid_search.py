@@ -1,5 +1,16 @@
-"""Grid searches built on the one compiled kernel: A*, Dijkstra, weighted A*,
-the paper's improved A*, and Theta*.
+"""The searches of the one compiled kernel, on grids and on voxel maps: A*, Dijkstra,
+weighted A*, the paper's improved A*, and Theta*.
+
+Each ``plan_*`` function takes a :class:`~forestnav.planning.problem.PlanningProblem`
+of either dimension and returns a :class:`~forestnav.planning.result.PlanResult`
+with ``(N, 2)`` cells or ``(N, 3)`` voxels. On a voxel map the search configs
+are the 2D ones with the neighbourhood counted in voxels (26 or 6:
+:class:`AStar3DConfig` and its siblings); every other field means what it
+means in 2D. Moves on voxels are 26-connected with Euclidean costs (1, sqrt 2,
+sqrt 3) and allowed only when every voxel of their bounding box is free; a
+climb limit below 90 degrees changes the move set
+(:func:`~forestnav.planning._kernel.move_table`). ``stats.cost`` is the path's
+cost in cells (voxels).
 
 "Nodes traversed" in the paper is read as ``stats.expanded``: the number of
 nodes closed (popped from the open list and expanded). ``stats.generated``
@@ -11,12 +22,13 @@ from __future__ import annotations
 import functools
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Literal, NamedTuple, cast
 
 import numpy as np
 
-from forestnav.collision.checker import GridChecker
+from forestnav.collision.protocol import Checker
 from forestnav.config import param
 from forestnav.errors import InvalidParameterError
 from forestnav.limits import check_planner_memory
@@ -28,12 +40,19 @@ from forestnav.planning.result import PlanResult, SearchStats, precheck, resolve
 from forestnav.planning.workspace import template, workspace
 
 __all__ = [
+    "CONFIGS3",
+    "SETUPS",
+    "AStar3DConfig",
     "AStarConfig",
+    "Dijkstra3DConfig",
     "DijkstraConfig",
+    "ImprovedAStar3DConfig",
     "ImprovedAStarConfig",
     "ThetaStarConfig",
+    "WeightedAStar3DConfig",
     "WeightedAStarConfig",
     "expanded_cells",
+    "frame",
     "plan_astar",
     "plan_dijkstra",
     "plan_improved_astar",
@@ -180,19 +199,63 @@ class ThetaStarConfig(PlannerConfig):
     max_expansions: int = param(0, "stop after this many expansions (0 = no limit)", min=0)
 
 
+@dataclass(frozen=True)
+class AStar3DConfig(AStarConfig):
+    """Traditional A* on voxels: ``f = g + h``; ``octile`` is the 26-connected octile distance.
+
+    With a climb limit below 35.26 degrees the move set holds two-voxel climbing
+    moves, for which the octile distance overestimates; the search then uses the
+    Euclidean distance (recorded as ``heuristic_used`` in the result's params).
+    """
+
+    # the 2D field's values name the 2D neighbourhoods; here they are 26 or 6
+    connectivity: Literal[6, 26] = param(26, "neighbours of a voxel (26 or 6)")  # type: ignore[assignment]
+
+
+@dataclass(frozen=True)
+class Dijkstra3DConfig(DijkstraConfig):
+    """Dijkstra's algorithm on voxels."""
+
+    connectivity: Literal[6, 26] = param(26, "neighbours of a voxel (26 or 6)")  # type: ignore[assignment]
+
+
+@dataclass(frozen=True)
+class WeightedAStar3DConfig(WeightedAStarConfig):
+    """Fixed-weight A* on voxels, ``f = g + w h``."""
+
+    connectivity: Literal[6, 26] = param(26, "neighbours of a voxel (26 or 6)")  # type: ignore[assignment]
+
+
+@dataclass(frozen=True)
+class ImprovedAStar3DConfig(ImprovedAStarConfig):
+    """The paper's improved A* on voxels: Eq. (3)-(6) with ``d``, ``L`` and ``beta`` in 3D.
+
+    ``beta`` (Eq. 4) is the angle between the 3D move and the 3D direction to the
+    goal; ``d`` and ``L`` are 3D Euclidean distances in voxels. Every field as in
+    :class:`ImprovedAStarConfig`.
+    """
+
+    connectivity: Literal[6, 26] = param(26, "neighbours of a voxel (26 or 6)")  # type: ignore[assignment]
+
+
+#: the config of each search on a voxel map, by its config on a grid
+CONFIGS3: dict[type, type] = {
+    AStarConfig: AStar3DConfig,
+    DijkstraConfig: Dijkstra3DConfig,
+    WeightedAStarConfig: WeightedAStar3DConfig,
+    ImprovedAStarConfig: ImprovedAStar3DConfig,
+    ThetaStarConfig: ThetaStarConfig,
+}
+
+
 # ----------------------------------------------------------------------- glue
-def _node(cell: tuple[int, int], wp: int) -> int:
-    """The padded node index of cell ``(x, y)``."""
-    return (cell[1] + 1) * wp + cell[0] + 1
-
-
-def _to_cells(nodes: np.ndarray, problem: PlanningProblem) -> tuple[np.ndarray, np.ndarray]:
-    """Kernel nodes to the path in cells and in world metres, in one compiled pass."""
-    g = problem.grid
-    return K.node_cells(
-        nodes, g.width + 2, float(g.origin[0]), float(g.origin[1]), float(g.resolution), g.height
-    )
-
+_COST4 = K._COST.copy()
+_COST4[4:] = np.inf  # 4-connectivity: no diagonal moves
+_PLAIN = K.PolicyParams()  # the plain policies' parameters: heuristic weight 1
+_NO_RECORD = np.empty(0, np.int32)
+#: Theta*'s placeholder occupancy of the other dimension
+_NO_OCC2 = np.zeros((1, 1), np.bool_)
+_NO_OCC3 = np.zeros((1, 1, 1), np.bool_)
 
 _STATUS = {
     K.ST_SUCCESS: Status.SUCCESS,
@@ -202,79 +265,113 @@ _STATUS = {
 }
 
 
-_COST4 = K._COST.copy()
-_COST4[4:] = np.inf  # 4-connectivity: no diagonal moves
-_PLAIN = K.PolicyParams()  # the plain policies' parameters: heuristic weight 1
+class Frame(NamedTuple):
+    """The kernel's view of a map: padded strides, the moves and the corner rule.
 
+    ``node(cell)`` is the padded node index of a cell (voxel); ``path(nodes)``
+    the cells (voxels) and world points of a path of nodes.
+    """
 
-def _costs(connectivity: int) -> np.ndarray:
-    """Step costs in the kernel's neighbour order; 4-connectivity disables diagonals."""
-    return K._COST if connectivity == 8 else _COST4
+    ndim: int
+    sy: int
+    sz: int
+    offs: np.ndarray
+    costs: np.ndarray
+    mdx: np.ndarray
+    mdy: np.ndarray
+    mdz: np.ndarray
+    box_start: np.ndarray
+    box_off: np.ndarray
+    long: bool
+
+    def node(self, c: tuple[int, ...]) -> int:
+        if self.ndim == 2:
+            return (c[1] + 1) * self.sy + c[0] + 1
+        return (c[2] + K.PAD) * self.sz + (c[1] + K.PAD) * self.sy + c[0] + K.PAD
+
+    def moves(self) -> tuple[Any, ...]:
+        """The move arrays, as every entry takes them after the start and the goal."""
+        return self[3:10]
 
 
 @functools.lru_cache(maxsize=64)
-def _offsets(wp: int) -> np.ndarray:
-    """Neighbour offsets for a padded width (cached: per-call numpy work shows on small maps)."""
-    return K.neighbour_offsets(wp)
+def _frame2(width: int, height: int, connectivity: int) -> Frame:
+    wp = width + 2
+    offs = K.neighbour_offsets(wp)
+    costs = K._COST if connectivity == 8 else _COST4
+    return Frame(2, wp, wp * (height + 2), offs, costs, K._DX, K._DY, K._DZ, K.NO_BOX,
+                 K.NO_BOX, False)  # fmt: skip
 
 
-_NO_RECORD = np.empty(0, np.int32)
+@functools.lru_cache(maxsize=64)
+def _frame3(nx: int, ny: int, connectivity: int, max_climb_deg: float) -> Frame:
+    table = K.move_table(int(connectivity), max_climb_deg)
+    sy = nx + 2 * K.PAD
+    sz = sy * (ny + 2 * K.PAD)
+    offs, box_off = table.offsets(sy, sz)
+    return Frame(3, sy, sz, offs, table.cost, table.dx, table.dy, table.dz, table.box_start,
+                 box_off, table.long)  # fmt: skip
 
 
-def _run(
+def frame(checker: Checker, connectivity: int) -> Frame:
+    """The :class:`Frame` of a checker's map for a connectivity (cached per map shape)."""
+    g = checker.grid
+    if checker.dim == 2:
+        if connectivity not in (4, 8):
+            raise InvalidParameterError(
+                f"connectivity on a grid must be 4 or 8, got {connectivity}", field="connectivity"
+            )
+        return _frame2(g.width, g.height, int(connectivity))
+    return _frame3(g.nx, g.ny, int(connectivity), float(cast(Any, checker).max_climb_deg))
+
+
+def _path(fr: Frame, nodes: np.ndarray, grid: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Kernel nodes to the path in cells (voxels) and in world metres."""
+    if fr.ndim == 2:
+        o = grid.origin
+        return K.node_cells(nodes, fr.sy, float(o[0]), float(o[1]), float(grid.resolution),
+                            grid.height)  # fmt: skip
+    vox = K.node_voxels(nodes, fr.sy, fr.sz)
+    return vox, grid.voxel_to_world(vox)
+
+
+def _memory(problem: PlanningProblem, fr: Frame, per_node: float, what: str) -> None:
+    """Refuse a search whose arrays would not fit (``per_node`` bytes per padded node)."""
+    g = problem.grid
+    nodes = fr.sz * (1 if fr.ndim == 2 else g.nz + 2 * K.PAD)
+    check_planner_memory(per_node * nodes, what, g.shape)
+
+
+def _result(
     problem: PlanningProblem,
-    cfg: Any,
-    setup: SearchSetup,
-    record: np.ndarray = _NO_RECORD,
+    fr: Frame,
+    name: str,
+    params: dict[str, Any],
+    out: tuple[Any, ...],
+    t0: float,
 ) -> PlanResult:
-    """Run the kernel for one query as ``setup`` says and wrap the result.
-
-    ``record`` (int32, padded node indices) receives the first ``len(record)``
-    expanded nodes in order (:func:`expanded_cells`).
-    """
-    t0 = time.perf_counter()
-    name, policy, reopen, consistent = setup.name, setup.policy, setup.reopen, setup.consistent
-    pp = _for_query(setup, cfg, problem.start, problem.goal)
-    params, failed = precheck(name, cfg, problem)
-    if failed is not None:
-        return failed
-    ch = problem.checker
-    wp = problem.grid.width + 2
-    # g (8 B), heap (16 B), heap positions and touched cells (4 B each), parents (4 B)
-    check_planner_memory((36 if reopen else 32) * wp * (problem.grid.height + 2), name,
-                         problem.grid.shape)  # fmt: skip
-    search = K.search_entry(policy, consistent=consistent, reopen=reopen)
-    with workspace(ch) as ws, time_budget(cfg.max_time_s) as stop:
-        code, nodes, cost, expanded, generated = search(
-            ws.g,
-            wp,
-            _node(problem.start, wp),
-            _node(problem.goal, wp),
-            _offsets(wp),
-            _costs(cfg.connectivity),
-            ch.corner_cutting,
-            pp,
-            reopen,
-            cfg.max_expansions,
-            stop,
-            record,
-        )
+    """The result of a kernel's ``(code, nodes, cost, expanded, generated)``."""
+    code, nodes, cost, expanded, generated = out
     status = _STATUS[int(code)]
     if status is not Status.SUCCESS:
         stats = SearchStats(int(expanded), int(generated), int(expanded), time.perf_counter() - t0)
         return PlanResult.failure(problem, name, status, stats, params)
-    path, world = _to_cells(nodes, problem)
+    path, world = _path(fr, nodes, problem.grid)
     t = time.perf_counter() - t0
-    stats = SearchStats(int(expanded), int(generated), int(expanded), t, float(cost), {"search": t})
+    c = float(cost) if math.isfinite(cost) else math.inf
+    stats = SearchStats(int(expanded), int(generated), int(expanded), t, c, {"search": t})
     return PlanResult(Status.SUCCESS, name, path, world, stats, params)
 
 
 @dataclass(frozen=True)
 class SearchSetup:
-    """How a grid search runs the kernel: its name, policy, parameters and mode.
+    """How a search runs the kernel: its name, policy, parameters and mode.
 
     ``improved``: the policy's parameters depend on the query (``L`` and the
-    segment threshold, filled in by :func:`improved_params`).
+    segment threshold, filled in by :func:`improved_params`). ``heuristic_used``:
+    the heuristic the search runs with when it is not the configured one (the
+    octile distance overestimates the two-voxel climbing moves of a 3D move set
+    under a steep climb limit: then the Euclidean one).
     """
 
     name: str
@@ -283,85 +380,66 @@ class SearchSetup:
     consistent: bool
     reopen: bool = False
     improved: bool = False
+    heuristic_used: str = ""
 
 
-def setup_astar(cfg: AStarConfig) -> SearchSetup:
+def _used(heuristic: str, fr: Frame) -> str:
+    return "euclidean" if heuristic == "octile" and fr.long else heuristic
+
+
+def _plain(name: str, heuristic: str, w: float, cfg: Any, fr: Frame) -> SearchSetup:
+    used = _used(heuristic, fr)
+    # octile/euclidean/chebyshev/zero are consistent on every move set; Manhattan
+    # only on the 4- and 6-connected ones
+    few = 4 if fr.ndim == 2 else 6
+    consistent = w == 1.0 and (used != "manhattan" or cfg.connectivity == few)
+    pp = _PLAIN if w == 1.0 else K.PolicyParams(w=w)
+    return SearchSetup(name, K.PLAIN_POLICIES[used], pp, consistent,
+                       heuristic_used=used if used != heuristic else "")  # fmt: skip
+
+
+def setup_astar(cfg: AStarConfig, fr: Frame) -> SearchSetup:
     """Traditional A*."""
-    # octile/euclidean/chebyshev/zero are consistent on both move sets; Manhattan only on 4
-    consistent = cfg.heuristic != "manhattan" or cfg.connectivity == 4
-    return SearchSetup("astar", K.PLAIN_POLICIES[cfg.heuristic], _PLAIN, consistent)
+    return _plain("astar", cfg.heuristic, 1.0, cfg, fr)
 
 
-def setup_dijkstra(cfg: DijkstraConfig) -> SearchSetup:
+def setup_dijkstra(cfg: DijkstraConfig, fr: Frame) -> SearchSetup:
     """Dijkstra's algorithm."""
     return SearchSetup("dijkstra", K.PLAIN_POLICIES["zero"], _PLAIN, True)
 
 
-def setup_weighted_astar(cfg: WeightedAStarConfig) -> SearchSetup:
+def setup_weighted_astar(cfg: WeightedAStarConfig, fr: Frame) -> SearchSetup:
     """Fixed-weight A*."""
-    consistent = cfg.w == 1.0 and cfg.heuristic != "manhattan"
-    return SearchSetup(
-        "weighted_astar", K.PLAIN_POLICIES[cfg.heuristic], K.PolicyParams(w=cfg.w), consistent
-    )
+    return _plain("weighted_astar", cfg.heuristic, cfg.w, cfg, fr)
 
 
-def setup_improved_astar(cfg: ImprovedAStarConfig) -> SearchSetup:
+def setup_improved_astar(cfg: ImprovedAStarConfig, fr: Frame) -> SearchSetup:
     """The paper's improved search (query-independent parameters; see :func:`improved_params`)."""
+    used = _used(cfg.heuristic, fr)
     return SearchSetup(
         "improved_astar",
         K.IMPROVED_POLICY,
-        improved_params(cfg, (0, 0), (0, 0)),
+        _PLAIN,
         False,
         reopen=cfg.reopen,
         improved=True,
+        heuristic_used=used if used != cfg.heuristic else "",
     )
 
 
-def _for_query(
-    setup: SearchSetup, cfg: Any, start: tuple[int, int], goal: tuple[int, int]
-) -> K.PolicyParams:
-    return improved_params(cfg, start, goal) if setup.improved else setup.pp
-
-
-def plan_astar(problem: PlanningProblem, config: AStarConfig | None = None) -> PlanResult:
-    """Traditional A*: optimal octile-cost grid path (with an admissible heuristic).
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from forestnav import GridMap, PlanningProblem
-    >>> occ = np.zeros((5, 5), bool); occ[1:4, 2] = True
-    >>> r = plan_astar(PlanningProblem(GridMap(occ), (0, 2), (4, 2)))
-    >>> r.status.name, round(r.stats.cost, 3)
-    ('SUCCESS', 6.828)
-    """
-    cfg = config or AStarConfig()
-    return _run(problem, cfg, setup_astar(cfg))
-
-
-def plan_dijkstra(problem: PlanningProblem, config: DijkstraConfig | None = None) -> PlanResult:
-    """Dijkstra's algorithm (uniform-cost search) on the 8- or 4-connected grid."""
-    cfg = config or DijkstraConfig()
-    return _run(problem, cfg, setup_dijkstra(cfg))
-
-
-def plan_weighted_astar(
-    problem: PlanningProblem, config: WeightedAStarConfig | None = None
-) -> PlanResult:
-    """Fixed-weight A*, ``f = g + w h`` (the paper's ref. [38]); closed nodes are not reopened."""
-    cfg = config or WeightedAStarConfig()
-    return _run(problem, cfg, setup_weighted_astar(cfg))
-
-
 def improved_params(
-    cfg: ImprovedAStarConfig, start: tuple[int, int], goal: tuple[int, int]
+    cfg: ImprovedAStarConfig,
+    start: tuple[int, ...],
+    goal: tuple[int, ...],
+    heuristic: str = "",
 ) -> K.PolicyParams:
     """The kernel's parameters of the improved policy for one query.
 
-    ``L`` is the Euclidean start-goal distance in cells, and the segment
-    threshold ``segment_fraction * L``.
+    ``L`` is the Euclidean start-goal distance in cells (voxels), and the
+    segment threshold ``segment_fraction * L``; ``heuristic`` overrides the
+    configured ``h_d`` (a search's ``heuristic_used``).
     """
-    big_l = math.hypot(goal[0] - start[0], goal[1] - start[1])
+    big_l = math.dist(start, goal)
     return K.PolicyParams(
         a=cfg.a,
         b=cfg.b,
@@ -372,21 +450,95 @@ def improved_params(
         steering=cfg.steering,
         k=cfg.k,
         big_l=big_l,
-        h_kind=K.HEURISTICS[cfg.heuristic],
+        h_kind=K.HEURISTICS[heuristic or cfg.heuristic],
         min_weight=cfg.min_weight,
         max_weight=math.inf if cfg.max_weight is None else cfg.max_weight,
     )
+
+
+def _config(problem: PlanningProblem, config: Any, cls: type) -> Any:
+    """The given config, or the default of the search on the problem's kind of map."""
+    if config is not None:
+        return config
+    return CONFIGS3[cls]() if problem.dim == 3 else cls()
+
+
+def _run(
+    problem: PlanningProblem,
+    cfg: Any,
+    setup_of: Callable[[Any, Frame], SearchSetup],
+    record: np.ndarray = _NO_RECORD,
+) -> PlanResult:
+    """Run the kernel for one query as the search's setup says and wrap the result.
+
+    ``record`` (int32, padded node indices) receives the first ``len(record)``
+    expanded nodes in order (:func:`expanded_cells`).
+    """
+    t0 = time.perf_counter()
+    ch = problem.checker
+    fr = frame(ch, cfg.connectivity)
+    setup = setup_of(cfg, fr)
+    name = setup.name
+    params, failed = precheck(name, cfg, problem)
+    if setup.heuristic_used:
+        params["heuristic_used"] = setup.heuristic_used
+    if failed is not None:
+        return failed
+    pp = setup.pp
+    if setup.improved:
+        pp = improved_params(cfg, problem.start, problem.goal, setup.heuristic_used)
+    # g (8 B), heap (16 B), heap positions and touched cells (4 B each), parents (4 B)
+    _memory(problem, fr, 36 if setup.reopen else 32, name)
+    search = K.search_entry(setup.policy, consistent=setup.consistent, reopen=setup.reopen,
+                            ndim=fr.ndim)  # fmt: skip
+    with workspace(ch) as ws, time_budget(cfg.max_time_s) as stop:
+        out = search(
+            ws.g, fr.sy, fr.sz, fr.node(problem.start), fr.node(problem.goal), *fr.moves(),
+            ch.corner_cutting, pp, setup.reopen, cfg.max_expansions, stop, record,
+        )  # fmt: skip
+    return _result(problem, fr, name, params, out, t0)
+
+
+def plan_astar(problem: PlanningProblem, config: AStarConfig | None = None) -> PlanResult:
+    """Traditional A*: an optimal path of the move set (with an admissible heuristic).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from forestnav import GridMap, PlanningProblem
+    >>> from forestnav.maps.voxel import VoxelMap
+    >>> occ = np.zeros((5, 5), bool); occ[1:4, 2] = True
+    >>> r = plan_astar(PlanningProblem(GridMap(occ), (0, 2), (4, 2)))
+    >>> r.status.name, round(r.stats.cost, 3)
+    ('SUCCESS', 6.828)
+    >>> occ = np.zeros((3, 5, 5), bool); occ[:, 1:4, 2] = True
+    >>> r = plan_astar(PlanningProblem(VoxelMap(occ), (0, 2, 1), (4, 2, 1)))
+    >>> r.status.name, r.path.shape[1], round(r.stats.cost, 3)
+    ('SUCCESS', 3, 6.828)
+    """
+    return _run(problem, _config(problem, config, AStarConfig), setup_astar)
+
+
+def plan_dijkstra(problem: PlanningProblem, config: DijkstraConfig | None = None) -> PlanResult:
+    """Dijkstra's algorithm (uniform-cost search) on the grid or the voxels."""
+    return _run(problem, _config(problem, config, DijkstraConfig), setup_dijkstra)
+
+
+def plan_weighted_astar(
+    problem: PlanningProblem, config: WeightedAStarConfig | None = None
+) -> PlanResult:
+    """Fixed-weight A*, ``f = g + w h`` (the paper's ref. [38]); closed nodes are not reopened."""
+    return _run(problem, _config(problem, config, WeightedAStarConfig), setup_weighted_astar)
 
 
 def plan_improved_astar(
     problem: PlanningProblem, config: ImprovedAStarConfig | None = None
 ) -> PlanResult:
     """The paper's improved A* search, Eq. (3)-(6); see :class:`ImprovedAStarConfig`."""
-    cfg = config or ImprovedAStarConfig()
-    return _run(problem, cfg, setup_improved_astar(cfg))
+    return _run(problem, _config(problem, config, ImprovedAStarConfig), setup_improved_astar)
 
 
-#: the searches :func:`plan_many_searches` runs in one compiled loop
+#: the searches that record their expansions and run many queries in one compiled loop
 SETUPS: dict[Any, Any] = {
     plan_astar: setup_astar,
     plan_dijkstra: setup_dijkstra,
@@ -398,10 +550,10 @@ SETUPS: dict[Any, Any] = {
 def expanded_cells(
     problem: PlanningProblem, func: Any, config: Any
 ) -> tuple[PlanResult, np.ndarray]:
-    """The search ``func`` (a grid search of :data:`SETUPS`) with its expanded cells.
+    """The search ``func`` (a search of :data:`SETUPS`) with its expanded cells.
 
     Returns the search's result, the very one ``func(problem, config)`` returns,
-    and the ``(E, 2)`` cells ``(x, y)`` it expanded ("nodes traversed"), in
+    and the ``(E, dim)`` cells (voxels) it expanded ("nodes traversed"), in
     order of expansion: ``E == result.stats.expanded``. The array costs 4 bytes
     per cell of the map, so it is a separate call, for figures and the page.
 
@@ -420,91 +572,89 @@ def expanded_cells(
             "weighted_astar, improved_astar and the presets built on them)",
             field="planner",
         )
-    grid = problem.grid
-    wp = grid.width + 2
-    n = wp * (grid.height + 2)
-    check_planner_memory(4.0 * n, "recording the expanded cells", grid.shape)
+    cfg = _config(problem, config, type(config) if config is not None else AStarConfig)
+    fr = frame(problem.checker, cfg.connectivity)
+    n = fr.sz * (1 if fr.ndim == 2 else problem.grid.nz + 2 * K.PAD)
+    check_planner_memory(4.0 * n, "recording the expanded cells", problem.grid.shape)
     record = np.empty(n, np.int32)
-    res = _run(problem, config, SETUPS[func](config), record)
+    res = _run(problem, cfg, SETUPS[func], record)
     k = min(int(res.stats.expanded), n)
-    nodes = record[:k].astype(np.int64)
-    cells = np.stack([nodes % wp - 1, nodes // wp - 1], axis=1)
-    return res, cells
+    nodes = record[:k]
+    if fr.ndim == 2:
+        cells = K.node_cells(nodes, fr.sy)[0]
+    else:
+        cells = K.node_voxels(nodes, fr.sy, fr.sz)
+    return res, cells.astype(np.int64)
 
 
 def plan_many_searches(
-    checker: GridChecker, starts: np.ndarray, goals: np.ndarray, func: Any, config: Any
+    checker: Checker, starts: np.ndarray, goals: np.ndarray, func: Any, config: Any
 ) -> list[PlanResult]:
-    """Run one grid search on many queries of one checker in one compiled loop.
+    """Run one search on many queries of one checker in one compiled loop.
 
-    ``starts``, ``goals``: ``(N, 2)`` integer cells. Equal, query by query, to
-    ``func(PlanningProblem(checker, start, goal), config)`` (same statuses,
-    paths, costs and expansion counts; ``time_s`` is the loop's time shared out
-    evenly). Queries that fail the problem check get their failure result
-    without a search; the check is done for all queries at once.
+    ``starts``, ``goals``: ``(N, dim)`` integer cells (voxels). Equal, query by
+    query, to ``func(PlanningProblem(checker, start, goal), config)`` (same
+    statuses, paths, costs and expansion counts; ``time_s`` is the loop's time
+    shared out evenly). Queries that fail the problem check get their failure
+    result without a search.
     """
-    setup = SETUPS[func](config)
     n = starts.shape[0]
-    grid = checker.grid
-    wp = grid.width + 2
-    sx, sy, gx, gy = starts[:, 0], starts[:, 1], goals[:, 0], goals[:, 1]
-    inside = (
-        (sx >= 0) & (sx < grid.width) & (sy >= 0) & (sy < grid.height)
-        & (gx >= 0) & (gx < grid.width) & (gy >= 0) & (gy < grid.height)
-    )  # fmt: skip
-    ok = inside.copy()
-    ok[inside] = (
-        ~checker.occupancy[sy[inside], sx[inside]] & ~checker.occupancy[gy[inside], gx[inside]]
-    )
+    fr = frame(checker, config.connectivity)
+    setup = SETUPS[func](config, fr)
     params = resolved_params_of(setup.name, config, checker)
+    if setup.heuristic_used:
+        params["heuristic_used"] = setup.heuristic_used
+    problems = [
+        PlanningProblem(checker, tuple(a), tuple(b)) for a, b in zip(starts, goals, strict=True)
+    ]
     results: list[PlanResult | None] = [None] * n
-    for i in np.flatnonzero(~ok).tolist():
-        problem = PlanningProblem(checker, tuple(starts[i]), tuple(goals[i]))
+    todo = []
+    for i, problem in enumerate(problems):
         status = problem.check()
-        assert status is not None
-        results[i] = PlanResult.failure(problem, setup.name, status, params=params)
-    todo = np.flatnonzero(ok)
-    if todo.size:
-        s_nodes = ((sy[todo] + 1) * wp + sx[todo] + 1).astype(np.int64)
-        g_nodes = ((gy[todo] + 1) * wp + gx[todo] + 1).astype(np.int64)
-        if setup.improved:
-            big_l = np.hypot(gx[todo] - sx[todo], gy[todo] - sy[todo]).astype(np.float64)
-            thr = config.segment_fraction * big_l
+        if status is None:
+            todo.append(i)
         else:
-            big_l = np.zeros(todo.size)
-            thr = np.zeros(todo.size)
-        check_planner_memory(36 * wp * (grid.height + 2), setup.name, grid.shape)
-        entry = K.batch_entry(setup.policy, consistent=setup.consistent, reopen=setup.reopen)
+            results[i] = PlanResult.failure(problem, setup.name, status, params=dict(params))
+    if todo:
+        s_nodes = np.array([fr.node(problems[i].start) for i in todo], dtype=np.int64)
+        g_nodes = np.array([fr.node(problems[i].goal) for i in todo], dtype=np.int64)
+        if setup.improved:
+            pps = [improved_params(config, problems[i].start, problems[i].goal,
+                                   setup.heuristic_used) for i in todo]  # fmt: skip
+            pp = pps[0]
+            big_l = np.array([p.big_l for p in pps], dtype=np.float64)
+            thr = np.array([p.threshold for p in pps], dtype=np.float64)
+        else:
+            pp = setup.pp
+            big_l = np.zeros(len(todo))
+            thr = np.zeros(len(todo))
+        _memory(problems[todo[0]], fr, 36, setup.name)
+        entry = K.batch_entry(setup.policy, consistent=setup.consistent, reopen=setup.reopen,
+                              ndim=fr.ndim)  # fmt: skip
         t0 = time.perf_counter()
         with workspace(checker) as ws, time_budget(config.max_time_s) as stop:
             codes, costs, expanded, generated, flat, offsets = entry(
-                ws.g, wp, s_nodes, g_nodes, _offsets(wp), _costs(config.connectivity),
-                checker.corner_cutting, setup.pp, big_l, thr, setup.reopen, config.max_expansions,
-                stop,
+                ws.g, fr.sy, fr.sz, s_nodes, g_nodes, *fr.moves(), checker.corner_cutting, pp,
+                big_l, thr, setup.reopen, config.max_expansions, stop,
             )  # fmt: skip
-        share = (time.perf_counter() - t0) / todo.size
-        ox, oy, res, h = (
-            float(grid.origin[0]),
-            float(grid.origin[1]),
-            float(grid.resolution),
-            grid.height,
-        )
-        for k, i in enumerate(todo.tolist()):
+        share = (time.perf_counter() - t0) / len(todo)
+        for k, i in enumerate(todo):
             e, g = int(expanded[k]), int(generated[k])
             status = _STATUS[int(codes[k])]
             if status is not Status.SUCCESS:
-                problem = PlanningProblem(checker, tuple(starts[i]), tuple(goals[i]))
                 stats = SearchStats(e, g, e, share)
-                results[i] = PlanResult.failure(problem, setup.name, status, stats, params)
+                results[i] = PlanResult.failure(
+                    problems[i], setup.name, status, stats, dict(params)
+                )
                 continue
-            path, world = K.node_cells(flat[offsets[k] : offsets[k + 1]], wp, ox, oy, res, h)
+            path, world = _path(fr, flat[offsets[k] : offsets[k + 1]], checker.grid)
             stats = SearchStats(e, g, e, share, float(costs[k]), {"search": share})
             results[i] = PlanResult(Status.SUCCESS, setup.name, path, world, stats, dict(params))
     return [r for r in results if r is not None]
 
 
 def plan_theta_star(problem: PlanningProblem, config: ThetaStarConfig | None = None) -> PlanResult:
-    """Theta*: any-angle paths whose legs pass the problem's checker."""
+    """Theta*: any-angle paths whose legs pass the problem's checker (2D and 3D)."""
     cfg = config or ThetaStarConfig()
     t0 = time.perf_counter()
     name = "theta_star"
@@ -512,30 +662,15 @@ def plan_theta_star(problem: PlanningProblem, config: ThetaStarConfig | None = N
     if failed is not None:
         return failed
     ch = problem.checker
-    wp = problem.grid.width + 2
+    fr = frame(ch, 8 if problem.dim == 2 else 26)
     # g (8 B), parents (4 B), closed flags (1 B), heap entries (12 B, grows with the open list)
-    check_planner_memory(25 * wp * (problem.grid.height + 2), name, problem.grid.shape)
+    _memory(problem, fr, 25, name)
+    climb_tan = float(getattr(ch, "climb_tan", math.inf))
+    occ2, occ3 = (ch.occupancy, _NO_OCC3) if fr.ndim == 2 else (_NO_OCC2, ch.occupancy)
     with time_budget(cfg.max_time_s) as stop:
-        code, nodes, cost, expanded, generated = K.theta_star_kernel(
-            ch.occupancy,
-            template(ch).copy(),
-            _node(problem.start, wp),
-            _node(problem.goal, wp),
-            _offsets(wp),
-            K._DX,
-            K._DY,
-            K._COST,
-            cfg.w,
-            ch.corner_cutting,
-            cfg.max_expansions,
-            stop,
-        )
-    status = _STATUS[int(code)]
-    if status is not Status.SUCCESS:
-        stats = SearchStats(int(expanded), int(generated), int(expanded), time.perf_counter() - t0)
-        return PlanResult.failure(problem, name, status, stats, params)
-    path, world = _to_cells(nodes, problem)
-    t = time.perf_counter() - t0
-    c = float(cost) if math.isfinite(cost) else math.inf
-    stats = SearchStats(int(expanded), int(generated), int(expanded), t, c, {"search": t})
-    return PlanResult(Status.SUCCESS, name, path, world, stats, params)
+        out = K.theta_star_entry(fr.ndim)(
+            occ2, occ3, climb_tan, template(ch).copy(), fr.sy, fr.sz, fr.node(problem.start),
+            fr.node(problem.goal), *fr.moves(), float(cfg.w), ch.corner_cutting,
+            cfg.max_expansions, stop,
+        )  # fmt: skip
+    return _result(problem, fr, name, params, out, t0)

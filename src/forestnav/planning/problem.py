@@ -1,16 +1,20 @@
-"""Planning problems and the statuses every planner returns."""
+"""Planning problems (on grids and on voxel maps) and the statuses every planner returns."""
 
 from __future__ import annotations
 
 import enum
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from forestnav.collision.checker import CellState, GridChecker
+from forestnav.collision.protocol import Checker
+from forestnav.collision.voxel import VoxelChecker
 from forestnav.errors import ProblemError
 from forestnav.maps.grid import GridMap
+from forestnav.maps.voxel import VoxelMap
 
 __all__ = ["PlanningProblem", "Status", "endpoint_status"]
 
@@ -56,29 +60,35 @@ _BAD_INPUT = frozenset(
 )
 
 
-def _cell(value: ArrayLike, name: str) -> tuple[int, int]:
+def _cell(value: ArrayLike, name: str, dim: int) -> tuple[int, ...]:
+    """An integer cell ``(x, y)`` or voxel ``(x, y, z)``, or a one-line error."""
     if (
         isinstance(value, tuple | list)
-        and len(value) == 2
-        and isinstance(value[0], int | np.integer)
-        and isinstance(value[1], int | np.integer)
+        and len(value) == dim
+        and all(isinstance(v, int | np.integer) and not isinstance(v, bool) for v in value)
     ):
-        return (int(value[0]), int(value[1]))  # the common case, without numpy
+        return tuple(int(v) for v in value)  # the common case, without numpy
+    what = "x,y" if dim == 2 else "x,y,z"
+    kind = "cell" if dim == 2 else "voxel"
     try:
         arr = np.asarray(value, dtype=np.float64).ravel()
     except (TypeError, ValueError):
-        raise ProblemError(f"{name} must be two numbers x,y, got {value!r}") from None
-    if arr.size != 2:
-        raise ProblemError(f"{name} must be two numbers x,y, got {value!r}")
+        raise ProblemError(f"{name} must be {_COUNT[dim]} numbers {what}, got {value!r}") from None
+    if arr.size != dim:
+        extra = "" if dim == 2 else " (a voxel)"
+        raise ProblemError(f"{name} must be {_COUNT[dim]} numbers {what}{extra}, got {value!r}")
     if not np.isfinite(arr).all():
         raise ProblemError(f"{name} must be finite, got {tuple(arr.tolist())}")
     if not np.all(arr == np.round(arr)):
         raise ProblemError(
-            f"{name} must be integer cell coordinates x,y, got {tuple(arr.tolist())}"
+            f"{name} must be integer {kind} coordinates {what}, got {tuple(arr.tolist())}"
         )
     if np.abs(arr).max() > 2**62:
         raise ProblemError(f"{name} is far off any map, got {tuple(arr.tolist())}")
-    return (int(arr[0]), int(arr[1]))
+    return tuple(int(v) for v in arr)
+
+
+_COUNT = {2: "two", 3: "three"}
 
 
 def endpoint_status(start: CellState, goal: CellState) -> Status | None:
@@ -103,13 +113,16 @@ def endpoint_status(start: CellState, goal: CellState) -> Status | None:
 
 @dataclass(frozen=True, init=False)
 class PlanningProblem:
-    """A validity checker, a start cell and a goal cell ``(x, y)`` (x = column, y = row).
+    """A validity checker, a start and a goal: cells ``(x, y)`` or voxels ``(x, y, z)``.
 
-    Built from a :class:`~forestnav.collision.GridChecker`, or from a map and
-    the checker's settings (``clearance_m``, ``corner_cutting``), in which case
-    the map's shared checker is used (:meth:`GridChecker.for_map`). The map is
-    never modified by a planner. :meth:`check` returns the status that the
-    problem fails with before any search (``None`` when it is well posed).
+    Built from a checker (:class:`~forestnav.collision.GridChecker`,
+    :class:`~forestnav.collision.voxel.VoxelChecker`), or from a map and the
+    checker's settings (``clearance_m``, ``corner_cutting`` and, on a voxel
+    map, ``min_height_m``, ``max_height_m``, ``max_climb_deg``), in which case
+    the map's shared checker is used (``for_map``). x is the column, y the row
+    from the top, z the layer from the bottom. The map is never modified by a
+    planner. :meth:`check` returns the status that the problem fails with
+    before any search (``None`` when it is well posed).
 
     Examples
     --------
@@ -122,33 +135,57 @@ class PlanningProblem:
     start 1,0:
     its cell comes within 0 m of an obstacle, closer than clearance_m=1:
     choose a cell farther from the obstacles or lower clearance_m
+    >>> occ = np.zeros((2, 3, 4), bool); occ[1, 1, 1] = True
+    >>> p = PlanningProblem(VoxelMap(occ), (0, 0, 0), (1, 1, 1))
+    >>> p.check().name, p.describe_failure(p.check())
+    ('GOAL_BLOCKED', 'goal 1,1,1 is inside an obstacle or unknown space: choose a free voxel')
     """
 
-    checker: GridChecker
-    start: tuple[int, int]
-    goal: tuple[int, int]
+    checker: Checker
+    start: tuple[int, ...]
+    goal: tuple[int, ...]
 
     def __init__(
         self,
-        grid: GridMap | GridChecker,
+        grid: GridMap | VoxelMap | Checker,
         start: ArrayLike,
         goal: ArrayLike,
-        *,
-        clearance_m: float = 0.0,
-        corner_cutting: bool = False,
+        **validity: Any,
     ) -> None:
-        if isinstance(grid, GridChecker):
+        checker: Checker
+        if isinstance(grid, GridChecker | VoxelChecker):
+            if any(v for v in validity.values()):
+                raise ProblemError("give the validity settings to the checker or here, not both")
             checker = grid
         elif isinstance(grid, GridMap):
-            checker = GridChecker.for_map(grid, clearance_m, corner_cutting=corner_cutting)
+            checker = GridChecker.for_map(
+                grid,
+                validity.pop("clearance_m", 0.0),
+                corner_cutting=validity.pop("corner_cutting", False),
+            )
+            if validity:
+                raise ProblemError(f"{sorted(validity)[0]} applies to voxel maps only")
+        elif isinstance(grid, VoxelMap):
+            checker = VoxelChecker.for_map(grid, **validity)
         else:
-            raise ProblemError(f"grid must be a GridMap, got {type(grid).__name__}")
+            raise ProblemError(f"grid must be a GridMap or a VoxelMap, got {type(grid).__name__}")
         object.__setattr__(self, "checker", checker)
-        object.__setattr__(self, "start", _cell(start, "start"))
-        object.__setattr__(self, "goal", _cell(goal, "goal"))
+        object.__setattr__(self, "start", _cell(start, "start", checker.dim))
+        object.__setattr__(self, "goal", _cell(goal, "goal", checker.dim))
 
     @property
-    def grid(self) -> GridMap:
+    def dim(self) -> int:
+        """2 on a grid, 3 on a voxel map."""
+        return self.checker.dim
+
+    def to_world(self, points: ArrayLike) -> NDArray[np.float64]:
+        """Cell (voxel) points to world metres in the map's frame."""
+        if self.dim == 2:
+            return self.grid.cell_to_world(points)
+        return self.grid.voxel_to_world(points)
+
+    @property
+    def grid(self) -> Any:
         """The map as given (the checker knows the clearance-inflated one)."""
         return self.checker.grid
 
@@ -157,43 +194,72 @@ class PlanningProblem:
         ch = self.checker
         return endpoint_status(ch.cell_state(self.start), ch.cell_state(self.goal))
 
-    def _margin_text(self, which: str, cell: tuple[int, int]) -> str:
+    def _margin_text(self, which: str, cell: tuple[int, ...]) -> str:
         ch = self.checker
         d = float(ch.cell_clearance([cell])[0])
         inflation = ch.grid.inflation_m
-        if ch.clearance_m <= inflation:
+        if self.dim == 3:
+            why = f"clearance_m={max(ch.clearance_m, inflation):g}"
+        elif ch.clearance_m <= inflation:
             why = f"the map's own inflation of {inflation:g} m"
         elif inflation > 0:
             why = f"clearance_m={ch.clearance_m:g} (the map is inflated by {inflation:g} m of it)"
         else:
             why = f"clearance_m={ch.clearance_m:g}"
+        kind = "cell" if self.dim == 2 else "voxel"
         return (
-            f"{which} {cell[0]},{cell[1]}: its cell comes within {d:.3g} m of an obstacle, "
-            f"closer than {why}: choose a cell farther from the obstacles or lower clearance_m"
+            f"{which} {_text(cell)}: its {kind} comes within {d:.3g} m of an obstacle, "
+            f"closer than {why}: choose a {kind} farther from the obstacles or lower clearance_m"
+        )
+
+    def _off_map_text(self) -> str:
+        ch = self.checker
+        out = CellState.OUT_OF_BOUNDS
+        bad = "start" if ch.cell_state(self.start) is out else "goal"
+        c = self.start if bad == "start" else self.goal
+        g = self.grid
+        if self.dim == 2:
+            return (
+                f"{bad} {_text(c)} is off the {g.width}x{g.height} map "
+                f"(x must be 0..{g.width - 1}, y 0..{g.height - 1})"
+            )
+        assert isinstance(ch, VoxelChecker)
+        if ch.outside_heights(c):
+            h = float(g.layer_heights()[c[2]])
+            lo = "-inf" if ch.min_height_m is None else f"{ch.min_height_m:g}"
+            hi = "inf" if ch.max_height_m is None else f"{ch.max_height_m:g}"
+            return (
+                f"{bad} {_text(c)} lies {h:.3g} m above ground, outside the "
+                f"height limits {lo}..{hi} m (min_height_m, max_height_m)"
+            )
+        return (
+            f"{bad} {_text(c)} is off the {g.nx}x{g.ny}x{g.nz} voxel map "
+            f"(x must be 0..{g.nx - 1}, y 0..{g.ny - 1}, z 0..{g.nz - 1})"
         )
 
     def describe_failure(self, status: Status) -> str:
         """A one-line explanation of a failure status."""
-        g = self.grid
+        kind = "cell" if self.dim == 2 else "voxel"
         if status is Status.OUT_OF_BOUNDS:
-            bad = "start" if not g.in_bounds(*self.start) else "goal"
-            c = self.start if bad == "start" else self.goal
-            return (
-                f"{bad} {c[0]},{c[1]} is off the {g.width}x{g.height} map "
-                f"(x must be 0..{g.width - 1}, y 0..{g.height - 1})"
-            )
+            return self._off_map_text()
         if status in (Status.START_BLOCKED, Status.GOAL_BLOCKED):
             which, c = (
                 ("start", self.start) if status is Status.START_BLOCKED else ("goal", self.goal)
             )
             return (
-                f"{which} {c[0]},{c[1]} is inside an obstacle or unknown space: choose a free cell"
+                f"{which} {_text(c)} is inside an obstacle or unknown space: choose a free {kind}"
             )
         if status is Status.START_IN_MARGIN:
             return self._margin_text("start", self.start)
         if status is Status.GOAL_IN_MARGIN:
             return self._margin_text("goal", self.goal)
         if status is Status.NO_PATH:
+            climb = getattr(self.checker, "max_climb_deg", 90.0)
+            if climb < 90:
+                return (
+                    "no collision-free path joins start and goal within the climb limit "
+                    f"max_climb_deg={climb:g}"
+                )
             return "no collision-free path joins start and goal"
         if status is Status.ITERATION_LIMIT:
             return (
@@ -207,3 +273,7 @@ class PlanningProblem:
         if status is Status.LOCAL_MINIMUM:
             return "the potential field got stuck in a local minimum"
         return status.value
+
+
+def _text(cell: tuple[int, ...]) -> str:
+    return ",".join(str(v) for v in cell)

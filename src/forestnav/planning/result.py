@@ -41,8 +41,9 @@ class SearchStats:
 class PlanResult:
     """The outcome of one planner call.
 
-    ``path`` is the final path as an ``(N, 2)`` float array of cell points (x, y);
-    ``path_world`` the same in world metres. After post-processing, ``stages``
+    ``path`` is the final path as an ``(N, 2)`` float array of cell points (x, y),
+    or ``(N, 3)`` voxel points (x, y, z) on a voxel map; ``path_world`` the same
+    in world metres (Z above ground in 3D). After post-processing, ``stages``
     holds the intermediate paths (``"raw"``, ``"pruned"``, ``"smoothed"``) and
     ``flags`` notes such as ``"smoothing_fallback"``. ``params`` records the
     resolved configuration (every search, validity and post-processing field,
@@ -73,8 +74,9 @@ class PlanResult:
         stats: SearchStats | None = None,
         params: dict[str, Any] | None = None,
     ) -> PlanResult:
-        """A result without a path; ``message`` from :meth:`PlanningProblem.describe_failure`."""
-        empty = np.zeros((0, 2), dtype=np.float64)
+        """A result without a path (``(0, dim)`` arrays); ``message`` from
+        :meth:`PlanningProblem.describe_failure`."""
+        empty = np.zeros((0, problem.dim), dtype=np.float64)
         return cls(
             status,
             planner,
@@ -95,10 +97,8 @@ class PlanResult:
         params: dict[str, Any] | None = None,
     ) -> PlanResult:
         """A successful result; ``path_world`` from the map's frame."""
-        p = np.asarray(path, dtype=np.float64).reshape(-1, 2)
-        return cls(
-            Status.SUCCESS, planner, p, problem.grid.cell_to_world(p), stats, dict(params or {})
-        )
+        p = np.asarray(path, dtype=np.float64).reshape(-1, problem.dim)
+        return cls(Status.SUCCESS, planner, p, problem.to_world(p), stats, dict(params or {}))
 
 
 def resolved_params(planner: str, config: BaseConfig, problem: PlanningProblem) -> dict[str, Any]:
@@ -107,13 +107,20 @@ def resolved_params(planner: str, config: BaseConfig, problem: PlanningProblem) 
 
 
 def resolved_params_of(planner: str, config: BaseConfig, ch: Any) -> dict[str, Any]:
-    """:func:`resolved_params` from the problem's checker."""
-    return {
+    """:func:`resolved_params` from the problem's checker (in 3D with its heights and climb)."""
+    out = {
         "planner": planner,
         **config.as_dict(),
         "clearance_m": ch.clearance_m,
         "corner_cutting": ch.corner_cutting,
     }
+    if ch.dim == 3:
+        out.update(
+            min_height_m=ch.min_height_m,
+            max_height_m=ch.max_height_m,
+            max_climb_deg=ch.max_climb_deg,
+        )
+    return out
 
 
 def precheck(

@@ -15,17 +15,17 @@ from __future__ import annotations
 
 import math
 import time
+from typing import cast
 
 import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
-from forestnav.collision.voxel import segment_valid3
+from forestnav.collision.voxel import VoxelChecker, segment_valid3
 from forestnav.planning.budget import time_budget
-from forestnav.planning.problem import Status
-from forestnav.planning.result import PlanResult, SearchStats
+from forestnav.planning.problem import PlanningProblem, Status
+from forestnav.planning.result import PlanResult, SearchStats, precheck
 from forestnav.planning.rrt import RRTConfig
-from forestnav.planning.search3d import VoxelProblem, failure3, precheck3, success3
 
 __all__ = ["plan_rrt3d"]
 
@@ -176,7 +176,7 @@ def _rrt_kernel3(
     return _LIMIT, pts, parent, n, -1, max_iter
 
 
-def plan_rrt3d(problem: VoxelProblem, config: RRTConfig | None = None) -> PlanResult:
+def plan_rrt3d(problem: PlanningProblem, config: RRTConfig | None = None) -> PlanResult:
     """Plan with classic RRT on a voxel map (the 2D :func:`~forestnav.planning.rrt.plan_rrt` in 3D).
 
     Samples are uniform over the box of voxel centres, restricted in z to the
@@ -190,20 +190,20 @@ def plan_rrt3d(problem: VoxelProblem, config: RRTConfig | None = None) -> PlanRe
     --------
     >>> from forestnav.maps.voxel import VoxelMap
     >>> occ = np.zeros((4, 8, 8), bool); occ[:, 0:6, 4] = True
-    >>> r = plan_rrt3d(VoxelProblem(VoxelMap(occ), (0, 0, 0), (7, 0, 3)), RRTConfig(seed=1))
+    >>> r = plan_rrt3d(PlanningProblem(VoxelMap(occ), (0, 0, 0), (7, 0, 3)), RRTConfig(seed=1))
     >>> r.status.name, r.path[0].tolist(), r.path[-1].tolist()
     ('SUCCESS', [0.0, 0.0, 0.0], [7.0, 0.0, 3.0])
     """
     cfg = config or RRTConfig()
     name = "rrt"
     t0 = time.perf_counter()
-    params, failed = precheck3(name, cfg, problem)
+    params, failed = precheck(name, cfg, problem)
     if failed is not None:
         return failed
-    ch = problem.checker
+    ch = cast(VoxelChecker, problem.checker)
     if cfg.check_connectivity and not ch.connected(problem.start, problem.goal):
         stats = SearchStats(time_s=time.perf_counter() - t0)
-        return failure3(problem, name, Status.NO_PATH, stats, params)
+        return PlanResult.failure(problem, name, Status.NO_PATH, stats, params)
     layers = np.flatnonzero(ch.height_ok)
     rng = np.random.default_rng(cfg.seed)
     with time_budget(cfg.max_time_s) as stop:
@@ -225,7 +225,7 @@ def plan_rrt3d(problem: VoxelProblem, config: RRTConfig | None = None) -> PlanRe
     if code != _SUCCESS:
         stats = SearchStats(int(iters), int(n_nodes) - 1, int(iters), t, stage_times={"search": t})
         status = Status.TIME_LIMIT if code == _TIME else Status.ITERATION_LIMIT
-        return failure3(problem, name, status, stats, params)
+        return PlanResult.failure(problem, name, status, stats, params)
     idx = []
     k = int(goal_node)
     while k >= 0:
@@ -235,4 +235,4 @@ def plan_rrt3d(problem: VoxelProblem, config: RRTConfig | None = None) -> PlanRe
     cost = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
     t = time.perf_counter() - t0
     stats = SearchStats(int(iters), int(n_nodes) - 1, int(iters), t, cost, {"search": t})
-    return success3(problem, name, path, stats, params)
+    return PlanResult.success(problem, name, path, stats, params)

@@ -1,9 +1,9 @@
 """The search's own state beside a checker: the padded cost template and reusable workspaces.
 
 A query costs what it expands, not what the map holds. The best-first search
-runs on a padded cost-to-come array ``g`` (:mod:`forestnav.planning._kernel`,
-:mod:`forestnav.planning._kernel3d`) whose *template* (``+inf`` on free cells,
-``-inf`` on blocked ones and on the border) is built once per checker
+runs on a padded cost-to-come array ``g`` (:mod:`forestnav.planning._kernel`)
+whose *template* (``+inf`` on free cells, ``-inf`` on blocked ones and on the
+border) is built once per checker
 (:func:`template`). A :class:`SearchWorkspace` holds a copy of it, made once.
 Each search writes it and, before it returns, puts every cell it wrote back
 to the template (the kernel keeps a list of them), so after the first query on
@@ -33,7 +33,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from forestnav.planning._kernel import padded_g
-from forestnav.planning._kernel3d import padded_g3
 
 __all__ = ["SearchWorkspace", "held_bytes", "template", "workspace"]
 
@@ -58,10 +57,7 @@ def template(checker: Any) -> NDArray[np.float64]:
     """
     g0 = _TEMPLATES.get(checker)
     if g0 is None:
-        if checker.dim == 3:
-            g0 = padded_g3(checker.occupancy)
-        else:
-            g0 = padded_g(checker.occupancy)
+        g0 = padded_g(checker.occupancy)
         g0.setflags(write=False)
         with _LOCK:
             g0 = _TEMPLATES.setdefault(checker, g0)
