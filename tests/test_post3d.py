@@ -15,8 +15,8 @@ from forestnav.geometry import path_length
 from forestnav.maps.voxel import VoxelMap
 from forestnav.planning.grid_search import plan_astar
 from forestnav.planning.problem import PlanningProblem, Status
-from forestnav.postprocess.bspline3d import smooth_bspline3
-from forestnav.postprocess.prune3d import prune_turning_points3
+from forestnav.postprocess.bspline import smooth_bspline as smooth_bspline3
+from forestnav.postprocess.pruning import prune_turning_points as prune_turning_points3
 from forestnav.registry import planner_names
 
 from conftest import dense_path_free3, max_climb_deg
@@ -148,7 +148,7 @@ def test_registry_errors_and_many_queries():
 
 def test_rrt3d_is_seeded_valid_and_knows_apart_regions():
     from forestnav.planning.rrt import RRTConfig
-    from forestnav.planning.rrt3d import plan_rrt3d
+    from forestnav.planning.rrt import plan_rrt as plan_rrt3d
 
     vm = forest(4)
     ch = VoxelChecker(vm, max_climb_deg=40)

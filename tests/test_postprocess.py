@@ -91,7 +91,9 @@ def test_smoothed_curve_is_free_when_resampled(n, seed, clearance, adaptive):
 def _max_dist_to_polyline(pts: np.ndarray, poly: np.ndarray) -> float:
     a, b = poly[:-1], poly[1:]
     ab = b - a
-    t = ((pts[:, None, :] - a[None]) * ab[None]).sum(-1) / (ab * ab).sum(-1)[None]
+    t = ((pts[:, None, :] - a[None]) * ab[None]).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-300)[
+        None
+    ]
     t = np.clip(t, 0, 1)
     proj = a[None] + t[..., None] * ab[None]
     return float(np.hypot(*(pts[:, None, :] - proj).transpose(2, 0, 1)).min(axis=1).max())
@@ -228,13 +230,8 @@ def test_one_pass_sampler_lies_on_the_curve_and_keeps_its_bounds(seed, n, spacin
     d, _ = cKDTree(dense).query(curve)
     assert d.max() < 2e-3  # the dense reference is a sampling itself
     # every point of the curve is within the tolerance of the polyline
-    a, b = curve[:-1], curve[1:]
-    ab = b - a
-    L2 = np.maximum((ab * ab).sum(axis=1), 1e-300)
-    worst = 0.0
-    for q in dense[::10]:
-        t = np.clip(((q - a) * ab).sum(axis=1) / L2, 0.0, 1.0)
-        worst = max(worst, float(np.hypot(*(a + t[:, None] * ab - q).T).min()))
+    probe = dense[::10]
+    worst = max(_max_dist_to_polyline(probe[k : k + 500], curve) for k in range(0, len(probe), 500))
     assert worst <= 0.01 + 1e-6
     if spacing < np.inf:  # chords of curved spans are at most spacing long
         assert np.hypot(*np.diff(curve, axis=0).T).max() <= max(spacing, seg.max()) + 1e-9

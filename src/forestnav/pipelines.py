@@ -35,8 +35,6 @@ from forestnav.planning.config import PostConfig
 from forestnav.planning.problem import PlanningProblem
 from forestnav.planning.result import PlanResult
 from forestnav.postprocess import prune_turning_points, smooth_bspline
-from forestnav.postprocess.bspline3d import smooth_bspline3
-from forestnav.postprocess.prune3d import prune_turning_points3
 
 __all__ = ["postprocess", "run_pipeline"]
 
@@ -85,10 +83,6 @@ def postprocess(
     The stages run on the problem's checker, in the problem's dimension (cells
     or voxels).
     """
-    prune: Callable[..., Any] = prune_turning_points
-    smooth: Callable[..., Any] = smooth_bspline
-    if problem.dim == 3:
-        prune, smooth = prune_turning_points3, smooth_bspline3
     params = {**res.params, "planner": name, **post.as_dict()}
     if not res.ok:
         return dataclasses.replace(res, planner=name, params=params)
@@ -96,7 +90,7 @@ def postprocess(
     raw = res.path
     t1 = time.perf_counter()
     t0 = t1 - search_s
-    pruned = prune(raw, checker, post.prune)
+    pruned = prune_turning_points(raw, checker, post.prune)
     t2 = time.perf_counter()
     stages = {"raw": raw, "pruned": pruned}
     final = pruned
@@ -107,7 +101,7 @@ def postprocess(
         "sharp_corners": 0,
     }
     if post.smooth:
-        sm = smooth(
+        sm = smooth_bspline(
             pruned,
             checker,
             radius=post.radius,

@@ -57,7 +57,7 @@ from forestnav.planning.grid_search import SETUPS, plan_many_searches
 from forestnav.planning.problem import PlanningProblem
 from forestnav.planning.result import PlanResult
 from forestnav.planning.rrt import RRTConfig, plan_rrt
-from forestnav.planning.rrt3d import plan_rrt3d
+from forestnav.planning.rrt import plan_rrt as plan_rrt3d
 
 __all__ = [
     "FLIGHT_CLIMB_DEG",

@@ -38,7 +38,7 @@ from forestnav.maps.generate import forest_map, random_map
 from forestnav.maps.grid import GridMap, occupancy_digest
 from forestnav.maps.io import load_grid
 from forestnav.maps.voxel import VoxelMap
-from forestnav.metrics3d import path_metrics3d
+from forestnav.metrics import path_metrics
 from forestnav.planning.problem import PlanningProblem
 from forestnav.planning.result import PlanResult
 from forestnav.pointcloud import build_forest_grid
@@ -436,7 +436,7 @@ def execute3d(spec: RunSpec) -> tuple[dict[str, Any], PlanResult]:
     if result.ok:
         path = result.path if variant == "3d" else _flown(result, z)
         check = VoxelChecker.for_map(vm, clearance)  # the same margin, no climb limit: obstacles
-        m = path_metrics3d(check, path, result, curve=bool(result.flags.get("curve", False)))
+        m = path_metrics(check, path, result, curve=bool(result.flags.get("curve", False)))
         hits = ~check.segments_are_free(path[:-1], path[1:]) if len(path) > 1 else np.zeros(0, bool)
         row.update(
             length_m=m["length_m"],

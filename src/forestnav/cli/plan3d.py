@@ -32,7 +32,7 @@ from forestnav.export.vehicle import DEFAULT_SAFETY_MARGIN_M, mission_clearance
 from forestnav.fileio import OutputSet, jsonable
 from forestnav.maps.io import load_map
 from forestnav.maps.voxel import VoxelMap
-from forestnav.metrics3d import path_metrics3d
+from forestnav.metrics import path_metrics
 from forestnav.planning.problem import PlanningProblem
 from forestnav.planning.result import PlanResult
 from forestnav.registry import get_planner, run_planner
@@ -115,7 +115,7 @@ def run3d(args: argparse.Namespace) -> int:
         if result.status.bad_input:
             raise InvalidParameterError(result.message)
         metrics = (
-            path_metrics3d(_checker_of(result, checker), result.path, result)
+            path_metrics(_checker_of(result, checker), result.path, result)
             if result.ok
             else {
                 "nodes_expanded": result.stats.expanded,

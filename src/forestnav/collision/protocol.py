@@ -15,9 +15,13 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from forestnav.collision.checker import CellState
+from forestnav.collision.checker import CellState, GridChecker
+from forestnav.collision.voxel import VoxelChecker
+from forestnav.errors import InvalidParameterError
+from forestnav.maps.grid import GridMap
+from forestnav.maps.voxel import VoxelMap
 
-__all__ = ["Checker"]
+__all__ = ["Checker", "checker_of"]
 
 
 class Checker(Protocol):
@@ -63,3 +67,16 @@ class Checker(Protocol):
 
     def connected(self, a: ArrayLike, b: ArrayLike) -> bool:
         """True when the two cells lie in one free region."""
+
+
+def checker_of(obj: Any) -> Checker:
+    """``obj`` itself when it is a checker, or the shared checker of a map without clearance."""
+    if isinstance(obj, GridChecker | VoxelChecker):
+        return obj
+    if isinstance(obj, GridMap):
+        return GridChecker.for_map(obj)
+    if isinstance(obj, VoxelMap):
+        return VoxelChecker.for_map(obj)
+    raise InvalidParameterError(
+        f"expected a map (GridMap, VoxelMap) or its checker, got {type(obj).__name__}"
+    )

@@ -22,13 +22,16 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
 from forestnav.collision.segment import segment_free_rule
+from forestnav.collision.voxel import VoxelChecker, segment_valid3
 from forestnav.config import param
 from forestnav.limits import check_allocation
 from forestnav.planning.budget import time_budget
@@ -91,164 +94,194 @@ class RRTConfig(PlannerConfig):
 
 # --------------------------------------------------------------- compiled core
 @nb.njit(cache=True, inline="always")
-def _bucket_of(px: float, py: float, bsize: float, nbx: int, nby: int) -> tuple[int, int]:
-    bi = min(max(int(px / bsize), 0), nbx - 1)
-    bj = min(max(int(py / bsize), 0), nby - 1)
-    return bi, bj
+def _bucket(p: NDArray[np.float64], bsize: float, nb_: NDArray[np.int64]) -> NDArray[np.int64]:
+    """The bucket of point ``p`` along each axis (clamped to the grid)."""
+    out = np.empty(p.shape[0], np.int64)
+    for d in range(p.shape[0]):
+        out[d] = min(max(int(p[d] / bsize), 0), nb_[d] - 1)
+    return out
+
+
+@nb.njit(cache=True, inline="always")
+def _flat(b: NDArray[np.int64], nb_: NDArray[np.int64]) -> int:
+    """Linear index of a bucket (x fastest)."""
+    k = 0
+    for d in range(b.shape[0] - 1, -1, -1):
+        k = k * nb_[d] + b[d]
+    return k
 
 
 @nb.njit(cache=True)
 def _nearest(
-    px: float,
-    py: float,
-    xs: NDArray[np.float64],
-    ys: NDArray[np.float64],
+    q: NDArray[np.float64],
+    pts: NDArray[np.float64],
     n: int,
     head: NDArray[np.int64],
     nxt: NDArray[np.int64],
     bsize: float,
-    nbx: int,
-    nby: int,
+    nb_: NDArray[np.int64],
 ) -> int:
-    """Index of the tree node nearest to ``(px, py)`` (ties: the lowest index)."""
+    """Index of the tree node nearest to ``q`` (ties: the lowest index), in 2 or 3 dimensions."""
+    dim = q.shape[0]
     best = 0
     best_d2 = math.inf
     if n <= _BRUTE_FORCE_NODES:
         for k in range(n):
-            d2 = (xs[k] - px) ** 2 + (ys[k] - py) ** 2
+            d2 = 0.0
+            for d in range(dim):
+                d2 += (pts[k, d] - q[d]) ** 2
             if d2 < best_d2:
                 best_d2 = d2
                 best = k
         return best
     # ring scan of the bucket grid: a point in a bucket more than r rings from the
     # query's bucket is farther than r * bsize, so stop once the best beats that
-    bi, bj = _bucket_of(px, py, bsize, nbx, nby)
-    for r in range(max(nbx, nby) + 1):
-        for j in range(bj - r, bj + r + 1):
-            if j < 0 or j >= nby:
+    # (the order within a ring does not matter: ties go to the lowest index)
+    c = _bucket(q, bsize, nb_)
+    bz = c[2] if dim == 3 else 0
+    nbz = nb_[2] if dim == 3 else 1
+    bi, bj, nbx, nby = c[0], c[1], nb_[0], nb_[1]
+    for r in range(max(nb_.max(), 1) + 1):
+        for kk in range(bz - r, bz + r + 1):
+            if kk < 0 or kk >= nbz:
                 continue
-            edge_row = abs(j - bj) == r
-            i = bi - r
-            while i <= bi + r:
-                if 0 <= i < nbx:
-                    k = head[j * nbx + i]
-                    while k >= 0:
-                        d2 = (xs[k] - px) ** 2 + (ys[k] - py) ** 2
-                        if d2 < best_d2 or (d2 == best_d2 and k < best):
-                            best_d2 = d2
-                            best = k
-                        k = nxt[k]
-                # inner rows of the ring: only its two end buckets
-                i = i + 1 if edge_row or r == 0 else i + 2 * r
+            for j in range(bj - r, bj + r + 1):
+                if j < 0 or j >= nby:
+                    continue
+                face = abs(kk - bz) == r or abs(j - bj) == r
+                i = bi - r
+                while i <= bi + r:
+                    if 0 <= i < nbx:
+                        k = head[(kk * nby + j) * nbx + i]
+                        while k >= 0:
+                            d2 = 0.0
+                            for d in range(dim):
+                                d2 += (pts[k, d] - q[d]) ** 2
+                            if d2 < best_d2 or (d2 == best_d2 and k < best):
+                                best_d2 = d2
+                                best = k
+                            k = nxt[k]
+                    # inner rows of the ring: only its two end buckets
+                    i = i + 1 if face or r == 0 else i + 2 * r
         if best_d2 <= (r * bsize) ** 2:
             break
     return best
 
 
-@nb.njit(cache=True, nogil=True)
-def _rrt_kernel(
-    occ: NDArray[np.bool_],
-    closed: bool,
-    sx: float,
-    sy: float,
-    gx: float,
-    gy: float,
-    step: float,
-    goal_bias: float,
-    tol: float,
-    max_iter: int,
-    rng: np.random.Generator,
-    stop: NDArray[np.uint8],
-) -> tuple[int, NDArray[np.float64], NDArray[np.float64], NDArray[np.int64], int, int, int]:
-    """Grow the tree. Returns (code, xs, ys, parent, n_nodes, goal_node, iterations)."""
-    h, w = occ.shape
+@nb.njit(cache=True, inline="always")
+def _edge_ok(ndim, occ2, occ3, closed, climb_tan, a, b):
+    """The checker's motion rule for the edge ``a -> b`` (the dimension's walker)."""
+    if ndim == 2:
+        ok = segment_free_rule(occ2, a[0], a[1], b[0], b[1], closed)
+    else:
+        ok = segment_valid3(occ3, climb_tan, a[0], a[1], a[2], b[0], b[1], b[2])
+    return ok
+
+
+@nb.njit(cache=True, inline="always")
+def _grow(
+    ndim, occ2, occ3, closed, climb_tan, start, goal, lo, hi, step, goal_bias, tol, max_iter,
+    rng, stop,
+):  # fmt: skip
+    """Grow the tree. Returns ``(code, nodes (cap, dim), parent, n_nodes, goal_node, iterations)``.
+
+    Samples are the goal with probability ``goal_bias``, else uniform over the
+    box ``[lo, hi]`` (one random number per axis, x first).
+    """
+    dim = start.shape[0]
     cap = max_iter + 2
-    xs = np.empty(cap, np.float64)
-    ys = np.empty(cap, np.float64)
+    pts = np.empty((cap, dim), np.float64)
     parent = np.empty(cap, np.int64)
     nxt = np.empty(cap, np.int64)
     bsize = max(step, 1.0)
-    nbx = int((w - 1) / bsize) + 1
-    nby = int((h - 1) / bsize) + 1
-    head = np.full(nbx * nby, -1, np.int64)
-
-    xs[0] = sx
-    ys[0] = sy
+    nb_ = np.empty(dim, np.int64)
+    for d in range(dim):
+        nb_[d] = int(hi[d] / bsize) + 1
+    head = np.full(int(np.prod(nb_)), -1, np.int64)
+    pts[0] = start
     parent[0] = -1
-    bi, bj = _bucket_of(sx, sy, bsize, nbx, nby)
-    nxt[0] = head[bj * nbx + bi]
-    head[bj * nbx + bi] = 0
+    b = _flat(_bucket(start, bsize, nb_), nb_)
+    nxt[0] = head[b]
+    head[b] = 0
     n = 1
-    if sx == gx and sy == gy:
-        return _SUCCESS, xs, ys, parent, 1, 0, 0
+    if np.all(start == goal):
+        return _SUCCESS, pts, parent, 1, 0, 0
     tol2 = tol * tol
-    if (sx - gx) ** 2 + (sy - gy) ** 2 <= tol2 and segment_free_rule(occ, sx, sy, gx, gy, closed):
-        xs[1] = gx
-        ys[1] = gy
+    d2 = 0.0
+    for d in range(dim):
+        d2 += (start[d] - goal[d]) ** 2
+    if d2 <= tol2 and _edge_ok(ndim, occ2, occ3, closed, climb_tan, start, goal):
+        pts[1] = goal
         parent[1] = 0
-        return _SUCCESS, xs, ys, parent, 2, 1, 0
-    span_x = float(w - 1)
-    span_y = float(h - 1)
+        return _SUCCESS, pts, parent, 2, 1, 0
+    q = np.empty(dim, np.float64)
+    p = np.empty(dim, np.float64)
     for it in range(max_iter):
         if (it & 255) == 0 and stop[0] != 0:  # the time budget ran out
-            return _TIME, xs, ys, parent, n, -1, it
-        # sample: the goal with probability goal_bias, else uniform over the
-        # rectangle of cell centres [0, W-1] x [0, H-1]
+            return _TIME, pts, parent, n, -1, it
         if rng.random() < goal_bias:
-            qx = gx
-            qy = gy
+            q[:] = goal
         else:
-            qx = rng.random() * span_x
-            qy = rng.random() * span_y
-        k = _nearest(qx, qy, xs, ys, n, head, nxt, bsize, nbx, nby)
-        dx = qx - xs[k]
-        dy = qy - ys[k]
-        d = math.sqrt(dx * dx + dy * dy)
-        if d < 1e-12:
+            for d in range(dim):
+                q[d] = lo[d] + rng.random() * (hi[d] - lo[d])
+        k = _nearest(q, pts, n, head, nxt, bsize, nb_)
+        dd = 0.0
+        for d in range(dim):
+            dd += (q[d] - pts[k, d]) ** 2
+        dist = math.sqrt(dd)
+        if dist < 1e-12:
             continue
         # steer: at most one step from the nearest node towards the sample
-        if d > step:
-            nx = xs[k] + dx * (step / d)
-            ny = ys[k] + dy * (step / d)
-        else:
-            nx = qx
-            ny = qy
-        if not segment_free_rule(occ, xs[k], ys[k], nx, ny, closed):
+        for d in range(dim):
+            p[d] = pts[k, d] + (q[d] - pts[k, d]) * (step / dist) if dist > step else q[d]
+        if not _edge_ok(ndim, occ2, occ3, closed, climb_tan, pts[k], p):
             continue
-        xs[n] = nx
-        ys[n] = ny
+        pts[n] = p
         parent[n] = k
-        bi, bj = _bucket_of(nx, ny, bsize, nbx, nby)
-        nxt[n] = head[bj * nbx + bi]
-        head[bj * nbx + bi] = n
+        b = _flat(_bucket(p, bsize, nb_), nb_)
+        nxt[n] = head[b]
+        head[b] = n
         n += 1
-        if nx == gx and ny == gy:
-            return _SUCCESS, xs, ys, parent, n, n - 1, it + 1
-        if (nx - gx) ** 2 + (ny - gy) ** 2 <= tol2 and segment_free_rule(
-            occ, nx, ny, gx, gy, closed
-        ):
-            xs[n] = gx
-            ys[n] = gy
+        if np.all(p == goal):
+            return _SUCCESS, pts, parent, n, n - 1, it + 1
+        d2 = 0.0
+        for d in range(dim):
+            d2 += (p[d] - goal[d]) ** 2
+        if d2 <= tol2 and _edge_ok(ndim, occ2, occ3, closed, climb_tan, p, goal):
+            pts[n] = goal
             parent[n] = n - 1
-            return _SUCCESS, xs, ys, parent, n + 1, n, it + 1
-    return _LIMIT, xs, ys, parent, n, -1, max_iter
+            return _SUCCESS, pts, parent, n + 1, n, it + 1
+    return _LIMIT, pts, parent, n, -1, max_iter
 
 
-def _branch(
-    xs: NDArray[np.float64], ys: NDArray[np.float64], parent: NDArray[np.int64], node: int
-) -> NDArray[np.float64]:
-    """The tree branch from the root to ``node`` as an ``(N, 2)`` array."""
-    idx: list[int] = []
-    k = node
-    while k >= 0:
-        idx.append(k)
-        k = int(parent[k])
-    order = np.asarray(idx[::-1], dtype=np.int64)
-    return np.stack([xs[order], ys[order]], axis=1)
+def _make_kernel(ndim: int) -> Callable[..., Any]:
+    @nb.njit(cache=True, nogil=True)
+    def rrt(
+        occ2, occ3, closed, climb_tan, start, goal, lo, hi, step, goal_bias, tol, max_iter, rng,
+        stop,
+    ):  # fmt: skip
+        return _grow(
+            ndim, occ2, occ3, closed, climb_tan, start, goal, lo, hi, step, goal_bias, tol,
+            max_iter, rng, stop,
+        )  # fmt: skip
+
+    return rrt
+
+
+#: the compiled tree growth per dimension (made on first use)
+_KERNELS: dict[int, Callable[..., Any]] = {}
+_NO_OCC2 = np.zeros((1, 1), np.bool_)
+_NO_OCC3 = np.zeros((1, 1, 1), np.bool_)
 
 
 def plan_rrt(problem: PlanningProblem, config: RRTConfig | None = None) -> PlanResult:
-    """Plan with classic RRT (LaValle 1998) on the clearance-inflated map.
+    """Plan with classic RRT (LaValle 1998) on the clearance-inflated map (grid or voxels).
+
+    On a voxel map samples are uniform over the box of voxel centres, restricted
+    in z to the layers the height limits allow, and every edge passes the
+    voxel checker's motion rule (collision-free and within the climb limit);
+    ``check_connectivity`` uses the face-connected components of the free voxels
+    (exact without a climb limit; with one, RRT may still spend its budget).
 
     Algorithm: the tree starts at the start cell centre. Each iteration draws a
     sample (the goal with probability ``goal_bias``, else a uniform point of
@@ -287,6 +320,11 @@ def plan_rrt(problem: PlanningProblem, config: RRTConfig | None = None) -> PlanR
     >>> r = plan_rrt(PlanningProblem(GridMap(occ), (0, 0), (9, 0)), RRTConfig(seed=1))
     >>> r.status.name, r.path[0].tolist(), r.path[-1].tolist()
     ('SUCCESS', [0.0, 0.0], [9.0, 0.0])
+    >>> from forestnav.maps.voxel import VoxelMap
+    >>> occ = np.zeros((4, 8, 8), bool); occ[:, 0:6, 4] = True
+    >>> r = plan_rrt(PlanningProblem(VoxelMap(occ), (0, 0, 0), (7, 0, 3)), RRTConfig(seed=1))
+    >>> r.status.name, r.path[0].tolist(), r.path[-1].tolist()
+    ('SUCCESS', [0.0, 0.0, 0.0], [7.0, 0.0, 3.0])
     """
     cfg = config or RRTConfig()
     name = "rrt"
@@ -298,22 +336,38 @@ def plan_rrt(problem: PlanningProblem, config: RRTConfig | None = None) -> PlanR
     if cfg.check_connectivity and not ch.connected(problem.start, problem.goal):
         stats = SearchStats(time_s=time.perf_counter() - t0)
         return PlanResult.failure(problem, name, Status.NO_PATH, stats, params)
-    (sx, sy), (gx, gy) = problem.start, problem.goal
-    # four float64/int64 arrays of max_iterations + 2 tree nodes, and the buckets
+    # the tree's coordinates and two index arrays per node, and the buckets
+    cells = float(np.prod(problem.grid.occupancy.shape))
     check_allocation(
-        32.0 * (cfg.max_iterations + 2) + 8.0 * problem.grid.width * problem.grid.height,
+        8.0 * (problem.dim + 2) * (cfg.max_iterations + 2) + 8.0 * cells,
         f"rrt with max_iterations={cfg.max_iterations}",
         hint="lower max_iterations",
     )
+    dim = problem.dim
+    if dim == 2:
+        lo = np.zeros(2)
+        hi = np.array([problem.grid.width - 1, problem.grid.height - 1], np.float64)
+        occ2, occ3, climb_tan = ch.occupancy, _NO_OCC3, math.inf
+    else:
+        vc = cast(VoxelChecker, ch)
+        layers = np.flatnonzero(vc.height_ok)  # z samples within the height limits
+        g = problem.grid
+        lo = np.array([0.0, 0.0, float(layers.min())])
+        hi = np.array([g.nx - 1, g.ny - 1, float(layers.max())], np.float64)
+        occ2, occ3, climb_tan = _NO_OCC2, ch.occupancy, vc.climb_tan
+    if dim not in _KERNELS:
+        _KERNELS[dim] = _make_kernel(dim)
     rng = np.random.default_rng(cfg.seed)
     with time_budget(cfg.max_time_s) as stop:
-        code, xs, ys, parent, n_nodes, goal_node, iters = _rrt_kernel(
-            ch.occupancy,
+        code, pts, parent, n_nodes, goal_node, iters = _KERNELS[dim](
+            occ2,
+            occ3,
             ch.closed,
-            float(sx),
-            float(sy),
-            float(gx),
-            float(gy),
+            float(climb_tan),
+            np.asarray(problem.start, np.float64),
+            np.asarray(problem.goal, np.float64),
+            lo,
+            hi,
             float(cfg.step),
             float(cfg.goal_bias),
             float(cfg.goal_tolerance),
@@ -326,8 +380,14 @@ def plan_rrt(problem: PlanningProblem, config: RRTConfig | None = None) -> PlanR
         stats = SearchStats(int(iters), int(n_nodes) - 1, int(iters), t, stage_times={"search": t})
         status = Status.TIME_LIMIT if code == _TIME else Status.ITERATION_LIMIT
         return PlanResult.failure(problem, name, status, stats, params)
-    path = _branch(xs, ys, parent, int(goal_node))
-    cost = float(np.hypot(*np.diff(path, axis=0).T).sum())
+    idx = []
+    k = int(goal_node)
+    while k >= 0:
+        idx.append(k)
+        k = int(parent[k])
+    path = pts[np.asarray(idx[::-1], dtype=np.int64)]
+    steps = np.diff(path, axis=0)
+    cost = float((np.hypot(*steps.T) if dim == 2 else np.linalg.norm(steps, axis=1)).sum())
     t = time.perf_counter() - t0
     stats = SearchStats(int(iters), int(n_nodes) - 1, int(iters), t, cost, {"search": t})
     return PlanResult.success(problem, name, path, stats, params)

@@ -1,7 +1,10 @@
 """Quasi-uniform cubic B-spline smoothing (the paper's section 2.2.4, Eq. 7), after any planner.
 
 The smoothed curve is sampled and every segment between samples is checked by
-the problem's validity checker (:class:`~forestnav.collision.GridChecker`);
+the problem's validity checker (:class:`~forestnav.collision.GridChecker`, or on
+a voxel map :class:`~forestnav.collision.voxel.VoxelChecker`: collision-free
+and within its climb limit); the same construction and sampler in both
+dimensions (``(N, 2)`` cells, ``(N, 3)`` voxels);
 where it collides, the corners that shape the colliding spans are tightened,
 and when no valid curve is found the input polyline is returned with
 ``fallback=True``. A colliding curve is never returned.
@@ -10,17 +13,21 @@ and when no valid curve is found the input polyline is returned with
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from forestnav.collision.checker import GridChecker, as_checker
+from forestnav.collision.protocol import Checker, checker_of
 from forestnav.collision.segment import segment_free_rule
+from forestnav.collision.voxel import nearest_obstacle, segment_valid3
 from forestnav.errors import InvalidParameterError
 from forestnav.geometry import dedupe, point_segment_distance
 from forestnav.maps.grid import GridMap
+from forestnav.maps.voxel import VoxelMap
 from forestnav.postprocess.pruning import corner_points
 
 __all__ = ["MAX_SAMPLE_TURN", "SmoothResult", "smooth_bspline"]
@@ -80,10 +87,24 @@ def _mix(t: NDArray[np.float64], lo: int, hi: int, u: float) -> float:
     return 0.0 if b == a else (u - a) / (b - a)
 
 
+# Points are scalars (x, y, z) in the compiled code; in 2D ``z`` is 0 and never
+# read from the arrays (``ndim``, a constant of each generated kernel, folds the
+# reads away), and the lengths and angles that 2D measures with ``hypot`` keep
+# their 2D formula, so a 2D curve is the very one the 2D-only kernel drew.
+
+
 @nb.njit(cache=True, inline="always")
-def _last_level(
-    ctrl: NDArray[np.float64], t: NDArray[np.float64], j: int, u: float
-) -> tuple[float, float, float, float]:
+def _z(ndim: int, a: NDArray[np.float64], i: int) -> float:
+    return a[i, 2] if ndim == 3 else 0.0
+
+
+@nb.njit(cache=True, inline="always")
+def _norm(ndim: int, x: float, y: float, z: float) -> float:
+    return math.hypot(x, y) if ndim == 2 else math.sqrt(x * x + y * y + z * z)
+
+
+@nb.njit(cache=True, inline="always")
+def _last_level(ndim, ctrl, t, j, u):
     """The two points of the last level of de Boor's triangle at ``u`` in span ``j``.
 
     The curve's point lies between them (:func:`_point_at`) and the curve's
@@ -91,31 +112,29 @@ def _last_level(
     scalars: level ``r`` blends ``d_{s-1}`` and ``d_s`` for ``s = 3 .. r`` with
     weight ``(u - t[s + j]) / (t[s + j + 4 - r] - t[s + j])``.
     """
-    x0, y0 = ctrl[j, 0], ctrl[j, 1]
-    x1, y1 = ctrl[j + 1, 0], ctrl[j + 1, 1]
-    x2, y2 = ctrl[j + 2, 0], ctrl[j + 2, 1]
-    x3, y3 = ctrl[j + 3, 0], ctrl[j + 3, 1]
+    x0, y0, z0 = ctrl[j, 0], ctrl[j, 1], _z(ndim, ctrl, j)
+    x1, y1, z1 = ctrl[j + 1, 0], ctrl[j + 1, 1], _z(ndim, ctrl, j + 1)
+    x2, y2, z2 = ctrl[j + 2, 0], ctrl[j + 2, 1], _z(ndim, ctrl, j + 2)
+    x3, y3, z3 = ctrl[j + 3, 0], ctrl[j + 3, 1], _z(ndim, ctrl, j + 3)
     a3 = _mix(t, j + 3, j + 6, u)
     a2 = _mix(t, j + 2, j + 5, u)
     a1 = _mix(t, j + 1, j + 4, u)
-    x3, y3 = (1 - a3) * x2 + a3 * x3, (1 - a3) * y2 + a3 * y3
-    x2, y2 = (1 - a2) * x1 + a2 * x2, (1 - a2) * y1 + a2 * y2
-    x1, y1 = (1 - a1) * x0 + a1 * x1, (1 - a1) * y0 + a1 * y1
+    x3, y3, z3 = (1 - a3) * x2 + a3 * x3, (1 - a3) * y2 + a3 * y3, (1 - a3) * z2 + a3 * z3
+    x2, y2, z2 = (1 - a2) * x1 + a2 * x2, (1 - a2) * y1 + a2 * y2, (1 - a2) * z1 + a2 * z2
+    x1, y1, z1 = (1 - a1) * x0 + a1 * x1, (1 - a1) * y0 + a1 * y1, (1 - a1) * z0 + a1 * z1
     a3 = _mix(t, j + 3, j + 5, u)
     a2 = _mix(t, j + 2, j + 4, u)
-    x3, y3 = (1 - a3) * x2 + a3 * x3, (1 - a3) * y2 + a3 * y3
-    x2, y2 = (1 - a2) * x1 + a2 * x2, (1 - a2) * y1 + a2 * y2
-    return x2, y2, x3, y3
+    x3, y3, z3 = (1 - a3) * x2 + a3 * x3, (1 - a3) * y2 + a3 * y3, (1 - a3) * z2 + a3 * z3
+    x2, y2, z2 = (1 - a2) * x1 + a2 * x2, (1 - a2) * y1 + a2 * y2, (1 - a2) * z1 + a2 * z2
+    return x2, y2, z2, x3, y3, z3
 
 
 @nb.njit(cache=True, inline="always")
-def _point_at(
-    ctrl: NDArray[np.float64], t: NDArray[np.float64], j: int, u: float
-) -> tuple[float, float]:
+def _point_at(ndim, ctrl, t, j, u):
     """Point of the cubic B-spline at ``u`` in span ``j`` (control points j..j+3), de Boor."""
-    x2, y2, x3, y3 = _last_level(ctrl, t, j, u)
+    x2, y2, z2, x3, y3, z3 = _last_level(ndim, ctrl, t, j, u)
     a3 = _mix(t, j + 3, j + 4, u)
-    return (1 - a3) * x2 + a3 * x3, (1 - a3) * y2 + a3 * y3
+    return (1 - a3) * x2 + a3 * x3, (1 - a3) * y2 + a3 * y3, (1 - a3) * z2 + a3 * z3
 
 
 @nb.njit(cache=True)
@@ -126,8 +145,8 @@ def _de_boor(
     u: float,
     out: NDArray[np.float64],
 ) -> None:
-    """Point of the cubic B-spline at ``u`` in span ``j`` into ``out`` (see :func:`_point_at`)."""
-    out[0], out[1] = _point_at(ctrl, knots, j, u)
+    """Point of the 2D cubic B-spline at ``u`` in span ``j`` into ``out`` (:func:`_point_at`)."""
+    out[0], out[1], _ = _point_at(2, ctrl, knots, j, u)
 
 
 @nb.njit(cache=True)
@@ -140,45 +159,47 @@ def _span_points(
     return out
 
 
-@nb.njit(cache=True)
-def _ctrl_polygon(
-    p: NDArray[np.float64], radii: NDArray[np.float64], out: NDArray[np.float64]
-) -> None:
+@nb.njit(cache=True, inline="always")
+def _ctrl_polygon(ndim, p, radii, out):
     """Compiled :func:`_control_polygon` into ``out`` (``3 (n - 2) + 2`` rows)."""
     n = p.shape[0]
-    out[0, 0] = p[0, 0]
-    out[0, 1] = p[0, 1]
+    for d in range(ndim):
+        out[0, d] = p[0, d]
+        out[out.shape[0] - 1, d] = p[n - 1, d]
     for i in range(1, n - 1):
         r = radii[i - 1]
-        ix = p[i, 0] - p[i - 1, 0]
-        iy = p[i, 1] - p[i - 1, 1]
-        li = math.hypot(ix, iy)
-        ox = p[i + 1, 0] - p[i, 0]
-        oy = p[i + 1, 1] - p[i, 1]
-        lo = math.hypot(ox, oy)
+        li = _norm(
+            ndim, p[i, 0] - p[i - 1, 0], p[i, 1] - p[i - 1, 1], _z(ndim, p, i) - _z(ndim, p, i - 1)
+        )
+        lo = _norm(
+            ndim, p[i + 1, 0] - p[i, 0], p[i + 1, 1] - p[i, 1], _z(ndim, p, i + 1) - _z(ndim, p, i)
+        )
         c = 3 * (i - 1) + 1
-        out[c, 0] = p[i, 0] - r * ix / li
-        out[c, 1] = p[i, 1] - r * iy / li
-        out[c + 1, 0] = p[i, 0]
-        out[c + 1, 1] = p[i, 1]
-        out[c + 2, 0] = p[i, 0] + r * ox / lo
-        out[c + 2, 1] = p[i, 1] + r * oy / lo
-    out[out.shape[0] - 1, 0] = p[n - 1, 0]
-    out[out.shape[0] - 1, 1] = p[n - 1, 1]
+        for d in range(ndim):
+            out[c, d] = p[i, d] - r * (p[i, d] - p[i - 1, d]) / li
+            out[c + 1, d] = p[i, d]
+            out[c + 2, d] = p[i, d] + r * (p[i + 1, d] - p[i, d]) / lo
 
 
 @nb.njit(cache=True, inline="always")
-def _straight(ctrl: NDArray[np.float64], j: int) -> bool:
+def _straight(ndim: int, ctrl: NDArray[np.float64], j: int) -> bool:
     """True when control points j..j+3 lie on one line (the span is a straight segment)."""
     ax = ctrl[j + 3, 0] - ctrl[j, 0]
     ay = ctrl[j + 3, 1] - ctrl[j, 1]
-    scale = abs(ax) + abs(ay) + 1e-300
+    az = _z(ndim, ctrl, j + 3) - _z(ndim, ctrl, j)
+    scale = abs(ax) + abs(ay) + 1e-300 if ndim == 2 else abs(ax) + abs(ay) + abs(az) + 1e-300
+    straight = True
     for r in (1, 2):
         bx = ctrl[j + r, 0] - ctrl[j, 0]
         by = ctrl[j + r, 1] - ctrl[j, 1]
-        if abs(ax * by - ay * bx) > 1e-12 * scale * scale:
-            return False
-    return True
+        bz = _z(ndim, ctrl, j + r) - _z(ndim, ctrl, j)
+        if ndim == 2:
+            off = abs(ax * by - ay * bx)
+        else:
+            off = abs(ay * bz - az * by) + abs(az * bx - ax * bz) + abs(ax * by - ay * bx)
+        if off > 1e-12 * scale * scale:
+            straight = False
+    return straight
 
 
 #: chords shorter than this (cells) carry no direction for the turn bound: near the
@@ -189,37 +210,58 @@ _MAX_STEPS = 2048
 
 
 @nb.njit(cache=True, inline="always")
-def _turns_more(ax: float, ay: float, bx: float, by: float, cos_max: float) -> bool:
+def _turns_more(ax, ay, az, bx, by, bz, cos_max):
     """True when chord b turns from chord a by more than ``acos(cos_max)`` (no trigonometry).
 
     Chords shorter than ``_MIN_CHORD`` have no direction and never turn.
     """
-    aa = ax * ax + ay * ay
-    bb = bx * bx + by * by
+    aa = ax * ax + ay * ay + az * az
+    bb = bx * bx + by * by + bz * bz
     if aa < _MIN_CHORD * _MIN_CHORD or bb < _MIN_CHORD * _MIN_CHORD:
         return False
-    return ax * bx + ay * by < cos_max * math.sqrt(aa * bb)
+    return ax * bx + ay * by + az * bz < cos_max * math.sqrt(aa * bb)
 
 
 @nb.njit(cache=True, inline="always")
-def _turn(ax: float, ay: float, bx: float, by: float) -> float:
+def _turn(ndim, ax, ay, az, bx, by, bz):
     """Unsigned angle between two chord vectors (0 when either is too short to have one)."""
-    if math.hypot(ax, ay) < _MIN_CHORD or math.hypot(bx, by) < _MIN_CHORD:
+    if _norm(ndim, ax, ay, az) < _MIN_CHORD or _norm(ndim, bx, by, bz) < _MIN_CHORD:
         return 0.0
-    return abs(math.atan2(ax * by - ay * bx, ax * bx + ay * by))
+    if ndim == 2:
+        return abs(math.atan2(ax * by - ay * bx, ax * bx + ay * by))
+    cx = ay * bz - az * by
+    cy = az * bx - ax * bz
+    cz = ax * by - ay * bx
+    return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), ax * bx + ay * by + az * bz)
 
 
-@nb.njit(cache=True)
-def _smooth_kernel(
-    p: NDArray[np.float64],
-    radii: NDArray[np.float64],
-    occ: NDArray[np.bool_],
-    closed: bool,
-    spacing: float,
-    max_turn: float,
-    max_iterations: int,
-    tolerance: float = 0.01,
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], int, bool]:
+@nb.njit(cache=True, inline="always")
+def _stray(ndim, mx, my, mz, qx, qy, qz, cx, cy, cz):
+    """Distance from the curve's point ``m`` to the chord ``q -> c``."""
+    if ndim == 2:
+        return point_segment_distance(mx, my, qx, qy, cx, cy)
+    dx, dy, dz = cx - qx, cy - qy, cz - qz
+    ll = dx * dx + dy * dy + dz * dz
+    t = 0.0
+    if ll > 0.0:
+        t = min(max(((mx - qx) * dx + (my - qy) * dy + (mz - qz) * dz) / ll, 0.0), 1.0)
+    ex, ey, ez = qx + t * dx - mx, qy + t * dy - my, qz + t * dz - mz
+    return math.sqrt(ex * ex + ey * ey + ez * ez)
+
+
+@nb.njit(cache=True, inline="always")
+def _chord_ok(ndim, occ2, occ3, closed, climb_tan, qx, qy, qz, cx, cy, cz):
+    """The checker's rule for one chord: the dimension's walker (the other occupancy unused)."""
+    if ndim == 2:
+        ok = segment_free_rule(occ2, qx, qy, cx, cy, closed)
+    else:
+        ok = segment_valid3(occ3, climb_tan, qx, qy, qz, cx, cy, cz)
+    return ok
+
+
+@nb.njit(cache=True, inline="always")
+def _smooth(ndim, p, radii, occ2, occ3, closed, climb_tan, spacing, max_turn, max_iterations,
+            tolerance):  # fmt: skip
     """Control polygon, sampling and collision check of the smoothed curve, in one pass.
 
     Returns ``(curve, control_points, radii, iterations, fallback)``; see
@@ -233,15 +275,15 @@ def _smooth_kernel(
     ``max_turn`` from the one before it (the chord before the span included;
     chords shorter than 1e-4 cell count as having no direction; at most 2048
     steps a span, for the tip of an almost reversing corner, where the turn
-    bound cannot hold). Every chord
-    is checked with the walker as it is made; the corners shaping a span with a
-    colliding chord have their radii halved (below 1e-3 cell: 0) and the curve
-    is rebuilt, at most ``max_iterations`` times.
+    bound cannot hold). Every chord is checked with the dimension's walker as it
+    is made; the corners shaping a span with a colliding chord have their radii
+    halved (below 1e-3 cell: 0) and the curve is rebuilt, at most
+    ``max_iterations`` times.
     """
     n = p.shape[0]
     n_ctrl = 3 * (n - 2) + 2
     n_spans = n_ctrl - 3
-    ctrl = np.empty((n_ctrl, 2))
+    ctrl = np.empty((n_ctrl, ndim))
     knots = np.empty(n_ctrl + 4)
     for i in range(4):
         knots[i] = 0.0
@@ -252,53 +294,57 @@ def _smooth_kernel(
     spacing2 = spacing * spacing
     cos_max = math.cos(max_turn)
     cos_half = math.cos(0.5 * max_turn)
-    out = np.empty((64, 2))
-    buf = np.empty((64, 2))  # the points of one span
+    out = np.empty((64, ndim))
+    buf = np.empty((64, ndim))  # the points of one span
     wsum = np.empty(9)  # cumulative sample need along a span's fine evaluation
     hit = np.zeros(n - 2, np.bool_)
     for it in range(max_iterations + 1):
-        _ctrl_polygon(p, rad, ctrl)
-        out[0, 0] = ctrl[0, 0]
-        out[0, 1] = ctrl[0, 1]
+        _ctrl_polygon(ndim, p, rad, ctrl)
+        for d in range(ndim):
+            out[0, d] = ctrl[0, d]
         m_out = 1
         any_hit = False
         hit[:] = False
-        px = 0.0  # the previous chord (for the turn bound at span joins)
-        py = 0.0
+        px = py = pz = 0.0  # the previous chord (for the turn bound at span joins)
         for j in range(n_spans):
             u0 = knots[j + 3]
             u1 = knots[j + 4]
             if j == n_spans - 1:
-                ex, ey = ctrl[n_ctrl - 1, 0], ctrl[n_ctrl - 1, 1]
+                ex, ey, ez = ctrl[n_ctrl - 1, 0], ctrl[n_ctrl - 1, 1], _z(ndim, ctrl, n_ctrl - 1)
             else:
-                ex, ey = _point_at(ctrl, knots, j, u1)
-            sx, sy = out[m_out - 1, 0], out[m_out - 1, 1]
-            if _straight(ctrl, j):
+                ex, ey, ez = _point_at(ndim, ctrl, knots, j, u1)
+            sx, sy, sz = out[m_out - 1, 0], out[m_out - 1, 1], _z(ndim, out, m_out - 1)
+            if _straight(ndim, ctrl, j):
                 m = 1
                 buf[0, 0] = ex
                 buf[0, 1] = ey
+                if ndim == 3:
+                    buf[0, 2] = ez
             else:
                 # a fine evaluation gives the span's cumulative "need" of samples, by length
                 # and by turning (each at 90% of its bound); the samples are placed evenly
                 # in that measure (as parameter values interpolated between fine points)
                 fine = 8
                 while True:
-                    qx, qy = sx, sy
-                    lx, ly = px, py
+                    qx, qy, qz = sx, sy, sz
+                    lx, ly, lz = px, py, pz
                     wsum[0] = 0.0
                     for k in range(1, fine + 1):
                         uk = u0 + (u1 - u0) * k / fine
-                        cx, cy = (ex, ey) if k == fine else _point_at(ctrl, knots, j, uk)
-                        dx, dy = cx - qx, cy - qy
-                        ds = math.hypot(dx, dy)
-                        dth = _turn(lx, ly, dx, dy)
+                        if k == fine:
+                            cx, cy, cz = ex, ey, ez
+                        else:
+                            cx, cy, cz = _point_at(ndim, ctrl, knots, j, uk)
+                        dx, dy, dz = cx - qx, cy - qy, cz - qz
+                        ds = _norm(ndim, dx, dy, dz)
+                        dth = _turn(ndim, lx, ly, lz, dx, dy, dz)
                         wsum[k] = (
                             wsum[k - 1] + ds / (0.9 * spacing) + dth / (0.9 * max_turn)
                             + math.sqrt(dth * ds / (8.0 * tolerance)) / 0.9
                         )  # fmt: skip
                         if ds >= _MIN_CHORD:
-                            lx, ly = dx, dy
-                        qx, qy = cx, cy
+                            lx, ly, lz = dx, dy, dz
+                        qx, qy, qz = cx, cy, cz
                     if wsum[fine] <= 2.0 * fine or fine >= 512:
                         break
                     fine *= 4
@@ -313,15 +359,15 @@ def _smooth_kernel(
                 m = max(2, int(math.ceil(wsum[fine])) + 1)
                 while True:  # refine until both bounds hold
                     if m > buf.shape[0]:
-                        buf = np.empty((2 * m, 2))
+                        buf = np.empty((2 * m, ndim))
                     ok = True
-                    lx, ly = px, py
-                    qx, qy = sx, sy
+                    lx, ly, lz = px, py, pz
+                    qx, qy, qz = sx, sy, sz
                     f = 0
                     u_prev = u0
                     for k in range(1, m + 1):
                         if k == m:
-                            cx, cy = ex, ey
+                            cx, cy, cz = ex, ey, ez
                             uk = u1
                         else:
                             target = wsum[fine] * k / m
@@ -330,51 +376,52 @@ def _smooth_kernel(
                             span_w = wsum[f + 1] - wsum[f]
                             frac = 0.0 if span_w <= 0.0 else (target - wsum[f]) / span_w
                             uk = u0 + (u1 - u0) * (f + frac) / fine
-                            cx, cy = _point_at(ctrl, knots, j, uk)
+                            cx, cy, cz = _point_at(ndim, ctrl, knots, j, uk)
                         buf[k - 1, 0] = cx
                         buf[k - 1, 1] = cy
-                        dx = cx - qx
-                        dy = cy - qy
-                        bad = dx * dx + dy * dy > spacing2 or _turns_more(lx, ly, dx, dy, cos_max)
+                        if ndim == 3:
+                            buf[k - 1, 2] = cz
+                        dx, dy, dz = cx - qx, cy - qy, cz - qz
+                        d2 = dx * dx + dy * dy + dz * dz
+                        bad = d2 > spacing2 or _turns_more(lx, ly, lz, dx, dy, dz, cos_max)
                         if not bad:
-                            mx, my = _point_at(ctrl, knots, j, 0.5 * (u_prev + uk))
-                            bad = point_segment_distance(mx, my, qx, qy, cx, cy) > tolerance
+                            mx, my, mz = _point_at(ndim, ctrl, knots, j, 0.5 * (u_prev + uk))
+                            bad = _stray(ndim, mx, my, mz, qx, qy, qz, cx, cy, cz) > tolerance
                         if not bad and k == m:
                             # the last chord keeps within half the bound of the curve's
                             # tangent at the span's end, so that the next span's first
                             # chord (which refining brings to that tangent) can meet it
-                            ax, ay, bx, by = _last_level(ctrl, knots, j, u1)
-                            bad = _turns_more(dx, dy, bx - ax, by - ay, cos_half)
+                            ax, ay, az, bx, by, bz = _last_level(ndim, ctrl, knots, j, u1)
+                            bad = _turns_more(dx, dy, dz, bx - ax, by - ay, bz - az, cos_half)
                         if ok and bad:
                             ok = False
                             if m < _MAX_STEPS:
                                 break
                         u_prev = uk
-                        if dx * dx + dy * dy >= _MIN_CHORD * _MIN_CHORD:
-                            lx, ly = dx, dy
-                        qx, qy = cx, cy
+                        if d2 >= _MIN_CHORD * _MIN_CHORD:
+                            lx, ly, lz = dx, dy, dz
+                        qx, qy, qz = cx, cy, cz
                     if ok or m >= _MAX_STEPS:
                         break
                     m = min(_MAX_STEPS, 2 * m)
             if m_out + m >= out.shape[0]:
-                bigger = np.empty((2 * (m_out + m) + 64, 2))
+                bigger = np.empty((2 * (m_out + m) + 64, ndim))
                 bigger[:m_out] = out[:m_out]
                 out = bigger
-            qx, qy = sx, sy
+            qx, qy, qz = sx, sy, sz
             for k in range(m):
-                cx = buf[k, 0]
-                cy = buf[k, 1]
-                if not segment_free_rule(occ, qx, qy, cx, cy, closed):
+                cx, cy, cz = buf[k, 0], buf[k, 1], _z(ndim, buf, k)
+                if not _chord_ok(ndim, occ2, occ3, closed, climb_tan, qx, qy, qz, cx, cy, cz):
                     any_hit = True
                     for c in range(j, j + 4):  # the corners whose control points shape span j
                         if 1 <= c <= n_ctrl - 2:
                             hit[(c - 1) // 3] = True
-                out[m_out, 0] = cx
-                out[m_out, 1] = cy
+                for d in range(ndim):
+                    out[m_out, d] = buf[k, d]
                 m_out += 1
-                if (cx - qx) ** 2 + (cy - qy) ** 2 >= _MIN_CHORD * _MIN_CHORD:
-                    px, py = cx - qx, cy - qy
-                qx, qy = cx, cy
+                if (cx - qx) ** 2 + (cy - qy) ** 2 + (cz - qz) ** 2 >= _MIN_CHORD * _MIN_CHORD:
+                    px, py, pz = cx - qx, cy - qy, cz - qz
+                qx, qy, qz = cx, cy, cz
         if not any_hit:
             return out[:m_out].copy(), ctrl.copy(), rad, it, False
         shrunk = False
@@ -387,9 +434,47 @@ def _smooth_kernel(
     return p.copy(), p.copy(), rad, max_iterations, True
 
 
+def _make_kernel(ndim: int) -> Callable[..., Any]:
+    @nb.njit(cache=True)
+    def kernel(p, radii, occ2, occ3, closed, climb_tan, spacing, max_turn, max_iterations,
+               tolerance):  # fmt: skip
+        return _smooth(ndim, p, radii, occ2, occ3, closed, climb_tan, spacing, max_turn,
+                       max_iterations, tolerance)  # fmt: skip
+
+    return kernel
+
+
+#: the compiled smoother of each dimension
+_KERNELS: dict[int, Callable[..., Any]] = {2: _make_kernel(2), 3: _make_kernel(3)}
+_NO_OCC2 = np.zeros((1, 1), np.bool_)
+_NO_OCC3 = np.zeros((1, 1, 1), np.bool_)
+
+
+def _smooth_kernel(
+    p: NDArray[np.float64],
+    radii: NDArray[np.float64],
+    occ: NDArray[np.bool_],
+    closed: bool,
+    spacing: float,
+    max_turn: float,
+    max_iterations: int,
+    tolerance: float = 0.01,
+    climb_tan: float = math.inf,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], int, bool]:
+    """The compiled smoother of ``p``'s dimension (``occ`` the grid's or the voxels' occupancy).
+
+    Returns ``(curve, control_points, radii, iterations, fallback)`` (see :func:`_smooth`).
+    """
+    occ2, occ3 = (occ, _NO_OCC3) if p.shape[1] == 2 else (_NO_OCC2, occ)
+    out: tuple[Any, Any, Any, int, bool] = _KERNELS[p.shape[1]](
+        p, radii, occ2, occ3, closed, climb_tan, spacing, max_turn, max_iterations, tolerance
+    )
+    return out
+
+
 def smooth_bspline(
     path: ArrayLike,
-    checker: GridChecker | GridMap,
+    checker: GridMap | VoxelMap | Checker,
     *,
     radius: float = 0.6,
     spacing: float = math.inf,
@@ -452,22 +537,19 @@ def smooth_bspline(
         raise InvalidParameterError(
             "radius and max_radius must be >= 0, spacing and tolerance > 0 (cells)"
         )
-    ch = as_checker(checker)
+    ch = checker_of(checker)
     # drop repeated points, then collinear vertices (they are not corners)
-    p = dedupe(path)
+    p = dedupe(np.asarray(path, dtype=np.float64).reshape(-1, ch.dim))
     if p.shape[0] >= 3:
         p = p[corner_points(p)]
     n = p.shape[0]
     if n < 3:  # no corner: the curve is the straight segment (or the point)
         return SmoothResult(p.copy(), p.copy(), np.zeros(0))
-    seg = np.hypot(*np.diff(p, axis=0).T)
+    steps = np.diff(p, axis=0)
+    seg = np.hypot(*steps.T) if ch.dim == 2 else np.linalg.norm(steps, axis=1)
     cap = 0.45 * np.minimum(seg[:-1], seg[1:])
     if adaptive:
-        grid = ch.grid
-        df = grid.with_occupancy(ch.occupancy).distance_field() / grid.resolution
-        iy = np.clip(np.rint(p[1:-1, 1]).astype(int), 0, grid.height - 1)
-        ix = np.clip(np.rint(p[1:-1, 0]).astype(int), 0, grid.width - 1)
-        start_r = np.maximum(radius, np.minimum(max_radius, df[iy, ix] - 0.5))
+        start_r = np.maximum(radius, np.minimum(max_radius, _room(ch, p[1:-1], max_radius)))
     else:
         start_r = np.full(n - 2, float(radius))
     radii = np.ascontiguousarray(np.minimum(start_r, cap))
@@ -480,6 +562,7 @@ def smooth_bspline(
         MAX_SAMPLE_TURN,
         int(max_iterations),
         float(tolerance),
+        float(getattr(ch, "climb_tan", math.inf)),
     )
     if not fallback:
         return SmoothResult(curve, ctrl, used, iterations=iterations)
@@ -489,5 +572,22 @@ def smooth_bspline(
         used,
         iterations=iterations,
         fallback=True,
-        notes=["no collision-free B-spline found; returned the pruned polyline"],
+        notes=["no valid B-spline found (collision or climb limit); returned the pruned polyline"],
     )
+
+
+def _room(ch: Checker, corners: NDArray[np.float64], max_radius: float) -> NDArray[np.float64]:
+    """Distance (cells) from each corner to the nearest cell the checker blocks, less half."""
+    if ch.dim == 2:
+        grid = ch.grid
+        df = grid.with_occupancy(ch.occupancy).distance_field() / grid.resolution
+        iy = np.clip(np.rint(corners[:, 1]).astype(int), 0, grid.height - 1)
+        ix = np.clip(np.rint(corners[:, 0]).astype(int), 0, grid.width - 1)
+        return np.asarray(df[iy, ix] - 0.5, dtype=np.float64)
+    occ = ch.occupancy
+    cap = max_radius + 1.0
+    rooms = [
+        float(nearest_obstacle(occ, float(v[0]), float(v[1]), float(v[2]), np.inf, cap)) - 0.5
+        for v in corners
+    ]
+    return np.array(rooms, dtype=np.float64)

@@ -1,24 +1,35 @@
 """Redundant turning-point removal (the paper's section 2.2.3, Fig. 2), after any planner.
 
 Every segment a pruned path keeps is checked by the problem's validity checker
-(:class:`~forestnav.collision.GridChecker`), the same rule and clearance the
-planner used, so a pruned path is valid whenever its input was. Paths are
-``(N, 2)`` arrays of continuous cell points ``(x, y)``.
+(:class:`~forestnav.collision.GridChecker`, or on a voxel map
+:class:`~forestnav.collision.voxel.VoxelChecker`: collision-free under the strict
+rule and within its climb limit), the same rule and clearance the planner used,
+so a pruned path is valid whenever its input was and never steeper than the
+checker allows. Paths are ``(N, 2)`` arrays of continuous cell points ``(x, y)``
+or ``(N, 3)`` voxel points ``(x, y, z)``.
+
+The 2D sweeps skip candidates hidden in the shadow of a blocked cell (a cone in
+the plane); that geometry has no cheap exact 3D counterpart, so on voxels the
+sweeps walk every candidate's segment, which keeps exactly the nodes the plain
+2D scan keeps (its ``skip=False``).
 """
 
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from forestnav.collision.checker import GridChecker, as_checker
+from forestnav.collision.protocol import Checker, checker_of
 from forestnav.collision.segment import segment_blocker, segment_free_rule
+from forestnav.collision.voxel import VoxelChecker, segment_valid3
 from forestnav.errors import InvalidParameterError
 from forestnav.geometry import TURN_EPS, corner_indices
 from forestnav.maps.grid import GridMap
+from forestnav.maps.voxel import VoxelMap
 from forestnav.planning.config import PruneMethod
 
 __all__ = ["TURN_EPS", "corner_points", "prune_turning_points"]
@@ -31,13 +42,32 @@ def corner_points(path: ArrayLike) -> NDArray[np.int64]:
 
 # ------------------------------------------------------------------ kernels
 @nb.njit(cache=True)
-def _free(occ: NDArray[np.bool_], closed: bool, p: NDArray[np.float64], i: int, j: int) -> bool:
-    return segment_free_rule(occ, p[i, 0], p[i, 1], p[j, 0], p[j, 1], closed)
+def _free(
+    occ: NDArray[np.bool_],
+    occ3: NDArray[np.bool_],
+    closed: bool,
+    climb_tan: float,
+    p: NDArray[np.float64],
+    i: int,
+    j: int,
+) -> bool:
+    """The checker's rule for the segment ``p[i] -> p[j]``: the 2D walker on ``occ``
+    for ``(N, 2)`` points, the 3D motion rule on ``occ3`` for ``(N, 3)`` ones (the
+    other occupancy is a placeholder)."""
+    if p.shape[1] == 2:
+        ok = segment_free_rule(occ, p[i, 0], p[i, 1], p[j, 0], p[j, 1], closed)
+    else:
+        ok = segment_valid3(occ3, climb_tan, p[i, 0], p[i, 1], p[i, 2], p[j, 0], p[j, 1], p[j, 2])
+    return ok
 
 
 @nb.njit(cache=True)
 def _prune_classic(
-    occ: NDArray[np.bool_], closed: bool, p: NDArray[np.float64]
+    occ: NDArray[np.bool_],
+    occ3: NDArray[np.bool_],
+    closed: bool,
+    climb_tan: float,
+    p: NDArray[np.float64],
 ) -> NDArray[np.int64]:
     """Fig. 2a: from anchor P_i try P_{i+2}, P_{i+3}, ...; keep the last node before a collision."""
     n = p.shape[0]
@@ -49,7 +79,7 @@ def _prune_classic(
     last = 1
     while last < n - 1:
         nxt = last + 1
-        if _free(occ, closed, p, anchor, nxt):
+        if _free(occ, occ3, closed, climb_tan, p, anchor, nxt):
             last = nxt  # drop the node in between
         else:
             keep[k] = last
@@ -381,7 +411,9 @@ def _region_pick(
 @nb.njit(cache=True)
 def _sweep_backward(
     occ: NDArray[np.bool_],
+    occ3: NDArray[np.bool_],
     closed: bool,
+    climb_tan: float,
     p: NDArray[np.float64],
     skip: bool,
     path_table: NDArray[np.int64],
@@ -432,6 +464,12 @@ def _sweep_backward(
                     nxt = _first_at_least(arc, arc[j] + margin - 1e-9, j + 1, cur - 1)
                     j = nxt
                     continue
+            if not skip:
+                if _free(occ, occ3, closed, climb_tan, p, j, cur):
+                    break
+                j += 1
+                walks += 1
+                continue
             free, bx, by = segment_blocker(occ, p[j, 0], p[j, 1], ox, oy, closed)
             if free:
                 break
@@ -457,7 +495,9 @@ def _sweep_backward(
 @nb.njit(cache=True)
 def _sweep_forward(
     occ: NDArray[np.bool_],
+    occ3: NDArray[np.bool_],
     closed: bool,
+    climb_tan: float,
     p: NDArray[np.float64],
     skip: bool,
     path_table: NDArray[np.int64],
@@ -505,6 +545,12 @@ def _sweep_forward(
                     # the largest index whose arc is <= arc[j] - margin (all between are hidden)
                     j = _last_at_most(arc, arc[j] - margin + 1e-9, cur + 1, j - 1)
                     continue
+            if not skip:
+                if _free(occ, occ3, closed, climb_tan, p, cur, j):
+                    break
+                j -= 1
+                walks += 1
+                continue
             free, bx, by = segment_blocker(occ, ox, oy, p[j, 0], p[j, 1], closed)
             if free:
                 break
@@ -518,6 +564,17 @@ def _sweep_forward(
         out[k] = cur
         k += 1
     return out[:k], tick
+
+
+@nb.njit(cache=True, inline="always")
+def _dist(p: NDArray[np.float64], i: int, j: int) -> float:
+    if p.shape[1] == 2:
+        d = math.hypot(p[j, 0] - p[i, 0], p[j, 1] - p[i, 1])
+    else:
+        d = math.sqrt(
+            (p[j, 0] - p[i, 0]) ** 2 + (p[j, 1] - p[i, 1]) ** 2 + (p[j, 2] - p[i, 2]) ** 2
+        )
+    return d
 
 
 @nb.njit(cache=True)
@@ -539,7 +596,11 @@ def chain_of(prev: NDArray[np.int64]) -> NDArray[np.int64]:
 
 @nb.njit(cache=True)
 def _prune_optimal(
-    occ: NDArray[np.bool_], closed: bool, p: NDArray[np.float64]
+    occ: NDArray[np.bool_],
+    occ3: NDArray[np.bool_],
+    closed: bool,
+    climb_tan: float,
+    p: NDArray[np.float64],
 ) -> NDArray[np.int64]:
     """Shortest polyline through the path's own nodes in their visibility graph (DP)."""
     n = p.shape[0]
@@ -548,14 +609,14 @@ def _prune_optimal(
     dist[0] = 0.0
     for j in range(1, n):
         # the consecutive edge is always free (the input is a valid path)
-        dist[j] = dist[j - 1] + math.hypot(p[j, 0] - p[j - 1, 0], p[j, 1] - p[j - 1, 1])
+        dist[j] = dist[j - 1] + _dist(p, j - 1, j)
         prev[j] = j - 1
         for i in range(j - 2, -1, -1):
-            dij = math.hypot(p[j, 0] - p[i, 0], p[j, 1] - p[i, 1])
+            dij = _dist(p, i, j)
             # prune: a lower bound no better than the best known needs no segment check
             if dist[i] + dij >= dist[j] - 1e-12:
                 continue
-            if _free(occ, closed, p, i, j):
+            if _free(occ, occ3, closed, climb_tan, p, i, j):
                 dist[j] = dist[i] + dij
                 prev[j] = i
     return chain_of(prev)
@@ -563,7 +624,7 @@ def _prune_optimal(
 
 def prune_turning_points(
     path: ArrayLike,
-    checker: GridChecker | GridMap,
+    checker: GridMap | VoxelMap | Checker,
     method: PruneMethod = "paper",
     *,
     max_iterations: int = 20,
@@ -574,7 +635,8 @@ def prune_turning_points(
     Parameters
     ----------
     path
-        ``(N, 2)`` cell points of a valid path (each consecutive segment free).
+        ``(N, 2)`` cell points (``(N, 3)`` voxel points on a voxel map) of a
+        valid path (each consecutive segment free).
     checker
         The validity checker every kept segment must pass (a map means its
         checker without clearance).
@@ -606,7 +668,8 @@ def prune_turning_points(
         search's), those outside the current node's monotone region (in
         corridors the region is small and its nodes are the only ones walked).
         Exact: the kept nodes are those of the plain scan, ``skip=False``, which
-        the tests check on random maps and mazes under both corner rules.
+        the tests check on random maps and mazes under both corner rules. On
+        voxel maps the plain scan runs.
 
     Returns
     -------
@@ -620,8 +683,13 @@ def prune_turning_points(
     >>> staircase = np.array([[0, 0], [1, 0], [1, 1], [2, 1], [2, 2]], float)
     >>> prune_turning_points(staircase, GridMap(np.zeros((3, 3), bool))).tolist()
     [[0.0, 0.0], [2.0, 2.0]]
+    >>> from forestnav.maps.voxel import VoxelMap
+    >>> stairs = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [1, 1, 1], [2, 1, 1]], float)
+    >>> prune_turning_points(stairs, VoxelMap(np.zeros((2, 2, 3), bool))).tolist()
+    [[0.0, 0.0, 0.0], [2.0, 1.0, 1.0]]
     """
-    p = np.ascontiguousarray(np.asarray(path, dtype=np.float64).reshape(-1, 2))
+    ch = checker_of(checker)
+    p = np.ascontiguousarray(np.asarray(path, dtype=np.float64).reshape(-1, ch.dim))
     if method not in ("none", "classic", "paper", "optimal"):
         raise InvalidParameterError(
             f"unknown pruning method {method!r}; use none, classic, paper or optimal",
@@ -629,20 +697,28 @@ def prune_turning_points(
         )
     if p.shape[0] <= 2 or method == "none":
         return p.copy()
-    ch = as_checker(checker)
-    occ, closed = ch.occupancy, ch.closed
+    if ch.dim == 2:
+        occ, occ3, climb = ch.occupancy, _NO_OCC3, math.inf
+    else:
+        occ, occ3, climb = _NO_OCC2, ch.occupancy, float(cast(VoxelChecker, ch).climb_tan)
+        skip = False
+    closed = ch.closed
     if method == "classic":
-        c = p[corner_points(p)]
-        return c[_prune_classic(occ, closed, c)]
+        c = np.ascontiguousarray(p[corner_points(p)])
+        return c[_prune_classic(occ, occ3, closed, climb, c)]
     if method == "optimal":
-        q = p[_prune_optimal(occ, closed, p)]
+        q = p[_prune_optimal(occ, occ3, closed, climb, p)]
         return q[corner_points(q)]  # equal-length chains may keep collinear nodes
     seen = np.full(4 * _REGION_BUDGET, -1, np.int64)  # 2 x budget slots: keys, stamps
-    keep, tick = _sweep_backward(occ, closed, p, skip, *_region_args(occ, p, skip, seen), 0)
+    keep, tick = _sweep_backward(
+        occ, occ3, closed, climb, p, skip, *_region_args(occ, p, skip, seen), 0
+    )
     q = p[keep]
     for it in range(max_iterations - 1):
         sweep = _sweep_forward if it % 2 == 0 else _sweep_backward
-        keep, tick = sweep(occ, closed, q, skip, *_region_args(occ, q, skip, seen), tick)
+        q = np.ascontiguousarray(q)
+        args = _region_args(occ, q, skip, seen)
+        keep, tick = sweep(occ, occ3, closed, climb, q, skip, *args, tick)
         r = q[keep]
         if r.shape[0] == q.shape[0]:
             break
@@ -650,6 +726,8 @@ def prune_turning_points(
     return q[corner_points(q)]
 
 
+_NO_OCC2 = np.zeros((1, 1), np.bool_)
+_NO_OCC3 = np.zeros((1, 1, 1), np.bool_)
 _NO_TABLE = np.full(2, -1, np.int64)
 _NO_QUEUE = np.zeros(0, np.int64)
 

@@ -29,7 +29,7 @@ A 2D path is flown at its height: it is lifted to the layer and measured like th
 the map inflated by the margin, so a slice path that passes under a branch that
 reaches within the margin of the flight height counts as a collision. Lengths,
 turning angles, climbs and clearances are in metres and degrees
-(:func:`~forestnav.metrics3d.path_metrics3d`); ``nodes`` are the nodes expanded.
+(:func:`~forestnav.metrics.path_metrics`); ``nodes`` are the nodes expanded.
 """
 
 from __future__ import annotations
