@@ -105,8 +105,8 @@ def compare(
 
 # ------------------------------------------------------------------ target 1
 def target_real_clouds(quick: bool, log: Callable[[str], None]) -> tuple[str, list[Verdict]]:
-    from forestnav.reproduce import table3
     from forestnav.batch.spec import build_map
+    from forestnav.reproduce import table3
 
     rows, ratios, bounded = [], [], []
     for site, spec in table3.sites(None):

@@ -26,11 +26,11 @@ from forestnav.batch import (
     summarize,
 )
 from forestnav.batch.engine import make_chunks
+from forestnav.batch.spec import map_digest
 from forestnav.batch.tasks import ERROR
 from forestnav.cli import main
 from forestnav.errors import CampaignError, StoreError
 from forestnav.maps.io import read_scen, save_map
-from forestnav.batch.spec import map_digest
 
 from conftest import require_data
 
@@ -207,6 +207,107 @@ def test_store_refuses_other_files(tmp_path):
         Store(other)
     with pytest.raises(StoreError, match="not found"):
         Store(tmp_path / "missing.sqlite", create=False)
+
+
+def _page_size(data: bytes) -> int:
+    size = int.from_bytes(data[16:18], "big")
+    return 65536 if size == 1 else size
+
+
+def _flip_pages(data: bytes) -> bytes:
+    """The b-tree page headers of the second half of the file's pages, bits inverted."""
+    out = bytearray(data)
+    ps = _page_size(data)
+    pages = len(data) // ps
+    for page in range(pages // 2, pages):
+        for i in range(8):
+            out[page * ps + i] ^= 0xFF
+    return bytes(out)
+
+
+def _sqlite_finds_damage(path) -> bool:
+    """SQLite's own verdict on a file, as an independent check that the damage is real."""
+    try:
+        db = sqlite3.connect(path)
+        try:
+            return db.execute("PRAGMA quick_check").fetchall() != [("ok",)]
+        finally:
+            db.close()
+    except sqlite3.DatabaseError:
+        return True
+
+
+@pytest.fixture(scope="module")
+def written_store(tmp_path_factory):
+    """A store written by a real campaign (120 runs, tens of pages), and the campaign's spec."""
+    folder = tmp_path_factory.mktemp("written")
+    save_map(_grid(), folder / "wall.npy")
+    spec = write_spec(
+        folder,
+        """
+        runs:
+          - {map: wall.npy, random: {count: 24, seed: 3, min_distance: 5}}
+        planners:
+          - {name: astar}
+          - {name: improved_astar, grid: {a: [1, 2], k: [0, 0.5]}}
+        """,
+    )
+    store = folder / "runs.sqlite"
+    assert main(["batch", str(spec), "--store", str(store), "--workers", "0", "--json"]) == 0
+    data = store.read_bytes()
+    assert len(data) // _page_size(data) >= 16
+    return spec, data
+
+
+@pytest.mark.parametrize(
+    ("damage", "message"),
+    [
+        (_flip_pages, "is damaged (SQLite: Page "),
+        (lambda data: data[: len(data) // 2], "is damaged (SQLite: "),
+        (lambda data: b"forestnav? no: a text file\n" * 300, "is not a forestnav store"),
+    ],
+    ids=["flipped-bytes", "truncated", "not-sqlite"],
+)
+def test_damaged_store_is_refused_in_one_line_and_left_as_it_is(
+    written_store, damage, message, tmp_path, capsys
+):
+    spec, data = written_store
+    store = tmp_path / "runs.sqlite"
+    bad = damage(data)
+    store.write_bytes(bad)
+    assert _sqlite_finds_damage(store)
+    commands = [
+        ["batch", "--summary", str(store)],
+        ["batch", "--summary", str(store), "--json"],
+        ["batch", "--plot", str(store), str(tmp_path / "out.png")],
+        ["batch", str(spec), "--store", str(store), "--workers", "0"],
+        ["batch", str(spec), "--store", str(store), "--workers", "0", "--retry-failed"],
+    ]
+    for argv in commands:
+        assert main(argv) == 2, argv
+        captured = capsys.readouterr()
+        err = captured.err
+        assert captured.out == ""
+        assert err.startswith("forestnav batch: error: ") and message in err, (argv, err)
+        assert err.count("\n") == 1 and "Traceback" not in err
+        if "damaged" in message:
+            assert f"sqlite3 {store} .recover" in err  # says how to salvage the rows
+    # nothing was written: the file is byte for byte what it was, and no figure was made
+    assert store.read_bytes() == bad
+    assert not (tmp_path / "out.png").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["runs.sqlite"]
+    with pytest.raises(StoreError, match=message.split(" (")[0]):
+        Store(store, create=False)
+
+
+def test_intact_store_passes_the_check_and_reads(written_store, tmp_path, capsys):
+    spec, data = written_store
+    store = tmp_path / "runs.sqlite"
+    store.write_bytes(data)
+    assert main(["batch", str(spec), "--store", str(store), "--workers", "0", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["skipped"] == 120
+    assert main(["batch", "--summary", str(store), "--json"]) == 0
+    assert sum(s["runs"] for s in json.loads(capsys.readouterr().out)) == 120
 
 
 # ------------------------------------------------------------------- driver

@@ -28,9 +28,9 @@ pytest.importorskip("distributed")
 from forestnav import GridMap
 from forestnav.batch import Campaign, Store, load_campaign, run_batch
 from forestnav.batch.dask_engine import DaskExecutor
+from forestnav.batch.spec import MapSpec
 from forestnav.batch.tasks import ERROR
 from forestnav.maps.io import save_map
-from forestnav.batch.spec import MapSpec
 
 pytestmark = pytest.mark.slow
 

@@ -14,6 +14,13 @@ at any moment leaves every committed row intact and no partial one (a
 transaction is all or nothing). ``synchronous=NORMAL``: a committed row
 survives the process being killed; after a power cut the last transactions
 may be lost, never the file's consistency.
+
+Every open runs SQLite's ``PRAGMA quick_check`` first (the structure of every
+page: a damaged or truncated file, a file that is no database), before a
+campaign writes a row or a summary reads one, and refuses a store that fails
+it with a one-line :class:`~forestnav.errors.StoreError` that says how to
+salvage its rows. Any later SQLite error (the file damaged while open, a lock
+held too long) is a one-line ``StoreError`` too, never a traceback.
 """
 
 from __future__ import annotations
@@ -25,6 +32,7 @@ import socket
 import sqlite3
 import time
 from collections.abc import Iterable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -149,17 +157,63 @@ class Store:
             raise StoreError(f"cannot create store {self.path}: folder {self.path.parent} missing")
         try:
             self._db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
-            self._db.execute("PRAGMA journal_mode=WAL")
-            self._db.execute("PRAGMA synchronous=NORMAL")
-            self._setup(create)
+        except sqlite3.Error as exc:
+            raise StoreError(f"cannot open store {self.path}: {exc}") from None
+        try:
+            with self._sql():
+                self._check()
+                self._db.execute("PRAGMA journal_mode=WAL")
+                self._db.execute("PRAGMA synchronous=NORMAL")
+                self._setup(create)
+        except BaseException:
+            self._db.close()
+            raise
+
+    def _check(self) -> None:
+        """Refuse a file that fails ``PRAGMA quick_check`` (before anything reads or writes it)."""
+        found = [str(r[0]) for r in self._db.execute("PRAGMA quick_check(2)")]
+        if found != ["ok"]:
+            # the first problem names its page (the others say the same of other pages)
+            lines = [x.strip() for f in found for x in f.splitlines()]
+            first = next((x for x in lines if x and not x.startswith("***")), "quick_check failed")
+            raise StoreError(self._damaged(first))
+
+    def _damaged(self, why: str) -> str:
+        p = self.path
+        return (
+            f"store {p} is damaged (SQLite: {why[:120]}); it was left as it is: salvage its "
+            f"rows with 'sqlite3 {p} .recover | sqlite3 NEW.sqlite' and use that, or give a "
+            "new --store"
+        )
+
+    @contextmanager
+    def _sql(self) -> Iterator[None]:
+        """SQLite errors as one-line :class:`StoreError` s that say what to do."""
+        try:
+            yield
         except sqlite3.DatabaseError as exc:
-            raise StoreError(f"{self.path} is not a forestnav store ({exc})") from None
+            text = " ".join(str(exc).split())
+            if "not a database" in text:
+                raise StoreError(
+                    f"{self.path} is not a forestnav store (SQLite: {text}): give the store a "
+                    "campaign wrote, or a new file name"
+                ) from None
+            if "locked" in text or "busy" in text:
+                raise StoreError(
+                    f"store {self.path} is locked by another process ({text}); wait for it or "
+                    "use another store"
+                ) from None
+            if isinstance(exc, sqlite3.OperationalError) and "malformed" not in text:
+                raise StoreError(f"store {self.path}: {text}") from None
+            raise StoreError(self._damaged(text)) from None
 
     def _setup(self, create: bool) -> None:
         tables = {r[0] for r in self._db.execute("SELECT name FROM sqlite_master")}
         if "runs" in tables:
-            row = self._db.execute("SELECT value FROM meta WHERE name='schema'").fetchone()
-            if "meta" not in tables or row is None:
+            row = None
+            if "meta" in tables:
+                row = self._db.execute("SELECT value FROM meta WHERE name='schema'").fetchone()
+            if row is None:
                 raise StoreError(f"{self.path} has a runs table but is not a forestnav store")
             if int(row[0]) != SCHEMA_VERSION:
                 raise StoreError(
@@ -198,7 +252,7 @@ class Store:
         self, name: str, *, spec: str = "", engine: str = "", workers: int = 0, runs_total: int = 0
     ) -> int:
         """Record an invocation (like OMPL's ``experiments`` row); returns its id."""
-        with self._transaction() as db:
+        with self._sql(), self._transaction() as db:
             cur = db.execute(
                 "INSERT INTO experiments (name, spec, started, forestnav, python, hostname, "
                 "engine, workers, runs_total) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
@@ -236,7 +290,7 @@ class Store:
             f"INSERT OR IGNORE INTO runs ({', '.join(cols)}) VALUES ({', '.join('?' * len(cols))})"
         )
         new = 0
-        with self._transaction() as db:
+        with self._sql(), self._transaction() as db:
             for r in rows:
                 cur = db.execute(sql, [_sql_value(r.get(c)) for c in cols])
                 new += cur.rowcount
@@ -249,18 +303,20 @@ class Store:
 
     def delete(self, where: str, args: Sequence[Any] = ()) -> int:
         """Delete the runs matching an SQL condition (and their paths); returns the count."""
-        with self._transaction() as db:
+        with self._sql(), self._transaction() as db:
             db.execute(f"DELETE FROM paths WHERE key IN (SELECT key FROM runs WHERE {where})", args)
             return int(db.execute(f"DELETE FROM runs WHERE {where}", args).rowcount)
 
     # ------------------------------------------------------------------- read
     def keys(self) -> set[str]:
         """Keys of every stored run."""
-        return {r[0] for r in self._db.execute("SELECT key FROM runs")}
+        with self._sql():
+            return {r[0] for r in self._db.execute("SELECT key FROM runs")}
 
     def count(self) -> int:
         """Number of stored runs."""
-        return int(self._db.execute("SELECT COUNT(*) FROM runs").fetchone()[0])
+        with self._sql():
+            return int(self._db.execute("SELECT COUNT(*) FROM runs").fetchone()[0])
 
     def rows(self, where: str = "1", args: Sequence[Any] = ()) -> list[dict[str, Any]]:
         """Stored runs matching an SQL condition, as dicts (booleans as 0/1), in key order."""
@@ -268,25 +324,30 @@ class Store:
 
     def iter_rows(self, where: str = "1", args: Sequence[Any] = ()) -> Iterator[dict[str, Any]]:
         """Like :meth:`rows`, one at a time."""
-        cur = self._db.execute(f"SELECT * FROM runs WHERE {where} ORDER BY rowid", args)
-        names = [d[0] for d in cur.description]
-        for r in cur:
-            yield dict(zip(names, r, strict=True))
+        with self._sql():
+            cur = self._db.execute(f"SELECT * FROM runs WHERE {where} ORDER BY rowid", args)
+            names = [d[0] for d in cur.description]
+            for r in cur:
+                yield dict(zip(names, r, strict=True))
 
     def paths(self, keys: Iterable[str]) -> dict[str, dict[str, Any]]:
         """Stored paths by key (``{"path": [[x, y], ...], "stages": {...}}``)."""
         out = {}
-        for k in keys:
-            r = self._db.execute("SELECT path, stages FROM paths WHERE key = ?", (k,)).fetchone()
-            if r is not None:
-                out[k] = {"path": json.loads(r[0]), "stages": json.loads(r[1])}
+        with self._sql():
+            for k in keys:
+                r = self._db.execute(
+                    "SELECT path, stages FROM paths WHERE key = ?", (k,)
+                ).fetchone()
+                if r is not None:
+                    out[k] = {"path": json.loads(r[0]), "stages": json.loads(r[1])}
         return out
 
     def experiments(self) -> list[dict[str, Any]]:
         """The ``experiments`` rows."""
-        cur = self._db.execute("SELECT * FROM experiments ORDER BY id")
-        names = [d[0] for d in cur.description]
-        return [dict(zip(names, r, strict=True)) for r in cur]
+        with self._sql():
+            cur = self._db.execute("SELECT * FROM experiments ORDER BY id")
+            names = [d[0] for d in cur.description]
+            return [dict(zip(names, r, strict=True)) for r in cur]
 
     # -------------------------------------------------------------- lifecycle
     def close(self) -> None:
