@@ -29,8 +29,10 @@ from forestnav.batch.engine import make_chunks
 from forestnav.batch.spec import map_digest
 from forestnav.batch.tasks import ERROR
 from forestnav.cli import main
+from forestnav.collision import GridChecker
 from forestnav.errors import CampaignError, StoreError
-from forestnav.maps.io import read_scen, save_map
+from forestnav.maps import forest_map
+from forestnav.maps.io import load_grid, read_scen, save_map
 
 from conftest import require_data
 
@@ -90,6 +92,132 @@ def test_expansion_every_query_times_every_configuration(small):
     pairs = random_pairs(_grid(), 6, seed=3, min_distance=5)
     assert [(r.spec.start, r.spec.goal) for r in c.runs[:6]] == pairs
     assert all(np.hypot(s[0] - g[0], s[1] - g[1]) >= 5 for s, g in pairs)
+
+
+def test_pairs_of_earlier_stores_are_drawn_again():
+    # a campaign without clearance draws the pairs it drew before clearances were kept, so
+    # the keys of the stores it wrote then still match
+    assert random_pairs(_grid(), 6, seed=3, min_distance=5) == [
+        ((13, 9), (15, 0)),
+        ((1, 2), (12, 2)),
+        ((1, 2), (11, 9)),
+        ((7, 10), (0, 7)),
+        ((7, 0), (1, 1)),
+        ((15, 3), (2, 5)),
+    ]
+
+
+ENDPOINT_FAILURES = {"start_in_margin", "goal_in_margin", "start_blocked", "goal_blocked"}
+
+
+@pytest.fixture
+def forest(tmp_path):
+    """A 12 x 10 m plantation of trunks in cells of 0.1 m, saved as a map file."""
+    save_map(forest_map(12, 10, resolution=0.1, seed=4), tmp_path / "forest.yaml")
+    grid = load_grid(tmp_path / "forest.yaml")
+    assert grid.resolution == 0.1
+    return grid
+
+
+def test_random_pairs_keep_the_largest_clearance_of_the_campaign(forest, tmp_path, capsys):
+    spec = write_spec(
+        tmp_path,
+        """
+        runs:
+          - {map: forest.yaml, random: {count: 40, seed: 2, min_distance: 30}}
+        planners:
+          - {name: astar}
+          - {name: theta_star, params: {clearance_m: 0.2}}
+          - {name: improved_astar, grid: {clearance_m: [0.1, 0.4]}}
+        """,
+    )
+    c = load_campaign(spec)
+    assert len(c.runs) == 4 * 40 and c.notes == ()
+    pairs = [(r.spec.start, r.spec.goal) for r in c.runs[:40]]
+    # every configuration gets the same queries
+    for i in range(4):
+        assert [(r.spec.start, r.spec.goal) for r in c.runs[40 * i : 40 * (i + 1)]] == pairs
+    assert {r.source for r in c.runs} == {"random(seed=2, clearance_m=0.4)"}
+    # the same seed without the clearance would have put ends inside the 0.4 m margin
+    wide = GridChecker(forest, 0.4)
+    plain = random_pairs(forest, 40, seed=2, min_distance=30)
+    assert sum(not (wide.is_free(s) and wide.is_free(g)) for s, g in plain) >= 3
+    assert all(wide.connected(s, g) for s, g in pairs)
+
+    store = tmp_path / "s.sqlite"
+    assert main(["batch", str(spec), "--store", str(store), "--workers", "0", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert (doc["ran"], doc["failed"]) == (160, 0)
+    with Store(store) as s:
+        rows = s.rows()
+    assert not [r for r in rows if r["status"] in ENDPOINT_FAILURES]
+    # the complete planners solve every query: its ends are connected under their margin
+    assert all(r["status"] == "success" for r in rows if r["planner"] != "theta_star")
+    assert sum(r["status"] == "success" for r in rows) >= 155
+
+
+def test_random_clearance_may_be_fixed_but_not_below_the_planners(forest, tmp_path):
+    body = """
+        runs:
+          - {{map: forest.yaml, random: {{count: 10, seed: 2, clearance_m: {c}}}}}
+        planners:
+          - {{name: astar, params: {{clearance_m: 0.3}}}}
+        """
+    fixed = load_campaign(write_spec(tmp_path, body.format(c=0.5)))
+    check = GridChecker(forest, 0.5)
+    assert all(check.is_free(r.spec.start) and check.is_free(r.spec.goal) for r in fixed.runs)
+    with pytest.raises(CampaignError, match=r"0.2 m is below the largest .* 0.3 m \(astar") as e:
+        load_campaign(write_spec(tmp_path, body.format(c=0.2)))
+    assert "\n" not in str(e.value)
+    with pytest.raises(CampaignError, match="must be finite"):
+        load_campaign(write_spec(tmp_path, body.format(c=".inf")))
+
+
+def test_scenario_queries_inside_the_margin_are_noted(tmp_path, capsys):
+    m, s = require_data(*ARENA), require_data(*ARENA_SCEN)
+    spec = write_spec(
+        tmp_path,
+        f"""
+        runs:
+          - {{map: {m}, scen: {s}, limit: 20}}
+        planners:
+          - {{name: astar}}
+          - {{name: astar, params: {{clearance_m: 0.3}}}}
+        """,
+    )
+    grid = load_grid(m)
+    check = GridChecker(grid, 0.3)
+    bad = sum(not (check.is_free(q.start) and check.is_free(q.goal)) for q in read_scen(s)[:20])
+    assert bad > 0
+    (note,) = load_campaign(spec).notes
+    assert note.startswith(f"arena.map.scen: {bad} of 20 queries start or end within")
+    store = tmp_path / "s.sqlite"
+    assert main(["batch", str(spec), "--store", str(store), "--workers", "0", "--json"]) == 0
+    out = capsys.readouterr()
+    assert json.loads(out.out)["notes"] == [note]
+    assert out.err == f"forestnav batch: note: {note}\n"
+    with Store(store) as st_:
+        failed = [r for r in st_.rows() if r["status"] in ENDPOINT_FAILURES]
+    assert len(failed) == bad and {r["config"] for r in failed} == {"astar clearance_m=0.3"}
+
+
+@given(
+    seed=st.integers(0, 2**16),
+    clearance=st.sampled_from([0.0, 0.15, 0.3, 0.5]),
+    ratio=st.floats(0.0, 0.15),
+)
+def test_random_pairs_are_valid_and_connected_under_their_clearance(seed, clearance, ratio):
+    rng = np.random.default_rng(seed)
+    grid = GridMap(rng.random((24, 30)) < ratio, resolution=0.1)
+    check = GridChecker(grid, clearance)
+    try:
+        pairs = random_pairs(grid, 8, seed=seed, clearance_m=clearance)
+    except CampaignError:
+        assert int(np.max(np.bincount(check.components().ravel())[1:], initial=0)) < 2
+        return
+    assert len(pairs) == 8
+    for s, g in pairs:
+        assert s != g and check.connected(s, g)
 
 
 def test_key_follows_content_not_path(tmp_path, small):

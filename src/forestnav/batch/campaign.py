@@ -14,11 +14,22 @@ configuration of its ``planners`` entries::
 * ``scen``: a Moving AI scenario file; ``limit: N`` takes its first N lines; each
   line's ``optimal_length`` is the run's ``optimal``.
 * ``random``: ``count`` pairs drawn with ``numpy.random.default_rng(seed)`` among
-  the free cells of the map's largest component (4-connected: the planners'
-  move rule without corner cutting), start and goal at least ``min_distance``
-  cells apart (Euclidean).
+  the cells that keep the campaign's clearance, in the largest component they
+  form (4-connected: the planners' move rule without corner cutting), start and
+  goal at least ``min_distance`` cells apart (Euclidean). The clearance is the
+  largest ``clearance_m`` of the campaign's planner configurations (or
+  ``random.clearance_m``, which may not be smaller): a pair that keeps it and is
+  connected under it keeps every smaller margin and is connected under it too
+  (a larger margin only blocks more cells), so every planner gets the *same*
+  queries, none of which fails on its endpoints' margin, and the comparison is
+  paired. Giving ``random.clearance_m`` keeps the pairs (and so the store's keys)
+  when a planner with a larger clearance joins the campaign later.
 * ``planners``: ``params`` are fixed, every combination of ``grid`` values is one
   more configuration. Parameters are validated before anything runs.
+
+A scenario's queries are fixed: those whose start or goal lie inside a
+configuration's margin are run (and fail with ``start_in_margin`` /
+``goal_in_margin``), and :attr:`Campaign.notes` says how many there are.
 
 Paths are relative to the spec file. Maps are read once, on the client: their
 content digest (:func:`~forestnav.batch.spec.map_digest`) is part of every
@@ -33,7 +44,7 @@ import itertools
 import json
 import math
 import os
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,6 +53,7 @@ import numpy as np
 
 from forestnav import __version__
 from forestnav.batch.spec import MapSpec, RunSpec, map_digest, provide_map
+from forestnav.collision.checker import GridChecker
 from forestnav.errors import CampaignError, ForestnavError
 from forestnav.fileio import jsonable
 from forestnav.maps.grid import GridMap
@@ -60,7 +72,7 @@ __all__ = [
 
 _TOP_KEYS = {"runs", "planners", "repeats", "name"}
 _RUN_KEYS = {"map", "scen", "limit", "random"}
-_RANDOM_KEYS = {"count", "seed", "min_distance"}
+_RANDOM_KEYS = {"count", "seed", "min_distance", "clearance_m"}
 _PLANNER_KEYS = {"name", "params", "grid"}
 
 
@@ -89,13 +101,18 @@ class BatchRun:
 
 @dataclass(frozen=True)
 class Campaign:
-    """A parsed campaign: its runs (unique keys, in spec order) and the maps they use."""
+    """A parsed campaign: its runs (unique keys, in spec order) and the maps they use.
+
+    ``notes``: one line per scenario whose fixed queries will fail on a
+    configuration's margin (see the module docstring).
+    """
 
     name: str
     runs: list[BatchRun]
     maps: dict[MapSpec, GridMap] = field(default_factory=dict)
     text: str = ""
     duplicates: int = 0
+    notes: tuple[str, ...] = ()
 
 
 def resolved_params(planner: str, params: Mapping[str, Any] | None = None) -> dict[str, Any]:
@@ -151,12 +168,22 @@ def run_key(
 
 
 def random_pairs(
-    grid: GridMap, count: int, *, seed: int = 0, min_distance: float = 0.0
+    grid: GridMap,
+    count: int,
+    *,
+    seed: int = 0,
+    min_distance: float = 0.0,
+    clearance_m: float = 0.0,
 ) -> list[tuple[tuple[int, int], tuple[int, int]]]:
-    """``count`` seeded start/goal pairs in the largest free component of ``grid``.
+    """``count`` seeded start/goal pairs that keep ``clearance_m`` and are connected under it.
 
-    Cells are drawn uniformly with ``numpy.random.default_rng(seed)``; a pair is
-    kept when its cells differ and lie at least ``min_distance`` cells apart.
+    The cells are those of the largest component of the cells that keep the
+    clearance (:class:`~forestnav.collision.GridChecker` of ``clearance_m``
+    without corner cutting, whose 4-connected components hold a valid path
+    between any two of their cells under either move rule). Cells are drawn
+    uniformly with ``numpy.random.default_rng(seed)``; a pair is kept when its
+    cells differ and lie at least ``min_distance`` cells apart. With
+    ``clearance_m=0`` the pairs are those of the free cells themselves.
 
     Examples
     --------
@@ -166,12 +193,19 @@ def random_pairs(
     (5, True)
     >>> pairs == random_pairs(GridMap(occ), 5, seed=1, min_distance=3)
     True
+    >>> wide = random_pairs(GridMap(occ), 5, seed=1, min_distance=3, clearance_m=1.5)
+    >>> all(s[0] >= 6 and g[0] >= 6 for s, g in wide)   # 1.5 m (cells of 1 m) off the wall
+    True
     """
-    labels = grid.components()
+    labels = GridChecker.for_map(grid, clearance_m).components()
     sizes = np.bincount(labels.ravel())
     sizes[0] = 0
     if sizes.size < 2 or sizes.max() < 2:
-        raise CampaignError("the map has no two connected free cells to draw random pairs from")
+        at = f" that keep clearance_m={clearance_m:g} m" if clearance_m > 0 else ""
+        raise CampaignError(
+            f"the map has no two connected free cells{at} to draw random pairs from"
+            + ("; lower the planners' clearance_m" if at else "")
+        )
     ys, xs = np.nonzero(labels == int(np.argmax(sizes)))
     rng = np.random.default_rng(seed)
     out: list[tuple[tuple[int, int], tuple[int, int]]] = []
@@ -289,6 +323,14 @@ def parse_campaign(doc: Any, base: str | os.PathLike[str] = ".", *, name: str = 
     seen: set[str] = set()
     duplicates = 0
     resolved = [(n, p, json.dumps(resolved_params(n, p), sort_keys=True)) for n, p in configs]
+    # the validity each configuration plans with: (clearance_m, corner_cutting) -> labels
+    validity: dict[tuple[float, bool], list[str]] = {}
+    for n, p, rjson in resolved:
+        rp = json.loads(rjson)
+        rule = (float(rp.get("clearance_m", 0.0)), bool(rp.get("corner_cutting", False)))
+        validity.setdefault(rule, []).append(_label(n, p))
+    largest = max(c for c, _ in validity)
+    notes: list[str] = []
     for i, entry in enumerate(runs_in):
         w = f"{where}: runs[{i}]"
         e = _mapping(entry, w, _RUN_KEYS)
@@ -315,21 +357,34 @@ def parse_campaign(doc: Any, base: str | os.PathLike[str] = ".", *, name: str = 
                     )
             queries = [(sc.start, sc.goal, sc.optimal_length) for sc in lines]
             source = scen_path.name
+            notes += _margin_notes(grid, source, queries, validity)
         else:
             if "limit" in e:
                 raise _fail(w, "limit applies to scen runs; use random.count")
             r = _mapping(e["random"], f"{w}.random", _RANDOM_KEYS)
             count = _int(r.get("count"), f"{w}.random.count", 1)
             seed = _int(r.get("seed", 0), f"{w}.random.seed", 0)
-            dist = r.get("min_distance", 0)
-            if isinstance(dist, bool) or not isinstance(dist, int | float) or not dist >= 0:
-                raise _fail(f"{w}.random.min_distance", f"must be a number >= 0, got {dist!r}")
+            dist = _number(r.get("min_distance", 0), f"{w}.random.min_distance")
+            clearance = largest
+            if "clearance_m" in r:
+                clearance = _number(r["clearance_m"], f"{w}.random.clearance_m")
+                if clearance < largest:
+                    who = validity[max(validity, key=lambda v: v[0])][0]
+                    raise _fail(
+                        f"{w}.random.clearance_m",
+                        f"{clearance:g} m is below the largest planner clearance, "
+                        f"{largest:g} m ({who}): those runs would fail on their endpoints' "
+                        "margin; raise it or leave it out",
+                    )
             try:
-                pairs = random_pairs(grid, count, seed=seed, min_distance=float(dist))
+                pairs = random_pairs(
+                    grid, count, seed=seed, min_distance=dist, clearance_m=clearance
+                )
             except CampaignError as exc:
                 raise _fail(w, str(exc)) from None
             queries = [(s, g, None) for s, g in pairs]
-            source = f"random(seed={seed})"
+            at = f", clearance_m={clearance:g}" if clearance > 0 else ""
+            source = f"random(seed={seed}{at})"
         for planner, params, rjson in resolved:
             label = _label(planner, params)
             rparams = json.loads(rjson)
@@ -351,7 +406,38 @@ def parse_campaign(doc: Any, base: str | os.PathLike[str] = ".", *, name: str = 
                     optimal=opt,
                 )
                 runs.append(BatchRun(spec, key, label, rjson, source, q))
-    return Campaign(title, runs, maps, duplicates=duplicates)
+    return Campaign(title, runs, maps, duplicates=duplicates, notes=tuple(notes))
+
+
+def _number(value: Any, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not value >= 0:
+        raise _fail(where, f"must be a number >= 0, got {value!r}")
+    if not math.isfinite(value):
+        raise _fail(where, f"must be finite, got {value!r}")
+    return float(value)
+
+
+def _margin_notes(
+    grid: GridMap,
+    source: str,
+    queries: Sequence[tuple[tuple[int, int], tuple[int, int], float | None]],
+    validity: Mapping[tuple[float, bool], list[str]],
+) -> list[str]:
+    """One line per validity rule under which some of a scenario's queries cannot start or end."""
+    out = []
+    for (clearance, corner_cutting), labels in validity.items():
+        if clearance <= 0:
+            continue
+        check = GridChecker.for_map(grid, clearance, corner_cutting=corner_cutting)
+        bad = sum(not (check.is_free(s) and check.is_free(g)) for s, g, _ in queries)
+        if bad:
+            who = labels[0] + (f" and {len(labels) - 1} more" if len(labels) > 1 else "")
+            out.append(
+                f"{source}: {bad} of {len(queries)} queries start or end within "
+                f"clearance_m={clearance:g} m of an obstacle; {who} will fail them "
+                "(start_in_margin, goal_in_margin)"
+            )
+    return out
 
 
 def load_campaign(path: str | os.PathLike[str]) -> Campaign:
@@ -373,4 +459,4 @@ def load_campaign(path: str | os.PathLike[str]) -> Campaign:
     except RecursionError:
         raise CampaignError(f"{p.name}: not valid YAML (nested too deeply)") from None
     c = parse_campaign(doc, p.resolve().parent, name=p.name)
-    return Campaign(c.name, c.runs, c.maps, text, c.duplicates)
+    return Campaign(c.name, c.runs, c.maps, text, c.duplicates, c.notes)

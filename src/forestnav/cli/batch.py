@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -125,6 +126,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--chunk must be >= 1, got {args.chunk}")
 
     campaign = load_campaign(args.spec)
+    for note in campaign.notes:
+        print(f"forestnav batch: note: {note}", file=sys.stderr)
     executor: Any
     if args.workers == 0:
         executor = SerialExecutor()
@@ -158,7 +161,8 @@ def run(args: argparse.Namespace) -> int:
             _remove_if_empty(Path(args.store))
         raise
     if args.json:
-        print(json.dumps({**counts.as_dict(), "store": str(args.store)}))
+        doc = {**counts.as_dict(), "store": str(args.store), "notes": list(campaign.notes)}
+        print(json.dumps(doc))
     else:
         print(
             f"batch {campaign.name}: {counts.total} runs: {counts.skipped} skipped (stored), "
