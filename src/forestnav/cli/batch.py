@@ -3,8 +3,8 @@
 ::
 
     forestnav batch SPEC.yaml --store STORE.sqlite [--workers N | --scheduler ADDR] [--json]
-    forestnav batch --summary STORE.sqlite [--csv OUT.csv]
-    forestnav batch --plot STORE.sqlite OUT.png
+    forestnav batch --summary STORE.sqlite [--csv OUT.csv] [--map NAME]
+    forestnav batch --plot STORE.sqlite OUT.png|OUT.pdf [--map NAME]
 
 A thin layer over :mod:`forestnav.batch`; Dask is imported only to run a campaign
 with workers (``--workers 0`` runs it in this process).
@@ -28,6 +28,7 @@ from forestnav.batch import (
     summarize,
     write_summary_csv,
 )
+from forestnav.batch.summary import by_map, select_maps
 from forestnav.batch.tasks import ERROR
 from forestnav.cli.common import EXIT_OK, UsageError
 from forestnav.errors import ForestnavError
@@ -73,7 +74,15 @@ def add_parser(sub: Any) -> None:
         "--plot",
         nargs=2,
         metavar=("STORE.sqlite", "OUT.png"),
-        help="draw the per-planner distributions of a store",
+        help="draw, per map, the outcomes and the distributions of time, length, turning and "
+        "clearance per planner: OUT.png for one map, OUT-<map>.png for each of several; a .pdf "
+        "has one page per map",
+    )
+    p.add_argument(
+        "--map",
+        action="append",
+        metavar="NAME",
+        help="with --summary or --plot: only this map (its name in the summary; repeatable)",
     )
 
 
@@ -81,17 +90,18 @@ def _progress(total: int, enabled: bool) -> Any:
     return Progress(total, "batch", enabled)
 
 
-def _check_png(path: str) -> Path:
+def _check_figure(path: str) -> Path:
     p = Path(path)
-    if p.suffix.lower() != ".png":
-        raise UsageError(f"--plot writes a .png file, got {p.name}")
+    if p.suffix.lower() not in (".png", ".pdf"):
+        raise UsageError(f"--plot writes a .png or .pdf file, got {p.name}")
     return p
 
 
 def _reading(args: argparse.Namespace) -> int:
     if args.summary:
         with Store(args.summary, create=False) as store:
-            summary = summarize(store.iter_rows())
+            groups = select_maps(by_map(store.iter_rows()), args.map)
+        summary = summarize(r for g in groups for rs in g.configs.values() for r in rs)
         if args.csv:
             write_summary_csv(args.csv, summary)
         if args.json:
@@ -99,11 +109,14 @@ def _reading(args: argparse.Namespace) -> int:
         else:
             print(format_summary(summary))
         return EXIT_OK
-    out = _check_png(args.plot[1])
+    out = _check_figure(args.plot[1])
     with Store(args.plot[0], create=False) as store:
-        plot_store(store, out)
-    if not args.json:
-        print(f"wrote {out}")
+        written = plot_store(store, out, maps=args.map)
+    if args.json:
+        print(json.dumps({"wrote": [str(w) for w in written]}))
+    else:
+        for w in written:
+            print(f"wrote {w}")
     return EXIT_OK
 
 
@@ -116,6 +129,8 @@ def run(args: argparse.Namespace) -> int:
         )
     if args.csv and not args.summary:
         raise UsageError("--csv goes with --summary")
+    if args.map and args.spec:
+        raise UsageError("--map goes with --summary or --plot")
     if not args.spec:
         return _reading(args)
     if not args.store:
