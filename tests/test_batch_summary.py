@@ -4,15 +4,19 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import struct
 import textwrap
+from html.parser import HTMLParser
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from forestnav import GridMap
-from forestnav.batch import summarize
-from forestnav.batch.summary import by_map, figure_paths, format_summary
+from forestnav.batch import Store, summarize
+from forestnav.batch.report import MAX_POINTS, metric_svg, summary_html
+from forestnav.batch.summary import METRICS, by_map, figure_paths, format_summary
 from forestnav.cli import main
 from forestnav.maps.io import save_map
 
@@ -205,3 +209,148 @@ def test_figure_paths_keep_maps_apart():
     maps = by_map(rows_two_maps())
     names = [p.name for p in figure_paths("f.png", maps)]
     assert names == ["f-A-dA.map.png", "f-B.png", "f-A-ffff0000.png"]
+
+
+# --------------------------------------------------------------------- the page
+class _Page(HTMLParser):
+    """The parts of the page the tests check: sections, tables, plots, points, references."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.sections: list[dict] = []
+        self.refs: list[tuple[str, str, str]] = []
+        self.tags: set[str] = set()
+        self._metric: str | None = None
+        self._inside = False
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        self.tags.add(tag)
+        for k in ("src", "href", "action", "xlink:href"):
+            if k in a:
+                self.refs.append((tag, k, a[k] or ""))
+        if tag == "section":
+            self.sections.append({"rows": 0, "plots": {}, "points": {}, "outcome": {}})
+            self._inside = True
+        if not self._inside:
+            return
+        sec = self.sections[-1]
+        if tag == "tr" and self._metric is None:
+            sec["rows"] += 1
+        if tag == "div" and "data-metric" in a:
+            self._metric = a["data-metric"]
+            sec["plots"][self._metric] = 0
+        if tag == "circle" and self._metric:
+            sec["points"][self._metric] = sec["points"].get(self._metric, 0) + 1
+        if tag == "rect" and a.get("class") == "outcome":
+            st = a["data-status"]
+            sec["outcome"][st] = sec["outcome"].get(st, 0) + 1
+        if tag == "svg" and self._metric:
+            sec["plots"][self._metric] += 1
+
+    def handle_endtag(self, tag):
+        if tag == "section":
+            self._inside = False
+        if tag == "div" and self._metric:  # a plot's <div> holds no other <div>
+            self._metric = None
+
+
+def _page(path) -> _Page:
+    p = _Page()
+    p.feed(path.read_text())
+    return p
+
+
+def test_html_page_is_one_offline_file_with_a_plot_per_metric_and_map(
+    two_map_store, tmp_path, capsys
+):
+    out = tmp_path / "arena.html"
+    csv_path = tmp_path / "s.csv"
+    argv = ["batch", "--summary", str(two_map_store), "--html", str(out), "--csv", str(csv_path)]
+    assert main(argv) == 0
+    assert capsys.readouterr().out.startswith("map wall.yaml: 36 runs")
+    page = _page(out)
+    # nothing outside the file: no script, style sheet, image or link but the page's anchors
+    assert not page.tags & {"script", "link", "img", "iframe", "object", "embed"}
+    assert page.refs and all(v.startswith("#") for _, _, v in page.refs), page.refs
+    assert "http" not in out.read_text()
+    with Store(two_map_store, create=False) as s:
+        groups = by_map(s.iter_rows())
+    assert len(page.sections) == len(groups) == 2
+    for sec, mp in zip(page.sections, groups, strict=True):
+        assert sec["rows"] == 1 + len(mp.configs)  # the table: a heading and a row each
+        drawn = {m.key for m in METRICS if any(mp.values(m, c) for c in mp.configs)}
+        assert set(sec["plots"]) == {"outcome"} | drawn
+        assert {"time", "length", "turning", "clearance", "vs_best", "nodes"} <= drawn
+        assert all(n == 1 for n in sec["plots"].values())
+        for key in drawn:  # one point per value, every configuration
+            assert sec["points"][key] == sum(len(mp.values(key, c)) for c in mp.configs), key
+        # one bar piece per configuration and status
+        assert sum(sec["outcome"].values()) == sum(len(mp.statuses(c)) for c in mp.configs)
+
+
+def test_html_points_are_capped_and_say_so():
+    rows = [run("big.map", "p", 0, i, length=1.0 + i % 17) for i in range(1000)]
+    (mp,) = by_map(rows)
+    svg, drawn = metric_svg(mp, METRICS[1])  # path length
+    assert drawn == MAX_POINTS == svg.count("<circle")
+    assert f"n=1000, {MAX_POINTS} drawn" in svg
+    text = summary_html([mp])
+    assert text.count("<section") == 1 and "no values" not in text
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--html", "page.txt"], "--html writes an .html file"),
+        (["--csv", "missing/s.csv", "--html", "page.html"], "missing"),
+    ],
+)
+def test_html_bad_output_is_one_line_and_writes_nothing(
+    two_map_store, tmp_path, monkeypatch, argv, message, capsys
+):
+    monkeypatch.chdir(tmp_path)
+    assert main(["batch", "--summary", str(two_map_store), *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+    assert list(tmp_path.iterdir()) == []  # not the page either: both files or neither
+    assert main(["batch", "--html", "page.html"]) == 2
+    assert "--html goes with --summary" in capsys.readouterr().err
+
+
+CHROMIUM = Path(os.environ.get("FORESTNAV_CHROMIUM", "/usr/bin/chromium"))
+
+
+def test_html_page_renders_offline_in_a_browser(two_map_store, tmp_path):
+    sync_playwright = pytest.importorskip("playwright.sync_api").sync_playwright
+    if not CHROMIUM.exists():
+        pytest.skip(f"{CHROMIUM} not found (apt-get install chromium)")
+    out = tmp_path / "page.html"
+    assert main(["batch", "--summary", str(two_map_store), "--html", str(out), "--json"]) == 0
+    requested: list[str] = []
+    errors: list[str] = []
+    with sync_playwright() as p:
+        browser = p.chromium.launch(
+            executable_path=str(CHROMIUM), headless=True, args=["--no-sandbox", "--disable-gpu"]
+        )
+        try:
+            page = browser.new_page(viewport={"width": 1400, "height": 900})
+            page.on("request", lambda r: requested.append(r.url))
+            page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.goto(out.as_uri(), timeout=30_000)
+            boxes = page.eval_on_selector_all(
+                "div.plot svg",
+                "els => els.map(e => { const r = e.getBoundingClientRect(); "
+                "return [r.width, r.height]; })",
+            )
+            points = page.eval_on_selector_all("circle.run", "els => els.length")
+            tables = page.eval_on_selector_all("table.summary tr", "els => els.length")
+            png = page.screenshot(full_page=True)
+        finally:
+            browser.close()
+    assert requested == [out.as_uri()] and errors == []
+    assert len(boxes) >= 2 * 7 and all(w > 300 and h > 60 for w, h in boxes)
+    assert points > 200 and tables == 2 * 4
+    w, h = _png_size(png)
+    assert w == 1400 and h > 2000

@@ -68,7 +68,10 @@ __all__ = [
     "figure_paths",
     "format_summary",
     "plot_store",
+    "select_maps",
+    "status_colours",
     "summarize",
+    "summary_csv",
     "write_summary_csv",
 ]
 
@@ -215,17 +218,29 @@ class MapRuns:
 
     def values(self, metric: Metric | str, config: str) -> list[float]:
         """The values of ``metric`` of one configuration's runs, in display units."""
+        return [v for v, _ in self.pairs(metric, config)]
+
+    def pairs(self, metric: Metric | str, config: str) -> list[tuple[float, dict[str, Any]]]:
+        """Each value of :meth:`values` with the run it is of (for ``vs_best``: a run of the
+        query, whose value is the ratio of the configuration's mean length on it)."""
         m = _BY_KEY[metric] if isinstance(metric, str) else metric
         rs = self.configs[config]
         if m.key == "vs_best":
-            return list(self.vs_best()[config].values()) if len(self.configs) > 1 else []
-        if m.key == "rel_length":
-            vals = _finite(_rel_length(r) for r in rs)
-        else:
-            pick = [r for r in rs if r.get("success")] if m.solved else rs
-            vals = _finite(r.get(m.column) for r in pick if r.get("status") != ERROR)
-        vals = [v * m.scale for v in vals]
-        return [v for v in vals if v > 0] if m.log else vals
+            if len(self.configs) < 2:
+                return []
+            first: dict[tuple[Any, ...], dict[str, Any]] = {}
+            for r in rs:
+                first.setdefault(_query(r), r)
+            return [(v, first[q]) for q, v in self.vs_best()[config].items()]
+        out = []
+        for r in rs:
+            if r.get("status") == ERROR or (m.solved and not r.get("success")):
+                continue
+            raw = _rel_length(r) if m.key == "rel_length" else r.get(m.column)
+            v = _finite([raw])
+            if v and (not m.log or v[0] * m.scale > 0):
+                out.append((v[0] * m.scale, r))
+        return out
 
     def statuses(self, config: str) -> dict[str, int]:
         """Status -> count of one configuration's runs (success first, then by count)."""
@@ -404,8 +419,8 @@ def format_summary(summary: Sequence[dict[str, Any]]) -> str:
     return "\n\n".join(parts) if parts else "the store holds no runs"
 
 
-def write_summary_csv(path: str | os.PathLike[str], summary: Sequence[dict[str, Any]]) -> None:
-    """The summary as CSV (:data:`SUMMARY_COLUMNS`; empty fields for unknown values), atomically.
+def summary_csv(summary: Sequence[dict[str, Any]]) -> str:
+    """The summary as CSV text (:data:`SUMMARY_COLUMNS`; empty fields for unknown values).
 
     ``failures`` is ``status:count`` pairs separated by spaces.
     """
@@ -420,8 +435,13 @@ def write_summary_csv(path: str | os.PathLike[str], summary: Sequence[dict[str, 
                 v = " ".join(f"{k}:{n}" for k, n in (v or {}).items())
             cells.append("" if v is None else v)
         w.writerow(cells)
+    return buf.getvalue()
+
+
+def write_summary_csv(path: str | os.PathLike[str], summary: Sequence[dict[str, Any]]) -> None:
+    """:func:`summary_csv` into a file, atomically."""
     with OutputSet([path]) as out:
-        out.write_bytes(path, buf.getvalue().encode())
+        out.write_bytes(path, summary_csv(summary).encode())
         out.commit()
 
 
@@ -510,15 +530,22 @@ def map_figure(mp: MapRuns, title: str = "") -> Any:
     return fig
 
 
+def status_colours(mp: MapRuns) -> dict[str, str]:
+    """The statuses of a map's runs (success first, then as they come) and their colours."""
+    order = [SUCCESS] if any(mp.statuses(c).get(SUCCESS) for c in mp.configs) else []
+    for c in mp.configs:
+        order += [st for st in mp.statuses(c) if st not in order]
+    # success keeps its green whether or not it is there
+    first = 0 if order[:1] == [SUCCESS] else 1
+    return {st: STATUS_COLOURS[(i + first) % len(STATUS_COLOURS)] for i, st in enumerate(order)}
+
+
 def _outcome_panel(ax: Any, mp: MapRuns, configs: list[str]) -> None:
     # matplotlib: loaded only when a figure is drawn
     from matplotlib.transforms import offset_copy
 
-    order: dict[str, int] = {SUCCESS: 0}
-    for c in configs:
-        for st in mp.statuses(c):
-            order.setdefault(st, len(order))
-    colours = {st: STATUS_COLOURS[i % len(STATUS_COLOURS)] for st, i in order.items()}
+    colours = status_colours(mp)
+    order = list(colours)
     for y, c in enumerate(configs):
         counts = mp.statuses(c)
         n = sum(counts.values())

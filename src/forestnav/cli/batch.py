@@ -3,7 +3,7 @@
 ::
 
     forestnav batch SPEC.yaml --store STORE.sqlite [--workers N | --scheduler ADDR] [--json]
-    forestnav batch --summary STORE.sqlite [--csv OUT.csv] [--map NAME]
+    forestnav batch --summary STORE.sqlite [--csv OUT.csv] [--html OUT.html] [--map NAME]
     forestnav batch --plot STORE.sqlite OUT.png|OUT.pdf [--map NAME]
 
 A thin layer over :mod:`forestnav.batch`; Dask is imported only to run a campaign
@@ -26,12 +26,13 @@ from forestnav.batch import (
     plot_store,
     run_batch,
     summarize,
-    write_summary_csv,
 )
-from forestnav.batch.summary import by_map, select_maps
+from forestnav.batch.report import summary_html
+from forestnav.batch.summary import by_map, select_maps, summary_csv
 from forestnav.batch.tasks import ERROR
 from forestnav.cli.common import EXIT_OK, UsageError
 from forestnav.errors import ForestnavError
+from forestnav.fileio import OutputSet
 from forestnav.reproduce.common import Progress
 
 __all__ = ["add_parser", "run"]
@@ -71,6 +72,12 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--summary", metavar="STORE.sqlite", help="print the per-map, per-planner table")
     p.add_argument("--csv", metavar="OUT.csv", help="with --summary: also write it as CSV")
     p.add_argument(
+        "--html",
+        metavar="OUT.html",
+        help="with --summary: also write one self-contained page (per map the table and a "
+        "box plot per metric and planner, like OMPL's Planner Arena)",
+    )
+    p.add_argument(
         "--plot",
         nargs=2,
         metavar=("STORE.sqlite", "OUT.png"),
@@ -101,9 +108,15 @@ def _reading(args: argparse.Namespace) -> int:
     if args.summary:
         with Store(args.summary, create=False) as store:
             groups = select_maps(by_map(store.iter_rows()), args.map)
+            experiments = store.experiments()
         summary = summarize(r for g in groups for rs in g.configs.values() for r in rs)
-        if args.csv:
-            write_summary_csv(args.csv, summary)
+        with OutputSet() as files:  # the CSV and the page: both, or neither
+            if args.csv:
+                files.write_bytes(args.csv, summary_csv(summary).encode())
+            if args.html:
+                page = summary_html(groups, experiments, title=Path(args.summary).name)
+                files.write_bytes(args.html, page.encode())
+            files.commit()
         if args.json:
             print(json.dumps(summary))
         else:
@@ -122,13 +135,17 @@ def _reading(args: argparse.Namespace) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``forestnav batch`` for parsed ``args``; returns the exit code."""
+    if args.csv and not args.summary:
+        raise UsageError("--csv goes with --summary")
+    if args.html and not args.summary:
+        raise UsageError("--html goes with --summary")
     modes = sum(bool(v) for v in (args.spec, args.summary, args.plot))
     if modes != 1:
         raise UsageError(
             "give one of SPEC.yaml (with --store), --summary STORE or --plot STORE PNG"
         )
-    if args.csv and not args.summary:
-        raise UsageError("--csv goes with --summary")
+    if args.html and Path(args.html).suffix.lower() not in (".html", ".htm"):
+        raise UsageError(f"--html writes an .html file, got {Path(args.html).name}")
     if args.map and args.spec:
         raise UsageError("--map goes with --summary or --plot")
     if not args.spec:
