@@ -578,6 +578,10 @@ def test_cli_campaign_json_summary_plot_and_retry(small, tmp_path, capsys):
         (["batch", "spec.yaml", "--store", "s.sqlite", "--workers", "-1"], "--workers"),
         (["batch", "--plot", "s.sqlite", "out.jpg"], ".png"),
         (["batch", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1", "x"], "not allowed"),
+        (["batch", "s.yaml", "--store", "s.sqlite", "--connect-timeout", "0"], "must be > 0"),
+        (["batch", "s.yaml", "--store", "s.sqlite", "--connect-timeout", "5"], "--scheduler"),
+        (["batch", "s.yaml", "--store", "s.sqlite", "--map", "a.map"], "--map goes with"),
+        (["batch", "--csv", "s.csv"], "--csv goes with --summary"),
     ],
 )
 def test_cli_bad_input_exits_2_with_one_line(argv, message, tmp_path, monkeypatch, capsys):

@@ -10,10 +10,12 @@ import dataclasses
 import json
 import os
 import signal
+import socket
 import sqlite3
 import subprocess
 import sys
 import textwrap
+import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -338,3 +340,87 @@ def test_failing_runs_and_tasks_are_stored_not_retried(tmp_path):
         )
         # stored, so a rerun does not try them again
         assert run_batch(runs, store, ex, maps=maps, chunk=3).ran == 0
+
+
+# ------------------------------------------------------- a scheduler that is not one
+class _FakeService:
+    """A TCP service on 127.0.0.1 that is not Dask: it answers garbage, or never answers."""
+
+    def __init__(self, mode: str) -> None:
+        self.mode = mode
+        self.sock = socket.create_server(("127.0.0.1", 0))
+        self.sock.settimeout(0.2)
+        self.port = self.sock.getsockname()[1]
+        self.conns: list[socket.socket] = []
+        self.accepted = 0
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._serve, daemon=True)
+        self.thread.start()
+
+    def _serve(self) -> None:
+        while not self.stop.is_set():
+            try:
+                conn, _ = self.sock.accept()
+            except OSError:  # the accept timed out: look at stop again
+                continue
+            self.accepted += 1
+            self.conns.append(conn)
+            if self.mode == "garbage":
+                try:  # an HTTP answer: its first 8 bytes read as a frame length are ~3 EiB
+                    conn.sendall(b"HTTP/1.1 200 OK\r\nContent-Length: 5\r\n\r\nhello" * 20)
+                except OSError:
+                    pass
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join(timeout=5)
+        for c in self.conns:
+            c.close()
+        self.sock.close()
+
+
+@pytest.mark.parametrize(
+    ("mode", "message"),
+    [
+        ("garbage", "what answers there does not speak Dask's protocol (MemoryError)"),
+        ("silent", "no Dask scheduler answered within 2 s"),
+    ],
+)
+def test_scheduler_that_is_not_dask_is_one_line_in_bounded_time(tmp_path, mode, message):
+    service = _FakeService(mode)
+    try:
+        spec = campaign_spec(tmp_path, arena_lines=5, pairs=1)
+        store = tmp_path / "runs.sqlite"
+        address = f"tcp://127.0.0.1:{service.port}"
+        cmd = [*CLI, "batch", str(spec), "--store", str(store), "--scheduler", address]
+        cmd += ["--connect-timeout", "2"]
+        # without the bound, the silent service holds the client for ever: the 90 s
+        # timeout of the subprocess would fail the test
+        out = subprocess.run(cmd, capture_output=True, timeout=90, stdin=subprocess.DEVNULL)
+    finally:
+        service.close()
+    err = out.stderr.decode()
+    assert service.accepted >= 1  # the client did get through to it
+    assert out.returncode == 2 and err.startswith(f"forestnav batch: error: cannot reach {address}")
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err
+    assert "EiB" not in err
+    assert not list(tmp_path.glob("runs.sqlite*"))
+
+
+def test_identify_tells_a_scheduler_from_a_worker_and_waits_for_workers():
+    from distributed import LocalCluster
+
+    from forestnav.batch.dask_engine import EngineError, identify
+
+    kw = {"threads_per_worker": 1, "processes": False, "protocol": "tcp", "host": "127.0.0.1"}
+    with LocalCluster(n_workers=1, dashboard_address=None, **kw) as cluster:
+        info = identify(cluster.scheduler_address, 10)
+        assert info["type"] == "Scheduler" and info["n_workers"] == 1
+        (worker,) = cluster.workers.values()
+        with pytest.raises(EngineError, match="is a Dask Worker but is not a scheduler"):
+            identify(worker.address, 10)
+    with LocalCluster(n_workers=0, dashboard_address=None, **kw) as empty:
+        ex = DaskExecutor(scheduler=empty.scheduler_address, timeout_s=1)
+        with pytest.raises(EngineError, match=r"has no workers \(waited 1 s\): start some"):
+            ex.start()
+        assert ex.client is None

@@ -11,10 +11,20 @@ caller commits each chunk as it arrives. A worker that dies takes its running
 tasks with it and the scheduler reruns them elsewhere; a task whose workers
 died ``distributed.scheduler.allowed-failures`` times (default 3) fails with
 ``KilledWorker`` and is stored as an error instead of being retried forever.
+
+An address given with ``scheduler`` is asked who it is before a client is made
+(:func:`identify`: Dask's own connect, handshake and ``identity`` call, all
+within the connect timeout), because Dask's client waits without a bound for
+a peer that accepts the connection and never answers, and reads a garbage
+answer's first bytes as a frame length (then it tries to allocate exabytes).
+Anything but a Dask scheduler there is a one-line :class:`EngineError`.
 """
 
 from __future__ import annotations
 
+import asyncio
+import concurrent.futures
+import logging
 import os
 import uuid
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -26,7 +36,15 @@ from forestnav.batch.tasks import Chunk, Outcome, run_chunk
 from forestnav.errors import ForestnavError
 from forestnav.maps.grid import GridMap
 
-__all__ = ["DaskExecutor", "EngineError", "default_workers", "quiet_logs", "require_dask"]
+__all__ = [
+    "DaskExecutor",
+    "EngineError",
+    "connect_timeout",
+    "default_workers",
+    "identify",
+    "quiet_logs",
+    "require_dask",
+]
 
 T = TypeVar("T")
 
@@ -48,10 +66,73 @@ def require_dask() -> None:
 
 def quiet_logs() -> None:
     """Only errors from Dask's loggers (for the command line, whose output is its report)."""
-    import logging
-
     for name in ("distributed", "dask"):
         logging.getLogger(name).setLevel(logging.ERROR)
+
+
+def connect_timeout(timeout_s: float | None = None) -> float:
+    """``timeout_s``, or Dask's ``distributed.comm.timeouts.connect`` (30 s unless configured)."""
+    if timeout_s is not None:
+        return float(timeout_s)
+    # Dask: an optional extra, imported with the engine
+    import dask
+    from dask.utils import parse_timedelta
+
+    return float(parse_timedelta(dask.config.get("distributed.comm.timeouts.connect"), "s"))
+
+
+async def _ask_identity(address: str, timeout_s: float) -> Any:
+    # Dask: an optional extra, imported with the engine
+    from distributed.comm import connect
+    from distributed.security import Security
+
+    comm = await connect(address, timeout=timeout_s, **Security().get_connection_args("client"))
+    try:
+        await comm.write({"op": "identity", "reply": True})
+        return await comm.read()
+    finally:
+        comm.abort()
+
+
+def identify(address: str, timeout_s: float | None = None) -> dict[str, Any]:
+    """What answers at ``address``: its Dask ``identity`` (``type``, ``n_workers``, ...).
+
+    The connection, Dask's handshake and the reply all happen within
+    ``timeout_s`` (default :func:`connect_timeout`), in a thread of their own
+    with its own event loop (so this also works where a loop is running).
+    Raises a one-line :class:`EngineError` for a peer that is unreachable,
+    silent, speaks another protocol or is not a scheduler.
+    """
+    t = connect_timeout(timeout_s)
+
+    async def bounded() -> Any:
+        return await asyncio.wait_for(_ask_identity(address, t), t)
+
+    with concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="forestnav-probe") as pool:
+        try:
+            reply = pool.submit(asyncio.run, bounded()).result()
+        except TimeoutError:
+            raise EngineError(
+                f"cannot reach {address}: no Dask scheduler answered within {t:g} s (something "
+                "there accepted the connection and said nothing; a scheduler listens on 8786 "
+                "by default), or give a longer connect timeout"
+            ) from None
+        except OSError as exc:  # refused, unreachable, closed mid-handshake
+            text = " ".join(str(exc).split()) or type(exc).__name__
+            raise EngineError(f"cannot reach {address}: {text}") from None
+        except Exception as exc:  # a garbage answer: huge frame lengths, undecodable frames
+            raise EngineError(
+                f"cannot reach {address}: what answers there does not speak Dask's protocol "
+                f"({type(exc).__name__}); give the address of a Dask scheduler (tcp://HOST:8786)"
+            ) from None
+    kind = reply.get("type") if isinstance(reply, dict) else None
+    if kind != "Scheduler":
+        what = f"is a Dask {kind}" if isinstance(kind, str) else "speaks Dask's protocol"
+        raise EngineError(
+            f"{address} {what} but is not a scheduler: give the scheduler's address (the one "
+            "its workers were started with)"
+        )
+    return dict(reply)
 
 
 def default_workers() -> int:
@@ -77,10 +158,13 @@ class DaskExecutor:
     """A Dask client for the duration of a ``with`` block.
 
     ``scheduler``: the address of a running scheduler (``tcp://host:port``),
-    whose workers import forestnav. Without it, a LocalCluster of ``workers``
-    processes with one thread each, on 127.0.0.1, without a dashboard. The
-    cluster is started (or the scheduler reached) when the first chunks are run,
-    and closed when the ``with`` block ends.
+    whose workers import forestnav; it is asked who it is first (:func:`identify`),
+    and a scheduler without workers is waited for ``timeout_s`` to get one.
+    ``timeout_s`` bounds each of those steps (default :func:`connect_timeout`).
+    Without ``scheduler``, a LocalCluster of ``workers`` processes with one
+    thread each, on 127.0.0.1, without a dashboard. The cluster is started (or
+    the scheduler reached) when the first chunks are run, and closed when the
+    ``with`` block ends.
     """
 
     def __init__(
@@ -110,10 +194,19 @@ class DaskExecutor:
 
         try:
             if self.scheduler:
-                # default: Dask's distributed.comm.timeouts.connect (30 s)
-                wait = {} if self.timeout_s is None else {"timeout": self.timeout_s}
-                self.client = Client(self.scheduler, **wait)
+                t = connect_timeout(self.timeout_s)
+                identify(self.scheduler, t)  # bounded: Client() may wait for ever
+                self.client = Client(self.scheduler, timeout=t)
                 n = len(self.client.scheduler_info(n_workers=-1).get("workers", {}))
+                if n == 0:
+                    try:
+                        self.client.wait_for_workers(1, timeout=t)
+                    except TimeoutError:
+                        raise EngineError(
+                            f"the scheduler at {self.scheduler} has no workers (waited {t:g} "
+                            f"s): start some with 'dask worker {self.scheduler}'"
+                        ) from None
+                    n = len(self.client.scheduler_info(n_workers=-1).get("workers", {}))
                 self.workers = max(1, n)
             else:
                 with dask.config.set({_TRIM: None}):
@@ -127,10 +220,14 @@ class DaskExecutor:
                         scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                     )
                 self.client = Client(self._cluster)
-        except OSError as exc:  # includes TimeoutError
+        except EngineError:
+            self.close()
+            raise
+        except Exception as exc:  # OSError, TimeoutError, and whatever a peer's answer raises
             self.close()
             where = self.scheduler or "a local cluster"
-            raise EngineError(f"cannot reach {where}: {' '.join(str(exc).split())}") from None
+            text = " ".join(str(exc).split()) or type(exc).__name__
+            raise EngineError(f"cannot reach {where}: {text[:300]}") from None
 
     def submit(self, func: Callable[..., Any], *args: Any, key: str) -> Any:
         """Submit one task with a unique key (never deduplicated against earlier ones)."""

@@ -61,6 +61,13 @@ def add_parser(sub: Any) -> None:
     engine.add_argument(
         "--scheduler", metavar="tcp://HOST:PORT", help="an existing Dask scheduler's address"
     )
+    p.add_argument(
+        "--connect-timeout",
+        type=float,
+        metavar="S",
+        help="with --scheduler: seconds to reach it, for its answer and for a first worker "
+        "(default: Dask's distributed.comm.timeouts.connect, 30 s)",
+    )
     p.add_argument("--chunk", type=int, metavar="N", help="runs per task (default: automatic)")
     p.add_argument(
         "--retry-failed",
@@ -154,6 +161,10 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("a campaign needs --store STORE.sqlite")
     if args.workers is not None and args.workers < 0:
         raise UsageError(f"--workers must be >= 0, got {args.workers}")
+    if args.connect_timeout is not None and not (0 < args.connect_timeout < 1e6):
+        raise UsageError(f"--connect-timeout must be > 0 seconds, got {args.connect_timeout:g}")
+    if args.connect_timeout is not None and not args.scheduler:
+        raise UsageError("--connect-timeout goes with --scheduler")
     if args.chunk is not None and args.chunk < 1:
         raise UsageError(f"--chunk must be >= 1, got {args.chunk}")
 
@@ -169,7 +180,9 @@ def run(args: argparse.Namespace) -> int:
 
         require_dask()
         quiet_logs()
-        executor = DaskExecutor(args.workers, scheduler=args.scheduler)
+        executor = DaskExecutor(
+            args.workers, scheduler=args.scheduler, timeout_s=args.connect_timeout
+        )
     new_store = not Path(args.store).exists()
     try:
         with Store(args.store) as store:
