@@ -424,3 +424,58 @@ def test_identify_tells_a_scheduler_from_a_worker_and_waits_for_workers():
         with pytest.raises(EngineError, match=r"has no workers \(waited 1 s\): start some"):
             ex.start()
         assert ex.client is None
+
+
+# ------------------------------------------------------------------- Ctrl-C
+def _session(pid: int) -> dict[int, str]:
+    """Live processes of a session (zombies left out) and their command lines."""
+    out = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            if int(fields[3]) != pid or fields[0] == "Z":  # session id, state
+                continue
+            out[int(entry.name)] = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except (FileNotFoundError, ProcessLookupError, IndexError):
+            continue
+    return out
+
+
+def test_ctrl_c_is_one_line_exit_130_and_closes_the_cluster(tmp_path, procs):
+    spec = campaign_spec(tmp_path, arena_lines=10, pairs=200)
+    store = tmp_path / "runs.sqlite"
+    cmd = [*CLI, "batch", str(spec), "--store", str(store), "--workers", "2", "--chunk", "2"]
+    cmd += ["--no-progress"]
+    client = subprocess.Popen(
+        cmd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        stdin=subprocess.DEVNULL,
+        start_new_session=True,  # its own process group, as a terminal's foreground job
+    )
+    procs.started.append(client)
+
+    def running() -> bool:
+        if client.poll() is not None:
+            raise AssertionError(f"the client exited early: {client.stderr.read().decode()}")
+        return count_rows(store) >= 6
+
+    wait_for(running, 240, "the first committed rows")
+    workers = {p: c for p, c in _session(client.pid).items() if "spawn_main" in c}
+    assert len(workers) == 2, _session(client.pid)
+    os.killpg(client.pid, signal.SIGINT)  # what Ctrl-C does: the whole foreground group
+    out, err = client.communicate(timeout=120)
+    assert client.returncode == 130
+    assert err.decode() == "forestnav batch: interrupted\n" and out == b""
+    # the cluster is closed: none of its worker processes is left
+    left = {p: c for p, c in _session(client.pid).items() if "resource_tracker" not in c}
+    assert not left, left
+    db = sqlite3.connect(store)
+    try:  # what was committed is intact
+        assert db.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+        n, ok = db.execute("SELECT COUNT(*), SUM(status = 'success') FROM runs").fetchone()
+    finally:
+        db.close()
+    assert n >= 6 and ok == n

@@ -26,8 +26,11 @@ import asyncio
 import concurrent.futures
 import logging
 import os
+import signal
 import uuid
 from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from multiprocessing import resource_tracker
 from types import TracebackType
 from typing import Any, TypeVar
 
@@ -65,9 +68,19 @@ def require_dask() -> None:
 
 
 def quiet_logs() -> None:
-    """Only errors from Dask's loggers (for the command line, whose output is its report)."""
+    """Only errors from Dask's loggers (for the command line, whose output is its report).
+
+    In this process, and in the worker processes of a local cluster started
+    afterwards (through their environment: their logging is set up when they
+    import Dask), whose warnings about the tasks an interrupted campaign
+    cancels would otherwise reach the terminal.
+    """
+    # Dask: an optional extra, imported with the engine
+    import dask
+
     for name in ("distributed", "dask"):
         logging.getLogger(name).setLevel(logging.ERROR)
+    dask.config.set({_QUIET_WORKERS: "error"})
 
 
 def connect_timeout(timeout_s: float | None = None) -> float:
@@ -148,10 +161,36 @@ def default_workers() -> int:
 #: map are then mapped and faulted in afresh, and A* on a 512x512 map runs 4-6x slower.
 #: The local cluster unsets it; see the README for workers started by ``dask worker``.
 _TRIM = "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_"
+#: the logging level of Dask in the local cluster's worker processes (:func:`quiet_logs`)
+_QUIET_WORKERS = "distributed.nanny.pre-spawn-environ.DASK_LOGGING__DISTRIBUTED"
 
 
 def _identity(value: T) -> T:
     return value
+
+
+@contextmanager
+def _without_sigint() -> Iterator[None]:
+    """SIGINT blocked in this thread for the block.
+
+    Threads inherit the signal mask of the thread that starts them, and
+    processes that of the thread that forks them: the local cluster's event
+    loop, started here, and every worker process it starts (restarts included)
+    never see a Ctrl-C, which the terminal sends to the whole process group.
+    Only this client does: it cancels the tasks and closes the cluster, instead
+    of every worker dying with a traceback of its own.
+    """
+    if not hasattr(signal, "pthread_sigmask"):  # pragma: no cover - not POSIX
+        yield
+        return
+    # multiprocessing's resource tracker, started on a worker's first spawn, *unblocks*
+    # SIGINT in the thread that starts it (the cluster's loop): start it here first
+    resource_tracker.ensure_running()
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 class DaskExecutor:
@@ -209,7 +248,7 @@ class DaskExecutor:
                     n = len(self.client.scheduler_info(n_workers=-1).get("workers", {}))
                 self.workers = max(1, n)
             else:
-                with dask.config.set({_TRIM: None}):
+                with _without_sigint(), dask.config.set({_TRIM: None}):
                     self._cluster = LocalCluster(
                         n_workers=self.workers,
                         threads_per_worker=1,
@@ -219,7 +258,7 @@ class DaskExecutor:
                         # the scheduler's HTTP endpoint: loopback, any free port
                         scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                     )
-                self.client = Client(self._cluster)
+                    self.client = Client(self._cluster)
         except EngineError:
             self.close()
             raise
