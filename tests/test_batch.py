@@ -27,6 +27,7 @@ from forestnav.batch import (
 )
 from forestnav.batch.engine import make_chunks
 from forestnav.batch.spec import map_digest
+from forestnav.batch.store import RUN_COLUMNS, SCHEMA_COLUMNS, SCHEMA_VERSION
 from forestnav.batch.tasks import ERROR
 from forestnav.cli import main
 from forestnav.collision import GridChecker
@@ -335,6 +336,49 @@ def test_store_refuses_other_files(tmp_path):
         Store(other)
     with pytest.raises(StoreError, match="not found"):
         Store(tmp_path / "missing.sqlite", create=False)
+
+
+def _old_store(path, version: int = 1) -> None:
+    """A store as forestnav wrote it with schema ``version`` (its columns of ``runs``)."""
+    cols = ", ".join(f"{c} {RUN_COLUMNS[c][0]}" for c in SCHEMA_COLUMNS[1])
+    db = sqlite3.connect(path)
+    db.executescript(
+        "CREATE TABLE meta (name TEXT PRIMARY KEY, value TEXT);"
+        f"INSERT INTO meta VALUES ('schema', '{version}');"
+        "CREATE TABLE experiments (id INTEGER PRIMARY KEY, name TEXT, spec TEXT, started REAL, "
+        "forestnav TEXT, python TEXT, hostname TEXT, engine TEXT, workers INTEGER, "
+        "runs_total INTEGER);"
+        f"CREATE TABLE runs ({cols});"
+        "CREATE TABLE paths (key TEXT PRIMARY KEY, path TEXT, stages TEXT);"
+        "INSERT INTO runs (key, map, planner, status, length_m) "
+        "VALUES ('old', 'a.map', 'astar', 'success', 4.5);"
+    )
+    db.commit()
+    db.close()
+
+
+def test_store_of_schema_1_is_read_as_it_is_and_migrated_to_write(tmp_path):
+    path = tmp_path / "old.sqlite"
+    _old_store(path)
+    with Store(path, create=False) as s:  # reading changes nothing
+        (row,) = s.rows()
+        assert (row["key"], row["length_m"]) == ("old", 4.5) and "start_z" not in row
+    db = sqlite3.connect(path)
+    assert db.execute("SELECT value FROM meta WHERE name = 'schema'").fetchone() == ("1",)
+    db.close()
+    with Store(path) as s:  # a campaign opens it to write: the voxel columns are added
+        assert s.add([{"key": "new", "planner": "astar", "start_z": 7, "variant": "3d"}]) == 1
+        rows = {r["key"]: r for r in s.rows()}
+    assert rows["old"]["length_m"] == 4.5 and rows["old"]["start_z"] is None
+    assert (rows["new"]["start_z"], rows["new"]["variant"]) == (7, "3d")
+    db = sqlite3.connect(path)
+    assert db.execute("SELECT value FROM meta WHERE name = 'schema'").fetchone() == ("2",)
+    assert [r[1] for r in db.execute("PRAGMA table_info(runs)")] == list(RUN_COLUMNS)
+    db.close()
+    newer = tmp_path / "newer.sqlite"
+    _old_store(newer, version=SCHEMA_VERSION + 1)
+    with pytest.raises(StoreError, match="written by a newer forestnav"):
+        Store(newer)
 
 
 def _page_size(data: bytes) -> int:

@@ -15,6 +15,11 @@ transaction is all or nothing). ``synchronous=NORMAL``: a committed row
 survives the process being killed; after a power cut the last transactions
 may be lost, never the file's consistency.
 
+A store written by an older forestnav (schema 1: no columns for runs on voxel
+maps) is read as it is, and migrated when a campaign opens it to write: the
+columns of the newer schemas are added (``ALTER TABLE ... ADD COLUMN``, empty
+for the old rows), nothing else changes. A store of a newer schema is refused.
+
 Every open runs SQLite's ``PRAGMA quick_check`` first (the structure of every
 page: a damaged or truncated file, a file that is no database), before a
 campaign writes a row or a summary reads one, and refuses a store that fails
@@ -40,9 +45,9 @@ from typing import Any
 from forestnav import __version__
 from forestnav.errors import StoreError
 
-__all__ = ["RUN_COLUMNS", "SCHEMA_VERSION", "Store", "schema_sql"]
+__all__ = ["RUN_COLUMNS", "SCHEMA_COLUMNS", "SCHEMA_VERSION", "Store", "schema_sql"]
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
 #: column -> (SQLite type, meaning); the ``runs`` table, in this order
 RUN_COLUMNS: dict[str, tuple[str, str]] = {
@@ -92,7 +97,21 @@ RUN_COLUMNS: dict[str, tuple[str, str]] = {
     "worker": ("TEXT", "host:pid of the process that ran it"),
     "finished": ("REAL", "when the run finished, Unix seconds"),
     "forestnav": ("TEXT", "forestnav version"),
+    # schema 2: runs on voxel maps (forestnav reproduce table4)
+    "start_z": ("INTEGER", "start voxel layer (runs on a voxel map)"),
+    "goal_z": ("INTEGER", "goal voxel layer"),
+    "variant": ("TEXT", "the map a voxel run planned on: 3d, or the 2D slice or band"),
+    "height_m": ("REAL", "flight height above ground of the query, metres"),
+    "max_climb_deg": ("REAL", "steepest climb or descent of the path, degrees"),
+    "climb_limit_deg": ("REAL", "the planner's climb limit, degrees (0: none)"),
+    "total_ascent_m": ("REAL", "sum of the path's climbs, metres"),
+    "total_descent_m": ("REAL", "sum of the path's descents, metres"),
+    "min_height_m": ("REAL", "lowest point of the path above ground, metres"),
+    "max_height_m": ("REAL", "highest point of the path above ground, metres"),
 }
+#: the columns each schema version added to ``runs`` (a store is migrated by adding them)
+SCHEMA_COLUMNS = {1: tuple(RUN_COLUMNS)[: list(RUN_COLUMNS).index("start_z")]}
+SCHEMA_COLUMNS[2] = tuple(c for c in RUN_COLUMNS if c not in SCHEMA_COLUMNS[1])
 
 _EXPERIMENT_COLUMNS = {
     "id": "INTEGER PRIMARY KEY",
@@ -215,11 +234,15 @@ class Store:
                 row = self._db.execute("SELECT value FROM meta WHERE name='schema'").fetchone()
             if row is None:
                 raise StoreError(f"{self.path} has a runs table but is not a forestnav store")
-            if int(row[0]) != SCHEMA_VERSION:
+            version = int(row[0])
+            if version > SCHEMA_VERSION:
                 raise StoreError(
-                    f"{self.path} has store schema {row[0]}, this forestnav writes "
-                    f"{SCHEMA_VERSION}; use a new store"
+                    f"{self.path} has store schema {version}, written by a newer forestnav "
+                    f"(this one reads schemas up to {SCHEMA_VERSION}); upgrade forestnav or "
+                    "use a new store"
                 )
+            if version < SCHEMA_VERSION and create:
+                self._migrate(version)
             return
         if not create:
             raise StoreError(f"{self.path} is not a forestnav store (no runs table)")
@@ -229,6 +252,16 @@ class Store:
                 "INSERT OR IGNORE INTO meta VALUES ('schema', ?), ('created_by', ?)",
                 (str(SCHEMA_VERSION), f"forestnav {__version__}"),
             )
+
+    def _migrate(self, version: int) -> None:
+        """Add the columns of the newer schemas (nullable: the old rows keep their values)."""
+        with self._transaction() as db:
+            have = {r[1] for r in db.execute("PRAGMA table_info(runs)")}
+            for v in range(version + 1, SCHEMA_VERSION + 1):
+                for col in SCHEMA_COLUMNS[v]:
+                    if col not in have:
+                        db.execute(f"ALTER TABLE runs ADD COLUMN {col} {RUN_COLUMNS[col][0]}")
+            db.execute("UPDATE meta SET value = ? WHERE name = 'schema'", (str(SCHEMA_VERSION),))
 
     class _Tx:
         def __init__(self, db: sqlite3.Connection) -> None:

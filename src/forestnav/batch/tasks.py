@@ -26,6 +26,7 @@ from forestnav.registry import plan
 
 __all__ = [
     "ERROR",
+    "FLOWN",
     "Chunk",
     "Outcome",
     "error_row",
@@ -37,6 +38,9 @@ __all__ = [
 
 #: status of a run that raised, or whose task was lost
 ERROR = "error"
+
+#: the stage a kept path's record holds a 2D path flown on a voxel map under
+FLOWN = "flown"
 
 #: a store row and, for runs that keep it, their path (``{"path", "stages"}``)
 Outcome = tuple[dict[str, Any], dict[str, Any] | None]
@@ -120,10 +124,10 @@ def run_task(run: BatchRun) -> Outcome:
         out["message"] = result.message
     path = None
     if run.keep_path:
-        path = {
-            "path": result.path.tolist(),
-            "stages": {k: v.tolist() for k, v in result.stages.items()},
-        }
+        stages = {k: np.asarray(v).tolist() for k, v in result.stages.items()}
+        if "flown" in result.flags:  # a 2D path flown on a voxel map, (N, 3) voxels
+            stages[FLOWN] = np.asarray(result.flags["flown"]).tolist()
+        path = {"path": result.path.tolist(), "stages": stages}
     return out, path
 
 

@@ -80,10 +80,12 @@ class Context:
     #: engine into a results store and writes the CSV from the store
     runner: Callable[..., list[dict[str, Any]]] | None = None
 
-    def run_specs(self, specs: Any, csv_path: Path, **kw: Any) -> list[dict[str, Any]]:
-        """Run ``specs`` into ``csv_path`` with this context's runner."""
+    def run_specs(
+        self, specs: Any, csv_path: Path, columns: Iterable[str] = COLUMNS, **kw: Any
+    ) -> list[dict[str, Any]]:
+        """Run ``specs`` into ``csv_path`` (with ``columns``) with this context's runner."""
         runner = self.runner or run_specs
-        return runner(specs, csv_path, COLUMNS, **kw)
+        return runner(specs, csv_path, columns, **kw)
 
 
 def group(

@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from forestnav.batch.spec import MapSpec, RunSpec, build_voxels, grid_of, run_specs
+from forestnav.batch.spec import MapSpec, RunSpec, build_voxels, grid_of
 from forestnav.collision.checker import GridChecker
 from forestnav.fileio import data_path
 from forestnav.maps import read_voxel_yaml, save_voxel_map
@@ -207,7 +207,7 @@ def run(ctx: Context) -> list[dict[str, Any]]:
         paths.setdefault(key, {})[f"{row['variant']}:{spec.planner}"] = np.asarray(p).tolist()
 
     with Progress(len(todo), "table4", ctx.progress) as bar:
-        rows = run_specs(
+        rows = ctx.run_specs(
             todo, ctx.out / "table4.csv", COLUMNS4, on_result=keep, progress=bar.update
         )
     write_json(
