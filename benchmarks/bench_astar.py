@@ -585,8 +585,10 @@ t = time.perf_counter()
 plan_astar(problem, AStarConfig())
 out["later_call_s"] = time.perf_counter() - t
 from forestnav.planning import _kernel as K
-out["kernel_cache_hits"] = sum(K._ENTRIES[(K.P_OCTILE, True)].stats.cache_hits.values())
-out["kernel_cache_misses"] = sum(K._astar_octile.stats.cache_misses.values())
+# the compiled entry that A* runs (octile policy, consistent, no reopening)
+entry = K.search_entry(K.P_OCTILE, consistent=True, reopen=False)
+out["kernel_cache_hits"] = sum(entry.stats.cache_hits.values())
+out["kernel_cache_misses"] = sum(entry.stats.cache_misses.values())
 print(json.dumps(out))
 """
 
