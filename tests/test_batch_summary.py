@@ -62,11 +62,11 @@ def rows_two_maps() -> list[dict]:
 
 def test_summary_is_per_map_with_a_paired_length_comparison():
     s = {(x["map"], x["config"]): x for x in summarize(rows_two_maps())}
-    assert list(s) == [
+    assert list(s) == [  # maps and configurations in name order
         ("A.map [dA.map]", "p1"),
         ("A.map [dA.map]", "p2 k=1"),
-        ("B.map", "p1"),
         ("A.map [ffff0000]", "p1"),
+        ("B.map", "p1"),
     ]
     p1, p2 = s["A.map [dA.map]", "p1"], s["A.map [dA.map]", "p2 k=1"]
     assert (p1["runs"], p1["success_rate"], p1["failures"]) == (3, 2 / 3, {"no_path": 1})
@@ -174,7 +174,7 @@ def test_summary_of_a_store_is_per_map_and_picks_maps(two_map_store, capsys):
     assert [(s["map"], s["config"]) for s in summary] == [
         (m, c)
         for m in ("wall.yaml", "walls.yaml")
-        for c in ("astar", "theta_star clearance_m=0.1", "rrt max_iterations=40 seed=1")
+        for c in ("astar", "rrt max_iterations=40 seed=1", "theta_star clearance_m=0.1")
     ]
     assert all(s["runs"] == 12 for s in summary)
     astar = [s for s in summary if s["config"] == "astar"]
@@ -208,7 +208,7 @@ def test_reading_bad_options_are_one_line(two_map_store, tmp_path, argv, message
 def test_figure_paths_keep_maps_apart():
     maps = by_map(rows_two_maps())
     names = [p.name for p in figure_paths("f.png", maps)]
-    assert names == ["f-A-dA.map.png", "f-B.png", "f-A-ffff0000.png"]
+    assert names == ["f-A-dA.map.png", "f-A-ffff0000.png", "f-B.png"]
 
 
 # --------------------------------------------------------------------- the page

@@ -165,7 +165,7 @@ def _rel_length(r: dict[str, Any]) -> float | None:
 
 @dataclass
 class MapRuns:
-    """The runs of one map, by planner configuration (in first-stored order).
+    """The runs of one map, by planner configuration (in name order, see :func:`by_map`).
 
     ``name`` is the map's label (its file name; with its digest's first
     characters when the store holds two maps of that name).
@@ -252,7 +252,11 @@ class MapRuns:
 
 
 def by_map(rows: Iterable[dict[str, Any]]) -> list[MapRuns]:
-    """The rows grouped per map (name and content digest), then per configuration."""
+    """The rows grouped per map (name and content digest), then per configuration.
+
+    Maps and configurations come in name order (:func:`natural_key`), the runs
+    of each in the order they were stored.
+    """
     groups: dict[tuple[str, str], MapRuns] = {}
     for r in rows:
         key = (str(r.get("map")), str(r.get("map_digest") or ""))
@@ -265,7 +269,19 @@ def by_map(rows: Iterable[dict[str, Any]]) -> list[MapRuns]:
     for (m, digest), g in groups.items():
         if names.count(m) > 1:
             g.name = f"{m} [{digest[:8] or 'no digest'}]"
-    return list(groups.values())
+    for g in groups.values():
+        g.configs = {c: g.configs[c] for c in sorted(g.configs, key=natural_key)}
+    return [groups[k] for k in sorted(groups, key=lambda k: natural_key(groups[k].name))]
+
+
+def natural_key(text: str) -> tuple[Any, ...]:
+    """Sort key that orders the numbers inside names by value (``a=2`` before ``a=10``).
+
+    >>> sorted(["rrt", "astar k=10", "astar k=2", "astar"], key=natural_key)
+    ['astar', 'astar k=2', 'astar k=10', 'rrt']
+    """
+    parts = re.split(r"(\d+(?:\.\d+)?)", text)
+    return tuple((0, float(p), "") if i % 2 else (1, 0.0, p) for i, p in enumerate(parts))
 
 
 def _mean(v: list[float]) -> float | None:
@@ -273,7 +289,10 @@ def _mean(v: list[float]) -> float | None:
 
 
 def summarize(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One summary row per ``(map, config)``, in first-stored order (module docstring).
+    """One summary row per ``(map, config)``, maps and configurations in name order.
+
+    The order does not depend on the order the runs finished in (a campaign on
+    Dask stores them as they come back); see the module docstring for the values.
 
     Examples
     --------
