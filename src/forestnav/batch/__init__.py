@@ -8,7 +8,8 @@
   chunk) and the in-process executor;
 * :mod:`~forestnav.batch.dask_engine`: the Dask executor (optional extra
   ``forestnav[dask]``, imported only when used);
-* :mod:`~forestnav.batch.summary`: the per-map, per-planner table and figure.
+* :mod:`~forestnav.batch.summary`: the per-map, per-planner table, CSV and figures;
+* :mod:`~forestnav.batch.report`: the same as one HTML page that reads offline.
 """
 
 from forestnav.batch.campaign import (

@@ -53,8 +53,10 @@ h2 { border-top: 2px solid #cfd6d1; padding-top: 0.6em; margin-top: 1.6em; }
 nav a { margin-right: 1em; }
 .sub { color: #5b6a61; margin-top: 0; }
 table { border-collapse: collapse; margin: 0.6em 0; font-size: 13px; }
-th, td { border: 1px solid #cfd6d1; padding: 3px 8px; text-align: right; white-space: nowrap; }
-th { background: #eef2ef; }
+th, td { border: 1px solid #cfd6d1; padding: 3px 7px; text-align: right; }
+td { white-space: nowrap; }
+th { background: #eef2ef; vertical-align: bottom; max-width: 7.5em; }
+.wide { overflow-x: auto; max-width: 100%; }
 td:first-child, th:first-child { text-align: left; }
 td.best { font-weight: 700; background: #e3f1e6; }
 .plots { display: flex; flex-wrap: wrap; gap: 12px; }
@@ -243,7 +245,7 @@ def _label(text: str, limit: int = 30) -> str:
 
 def _frame(n: int) -> tuple[int, int, float]:
     height = _TOP + _ROW_H * n + _BOTTOM
-    width = _LABEL_W + _PLOT_W + 48
+    width = _LABEL_W + _PLOT_W + 70
     return width, height, _TOP + _ROW_H * n
 
 
@@ -399,7 +401,7 @@ def _table(rows: list[dict[str, Any]]) -> str:
             cls = " class='best'" if mark else ""
             cells.append(f"<td{cls}>{_e(_cell(_COLUMNS[k][2], v))}</td>")
         body.append("<tr>" + "".join(cells) + "</tr>")
-    return f"<table class='summary'><tr>{head}</tr>{''.join(body)}</table>"
+    return f"<div class='wide'><table class='summary'><tr>{head}</tr>{''.join(body)}</table></div>"
 
 
 def _map_section(i: int, mp: MapRuns, rows: list[dict[str, Any]]) -> str:
