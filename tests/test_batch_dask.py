@@ -383,7 +383,7 @@ class _FakeService:
     ("mode", "message"),
     [
         ("garbage", "what answers there does not speak Dask's protocol (MemoryError)"),
-        ("silent", "no Dask scheduler answered within 2 s"),
+        ("silent", "no Dask scheduler answered within 3 s"),
     ],
 )
 def test_scheduler_that_is_not_dask_is_one_line_in_bounded_time(tmp_path, mode, message):
@@ -419,6 +419,10 @@ def test_identify_tells_a_scheduler_from_a_worker_and_waits_for_workers():
         (worker,) = cluster.workers.values()
         with pytest.raises(EngineError, match="is a Dask Worker but is not a scheduler"):
             identify(worker.address, 10)
+    with socket.create_server(("127.0.0.1", 0)) as s:
+        free = s.getsockname()[1]  # closed below: nothing listens there
+    with pytest.raises(EngineError, match=r"Timed out trying to connect .* after 1 s"):
+        identify(f"tcp://127.0.0.1:{free}", 1)
     with LocalCluster(n_workers=0, dashboard_address=None, **kw) as empty:
         ex = DaskExecutor(scheduler=empty.scheduler_address, timeout_s=1)
         with pytest.raises(EngineError, match=r"has no workers \(waited 1 s\): start some"):

@@ -110,23 +110,27 @@ async def _ask_identity(address: str, timeout_s: float) -> Any:
 def identify(address: str, timeout_s: float | None = None) -> dict[str, Any]:
     """What answers at ``address``: its Dask ``identity`` (``type``, ``n_workers``, ...).
 
-    The connection, Dask's handshake and the reply all happen within
-    ``timeout_s`` (default :func:`connect_timeout`), in a thread of their own
+    The connection is given ``timeout_s`` (default :func:`connect_timeout`),
+    the handshake and the reply a little more (``max(1, 0.2 * timeout_s)``
+    seconds), in a thread of their own
     with its own event loop (so this also works where a loop is running).
     Raises a one-line :class:`EngineError` for a peer that is unreachable,
     silent, speaks another protocol or is not a scheduler.
     """
     t = connect_timeout(timeout_s)
+    # Dask's connect gives up on a refused or unreachable address after t itself (it
+    # retries until then); what outlasts it by this much was connected and is silent
+    bound = t + max(1.0, 0.2 * t)
 
     async def bounded() -> Any:
-        return await asyncio.wait_for(_ask_identity(address, t), t)
+        return await asyncio.wait_for(_ask_identity(address, t), bound)
 
     with concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="forestnav-probe") as pool:
         try:
             reply = pool.submit(asyncio.run, bounded()).result()
         except TimeoutError:
             raise EngineError(
-                f"cannot reach {address}: no Dask scheduler answered within {t:g} s (something "
+                f"cannot reach {address}: no Dask scheduler answered within {bound:g} s (something "
                 "there accepted the connection and said nothing; a scheduler listens on 8786 "
                 "by default), or give a longer connect timeout"
             ) from None

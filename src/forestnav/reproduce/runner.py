@@ -113,7 +113,10 @@ def _engine_context(
         # Dask: an optional extra (forestnav[dask])
         from forestnav.batch.dask_engine import DaskExecutor
 
-        executor = stack.enter_context(DaskExecutor(workers, scheduler=scheduler))
+        dask_executor = stack.enter_context(DaskExecutor(workers, scheduler=scheduler))
+        if scheduler:  # reached (or refused in one line) before the store is created
+            dask_executor.start()
+        executor = dask_executor
     else:
         executor = SerialExecutor()
     st = stack.enter_context(Store(Path(store) if store else ctx.out / "runs.sqlite"))
