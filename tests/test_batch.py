@@ -27,10 +27,13 @@ from forestnav.batch import (
 )
 from forestnav.batch.engine import make_chunks
 from forestnav.batch.spec import map_digest
+from forestnav.batch.store import RUN_COLUMNS, SCHEMA_COLUMNS, SCHEMA_VERSION
 from forestnav.batch.tasks import ERROR
 from forestnav.cli import main
+from forestnav.collision import GridChecker
 from forestnav.errors import CampaignError, StoreError
-from forestnav.maps.io import read_scen, save_map
+from forestnav.maps import forest_map
+from forestnav.maps.io import load_grid, read_scen, save_map
 
 from conftest import require_data
 
@@ -90,6 +93,132 @@ def test_expansion_every_query_times_every_configuration(small):
     pairs = random_pairs(_grid(), 6, seed=3, min_distance=5)
     assert [(r.spec.start, r.spec.goal) for r in c.runs[:6]] == pairs
     assert all(np.hypot(s[0] - g[0], s[1] - g[1]) >= 5 for s, g in pairs)
+
+
+def test_pairs_of_earlier_stores_are_drawn_again():
+    # a campaign without clearance draws the pairs it drew before clearances were kept, so
+    # the keys of the stores it wrote then still match
+    assert random_pairs(_grid(), 6, seed=3, min_distance=5) == [
+        ((13, 9), (15, 0)),
+        ((1, 2), (12, 2)),
+        ((1, 2), (11, 9)),
+        ((7, 10), (0, 7)),
+        ((7, 0), (1, 1)),
+        ((15, 3), (2, 5)),
+    ]
+
+
+ENDPOINT_FAILURES = {"start_in_margin", "goal_in_margin", "start_blocked", "goal_blocked"}
+
+
+@pytest.fixture
+def forest(tmp_path):
+    """A 12 x 10 m plantation of trunks in cells of 0.1 m, saved as a map file."""
+    save_map(forest_map(12, 10, resolution=0.1, seed=4), tmp_path / "forest.yaml")
+    grid = load_grid(tmp_path / "forest.yaml")
+    assert grid.resolution == 0.1
+    return grid
+
+
+def test_random_pairs_keep_the_largest_clearance_of_the_campaign(forest, tmp_path, capsys):
+    spec = write_spec(
+        tmp_path,
+        """
+        runs:
+          - {map: forest.yaml, random: {count: 40, seed: 2, min_distance: 30}}
+        planners:
+          - {name: astar}
+          - {name: theta_star, params: {clearance_m: 0.2}}
+          - {name: improved_astar, grid: {clearance_m: [0.1, 0.4]}}
+        """,
+    )
+    c = load_campaign(spec)
+    assert len(c.runs) == 4 * 40 and c.notes == ()
+    pairs = [(r.spec.start, r.spec.goal) for r in c.runs[:40]]
+    # every configuration gets the same queries
+    for i in range(4):
+        assert [(r.spec.start, r.spec.goal) for r in c.runs[40 * i : 40 * (i + 1)]] == pairs
+    assert {r.source for r in c.runs} == {"random(seed=2, clearance_m=0.4)"}
+    # the same seed without the clearance would have put ends inside the 0.4 m margin
+    wide = GridChecker(forest, 0.4)
+    plain = random_pairs(forest, 40, seed=2, min_distance=30)
+    assert sum(not (wide.is_free(s) and wide.is_free(g)) for s, g in plain) >= 3
+    assert all(wide.connected(s, g) for s, g in pairs)
+
+    store = tmp_path / "s.sqlite"
+    assert main(["batch", str(spec), "--store", str(store), "--workers", "0", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert (doc["ran"], doc["failed"]) == (160, 0)
+    with Store(store) as s:
+        rows = s.rows()
+    assert not [r for r in rows if r["status"] in ENDPOINT_FAILURES]
+    # the complete planners solve every query: its ends are connected under their margin
+    assert all(r["status"] == "success" for r in rows if r["planner"] != "theta_star")
+    assert sum(r["status"] == "success" for r in rows) >= 155
+
+
+def test_random_clearance_may_be_fixed_but_not_below_the_planners(forest, tmp_path):
+    body = """
+        runs:
+          - {{map: forest.yaml, random: {{count: 10, seed: 2, clearance_m: {c}}}}}
+        planners:
+          - {{name: astar, params: {{clearance_m: 0.3}}}}
+        """
+    fixed = load_campaign(write_spec(tmp_path, body.format(c=0.5)))
+    check = GridChecker(forest, 0.5)
+    assert all(check.is_free(r.spec.start) and check.is_free(r.spec.goal) for r in fixed.runs)
+    with pytest.raises(CampaignError, match=r"0.2 m is below the largest .* 0.3 m \(astar") as e:
+        load_campaign(write_spec(tmp_path, body.format(c=0.2)))
+    assert "\n" not in str(e.value)
+    with pytest.raises(CampaignError, match="must be finite"):
+        load_campaign(write_spec(tmp_path, body.format(c=".inf")))
+
+
+def test_scenario_queries_inside_the_margin_are_noted(tmp_path, capsys):
+    m, s = require_data(*ARENA), require_data(*ARENA_SCEN)
+    spec = write_spec(
+        tmp_path,
+        f"""
+        runs:
+          - {{map: {m}, scen: {s}, limit: 20}}
+        planners:
+          - {{name: astar}}
+          - {{name: astar, params: {{clearance_m: 0.3}}}}
+        """,
+    )
+    grid = load_grid(m)
+    check = GridChecker(grid, 0.3)
+    bad = sum(not (check.is_free(q.start) and check.is_free(q.goal)) for q in read_scen(s)[:20])
+    assert bad > 0
+    (note,) = load_campaign(spec).notes
+    assert note.startswith(f"arena.map.scen: {bad} of 20 queries start or end within")
+    store = tmp_path / "s.sqlite"
+    assert main(["batch", str(spec), "--store", str(store), "--workers", "0", "--json"]) == 0
+    out = capsys.readouterr()
+    assert json.loads(out.out)["notes"] == [note]
+    assert out.err == f"forestnav batch: note: {note}\n"
+    with Store(store) as st_:
+        failed = [r for r in st_.rows() if r["status"] in ENDPOINT_FAILURES]
+    assert len(failed) == bad and {r["config"] for r in failed} == {"astar clearance_m=0.3"}
+
+
+@given(
+    seed=st.integers(0, 2**16),
+    clearance=st.sampled_from([0.0, 0.15, 0.3, 0.5]),
+    ratio=st.floats(0.0, 0.15),
+)
+def test_random_pairs_are_valid_and_connected_under_their_clearance(seed, clearance, ratio):
+    rng = np.random.default_rng(seed)
+    grid = GridMap(rng.random((24, 30)) < ratio, resolution=0.1)
+    check = GridChecker(grid, clearance)
+    try:
+        pairs = random_pairs(grid, 8, seed=seed, clearance_m=clearance)
+    except CampaignError:
+        assert int(np.max(np.bincount(check.components().ravel())[1:], initial=0)) < 2
+        return
+    assert len(pairs) == 8
+    for s, g in pairs:
+        assert s != g and check.connected(s, g)
 
 
 def test_key_follows_content_not_path(tmp_path, small):
@@ -207,6 +336,150 @@ def test_store_refuses_other_files(tmp_path):
         Store(other)
     with pytest.raises(StoreError, match="not found"):
         Store(tmp_path / "missing.sqlite", create=False)
+
+
+def _old_store(path, version: int = 1) -> None:
+    """A store as forestnav wrote it with schema ``version`` (its columns of ``runs``)."""
+    cols = ", ".join(f"{c} {RUN_COLUMNS[c][0]}" for c in SCHEMA_COLUMNS[1])
+    db = sqlite3.connect(path)
+    db.executescript(
+        "CREATE TABLE meta (name TEXT PRIMARY KEY, value TEXT);"
+        f"INSERT INTO meta VALUES ('schema', '{version}');"
+        "CREATE TABLE experiments (id INTEGER PRIMARY KEY, name TEXT, spec TEXT, started REAL, "
+        "forestnav TEXT, python TEXT, hostname TEXT, engine TEXT, workers INTEGER, "
+        "runs_total INTEGER);"
+        f"CREATE TABLE runs ({cols});"
+        "CREATE TABLE paths (key TEXT PRIMARY KEY, path TEXT, stages TEXT);"
+        "INSERT INTO runs (key, map, planner, status, length_m) "
+        "VALUES ('old', 'a.map', 'astar', 'success', 4.5);"
+    )
+    db.commit()
+    db.close()
+
+
+def test_store_of_schema_1_is_read_as_it_is_and_migrated_to_write(tmp_path):
+    path = tmp_path / "old.sqlite"
+    _old_store(path)
+    with Store(path, create=False) as s:  # reading changes nothing
+        (row,) = s.rows()
+        assert (row["key"], row["length_m"]) == ("old", 4.5) and "start_z" not in row
+    db = sqlite3.connect(path)
+    assert db.execute("SELECT value FROM meta WHERE name = 'schema'").fetchone() == ("1",)
+    db.close()
+    with Store(path) as s:  # a campaign opens it to write: the voxel columns are added
+        assert s.add([{"key": "new", "planner": "astar", "start_z": 7, "variant": "3d"}]) == 1
+        rows = {r["key"]: r for r in s.rows()}
+    assert rows["old"]["length_m"] == 4.5 and rows["old"]["start_z"] is None
+    assert (rows["new"]["start_z"], rows["new"]["variant"]) == (7, "3d")
+    db = sqlite3.connect(path)
+    assert db.execute("SELECT value FROM meta WHERE name = 'schema'").fetchone() == ("2",)
+    assert [r[1] for r in db.execute("PRAGMA table_info(runs)")] == list(RUN_COLUMNS)
+    db.close()
+    newer = tmp_path / "newer.sqlite"
+    _old_store(newer, version=SCHEMA_VERSION + 1)
+    with pytest.raises(StoreError, match="written by a newer forestnav"):
+        Store(newer)
+
+
+def _page_size(data: bytes) -> int:
+    size = int.from_bytes(data[16:18], "big")
+    return 65536 if size == 1 else size
+
+
+def _flip_pages(data: bytes) -> bytes:
+    """The b-tree page headers of the second half of the file's pages, bits inverted."""
+    out = bytearray(data)
+    ps = _page_size(data)
+    pages = len(data) // ps
+    for page in range(pages // 2, pages):
+        for i in range(8):
+            out[page * ps + i] ^= 0xFF
+    return bytes(out)
+
+
+def _sqlite_finds_damage(path) -> bool:
+    """SQLite's own verdict on a file, as an independent check that the damage is real."""
+    try:
+        db = sqlite3.connect(path)
+        try:
+            return db.execute("PRAGMA quick_check").fetchall() != [("ok",)]
+        finally:
+            db.close()
+    except sqlite3.DatabaseError:
+        return True
+
+
+@pytest.fixture(scope="module")
+def written_store(tmp_path_factory):
+    """A store written by a real campaign (120 runs, tens of pages), and the campaign's spec."""
+    folder = tmp_path_factory.mktemp("written")
+    save_map(_grid(), folder / "wall.npy")
+    spec = write_spec(
+        folder,
+        """
+        runs:
+          - {map: wall.npy, random: {count: 24, seed: 3, min_distance: 5}}
+        planners:
+          - {name: astar}
+          - {name: improved_astar, grid: {a: [1, 2], k: [0, 0.5]}}
+        """,
+    )
+    store = folder / "runs.sqlite"
+    assert main(["batch", str(spec), "--store", str(store), "--workers", "0", "--json"]) == 0
+    data = store.read_bytes()
+    assert len(data) // _page_size(data) >= 16
+    return spec, data
+
+
+@pytest.mark.parametrize(
+    ("damage", "message"),
+    [
+        (_flip_pages, "is damaged (SQLite: Page "),
+        (lambda data: data[: len(data) // 2], "is damaged (SQLite: "),
+        (lambda data: b"forestnav? no: a text file\n" * 300, "is not a forestnav store"),
+    ],
+    ids=["flipped-bytes", "truncated", "not-sqlite"],
+)
+def test_damaged_store_is_refused_in_one_line_and_left_as_it_is(
+    written_store, damage, message, tmp_path, capsys
+):
+    spec, data = written_store
+    store = tmp_path / "runs.sqlite"
+    bad = damage(data)
+    store.write_bytes(bad)
+    assert _sqlite_finds_damage(store)
+    commands = [
+        ["batch", "--summary", str(store)],
+        ["batch", "--summary", str(store), "--json"],
+        ["batch", "--plot", str(store), str(tmp_path / "out.png")],
+        ["batch", str(spec), "--store", str(store), "--workers", "0"],
+        ["batch", str(spec), "--store", str(store), "--workers", "0", "--retry-failed"],
+    ]
+    for argv in commands:
+        assert main(argv) == 2, argv
+        captured = capsys.readouterr()
+        err = captured.err
+        assert captured.out == ""
+        assert err.startswith("forestnav batch: error: ") and message in err, (argv, err)
+        assert err.count("\n") == 1 and "Traceback" not in err
+        if "damaged" in message:
+            assert f"sqlite3 {store} .recover" in err  # says how to salvage the rows
+    # nothing was written: the file is byte for byte what it was, and no figure was made
+    assert store.read_bytes() == bad
+    assert not (tmp_path / "out.png").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["runs.sqlite"]
+    with pytest.raises(StoreError, match=message.split(" (")[0]):
+        Store(store, create=False)
+
+
+def test_intact_store_passes_the_check_and_reads(written_store, tmp_path, capsys):
+    spec, data = written_store
+    store = tmp_path / "runs.sqlite"
+    store.write_bytes(data)
+    assert main(["batch", str(spec), "--store", str(store), "--workers", "0", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["skipped"] == 120
+    assert main(["batch", "--summary", str(store), "--json"]) == 0
+    assert sum(s["runs"] for s in json.loads(capsys.readouterr().out)) == 120
 
 
 # ------------------------------------------------------------------- driver
@@ -349,6 +622,10 @@ def test_cli_campaign_json_summary_plot_and_retry(small, tmp_path, capsys):
         (["batch", "spec.yaml", "--store", "s.sqlite", "--workers", "-1"], "--workers"),
         (["batch", "--plot", "s.sqlite", "out.jpg"], ".png"),
         (["batch", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1", "x"], "not allowed"),
+        (["batch", "s.yaml", "--store", "s.sqlite", "--connect-timeout", "0"], "must be > 0"),
+        (["batch", "s.yaml", "--store", "s.sqlite", "--connect-timeout", "5"], "--scheduler"),
+        (["batch", "s.yaml", "--store", "s.sqlite", "--map", "a.map"], "--map goes with"),
+        (["batch", "--csv", "s.csv"], "--csv goes with --summary"),
     ],
 )
 def test_cli_bad_input_exits_2_with_one_line(argv, message, tmp_path, monkeypatch, capsys):

@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+import forestnav.planning.grid_search as gs
 from forestnav.collision.checker import GridChecker
 from forestnav.collision.protocol import Checker
 from forestnav.collision.voxel import VoxelChecker
@@ -50,7 +51,6 @@ from forestnav.errors import InvalidParameterError
 from forestnav.maps.grid import GridMap
 from forestnav.maps.voxel import VoxelMap
 from forestnav.pipelines import postprocess, run_pipeline
-from forestnav.planning import grid_search as gs
 from forestnav.planning.apf import APFConfig, plan_apf
 from forestnav.planning.config import PostConfig, ValidityConfig, VoxelValidityConfig
 from forestnav.planning.grid_search import SETUPS, plan_many_searches

@@ -3,8 +3,8 @@
 ::
 
     forestnav batch SPEC.yaml --store STORE.sqlite [--workers N | --scheduler ADDR] [--json]
-    forestnav batch --summary STORE.sqlite [--csv OUT.csv]
-    forestnav batch --plot STORE.sqlite OUT.png
+    forestnav batch --summary STORE.sqlite [--csv OUT.csv] [--html OUT.html] [--map NAME]
+    forestnav batch --plot STORE.sqlite OUT.png|OUT.pdf [--map NAME]
 
 A thin layer over :mod:`forestnav.batch`; Dask is imported only to run a campaign
 with workers (``--workers 0`` runs it in this process).
@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -25,11 +26,13 @@ from forestnav.batch import (
     plot_store,
     run_batch,
     summarize,
-    write_summary_csv,
 )
+from forestnav.batch.report import summary_html
+from forestnav.batch.summary import by_map, select_maps, summary_csv
 from forestnav.batch.tasks import ERROR
 from forestnav.cli.common import EXIT_OK, UsageError
 from forestnav.errors import ForestnavError
+from forestnav.fileio import OutputSet
 from forestnav.reproduce.common import Progress
 
 __all__ = ["add_parser", "run"]
@@ -58,6 +61,13 @@ def add_parser(sub: Any) -> None:
     engine.add_argument(
         "--scheduler", metavar="tcp://HOST:PORT", help="an existing Dask scheduler's address"
     )
+    p.add_argument(
+        "--connect-timeout",
+        type=float,
+        metavar="S",
+        help="with --scheduler: seconds to reach it, for its answer and for a first worker "
+        "(default: Dask's distributed.comm.timeouts.connect, 30 s)",
+    )
     p.add_argument("--chunk", type=int, metavar="N", help="runs per task (default: automatic)")
     p.add_argument(
         "--retry-failed",
@@ -69,10 +79,24 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--summary", metavar="STORE.sqlite", help="print the per-map, per-planner table")
     p.add_argument("--csv", metavar="OUT.csv", help="with --summary: also write it as CSV")
     p.add_argument(
+        "--html",
+        metavar="OUT.html",
+        help="with --summary: also write one self-contained page (per map the table and a "
+        "box plot per metric and planner, like OMPL's Planner Arena)",
+    )
+    p.add_argument(
         "--plot",
         nargs=2,
         metavar=("STORE.sqlite", "OUT.png"),
-        help="draw the per-planner distributions of a store",
+        help="draw, per map, the outcomes and the distributions of time, length, turning and "
+        "clearance per planner: OUT.png for one map, OUT-<map>.png for each of several; a .pdf "
+        "has one page per map",
+    )
+    p.add_argument(
+        "--map",
+        action="append",
+        metavar="NAME",
+        help="with --summary or --plot: only this map (its name in the summary; repeatable)",
     )
 
 
@@ -80,51 +104,73 @@ def _progress(total: int, enabled: bool) -> Any:
     return Progress(total, "batch", enabled)
 
 
-def _check_png(path: str) -> Path:
+def _check_figure(path: str) -> Path:
     p = Path(path)
-    if p.suffix.lower() != ".png":
-        raise UsageError(f"--plot writes a .png file, got {p.name}")
+    if p.suffix.lower() not in (".png", ".pdf"):
+        raise UsageError(f"--plot writes a .png or .pdf file, got {p.name}")
     return p
 
 
 def _reading(args: argparse.Namespace) -> int:
     if args.summary:
         with Store(args.summary, create=False) as store:
-            summary = summarize(store.iter_rows())
-        if args.csv:
-            write_summary_csv(args.csv, summary)
+            groups = select_maps(by_map(store.iter_rows()), args.map)
+            experiments = store.experiments()
+        summary = summarize(r for g in groups for rs in g.configs.values() for r in rs)
+        with OutputSet() as files:  # the CSV and the page: both, or neither
+            if args.csv:
+                files.write_bytes(args.csv, summary_csv(summary).encode())
+            if args.html:
+                page = summary_html(groups, experiments, title=Path(args.summary).name)
+                files.write_bytes(args.html, page.encode())
+            files.commit()
         if args.json:
             print(json.dumps(summary))
         else:
             print(format_summary(summary))
         return EXIT_OK
-    out = _check_png(args.plot[1])
+    out = _check_figure(args.plot[1])
     with Store(args.plot[0], create=False) as store:
-        plot_store(store, out)
-    if not args.json:
-        print(f"wrote {out}")
+        written = plot_store(store, out, maps=args.map)
+    if args.json:
+        print(json.dumps({"wrote": [str(w) for w in written]}))
+    else:
+        for w in written:
+            print(f"wrote {w}")
     return EXIT_OK
 
 
 def run(args: argparse.Namespace) -> int:
     """Run ``forestnav batch`` for parsed ``args``; returns the exit code."""
+    if args.csv and not args.summary:
+        raise UsageError("--csv goes with --summary")
+    if args.html and not args.summary:
+        raise UsageError("--html goes with --summary")
     modes = sum(bool(v) for v in (args.spec, args.summary, args.plot))
     if modes != 1:
         raise UsageError(
             "give one of SPEC.yaml (with --store), --summary STORE or --plot STORE PNG"
         )
-    if args.csv and not args.summary:
-        raise UsageError("--csv goes with --summary")
+    if args.html and Path(args.html).suffix.lower() not in (".html", ".htm"):
+        raise UsageError(f"--html writes an .html file, got {Path(args.html).name}")
+    if args.map and args.spec:
+        raise UsageError("--map goes with --summary or --plot")
     if not args.spec:
         return _reading(args)
     if not args.store:
         raise UsageError("a campaign needs --store STORE.sqlite")
     if args.workers is not None and args.workers < 0:
         raise UsageError(f"--workers must be >= 0, got {args.workers}")
+    if args.connect_timeout is not None and not (0 < args.connect_timeout < 1e6):
+        raise UsageError(f"--connect-timeout must be > 0 seconds, got {args.connect_timeout:g}")
+    if args.connect_timeout is not None and not args.scheduler:
+        raise UsageError("--connect-timeout goes with --scheduler")
     if args.chunk is not None and args.chunk < 1:
         raise UsageError(f"--chunk must be >= 1, got {args.chunk}")
 
     campaign = load_campaign(args.spec)
+    for note in campaign.notes:
+        print(f"forestnav batch: note: {note}", file=sys.stderr)
     executor: Any
     if args.workers == 0:
         executor = SerialExecutor()
@@ -134,7 +180,9 @@ def run(args: argparse.Namespace) -> int:
 
         require_dask()
         quiet_logs()
-        executor = DaskExecutor(args.workers, scheduler=args.scheduler)
+        executor = DaskExecutor(
+            args.workers, scheduler=args.scheduler, timeout_s=args.connect_timeout
+        )
     new_store = not Path(args.store).exists()
     try:
         with Store(args.store) as store:
@@ -158,7 +206,8 @@ def run(args: argparse.Namespace) -> int:
             _remove_if_empty(Path(args.store))
         raise
     if args.json:
-        print(json.dumps({**counts.as_dict(), "store": str(args.store)}))
+        doc = {**counts.as_dict(), "store": str(args.store), "notes": list(campaign.notes)}
+        print(json.dumps(doc))
     else:
         print(
             f"batch {campaign.name}: {counts.total} runs: {counts.skipped} skipped (stored), "

@@ -28,11 +28,11 @@ from typing import Any, Literal, NamedTuple, cast
 
 import numpy as np
 
+import forestnav.planning._kernel as K
 from forestnav.collision.protocol import Checker
 from forestnav.config import param
 from forestnav.errors import InvalidParameterError
 from forestnav.limits import check_planner_memory
-from forestnav.planning import _kernel as K
 from forestnav.planning.budget import time_budget
 from forestnav.planning.config import PlannerConfig
 from forestnav.planning.problem import PlanningProblem, Status

@@ -14,11 +14,14 @@ from typing import Any
 import numba
 import numpy as np
 
+import forestnav.reproduce.table1 as table1
+import forestnav.reproduce.table2 as table2
+import forestnav.reproduce.table3 as table3
+import forestnav.reproduce.table4 as table4
 from forestnav import __version__
 from forestnav.batch.engine import Executor, SerialExecutor
 from forestnav.batch.store import Store
 from forestnav.fileio import atomic_write
-from forestnav.reproduce import table1, table2, table3, table4
 from forestnav.reproduce.common import Context, read_rows, write_json
 from forestnav.reproduce.engine import StoreRunner
 from forestnav.reproduce.html import write_report_html
@@ -113,7 +116,10 @@ def _engine_context(
         # Dask: an optional extra (forestnav[dask])
         from forestnav.batch.dask_engine import DaskExecutor
 
-        executor = stack.enter_context(DaskExecutor(workers, scheduler=scheduler))
+        dask_executor = stack.enter_context(DaskExecutor(workers, scheduler=scheduler))
+        if scheduler:  # reached (or refused in one line) before the store is created
+            dask_executor.start()
+        executor = dask_executor
     else:
         executor = SerialExecutor()
     st = stack.enter_context(Store(Path(store) if store else ctx.out / "runs.sqlite"))

@@ -29,9 +29,9 @@ from typing import Any
 
 import numpy as np
 
+import forestnav.reproduce.paper as paper
 from forestnav.batch.spec import MapSpec, RunSpec
 from forestnav.planning.grid_search import ImprovedAStarConfig
-from forestnav.reproduce import paper
 from forestnav.reproduce.common import Context, Progress, group, mean, read_rows
 
 A_VALUES = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]

@@ -36,9 +36,9 @@ from typing import Any
 
 import numpy as np
 
+import forestnav.reproduce.paper as paper
 from forestnav.batch.spec import MapSpec, RunSpec, build_map
 from forestnav.maps.grid import GridMap
-from forestnav.reproduce import paper
 from forestnav.reproduce.common import (
     Context,
     Progress,

@@ -35,12 +35,12 @@ from typing import Any
 import numpy as np
 from scipy import ndimage
 
+import forestnav.reproduce.paper as paper
 from forestnav.batch.spec import MapSpec, RunSpec, build_map
 from forestnav.errors import InvalidParameterError
 from forestnav.fileio import data_path
 from forestnav.maps.grid import GridMap
 from forestnav.maps.io import load_grid, save_ros_yaml
-from forestnav.reproduce import paper
 from forestnav.reproduce.common import (
     Context,
     Progress,
