@@ -19,7 +19,9 @@ import pytest
 from numpy.typing import NDArray
 from pymavlink import mavwp
 
-import forestnav.export.mission3d as m3
+import forestnav.export.mission as m3
+import forestnav.export.verify as verify
+import forestnav.export.waypoints as waypoints
 from forestnav.cli import main
 from forestnav.collision.voxel import VoxelChecker
 from forestnav.errors import ForestnavError, ResourceLimitError
@@ -105,7 +107,7 @@ def test_altitudes_on_a_tilted_plane_are_exact(tmp_path: Path) -> None:
     ch = VoxelChecker.for_map(vm)
     path = np.array([[2, 5, 2], [20, 5, 4], [37, 3, 3]], float)
     geo = Georeference.from_crs(UTM)
-    mission = m3.build_mission3d(ch, path, ExportOptions(**POINT), georeference=geo)
+    mission = m3.build_mission(ch, path, ExportOptions(**POINT), georeference=geo)
     data = mission.data
     assert mission.summary["waypoints"] == 3  # the corners: straight legs are the path
     np.testing.assert_allclose(data.heights_m, hag(path[:, 2]), atol=1e-12)
@@ -152,7 +154,7 @@ def test_terrain_frame_writes_the_planned_heights(tmp_path: Path) -> None:
     vm = vmap_with(ridge)
     path = np.array([[2, 5, 3], [37, 5, 5]], float)
     opts = ExportOptions(altitude_frame="terrain", **POINT)
-    mission = m3.build_mission3d(
+    mission = m3.build_mission(
         VoxelChecker.for_map(vm), path, opts, georeference=Georeference.from_crs(UTM)
     )
     # the vehicle holds its height above the terrain: nothing to split for the ridge
@@ -166,7 +168,7 @@ def test_terrain_frame_writes_the_planned_heights(tmp_path: Path) -> None:
 def test_without_a_ground_model_heights_are_above_take_off() -> None:
     vm = vmap_with(None, crs=None)
     path = np.array([[2, 5, 1], [37, 5, 6]], float)
-    mission = m3.build_mission3d(VoxelChecker.for_map(vm), path, ExportOptions(**POINT))
+    mission = m3.build_mission(VoxelChecker.for_map(vm), path, ExportOptions(**POINT))
     np.testing.assert_allclose(mission.data.altitude_m, hag(path[:, 2]))
     assert mission.data.ground_m is None
     alt = mission.summary["altitude"]
@@ -178,7 +180,7 @@ def test_without_a_ground_model_heights_are_above_take_off() -> None:
 def test_a_ridge_splits_the_leg_and_the_flight_is_verified() -> None:
     vm = vmap_with(ridge)
     path = np.array([[2, 5, 3], [37, 5, 3]], float)  # 2.25 m above ground; the ridge is 2.5 m
-    mission = m3.build_mission3d(VoxelChecker.for_map(vm), path, ExportOptions(**POINT))
+    mission = m3.build_mission(VoxelChecker.for_map(vm), path, ExportOptions(**POINT))
     alt = mission.summary["altitude"]
     assert alt["legs_split_for_ground"] == 1 and alt["waypoints_added_for_ground"] >= 2
     data = mission.data
@@ -187,7 +189,7 @@ def test_a_ridge_splits_the_leg_and_the_flight_is_verified() -> None:
     np.testing.assert_allclose(data.heights_m, hag(3))
     # the flight over the analytic ground, sampled every few centimetres
     _, h = flown_heights(ridge, data.world, data.altitude_m)
-    tol = m3.GROUND_TOLERANCE_VOXELS * RES
+    tol = verify.GROUND_TOLERANCE_VOXELS * RES
     assert h.min() >= hag(3) - tol - 1e-9 and h.max() <= hag(3) + tol + 1e-9
     assert alt["min_height_above_ground_m"] >= hag(3) - tol - 1e-9
 
@@ -197,7 +199,7 @@ def test_without_the_split_the_verification_refuses_the_ridge(monkeypatch) -> No
     path = np.array([[2, 5, 3], [37, 5, 3]], float)
     monkeypatch.setattr(m3, "split_for_ground", lambda checker, mode, w: (w, 0, 0))
     with pytest.raises(ForestnavError, match=r"leg 1 would go outside the map's layers 0\.5\.\.4"):
-        m3.build_mission3d(VoxelChecker.for_map(vm), path, ExportOptions(**POINT))
+        m3.build_mission(VoxelChecker.for_map(vm), path, ExportOptions(**POINT))
     # ... and the one leg really flies below the band: 2.25 - 2.5 m at the crest
     world = vm.voxel_to_world(path)
     _, h = flown_heights(ridge, world[:, :2], world[:, 2], n=4001)
@@ -207,7 +209,7 @@ def test_without_the_split_the_verification_refuses_the_ridge(monkeypatch) -> No
 def test_a_valley_under_a_high_leg_is_split_too() -> None:
     vm = vmap_with(valley)
     path = np.array([[2, 5, 6], [37, 5, 6]], float)  # 3.75 m; over the valley 6.25 m unsplit
-    mission = m3.build_mission3d(VoxelChecker.for_map(vm), path, ExportOptions(**POINT))
+    mission = m3.build_mission(VoxelChecker.for_map(vm), path, ExportOptions(**POINT))
     _, h = flown_heights(valley, mission.data.world, mission.data.altitude_m)
     assert h.max() <= 4.5 and mission.summary["altitude"]["legs_split_for_ground"] == 1
 
@@ -241,7 +243,7 @@ def test_waypoints_handed_in_are_verified(monkeypatch, ground, waypoints, needle
     with pytest.raises(ForestnavError, match=needle):
         m3.mission_data3d(ch, wps)
     # the verification is the only check on this route: accepting everything lets it through
-    monkeypatch.setattr(m3, "_first_blocked", lambda occ, pts: (-1, 0, 0, 0))
+    monkeypatch.setattr(verify, "_first_blocked", lambda occ, pts: (-1, 0, 0, 0))
     data, _ = m3.mission_data3d(ch, wps)
     assert data.count == 2
 
@@ -264,22 +266,22 @@ def test_thinning_keeps_spacing_deviation_and_the_obstacles() -> None:
     ch = VoxelChecker.for_map(vm, 0.5)
     path = np.array([[2, 5, 1], [13, 5, 1], [15, 5, 7], [25, 5, 7], [27, 5, 1], [37, 5, 1]], float)
     assert ch.path_is_free(path)
-    wp = m3.thin_waypoints3d(ch, path, waypoint_spacing_m=2.0, max_deviation_m=0.1)
+    wp = waypoints.thin_waypoints3d(ch, path, waypoint_spacing_m=2.0, max_deviation_m=0.1)
     legs = np.diff(wp.cells, axis=0)
     assert np.linalg.norm(legs, axis=1).max() * RES <= 2.0 + 1e-9
     assert ch.path_is_free(wp.cells) and wp.legs_free and wp.forced_legs == 0
     assert wp.max_deviation_m <= 0.1 + 1e-9
-    mission = m3.build_mission3d(ch, path, ExportOptions(waypoint_spacing_m=2.0, **POINT))
+    mission = m3.build_mission(ch, path, ExportOptions(waypoint_spacing_m=2.0, **POINT))
     assert mission.summary["waypoint_spacing_m"] == 2.0
     # 10 km at the smallest spacing: more items than MAVLink counts, refused before thinning
     far = np.array([[2, 5, 1], [20_002, 5, 1]], float)
     with pytest.raises(ResourceLimitError, match="65,535"):
-        m3.build_mission3d(ch, far, ExportOptions(waypoint_spacing_m=0.1, **POINT))
+        m3.build_mission(ch, far, ExportOptions(waypoint_spacing_m=0.1, **POINT))
 
 
 def test_a_path_through_an_obstacle_is_refused() -> None:
     with pytest.raises(ForestnavError, match="crosses an obstacle"):
-        m3.build_mission3d(
+        m3.build_mission(
             VoxelChecker.for_map(_wall_map()),
             np.array([[2, 5, 3], [37, 5, 3]]),
             ExportOptions(**POINT),
@@ -400,15 +402,15 @@ def test_a_3d_mission_keeps_the_vertical_margin_and_the_vehicle() -> None:
     ch = VoxelChecker.for_map(vm, 0.55)
     low = np.array([[2, 5, 0], [37, 5, 0]], float)  # layer 0: its voxels reach 0.5 m
     with pytest.raises(ForestnavError, match="vertical margin"):
-        m3.build_mission3d(ch, low, ExportOptions())
+        m3.build_mission(ch, low, ExportOptions())
     mid = np.array([[2, 5, 3], [20, 5, 4], [37, 3, 3]], float)
-    mission = m3.build_mission3d(ch, mid, ExportOptions())
+    mission = m3.build_mission(ch, mid, ExportOptions())
     assert mission.summary["corners"]["autopilot"] == "px4"
     # the export's checker: layers whose voxels lie within 0.5 + 0.5 .. 4.5 - 0.5 m
     kept = m3.export_checker3d(ch, ExportOptions()).height_ok
     assert kept.tolist() == [False, True, True, True, True, True, True, False]
     with pytest.raises(ForestnavError, match="less than the vehicle's radius"):
-        m3.build_mission3d(VoxelChecker.for_map(vm), mid, ExportOptions())
+        m3.build_mission(VoxelChecker.for_map(vm), mid, ExportOptions())
 
 
 def test_a_3d_corner_gets_a_radius_whose_flown_cut_is_free() -> None:
@@ -419,7 +421,7 @@ def test_a_3d_corner_gets_a_radius_whose_flown_cut_is_free() -> None:
     path = np.array([[2, 8, 3], [30, 8, 3], [30, 1, 3]], float)
     assert ch.path_is_free(path)
     opts = ExportOptions(acceptance_radius_m=3.0, uav_radius_m=0.2)
-    mission = m3.build_mission3d(ch, path, opts)
+    mission = m3.build_mission(ch, path, opts)
     c = mission.data.corners
     assert c is not None
     k = int(np.argmax(c.cut_m))  # the corner at (30, 8)

@@ -324,7 +324,7 @@ def test_sparse_als_plans_never_fail_for_lack_of_ground(capsys, tmp_path: Path, 
 
 # -------------------------------------------------------------- voxel maps
 def test_a_voxel_map_of_a_normalised_cloud_is_refused_unless_flat_ground(tmp_path: Path) -> None:
-    import forestnav.export.mission3d as m3
+    import forestnav.export.mission as m3
     from forestnav.collision.voxel import VoxelChecker
     from forestnav.maps.voxel import VoxelMap
 
@@ -336,16 +336,16 @@ def test_a_voxel_map_of_a_normalised_cloud_is_refused_unless_flat_ground(tmp_pat
                   {"height_band_m": (0.5, 4.5)}, ground=flat)  # fmt: skip
     path = np.array([[2, 5, 1], [37, 5, 6]], float)
     with pytest.raises(InvalidParameterError, match="height-normalised") as e:
-        m3.build_mission3d(VoxelChecker.for_map(vm, 0.55), path)
+        m3.build_mission(VoxelChecker.for_map(vm, 0.55), path)
     assert e.value.field == "ground_model" and e.value.also == ("flat_ground",)
-    mission = m3.build_mission3d(
+    mission = m3.build_mission(
         VoxelChecker.for_map(vm, 0.55), path, ExportOptions(flat_ground=True)
     )
     alt = mission.summary["altitude"]
     assert alt["flat_ground"] is True and mission.data.ground_m is None
     # a terrain model replaces the flat ground: the heights follow it
     tif, _ = _write_dtms(tmp_path, slope)
-    mission = m3.build_mission3d(
+    mission = m3.build_mission(
         VoxelChecker.for_map(vm, 0.55), path, ExportOptions(ground_model=str(tif))
     )
     world = mission.data.world

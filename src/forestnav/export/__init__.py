@@ -6,9 +6,13 @@
 * :mod:`~forestnav.export.waypoints`: thinning a smooth path to straight legs that stay clear;
 * :mod:`~forestnav.export.flight`: speed profile, flight time and energy estimate;
 * :mod:`~forestnav.export.formats`: the file writers;
-* :mod:`~forestnav.export.mission`: the one-call pipeline used by ``forestnav plan --export``;
-* :mod:`~forestnav.export.mission3d`: the same for 3D paths on voxel maps (per-waypoint
-  heights above ground, every flown leg verified in the voxels).
+* :mod:`~forestnav.export.corners`: the autopilots' corner cuts and their acceptance radii;
+* :mod:`~forestnav.export.verify`: the flight of a mission measured against the map and
+  the scan;
+* :mod:`~forestnav.export.mission`: the one-call pipeline used by ``forestnav plan --export``.
+
+Each stage takes 2D paths (cells, one flight height) and 3D paths on voxel maps
+(voxels, per-waypoint heights above ground, every flown leg verified in the voxels).
 """
 
 from forestnav.export.altitude import AltitudeMode, altitude_mode, flight_band
@@ -30,7 +34,6 @@ from forestnav.export.mission import (
     export_mission,
     ground_usable_map,
 )
-from forestnav.export.mission3d import build_mission3d
 from forestnav.export.waypoints import Waypoints, leg_clearances, thin_waypoints
 
 __all__ = [
@@ -44,7 +47,6 @@ __all__ = [
     "Waypoints",
     "altitude_mode",
     "build_mission",
-    "build_mission3d",
     "check_export_request",
     "export_format",
     "export_mission",

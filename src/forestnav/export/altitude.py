@@ -47,7 +47,7 @@ for a vehicle that follows the terrain itself with a rangefinder: every item is
 the height between waypoints, so legs are not split for the ground (ArduPilot
 supports the frame; PX4 does not fly it).
 
-*A 3D path* (a plan on a voxel map, :mod:`forestnav.export.mission3d`) carries
+*A 3D path* (a plan on a voxel map, :func:`forestnav.export.mission.build_mission3d`) carries
 its own heights: waypoint ``k`` flies its planned height ``h_k`` instead of ``M``
 (``alt_k = h_k + ground(waypoint_k) - ground(home)``, the same frames and home),
 and its flight is verified against the voxels rather than a band.
@@ -174,6 +174,7 @@ from forestnav.export.options import (
 )
 from forestnav.maps.grid import GridMap
 from forestnav.maps.terrain import GroundRaster, dtm_on_map, read_dtm
+from forestnav.maps.voxel import VoxelMap
 
 __all__ = [
     "ALTITUDE_FRAMES",
@@ -1049,3 +1050,96 @@ def vertical_profile(mode: AltitudeMode, world: ArrayLike) -> VerticalProfile:
                 "with a rangefinder)"
             )
     return profile
+
+
+#: Samples per voxel (and per ground cell) of the flight verification.
+SAMPLES_PER_VOXEL = 4
+
+
+def plane_of(vmap: VoxelMap) -> GridMap:
+    """The map's x/y frame as a :class:`GridMap` (same cells, origin, CRS and ground)."""
+    return vmap.project(0, vmap.nz - 1)
+
+
+# ------------------------------------------------------------------ the mode
+def altitude_mode3d(
+    vmap: VoxelMap, options: ExportOptions, heights_m: NDArray[np.float64]
+) -> AltitudeMode:
+    """The :class:`AltitudeMode` of a 3D path with planned heights ``heights_m``.
+
+    As in 2D (:func:`~forestnav.export.altitude.altitude_mode`), a voxel map of a
+    height-normalised cloud (its ground model marked ``normalised``, or ingested
+    from a cloud without a ground model: ``--ground none``) is refused in the relative frame unless
+    ``ground_model`` gives the terrain (it replaces the map's ground) or
+    ``flat_ground`` vouches for a flat site (heights above take-off).
+
+    Raises
+    ------
+    InvalidParameterError
+        ``height_band_m`` given (the voxel layers are the band), a ground
+        model not in metres (the voxel heights are metres), a height-normalised
+        map without ``ground_model`` or ``flat_ground``, or ``flat_ground`` for a
+        map with a real ground model.
+    """
+    if options.height_band_m is not None:
+        raise InvalidParameterError(
+            "height_band_m does not apply to a 3D path: the voxel map's layers are its band; "
+            "drop it",
+            field="height_band_m",
+        )
+    relative = options.altitude_frame == "relative"
+    own = vmap.ground
+    normalised = own.normalised if own is not None else _from_cloud(vmap)
+    if relative and options.flat_ground and not normalised:
+        raise InvalidParameterError(
+            "flat_ground is for a map whose ground is not the terrain (a height-normalised "
+            "cloud); this voxel map has a ground model of the terrain; drop flat_ground",
+            field="flat_ground",
+        )
+    if relative and normalised and options.ground_model is None and not options.flat_ground:
+        what = (
+            "ground model is flat because its cloud was height-normalised"
+            if own is not None
+            else "heights are above a ground it does not hold (--ground none)"
+        )
+        raise InvalidParameterError(
+            f"the voxel map's {what}, so nothing says where the terrain is: following it "
+            "would fly flat over the real terrain; nothing was written (give a terrain "
+            "model of the site with ground_model DTM.tif|DTM.asc, or flat_ground if the "
+            "site is flat)",
+            field="ground_model",
+            also=("flat_ground",),
+        )
+    g, source = export_ground(plane_of(vmap), options) if relative else (own, "map")
+    if g is not None and g.to_metres != 1.0:
+        raise InvalidParameterError(
+            f"the voxel map's ground model is in {g.vertical_unit}, not metres; a 3D mission "
+            "needs metric heights (re-ingest the cloud in metres)"
+        )
+    h = np.asarray(heights_m, dtype=np.float64)
+    return AltitudeMode(
+        frame=options.altitude_frame,
+        height_m=float(h[0]),
+        ground=g,
+        band_m=vmap.band_m,
+        margin_m=0.0,
+        planned_m=(float(h.min()), float(h.max())),
+        max_gap_m=options.max_ground_gap_m,
+        flat_ground=bool(options.flat_ground and relative),
+        ground_source=source,
+    )
+
+
+def _from_cloud(vmap: VoxelMap) -> bool:
+    """True for a voxel map ingested from a cloud (in memory, or its YAML names the source)."""
+    doc = vmap.meta.get("yaml")
+    return vmap.meta.get("format") == "ingest" or (isinstance(doc, dict) and "source" in doc)
+
+
+# -------------------------------------------------------- the flown samples
+def flight_step(vmap: VoxelMap) -> float:
+    """Largest horizontal gap between verification samples, world units."""
+    step = vmap.resolution / SAMPLES_PER_VOXEL
+    if vmap.ground is not None:
+        step = min(step, vmap.ground.resolution / SAMPLES_PER_GROUND_CELL)
+    return step

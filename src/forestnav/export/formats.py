@@ -241,7 +241,7 @@ class MissionData:
         End the mission with a landing item at the last waypoint.
     heights_m
         ``(M,)`` planned height above ground of each waypoint, metres, for a path
-        that carries its own heights (a 3D plan, :mod:`forestnav.export.mission3d`);
+        that carries its own heights (a 3D plan, :func:`forestnav.export.mission.build_mission3d`);
         ``None``: every waypoint at ``height_m``.
     corners
         The :class:`~forestnav.export.corners.Corners` of the waypoints: each
@@ -646,3 +646,8 @@ def write_exports(
         for p, text in texts:
             own.write_bytes(p, text.encode("utf-8"))
         return own.commit()
+
+
+#: Most items a MAVLink mission holds, home included: ``MISSION_COUNT.count`` and
+#: ``MISSION_ITEM_INT.seq`` are 16-bit.
+MAX_MISSION_ITEMS = 65_535

@@ -6,6 +6,83 @@ files (the mission, its checks and its summary, for a figure or a web page);
 :func:`check_export_request` is the part that can run before planning, so bad
 options fail fast and nothing is written. The altitudes are those of
 :mod:`forestnav.export.altitude`.
+
+3D paths
+========
+
+A path planned on a :class:`~forestnav.maps.voxel.VoxelMap` is a polyline in
+voxel coordinates whose ``z`` is a **height above ground** (the map's layers
+are bands of heights above ground). :func:`build_mission3d` makes it a mission
+with the same files, frames and summary as the 2D export
+(:mod:`forestnav.export.mission`):
+
+Altitudes
+---------
+Waypoint ``k`` at planned height ``h_k`` above ground is written, as in 2D
+(:mod:`forestnav.export.altitude`), in
+
+* ``MAV_FRAME_GLOBAL_RELATIVE_ALT`` (3) at ``alt_k = h_k + ground(k) - ground(home)``
+  when the map has a ground model (home is the start; its altitude above mean
+  sea level is the ground there when the vertical datum is known);
+* the same frame at ``alt_k = h_k`` when the map has no ground model (a
+  synthetic map in heights above ground): ``h_k`` above take-off, which is
+  ``h_k`` above ground only on level ground (stated in the altitude line). An
+  OctoMap's heights are in its builder's frame (``z_frame: octomap``), which says
+  nothing of the ground: no mission is made from it;
+* ``MAV_FRAME_GLOBAL_TERRAIN_ALT`` (10) at ``h_k`` with ``altitude_frame="terrain"``:
+  the vehicle holds its height above the terrain itself.
+
+The take-off climbs to ``h_0``.
+
+What the vehicle flies
+----------------------
+An autopilot flies a straight line in *altitude* between two waypoints. In the
+relative frame over a ground model, the height above ground it flies along a
+leg ``a -> b`` at fraction ``t`` is::
+
+    h(t) = h_a + t (h_b - h_a) + [g_a + t (g_b - g_a)] - g(x(t), y(t))
+
+the planned leg plus the ground's chord less the ground. Where the ground
+bulges above its chord (a ridge) the vehicle flies lower than planned; over a
+hollow, higher. So:
+
+1. the 3D path is thinned to legs that are valid for the plan's voxel checker
+   (clearance margin, height limits, climb limit) and stay within
+   ``max_deviation_m`` of the curve and ``waypoint_spacing_m`` long
+   (:func:`thin_waypoints3d`, the 2D thinning's farthest-reach pass in 3D);
+2. every leg whose ground departs from its chord by more than a quarter voxel
+   is split at points *on the planned leg*
+   (:meth:`~forestnav.export.altitude.VerticalBound.split`, as in 2D), and a
+   leg whose flight the verification below still refuses is split on itself
+   where it fails, until it passes or cannot be split
+   (:func:`split_for_ground`);
+3. the flight of every leg is **verified** (:func:`verify_flight3d`): sampled
+   at most a quarter of a voxel and of a ground cell apart horizontally, and at
+   every crossing of the ground cells' centre lines, in world ``x, y`` and
+   flown height, converted to voxel coordinates, and the polyline through the
+   samples walked through the checker's occupancy (the inflated obstacles, the
+   height limits, and the map's layers and bounds: outside them is blocked).
+   A mission that fails is refused with one line naming where; nothing is
+   written.
+
+In the terrain frame, and without a ground model (flat ground assumed), the
+flown height is the planned one interpolated: the legs are checked in voxel
+coordinates as they are.
+
+The vertical margin and the corners
+-----------------------------------
+As in 2D, the flight keeps ``vertical_margin_m`` inside the map's band: the
+export's checker (:func:`export_checker3d`) blocks every layer whose voxels
+reach below ``lo + margin`` or above ``hi - margin``, so a vehicle anywhere in a
+free voxel keeps the band less the margin; ``forestnav plan --export`` plans on
+that checker. Each waypoint's acceptance radius is the largest whose corner cut
+keeps the voxels free (:mod:`forestnav.export.corners`; the ArduPilot model
+likewise): the cut's surface, the triangle between the waypoint and the points
+at the radius along its legs with the flown height over every point of it
+(the planned heights linear over the triangle, plus the ground's plane through
+its corners less the ground), sampled at most a quarter voxel and a quarter
+ground cell apart and its small triangles checked against the voxels
+(:func:`~forestnav.collision.triangle.triangle_free3`).
 """
 
 from __future__ import annotations
@@ -21,10 +98,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from forestnav.collision.checker import GridChecker, as_checker
+from forestnav.collision.voxel import VoxelChecker
 from forestnav.errors import ForestnavError, InvalidParameterError, ResourceLimitError
 from forestnav.export.altitude import (
     AltitudeMode,
     altitude_mode,
+    altitude_mode3d,
     gap_margin,
     not_terrain,
 )
@@ -37,18 +116,34 @@ from forestnav.export.corners import (
 from forestnav.export.flight import (
     summary_of,
 )
-from forestnav.export.formats import MissionData, check_export_paths, mission_data, write_exports
+from forestnav.export.formats import (
+    MAX_MISSION_ITEMS,
+    MissionData,
+    _yaws,
+    check_export_paths,
+    mission_data,
+    write_exports,
+)
 from forestnav.export.geo import Georeference, georeference_for
 from forestnav.export.options import LIMITS, ExportOptions
 from forestnav.export.vehicle import (
     DEFAULT_SAFETY_MARGIN_M,
     margin_warnings,
 )
-from forestnav.export.verify import flight_of, raise_if_failed, verify_flight
-from forestnav.export.waypoints import Waypoints, thin_waypoints
+from forestnav.export.verify import (
+    FlownProfile,
+    corner_ok3d,
+    flight_of,
+    raise_if_failed,
+    split_for_ground,
+    verify_flight,
+    verify_flight3d,
+)
+from forestnav.export.waypoints import Waypoints, thin_waypoints, thin_waypoints3d, waypoints3d
 from forestnav.fileio import OutputSet, jsonable
 from forestnav.geometry import REPEAT_TOL, as_points, dedupe, segment_lengths
 from forestnav.maps.grid import GridMap
+from forestnav.maps.voxel import Z_ABOVE_GROUND
 
 __all__ = [
     "LIMITS",
@@ -63,10 +158,6 @@ __all__ = [
     "ground_usable_map",
     "mission_item_count",
 ]
-
-#: Most items a MAVLink mission holds, home included: ``MISSION_COUNT.count`` and
-#: ``MISSION_ITEM_INT.seq`` are 16-bit.
-MAX_MISSION_ITEMS = 65_535
 
 
 def check_vehicle_margin(clearance_m: float, opts: ExportOptions) -> None:
@@ -254,7 +345,7 @@ class Mission:
 
 
 def build_mission(
-    checker: GridChecker | GridMap,
+    checker: GridChecker | GridMap | VoxelChecker,
     path_cells: ArrayLike,
     options: ExportOptions | None = None,
     *,
@@ -265,12 +356,18 @@ def build_mission(
 
     :func:`export_mission` without writing; the parameters are its own.
     ``georeference`` comes from :func:`check_export_request` (``None``: none).
+    A voxel checker and an ``(N, 3)`` path make a 3D mission
+    (:func:`build_mission3d`).
 
     Raises
     ------
     ForestnavError
         As :func:`export_mission`.
     """
+    if isinstance(checker, VoxelChecker):
+        return build_mission3d(
+            checker, path_cells, options, georeference=georeference, metrics=metrics
+        )
     ch = as_checker(checker)
     grid = ch.grid
     opts = ExportOptions() if options is None else options
@@ -507,3 +604,251 @@ def export_mission(
     summary["files"] = [os.fspath(p) for p in written]
     result: dict[str, Any] = jsonable(summary)
     return result
+
+
+# ------------------------------------------------------------------ corners
+def export_checker3d(checker: VoxelChecker, options: ExportOptions) -> VoxelChecker:
+    """The checker of a 3D mission: ``checker`` with the layers the vertical margin leaves.
+
+    A layer is kept when its voxels lie within ``[lo + margin, hi - margin]`` of the
+    map's band ``[lo, hi]`` (its centre half a voxel inside), and within the
+    checker's own height limits.
+    """
+    vmap = checker.grid
+    m = float(options.vertical_margin_m)
+    if m <= 0:
+        return checker
+    lo, hi = vmap.band_m
+    half = 0.5 * vmap.resolution
+    low = lo + m + half
+    high = hi - m - half
+    if checker.min_height_m is not None:
+        low = max(low, checker.min_height_m)
+    if checker.max_height_m is not None:
+        high = min(high, checker.max_height_m)
+    if low > high:
+        raise InvalidParameterError(
+            f"the voxel map's layers {lo:g}..{hi:g} m leave no voxel inside the vertical margin "
+            f"of {m:g} m (voxels of {vmap.resolution:g} m); lower vertical_margin_m",
+            field="vertical_margin_m",
+        )
+    return VoxelChecker.for_map(
+        vmap,
+        checker.clearance_m,
+        min_height_m=low,
+        max_height_m=high,
+        max_climb_deg=checker.max_climb_deg,
+    )
+
+
+# ------------------------------------------------------------------ mission
+def build_mission3d(
+    checker: VoxelChecker,
+    path_voxels: ArrayLike,
+    options: ExportOptions | None = None,
+    *,
+    georeference: Georeference | None = None,
+    metrics: Mapping[str, Any] | None = None,
+) -> Mission:
+    """Thin a 3D path, set and verify its altitudes, estimate the flight.
+
+    The 3D twin of :func:`~forestnav.export.mission.build_mission` (same
+    :class:`~forestnav.export.mission.Mission`, same summary keys where they
+    apply; ``options.altitude_m`` and ``vertical_margin_m`` are not used: the
+    path carries its heights, and every flown point is checked against the voxels).
+
+    Raises
+    ------
+    ForestnavError
+        A map whose heights are not heights above ground (an OctoMap's own
+        frame); a path whose legs cross an obstacle of the map; ground without data
+        under the flight; a flight that leaves the free voxels (naming where).
+    ResourceLimitError
+        More than :data:`~forestnav.export.mission.MAX_MISSION_ITEMS` items.
+    """
+    vmap = checker.grid
+    frame = str(vmap.meta.get("z_frame", Z_ABOVE_GROUND))
+    if frame != Z_ABOVE_GROUND:
+        # an OctoMap's z is the frame its builder used (sensor, odometry, sea level):
+        # flying it as a height above take-off could put the vehicle into the ground
+        raise ForestnavError(
+            f"the voxel map's heights are in its own frame ({frame!r}), not heights above "
+            "ground, so no mission altitude can be derived from them; nothing was written "
+            "(ingest the cloud with `forestnav ingest --3d` for a map in heights above ground)"
+        )
+    opts = ExportOptions() if options is None else options
+    check_vehicle_margin(checker.margin_to_raw_m, opts)
+    checker = export_checker3d(checker, opts)
+    pts = as_points(path_voxels, 3, what="path", unit="voxels")
+    check_spacing_items(float(segment_lengths(dedupe(pts)).sum()) * vmap.resolution, opts)
+    heights = vmap.voxel_to_world(pts)[:, 2]
+    mode = altitude_mode3d(vmap, opts, heights)
+    wp = thin_waypoints3d(
+        checker,
+        pts,
+        max_deviation_m=opts.max_deviation_m,
+        waypoint_spacing_m=opts.waypoint_spacing_m,
+    )
+    if not wp.legs_free:
+        raise ForestnavError(
+            "the path to export crosses an obstacle of the map, so its mission legs would too; "
+            "nothing was written (export a collision-free path)"
+        )
+    cells, split, added = split_for_ground(checker, mode, wp.cells)
+    items = check_item_total(cells.shape[0], opts)
+    wp = waypoints3d(
+        checker, cells, wp.max_deviation_m, wp.tolerance_m, wp.spacing_m, wp.forced_legs,
+        split, added,
+    )  # fmt: skip
+    if wp.forced_legs:
+        raise ForestnavError(
+            f"{wp.forced_legs} legs of the path leave the free voxels of the mission's checker "
+            f"(the clearance of {checker.clearance_m:g} m and the layers inside the "
+            f"{opts.vertical_margin_m:g} m vertical margin); nothing was written (plan on "
+            "those layers: forestnav plan --export does)"
+        )
+    data, profile = mission_data3d(
+        checker, cells, opts, georeference=georeference, properties={"metrics": dict(metrics or {})}
+    )
+    corners = plan_corners(
+        cells[:, :2],
+        corner_ok3d(checker, data.mode, cells),
+        unit_m=vmap.resolution,
+        acceptance_radius_m=opts.acceptance_radius_m,
+        min_acceptance_radius_m=opts.min_acceptance_radius_m,
+        autopilot=opts.autopilot,
+        speed_mps=opts.speed_mps,
+        wpnav_accel_mps2=opts.wpnav_accel_mps2,
+    )
+    data = dataclasses.replace(data, corners=corners)
+    summary = legs_summary(wp, items, opts, vmap.crs, georeference)
+    summary["corners"] = corners.summary()
+    summary["warnings"] = margin_warnings(
+        checker.margin_to_raw_m, opts.uav_radius_m, opts.vertical_margin_m
+    )
+    summary["safety"] = _safety3d(checker, wp, profile, opts)
+    summary["altitude"] = _altitude_summary3d(data, wp, profile)
+    alt = data.relative_altitude_m
+    keep = np.r_[True, np.any(np.abs(np.diff(data.world, axis=0)) > REPEAT_TOL, axis=1)]
+    climb = alt[keep] if np.isfinite(alt).all() else None
+    summary["flight"] = summary_of(
+        dedupe(data.world),
+        opts.speed_mps,
+        opts.max_lateral_accel_mps2,
+        opts.max_accel_mps2,
+        opts.power_model,
+        climb,
+    )
+    summary = jsonable(summary)
+    data.properties["export"] = summary
+    return Mission(waypoints=wp, data=data, summary=summary)
+
+
+def mission_data3d(
+    checker: VoxelChecker,
+    waypoints: ArrayLike,
+    options: ExportOptions | None = None,
+    *,
+    georeference: Georeference | None = None,
+    properties: Mapping[str, Any] | None = None,
+) -> tuple[MissionData, FlownProfile]:
+    """The mission of 3D waypoints (voxels, used as given) and its verified flight.
+
+    Raises
+    ------
+    ForestnavError
+        As :func:`verify_flight3d`; no data under a waypoint in the relative frame.
+    """
+    opts = ExportOptions() if options is None else options
+    vmap = checker.grid
+    pts = as_points(waypoints, 3, what="waypoints", unit="voxels")
+    world3 = vmap.voxel_to_world(pts)
+    heights = np.asarray(world3[:, 2], dtype=np.float64)
+    mode = altitude_mode3d(vmap, opts, heights)
+    profile = verify_flight3d(checker, mode, pts)
+    world = np.ascontiguousarray(world3[:, :2])
+    ground = None if mode.ground is None else mode.ground_m(world)
+    if mode.follows_ground and ground is not None:
+        altitude = heights + ground - ground[0]
+    else:
+        altitude = heights.copy()
+    home = None
+    if mode.datum_known and ground is not None and np.isfinite(ground[0]):
+        home = float(ground[0])
+    lonlat = None if georeference is None else georeference.to_lonlat(world)
+    data = MissionData(
+        cells=np.ascontiguousarray(pts[:, :2]),
+        world=world,
+        lonlat=lonlat,
+        yaw_deg=np.zeros(pts.shape[0]) if lonlat is None else _yaws(lonlat),
+        altitude_m=np.asarray(altitude, dtype=np.float64),
+        frame=mode.mav_frame,
+        height_m=float(heights[0]),
+        ground_m=ground,
+        home_amsl_m=home,
+        mode=mode,
+        profile=None,
+        acceptance_radius_m=opts.acceptance_radius_m,
+        speed_mps=opts.speed_mps,
+        georeference=georeference,
+        map_crs=None if vmap.crs is None else str(vmap.crs),
+        properties=jsonable(dict(properties or {})),
+        takeoff=bool(opts.takeoff),
+        land=bool(opts.land),
+        heights_m=heights,
+    )
+    return data, profile
+
+
+def _safety3d(
+    checker: VoxelChecker, wp: Waypoints, profile: FlownProfile, opts: ExportOptions
+) -> dict[str, Any]:
+    """The safety summary of a 3D mission: the flight's clearance and heights (as 2D's)."""
+    raw = VoxelChecker.for_map(checker.grid)
+    flown = float(raw.min_clearance(profile.voxels)) if profile.voxels.shape[0] else None
+    order = np.argsort(wp.leg_clearance_m)[:3]
+    lo, hi = checker.grid.band_m
+    m = opts.vertical_margin_m
+    return {
+        "ok": True,
+        "clearance_m": checker.margin_to_raw_m,
+        "min_clearance_cells_m": flown,
+        "min_clearance_returns_m": None,
+        "min_height_above_ground_m": float(profile.height_m.min()),
+        "max_height_above_ground_m": float(profile.height_m.max()),
+        "window_m": (lo + m, hi - m),
+        "nearest_unknown_m": None,
+        "closest_legs": [
+            {"leg": int(k) + 1, "clearance_cells_m": float(wp.leg_clearance_m[k])} for k in order
+        ],
+        "uav_radius_m": opts.uav_radius_m,
+    }
+
+
+def _altitude_summary3d(data: MissionData, wp: Waypoints, p: FlownProfile) -> dict[str, Any]:
+    mode = data.mode
+    h = data.agl_m
+    return {
+        "mode": mode.describe(),
+        "frame": mode.frame,
+        "mav_frame": mode.mav_frame,
+        "follows_ground": mode.follows_ground,
+        "height_above_ground_m": None,
+        "planned_heights_m": [float(h.min()), float(h.max())],
+        "band_m": mode.band_m,
+        "vertical_margin_m": None,
+        "window_m": None,
+        "vertical_datum": None if mode.ground is None else mode.ground.vertical_datum,
+        "home_amsl_m": data.home_amsl_m,
+        "legs_split_for_ground": wp.vertical_splits,
+        "waypoints_added_for_ground": wp.vertical_added,
+        "flight_samples": int(p.height_m.size),
+        "flight_sample_spacing_m": p.step,
+        "min_height_above_ground_m": float(p.height_m.min()),
+        "max_height_above_ground_m": float(p.height_m.max()),
+        "flat_ground_assumed": mode.ground is None,
+        "flat_ground": mode.flat_ground,
+        "ground_source": mode.ground_source if mode.follows_ground else None,
+        "max_ground_gap_m": mode.max_gap_m,
+        "ground_gaps_known": mode.gaps_known if mode.follows_ground else None,
+    }

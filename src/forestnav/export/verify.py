@@ -54,15 +54,22 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from forestnav.collision.clearance import polygon_clearance
+from forestnav.collision.triangle import triangle_free3
+from forestnav.collision.voxel import VoxelChecker, segment_blocker3
 from forestnav.errors import ForestnavError, MapFormatError
 from forestnav.export.altitude import (
     DEFAULT_MAX_GROUND_GAP_M,
     SAMPLES_PER_GROUND_CELL,
+    AltitudeMode,
+    VerticalBound,
+    flight_step,
     gap_margin,
+    plane_of,
 )
 from forestnav.export.corners import (
     DEFAULT_WPNAV_ACCEL_MPS2,
@@ -70,9 +77,11 @@ from forestnav.export.corners import (
     plane_at,
     triangle_ground,
 )
-from forestnav.export.formats import MissionData
+from forestnav.export.formats import MAX_MISSION_ITEMS, MissionData
 from forestnav.export.geo import Georeference
+from forestnav.geometry import as_points
 from forestnav.maps.grid import GridMap
+from forestnav.maps.voxel import VoxelMap
 
 __all__ = [
     "DEFAULT_ACCEPTANCE_M",
@@ -747,3 +756,307 @@ def raise_if_failed(report: VerifyReport) -> None:
             f"the flight verification refused the mission: {report.failures[0]}{more}; "
             "nothing was written"
         )
+
+
+#: How far (voxels) the ground may depart from a leg's chord before the leg is split.
+GROUND_TOLERANCE_VOXELS = 0.25
+
+
+#: Shortest leg (voxels, horizontal) the splitting still cuts.
+_MIN_SPLIT_VOXELS = 1e-3
+
+
+def _leg_samples(
+    vmap: VoxelMap, mode: AltitudeMode, a: NDArray[np.float64], b: NDArray[np.float64]
+) -> tuple[
+    NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float
+]:
+    """``t, xy (world), ground (m, NaN unknown), flown height above ground (m), length``.
+
+    The flight of the leg ``a -> b`` (voxels) as the vehicle flies it (module docstring).
+    """
+    w = vmap.voxel_to_world(np.stack([a, b]))
+    length = float(np.hypot(*(w[1, :2] - w[0, :2])))
+    g = mode.ground
+    step = flight_step(vmap)
+    if g is not None and length > 0:
+        d, xy, z = g.sample_along(w[:, :2], step, breaks=True)
+        t = d / d[-1]
+        ground = np.asarray(z * g.to_metres, dtype=np.float64)
+    else:
+        n = max(int(math.ceil(length / step - 1e-9)), 1)
+        t = np.linspace(0.0, 1.0, n + 1)
+        xy = w[0, :2] + t[:, None] * (w[1, :2] - w[0, :2])
+        ground = (
+            np.asarray(g.elevation_at(xy) * g.to_metres, dtype=np.float64)
+            if g is not None
+            else np.full(t.size, np.nan)
+        )
+    planned = w[0, 2] + t * (w[1, 2] - w[0, 2])
+    if mode.follows_ground:
+        chord = ground[0] + t * (ground[-1] - ground[0])
+        flown = planned + chord - ground
+    else:
+        flown = planned
+    return t, xy, ground, np.asarray(flown, dtype=np.float64), length
+
+
+@nb.njit(cache=True)
+def _first_blocked(occ: NDArray[np.bool_], pts: NDArray[np.float64]) -> tuple[int, int, int, int]:
+    """First piece ``k`` of the polyline ``pts`` (voxels) that touches a blocked voxel."""
+    if pts.shape[0] == 1:
+        r = segment_blocker3(occ, pts[0, 0], pts[0, 1], pts[0, 2], pts[0, 0], pts[0, 1], pts[0, 2])
+        if not r[0]:
+            return 0, r[1], r[2], r[3]
+    for k in range(pts.shape[0] - 1):
+        p = pts[k]
+        q = pts[k + 1]
+        r = segment_blocker3(occ, p[0], p[1], p[2], q[0], q[1], q[2])
+        if not r[0]:
+            return k, r[1], r[2], r[3]
+    return -1, 0, 0, 0
+
+
+def _to_voxels(
+    vmap: VoxelMap,
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    t: NDArray[np.float64],
+    flown: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    pts = np.empty((t.size, 3))
+    pts[:, 0] = a[0] + t * (b[0] - a[0])
+    pts[:, 1] = a[1] + t * (b[1] - a[1])
+    pts[:, 2] = (flown - vmap.origin[2]) / vmap.resolution - 0.5
+    return np.ascontiguousarray(pts)
+
+
+@dataclass(frozen=True, eq=False)
+class FlownProfile:
+    """The verified flight along a 3D mission's legs, sampled.
+
+    Attributes
+    ----------
+    distance_m
+        ``(S,)`` horizontal distance of each sample from the start, world units.
+    xy
+        ``(S, 2)`` world position of each sample.
+    leg
+        ``(S,)`` index of the leg each sample lies on.
+    ground_m
+        ``(S,)`` ground elevation, metres (``NaN`` without a ground model).
+    height_m
+        ``(S,)`` height above ground the vehicle flies, metres.
+    voxels
+        ``(S, 3)`` the samples in voxel coordinates, as checked.
+    step
+        Largest horizontal gap between samples (before the ground's breaks), world units.
+    """
+
+    distance_m: NDArray[np.float64]
+    xy: NDArray[np.float64]
+    leg: NDArray[np.int64]
+    ground_m: NDArray[np.float64]
+    height_m: NDArray[np.float64]
+    voxels: NDArray[np.float64]
+    step: float
+
+
+def _blocked_reason(checker: VoxelChecker, x: int, y: int, z: int) -> str:
+    vmap = checker.grid
+    lo, hi = vmap.band_m
+    if not 0 <= z < vmap.nz:
+        return f"outside the map's layers {lo:g}..{hi:g} m above ground"
+    if not (0 <= x < vmap.nx and 0 <= y < vmap.ny):
+        return "off the map"
+    if not checker.height_ok[z]:
+        return "outside the height limits (min_height_m, max_height_m)"
+    if vmap.raw_occupancy[z, y, x]:
+        return "into an obstacle (or unknown) voxel"
+    return f"inside the {checker.clearance_m:g} m clearance margin of an obstacle"
+
+
+def verify_flight3d(
+    checker: VoxelChecker, mode: AltitudeMode, waypoints: ArrayLike
+) -> FlownProfile:
+    """Sample and check the flight of every leg of ``waypoints`` (voxels); see the module.
+
+    Raises
+    ------
+    ForestnavError
+        The ground model has no data under a sample (relative frame), or the
+        flight touches a blocked voxel of ``checker`` (an obstacle or its
+        margin, the height limits, the layers, the map's edge); one line
+        naming the leg, the place and the height, nothing written.
+    """
+    vmap = checker.grid
+    pts = as_points(waypoints, 3, what="waypoints", unit="voxels")
+    legs = max(pts.shape[0] - 1, 1)
+    parts: list[tuple[Any, ...]] = []
+    start = 0.0
+    for k in range(legs):
+        a, b = pts[k], pts[min(k + 1, pts.shape[0] - 1)]
+        t, xy, ground, flown, length = _leg_samples(vmap, mode, a, b)
+        dist = start + t * length
+        if mode.follows_ground:
+            bad = np.flatnonzero(np.isnan(flown))
+            if bad.size:
+                i = int(bad[0])
+                raise ForestnavError(
+                    f"the ground model has no data under the path near ({xy[i, 0]:.2f}, "
+                    f"{xy[i, 1]:.2f}) on leg {k + 1}, {dist[i]:.1f} m from the start: the "
+                    "height above ground is unknown there, so nothing was written (plan "
+                    "around it, or ingest with a larger ground window)"
+                )
+            gap = mode.gaps(xy)
+            far = np.flatnonzero(~(gap <= mode.max_gap_m))
+            if far.size:
+                i = int(far[0])
+                what = (
+                    "is extrapolated past the last ground returns"
+                    if math.isinf(gap[i])
+                    else f"is {gap[i]:.1f} m from the nearest ground return, more than "
+                    f"max_ground_gap_m {mode.max_gap_m:g} m"
+                )
+                raise ForestnavError(
+                    f"the ground under the path near ({xy[i, 0]:.2f}, {xy[i, 1]:.2f}) on leg "
+                    f"{k + 1}, {dist[i]:.1f} m from the start, {what}: the height above ground "
+                    "is not known well enough there, so nothing was written (plan around it, "
+                    "or give a terrain model, ground_model)",
+                    field="max_ground_gap_m",
+                    also=("ground_model",),
+                )
+        vox = _to_voxels(vmap, a, b, t, flown)
+        hit, x, y, z = _first_blocked(checker.occupancy, vox)
+        if hit >= 0:
+            i = min(hit + 1, t.size - 1)
+            raise ForestnavError(
+                f"the flight of leg {k + 1} would go {_blocked_reason(checker, x, y, z)} near "
+                f"({xy[i, 0]:.2f}, {xy[i, 1]:.2f}), {dist[i]:.1f} m from the start, at "
+                f"{flown[i]:.2f} m above ground (voxel {x},{y},{z}); nothing was written"
+            )
+        parts.append((dist, xy, np.full(t.size, k, dtype=np.int64), ground, flown, vox))
+        start += length
+    cols = list(zip(*parts, strict=True))
+    return FlownProfile(
+        distance_m=np.concatenate(cols[0]),
+        xy=np.concatenate(cols[1]),
+        leg=np.concatenate(cols[2]),
+        ground_m=np.concatenate(cols[3]),
+        height_m=np.concatenate(cols[4]),
+        voxels=np.concatenate(cols[5]),
+        step=flight_step(vmap),
+    )
+
+
+# ----------------------------------------------------------------- splitting
+def _on_leg(a: NDArray[np.float64], b: NDArray[np.float64], xy: NDArray[np.float64]) -> Any:
+    """Points of the leg ``a -> b`` (voxels) above the horizontal points ``xy`` (cells)."""
+    d = b[:2] - a[:2]
+    ll = float(d @ d)
+    t = np.clip((xy - a[:2]) @ d / ll, 0.0, 1.0) if ll > 0 else np.zeros(len(xy))
+    return a + t[:, None] * (b - a)
+
+
+def split_for_ground(
+    checker: VoxelChecker, mode: AltitudeMode, waypoints: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], int, int]:
+    """Split the legs whose flight departs from the plan; returns ``(waypoints, split, added)``.
+
+    When the altitudes follow the ground, every leg whose ground departs from
+    its chord by more than :data:`GROUND_TOLERANCE_VOXELS` is split
+    (:meth:`~forestnav.export.altitude.VerticalBound.split`); then every leg
+    whose flight :func:`verify_flight3d` would refuse is split where it fails,
+    until it passes or is shorter than a thousandth of a voxel. All cuts lie on
+    the planned legs (checked free), so the track and the planned heights do not change.
+    """
+    vmap = checker.grid
+    pts = np.asarray(waypoints, dtype=np.float64).reshape(-1, 3)
+    if pts.shape[0] < 2:
+        return pts, 0, 0
+    out = [pts[:1]]
+    split = added = 0
+    bound = None
+    if mode.follows_ground and mode.ground is not None:
+        tol = GROUND_TOLERANCE_VOXELS * vmap.resolution
+        bound = VerticalBound(plane_of(vmap), mode.ground, tol, tol, flight_step(vmap))
+    budget = MAX_MISSION_ITEMS
+    for a, b in zip(pts[:-1], pts[1:], strict=True):
+        if bound is not None:
+            cells, _, _, _ = bound.split(np.stack([a[:2], b[:2]]))
+            seq = _on_leg(a, b, cells)
+            seq[0], seq[-1] = a, b
+        else:
+            seq = np.stack([a, b])
+        stack = [(seq[k], seq[k + 1]) for k in range(len(seq) - 2, -1, -1)]
+        before = added
+        added += len(seq) - 2
+        while stack:
+            s, e = stack.pop()
+            t, _, _, flown, _ = _leg_samples(vmap, mode, s, e)
+            hit = -1
+            if np.isfinite(flown).all():
+                hit = _first_blocked(checker.occupancy, _to_voxels(vmap, s, e, t, flown))[0]
+            short = float(np.hypot(*(e[:2] - s[:2]))) < _MIN_SPLIT_VOXELS
+            if hit < 0 or short or added >= budget or t.size < 2:
+                out.append(e[None, :])
+                continue
+            u = 0.5 * (t[hit] + t[min(hit + 1, t.size - 1)])
+            if not 0.0 < u < 1.0:
+                u = 0.5
+            p = s + u * (e - s)
+            added += 1
+            stack.append((p, e))
+            stack.append((s, p))
+        split += int(added > before)
+    return np.concatenate(out), split, added
+
+
+def corner_ok3d(checker: VoxelChecker, mode: AltitudeMode, pts: NDArray[np.float64]) -> Any:
+    """``ok(k, r)`` of the 3D corners: the flown surface of the cut is free (module docs)."""
+    vmap = checker.grid
+    g = mode.ground
+    follows = mode.follows_ground and g is not None
+    step = flight_step(vmap)
+
+    def ok(k: int, r: float) -> bool:
+        a, w, b = pts[k - 1], pts[k], pts[k + 1]
+        la = float(np.hypot(*(a[:2] - w[:2])))
+        lb = float(np.hypot(*(b[:2] - w[:2])))
+        if la <= 0 or lb <= 0:
+            return True
+        tri = np.stack([w, w + (a - w) * (r / la), w + (b - w) * (r / lb)])
+        xy = vmap.voxel_to_world(tri)[:, :2]
+        edge = max(float(np.hypot(*(xy[i] - xy[j]))) for i, j in ((0, 1), (1, 2), (2, 0)))
+        n = max(int(math.ceil(edge / step - 1e-9)), 1)
+        # the barycentric lattice of the triangle, n parts a side
+        idx = [(i, j) for i in range(n + 1) for j in range(n + 1 - i)]
+        bary = np.array([[i / n, j / n, 1.0 - (i + j) / n] for i, j in idx])
+        q_xy = bary @ xy
+        planned = bary @ vmap.voxel_to_world(tri)[:, 2]
+        if follows and g is not None:
+            z = np.asarray(g.elevation_at(q_xy) * g.to_metres, dtype=np.float64)
+            corner_ground = z[[idx.index((n, 0)), idx.index((0, n)), idx.index((0, 0))]]
+            if not np.isfinite(z).all():
+                return False
+            flown = planned + bary @ corner_ground - z
+        else:
+            flown = planned
+        vox = np.column_stack(
+            [bary @ tri[:, 0], bary @ tri[:, 1], (flown - vmap.origin[2]) / vmap.resolution - 0.5]
+        )
+        pos = {ij: t for t, ij in enumerate(idx)}
+        occ = checker.occupancy
+        for i, j in idx:
+            here = pos[(i, j)]
+            if (i + 1, j) in pos and (i, j + 1) in pos:
+                up = np.ascontiguousarray(vox[[here, pos[(i + 1, j)], pos[(i, j + 1)]]])
+                if not triangle_free3(occ, up):
+                    return False
+            if (i + 1, j - 1) in pos and (i + 1, j) in pos and j > 0:
+                down = np.ascontiguousarray(vox[[here, pos[(i + 1, j - 1)], pos[(i + 1, j)]]])
+                if not triangle_free3(occ, down):
+                    return False
+        return True
+
+    return ok

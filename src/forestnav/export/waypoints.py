@@ -55,10 +55,11 @@ from numpy.typing import ArrayLike, NDArray
 from forestnav.collision.checker import GridChecker, as_checker
 from forestnav.collision.segment import segment_free_rule
 from forestnav.collision.triangle import triangle_free
+from forestnav.collision.voxel import VoxelChecker, segment_valid3
 from forestnav.errors import InvalidParameterError
 from forestnav.export._checks import points, positive
 from forestnav.export.altitude import VerticalBound
-from forestnav.geometry import dedupe, point_segment_distance, resample, segment_lengths
+from forestnav.geometry import as_points, dedupe, point_segment_distance, resample, segment_lengths
 from forestnav.limits import check_allocation
 from forestnav.maps.grid import GridMap
 
@@ -423,4 +424,146 @@ def thin_waypoints(
         vertical_splits=int(split),
         vertical_added=int(added),
         vertical_forced=int(v_forced),
+    )
+
+
+# ------------------------------------------------------------------ thinning
+@nb.njit(cache=True, inline="always")
+def _dist3(p: NDArray[np.float64], a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
+    """Distance from point ``p`` to the segment ``a-b`` (3D)."""
+    dx, dy, dz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    ll = dx * dx + dy * dy + dz * dz
+    t = 0.0
+    if ll > 0:
+        t = ((p[0] - a[0]) * dx + (p[1] - a[1]) * dy + (p[2] - a[2]) * dz) / ll
+        t = min(max(t, 0.0), 1.0)
+    ex = p[0] - a[0] - t * dx
+    ey = p[1] - a[1] - t * dy
+    ez = p[2] - a[2] - t * dz
+    return math.sqrt(ex * ex + ey * ey + ez * ez)
+
+
+@nb.njit(cache=True)
+def _greedy3(
+    occ: NDArray[np.bool_],
+    climb_tan: float,
+    pts: NDArray[np.float64],
+    max_dev: float,
+    max_len: float,
+) -> tuple[NDArray[np.int64], int, float]:
+    """Farthest reach in 3D: the 2D thinning's pass (:mod:`forestnav.export.waypoints`)."""
+    n = pts.shape[0]
+    keep = np.empty(n, dtype=np.int64)
+    keep[0] = 0
+    m = 1
+    forced = 0
+    worst = 0.0
+    i = 0
+    while i < n - 1:
+        best = -1
+        best_dev = 0.0
+        j = i + 1
+        while j < n:
+            dev = 0.0
+            if j > i + 1:
+                d = pts[j] - pts[i]
+                if math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) > max_len:
+                    break
+                for k in range(i + 1, j):
+                    dev = max(dev, _dist3(pts[k], pts[i], pts[j]))
+                    if dev > max_dev:
+                        break
+                if dev > max_dev:
+                    break
+            a = pts[i]
+            b = pts[j]
+            if segment_valid3(occ, climb_tan, a[0], a[1], a[2], b[0], b[1], b[2]):
+                best = j
+                best_dev = dev
+            j += 1
+        if best < 0:
+            best = i + 1
+            forced += 1
+        worst = max(worst, best_dev)
+        keep[m] = best
+        m += 1
+        i = best
+    return keep[:m], forced, worst
+
+
+def thin_waypoints3d(
+    checker: VoxelChecker,
+    path_voxels: ArrayLike,
+    *,
+    max_deviation_m: float | None = None,
+    waypoint_spacing_m: float | None = None,
+) -> Waypoints:
+    """Thin a 3D path (voxel coordinates) to waypoints whose straight legs are valid.
+
+    Every leg is valid for ``checker`` (clearance, height limits, climb limit),
+    within ``max_deviation_m`` (default a quarter voxel) of the curve it
+    replaces (3D distance) and at most ``waypoint_spacing_m`` long (3D length).
+    The returned :class:`~forestnav.export.waypoints.Waypoints` has ``(M, 3)`` cells.
+    """
+    vmap = checker.grid
+    res = vmap.resolution
+    pts = as_points(path_voxels, 3, what="path", unit="voxels")
+    tol = 0.25 * res if max_deviation_m is None else positive("max_deviation_m", max_deviation_m)
+    spacing = (
+        math.inf
+        if waypoint_spacing_m is None
+        else positive("waypoint_spacing_m", waypoint_spacing_m, "metres", allow_inf=True)
+    )
+    base = dedupe(pts)
+    if math.isfinite(spacing):
+        length = float(segment_lengths(base).sum())
+        n = length * res / spacing + pts.shape[0]
+        check_allocation(
+            n * 120.0,
+            f"waypoints every {spacing:g} m along {length * res:.6g} m of path "
+            "(waypoint_spacing_m)",
+            hint="use a larger waypoint_spacing_m",
+        )
+    dense = np.ascontiguousarray(resample(base, spacing / res), dtype=np.float64)
+    if dense.shape[0] == 1:
+        keep = np.zeros(1, dtype=np.int64)
+        forced = 0 if checker.segment_is_free(dense[0], dense[0]) else 1
+        worst = 0.0
+    else:
+        keep, forced, worst = _greedy3(
+            checker.occupancy, checker.climb_tan, dense, tol / res + 1e-9, spacing / res + 1e-9
+        )
+    cells = dense[keep]
+    return waypoints3d(checker, cells, worst * res, tol, spacing, int(forced))
+
+
+def waypoints3d(
+    checker: VoxelChecker,
+    cells: NDArray[np.float64],
+    deviation_m: float,
+    tol: float,
+    spacing: float,
+    forced: int,
+    split: int = 0,
+    added: int = 0,
+) -> Waypoints:
+    a = cells[:-1] if cells.shape[0] > 1 else cells
+    b = cells[1:] if cells.shape[0] > 1 else cells
+    raw = VoxelChecker.for_map(checker.grid)
+    legs_free = bool(raw.segments_are_free(a, b).all())
+    clear = np.array(
+        [raw.min_clearance(np.stack([p, q])) for p, q in zip(a, b, strict=True)], dtype=np.float64
+    )
+    return Waypoints(
+        cells=cells,
+        leg_clearance_m=clear,
+        worst_leg_clearance_m=float(np.min(clear)),
+        max_deviation_m=float(deviation_m),
+        tolerance_m=float(tol),
+        spacing_m=float(spacing),
+        clearance_m=checker.clearance_m,
+        forced_legs=forced,
+        legs_free=legs_free,
+        vertical_splits=split,
+        vertical_added=added,
     )
