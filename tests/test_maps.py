@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -862,7 +863,8 @@ def test_load_map_unreadable_paths(tmp_path, name):
 
 @pytest.mark.parametrize("name", ["fifo.map", "fifo.png", "fifo"])
 def test_load_map_fifo_does_not_block(tmp_path, name):
-    os = pytest.importorskip("os")
+    if not hasattr(os, "mkfifo"):
+        pytest.skip("this platform has no named pipes (os.mkfifo)")
     f = tmp_path / name
     os.mkfifo(f)  # no writer: opening it for a blocking read would hang
     with pytest.raises(MapFormatError, match=r"not a regular file \(a FIFO or device\?\)"):

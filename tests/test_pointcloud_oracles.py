@@ -1,9 +1,11 @@
-"""Independent oracles for the file formats: the real OctoMap library and pypcd4.
+"""Independent oracles for the file formats: the real OctoMap library, pypcd4 and plyfile.
 
 Every ``.bt`` forestnav writes is read back by OctoMap (``pyoctomap``, the C++
 library's bindings) with the same occupied voxels, and trees built and written
 by OctoMap are read by forestnav; every PCD forestnav writes is read by pypcd4
-with the same points, and pypcd4's files are read by forestnav. Both oracles are
+with the same points, and pypcd4's files are read by forestnav; every PLY
+encoding forestnav writes is read by plyfile, and plyfile's files (float
+vertices, extra properties, a face element) by forestnav. The oracles are
 dev-only dependencies; the tests skip when they are absent.
 """
 
@@ -15,7 +17,15 @@ from typing import Any
 import numpy as np
 import pytest
 
-from forestnav.pointcloud import PointCloud, read_octomap, read_pcd, voxelize, write_octomap
+from forestnav.pointcloud import (
+    PointCloud,
+    read_octomap,
+    read_pcd,
+    read_ply,
+    voxelize,
+    write_octomap,
+    write_ply,
+)
 from forestnav.pointcloud import write_pcd as fn_write_pcd
 from forestnav.pointcloud.formats.octomap import KEY_OFFSET
 
@@ -196,3 +206,68 @@ def test_pcd_written_by_forestnav_is_read_by_open3d(open3d: Any, tmp_path: Path,
     offset = fn_write_pcd(utm, path, data=mode)  # type: ignore[arg-type]
     pts = np.asarray(open3d.io.read_point_cloud(str(path)).points)
     np.testing.assert_allclose(pts + np.asarray(offset), utm.xyz, rtol=0, atol=1e-3)
+
+
+# ----------------------------------------------------------------------- PLY
+@pytest.fixture
+def plyfile() -> Any:
+    """plyfile, or a skip when it is not installed."""
+    return pytest.importorskip("plyfile", reason="PLY oracle (pip install plyfile)")
+
+
+def _cloud_with_attributes(n: int, seed: int = 3) -> PointCloud:
+    rng = np.random.default_rng(seed)
+    xyz = rng.uniform(-50.0, 50.0, (n, 3)) + np.array([512000.0, 4.1e6, 300.0])
+    return PointCloud(
+        xyz,
+        intensity=rng.uniform(0, 4000, n).astype(np.float32),
+        classification=rng.integers(0, 20, n).astype(np.uint8),
+    )
+
+
+@pytest.mark.parametrize(("binary", "order"), [(True, "<"), (True, ">"), (False, "<")])
+def test_ply_written_by_forestnav_read_by_plyfile(
+    plyfile: Any, tmp_path: Path, binary: bool, order: str
+) -> None:
+    cloud = _cloud_with_attributes(257)
+    path = tmp_path / "c.ply"
+    write_ply(cloud, path, binary=binary, byte_order=order)
+    vert = plyfile.PlyData.read(str(path))["vertex"]
+    assert vert.count == len(cloud)
+    got = np.column_stack([vert["x"], vert["y"], vert["z"]])
+    np.testing.assert_array_equal(got, cloud.xyz)  # doubles, exact in every encoding
+    assert cloud.intensity is not None and cloud.classification is not None
+    np.testing.assert_array_equal(np.asarray(vert["intensity"], np.float32), cloud.intensity)
+    np.testing.assert_array_equal(vert["classification"], cloud.classification)
+
+
+@pytest.mark.parametrize("text", [False, True])
+@pytest.mark.parametrize("order", ["<", ">"])
+def test_ply_written_by_plyfile_read_by_forestnav(
+    plyfile: Any, tmp_path: Path, text: bool, order: str
+) -> None:
+    """plyfile's own files (float32 vertices, extra properties, a face element) read back."""
+    rng = np.random.default_rng(7)
+    n = 300
+    vertex = np.empty(
+        n, dtype=[("x", "f4"), ("y", "f4"), ("z", "f4"), ("red", "u1"), ("intensity", "f4")]
+    )
+    xyz = rng.uniform(0.0, 30.0, (n, 3)).astype(np.float32)
+    vertex["x"], vertex["y"], vertex["z"] = xyz.T
+    vertex["red"] = rng.integers(0, 255, n)
+    vertex["intensity"] = rng.uniform(0, 1, n).astype(np.float32)
+    faces = np.array([([0, 1, 2],), ([2, 3, 4],)], dtype=[("vertex_indices", "i4", (3,))])
+    data = plyfile.PlyData(
+        [
+            plyfile.PlyElement.describe(vertex, "vertex"),
+            plyfile.PlyElement.describe(faces, "face"),
+        ],
+        text=text,
+        byte_order=order,
+    )
+    path = tmp_path / "p.ply"
+    data.write(str(path))
+    back = read_ply(path)
+    np.testing.assert_array_equal(back.xyz, xyz.astype(np.float64))
+    assert back.intensity is not None
+    np.testing.assert_allclose(back.intensity, vertex["intensity"], rtol=1e-7)
