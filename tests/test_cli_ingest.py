@@ -58,11 +58,14 @@ def test_end_to_end_map_loads_with_origin_resolution_and_crs(
     assert m.obstacles is not None
     assert m.obstacles.sum() < m.occupancy.sum()
     assert (m.inflate(0.0).occupancy == m.occupancy).all()
-    # the grid starts at the band's lower-left corner (the trunks' outer surfaces),
-    # snapped down to the 5 cm voxel lattice
-    corner = (TRUNKS[:, :2] - TRUNKS[:, 2:]).min(axis=0) + OFFSET[:2]
-    assert m.origin[0] == pytest.approx(corner[0], abs=0.06)
-    assert m.origin[1] == pytest.approx(corner[1], abs=0.06)
+    # the grid covers the whole scan (all returns, not only the band's trunks): it
+    # starts at the cloud's lower-left corner snapped down to the 5 cm voxel lattice
+    # and reaches its upper-right corner
+    xyz = synthetic_forest()[0].xyz[:, :2] + OFFSET[:2]
+    lo, hi = xyz.min(axis=0), xyz.max(axis=0)
+    assert lo[0] - 0.05 <= m.origin[0] <= lo[0] and lo[1] - 0.05 <= m.origin[1] <= lo[1]
+    top = np.asarray(m.origin) + m.resolution * np.array([m.width, m.height])
+    assert (top >= hi).all() and (top < hi + 0.1 + 0.05).all()
     for x, y, _ in TRUNKS:
         cx, cy = m.world_to_index([[x + OFFSET[0], y + OFFSET[1]]])[0]
         assert m.occupancy[cy, cx]
@@ -78,6 +81,14 @@ def test_end_to_end_map_loads_with_origin_resolution_and_crs(
     ]
     assert m.ground is not None and m.ground.crs == "EPSG:32610"
     assert "wrote ground model forest.ground.asc + forest.ground.prj" in captured.out
+    # every file written is named (moving the map without its raw PGM breaks it), and
+    # the report gives the map's extent in metres
+    assert f"wrote {out} + forest.pgm + forest.raw.pgm: " in captured.out
+    for p in tmp_path.iterdir():
+        assert p.name in captured.out, p.name
+    w, h = m.width * m.resolution, m.height * m.resolution
+    assert f"({w:.1f} x {h:.1f} m)" in captured.out
+    assert "over the scan's 12.0 x 8.0 m (the band's returns span" in captured.out
 
 
 def test_grid_shape_and_quiet(

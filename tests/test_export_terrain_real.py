@@ -29,12 +29,14 @@ ALTITUDE = 2.0
 
 CASES = {
     # ALS over 26 m of relief, no vertical datum in the header; from the lowest to the
-    # highest cell of the largest stretch whose ground returns are dense enough for the
-    # band (0.1 returns per m2: much of the plot is not, and plan --export blocks it)
+    # highest cell of the second largest stretch whose ground returns are dense enough
+    # for the band (0.1 returns per m2: much of the plot is not, and plan --export
+    # blocks it), on the map of the whole scan; the largest stretch's pair needs a
+    # corner tighter than PX4 cuts
     "lidR_Topography.laz": {
         "ingest": ["--cell", "0.5", "--closing", "1"],
-        "start": "209,329",
-        "goal": "558,519",
+        "start": "227,339",
+        "goal": "277,447",
         "clearance": "0.5",
         "crs": "EPSG:2949",
         "datum": False,

@@ -163,15 +163,15 @@ def test_sloped_ground_uses_heights_above_ground(classified: bool) -> None:
     assert trunk_distance(r_raw.grid.cell_to_world(np.column_stack([xs, ys]))).max() > 1.0
 
 
-def test_grid_shape_fits_the_band_and_marks_the_rest_unknown() -> None:
+def test_grid_shape_fits_the_cloud_and_marks_the_rest_unknown() -> None:
     cloud, _ = synthetic_forest()
     cfg = IngestConfig(band_m=(1.0, 1.6), voxel_m=0.05, grid_shape=(120, 40),
                        outlier_radius_m=0.1, outlier_min_neighbors=4)  # fmt: skip
     r = ingest(cloud, cfg)
     g = r.grid
     assert g.shape == (40, 120)
-    band = r.band_xyz
-    ex, ey = np.ptp(band[:, 0]), np.ptp(band[:, 1])
+    # fitted to all the cloud's returns (the ground reaches the plot's edges), not the band's
+    ex, ey = np.ptp(cloud.xyz[:, 0]), np.ptp(cloud.xyz[:, 1])
     assert g.resolution == pytest.approx(max(ex / 120, ey / 40))
     assert g.resolution == pytest.approx(ey / 40)  # y is the binding axis here
     # columns beyond the plot (x < -1 m or x > 13 m) are unknown and blocked

@@ -48,7 +48,10 @@ def test_tls_trunks_are_separate_obstacles_of_trunk_size(tls: IngestResult) -> N
     g = tls.grid
     assert g.shape == (200, 246)
     band = tls.band_xyz
-    assert g.resolution == pytest.approx(max(np.ptp(band[:, 0]) / 246, np.ptp(band[:, 1]) / 200))
+    # square cells fitted to the whole scan (all returns), not to the band's returns
+    xy = read_cloud(real("treeiso_LPine1_demo.laz")).xyz[:, :2]
+    assert g.resolution == pytest.approx(max(np.ptp(xy[:, 0]) / 246, np.ptp(xy[:, 1]) / 200))
+    assert np.ptp(xy[:, 0]) > np.ptp(band[:, 0]) + 2.0  # the band's trunks span 2.5 m less
     labels, _ = ndimage.label(tls.obstacles, structure=np.ones((3, 3), bool))
     area = np.bincount(labels.ravel())[1:] * g.resolution**2
     trunks = area >= 0.01  # m2: drops single-cell specks

@@ -106,12 +106,16 @@ def test_ground_raster_of_a_tilted_plane_is_the_plane() -> None:
     assert gy1 >= oy + r.grid.height * r.grid.resolution + 1.0 - 1e-9
     xs, ys = g.cell_centres()
     gx, gy = np.meshgrid(xs, ys)
-    ok = np.isfinite(g.elevation)
-    assert ok.mean() > 0.9
+    # the grid covers the whole cloud (0..30 m), so its outer ring of ground cells lies
+    # past the ground returns: extrapolated, with no gap; inside their hull, a gap
+    assert g.gap is not None
+    tin = np.isfinite(g.gap)
+    assert tin.mean() > 0.7 and np.isfinite(g.elevation[tin]).all()
+    assert not tin[0].any() and not tin[-1].any() and not tin[:, 0].any()
     # cell centroids of points on a plane lie on it, and a TIN of them is the plane
-    np.testing.assert_allclose(g.elevation[ok], plane(gx, gy)[ok], atol=1e-6)
+    np.testing.assert_allclose(g.elevation[tin], plane(gx, gy)[tin], atol=1e-6)
     rng = np.random.default_rng(1)
-    pts = rng.uniform([gx0 + 0.5, gy0 + 0.5], [gx1 - 0.5, gy1 - 0.5], (300, 2))
+    pts = rng.uniform([1.0, 1.0], [29.0, 29.0], (300, 2))  # inside the ground returns' hull
     np.testing.assert_allclose(g.elevation_at(pts), plane(pts[:, 0], pts[:, 1]), atol=1e-6)
     assert g.vertical_datum is None and g.vertical_unit == "metre"
 

@@ -313,14 +313,21 @@ class _ProgressBars:
 
 
 # ----------------------------------------------------------------------- run
-def _summary(result: IngestResult, out: Path) -> str:
+def _map_files(out: Path, written: list[Path]) -> str:
+    """The YAML and every image it names (the PGM, the raw PGM), as the report lists them."""
+    images = [p.name for p in written if p.suffix == ".pgm"]
+    return " + ".join([str(out), *images])
+
+
+def _summary(result: IngestResult, out: Path, written: list[Path]) -> str:
     g = result.grid
     crs = g.crs if g.crs else "none (local frame)"
     if len(crs) > 60:
         crs = crs[:57] + "..."
     return (
-        f"wrote {out} + {out.with_suffix('.pgm').name}: {g.width}x{g.height} cells of "
-        f"{g.resolution:.4g} m, origin ({g.origin[0]:.3f}, {g.origin[1]:.3f}) m, CRS {crs}; "
+        f"wrote {_map_files(out, written)}: {g.width}x{g.height} cells of "
+        f"{g.resolution:.4g} m ({g.width * g.resolution:.1f} x {g.height * g.resolution:.1f} m), "
+        f"origin ({g.origin[0]:.3f}, {g.origin[1]:.3f}) m, CRS {crs}; "
         f"obstacles {100 * float(result.obstacles.mean()):.2f}%, "
         f"unknown {100 * float(result.unknown.mean()):.2f}%, "
         f"blocked {100 * g.obstacle_ratio:.2f}%"
@@ -412,7 +419,7 @@ def _run(args: argparse.Namespace) -> int:
         written = files.commit()
     if not args.quiet:
         print(format_report(result.report))
-        print(_summary(result, out))
+        print(_summary(result, out, written))
         print(_ground_summary(result, written))
         normalised = _normalised_summary(result)
         if normalised is not None:

@@ -17,9 +17,11 @@ stages in order and times each one into a :class:`StageReport`. The stages:
 6. **voxelise** the band at ``voxel_m`` with a minimum point count per voxel, in
    (x, y, height above ground);
 7. **project** the voxels onto the ground plane at the voxel size (fine grid);
-8. **rasterise** onto the target grid (a cell size, or ``W x H`` cells fitted to
-   the band's extent) without losing an obstacle; cells outside the scanned
-   footprint are *unknown* and treated as blocked;
+8. **rasterise** onto the target grid without losing an obstacle. The grid
+   covers the cloud's whole x/y extent (all its returns, not only the band's:
+   a plot whose band is empty along one side keeps that side), or ``bounds``
+   when given, at a cell size or with ``W x H`` cells fitted to it; cells
+   outside the scanned footprint are *unknown* and treated as blocked;
 9. **closing** (optional) and **fill holes** (TLS trunk rings);
 10. **inflate** by the UAV radius plus a safety margin;
 11. **ground raster**: the DTM resampled over the grid's extent
@@ -97,6 +99,7 @@ __all__ = [
     "StageNote",
     "StageReport",
     "build_forest_grid",
+    "cloud_extent",
     "format_report",
     "ingest",
     "ingest_targets",
@@ -151,7 +154,7 @@ ground_wide_tolerance_m
         Target cell size; ``None`` with ``grid_shape`` also ``None`` means ``voxel_m``.
     grid_shape
         Target shape ``(W, H)`` in cells (exclusive with ``cell_m``): square cells of
-        the smallest size that fits the band's extent (or ``bounds``).
+        the smallest size that fits the cloud's x/y extent (or ``bounds``).
     coverage_m
         Cells of the scanned-footprint test (:func:`~forestnav.pointcloud.raster.coverage_mask`).
     closing_cells
@@ -611,7 +614,7 @@ def _far_points_note(xy: NDArray[np.float64]) -> str:
         return ""
     far = int((((xy < lo - core) | (xy > hi + core)).any(axis=1)).sum())
     return (
-        f"; {far} point(s) lie far from the others and stretch the band to {full:.6g} m"
+        f"; {far} point(s) lie far from the others and stretch the map to {full:.6g} m"
         f" (99% of it spans {core:.6g} m): crop them with --bounds"
     )
 
@@ -655,7 +658,7 @@ def _check_frame(
         hint = f"use at most {limit_cells:.3g} cells, e.g. --grid {fw}x{fh}"
     else:
         option = "--cell" if cfg.cell_m is not None else "--voxel, the default cell size"
-        source = "--bounds" if cfg.bounds is not None else "the band"
+        source = "--bounds" if cfg.bounds is not None else "the cloud"
         what = f"a grid of {w:.3g} x {h:.3g} cells of {res:g} m over {source} ({option})"
         fit = math.sqrt(wx * wy / limit_cells) if math.isfinite(wx * wy) else math.inf
         hint = (
@@ -666,18 +669,30 @@ def _check_frame(
     check_allocation(w * h * per_cell, what, hint=hint)
 
 
+def cloud_extent(cloud: PointCloud) -> tuple[float, float, float, float]:
+    """``(xmin, ymin, xmax, ymax)`` of all the cloud's returns, in metres: the map's extent."""
+    xmin, ymin, _, xmax, ymax, _ = cloud.bounds
+    return (xmin, ymin, xmax, ymax)
+
+
 def _extent(state: IngestState) -> tuple[float, float, float, float]:
-    """The x/y extent of the grid: the bounds when given, else the band's points."""
+    """The x/y extent of the grid: the bounds when given, else all the cloud's returns.
+
+    Not the band's returns: cells beyond them but inside the scan are known free
+    or unknown by the coverage test, as everywhere else.
+    """
     cfg = state.config
     if cfg.bounds is not None:
         return cfg.bounds
-    band_xyz: NDArray[np.float64] = state.need("band_xyz")
-    return (
-        float(band_xyz[:, 0].min()),
-        float(band_xyz[:, 1].min()),
-        float(band_xyz[:, 0].max()),
-        float(band_xyz[:, 1].max()),
-    )
+    return cloud_extent(state.need("cloud"))
+
+
+def _extent_note(extent: tuple[float, float, float, float], band_xy: NDArray[np.float64]) -> str:
+    """The report's words on the grid's extent and the part the band's returns span."""
+    wx, wy = extent[2] - extent[0], extent[3] - extent[1]
+    bx = float(band_xy[:, 0].max() - band_xy[:, 0].min())
+    by = float(band_xy[:, 1].max() - band_xy[:, 1].min())
+    return f"over the scan's {wx:.1f} x {wy:.1f} m (the band's returns span {bx:.1f} x {by:.1f} m)"
 
 
 def _rasterise(state: IngestState) -> tuple[IngestState, StageNote]:
@@ -685,7 +700,7 @@ def _rasterise(state: IngestState) -> tuple[IngestState, StageNote]:
     cfg = state.config
     cloud: PointCloud = state.need("cloud")
     extent = _extent(state)
-    far = "" if cfg.bounds is not None else _far_points_note(state.need("band_xyz")[:, :2])
+    far = "" if cfg.bounds is not None else _far_points_note(cloud.xyz[:, :2])
     _check_frame(cfg, extent, far)
     if cfg.grid_shape is not None:
         frame = fit_frame(extent, shape=cfg.grid_shape)
@@ -698,10 +713,15 @@ def _rasterise(state: IngestState) -> tuple[IngestState, StageNote]:
     obstacles = rerasterize(state.need("fine"), frame)
     unknown = ~coverage_mask(cloud.xyz, frame, cell_m=cfg.coverage_m)
     unknown &= ~obstacles  # a cell that shows an obstacle of the band is known
+    where = (
+        "over --bounds"
+        if cfg.bounds is not None
+        else _extent_note(extent, state.need("band_xyz")[:, :2])
+    )
     note = StageNote(
         occupied_fraction=float(obstacles.mean()),
         detail=(
-            f"{frame.width}x{frame.height} cells of {frame.resolution:.4g} m, origin "
+            f"{frame.width}x{frame.height} cells of {frame.resolution:.4g} m {where}, origin "
             f"({frame.origin[0]:.3f}, {frame.origin[1]:.3f}); "
             f"{100 * float(unknown.mean()):.1f}% unknown (outside the scan)"
         ),

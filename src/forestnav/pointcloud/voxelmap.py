@@ -5,7 +5,8 @@ bounds, ground, band, outlier removal) and then one more, **voxel map**
 (:func:`voxel_map_stage`):
 
 * the x/y frame of the 2D grid (:func:`~forestnav.pointcloud.raster.fit_frame`:
-  the band's extent or ``bounds``, at ``cell_m`` or fitted to ``grid_shape``), so
+  the cloud's whole x/y extent or ``bounds``, at ``cell_m`` or fitted to
+  ``grid_shape``), so
   a voxel map and the 2D map of the same cloud share their cells;
 * layers of the same size from the band's bottom ``lo`` up to its top ``hi``
   (heights above ground: layer ``z`` holds ``[lo + z r, lo + (z + 1) r)``);
@@ -49,6 +50,7 @@ from forestnav.pointcloud.ingest import (
     Stage,
     StageNote,
     StageReport,
+    cloud_extent,
     run_stages,
 )
 from forestnav.pointcloud.raster import GridFrame, coverage_mask, fit_frame
@@ -84,27 +86,22 @@ class VoxelIngestResult:
         return float(sum(s.seconds for s in self.report))
 
 
-def _frame(cfg: IngestConfig, band_xyz: NDArray[np.float64]) -> GridFrame:
-    if cfg.bounds is not None:
-        extent = cfg.bounds
-    else:
-        lo = band_xyz[:, :2].min(axis=0)
-        hi = band_xyz[:, :2].max(axis=0)
-        extent = (float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
+def _map_extent(cfg: IngestConfig, cloud: PointCloud) -> tuple[float, float, float, float]:
+    """The bounds when given, else the x/y extent of all the cloud's returns (as in 2D)."""
+    return cfg.bounds if cfg.bounds is not None else cloud_extent(cloud)
+
+
+def _frame(cfg: IngestConfig, extent: tuple[float, float, float, float]) -> GridFrame:
     if cfg.grid_shape is not None:
         return fit_frame(extent, shape=cfg.grid_shape)
     cell = cfg.cell_m if cfg.cell_m is not None else cfg.voxel_m
     return fit_frame(extent, cell_m=cell, align_m=None if cfg.bounds is not None else cell)
 
 
-def _check_size(cfg: IngestConfig, band_xyz: NDArray[np.float64]) -> None:
+def _check_size(cfg: IngestConfig, extent: tuple[float, float, float, float]) -> None:
     """Refuse a voxel map that would not fit, before its frame is built."""
     lo, hi = cfg.band_m
-    if cfg.bounds is not None:
-        wx, wy = cfg.bounds[2] - cfg.bounds[0], cfg.bounds[3] - cfg.bounds[1]
-    else:
-        span = band_xyz[:, :2].max(axis=0) - band_xyz[:, :2].min(axis=0)
-        wx, wy = float(span[0]), float(span[1])
+    wx, wy = extent[2] - extent[0], extent[3] - extent[1]
     if cfg.grid_shape is not None:
         w, h = (float(v) for v in cfg.grid_shape)
         r = max(wx / w, wy / h, 1e-300)
@@ -134,8 +131,9 @@ def voxel_map_stage(state: IngestState) -> tuple[IngestState, StageNote]:
     idx = state.need("candidates")[keep]
     h = state.need("heights")[keep]
     band_xyz = np.column_stack([cloud.xyz[idx, 0], cloud.xyz[idx, 1], h])
-    _check_size(cfg, band_xyz)
-    frame = _frame(cfg, band_xyz)
+    extent = _map_extent(cfg, cloud)
+    _check_size(cfg, extent)
+    frame = _frame(cfg, extent)
     lo, hi = (float(v) for v in cfg.band_m)
     r = frame.resolution
     nz = max(1, math.ceil((hi - lo) / r - 1e-9))
