@@ -19,6 +19,7 @@ from forestnav.errors import InvalidParameterError, PointCloudError
 from forestnav.maps import load_map
 from forestnav.pointcloud import IngestConfig, PointCloud, format_report, ingest, save_ingest
 from forestnav.pointcloud.preview import preview_png, save_preview
+from forestnav.pointcloud.voxelmap import ingest_voxels
 
 #: (x, y, radius) of the synthetic trunks, metres.
 TRUNKS = np.array(
@@ -182,6 +183,29 @@ def test_grid_shape_fits_the_cloud_and_marks_the_rest_unknown() -> None:
     inside = (xc > EXTENT[0] + 1.0) & (xc < EXTENT[2] - 1.0)
     assert not r.unknown[:, inside].any()
     check_truth(r)
+
+
+def test_the_map_covers_the_whole_scan_not_only_the_band() -> None:
+    """Trunks only in the north of a plot whose ground returns reach its southern edge."""
+    north = TRUNKS[TRUNKS[:, 1] > 5.0]
+    cloud, _ = synthetic_forest(trunks=north, outliers=0)
+    r = ingest(cloud, CFG)
+    assert r.band_xyz[:, 1].min() > 5.0  # the band's returns: the trunks only
+    g = r.grid
+    lo, hi = cloud.xyz[:, :2].min(axis=0), cloud.xyz[:, :2].max(axis=0)
+    top = np.asarray(g.origin) + g.resolution * np.array([g.width, g.height])
+    assert (np.asarray(g.origin) <= lo).all() and (top >= hi).all()
+    assert (np.asarray(g.origin) > lo - CFG.voxel_m).all() and (top < hi + g.resolution).all()
+    # the southern 5 m (ground returns, no band return) is scanned: free, not unknown
+    ys = g.cell_to_world(np.column_stack([np.zeros(g.height, int), np.arange(g.height)]))[:, 1]
+    south = (ys > 0.5) & (ys < 4.5)
+    assert south.sum() >= 35
+    assert not r.unknown[south, 5:-5].any() and not g.occupancy[south, 5:-5].any()
+    check_truth(r, trunks=north)
+    # the voxel map of the same cloud shares the frame
+    vm = ingest_voxels(cloud, CFG).vmap
+    assert (vm.nx, vm.ny) == (g.width, g.height) and vm.origin[:2] == pytest.approx(g.origin)
+    assert not vm.meta["unknown"][:, south, 5:-5].any()
 
 
 def test_inflation_grows_obstacles_by_the_radius_only() -> None:
