@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from forestnav import GridMap, load_map, save_map
+from forestnav.cli import main
 from forestnav.errors import MapFormatError
 from forestnav.maps import (
     Scenario,
@@ -20,6 +21,7 @@ from forestnav.maps import (
     read_scen,
     save_ros_yaml,
 )
+from forestnav.pointcloud import PointCloud, write_las, write_pcd, write_ply, write_xyz
 
 from conftest import FIXTURES, grid_from, require_data
 
@@ -943,3 +945,23 @@ def test_netpbm_comment_after_maxval_keeps_whitespace_samples(tmp_path):
     # raster bytes 0x20 (space) and 0x0a (newline) right after the comment's line end
     g = load_map(_write(tmp_path, "m.pgm", b"P5 3 1 255#c\n\x20\x0a\xff"))
     assert g.occupancy.tolist() == [[True, True, False]]
+
+
+# ------------------------------------------------------------- a cloud as a map
+@pytest.mark.parametrize("name", ["c.laz", "c.las", "c.ply", "c.pcd", "c.xyz", "c.png", "c.bin"])
+def test_a_point_cloud_given_as_a_map_says_to_ingest_it(tmp_path, capsys, name):
+    cloud = PointCloud(np.array([[0.0, 0.0, 0.0], [1.0, 2.0, 3.0]]))
+    writers = {".laz": write_las, ".las": write_las, ".ply": write_ply, ".pcd": write_pcd}
+    ext = Path(name).suffix
+    if ext == ".xyz":
+        write_xyz(cloud, tmp_path / name)
+    else:  # a LAZ file named like an image or without a known extension: by content
+        write = writers.get(ext, write_las)
+        write(cloud, tmp_path / ("c.laz" if write is write_las else name))
+        if ext not in writers:
+            (tmp_path / "c.laz").rename(tmp_path / name)
+    with pytest.raises(MapFormatError, match="is a point cloud, not a map: run forestnav ingest"):
+        load_map(tmp_path / name)
+    assert main(["plan", str(tmp_path / name), "--start", "0,0", "--goal", "1,1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "run forestnav ingest first" in err

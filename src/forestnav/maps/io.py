@@ -96,11 +96,14 @@ from forestnav.errors import (
     MapFormatError,
 )
 from forestnav.maps.formats._read import (
+    _CLOUD_EXT,
+    _CLOUD_KINDS,
     _IMAGE_EXT,
     _IMAGE_KINDS,
     _read_head,
     _short,
     _sniff,
+    cloud_not_map,
 )
 from forestnav.maps.formats.image import SAVE_IMAGE_EXT, read_image, save_image
 from forestnav.maps.formats.movingai import Scenario, read_movingai, read_scen, save_movingai
@@ -209,7 +212,8 @@ def load_grid(path: str | os.PathLike[str], **options: Any) -> GridMap:
 
     A file whose content is recognisably another format than its extension
     says (a PNG named ``.map``, an ``.npz`` named ``.npy``) is refused with a
-    message naming both.
+    message naming both; a point cloud (LAS/LAZ, PLY, PCD, XYZ by extension or
+    content) with one line saying to run ``forestnav ingest`` first.
 
     Parameters
     ----------
@@ -233,6 +237,8 @@ def load_grid(path: str | os.PathLike[str], **options: Any) -> GridMap:
     except TypeError:
         raise InvalidParameterError(f"a map path must be a file name, got {_short(path)}") from None
     ext = p.suffix.lower()
+    if ext in _CLOUD_EXT:
+        raise cloud_not_map(p)
     if ext == ".scen":
         kind = "scen"
     elif ext in _KIND_BY_EXT:
@@ -240,6 +246,8 @@ def load_grid(path: str | os.PathLike[str], **options: Any) -> GridMap:
     else:
         head, _ = _read_head(p, 4096)
         sniffed = _sniff(head)
+        if sniffed in _CLOUD_KINDS:
+            raise cloud_not_map(p)
         kind = "image" if sniffed in _IMAGE_KINDS else str(sniffed)
     if kind == "scen":
         raise MapFormatError(

@@ -177,6 +177,10 @@ _MAGIC = (
     (b"BM", "bmp"),
     (b"II*\x00", "tiff"),
     (b"MM\x00*", "tiff"),
+    (b"LASF", "las"),
+    (b"ply\n", "ply"),
+    (b"ply\r\n", "ply"),
+    (b"# .PCD", "pcd"),
 )
 
 
@@ -192,7 +196,24 @@ _DESCRIBE = {
     "movingai": "a Moving AI .map",
     "scen": "a Moving AI .scen scenario file",
     "yaml": "a ROS map YAML",
+    "las": "a LAS/LAZ point cloud",
+    "ply": "a PLY point cloud",
+    "pcd": "a PCD point cloud",
 }
+
+
+#: what a file's first bytes show to be a point cloud (:func:`_sniff`), and the extensions
+#: that name one unambiguously (``.csv``, ``.txt`` and ``.asc`` also name other tables)
+_CLOUD_KINDS = frozenset({"las", "ply", "pcd"})
+_CLOUD_EXT = frozenset({".las", ".laz", ".ply", ".pcd", ".xyz", ".pts"})
+
+
+def cloud_not_map(p: Path) -> MapFormatError:
+    """The one-line refusal of a point cloud given where a map is expected."""
+    return MapFormatError(
+        f"{p} is a point cloud, not a map: run forestnav ingest first "
+        f"(forestnav ingest {p} --out MAP.yaml) and plan on MAP.yaml"
+    )
 
 
 _IMAGE_KINDS = frozenset({"png", "jpeg", "gif", "bmp", "tiff", "netpbm"})
@@ -231,6 +252,8 @@ def _refuse_other_format(p: Path, data: bytes, expected: str) -> None:
         return
     if expected in ("movingai", "scen", "yaml") and kind in ("movingai", "scen", "yaml"):
         return  # a text file: its own reader says which line is wrong
+    if kind in _CLOUD_KINDS:
+        raise cloud_not_map(p)
     want = "an image" if expected == "image" else _DESCRIBE[expected]
     if kind == "zip" and expected == "npy":
         hint = "save one 2D array with numpy.save"
