@@ -533,6 +533,10 @@ def ros_maps(draw: st.DrawFn) -> tuple[dict[str, Any], bytes, str, np.ndarray, n
         "occupied_thresh": occ_t,
         "free_thresh": free_t,
     }
+    rule = draw(st.sampled_from([None, "jazzy", "humble", "iron", "kilted", "rolling"]))
+    if rule is not None:
+        doc["alpha_rule"] = rule
+    nav2 = "humble" if rule in ("humble", "iron") else "jazzy"  # jazzy when the YAML says none
     maxval = 65535 if kind == "pgm16" else 255
     occ = np.zeros((h, w), bool)
     unk = np.zeros((h, w), bool)
@@ -541,7 +545,9 @@ def ros_maps(draw: st.DrawFn) -> tuple[dict[str, Any], bytes, str, np.ndarray, n
             p = px[y, x]
             rgb = [int(p[0])] * 3 if kind != "RGBA" else [int(v) for v in p[:3]]
             alpha = int(p[-1]) if kind in ("LA", "RGBA") else None
-            cell = _nav2_cell(rgb, alpha, maxval, doc["mode"], int(doc["negate"]), occ_t, free_t)
+            cell = _nav2_cell(
+                rgb, alpha, maxval, doc["mode"], int(doc["negate"]), occ_t, free_t, nav2
+            )
             occ[y, x], unk[y, x] = _forestnav_view(cell, doc["mode"])
     return doc, buf.getvalue(), name, occ, unk
 

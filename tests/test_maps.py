@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from forestnav import GridMap, load_map, save_map
 from forestnav.cli import main
-from forestnav.errors import MapFormatError
+from forestnav.errors import InvalidParameterError, MapFormatError
 from forestnav.maps import (
     Scenario,
     forest_map,
@@ -584,12 +584,13 @@ def test_image_options_checked(tmp_path, options, msg):
 _YAML = "image: m.png\nresolution: 0.1\norigin: [0.0, 0.0, 0.0]\n"
 
 
-def _nav2_cell(rgb, alpha, maxval, mode, negate, occ_t, free_t):
-    """One pixel as nav2_map_server's loadMapFromFile turns it into an OccupancyGrid value.
+def _nav2_humble_cell(rgb, alpha, maxval, mode, negate, occ_t, free_t):
+    """One pixel as nav2 Humble's (and Iron's) loadMapFromFile turns it into an OccupancyGrid value.
 
-    Written from nav2's map_io.cpp: R, G, B (and, in trinary mode for an image with
-    an alpha channel, the alpha) are averaged into a shade; raw mode keeps
-    round(255 shade) when it is 0..100 and ignores negate.
+    Written from map_io.cpp on nav2's humble and iron branches: R, G, B (and, in
+    trinary mode for an image with an alpha channel, the alpha) are averaged into a
+    shade in double precision; raw mode keeps round(255 shade) when it is 0..100 and
+    ignores negate.
     """
     channels = list(rgb) + ([alpha] if mode == "trinary" and alpha is not None else [])
     shade = sum(channels) / len(channels) / maxval
@@ -606,6 +607,44 @@ def _nav2_cell(rgb, alpha, maxval, mode, negate, occ_t, free_t):
     return -1 if mode == "trinary" else round((occ - free_t) / (occ_t - free_t) * 100)
 
 
+def _nav2_jazzy_cell(rgb, alpha, maxval, mode, negate, occ_t, free_t):
+    """One pixel as nav2 Jazzy's (Kilted's, Rolling's) loadMapFromFile turns it into a value.
+
+    Written from map_io.cpp on nav2's jazzy, kilted and main branches: the image is
+    converted to grey by GraphicsMagick (16-bit quanta, Rec. 601 weights 306, 601,
+    117 over 1024) and written out as 8-bit "I"; trinary and scale work on Eigen
+    float arrays (the double thresholds cast to float), ``>= occupied`` and
+    ``<= free``, scale's in-between values ``round()``-ed; then alpha ("A", 8 bits)
+    below 255 is unknown. Raw mode casts the grey to int8 and keeps 0..100.
+    """
+    f32 = np.float32
+    quanta = [v * 65535 // maxval for v in rgb]
+    gray = ((306 * quanta[0] + 601 * quanta[1] + 117 * quanta[2]) >> 10) // 257
+    if mode == "raw":
+        as_int8 = gray - 256 if gray > 127 else gray
+        return as_int8 if 0 <= as_int8 <= 100 else -1
+    normalized = f32(gray) / f32(255.0)
+    if not negate:
+        normalized = f32(1.0) - normalized
+    cell = -1
+    if normalized >= f32(occ_t):
+        cell = 100
+    if normalized <= f32(free_t):
+        cell = 0
+    if mode == "scale" and f32(free_t) < normalized < f32(occ_t):
+        scaled = (normalized - f32(free_t)) / (f32(occ_t) - f32(free_t)) * f32(100.0)
+        cell = int(math.floor(abs(float(scaled)) + 0.5))  # std::round of a value >= 0
+    if alpha is not None and alpha * 255 // maxval < 255:
+        cell = -1
+    return cell
+
+
+def _nav2_cell(rgb, alpha, maxval, mode, negate, occ_t, free_t, rule="jazzy"):
+    """The nav2 value of one pixel under ``rule`` (jazzy, the default, or humble)."""
+    cell = _nav2_jazzy_cell if rule == "jazzy" else _nav2_humble_cell
+    return cell(rgb, alpha, maxval, mode, negate, occ_t, free_t)
+
+
 def _forestnav_view(cell, mode):
     """forestnav's boolean reading of a nav2 cell value: (occupied, unknown)."""
     if mode == "raw":
@@ -613,10 +652,11 @@ def _forestnav_view(cell, mode):
     return cell == 100, cell not in (0, 100)  # scale's graded cells are blocked, as unknown
 
 
+@pytest.mark.parametrize("rule", ["jazzy", "humble"])
 @pytest.mark.parametrize("mode", ["trinary", "scale", "raw"])
 @pytest.mark.parametrize("negate", [0, 1])
 @pytest.mark.parametrize("kind", ["L", "LA", "RGB", "RGBA", "I;16"])
-def test_ros_modes_match_nav2_map_io(tmp_path, mode, negate, kind):
+def test_ros_modes_match_nav2_map_io(tmp_path, mode, negate, kind, rule):
     from PIL import Image
 
     rng = np.random.default_rng(hash((mode, negate, kind)) % 2**32)
@@ -640,15 +680,16 @@ def test_ros_modes_match_nav2_map_io(tmp_path, mode, negate, kind):
     img = Image.fromarray(arr, None if kind in ("L", "I;16") else kind)
     img.save(tmp_path / "m.png")
     text = _YAML + f"mode: {mode}\nnegate: {negate}\noccupied_thresh: 0.65\nfree_thresh: 0.196\n"
-    (tmp_path / "m.yaml").write_text(text)
+    (tmp_path / "m.yaml").write_text(text + f"alpha_rule: {rule}\n")
     g = load_map(tmp_path / "m.yaml")
+    assert g.meta["alpha_rule"] == rule
     src = arr.reshape(1, n, -1)
     for x in range(n):
         px = src[0, x]
         grey = [int(px[0])] * 3
         rgb = grey if bands <= 2 else [int(v) for v in px[:3]]
         alpha = int(px[-1]) if bands in (2, 4) else None
-        cell = _nav2_cell(rgb, alpha, maxval, mode, negate, 0.65, 0.196)
+        cell = _nav2_cell(rgb, alpha, maxval, mode, negate, 0.65, 0.196, rule)
         occ, unk = _forestnav_view(cell, mode)
         assert bool(g.meta["unknown"][0, x]) == unk, (x, px.tolist(), cell)
         assert bool(g.occupancy[0, x]) == (occ or unk), (x, px.tolist(), cell)
@@ -661,10 +702,92 @@ def test_ros_trinary_transparent_pixels_are_not_free(tmp_path):
     rgba = np.array([[(255, 255, 255, 0), (255, 255, 255, 128), (255, 255, 255, 255)]], np.uint8)
     Image.fromarray(rgba, "RGBA").save(tmp_path / "m.png")
     (tmp_path / "m.yaml").write_text(_YAML + "mode: trinary\n")
+    # nav2 Jazzy and later (the default): every pixel with alpha below 255 is unknown
     g = load_map(tmp_path / "m.yaml")
-    # nav2 averages alpha in: shade 0.75 -> p 0.25 unknown; 0.875 -> p 0.125 free; 1 -> free
-    assert g.meta["unknown"].tolist() == [[True, False, False]]
-    assert g.occupancy.tolist() == [[True, False, False]]
+    assert g.meta["alpha_rule"] == "jazzy"
+    assert g.meta["unknown"].tolist() == [[True, True, False]]
+    assert g.occupancy.tolist() == [[True, True, False]]
+    # nav2 Humble averages alpha in: shade 0.75 -> p 0.25 unknown; 0.875 -> p 0.125 free
+    for h in (load_map(tmp_path / "m.yaml", alpha_rule="humble"), _with_rule(tmp_path, "iron")):
+        assert h.meta["alpha_rule"] == "humble"
+        assert h.meta["unknown"].tolist() == [[True, False, False]]
+        assert h.occupancy.tolist() == [[True, False, False]]
+    # the caller's rule wins over the YAML's
+    assert load_map(tmp_path / "m.yaml", alpha_rule="rolling").meta["unknown"][0, 1]
+
+
+def _with_rule(d: Path, rule: str) -> GridMap:
+    """The map ``d / m.yaml`` with its YAML's ``alpha_rule`` set to ``rule``, loaded."""
+    text = (d / "m.yaml").read_text()
+    (d / "r.yaml").write_text(text + f"alpha_rule: {rule}\n")
+    return load_map(d / "r.yaml")
+
+
+def _ramp(tmp_path: Path) -> Path:
+    """A 256 x 256 grey + alpha PNG: grey g = x along a row, alpha a = y down a column."""
+    from PIL import Image
+
+    g, a = np.meshgrid(np.arange(256), np.arange(256))
+    Image.fromarray(np.stack([g, a], axis=-1).astype(np.uint8), "LA").save(tmp_path / "m.png")
+    return tmp_path / "m.png"
+
+
+# the defaults; ties of a grey with a threshold (0.6 = 1 - 102 / 255, 0.2 = 51 / 255); and
+# 1 - 90 / 255 written with single precision's digits, where float and double part
+@pytest.mark.parametrize("thresholds", [(0.65, 0.196), (0.6, 0.2), (0.6470588445663452, 0.2)])
+@pytest.mark.parametrize("mode", ["trinary", "scale", "raw"])
+@pytest.mark.parametrize("negate", [0, 1])
+def test_every_grey_and_alpha_reads_as_nav2_reads_it(tmp_path, mode, negate, thresholds):
+    """All 65536 grey/alpha pairs, cell by cell, against nav2's Humble and Jazzy map_io."""
+    _ramp(tmp_path)
+    occ_t, free_t = thresholds
+    head = _YAML + f"mode: {mode}\nnegate: {negate}\n"
+    (tmp_path / "m.yaml").write_text(head + f"occupied_thresh: {occ_t}\nfree_thresh: {free_t}\n")
+    views = {}
+    for rule in ("jazzy", "humble"):
+        g = load_map(tmp_path / "m.yaml", alpha_rule=rule)
+        want_occ = np.zeros((256, 256), bool)
+        want_unk = np.zeros((256, 256), bool)
+        for alpha in range(256):
+            for grey in range(256):
+                cell = _nav2_cell([grey] * 3, alpha, 255, mode, negate, occ_t, free_t, rule)
+                want_occ[alpha, grey], want_unk[alpha, grey] = _forestnav_view(cell, mode)
+        bad = np.argwhere(g.meta["unknown"] != want_unk)
+        assert len(bad) == 0, f"{rule}: {len(bad)} cells differ, first (alpha, grey) {bad[0]}"
+        np.testing.assert_array_equal(g.occupancy, want_occ | want_unk)
+        views[rule] = g.meta["unknown"]
+    if mode == "raw":  # alpha plays no part in raw mode, under either rule
+        np.testing.assert_array_equal(views["jazzy"], views["humble"])
+    else:
+        assert views["jazzy"][:255].all()  # Jazzy: alpha below 255 is unknown
+        # Humble averages the alpha into the grey in trinary mode (even an opaque one), so
+        # the rules part there; in scale mode both make translucent pixels unknown
+        differ = views["jazzy"] != views["humble"]
+        assert differ[:255].any() == differ[255].any() == (mode == "trinary")
+
+
+def test_alpha_rule_is_checked(tmp_path):
+    _ramp(tmp_path)
+    (tmp_path / "m.yaml").write_text(_YAML + "alpha_rule: noetic\n")
+    with pytest.raises(MapFormatError, match=r"m\.yaml: 'alpha_rule' must be one of humble, iron"):
+        load_map(tmp_path / "m.yaml")
+    (tmp_path / "m.yaml").write_text(_YAML)
+    with pytest.raises(InvalidParameterError, match="alpha_rule must be one of humble"):
+        load_map(tmp_path / "m.yaml", alpha_rule=3)
+    with pytest.raises(InvalidParameterError, match="'alpha_rule' does not apply to images"):
+        load_map(tmp_path / "m.png", alpha_rule="humble")
+
+
+def test_maps_forestnav_writes_read_the_same_under_both_rules(tmp_path):
+    occ = np.zeros((4, 5), bool)
+    occ[1, 2] = True
+    unknown = np.zeros((4, 5), bool)
+    unknown[3] = True
+    save_ros_yaml(GridMap(occ | unknown, 0.5, (1.0, 2.0)), tmp_path / "w.yaml", unknown=unknown)
+    for rule in ("jazzy", "humble"):
+        g = load_map(tmp_path / "w.yaml", alpha_rule=rule)
+        np.testing.assert_array_equal(g.meta["unknown"], unknown)
+        np.testing.assert_array_equal(g.occupancy, occ | unknown)
 
 
 @pytest.mark.parametrize(

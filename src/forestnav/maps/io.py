@@ -28,7 +28,8 @@ Formats
 Pixels
 ------
 Every reader sees a pixel as its *shade* ``s = (R + G + B) / (3 maxval)`` in [0, 1]
-(the plain mean of the colour samples, as ROS map_server takes it, not luma) and,
+(the plain mean of the colour samples, as ROS 1 and nav2 Humble take it; the jazzy
+rule of *ROS modes* takes a luma instead) and,
 when the image has one, its alpha ``a``; ``maxval`` is the largest sample value, so
 16-bit images are scaled, never clipped. Per Pillow mode:
 
@@ -50,12 +51,34 @@ against :func:`forestnav.limits.check_allocation` before any pixel is decoded.
 
 ROS modes
 ---------
-With ``s`` the shade above and ``a`` the alpha (both over maxval), nav2's map_io
-turns a pixel into an OccupancyGrid value; forestnav reads 0 as free, 100 as
-occupied and -1 as unknown (blocked); values 1..99 are blocked as unknown in scale
-mode and free in raw mode:
+nav2's map_io turns a pixel into an OccupancyGrid value; forestnav reads 0 as free,
+100 as occupied and -1 as unknown (blocked); values 1..99 are blocked as unknown in
+scale mode and free in raw mode. nav2 changed the rules in Jazzy, and a map with
+alpha reads differently before and after: the *alpha rule* (the YAML key
+``alpha_rule``, or the argument of :func:`load_grid` / ``read_ros_yaml``, which wins)
+says whose to follow, ``jazzy`` (nav2 Jazzy, Kilted and Rolling; the default; the
+names ``kilted`` and ``rolling`` are taken too) or ``humble`` (Humble and Iron;
+``iron`` too). The rule used is ``meta["alpha_rule"]``.
 
-* ``trinary`` (the default): ``s' = (R + G + B + A) / (4 maxval)`` when the image
+``jazzy``: nav2 converts the image to 8-bit grey ``g`` (a grey sample scaled to 8
+bits; a colour pixel's Rec. 601 luma as GraphicsMagick computes it,
+``(306 R + 601 G + 117 B) / 1024``) and works in single precision:
+
+* ``trinary``: ``p = g / 255`` when ``negate`` else ``1 - g / 255``;
+  ``p >= occupied_thresh`` occupied, ``p <= free_thresh`` free (the thresholds
+  cast to single precision), else unknown. Every pixel with alpha below 255 is
+  unknown.
+* ``scale``: as trinary, and a ``p`` between the thresholds gets the cost
+  ``round(100 (p - free_thresh) / (occupied_thresh - free_thresh))`` (single
+  precision, half away from zero): 0 is free, 100 occupied, any other cost blocked.
+  Alpha below 255 is unknown.
+* ``raw``: ``g`` is the occupancy itself, 0-100, anything else unknown; ``negate``
+  and alpha are ignored.
+
+``humble``: with ``s`` the shade above and ``a`` the alpha (both over maxval), in
+double precision:
+
+* ``trinary``: ``s' = (R + G + B + A) / (4 maxval)`` when the image
   has an alpha channel (nav2 averages the alpha in "to preserve existing
   behavior"; so a transparent white pixel has ``p = 0.25``, unknown under the usual
   thresholds), else ``s' = s``. ``p = s'`` when ``negate`` else ``1 - s'``;
@@ -67,6 +90,9 @@ mode and free in raw mode:
 * ``raw``: the value ``round(255 s)`` is the occupancy itself; ``negate`` and alpha
   are ignored, as in nav2. 0-99 are free (nav2's costmap default lethal threshold
   is 100), 100 occupied, 101-255 unknown.
+
+The maps forestnav writes (grey 0, 205, 254, no alpha, the default thresholds)
+read the same under both rules.
 
 The YAML is checked where nav2 would load nonsense: ``resolution`` within
 1e-9..1e9 m and the map's span within 1e9 m; ``origin`` two or three finite numbers
@@ -147,7 +173,7 @@ _READERS: dict[str, Callable[..., GridMap]] = {
     "image": read_image,
 }
 _OPTIONS = {
-    "yaml": (),
+    "yaml": ("alpha_rule",),
     "movingai": ("resolution",),
     "npy": ("resolution",),
     "image": ("resolution", "origin", "threshold"),
@@ -221,8 +247,9 @@ def load_grid(path: str | os.PathLike[str], **options: Any) -> GridMap:
         ``.yaml``/``.yml`` (ROS), ``.map`` (Moving AI), ``.npy``, or an image.
     options
         Passed to the reader: ``resolution`` (Moving AI, ``.npy``, images),
-        ``origin`` and ``threshold`` (images). An option the chosen reader does
-        not take raises :class:`~forestnav.errors.InvalidParameterError`.
+        ``origin`` and ``threshold`` (images), ``alpha_rule`` (ROS YAML:
+        ``"jazzy"`` or ``"humble"``, see *ROS modes*). An option the chosen
+        reader does not take raises :class:`~forestnav.errors.InvalidParameterError`.
 
     Examples
     --------

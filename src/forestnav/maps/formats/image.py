@@ -60,6 +60,23 @@ class _Pixels:
     total: NDArray[np.unsignedinteger[Any]]
     alpha: NDArray[np.unsignedinteger[Any]] | None
     maxval: int
+    #: colour images only: their 8-bit grey by :func:`_luma8` (``None`` for grey images)
+    luma: NDArray[np.uint8] | None = None
+
+    @property
+    def grey8(self) -> NDArray[np.uint8]:
+        """The 8-bit grey of every pixel as nav2 Jazzy reads it (its grayscale conversion).
+
+        A grey sample ``v`` scaled to 8 bits, ``255 v // maxval`` (``v // 257`` for
+        16-bit images, ``v`` itself for 8-bit ones); a colour pixel's luma
+        (:func:`_luma8`). Alpha is not included.
+        """
+        if self.luma is not None:
+            return self.luma
+        v = self.total // np.uint32(3)
+        if self.maxval == 255:
+            return v.astype(np.uint8)
+        return (v.astype(np.uint64) * 255 // self.maxval).astype(np.uint8)
 
     @property
     def shade(self) -> NDArray[np.float64]:
@@ -72,6 +89,25 @@ class _Pixels:
         if self.alpha is None:
             return np.zeros(self.total.shape, bool)
         return self.alpha < self.maxval
+
+
+def _luma8(rgb: NDArray[Any], maxval: int) -> NDArray[np.uint8]:
+    """The 8-bit grey of colour samples ``(..., 3)`` as GraphicsMagick's grayscale conversion.
+
+    nav2 Jazzy converts a map image to grey with GraphicsMagick before it reads it:
+    the samples are taken to 16-bit quanta, weighted by Rec. 601's
+    ``(306 R + 601 G + 117 B) / 1024`` (integer, rounded down) and scaled back to
+    8 bits by ``// 257``. A grey pixel (R = G = B) keeps its value exactly.
+    """
+    y = np.zeros(rgb.shape[:-1], dtype=np.uint32)  # at most 1024 * 65535: fits 32 bits
+    for i, weight in enumerate((306, 601, 117)):  # one channel's quanta at a time
+        q = rgb[..., i].astype(np.uint32) * np.uint32(65535)
+        q //= np.uint32(maxval)
+        q *= np.uint32(weight)
+        y += q
+    y >>= np.uint32(10)
+    y //= np.uint32(257)
+    return y.astype(np.uint8)
 
 
 #: bytes per pixel of the readers' arrays after decoding: the sum of the samples
@@ -217,9 +253,10 @@ def _netpbm_pixels(p: Path, data: bytes) -> _Pixels:
             f"{p}: {name} sample {int(samples.max())} exceeds the header's maxval {maxval}"
         )
     if channels == 3:
-        total = samples.reshape(h, w, 3).sum(axis=2, dtype=_total_dtype(maxval))
-    else:
-        total = (samples.reshape(h, w) * np.uint32(3)).astype(_total_dtype(maxval))
+        rgb = samples.reshape(h, w, 3)
+        total = rgb.sum(axis=2, dtype=_total_dtype(maxval))
+        return _Pixels(total, None, maxval, _luma8(rgb, maxval))
+    total = (samples.reshape(h, w) * np.uint32(3)).astype(_total_dtype(maxval))
     return _Pixels(total, None, maxval)
 
 
@@ -335,9 +372,11 @@ def _pil_arrays(p: Path, img: Image.Image) -> _Pixels:
     if mode == "LA":
         return _Pixels(a[..., 0].astype(np.uint16) * np.uint16(3), a[..., 1].astype(np.uint16), 255)
     if mode == "RGB":
-        return _Pixels(a.sum(axis=2, dtype=np.uint16), None, 255)
+        return _Pixels(a.sum(axis=2, dtype=np.uint16), None, 255, _luma8(a, 255))
     if mode == "RGBA":
-        return _Pixels(a[..., :3].sum(axis=2, dtype=np.uint16), a[..., 3].astype(np.uint16), 255)
+        rgb = a[..., :3]
+        total = rgb.sum(axis=2, dtype=np.uint16)
+        return _Pixels(total, a[..., 3].astype(np.uint16), 255, _luma8(rgb, 255))
     if mode.startswith("I;16") or (mode == "I" and img.format == "PNG"):
         v = a.astype(np.int64)
         if v.size and (v.min() < 0 or v.max() > 65535):

@@ -2,8 +2,12 @@
 
 The YAML (``image``, ``resolution``, ``origin``, ``negate``, ``occupied_thresh``,
 ``free_thresh``, ``mode``) is read as nav2_map_server reads it; the rules per mode
-are in :mod:`forestnav.maps.io` (*ROS modes*). forestnav also writes and reads
-``crs``, ``inflation_m``, ``raw_image``, ``inflation_rule`` and ``ground_model``.
+are in :mod:`forestnav.maps.io` (*ROS modes*). nav2 changed them in Jazzy: the
+``alpha_rule`` (:data:`ALPHA_RULES`, the YAML key or the reader's argument) says
+whose to follow, ``jazzy`` (Jazzy, Kilted, Rolling: any pixel with alpha below
+255 is unknown; the default) or ``humble`` (Humble, Iron: alpha averaged into
+the grey in trinary mode). forestnav also writes and reads ``crs``,
+``inflation_m``, ``raw_image``, ``inflation_rule`` and ``ground_model``.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import yaml
 from numpy.typing import NDArray
 
 from forestnav.errors import (
+    InvalidParameterError,
     MapFormatError,
 )
 from forestnav.fileio import OutputSet
@@ -33,12 +38,38 @@ from forestnav.maps.formats._read import (
     _short,
     parse_yaml,
 )
-from forestnav.maps.formats.image import _read_pixels, _write_image
+from forestnav.maps.formats.image import _Pixels, _read_pixels, _write_image
 from forestnav.maps.grid import GridMap
 from forestnav.maps.terrain import ground_files, ground_from_yaml, stage_ground
 
 #: the YAML key ``inflation_rule`` of a map whose inflation keeps whole cells clear
 INFLATION_RULE = "cells"
+
+#: nav2 release -> the pixel rules of its map_io that forestnav follows (``alpha_rule``)
+ALPHA_RULES = {
+    "humble": "humble",
+    "iron": "humble",
+    "jazzy": "jazzy",
+    "kilted": "jazzy",
+    "rolling": "jazzy",
+}
+
+#: the rule of current nav2 (Jazzy and later), taken when neither the YAML nor the caller names one
+DEFAULT_ALPHA_RULE = "jazzy"
+
+
+def check_alpha_rule(value: Any, where: str = "alpha_rule") -> str:
+    """``value`` as a rule name of :data:`ALPHA_RULES` (``humble`` or ``jazzy``), else raise.
+
+    Raises :class:`~forestnav.errors.InvalidParameterError` naming ``where``.
+    """
+    name = value.strip().lower() if isinstance(value, str) else None
+    if name not in ALPHA_RULES:
+        raise InvalidParameterError(
+            f"{where} must be one of {', '.join(ALPHA_RULES)} (the nav2 release whose map "
+            f"loader to follow), got {_short(value)}"
+        )
+    return ALPHA_RULES[name]
 
 
 def _yaml_float(doc: dict[str, Any], key: str, default: float | None, p: Path) -> float:
@@ -119,8 +150,13 @@ def _yaml_image(doc: dict[str, Any], key: str, p: Path) -> Path:
     return _beside(p, name)
 
 
-def read_ros_yaml(path: str | os.PathLike[str]) -> GridMap:
+def read_ros_yaml(path: str | os.PathLike[str], *, alpha_rule: str | None = None) -> GridMap:
     """Read a ROS map_server YAML file and its image (see the module docstring).
+
+    ``alpha_rule`` (``"jazzy"`` or ``"humble"``, or a release of :data:`ALPHA_RULES`)
+    reads the image as that nav2 release does; without it the YAML's key
+    ``alpha_rule`` decides, else :data:`DEFAULT_ALPHA_RULE`. The rule used is
+    ``meta["alpha_rule"]``.
 
     Examples
     --------
@@ -155,8 +191,9 @@ def read_ros_yaml(path: str | os.PathLike[str]) -> GridMap:
     negate = _yaml_negate(doc, p)
     occ_t, free_t = _yaml_thresholds(doc, p)
     mode = _yaml_mode(doc, p)
+    rule = _yaml_alpha_rule(doc, p, alpha_rule)
     img_path = _yaml_image(doc, "image", p)
-    occ, unknown = _ros_pixels(img_path, mode, negate, occ_t, free_t)
+    occ, unknown = _ros_pixels(img_path, mode, negate, occ_t, free_t, rule)
     _check_extent(p, res, occ.shape)
     inflation = _yaml_float(doc, "inflation_m", 0.0, p)
     if inflation < 0:
@@ -164,7 +201,7 @@ def read_ros_yaml(path: str | os.PathLike[str]) -> GridMap:
     obstacles = None
     if "raw_image" in doc:
         raw_occ, raw_unknown = _ros_pixels(
-            _yaml_image(doc, "raw_image", p), mode, negate, occ_t, free_t
+            _yaml_image(doc, "raw_image", p), mode, negate, occ_t, free_t, rule
         )
         if raw_occ.shape != occ.shape:
             raise MapFormatError(
@@ -182,7 +219,7 @@ def read_ros_yaml(path: str | os.PathLike[str]) -> GridMap:
     ground = None
     if doc.get("ground_model") is not None:
         ground = ground_from_yaml(doc["ground_model"], p, crs)
-    meta = {"source": str(p), "format": "ros", "unknown": unknown, "yaml": doc}
+    meta = {"source": str(p), "format": "ros", "unknown": unknown, "yaml": doc, "alpha_rule": rule}
     return GridMap(
         occ | unknown,
         res,
@@ -195,13 +232,34 @@ def read_ros_yaml(path: str | os.PathLike[str]) -> GridMap:
     )
 
 
+def _yaml_alpha_rule(doc: dict[str, Any], p: Path, given: str | None) -> str:
+    """The caller's rule, else the YAML's ``alpha_rule``, else :data:`DEFAULT_ALPHA_RULE`."""
+    if given is not None:
+        return check_alpha_rule(given)
+    if "alpha_rule" not in doc:
+        return DEFAULT_ALPHA_RULE
+    try:
+        return check_alpha_rule(doc["alpha_rule"], "'alpha_rule'")
+    except InvalidParameterError as exc:
+        raise MapFormatError(f"{p}: {exc}") from None
+
+
 def _ros_pixels(
-    img_path: Path, mode: str, negate: int, occ_t: float, free_t: float
+    img_path: Path, mode: str, negate: int, occ_t: float, free_t: float, rule: str
 ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
     """The occupied and unknown masks of a ROS map image, read as nav2's map_io reads it."""
     px = _read_pixels(img_path)
+    if rule == "jazzy":
+        return _jazzy_cells(px, mode, negate, occ_t, free_t)
+    return _humble_cells(px, mode, negate, occ_t, free_t)
+
+
+def _humble_cells(
+    px: _Pixels, mode: str, negate: int, occ_t: float, free_t: float
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    """nav2 Humble and Iron: a double shade, strict thresholds, alpha averaged in (trinary)."""
     if mode == "trinary" and px.alpha is not None:
-        # nav2 (like ROS 1 map_server) averages the alpha in with R, G, B in trinary mode
+        # Humble (like ROS 1 map_server) averages the alpha in with R, G, B in trinary mode
         shade = (px.total + px.alpha) / (4.0 * px.maxval)
     else:
         shade = px.shade
@@ -221,6 +279,44 @@ def _ros_pixels(
         occ[band] = grade == 100
     unknown = ~(occ | free)
     if mode == "scale":
+        transparent = px.transparent
+        unknown |= transparent
+        occ &= ~transparent
+    return occ, unknown
+
+
+def _jazzy_cells(
+    px: _Pixels, mode: str, negate: int, occ_t: float, free_t: float
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    """nav2 Jazzy, Kilted, Rolling: 8-bit grey in float32, closed thresholds, alpha < 255 unknown.
+
+    nav2 converts the image to 8-bit grey (:attr:`_Pixels.grey8`), divides by 255
+    in single precision and compares with the thresholds cast to single
+    precision: ``p >= occupied_thresh`` occupied, ``p <= free_thresh`` free. Scale
+    mode grades the rest as ``round(100 (p - free) / (occ - free))`` in single
+    precision, rounded half away from zero. In trinary and scale mode every pixel
+    with alpha below 255 is unknown; raw mode takes the grey as the value (0..100,
+    anything else unknown) and ignores negate and alpha.
+    """
+    grey = px.grey8
+    if mode == "raw":  # nav2 casts the grey to int8: 128..255 wrap below 0, unknown too
+        return grey == 100, grey > 100
+    f32 = np.float32
+    prob = grey.astype(f32) / f32(255.0)
+    if not negate:
+        prob = f32(1.0) - prob
+    occ_f, free_f = f32(occ_t), f32(free_t)
+    free = prob <= free_f
+    occ = (prob >= occ_f) & ~free  # nav2 applies the free cells last
+    if mode == "scale":
+        band = (prob > free_f) & (prob < occ_f)
+        scaled = (prob[band] - free_f) / (occ_f - free_f) * f32(100.0)
+        whole = np.trunc(scaled)
+        grade = whole + (scaled - whole >= f32(0.5))  # std::round: half away from zero
+        free[band] = grade == 0
+        occ[band] = grade == 100
+    unknown = ~(occ | free)
+    if px.alpha is not None:
         transparent = px.transparent
         unknown |= transparent
         occ &= ~transparent
