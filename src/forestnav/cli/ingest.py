@@ -31,6 +31,7 @@ from forestnav.fileio import OutputSet
 from forestnav.maps import stage_voxel_map
 from forestnav.maps.terrain import horizontal_unit
 from forestnav.pointcloud.formats.octomap import octomap_bytes
+from forestnav.pointcloud.info import cell_warning, suggest_cell
 from forestnav.pointcloud.ingest import (
     IngestConfig,
     IngestResult,
@@ -417,6 +418,9 @@ def _run(args: argparse.Namespace) -> int:
         if octomap is not None:
             files.write_bytes(octomap, octomap_bytes(result.voxels, offset=offset))
         written = files.commit()
+    warning = cell_warning(result.grid.resolution, suggest_cell(result.band_xyz))
+    if warning is not None:
+        print(f"forestnav ingest: warning: {warning}", file=sys.stderr)
     if not args.quiet:
         print(format_report(result.report))
         print(_summary(result, out, written))

@@ -35,6 +35,7 @@ _COMMANDS: dict[str, tuple[str, str, str, str]] = {
         "add_ingest_parser",
         "run_ingest",
     ),
+    "info": ("describe a point cloud and suggest ingest settings", "info", "add_parser", "run"),
     "reproduce": (
         "reproduce the paper's experiments (Tables 1-3)",
         "reproduce",

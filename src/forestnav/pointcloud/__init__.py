@@ -11,6 +11,8 @@ Layout
 * :mod:`~forestnav.pointcloud.raster`: voxels to a 2D grid, coverage, morphology.
 * :mod:`~forestnav.pointcloud.ingest`: the chain as a list of named stages;
   :func:`ingest` runs it and :func:`build_forest_grid` is the paper's TLS setting.
+* :mod:`~forestnav.pointcloud.info`: what a cloud holds and the cell and band it
+  suggests (:func:`cloud_info`, ``forestnav info``).
 * :mod:`~forestnav.pointcloud.preview`: preview images (imported on demand: it
   needs matplotlib).
 """
@@ -44,6 +46,7 @@ from forestnav.pointcloud.ground import (
     ground_model,
     height_above_ground,
 )
+from forestnav.pointcloud.info import CloudInfo, cloud_info, suggest_cell
 from forestnav.pointcloud.ingest import (
     IngestConfig,
     IngestResult,
@@ -66,6 +69,7 @@ from forestnav.pointcloud.voxel import VoxelGrid, voxelize
 
 __all__ = [
     "CLOUD_EXTENSIONS",
+    "CloudInfo",
     "GridFrame",
     "GroundModel",
     "IngestConfig",
@@ -77,6 +81,7 @@ __all__ = [
     "bounds_mask",
     "build_forest_grid",
     "close_obstacles",
+    "cloud_info",
     "coverage_mask",
     "estimate_ground",
     "fill_enclosed_holes",
@@ -98,6 +103,7 @@ __all__ = [
     "rerasterize",
     "save_ingest",
     "statistical_outlier_mask",
+    "suggest_cell",
     "voxelize",
     "write_las",
     "write_octomap",
