@@ -39,8 +39,17 @@ class PointCloud:
         (``"EPSG:26912"`` or WKT), or ``None`` for a local frame.
     source
         Where the cloud came from (a file path), for messages and map metadata.
+    return_number, number_of_returns
+        Optional ``(N,)`` pulse returns as LAS records them: this return's number
+        and the pulse's count (1-15 in LAS 1.4; older files may hold 0).
+    gps_time
+        Optional ``(N,)`` GPS time of each return (LAS: seconds of the GPS week,
+        or adjusted standard GPS time).
+    rgb
+        Optional ``(N, 3)`` red, green, blue as 16-bit values (LAS's convention).
 
-    The arrays are exposed read-only; filtering makes new clouds with :meth:`subset`.
+    The arrays are exposed read-only; filtering makes new clouds with :meth:`subset`,
+    which keeps every per-point attribute.
 
     Examples
     --------
@@ -57,6 +66,10 @@ class PointCloud:
     intensity: NDArray[Any] | None = None
     crs: str | None = None
     source: str | None = None
+    return_number: NDArray[np.uint8] | None = None
+    number_of_returns: NDArray[np.uint8] | None = None
+    gps_time: NDArray[np.float64] | None = None
+    rgb: NDArray[np.uint16] | None = None
 
     def __post_init__(self) -> None:
         xyz = np.asarray(self.xyz, dtype=np.float64)
@@ -78,13 +91,14 @@ class PointCloud:
             )
         object.__setattr__(self, "xyz", _readonly(np.ascontiguousarray(xyz)))
         n = len(xyz)
-        for name, dtype in (("classification", np.uint8), ("intensity", None)):
+        for name, dtype in _PER_POINT:
             arr = getattr(self, name)
             if arr is None:
                 continue
             a = np.asarray(arr) if dtype is None else np.asarray(arr).astype(dtype, copy=False)
-            if a.shape != (n,):
-                raise PointCloudError(f"{name} must have shape ({n},), got {a.shape}")
+            want = (n, 3) if name == "rgb" else (n,)
+            if a.shape != want:
+                raise PointCloudError(f"{name} must have shape {want}, got {a.shape}")
             object.__setattr__(self, name, _readonly(a))
 
     def __len__(self) -> int:
@@ -101,26 +115,37 @@ class PointCloud:
         hi = self.xyz.max(axis=0)
         return (float(lo[0]), float(lo[1]), float(lo[2]), float(hi[0]), float(hi[1]), float(hi[2]))
 
+    def attributes(self) -> dict[str, NDArray[Any]]:
+        """The per-point attributes the cloud has (classification, intensity, returns, ...)."""
+        return {
+            name: getattr(self, name) for name, _ in _PER_POINT if getattr(self, name) is not None
+        }
+
     def subset(self, keep: ArrayLike) -> PointCloud:
-        """Return the points selected by a boolean mask or an index array."""
+        """Return the points selected by a boolean mask or an index array (all attributes)."""
         k = np.asarray(keep)
-        return PointCloud(
-            self.xyz[k],
-            None if self.classification is None else self.classification[k],
-            None if self.intensity is None else self.intensity[k],
-            self.crs,
-            self.source,
-        )
+        picked = {name: a[k] for name, a in self.attributes().items()}
+        return PointCloud(self.xyz[k], crs=self.crs, source=self.source, **picked)
 
     def with_xyz(self, xyz: ArrayLike) -> PointCloud:
         """Return a cloud with the same attributes and new coordinates (same N)."""
         return PointCloud(
             np.asarray(xyz, dtype=np.float64),
-            self.classification,
-            self.intensity,
-            self.crs,
-            self.source,
+            crs=self.crs,
+            source=self.source,
+            **self.attributes(),
         )
+
+
+#: The per-point attributes of :class:`PointCloud` and their dtypes (``None``: as given).
+_PER_POINT: tuple[tuple[str, Any], ...] = (
+    ("classification", np.uint8),
+    ("intensity", None),
+    ("return_number", np.uint8),
+    ("number_of_returns", np.uint8),
+    ("gps_time", np.float64),
+    ("rgb", np.uint16),
+)
 
 
 def _readonly(a: NDArray[Any]) -> NDArray[Any]:

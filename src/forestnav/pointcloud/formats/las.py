@@ -2,7 +2,9 @@
 
 Read in chunks so that large files never need a second full-size copy. The CRS of
 the header (GeoTIFF keys or WKT VLR) is kept as ``"EPSG:n"`` when it has an EPSG
-code, else as WKT; classification and intensity are kept.
+code, else as WKT; classification, intensity, the return number and number of
+returns are kept, and GPS time and RGB when the point format has them. The
+writer writes all of them back (LAS 1.4, point format 6, or 7 with RGB).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from forestnav.errors import PointCloudError
 from forestnav.fileio import atomic_write
@@ -23,7 +26,7 @@ from forestnav.limits import check_allocation
 from forestnav.pointcloud.cloud import PointCloud
 from forestnav.pointcloud.formats._common import _check_file, _no_points, _open_error
 
-__all__ = ["check_las_header", "read_las", "write_las"]
+__all__ = ["check_las_header", "las_returns", "read_las", "write_las"]
 
 
 def _crs_string(header: Any) -> str | None:
@@ -257,13 +260,17 @@ def read_las(
     declared = check_las_header(start, file_size, p)
 
     (record_len,) = struct.unpack_from("<H", start, 105)
+    fmt = start[104] & 0x3F  # bits 6-7 mark a LAZ file
+    has_gps, has_rgb = fmt in _GPS_FORMATS, fmt in _RGB_FORMATS
     check_allocation(
         float(min(declared, chunk_size)) * record_len * 2.0,
         f"decoding chunks of {min(declared, chunk_size)} points of {record_len} bytes of {p.name}",
         hint="use a smaller chunk_size",
     )
+    # xyz 24, classification 1, intensity 2, the two return counts 2, GPS time 8, RGB 6
+    per_point = 29.0 + 8.0 * has_gps + 6.0 * has_rgb
     check_allocation(
-        float(declared) * 27.0,
+        float(declared) * per_point,
         f"the {declared} points declared by {p.name}",
         hint="crop or thin the cloud first (e.g. with PDAL or lastools)",
     )
@@ -279,6 +286,10 @@ def read_las(
             xyz = np.empty((n, 3), dtype=np.float64)
             cls = np.empty(n, dtype=np.uint8)
             inten = np.empty(n, dtype=np.uint16)
+            ret = np.empty(n, dtype=np.uint8)
+            nret = np.empty(n, dtype=np.uint8)
+            gps = np.empty(n, dtype=np.float64) if has_gps else None
+            rgb = np.empty((n, 3), dtype=np.uint16) if has_rgb else None
             i = 0
             for chunk in reader.chunk_iterator(chunk_size):
                 m = len(chunk)
@@ -291,6 +302,14 @@ def read_las(
                 xyz[i : i + m, 2] = chunk.z
                 cls[i : i + m] = chunk.classification
                 inten[i : i + m] = chunk.intensity
+                ret[i : i + m] = chunk.return_number
+                nret[i : i + m] = chunk.number_of_returns
+                if gps is not None:
+                    gps[i : i + m] = chunk.gps_time
+                if rgb is not None:
+                    rgb[i : i + m, 0] = chunk.red
+                    rgb[i : i + m, 1] = chunk.green
+                    rgb[i : i + m, 2] = chunk.blue
                 i += m
                 if progress is not None:
                     progress(i, n)
@@ -317,7 +336,25 @@ def read_las(
         raise PointCloudError(
             f"{p}: header promises {n} points but only {i} could be read; the file is truncated"
         )
-    return PointCloud(xyz, cls, inten, crs, str(p))
+    return PointCloud(
+        xyz,
+        cls,
+        inten,
+        crs,
+        str(p),
+        return_number=ret,
+        number_of_returns=nret,
+        gps_time=gps,
+        rgb=rgb,
+    )
+
+
+#: LAS point formats with a GPS time, and with RGB (ASPRS LAS 1.4 R15, section 2.6).
+_GPS_FORMATS = frozenset({1, 3, 4, 5, 6, 7, 8, 9, 10})
+_RGB_FORMATS = frozenset({2, 3, 5, 7, 8, 10})
+
+#: The largest return number and number of returns of LAS 1.4's point formats 6-10.
+_MAX_RETURNS = 15
 
 
 def _first_line(exc: BaseException) -> str:
@@ -344,18 +381,42 @@ def _add_wkt1_crs(header: Any, crs: str) -> None:
     header.global_encoding.wkt = True
 
 
+def las_returns(cloud: PointCloud) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
+    """The return number and number of returns that :func:`write_las` writes, each 1-15.
+
+    LAS 1.4 (point formats 6-10) numbers a pulse's returns from 1 to 15, and a
+    return's number is at most its pulse's count. A cloud without returns
+    (PLY, PCD, XYZ) is one return per pulse (1 of 1); a 0, which older files
+    hold for "not recorded", becomes 1; counts above 15 are 15; a count below
+    its return's number is raised to that number.
+    """
+    n = len(cloud)
+    ret = np.ones(n, np.uint8) if cloud.return_number is None else np.array(cloud.return_number)
+    cnt = (
+        np.ones(n, np.uint8)
+        if cloud.number_of_returns is None
+        else np.array(cloud.number_of_returns)
+    )
+    ret = np.clip(ret, 1, _MAX_RETURNS).astype(np.uint8)
+    cnt = np.maximum(np.clip(cnt, 1, _MAX_RETURNS), ret).astype(np.uint8)
+    return ret, cnt
+
+
 def write_las(cloud: PointCloud, path: str | os.PathLike[str], *, scale: float = 0.001) -> None:
-    """Write a LAS 1.4 (point format 6) or, for ``.laz``, a LAZ file.
+    """Write a LAS 1.4 file (point format 6, or 7 when the cloud has RGB), LAZ for ``.laz``.
 
     ``scale`` is the coordinate quantum in metres; offsets are the cloud's minimum.
     A ``crs`` is written as an OGC WKT (WKT1) VLR, as LAS 1.4 R15 specifies.
+    Classification, intensity, GPS time and RGB are written when the cloud has
+    them (GPS time 0 otherwise, as format 6 always holds one); the return number
+    and number of returns as :func:`las_returns` gives them (1-15).
     """
     import laspy
 
     p = Path(path)
     if len(cloud) == 0:
         raise PointCloudError("cannot write an empty point cloud")
-    header = laspy.LasHeader(point_format=6, version="1.4")
+    header = laspy.LasHeader(point_format=6 if cloud.rgb is None else 7, version="1.4")
     header.scales = np.array([scale, scale, scale])
     header.offsets = np.floor(cloud.xyz.min(axis=0))
     if cloud.crs:
@@ -364,10 +425,17 @@ def write_las(cloud: PointCloud, path: str | os.PathLike[str], *, scale: float =
     las.x = cloud.xyz[:, 0]
     las.y = cloud.xyz[:, 1]
     las.z = cloud.xyz[:, 2]
+    ret, cnt = las_returns(cloud)
+    las.return_number = ret
+    las.number_of_returns = cnt
     if cloud.classification is not None:
         las.classification = cloud.classification
     if cloud.intensity is not None:
         las.intensity = np.asarray(cloud.intensity).astype(np.uint16)
+    if cloud.gps_time is not None:
+        las.gps_time = cloud.gps_time
+    if cloud.rgb is not None:
+        las.red, las.green, las.blue = (cloud.rgb[:, i] for i in range(3))
     buf = io.BytesIO()
     las.write(buf, do_compress=p.suffix.lower() == ".laz")
     with atomic_write(p, "wb") as fh:
