@@ -30,7 +30,7 @@ from forestnav.errors import ForestnavError, InvalidParameterError
 from forestnav.fileio import OutputSet
 from forestnav.maps import stage_voxel_map
 from forestnav.maps.terrain import horizontal_unit
-from forestnav.pointcloud.formats.octomap import octomap_bytes
+from forestnav.pointcloud.formats.octomap import is_octomap_file, octomap_bytes
 from forestnav.pointcloud.info import cell_warning, suggest_cell
 from forestnav.pointcloud.ingest import (
     IngestConfig,
@@ -394,6 +394,15 @@ def _run(args: argparse.Namespace) -> int:
     preview = None if args.preview is None else _check_output(args.preview, (".png",), "--preview")
     octomap = None if args.octomap is None else _check_output(args.octomap, (".bt",), "--octomap")
     cfg = _config(args)
+    trees = [c for c in args.cloud if is_octomap_file(c)]
+    if trees and (len(args.cloud) > 1 or Path(args.cloud[0]).is_dir()):
+        raise InvalidParameterError(
+            f"{trees[0]} is an OctoMap: ingest it alone, not as a tile of a survey"
+        )
+    if trees and (args.voxel is not None or args.voxel_min is not None):
+        raise InvalidParameterError(
+            "--voxel and --voxel-min do not apply to an OctoMap .bt: its own leaves are the voxels"
+        )
     # Every target is checked before any work, and everything is written through one
     # OutputSet: a run that fails at any point leaves every existing file as it was.
     targets = ingest_targets(cfg, out) + [p for p in (preview, octomap) if p is not None]
@@ -418,7 +427,8 @@ def _run(args: argparse.Namespace) -> int:
         if octomap is not None:
             files.write_bytes(octomap, octomap_bytes(result.voxels, offset=offset))
         written = files.commit()
-    warning = cell_warning(result.grid.resolution, suggest_cell(result.band_xyz))
+    # a tree's cells are its own leaves; a cloud's are checked against its band's returns
+    warning = None if trees else cell_warning(result.grid.resolution, suggest_cell(result.band_xyz))
     if warning is not None:
         print(f"forestnav ingest: warning: {warning}", file=sys.stderr)
     if not args.quiet:

@@ -53,6 +53,7 @@ from forestnav.errors import PointCloudError
 from forestnav.maps.terrain import NormalisedCheck, horizontal_unit, split_crs
 from forestnav.pointcloud.cloud import PointCloud
 from forestnav.pointcloud.formats import read_cloud
+from forestnav.pointcloud.formats.octomap import OctoTree, is_octomap_file, read_octomap_tree
 from forestnav.pointcloud.ground import (
     GROUND_CLASSES,
     GroundModel,
@@ -420,7 +421,14 @@ def cloud_info(
     >>> info.points, info.ground_method, sorted(info.classes), info.suggestion.cell_m
     (11290, 'classified', [2, 5], 0.05)
     """
-    cloud = source if isinstance(source, PointCloud) else read_cloud(source)
+    tree = None
+    if isinstance(source, PointCloud):
+        cloud = source
+    elif is_octomap_file(source):  # its occupied leaves' centres, one point each
+        tree = read_octomap_tree(source)
+        cloud = tree.cloud()
+    else:
+        cloud = read_cloud(source)
     name = (
         cloud.source or "in-memory cloud"
         if isinstance(source, PointCloud)
@@ -475,8 +483,18 @@ def cloud_info(
         band_m=band,
         band_returns=int(sel.sum()),
         band_reason=band_reason,
-        suggestion=suggest_cell(band_xyz),
+        suggestion=suggest_cell(band_xyz) if tree is None else _tree_cell(tree, len(band_xyz)),
     )
+
+
+def _tree_cell(tree: OctoTree, returns: int) -> CellSuggestion:
+    """An OctoMap's own leaves: ingest maps a tree on them (its cells are the tree's columns)."""
+    r = tree.resolution
+    reason = (
+        f"an OctoMap of {r:g} m leaves ({len(tree.occupied):,} occupied, {len(tree.free):,} "
+        f"free): ingest maps it on its own leaves, {r:g} m cells on the tree's lattice"
+    )
+    return CellSuggestion(r, 0, reason, returns, 1.0, r)
 
 
 def _ground_range(cloud: PointCloud, ground: GroundModel | None) -> tuple[float, float] | None:

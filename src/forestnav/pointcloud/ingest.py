@@ -32,6 +32,16 @@ stages in order and times each one into a :class:`StageReport`. The stages:
     farther than ``ground_window_m`` from every ground sample hold no data (NaN).
     Every cell keeps its gap, the distance to the nearest ground sample.
 
+An OctoMap ``.bt`` is ingested on the tree's own voxels: its occupied leaves are
+the voxels (``voxel_m`` becomes the tree's resolution and ``voxel_min_points``
+1, so the voxel and map cells are the tree's columns, their faces on its lattice;
+the default cell is the tree's resolution), the map covers every leaf, occupied
+or free, and a cell is known where every voxel of the band in its column is a
+leaf of the tree, free or occupied (:func:`tree_known_columns`); elsewhere it is
+unknown. The tree's z is taken as any cloud's (heights above the ground stage's
+ground; ``ground="none"`` for a tree whose z already is height above ground, as
+``forestnav ingest --octomap`` writes it).
+
 The ground stage also tells whether the cloud was already height-normalised
 (:func:`~forestnav.pointcloud.ground.normalised_check`; ``ground="none"`` says so
 by itself): its ground model is then flat whatever the terrain, which the map
@@ -70,6 +80,12 @@ from forestnav.pointcloud.filters import (
     statistical_outlier_mask,
 )
 from forestnav.pointcloud.formats import read_cloud
+from forestnav.pointcloud.formats.octomap import (
+    KEY_OFFSET,
+    OctoTree,
+    is_octomap_file,
+    read_octomap_tree,
+)
 from forestnav.pointcloud.ground import (
     GroundMethod,
     GroundModel,
@@ -106,6 +122,7 @@ __all__ = [
     "run_stages",
     "save_ingest",
     "stage_ingest",
+    "tree_known_columns",
 ]
 
 #: ``progress(stage, done, total)``: called during the long stages (read, radius outliers).
@@ -322,6 +339,9 @@ class IngestState:
         The DTM (``None`` for ``ground="none"``).
     normalised
         Whether the cloud's z were already heights above ground (the ground stage).
+    tree
+        The OctoMap read, when the input is a ``.bt`` (its leaves; ``cloud`` is
+        the occupied leaves' centres).
     candidates, heights
         Indices into ``cloud`` of the points near the band, and their heights above
         ground in metres (the band plus the outlier search margin).
@@ -339,6 +359,7 @@ class IngestState:
     cloud: PointCloud | None = None
     ground: GroundModel | None = None
     normalised: NormalisedCheck | None = None
+    tree: OctoTree | None = None
     candidates: NDArray[np.int64] | None = None
     heights: NDArray[np.float64] | None = None
     keep: NDArray[np.bool_] | None = None
@@ -434,6 +455,20 @@ def _read(state: IngestState) -> tuple[IngestState, StageNote]:
     if isinstance(source, PointCloud):
         cloud = source
         note = StageNote(points_out=len(cloud), detail="in-memory cloud", name="input")
+    elif is_octomap_file(source):
+        tree = read_octomap_tree(source)
+        cloud = tree.cloud()
+        r = tree.resolution
+        note = StageNote(
+            points_out=len(cloud),
+            detail=(
+                f"{Path(source).name}: OctoMap of {r:g} m leaves, {len(tree.occupied):,} occupied "
+                f"and {len(tree.free):,} free voxels; its leaves are the voxels"
+            ),
+        )
+        # the tree's leaves are the voxels: one point each, on the tree's lattice
+        config = replace(state.config, voxel_m=r, voxel_min_points=1)
+        return replace(state, cloud=cloud, tree=tree, config=config), note
     else:
         progress = state.progress
         cb = None if progress is None else (lambda d, t: progress("read", d, t))
@@ -684,6 +719,8 @@ def _extent(state: IngestState) -> tuple[float, float, float, float]:
     cfg = state.config
     if cfg.bounds is not None:
         return cfg.bounds
+    if state.tree is not None:
+        return state.tree.extent()
     return cloud_extent(state.need("cloud"))
 
 
@@ -711,22 +748,86 @@ def _rasterise(state: IngestState) -> tuple[IngestState, StageNote]:
             align_m=None if cfg.bounds is not None else cfg.voxel_m,
         )
     obstacles = rerasterize(state.need("fine"), frame)
-    unknown = ~coverage_mask(cloud.xyz, frame, cell_m=cfg.coverage_m)
+    if state.tree is not None:
+        known = tree_known_columns(state.tree, state.ground, cfg.band_m)
+        unknown = rerasterize(_unknown_columns(known, state.tree.resolution, frame), frame)
+    else:
+        unknown = ~coverage_mask(cloud.xyz, frame, cell_m=cfg.coverage_m)
     unknown &= ~obstacles  # a cell that shows an obstacle of the band is known
     where = (
         "over --bounds"
         if cfg.bounds is not None
+        else "over the tree's leaves"
+        if state.tree is not None
         else _extent_note(extent, state.need("band_xyz")[:, :2])
+    )
+    outside = (
+        "no leaf of the tree for some voxel of the band"
+        if state.tree is not None
+        else "outside the scan"
     )
     note = StageNote(
         occupied_fraction=float(obstacles.mean()),
         detail=(
             f"{frame.width}x{frame.height} cells of {frame.resolution:.4g} m {where}, origin "
             f"({frame.origin[0]:.3f}, {frame.origin[1]:.3f}); "
-            f"{100 * float(unknown.mean()):.1f}% unknown (outside the scan)"
+            f"{100 * float(unknown.mean()):.1f}% unknown ({outside})"
         ),
     )
     return replace(state, frame=frame, obstacles=obstacles, unknown=unknown), note
+
+
+def tree_known_columns(
+    tree: OctoTree, ground: GroundModel | None, band_m: tuple[float, float]
+) -> NDArray[np.int64]:
+    """``(K, 2)`` x/y keys of the tree's columns in which every voxel of the band is a leaf.
+
+    A voxel is in the band when its centre's height above ``ground`` (its z
+    without one) lies in ``band_m``, as the band stage takes the occupied
+    voxels' centres. A column is known when the tree holds a leaf, free or
+    occupied, for every such voxel of it; a column with a voxel of the band
+    that the tree never observed is not.
+    """
+    lo, hi = (float(v) for v in band_m)
+    res = tree.resolution
+    keys = np.vstack([tree.occupied, tree.free])
+    centres = tree.centres(keys)
+    h = centres[:, 2] if ground is None else ground.height_of(centres)
+    inb = (h >= lo) & (h <= hi)
+    cols, counts = np.unique(keys[inb, :2], axis=0, return_counts=True)
+    if len(cols) == 0:
+        return np.zeros((0, 2), np.int64)
+    xy = (cols - KEY_OFFSET + 0.5) * res
+    g = np.zeros(len(cols)) if ground is None else ground.elevation_at(xy)
+    # the z keys whose centres lie in the band over each column: the same arithmetic as
+    # the leaves' heights above, tried over a range one layer wider on each side
+    j0 = np.floor((lo + g) / res - 0.5).astype(np.int64) - 1
+    layers = int(math.ceil((hi - lo) / res)) + 3
+    expected = np.zeros(len(cols), np.int64)
+    for d in range(layers):
+        zc = (j0 + d + 0.5) * res
+        hz = zc - g
+        expected += (hz >= lo) & (hz <= hi)
+    return np.asarray(cols[(counts >= expected) & (expected > 0)], dtype=np.int64)
+
+
+def _unknown_columns(known: NDArray[np.int64], res: float, frame: GridFrame) -> GridMap:
+    """The tree's columns over ``frame`` at its resolution, ``True`` where not known."""
+    kx0 = math.floor(frame.origin[0] / res) + KEY_OFFSET
+    ky0 = math.floor(frame.origin[1] / res) + KEY_OFFSET
+    w = math.ceil((frame.origin[0] + frame.width * frame.resolution) / res) + KEY_OFFSET - kx0
+    h = math.ceil((frame.origin[1] + frame.height * frame.resolution) / res) + KEY_OFFSET - ky0
+    check_allocation(  # the mask, and rerasterize's indices of its unknown cells
+        float(w) * h * 40.0,
+        f"the tree's {w}x{h} columns of {res:g} m under the map",
+        hint="use --bounds",
+    )
+    unknown = np.ones((h, w), dtype=bool)
+    i, j = known[:, 0] - kx0, known[:, 1] - ky0
+    ok = (i >= 0) & (i < w) & (j >= 0) & (j < h)
+    unknown[h - 1 - j[ok], i[ok]] = False
+    origin = ((kx0 - KEY_OFFSET) * res, (ky0 - KEY_OFFSET) * res)
+    return GridMap(unknown, res, origin)
 
 
 def _closing(state: IngestState) -> tuple[IngestState, StageNote]:
@@ -949,7 +1050,7 @@ def ingest(
         band_xyz=state.need("band_xyz"),
         ground=state.ground,
         report=reports,
-        config=cfg,
+        config=state.config,
         source=cloud.source,
         normalised=state.normalised,
     )

@@ -41,6 +41,7 @@ from forestnav.errors import PointCloudError
 from forestnav.limits import check_allocation, memory_limit
 from forestnav.maps.voxel import EDT_BYTES_PER_VOXEL, VoxelMap
 from forestnav.pointcloud.cloud import PointCloud
+from forestnav.pointcloud.formats.octomap import is_octomap_file
 from forestnav.pointcloud.ground import NormalisedCheck, ground_raster
 from forestnav.pointcloud.ingest import (
     STAGES,
@@ -239,6 +240,11 @@ def ingest_voxels(
     True
     """
     cfg = config or IngestConfig()
+    if not isinstance(source, PointCloud) and is_octomap_file(source):
+        raise PointCloudError(
+            f"{source} is an OctoMap, already a voxel map on its own lattice: plan on it as it "
+            "is (forestnav plan TREE.bt), or ingest it into a 2D map (without --3d)"
+        )
     state, reports = run_stages(VoxelIngestState(cfg, source, progress), STAGES_3D)
     assert isinstance(state, VoxelIngestState)
     cloud: PointCloud = state.need("cloud")

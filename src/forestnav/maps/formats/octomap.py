@@ -48,7 +48,15 @@ from forestnav.limits import MAX_COORDINATE, check_allocation
 from forestnav.maps.formats._read import _read_bytes
 from forestnav.maps.voxel import MAP_BYTES_PER_VOXEL, VoxelMap
 
-__all__ = ["DEPTH", "HEADER", "KEY_OFFSET", "decode_bt", "encode_bt", "read_voxel_octomap"]
+__all__ = [
+    "DEPTH",
+    "HEADER",
+    "KEY_OFFSET",
+    "decode_bt",
+    "decode_bt_leaves",
+    "encode_bt",
+    "read_voxel_octomap",
+]
 
 _OCCUPIED, _FREE, _INNER = 2, 1, 3  # two-bit child codes (high bit, low bit)
 
@@ -282,6 +290,23 @@ def decode_bt(data: bytes, path: Path) -> tuple[NDArray[np.int64], float]:
     return _expand(leaves, int(total)), res
 
 
+def decode_bt_leaves(data: bytes, path: Path) -> tuple[NDArray[np.int64], NDArray[np.int64], float]:
+    """``(occupied keys, free keys, resolution)`` of a ``.bt`` file, every leaf at the finest level.
+
+    Pruned blocks (occupied or free) expand to all their voxels, as in :func:`decode_bt`.
+    """
+    occ_keys, res = decode_bt(data, path)
+    # the same stream with the free (01) and occupied (10) child codes swapped: its
+    # "occupied" leaves are the free ones, walked by the same decoder
+    nl = data.find(b"\ndata\n")
+    free_keys = np.zeros((0, 3), np.int64)
+    if nl >= 0:
+        cut = nl + len(b"\ndata\n")
+        body = np.frombuffer(data, np.uint8, offset=cut)
+        free_keys, _ = decode_bt(data[:cut] + _SWAP[body].tobytes(), path)
+    return occ_keys, free_keys, res
+
+
 def read_voxel_octomap(
     path: str | os.PathLike[str],
     *,
@@ -317,15 +342,7 @@ def read_voxel_octomap(
     if len(o) != 3 or not all(math.isfinite(v) for v in o):
         raise InvalidParameterError(f"offset must be three finite numbers, got {offset!r}")
     data = _read_bytes(p, what="OctoMap file")
-    occ_keys, res = decode_bt(data, p)
-    # the same stream with the free (01) and occupied (10) child codes swapped: its
-    # "occupied" leaves are the free ones, walked by the same decoder
-    nl = data.find(b"\ndata\n")
-    free_keys = np.zeros((0, 3), np.int64)
-    if nl >= 0:
-        cut = nl + len(b"\ndata\n")
-        body = np.frombuffer(data, np.uint8, offset=cut)
-        free_keys, _ = decode_bt(data[:cut] + _SWAP[body].tobytes(), p)
+    occ_keys, free_keys, res = decode_bt_leaves(data, p)
     if len(occ_keys) == 0 and len(free_keys) == 0:
         raise MapFormatError(f"{p}: the OctoMap has no leaves")
     both = np.vstack([occ_keys, free_keys])

@@ -13,13 +13,23 @@ files cannot store it).
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import NDArray
 
 from forestnav.errors import InvalidParameterError, MapFormatError, PointCloudError
 from forestnav.fileio import atomic_write
-from forestnav.maps.formats.octomap import DEPTH, HEADER, KEY_OFFSET, decode_bt, encode_bt
+from forestnav.maps.formats._read import _read_bytes
+from forestnav.maps.formats.octomap import (
+    DEPTH,
+    HEADER,
+    KEY_OFFSET,
+    decode_bt,
+    decode_bt_leaves,
+    encode_bt,
+)
 from forestnav.pointcloud.cloud import PointCloud
 from forestnav.pointcloud.voxel import VoxelGrid
 
@@ -27,13 +37,78 @@ __all__ = [
     "DEPTH",
     "HEADER",
     "KEY_OFFSET",
+    "OctoTree",
     "decode_bt",
     "encode_bt",
+    "is_octomap_file",
     "octomap_available",
     "octomap_bytes",
     "read_octomap",
+    "read_octomap_tree",
     "write_octomap",
 ]
+
+
+@dataclass(frozen=True, eq=False)
+class OctoTree:
+    """An OctoMap's leaves at its finest level, for ingest on the tree's own voxels.
+
+    Attributes
+    ----------
+    occupied, free
+        ``(M, 3)`` and ``(F, 3)`` keys of the occupied and free finest voxels
+        (pruned blocks expanded): voxel ``k`` spans ``[(k - KEY_OFFSET) res,
+        (k - KEY_OFFSET + 1) res)`` on each axis, in the tree's frame.
+    resolution
+        The leaf edge, metres.
+    source
+        The file.
+    """
+
+    occupied: NDArray[np.int64]
+    free: NDArray[np.int64]
+    resolution: float
+    source: str
+
+    def centres(self, keys: NDArray[np.int64]) -> NDArray[np.float64]:
+        """``(N, 3)`` centres in metres of voxels given by their keys."""
+        return np.asarray((keys - KEY_OFFSET + 0.5) * self.resolution, dtype=np.float64)
+
+    def cloud(self) -> PointCloud:
+        """The centres of the occupied voxels as a point cloud (one point per voxel)."""
+        return PointCloud(self.centres(self.occupied), source=self.source)
+
+    def extent(self) -> tuple[float, float, float, float]:
+        """``(xmin, ymin, xmax, ymax)`` of every leaf's faces, occupied or free, metres."""
+        keys = np.vstack([self.occupied, self.free])
+        lo = (keys[:, :2].min(axis=0) - KEY_OFFSET) * self.resolution
+        hi = (keys[:, :2].max(axis=0) - KEY_OFFSET + 1) * self.resolution
+        return (float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
+
+
+def is_octomap_file(path: str | os.PathLike[str]) -> bool:
+    """True for a ``.bt`` name, or a file that starts with OctoMap's binary header."""
+    p = Path(path)
+    if p.suffix.lower() == ".bt":
+        return True
+    try:
+        with p.open("rb") as fh:
+            return fh.read(len(HEADER)) == HEADER.encode("ascii")
+    except OSError:
+        return False
+
+
+def read_octomap_tree(path: str | os.PathLike[str]) -> OctoTree:
+    """Read an OctoMap ``.bt`` file's occupied and free leaves (see :class:`OctoTree`)."""
+    p = Path(path)
+    try:
+        data = _read_bytes(p, what="OctoMap file")
+        occupied, free, res = decode_bt_leaves(data, p)
+    except MapFormatError as exc:
+        raise PointCloudError(str(exc)) from None
+    if len(occupied) == 0:
+        raise PointCloudError(f"{p}: the OctoMap has no occupied voxels")
+    return OctoTree(occupied, free, float(res), str(p))
 
 
 def octomap_available() -> bool:
