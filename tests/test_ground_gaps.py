@@ -205,9 +205,13 @@ def test_a_gap_grid_of_other_cells_is_refused(tmp_path: Path) -> None:
     small = GroundRaster(np.zeros((2, 2)), g.resolution, g.origin)
     with (tmp_path / "map.ground.gap.asc").open("w") as fh:
         write_esri_ascii(small, fh)
-    with pytest.raises(MapFormatError, match="does not share the ground grid's cells"):
+    with pytest.raises(MapFormatError, match=r"map\.ground\.gap\.asc is not the one this map"):
         load_map(out)
     doc = yaml.safe_load(out.read_text())
+    del doc["ground_model"]["sha256"]  # as a map written before the digests
+    out.write_text(yaml.safe_dump(doc))
+    with pytest.raises(MapFormatError, match="does not share the ground grid's cells"):
+        load_map(out)
     doc["ground_model"]["normalised"] = "yes"
     out.write_text(yaml.safe_dump(doc))
     with pytest.raises(MapFormatError, match="normalised must be true or false"):

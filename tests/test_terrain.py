@@ -201,6 +201,11 @@ def test_bad_ground_model_entries_are_one_line_errors(tmp_path: Path) -> None:
             load_map(out)
     (tmp_path / "map.ground.asc").write_text("ncols 2\nnrows 2\n1 2 3\n")
     out.write_text(yaml.safe_dump(doc))
+    with pytest.raises(MapFormatError, match="not the one this map was written with"):
+        load_map(out)
+    # a map written before the digests were recorded: the parser says what is wrong
+    del doc["ground_model"]["sha256"]
+    out.write_text(yaml.safe_dump(doc))
     with pytest.raises(MapFormatError, match="ESRI ASCII"):
         load_map(out)
 

@@ -60,6 +60,7 @@ map's, so that it can stand in for the map's own ground
 from __future__ import annotations
 
 import functools
+import hashlib
 import io
 import math
 import os
@@ -75,6 +76,7 @@ from numpy.typing import ArrayLike, NDArray
 from forestnav.errors import InvalidParameterError, MapFormatError
 from forestnav.fileio import OutputSet
 from forestnav.limits import check_allocation
+from forestnav.maps.formats._read import _beside, _read_bytes, _short
 
 __all__ = [
     "NODATA",
@@ -711,12 +713,13 @@ def read_esri_ascii(path: str | os.PathLike[str], **fields: Any) -> GroundRaster
     the CRS is read from a ``.prj`` of the same stem when ``crs`` is not given.
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="latin-1")
-    except FileNotFoundError:
-        raise MapFormatError(f"ground model file not found: {p}") from None
-    except OSError as exc:
-        raise MapFormatError(f"cannot read ground model {p}: {exc.strerror or exc}") from None
+    return _parse_esri_ascii(_read_bytes(p, what="ground model file"), p, fields)
+
+
+def _parse_esri_ascii(data: bytes, p: Path, fields: dict[str, Any]) -> GroundRaster:
+    """:func:`read_esri_ascii` of the bytes ``data`` read from ``p``."""
+    fields = dict(fields)
+    text = data.decode("latin-1")
     lines = text.splitlines()
     head: dict[str, float] = {}
     i = 0
@@ -768,13 +771,13 @@ def read_esri_ascii(path: str | os.PathLike[str], **fields: Any) -> GroundRaster
     return GroundRaster(e, cell, (ox, oy), **fields)
 
 
-def _read_prj(path: Path) -> str | None:
-    if not path.is_file():
-        return None
-    try:
-        text = path.read_text(encoding="utf-8", errors="replace").strip()
-    except OSError:
-        return None
+def _read_prj(path: Path, data: bytes | None = None) -> str | None:
+    """The CRS of a ``.prj`` file (``data``: its bytes, already read); ``None`` without one."""
+    if data is None:
+        if not os.path.lexists(path):
+            return None
+        data = _read_bytes(path, what="ground model CRS file (.prj)")
+    text = data.decode("utf-8", errors="replace").strip()
     if not text:
         return None
     try:
@@ -810,16 +813,26 @@ def stage_ground(
     yml = Path(yaml_path)
     asc = yml.with_suffix(".ground.asc")
     gap = yml.with_suffix(".ground.gap.asc") if raster.gap is not None else None
-    with out.open(asc, "w") as fh:
-        write_esri_ascii(raster, fh)
+    digests: dict[str, str] = {}
+
+    def stage(target: Path, text: str, role: str) -> None:
+        data = text.encode("ascii", errors="replace") if role != "prj" else text.encode()
+        digests[role] = hashlib.sha256(data).hexdigest()
+        out.write_bytes(target, data)
+
+    buf = io.StringIO()
+    write_esri_ascii(raster, buf)
+    stage(asc, buf.getvalue(), "file")
     if gap is not None:
-        with out.open(gap, "w") as fh:
-            write_esri_ascii(raster, fh, raster.gap)
+        buf = io.StringIO()
+        write_esri_ascii(raster, buf, raster.gap)
+        stage(gap, buf.getvalue(), "gap_file")
     prj = prj_text(raster.crs)
     if prj is not None:
-        with out.open(yml.with_suffix(".ground.prj"), "w") as fh:
-            fh.write(prj + "\n")
-    return ground_yaml(raster, asc.name, None if gap is None else gap.name)
+        stage(yml.with_suffix(".ground.prj"), prj + "\n", "prj")
+    entry = ground_yaml(raster, asc.name, None if gap is None else gap.name)
+    entry["sha256"] = digests
+    return entry
 
 
 def ground_yaml(
@@ -854,6 +867,35 @@ def ground_yaml(
     return entry
 
 
+def _digests(entry: dict[str, Any], yaml_path: Path) -> dict[str, str]:
+    """The ``sha256`` of a ``ground_model`` entry: role (file, gap_file, prj) -> hex digest."""
+    d = entry.get("sha256")
+    if d is None:
+        return {}  # a map written before the digests were recorded
+    ok = isinstance(d, dict) and all(
+        k in ("file", "gap_file", "prj") and isinstance(v, str) and re.fullmatch("[0-9a-f]{64}", v)
+        for k, v in d.items()
+    )
+    if not ok:
+        raise MapFormatError(
+            f"{yaml_path}: ground_model sha256 must map file, gap_file and prj to SHA-256 hex "
+            f"digests, got {_short(d)}"
+        )
+    return dict(d)
+
+
+def _checked(yaml_path: Path, path: Path, digest: str | None) -> bytes:
+    """The bytes of a ground file, refused when they differ from the digest its map recorded."""
+    data = _read_bytes(path, what="ground model file")
+    if digest is not None and hashlib.sha256(data).hexdigest() != digest:
+        raise MapFormatError(
+            f"{yaml_path}: the ground model file {path.name} is not the one this map was written "
+            "with (its SHA-256 differs from the map's record): it was edited or damaged; restore "
+            "it, or write the map again with forestnav ingest"
+        )
+    return data
+
+
 def ground_from_yaml(entry: Any, yaml_path: Path, crs: str | None) -> GroundRaster:
     """Read the raster named by a map YAML's ``ground_model`` entry (relative to the YAML).
 
@@ -870,10 +912,10 @@ def ground_from_yaml(entry: Any, yaml_path: Path, crs: str | None) -> GroundRast
         entry = {"file": entry}
     if not isinstance(entry, dict) or not isinstance(entry.get("file"), str):
         raise MapFormatError(
-            f"{yaml_path}: 'ground_model' must be a mapping with a 'file' name, got {entry!r}"
+            f"{yaml_path}: 'ground_model' must be a mapping with a 'file' name, got {_short(entry)}"
         )
-    f = Path(entry["file"])
-    path = f if f.is_absolute() else yaml_path.parent / f
+    digests = _digests(entry, yaml_path)
+    path = _beside(yaml_path, entry["file"], "ground_model file")
     fmt = str(entry.get("format", "esri_ascii"))
     if fmt != "esri_ascii":
         raise MapFormatError(f"{yaml_path}: ground_model format {fmt!r} is not esri_ascii")
@@ -894,7 +936,13 @@ def ground_from_yaml(entry: Any, yaml_path: Path, crs: str | None) -> GroundRast
         "method": str(entry.get("method") or ""),
     }
     fields["normalised"] = bool(normalised)
-    raster = read_esri_ascii(path, **fields)
+    prj = path.with_suffix(".prj")
+    prj_crs = None
+    if "prj" in digests or os.path.lexists(prj):
+        prj = _beside(yaml_path, os.path.relpath(prj, yaml_path.parent), "ground_model .prj")
+        prj_crs = _read_prj(prj, _checked(yaml_path, prj, digests.get("prj")))
+    data = _checked(yaml_path, path, digests.get("file"))
+    raster = _parse_esri_ascii(data, path, {**fields, "crs": prj_crs})
     if normalised is None:
         # a map written before the flag: the raster itself tells (a flat ground at z = 0)
         fields["normalised"] = looks_normalised(raster.elevation * factor).normalised
@@ -902,8 +950,8 @@ def ground_from_yaml(entry: Any, yaml_path: Path, crs: str | None) -> GroundRast
     if gap_name is not None:
         if not isinstance(gap_name, str):
             raise MapFormatError(f"{yaml_path}: ground_model gap_file must be a file name")
-        g = Path(gap_name)
-        gap = read_esri_ascii(g if g.is_absolute() else yaml_path.parent / g, crs=None)
+        g = _beside(yaml_path, gap_name, "ground_model gap_file")
+        gap = _parse_esri_ascii(_checked(yaml_path, g, digests.get("gap_file")), g, {"crs": None})
         same = (
             gap.shape == raster.shape
             and math.isclose(gap.resolution, raster.resolution, rel_tol=1e-9)

@@ -314,7 +314,25 @@ def _check_extent(p: Path, res: float, shape: tuple[int, ...]) -> None:
         )
 
 
-def _beside(yaml_path: Path, name: str) -> Path:
-    """An image path of a ROS YAML, relative to the YAML's folder unless absolute."""
-    img = Path(name)
-    return img if img.is_absolute() else yaml_path.parent / img
+def _beside(yaml_path: Path, name: str, key: str = "image") -> Path:
+    """The file a map YAML's ``key`` names: beside the YAML or below its folder, never outside.
+
+    A map's files travel with its YAML: the name is taken relative to the YAML's
+    folder and must stay inside it once resolved (``..``, an absolute path, or a
+    symbolic link that leads out of the folder, to ``/dev/zero`` or another
+    user's file, are refused). That the file is a regular one is checked when it
+    is opened (:func:`_open_regular`).
+    """
+    where = f"{yaml_path}: '{key}' names {_short(name)}"
+    if "\x00" in name:
+        raise MapFormatError(f"{where}: a file name has no NUL bytes")
+    f = Path(name)
+    rule = "a map's files lie beside its YAML or below its folder; name it relative to the YAML"
+    if f.is_absolute():
+        raise MapFormatError(f"{where}, an absolute path: {rule}")
+    target = yaml_path.parent / f
+    folder = os.path.realpath(yaml_path.parent)
+    real = os.path.realpath(target)
+    if os.path.commonpath([folder, real]) != folder:
+        raise MapFormatError(f"{where}, which lies outside the YAML's folder ({real}): {rule}")
+    return target

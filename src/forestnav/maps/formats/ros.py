@@ -147,7 +147,7 @@ def _yaml_image(doc: dict[str, Any], key: str, p: Path) -> Path:
         raise MapFormatError(f"{p}: '{key}' must be a file name without NUL bytes")
     if not name.strip():
         raise MapFormatError(f"{p}: '{key}' is empty; name the map image")
-    return _beside(p, name)
+    return _beside(p, name, key)
 
 
 def read_ros_yaml(path: str | os.PathLike[str], *, alpha_rule: str | None = None) -> GridMap:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 import os
 import zipfile
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +24,7 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
-from forestnav.errors import InvalidParameterError, MapFormatError
+from forestnav.errors import ForestnavError, InvalidParameterError, MapFormatError
 from forestnav.fileio import OutputSet
 from forestnav.limits import check_allocation, format_bytes
 from forestnav.maps.formats._read import (
@@ -236,9 +237,10 @@ def read_voxel_yaml(path: str | os.PathLike[str]) -> VoxelMap:
         f"the {nx}x{ny}x{nz} voxels of {p.name}",
         hint="use a coarser voxel map",
     )
-    arrays = _read_npz(_beside(p, name), (nz, ny, nx))
+    archive = _beside(p, name, "voxels")
+    arrays = _read_npz(archive, (nz, ny, nx))
     if "occupancy" not in arrays:
-        raise MapFormatError(f"{_beside(p, name)}: the archive has no 'occupancy' array")
+        raise MapFormatError(f"{archive}: the archive has no 'occupancy' array")
     occ = arrays["occupancy"]
     unknown = arrays.get("unknown")
     raw = arrays.get("obstacles")
@@ -296,11 +298,26 @@ def _read_npz(p: Path, shape: tuple[int, int, int]) -> dict[str, NDArray[np.bool
                     )
                 with zf.open(info) as fh:
                     out[key] = _read_member(p, key, fh, shape, n)
+    except ForestnavError:  # our own checks of the members (a ValueError too)
+        raise
     except zipfile.BadZipFile as exc:
-        raise MapFormatError(f"{p}: not a valid .npz archive ({exc})") from None
+        raise MapFormatError(f"{p}: not a valid .npz archive ({_first(exc)})") from None
     except (OSError, EOFError, zipfile.LargeZipFile) as exc:
-        raise MapFormatError(f"{p}: cannot read the archive ({exc})") from None
+        raise MapFormatError(f"{p}: cannot read the archive ({_first(exc)})") from None
+    except (zlib.error, NotImplementedError, RuntimeError, ValueError) as exc:
+        # a damaged member: its deflate stream, its compression method or flags
+        # (encrypted, patched, a zip version from the future), its name
+        raise MapFormatError(
+            f"{p}: the archive is damaged ({_first(exc)}); write the voxel map again "
+            "(forestnav ingest --3d)"
+        ) from None
     return out
+
+
+def _first(exc: BaseException) -> str:
+    """The first line of an exception's message, bounded (a zip member name can be long)."""
+    text = str(exc).splitlines()
+    return _short(text[0]) if text else type(exc).__name__
 
 
 def _read_member(
