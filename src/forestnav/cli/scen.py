@@ -20,11 +20,12 @@ from forestnav.cli.common import (
 from forestnav.collision.checker import GridChecker
 from forestnav.errors import InvalidParameterError
 from forestnav.fileio import jsonable
+from forestnav.maps.formats.movingai import Scenario
 from forestnav.maps.io import load_grid, read_scen
 from forestnav.planning.problem import PlanningProblem
 from forestnav.registry import get_planner, run_planner
 
-__all__ = ["add_parser", "resolve_scen_map", "run"]
+__all__ = ["add_parser", "resolve_scen_map", "run", "scen_maps"]
 
 
 def add_parser(sub: Any) -> None:
@@ -36,7 +37,14 @@ def add_parser(sub: Any) -> None:
         "the cost with its optimal_length.",
     )
     p.add_argument("scen", help=".scen file")
-    p.add_argument("--map", help="map file (default: the scen's map field, resolved near it)")
+    p.add_argument(
+        "--map",
+        action="append",
+        metavar="MAP",
+        help="a map the scen names, matched by file name (repeat for several; one map for a "
+        "scen that names one map serves all its lines); default: each map the scen names, "
+        "found beside it or in its benchmark's maps/ folder",
+    )
     p.add_argument("--planner", default="astar", help="planner (default astar)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="planner parameter")
     p.add_argument("--limit", type=int, default=0, help="first N scenarios only (0 = all)")
@@ -45,8 +53,15 @@ def add_parser(sub: Any) -> None:
 
 
 def resolve_scen_map(scen_path: Path, map_field: str) -> Path:
-    """Find the map a scen names: beside it, or in the ``maps/<set>/`` tree of a benchmark."""
+    """Find the map a scen names: beside it, or in the ``maps/<set>/`` tree of a benchmark.
+
+    The name is taken relative to the scen's folder (and its parents' ``maps/``
+    folders, as the benchmark lays them out); an absolute name or one that climbs
+    with ``..`` is looked up by its file name only.
+    """
     name = Path(map_field)
+    if name.is_absolute() or ".." in name.parts:
+        name = Path(name.name)
     here = scen_path.resolve().parent
     candidates = [here / name, here / name.name]
     for parent in [here, *here.parents][:4]:
@@ -63,6 +78,48 @@ def resolve_scen_map(scen_path: Path, map_field: str) -> Path:
     )
 
 
+def scen_maps(
+    scen_path: Path, scens: list[Scenario], given: list[str] | None
+) -> list[tuple[Path, list[Scenario]]]:
+    """The scen's lines grouped by the map they name, each with the map file that serves them.
+
+    Groups come in the order of their first line. A map given (``given``, the
+    ``--map`` files) serves the lines whose map field has its file name; a scen
+    that names one map takes a single given map whatever its name. Any other
+    map is found near the scen (:func:`resolve_scen_map`); a map neither given
+    nor found refuses the run, naming it and its lines.
+    """
+    groups: dict[str, list[Scenario]] = {}
+    for sc in scens:
+        groups.setdefault(sc.map, []).append(sc)
+    files = [Path(m) for m in given or []]
+    by_name = {f.name: f for f in files}
+    if len(by_name) != len(files):
+        raise UsageError("--map names two files of the same name; give each map once")
+    if len(files) == 1 and len(groups) == 1:
+        return [(files[0], next(iter(groups.values())))]
+    named = {Path(m).name for m in groups}
+    unused = sorted(set(by_name) - named)
+    if unused:
+        raise UsageError(
+            f"--map {unused[0]} is none of the maps {scen_path.name} names "
+            f"({', '.join(sorted(named))})"
+        )
+    out = []
+    for field, lines in groups.items():
+        f = by_name.get(Path(field).name)
+        if f is None:
+            try:
+                f = resolve_scen_map(scen_path, field)
+            except InvalidParameterError:
+                raise InvalidParameterError(
+                    f"{scen_path}: {len(lines)} line(s) name the map {field!r}, found neither "
+                    "beside the scen nor in its benchmark's maps/ folder; pass it with --map"
+                ) from None
+        out.append((f, lines))
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``forestnav scen`` for parsed ``args``; returns the exit code."""
     apply_max_memory(args)
@@ -77,31 +134,35 @@ def run(args: argparse.Namespace) -> int:
         scens = scens[: args.limit]
     if not scens:
         raise InvalidParameterError(f"{scen_path}: no scenarios in the file")
-    grid = load_grid(args.map) if args.map else load_grid(resolve_scen_map(scen_path, scens[0].map))
-    checker = GridChecker.for_map(
-        grid, validity.clearance_m, corner_cutting=validity.corner_cutting
-    )
+    groups = scen_maps(scen_path, scens, args.map)
     solved = mismatches = expanded = 0
     max_err = 0.0
     t0 = time.perf_counter()
-    for sc in scens:
-        if (sc.width, sc.height) != (grid.width, grid.height):
-            raise InvalidParameterError(
-                f"{scen_path}: scenario map is {sc.width}x{sc.height} but the map is "
-                f"{grid.width}x{grid.height}; pass the right --map"
-            )
-        r = run_planner(PlanningProblem(checker, sc.start, sc.goal), spec.name, **params)
-        expanded += r.stats.expanded
-        if r.ok:
-            solved += 1
-            err = abs(r.stats.cost - sc.optimal_length)
-        else:
-            err = math.inf
-        if not err <= 0.01:  # NaN counts as a mismatch
-            mismatches += 1
-        max_err = max(max_err, err) if not math.isnan(err) else math.inf
+    for map_path, lines in groups:
+        grid = load_grid(map_path)
+        for sc in lines:  # every line's size against its own map, before any search
+            if (sc.width, sc.height) != (grid.width, grid.height):
+                raise InvalidParameterError(
+                    f"{scen_path}: a scenario of map {sc.map!r} is {sc.width}x{sc.height} but "
+                    f"{map_path} is {grid.width}x{grid.height}; pass the right --map"
+                )
+        checker = GridChecker.for_map(
+            grid, validity.clearance_m, corner_cutting=validity.corner_cutting
+        )
+        for sc in lines:
+            r = run_planner(PlanningProblem(checker, sc.start, sc.goal), spec.name, **params)
+            expanded += r.stats.expanded
+            if r.ok:
+                solved += 1
+                err = abs(r.stats.cost - sc.optimal_length)
+            else:
+                err = math.inf
+            if not err <= 0.01:  # NaN counts as a mismatch
+                mismatches += 1
+            max_err = max(max_err, err) if not math.isnan(err) else math.inf
     doc = {
         "scen": str(scen_path),
+        "maps": [str(m) for m, _ in groups],
         "planner": spec.name,
         "scenarios": len(scens),
         "solved": solved,
@@ -114,5 +175,7 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(jsonable(doc)))
     else:
         for k, v in doc.items():
+            if isinstance(v, list):
+                v = ", ".join(v)
             print(f"{k:14s}{v:.6g}" if isinstance(v, float) else f"{k:14s}{v}")
     return EXIT_OK if solved == len(scens) else EXIT_NO_PATH
