@@ -4,7 +4,9 @@ Every file forestnav writes goes through :func:`atomic_write` (one file) or
 :class:`OutputSet` (several files that succeed or fail together), so a failed
 run never leaves a half-written file and never removes a file that existed
 before it: new contents go to temporary files beside their targets, which are
-renamed into place only when all of them are complete.
+renamed into place only when all of them are complete. A run killed before it
+could remove its temporaries (SIGKILL) leaves them beside the targets; the next
+write of the same target removes them (:func:`clean_stale_temporaries`).
 
 JSON values (:func:`jsonable`: numpy, enums, paths and non-finite floats made
 plain) are written with :func:`write_json`.
@@ -23,7 +25,10 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
+import stat
 import tempfile
+import time
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from enum import Enum
@@ -34,7 +39,15 @@ import numpy as np
 
 from forestnav.errors import OutputError
 
-__all__ = ["OutputSet", "atomic_write", "data_dir", "data_path", "jsonable", "write_json"]
+__all__ = [
+    "OutputSet",
+    "atomic_write",
+    "clean_stale_temporaries",
+    "data_dir",
+    "data_path",
+    "jsonable",
+    "write_json",
+]
 
 
 # ------------------------------------------------------------------------ data
@@ -78,8 +91,48 @@ def _check_folder(target: Path) -> None:
         raise OutputError(f"cannot write {target}: folder {folder} is not writable")
 
 
+#: When this process started (the fileio import, before it wrote anything): temporaries of
+#: a target older than this are left by an earlier run that died (a SIGKILL, a power loss)
+_STARTED = time.time()
+
+
+def _temporary_name(target: Path) -> re.Pattern[str]:
+    """The names :func:`_temporary` gives the temporaries of ``target`` (mkstemp's 8 letters)."""
+    return re.compile(rf"\.{re.escape(target.name)}\.[a-z0-9_]{{8}}\.tmp")
+
+
+def clean_stale_temporaries(target: str | os.PathLike[str]) -> list[Path]:
+    """Remove the temporaries an earlier, killed run left beside ``target``; returns them.
+
+    Only regular files named as this module names the temporaries of that very
+    target (``.<name>.XXXXXXXX.tmp``) and last modified before this process
+    started: another run's temporaries of other files, and this process's own,
+    are never touched. Called before every write of a target.
+    """
+    t = Path(target)
+    pattern = _temporary_name(t)
+    removed: list[Path] = []
+    try:
+        entries = os.scandir(t.parent if str(t.parent) else ".")
+    except OSError:
+        return removed
+    with entries:
+        for entry in entries:
+            if not pattern.fullmatch(entry.name):
+                continue
+            try:
+                st = entry.stat(follow_symlinks=False)
+                if stat.S_ISREG(st.st_mode) and st.st_mtime < _STARTED:
+                    os.unlink(entry.path)
+                    removed.append(Path(entry.path))
+            except OSError:  # gone already, or not ours to remove: leave it
+                continue
+    return removed
+
+
 def _temporary(target: Path) -> tuple[int, Path]:
     _check_folder(target)
+    clean_stale_temporaries(target)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     os.chmod(tmp, 0o666 & ~_UMASK)  # the mode of a plain open, not mkstemp's 0600
     return fd, Path(tmp)
