@@ -3,8 +3,10 @@
 ``tests/test_pointcloud_fuzz.py`` runs a fixed, derandomised set of examples in
 the normal test run; this script runs it with ``FORESTNAV_FUZZ_EXAMPLES`` examples
 per reader and test, drawn afresh (``FORESTNAV_FUZZ_RANDOM=1``), and stops at the
-first input that neither loads nor raises a ForestnavError. Hypothesis then
-prints the shrunk failing bytes.
+first input that neither loads nor raises a ForestnavError (mutated OctoMaps are
+also ingested on the tree's own voxels: a map at the tree's resolution, or one
+line). Hypothesis then prints the shrunk failing bytes. ``scripts/fuzz_maps.py``
+runs this suite too, with the map suites, within a time budget.
 
 Run ``.venv/bin/python scripts/fuzz_pointcloud.py [--examples N] [-k EXPR]``
 (``-k`` selects readers, e.g. ``-k "las or pcd"``).

@@ -1,7 +1,9 @@
 """Fuzzing every grid-map reader: valid files, then mutated ones.
 
 Each test draws a valid file (Moving AI ``.map`` and ``.scen``, Netpbm, Pillow
-images in every mode, ROS YAML with its image, ``.npy``), checks the reader
+images in every mode, ROS YAML with its image, ``.npy``, the grid and voxel maps
+forestnav writes with their ground rasters, scen files naming several maps),
+checks the reader
 against an independent oracle (the generated content itself, a hand-written
 Netpbm parser, Pillow, ``numpy.load``, nav2's pixel rule), then mutates it
 (bit flips, truncation, inserted and deleted bytes, header numbers and YAML
@@ -34,9 +36,14 @@ import yaml
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
+from forestnav.cli.scen import scen_maps
 from forestnav.errors import ForestnavError
 from forestnav.limits import set_memory_limit
-from forestnav.maps import GridMap, Scenario, load_map, read_scen
+from forestnav.maps import GridMap, Scenario, load_map, read_scen, save_map
+from forestnav.maps.formats.voxel import save_voxel_map
+from forestnav.maps.io import save_ros_yaml
+from forestnav.maps.terrain import GroundRaster
+from forestnav.maps.voxel import VoxelMap
 from test_maps import _forestnav_view, _nav2_cell
 
 EXAMPLES = int(os.environ.get("FORESTNAV_FUZZ_EXAMPLES", "300"))
@@ -682,3 +689,116 @@ def test_fuzz_load_map_any_name_any_content(data: st.DataObject) -> None:
     name = "m" + data.draw(st.sampled_from(["", ".map", ".npy", ".yaml", ".png", ".pgm", ".txt"]))
     with tempfile.TemporaryDirectory() as d:
         _load(lambda: load_map(_write(Path(d), name, blob)))
+
+
+# ------------------------------------------------- maps forestnav wrote, damaged
+_WRITTEN: dict[str, bytes] = {}
+
+
+def _written_maps(d: Path) -> dict[str, bytes]:
+    """A grid map and a voxel map with ground rasters, as forestnav writes them, in ``d``.
+
+    Written once; later calls copy the same bytes into ``d``.
+    """
+    if not _WRITTEN:
+        with tempfile.TemporaryDirectory() as tmp:
+            _WRITTEN.update(_write_maps(Path(tmp)))
+    for name, blob in _WRITTEN.items():
+        (d / name).write_bytes(blob)
+    return dict(_WRITTEN)
+
+
+def _write_maps(d: Path) -> dict[str, bytes]:
+    ground = GroundRaster(
+        100.0 + np.add.outer(np.arange(5.0), 0.5 * np.arange(6.0)),
+        1.0,
+        (-1.0, -1.0),
+        "EPSG:32610",
+        gap=np.full((5, 6), 0.25),
+    )
+    occ = np.zeros((3, 4), bool)
+    occ[1, 2] = True
+    grid = GridMap(occ, 1.0, (0.0, 0.0), "EPSG:32610", ground=ground)
+    save_ros_yaml(grid.inflate(1.0), d / "g.yaml")
+    vox = np.zeros((2, 3, 4), bool)
+    vox[1, 1, 2] = True
+    save_voxel_map(VoxelMap(vox, 1.0, (0.0, 0.0, 1.0), "EPSG:32610", ground=ground), d / "v.yaml")
+    return {p.name: p.read_bytes() for p in sorted(d.iterdir())}
+
+
+_PATH_KEYS = {
+    "g.yaml": ["image", "raw_image", "ground_model.file", "ground_model.gap_file"],
+    "v.yaml": ["voxels", "ground_model.file", "ground_model.gap_file"],
+}
+_HOSTILE_NAMES = ["/dev/zero", "../g.pgm", "sub/../../v.npz", "/etc/passwd", "zero", "link"]
+
+
+@FUZZ
+@given(st.data())
+def test_fuzz_maps_forestnav_wrote(data: st.DataObject) -> None:
+    """A grid or voxel map with its ground: one file damaged, or a path key made hostile.
+
+    The map loads (sane) or is refused in one line; a ground raster file changed
+    by even one byte is always refused (its digest is in the YAML).
+    """
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp) / "map"
+        d.mkdir()
+        files = _written_maps(d)
+        (d / "zero").symlink_to("/dev/zero")
+        (d / "link").symlink_to(Path(tmp))
+        which = data.draw(st.sampled_from(["g.yaml", "v.yaml"]))
+        how = data.draw(st.sampled_from(["bytes", "path"]))
+        victim = which
+        if how == "path":
+            doc = yaml.safe_load(files[which])
+            key = data.draw(st.sampled_from(_PATH_KEYS[which]))
+            value = data.draw(st.sampled_from(_HOSTILE_NAMES) | st.text(max_size=12))
+            if key.startswith("ground_model."):
+                doc["ground_model"][key.split(".")[1]] = value
+            else:
+                doc[key] = value
+            (d / which).write_text(yaml.safe_dump(doc))
+        else:
+            stem = which.removesuffix(".yaml")
+            victim = data.draw(st.sampled_from(sorted(n for n in files if n.startswith(stem))))
+            blob = data.draw(mutated(files[victim]))
+            (d / victim).write_bytes(blob)
+        with _no_hang():
+            try:
+                m = load_map(d / which)
+            except ForestnavError as exc:
+                assert str(exc).strip() and "\n" not in str(exc), repr(str(exc))
+                event(f"refused: {how}")
+                return
+        event(f"loaded: {how}")
+        assert isinstance(m, GridMap | VoxelMap)
+        ground_file = ".ground." in victim and (d / victim).read_bytes() != files[victim]
+        assert not ground_file, f"a changed {victim} was accepted"
+
+
+@FUZZ
+@given(st.data())
+def test_fuzz_scen_lines_on_several_maps(data: st.DataObject) -> None:
+    """Lines naming two maps (and missing ones): each group on its own map, or refused."""
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        save_map(GridMap(np.zeros((5, 7), bool)), d / "a.map")
+        save_map(GridMap(np.zeros((5, 7), bool)), d / "b.map")
+        choices = st.sampled_from(["a.map", "b.map", "gone.map", "/x/a.map", "../b.map"])
+        names = data.draw(st.lists(choices, min_size=1, max_size=6))
+        lines = "".join(f"0\t{n}\t7\t5\t0\t0\t6\t4\t7.65685425\n" for n in names)
+        scen = _write(d, "s.scen", b"version 1\n" + lines.encode())
+        given_maps = data.draw(st.lists(st.sampled_from(["a.map", "b.map"]), max_size=2))
+        try:
+            groups = scen_maps(scen, read_scen(scen), [str(d / g) for g in given_maps] or None)
+        except ForestnavError as exc:
+            assert "\n" not in str(exc)
+            event("refused")
+            return
+        event("grouped")
+        assert sum(len(group) for _, group in groups) == len(names)
+        one_for_all = len(given_maps) == 1 and len(groups) == 1
+        for path, group in groups:
+            assert path.is_file()
+            assert one_for_all or len({Path(sc.map).name for sc in group}) == 1

@@ -7,8 +7,10 @@ truncations, header numbers replaced by hostile values (negative, zero, huge,
 NaN) and binary header fields overwritten. Any exception other than
 :class:`~forestnav.errors.ForestnavError` (including a warning, which the test
 configuration turns into an error) fails the test, and so does an example that
-runs for more than ``DEADLINE_MS``. The memory limit is lowered to 256 MiB, so a
-header that asks for a large allocation must be refused, not served.
+runs for more than ``DEADLINE_MS``. Mutated OctoMaps are also ingested on the
+tree's own voxels (a map at the tree's resolution, or a one-line error). The
+memory limit is lowered to 256 MiB, so a header that asks for a large
+allocation must be refused, not served.
 
 ``FORESTNAV_FUZZ_EXAMPLES`` sets the examples per test (default 150, a run of a
 few seconds per reader); ``FORESTNAV_FUZZ_RANDOM=1`` draws new examples on every
@@ -33,7 +35,9 @@ from hypothesis import strategies as st
 from forestnav.errors import ForestnavError
 from forestnav.limits import set_memory_limit
 from forestnav.pointcloud import (
+    IngestConfig,
     PointCloud,
+    ingest,
     read_cloud,
     voxelize,
     write_las,
@@ -42,6 +46,7 @@ from forestnav.pointcloud import (
     write_ply,
     write_xyz,
 )
+from forestnav.pointcloud.formats.octomap import read_octomap_tree
 
 EXAMPLES = int(os.environ.get("FORESTNAV_FUZZ_EXAMPLES", "150"))
 RANDOM = os.environ.get("FORESTNAV_FUZZ_RANDOM", "") not in {"", "0"}
@@ -246,3 +251,22 @@ def test_mutated_files_load_or_raise_a_forestnav_error(
 def test_random_bytes_behind_the_magic_load_or_raise(workdir: Path, kind: str, tail: bytes) -> None:
     name, magic = CASES[kind]
     load(workdir, name, magic + tail)
+
+
+@FUZZ
+@given(data=st.data())
+def test_mutated_trees_ingest_or_raise_a_forestnav_error(
+    workdir: Path, data: st.DataObject
+) -> None:
+    """``ingest TREE.bt`` on the tree's own voxels: a map at its resolution, or one line."""
+    p = workdir / "tree.bt"
+    p.write_bytes(data.draw(mutated(seed(workdir, "bt")), label="bytes"))
+    try:
+        r = ingest(p, IngestConfig(band_m=(-2.0, 2.0), ground="none", max_hole_m2=0.0))
+    except ForestnavError as exc:
+        msg = str(exc)
+        assert msg and "\n" not in msg, f"not a one-line message: {msg!r}"
+        return
+    tree = read_octomap_tree(p)
+    assert r.grid.resolution == tree.resolution
+    assert not (r.unknown & ~r.grid.occupancy).any()
