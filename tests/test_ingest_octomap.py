@@ -16,9 +16,10 @@ import numpy as np
 import pytest
 
 from forestnav.cli import main
+from forestnav.errors import PointCloudError
 from forestnav.maps import load_map
 from forestnav.pointcloud import IngestConfig, PointCloud, ingest
-from forestnav.pointcloud.formats.octomap import read_octomap_tree
+from forestnav.pointcloud.formats.octomap import KEY_OFFSET, encode_bt, read_octomap_tree
 
 RES = 0.1
 #: (x, y, radius) of the trunks, metres: off the lattice, so that a shift shows
@@ -167,3 +168,19 @@ def test_info_suggests_the_trees_own_leaves(
     assert doc["suggested"]["cell_m"] == RES
     assert "an OctoMap of 0.1 m leaves" in doc["suggested"]["reason"]
     assert doc["points"] == len(read_octomap_tree(tree_file).occupied)
+
+
+def test_a_tree_of_nanometre_leaves_is_ingested_without_walking_its_layers(
+    tmp_path: Path,
+) -> None:
+    """Found by the fuzz suite: 1e-300 m leaves broke the band's layer count; 1e-9 m is the
+    finest a map takes, and its 4e9 layers of a 4 m band are counted, not walked."""
+    keys = np.array([[0, 0, 0], [1, 0, 0], [5, 3, 1]]) + KEY_OFFSET
+    tiny = tmp_path / "tiny.bt"
+    tiny.write_bytes(encode_bt(keys, 1e-300))
+    with pytest.raises(PointCloudError, match="resolution 1e-300 m is below 1e-09 m"):
+        ingest(tiny, IngestConfig(band_m=(-2.0, 2.0), ground="none"))
+    tiny.write_bytes(encode_bt(keys, 1e-9))
+    r = ingest(tiny, IngestConfig(band_m=(-2.0, 2.0), ground="none", max_hole_m2=0.0))
+    assert r.grid.resolution == 1e-9 and r.grid.shape == (4, 6)
+    assert int(r.obstacles.sum()) == 3 and (r.unknown == ~r.obstacles).all()

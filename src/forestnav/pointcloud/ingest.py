@@ -799,16 +799,29 @@ def tree_known_columns(
         return np.zeros((0, 2), np.int64)
     xy = (cols - KEY_OFFSET + 0.5) * res
     g = np.zeros(len(cols)) if ground is None else ground.elevation_at(xy)
-    # the z keys whose centres lie in the band over each column: the same arithmetic as
-    # the leaves' heights above, tried over a range one layer wider on each side
-    j0 = np.floor((lo + g) / res - 0.5).astype(np.int64) - 1
-    layers = int(math.ceil((hi - lo) / res)) + 3
-    expected = np.zeros(len(cols), np.int64)
-    for d in range(layers):
-        zc = (j0 + d + 0.5) * res
-        hz = zc - g
-        expected += (hz >= lo) & (hz <= hi)
+    expected = _band_layers(g, res, lo, hi)
     return np.asarray(cols[(counts >= expected) & (expected > 0)], dtype=np.int64)
+
+
+def _band_layers(g: NDArray[np.float64], res: float, lo: float, hi: float) -> NDArray[np.float64]:
+    """How many voxel layers ``j`` (centre ``(j + 0.5) res``) lie in the band over ground ``g``.
+
+    The first and last layer come from the band's edges, each settled with the
+    same arithmetic as the leaves' heights (``(j + 0.5) res - g`` against ``lo``
+    and ``hi``), so a centre on an edge counts exactly when the band stage keeps it.
+    """
+
+    def inside(j: NDArray[np.float64]) -> NDArray[np.bool_]:
+        hz = (j + 0.5) * res - g
+        return np.asarray((hz >= lo) & (hz <= hi), dtype=bool)
+
+    with np.errstate(invalid="ignore", over="ignore"):
+        a = np.ceil((lo + g) / res - 0.5)
+        b = np.floor((hi + g) / res - 0.5)
+        a = np.where(inside(a - 1), a - 1, np.where(inside(a), a, a + 1))
+        b = np.where(inside(b + 1), b + 1, np.where(inside(b), b, b - 1))
+    n = b - a + 1
+    return np.asarray(np.where(np.isfinite(n), np.maximum(n, 0.0), 0.0), dtype=np.float64)
 
 
 def _unknown_columns(known: NDArray[np.int64], res: float, frame: GridFrame) -> GridMap:

@@ -45,7 +45,7 @@ from numpy.typing import NDArray
 
 from forestnav.errors import InvalidParameterError, MapFormatError
 from forestnav.limits import MAX_COORDINATE, check_allocation
-from forestnav.maps.formats._read import _read_bytes
+from forestnav.maps.formats._read import _MIN_RES, _read_bytes
 from forestnav.maps.voxel import MAP_BYTES_PER_VOXEL, VoxelMap
 
 __all__ = [
@@ -162,6 +162,10 @@ def _read_header(data: bytes, path: Path) -> tuple[int, float, int]:
         raise MapFormatError(f"{path}: OctoMap tree type {tree_id!r} is not an OcTree")
     if size < 0 or not (math.isfinite(res) and res > 0):
         raise MapFormatError(f"{path}: the OctoMap header lacks a valid size or resolution")
+    if res < _MIN_RES:
+        raise MapFormatError(
+            f"{path}: OctoMap resolution {res:g} m is below {_MIN_RES:g} m; the header is corrupt"
+        )
     if res * KEY_OFFSET > MAX_COORDINATE:
         raise MapFormatError(
             f"{path}: OctoMap resolution {res:g} m puts its voxels beyond +-{MAX_COORDINATE:g} m;"
