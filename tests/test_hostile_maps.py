@@ -102,6 +102,7 @@ def test_a_damaged_archive_is_one_line(tmp_path: Path, capsys: pytest.CaptureFix
     ("key", "value"),
     [
         ("image", "/dev/zero"),
+        ("image", "0\n"),  # found by the fuzz suite: the message was two lines
         ("image", "../g.pgm"),
         ("image", "sub/../../g.pgm"),
         ("raw_image", "/etc/passwd"),
@@ -123,9 +124,9 @@ def test_a_grid_yaml_names_only_files_beside_or_below_it(
     else:
         doc[key] = value
     yml.write_text(yaml.safe_dump(doc))
-    with pytest.raises(MapFormatError, match="a map's files lie beside its YAML or below"):
+    with pytest.raises(MapFormatError, match=r"beside its YAML or below|no control characters"):
         load_map(yml)
-    _one_line_refusal(["plan", str(yml), "--start", "0,0", "--goal", "4,3"], capsys, "beside its")
+    _one_line_refusal(["plan", str(yml), "--start", "0,0", "--goal", "4,3"], capsys, "names")
 
 
 def test_a_link_out_of_the_folder_is_refused_a_file_below_it_is_read(tmp_path: Path) -> None:

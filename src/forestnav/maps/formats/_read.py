@@ -324,8 +324,8 @@ def _beside(yaml_path: Path, name: str, key: str = "image") -> Path:
     is opened (:func:`_open_regular`).
     """
     where = f"{yaml_path}: '{key}' names {_short(name)}"
-    if "\x00" in name:
-        raise MapFormatError(f"{where}: a file name has no NUL bytes")
+    if any(ord(c) < 32 or c == "\x7f" for c in name):
+        raise MapFormatError(f"{where}: a file name has no control characters (NUL, newline)")
     f = Path(name)
     rule = "a map's files lie beside its YAML or below its folder; name it relative to the YAML"
     if f.is_absolute():
