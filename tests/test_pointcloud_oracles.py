@@ -152,6 +152,23 @@ def test_georeferenced_pcd_is_read_by_pypcd4_relative_to_its_offset(
     np.testing.assert_allclose(read_pcd(path).xyz, utm.xyz, rtol=0, atol=1e-3)
 
 
+def test_the_pcd_offset_through_another_writer_and_back(pypcd4: Any, tmp_path: Path) -> None:
+    """The README's round-trip note: another writer (pypcd4 here, PCL alike) writes its
+    own header and drops the offset line; putting the line back restores the frame."""
+    c = cloud_for_pcd()
+    utm = PointCloud(c.xyz + np.array([481260.0, 3812921.0, 2300.0]), c.classification)
+    offset = fn_write_pcd(utm, tmp_path / "ours.pcd")
+    resaved = tmp_path / "resaved.pcd"
+    pypcd4.PointCloud.from_path(tmp_path / "ours.pcd").save(resaved)
+    data = resaved.read_bytes()
+    assert b"forestnav offset" not in data
+    np.testing.assert_allclose(read_pcd(resaved).xyz, utm.xyz - offset, rtol=0, atol=1e-3)
+    first, rest = data.split(b"\n", 1)  # sed '1a # forestnav offset X Y Z'
+    line = f"# forestnav offset {offset[0]!r} {offset[1]!r} {offset[2]!r}".encode()
+    resaved.write_bytes(first + b"\n" + line + b"\n" + rest)
+    np.testing.assert_allclose(read_pcd(resaved).xyz, utm.xyz, rtol=0, atol=1e-3)
+
+
 @pytest.mark.parametrize("mode", ["ascii", "binary", "binary_compressed"])
 def test_pcd_written_by_pypcd4_is_read_by_forestnav(pypcd4: Any, tmp_path: Path, mode: str) -> None:
     rng = np.random.default_rng(5)
