@@ -17,9 +17,11 @@ stages in order and times each one into a :class:`StageReport`. The stages:
 6. **voxelise** the band at ``voxel_m`` with a minimum point count per voxel, in
    (x, y, height above ground);
 7. **project** the voxels onto the ground plane at the voxel size (fine grid);
-8. **rasterise** onto the target grid (a cell size, or ``W x H`` cells fitted to
-   the band's extent) without losing an obstacle; cells outside the scanned
-   footprint are *unknown* and treated as blocked;
+8. **rasterise** onto the target grid without losing an obstacle. The grid
+   covers the cloud's whole x/y extent (all its returns, not only the band's:
+   a plot whose band is empty along one side keeps that side), or ``bounds``
+   when given, at a cell size or with ``W x H`` cells fitted to it; cells
+   outside the scanned footprint are *unknown* and treated as blocked;
 9. **closing** (optional) and **fill holes** (TLS trunk rings);
 10. **inflate** by the UAV radius plus a safety margin;
 11. **ground raster**: the DTM resampled over the grid's extent
@@ -29,6 +31,16 @@ stages in order and times each one into a :class:`StageReport`. The stages:
     hull every cell has an elevation (the TIN spans the gaps); outside it, cells
     farther than ``ground_window_m`` from every ground sample hold no data (NaN).
     Every cell keeps its gap, the distance to the nearest ground sample.
+
+An OctoMap ``.bt`` is ingested on the tree's own voxels: its occupied leaves are
+the voxels (``voxel_m`` becomes the tree's resolution and ``voxel_min_points``
+1, so the voxel and map cells are the tree's columns, their faces on its lattice;
+the default cell is the tree's resolution), the map covers every leaf, occupied
+or free, and a cell is known where every voxel of the band in its column is a
+leaf of the tree, free or occupied (:func:`tree_known_columns`); elsewhere it is
+unknown. The tree's z is taken as any cloud's (heights above the ground stage's
+ground; ``ground="none"`` for a tree whose z already is height above ground, as
+``forestnav ingest --octomap`` writes it).
 
 The ground stage also tells whether the cloud was already height-normalised
 (:func:`~forestnav.pointcloud.ground.normalised_check`; ``ground="none"`` says so
@@ -68,6 +80,12 @@ from forestnav.pointcloud.filters import (
     statistical_outlier_mask,
 )
 from forestnav.pointcloud.formats import read_cloud
+from forestnav.pointcloud.formats.octomap import (
+    KEY_OFFSET,
+    OctoTree,
+    is_octomap_file,
+    read_octomap_tree,
+)
 from forestnav.pointcloud.ground import (
     GroundMethod,
     GroundModel,
@@ -97,12 +115,14 @@ __all__ = [
     "StageNote",
     "StageReport",
     "build_forest_grid",
+    "cloud_extent",
     "format_report",
     "ingest",
     "ingest_targets",
     "run_stages",
     "save_ingest",
     "stage_ingest",
+    "tree_known_columns",
 ]
 
 #: ``progress(stage, done, total)``: called during the long stages (read, radius outliers).
@@ -151,7 +171,7 @@ ground_wide_tolerance_m
         Target cell size; ``None`` with ``grid_shape`` also ``None`` means ``voxel_m``.
     grid_shape
         Target shape ``(W, H)`` in cells (exclusive with ``cell_m``): square cells of
-        the smallest size that fits the band's extent (or ``bounds``).
+        the smallest size that fits the cloud's x/y extent (or ``bounds``).
     coverage_m
         Cells of the scanned-footprint test (:func:`~forestnav.pointcloud.raster.coverage_mask`).
     closing_cells
@@ -319,6 +339,9 @@ class IngestState:
         The DTM (``None`` for ``ground="none"``).
     normalised
         Whether the cloud's z were already heights above ground (the ground stage).
+    tree
+        The OctoMap read, when the input is a ``.bt`` (its leaves; ``cloud`` is
+        the occupied leaves' centres).
     candidates, heights
         Indices into ``cloud`` of the points near the band, and their heights above
         ground in metres (the band plus the outlier search margin).
@@ -336,6 +359,7 @@ class IngestState:
     cloud: PointCloud | None = None
     ground: GroundModel | None = None
     normalised: NormalisedCheck | None = None
+    tree: OctoTree | None = None
     candidates: NDArray[np.int64] | None = None
     heights: NDArray[np.float64] | None = None
     keep: NDArray[np.bool_] | None = None
@@ -431,6 +455,20 @@ def _read(state: IngestState) -> tuple[IngestState, StageNote]:
     if isinstance(source, PointCloud):
         cloud = source
         note = StageNote(points_out=len(cloud), detail="in-memory cloud", name="input")
+    elif is_octomap_file(source):
+        tree = read_octomap_tree(source)
+        cloud = tree.cloud()
+        r = tree.resolution
+        note = StageNote(
+            points_out=len(cloud),
+            detail=(
+                f"{Path(source).name}: OctoMap of {r:g} m leaves, {len(tree.occupied):,} occupied "
+                f"and {len(tree.free):,} free voxels; its leaves are the voxels"
+            ),
+        )
+        # the tree's leaves are the voxels: one point each, on the tree's lattice
+        config = replace(state.config, voxel_m=r, voxel_min_points=1)
+        return replace(state, cloud=cloud, tree=tree, config=config), note
     else:
         progress = state.progress
         cb = None if progress is None else (lambda d, t: progress("read", d, t))
@@ -611,7 +649,7 @@ def _far_points_note(xy: NDArray[np.float64]) -> str:
         return ""
     far = int((((xy < lo - core) | (xy > hi + core)).any(axis=1)).sum())
     return (
-        f"; {far} point(s) lie far from the others and stretch the band to {full:.6g} m"
+        f"; {far} point(s) lie far from the others and stretch the map to {full:.6g} m"
         f" (99% of it spans {core:.6g} m): crop them with --bounds"
     )
 
@@ -655,7 +693,7 @@ def _check_frame(
         hint = f"use at most {limit_cells:.3g} cells, e.g. --grid {fw}x{fh}"
     else:
         option = "--cell" if cfg.cell_m is not None else "--voxel, the default cell size"
-        source = "--bounds" if cfg.bounds is not None else "the band"
+        source = "--bounds" if cfg.bounds is not None else "the cloud"
         what = f"a grid of {w:.3g} x {h:.3g} cells of {res:g} m over {source} ({option})"
         fit = math.sqrt(wx * wy / limit_cells) if math.isfinite(wx * wy) else math.inf
         hint = (
@@ -666,18 +704,32 @@ def _check_frame(
     check_allocation(w * h * per_cell, what, hint=hint)
 
 
+def cloud_extent(cloud: PointCloud) -> tuple[float, float, float, float]:
+    """``(xmin, ymin, xmax, ymax)`` of all the cloud's returns, in metres: the map's extent."""
+    xmin, ymin, _, xmax, ymax, _ = cloud.bounds
+    return (xmin, ymin, xmax, ymax)
+
+
 def _extent(state: IngestState) -> tuple[float, float, float, float]:
-    """The x/y extent of the grid: the bounds when given, else the band's points."""
+    """The x/y extent of the grid: the bounds when given, else all the cloud's returns.
+
+    Not the band's returns: cells beyond them but inside the scan are known free
+    or unknown by the coverage test, as everywhere else.
+    """
     cfg = state.config
     if cfg.bounds is not None:
         return cfg.bounds
-    band_xyz: NDArray[np.float64] = state.need("band_xyz")
-    return (
-        float(band_xyz[:, 0].min()),
-        float(band_xyz[:, 1].min()),
-        float(band_xyz[:, 0].max()),
-        float(band_xyz[:, 1].max()),
-    )
+    if state.tree is not None:
+        return state.tree.extent()
+    return cloud_extent(state.need("cloud"))
+
+
+def _extent_note(extent: tuple[float, float, float, float], band_xy: NDArray[np.float64]) -> str:
+    """The report's words on the grid's extent and the part the band's returns span."""
+    wx, wy = extent[2] - extent[0], extent[3] - extent[1]
+    bx = float(band_xy[:, 0].max() - band_xy[:, 0].min())
+    by = float(band_xy[:, 1].max() - band_xy[:, 1].min())
+    return f"over the scan's {wx:.1f} x {wy:.1f} m (the band's returns span {bx:.1f} x {by:.1f} m)"
 
 
 def _rasterise(state: IngestState) -> tuple[IngestState, StageNote]:
@@ -685,7 +737,7 @@ def _rasterise(state: IngestState) -> tuple[IngestState, StageNote]:
     cfg = state.config
     cloud: PointCloud = state.need("cloud")
     extent = _extent(state)
-    far = "" if cfg.bounds is not None else _far_points_note(state.need("band_xyz")[:, :2])
+    far = "" if cfg.bounds is not None else _far_points_note(cloud.xyz[:, :2])
     _check_frame(cfg, extent, far)
     if cfg.grid_shape is not None:
         frame = fit_frame(extent, shape=cfg.grid_shape)
@@ -696,17 +748,99 @@ def _rasterise(state: IngestState) -> tuple[IngestState, StageNote]:
             align_m=None if cfg.bounds is not None else cfg.voxel_m,
         )
     obstacles = rerasterize(state.need("fine"), frame)
-    unknown = ~coverage_mask(cloud.xyz, frame, cell_m=cfg.coverage_m)
+    if state.tree is not None:
+        known = tree_known_columns(state.tree, state.ground, cfg.band_m)
+        unknown = rerasterize(_unknown_columns(known, state.tree.resolution, frame), frame)
+    else:
+        unknown = ~coverage_mask(cloud.xyz, frame, cell_m=cfg.coverage_m)
     unknown &= ~obstacles  # a cell that shows an obstacle of the band is known
+    where = (
+        "over --bounds"
+        if cfg.bounds is not None
+        else "over the tree's leaves"
+        if state.tree is not None
+        else _extent_note(extent, state.need("band_xyz")[:, :2])
+    )
+    outside = (
+        "no leaf of the tree for some voxel of the band"
+        if state.tree is not None
+        else "outside the scan"
+    )
     note = StageNote(
         occupied_fraction=float(obstacles.mean()),
         detail=(
-            f"{frame.width}x{frame.height} cells of {frame.resolution:.4g} m, origin "
+            f"{frame.width}x{frame.height} cells of {frame.resolution:.4g} m {where}, origin "
             f"({frame.origin[0]:.3f}, {frame.origin[1]:.3f}); "
-            f"{100 * float(unknown.mean()):.1f}% unknown (outside the scan)"
+            f"{100 * float(unknown.mean()):.1f}% unknown ({outside})"
         ),
     )
     return replace(state, frame=frame, obstacles=obstacles, unknown=unknown), note
+
+
+def tree_known_columns(
+    tree: OctoTree, ground: GroundModel | None, band_m: tuple[float, float]
+) -> NDArray[np.int64]:
+    """``(K, 2)`` x/y keys of the tree's columns in which every voxel of the band is a leaf.
+
+    A voxel is in the band when its centre's height above ``ground`` (its z
+    without one) lies in ``band_m``, as the band stage takes the occupied
+    voxels' centres. A column is known when the tree holds a leaf, free or
+    occupied, for every such voxel of it; a column with a voxel of the band
+    that the tree never observed is not.
+    """
+    lo, hi = (float(v) for v in band_m)
+    res = tree.resolution
+    keys = np.vstack([tree.occupied, tree.free])
+    centres = tree.centres(keys)
+    h = centres[:, 2] if ground is None else ground.height_of(centres)
+    inb = (h >= lo) & (h <= hi)
+    cols, counts = np.unique(keys[inb, :2], axis=0, return_counts=True)
+    if len(cols) == 0:
+        return np.zeros((0, 2), np.int64)
+    xy = (cols - KEY_OFFSET + 0.5) * res
+    g = np.zeros(len(cols)) if ground is None else ground.elevation_at(xy)
+    expected = _band_layers(g, res, lo, hi)
+    return np.asarray(cols[(counts >= expected) & (expected > 0)], dtype=np.int64)
+
+
+def _band_layers(g: NDArray[np.float64], res: float, lo: float, hi: float) -> NDArray[np.float64]:
+    """How many voxel layers ``j`` (centre ``(j + 0.5) res``) lie in the band over ground ``g``.
+
+    The first and last layer come from the band's edges, each settled with the
+    same arithmetic as the leaves' heights (``(j + 0.5) res - g`` against ``lo``
+    and ``hi``), so a centre on an edge counts exactly when the band stage keeps it.
+    """
+
+    def inside(j: NDArray[np.float64]) -> NDArray[np.bool_]:
+        hz = (j + 0.5) * res - g
+        return np.asarray((hz >= lo) & (hz <= hi), dtype=bool)
+
+    with np.errstate(invalid="ignore", over="ignore"):
+        a = np.ceil((lo + g) / res - 0.5)
+        b = np.floor((hi + g) / res - 0.5)
+        a = np.where(inside(a - 1), a - 1, np.where(inside(a), a, a + 1))
+        b = np.where(inside(b + 1), b + 1, np.where(inside(b), b, b - 1))
+    n = b - a + 1
+    return np.asarray(np.where(np.isfinite(n), np.maximum(n, 0.0), 0.0), dtype=np.float64)
+
+
+def _unknown_columns(known: NDArray[np.int64], res: float, frame: GridFrame) -> GridMap:
+    """The tree's columns over ``frame`` at its resolution, ``True`` where not known."""
+    kx0 = math.floor(frame.origin[0] / res) + KEY_OFFSET
+    ky0 = math.floor(frame.origin[1] / res) + KEY_OFFSET
+    w = math.ceil((frame.origin[0] + frame.width * frame.resolution) / res) + KEY_OFFSET - kx0
+    h = math.ceil((frame.origin[1] + frame.height * frame.resolution) / res) + KEY_OFFSET - ky0
+    check_allocation(  # the mask, and rerasterize's indices of its unknown cells
+        float(w) * h * 40.0,
+        f"the tree's {w}x{h} columns of {res:g} m under the map",
+        hint="use --bounds",
+    )
+    unknown = np.ones((h, w), dtype=bool)
+    i, j = known[:, 0] - kx0, known[:, 1] - ky0
+    ok = (i >= 0) & (i < w) & (j >= 0) & (j < h)
+    unknown[h - 1 - j[ok], i[ok]] = False
+    origin = ((kx0 - KEY_OFFSET) * res, (ky0 - KEY_OFFSET) * res)
+    return GridMap(unknown, res, origin)
 
 
 def _closing(state: IngestState) -> tuple[IngestState, StageNote]:
@@ -929,7 +1063,7 @@ def ingest(
         band_xyz=state.need("band_xyz"),
         ground=state.ground,
         report=reports,
-        config=cfg,
+        config=state.config,
         source=cloud.source,
         normalised=state.normalised,
     )

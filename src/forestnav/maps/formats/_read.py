@@ -177,6 +177,10 @@ _MAGIC = (
     (b"BM", "bmp"),
     (b"II*\x00", "tiff"),
     (b"MM\x00*", "tiff"),
+    (b"LASF", "las"),
+    (b"ply\n", "ply"),
+    (b"ply\r\n", "ply"),
+    (b"# .PCD", "pcd"),
 )
 
 
@@ -192,7 +196,24 @@ _DESCRIBE = {
     "movingai": "a Moving AI .map",
     "scen": "a Moving AI .scen scenario file",
     "yaml": "a ROS map YAML",
+    "las": "a LAS/LAZ point cloud",
+    "ply": "a PLY point cloud",
+    "pcd": "a PCD point cloud",
 }
+
+
+#: what a file's first bytes show to be a point cloud (:func:`_sniff`), and the extensions
+#: that name one unambiguously (``.csv``, ``.txt`` and ``.asc`` also name other tables)
+_CLOUD_KINDS = frozenset({"las", "ply", "pcd"})
+_CLOUD_EXT = frozenset({".las", ".laz", ".ply", ".pcd", ".xyz", ".pts"})
+
+
+def cloud_not_map(p: Path) -> MapFormatError:
+    """The one-line refusal of a point cloud given where a map is expected."""
+    return MapFormatError(
+        f"{p} is a point cloud, not a map: run forestnav ingest first "
+        f"(forestnav ingest {p} --out MAP.yaml) and plan on MAP.yaml"
+    )
 
 
 _IMAGE_KINDS = frozenset({"png", "jpeg", "gif", "bmp", "tiff", "netpbm"})
@@ -231,6 +252,8 @@ def _refuse_other_format(p: Path, data: bytes, expected: str) -> None:
         return
     if expected in ("movingai", "scen", "yaml") and kind in ("movingai", "scen", "yaml"):
         return  # a text file: its own reader says which line is wrong
+    if kind in _CLOUD_KINDS:
+        raise cloud_not_map(p)
     want = "an image" if expected == "image" else _DESCRIBE[expected]
     if kind == "zip" and expected == "npy":
         hint = "save one 2D array with numpy.save"
@@ -291,7 +314,25 @@ def _check_extent(p: Path, res: float, shape: tuple[int, ...]) -> None:
         )
 
 
-def _beside(yaml_path: Path, name: str) -> Path:
-    """An image path of a ROS YAML, relative to the YAML's folder unless absolute."""
-    img = Path(name)
-    return img if img.is_absolute() else yaml_path.parent / img
+def _beside(yaml_path: Path, name: str, key: str = "image") -> Path:
+    """The file a map YAML's ``key`` names: beside the YAML or below its folder, never outside.
+
+    A map's files travel with its YAML: the name is taken relative to the YAML's
+    folder and must stay inside it once resolved (``..``, an absolute path, or a
+    symbolic link that leads out of the folder, to ``/dev/zero`` or another
+    user's file, are refused). That the file is a regular one is checked when it
+    is opened (:func:`_open_regular`).
+    """
+    where = f"{yaml_path}: '{key}' names {_short(name)}"
+    if any(ord(c) < 32 or c == "\x7f" for c in name):
+        raise MapFormatError(f"{where}: a file name has no control characters (NUL, newline)")
+    f = Path(name)
+    rule = "a map's files lie beside its YAML or below its folder; name it relative to the YAML"
+    if f.is_absolute():
+        raise MapFormatError(f"{where}, an absolute path: {rule}")
+    target = yaml_path.parent / f
+    folder = os.path.realpath(yaml_path.parent)
+    real = os.path.realpath(target)
+    if os.path.commonpath([folder, real]) != folder:
+        raise MapFormatError(f"{where}, which lies outside the YAML's folder ({real}): {rule}")
+    return target
