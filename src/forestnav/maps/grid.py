@@ -20,6 +20,7 @@ conversions between the two frames in the project.
 from __future__ import annotations
 
 import hashlib
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -34,8 +35,121 @@ from forestnav.maps.terrain import GroundRaster
 __all__ = ["GridMap", "dilate", "disk", "grow"]
 
 
+class _Lattice:
+    """What a :class:`GridMap` and a :class:`~forestnav.maps.voxel.VoxelMap` share:
+    the checks of their fields, the raw obstacles, derived maps and the world
+    frame of the first two axes (``y`` counted from the top). ``_DIM`` is the
+    number of axes; ``occupancy`` is indexed ``[(z,) y, x]``."""
+
+    _DIM = 2
+    _SHAPE_DOC = "a non-empty 2D array"
+    occupancy: NDArray[np.bool_]
+    resolution: float
+    origin: tuple[float, ...]
+    crs: str | None
+    meta: dict[str, Any]
+    inflation_m: float
+    obstacles: NDArray[np.bool_] | None
+    ground: GroundRaster | None
+
+    def __post_init__(self) -> None:
+        occ = np.asarray(self.occupancy)
+        if occ.ndim != self._DIM or min(occ.shape, default=0) < 1:
+            raise MapFormatError(f"occupancy must be {self._SHAPE_DOC}, got shape {occ.shape}")
+        occ = np.array(occ, dtype=bool, copy=True, order="C")
+        occ.setflags(write=False)
+        res = float(self.resolution)
+        if not math.isfinite(res) or res <= 0:
+            raise MapFormatError(f"resolution must be a positive number of metres, got {res}")
+        axes = "X, Y, Z"[: 3 * self._DIM - 2]
+        try:
+            o = tuple(float(v) for v in self.origin)
+        except (TypeError, ValueError):
+            raise MapFormatError(f"origin must be numbers {axes}, got {self.origin}") from None
+        if len(o) != self._DIM or not all(math.isfinite(v) for v in o):
+            raise MapFormatError(
+                f"origin must be {self._DIM} finite numbers {axes}, got {self.origin}"
+            )
+        infl = float(self.inflation_m)
+        if not math.isfinite(infl) or infl < 0:
+            raise MapFormatError(f"inflation_m must be a finite number >= 0, got {infl}")
+        raw = None
+        if self.obstacles is not None:
+            raw = np.array(self.obstacles, dtype=bool, copy=True, order="C")
+            if raw.shape != occ.shape:
+                raise MapFormatError(
+                    f"obstacles shape {raw.shape} differs from occupancy shape {occ.shape}"
+                )
+            if (raw & ~occ).any():
+                raise MapFormatError("obstacles must be blocked in the occupancy too")
+            raw.setflags(write=False)
+        object.__setattr__(self, "occupancy", occ)
+        object.__setattr__(self, "resolution", res)
+        object.__setattr__(self, "origin", o)
+        object.__setattr__(self, "inflation_m", infl)
+        object.__setattr__(self, "obstacles", raw)
+
+    @property
+    def obstacle_ratio(self) -> float:
+        """Fraction of blocked cells (voxels)."""
+        return float(self.occupancy.mean())
+
+    @property
+    def raw_occupancy(self) -> NDArray[np.bool_]:
+        """The blocked cells before any inflation (:attr:`obstacles`, else :attr:`occupancy`)."""
+        return self.occupancy if self.obstacles is None else self.obstacles
+
+    def _derived(
+        self, occupancy: NDArray[np.bool_], inflation_m: float, obstacles: NDArray[np.bool_] | None
+    ) -> Any:
+        return type(self)(
+            occupancy,  # type: ignore[call-arg]
+            self.resolution,
+            self.origin,
+            self.crs,
+            dict(self.meta),
+            inflation_m=inflation_m,
+            obstacles=obstacles,
+            ground=self.ground,
+        )
+
+    def _with_occupancy(self, occupancy: ArrayLike) -> Any:
+        occ = np.asarray(occupancy, dtype=bool)
+        shape = tuple(self.occupancy.shape)
+        if occ.shape != shape:
+            raise MapFormatError(f"occupancy shape {occ.shape} != map shape {shape}")
+        return self._derived(occ, 0.0, None)
+
+    def _inflate(self, radius_m: float) -> Any:
+        r = float(radius_m)
+        if not math.isfinite(r) or r < 0:
+            raise InvalidParameterError(f"inflation radius must be >= 0 metres, got {radius_m}")
+        if r == 0:
+            return self
+        grown = grow(self.occupancy, r / self.resolution)
+        return self._derived(grown, self.inflation_m + r, self.raw_occupancy)
+
+    def _to_world(self, points: ArrayLike) -> NDArray[np.float64]:
+        c = np.asarray(points, dtype=np.float64).reshape(-1, self._DIM)
+        r, ny = self.resolution, self.occupancy.shape[-2]
+        out = self.origin + (c + 0.5) * r
+        out[:, 1] = self.origin[1] + (ny - 0.5 - c[:, 1]) * r
+        return np.asarray(out, dtype=np.float64)
+
+    def _from_world(self, world: ArrayLike) -> NDArray[np.float64]:
+        w = np.asarray(world, dtype=np.float64).reshape(-1, self._DIM)
+        r, ny = self.resolution, self.occupancy.shape[-2]
+        out = (w - self.origin) / r - 0.5
+        out[:, 1] = ny - 0.5 - (w[:, 1] - self.origin[1]) / r
+        return np.asarray(out, dtype=np.float64)
+
+    def world_to_index(self, world: ArrayLike) -> NDArray[np.int64]:
+        """Convert world metres to integer cell (voxel) indices, the nearest one."""
+        return np.floor(self._from_world(world) + 0.5).astype(np.int64)
+
+
 @dataclass(frozen=True, eq=False)
-class GridMap:
+class GridMap(_Lattice):
     """A 2D occupancy grid.
 
     Parameters
@@ -87,37 +201,6 @@ class GridMap:
     obstacles: NDArray[np.bool_] | None = None
     ground: GroundRaster | None = None
 
-    def __post_init__(self) -> None:
-        occ = np.asarray(self.occupancy)
-        if occ.ndim != 2 or occ.shape[0] < 1 or occ.shape[1] < 1:
-            raise MapFormatError(f"occupancy must be a non-empty 2D array, got shape {occ.shape}")
-        occ = np.array(occ, dtype=bool, copy=True, order="C")
-        occ.setflags(write=False)
-        res = float(self.resolution)
-        if not np.isfinite(res) or res <= 0:
-            raise MapFormatError(f"resolution must be a positive number of metres, got {res}")
-        ox, oy = (float(v) for v in self.origin)
-        if not (np.isfinite(ox) and np.isfinite(oy)):
-            raise MapFormatError(f"origin must be finite, got {self.origin}")
-        infl = float(self.inflation_m)
-        if not np.isfinite(infl) or infl < 0:
-            raise MapFormatError(f"inflation_m must be a finite number >= 0, got {infl}")
-        raw = None
-        if self.obstacles is not None:
-            raw = np.array(self.obstacles, dtype=bool, copy=True, order="C")
-            if raw.shape != occ.shape:
-                raise MapFormatError(
-                    f"obstacles shape {raw.shape} differs from occupancy shape {occ.shape}"
-                )
-            if (raw & ~occ).any():
-                raise MapFormatError("obstacles must be blocked in the occupancy too")
-            raw.setflags(write=False)
-        object.__setattr__(self, "occupancy", occ)
-        object.__setattr__(self, "resolution", res)
-        object.__setattr__(self, "origin", (ox, oy))
-        object.__setattr__(self, "inflation_m", infl)
-        object.__setattr__(self, "obstacles", raw)
-
     # ------------------------------------------------------------------ shape
     @property
     def height(self) -> int:
@@ -134,11 +217,6 @@ class GridMap:
         """``(H, W)``."""
         return (self.height, self.width)
 
-    @property
-    def obstacle_ratio(self) -> float:
-        """Fraction of blocked cells."""
-        return float(self.occupancy.mean())
-
     def in_bounds(self, x: float, y: float) -> bool:
         """True when the continuous cell point ``(x, y)`` lies inside the map."""
         return bool(-0.5 <= x <= self.width - 0.5 and -0.5 <= y <= self.height - 0.5)
@@ -147,40 +225,18 @@ class GridMap:
         """True when cell ``(x, y)`` is inside the map and not an obstacle."""
         return 0 <= x < self.width and 0 <= y < self.height and not bool(self.occupancy[y, x])
 
-    @property
-    def raw_occupancy(self) -> NDArray[np.bool_]:
-        """The blocked cells before any inflation (:attr:`obstacles`, else :attr:`occupancy`)."""
-        return self.occupancy if self.obstacles is None else self.obstacles
-
     def with_occupancy(self, occupancy: ArrayLike) -> GridMap:
         """Return a map with the same frame and a new occupancy array (no inflation recorded)."""
-        occ = np.asarray(occupancy, dtype=bool)
-        if occ.shape != self.shape:
-            raise MapFormatError(f"occupancy shape {occ.shape} != map shape {self.shape}")
-        return GridMap(
-            occ, self.resolution, self.origin, self.crs, dict(self.meta), ground=self.ground
-        )
+        return self._with_occupancy(occupancy)
 
     # ------------------------------------------------------------ conversions
     def cell_to_world(self, cells: ArrayLike) -> NDArray[np.float64]:
         """Convert ``(N, 2)`` cell points ``(x, y)`` to world metres ``(X, Y)``."""
-        c = np.asarray(cells, dtype=np.float64).reshape(-1, 2)
-        out = np.empty_like(c)
-        out[:, 0] = self.origin[0] + (c[:, 0] + 0.5) * self.resolution
-        out[:, 1] = self.origin[1] + (self.height - 0.5 - c[:, 1]) * self.resolution
-        return out
+        return self._to_world(cells)
 
     def world_to_cell(self, world: ArrayLike) -> NDArray[np.float64]:
         """Convert ``(N, 2)`` world metres ``(X, Y)`` to continuous cell points ``(x, y)``."""
-        w = np.asarray(world, dtype=np.float64).reshape(-1, 2)
-        out = np.empty_like(w)
-        out[:, 0] = (w[:, 0] - self.origin[0]) / self.resolution - 0.5
-        out[:, 1] = self.height - 0.5 - (w[:, 1] - self.origin[1]) / self.resolution
-        return out
-
-    def world_to_index(self, world: ArrayLike) -> NDArray[np.int64]:
-        """Convert world metres to integer cell indices ``(x, y)`` (nearest cell)."""
-        return np.floor(self.world_to_cell(world) + 0.5).astype(np.int64)
+        return self._from_world(world)
 
     # ---------------------------------------------------------- derived maps
     def inflate(self, radius_m: float) -> GridMap:
@@ -200,22 +256,7 @@ class GridMap:
         >>> int(g.occupancy.sum()), g.inflation_m, int(g.raw_occupancy.sum())
         (9, 1.0, 1)
         """
-        r = float(radius_m)
-        if not np.isfinite(r) or r < 0:
-            raise InvalidParameterError(f"inflation radius must be >= 0 metres, got {radius_m}")
-        if r == 0:
-            return self
-        grown = grow(self.occupancy, r / self.resolution)
-        return GridMap(
-            grown,
-            self.resolution,
-            self.origin,
-            self.crs,
-            dict(self.meta),
-            inflation_m=self.inflation_m + r,
-            obstacles=self.raw_occupancy,
-            ground=self.ground,
-        )
+        return self._inflate(radius_m)
 
     def distance_field(self, *, edge: bool = True) -> NDArray[np.float64]:
         """Distance in metres from each cell centre to the nearest obstacle cell (its square).

@@ -48,9 +48,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from forestnav.errors import InvalidParameterError, MapFormatError
-from forestnav.maps.grid import GridMap
-from forestnav.maps.morphology import grow
+from forestnav.errors import InvalidParameterError
+from forestnav.maps.grid import GridMap, _Lattice
 from forestnav.maps.terrain import GroundRaster
 
 __all__ = ["MAP_BYTES_PER_VOXEL", "VOXEL_FORMAT", "Z_ABOVE_GROUND", "VoxelMap"]
@@ -65,7 +64,7 @@ MAP_BYTES_PER_VOXEL = 3.0
 
 
 @dataclass(frozen=True, eq=False)
-class VoxelMap:
+class VoxelMap(_Lattice):
     """A 3D occupancy map of cubic voxels.
 
     Parameters
@@ -114,44 +113,8 @@ class VoxelMap:
     ground: GroundRaster | None = None
 
     dim = 3
-
-    def __post_init__(self) -> None:
-        occ = np.asarray(self.occupancy)
-        if occ.ndim != 3 or min(occ.shape) < 1:
-            raise MapFormatError(
-                f"voxel occupancy must be a non-empty 3D array (nz, ny, nx), got shape {occ.shape}"
-            )
-        occ = np.array(occ, dtype=bool, copy=True, order="C")
-        occ.setflags(write=False)
-        res = float(self.resolution)
-        if not math.isfinite(res) or res <= 0:
-            raise MapFormatError(f"resolution must be a positive number of metres, got {res}")
-        try:
-            o = tuple(float(v) for v in self.origin)
-        except (TypeError, ValueError):
-            raise MapFormatError(
-                f"origin must be three numbers X, Y, Z, got {self.origin}"
-            ) from None
-        if len(o) != 3 or not all(math.isfinite(v) for v in o):
-            raise MapFormatError(f"origin must be three finite numbers X, Y, Z, got {self.origin}")
-        infl = float(self.inflation_m)
-        if not math.isfinite(infl) or infl < 0:
-            raise MapFormatError(f"inflation_m must be a finite number >= 0, got {infl}")
-        raw = None
-        if self.obstacles is not None:
-            raw = np.array(self.obstacles, dtype=bool, copy=True, order="C")
-            if raw.shape != occ.shape:
-                raise MapFormatError(
-                    f"obstacles shape {raw.shape} differs from occupancy shape {occ.shape}"
-                )
-            if (raw & ~occ).any():
-                raise MapFormatError("obstacles must be blocked in the occupancy too")
-            raw.setflags(write=False)
-        object.__setattr__(self, "occupancy", occ)
-        object.__setattr__(self, "resolution", res)
-        object.__setattr__(self, "origin", (o[0], o[1], o[2]))
-        object.__setattr__(self, "inflation_m", infl)
-        object.__setattr__(self, "obstacles", raw)
+    _DIM = 3
+    _SHAPE_DOC = "a non-empty 3D array (nz, ny, nx)"
 
     # ------------------------------------------------------------------ shape
     @property
@@ -178,16 +141,6 @@ class VoxelMap:
     def size(self) -> tuple[int, int, int]:
         """``(nx, ny, nz)``: the extent in voxels along x, y and z."""
         return (self.nx, self.ny, self.nz)
-
-    @property
-    def obstacle_ratio(self) -> float:
-        """Fraction of blocked voxels."""
-        return float(self.occupancy.mean())
-
-    @property
-    def raw_occupancy(self) -> NDArray[np.bool_]:
-        """The blocked voxels before any inflation (:attr:`obstacles`, else :attr:`occupancy`)."""
-        return self.occupancy if self.obstacles is None else self.obstacles
 
     @property
     def band_m(self) -> tuple[float, float]:
@@ -229,37 +182,16 @@ class VoxelMap:
     # ------------------------------------------------------------ conversions
     def voxel_to_world(self, voxels: ArrayLike) -> NDArray[np.float64]:
         """Convert ``(N, 3)`` voxel points ``(x, y, z)`` to world metres ``(X, Y, Z)``."""
-        c = np.asarray(voxels, dtype=np.float64).reshape(-1, 3)
-        r = self.resolution
-        out = np.empty_like(c)
-        out[:, 0] = self.origin[0] + (c[:, 0] + 0.5) * r
-        out[:, 1] = self.origin[1] + (self.ny - 0.5 - c[:, 1]) * r
-        out[:, 2] = self.origin[2] + (c[:, 2] + 0.5) * r
-        return out
+        return self._to_world(voxels)
 
     def world_to_voxel(self, world: ArrayLike) -> NDArray[np.float64]:
         """Convert ``(N, 3)`` world metres ``(X, Y, Z)`` to continuous voxel points."""
-        w = np.asarray(world, dtype=np.float64).reshape(-1, 3)
-        r = self.resolution
-        out = np.empty_like(w)
-        out[:, 0] = (w[:, 0] - self.origin[0]) / r - 0.5
-        out[:, 1] = self.ny - 0.5 - (w[:, 1] - self.origin[1]) / r
-        out[:, 2] = (w[:, 2] - self.origin[2]) / r - 0.5
-        return out
-
-    def world_to_index(self, world: ArrayLike) -> NDArray[np.int64]:
-        """Convert world metres to integer voxel indices ``(x, y, z)`` (nearest voxel)."""
-        return np.floor(self.world_to_voxel(world) + 0.5).astype(np.int64)
+        return self._from_world(world)
 
     # ---------------------------------------------------------- derived maps
     def with_occupancy(self, occupancy: ArrayLike) -> VoxelMap:
         """A map with the same frame and ground and a new occupancy (no inflation recorded)."""
-        occ = np.asarray(occupancy, dtype=bool)
-        if occ.shape != self.shape:
-            raise MapFormatError(f"occupancy shape {occ.shape} != map shape {self.shape}")
-        return VoxelMap(
-            occ, self.resolution, self.origin, self.crs, dict(self.meta), ground=self.ground
-        )
+        return self._with_occupancy(occupancy)
 
     def inflate(self, radius_m: float) -> VoxelMap:
         """A new map whose obstacles are grown by the margin ``radius_m`` metres.
@@ -276,22 +208,7 @@ class VoxelMap:
         >>> int(vm.occupancy.sum()), vm.inflation_m, int(vm.raw_occupancy.sum())
         (27, 1.0, 1)
         """
-        r = float(radius_m)
-        if not math.isfinite(r) or r < 0:
-            raise InvalidParameterError(f"inflation radius must be >= 0 metres, got {radius_m}")
-        if r == 0:
-            return self
-        grown = grow(self.occupancy, r / self.resolution)
-        return VoxelMap(
-            grown,
-            self.resolution,
-            self.origin,
-            self.crs,
-            dict(self.meta),
-            inflation_m=self.inflation_m + r,
-            obstacles=self.raw_occupancy,
-            ground=self.ground,
-        )
+        return self._inflate(radius_m)
 
     def layer(self, z: int) -> GridMap:
         """Layer ``z`` as a 2D :class:`GridMap` on the same x/y cells (raw obstacles kept)."""
