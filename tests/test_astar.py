@@ -12,14 +12,19 @@ from hypothesis import strategies as st
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from forestnav import GridMap, PlanningProblem, Status, plan
+from forestnav import GridChecker, GridMap, PlanningProblem, Status, VoxelChecker, plan
 from forestnav.collision import segment_is_free
-from forestnav.maps import random_map
+from forestnav.maps import forest_map, random_map
+from forestnav.maps.generate3d import forest_voxel_map
 from forestnav.planning import _kernel as K
 from forestnav.planning.grid_search import (
+    AStar3DConfig,
     AStarConfig,
+    DijkstraConfig,
     ImprovedAStarConfig,
+    expanded_cells,
     plan_astar,
+    plan_dijkstra,
     plan_improved_astar,
 )
 
@@ -379,3 +384,65 @@ def test_improved_policy_is_the_papers_equations(cx, cy, gx, gy, i, ng, k, min_w
     rf, rh = _improved_reference(cfg, big_l, ng, i, cx, cy, gx, gy)
     assert h == pytest.approx(rh, rel=1e-12, abs=1e-12)
     assert f == pytest.approx(rf, rel=1e-12, abs=1e-12)
+
+
+# ------------------------------------------------- each node expanded once
+def _queries(occ: np.ndarray, n: int, seed: int) -> list[tuple[tuple[int, ...], tuple[int, ...]]]:
+    free = np.argwhere(~occ)
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        a, b = free[rng.integers(len(free), size=2)]
+        out.append((tuple(int(v) for v in a[::-1]), tuple(int(v) for v in b[::-1])))
+    return out
+
+
+@pytest.mark.parametrize("corner_cutting", [False, True])
+@pytest.mark.parametrize(
+    ("func", "config"),
+    [
+        (plan_astar, AStarConfig()),
+        (plan_astar, AStarConfig(heuristic="chebyshev")),
+        (plan_astar, AStarConfig(heuristic="euclidean")),
+        (plan_dijkstra, DijkstraConfig()),
+    ],
+    ids=["octile", "chebyshev", "euclidean", "dijkstra"],
+)
+def test_consistent_searches_expand_each_node_once(func, config, corner_cutting):
+    """On forest maps with a clearance margin (where octile sums of one route in two
+    orders differ by an ulp) no node of a consistent search is expanded twice, and
+    the cost stays the csgraph optimum."""
+
+    total = distinct = 0
+    for seed in range(2):
+        checker = GridChecker(forest_map(seed=seed), clearance_m=0.3, corner_cutting=corner_cutting)
+        for start, goal in _queries(checker.occupancy, 4, seed):
+            problem = PlanningProblem(checker, start, goal)
+            res, cells = expanded_cells(problem, func, config)
+            assert len(cells) == res.stats.expanded
+            total += len(cells)
+            distinct += len(np.unique(cells, axis=0))
+            if res.ok:
+                best = plan(checker, start, goal, "dijkstra")
+                assert res.stats.cost == pytest.approx(best.stats.cost, rel=1e-9)
+    assert total > 500  # the queries search
+    assert distinct == total
+
+
+def test_consistent_3d_search_expands_each_voxel_once():
+
+    vmap = forest_voxel_map((48, 48, 12), resolution=0.25, seed=1)
+    checker = VoxelChecker(vmap, clearance_m=0.25)
+    free = np.argwhere(~checker.occupancy)  # [z, y, x]
+    rng = np.random.default_rng(0)
+    total = distinct = 0
+    for _ in range(4):
+        a, b = free[rng.integers(len(free), size=2)]
+        problem = PlanningProblem(
+            checker, tuple(int(v) for v in a[::-1]), tuple(int(v) for v in b[::-1])
+        )
+        _, cells = expanded_cells(problem, plan_astar, AStar3DConfig())
+        total += len(cells)
+        distinct += len(np.unique(cells, axis=0))
+    assert total > 200
+    assert distinct == total

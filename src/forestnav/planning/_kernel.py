@@ -545,10 +545,13 @@ def _best_first(
     expanded node.
 
     ``consistent`` declares that the policy's heuristic is consistent (A* with
-    an admissible metric and weight 1): a closed node can then be improved only
-    at the level of rounding and tie order, so the search does not test for it
-    (such a node is simply opened again). Otherwise closed nodes are skipped
-    (``reopen=False``) or reopened when a cheaper path reaches them.
+    an admissible metric and weight 1): a closed node can then be "improved"
+    only at the level of rounding (two orders of the same moves sum to costs
+    one ulp apart, ``1 + sqrt2 + 1`` against ``1 + 1 + sqrt2``), so closed nodes
+    are skipped and each node is expanded once; reopening them on such an
+    improvement re-expanded 12-62% of the nodes of octile A* on the real-cloud
+    246 x 200 maps. Otherwise closed nodes are skipped (``reopen=False``) or
+    reopened when a cheaper path reaches them.
 
     Open-list order: smallest ``f + TIE * h`` first, in an indexed binary heap
     (:mod:`._heap`): a node whose g improves while it is open is re-keyed in
@@ -580,7 +583,7 @@ def _best_first(
     generated = 1
     expanded = 0
     status = ST_NO_PATH
-    skip_closed = not consistent and not reopen
+    skip_closed = consistent or not reopen
     cur = start
     while True:
         if cur < 0:
