@@ -2,6 +2,8 @@
 
 __version__ = "0.1.0"
 
+# first: numba without its scipy.linalg BLAS probe (0.15-0.3 s of start-up)
+import forestnav._numba_start  # noqa: F401  (isort: skip)
 from forestnav.collision import GridChecker
 from forestnav.collision.voxel import VoxelChecker
 from forestnav.maps import GridMap, load_map, save_map

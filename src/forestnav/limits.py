@@ -149,6 +149,8 @@ def check_allocation(nbytes: float, what: str, *, hint: str = "") -> None:
 
 def check_planner_memory(nbytes: float, planner: str, shape: tuple[int, ...]) -> None:
     """:func:`check_allocation` for a planner's arrays on a map of ``shape`` (rows, cols)."""
+    if nbytes <= memory_limit():  # the common case: no message to format
+        return
     size = "x".join(str(v) for v in reversed(shape))
     check_allocation(
         nbytes,

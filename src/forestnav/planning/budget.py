@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager, nullcontext
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,8 +23,12 @@ __all__ = ["CHECK_EVERY", "time_budget"]
 CHECK_EVERY = 256
 
 
-@contextmanager
-def time_budget(max_time_s: float | None) -> Iterator[NDArray[np.uint8]]:
+#: the flag of searches without a budget: never set, only read, shared by all (kept
+#: writeable: numba compiles a read-only array as another type)
+_NEVER = np.zeros(1, np.uint8)
+
+
+def time_budget(max_time_s: float | None) -> AbstractContextManager[NDArray[np.uint8]]:
     """A stop flag for a compiled loop, set after ``max_time_s`` seconds (never for None).
 
     >>> with time_budget(None) as flag:
@@ -34,15 +38,21 @@ def time_budget(max_time_s: float | None) -> Iterator[NDArray[np.uint8]]:
     ...     int(flag[0])
     1
     """
+    if max_time_s is None:
+        return nullcontext(_NEVER)  # the common case: no timer, no new flag
+    return _armed(max_time_s)
+
+
+@contextmanager
+def _armed(max_time_s: float) -> Iterator[NDArray[np.uint8]]:
     flag = np.zeros(1, np.uint8)
     timer = None
-    if max_time_s is not None:
-        if max_time_s <= 0:
-            flag[0] = 1
-        else:
-            timer = threading.Timer(max_time_s, flag.fill, args=(1,))
-            timer.daemon = True
-            timer.start()
+    if max_time_s <= 0:
+        flag[0] = 1
+    else:
+        timer = threading.Timer(max_time_s, flag.fill, args=(1,))
+        timer.daemon = True
+        timer.start()
     try:
         yield flag
     finally:

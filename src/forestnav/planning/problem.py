@@ -62,6 +62,8 @@ _BAD_INPUT = frozenset(
 
 def _cell(value: ArrayLike, name: str, dim: int) -> tuple[int, ...]:
     """An integer cell ``(x, y)`` or voxel ``(x, y, z)``, or a one-line error."""
+    if type(value) is tuple and len(value) == dim and all(type(v) is int for v in value):
+        return value  # the most common case: a tuple of plain ints
     if (
         isinstance(value, tuple | list)
         and len(value) == dim
