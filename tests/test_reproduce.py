@@ -44,6 +44,11 @@ def test_table1_and_table2_quick(tmp_path):
     # the smoothed curve has no turning point, and pruning shortens the path
     assert t2["stages"]["opt1+2+3"]["turning_points"] == 0
     assert t2["stages"]["opt1+2"]["length"] < t2["stages"]["opt1"]["length"]
+    # the paper's pipeline judged against every baseline, the flyable A* among them
+    assert set(t2["versus_pct"]) == {"traditional", "traditional-euclidean", "traditional+2+3"}
+    assert set(t2["versus_pct"]["traditional+2+3"]) == {"opt1+2+3", "bounded"}
+    # the flyable baseline is pruned and smoothed like opt1+2+3: no turning point either
+    assert t2["stages"]["traditional+2+3"]["turning_points"] == 0
     for name in (
         "table1.csv",
         "table2.csv",
@@ -89,11 +94,23 @@ def test_table3_generated_fallback(tmp_path, monkeypatch, capsys):
     )
     assert len(s["pairs"]) == 4 and s["collisions"] == 0
     for p in s["pairs"]:
-        assert {"astar", "weighted_astar", "rrt", "apf", "improved", "theta_star"} <= set(
-            p["results"]
-        )
+        assert {
+            "astar",
+            "weighted_astar",
+            "rrt",
+            "apf",
+            "improved",
+            "theta_star",
+            "astar_euclidean",
+            "astar_flyable",
+            "improved_bounded",
+        } <= set(p["results"])
+        # Euclidean A* expands at least the octile A*'s nodes (a weaker heuristic)
+        assert p["results"]["astar_euclidean"]["nodes"] >= p["results"]["astar"]["nodes"]
         assert p["results"]["improved"]["success"]
-    assert "GENERATED" in (tmp_path / "report.md").read_text()
+    text = (tmp_path / "report.md").read_text()
+    assert "GENERATED" in text
+    assert "against A* + pruning + B-spline (beyond the paper): time " in text
     assert [site["key"] for site in s["sites"]] == ["plantation", "tls"]
     for key in ("plantation", "tls"):
         assert (tmp_path / f"table3_{key}_fig8_pair1.png").exists()

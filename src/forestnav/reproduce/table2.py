@@ -22,8 +22,14 @@ more nodes, so it shows how much of a "reduction" depends on the baseline);
 ``opt1-k2`` and ``opt1+2+3-k2``, the paper's method at the steering weight
 ``k = 2`` (:data:`ALT_K`) beside the default ``k = 0.25`` that the Table 1
 pipeline sweep selects (a greedier search, whose extra length pruning removes);
-and ``bounded`` / ``bounded-search``, the ``improved_bounded`` pipeline and its
-search alone (the heuristic's weight kept at least A*'s).
+``bounded`` / ``bounded-search``, the ``improved_bounded`` pipeline and its
+search alone (the heuristic's weight kept at least A*'s); and
+``traditional+2+3``, traditional A* followed by the same pruning and B-spline
+as opt1+2+3: the fair baseline for a flyable path, since a path that is to be
+flown is pruned and smoothed whichever search found it. The paper compares its
+pipeline only with bare A*; :data:`BASELINES` are the baselines its
+opt1+2+3 and ``bounded`` are also judged against (:func:`summarize`,
+``versus``).
 Time is the planner's total time (search plus the post-processing of the
 stage), the median of ``repeats`` runs.
 Reductions are computed the paper's way: per size, ``(A* - stage) / A*`` of the
@@ -63,7 +69,13 @@ STAGES: dict[str, tuple[str, dict[str, Any]]] = {
     "opt1+2+3-k2": ("improved", {"k": ALT_K}),
     "bounded-search": ("improved_bounded", {"prune": "none", "smooth": False}),
     "bounded": ("improved_bounded", {}),
+    "traditional+2+3": ("astar", {"prune": "paper", "smooth": True}),
 }
+#: the baselines of the verdicts: the paper's (octile A*, as we run it), the
+#: Euclidean A* (what "distance-based" most likely meant), and the flyable A*
+BASELINES = ("traditional", "traditional-euclidean", "traditional+2+3")
+#: the stages judged against every baseline
+JUDGED = ("opt1+2+3", "bounded")
 PAPER_STAGES = ["traditional", "opt1", "opt1+2", "opt1+2+3"]
 METRICS = {
     "time": "time_s",
@@ -137,38 +149,85 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
     for stage in STAGES:
         rs = [r for r in rows if r["stage"] == stage and r["success"]]
         stages[stage] = {name: mean(r[col] for r in rs) for name, col in METRICS.items()}
-    reduction: dict[str, dict[str, float]] = {}
-    for stage in STAGES:
-        if stage == "traditional":
-            continue
-        red = {}
-        for name in (
-            "nodes",
-            "time",
-            "search_time",
-            "turning_points",
-            "length",
-            "total_turning_angle",
-        ):
-            vals = []
-            for size in per_size:
-                t = per_size[size]["traditional"][name]
-                v = per_size[size].get(stage, {}).get(name)
-                if v is not None and t:
-                    vals.append(100.0 * (t - v) / t)
-            red[name] = float(np.mean(vals)) if vals else float("nan")
-        reduction[stage] = red
+    reduction = {
+        stage: _reduction(per_size, stage, "traditional")
+        for stage in STAGES
+        if stage != "traditional"
+    }
+    versus = {
+        base: {stage: _reduction(per_size, stage, base) for stage in JUDGED}
+        for base in BASELINES
+        if all(base in st for st in per_size.values())
+    }
     maps = max((d["maps"] for s in per_size.values() for d in s.values()), default=0)
     return {
         "maps_per_size": int(maps),
         "stages": stages,
         "per_size": per_size,
         "reduction_pct": reduction,
+        "versus_pct": versus,
         "paper_reduction_pct": paper.TABLE2_HEADLINE,
         "collisions": int(sum(bool(r["collision"]) for r in rows if r["success"])),
         "failures": int(sum(not r["success"] for r in rows)),
         "smoothing_fallbacks": int(sum(bool(r["smoothing_fallback"]) for r in rows)),
     }
+
+
+def _reduction(
+    per_size: dict[str, dict[str, dict[str, float]]], stage: str, base: str
+) -> dict[str, float]:
+    """The paper's reduction of ``stage`` against ``base``: per size ``(base - stage) / base``
+    of the per-size means, averaged over the sizes (percent; positive = ``stage`` is less)."""
+    red = {}
+    for name in ("nodes", "time", "search_time", "turning_points", "length", "total_turning_angle"):
+        vals = []
+        for st in per_size.values():
+            t = st.get(base, {}).get(name)
+            v = st.get(stage, {}).get(name)
+            if v is not None and t:
+                vals.append(100.0 * (t - v) / t)
+        red[name] = float(np.mean(vals)) if vals else float("nan")
+    return red
+
+
+_BASE_LABELS = {
+    "traditional": "octile A* (our traditional row)",
+    "traditional-euclidean": "Euclidean A*",
+    "traditional+2+3": "A* + the same pruning and B-spline (flyable)",
+}
+
+
+def verdicts(s: dict[str, Any]) -> list[str]:
+    """Markdown lines: the paper's claims (time, nodes, length, turning) against each baseline."""
+    p = paper.TABLE2_HEADLINE
+    lines = [
+        "Against which A*? The paper's claims for opt1+2+3 (nodes -"
+        f"{p['nodes']:.2f}%, time -{p['time']:.2f}%, length -{p['length']:.2f}%, total "
+        f"turning angle -{p['total_turning_angle']:.2f}%) against each baseline we run "
+        "(positive = fewer/faster/shorter than the baseline):",
+        "",
+        "| stage | versus | nodes | time | length | total turning angle | verdict |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for base, per in s.get("versus_pct", {}).items():
+        for stage, red in per.items():
+            held = [k for k in ("nodes", "time", "length", "total_turning_angle") if red[k] > 0]
+            verdict = (
+                "wins on every count"
+                if len(held) == 4
+                else (
+                    "wins on " + ", ".join(k.replace("_", " ") for k in held)
+                    if held
+                    else "loses on every count"
+                )
+            )
+            lines.append(
+                f"| {stage} | {_BASE_LABELS.get(base, base)} | {red['nodes']:.2f}% | "
+                f"{red['time']:.2f}% | {red['length']:.2f}% | "
+                f"{red['total_turning_angle']:.2f}% | {verdict} |"
+            )
+    lines.append("")
+    return lines
 
 
 def figures(ctx: Context) -> list[str]:
@@ -307,7 +366,8 @@ def report(s: dict[str, Any]) -> str:
                 f"- search time of opt1 at {size}x{size}: {o * 1e3:.4f} ms against traditional "
                 f"A*'s {t * 1e3:.4f} ms ({o / t:.2f}x)."
             )
-    lines += ["", "Likely reasons for the gaps:", ""]
+    lines += ["", *verdicts(s)]
+    lines += ["Likely reasons for the gaps:", ""]
     ours_t = [ps[z]["traditional"]["nodes"] for z in ps if "traditional" in ps[z]]
     ours_o = [ps[z]["opt1"]["nodes"] for z in ps if "opt1" in ps[z]]
     pap_t = [paper.TABLE2[int(z)]["traditional"][1] for z in ps if int(z) in paper.TABLE2]

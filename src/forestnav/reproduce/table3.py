@@ -78,13 +78,21 @@ SITES = (
         "tls", ("forest", "treeiso_LPine1_demo.laz"), tuple(paper.TABLE3_PAIRS), "the TLS pine plot"
     ),
 )
-ALGORITHMS: dict[str, dict[str, Any]] = {
-    "astar": {},
-    "weighted_astar": {},
-    "rrt": {},
-    "apf": {},
-    "improved": {},
-    "theta_star": {},
+#: the runs of each pair: stage -> (planner, parameters); the paper's five, then
+#: beyond the paper Theta* (the any-angle reference), the Euclidean A* (the
+#: paper's "distance-based" A* as we most likely read it), A* followed by the
+#: same pruning and B-spline as the paper's pipeline (the fair baseline for a
+#: flyable path) and the bounded pipeline (the heuristic's weight kept >= A*'s)
+ALGORITHMS: dict[str, tuple[str, dict[str, Any]]] = {
+    "astar": ("astar", {}),
+    "weighted_astar": ("weighted_astar", {}),
+    "rrt": ("rrt", {}),
+    "apf": ("apf", {}),
+    "improved": ("improved", {}),
+    "theta_star": ("theta_star", {}),
+    "astar_euclidean": ("astar", {"heuristic": "euclidean"}),
+    "astar_flyable": ("astar", {"prune": "paper", "smooth": True}),
+    "improved_bounded": ("improved_bounded", {}),
 }
 LABELS = {
     "astar": "traditional A*",
@@ -93,6 +101,9 @@ LABELS = {
     "apf": "APF",
     "improved": "improved A* (the paper's)",
     "theta_star": "Theta* (beyond the paper)",
+    "astar_euclidean": "A*, Euclidean heuristic (beyond the paper)",
+    "astar_flyable": "A* + pruning + B-spline (beyond the paper)",
+    "improved_bounded": "improved, bounded weight (beyond the paper)",
 }
 COLORS = {
     "astar": "tab:blue",
@@ -101,7 +112,14 @@ COLORS = {
     "apf": "tab:olive",
     "improved": "tab:green",
     "theta_star": "tab:orange",
+    "astar_euclidean": "tab:cyan",
+    "astar_flyable": "tab:gray",
+    "improved_bounded": "tab:brown",
 }
+#: what the Fig. 8 analogues draw, in drawing order (the paper's method last, on top)
+FIG_STAGES = ("astar", "weighted_astar", "rrt", "apf", "theta_star", "astar_flyable", "improved")
+#: the baselines the paper's method is judged against under each site's table
+BASELINES = ("astar", "astar_euclidean", "astar_flyable")
 
 
 def sites(cloud: str | Path | None) -> list[tuple[Site, MapSpec]]:
@@ -187,19 +205,19 @@ def specs(ctx: Context, site: Site, spec: MapSpec, placed: list[dict[str, Any]])
     out = []
     for i, pinfo in enumerate(placed):
         s, g = tuple(pinfo["start"]), tuple(pinfo["goal"])
-        for name, params in ALGORITHMS.items():
-            seeds = range(rrt_seeds) if name == "rrt" else [None]
+        for name, (planner, params) in ALGORITHMS.items():
+            seeds = range(rrt_seeds) if planner == "rrt" else [None]
             for sd in seeds:
                 p = dict(params) if sd is None else {**params, "seed": sd}
                 out.append(
                     RunSpec.make(
                         "table3",
                         spec,
-                        name,
+                        planner,
                         p,
                         start=s,
                         goal=g,
-                        repeats=1 if name == "rrt" else ctx.repeats,
+                        repeats=1 if planner == "rrt" else ctx.repeats,
                         labels={"map": label, "pair": i, "stage": name},
                         is_reference=name == "astar",
                     )
@@ -247,10 +265,11 @@ def run(ctx: Context, cloud: str | Path | None = None) -> list[dict[str, Any]]:
     def keep_paths(run: RunSpec, row: dict[str, Any], res: Any) -> None:
         if dict(run.params).get("seed", 0) != 0 and run.planner == "rrt":
             return
+        stage = dict(run.labels)["stage"]
         ex = paths[labels[row["map"]]][str(row["pair"])]
-        ex[run.planner] = res.path.tolist()
+        ex[stage] = res.path.tolist()
         if res.stages:
-            ex[run.planner + ":stages"] = {k: v.tolist() for k, v in res.stages.items()}
+            ex[stage + ":stages"] = {k: v.tolist() for k, v in res.stages.items()}
 
     with Progress(len(todo), "table3", ctx.progress) as bar:
         rows = ctx.run_specs(
@@ -292,10 +311,11 @@ def summarize(rows: list[dict[str, Any]], meta: dict[str, Any]) -> dict[str, Any
             }
         )
     reductions: dict[str, dict[str, float]] = {}
-    for other in ("astar", "weighted_astar", "rrt", "apf", "theta_star"):
+    for other in [a for a in ALGORITHMS if a != "improved"]:
         red: dict[str, float] = {}
         for key, col in (
             ("time", "time_s"),
+            ("nodes", "nodes"),
             ("length", "length"),
             ("total_turning_angle", "total_turning_angle_deg"),
         ):
@@ -342,14 +362,19 @@ def figures(ctx: Context) -> list[str]:
         for i, pinfo in enumerate(meta["pairs"]):
             fig, ax = plt.subplots(figsize=(11, 8.5))
             draw_map(ax, grid, unknown=grid.meta.get("unknown"))
-            ps = {n: np.asarray(p) for n, p in meta["paths"][str(i)].items() if ":" not in n}
+            got = meta["paths"][str(i)]
+            ps = {n: np.asarray(got[n]) for n in FIG_STAGES if n in got}
             draw_paths(
                 ax,
                 ps,
                 pinfo["start"],
                 pinfo["goal"],
                 styles={
-                    n: {"color": COLORS.get(n, "k"), "lw": 1.6, "label": LABELS.get(n, n)}
+                    n: {
+                        "color": COLORS.get(n, "k"),
+                        "lw": 2.6 if n == "improved" else 1.4,
+                        "label": LABELS.get(n, n),
+                    }
                     for n in ps
                 },
             )
@@ -378,6 +403,48 @@ def report(s: dict[str, Any]) -> str:
     for site in s.get("sites", [s]):
         parts.append(_site_report(site))
     return "\n".join(parts)
+
+
+def _verdicts(s: dict[str, Any]) -> list[str]:
+    """The paper's headline claims against each baseline of :data:`BASELINES`, in words."""
+    head = paper.TABLE3_HEADLINE["astar"]
+    out = [
+        f"Verdict. The paper claims its method is {head['time']:.2f}% faster, "
+        f"{head['length']:.2f}% shorter and turns {head['total_turning_angle']:.2f}% less "
+        "than traditional A*. On this map, the paper's pipeline against each baseline "
+        "(the mean over the pairs of the ratio improved / baseline: below 1 is less):",
+        "",
+    ]
+    red = s["improved_reduction_pct"]
+    for base in BASELINES:
+        r = red.get(base)
+        if not r:
+            continue
+        parts = []
+        for key, word in (
+            ("time", "time"),
+            ("nodes", "nodes"),
+            ("length", "length"),
+            ("total_turning_angle", "total turning angle"),
+        ):
+            v = r.get(key, float("nan"))
+            if v == v:
+                parts.append(f"{word} {1.0 - v / 100.0:.2f}x")
+        out.append(f"- against {LABELS.get(base, base)}: " + ", ".join(parts) + ".")
+    fly = red.get("astar_flyable", {})
+    if fly:
+        t = fly.get("time", float("nan"))
+        out.append(
+            "- so for a path that is to be flown (pruned and smoothed either way), the paper's "
+            + (
+                "search pays for itself here in time."
+                if t > 0
+                else "search does not pay for itself here: A* followed by the same pruning and "
+                "B-spline is faster."
+            )
+        )
+    out.append("")
+    return out
 
 
 def _site_report(s: dict[str, Any]) -> str:
@@ -432,19 +499,21 @@ def _site_report(s: dict[str, Any]) -> str:
     lines += [
         "Average reduction of the improved A* versus each algorithm (ours / paper):",
         "",
-        "| versus | time | length | total turning angle |",
-        "|---|---|---|---|",
+        "| versus | time | nodes | length | total turning angle |",
+        "|---|---|---|---|---|",
     ]
     for other, red in s["improved_reduction_pct"].items():
-        pp = s["paper_improved_reduction_pct"].get(other)
+        pp = s["paper_improved_reduction_pct"].get(other) or {}
 
-        def cell(key: str, red: dict[str, float] = red, pp: dict[str, float] | None = pp) -> str:
-            return f"{red[key]:.2f}% / {pp[key]:.2f}%" if pp else f"{red[key]:.2f}% / -"
+        def cell(key: str, red: dict[str, float] = red, pp: dict[str, float] = pp) -> str:
+            theirs = f"{pp[key]:.2f}%" if key in pp else "-"
+            return f"{red.get(key, float('nan')):.2f}% / {theirs}"
 
         lines.append(
-            f"| {LABELS.get(other, other)} | {cell('time')} | {cell('length')} | "
-            f"{cell('total_turning_angle')} |"
+            f"| {LABELS.get(other, other)} | {cell('time')} | {cell('nodes')} | "
+            f"{cell('length')} | {cell('total_turning_angle')} |"
         )
+    lines += ["", *_verdicts(s)]
     lines += [
         "",
         'Notes: the paper\'s Table 3 header names the weighted A* "reference [39]" while its '
