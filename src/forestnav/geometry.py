@@ -98,9 +98,28 @@ def dedupe(path: ArrayLike, tol: float = REPEAT_TOL) -> NDArray[np.float64]:
     p = _pts(path)
     if p.shape[0] < 2:
         return p.copy()
-    keep = np.ones(p.shape[0], dtype=bool)
-    keep[1:] = np.any(np.abs(np.diff(p, axis=0)) > tol, axis=1)
-    return p[keep]
+    if not p.flags.c_contiguous:
+        p = np.ascontiguousarray(p)
+    return _dedupe(p, float(tol))
+
+
+@nb.njit(cache=True)
+def _dedupe(p: NDArray[np.float64], tol: float) -> NDArray[np.float64]:
+    """:func:`dedupe` in one compiled pass: a point is kept when any coordinate moved > tol."""
+    n, dim = p.shape
+    out = np.empty((n, dim), np.float64)
+    out[0] = p[0]
+    k = 1
+    for i in range(1, n):
+        moved = False
+        for c in range(dim):
+            if abs(p[i, c] - p[i - 1, c]) > tol:
+                moved = True
+                break
+        if moved:
+            out[k] = p[i]
+            k += 1
+    return out[:k].copy()
 
 
 def segment_lengths(path: ArrayLike) -> NDArray[np.float64]:
@@ -180,14 +199,51 @@ def corner_indices(path: ArrayLike, eps: float) -> NDArray[np.int64]:
     [0, 2, 3]
     """
     p = _pts(path)
-    n = p.shape[0]
+    if not p.flags.c_contiguous:
+        p = np.ascontiguousarray(p)
+    return _corners(p, float(eps))
+
+
+@nb.njit(cache=True)
+def _corners(p: NDArray[np.float64], eps: float) -> NDArray[np.int64]:
+    """:func:`corner_indices` in one compiled pass (the angle as :func:`_turn_angles` has it)."""
+    n, dim = p.shape
+    out = np.empty(max(n, 0), np.int64)
     if n <= 2:
-        return np.arange(n, dtype=np.int64)
-    d = np.diff(p, axis=0)
-    ang = _turn_angles(d[:-1], d[1:])
-    zero = (np.abs(d[:-1]).sum(axis=1) == 0) | (np.abs(d[1:]).sum(axis=1) == 0)
-    turn = np.nonzero((ang > eps) & ~zero)[0] + 1
-    return np.concatenate([[0], turn, [n - 1]]).astype(np.int64)
+        for i in range(n):
+            out[i] = i
+        return out
+    k = 1
+    out[0] = 0
+    for i in range(1, n - 1):
+        dot = 0.0
+        a0 = 0.0
+        a1 = 0.0
+        n0 = 0.0
+        n1 = 0.0
+        for c in range(dim):
+            u = p[i, c] - p[i - 1, c]
+            v = p[i + 1, c] - p[i, c]
+            dot += u * v
+            a0 += abs(u)
+            a1 += abs(v)
+            n0 += u * u
+            n1 += v * v
+        if a0 == 0.0 or a1 == 0.0:
+            continue  # beside a zero-length segment: not a corner
+        if dim == 2:
+            ux = p[i, 0] - p[i - 1, 0]
+            uy = p[i, 1] - p[i - 1, 1]
+            vx = p[i + 1, 0] - p[i, 0]
+            vy = p[i + 1, 1] - p[i, 1]
+            ang = abs(math.atan2(ux * vy - uy * vx, dot))
+        else:
+            ang = math.atan2(math.sqrt(max(n0 * n1 - dot * dot, 0.0)), dot)
+        if ang > eps:
+            out[k] = i
+            k += 1
+    out[k] = n - 1
+    return out[: k + 1].copy()
 
 
 def resample(path: ArrayLike, spacing: float) -> NDArray[np.float64]:

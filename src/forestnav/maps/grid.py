@@ -131,17 +131,23 @@ class _Lattice:
 
     def _to_world(self, points: ArrayLike) -> NDArray[np.float64]:
         c = np.asarray(points, dtype=np.float64).reshape(-1, self._DIM)
-        r, ny = self.resolution, self.occupancy.shape[-2]
-        out = self.origin + (c + 0.5) * r
-        out[:, 1] = self.origin[1] + (ny - 0.5 - c[:, 1]) * r
-        return np.asarray(out, dtype=np.float64)
+        r, ny, o = self.resolution, self.occupancy.shape[-2], self.origin
+        out = np.empty_like(c)
+        out[:, 0] = o[0] + (c[:, 0] + 0.5) * r
+        out[:, 1] = o[1] + (ny - 0.5 - c[:, 1]) * r
+        if self._DIM == 3:
+            out[:, 2] = o[2] + (c[:, 2] + 0.5) * r
+        return out
 
     def _from_world(self, world: ArrayLike) -> NDArray[np.float64]:
         w = np.asarray(world, dtype=np.float64).reshape(-1, self._DIM)
-        r, ny = self.resolution, self.occupancy.shape[-2]
-        out = (w - self.origin) / r - 0.5
-        out[:, 1] = ny - 0.5 - (w[:, 1] - self.origin[1]) / r
-        return np.asarray(out, dtype=np.float64)
+        r, ny, o = self.resolution, self.occupancy.shape[-2], self.origin
+        out = np.empty_like(w)
+        out[:, 0] = (w[:, 0] - o[0]) / r - 0.5
+        out[:, 1] = ny - 0.5 - (w[:, 1] - o[1]) / r
+        if self._DIM == 3:
+            out[:, 2] = (w[:, 2] - o[2]) / r - 0.5
+        return out
 
     def world_to_index(self, world: ArrayLike) -> NDArray[np.int64]:
         """Convert world metres to integer cell (voxel) indices, the nearest one."""

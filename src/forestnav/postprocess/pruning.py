@@ -17,7 +17,8 @@ sweeps walk every candidate's segment, which keeps exactly the nodes the plain
 from __future__ import annotations
 
 import math
-from typing import cast
+import threading
+from typing import Any, cast
 
 import numba as nb
 import numpy as np
@@ -709,21 +710,40 @@ def prune_turning_points(
     if method == "optimal":
         q = p[_prune_optimal(occ, occ3, closed, climb, p)]
         return q[corner_points(q)]  # equal-length chains may keep collinear nodes
-    seen = np.full(4 * _REGION_BUDGET, -1, np.int64)  # 2 x budget slots: keys, stamps
-    keep, tick = _sweep_backward(
-        occ, occ3, closed, climb, p, skip, *_region_args(occ, p, skip, seen), 0
+    state = _seen_state()
+    seen = state[0]
+    keep, state[1] = _sweep_backward(
+        occ, occ3, closed, climb, p, skip, *_region_args(occ, p, skip, seen), state[1]
     )
     q = p[keep]
     for it in range(max_iterations - 1):
         sweep = _sweep_forward if it % 2 == 0 else _sweep_backward
         q = np.ascontiguousarray(q)
         args = _region_args(occ, q, skip, seen)
-        keep, tick = sweep(occ, occ3, closed, climb, q, skip, *args, tick)
+        keep, state[1] = sweep(occ, occ3, closed, climb, q, skip, *args, state[1])
         r = q[keep]
         if r.shape[0] == q.shape[0]:
             break
         q = r
     return q[corner_points(q)]
+
+
+_LOCAL = threading.local()
+
+
+def _seen_state() -> list[Any]:
+    """This thread's region table and its next tick: ``[seen, tick]``.
+
+    The table's entries are stamped with the tick of the scan that wrote them
+    and the ticks only grow (each sweep returns the next one, stored at once),
+    so one table serves every call of the thread without being cleared (a fresh
+    one was 128 KiB filled per call) and an entry is never mistaken for a later
+    scan's. One table per thread: concurrent plans never share one.
+    """
+    state = getattr(_LOCAL, "seen", None)
+    if state is None:
+        state = _LOCAL.seen = [np.full(4 * _REGION_BUDGET, -1, np.int64), 0]
+    return cast(list[Any], state)
 
 
 _NO_OCC2 = np.zeros((1, 1), np.bool_)
