@@ -28,7 +28,7 @@ from forestnav.collision.protocol import Checker, checker_of
 from forestnav.collision.segment import segment_blocker, segment_free_rule
 from forestnav.collision.voxel import VoxelChecker, segment_valid3
 from forestnav.errors import InvalidParameterError
-from forestnav.geometry import TURN_EPS, corner_indices
+from forestnav.geometry import TURN_EPS, _corners, corner_indices
 from forestnav.maps.grid import GridMap
 from forestnav.maps.voxel import VoxelMap
 from forestnav.planning.config import PruneMethod
@@ -711,21 +711,50 @@ def prune_turning_points(
         q = p[_prune_optimal(occ, occ3, closed, climb, p)]
         return q[corner_points(q)]  # equal-length chains may keep collinear nodes
     state = _seen_state()
-    seen = state[0]
-    keep, state[1] = _sweep_backward(
-        occ, occ3, closed, climb, p, skip, *_region_args(occ, p, skip, seen), state[1]
+    keep, state[1] = _prune_paper(
+        occ, occ3, closed, climb, p, skip, state[0], state[1], int(max_iterations), TURN_EPS
     )
-    q = p[keep]
-    for it in range(max_iterations - 1):
-        sweep = _sweep_forward if it % 2 == 0 else _sweep_backward
-        q = np.ascontiguousarray(q)
-        args = _region_args(occ, q, skip, seen)
-        keep, state[1] = sweep(occ, occ3, closed, climb, q, skip, *args, state[1])
-        r = q[keep]
-        if r.shape[0] == q.shape[0]:
+    return p[keep]
+
+
+@nb.njit(cache=True)
+def _prune_paper(
+    occ: NDArray[np.bool_],
+    occ3: NDArray[np.bool_],
+    closed: bool,
+    climb_tan: float,
+    p: NDArray[np.float64],
+    skip: bool,
+    seen: NDArray[np.int64],
+    tick: int,
+    max_iterations: int,
+    eps: float,
+) -> tuple[NDArray[np.int64], int]:
+    """Fig. 2b in one compiled pass: the backward sweep, then forward and backward
+    sweeps over the kept nodes until the list no longer changes (at most
+    ``max_iterations`` sweeps), then the turning points of the result. Returns the
+    kept indices of ``p`` and the next region tick."""
+    queue = np.empty(_REGION_BUDGET if skip else 0, np.int64)
+    none = np.full(2, -1, np.int64)  # no region: a table and a seen list of one slot
+    idx = np.arange(p.shape[0])
+    q = p
+    for it in range(max_iterations):
+        table, sn, qq = none, none, queue[:0]
+        if skip and q.shape[0] >= 3:
+            t, ok = _index_path(q, occ.shape[1], occ.shape[0])
+            if ok:
+                table, sn, qq = t, seen, queue
+        sweep_args = (occ, occ3, closed, climb_tan, q, skip, table, sn, qq, tick)
+        if it % 2 == 0:
+            keep, tick = _sweep_backward(*sweep_args)
+        else:
+            keep, tick = _sweep_forward(*sweep_args)
+        changed = keep.shape[0] != q.shape[0]
+        idx = idx[keep]
+        q = np.ascontiguousarray(q[keep])
+        if it > 0 and not changed:
             break
-        q = r
-    return q[corner_points(q)]
+    return idx[_corners(q, eps)], tick
 
 
 _LOCAL = threading.local()
@@ -748,16 +777,3 @@ def _seen_state() -> list[Any]:
 
 _NO_OCC2 = np.zeros((1, 1), np.bool_)
 _NO_OCC3 = np.zeros((1, 1, 1), np.bool_)
-_NO_TABLE = np.full(2, -1, np.int64)
-_NO_QUEUE = np.zeros(0, np.int64)
-
-
-def _region_args(
-    occ: NDArray[np.bool_], p: NDArray[np.float64], skip: bool, seen: NDArray[np.int64]
-) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
-    """The arguments of the region candidates for the nodes ``p``, or none (see above)."""
-    if skip and p.shape[0] >= 3:
-        table, ok = _index_path(p, occ.shape[1], occ.shape[0])
-        if ok:
-            return table, seen, np.empty(_REGION_BUDGET, np.int64)
-    return _NO_TABLE, _NO_TABLE, _NO_QUEUE
