@@ -146,6 +146,22 @@ BAD_PLANS = [
     ({**GOOD, "start": "5,20"}, 400, "start must be [x, y]"),
     (b'{"start": [NaN, 1], "goal": [1, 1]}', 400, "integer cells"),
     (b'{"start": [1e999, 1], "goal": [1, 1]}', 400, "integer cells"),
+    (b'{"start": [' + b"9" * 4000 + b', 1], "goal": [1, 1]}', 400, "is off the 246x200 map"),
+    (b'{"start": [-' + b"9" * 4000 + b', 1], "goal": [1, 1]}', 400, "is off the 246x200 map"),
+    (b'{"start": [' + b"9" * 5000 + b', 1], "goal": [1, 1]}', 400, "not valid JSON"),
+    (b'{"start": [1, 1], "goal": [1, 1], "params": {"k": ' + b"9" * 4000 + b"}}", 400, "k"),
+    (
+        b'{"start": [1, 1], "goal": [3, 3], "params": {"max_expansions": 1' + b"0" * 4000 + b"}}",
+        400,
+        "max_expansions",
+    ),
+    (
+        b'{"start": [1, 1], "goal": [3, 3], "planner": "rrt", "params": {"seed": 1'
+        + b"0" * 4000
+        + b"}}",
+        400,
+        "seed",
+    ),
     (b"[" * 100_000 + b"]" * 100_000, 400, "not valid JSON"),
     (b" " * (1 << 20) + b"{}", 413, "request body over"),
 ]

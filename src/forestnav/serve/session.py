@@ -115,17 +115,24 @@ def plan_document(grid: GridMap, checker: GridChecker, result: PlanResult) -> di
     return result_json(grid, result, metrics)
 
 
+def _short(v: int) -> str:
+    """An integer for a message: a long one by its sign, first digits and length."""
+    t = str(v)
+    return t if len(t) <= 12 else f"{t[:7]}...({len(t.lstrip('-'))} digits)"
+
+
 def _cell(value: Any, what: str, grid: GridMap) -> tuple[int, int]:
     ok = isinstance(value, list) and len(value) == 2
     ok = ok and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
     if not ok:
         raise RequestError(f"{what} must be [x, y], two integer cell numbers, got {value!r}")
-    if not all(math.isfinite(v) and float(v).is_integer() for v in value):
+    # a JSON integer may have thousands of digits: never made a float
+    if not all(isinstance(v, int) or (math.isfinite(v) and v.is_integer()) for v in value):
         raise RequestError(f"{what} must be integer cells [x, y], got {value!r}")
     x, y = int(value[0]), int(value[1])
     if not (0 <= x < grid.width and 0 <= y < grid.height):
         raise RequestError(
-            f"{what} {x},{y} is off the {grid.width}x{grid.height} map "
+            f"{what} {_short(x)},{_short(y)} is off the {grid.width}x{grid.height} map "
             f"(x must be 0..{grid.width - 1}, y 0..{grid.height - 1})",
             field=what,
         )
