@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 
@@ -69,6 +70,15 @@ def test_plan_json_contract(capsys, map_file, tmp_path, planner):
         "inflation_m": 0.0,
     }
     assert png.read_bytes()[:4] == b"\x89PNG"
+    # loading the compiled code is timed apart from the search
+    assert doc["compiled_code_load_s"] >= 0.0
+
+
+def test_plan_times_the_search_apart_from_loading_the_compiled_code(capsys, map_file):
+    code, out, err = run(capsys, "plan", map_file, "--start", "0,0", "--goal", "29,29")
+    assert code == 0, err
+    line = next(t for t in out.splitlines() if t.startswith("search "))
+    assert re.search(r"generated, [0-9.]+ ms \(compiled code loaded first: [0-9]+ ms\)$", line)
 
 
 def test_plan_set_parameters(capsys, map_file):

@@ -59,6 +59,7 @@ def untimed(doc: dict[str, Any]) -> dict[str, Any]:
     """A plan document without its wall times (the only part two runs may differ in)."""
     out = json.loads(json.dumps(doc))
     out.pop("stage_times", None)
+    out.pop("compiled_code_load_s", None)  # the CLI's alone: its process loads the kernels
     out["metrics"].pop("time_s", None)
     return out
 

@@ -18,6 +18,7 @@ import argparse
 import dataclasses
 import json
 import sys
+import time
 from typing import Any
 
 import numpy as np
@@ -185,6 +186,7 @@ def run(args: argparse.Namespace) -> int:
         if files:
             check_vehicle_margin(checker.margin_to_raw_m, options)
         problem = PlanningProblem(checker, start, goal)
+        load_s = load_compiled(2, spec.name, params)
         result = run_planner(problem, spec.name, **params)
         if result.status.bad_input:
             raise InvalidParameterError(result.message)
@@ -198,6 +200,7 @@ def run(args: argparse.Namespace) -> int:
             }
         )
         doc = result_json(grid, result, metrics)
+        doc["compiled_code_load_s"] = load_s
         blocked = _ground_blocked(grid, usable)
         if blocked is not None:
             doc["ground_blocked"] = blocked
@@ -251,6 +254,33 @@ def _ground_blocked(grid: GridMap, usable: np.ndarray | None) -> dict[str, Any] 
     return {"cells": cells, "fraction": cells / max(int(free.sum()), 1)}
 
 
+def _loaded(doc: dict[str, Any]) -> str:
+    t = doc.get("compiled_code_load_s")
+    return "" if t is None else f" (compiled code loaded first: {t * 1e3:.0f} ms)"
+
+
+def load_compiled(dim: int, planner: str, params: dict[str, Any]) -> float:
+    """Seconds to load (or compile) the planner's compiled code, apart from the search.
+
+    numba loads a kernel's cached machine code at its first call in a process,
+    which costs far more than a search on a small map; so the CLI first runs the
+    same planner with the same parameters on a tiny map of the same kind
+    (same argument types, so the real search then loads nothing) and reports
+    that time beside the search's own. A tiny run that fails says nothing: the
+    real one reports its error.
+    """
+    occ = np.zeros((8, 8) if dim == 2 else (3, 8, 8), bool)
+    occ[..., 1:7, 4] = True  # a wall to go round: the path has corners to prune and smooth
+    tiny = GridMap(occ) if dim == 2 else VoxelMap(occ)
+    start, goal = ((0, 4), (7, 4)) if dim == 2 else ((0, 4, 1), (7, 4, 1))
+    t0 = time.perf_counter()
+    try:
+        run_planner(PlanningProblem(tiny, start, goal), planner, **params)
+    except ForestnavError:
+        pass
+    return time.perf_counter() - t0
+
+
 def _print_plan(grid: GridMap, result: PlanResult, m: dict[str, Any], doc: dict[str, Any]) -> None:
     print(f"planner   {result.planner}   status {result.status.value}")
     print(f"map       {grid.width}x{grid.height} cells of {grid.resolution:g} m")
@@ -270,7 +300,7 @@ def _print_plan(grid: GridMap, result: PlanResult, m: dict[str, Any], doc: dict[
     print(f"clearance {m['min_clearance_m']:.3f} m (minimum, to the raw obstacles)")
     print(
         f"search    {m['nodes_expanded']} nodes expanded, {m['nodes_generated']} generated, "
-        f"{m['time_s'] * 1e3:.2f} ms"
+        f"{m['time_s'] * 1e3:.2f} ms{_loaded(doc)}"
     )
     if result.flags.get("smoothing_fallback"):
         print("smoothing no valid B-spline was found; the path is the pruned polyline")
@@ -361,6 +391,7 @@ def run3d(args: argparse.Namespace) -> int:
         georef = georeference_for(plane, options.geo_origin)
         check_export_paths(files, georef is not None)
     with OutputSet([*files, *([args.plot] if args.plot else [])]) as out:
+        load_s = load_compiled(3, spec.name, params)
         result = run_planner(problem, spec.name, **params)
         if result.status.bad_input:
             raise InvalidParameterError(result.message)
@@ -374,6 +405,7 @@ def run3d(args: argparse.Namespace) -> int:
             }
         )
         doc = result_json(vmap, result, metrics)
+        doc["compiled_code_load_s"] = load_s
         if result.ok:
             if files and options is not None:
                 mission = build_mission(
@@ -435,7 +467,7 @@ def _print_plan3d(
     print(f"clearance {m['min_clearance_m']:.3f} m (minimum, to the raw obstacles)")
     print(
         f"search    {m['nodes_expanded']} nodes expanded, {m['nodes_generated']} generated, "
-        f"{m['time_s'] * 1e3:.2f} ms"
+        f"{m['time_s'] * 1e3:.2f} ms{_loaded(doc)}"
     )
     if result.flags.get("smoothing_fallback"):
         print("smoothing no valid B-spline was found; the path is the pruned polyline")
