@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -130,17 +131,20 @@ class PlanningProblem:
     --------
     >>> occ = np.zeros((3, 4), bool); occ[1, 1] = True
     >>> p = PlanningProblem(GridMap(occ), (0, 0), (1, 1))
-    >>> p.check().name, p.describe_failure(p.check())
-    ('GOAL_BLOCKED', 'goal 1,1 is inside an obstacle or unknown space: choose a free cell')
+    >>> p.check().name, p.describe_failure(p.check())  # doctest: +NORMALIZE_WHITESPACE
+    ('GOAL_BLOCKED', 'goal 1,1 is inside an obstacle or unknown space: choose a free cell
+    (the nearest free one is 1,0, 1.00 m away)')
     >>> p = PlanningProblem(GridMap(occ), (1, 0), (3, 2), clearance_m=1.0)
-    >>> print(p.describe_failure(p.check()).replace(": ", ":\\n"))
+    >>> print(p.describe_failure(p.check()).replace(": ", ":\\n"))  # doctest: +NORMALIZE_WHITESPACE
     start 1,0:
     its cell comes within 0 m of an obstacle, closer than clearance_m=1:
-    choose a cell farther from the obstacles or lower clearance_m
+    choose a cell farther from the obstacles (the nearest one that keeps it is 3,0,
+    2.00 m away) or lower clearance_m
     >>> occ = np.zeros((2, 3, 4), bool); occ[1, 1, 1] = True
     >>> p = PlanningProblem(VoxelMap(occ), (0, 0, 0), (1, 1, 1))
-    >>> p.check().name, p.describe_failure(p.check())
-    ('GOAL_BLOCKED', 'goal 1,1,1 is inside an obstacle or unknown space: choose a free voxel')
+    >>> p.check().name, p.describe_failure(p.check())  # doctest: +NORMALIZE_WHITESPACE
+    ('GOAL_BLOCKED', 'goal 1,1,1 is inside an obstacle or unknown space: choose a free voxel
+    (the nearest free one is 1,1,0, 1.00 m away)')
     """
 
     checker: Checker
@@ -211,8 +215,16 @@ class PlanningProblem:
         kind = "cell" if self.dim == 2 else "voxel"
         return (
             f"{which} {_text(cell)}: its {kind} comes within {d:.3g} m of an obstacle, "
-            f"closer than {why}: choose a {kind} farther from the obstacles or lower clearance_m"
+            f"closer than {why}: choose a {kind} farther from the obstacles"
+            f"{self._nearest_text(cell, 'one that keeps it')} or lower clearance_m"
         )
+
+    def _nearest_text(self, cell: tuple[int, ...], what: str) -> str:
+        near = nearest_free(self.checker.occupancy, cell)
+        if near is None:
+            return ""
+        d = math.dist(near, cell) * self.grid.resolution
+        return f" (the nearest {what} is {_text(near)}, {d:.2f} m away)"
 
     def _off_map_text(self) -> str:
         ch = self.checker
@@ -250,6 +262,7 @@ class PlanningProblem:
             )
             return (
                 f"{which} {_text(c)} is inside an obstacle or unknown space: choose a free {kind}"
+                f"{self._nearest_text(c, 'free one')}"
             )
         if status is Status.START_IN_MARGIN:
             return self._margin_text("start", self.start)
@@ -275,6 +288,39 @@ class PlanningProblem:
         if status is Status.LOCAL_MINIMUM:
             return "the potential field got stuck in a local minimum"
         return status.value
+
+
+def nearest_free(occupancy: NDArray[np.bool_], cell: tuple[int, ...]) -> tuple[int, ...] | None:
+    """The free cell (voxel) of ``occupancy`` nearest to ``cell`` (Euclidean), or None.
+
+    ``occupancy`` is indexed ``[(z,) y, x]`` and ``cell`` is ``(x, y(, z))``, on the map.
+    The search looks in squares (cubes) of growing half-side ``r`` around the cell:
+    a free cell found at a distance of at most ``r`` is the nearest of all,
+    since every cell outside the window is farther than ``r``. Ties: the first
+    in ``[(z,) y, x]`` order.
+
+    >>> occ = np.ones((5, 5), bool); occ[0, 4] = occ[4, 0] = False
+    >>> nearest_free(occ, (3, 1)), nearest_free(np.ones((2, 2), bool), (0, 0))
+    ((4, 0), None)
+    """
+    at = np.array(cell[::-1], dtype=np.int64)
+    shape = np.array(occupancy.shape, dtype=np.int64)
+    r = 8
+    while True:
+        lo = np.maximum(at - r, 0)
+        hi = np.minimum(at + r + 1, shape)
+        window = occupancy[tuple(slice(int(a), int(b)) for a, b in zip(lo, hi, strict=True))]
+        free = np.argwhere(~window)
+        whole = bool((lo == 0).all() and (hi == shape).all())
+        if len(free):
+            pts = free + lo
+            d2 = ((pts - at) ** 2).sum(axis=1)
+            k = int(np.argmin(d2))
+            if d2[k] <= r * r or whole:
+                return tuple(int(v) for v in pts[k][::-1])
+        if whole:
+            return None
+        r *= 2
 
 
 def _text(cell: tuple[int, ...]) -> str:
