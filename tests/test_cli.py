@@ -195,8 +195,11 @@ def test_planners_listing_of_voxel_maps(capsys):
     assert doc["astar"]["parameters"]["max_climb_deg"]["default"] == 90.0
     assert doc["improved_bounded"]["parameters"]["min_weight"]["default"] == 1.0
     assert {"min_height_m", "max_height_m", "connectivity"} <= set(doc["astar"]["parameters"])
+    assert doc["improved_bounded"]["recommended"] and not doc["improved"]["recommended"]
     code, out, _ = run(capsys, "planners", "--3d")
-    assert code == 0 and out.startswith("astar: traditional A* on voxels")
+    first, _, rest = out.partition("\n\n")
+    assert code == 0 and first.startswith("recommended: improved_bounded: the paper's pipeline")
+    assert rest.startswith("astar: traditional A* on voxels")
 
 
 def test_console_script_no_traceback(tmp_path):

@@ -23,6 +23,7 @@ pytest.importorskip("starlette")
 from forestnav import GridMap
 from forestnav.geometry import resample
 from forestnav.maps import forest_map
+from forestnav.registry import RECOMMENDED
 from forestnav.serve import MapSession, create_app
 from forestnav.serve.app import BackgroundServer
 
@@ -159,7 +160,7 @@ def api_plan(server: BackgroundServer, planner: str, params: dict[str, Any] | No
 
 
 def test_two_clicks_plan_and_match_the_api(page, server, tmp_path):
-    assert page.page.locator("#planner").input_value() == "improved"
+    assert page.page.locator("#planner").input_value() == RECOMMENDED
     box = page.page.locator("#map").bounding_box()  # one scale for x and y (to layout rounding)
     assert abs(box["width"] / page.grid.width * page.grid.height - box["height"]) < 0.5
     assert box["width"] > 400
@@ -167,9 +168,9 @@ def test_two_clicks_plan_and_match_the_api(page, server, tmp_path):
     page.click_cell(START)
     page.click_cell(GOAL)
     shown = page.wait_answer(seq)
-    expected = api_plan(server, "improved")
+    expected = api_plan(server, RECOMMENDED)
     assert shown["status"] == expected["status"] == "success"
-    assert shown["planner"] == "improved"
+    assert shown["planner"] == RECOMMENDED
     assert float(shown["length"] or "nan") == expected["metrics"]["length"]
     # the path is drawn where its cells are: where no compared baseline runs close to
     # it (they are drawn too), its pixels are the planner's red
@@ -180,7 +181,7 @@ def test_two_clicks_plan_and_match_the_api(page, server, tmp_path):
     r, g, b, _ = page.pixel(mid)
     assert r > 150 and g < 110 and b < 110, (r, g, b)
     table = page.page.locator("#metrics table").inner_text()
-    for name in ("improved", "astar", "theta_star"):  # the compared baselines
+    for name in (RECOMMENDED, "astar", "theta_star"):  # the compared baselines
         assert name in table
     shot = tmp_path / "serve.png"
     page.page.screenshot(path=str(shot))
@@ -235,7 +236,7 @@ def test_expanded_nodes_layer_shows_the_search(page, server, grid):
     page.click_cell(START)
     page.click_cell(GOAL)
     page.wait_answer(seq)
-    body = {"start": list(START), "goal": list(GOAL), "planner": "improved"}
+    body = {"start": list(START), "goal": list(GOAL), "planner": RECOMMENDED}
     body["params"] = page_params()
     req = urllib.request.Request(
         server.url + "/api/expanded", json.dumps(body).encode(), method="POST"
@@ -244,7 +245,7 @@ def test_expanded_nodes_layer_shows_the_search(page, server, grid):
         doc = json.loads(r.read())
     mask = unpack_mask(doc["mask"], grid.width, grid.height)
     # an expanded cell away from every drawn path
-    shown_paths = ("improved", "astar", "theta_star")
+    shown_paths = (RECOMMENDED, "astar", "theta_star")
     paths = [resample(api_plan(server, n)["path"], 0.25) for n in shown_paths]
     ys, xs = np.nonzero(mask)
     far = [min(np.hypot(*(p - (x, y)).T).min() for p in paths) for x, y in zip(xs, ys, strict=True)]
@@ -259,7 +260,7 @@ def test_expanded_nodes_layer_shows_the_search(page, server, grid):
     assert (
         int(shown or 0)
         == doc["expanded"]
-        == api_plan(server, "improved")["metrics"]["nodes_expanded"]
+        == api_plan(server, RECOMMENDED)["metrics"]["nodes_expanded"]
     )
     r, g, b = page.pixel(cell)[:3]
     assert (r, g, b) != tuple(before) and r > 200 and b < 160, (before, (r, g, b))
@@ -301,10 +302,10 @@ def test_pointer_and_mission_download(page, server):
     with page.page.expect_download(timeout=WAIT_MS) as info:
         page.page.click("#downloads button[data-format='.csv']")
     got = Path(info.value.path()).read_bytes()
-    body = {"start": list(START), "goal": list(GOAL), "planner": "improved", "format": ".csv"}
+    body = {"start": list(START), "goal": list(GOAL), "planner": RECOMMENDED, "format": ".csv"}
     req = urllib.request.Request(
         server.url + "/api/mission", json.dumps(body).encode(), method="POST"
     )
     with urllib.request.urlopen(req, timeout=60) as r:
         assert got == r.read()
-    assert info.value.suggested_filename == "plantation_improved.csv"
+    assert info.value.suggested_filename == f"plantation_{RECOMMENDED}.csv"

@@ -62,6 +62,8 @@ from forestnav.planning.rrt import plan_rrt as plan_rrt3d
 __all__ = [
     "FLIGHT_CLIMB_DEG",
     "POST_FIELDS",
+    "RECOMMENDED",
+    "RECOMMENDED_WHY",
     "REGISTRY",
     "VALIDITY_FIELDS",
     "VOXEL_VALIDITY_FIELDS",
@@ -78,6 +80,18 @@ __all__ = [
 VALIDITY_FIELDS = frozenset(f.name for f in dataclasses.fields(ValidityConfig))
 VOXEL_VALIDITY_FIELDS = frozenset(f.name for f in dataclasses.fields(VoxelValidityConfig))
 POST_FIELDS = frozenset(f.name for f in dataclasses.fields(PostConfig))
+
+#: the planner to use when in doubt: the default of ``forestnav plan`` and of the
+#: page, the README's quick start (``forestnav scen`` keeps ``astar``: it scores
+#: against Moving AI's optimal lengths)
+RECOMMENDED = "improved_bounded"
+#: why, in one line (``forestnav planners`` prints it)
+RECOMMENDED_WHY = (
+    "the paper's pipeline (improved A*, Fig. 2b pruning, B-spline) with h's weight kept "
+    ">= A*'s: a pruned, smoothed path to fly; on the Table 2 and Table 3 maps as short as "
+    "A* followed by the same pruning and B-spline and about as fast, where the literal "
+    "`improved` takes 2.6-3.2x its time (README: Performance)"
+)
 
 #: the climb limit of the flight pipelines on voxel maps, degrees
 FLIGHT_CLIMB_DEG = 30.0

@@ -16,7 +16,7 @@ from forestnav.maps.grid import GridMap
 from forestnav.maps.voxel import VoxelMap
 from forestnav.planning.grid_search import SETUPS
 from forestnav.planning.result import PlanResult
-from forestnav.registry import REGISTRY, planner_names
+from forestnav.registry import RECOMMENDED, REGISTRY, planner_names
 
 __all__ = ["map_json", "param_json", "registry_json", "result_json", "voxel_map_json"]
 
@@ -121,7 +121,7 @@ def param_json(p: ParamInfo) -> dict[str, Any]:
 def registry_json(voxel: bool = False) -> dict[str, Any]:
     """The planner registry: per planner its summary and every parameter's metadata.
 
-    ``{name: {"summary", "stochastic", "preset_of", "records_expanded", "parameters":
+    ``{name: {"summary", "stochastic", "preset_of", "recommended", "records_expanded", "parameters":
     {param: {"type", "default", "unit", "min", "max", "min_open", "max_open",
     "choices", "doc"}}}}``;
     with ``voxel`` the planners of voxel maps, on them.
@@ -135,6 +135,7 @@ def registry_json(voxel: bool = False) -> dict[str, Any]:
             "summary": on.summary,
             "stochastic": spec.stochastic,
             "preset_of": spec.preset_of,
+            "recommended": name == RECOMMENDED,
             # its search can record the cells it expands (grid_search.expanded_cells)
             "records_expanded": on.func in SETUPS,
             "parameters": {p.name: param_json(p) for p in spec.parameters(kind)},

@@ -55,7 +55,7 @@ from forestnav.maps.voxel import VoxelMap
 from forestnav.metrics import path_metrics
 from forestnav.planning.problem import PlanningProblem
 from forestnav.planning.result import PlanResult
-from forestnav.registry import get_planner, run_planner
+from forestnav.registry import RECOMMENDED, get_planner, run_planner
 from forestnav.serialize import result_json
 
 __all__ = ["FLAGS", "add_parser", "run"]
@@ -88,9 +88,9 @@ def add_parser(sub: Any) -> None:
     )
     p.add_argument(
         "--planner",
-        default="astar",
-        help="planner name (see `forestnav planners`; default astar; the paper's "
-        "full algorithm is `improved`)",
+        default=RECOMMENDED,
+        help=f"planner name (see `forestnav planners`; default {RECOMMENDED}, the recommended "
+        "one; the paper's literal algorithm is `improved`, bare A* `astar`)",
     )
     p.add_argument(
         "--set",

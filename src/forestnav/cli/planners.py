@@ -7,7 +7,7 @@ import json
 from typing import Any
 
 from forestnav.cli.common import EXIT_OK
-from forestnav.registry import REGISTRY, planner_names
+from forestnav.registry import RECOMMENDED, RECOMMENDED_WHY, REGISTRY, planner_names
 from forestnav.serialize import registry_json
 
 __all__ = ["add_parser", "run"]
@@ -32,6 +32,8 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(registry_json(voxel), indent=1))
         return EXIT_OK
     kind = "voxel" if voxel else "grid"
+    print(f"recommended: {RECOMMENDED}: {RECOMMENDED_WHY}")
+    print()
     for name in planner_names(kind):
         s = REGISTRY[name]
         print(f"{name}: {s.on(kind).summary}")

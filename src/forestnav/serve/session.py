@@ -42,7 +42,7 @@ from forestnav.planning.grid_search import SETUPS, expanded_cells
 from forestnav.planning.problem import PlanningProblem, Status
 from forestnav.planning.result import PlanResult
 from forestnav.planning.workspace import template
-from forestnav.registry import VALIDITY_FIELDS, get_planner, run_planner
+from forestnav.registry import RECOMMENDED, VALIDITY_FIELDS, get_planner, run_planner
 from forestnav.serialize import map_json, param_json, result_json
 
 __all__ = [
@@ -236,7 +236,7 @@ class MapSession:
 
     # -------------------------------------------------------------------- plans
     def _query(self, body: dict[str, Any]) -> tuple[str, dict[str, Any], PlanningProblem]:
-        planner = body.get("planner", "astar")
+        planner = body.get("planner", RECOMMENDED)
         if not isinstance(planner, str):
             raise RequestError(f"planner must be a name, got {planner!r}", field="planner")
         spec = get_planner(planner)

@@ -483,7 +483,9 @@ async function init() {
     (map.crs ? `, ${map.crs.length > 40 ? map.crs.slice(0, 40) + "..." : map.crs}` : "");
   const select = $("planner");
   for (const [name, spec] of Object.entries(planners)) select.add(new Option(name, name));
-  select.value = "improved" in planners ? "improved" : Object.keys(planners)[0];
+  const recommended = Object.keys(planners).find((name) => planners[name].recommended);
+  select.value = recommended || ("improved" in planners ? "improved" : Object.keys(planners)[0]);
+  for (const opt of select.options) if (opt.value === recommended) opt.text = `${opt.value} (recommended)`;
   for (const name of ["astar", "theta_star"]) if (name in planners && name !== select.value) state.compare.add(name);
   buildParams(); buildCompare(); buildMission();
   select.addEventListener("change", () => { buildParams(); buildCompare(); planAll(); });
