@@ -273,9 +273,13 @@ def load_compiled(dim: int, planner: str, params: dict[str, Any]) -> float:
     occ[..., 1:7, 4] = True  # a wall to go round: the path has corners to prune and smooth
     tiny = GridMap(occ) if dim == 2 else VoxelMap(occ)
     start, goal = ((0, 4), (7, 4)) if dim == 2 else ((0, 4, 1), (7, 4, 1))
+    # margins and height limits would block the tiny map; they change no compiled code
+    keep = {
+        k: v for k, v in params.items() if k not in ("clearance_m", "min_height_m", "max_height_m")
+    }
     t0 = time.perf_counter()
     try:
-        run_planner(PlanningProblem(tiny, start, goal), planner, **params)
+        run_planner(PlanningProblem(tiny, start, goal), planner, **keep)
     except ForestnavError:
         pass
     return time.perf_counter() - t0
