@@ -7,7 +7,8 @@ installed ``forestnav`` on the PATH; a ```yaml block whose first line is
 says why on the line before it, as ``<!-- example: not run: REASON -->`` (a
 server that runs until Ctrl-C, a cluster at another address, the commands CI
 itself runs); the test lists those reasons and fails on a block without one
-that exits non-zero.
+that exits non-zero. The ```python blocks run afterwards, in the same folder
+(they read the files the shell examples wrote: ``plot.yaml``, ``campaign.yaml``).
 """
 
 from __future__ import annotations
@@ -83,3 +84,15 @@ def test_readme_shell_examples_run_as_written(tmp_path):
         )
         ran += 1
     assert ran >= 8
+    for line, lang, text, why in blocks():
+        if lang != "python" or why is not None:
+            continue
+        proc = subprocess.run(
+            [sys.executable, "-c", text], cwd=work, env=env, capture_output=True, text=True,
+            timeout=900,
+        )  # fmt: skip
+        assert proc.returncode == 0, (
+            f"README line {line}: exit {proc.returncode}\n--- stderr ---\n{proc.stderr[-3000:]}"
+        )
+        ran += 1
+    assert ran >= 10
