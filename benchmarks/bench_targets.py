@@ -60,13 +60,26 @@ def verdict(name: str, measured: float, target: str, ok: bool, note: str = "") -
     return {"target": name, "measured": measured, "goal": target, "met": bool(ok), "note": note}
 
 
+#: the configurations the targets time: a registered planner, or one with parameters;
+#: ``flyable`` is A* followed by the paper's pruning and B-spline (the fair
+#: baseline for a path to fly)
+CONFIGS: dict[str, tuple[str, dict[str, Any]]] = {
+    "flyable": ("astar", {"prune": "paper", "smooth": True}),
+}
+
+
+def _config(name: str) -> tuple[str, dict[str, Any]]:
+    return CONFIGS.get(name, (name, {}))
+
+
 def timed(problem: PlanningProblem, planner: str, repeats: int) -> tuple[list[float], Any]:
     """Wall times of ``repeats`` calls of ``run_planner`` (whole pipeline) and the last result."""
     out = []
     r = None
+    name, params = _config(planner)
     for _ in range(repeats):
         t0 = time.perf_counter()
-        r = run_planner(problem, planner)
+        r = run_planner(problem, name, **params)
         out.append(time.perf_counter() - t0)
     return out, r
 
@@ -76,7 +89,7 @@ def compare(
 ) -> dict[str, dict[str, Any]]:
     """Interleaved repeats of each planner on one problem: medians, stages, the last result."""
     for p in planners:  # warm-up (kernels loaded, workspace made)
-        run_planner(problem, p)
+        timed(problem, p, 1)
     times: dict[str, list[float]] = {p: [] for p in planners}
     stages: dict[str, list[dict[str, float]]] = {p: [] for p in planners}
     last: dict[str, Any] = {}
@@ -106,9 +119,11 @@ def compare(
 # ------------------------------------------------------------------ target 1
 def target_real_clouds(quick: bool, log: Callable[[str], None]) -> tuple[str, list[Verdict]]:
     from forestnav.batch.spec import build_map
+    from forestnav.planning.grid_search import AStarConfig, expanded_cells, plan_astar
     from forestnav.reproduce import table3
 
-    rows, ratios, bounded = [], [], []
+    rows, ratios, bounded, fly_b, fly_i, post = [], [], [], [], [], []
+    total = distinct = 0
     for site, spec in table3.sites(None):
         if spec.kind != "cloud":
             log(f"  target 1: {site.key}: cloud missing, skipped")
@@ -125,22 +140,29 @@ def target_real_clouds(quick: bool, log: Callable[[str], None]) -> tuple[str, li
                 if run_planner(problem, "astar").ok:
                     placed.append((problem.start, problem.goal))
         for i, (s, g) in enumerate(placed):
+            problem = PlanningProblem(grid, s, g)
             res = compare(
-                PlanningProblem(grid, s, g),
-                ["astar", "improved", "improved_bounded"],
-                3 if quick else 15,
+                problem, ["astar", "flyable", "improved", "improved_bounded"], 3 if quick else 15
             )
-            a, im, ib = res["astar"], res["improved"], res["improved_bounded"]
+            a, fl, im, ib = (res[k] for k in ("astar", "flyable", "improved", "improved_bounded"))
             ratios.append(im["median_s"] / a["median_s"])
             bounded.append(ib["median_s"] / a["median_s"])
+            fly_b.append(ib["median_s"] / fl["median_s"])
+            fly_i.append(im["median_s"] / fl["median_s"])
+            st = fl["stages"]
+            post.append((st.get("prune", 0.0) + st.get("smooth", 0.0)) / st["search"])
+            _, cells = expanded_cells(problem, plan_astar, AStarConfig())
+            total += len(cells)
+            distinct += len(np.unique(cells, axis=0))
             rows.append(
                 [
                     site.key,
                     f"{'pair' if i < len(site.pairs) else 'random'} {s}->{g}",
                     fmt(a["median_s"] * 1e3),
+                    fmt(fl["median_s"] * 1e3),
                     fmt(im["median_s"] * 1e3),
-                    fmt(ratios[-1], 2),
-                    fmt(bounded[-1], 2),
+                    fmt(ib["median_s"] * 1e3),
+                    fmt(post[-1], 2),
                     f"{a['expanded']}/{im['expanded']}/{ib['expanded']}",
                     "/".join(
                         fmt(im["stages"].get(k, 0.0) * 1e3) for k in ("search", "prune", "smooth")
@@ -152,9 +174,10 @@ def target_real_clouds(quick: bool, log: Callable[[str], None]) -> tuple[str, li
             "site",
             "query",
             "astar ms",
+            "A* + pruning + B-spline ms",
             "improved ms",
-            "improved / astar",
-            "bounded / astar",
+            "improved_bounded ms",
+            "post / search (A* + ...)",
             "expanded A*/impr./bounded",
             "improved search/prune/smooth ms",
         ],
@@ -170,7 +193,29 @@ def target_real_clouds(quick: bool, log: Callable[[str], None]) -> tuple[str, li
             f"{sum(r <= 1 for r in ratios)}/{len(ratios)} queries <= 1; "
             f"max {max(ratios, default=math.nan):.2f}x; "
             f"improved_bounded geo-mean {geomean(bounded):.2f}x",
-        )
+        ),
+        verdict(
+            "1. pruning + B-spline <= 0.3x the A* search they follow",
+            statistics.median(post) if post else math.nan,
+            "median <= 0.3",
+            bool(post) and statistics.median(post) <= 0.3,
+            f"{min(post, default=math.nan):.2f}-{max(post, default=math.nan):.2f} per query",
+        ),
+        verdict(
+            "1. improved_bounded <= 0.67x A* + the same pruning and B-spline",
+            geomean(fly_b),
+            "geo-mean <= 0.67 (the paper's -33.53%)",
+            geomean(fly_b) <= 0.67,
+            f"the literal improved: geo-mean {geomean(fly_i):.2f}x "
+            f"({min(fly_i, default=math.nan):.2f}-{max(fly_i, default=math.nan):.2f})",
+        ),
+        verdict(
+            "1. A* expands each node once",
+            total - distinct,
+            "0 re-expansions",
+            total == distinct,
+            f"{total} expansions of {distinct} distinct cells",
+        ),
     ]
     return table, out
 
@@ -570,6 +615,18 @@ print(json.dumps({"seconds": time.perf_counter() - t0, "compiled": misses}))
 """
 
 
+#: the peer's whole job on the start-up map: load it, plan corner to corner, print
+PEER_SCRIPT = """
+import sys
+import numpy as np
+import pyastar2d
+occ = np.load(sys.argv[1])
+w = np.where(occ, np.inf, 1.0).astype(np.float32)
+path = pyastar2d.astar_path(w, (0, 0), (occ.shape[0] - 1, occ.shape[1] - 1), allow_diagonal=True)
+print(len(path))
+"""
+
+
 def target_startup(quick: bool, log: Callable[[str], None]) -> tuple[str, list[Verdict]]:
     exe = Path(sys.executable).with_name("forestnav")
     with tempfile.TemporaryDirectory() as tmp:
@@ -586,28 +643,53 @@ def target_startup(quick: bool, log: Callable[[str], None]) -> tuple[str, list[V
             "--planner",
             "improved",
         ]
+        peer = Path(tmp) / "peer.py"
+        peer.write_text(PEER_SCRIPT)
+        peer_cmd = [sys.executable, str(peer), str(mp)]
+        has_peer = subprocess.run(peer_cmd, capture_output=True).returncode == 0
         subprocess.run(cmd, check=True, capture_output=True)  # warm the OS caches
-        times = []
-        for _ in range(3 if quick else 7):
+        times, peer_times = [], []
+        for _ in range(3 if quick else 7):  # paired, interleaved whole-process runs
             t0 = time.perf_counter()
             subprocess.run(cmd, check=True, capture_output=True)
             times.append(time.perf_counter() - t0)
+            if has_peer:
+                t0 = time.perf_counter()
+                subprocess.run(peer_cmd, check=True, capture_output=True)
+                peer_times.append(time.perf_counter() - t0)
     probe = json.loads(
         subprocess.run(
             [sys.executable, "-c", PROBE], check=True, capture_output=True, text=True
         ).stdout
     )
     med = statistics.median(times)
+    ratio = (
+        statistics.median(t / u for t, u in zip(times, peer_times, strict=True))
+        if peer_times
+        else math.nan
+    )
     table = markdown_table(
         ["measure", "value"],
         [
             ["warm `forestnav plan` (improved, 64x64 .npy), median s", fmt(med, 3)],
+            [
+                "a pyastar2d script doing the same job (load, plan, print), median s",
+                fmt(statistics.median(peer_times), 3) if peer_times else "pyastar2d missing",
+            ],
+            ["paired ratio forestnav / pyastar2d script, median", fmt(ratio, 2)],
             ["first plans in a fresh process (import + 3 planners), s", fmt(probe["seconds"], 3)],
             ["kernels compiled in that process", str(probe["compiled"])],
         ],
     )
     return table, [
         verdict("6. warm forestnav plan on a small map", med, "<= 0.6 s", med <= 0.6),
+        verdict(
+            "6. warm forestnav plan <= 2x a pyastar2d script doing the same job",
+            ratio,
+            "paired median <= 2.0",
+            ratio <= 2.0,
+            "whole processes, interleaved",
+        ),
         verdict(
             "6. first plan compiles nothing (cache built by make)",
             probe["compiled"],
