@@ -158,6 +158,42 @@ def test_world_coordinates(capsys, tmp_path):
     assert np.allclose(doc["path_world"][0], [0.25, 1.75])
 
 
+def test_world_point_off_the_map_is_answered_in_metres(capsys, tmp_path):
+    g = grid_from(FIXTURES["empty"], resolution=0.5)
+    p = tmp_path / "w.yaml"
+    save_map(g, p)
+    code, _, err = run(capsys, "plan", p, "--world", "--start", "9,1", "--goal", "1,1")
+    assert code == 2
+    assert "--start 9,1 m lies off the map, which spans X 0.00..3.00, Y 0.00..2.00 m" in err
+
+
+def test_latlon_endpoints_through_the_geo_origin(capsys, tmp_path):
+    from forestnav.export.geo import Georeference
+
+    g = grid_from(FIXTURES["empty"], resolution=0.5)
+    p = tmp_path / "w.yaml"
+    save_map(g, p)
+    geo = Georeference.from_origin(47.5, 8.25, 30.0, origin_world=g.origin)
+    (lon0, lat0), (lon1, lat1) = geo.to_lonlat(g.cell_to_world(np.array([[0, 0], [5, 3]])))
+    code, out, err = run(
+        capsys, "plan", p, "--latlon", "--geo-origin", "47.5,8.25,30",
+        "--start", f"{float(lat0)!r},{float(lon0)!r}",
+        "--goal", f"{float(lat1)!r},{float(lon1)!r}", "--json",
+    )  # fmt: skip
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["path"][0] == [0, 0] and doc["path"][-1] == [5, 3]
+    # a map without a CRS needs the geo origin; a point off the map is answered in degrees
+    code, _, err = run(capsys, "plan", p, "--latlon", "--start", "47.5,8.25", "--goal", "1,1")
+    assert code == 2 and "the map has no CRS: give --geo-origin" in err
+    code, _, err = run(
+        capsys, "plan", p, "--latlon", "--geo-origin", "47.5,8.25,30",
+        "--start", "47.6,8.25", "--goal", f"{float(lat1)!r},{float(lon1)!r}",
+    )  # fmt: skip
+    assert code == 2 and "--start 47.6,8.25 lies off the map, which spans lat 47.49998" in err
+    assert len(err.strip().splitlines()) == 1
+
+
 def test_scen_command(capsys, tmp_path):
     g = grid_from(FIXTURES["wall_gap"])
     save_map(g, tmp_path / "w.map")

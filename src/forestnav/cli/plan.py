@@ -81,10 +81,17 @@ def add_parser(sub: Any) -> None:
         "from the bottom)",
     )
     p.add_argument("--goal", required=True, help="goal X,Y (X,Y,Z on a voxel map)")
-    p.add_argument(
+    frame = p.add_mutually_exclusive_group()
+    frame.add_argument(
         "--world",
         action="store_true",
         help="read --start/--goal as world metres in the map's frame (Z: metres above ground)",
+    )
+    frame.add_argument(
+        "--latlon",
+        action="store_true",
+        help="read --start/--goal as WGS84 LAT,LON degrees (LAT,LON,Z on a voxel map, Z in "
+        "metres above ground), through the map's CRS or --geo-origin",
     )
     p.add_argument(
         "--planner",
@@ -104,14 +111,65 @@ def add_parser(sub: Any) -> None:
     add_export_arguments(p)
 
 
-def query_cell(grid: GridMap, xy: tuple[float, ...], what: str, world: bool) -> tuple[int, int]:
-    """A ``--start``/``--goal`` value as a cell (world metres go to the nearest cell)."""
-    if world:
-        c = grid.world_to_cell(np.array([xy]))[0]
+def _frame(args: argparse.Namespace) -> str:
+    """How --start/--goal are read: ``cells``, ``world`` (metres) or ``latlon``."""
+    return "latlon" if getattr(args, "latlon", False) else ("world" if args.world else "cells")
+
+
+def _from_latlon(plane: GridMap, lat: float, lon: float, what: str, geo_origin: Any) -> np.ndarray:
+    """``lat, lon`` as world metres of the map's x/y frame (its CRS, else --geo-origin)."""
+    geo = georeference_for(plane, geo_origin)
+    if geo is None:
+        raise UsageError(
+            f"{what} {lat:g},{lon:g} is a latitude and longitude, but the map has no CRS: "
+            "give --geo-origin LAT,LON of its lower-left corner, or cells without --latlon"
+        )
+    if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+        raise UsageError(f"{what} must be LAT,LON in degrees (lat -90..90, lon -180..180)")
+    return geo.to_world([[lon, lat]])[0]
+
+
+def _off_map(plane: GridMap, what: str, given: str, frame: str, geo_origin: Any) -> UsageError:
+    """The off-map error in the units the point was given in."""
+    w, h = plane.width, plane.height
+    corners = plane.cell_to_world(np.array([[-0.5, h - 0.5], [w - 0.5, -0.5]]))
+    (x0, y0), (x1, y1) = corners
+    if frame == "latlon":
+        geo = georeference_for(plane, geo_origin)
+        assert geo is not None
+        ll = geo.to_lonlat(
+            plane.cell_to_world(np.array([[-0.5, -0.5], [w - 0.5, -0.5], [-0.5, h - 0.5],
+                                          [w - 0.5, h - 0.5]]))
+        )  # fmt: skip
+        return UsageError(
+            f"{what} {given} lies off the map, which spans lat {ll[:, 1].min():.6f}.."
+            f"{ll[:, 1].max():.6f}, lon {ll[:, 0].min():.6f}..{ll[:, 0].max():.6f}"
+        )
+    return UsageError(
+        f"{what} {given} m lies off the map, which spans X {x0:.2f}..{x1:.2f}, "
+        f"Y {y0:.2f}..{y1:.2f} m"
+    )
+
+
+def query_cell(
+    grid: GridMap, xy: tuple[float, ...], what: str, frame: str, geo_origin: Any = None
+) -> tuple[int, int]:
+    """A ``--start``/``--goal`` value as a cell (metres and lat/lon go to the nearest cell)."""
+    if frame in ("world", "latlon"):
+        given = f"{xy[0]:g},{xy[1]:g}"
+        world = (
+            _from_latlon(grid, xy[0], xy[1], what, geo_origin)
+            if frame == "latlon"
+            else np.array(xy[:2], dtype=np.float64)
+        )
+        c = grid.world_to_cell(np.array([world]))[0]
         if not np.isfinite(c).all() or np.abs(c).max() > 2**62:
-            raise UsageError(f"{what} {xy[0]:g},{xy[1]:g} is far off the map")
+            raise UsageError(f"{what} {given} is far off the map")
         c = np.floor(c + 0.5)
-        return int(c[0]), int(c[1])
+        x, y = int(c[0]), int(c[1])
+        if not (0 <= x < grid.width and 0 <= y < grid.height):
+            raise _off_map(grid, what, given, frame, geo_origin)
+        return x, y
     if not (float(xy[0]).is_integer() and float(xy[1]).is_integer()):
         raise UsageError(f"{what} must be integer cell coordinates X,Y, got {xy[0]:g},{xy[1]:g}")
     return int(xy[0]), int(xy[1])
@@ -166,8 +224,9 @@ def run(args: argparse.Namespace) -> int:
         )
     _, validity, _ = spec.configs(params)
     grid = load_grid(args.map)
-    start = query_cell(grid, parse_xy(args.start, "--start"), "--start", args.world)
-    goal = query_cell(grid, parse_xy(args.goal, "--goal"), "--goal", args.world)
+    start = query_cell(grid, parse_xy(args.start, "--start"), "--start", _frame(args),
+                       args.geo_origin)  # fmt: skip
+    goal = query_cell(grid, parse_xy(args.goal, "--goal"), "--goal", _frame(args), args.geo_origin)
     # a plot over a ground model shows the mission's profile too, when one can be made
     profile_only = not files and bool(args.plot) and grid.ground is not None
     if profile_only:  # a figure, not a flight file: the legs drawn as the plan keeps them
@@ -326,15 +385,37 @@ def _print_plan(grid: GridMap, result: PlanResult, m: dict[str, Any], doc: dict[
 
 
 def query_voxel(
-    vmap: VoxelMap, xyz: tuple[float, ...], what: str, world: bool
+    vmap: VoxelMap, xyz: tuple[float, ...], what: str, frame: str, geo_origin: Any = None
 ) -> tuple[int, int, int]:
-    """A ``--start``/``--goal`` value as a voxel (world metres go to the nearest voxel)."""
-    if world:
-        c = vmap.world_to_voxel(np.array([xyz]))[0]
+    """A ``--start``/``--goal`` value as a voxel (metres and lat/lon go to the nearest voxel)."""
+    if frame in ("world", "latlon"):
+        given = f"{xyz[0]:g},{xyz[1]:g},{xyz[2]:g}"
+        if frame == "latlon":
+            x, y = _from_latlon(plane_of(vmap), xyz[0], xyz[1], what, geo_origin)
+            world = np.array([x, y, xyz[2]], dtype=np.float64)
+        else:
+            world = np.array(xyz[:3], dtype=np.float64)
+        c = vmap.world_to_voxel(np.array([world]))[0]
         if not np.isfinite(c).all() or np.abs(c).max() > 2**62:
-            raise UsageError(f"{what} {xyz[0]:g},{xyz[1]:g},{xyz[2]:g} is far off the map")
+            raise UsageError(f"{what} {given} is far off the map")
         c = np.floor(c + 0.5)
-        return int(c[0]), int(c[1]), int(c[2])
+        v = (int(c[0]), int(c[1]), int(c[2]))
+        if not (0 <= v[0] < vmap.nx and 0 <= v[1] < vmap.ny):
+            raise _off_map(plane_of(vmap), what, given, frame, geo_origin)
+        if not 0 <= v[2] < vmap.nz:
+            lo, hi = vmap.band_m
+            raise UsageError(
+                f"{what} {given}: its height {xyz[2]:g} m lies outside the map's layers "
+                f"({lo:g} to {hi:g} m above ground)"
+            )
+        layer_mid = vmap.origin[2] + (v[2] + 0.5) * vmap.resolution
+        if abs(layer_mid - xyz[2]) > 1e-9:
+            print(
+                f"note      {what} height {xyz[2]:g} m is in layer {v[2]}, planned at its "
+                f"centre {layer_mid:g} m above ground",
+                file=sys.stderr,
+            )
+        return v
     if not all(float(v).is_integer() for v in xyz):
         raise UsageError(
             f"{what} must be integer voxel coordinates X,Y,Z, got "
@@ -386,8 +467,8 @@ def run3d(args: argparse.Namespace) -> int:
         params = {k: v for k, v in params.items() if k not in ("min_height_m", "max_height_m")}
         params["min_height_m"] = repr(checker.min_height_m)
         params["max_height_m"] = repr(checker.max_height_m)
-    start = query_voxel(vmap, start_in, "--start", args.world)
-    goal = query_voxel(vmap, goal_in, "--goal", args.world)
+    start = query_voxel(vmap, start_in, "--start", _frame(args), args.geo_origin)
+    goal = query_voxel(vmap, goal_in, "--goal", _frame(args), args.geo_origin)
     problem = PlanningProblem(checker, start, goal)
     georef = None
     if files and options is not None:
