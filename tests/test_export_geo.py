@@ -138,3 +138,20 @@ def test_heading_rotation_inverse_is_exact() -> None:
     geo = Georeference.from_origin(0.0, 0.0, 37.0)
     pts = np.array([[math.cos(t) * 100, math.sin(t) * 100] for t in np.linspace(0, 6, 13)])
     np.testing.assert_allclose(geo.to_world(geo.to_lonlat(pts)), pts, atol=1e-7)
+
+
+def test_geo_origin_at_a_point_of_the_map_frame():
+    """``LAT,LON@X,Y`` puts the map point X,Y (the cloud's own metres) at LAT,LON."""
+    grid = GridMap(np.zeros((20, 30), bool), 0.5, origin=(100.0, 200.0))
+    corner = georeference_for(grid, "47.5,8.25,30")
+    same = georeference_for(grid, "47.5,8.25,30@100,200")
+    assert corner is not None and same is not None
+    pts = [[100.0, 200.0], [112.5, 207.0]]
+    np.testing.assert_allclose(same.to_lonlat(pts), corner.to_lonlat(pts), atol=1e-12)
+    at = georeference_for(grid, "47.5,8.25,30@110.0,204.0")
+    assert at is not None
+    np.testing.assert_allclose(at.to_lonlat([[110.0, 204.0]])[0], [8.25, 47.5], atol=1e-12)
+    np.testing.assert_allclose(at.to_world(at.to_lonlat(pts)), pts, atol=1e-6)
+    for bad in ("47.5,8.25@1", "47.5,8.25@a,b", "47.5,8.25@nan,1"):
+        with pytest.raises(InvalidParameterError, match="anchor must be @X,Y"):
+            georeference_for(grid, bad)

@@ -483,3 +483,19 @@ def test_planners_without_an_expansion_record_get_422(client, planner):
     assert r.status_code == 422 and "records no expanded cells" in r.json()["error"]
     assert registry_json()[planner]["records_expanded"] is False
     assert registry_json()["astar"]["records_expanded"] is True
+
+
+def test_every_planner_gets_its_own_colour_on_the_page():
+    """The page colours the chosen planner and each compared one from one palette: it must
+    hold a colour per planner, none of them the grid path's or the pruned polyline's."""
+    import re
+
+    from forestnav.registry import planner_names
+
+    js = (Path(__file__).resolve().parents[1] / "src/forestnav/serve/static/app.js").read_text()
+    palette = re.search(r"const PALETTE = \[(.*?)\];", js, re.S)
+    assert palette is not None
+    colours = re.findall(r'"(#[0-9a-fA-F]{6})"', palette.group(1))
+    reserved = set(re.findall(r'(?:raw|pruned): \{ color: "(#[0-9a-fA-F]{6})"', js))
+    assert len(reserved) == 2 and not reserved & set(colours)
+    assert len(set(colours)) == len(colours) >= len(planner_names("grid"))

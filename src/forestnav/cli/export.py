@@ -205,10 +205,12 @@ def add_export_arguments(parser: argparse.ArgumentParser) -> None:
     )
     g.add_argument(
         "--geo-origin",
-        metavar="LAT,LON[,HEADING]",
+        metavar="LAT,LON[,HEADING][@X,Y]",
         default=None,
-        help="for a map without a CRS: WGS84 position of the map origin (its lower-left corner) "
-        "and the heading of the map's +Y axis in degrees clockwise from true north (default 0)",
+        help="for a map without a CRS: WGS84 position of the map origin (its lower-left corner), "
+        "or with @X,Y of that point of the map's frame (the cloud's own metres, e.g. a "
+        "surveyed point), and the heading of the map's +Y axis in degrees clockwise from true "
+        "north (default 0)",
     )
     g.add_argument(
         "--waypoint-spacing",

@@ -111,9 +111,10 @@ def add_parser(sub: Any) -> None:
     )
     p.add_argument(
         "--geo-origin",
-        metavar="LAT,LON[,HEADING]",
+        metavar="LAT,LON[,HEADING][@X,Y]",
         default=None,
-        help="for a map without a CRS: the position of its lower-left corner (as plan --export)",
+        help="for a map without a CRS: the position of its lower-left corner, or with @X,Y "
+        "of that map point (as plan --export)",
     )
     p.add_argument("--json", action="store_true", help="print the report as one JSON object")
     p.add_argument("--plot", metavar="FILE.png", help="the flown track coloured by clearance, "

@@ -40,14 +40,39 @@ from pyproj.exceptions import CRSError, ProjError
 from forestnav.errors import InvalidParameterError
 from forestnav.maps.grid import GridMap
 
-__all__ = ["Georeference", "georeference_for", "parse_geo_origin"]
+__all__ = ["Georeference", "georeference_for", "parse_geo_origin", "split_anchor"]
 
 _WGS84 = "EPSG:4326"
 _METRE_NAMES = frozenset({"metre", "meter", "metres", "meters", "m"})
 
 
+def split_anchor(text: str) -> tuple[str, tuple[float, float] | None]:
+    """``"LAT,LON[,HEADING][@X,Y]"`` -> ``("LAT,LON[,HEADING]", (X, Y) or None)``.
+
+    ``@X,Y`` names the point of the map's own frame (metres, as in the cloud) that
+    lies at ``LAT,LON``: a surveyed point of the scan, for instance, instead of the
+    map's lower-left corner.
+
+    >>> split_anchor("47.5,8.25,90@512.0,-3"), split_anchor("47.5,8.25")
+    (('47.5,8.25,90', (512.0, -3.0)), ('47.5,8.25', None))
+    """
+    head, sep, tail = str(text).partition("@")
+    if not sep:
+        return head, None
+    usage = "geo_origin's anchor must be @X,Y in the map's metres, e.g. 47.5,8.25@512.3,88.1"
+    parts = [p.strip() for p in tail.split(",")]
+    try:
+        x, y = (float(p) for p in parts)
+    except ValueError:
+        raise InvalidParameterError(f"{usage}; got {text!r}", field="geo_origin") from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise InvalidParameterError(f"{usage}; got {text!r}", field="geo_origin")
+    return head, (x, y)
+
+
 def parse_geo_origin(text: str) -> tuple[float, float, float]:
-    """Parse ``"LAT,LON[,HEADING]"`` (degrees) into ``(lat, lon, heading)``.
+    """Parse ``"LAT,LON[,HEADING][@X,Y]"`` (degrees) into ``(lat, lon, heading)``
+    (the anchor, :func:`split_anchor`, is checked and left out).
 
     Raises
     ------
@@ -62,7 +87,8 @@ def parse_geo_origin(text: str) -> tuple[float, float, float]:
     >>> parse_geo_origin("47.5,8.25,90")
     (47.5, 8.25, 90.0)
     """
-    parts = [p.strip() for p in str(text).split(",")]
+    head, _ = split_anchor(text)
+    parts = [p.strip() for p in head.split(",")]
     usage = "geo_origin must be LAT,LON[,HEADING] in degrees, e.g. 47.5,8.25 or 47.5,8.25,90"
     f = "geo_origin"
     if len(parts) not in (2, 3):
@@ -274,4 +300,6 @@ def georeference_for(grid: GridMap, geo_origin: str | None = None) -> Georeferen
     if geo_origin is None:
         return None
     lat, lon, heading = parse_geo_origin(geo_origin)
-    return Georeference.from_origin(lat, lon, heading, origin_world=grid.origin)
+    _, anchor = split_anchor(geo_origin)
+    origin = anchor if anchor is not None else (float(grid.origin[0]), float(grid.origin[1]))
+    return Georeference.from_origin(lat, lon, heading, origin_world=origin)

@@ -94,7 +94,9 @@ class ExportOptions(BaseConfig):
         min_open=True,
     )
     geo_origin: str | None = param(
-        None, "LAT,LON[,HEADING] of the lower-left corner of a map without a CRS"
+        None,
+        "LAT,LON[,HEADING] of the lower-left corner of a map without a CRS "
+        "(LAT,LON[,HEADING]@X,Y: of the map point X,Y)",
     )
     waypoint_spacing_m: float | None = param(
         None, "longest leg (none: no bound)", unit="m", min=0.1, max=100_000

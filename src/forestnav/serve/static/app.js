@@ -6,7 +6,10 @@
 
 const $ = (id) => document.getElementById(id);
 // the first colour is the chosen planner's; the grid path and the pruned polyline have their own
-const PALETTE = ["#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22"];
+// one colour per planner (the chosen one first): as many as the registry has, none the grid
+// path's orange or the pruned polyline's grey
+const PALETTE = ["#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf",
+  "#bcbd22", "#393b79", "#aec7e8", "#98df8a", "#ff9896"];
 const STAGES = {
   raw: { color: "#ff7f0e", width: 1.2, dash: [5, 4], label: "grid path (search)" },
   pruned: { color: "#4d4d4d", width: 1.2, dash: [], dots: true, label: "pruned polyline" },
