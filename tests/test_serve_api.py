@@ -326,6 +326,28 @@ def test_bad_mission_request(client, extra, code, text):
     assert r.status_code == code and text in r.json()["error"]
 
 
+def test_mission_preview_is_the_downloaded_mission(client):
+    """The preview's waypoints are the mission's: the same lat/lon and altitudes as the
+    GeoJSON download of the same request, with the summary and the radii."""
+    opts = {"geo_origin": "47.3,8.5"}
+    r = client.post("/api/mission/preview", json={**GOOD, "options": opts})
+    assert r.status_code == 200
+    doc = r.json()
+    wps = doc["waypoints"]
+    assert doc["planner"] == "astar" and doc["summary"]["waypoints"] == len(wps) >= 2
+    assert doc["summary"]["flight"]["time_s"] > 0 and doc["summary"]["safety"]["ok"]
+    gj = json.loads(
+        client.post("/api/mission", json={**GOOD, "format": ".geojson", "options": opts}).content
+    )
+    coords = np.array(gj["geometry"]["coordinates"])
+    np.testing.assert_allclose(coords[:, :2], [[w["lon"], w["lat"]] for w in wps], atol=1e-12)
+    assert all(0 < w["acceptance_radius_m"] <= 0.5 for w in wps[1:-1])
+    # no ground model: no profile; errors as for the download
+    assert doc["profile"] is None
+    bad = client.post("/api/mission/preview", json={**GOOD, "format": ".csv"})
+    assert bad.status_code == 400 and "unknown field 'format'" in bad.json()["error"]
+
+
 def test_mission_without_a_path_is_422():
     client = TestClient(create_app(MapSession(grid_from(["...#...", "...#...", "...#..."]))))
     r = client.post("/api/mission", json={"start": [0, 0], "goal": [6, 2], "format": ".csv"})

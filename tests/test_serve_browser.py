@@ -309,3 +309,50 @@ def test_pointer_and_mission_download(page, server):
     with urllib.request.urlopen(req, timeout=60) as r:
         assert got == r.read()
     assert info.value.suggested_filename == f"plantation_{RECOMMENDED}.csv"
+
+
+def test_the_mission_of_the_path_is_shown(page, server, tmp_path):
+    """The page shows the planned path's mission: the summary with its flight time, the
+    waypoint list with altitudes and radii, and the altitude profile, as the API makes it."""
+    page.click_cell(START)
+    page.click_cell(GOAL)
+    page.wait_answer(0)
+    page.page.wait_for_function(
+        "Number(document.querySelector('#mission-preview').dataset.waypoints || 0) > 0",
+        timeout=WAIT_MS,
+    )
+    body = {"start": list(START), "goal": list(GOAL), "planner": RECOMMENDED}
+    req = urllib.request.Request(
+        server.url + "/api/mission/preview", json.dumps(body).encode(), method="POST"
+    )
+    with urllib.request.urlopen(req, timeout=60) as r:
+        doc = json.loads(r.read())
+    box = page.page.locator("#mission-preview")
+    assert int(box.get_attribute("data-waypoints") or 0) == len(doc["waypoints"]) >= 2
+    assert float(box.get_attribute("data-time-s") or 0) == doc["summary"]["flight"]["time_s"]
+    text = box.inner_text()
+    assert f"{doc['summary']['waypoints']} waypoints" in text and " Wh" in text
+    assert "safety: every leg and corner keeps 0.55 m" in text
+    rows = page.page.locator("#waypoints tbody tr")
+    assert rows.count() == len(doc["waypoints"])
+    last = rows.nth(rows.count() - 1).locator("td").all_inner_texts()
+    w = doc["waypoints"][-1]
+    assert last[3] == f"{w['altitude_m']:.2f}" and last[4] == f"{w['acceptance_radius_m']:.2f}"
+    # the profile is drawn: the flight line in the chosen planner's colour
+    red = page.page.evaluate(
+        """() => {
+            const c = document.getElementById('profile');
+            const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+            let n = 0;
+            for (let i = 0; i < d.length; i += 4) {
+                if (d[i] > 180 && d[i + 1] < 80 && d[i + 3] > 0) n++;
+            }
+            return n;
+        }"""
+    )
+    assert red > 50
+    page.page.screenshot(path=str(tmp_path / "mission.png"), full_page=True)
+    if os.environ.get("FORESTNAV_KEEP_SCREENSHOTS"):  # to look at it
+        Path(os.environ["FORESTNAV_KEEP_SCREENSHOTS"]).write_bytes(
+            (tmp_path / "mission.png").read_bytes()
+        )

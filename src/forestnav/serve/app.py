@@ -111,6 +111,10 @@ def create_app(session: MapSession) -> Starlette:
             headers={"Content-Disposition": f'attachment; filename="{name}"'},
         )
 
+    async def post_mission_preview(request: Request) -> Response:
+        body = await _json_body(request)
+        return JSONResponse(await run_in_threadpool(session.mission_preview, body))
+
     async def on_request_error(request: Request, exc: Exception) -> Response:
         assert isinstance(exc, RequestError)
         return _error(exc.status, str(exc), exc.field)
@@ -136,6 +140,7 @@ def create_app(session: MapSession) -> Starlette:
         Route("/api/expanded", post_expanded, methods=["POST"]),
         Route("/api/mission", get_mission, methods=["GET"]),
         Route("/api/mission", post_mission, methods=["POST"]),
+        Route("/api/mission/preview", post_mission_preview, methods=["POST"]),
         Mount("/static", StaticFiles(directory=STATIC), name="static"),
     ]
     return Starlette(

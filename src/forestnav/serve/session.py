@@ -31,7 +31,7 @@ from forestnav.collision.checker import GridChecker
 from forestnav.config import ParamInfo, make_config, parameters
 from forestnav.errors import ForestnavError
 from forestnav.export.geo import georeference_for
-from forestnav.export.mission import export_mission
+from forestnav.export.mission import build_mission, check_export_request, export_mission
 from forestnav.export.options import ExportOptions
 from forestnav.export.vehicle import DEFAULT_UAV_RADIUS_M, mission_clearance
 from forestnav.fileio import OutputSet, jsonable
@@ -336,6 +336,18 @@ class MapSession:
                 f"format must be one of {', '.join(MISSION_TYPES)}, got {fmt!r}", field="format"
             )
         ext = "." + fmt.lstrip(".").lower()
+        options, result, problem = self._mission_plan(body)
+        checker = problem.checker
+        base = re.sub(r"[^A-Za-z0-9_.-]+", "_", f"{self.name}_{result.planner}")
+        # a bare name: the exporter checks its folder (".") and stages it in memory
+        target = Path(f"{base}{ext}")
+        out = _MemoryOutput()
+        metrics = path_metrics(checker, result.path, result)
+        export_mission(checker, result.path, [target], options, metrics=metrics, out=out)
+        return out.files[target], MISSION_TYPES[ext], target.name
+
+    def _mission_plan(self, body: dict[str, Any]) -> tuple[ExportOptions, PlanResult, Any]:
+        """The options and the plan of a mission request (the clearance as plan --export)."""
         options = _export_options(body.get("options"))
         query = {k: v for k, v in body.items() if k in _PLAN_KEYS}
         params = query.get("params")
@@ -346,14 +358,65 @@ class MapSession:
         result, problem = self._run(query, _PLAN_KEYS, "a mission request")
         if not result.ok:
             raise RequestError(f"no path to export: {result.message}", status=422)
+        return options, result, problem
+
+    def mission_preview(self, body: Any) -> dict[str, Any]:
+        """Answer ``POST /api/mission/preview``: the mission of a plan, as the page shows it.
+
+        The request is a mission request without ``format``. The answer is the
+        export's summary (waypoints, flight time and energy, altitudes, corners,
+        safety), the waypoints (cell, world metres, lat/lon when the map is
+        georeferenced, altitude in the mission's frame, ground elevation,
+        acceptance radius) and the vertical profile along the legs (distance,
+        ground, flight), from the same :func:`~forestnav.export.mission.build_mission`
+        as the files.
+        """
+        body = _object(body, (*_PLAN_KEYS, "options"), "a mission preview request")
+        options, result, problem = self._mission_plan(body)
         checker = problem.checker
-        base = re.sub(r"[^A-Za-z0-9_.-]+", "_", f"{self.name}_{result.planner}")
-        # a bare name: the exporter checks its folder (".") and stages it in memory
-        target = Path(f"{base}{ext}")
-        out = _MemoryOutput()
+        georef = check_export_request(checker.grid, [], options)
         metrics = path_metrics(checker, result.path, result)
-        export_mission(checker, result.path, [target], options, metrics=metrics, out=out)
-        return out.files[target], MISSION_TYPES[ext], target.name
+        mission = build_mission(checker, result.path, options, georeference=georef,
+                                metrics=metrics)  # fmt: skip
+        d = mission.data
+        radii = (
+            np.full(len(d.cells), d.acceptance_radius_m)
+            if d.corners is None
+            else np.asarray(d.corners.acceptance_m, dtype=np.float64)
+        )
+        waypoints = []
+        for k in range(len(d.cells)):
+            w: dict[str, Any] = {
+                "cell": d.cells[k].tolist(),
+                "world": d.world[k].tolist(),
+                "altitude_m": float(d.altitude_m[k]),
+                "acceptance_radius_m": float(radii[k]),
+            }
+            if d.lonlat is not None:
+                w["lon"], w["lat"] = (float(v) for v in d.lonlat[k])
+            if d.ground_m is not None:
+                w["ground_m"] = float(d.ground_m[k])
+            waypoints.append(w)
+        prof = d.profile
+        profile = (
+            None
+            if prof is None
+            else {
+                "distance_m": prof.distance_m.tolist(),
+                "ground_m": prof.ground_m.tolist(),
+                "flight_m": prof.flight_m.tolist(),
+                "waypoint_distance_m": prof.waypoint_distance_m.tolist(),
+            }
+        )
+        doc: dict[str, Any] = jsonable(
+            {
+                "planner": result.planner,
+                "summary": mission.summary,
+                "waypoints": waypoints,
+                "profile": profile,
+            }
+        )
+        return doc
 
     # -------------------------------------------------------------------- layers
     def map_document(self) -> dict[str, Any]:

@@ -356,6 +356,7 @@ async function planAll() {
   showMetrics();
   hint(first.doc ? `${main}: ${first.doc.status}. Click to set a new start.` : "bad request; see below");
   refreshExpanded();
+  refreshMission();
 }
 
 function fmt(v, digits) { return v === null || v === undefined ? "-" : Number(v).toFixed(digits); }
@@ -437,6 +438,92 @@ async function download(format) {
   } catch (err) { showError(`mission: ${err.message}`); markInvalid(err.field); }
 }
 
+// the mission of the shown path: summary lines, the altitude profile and the waypoint list
+async function refreshMission() {
+  const box = $("mission-preview"), main = state.results[0];
+  const seq = state.seq;
+  const clear = (text) => {
+    box.dataset.seq = String(seq);
+    box.dataset.waypoints = "0";
+    box.innerHTML = `<p class="doc"></p>`;
+    box.firstChild.textContent = text;
+    $("waypoints").replaceChildren();
+    const c = $("profile"); c.getContext("2d").clearRect(0, 0, c.width, c.height);
+  };
+  if (!main || !main.doc || main.doc.status !== "success") { clear("No mission: plan a path first."); return; }
+  const body = {
+    start: state.start, goal: state.goal, planner: main.name, params: readForm($("params")),
+    options: readForm($("mission-options")),
+  };
+  let doc;
+  try { doc = await getJSON("/api/mission/preview", body); }
+  catch (err) {
+    if (seq !== state.seq) return;
+    clear(`No mission: ${err.message}`);
+    markInvalid(err.field);
+    return;
+  }
+  if (seq !== state.seq) return;
+  const s = doc.summary, f = s.flight || {}, safety = s.safety || {};
+  const lines = [
+    `${s.waypoints} waypoints (${s.mission_items} items), ${fmt(f.distance_m, 1)} m in ${fmt(f.time_s, 1)} s, ${fmt(f.energy_wh, 2)} Wh`,
+    `altitude: ${(s.altitude && s.altitude.mode) || "-"}`,
+    `safety: every leg and corner keeps ${fmt(s.clearance_margin_m, 2)} m (closest ${fmt(safety.min_clearance_cells_m ?? s.worst_leg_clearance_m, 3)} m to the obstacle cells)`,
+  ];
+  if (s.warnings && s.warnings.length) lines.push(...s.warnings.map((w) => `warning: ${w}`));
+  box.replaceChildren(...lines.map((t) => { const p = document.createElement("p"); p.className = "line"; p.textContent = t; return p; }));
+  box.dataset.seq = String(seq);
+  box.dataset.waypoints = String(doc.waypoints.length);
+  box.dataset.timeS = String(f.time_s);
+  drawProfile(doc);
+  const geo = doc.waypoints.length && "lat" in doc.waypoints[0];
+  const head = ["#", geo ? "lat" : "X (m)", geo ? "lon" : "Y (m)", "alt (m)", "radius (m)"];
+  const table = document.createElement("table");
+  table.innerHTML = `<thead><tr>${head.map((h) => `<th>${h}</th>`).join("")}</tr></thead>`;
+  const tb = table.createTBody();
+  doc.waypoints.forEach((w, i) => {
+    const tr = tb.insertRow();
+    const cells = [i + 1, geo ? fmt(w.lat, 7) : fmt(w.world[0], 2), geo ? fmt(w.lon, 7) : fmt(w.world[1], 2),
+      fmt(w.altitude_m, 2), fmt(w.acceptance_radius_m, 2)];
+    for (const v of cells) tr.insertCell().textContent = String(v);
+  });
+  $("waypoints").replaceChildren(table);
+}
+
+function drawProfile(doc) {
+  const c = $("profile"), ctx = c.getContext("2d");
+  const dpr = window.devicePixelRatio || 1;
+  c.width = Math.round(c.clientWidth * dpr) || c.width; c.height = Math.round(120 * dpr);
+  ctx.clearRect(0, 0, c.width, c.height);
+  // without a ground model: the flight height above take-off at each waypoint, ground at 0
+  let dist, flight, ground;
+  if (doc.profile) { dist = doc.profile.distance_m; flight = doc.profile.flight_m; ground = doc.profile.ground_m; }
+  else {
+    dist = [0];
+    for (let i = 1; i < doc.waypoints.length; i++) {
+      const a = doc.waypoints[i - 1].world, b = doc.waypoints[i].world;
+      dist.push(dist[i - 1] + Math.hypot(b[0] - a[0], b[1] - a[1]));
+    }
+    flight = doc.waypoints.map((w) => w.altitude_m);
+    ground = doc.waypoints.map(() => 0);
+  }
+  if (dist.length < 2) return;
+  const lo = Math.min(...ground, ...flight), hi = Math.max(...ground, ...flight);
+  const pad = 6 * dpr, span = Math.max(hi - lo, 1), dmax = Math.max(dist[dist.length - 1], 1e-9);
+  const X = (d) => pad + (d / dmax) * (c.width - 2 * pad);
+  const top = 16 * dpr; // the label's line
+  const Y = (z) => c.height - pad - ((z - lo) / span) * (c.height - pad - top);
+  const line = (zs, color, width) => {
+    ctx.beginPath(); ctx.strokeStyle = color; ctx.lineWidth = width * dpr;
+    zs.forEach((z, i) => (i ? ctx.lineTo(X(dist[i]), Y(z)) : ctx.moveTo(X(dist[i]), Y(z))));
+    ctx.stroke();
+  };
+  line(ground, "#8c6d46", 1.5);
+  line(flight, PALETTE[0], 2);
+  ctx.fillStyle = "#44524a"; ctx.font = `${10 * dpr}px system-ui`;
+  ctx.fillText(`${fmt(dmax, 0)} m, altitude ${fmt(lo, 1)}..${fmt(hi, 1)} m`, pad, 10 * dpr + pad / 2);
+}
+
 // ------------------------------------------------------------------ the pointer
 function cellAt(ev) {
   const r = $("map").getBoundingClientRect();
@@ -495,6 +582,7 @@ async function init() {
   $("params").addEventListener("change", planAll);
   $("params").addEventListener("submit", (e) => e.preventDefault());
   $("mission-options").addEventListener("submit", (e) => e.preventDefault());
+  $("mission-options").addEventListener("change", refreshMission);
   for (const id of ["layer-obstacles", "layer-unknown", "layer-margin"]) $(id).addEventListener("change", () => { buildBase(); draw(); });
   for (const id of ["layer-raw", "layer-pruned", "layer-smoothed"]) $(id).addEventListener("change", draw);
   $("layer-expanded").addEventListener("change", () => { refreshExpanded(); draw(); });
