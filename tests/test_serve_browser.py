@@ -356,3 +356,29 @@ def test_the_mission_of_the_path_is_shown(page, server, tmp_path):
         Path(os.environ["FORESTNAV_KEEP_SCREENSHOTS"]).write_bytes(
             (tmp_path / "mission.png").read_bytes()
         )
+
+
+def test_a_390_px_phone_gets_the_map_at_its_width_and_plans(browser, server, grid, tmp_path):
+    """From 390 px up the map spans the screen's width (the controls below it), the two
+    clicks plan, and the mission panel shows the mission."""
+    p = Page(browser, server.url, grid)
+    try:
+        p.page.set_viewport_size({"width": 390, "height": 844})
+        p.page.wait_for_timeout(200)  # the resize handler lays the map out again
+        box = p.page.locator("#map").bounding_box()
+        assert box["width"] >= 370 and box["x"] >= 0 and box["x"] + box["width"] <= 390
+        aside = p.page.locator("aside").bounding_box()
+        assert aside["y"] >= box["y"] + box["height"] - 1  # below the map, not beside it
+        p.click_cell(START)
+        p.click_cell(GOAL)
+        shown = p.wait_answer(0)
+        assert shown["status"] == "success"
+        p.page.wait_for_function(
+            "Number(document.querySelector('#mission-preview').dataset.waypoints || 0) > 0",
+            timeout=WAIT_MS,
+        )
+        keep = os.environ.get("FORESTNAV_KEEP_SCREENSHOTS")
+        p.page.screenshot(path=(keep + ".390.png") if keep else str(tmp_path / "390.png"))
+        assert p.errors == []
+    finally:
+        p.page.close()

@@ -85,7 +85,8 @@ function buildBase() {
 // ---------------------------------------------------------------------- drawing
 function layout() {
   const view = $("view"), canvas = $("map");
-  const s = Math.min((view.clientWidth - 20) / state.W, (view.clientHeight - 20) / state.H);
+  const pad = view.clientWidth < 500 ? 8 : 20; // narrow screens: every pixel for the map
+  const s = Math.min((view.clientWidth - pad) / state.W, (view.clientHeight - pad) / state.H);
   canvas.style.width = `${state.W * s}px`;
   canvas.style.height = `${state.H * s}px`;
   const dpr = window.devicePixelRatio || 1;
