@@ -382,3 +382,47 @@ def test_a_390_px_phone_gets_the_map_at_its_width_and_plans(browser, server, gri
         assert p.errors == []
     finally:
         p.page.close()
+
+
+def test_typed_coordinates_and_dragging_the_goal(page, server, grid):
+    """Start and goal typed in cells or in map metres plan as clicks do; dragging the goal
+    marker moves the goal and plans again; a malformed value is answered beside its field."""
+    seq = page.seq()
+    page.page.fill("#start-input", f"{START[0]},{START[1]}")
+    page.page.fill("#goal-input", f"{GOAL[0]},{GOAL[1]}")
+    page.page.click("#query button[type=submit]")
+    shown = page.wait_answer(seq)
+    expected = api_plan(server, RECOMMENDED)
+    assert (
+        shown["status"] == "success"
+        and float(shown["length"] or 0) == expected["metrics"]["length"]
+    )
+    # the same query in map metres: the cells' centres
+    page.page.select_option("#query-units", "metres")
+    assert page.page.input_value("#start-input") == ",".join(
+        f"{v:.2f}" for v in grid.cell_to_world(np.array([START]))[0]
+    )
+    seq = page.seq()
+    page.page.click("#query button[type=submit]")
+    again = page.wait_answer(seq)
+    assert again["length"] == shown["length"]
+    # drag the goal ten cells left: the goal moves and the plan follows
+    page.page.select_option("#query-units", "cells")
+    seq = page.seq()
+    page.page.mouse.move(*page.point(*GOAL))
+    page.page.mouse.down()
+    page.page.mouse.move(*page.point(GOAL[0] - 10, GOAL[1]), steps=5)
+    page.page.mouse.up()
+    moved = page.wait_answer(seq)
+    assert page.page.input_value("#goal-input") == f"{GOAL[0] - 10},{GOAL[1]}"
+    assert moved["status"] == "success" and moved["length"] != shown["length"]
+    # a malformed value: one line beside the form, the field marked, no plan
+    seq = page.seq()
+    page.page.fill("#goal-input", "here")
+    page.page.click("#query button[type=submit]")
+    assert "goal must be two numbers" in page.page.locator("#error").inner_text()
+    assert "invalid" in (page.page.locator("#goal-input").get_attribute("class") or "")
+    assert page.seq() == seq
+    page.page.fill("#goal-input", "999,5")
+    page.page.click("#query button[type=submit]")
+    assert "goal 999,5 lies off the map (cells)" in page.page.locator("#error").inner_text()

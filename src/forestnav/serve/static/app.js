@@ -546,15 +546,112 @@ function pointer(ev) {
 }
 
 function click(ev) {
+  if (state.dragged) { state.dragged = false; return; } // the end of a drag, not a click
   const { cell } = cellAt(ev);
   if (!state.start || state.goal) {
     state.start = cell; state.goal = null; state.results = [];
     hint("start set; click the goal");
+    showQuery();
     draw();
     return;
   }
   state.goal = cell;
+  showQuery();
   planAll();
+}
+
+// dragging the start or the goal marker moves it; the plan follows on release
+function nearMarker(ev) {
+  const r = $("map").getBoundingClientRect(), px = r.width / state.W;
+  for (const which of ["start", "goal"]) {
+    const c = state[which];
+    if (!c) continue;
+    const x = r.left + (c[0] + 0.5) * px, y = r.top + (c[1] + 0.5) * (r.height / state.H);
+    if (Math.hypot(ev.clientX - x, ev.clientY - y) <= Math.max(8, px)) return which;
+  }
+  return null;
+}
+
+function dragStart(ev) {
+  const which = state.start && state.goal ? nearMarker(ev) : null;
+  if (!which) return;
+  state.drag = which;
+  ev.preventDefault();
+}
+
+function dragMove(ev) {
+  if (!state.drag) return;
+  const { cell } = cellAt(ev);
+  const c = state[state.drag];
+  if (c[0] === cell[0] && c[1] === cell[1]) return;
+  state[state.drag] = cell;
+  state.moved = true;
+  showQuery();
+  draw();
+}
+
+function dragEnd() {
+  if (!state.drag) return;
+  const moved = state.moved;
+  state.drag = null; state.moved = false;
+  if (moved) { state.dragged = true; planAll(); }
+}
+
+// the typed start and goal: cells, map metres or lat/lon (through the map's georeference)
+function unitsOf() { return $("query-units").value; }
+
+function toText(cell) {
+  const m = state.map, units = unitsOf();
+  if (units === "cells") return `${cell[0]},${cell[1]}`;
+  const X = m.origin[0] + (cell[0] + 0.5) * m.resolution, Y = m.origin[1] + (state.H - 0.5 - cell[1]) * m.resolution;
+  if (units === "metres") return `${X.toFixed(2)},${Y.toFixed(2)}`;
+  const g = m.georef;
+  return `${(g.lat[0] + g.lat[1] * X + g.lat[2] * Y).toFixed(7)},${(g.lon[0] + g.lon[1] * X + g.lon[2] * Y).toFixed(7)}`;
+}
+
+function fromText(text, what) {
+  const parts = String(text).split(",").map((t) => Number(t.trim()));
+  if (parts.length !== 2 || !parts.every(Number.isFinite)) throw new Error(`${what} must be two numbers a,b`);
+  const m = state.map, units = unitsOf();
+  let X, Y;
+  if (units === "cells") {
+    if (!parts.every(Number.isInteger)) throw new Error(`${what} must be integer cells x,y`);
+    X = m.origin[0] + (parts[0] + 0.5) * m.resolution; Y = m.origin[1] + (state.H - 0.5 - parts[1]) * m.resolution;
+  } else if (units === "metres") { [X, Y] = parts; }
+  else { // invert lat = a0 + a1 X + a2 Y, lon = b0 + b1 X + b2 Y
+    const g = m.georef, [lat, lon] = parts;
+    const a1 = g.lat[1], a2 = g.lat[2], b1 = g.lon[1], b2 = g.lon[2], det = a1 * b2 - a2 * b1;
+    const u = lat - g.lat[0], v = lon - g.lon[0];
+    X = (u * b2 - a2 * v) / det; Y = (a1 * v - u * b1) / det;
+  }
+  const cell = [Math.floor((X - m.origin[0]) / m.resolution), Math.floor(state.H - (Y - m.origin[1]) / m.resolution)];
+  if (!(cell[0] >= 0 && cell[0] < state.W && cell[1] >= 0 && cell[1] < state.H)) {
+    throw new Error(`${what} ${text} lies off the map (${units === "latlon" ? "lat, lon" : units})`);
+  }
+  return cell;
+}
+
+function showQuery() {
+  $("start-input").value = state.start ? toText(state.start) : "";
+  $("goal-input").value = state.goal ? toText(state.goal) : "";
+}
+
+function typedQuery(ev) {
+  ev.preventDefault();
+  for (const id of ["start-input", "goal-input"]) $(id).classList.remove("invalid");
+  try {
+    const start = fromText($("start-input").value, "start");
+    let goal;
+    try { goal = fromText($("goal-input").value, "goal"); }
+    catch (err) { $("goal-input").classList.add("invalid"); throw err; }
+    state.start = start; state.goal = goal;
+    showError("");
+    showQuery();
+    planAll();
+  } catch (err) {
+    if (!$("goal-input").classList.contains("invalid")) $("start-input").classList.add("invalid");
+    showError(err.message);
+  }
 }
 
 // ------------------------------------------------------------------------ start
@@ -598,6 +695,12 @@ async function init() {
   });
   const canvas = $("map");
   canvas.addEventListener("click", click);
+  canvas.addEventListener("mousedown", dragStart);
+  window.addEventListener("mousemove", dragMove);
+  window.addEventListener("mouseup", dragEnd);
+  $("query").addEventListener("submit", typedQuery);
+  $("query-units").addEventListener("change", showQuery);
+  if (!(map.georef && map.georef.lon)) $("query-units").querySelector("option[value=latlon]").disabled = true;
   canvas.addEventListener("mousemove", pointer);
   window.addEventListener("resize", layout);
   buildBase();
