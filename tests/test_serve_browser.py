@@ -426,3 +426,40 @@ def test_typed_coordinates_and_dragging_the_goal(page, server, grid):
     page.page.fill("#goal-input", "999,5")
     page.page.click("#query button[type=submit]")
     assert "goal 999,5 lies off the map (cells)" in page.page.locator("#error").inner_text()
+
+
+def test_wheel_zoom_and_pan_keep_clicks_on_their_cells(page, grid):
+    """The wheel zooms about the pointer (the cell under it stays under it), a click on the
+    zoomed map sets the cell under the pointer, a drag pans, and 'whole map' resets."""
+    c = (60, 80)
+    page.page.mouse.move(*page.point(*c))
+    for _ in range(4):
+        page.page.mouse.wheel(0, -100)
+    page.page.wait_for_function(
+        "Number(document.querySelector('#map').dataset.zoom) > 2", timeout=WAIT_MS
+    )
+    z = float(page.page.locator("#map").get_attribute("data-zoom") or 1)
+    page.page.mouse.move(*page.point(*c))
+    assert page.page.locator("#pointer").inner_text().startswith(f"cell {c[0]}, {c[1]}")
+    # 40 screen pixels right are 40 / (z * cell size) cells at this zoom
+    box = page.page.locator("#map").bounding_box()
+    px_per_cell = box["width"] / grid.width * z
+    x, y = page.point(*c)
+    page.page.mouse.move(x + 40, y)
+    want = int((c[0] + 0.5) + 40 / px_per_cell)
+    got = page.page.locator("#pointer").inner_text().split(",")[0].removeprefix("cell ")
+    assert abs(int(got) - want) <= 1
+    # a click sets the cell under the pointer, not the unzoomed one
+    page.page.mouse.click(x, y)
+    assert page.page.input_value("#start-input") == f"{c[0]},{c[1]}"
+    # a drag pans (the cell under the pointer changes) and is not a click
+    page.page.mouse.move(x, y)
+    page.page.mouse.down()
+    page.page.mouse.move(x - 60, y, steps=6)
+    page.page.mouse.up()
+    page.page.mouse.move(x, y)
+    panned = page.page.locator("#pointer").inner_text().split(",")[0].removeprefix("cell ")
+    assert int(panned) > c[0] + 2
+    assert page.page.input_value("#goal-input") == ""  # the drag set no goal
+    page.page.click("#zoom-reset")
+    assert page.page.locator("#map").get_attribute("data-zoom") == "1"

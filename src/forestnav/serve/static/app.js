@@ -22,6 +22,7 @@ const state = {
   masks: {}, margin: null, marginKey: "", distance: null,
   start: null, goal: null, results: [], seq: 0, base: null, compare: new Set(),
   expanded: null, // { key, count, image }: the chosen planner's expanded cells
+  view: { z: 1, ox: 0, oy: 0 }, // zoom z and the canvas pixel at the top-left corner
 };
 
 // ------------------------------------------------------------------ requests
@@ -127,6 +128,11 @@ function draw() {
   const canvas = $("map"), ctx = canvas.getContext("2d");
   if (!state.base) return;
   const sx = canvas.width / state.W, sy = canvas.height / state.H;
+  const v = state.view;
+  ctx.setTransform(1, 0, 0, 1, 0, 0);
+  ctx.clearRect(0, 0, canvas.width, canvas.height);
+  ctx.setTransform(v.z, 0, 0, v.z, -v.ox * v.z, -v.oy * v.z);
+  canvas.dataset.zoom = String(v.z);
   ctx.imageSmoothingEnabled = false;
   ctx.drawImage(state.base, 0, 0, canvas.width, canvas.height);
   const ex = state.expanded;
@@ -527,8 +533,10 @@ function drawProfile(doc) {
 
 // ------------------------------------------------------------------ the pointer
 function cellAt(ev) {
-  const r = $("map").getBoundingClientRect();
-  const fx = (ev.clientX - r.left) / r.width, fy = (ev.clientY - r.top) / r.height;
+  const r = $("map").getBoundingClientRect(), v = state.view;
+  // the screen point, then the map through the zoom: fractions of the map's width and height
+  const fx = ((ev.clientX - r.left) / r.width) / v.z + v.ox / $("map").width;
+  const fy = ((ev.clientY - r.top) / r.height) / v.z + v.oy / $("map").height;
   const clamp = (v, n) => Math.min(Math.max(v, 0), n - 1);
   return { cell: [clamp(Math.floor(fx * state.W), state.W), clamp(Math.floor(fy * state.H), state.H)], fx, fy };
 }
@@ -562,11 +570,13 @@ function click(ev) {
 
 // dragging the start or the goal marker moves it; the plan follows on release
 function nearMarker(ev) {
-  const r = $("map").getBoundingClientRect(), px = r.width / state.W;
+  const r = $("map").getBoundingClientRect(), v = state.view, canvas = $("map");
+  const px = (r.width / state.W) * v.z;
   for (const which of ["start", "goal"]) {
     const c = state[which];
     if (!c) continue;
-    const x = r.left + (c[0] + 0.5) * px, y = r.top + (c[1] + 0.5) * (r.height / state.H);
+    const x = r.left + ((c[0] + 0.5) / state.W - v.ox / canvas.width) * v.z * r.width;
+    const y = r.top + ((c[1] + 0.5) / state.H - v.oy / canvas.height) * v.z * r.height;
     if (Math.hypot(ev.clientX - x, ev.clientY - y) <= Math.max(8, px)) return which;
   }
   return null;
@@ -574,12 +584,47 @@ function nearMarker(ev) {
 
 function dragStart(ev) {
   const which = state.start && state.goal ? nearMarker(ev) : null;
-  if (!which) return;
+  if (!which) {
+    // a drag on the map pans it when it is zoomed in
+    if (state.view.z > 1) state.pan = { x: ev.clientX, y: ev.clientY, ox: state.view.ox, oy: state.view.oy, moved: false };
+    return;
+  }
   state.drag = which;
   ev.preventDefault();
 }
 
+function clampView() {
+  const v = state.view, c = $("map");
+  v.ox = Math.min(Math.max(v.ox, 0), c.width - c.width / v.z);
+  v.oy = Math.min(Math.max(v.oy, 0), c.height - c.height / v.z);
+}
+
+function zoom(ev) {
+  ev.preventDefault();
+  const c = $("map"), r = c.getBoundingClientRect(), v = state.view;
+  const px = ((ev.clientX - r.left) / r.width) * c.width, py = ((ev.clientY - r.top) / r.height) * c.height;
+  const wx = px / v.z + v.ox, wy = py / v.z + v.oy; // the map point under the pointer stays there
+  const z = Math.min(Math.max(v.z * (ev.deltaY < 0 ? 1.25 : 0.8), 1), 32);
+  Object.assign(v, { z, ox: wx - px / z, oy: wy - py / z });
+  clampView();
+  draw();
+}
+
+function resetZoom() { Object.assign(state.view, { z: 1, ox: 0, oy: 0 }); draw(); }
+
 function dragMove(ev) {
+  const pan = state.pan;
+  if (pan) {
+    const c = $("map"), r = c.getBoundingClientRect(), v = state.view;
+    const dx = ev.clientX - pan.x, dy = ev.clientY - pan.y;
+    if (!pan.moved && Math.hypot(dx, dy) < 4) return;
+    pan.moved = true;
+    v.ox = pan.ox - (dx / r.width) * c.width / v.z;
+    v.oy = pan.oy - (dy / r.height) * c.height / v.z;
+    clampView();
+    draw();
+    return;
+  }
   if (!state.drag) return;
   const { cell } = cellAt(ev);
   const c = state[state.drag];
@@ -591,6 +636,10 @@ function dragMove(ev) {
 }
 
 function dragEnd() {
+  if (state.pan) {
+    if (state.pan.moved) state.dragged = true; // the end of a pan is not a click
+    state.pan = null;
+  }
   if (!state.drag) return;
   const moved = state.moved;
   state.drag = null; state.moved = false;
@@ -696,6 +745,8 @@ async function init() {
   const canvas = $("map");
   canvas.addEventListener("click", click);
   canvas.addEventListener("mousedown", dragStart);
+  canvas.addEventListener("wheel", zoom, { passive: false });
+  $("zoom-reset").addEventListener("click", resetZoom);
   window.addEventListener("mousemove", dragMove);
   window.addEventListener("mouseup", dragEnd);
   $("query").addEventListener("submit", typedQuery);
