@@ -463,3 +463,34 @@ def test_wheel_zoom_and_pan_keep_clicks_on_their_cells(page, grid):
     assert page.page.input_value("#goal-input") == ""  # the drag set no goal
     page.page.click("#zoom-reset")
     assert page.page.locator("#map").get_attribute("data-zoom") == "1"
+
+
+def test_typed_latlon_on_a_georeferenced_map(browser):
+    """On a map with a projected CRS the start and goal can be typed as lat, lon; they land
+    on the cells whose centres those coordinates name (through the page's georeference)."""
+    import pyproj
+
+    g = forest_map(seed=3)
+    utm = GridMap(g.occupancy, g.resolution, (512000.0, 5260000.0), "EPSG:32632")
+    to_ll = pyproj.Transformer.from_crs("EPSG:32632", "EPSG:4326", always_xy=True)
+
+    def latlon(cell: tuple[int, int]) -> str:
+        x, y = utm.cell_to_world(np.array([cell]))[0]
+        lon, lat = to_ll.transform(x, y)
+        return f"{lat:.8f},{lon:.8f}"
+
+    with BackgroundServer(create_app(MapSession(utm, name="utm"))) as srv:
+        p = Page(browser, srv.url, utm)
+        try:
+            p.page.select_option("#query-units", "latlon")
+            seq = p.seq()
+            p.page.fill("#start-input", latlon(START))
+            p.page.fill("#goal-input", latlon(GOAL))
+            p.page.click("#query button[type=submit]")
+            assert p.wait_answer(seq)["status"] == "success"
+            p.page.select_option("#query-units", "cells")
+            assert p.page.input_value("#start-input") == f"{START[0]},{START[1]}"
+            assert p.page.input_value("#goal-input") == f"{GOAL[0]},{GOAL[1]}"
+            assert p.errors == []
+        finally:
+            p.page.close()
