@@ -72,6 +72,7 @@ def run_round(
         return Round(proc.returncode, out, err)
     except subprocess.TimeoutExpired:
         pass
+    out, err = "", ""
     for sig, wait in ((signal.SIGTERM, grace_s), (signal.SIGKILL, None)):
         try:
             os.killpg(proc.pid, sig)
@@ -79,12 +80,42 @@ def run_round(
             break
         try:
             out, err = proc.communicate(timeout=wait)
-            break
         except subprocess.TimeoutExpired:
             continue
-    else:  # pragma: no cover - SIGKILL cannot be refused
-        out, err = "", ""
+        # the leader is gone; its children may still be ending (or ignore SIGTERM)
+        if _group_ended(proc.pid, grace_s if sig == signal.SIGTERM else 5.0):
+            break
     return Round(None, out or "", err or "")
+
+
+def _group_ended(pgid: int, wait_s: float) -> bool:
+    """Wait up to ``wait_s`` seconds for every process of group ``pgid`` to end."""
+    deadline = time.monotonic() + wait_s
+    while True:
+        try:
+            os.killpg(pgid, 0)  # any member left (zombies count until reaped)
+        except ProcessLookupError:
+            return True
+        if _only_zombies(pgid) or time.monotonic() >= deadline:
+            return _only_zombies(pgid)
+        time.sleep(0.02)
+
+
+def _only_zombies(pgid: int) -> bool:
+    """True when every process left in group ``pgid`` has exited (zombies, Linux /proc)."""
+    proc = Path("/proc")
+    if not proc.is_dir():  # pragma: no cover - not Linux: trust the signal
+        return False
+    for d in proc.iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            fields = (d / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[2]) == pgid and fields[0] not in ("Z", "X"):
+            return False
+    return True
 
 
 def main(argv: list[str] | None = None) -> int:

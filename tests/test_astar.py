@@ -290,7 +290,7 @@ def test_bad_parameters():
         ("wall_gap", (0, 2), (6, 2), "dijkstra", 32, 32, 4 * SQ2 + 2),
         ("wall_gap", (0, 2), (6, 2), "weighted_astar", 12, 29, 4 * SQ2 + 2),
         ("wall_gap", (0, 2), (6, 2), "improved_astar", 14, 32, 4 * SQ2 + 2),
-        ("wall_gap", (0, 2), (6, 2), "theta_star", 16, 27, 2 * math.hypot(3, 2)),
+        ("wall_gap", (0, 2), (6, 2), "theta_star", 14, 25, 2 * math.hypot(3, 2)),
         ("wall_gap", (0, 2), (6, 2), "apf", 9, 9, 3 * SQ2 + 4),
         ("maze", (2, 2), (0, 0), "dijkstra", 36, 36, 18.0),
         ("maze", (2, 2), (0, 0), "weighted_astar", 26, 28, 18.0),
@@ -306,6 +306,17 @@ def test_pinned_counts_of_deterministic_planners(
     assert r.ok
     assert (r.stats.expanded, r.stats.generated) == (expanded, generated)
     assert r.stats.cost == pytest.approx(cost)
+
+
+def test_basic_theta_star_is_still_there():
+    """``lazy=False``: Theta* with a line-of-sight check per generated node (the pinned
+    counts of the basic algorithm), the same any-angle cost as the lazy default."""
+    grid = grid_from(FIXTURES["wall_gap"])
+    basic = plan(grid, (0, 2), (6, 2), "theta_star", lazy=False)
+    lazy = plan(grid, (0, 2), (6, 2), "theta_star")
+    assert (basic.stats.expanded, basic.stats.generated) == (16, 27)
+    assert basic.stats.cost == pytest.approx(lazy.stats.cost) == pytest.approx(2 * math.hypot(3, 2))
+    assert lazy.params["lazy"] is True and basic.params["lazy"] is False
 
 
 def test_workspace_is_left_as_the_template_after_every_query():

@@ -990,9 +990,17 @@ def euclid(ndim, dx, dy, dz):
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def _theta_star(
     ndim, occ2, occ3, climb_tan, g, sy, sz, start, goal, offs, costs, mdx, mdy, mdz, box_start,
-    box_off, w, corner_cutting, max_expansions, stop,
+    box_off, w, corner_cutting, max_expansions, stop, lazy,
 ):  # fmt: skip
-    """Basic Theta* (Nash et al. 2007), Euclidean heuristic, in ``ndim`` dimensions.
+    """Theta* (Nash et al. 2007; ``lazy``: Lazy Theta*, Nash, Koenig & Tovey 2010),
+    Euclidean heuristic, in ``ndim`` dimensions.
+
+    ``lazy``: a neighbour is linked to the expanded node's parent without a
+    line-of-sight check; the link is checked once, when the neighbour is expanded,
+    and where the parent does not see it the neighbour takes its best closed
+    neighbour instead (by a legal move; one always exists, the node that
+    generated it). One line-of-sight walk per expanded node instead of one per
+    generated node; every link of the returned path was checked.
 
     When the parent of the expanded node sees the neighbour (2D: the project's
     :func:`~forestnav.collision.segment_free_rule`, strict unless
@@ -1018,11 +1026,31 @@ def _theta_star(
     generated = 1
     expanded = 0
     status = ST_NO_PATH
+    strict = not corner_cutting
     while size > 0:
         cur = pop(hk, hn, size)
         size -= 1
         if closed[cur]:
             continue
+        if lazy and parent[cur] != cur:
+            cx, cy, cz = decode(ndim, cur, sy, sz)
+            px, py, pz = decode(ndim, parent[cur], sy, sz)
+            if not sees(ndim, occ2, occ3, climb_tan, strict, px, py, pz, cx, cy, cz):
+                best_g = np.inf
+                best = -1
+                for i in range(m):  # the best closed neighbour (moves are symmetric)
+                    nb_ = cur + offs[i]
+                    if g[nb_] == -np.inf or not closed[nb_]:
+                        continue
+                    if not move_ok(ndim, g, cur, offs, i, corner_cutting, box_start, box_off):
+                        continue
+                    cand = g[nb_] + costs[i]
+                    if cand < best_g:
+                        best_g = cand
+                        best = nb_
+                if best >= 0:  # always: the node that generated it is closed and beside it
+                    parent[cur] = best
+                    g[cur] = best_g
         closed[cur] = 1
         expanded += 1
         if cur == goal:
@@ -1046,8 +1074,9 @@ def _theta_star(
             nx = cx + mdx[i]
             ny = cy + mdy[i]
             nz = cz + mdz[i]
-            strict = not corner_cutting
-            if par != cur and sees(ndim, occ2, occ3, climb_tan, strict, px, py, pz, nx, ny, nz):
+            if par != cur and (
+                lazy or sees(ndim, occ2, occ3, climb_tan, strict, px, py, pz, nx, ny, nz)
+            ):
                 ng = g[par] + math.sqrt(float((nx - px) ** 2 + (ny - py) ** 2 + (nz - pz) ** 2))
                 via = par
             else:
@@ -1072,11 +1101,11 @@ def _make_theta(ndim: int) -> Callable[..., Any]:
     @nb.njit(cache=True, error_model="numpy", nogil=True)
     def theta(
         occ2, occ3, climb_tan, g, sy, sz, start, goal, offs, costs, mdx, mdy, mdz, bs, bo, w, cc,
-        max_exp, stop,
+        max_exp, stop, lazy,
     ):  # fmt: skip
         return _theta_star(
             ndim, occ2, occ3, climb_tan, g, sy, sz, start, goal, offs, costs, mdx, mdy, mdz, bs, bo,
-            w, cc, max_exp, stop,
+            w, cc, max_exp, stop, lazy,
         )  # fmt: skip
 
     return theta
@@ -1088,7 +1117,7 @@ _THETA: dict[int, Callable[..., Any]] = {}
 def theta_star_entry(ndim: int = 2) -> Callable[..., Any]:
     """The compiled Theta* of a dimension: ``(occ2, occ3, climb_tan, g, sy, sz, start, goal,
     offs, costs, mdx, mdy, mdz, box_start, box_off, w, corner_cutting, max_expansions,
-    stop)``; ``occ2`` the 2D occupancy, ``occ3`` the 3D one (the other a placeholder)."""
+    stop, lazy)``; ``occ2`` the 2D occupancy, ``occ3`` the 3D one (the other a placeholder)."""
     if ndim not in _THETA:
         _THETA[ndim] = _make_theta(ndim)
     return _THETA[ndim]

@@ -193,10 +193,17 @@ class ThetaStarConfig(PlannerConfig):
         Heuristic weight (1 = the classic algorithm).
     max_expansions
         Expansion cap (0 = none).
+    lazy
+        Lazy Theta* (Nash, Koenig & Tovey 2010, the default): a neighbour is
+        linked to the expanded node's parent and the link checked once, when the
+        neighbour is expanded; ``False``: basic Theta*, one check per generated node.
     """
 
     w: float = param(1.0, "heuristic weight (1 = classic Theta*)", min=1.0)
     max_expansions: int = param(0, "stop after this many expansions (0 = no limit)", min=0)
+    lazy: bool = param(
+        True, "Lazy Theta*: check each parent link once, at expansion (false: basic Theta*)"
+    )
 
 
 @dataclass(frozen=True)
@@ -671,6 +678,6 @@ def plan_theta_star(problem: PlanningProblem, config: ThetaStarConfig | None = N
         out = K.theta_star_entry(fr.ndim)(
             occ2, occ3, climb_tan, template(ch).copy(), fr.sy, fr.sz, fr.node(problem.start),
             fr.node(problem.goal), *fr.moves(), float(cfg.w), ch.corner_cutting,
-            cfg.max_expansions, stop,
+            cfg.max_expansions, stop, bool(cfg.lazy),
         )  # fmt: skip
     return _result(problem, fr, name, params, out, t0)
