@@ -289,6 +289,10 @@ def test_bad_parameter_shows_the_server_error(page):
     assert shown["status"] is None
     assert "clearance_m must be in [0, inf) m" in page.page.locator("#error").inner_text()
     assert "invalid" in (page.page.locator("#clearance_m-input").get_attribute("class") or "")
+    # the same line beside the field it names
+    beside = page.page.locator("#params .field-error")
+    assert beside.count() == 1 and "clearance_m must be in [0, inf) m" in beside.inner_text()
+    assert beside.is_visible()
     # the browser logs the 400s; they are the expected answers, not script errors
     page.errors = [e for e in page.errors if "status of 400" not in e]
 

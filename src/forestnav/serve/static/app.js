@@ -269,10 +269,20 @@ function buildCompare() {
   }
 }
 
-function markInvalid(fieldName) {
+function markInvalid(fieldName, message) {
   for (const el of document.querySelectorAll("form .invalid")) el.classList.remove("invalid");
+  for (const el of document.querySelectorAll("form .field-error")) el.remove();
   const el = fieldName && document.querySelector(`#params [name="${fieldName}"], #mission-options [name="${fieldName}"]`);
-  if (el) el.classList.add("invalid");
+  if (!el) return;
+  el.classList.add("invalid");
+  // the server's one line beside the field it names (the form may be folded: open it)
+  const box = el.closest("details");
+  if (box) box.open = true;
+  if (message) {
+    const note = document.createElement("div");
+    note.className = "field-error"; note.setAttribute("role", "alert"); note.textContent = message;
+    (el.closest(".row") || el).after(note);
+  }
 }
 
 // ---------------------------------------------------------------------- planning
@@ -354,7 +364,7 @@ async function planAll() {
   }
   if (seq !== state.seq) return; // a newer query was started meanwhile
   const first = answers[0];
-  markInvalid(first.error && first.error.field);
+  markInvalid(first.error && first.error.field, first.error && first.error.message);
   showError(answers.filter((a) => a.error).map((a) => `${a.name}: ${a.error.message}`).join("\n"));
   if (!first.error) await refreshMargin(params);
   if (seq !== state.seq) return;
@@ -442,7 +452,7 @@ async function download(format) {
     document.body.append(a); a.click(); a.remove();
     showError("");
     markInvalid(null);
-  } catch (err) { showError(`mission: ${err.message}`); markInvalid(err.field); }
+  } catch (err) { showError(`mission: ${err.message}`); markInvalid(err.field, err.message); }
 }
 
 // the mission of the shown path: summary lines, the altitude profile and the waypoint list
@@ -467,7 +477,7 @@ async function refreshMission() {
   catch (err) {
     if (seq !== state.seq) return;
     clear(`No mission: ${err.message}`);
-    markInvalid(err.field);
+    markInvalid(err.field, err.message);
     return;
   }
   if (seq !== state.seq) return;
