@@ -233,3 +233,31 @@ def test_forestnav_plan_exit_codes(tmp_path: Path) -> None:
     assert sorted(p.name for p in tmp_path.iterdir()) == before
     assert main([*base, "--export", str(tmp_path / "ok.plan"), "--geo-origin", "47,8"]) == 0
     assert (tmp_path / "ok.plan").is_file()
+
+
+def test_a_cli_export_builds_its_altitude_mode_once(tmp_path: Path, monkeypatch) -> None:
+    """The export's altitude mode is built once (validation) and handed on to the ground
+    check, the mission and its data (it was built four times), with a .plan written."""
+    import forestnav.cli.plan as cli_plan
+    import forestnav.export.altitude as altitude
+    import forestnav.export.formats as formats
+    import forestnav.export.mission as mission
+    from forestnav.cli.main import main
+    from forestnav.maps import save_map
+
+    save_map(forest_map(seed=2), tmp_path / "m.yaml")
+    calls = []
+    real = altitude.altitude_mode
+
+    def counted(*a: Any, **k: Any) -> Any:
+        calls.append(1)
+        return real(*a, **k)
+
+    for module in (cli_plan, mission, formats):
+        monkeypatch.setattr(module, "altitude_mode", counted)
+    code = main(
+        ["plan", str(tmp_path / "m.yaml"), "--start", "5,20", "--goal", "240,181",
+         "--geo-origin", "47.5,8.25", "--export", str(tmp_path / "m.plan")]
+    )  # fmt: skip
+    assert code == 0 and (tmp_path / "m.plan").stat().st_size > 0
+    assert len(calls) == 1

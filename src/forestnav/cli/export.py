@@ -24,11 +24,11 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from forestnav.errors import InvalidParameterError
-from forestnav.export.altitude import ALTITUDE_FRAMES
+from forestnav.export.altitude import ALTITUDE_FRAMES, AltitudeMode
 from forestnav.export.corners import AUTOPILOTS
 from forestnav.export.formats import FORMATS
 from forestnav.export.geo import Georeference
-from forestnav.export.mission import check_export_request
+from forestnav.export.mission import prepare_export
 from forestnav.export.options import ExportOptions
 from forestnav.export.vehicle import DEFAULT_SAFETY_MARGIN_M
 from forestnav.maps.grid import GridMap
@@ -286,14 +286,15 @@ def export_options(args: argparse.Namespace) -> ExportOptions:
 
 def check_exports(
     grid: GridMap, files: Sequence[str | os.PathLike[str]], options: ExportOptions
-) -> Georeference | None:
+) -> tuple[Georeference | None, AltitudeMode | None]:
     """Raise :class:`~forestnav.errors.ForestnavError` (one line) when export targets are bad.
 
     Checks the file extensions and folders, that lat/lon formats have a
     georeference (map CRS or ``--geo-origin``), and the altitude against the map's
-    flight band; writes nothing. Returns the georeference (``None`` without one).
+    flight band; writes nothing. Returns the georeference (``None`` without one)
+    and the altitude mode to hand on (``None`` without files).
     """
-    return check_export_request(grid, list(files), options)
+    return prepare_export(grid, list(files), options)
 
 
 def print_mission(export: Mapping[str, Any]) -> None:

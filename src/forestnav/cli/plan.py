@@ -181,6 +181,7 @@ def _check_ground_under(
     options: Any,
     what: str,
     cell: tuple[int, int],
+    mode: Any = None,
 ) -> None:
     """A one-line error when a free start or goal lies over ground the export cannot use."""
     x, y = cell
@@ -189,7 +190,7 @@ def _check_ground_under(
     if usable[y, x]:
         return
 
-    mode = altitude_mode(grid, options)
+    mode = altitude_mode(grid, options) if mode is None else mode
     t = np.linspace(-0.5, 0.5, 9)  # the cell's square, edges included
     square = grid.cell_to_world(np.array([[x + u, y + v] for u in t for v in t]))
     raise InvalidParameterError(
@@ -232,13 +233,13 @@ def run(args: argparse.Namespace) -> int:
     if profile_only:  # a figure, not a flight file: the legs drawn as the plan keeps them
         options = dataclasses.replace(options, uav_radius_m=0.0)
     with OutputSet([*files, *([args.plot] if args.plot else [])]) as out:
-        georef = check_exports(grid, files, options)
+        georef, mode = check_exports(grid, files, options)  # the mode, built once
         plan_grid, usable = grid, None
         if files:  # plan only where the export can fly: unusable ground is blocked
-            plan_grid, usable = ground_usable_map(grid, options)
+            plan_grid, usable = ground_usable_map(grid, options, mode)
             if usable is not None:
                 for what, cell in (("--start", start), ("--goal", goal)):
-                    _check_ground_under(grid, usable, options, what, cell)
+                    _check_ground_under(grid, usable, options, what, cell, mode)
         checker = GridChecker.for_map(
             plan_grid, validity.clearance_m, corner_cutting=validity.corner_cutting
         )
@@ -268,8 +269,9 @@ def run(args: argparse.Namespace) -> int:
             if files or profile_only:
                 try:
                     mission = build_mission(
-                        checker, result.path, options, georeference=georef, metrics=metrics
-                    )
+                        checker, result.path, options, georeference=georef, metrics=metrics,
+                        mode=mode,
+                    )  # fmt: skip
                 except ForestnavError as exc:
                     if files:
                         raise

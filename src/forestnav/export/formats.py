@@ -322,6 +322,7 @@ def mission_data(
     georeference: Georeference | None = None,
     properties: Mapping[str, Any] | None = None,
     corners: Corners | None = None,
+    mode: AltitudeMode | None = None,
 ) -> MissionData:
     """The mission of the waypoints (cells) with the (already validated) ``options``.
 
@@ -340,7 +341,7 @@ def mission_data(
 
     opts = ExportOptions() if options is None else options
     cells = as_points(waypoint_cells, 2, what="waypoints")
-    mode = altitude_mode(grid, opts)
+    mode = altitude_mode(grid, opts) if mode is None else mode  # handed on by build_mission
     world = grid.cell_to_world(cells)
     lonlat = None if georeference is None else georeference.to_lonlat(world)
     yaw = np.zeros(cells.shape[0]) if lonlat is None else _yaws(lonlat)

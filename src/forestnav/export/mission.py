@@ -249,12 +249,27 @@ def check_item_total(waypoints: int, opts: ExportOptions) -> int:
     return items
 
 
+def prepare_export(
+    grid: GridMap, paths: Sequence[str | os.PathLike[str]], options: ExportOptions
+) -> tuple[Georeference | None, AltitudeMode | None]:
+    """:func:`check_export_request`, and the :class:`AltitudeMode` it validated
+    (``None`` without ``paths``), to hand on to :func:`ground_usable_map` and
+    :func:`build_mission` so that an export builds it once."""
+    georef = None
+    if paths or options.geo_origin is not None:
+        georef = georeference_for(grid, options.geo_origin)
+    check_export_paths(paths, georef is not None)
+    mode = altitude_mode(grid, options) if paths else None
+    return georef, mode
+
+
 def check_export_request(
     grid: GridMap, paths: Sequence[str | os.PathLike[str]], options: ExportOptions
 ) -> Georeference | None:
     """Validate export targets, georeferencing and altitudes before planning.
 
-    Returns the georeference (``None`` without one).
+    Returns the georeference (``None`` without one); :func:`prepare_export` also
+    returns the altitude mode.
 
     Raises
     ------
@@ -264,17 +279,11 @@ def check_export_request(
         ``paths``) an altitude outside the map's flight band
         (:func:`~forestnav.export.altitude.altitude_mode`).
     """
-    georef = None
-    if paths or options.geo_origin is not None:
-        georef = georeference_for(grid, options.geo_origin)
-    check_export_paths(paths, georef is not None)
-    if paths:
-        altitude_mode(grid, options)
-    return georef
+    return prepare_export(grid, paths, options)[0]
 
 
 def ground_usable_map(
-    grid: GridMap, options: ExportOptions
+    grid: GridMap, options: ExportOptions, mode: AltitudeMode | None = None
 ) -> tuple[GridMap, NDArray[np.bool_] | None]:
     """The map to plan a path on that this export will fly: unusable ground blocked.
 
@@ -297,8 +306,10 @@ def ground_usable_map(
         altitudes follow no ground; else a copy whose ``meta["ground_unusable"]``
         holds the blocked cells) and the ``(H, W)`` usable mask (``None`` when
         the altitudes follow no ground).
+
+    ``mode``: the export's altitude mode when the caller has it (else built here).
     """
-    mode = altitude_mode(grid, options)
+    mode = altitude_mode(grid, options) if mode is None else mode
     if not mode.follows_ground:
         return grid, None
     usable = mode.usable_cells(grid)
@@ -351,11 +362,13 @@ def build_mission(
     *,
     georeference: Georeference | None = None,
     metrics: Mapping[str, Any] | None = None,
+    mode: AltitudeMode | None = None,
 ) -> Mission:
     """Thin ``path_cells`` to waypoints, set and verify their altitudes, estimate the flight.
 
     :func:`export_mission` without writing; the parameters are its own.
-    ``georeference`` comes from :func:`check_export_request` (``None``: none).
+    ``georeference`` and ``mode`` come from :func:`prepare_export` (``None``:
+    none, and the mode built here; a 3D mission builds its own).
     A voxel checker and an ``(N, 3)`` path make a 3D mission
     (:func:`build_mission3d`).
 
@@ -372,7 +385,7 @@ def build_mission(
     grid = ch.grid
     opts = ExportOptions() if options is None else options
     check_vehicle_margin(ch.margin_to_raw_m, opts)
-    mode = altitude_mode(grid, opts)
+    mode = altitude_mode(grid, opts) if mode is None else mode
     _check_item_count(path_cells, grid, opts)
     wp = thin_waypoints(
         ch,
@@ -401,6 +414,7 @@ def build_mission(
         wp.cells,
         opts,
         georeference=georeference,
+        mode=mode,
         properties={"metrics": dict(metrics or {}), "export": summary},
     )
     # then each corner gets its acceptance radius (the legs are known to be good)
@@ -597,8 +611,8 @@ def export_mission(
     """
     ch = as_checker(checker)
     opts = ExportOptions() if options is None else options
-    georef = check_export_request(ch.grid, paths, opts)
-    mission = build_mission(ch, path_cells, opts, georeference=georef, metrics=metrics)
+    georef, mode = prepare_export(ch.grid, paths, opts)
+    mission = build_mission(ch, path_cells, opts, georeference=georef, metrics=metrics, mode=mode)
     written = write_exports(paths, mission.data, out)
     summary = dict(mission.summary)
     summary["files"] = [os.fspath(p) for p in written]
