@@ -348,14 +348,17 @@ def _same(ch: Checker, validity: ValidityConfig) -> bool:
     return all(getattr(ch, k) == v for k, v in validity.as_dict().items())
 
 
-def run_planner(problem: PlanningProblem, planner: str = "astar", **params: Any) -> PlanResult:
-    """Run a registered planner on a problem with keyword (or string) parameters.
+def run_planner(
+    problem: PlanningProblem, planner: str | PlannerSpec = "astar", **params: Any
+) -> PlanResult:
+    """Run a registered planner (its name, or its spec already resolved) on a problem
+    with keyword (or string) parameters.
 
     Validity parameters that differ from the problem's checker (given here, or
     the entry's own defaults on that kind of map: the climb limit of the 3D
     flight pipelines) give the problem the map's checker for them.
     """
-    spec = get_planner(planner)
+    spec = planner if isinstance(planner, PlannerSpec) else get_planner(planner)
     kind = kind_of(problem)
     search, validity, post = spec.configs(params, kind)
     ch = problem.checker

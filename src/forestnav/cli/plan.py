@@ -246,8 +246,8 @@ def run(args: argparse.Namespace) -> int:
         if files:
             check_vehicle_margin(checker.margin_to_raw_m, options)
         problem = PlanningProblem(checker, start, goal)
-        load_s = load_compiled(2, spec.name, params)
-        result = run_planner(problem, spec.name, **params)
+        load_s = load_compiled(2, spec, params)
+        result = run_planner(problem, spec, **params)  # resolved once, above
         if result.status.bad_input:
             raise InvalidParameterError(result.message)
         metrics = (
@@ -320,7 +320,7 @@ def _loaded(doc: dict[str, Any]) -> str:
     return "" if t is None else f" (compiled code loaded first: {t * 1e3:.0f} ms)"
 
 
-def load_compiled(dim: int, planner: str, params: dict[str, Any]) -> float:
+def load_compiled(dim: int, planner: Any, params: dict[str, Any]) -> float:
     """Seconds to load (or compile) the planner's compiled code, apart from the search.
 
     numba loads a kernel's cached machine code at its first call in a process,
@@ -478,8 +478,8 @@ def run3d(args: argparse.Namespace) -> int:
         georef = georeference_for(plane, options.geo_origin)
         check_export_paths(files, georef is not None)
     with OutputSet([*files, *([args.plot] if args.plot else [])]) as out:
-        load_s = load_compiled(3, spec.name, params)
-        result = run_planner(problem, spec.name, **params)
+        load_s = load_compiled(3, spec, params)
+        result = run_planner(problem, spec, **params)  # resolved once, above
         if result.status.bad_input:
             raise InvalidParameterError(result.message)
         metrics = (
