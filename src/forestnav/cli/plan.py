@@ -246,21 +246,7 @@ def run(args: argparse.Namespace) -> int:
         if files:
             check_vehicle_margin(checker.margin_to_raw_m, options)
         problem = PlanningProblem(checker, start, goal)
-        load_s = load_compiled(2, spec, params)
-        result = run_planner(problem, spec, **params)  # resolved once, above
-        if result.status.bad_input:
-            raise InvalidParameterError(result.message)
-        metrics = (
-            path_metrics(checker, result.path, result)
-            if result.ok
-            else {
-                "nodes_expanded": result.stats.expanded,
-                "nodes_generated": result.stats.generated,
-                "time_s": result.stats.time_s,
-            }
-        )
-        doc = result_json(grid, result, metrics)
-        doc["compiled_code_load_s"] = load_s
+        result, metrics, doc = _plan_measured(problem, spec, params, grid, checker)
         blocked = _ground_blocked(grid, usable)
         if blocked is not None:
             doc["ground_blocked"] = blocked
@@ -313,6 +299,29 @@ def _ground_blocked(grid: GridMap, usable: np.ndarray | None) -> dict[str, Any] 
     free = ~grid.occupancy
     cells = int((free & ~usable).sum())
     return {"cells": cells, "fraction": cells / max(int(free.sum()), 1)}
+
+
+def _plan_measured(
+    problem: PlanningProblem, spec: Any, params: dict[str, Any], grid: Any, checker: Any
+) -> tuple[PlanResult, dict[str, Any], dict[str, Any]]:
+    """Plan ``problem`` (the compiled code loaded first and timed apart) and measure it:
+    ``(result, metrics, JSON document)``, for a grid or a voxel map alike."""
+    load_s = load_compiled(problem.dim, spec, params)
+    result = run_planner(problem, spec, **params)  # resolved once, by the caller
+    if result.status.bad_input:
+        raise InvalidParameterError(result.message)
+    if result.ok:
+        measured_on = _checker_of(result, checker) if problem.dim == 3 else checker
+        metrics = path_metrics(measured_on, result.path, result)
+    else:
+        metrics = {
+            "nodes_expanded": result.stats.expanded,
+            "nodes_generated": result.stats.generated,
+            "time_s": result.stats.time_s,
+        }
+    doc = result_json(grid, result, metrics)
+    doc["compiled_code_load_s"] = load_s
+    return result, metrics, doc
 
 
 def _loaded(doc: dict[str, Any]) -> str:
@@ -478,21 +487,7 @@ def run3d(args: argparse.Namespace) -> int:
         georef = georeference_for(plane, options.geo_origin)
         check_export_paths(files, georef is not None)
     with OutputSet([*files, *([args.plot] if args.plot else [])]) as out:
-        load_s = load_compiled(3, spec, params)
-        result = run_planner(problem, spec, **params)  # resolved once, above
-        if result.status.bad_input:
-            raise InvalidParameterError(result.message)
-        metrics = (
-            path_metrics(_checker_of(result, checker), result.path, result)
-            if result.ok
-            else {
-                "nodes_expanded": result.stats.expanded,
-                "nodes_generated": result.stats.generated,
-                "time_s": result.stats.time_s,
-            }
-        )
-        doc = result_json(vmap, result, metrics)
-        doc["compiled_code_load_s"] = load_s
+        result, metrics, doc = _plan_measured(problem, spec, params, vmap, checker)
         if result.ok:
             if files and options is not None:
                 mission = build_mission(
