@@ -297,6 +297,27 @@ def test_bad_parameter_shows_the_server_error(page):
     page.errors = [e for e in page.errors if "status of 400" not in e]
 
 
+def test_mission_options_have_plain_labels_units_and_choices(page):
+    """Each export option reads as words with its unit beside it; the library name
+    (what ``--set`` and the Python API take) is shown small under the label."""
+    label = page.page.locator('#mission-options label[data-name="altitude_m"]')
+    assert label.count() == 1
+    text = label.text_content() or ""
+    assert text.startswith("Altitude") and "altitude_m" in text
+    unit = (
+        page.page.locator(
+            '#mission-options .row:has(label[data-name="altitude_m"]) .unit'
+        ).text_content()
+        or ""
+    )
+    assert unit.strip().startswith("m")
+    accel = page.page.locator('#mission-options label[data-name="max_lateral_accel_mps2"]')
+    assert (accel.text_content() or "").startswith("Max lateral accel")
+    frame = page.page.locator("#altitude_frame-input")
+    assert frame.evaluate("e => e.tagName") == "SELECT"
+    assert frame.evaluate("e => Array.from(e.options).map(o => o.text)") == ["relative", "terrain"]
+
+
 def test_pointer_and_mission_download(page, server):
     page.page.mouse.move(*page.point(40, 25))
     assert page.page.locator("#pointer").inner_text().startswith("cell 40, 25")

@@ -166,12 +166,28 @@ function rangeText(p) {
   return `${p.min_open || p.min === null ? "(" : "["}${lo}, ${hi}${p.max_open || p.max === null ? ")" : "]"}`;
 }
 
+// "max_lateral_accel_mps2" -> "Max lateral accel": the unit is shown beside the field
+const UNIT_SUFFIXES = ["_mps2", "_mps", "_deg", "_m", "_s"];
+function prettyName(name) {
+  let base = name;
+  for (const s of UNIT_SUFFIXES) {
+    if (base.endsWith(s) && base.length > s.length) { base = base.slice(0, -s.length); break; }
+  }
+  base = base.replace(/_/g, " ").replace(/\b(uav|wpnav|rrt|apf)\b/g, (w) => w.toUpperCase());
+  return base.charAt(0).toUpperCase() + base.slice(1);
+}
+
 function field(name, p, value) {
   const row = document.createElement("div");
   row.className = "row";
   const label = document.createElement("label");
-  label.textContent = name;
-  label.title = p.doc || "";
+  label.textContent = prettyName(name);
+  label.dataset.name = name;
+  const code = document.createElement("code");
+  code.className = "libname";
+  code.textContent = name;  // the name the CLI's --set and the Python API take
+  if (label.textContent.toLowerCase() !== name) label.append(" ", code);
+  label.title = `${name}: ${p.doc || ""}`;
   let input;
   if (p.choices) {
     input = document.createElement("select");
