@@ -113,6 +113,10 @@ def test_plan_set_parameters(capsys, map_file):
         (["--start", "0,0", "--goal", "1.5,2"], "integer"),
         (["--start", "0,0", "--goal", "nan,2"], "finite"),
         (["--start", "0,0", "--goal", "2,2", "--planner", "nope"], "unknown planner"),
+        (
+            ["--start", "0,0", "--goal", "2,2", "--planner", "improvd"],
+            "unknown planner 'improvd' (did you mean improved?)",
+        ),
         (["--start", "0,0", "--goal", "2,2", "--set", "w"], "KEY=VALUE"),
         (["--start", "0,0", "--goal", "2,2", "--set", "corner_cutting=perhaps"], "true or false"),
     ],
