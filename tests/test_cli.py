@@ -299,14 +299,15 @@ def test_failed_plan_writes_none_of_its_outputs(capsys, tmp_path):
 
 
 def test_a_2d_plan_imports_no_plotting_no_image_filters_and_no_cluster(tmp_path):
-    """Start-up: matplotlib, scipy.ndimage, Dask and the web server load only where used."""
+    """Start-up: matplotlib, scipy.ndimage, pyproj, Dask and the web server load only where used."""
     np.save(tmp_path / "m.npy", np.zeros((8, 8), bool))
     code = (
         "import sys\n"
         "from forestnav.cli import main\n"
         f"assert main(['plan', {str(tmp_path / 'm.npy')!r}, '--start', '0,0', '--goal', '7,7',"
         " '--planner', 'improved']) == 0\n"
-        "heavy = ('matplotlib', 'scipy.ndimage', 'dask', 'distributed', 'starlette', 'uvicorn')\n"
+        "heavy = ('matplotlib', 'scipy.ndimage', 'pyproj', 'dask', 'distributed', 'starlette',"
+        " 'uvicorn')\n"
         "print([m for m in sys.modules if m.startswith(heavy)])\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

@@ -53,7 +53,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pyproj
 from numpy.typing import ArrayLike, NDArray
 
 from forestnav.errors import InvalidParameterError
@@ -66,7 +65,7 @@ from forestnav.export.altitude import (
     vertical_profile,
 )
 from forestnav.export.corners import Corners
-from forestnav.export.geo import Georeference
+from forestnav.export.geo import Georeference, pyproj_module
 from forestnav.export.options import ExportOptions
 from forestnav.fileio import OutputSet, jsonable
 from forestnav.geometry import as_points
@@ -307,7 +306,7 @@ def _yaws(lonlat: NDArray[np.float64]) -> NDArray[np.float64]:
     yaw = np.zeros(m)
     if m < 2:
         return yaw
-    geod = pyproj.Geod(ellps="WGS84")
+    geod = pyproj_module().Geod(ellps="WGS84")
     az12, az21, _ = geod.inv(lonlat[:-1, 0], lonlat[:-1, 1], lonlat[1:, 0], lonlat[1:, 1])
     yaw[:-1] = np.asarray(az12, dtype=np.float64)
     yaw[-1] = float(np.asarray(az21, dtype=np.float64)[-1]) + 180.0

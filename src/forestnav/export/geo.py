@@ -30,15 +30,32 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from types import ModuleType
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pyproj
 from numpy.typing import ArrayLike, NDArray
-from pyproj.enums import TransformDirection
-from pyproj.exceptions import CRSError, ProjError
 
 from forestnav.errors import InvalidParameterError
 from forestnav.maps.grid import GridMap
+
+if TYPE_CHECKING:
+    import pyproj
+
+
+def pyproj_module() -> ModuleType:
+    """pyproj, imported on the first transform: 45 ms a plan without georeferencing never pays."""
+    import pyproj
+    import pyproj.enums
+    import pyproj.exceptions
+
+    return pyproj
+
+
+def _proj_errors() -> tuple[type[Exception], ...]:
+    p = pyproj_module()
+    return (p.exceptions.CRSError, p.exceptions.ProjError)
+
 
 __all__ = ["Georeference", "georeference_for", "parse_geo_origin", "split_anchor"]
 
@@ -162,9 +179,11 @@ class Georeference:
             metre, or it cannot be transformed to WGS84.
         """
         text = str(crs).strip()
+        pyproj = pyproj_module()
+        unparsable: tuple[type[Exception], ...] = (*_proj_errors(), TypeError, ValueError)
         try:
             parsed = pyproj.CRS.from_user_input(text)
-        except (CRSError, ProjError, TypeError, ValueError):
+        except unparsable:
             raise InvalidParameterError(
                 f"map CRS {text!r} is not understood by pyproj; "
                 "fix 'crs' in the map YAML (e.g. EPSG:32610)"
@@ -183,7 +202,7 @@ class Georeference:
             )
         try:
             tr = pyproj.Transformer.from_crs(horizontal, _WGS84, always_xy=True)
-        except (CRSError, ProjError):
+        except _proj_errors():
             raise InvalidParameterError(
                 f"map CRS {text!r} cannot be transformed to WGS84 (EPSG:4326)"
             ) from None
@@ -220,6 +239,7 @@ class Georeference:
                 f"geo origin world point must be finite, got {origin_world}"
             )
         proj = f"+proj=aeqd +lat_0={lat!r} +lon_0={lon!r} +x_0=0 +y_0=0 +datum=WGS84 +units=m"
+        pyproj = pyproj_module()
         tr = pyproj.Transformer.from_crs(pyproj.CRS.from_proj4(proj), _WGS84, always_xy=True)
         desc = (
             f"local tangent plane (azimuthal equidistant, WGS84): map origin ({ox:g}, {oy:g}) m "
@@ -260,7 +280,9 @@ class Georeference:
     def to_world(self, lonlat: ArrayLike) -> NDArray[np.float64]:
         """WGS84 degrees ``(N, 2)`` ``(lon, lat)`` -> world metres ``(N, 2)`` ``(X, Y)``."""
         ll = np.asarray(lonlat, dtype=np.float64).reshape(-1, 2)
-        x, y = self.transformer.transform(ll[:, 0], ll[:, 1], direction=TransformDirection.INVERSE)
+        x, y = self.transformer.transform(
+            ll[:, 0], ll[:, 1], direction=pyproj_module().enums.TransformDirection.INVERSE
+        )
         x = np.asarray(x, np.float64)
         y = np.asarray(y, np.float64)
         if self.kind == "geo-origin":
