@@ -502,6 +502,38 @@ def target_slope(data: list[dict[str, Any]]) -> tuple[str, list[Verdict]]:
 
 
 # ------------------------------------------------------------------ target 7
+def plan_overhead_us(rounds: int) -> tuple[float, float]:
+    """Microseconds of ``plan()`` over its compiled search call, and the call's own.
+
+    A 2-cell A* query on an 8x8 map through a cached checker, against the same
+    compiled entry called with the arguments ``plan()`` builds (its workspace
+    taken once): the best of ``rounds`` rounds of 2,000 calls each, interleaved.
+    """
+    from forestnav import GridChecker, GridMap, plan
+    from forestnav.planning import grid_search as gs
+    from forestnav.planning.budget import time_budget
+    from forestnav.planning.workspace import workspace
+
+    ch = GridChecker(GridMap(np.zeros((8, 8), bool)))
+    plan(ch, (0, 0), (1, 1), "astar")
+    fr, setup, _, search, moves, _ = gs.prepared(ch, gs.AStarConfig(), gs.setup_astar)
+    n = 2000
+    best_plan = best_call = math.inf
+    with workspace(ch) as ws, time_budget(None) as stop:
+        args = (ws.g, fr.sy, fr.sz, fr.node((0, 0)), fr.node((1, 1)), *moves,
+                ch.corner_cutting, setup.pp, False, 0, stop, gs._NO_RECORD)  # fmt: skip
+        for _ in range(rounds):
+            t0 = time.perf_counter()
+            for _ in range(n):
+                search(*args)
+            best_call = min(best_call, (time.perf_counter() - t0) / n)
+            t0 = time.perf_counter()
+            for _ in range(n):
+                plan(ch, (0, 0), (1, 1), "astar")
+            best_plan = min(best_plan, (time.perf_counter() - t0) / n)
+    return (best_plan - best_call) * 1e6, best_call * 1e6
+
+
 def target_batch(quick: bool, log: Callable[[str], None]) -> tuple[str, list[Verdict]]:
     """Queries per second: plan_many against a loop over plan() and a loop over pyastar2d."""
     import importlib.util
@@ -575,6 +607,16 @@ def target_batch(quick: bool, log: Callable[[str], None]) -> tuple[str, list[Ver
                         "pyastar2d cuts corners; forestnav does not",
                     )
                 )
+    over, kernel_us = plan_overhead_us(5 if quick else 15)
+    out.append(
+        verdict(
+            "7. plan() overhead over the compiled call (astar, cached checker)",
+            over,
+            "<= 15 us",
+            over <= 15.0,
+            f"the compiled call itself {kernel_us:.1f} us (2-cell query on an 8x8 map)",
+        )
+    )
     table = markdown_table(
         [
             "planner",

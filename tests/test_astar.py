@@ -457,3 +457,26 @@ def test_consistent_3d_search_expands_each_voxel_once():
         distinct += len(np.unique(cells, axis=0))
     assert total > 200
     assert distinct == total
+
+
+def test_a_search_is_prepared_once_per_checker_and_config():
+    """The frame, setup, parameters and entry are built on the first query of a checker
+    and config and reused; another config gets its own; they go with the checker."""
+    import gc
+
+    from forestnav.planning import grid_search as gs
+
+    ch = GridChecker(GridMap(np.zeros((12, 12), bool)))
+    a8 = plan(ch, (0, 0), (11, 5), "astar")
+    first = gs.prepared(ch, gs.AStarConfig(), gs.setup_astar)
+    assert gs.prepared(ch, gs.AStarConfig(), gs.setup_astar) is first
+    a4 = plan(ch, (0, 0), (11, 5), "astar", connectivity=4)
+    assert len(gs._PREPARED[ch]) == 2
+    assert a8.stats.cost == pytest.approx(6 + 5 * math.sqrt(2)) and a4.stats.cost == 16
+    assert a8.params["connectivity"] == 8 and a4.params["connectivity"] == 4
+    a8.params["clearance_m"] = 99.0  # a result's params are its own
+    assert plan(ch, (0, 0), (11, 5), "astar").params["clearance_m"] == 0.0
+    n = len(gs._PREPARED)
+    del ch, first
+    gc.collect()
+    assert len(gs._PREPARED) == n - 1

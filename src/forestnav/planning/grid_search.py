@@ -22,6 +22,7 @@ from __future__ import annotations
 import functools
 import math
 import time
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal, NamedTuple, cast
@@ -470,6 +471,52 @@ def _config(problem: PlanningProblem, config: Any, cls: type) -> Any:
     return CONFIGS3[cls]() if problem.dim == 3 else cls()
 
 
+class Prepared(NamedTuple):
+    """What a search on one checker with one config needs before any query: built once.
+
+    The frame and its move arrays, the setup, the resolved parameters (copied
+    into each result), the compiled entry and the bytes a search may need.
+    """
+
+    fr: Frame
+    setup: SearchSetup
+    params: dict[str, Any]
+    search: Any
+    moves: tuple[Any, ...]
+    nbytes: int
+
+
+_PREPARED: weakref.WeakKeyDictionary[Any, dict[Any, Prepared]] = weakref.WeakKeyDictionary()
+
+
+def prepared(checker: Checker, cfg: Any, setup_of: Callable[[Any, Frame], SearchSetup]) -> Prepared:
+    """The :class:`Prepared` search of ``setup_of`` with ``cfg`` on ``checker`` (cached
+    per checker while it lives; configs are frozen, so they are their own key)."""
+    per = _PREPARED.get(checker)
+    if per is None:
+        per = _PREPARED.setdefault(checker, {})
+    key = (setup_of, cfg)
+    got = per.get(key)
+    if got is not None:
+        return got
+    fr = frame(checker, cfg.connectivity)
+    setup = setup_of(cfg, fr)
+    params = resolved_params_of(setup.name, cfg, checker)
+    if setup.heuristic_used:
+        params["heuristic_used"] = setup.heuristic_used
+    # g (8 B), heap (16 B), heap positions and touched cells (4 B each), parents (4 B)
+    nodes = fr.sz * (1 if fr.ndim == 2 else checker.grid.nz + 2 * K.PAD)
+    search = K.search_entry(setup.policy, consistent=setup.consistent, reopen=setup.reopen,
+                            ndim=fr.ndim)  # fmt: skip
+    got = Prepared(fr, setup, params, search, fr.moves(), (36 if setup.reopen else 32) * nodes)
+    try:
+        hash(key)
+    except TypeError:  # a config holding an unhashable value: not kept
+        return got
+    per[key] = got
+    return got
+
+
 def _run(
     problem: PlanningProblem,
     cfg: Any,
@@ -483,27 +530,21 @@ def _run(
     """
     t0 = time.perf_counter()
     ch = problem.checker
-    fr = frame(ch, cfg.connectivity)
-    setup = setup_of(cfg, fr)
+    fr, setup, base, search, moves, nbytes = prepared(ch, cfg, setup_of)
     name = setup.name
-    params, failed = precheck(name, cfg, problem)
-    if setup.heuristic_used:
-        params["heuristic_used"] = setup.heuristic_used
-    if failed is not None:
-        return failed
+    status = problem.check()
+    if status is not None:
+        return PlanResult.failure(problem, name, status, params=dict(base))
+    check_planner_memory(nbytes, name, ch.grid.shape)
     pp = setup.pp
     if setup.improved:
         pp = improved_params(cfg, problem.start, problem.goal, setup.heuristic_used)
-    # g (8 B), heap (16 B), heap positions and touched cells (4 B each), parents (4 B)
-    _memory(problem, fr, 36 if setup.reopen else 32, name)
-    search = K.search_entry(setup.policy, consistent=setup.consistent, reopen=setup.reopen,
-                            ndim=fr.ndim)  # fmt: skip
     with workspace(ch) as ws, time_budget(cfg.max_time_s) as stop:
         out = search(
-            ws.g, fr.sy, fr.sz, fr.node(problem.start), fr.node(problem.goal), *fr.moves(),
+            ws.g, fr.sy, fr.sz, fr.node(problem.start), fr.node(problem.goal), *moves,
             ch.corner_cutting, pp, setup.reopen, cfg.max_expansions, stop, record,
         )  # fmt: skip
-    return _result(problem, fr, name, params, out, t0)
+    return _result(problem, fr, name, dict(base), out, t0)
 
 
 def plan_astar(problem: PlanningProblem, config: AStarConfig | None = None) -> PlanResult:
@@ -606,11 +647,7 @@ def plan_many_searches(
     result without a search.
     """
     n = starts.shape[0]
-    fr = frame(checker, config.connectivity)
-    setup = SETUPS[func](config, fr)
-    params = resolved_params_of(setup.name, config, checker)
-    if setup.heuristic_used:
-        params["heuristic_used"] = setup.heuristic_used
+    fr, setup, params, _, moves, nbytes = prepared(checker, config, SETUPS[func])
     problems = [
         PlanningProblem(checker, tuple(a), tuple(b)) for a, b in zip(starts, goals, strict=True)
     ]
@@ -635,13 +672,13 @@ def plan_many_searches(
             pp = setup.pp
             big_l = np.zeros(len(todo))
             thr = np.zeros(len(todo))
-        _memory(problems[todo[0]], fr, 36, setup.name)
+        check_planner_memory(nbytes, setup.name, checker.grid.shape)
         entry = K.batch_entry(setup.policy, consistent=setup.consistent, reopen=setup.reopen,
                               ndim=fr.ndim)  # fmt: skip
         t0 = time.perf_counter()
         with workspace(checker) as ws, time_budget(config.max_time_s) as stop:
             codes, costs, expanded, generated, flat, offsets = entry(
-                ws.g, fr.sy, fr.sz, s_nodes, g_nodes, *fr.moves(), checker.corner_cutting, pp,
+                ws.g, fr.sy, fr.sz, s_nodes, g_nodes, *moves, checker.corner_cutting, pp,
                 big_l, thr, setup.reopen, config.max_expansions, stop,
             )  # fmt: skip
         share = (time.perf_counter() - t0) / len(todo)

@@ -25,8 +25,6 @@ from __future__ import annotations
 
 import threading
 import weakref
-from collections.abc import Iterator
-from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -76,12 +74,12 @@ class SearchWorkspace:
         return int(self.g.nbytes)
 
 
-@contextmanager
-def workspace(checker: Any) -> Iterator[SearchWorkspace]:
+class workspace:  # lower case: used as a function, ``with workspace(checker) as ws``
     """A free workspace of ``checker`` for the duration of one search (thread-safe).
 
     A workspace whose search raised is dropped, not returned to the pool, in
-    case its ``g`` was left written.
+    case its ``g`` was left written. (A class rather than a generator-based
+    context manager: it is entered once per query, and this costs a third.)
 
     Examples
     --------
@@ -91,14 +89,29 @@ def workspace(checker: Any) -> Iterator[SearchWorkspace]:
     ...     ws.g.shape, bool(np.isinf(ws.g).all())
     ((36,), True)
     """
-    with _LOCK:
-        pool = _POOLS.setdefault(checker, [])
-        ws = pool.pop() if pool else None
-    if ws is None:
-        ws = SearchWorkspace(checker)
-    yield ws
-    with _LOCK:
-        pool.append(ws)
+
+    __slots__ = ("_checker", "_pool", "_ws")
+
+    def __init__(self, checker: Any) -> None:
+        self._checker = checker
+
+    def __enter__(self) -> SearchWorkspace:
+        checker = self._checker
+        with _LOCK:
+            pool = _POOLS.get(checker)
+            if pool is None:
+                pool = _POOLS[checker] = []
+            ws = pool.pop() if pool else None
+        self._pool = pool
+        if ws is None:
+            ws = SearchWorkspace(checker)
+        self._ws = ws
+        return ws
+
+    def __exit__(self, kind: object, *_: object) -> None:
+        if kind is None:
+            with _LOCK:
+                self._pool.append(self._ws)
 
 
 def held_bytes(checker: Any) -> int:
