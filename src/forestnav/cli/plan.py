@@ -355,46 +355,6 @@ def load_compiled(dim: int, planner: Any, params: dict[str, Any]) -> float:
     return time.perf_counter() - t0
 
 
-def _print_plan(grid: GridMap, result: PlanResult, m: dict[str, Any], doc: dict[str, Any]) -> None:
-    print(f"planner   {result.planner}   status {result.status.value}")
-    print(f"map       {grid.width}x{grid.height} cells of {grid.resolution:g} m")
-    blocked = doc.get("ground_blocked")
-    if blocked is not None and blocked["cells"]:
-        print(
-            f"ground    {blocked['cells']} free cells ({100 * blocked['fraction']:.1f}%) "
-            "blocked: the export cannot use the ground under them"
-        )
-    if not result.ok:
-        return
-    print(f"length    {m['length']:.3f} cells = {m['length_m']:.3f} m   ({m['waypoints']} points)")
-    print(
-        f"turns     {m['turning_points']} turning points, "
-        f"total turning angle {m['total_turning_angle_deg']:.2f} deg"
-    )
-    print(f"clearance {m['min_clearance_m']:.3f} m (minimum, to the raw obstacles)")
-    print(
-        f"search    {m['nodes_expanded']} nodes expanded, {m['nodes_generated']} generated, "
-        f"{m['time_s'] * 1e3:.2f} ms{_loaded(doc)}"
-    )
-    if result.flags.get("smoothing_fallback"):
-        print("smoothing no valid B-spline was found; the path is the pruned polyline")
-    if "export" in doc:
-        export = doc["export"]
-        alt = export["altitude"]
-        print(f"altitude  {alt['mode']}")
-        flight = export["flight"]
-        if alt["follows_ground"]:
-            print(
-                f"ground    height above ground {alt['min_height_above_ground_m']:.2f}.."
-                f"{alt['max_height_above_ground_m']:.2f} m along every leg, "
-                f"ascent {flight['ascent_m']:.2f} m, descent {flight['descent_m']:.2f} m, "
-                f"steepest climb {100 * flight['max_climb_gradient']:.1f} %, "
-                f"{alt['legs_split_for_ground']} legs split for the ground "
-                f"(+{alt['waypoints_added_for_ground']} waypoints)"
-            )
-        print_mission(export)
-
-
 def query_voxel(
     vmap: VoxelMap, xyz: tuple[float, ...], what: str, frame: str, geo_origin: Any = None
 ) -> tuple[int, int, int]:
@@ -510,7 +470,7 @@ def run3d(args: argparse.Namespace) -> int:
     else:
         if margin is not None:
             print(margin)
-        _print_plan3d(vmap, result, metrics, doc)
+        _print_plan(vmap, result, metrics, doc)
     if not result.ok:
         print(f"forestnav plan: {result.status.value}: {result.message}", file=sys.stderr)
         return EXIT_NO_PATH
@@ -529,23 +489,37 @@ def _checker_of(result: PlanResult, given: VoxelChecker) -> VoxelChecker:
     )
 
 
-def _print_plan3d(
-    vmap: VoxelMap, result: PlanResult, m: dict[str, Any], doc: dict[str, Any]
+def _print_plan(
+    vmap: GridMap | VoxelMap, result: PlanResult, m: dict[str, Any], doc: dict[str, Any]
 ) -> None:
+    """The plan's summary lines, on a grid or a voxel map (the climbs and the export's
+    heights only where they exist)."""
     print(f"planner   {result.planner}   status {result.status.value}")
-    print(f"map       {vmap.nx}x{vmap.ny}x{vmap.nz} voxels of {vmap.resolution:g} m")
+    if isinstance(vmap, VoxelMap):
+        unit = "voxels"
+        print(f"map       {vmap.nx}x{vmap.ny}x{vmap.nz} voxels of {vmap.resolution:g} m")
+    else:
+        unit = "cells"
+        print(f"map       {vmap.width}x{vmap.height} cells of {vmap.resolution:g} m")
+    blocked = doc.get("ground_blocked")
+    if blocked is not None and blocked["cells"]:
+        print(
+            f"ground    {blocked['cells']} free cells ({100 * blocked['fraction']:.1f}%) "
+            "blocked: the export cannot use the ground under them"
+        )
     if not result.ok:
         return
-    print(f"length    {m['length']:.3f} voxels = {m['length_m']:.3f} m   ({m['waypoints']} points)")
+    print(f"length    {m['length']:.3f} {unit} = {m['length_m']:.3f} m   ({m['waypoints']} points)")
     print(
         f"turns     {m['turning_points']} turning points, "
         f"total turning angle {m['total_turning_angle_deg']:.2f} deg"
     )
-    print(
-        f"climb     steepest {m['max_climb_deg']:.1f} deg, up {m['total_ascent_m']:.2f} m, "
-        f"down {m['total_descent_m']:.2f} m, heights {m['min_height_m']:.2f}.."
-        f"{m['max_height_m']:.2f} m above ground"
-    )
+    if "max_climb_deg" in m:
+        print(
+            f"climb     steepest {m['max_climb_deg']:.1f} deg, up {m['total_ascent_m']:.2f} m, "
+            f"down {m['total_descent_m']:.2f} m, heights {m['min_height_m']:.2f}.."
+            f"{m['max_height_m']:.2f} m above ground"
+        )
     print(f"clearance {m['min_clearance_m']:.3f} m (minimum, to the raw obstacles)")
     print(
         f"search    {m['nodes_expanded']} nodes expanded, {m['nodes_generated']} generated, "
@@ -554,13 +528,25 @@ def _print_plan3d(
     if result.flags.get("smoothing_fallback"):
         print("smoothing no valid B-spline was found; the path is the pruned polyline")
     if "export" in doc:
-        _print_export3d(doc["export"])
+        _print_export(doc["export"], voxels=isinstance(vmap, VoxelMap))
 
 
-def _print_export3d(export: dict[str, Any]) -> None:
+def _print_export(export: dict[str, Any], *, voxels: bool) -> None:
     alt = export["altitude"]
     flight = export["flight"]
     print(f"altitude  {alt['mode']}")
+    if not voxels:
+        if alt["follows_ground"]:
+            print(
+                f"ground    height above ground {alt['min_height_above_ground_m']:.2f}.."
+                f"{alt['max_height_above_ground_m']:.2f} m along every leg, "
+                f"ascent {flight['ascent_m']:.2f} m, descent {flight['descent_m']:.2f} m, "
+                f"steepest climb {100 * flight['max_climb_gradient']:.1f} %, "
+                f"{alt['legs_split_for_ground']} legs split for the ground "
+                f"(+{alt['waypoints_added_for_ground']} waypoints)"
+            )
+        print_mission(export)
+        return
     if alt["frame"] == "terrain":
         ground = "held above the terrain"
     elif alt["follows_ground"]:
