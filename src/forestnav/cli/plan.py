@@ -272,24 +272,39 @@ def run(args: argparse.Namespace) -> int:
 
                 out.write_bytes(args.plot, render_plan_png(grid, result, mission=mission))
             out.commit()
+    return _report(args, grid, result, metrics, doc, margin, note)
+
+
+def _report(
+    args: argparse.Namespace,
+    vmap: GridMap | VoxelMap,
+    result: PlanResult,
+    metrics: dict[str, Any],
+    doc: dict[str, Any],
+    margin: str | None,
+    note: str | None,
+) -> int:
+    """Print the plan (its JSON document or its summary), the note and a failure's line;
+    the exit code."""
     if args.json:
         print(json.dumps(doc))
     else:
         if margin is not None:
             print(margin)
-        _print_plan(grid, result, metrics, doc)
+        _print_plan(vmap, result, metrics, doc)
     if note is not None:
         print(f"forestnav plan: note: {note}", file=sys.stderr)
-    if not result.ok:
-        extra = ""
-        if blocked is not None and blocked["cells"]:
-            extra = (
-                f" ({blocked['cells']} free cells, {100 * blocked['fraction']:.1f}% of them, "
-                "are blocked because the export cannot use the ground under them)"
-            )
-        print(f"forestnav plan: {result.status.value}: {result.message}{extra}", file=sys.stderr)
-        return EXIT_NO_PATH
-    return EXIT_OK
+    if result.ok:
+        return EXIT_OK
+    extra = ""
+    blocked = doc.get("ground_blocked")
+    if blocked is not None and blocked["cells"]:
+        extra = (
+            f" ({blocked['cells']} free cells, {100 * blocked['fraction']:.1f}% of them, "
+            "are blocked because the export cannot use the ground under them)"
+        )
+    print(f"forestnav plan: {result.status.value}: {result.message}{extra}", file=sys.stderr)
+    return EXIT_NO_PATH
 
 
 def _ground_blocked(grid: GridMap, usable: np.ndarray | None) -> dict[str, Any] | None:
@@ -465,16 +480,7 @@ def run3d(args: argparse.Namespace) -> int:
 
                 out.write_bytes(args.plot, render_plan3d_png(vmap, result))
             out.commit()
-    if args.json:
-        print(json.dumps(doc))
-    else:
-        if margin is not None:
-            print(margin)
-        _print_plan(vmap, result, metrics, doc)
-    if not result.ok:
-        print(f"forestnav plan: {result.status.value}: {result.message}", file=sys.stderr)
-        return EXIT_NO_PATH
-    return EXIT_OK
+    return _report(args, vmap, result, metrics, doc, margin, None)
 
 
 def _checker_of(result: PlanResult, given: VoxelChecker) -> VoxelChecker:
