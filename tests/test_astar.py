@@ -320,7 +320,8 @@ def test_basic_theta_star_is_still_there():
 
 
 def test_workspace_is_left_as_the_template_after_every_query():
-    """A reused workspace gives the same answers in any order, and is clean after each."""
+    """A reused workspace gives the same answers in any order, and is clean after each
+    (the best-first searches and Theta*, lazy and basic)."""
     from forestnav.collision import GridChecker
     from forestnav.planning.workspace import template, workspace
 
@@ -329,11 +330,14 @@ def test_workspace_is_left_as_the_template_after_every_query():
     rng = np.random.default_rng(0)
     free = np.argwhere(~rm.grid.occupancy)
     queries = [tuple(map(tuple, free[rng.choice(len(free), 2)][:, ::-1])) for _ in range(30)]
-    fresh = [plan(GridChecker(rm.grid), s, g, "astar") for s, g in queries]
-    shared = [plan(ch, s, g, name) for (s, g) in queries for name in ("astar",)]
-    for a, b in zip(fresh, shared, strict=True):
-        assert a.status == b.status and a.stats.expanded == b.stats.expanded
-        assert np.array_equal(a.path, b.path)
+    for name, kw in (("astar", {}), ("theta_star", {}), ("theta_star", {"lazy": False})):
+        fresh = [plan(GridChecker(rm.grid), s, g, name, **kw) for s, g in queries]
+        shared = [plan(ch, s, g, name, **kw) for (s, g) in queries]
+        for a, b in zip(fresh, shared, strict=True):
+            assert a.status == b.status and a.stats.expanded == b.stats.expanded
+            assert np.array_equal(a.path, b.path)
+        with workspace(ch) as ws:
+            assert np.array_equal(ws.g, template(ch)), name
     # improved and limited searches in between leave no trace either
     plan(ch, queries[0][0], queries[0][1], "improved_astar", reopen=True)
     plan(ch, queries[1][0], queries[1][1], "astar", max_expansions=3)
@@ -480,3 +484,22 @@ def test_a_search_is_prepared_once_per_checker_and_config():
     del ch, first
     gc.collect()
     assert len(gs._PREPARED) == n - 1
+
+
+def test_theta_star_in_3d_reuses_a_clean_workspace():
+    """Theta* on a voxel map: the same answers on a shared checker as on fresh ones,
+    and the workspace left as the template."""
+    from forestnav.planning.workspace import template, workspace
+
+    vm = forest_voxel_map(seed=2)
+    ch = VoxelChecker(vm)
+    free = np.argwhere(~ch.occupancy)  # (z, y, x)
+    rng = np.random.default_rng(1)
+    queries = [tuple(map(tuple, free[rng.choice(len(free), 2)][:, ::-1])) for _ in range(6)]
+    for s, g in queries:
+        a = plan(VoxelChecker(vm), s, g, "theta_star")
+        b = plan(ch, s, g, "theta_star")
+        assert a.status == b.status and a.stats.expanded == b.stats.expanded
+        assert np.array_equal(a.path, b.path)
+    with workspace(ch) as ws:
+        assert np.array_equal(ws.g, template(ch))

@@ -1008,17 +1008,24 @@ def _theta_star(
     :func:`~forestnav.collision.voxel.segment_valid3`, collision-free and within
     the climb limit ``climb_tan``), the neighbour is linked to that parent with
     the straight-line cost; otherwise to the expanded node by a move, under the
-    same corner rule. Same padded layout (``g`` a fresh copy of the template)
-    and key as :func:`_best_first`, with the lazy-deletion heap.
+    same corner rule. Same padded layout and key as :func:`_best_first`, with the
+    lazy-deletion heap; like it, the search runs on a workspace's ``g`` (the
+    template) and puts every cell it wrote back before it returns, and its other
+    arrays are allocated without being filled: ``closed`` is read only where
+    ``g`` is finite, and set when a cell is first written.
     """
     n = g.shape[0]
     m = 8 if ndim == 2 else offs.shape[0]
     parent = np.empty(n, dtype=np.int32)
-    closed = np.zeros(n, dtype=np.uint8)
+    closed = np.empty(n, dtype=np.uint8)  # defined where g is finite (see above)
+    touched = np.empty(n, dtype=np.int32)  # each cell at most once: when first written
     hk = np.empty(4096, np.float64)
     hn = np.empty(4096, np.int32)
     gx, gy, gz = decode(ndim, goal, sy, sz)
     g[start] = 0.0
+    closed[start] = 0
+    touched[0] = start
+    nt = 1
     parent[start] = start
     hk[0] = 0.0
     hn[0] = start
@@ -1040,7 +1047,7 @@ def _theta_star(
                 best = -1
                 for i in range(m):  # the best closed neighbour (moves are symmetric)
                     nb_ = cur + offs[i]
-                    if g[nb_] == -np.inf or not closed[nb_]:
+                    if not math.isfinite(g[nb_]) or not closed[nb_]:
                         continue
                     if not move_ok(ndim, g, cur, offs, i, corner_cutting, box_start, box_off):
                         continue
@@ -1067,7 +1074,8 @@ def _theta_star(
         px, py, pz = decode(ndim, par, sy, sz)
         for i in range(m):
             nb_ = cur + offs[i]
-            if g[nb_] == -np.inf or closed[nb_]:
+            og = g[nb_]
+            if og == -np.inf or (og != np.inf and closed[nb_]):
                 continue
             if not move_ok(ndim, g, cur, offs, i, corner_cutting, box_start, box_off):
                 continue
@@ -1082,8 +1090,12 @@ def _theta_star(
             else:
                 ng = g[cur] + costs[i]
                 via = cur
-            if ng >= g[nb_]:
+            if ng >= og:
                 continue
+            if og == np.inf:  # first written now: open, and reset after the search
+                closed[nb_] = 0
+                touched[nt] = nb_
+                nt += 1
             g[nb_] = ng
             parent[nb_] = via
             h = w * euclid(ndim, float(abs(nx - gx)), float(abs(ny - gy)), float(abs(nz - gz)))
@@ -1092,9 +1104,11 @@ def _theta_star(
             push(hk, hn, size, ng + h + TIE * h, nb_)
             size += 1
             generated += 1
-    if status != ST_SUCCESS:
-        return status, np.empty(0, dtype=np.int32), np.inf, expanded, generated
-    return status, _trace(parent, start, goal), g[goal], expanded, generated
+    cost = g[goal] if status == ST_SUCCESS else np.inf
+    path = _trace(parent, start, goal) if status == ST_SUCCESS else np.empty(0, dtype=np.int32)
+    for k in range(nt):  # leave the workspace as the template
+        g[touched[k]] = np.inf
+    return status, path, cost, expanded, generated
 
 
 def _make_theta(ndim: int) -> Callable[..., Any]:

@@ -38,7 +38,7 @@ from forestnav.planning.budget import time_budget
 from forestnav.planning.config import PlannerConfig
 from forestnav.planning.problem import PlanningProblem, Status
 from forestnav.planning.result import PlanResult, SearchStats, precheck, resolved_params_of
-from forestnav.planning.workspace import template, workspace
+from forestnav.planning.workspace import workspace
 
 __all__ = [
     "CONFIGS3",
@@ -707,13 +707,14 @@ def plan_theta_star(problem: PlanningProblem, config: ThetaStarConfig | None = N
         return failed
     ch = problem.checker
     fr = frame(ch, 8 if problem.dim == 2 else 26)
-    # g (8 B), parents (4 B), closed flags (1 B), heap entries (12 B, grows with the open list)
-    _memory(problem, fr, 25, name)
+    # g (8 B, the workspace's), parents and touched cells (4 B each), closed flags (1 B),
+    # heap entries (12 B, grows with the open list)
+    _memory(problem, fr, 29, name)
     climb_tan = float(getattr(ch, "climb_tan", math.inf))
     occ2, occ3 = (ch.occupancy, _NO_OCC3) if fr.ndim == 2 else (_NO_OCC2, ch.occupancy)
-    with time_budget(cfg.max_time_s) as stop:
+    with workspace(ch) as ws, time_budget(cfg.max_time_s) as stop:
         out = K.theta_star_entry(fr.ndim)(
-            occ2, occ3, climb_tan, template(ch).copy(), fr.sy, fr.sz, fr.node(problem.start),
+            occ2, occ3, climb_tan, ws.g, fr.sy, fr.sz, fr.node(problem.start),
             fr.node(problem.goal), *fr.moves(), float(cfg.w), ch.corner_cutting,
             cfg.max_expansions, stop, bool(cfg.lazy),
         )  # fmt: skip
