@@ -244,3 +244,24 @@ def test_property_random_maps(width: int, ratio: float, map_seed: int) -> None:
 def test_invalid_config(kwargs) -> None:
     with pytest.raises(InvalidParameterError):
         APFConfig(**kwargs)
+
+
+def test_the_distance_field_is_computed_once_per_checker() -> None:
+    """Queries on one checker share its distance field and answer as on fresh checkers
+    (with a clearance: the field is the inflated map's)."""
+    from forestnav import GridChecker, plan
+    from forestnav.planning import apf
+
+    rm = random_map(40, ratio=0.25, seed=3)
+    ch = GridChecker(rm.grid, clearance_m=0.5)
+    free = np.argwhere(~ch.occupancy)
+    rng = np.random.default_rng(2)
+    for _ in range(8):
+        (sy, sx), (gy, gx) = free[rng.choice(len(free), 2)]
+        s, g = (int(sx), int(sy)), (int(gx), int(gy))
+        a = plan(GridChecker(rm.grid, clearance_m=0.5), s, g, "apf")
+        b = plan(ch, s, g, "apf")
+        assert a.status == b.status and np.array_equal(a.path, b.path)
+    rho = apf._DISTANCES[ch]
+    assert rho is apf._distances(ch) and not rho.flags.writeable
+    assert np.array_equal(rho, apf.centre_distances(ch.occupancy))

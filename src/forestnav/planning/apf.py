@@ -31,8 +31,9 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+import weakref
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numba as nb
 import numpy as np
@@ -144,9 +145,18 @@ def potential(grid: GridMap, goal: tuple[int, int], config: APFConfig) -> NDArra
     >>> float(u[0, 0]), float(u[0, 10]), float(u[0, 20])
     (0.0, 50.0, 150.0)
     """
-    rho = centre_distances(grid.occupancy)
+    return potential_from(grid.occupancy, centre_distances(grid.occupancy), goal, config)
+
+
+def potential_from(
+    occupancy: NDArray[np.bool_],
+    rho: NDArray[np.float64],
+    goal: tuple[int, int],
+    config: APFConfig,
+) -> NDArray[np.float64]:
+    """:func:`potential` from the map's :func:`centre_distances` ``rho`` (computed once)."""
     return _potential_core(
-        np.ascontiguousarray(grid.occupancy),
+        np.ascontiguousarray(occupancy),
         rho,
         int(goal[0]),
         int(goal[1]),
@@ -155,6 +165,20 @@ def potential(grid: GridMap, goal: tuple[int, int], config: APFConfig) -> NDArra
         float(config.k_rep),
         float(config.rho0),
     )
+
+
+#: each checker's :func:`centre_distances` (three quarters of a query's time on a
+#: 246 x 200 map), kept while the checker lives
+_DISTANCES: weakref.WeakKeyDictionary[Any, NDArray[np.float64]] = weakref.WeakKeyDictionary()
+
+
+def _distances(checker: Any) -> NDArray[np.float64]:
+    rho = _DISTANCES.get(checker)
+    if rho is None:
+        rho = centre_distances(checker.occupancy)
+        rho.setflags(write=False)
+        rho = _DISTANCES.setdefault(checker, rho)
+    return rho
 
 
 def centre_distances(occupancy: NDArray[np.bool_]) -> NDArray[np.float64]:
@@ -382,8 +406,7 @@ def plan_apf(problem: PlanningProblem, config: APFConfig | None = None) -> PlanR
     # the distance field, the potential and its copy (8 B each), the walk's index arrays
     # (8 B each for the path and the positions), the seen flags, temporaries
     check_planner_memory(64.0 * ch.grid.width * ch.grid.height, name, ch.grid.shape)
-    grid = ch.grid.with_occupancy(ch.occupancy)
-    u = potential(grid, (problem.goal[0], problem.goal[1]), cfg)
+    u = potential_from(ch.occupancy, _distances(ch), (problem.goal[0], problem.goal[1]), cfg)
     t_field = time.perf_counter() - t0
     (sx, sy), (gx, gy) = problem.start, problem.goal
     mode = _ESCAPE_WALK if cfg.escape == "random_walk" else _ESCAPE_VIRTUAL
@@ -413,7 +436,7 @@ def plan_apf(problem: PlanningProblem, config: APFConfig | None = None) -> PlanR
         stats = SearchStats(int(steps), int(n_seen), int(steps), t, stage_times=times)
         result = PlanResult.failure(problem, name, status, stats, params)
     else:
-        w = grid.width
+        w = ch.grid.width
         path = np.stack([cells % w, cells // w], axis=1).astype(np.float64)
         cost = float(np.hypot(*np.diff(path, axis=0).T).sum()) if len(path) > 1 else 0.0
         stats = SearchStats(int(steps), int(n_seen), int(steps), t, cost, times)
