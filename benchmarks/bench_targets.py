@@ -688,16 +688,19 @@ def target_startup(quick: bool, log: Callable[[str], None]) -> tuple[str, list[V
         peer = Path(tmp) / "peer.py"
         peer.write_text(PEER_SCRIPT)
         peer_cmd = [sys.executable, str(peer), str(mp)]
-        has_peer = subprocess.run(peer_cmd, capture_output=True).returncode == 0
-        subprocess.run(cmd, check=True, capture_output=True)  # warm the OS caches
+        # as on a user's machine: Python keeps the bytecode it compiles (an environment
+        # that forbids it would time the compiling of every changed module)
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+        has_peer = subprocess.run(peer_cmd, capture_output=True, env=env).returncode == 0
+        subprocess.run(cmd, check=True, capture_output=True, env=env)  # warm the OS caches
         times, peer_times = [], []
         for _ in range(3 if quick else 7):  # paired, interleaved whole-process runs
             t0 = time.perf_counter()
-            subprocess.run(cmd, check=True, capture_output=True)
+            subprocess.run(cmd, check=True, capture_output=True, env=env)
             times.append(time.perf_counter() - t0)
             if has_peer:
                 t0 = time.perf_counter()
-                subprocess.run(peer_cmd, check=True, capture_output=True)
+                subprocess.run(peer_cmd, check=True, capture_output=True, env=env)
                 peer_times.append(time.perf_counter() - t0)
     probe = json.loads(
         subprocess.run(
