@@ -78,7 +78,6 @@ from forestnav.maps.voxel import EDT_BYTES_PER_VOXEL, VoxelMap
 
 __all__ = [
     "VoxelChecker",
-    "as_voxel_checker",
     "climb_ok",
     "min_clearance_along3",
     "nearest_obstacle",
@@ -695,12 +694,3 @@ class VoxelChecker:
 _CHECKERS: weakref.WeakKeyDictionary[VoxelMap, dict[tuple[Any, ...], VoxelChecker]] = (
     weakref.WeakKeyDictionary()
 )
-
-
-def as_voxel_checker(obj: VoxelChecker | VoxelMap) -> VoxelChecker:
-    """``obj`` itself, or the shared checker of a voxel map without clearance or limits."""
-    if isinstance(obj, VoxelChecker):
-        return obj
-    if isinstance(obj, VoxelMap):
-        return VoxelChecker.for_map(obj)
-    raise InvalidParameterError(f"expected a VoxelChecker or a VoxelMap, got {type(obj).__name__}")

@@ -104,17 +104,10 @@ NODATA = -9999.0
 _DECIMALS = 4
 
 
-@nb.njit(cache=True)
-def bilinear(e: NDArray[np.float64], fx: float, fy: float) -> float:
-    """The one interpolation of the ground: ``e`` (row 0 at the bottom) at ``(fx, fy)``.
-
-    ``fx``, ``fy`` are the continuous column and row of the point, 0 at the first
-    cell centre (:meth:`GroundRaster.lattice`). Bilinear between the four centres
-    around the point; within the outer half cell the coordinate is clamped to
-    the outermost centres. ``NaN`` outside ``[-0.5, n - 0.5]`` and wherever a
-    corner with a weight above 0 is ``NaN``. Compiled, so that the waypoint
-    thinning reads the ground exactly as :meth:`GroundRaster.elevation_at` does.
-    """
+@nb.njit(cache=True, inline="always")
+def _stencil(e: NDArray[np.float64], fx: float, fy: float, take_max: bool) -> float:
+    """The four cell centres around ``(fx, fy)``: their bilinear blend, or (``take_max``)
+    the largest of those with a weight above 0 (see :func:`bilinear`)."""
     rows, cols = e.shape
     if not (-0.5 <= fx <= cols - 0.5 and -0.5 <= fy <= rows - 0.5):  # NaN fails too
         return math.nan
@@ -126,7 +119,7 @@ def bilinear(e: NDArray[np.float64], fx: float, fy: float) -> float:
     ty = fy - j0
     i1 = min(i0 + 1, cols - 1)
     j1 = min(j0 + 1, rows - 1)
-    out = 0.0
+    out = -math.inf if take_max else 0.0
     for v, w in (
         (e[j0, i0], (1 - tx) * (1 - ty)),
         (e[j0, i1], tx * (1 - ty)),
@@ -137,19 +130,22 @@ def bilinear(e: NDArray[np.float64], fx: float, fy: float) -> float:
         if w > 0:
             if math.isnan(v):
                 return math.nan
-            out += v * w
+            out = max(out, v) if take_max else out + v * w
     return out
 
 
 @nb.njit(cache=True)
-def elevations(
-    e: NDArray[np.float64], fx: NDArray[np.float64], fy: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    """:func:`bilinear` at every ``(fx[k], fy[k])``."""
-    out = np.empty(fx.shape[0])
-    for k in range(fx.shape[0]):
-        out[k] = bilinear(e, fx[k], fy[k])
-    return out
+def bilinear(e: NDArray[np.float64], fx: float, fy: float) -> float:
+    """The one interpolation of the ground: ``e`` (row 0 at the bottom) at ``(fx, fy)``.
+
+    ``fx``, ``fy`` are the continuous column and row of the point, 0 at the first
+    cell centre (:meth:`GroundRaster.lattice`). Bilinear between the four centres
+    around the point; within the outer half cell the coordinate is clamped to
+    the outermost centres. ``NaN`` outside ``[-0.5, n - 0.5]`` and wherever a
+    corner with a weight above 0 is ``NaN``. Compiled, so that the waypoint
+    thinning reads the ground exactly as :meth:`GroundRaster.elevation_at` does.
+    """
+    return _stencil(e, fx, fy, False)
 
 
 @nb.njit(cache=True)
@@ -160,40 +156,31 @@ def stencil_max(g: NDArray[np.float64], fx: float, fy: float) -> float:
     corner counted only when its weight is above 0, the outer half cell clamped);
     ``NaN`` where :func:`bilinear` of an array with the same ``NaN`` cells is.
     """
-    rows, cols = g.shape
-    if not (-0.5 <= fx <= cols - 0.5 and -0.5 <= fy <= rows - 0.5):  # NaN fails too
-        return math.nan
-    fx = min(max(fx, 0.0), cols - 1.0)
-    fy = min(max(fy, 0.0), rows - 1.0)
-    i0 = min(int(math.floor(fx)), max(cols - 2, 0))
-    j0 = min(int(math.floor(fy)), max(rows - 2, 0))
-    tx = fx - i0
-    ty = fy - j0
-    i1 = min(i0 + 1, cols - 1)
-    j1 = min(j0 + 1, rows - 1)
-    out = -math.inf
-    for v, w in (
-        (g[j0, i0], (1 - tx) * (1 - ty)),
-        (g[j0, i1], tx * (1 - ty)),
-        (g[j1, i0], (1 - tx) * ty),
-        (g[j1, i1], tx * ty),
-    ):
-        if w > 0:
-            if math.isnan(v):
-                return math.nan
-            out = max(out, v)
-    return out
+    return _stencil(g, fx, fy, True)
 
 
 @nb.njit(cache=True)
+def _at_every(
+    e: NDArray[np.float64], fx: NDArray[np.float64], fy: NDArray[np.float64], take_max: bool
+) -> NDArray[np.float64]:
+    out = np.empty(fx.shape[0])
+    for k in range(fx.shape[0]):
+        out[k] = _stencil(e, fx[k], fy[k], take_max)
+    return out
+
+
+def elevations(
+    e: NDArray[np.float64], fx: NDArray[np.float64], fy: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """:func:`bilinear` at every ``(fx[k], fy[k])``."""
+    return _at_every(e, fx, fy, False)
+
+
 def stencil_maxima(
     g: NDArray[np.float64], fx: NDArray[np.float64], fy: NDArray[np.float64]
 ) -> NDArray[np.float64]:
     """:func:`stencil_max` at every ``(fx[k], fy[k])``."""
-    out = np.empty(fx.shape[0])
-    for k in range(fx.shape[0]):
-        out[k] = stencil_max(g, fx[k], fy[k])
-    return out
+    return _at_every(g, fx, fy, True)
 
 
 class _Frame(Protocol):
