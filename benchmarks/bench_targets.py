@@ -502,6 +502,29 @@ def target_slope(data: list[dict[str, Any]]) -> tuple[str, list[Verdict]]:
 
 
 # ------------------------------------------------------------------ target 7
+def small_queries_ms(rounds: int) -> dict[str, float]:
+    """Milliseconds of one 2-cell query on a random 20% 2048^2 map, per planner (best of
+    ``rounds`` rounds of 20): a search on the checker's workspace touches what it reaches,
+    so this stays far below anything proportional to the map's 4 M cells."""
+    from forestnav import GridChecker, plan
+
+    m = random_map(2048, ratio=0.2, seed=0)
+    ch = GridChecker(m.grid)
+    free = np.argwhere(~m.grid.occupancy[:, :-1] & ~m.grid.occupancy[:, 1:])
+    y, x = (int(v) for v in free[len(free) // 2])
+    out = {}
+    for planner in ("astar", "theta_star"):
+        plan(ch, (x, y), (x + 1, y), planner)
+        best = math.inf
+        for _ in range(rounds):
+            t0 = time.perf_counter()
+            for _ in range(20):
+                plan(ch, (x, y), (x + 1, y), planner)
+            best = min(best, (time.perf_counter() - t0) / 20)
+        out[planner] = best * 1e3
+    return out
+
+
 def plan_overhead_us(rounds: int) -> tuple[float, float]:
     """Microseconds of ``plan()`` over its compiled search call, and the call's own.
 
@@ -607,6 +630,16 @@ def target_batch(quick: bool, log: Callable[[str], None]) -> tuple[str, list[Ver
                         "pyastar2d cuts corners; forestnav does not",
                     )
                 )
+    small = small_queries_ms(5 if quick else 15)
+    out.append(
+        verdict(
+            "7. a 2-cell query on a 2048^2 map costs what it reaches (ms: astar, theta_star)",
+            max(small.values()),
+            "reported",
+            True,
+            ", ".join(f"{k} {v:.3f} ms" for k, v in small.items()),
+        )
+    )
     over, kernel_us = plan_overhead_us(5 if quick else 15)
     out.append(
         verdict(
