@@ -114,6 +114,7 @@ __all__ = [
     "Stage",
     "StageNote",
     "StageReport",
+    "TimedStages",
     "build_forest_grid",
     "cloud_extent",
     "format_report",
@@ -265,8 +266,19 @@ class StageReport:
     detail: str = ""
 
 
+class TimedStages:
+    """The total time of an ingest's stages (its ``report``), for the 2D and the 3D result."""
+
+    report: list[StageReport]
+
+    @property
+    def seconds(self) -> float:
+        """Total time of all stages in seconds."""
+        return float(sum(s.seconds for s in self.report))
+
+
 @dataclass(frozen=True, eq=False)
-class IngestResult:
+class IngestResult(TimedStages):
     """Output of :func:`ingest`.
 
     Attributes
@@ -311,11 +323,6 @@ class IngestResult:
     config: IngestConfig
     source: str | None = None
     normalised: NormalisedCheck | None = None
-
-    @property
-    def seconds(self) -> float:
-        """Total time of all stages in seconds."""
-        return float(sum(s.seconds for s in self.report))
 
 
 @dataclass(frozen=True, eq=False)

@@ -51,6 +51,7 @@ from forestnav.pointcloud.ingest import (
     Stage,
     StageNote,
     StageReport,
+    TimedStages,
     cloud_extent,
     run_stages,
 )
@@ -71,7 +72,7 @@ class VoxelIngestState(IngestState):
 
 
 @dataclass(frozen=True, eq=False)
-class VoxelIngestResult:
+class VoxelIngestResult(TimedStages):
     """Output of :func:`ingest_voxels`: the map, the band points, the stage reports."""
 
     vmap: VoxelMap
@@ -80,11 +81,6 @@ class VoxelIngestResult:
     config: IngestConfig
     source: str | None = None
     normalised: NormalisedCheck | None = None
-
-    @property
-    def seconds(self) -> float:
-        """Total time of all stages in seconds."""
-        return float(sum(s.seconds for s in self.report))
 
 
 def _map_extent(cfg: IngestConfig, cloud: PointCloud) -> tuple[float, float, float, float]:
