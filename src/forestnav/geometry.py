@@ -84,9 +84,9 @@ def as_points(
 
 
 def _pts(path: ArrayLike) -> NDArray[np.float64]:
-    """A path as a float ``(N, D)`` array without validation (internal callers)."""
+    """A path as a C-contiguous float ``(N, D)`` array without validation (internal callers)."""
     p = np.asarray(path, dtype=np.float64)
-    return p.reshape(-1, 2) if p.ndim < 2 else p
+    return np.ascontiguousarray(p.reshape(-1, 2) if p.ndim < 2 else p)
 
 
 def dedupe(path: ArrayLike, tol: float = REPEAT_TOL) -> NDArray[np.float64]:
@@ -98,8 +98,6 @@ def dedupe(path: ArrayLike, tol: float = REPEAT_TOL) -> NDArray[np.float64]:
     p = _pts(path)
     if p.shape[0] < 2:
         return p.copy()
-    if not p.flags.c_contiguous:
-        p = np.ascontiguousarray(p)
     return _dedupe(p, float(tol))
 
 
@@ -198,10 +196,7 @@ def corner_indices(path: ArrayLike, eps: float) -> NDArray[np.int64]:
     >>> corner_indices([[0, 0], [1, 0], [2, 0], [2, 1]], 1e-6).tolist()
     [0, 2, 3]
     """
-    p = _pts(path)
-    if not p.flags.c_contiguous:
-        p = np.ascontiguousarray(p)
-    return _corners(p, float(eps))
+    return _corners(_pts(path), float(eps))
 
 
 @nb.njit(cache=True)

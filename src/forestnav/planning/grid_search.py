@@ -343,11 +343,15 @@ def _path(fr: Frame, nodes: np.ndarray, grid: Any) -> tuple[np.ndarray, np.ndarr
     return vox, grid.voxel_to_world(vox)
 
 
+def _padded_nodes(fr: Frame, grid: Any) -> int:
+    """Nodes of the padded grid (voxel grid) a search's arrays are sized by."""
+    return fr.sz * (1 if fr.ndim == 2 else grid.nz + 2 * K.PAD)
+
+
 def _memory(problem: PlanningProblem, fr: Frame, per_node: float, what: str) -> None:
     """Refuse a search whose arrays would not fit (``per_node`` bytes per padded node)."""
     g = problem.grid
-    nodes = fr.sz * (1 if fr.ndim == 2 else g.nz + 2 * K.PAD)
-    check_planner_memory(per_node * nodes, what, g.shape)
+    check_planner_memory(per_node * _padded_nodes(fr, g), what, g.shape)
 
 
 def _result(
@@ -495,26 +499,24 @@ def prepared(checker: Checker, cfg: Any, setup_of: Callable[[Any, Frame], Search
     per = _PREPARED.get(checker)
     if per is None:
         per = _PREPARED.setdefault(checker, {})
-    key = (setup_of, cfg)
+    key = (setup_of, cfg)  # configs are frozen and hashable (``as_dict`` is cached by them)
     got = per.get(key)
-    if got is not None:
-        return got
+    if got is None:
+        got = per[key] = _prepare(checker, cfg, setup_of)
+    return got
+
+
+def _prepare(checker: Checker, cfg: Any, setup_of: Callable[[Any, Frame], SearchSetup]) -> Prepared:
     fr = frame(checker, cfg.connectivity)
     setup = setup_of(cfg, fr)
     params = resolved_params_of(setup.name, cfg, checker)
     if setup.heuristic_used:
         params["heuristic_used"] = setup.heuristic_used
-    # g (8 B), heap (16 B), heap positions and touched cells (4 B each), parents (4 B)
-    nodes = fr.sz * (1 if fr.ndim == 2 else checker.grid.nz + 2 * K.PAD)
     search = K.search_entry(setup.policy, consistent=setup.consistent, reopen=setup.reopen,
                             ndim=fr.ndim)  # fmt: skip
-    got = Prepared(fr, setup, params, search, fr.moves(), (36 if setup.reopen else 32) * nodes)
-    try:
-        hash(key)
-    except TypeError:  # a config holding an unhashable value: not kept
-        return got
-    per[key] = got
-    return got
+    # g (8 B), heap (16 B), heap positions and touched cells (4 B each), parents (4 B)
+    nbytes = (36 if setup.reopen else 32) * _padded_nodes(fr, checker.grid)
+    return Prepared(fr, setup, params, search, fr.moves(), nbytes)
 
 
 def _run(
