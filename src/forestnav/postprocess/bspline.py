@@ -25,7 +25,14 @@ from forestnav.collision.protocol import Checker, checker_of
 from forestnav.collision.segment import segment_free_rule
 from forestnav.collision.voxel import nearest_obstacle, segment_valid3
 from forestnav.errors import InvalidParameterError
-from forestnav.geometry import dedupe, point_segment_distance
+from forestnav.geometry import (
+    REPEAT_TOL,
+    TURN_EPS,
+    _corners,
+    _dedupe,
+    dedupe,
+    point_segment_distance,
+)
 from forestnav.maps.grid import GridMap
 from forestnav.maps.voxel import VoxelMap
 from forestnav.postprocess.pruning import corner_points
@@ -434,20 +441,58 @@ def _smooth(ndim, p, radii, occ2, occ3, closed, climb_tan, spacing, max_turn, ma
     return p.copy(), p.copy(), rad, max_iterations, True
 
 
-def _make_kernel(ndim: int) -> Callable[..., Any]:
+@nb.njit(cache=True, inline="always")
+def _from_path(ndim, path, radius, start_r, occ2, occ3, closed, climb_tan, spacing, max_turn,
+               max_iterations, tolerance, repeat_tol, turn_eps):  # fmt: skip
+    """:func:`_smooth` of a raw path, with the preparation compiled in: repeated points
+    dropped (``repeat_tol``), collinear vertices dropped (``turn_eps``), and each
+    corner's radius ``min(start_r[i] or radius, 0.45 x its shorter segment)``
+    (``start_r`` empty: ``radius`` everywhere). Returns ``(corners, curve,
+    control_points, radii, iterations, fallback)``."""
+    p = _dedupe(path, repeat_tol) if path.shape[0] >= 2 else path.copy()
+    if p.shape[0] >= 3:
+        p = p[_corners(p, turn_eps)]
+    n = p.shape[0]
+    if n < 3:  # no corner: the curve is the straight segment (or the point)
+        return p, p.copy(), p.copy(), np.zeros(0), 0, False
+    radii = np.empty(n - 2)
+    for i in range(n - 2):
+        a = _norm(ndim, p[i + 1, 0] - p[i, 0], p[i + 1, 1] - p[i, 1],
+                  _z(ndim, p, i + 1) - _z(ndim, p, i))  # fmt: skip
+        b = _norm(ndim, p[i + 2, 0] - p[i + 1, 0], p[i + 2, 1] - p[i + 1, 1],
+                  _z(ndim, p, i + 2) - _z(ndim, p, i + 1))  # fmt: skip
+        r = start_r[i] if start_r.shape[0] == n - 2 else radius
+        radii[i] = min(r, 0.45 * min(a, b))
+    curve, ctrl, used, it, fallback = _smooth(
+        ndim, p, radii, occ2, occ3, closed, climb_tan, spacing, max_turn, max_iterations, tolerance
+    )
+    return p, curve, ctrl, used, it, fallback
+
+
+def _make_kernels(ndim: int) -> tuple[Callable[..., Any], Callable[..., Any]]:
     @nb.njit(cache=True)
     def kernel(p, radii, occ2, occ3, closed, climb_tan, spacing, max_turn, max_iterations,
                tolerance):  # fmt: skip
         return _smooth(ndim, p, radii, occ2, occ3, closed, climb_tan, spacing, max_turn,
                        max_iterations, tolerance)  # fmt: skip
 
-    return kernel
+    @nb.njit(cache=True)
+    def from_path(path, radius, start_r, occ2, occ3, closed, climb_tan, spacing, max_turn,
+                  max_iterations, tolerance, repeat_tol, turn_eps):  # fmt: skip
+        return _from_path(ndim, path, radius, start_r, occ2, occ3, closed, climb_tan, spacing,
+                          max_turn, max_iterations, tolerance, repeat_tol, turn_eps)  # fmt: skip
+
+    return kernel, from_path
 
 
-#: the compiled smoother of each dimension
-_KERNELS: dict[int, Callable[..., Any]] = {2: _make_kernel(2), 3: _make_kernel(3)}
+#: the compiled smoother of each dimension: of a corner polyline and of a raw path
+_KERNELS: dict[int, tuple[Callable[..., Any], Callable[..., Any]]] = {
+    2: _make_kernels(2),
+    3: _make_kernels(3),
+}
 _NO_OCC2 = np.zeros((1, 1), np.bool_)
 _NO_OCC3 = np.zeros((1, 1, 1), np.bool_)
+_NO_RADII = np.zeros(0)
 
 
 def _smooth_kernel(
@@ -466,7 +511,7 @@ def _smooth_kernel(
     Returns ``(curve, control_points, radii, iterations, fallback)`` (see :func:`_smooth`).
     """
     occ2, occ3 = (occ, _NO_OCC3) if p.shape[1] == 2 else (_NO_OCC2, occ)
-    out: tuple[Any, Any, Any, int, bool] = _KERNELS[p.shape[1]](
+    out: tuple[Any, Any, Any, int, bool] = _KERNELS[p.shape[1]][0](
         p, radii, occ2, occ3, closed, climb_tan, spacing, max_turn, max_iterations, tolerance
     )
     return out
@@ -538,32 +583,20 @@ def smooth_bspline(
             "radius and max_radius must be >= 0, spacing and tolerance > 0 (cells)"
         )
     ch = checker_of(checker)
-    # drop repeated points, then collinear vertices (they are not corners)
-    p = dedupe(np.asarray(path, dtype=np.float64).reshape(-1, ch.dim))
-    if p.shape[0] >= 3:
-        p = p[corner_points(p)]
-    n = p.shape[0]
-    if n < 3:  # no corner: the curve is the straight segment (or the point)
-        return SmoothResult(p.copy(), p.copy(), np.zeros(0))
-    steps = np.diff(p, axis=0)
-    seg = np.hypot(*steps.T) if ch.dim == 2 else np.linalg.norm(steps, axis=1)
-    cap = 0.45 * np.minimum(seg[:-1], seg[1:])
+    raw = np.asarray(path, dtype=np.float64).reshape(-1, ch.dim)
+    if not raw.flags.c_contiguous:
+        raw = np.ascontiguousarray(raw)
+    start_r = _NO_RADII
     if adaptive:
-        start_r = np.maximum(radius, np.minimum(max_radius, _room(ch, p[1:-1], max_radius)))
-    else:
-        start_r = np.full(n - 2, float(radius))
-    radii = np.ascontiguousarray(np.minimum(start_r, cap))
-    curve, ctrl, used, iterations, fallback = _smooth_kernel(
-        np.ascontiguousarray(p),
-        radii,
-        ch.occupancy,
-        ch.closed,
-        float(spacing),
-        MAX_SAMPLE_TURN,
-        int(max_iterations),
-        float(tolerance),
-        float(getattr(ch, "climb_tan", math.inf)),
-    )
+        p = _polyline(raw)
+        if p.shape[0] >= 3:
+            start_r = np.maximum(radius, np.minimum(max_radius, _room(ch, p[1:-1], max_radius)))
+    occ2, occ3 = (ch.occupancy, _NO_OCC3) if ch.dim == 2 else (_NO_OCC2, ch.occupancy)
+    _, curve, ctrl, used, iterations, fallback = _KERNELS[ch.dim][1](
+        raw, float(radius), start_r, occ2, occ3, ch.closed,
+        float(getattr(ch, "climb_tan", math.inf)), float(spacing), MAX_SAMPLE_TURN,
+        int(max_iterations), float(tolerance), REPEAT_TOL, TURN_EPS,
+    )  # fmt: skip
     if not fallback:
         return SmoothResult(curve, ctrl, used, iterations=iterations)
     return SmoothResult(
@@ -574,6 +607,12 @@ def smooth_bspline(
         fallback=True,
         notes=["no valid B-spline found (collision or climb limit); returned the pruned polyline"],
     )
+
+
+def _polyline(path: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The corners of ``path`` that the smoother builds on (repeats, collinear vertices dropped)."""
+    p = dedupe(path)
+    return p[corner_points(p)] if p.shape[0] >= 3 else p
 
 
 def _room(ch: Checker, corners: NDArray[np.float64], max_radius: float) -> NDArray[np.float64]:
