@@ -121,7 +121,9 @@ def _shadow_of(
     inside the square stores an empty shadow.
     """
     h = 0.5 - _SHRINK
-    ref = math.atan2(cy - oy, cx - ox)
+    # corners ordered by their angle from the centre's direction, in (-pi, pi], through a
+    # pseudo-angle strictly monotone in it (no trigonometry): the extremes are the same
+    rx, ry = cx - ox, cy - oy
     lo = np.inf
     hi = -np.inf
     far = 0.0
@@ -132,8 +134,12 @@ def _shadow_of(
             vy = cy + ky * h - oy
             r = math.sqrt(vx * vx + vy * vy)
             far = max(far, r)
-            d = math.atan2(vy, vx) - ref
-            d = (d + math.pi) % (2.0 * math.pi) - math.pi
+            s = rx * vy - ry * vx  # |ref| |v| sin(angle)
+            c = rx * vx + ry * vy  # |ref| |v| cos(angle)
+            t = abs(s) + abs(c)
+            d = 0.0 if t == 0.0 else s / t  # in [-1, 1] for |angle| <= pi / 2
+            if c < 0.0:
+                d = (2.0 - d) if s >= 0.0 else (-2.0 - d)
             if d < lo:
                 lo = d
                 lx, ly = vx / r, vy / r
@@ -146,7 +152,9 @@ def _shadow_of(
     out[slot, 2] = hx
     out[slot, 3] = hy
     out[slot, 4] = far
-    out[slot, 5] = -1.0 if inside or hi - lo >= math.pi else 1.0
+    # a cone of pi or more (the viewpoint on the square's edge) shadows nothing
+    wide = lx * hy - ly * hx <= 0.0 and hi > lo
+    out[slot, 5] = -1.0 if inside or wide else 1.0
 
 
 @nb.njit(cache=True, inline="always")
@@ -220,7 +228,7 @@ def _arc(p: NDArray[np.float64]) -> NDArray[np.float64]:
 # failed at its budget the next 1, 2, 4, ... 64 nodes scan without one
 # (:func:`_adapt`).
 _REGION_BUDGET = 4096  # largest region grown, cells
-_REGION_FIRST = 256  # the first regions' budget
+_REGION_FIRST = 128  # the first regions' budget
 _REGION_BACKOFF = 64
 _REGION_COSTLY = 32  # segment walks of a scan that make a larger region worth trying
 
