@@ -748,11 +748,13 @@ def _prune_paper(
     q = p
     for it in range(max_iterations):
         table, sn, qq = none, none, queue[:0]
-        if skip and q.shape[0] >= 3:
+        # a few nodes are walked faster than regions are grown or shadows cast
+        fast = skip and q.shape[0] > _FEW
+        if fast:
             t, ok = _index_path(q, occ.shape[1], occ.shape[0])
             if ok:
                 table, sn, qq = t, seen, queue
-        sweep_args = (occ, occ3, closed, climb_tan, q, skip, table, sn, qq, tick)
+        sweep_args = (occ, occ3, closed, climb_tan, q, fast, table, sn, qq, tick)
         if it % 2 == 0:
             keep, tick = _sweep_backward(*sweep_args)
         else:
@@ -765,6 +767,8 @@ def _prune_paper(
     return idx[_corners(q, eps)], tick
 
 
+#: paths of at most this many nodes are swept plainly (each candidate walked)
+_FEW = 12
 _LOCAL = threading.local()
 
 
