@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from forestnav import REGISTRY, GridMap, Status, plan
+from forestnav import REGISTRY, GridChecker, GridMap, Status, plan
 from forestnav.maps import forest_map, random_map
 from forestnav.metrics import path_length, turning_points
+from forestnav.postprocess import prune_turning_points
 
 from conftest import dense_path_free
 
@@ -19,9 +20,26 @@ def test_stages_and_flags():
     assert set(r.stages) == {"raw", "pruned", "smoothed"}
     assert np.array_equal(r.path, r.stages["smoothed"])
     assert path_length(r.stages["pruned"]) <= path_length(r.stages["raw"]) + 1e-9
+    # the stage is the paper's pruning of the raw path, on the planner's checker
+    ch = GridChecker.for_map(rm.grid, r.params["clearance_m"], corner_cutting=False)
+    expect = prune_turning_points(r.stages["raw"], ch, "paper")
+    assert len(expect) < len(r.stages["raw"]) and np.array_equal(r.stages["pruned"], expect)
     assert turning_points(r.path, curve=True) == 0
     assert set(r.stats.stage_times) == {"search", "prune", "smooth"}
+    # the stages are parts of the call: the search's own time, then each stage's
+    assert sum(r.stats.stage_times.values()) <= r.stats.time_s
     assert r.path_world.shape == r.path.shape
+    np.testing.assert_allclose(r.path_world, rm.grid.cell_to_world(r.path))
+
+
+def test_a_preset_without_stages_returns_the_search_path_in_both_frames():
+    rm = random_map(30, ratio=0.3, seed=4)
+    search = plan(rm.grid, rm.start, rm.goal, "improved_astar")
+    r = plan(rm.grid, rm.start, rm.goal, "improved", prune="none", smooth=False)
+    assert r.ok and r.planner == "improved" and r.params["planner"] == "improved"
+    assert np.array_equal(r.path, search.path) and np.array_equal(r.stages["raw"], r.path)
+    np.testing.assert_allclose(r.path_world, rm.grid.cell_to_world(r.path))
+    assert r.stats.expanded == search.stats.expanded and r.stats.cost == search.stats.cost
 
 
 @pytest.mark.parametrize(

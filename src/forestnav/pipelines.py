@@ -28,12 +28,10 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
-
 from forestnav.config import BaseConfig
 from forestnav.planning.config import PostConfig
 from forestnav.planning.problem import PlanningProblem
-from forestnav.planning.result import PlanResult
+from forestnav.planning.result import PlanResult, SearchStats
 from forestnav.postprocess import prune_turning_points, smooth_bspline
 
 __all__ = ["postprocess", "run_pipeline"]
@@ -55,12 +53,14 @@ def run_pipeline(
     ``smoothing_fallback`` (True when no valid curve was found and the pruned
     polyline is returned), ``sharp_corners`` (corners whose radius had to drop
     to 0), ``smoothing_iterations`` (tightening rounds). ``stats.time_s``
-    covers every stage; ``stats.stage_times`` splits it into ``search``,
-    ``prune`` and ``smooth``. ``params`` records the planner's and the stages'
+    covers the whole call; ``stats.stage_times`` holds ``search`` (the search's
+    own time, the measure of a plain search's result), ``prune`` and
+    ``smooth``. ``params`` records the planner's and the stages'
     resolved configuration under the name ``name``.
 
     Examples
     --------
+    >>> import numpy as np
     >>> from forestnav import GridMap
     >>> from forestnav.planning.grid_search import ImprovedAStarConfig, plan_improved_astar
     >>> occ = np.zeros((10, 10), bool); occ[2:8, 5] = True
@@ -90,7 +90,11 @@ def postprocess(
     raw = res.path
     t1 = time.perf_counter()
     t0 = t1 - search_s
-    pruned = prune_turning_points(raw, checker, post.prune)
+    # the search stage as the search itself timed it (the same measure as a plain
+    # search's result); time_s covers the whole call
+    searched = res.stats.stage_times.get("search", search_s)
+    # "none" keeps the raw path as it is (the result's arrays are never written)
+    pruned = raw if post.prune == "none" else prune_turning_points(raw, checker, post.prune)
     t2 = time.perf_counter()
     stages = {"raw": raw, "pruned": pruned}
     final = pruned
@@ -117,24 +121,14 @@ def postprocess(
             smoothing_iterations=sm.iterations,
         )
     t3 = time.perf_counter()
-    path = np.asarray(final, dtype=np.float64)
-    stats = dataclasses.replace(
-        res.stats,
-        time_s=t3 - t0,
-        stage_times={
-            **res.stats.stage_times,
-            "search": t1 - t0,
-            "prune": t2 - t1,
-            "smooth": t3 - t2,
-        },
+    st = res.stats
+    stats = SearchStats(
+        st.expanded,
+        st.generated,
+        st.iterations,
+        t3 - t0,
+        st.cost,
+        {**st.stage_times, "search": searched, "prune": t2 - t1, "smooth": t3 - t2},
     )
-    return dataclasses.replace(
-        res,
-        planner=name,
-        path=path,
-        path_world=problem.to_world(path),
-        stats=stats,
-        params=params,
-        stages=stages,
-        flags=flags,
-    )
+    world = res.path_world if final is raw else problem.to_world(final)
+    return PlanResult(res.status, name, final, world, stats, params, stages, flags, res.message)
