@@ -34,6 +34,8 @@ from forestnav.batch.summary import (
     MapRuns,
     Metric,
     by_map,
+    cell,
+    number,
     select_maps,
     status_colours,
     summarize,
@@ -129,26 +131,6 @@ _COLUMNS: dict[str, tuple[str, str, str, str, bool]] = {
 
 def _e(text: Any) -> str:
     return html.escape(str(text), quote=True)
-
-
-def _num(v: float) -> str:
-    """A value with 3 significant digits (and no exponent for ordinary magnitudes)."""
-    if v == 0 or not math.isfinite(v):
-        return f"{v:g}"
-    if 1e-3 <= abs(v) < 1e5:
-        digits = max(0, 2 - int(math.floor(math.log10(abs(v)))))
-        return f"{v:.{digits}f}"
-    return f"{v:.3g}"
-
-
-def _cell(fmt: str, v: Any) -> str:
-    if v is None:
-        return "-"
-    if fmt == "pct":
-        return f"{100 * v:.1f}%"
-    if fmt == "ms":
-        return _num(1e3 * v)
-    return format(v, fmt) if fmt else str(v)
 
 
 # ---------------------------------------------------------------- the axes
@@ -305,7 +287,7 @@ def metric_svg(mp: MapRuns, metric: Metric) -> tuple[str, int]:
             dy = ((k * 0.618034) % 1.0 - 0.5) * 10  # a fixed spread (golden ratio)
             parts.append(
                 f"<circle class='run' cx='{axis(v):.1f}' cy='{dy:.1f}' r='2' fill='#1d2521' "
-                f"fill-opacity='0.4'><title>{_e(c)}: {_e(what)}: {_num(v)}"
+                f"fill-opacity='0.4'><title>{_e(c)}: {_e(what)}: {number(v)}"
                 f"{' ' + metric.unit if metric.unit else ''}</title></circle>"
             )
         drawn += len(shown)
@@ -399,7 +381,7 @@ def _table(rows: list[dict[str, Any]]) -> str:
             v = s.get(k)
             mark = k in best and v is not None and math.isclose(v, best[k])
             cls = " class='best'" if mark else ""
-            cells.append(f"<td{cls}>{_e(_cell(_COLUMNS[k][2], v))}</td>")
+            cells.append(f"<td{cls}>{_e(cell(_COLUMNS[k][2], v))}</td>")
         body.append("<tr>" + "".join(cells) + "</tr>")
     return f"<div class='wide'><table class='summary'><tr>{head}</tr>{''.join(body)}</table></div>"
 

@@ -22,8 +22,18 @@ from forestnav.planning.problem import PlanningProblem
 from forestnav.planning.result import PlanResult
 from forestnav.registry import run_planner
 
-__all__ = ["COLUMNS", "format_row", "read_rows", "run_row", "write_rows"]
+__all__ = ["COLUMNS", "OUTCOME", "format_row", "read_rows", "run_row", "write_rows"]
 
+#: the columns of a run's outcome, in every experiment's CSV (2D and 3D), in this order
+OUTCOME: dict[str, type] = {
+    "run_seed": int,
+    "status": str,
+    "success": bool,
+    "time_s": float,
+    "search_time_s": float,
+    "nodes": int,
+    "generated": int,
+}
 # column -> type; every CSV of the experiments has these columns, in this order
 COLUMNS: dict[str, type] = {
     "experiment": str,
@@ -41,13 +51,7 @@ COLUMNS: dict[str, type] = {
     "a": float,
     "b": float,
     "k": float,
-    "run_seed": int,
-    "status": str,
-    "success": bool,
-    "time_s": float,
-    "search_time_s": float,
-    "nodes": int,
-    "generated": int,
+    **OUTCOME,
     "turning_points": int,
     "length": float,
     "length_m": float,

@@ -365,14 +365,21 @@ _TABLE: dict[str, tuple[str, str, str]] = {
 }
 
 
-def _cell(fmt: str, v: Any) -> str:
+def number(v: float) -> str:
+    """A value with 3 significant digits, whole numbers from 100 up (no exponent there)."""
+    return f"{v:.3g}" if abs(v) < 100 or not math.isfinite(v) else f"{v:.0f}"
+
+
+def cell(fmt: str, v: Any) -> str:
+    """A table cell of value ``v``: ``-`` for none, ``pct`` a percentage, ``ms`` seconds in
+    milliseconds (:func:`number`), else ``format(v, fmt)``; the text table and the HTML
+    page both write their cells with it."""
     if v is None:
         return "-"
     if fmt == "pct":
         return f"{100 * v:.1f}%"
     if fmt == "ms":
-        ms = 1e3 * v
-        return f"{ms:.3g}" if ms < 100 else f"{ms:.0f}"
+        return number(1e3 * v)
     return format(v, fmt) if fmt else str(v)
 
 
@@ -410,7 +417,7 @@ def format_summary(summary: Sequence[dict[str, Any]]) -> str:
         for s in rows:
             line = []
             for k in cols:
-                text = _cell(_TABLE[k][1], s.get(k))
+                text = cell(_TABLE[k][1], s.get(k))
                 if k in best and s.get(k) is not None and math.isclose(s[k], best[k]):
                     text += "*"
                 elif k in best:

@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from forestnav.batch.rows import OUTCOME
 from forestnav.batch.spec import MapSpec, RunSpec, build_voxels, grid_of
 from forestnav.collision.checker import GridChecker
 from forestnav.fileio import data_path
@@ -86,13 +87,7 @@ COLUMNS4: dict[str, type] = {
     "goal_x": int,
     "goal_y": int,
     "goal_z": int,
-    "run_seed": int,
-    "status": str,
-    "success": bool,
-    "time_s": float,
-    "search_time_s": float,
-    "nodes": int,
-    "generated": int,
+    **OUTCOME,
     "length_m": float,
     "turning_points": int,
     "total_turning_angle_deg": float,
