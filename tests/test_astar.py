@@ -503,3 +503,48 @@ def test_theta_star_in_3d_reuses_a_clean_workspace():
         assert np.array_equal(a.path, b.path)
     with workspace(ch) as ws:
         assert np.array_equal(ws.g, template(ch))
+
+
+@nb.njit(cache=False)
+def _compiled_atan_and_sqrt(reach: int) -> tuple[np.ndarray, np.ndarray]:
+    side = 2 * reach + 1
+    at = np.empty((side, side))
+    eu = np.empty((reach + 1, reach + 1))
+    for dy in range(-reach, reach + 1):
+        for dx in range(-reach, reach + 1):
+            at[dy + reach, dx + reach] = math.atan2(float(dy), float(dx))
+            if dx >= 0 and dy >= 0:
+                fx, fy = float(dx), float(dy)
+                eu[dy, dx] = math.sqrt(fx * fx + fy * fy)
+    return at, eu
+
+
+def test_the_improved_policys_tables_hold_the_compiled_atan2_and_sqrt_exactly():
+    """The direction and distance tables of the 2D improved policy give the very values
+    the kernel would compute, so the search (its nodes and paths) is unchanged by them."""
+    at, eu = _compiled_atan_and_sqrt(K.ATAN_REACH)
+    assert np.array_equal(K.ATAN_TABLE, at)
+    assert np.array_equal(K.EUCLID_TABLE, eu)
+
+
+@pytest.mark.parametrize(
+    ("size", "ratio", "seed", "heuristic", "expanded", "generated", "cost"),
+    [
+        (40, 0.4, 0, "euclidean", 324, 387, 84.14213562373094),
+        (40, 0.4, 1, "octile", 248, 327, 72.97056274847712),
+        (160, 0.25, 0, "euclidean", 2344, 3157, 274.30865786510185),
+        (160, 0.25, 1, "octile", 1838, 2548, 266.45079348883274),
+        (300, 0.2, 2, "euclidean", 8180, 11087, 487.87214972614333),
+    ],
+)
+def test_improved_search_counts_pinned_from_the_formula_without_tables(
+    size, ratio, seed, heuristic, expanded, generated, cost
+):
+    """The counts of the improved search as it was with atan2 and sqrt computed for every
+    node (pinned before the tables came): near the goal it reads the tables, beyond
+    their reach (the larger maps) it computes, and its nodes and path are the same."""
+    rm = random_map(size, ratio=ratio, seed=seed)
+    r = plan(rm.grid, rm.start, rm.goal, "improved_astar", heuristic=heuristic,
+             steering=True, dynamic=True, segmented=True, a=2.0, b=1.0, k=0.25)  # fmt: skip
+    assert r.ok and (r.stats.expanded, r.stats.generated) == (expanded, generated)
+    assert r.stats.cost == cost

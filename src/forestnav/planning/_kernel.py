@@ -86,6 +86,20 @@ DXT = (1, -1, 0, 0, 1, -1, 1, -1)
 DYT = (0, 0, 1, -1, 1, 1, -1, -1)
 #: the direction of each move, atan2(dy, dx) (for the steering angle of Eq. 4)
 ANGT = tuple(math.atan2(dy, dx) for dx, dy in zip(DXT, DYT, strict=True))
+#: the direction to the goal, ``atan2(dy, dx)``, of every integer offset within
+#: ``ATAN_REACH`` cells in x and in y, row ``dy + ATAN_REACH``, column ``dx + ATAN_REACH``:
+#: the 2D improved policy reads it instead of calling atan2 once per expanded node
+#: (about a third of its cost per node on the paper's 40x40 maps); the same
+#: values (``tests/test_astar.py`` checks them against the compiled ``math.atan2``)
+ATAN_REACH = 64
+_dy, _dx = np.mgrid[-ATAN_REACH : ATAN_REACH + 1, -ATAN_REACH : ATAN_REACH + 1]
+ATAN_TABLE = np.ascontiguousarray(np.arctan2(_dy.astype(np.float64), _dx.astype(np.float64)))
+del _dy, _dx
+#: the Euclidean length of every integer offset within ``ATAN_REACH`` cells, row ``|dy|``,
+#: column ``|dx|`` (correctly rounded, as ``math.sqrt`` of the exact sum of squares)
+_iy, _ix = np.mgrid[0 : ATAN_REACH + 1, 0 : ATAN_REACH + 1]
+EUCLID_TABLE = np.ascontiguousarray(np.sqrt((_ix * _ix + _iy * _iy).astype(np.float64)))
+del _iy, _ix
 _DX = np.array(DXT, dtype=np.int64)
 _DY = np.array(DYT, dtype=np.int64)
 _DZ = np.zeros(8, dtype=np.int64)
@@ -433,7 +447,11 @@ def prepare(policy, pp, cx, cy, gx, gy):
     """What the 2D improved policy computes once per expanded node ``(cx, cy)``: the
     direction to the goal (NaN at the goal or without steering); 0 for the others."""
     if policy == P_IMPROVED and pp.steering and (cx != gx or cy != gy):
-        return math.atan2(float(gy - cy), float(gx - cx))
+        dx = gx - cx
+        dy = gy - cy
+        if abs(dx) <= ATAN_REACH and abs(dy) <= ATAN_REACH:
+            return ATAN_TABLE[dy + ATAN_REACH, dx + ATAN_REACH]
+        return math.atan2(float(dy), float(dx))
     if policy == P_IMPROVED:
         return np.nan
     return 0.0
@@ -451,14 +469,17 @@ def evaluate(policy, pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga):
     ax = float(abs(cx + dxi - gx))
     ay = float(abs(cy + dyi - gy))
     if policy == P_IMPROVED:
-        hd = hdist(pp.h_kind, ax, ay)
+        iax = abs(cx + dxi - gx)
+        iay = abs(cy + dyi - gy)
+        near = iax <= ATAN_REACH and iay <= ATAN_REACH
+        d = EUCLID_TABLE[iay, iax] if near else math.sqrt(ax * ax + ay * ay)
+        hd = d if pp.h_kind == H_EUCLIDEAN else hdist(pp.h_kind, ax, ay)
         h = hd
         if pp.steering and ga == ga:
             beta = abs(ga - ang)
             if beta > math.pi:
                 beta = 2.0 * math.pi - beta
             h = (1.0 + pp.k * beta) * hd  # Eq. (6), beta from Eq. (4)
-        d = hd if pp.h_kind == H_EUCLIDEAN else math.sqrt(ax * ax + ay * ay)
         return improved_weighting(pp, ng, h, d)
     if policy == P_ZERO:
         return ng, 0.0
