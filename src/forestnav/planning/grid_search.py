@@ -452,19 +452,31 @@ def improved_params(
     configured ``h_d`` (a search's ``heuristic_used``).
     """
     big_l = math.dist(start, goal)
+    a, b, frac, on_d, segmented, dynamic, steering, k, kind, lo, hi = _improved_fixed(
+        cfg, heuristic
+    )
+    # positional, in the fields' order (w, a, b, threshold, segment_on_d, segmented,
+    # dynamic, steering, k, big_l, h_kind, min_weight, max_weight): built per query
     return K.PolicyParams(
-        a=cfg.a,
-        b=cfg.b,
-        threshold=cfg.segment_fraction * big_l,
-        segment_on_d=cfg.segment_test == "d",
-        segmented=cfg.segmented,
-        dynamic=cfg.dynamic,
-        steering=cfg.steering,
-        k=cfg.k,
-        big_l=big_l,
-        h_kind=K.HEURISTICS[heuristic or cfg.heuristic],
-        min_weight=cfg.min_weight,
-        max_weight=math.inf if cfg.max_weight is None else cfg.max_weight,
+        1.0, a, b, frac * big_l, on_d, segmented, dynamic, steering, k, big_l, kind, lo, hi
+    )
+
+
+@functools.lru_cache(maxsize=256)
+def _improved_fixed(cfg: ImprovedAStarConfig, heuristic: str) -> tuple[Any, ...]:
+    """The query-independent fields of :func:`improved_params` (configs are frozen)."""
+    return (
+        cfg.a,
+        cfg.b,
+        cfg.segment_fraction,
+        cfg.segment_test == "d",
+        cfg.segmented,
+        cfg.dynamic,
+        cfg.steering,
+        cfg.k,
+        K.HEURISTICS[heuristic or cfg.heuristic],
+        cfg.min_weight,
+        math.inf if cfg.max_weight is None else cfg.max_weight,
     )
 
 
