@@ -267,6 +267,32 @@ def test_shadow_skipping_keeps_exactly_the_plain_sweep(
     assert ch.path_is_free(fast)
 
 
+@pytest.mark.parametrize("seed", range(8))
+@pytest.mark.parametrize("corner_cutting", [False, True])
+def test_each_sweep_direction_with_shadows_keeps_exactly_its_plain_scan(seed, corner_cutting):
+    """Both sweeps of Fig. 2b, on their own and on long paths (the whole sweep runs
+    them on the few kept nodes of a first sweep, where short lists are scanned
+    plainly): the shadow scan keeps the plain scan's nodes in either direction."""
+    from forestnav.postprocess import pruning as P
+
+    rm = random_map(60, ratio=0.3, seed=seed, corner_cutting=corner_cutting)
+    ch = GridChecker.for_map(rm.grid, 0.0, corner_cutting=corner_cutting)
+    r = plan(ch, rm.start, rm.goal, "astar")
+    if not r.ok:
+        return
+    p = np.ascontiguousarray(r.path)
+    none = np.full(2, -1, np.int64)
+    seen = np.full(4, -1, np.int64)
+    no_queue = np.empty(0, np.int64)
+    occ3 = np.zeros((1, 1, 1), bool)
+    for sweep in (P._sweep_backward, P._sweep_forward):
+        args = (ch.occupancy, occ3, ch.closed, np.inf, p)
+        fast, _ = sweep(*args, True, none, seen, no_queue, 0)
+        plain, _ = sweep(*args, False, none, seen, no_queue, 0)
+        assert np.array_equal(fast, plain)
+        assert ch.path_is_free(p[fast])
+
+
 def _maze(size: int, corridor: int, seed: int) -> np.ndarray:
     """A perfect maze (randomised DFS), corridors ``corridor`` wide behind 1-cell walls."""
     rng = np.random.default_rng(seed)

@@ -417,8 +417,8 @@ def _region_pick(
     return cur + 1
 
 
-@nb.njit(cache=True)
-def _sweep_backward(
+@nb.njit(cache=True, inline="always")
+def _sweep(
     occ: NDArray[np.bool_],
     occ3: NDArray[np.bool_],
     closed: bool,
@@ -429,92 +429,17 @@ def _sweep_backward(
     seen: NDArray[np.int64],
     queue: NDArray[np.int64],
     tick0: int,
+    backward: bool,
 ) -> tuple[NDArray[np.int64], int]:
-    """Fig. 2b, one sweep: from P_g find the first node from the start that it sees, and repeat.
+    """Fig. 2b, one sweep. ``backward``: from P_g find the first node from the start that it
+    sees, and repeat from there; else the mirror: from P_s the last node towards the goal.
 
-    With a non-empty ``queue`` (integer, distinct path cells indexed by ``path_table``)
-    the candidates come from the monotone region first (:func:`_region_candidates`).
-    Returns the kept indices and the next free region tick.
+    Each candidate's segment is walked in the plain scan's direction (from the candidate
+    to the current node backward, from the current node forward). With a non-empty
+    ``queue`` (integer, distinct path cells indexed by ``path_table``) the candidates
+    come from the monotone region first (:func:`_region_candidates`). Returns the kept
+    indices, in path order, and the next free region tick.
     """
-    n = p.shape[0]
-    rev = np.empty(n, np.int64)
-    memo = np.empty((_MEMORY, 6), np.float64)
-    arc = _arc(p)
-    cand = np.empty(queue.shape[0] + 1, np.int64)
-    tick = tick0
-    wait = 0
-    backoff = 1
-    budget = min(_REGION_FIRST, queue.shape[0])
-    k = 0
-    cur = n - 1
-    rev[k] = cur
-    k += 1
-    while cur > 0:
-        ox, oy = p[cur, 0], p[cur, 1]
-        wait -= 1
-        failed = False
-        if queue.shape[0] > 0 and cur > 1 and wait <= 0:
-            j = _region_pick(occ, closed, p, cur, path_table, seen, tick, queue, budget, cand, True)
-            tick += 1
-            failed = j < 0
-            if not failed:
-                backoff = 1
-                cur = j
-                rev[k] = cur
-                k += 1
-                continue
-        j = 0
-        count = 0
-        walks = 0
-        while j < cur - 1:
-            if skip and count > 0:
-                margin = _shadow_margin(ox, oy, p[j, 0], p[j, 1], memo, count)
-                if margin > 1e-9:  # every node nearer than the margin along the path is hidden
-                    nxt = _first_at_least(arc, arc[j] + margin - 1e-9, j + 1, cur - 1)
-                    j = nxt
-                    continue
-            if not skip:
-                if _free(occ, occ3, closed, climb_tan, p, j, cur):
-                    break
-                j += 1
-                walks += 1
-                continue
-            free, bx, by = segment_blocker(occ, p[j, 0], p[j, 1], ox, oy, closed)
-            if free:
-                break
-            if skip:
-                _shadow_of(ox, oy, float(bx), float(by), memo, count % _MEMORY)
-                count += 1
-                # and the blocked cell nearest the current node, whose shadow is widest
-                _, bx, by = segment_blocker(occ, ox, oy, p[j, 0], p[j, 1], closed)
-                _shadow_of(ox, oy, float(bx), float(by), memo, count % _MEMORY)
-                count += 1
-            j += 1
-            walks += 1
-        budget, wait, backoff = _adapt(walks, failed, budget, wait, backoff, queue.shape[0])
-        cur = j
-        rev[k] = cur
-        k += 1
-    out = np.empty(k, np.int64)
-    for i in range(k):
-        out[i] = rev[k - 1 - i]
-    return out, tick
-
-
-@nb.njit(cache=True)
-def _sweep_forward(
-    occ: NDArray[np.bool_],
-    occ3: NDArray[np.bool_],
-    closed: bool,
-    climb_tan: float,
-    p: NDArray[np.float64],
-    skip: bool,
-    path_table: NDArray[np.int64],
-    seen: NDArray[np.int64],
-    queue: NDArray[np.int64],
-    tick0: int,
-) -> tuple[NDArray[np.int64], int]:
-    """The mirrored sweep: from P_s find the last node towards the goal that it sees."""
     n = p.shape[0]
     out = np.empty(n, np.int64)
     memo = np.empty((_MEMORY, 6), np.float64)
@@ -524,17 +449,18 @@ def _sweep_forward(
     wait = 0
     backoff = 1
     budget = min(_REGION_FIRST, queue.shape[0])
-    k = 0
-    cur = 0
-    out[k] = cur
-    k += 1
-    while cur < n - 1:
+    step = 1 if backward else -1  # the scan's direction along the path
+    last = 0 if backward else n - 1  # the node the sweep ends at
+    cur = n - 1 - last
+    out[0] = cur
+    k = 1
+    while cur != last:
         ox, oy = p[cur, 0], p[cur, 1]
         wait -= 1
         failed = False
-        if queue.shape[0] > 0 and cur < n - 2 and wait <= 0:
+        if queue.shape[0] > 0 and abs(cur - last) > 1 and wait <= 0:
             j = _region_pick(
-                occ, closed, p, cur, path_table, seen, tick, queue, budget, cand, False
+                occ, closed, p, cur, path_table, seen, tick, queue, budget, cand, backward
             )
             tick += 1
             failed = j < 0
@@ -544,35 +470,63 @@ def _sweep_forward(
                 out[k] = cur
                 k += 1
                 continue
-        j = n - 1
+        j = last
+        stop = cur - step  # the neighbour of cur, always visible
         count = 0
         walks = 0
-        while j > cur + 1:
+        while j != stop:
             if skip and count > 0:
                 margin = _shadow_margin(ox, oy, p[j, 0], p[j, 1], memo, count)
-                if margin > 1e-9:
-                    # the largest index whose arc is <= arc[j] - margin (all between are hidden)
-                    j = _last_at_most(arc, arc[j] - margin + 1e-9, cur + 1, j - 1)
+                if margin > 1e-9:  # every node nearer than the margin along the path is hidden
+                    if backward:
+                        j = _first_at_least(arc, arc[j] + margin - 1e-9, j + 1, stop)
+                    else:
+                        j = _last_at_most(arc, arc[j] - margin + 1e-9, stop, j - 1)
                     continue
+            a, b = (j, cur) if backward else (cur, j)
             if not skip:
-                if _free(occ, occ3, closed, climb_tan, p, cur, j):
+                if _free(occ, occ3, closed, climb_tan, p, a, b):
                     break
-                j -= 1
+                j += step
                 walks += 1
                 continue
-            free, bx, by = segment_blocker(occ, ox, oy, p[j, 0], p[j, 1], closed)
+            free, bx, by = segment_blocker(occ, p[a, 0], p[a, 1], p[b, 0], p[b, 1], closed)
             if free:
                 break
-            if skip:
+            _shadow_of(ox, oy, float(bx), float(by), memo, count % _MEMORY)
+            count += 1
+            if backward:
+                # and the blocked cell nearest the current node, whose shadow is widest
+                _, bx, by = segment_blocker(occ, ox, oy, p[j, 0], p[j, 1], closed)
                 _shadow_of(ox, oy, float(bx), float(by), memo, count % _MEMORY)
                 count += 1
-            j -= 1
+            j += step
             walks += 1
         budget, wait, backoff = _adapt(walks, failed, budget, wait, backoff, queue.shape[0])
         cur = j
         out[k] = cur
         k += 1
-    return out[:k], tick
+    if not backward:
+        return out[:k], tick
+    rev = np.empty(k, np.int64)
+    for i in range(k):
+        rev[i] = out[k - 1 - i]
+    return rev, tick
+
+
+def _make_sweep(backward: bool) -> Any:
+    """:func:`_sweep` compiled with its direction a constant (the body is inlined, so the
+    direction's branches fold away in each)."""
+
+    @nb.njit(cache=True)
+    def sweep(occ, occ3, closed, climb_tan, p, skip, table, seen, queue, tick0):
+        return _sweep(occ, occ3, closed, climb_tan, p, skip, table, seen, queue, tick0, backward)
+
+    return sweep
+
+
+_sweep_backward = _make_sweep(True)
+_sweep_forward = _make_sweep(False)
 
 
 @nb.njit(cache=True, inline="always")
