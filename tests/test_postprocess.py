@@ -273,6 +273,7 @@ def test_each_sweep_direction_with_shadows_keeps_exactly_its_plain_scan(seed, co
     """Both sweeps of Fig. 2b, on their own and on long paths (the whole sweep runs
     them on the few kept nodes of a first sweep, where short lists are scanned
     plainly): the shadow scan keeps the plain scan's nodes in either direction."""
+    from forestnav.collision.protocol import motion_rule
     from forestnav.postprocess import pruning as P
 
     rm = random_map(60, ratio=0.3, seed=seed, corner_cutting=corner_cutting)
@@ -284,9 +285,8 @@ def test_each_sweep_direction_with_shadows_keeps_exactly_its_plain_scan(seed, co
     none = np.full(2, -1, np.int64)
     seen = np.full(4, -1, np.int64)
     no_queue = np.empty(0, np.int64)
-    occ3 = np.zeros((1, 1, 1), bool)
     for sweep in (P._sweep_backward, P._sweep_forward):
-        args = (ch.occupancy, occ3, ch.closed, np.inf, p)
+        args = (motion_rule(ch), p)
         fast, _ = sweep(*args, True, none, seen, no_queue, 0)
         plain, _ = sweep(*args, False, none, seen, no_queue, 0)
         assert np.array_equal(fast, plain)

@@ -10,18 +10,21 @@ searches, the post-processing stages and the metrics take either: points are
 
 from __future__ import annotations
 
+import math
 from typing import Any, Protocol
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from forestnav.collision.checker import CellState, GridChecker
-from forestnav.collision.voxel import VoxelChecker
+from forestnav.collision.segment import segment_free_rule
+from forestnav.collision.voxel import VoxelChecker, segment_valid3
 from forestnav.errors import InvalidParameterError
 from forestnav.maps.grid import GridMap
 from forestnav.maps.voxel import VoxelMap
 
-__all__ = ["Checker", "checker_of"]
+__all__ = ["Checker", "MotionRule", "checker_of", "motion_ok", "motion_rule"]
 
 
 class Checker(Protocol):
@@ -80,3 +83,32 @@ def checker_of(obj: Any) -> Checker:
     raise InvalidParameterError(
         f"expected a map (GridMap, VoxelMap) or its checker, got {type(obj).__name__}"
     )
+
+
+#: a checker's motion rule as the compiled stages take it: ``(occupancy of a grid,
+#: occupancy of a voxel map, closed, climb_tan)``; the other dimension's occupancy
+#: is a one-cell placeholder and ``climb_tan`` is ``inf`` on a grid
+MotionRule = tuple[NDArray[np.bool_], NDArray[np.bool_], bool, float]
+NO_OCC2 = np.zeros((1, 1), np.bool_)
+NO_OCC3 = np.zeros((1, 1, 1), np.bool_)
+
+
+def motion_rule(checker: Checker) -> MotionRule:
+    """The checker's motion rule for :func:`motion_ok` (pruning, smoothing and RRT use it)."""
+    if checker.dim == 2:
+        return (checker.occupancy, NO_OCC3, bool(checker.closed), math.inf)
+    climb = float(getattr(checker, "climb_tan", math.inf))
+    return (NO_OCC2, checker.occupancy, bool(checker.closed), climb)
+
+
+@nb.njit(cache=True, inline="always")
+def motion_ok(rule, ndim, ax, ay, az, bx, by, bz):
+    """The checker's verdict on the motion ``a -> b`` in ``ndim`` dimensions (``z`` unused
+    in 2D): the 2D walker under the corner rule, or the 3D rule (collision-free and
+    within the climb limit)."""
+    occ2, occ3, closed, climb_tan = rule
+    if ndim == 2:
+        ok = segment_free_rule(occ2, ax, ay, bx, by, closed)
+    else:
+        ok = segment_valid3(occ3, climb_tan, ax, ay, az, bx, by, bz)
+    return ok

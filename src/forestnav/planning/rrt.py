@@ -30,8 +30,8 @@ import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
-from forestnav.collision.segment import segment_free_rule
-from forestnav.collision.voxel import VoxelChecker, segment_valid3
+from forestnav.collision.protocol import motion_ok, motion_rule
+from forestnav.collision.voxel import VoxelChecker
 from forestnav.config import param
 from forestnav.limits import check_allocation
 from forestnav.planning.budget import time_budget
@@ -169,20 +169,17 @@ def _nearest(
 
 
 @nb.njit(cache=True, inline="always")
-def _edge_ok(ndim, occ2, occ3, closed, climb_tan, a, b):
-    """The checker's motion rule for the edge ``a -> b`` (the dimension's walker)."""
+def _edge_ok(ndim, rule, a, b):
+    """The checker's motion rule for the edge ``a -> b`` (:func:`motion_ok`)."""
     if ndim == 2:
-        ok = segment_free_rule(occ2, a[0], a[1], b[0], b[1], closed)
+        ok = motion_ok(rule, 2, a[0], a[1], 0.0, b[0], b[1], 0.0)
     else:
-        ok = segment_valid3(occ3, climb_tan, a[0], a[1], a[2], b[0], b[1], b[2])
+        ok = motion_ok(rule, 3, a[0], a[1], a[2], b[0], b[1], b[2])
     return ok
 
 
 @nb.njit(cache=True, inline="always")
-def _grow(
-    ndim, occ2, occ3, closed, climb_tan, start, goal, lo, hi, step, goal_bias, tol, max_iter,
-    rng, stop,
-):  # fmt: skip
+def _grow(ndim, rule, start, goal, lo, hi, step, goal_bias, tol, max_iter, rng, stop):
     """Grow the tree. Returns ``(code, nodes (cap, dim), parent, n_nodes, goal_node, iterations)``.
 
     Samples are the goal with probability ``goal_bias``, else uniform over the
@@ -210,7 +207,7 @@ def _grow(
     d2 = 0.0
     for d in range(dim):
         d2 += (start[d] - goal[d]) ** 2
-    if d2 <= tol2 and _edge_ok(ndim, occ2, occ3, closed, climb_tan, start, goal):
+    if d2 <= tol2 and _edge_ok(ndim, rule, start, goal):
         pts[1] = goal
         parent[1] = 0
         return _SUCCESS, pts, parent, 2, 1, 0
@@ -234,7 +231,7 @@ def _grow(
         # steer: at most one step from the nearest node towards the sample
         for d in range(dim):
             p[d] = pts[k, d] + (q[d] - pts[k, d]) * (step / dist) if dist > step else q[d]
-        if not _edge_ok(ndim, occ2, occ3, closed, climb_tan, pts[k], p):
+        if not _edge_ok(ndim, rule, pts[k], p):
             continue
         pts[n] = p
         parent[n] = k
@@ -247,7 +244,7 @@ def _grow(
         d2 = 0.0
         for d in range(dim):
             d2 += (p[d] - goal[d]) ** 2
-        if d2 <= tol2 and _edge_ok(ndim, occ2, occ3, closed, climb_tan, p, goal):
+        if d2 <= tol2 and _edge_ok(ndim, rule, p, goal):
             pts[n] = goal
             parent[n] = n - 1
             return _SUCCESS, pts, parent, n + 1, n, it + 1
@@ -256,22 +253,14 @@ def _grow(
 
 def _make_kernel(ndim: int) -> Callable[..., Any]:
     @nb.njit(cache=True, nogil=True)
-    def rrt(
-        occ2, occ3, closed, climb_tan, start, goal, lo, hi, step, goal_bias, tol, max_iter, rng,
-        stop,
-    ):  # fmt: skip
-        return _grow(
-            ndim, occ2, occ3, closed, climb_tan, start, goal, lo, hi, step, goal_bias, tol,
-            max_iter, rng, stop,
-        )  # fmt: skip
+    def rrt(rule, start, goal, lo, hi, step, goal_bias, tol, max_iter, rng, stop):
+        return _grow(ndim, rule, start, goal, lo, hi, step, goal_bias, tol, max_iter, rng, stop)
 
     return rrt
 
 
 #: the compiled tree growth per dimension (made on first use)
 _KERNELS: dict[int, Callable[..., Any]] = {}
-_NO_OCC2 = np.zeros((1, 1), np.bool_)
-_NO_OCC3 = np.zeros((1, 1, 1), np.bool_)
 
 
 def plan_rrt(problem: PlanningProblem, config: RRTConfig | None = None) -> PlanResult:
@@ -347,23 +336,18 @@ def plan_rrt(problem: PlanningProblem, config: RRTConfig | None = None) -> PlanR
     if dim == 2:
         lo = np.zeros(2)
         hi = np.array([problem.grid.width - 1, problem.grid.height - 1], np.float64)
-        occ2, occ3, climb_tan = ch.occupancy, _NO_OCC3, math.inf
     else:
         vc = cast(VoxelChecker, ch)
         layers = np.flatnonzero(vc.height_ok)  # z samples within the height limits
         g = problem.grid
         lo = np.array([0.0, 0.0, float(layers.min())])
         hi = np.array([g.nx - 1, g.ny - 1, float(layers.max())], np.float64)
-        occ2, occ3, climb_tan = _NO_OCC2, ch.occupancy, vc.climb_tan
     if dim not in _KERNELS:
         _KERNELS[dim] = _make_kernel(dim)
     rng = np.random.default_rng(cfg.seed)
     with time_budget(cfg.max_time_s) as stop:
         code, pts, parent, n_nodes, goal_node, iters = _KERNELS[dim](
-            occ2,
-            occ3,
-            ch.closed,
-            float(climb_tan),
+            motion_rule(ch),
             np.asarray(problem.start, np.float64),
             np.asarray(problem.goal, np.float64),
             lo,

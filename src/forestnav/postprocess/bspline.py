@@ -21,9 +21,15 @@ import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from forestnav.collision.protocol import Checker, checker_of
-from forestnav.collision.segment import segment_free_rule
-from forestnav.collision.voxel import nearest_obstacle, segment_valid3
+from forestnav.collision.protocol import (
+    NO_OCC2,
+    NO_OCC3,
+    Checker,
+    checker_of,
+    motion_ok,
+    motion_rule,
+)
+from forestnav.collision.voxel import nearest_obstacle
 from forestnav.errors import InvalidParameterError
 from forestnav.geometry import (
     REPEAT_TOL,
@@ -257,18 +263,7 @@ def _stray(ndim, mx, my, mz, qx, qy, qz, cx, cy, cz):
 
 
 @nb.njit(cache=True, inline="always")
-def _chord_ok(ndim, occ2, occ3, closed, climb_tan, qx, qy, qz, cx, cy, cz):
-    """The checker's rule for one chord: the dimension's walker (the other occupancy unused)."""
-    if ndim == 2:
-        ok = segment_free_rule(occ2, qx, qy, cx, cy, closed)
-    else:
-        ok = segment_valid3(occ3, climb_tan, qx, qy, qz, cx, cy, cz)
-    return ok
-
-
-@nb.njit(cache=True, inline="always")
-def _smooth(ndim, p, radii, occ2, occ3, closed, climb_tan, spacing, max_turn, max_iterations,
-            tolerance):  # fmt: skip
+def _smooth(ndim, p, radii, rule, spacing, max_turn, max_iterations, tolerance):
     """Control polygon, sampling and collision check of the smoothed curve, in one pass.
 
     Returns ``(curve, control_points, radii, iterations, fallback)``; see
@@ -418,7 +413,7 @@ def _smooth(ndim, p, radii, occ2, occ3, closed, climb_tan, spacing, max_turn, ma
             qx, qy, qz = sx, sy, sz
             for k in range(m):
                 cx, cy, cz = buf[k, 0], buf[k, 1], _z(ndim, buf, k)
-                if not _chord_ok(ndim, occ2, occ3, closed, climb_tan, qx, qy, qz, cx, cy, cz):
+                if not motion_ok(rule, ndim, qx, qy, qz, cx, cy, cz):
                     any_hit = True
                     for c in range(j, j + 4):  # the corners whose control points shape span j
                         if 1 <= c <= n_ctrl - 2:
@@ -442,8 +437,8 @@ def _smooth(ndim, p, radii, occ2, occ3, closed, climb_tan, spacing, max_turn, ma
 
 
 @nb.njit(cache=True, inline="always")
-def _from_path(ndim, path, radius, start_r, occ2, occ3, closed, climb_tan, spacing, max_turn,
-               max_iterations, tolerance, repeat_tol, turn_eps):  # fmt: skip
+def _from_path(ndim, path, radius, start_r, rule, spacing, max_turn, max_iterations, tolerance,
+               repeat_tol, turn_eps):  # fmt: skip
     """:func:`_smooth` of a raw path, with the preparation compiled in: repeated points
     dropped (``repeat_tol``), collinear vertices dropped (``turn_eps``), and each
     corner's radius ``min(start_r[i] or radius, 0.45 x its shorter segment)``
@@ -464,23 +459,21 @@ def _from_path(ndim, path, radius, start_r, occ2, occ3, closed, climb_tan, spaci
         r = start_r[i] if start_r.shape[0] == n - 2 else radius
         radii[i] = min(r, 0.45 * min(a, b))
     curve, ctrl, used, it, fallback = _smooth(
-        ndim, p, radii, occ2, occ3, closed, climb_tan, spacing, max_turn, max_iterations, tolerance
+        ndim, p, radii, rule, spacing, max_turn, max_iterations, tolerance
     )
     return p, curve, ctrl, used, it, fallback
 
 
 def _make_kernels(ndim: int) -> tuple[Callable[..., Any], Callable[..., Any]]:
     @nb.njit(cache=True)
-    def kernel(p, radii, occ2, occ3, closed, climb_tan, spacing, max_turn, max_iterations,
-               tolerance):  # fmt: skip
-        return _smooth(ndim, p, radii, occ2, occ3, closed, climb_tan, spacing, max_turn,
-                       max_iterations, tolerance)  # fmt: skip
+    def kernel(p, radii, rule, spacing, max_turn, max_iterations, tolerance):
+        return _smooth(ndim, p, radii, rule, spacing, max_turn, max_iterations, tolerance)
 
     @nb.njit(cache=True)
-    def from_path(path, radius, start_r, occ2, occ3, closed, climb_tan, spacing, max_turn,
-                  max_iterations, tolerance, repeat_tol, turn_eps):  # fmt: skip
-        return _from_path(ndim, path, radius, start_r, occ2, occ3, closed, climb_tan, spacing,
-                          max_turn, max_iterations, tolerance, repeat_tol, turn_eps)  # fmt: skip
+    def from_path(path, radius, start_r, rule, spacing, max_turn, max_iterations, tolerance,
+                  repeat_tol, turn_eps):  # fmt: skip
+        return _from_path(ndim, path, radius, start_r, rule, spacing, max_turn, max_iterations,
+                          tolerance, repeat_tol, turn_eps)  # fmt: skip
 
     return kernel, from_path
 
@@ -490,8 +483,6 @@ _KERNELS: dict[int, tuple[Callable[..., Any], Callable[..., Any]]] = {
     2: _make_kernels(2),
     3: _make_kernels(3),
 }
-_NO_OCC2 = np.zeros((1, 1), np.bool_)
-_NO_OCC3 = np.zeros((1, 1, 1), np.bool_)
 _NO_RADII = np.zeros(0)
 
 
@@ -510,9 +501,10 @@ def _smooth_kernel(
 
     Returns ``(curve, control_points, radii, iterations, fallback)`` (see :func:`_smooth`).
     """
-    occ2, occ3 = (occ, _NO_OCC3) if p.shape[1] == 2 else (_NO_OCC2, occ)
+    two = p.shape[1] == 2
+    rule = (occ, NO_OCC3, closed, climb_tan) if two else (NO_OCC2, occ, closed, climb_tan)
     out: tuple[Any, Any, Any, int, bool] = _KERNELS[p.shape[1]][0](
-        p, radii, occ2, occ3, closed, climb_tan, spacing, max_turn, max_iterations, tolerance
+        p, radii, rule, spacing, max_turn, max_iterations, tolerance
     )
     return out
 
@@ -591,10 +583,8 @@ def smooth_bspline(
         p = _polyline(raw)
         if p.shape[0] >= 3:
             start_r = np.maximum(radius, np.minimum(max_radius, _room(ch, p[1:-1], max_radius)))
-    occ2, occ3 = (ch.occupancy, _NO_OCC3) if ch.dim == 2 else (_NO_OCC2, ch.occupancy)
     _, curve, ctrl, used, iterations, fallback = _KERNELS[ch.dim][1](
-        raw, float(radius), start_r, occ2, occ3, ch.closed,
-        float(getattr(ch, "climb_tan", math.inf)), float(spacing), MAX_SAMPLE_TURN,
+        raw, float(radius), start_r, motion_rule(ch), float(spacing), MAX_SAMPLE_TURN,
         int(max_iterations), float(tolerance), REPEAT_TOL, TURN_EPS,
     )  # fmt: skip
     if not fallback:

@@ -24,9 +24,8 @@ import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from forestnav.collision.protocol import Checker, checker_of
+from forestnav.collision.protocol import Checker, MotionRule, checker_of, motion_ok, motion_rule
 from forestnav.collision.segment import segment_blocker, segment_free_rule
-from forestnav.collision.voxel import VoxelChecker, segment_valid3
 from forestnav.errors import InvalidParameterError
 from forestnav.geometry import TURN_EPS, _corners, corner_indices
 from forestnav.maps.grid import GridMap
@@ -43,31 +42,19 @@ def corner_points(path: ArrayLike) -> NDArray[np.int64]:
 
 # ------------------------------------------------------------------ kernels
 @nb.njit(cache=True)
-def _free(
-    occ: NDArray[np.bool_],
-    occ3: NDArray[np.bool_],
-    closed: bool,
-    climb_tan: float,
-    p: NDArray[np.float64],
-    i: int,
-    j: int,
-) -> bool:
-    """The checker's rule for the segment ``p[i] -> p[j]``: the 2D walker on ``occ``
-    for ``(N, 2)`` points, the 3D motion rule on ``occ3`` for ``(N, 3)`` ones (the
-    other occupancy is a placeholder)."""
+def _free(rule: MotionRule, p: NDArray[np.float64], i: int, j: int) -> bool:
+    """The checker's rule for the segment ``p[i] -> p[j]`` (:func:`motion_ok`): the 2D
+    walker for ``(N, 2)`` points, the 3D motion rule for ``(N, 3)`` ones."""
     if p.shape[1] == 2:
-        ok = segment_free_rule(occ, p[i, 0], p[i, 1], p[j, 0], p[j, 1], closed)
+        ok = motion_ok(rule, 2, p[i, 0], p[i, 1], 0.0, p[j, 0], p[j, 1], 0.0)
     else:
-        ok = segment_valid3(occ3, climb_tan, p[i, 0], p[i, 1], p[i, 2], p[j, 0], p[j, 1], p[j, 2])
+        ok = motion_ok(rule, 3, p[i, 0], p[i, 1], p[i, 2], p[j, 0], p[j, 1], p[j, 2])
     return ok
 
 
 @nb.njit(cache=True)
 def _prune_classic(
-    occ: NDArray[np.bool_],
-    occ3: NDArray[np.bool_],
-    closed: bool,
-    climb_tan: float,
+    rule: MotionRule,
     p: NDArray[np.float64],
 ) -> NDArray[np.int64]:
     """Fig. 2a: from anchor P_i try P_{i+2}, P_{i+3}, ...; keep the last node before a collision."""
@@ -80,7 +67,7 @@ def _prune_classic(
     last = 1
     while last < n - 1:
         nxt = last + 1
-        if _free(occ, occ3, closed, climb_tan, p, anchor, nxt):
+        if _free(rule, p, anchor, nxt):
             last = nxt  # drop the node in between
         else:
             keep[k] = last
@@ -419,10 +406,7 @@ def _region_pick(
 
 @nb.njit(cache=True, inline="always")
 def _sweep(
-    occ: NDArray[np.bool_],
-    occ3: NDArray[np.bool_],
-    closed: bool,
-    climb_tan: float,
+    rule: MotionRule,
     p: NDArray[np.float64],
     skip: bool,
     path_table: NDArray[np.int64],
@@ -440,6 +424,7 @@ def _sweep(
     come from the monotone region first (:func:`_region_candidates`). Returns the kept
     indices, in path order, and the next free region tick.
     """
+    occ, _, closed, _ = rule  # the 2D walker's (the sweeps skip only in 2D)
     n = p.shape[0]
     out = np.empty(n, np.int64)
     memo = np.empty((_MEMORY, 6), np.float64)
@@ -485,7 +470,7 @@ def _sweep(
                     continue
             a, b = (j, cur) if backward else (cur, j)
             if not skip:
-                if _free(occ, occ3, closed, climb_tan, p, a, b):
+                if _free(rule, p, a, b):
                     break
                 j += step
                 walks += 1
@@ -519,8 +504,8 @@ def _make_sweep(backward: bool) -> Any:
     direction's branches fold away in each)."""
 
     @nb.njit(cache=True)
-    def sweep(occ, occ3, closed, climb_tan, p, skip, table, seen, queue, tick0):
-        return _sweep(occ, occ3, closed, climb_tan, p, skip, table, seen, queue, tick0, backward)
+    def sweep(rule, p, skip, table, seen, queue, tick0):
+        return _sweep(rule, p, skip, table, seen, queue, tick0, backward)
 
     return sweep
 
@@ -559,10 +544,7 @@ def chain_of(prev: NDArray[np.int64]) -> NDArray[np.int64]:
 
 @nb.njit(cache=True)
 def _prune_optimal(
-    occ: NDArray[np.bool_],
-    occ3: NDArray[np.bool_],
-    closed: bool,
-    climb_tan: float,
+    rule: MotionRule,
     p: NDArray[np.float64],
 ) -> NDArray[np.int64]:
     """Shortest polyline through the path's own nodes in their visibility graph (DP)."""
@@ -579,7 +561,7 @@ def _prune_optimal(
             # prune: a lower bound no better than the best known needs no segment check
             if dist[i] + dij >= dist[j] - 1e-12:
                 continue
-            if _free(occ, occ3, closed, climb_tan, p, i, j):
+            if _free(rule, p, i, j):
                 dist[j] = dist[i] + dij
                 prev[j] = i
     return chain_of(prev)
@@ -660,31 +642,23 @@ def prune_turning_points(
         )
     if p.shape[0] <= 2 or method == "none":
         return p.copy()
-    if ch.dim == 2:
-        occ, occ3, climb = ch.occupancy, _NO_OCC3, math.inf
-    else:
-        occ, occ3, climb = _NO_OCC2, ch.occupancy, float(cast(VoxelChecker, ch).climb_tan)
+    rule = motion_rule(ch)
+    if ch.dim == 3:
         skip = False
-    closed = ch.closed
     if method == "classic":
         c = np.ascontiguousarray(p[corner_points(p)])
-        return c[_prune_classic(occ, occ3, closed, climb, c)]
+        return c[_prune_classic(rule, c)]
     if method == "optimal":
-        q = p[_prune_optimal(occ, occ3, closed, climb, p)]
+        q = p[_prune_optimal(rule, p)]
         return q[corner_points(q)]  # equal-length chains may keep collinear nodes
     state = _seen_state()
-    keep, state[1] = _prune_paper(
-        occ, occ3, closed, climb, p, skip, state[0], state[1], int(max_iterations), TURN_EPS
-    )
+    keep, state[1] = _prune_paper(rule, p, skip, state[0], state[1], int(max_iterations), TURN_EPS)
     return p[keep]
 
 
 @nb.njit(cache=True)
 def _prune_paper(
-    occ: NDArray[np.bool_],
-    occ3: NDArray[np.bool_],
-    closed: bool,
-    climb_tan: float,
+    rule: MotionRule,
     p: NDArray[np.float64],
     skip: bool,
     seen: NDArray[np.int64],
@@ -705,10 +679,10 @@ def _prune_paper(
         # a few nodes are walked faster than regions are grown or shadows cast
         fast = skip and q.shape[0] > _FEW
         if fast:
-            t, ok = _index_path(q, occ.shape[1], occ.shape[0])
+            t, ok = _index_path(q, rule[0].shape[1], rule[0].shape[0])
             if ok:
                 table, sn, qq = t, seen, queue
-        sweep_args = (occ, occ3, closed, climb_tan, q, fast, table, sn, qq, tick)
+        sweep_args = (rule, q, fast, table, sn, qq, tick)
         if it % 2 == 0:
             keep, tick = _sweep_backward(*sweep_args)
         else:
@@ -739,7 +713,3 @@ def _seen_state() -> list[Any]:
     if state is None:
         state = _LOCAL.seen = [np.full(4 * _REGION_BUDGET, -1, np.int64), 0]
     return cast(list[Any], state)
-
-
-_NO_OCC2 = np.zeros((1, 1), np.bool_)
-_NO_OCC3 = np.zeros((1, 1, 1), np.bool_)
