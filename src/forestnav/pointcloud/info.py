@@ -443,17 +443,7 @@ def cloud_info(
     if cloud.classification is not None:
         codes, counts = np.unique(cloud.classification, return_counts=True)
         classes = {int(c): int(k) for c, k in zip(codes, counts, strict=True)}
-    cfg = IngestConfig()
-    ground = ground_model(
-        cloud,
-        method="auto",
-        cell_m=cfg.ground_cell_m,
-        percentile=cfg.ground_percentile,
-        rank=cfg.ground_rank,
-        window_m=cfg.ground_window_m,
-        tolerance_m=cfg.ground_tolerance_m,
-        wide_tolerance_m=cfg.ground_wide_tolerance_m,
-    )
+    ground = ground_model(cloud, method="auto", **IngestConfig().ground_options())
     # auto always builds a ground (classified or estimated); z itself were the heights otherwise
     heights = cloud.xyz[:, 2] if ground is None else ground.height_of(cloud.xyz)
     if band_m is None:

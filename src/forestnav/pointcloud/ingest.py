@@ -248,6 +248,17 @@ ground_wide_tolerance_m
         if int(self.closing_cells) < 0:
             raise InvalidParameterError(f"closing must be >= 0 cells, got {self.closing_cells}")
 
+    def ground_options(self) -> dict[str, Any]:
+        """The DTM parameters as :func:`~forestnav.pointcloud.ground.ground_model` takes them."""
+        return {
+            "cell_m": self.ground_cell_m,
+            "percentile": self.ground_percentile,
+            "rank": self.ground_rank,
+            "window_m": self.ground_window_m,
+            "tolerance_m": self.ground_tolerance_m,
+            "wide_tolerance_m": self.ground_wide_tolerance_m,
+        }
+
 
 @dataclass(frozen=True)
 class StageReport:
@@ -502,16 +513,7 @@ def _ground(state: IngestState) -> tuple[IngestState, StageNote]:
     """The DTM of ``config.ground``."""
     cfg = state.config
     cloud: PointCloud = state.need("cloud")
-    ground = ground_model(
-        cloud,
-        method=cfg.ground,
-        cell_m=cfg.ground_cell_m,
-        percentile=cfg.ground_percentile,
-        rank=cfg.ground_rank,
-        window_m=cfg.ground_window_m,
-        tolerance_m=cfg.ground_tolerance_m,
-        wide_tolerance_m=cfg.ground_wide_tolerance_m,
-    )
+    ground = ground_model(cloud, method=cfg.ground, **cfg.ground_options())
     if ground is None:
         check = NormalisedCheck(True, math.nan, math.nan, math.nan, 0, declared=True)
         detail = "none: z is height above ground"
