@@ -132,7 +132,8 @@ def run_row(
     base: dict[str, Any] | None = None,
     optimal_cost: float | None = None,
 ) -> tuple[dict[str, Any], PlanResult]:
-    """Run a planner (``repeats`` times; the median time is kept) and measure the result.
+    """Run a planner (``repeats`` timed times after one untimed call; the median time is
+    kept) and measure the result.
 
     Every successful path is re-checked densely against the grid (on the map
     inflated by the planner's ``clearance_m``); a failure of that check is a
@@ -142,8 +143,12 @@ def run_row(
     times: list[float] = []
     search: list[float] = []
     result: PlanResult | None = None
-    for _ in range(max(1, repeats)):
+    # one untimed call first, as a 3D row has (execute3d): it prepares the search on the
+    # map's checker and brings the planner's code in, so every timed call is warm
+    for k in range(max(1, repeats) + 1):
         result = run_planner(problem, planner, **params)
+        if k == 0:
+            continue
         times.append(result.stats.time_s)
         search.append(result.stats.stage_times.get("search", result.stats.time_s))
     assert result is not None
