@@ -483,3 +483,34 @@ def test_ctrl_c_is_one_line_exit_130_and_closes_the_cluster(tmp_path, procs):
     finally:
         db.close()
     assert n >= 6 and ok == n
+
+
+def test_a_cluster_closed_on_an_interrupt_logs_nothing_and_restores_the_levels():
+    """While an interrupted campaign tears its cluster down, Dask's loggers are muted (the
+    command line says "interrupted" in one line); their levels come back afterwards."""
+    import logging
+
+    from forestnav.batch.dask_engine import _silenced
+
+    seen: list[str] = []
+
+    class Keep(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            seen.append(record.getMessage())
+
+    lg = logging.getLogger("distributed.test-silenced")
+    parent = logging.getLogger("distributed")
+    before = parent.level
+    keep = Keep()
+    lg.addHandler(keep)
+    try:
+        with _silenced("distributed"):
+            lg.error("a worker was lost")
+            lg.critical("the comm closed")
+        assert seen == [] and parent.level == before
+        parent.setLevel(logging.ERROR)
+        lg.error("after")
+        assert seen == ["after"]
+    finally:
+        lg.removeHandler(keep)
+        parent.setLevel(before)

@@ -80,7 +80,24 @@ def quiet_logs() -> None:
 
     for name in ("distributed", "dask"):
         logging.getLogger(name).setLevel(logging.ERROR)
-    dask.config.set({_QUIET_WORKERS: "error"})
+    # the workers' own errors: a task's error reaches the client through its future (and
+    # the store's row); what a worker logs while an interrupted cluster closes under it is
+    # noise on the terminal
+    dask.config.set({_QUIET_WORKERS: "critical"})
+
+
+@contextmanager
+def _silenced(*names: str) -> Iterator[None]:
+    """The loggers ``names`` mute for the block (their levels restored afterwards)."""
+    loggers = [logging.getLogger(n) for n in names]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.CRITICAL + 1)
+    try:
+        yield
+    finally:
+        for lg, level in zip(loggers, levels, strict=True):
+            lg.setLevel(level)
 
 
 def connect_timeout(timeout_s: float | None = None) -> float:
@@ -336,4 +353,11 @@ class DaskExecutor:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        self.close()
+        if typ is None:
+            self.close()
+            return
+        # an interrupted (or failed) campaign: what Dask logs while the cluster is torn
+        # down mid-task (comms closed, workers lost) is not news; the caller reports the
+        # interruption or the error itself, in one line
+        with _silenced("distributed", "tornado", "asyncio"):
+            self.close()
