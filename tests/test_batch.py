@@ -754,3 +754,22 @@ def test_chunk_rule_bounds(n, workers):
         assert -(-n // c) <= target
     if c > 1:
         assert -(-n // (c - 1)) > target
+
+
+def test_a_row_is_timed_warm_over_its_repeats():
+    """One untimed call, then ``repeats`` timed ones whose medians the row keeps."""
+    import numpy as np
+
+    from forestnav import GridMap, plan
+    from forestnav.batch.rows import timed
+
+    grid = GridMap(np.zeros((6, 6), bool))
+    calls = []
+
+    def call():
+        calls.append(1)
+        return plan(grid, (0, 0), (5, 5), "astar")
+
+    result, time_s, search_s = timed(call, 3)
+    assert len(calls) == 4 and result.ok
+    assert 0 < search_s <= time_s

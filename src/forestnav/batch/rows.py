@@ -11,7 +11,7 @@ import json
 import math
 import os
 import statistics
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 from forestnav.collision import GridChecker
@@ -121,6 +121,20 @@ def read_rows(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
         ]
 
 
+def timed(call: Callable[[], PlanResult], repeats: int) -> tuple[PlanResult, float, float]:
+    """``call``'s last result and the medians of its total and search times over
+    ``repeats`` timed calls, after one untimed call that prepares the search on the
+    map's checker and brings the planner's code in (every timed call is warm)."""
+    times: list[float] = []
+    search: list[float] = []
+    result = call()
+    for _ in range(max(1, repeats)):
+        result = call()
+        times.append(result.stats.time_s)
+        search.append(result.stats.stage_times.get("search", result.stats.time_s))
+    return result, statistics.median(times), statistics.median(search)
+
+
 def run_row(
     grid: GridMap,
     start: tuple[int, int],
@@ -140,18 +154,7 @@ def run_row(
     ``collision`` in the row, which the reports count.
     """
     problem = PlanningProblem(grid, start, goal)
-    times: list[float] = []
-    search: list[float] = []
-    result: PlanResult | None = None
-    # one untimed call first, as a 3D row has (execute3d): it prepares the search on the
-    # map's checker and brings the planner's code in, so every timed call is warm
-    for k in range(max(1, repeats) + 1):
-        result = run_planner(problem, planner, **params)
-        if k == 0:
-            continue
-        times.append(result.stats.time_s)
-        search.append(result.stats.stage_times.get("search", result.stats.time_s))
-    assert result is not None
+    result, time_s, search_s = timed(lambda: run_planner(problem, planner, **params), repeats)
     row: dict[str, Any] = dict(base or {})
     row.update(
         planner=planner,
@@ -161,8 +164,8 @@ def run_row(
         goal_y=goal[1],
         status=result.status.value,
         success=result.ok,
-        time_s=statistics.median(times),
-        search_time_s=statistics.median(search),
+        time_s=time_s,
+        search_time_s=search_s,
         nodes=result.stats.expanded,
         generated=result.stats.generated,
         # the resolved configuration the planner ran with, not just what was passed

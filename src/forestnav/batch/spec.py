@@ -21,7 +21,6 @@ import hashlib
 import json
 import math
 import os
-import statistics
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -30,7 +29,7 @@ from typing import Any, cast
 import numpy as np
 
 from forestnav import __version__
-from forestnav.batch.rows import format_row, run_row
+from forestnav.batch.rows import format_row, run_row, timed
 from forestnav.collision.voxel import VoxelChecker
 from forestnav.errors import InvalidParameterError, MapFormatError
 from forestnav.fileio import jsonable
@@ -401,20 +400,11 @@ def execute3d(spec: RunSpec) -> tuple[dict[str, Any], PlanResult]:
     s = tuple(int(v) for v in spec.start)
     g = tuple(int(v) for v in spec.goal)
     z = s[2]
-    times, search = [], []
-    result: PlanResult | None = None
     grid = None if variant == "3d" else grid_of(vm, variant, z, clearance)
-    # one untimed call first: it builds the checker and loads (or compiles) the kernels
-    for k in range(max(1, spec.repeats) + 1):
-        if grid is None:
-            result = run_planner(PlanningProblem(vm, s, g), spec.planner, **params)
-        else:
-            result = run_planner(PlanningProblem(grid, s[:2], g[:2]), spec.planner, **params)
-        if k == 0:
-            continue
-        times.append(result.stats.time_s)
-        search.append(result.stats.stage_times.get("search", result.stats.time_s))
-    assert result is not None
+    problem = PlanningProblem(vm, s, g) if grid is None else PlanningProblem(grid, s[:2], g[:2])
+    result, time_s, search_s = timed(
+        lambda: run_planner(problem, spec.planner, **params), spec.repeats
+    )
     row: dict[str, Any] = {
         "experiment": spec.experiment,
         **labels,
@@ -424,8 +414,8 @@ def execute3d(spec: RunSpec) -> tuple[dict[str, Any], PlanResult]:
         "goal_x": g[0], "goal_y": g[1], "goal_z": g[2],
         "status": result.status.value,
         "success": result.ok,
-        "time_s": statistics.median(times),
-        "search_time_s": statistics.median(search),
+        "time_s": time_s,
+        "search_time_s": search_s,
         "nodes": result.stats.expanded,
         "generated": result.stats.generated,
         "climb_limit_deg": float(result.params.get("max_climb_deg", 0.0)),
