@@ -22,7 +22,7 @@ from forestnav.planning.problem import PlanningProblem
 from forestnav.planning.result import PlanResult
 from forestnav.registry import run_planner
 
-__all__ = ["COLUMNS", "OUTCOME", "format_row", "read_rows", "run_row", "write_rows"]
+__all__ = ["COLUMNS", "OUTCOME", "format_row", "read_rows", "run_row", "timed", "write_rows"]
 
 #: the columns of a run's outcome, in every experiment's CSV (2D and 3D), in this order
 OUTCOME: dict[str, type] = {

@@ -466,11 +466,11 @@ def evaluate(policy, pp, ng, cost, cx, cy, dxi, dyi, gx, gy, ang, ga):
     unsigned difference, in ``[0, pi]``. The branch taken is the same for a
     whole search, so it is perfectly predicted (and folds away in an entry).
     """
-    ax = float(abs(cx + dxi - gx))
-    ay = float(abs(cy + dyi - gy))
+    iax = abs(cx + dxi - gx)
+    iay = abs(cy + dyi - gy)
+    ax = float(iax)
+    ay = float(iay)
     if policy == P_IMPROVED:
-        iax = abs(cx + dxi - gx)
-        iay = abs(cy + dyi - gy)
         near = iax <= ATAN_REACH and iay <= ATAN_REACH
         d = EUCLID_TABLE[iay, iax] if near else math.sqrt(ax * ax + ay * ay)
         hd = d if pp.h_kind == H_EUCLIDEAN else hdist(pp.h_kind, ax, ay)

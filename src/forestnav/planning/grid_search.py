@@ -30,7 +30,7 @@ from typing import Any, Literal, NamedTuple, cast
 import numpy as np
 
 import forestnav.planning._kernel as K
-from forestnav.collision.protocol import Checker
+from forestnav.collision.protocol import Checker, motion_rule
 from forestnav.config import param
 from forestnav.errors import InvalidParameterError
 from forestnav.limits import check_planner_memory
@@ -261,9 +261,6 @@ _COST4 = K._COST.copy()
 _COST4[4:] = np.inf  # 4-connectivity: no diagonal moves
 _PLAIN = K.PolicyParams()  # the plain policies' parameters: heuristic weight 1
 _NO_RECORD = np.empty(0, np.int32)
-#: Theta*'s placeholder occupancy of the other dimension
-_NO_OCC2 = np.zeros((1, 1), np.bool_)
-_NO_OCC3 = np.zeros((1, 1, 1), np.bool_)
 
 _STATUS = {
     K.ST_SUCCESS: Status.SUCCESS,
@@ -724,8 +721,7 @@ def plan_theta_star(problem: PlanningProblem, config: ThetaStarConfig | None = N
     # g (8 B, the workspace's), parents and touched cells (4 B each), closed flags (1 B),
     # heap entries (12 B, grows with the open list)
     _memory(problem, fr, 29, name)
-    climb_tan = float(getattr(ch, "climb_tan", math.inf))
-    occ2, occ3 = (ch.occupancy, _NO_OCC3) if fr.ndim == 2 else (_NO_OCC2, ch.occupancy)
+    occ2, occ3, _, climb_tan = motion_rule(ch)  # its corner rule is the checker's own flag
     with workspace(ch) as ws, time_budget(cfg.max_time_s) as stop:
         out = K.theta_star_entry(fr.ndim)(
             occ2, occ3, climb_tan, ws.g, fr.sy, fr.sz, fr.node(problem.start),

@@ -36,12 +36,10 @@ from forestnav.geometry import (
     TURN_EPS,
     _corners,
     _dedupe,
-    dedupe,
     point_segment_distance,
 )
 from forestnav.maps.grid import GridMap
 from forestnav.maps.voxel import VoxelMap
-from forestnav.postprocess.pruning import corner_points
 
 __all__ = ["MAX_SAMPLE_TURN", "SmoothResult", "smooth_bspline"]
 
@@ -436,20 +434,27 @@ def _smooth(ndim, p, radii, rule, spacing, max_turn, max_iterations, tolerance):
     return p.copy(), p.copy(), rad, max_iterations, True
 
 
-@nb.njit(cache=True, inline="always")
-def _from_path(ndim, path, radius, start_r, rule, spacing, max_turn, max_iterations, tolerance,
-               repeat_tol, turn_eps):  # fmt: skip
-    """:func:`_smooth` of a raw path, with the preparation compiled in: repeated points
-    dropped (``repeat_tol``), collinear vertices dropped (``turn_eps``), and each
-    corner's radius ``min(start_r[i] or radius, 0.45 x its shorter segment)``
-    (``start_r`` empty: ``radius`` everywhere). Returns ``(corners, curve,
-    control_points, radii, iterations, fallback)``."""
+@nb.njit(cache=True)
+def _polyline(path: NDArray[np.float64], repeat_tol: float, turn_eps: float) -> NDArray[np.float64]:
+    """The corners the smoother builds on: repeated points (``repeat_tol``), then
+    collinear vertices (``turn_eps``) dropped."""
     p = _dedupe(path, repeat_tol) if path.shape[0] >= 2 else path.copy()
     if p.shape[0] >= 3:
         p = p[_corners(p, turn_eps)]
+    return p
+
+
+@nb.njit(cache=True, inline="always")
+def _from_path(ndim, path, radius, start_r, rule, spacing, max_turn, max_iterations, tolerance,
+               repeat_tol, turn_eps):  # fmt: skip
+    """:func:`_smooth` of a raw path, with the preparation compiled in: its
+    :func:`_polyline`, and each corner's radius ``min(start_r[i] or radius, 0.45 x its
+    shorter segment)`` (``start_r`` empty: ``radius`` everywhere). Returns ``(curve,
+    control_points, radii, iterations, fallback)``."""
+    p = _polyline(path, repeat_tol, turn_eps)
     n = p.shape[0]
     if n < 3:  # no corner: the curve is the straight segment (or the point)
-        return p, p.copy(), p.copy(), np.zeros(0), 0, False
+        return p, p.copy(), np.zeros(0), 0, False
     radii = np.empty(n - 2)
     for i in range(n - 2):
         a = _norm(ndim, p[i + 1, 0] - p[i, 0], p[i + 1, 1] - p[i, 1],
@@ -458,10 +463,7 @@ def _from_path(ndim, path, radius, start_r, rule, spacing, max_turn, max_iterati
                   _z(ndim, p, i + 2) - _z(ndim, p, i + 1))  # fmt: skip
         r = start_r[i] if start_r.shape[0] == n - 2 else radius
         radii[i] = min(r, 0.45 * min(a, b))
-    curve, ctrl, used, it, fallback = _smooth(
-        ndim, p, radii, rule, spacing, max_turn, max_iterations, tolerance
-    )
-    return p, curve, ctrl, used, it, fallback
+    return _smooth(ndim, p, radii, rule, spacing, max_turn, max_iterations, tolerance)
 
 
 def _make_kernels(ndim: int) -> tuple[Callable[..., Any], Callable[..., Any]]:
@@ -580,10 +582,10 @@ def smooth_bspline(
         raw = np.ascontiguousarray(raw)
     start_r = _NO_RADII
     if adaptive:
-        p = _polyline(raw)
+        p = _polyline(raw, REPEAT_TOL, TURN_EPS)
         if p.shape[0] >= 3:
             start_r = np.maximum(radius, np.minimum(max_radius, _room(ch, p[1:-1], max_radius)))
-    _, curve, ctrl, used, iterations, fallback = _KERNELS[ch.dim][1](
+    curve, ctrl, used, iterations, fallback = _KERNELS[ch.dim][1](
         raw, float(radius), start_r, motion_rule(ch), float(spacing), MAX_SAMPLE_TURN,
         int(max_iterations), float(tolerance), REPEAT_TOL, TURN_EPS,
     )  # fmt: skip
@@ -597,12 +599,6 @@ def smooth_bspline(
         fallback=True,
         notes=["no valid B-spline found (collision or climb limit); returned the pruned polyline"],
     )
-
-
-def _polyline(path: NDArray[np.float64]) -> NDArray[np.float64]:
-    """The corners of ``path`` that the smoother builds on (repeats, collinear vertices dropped)."""
-    p = dedupe(path)
-    return p[corner_points(p)] if p.shape[0] >= 3 else p
 
 
 def _room(ch: Checker, corners: NDArray[np.float64], max_radius: float) -> NDArray[np.float64]:
