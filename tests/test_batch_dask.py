@@ -514,3 +514,29 @@ def test_a_cluster_closed_on_an_interrupt_logs_nothing_and_restores_the_levels()
     finally:
         lg.removeHandler(keep)
         parent.setLevel(before)
+
+
+def test_an_interrupted_run_mutes_dask_before_it_cancels_and_until_the_cluster_closes(tmp_path):
+    """The tasks an interrupted run cancels make the scheduler and the client's gathering
+    thread log errors from their own threads ("Couldn't gather keys"), before the ``with``
+    block's exit is reached: the run mutes Dask's loggers first, and close() restores them."""
+    import logging
+
+    from forestnav.batch.engine import make_chunks
+
+    campaign = load_campaign(campaign_spec(tmp_path, arena_lines=10, pairs=40))
+    parent = logging.getLogger("distributed")
+    before = parent.level
+    ex = DaskExecutor(1)
+    with ex:
+        gen = ex.run(make_chunks(campaign.runs, 2), campaign.maps)
+        next(gen)
+        assert parent.level == before  # a running campaign's errors still reach the log
+        with pytest.raises(KeyboardInterrupt):
+            gen.throw(KeyboardInterrupt)
+        assert ex.client is not None and parent.level > logging.CRITICAL
+    assert ex.client is None and parent.level == before
+    # a run that finishes mutes nothing
+    with DaskExecutor(1) as ex2:
+        assert len(list(ex2.run(make_chunks(campaign.runs[:4], 2), campaign.maps))) == 2
+        assert parent.level == before

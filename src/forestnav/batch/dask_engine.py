@@ -29,7 +29,7 @@ import os
 import signal
 import uuid
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from multiprocessing import resource_tracker
 from types import TracebackType
 from typing import Any, TypeVar
@@ -241,6 +241,7 @@ class DaskExecutor:
         self.timeout_s = timeout_s
         self._cluster: Any = None
         self.client: Any = None
+        self._quiet: ExitStack | None = None  # Dask's loggers muted until close()
 
     def __enter__(self) -> DaskExecutor:
         return self
@@ -322,6 +323,7 @@ class DaskExecutor:
             ): chunk
             for chunk in chunks
         }
+        finished = False
         try:
             for fut, result in as_completed(futures, with_results=True, raise_errors=False):
                 chunk = futures.pop(fut)
@@ -332,20 +334,40 @@ class DaskExecutor:
                 else:
                     yield chunk, result
                 fut.release()
+            finished = True
         finally:
-            for fut in futures:
-                fut.cancel()
-            for fut in map_futures.values():
-                fut.release()
+            if self.client is not None:  # not yet closed under a later finalisation
+                if not finished:
+                    # interrupted (Ctrl-C, a failing caller): the scheduler and the client's
+                    # gathering thread log the keys cancelled here as errors, from other
+                    # threads and until the cluster is closed
+                    self._mute()
+                for fut in futures:
+                    fut.cancel()
+                for fut in map_futures.values():
+                    fut.release()
+
+    def _mute(self) -> None:
+        if self._quiet is None:
+            self._quiet = ExitStack()
+            self._quiet.enter_context(_silenced("distributed", "tornado", "asyncio"))
 
     def close(self) -> None:
-        """Close the client and the local cluster (if this executor started one)."""
-        if self.client is not None:
-            self.client.close()
-            self.client = None
-        if self._cluster is not None:
-            self._cluster.close()
-            self._cluster = None
+        """Close the client and the local cluster (if this executor started one).
+
+        Loggers muted by an interrupted :meth:`run` get their levels back afterwards.
+        """
+        try:
+            if self.client is not None:
+                self.client.close()
+                self.client = None
+            if self._cluster is not None:
+                self._cluster.close()
+                self._cluster = None
+        finally:
+            if self._quiet is not None:
+                self._quiet.close()
+                self._quiet = None
 
     def __exit__(
         self,
@@ -359,5 +381,5 @@ class DaskExecutor:
         # an interrupted (or failed) campaign: what Dask logs while the cluster is torn
         # down mid-task (comms closed, workers lost) is not news; the caller reports the
         # interruption or the error itself, in one line
-        with _silenced("distributed", "tornado", "asyncio"):
-            self.close()
+        self._mute()
+        self.close()
