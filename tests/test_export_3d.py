@@ -397,12 +397,23 @@ def test_an_octomap_in_its_own_frame_makes_no_mission(capsys, tmp_path: Path) ->
 
 
 # ------------------------------------------- the vehicle, the vertical margin, corners
-def test_a_3d_mission_keeps_the_vertical_margin_and_the_vehicle() -> None:
+def test_a_3d_mission_keeps_the_vertical_margin_and_the_vehicle(monkeypatch) -> None:
     vm = vmap_with(plane)  # layers 0.5..4.5 m: centres 0.75..4.25 m
     ch = VoxelChecker.for_map(vm, 0.55)
     low = np.array([[2, 5, 0], [37, 5, 0]], float)  # layer 0: its voxels reach 0.5 m
+    legs: list[int] = []
+    samples = verify._leg_samples
+
+    def counted(*args):
+        legs.append(1)
+        return samples(*args)
+
+    monkeypatch.setattr(verify, "_leg_samples", counted)
     with pytest.raises(ForestnavError, match="vertical margin"):
         m3.build_mission(ch, low, ExportOptions())
+    # a leg whose plan itself leaves the band is not cut (no cut can clear it): refused
+    # at once, not after the item budget's worth of cuts (41k sampled pieces, 14 s)
+    assert len(legs) <= 4, len(legs)
     mid = np.array([[2, 5, 3], [20, 5, 4], [37, 3, 3]], float)
     mission = m3.build_mission(ch, mid, ExportOptions())
     assert mission.summary["corners"]["autopilot"] == "px4"

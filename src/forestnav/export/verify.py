@@ -967,7 +967,8 @@ def split_for_ground(
     its chord by more than :data:`GROUND_TOLERANCE_VOXELS` is split
     (:meth:`~forestnav.export.altitude.VerticalBound.split`); then every leg
     whose flight :func:`verify_flight3d` would refuse is split where it fails,
-    until it passes or is shorter than a thousandth of a voxel. All cuts lie on
+    until it passes, is shorter than a thousandth of a voxel, or fails where its
+    plan is itself blocked (which no cut can clear). All cuts lie on
     the planned legs (checked free), so the track and the planned heights do not change.
     """
     vmap = checker.grid
@@ -998,7 +999,13 @@ def split_for_ground(
             if np.isfinite(flown).all():
                 hit = _first_blocked(checker.occupancy, _to_voxels(vmap, s, e, t, flown))[0]
             short = float(np.hypot(*(e[:2] - s[:2]))) < _MIN_SPLIT_VOXELS
-            if hit < 0 or short or added >= budget or t.size < 2:
+            if (
+                hit < 0
+                or short
+                or added >= budget
+                or t.size < 2
+                or _plan_blocked(checker, s, e, t, hit)
+            ):
                 out.append(e[None, :])
                 continue
             u = 0.5 * (t[hit] + t[min(hit + 1, t.size - 1)])
@@ -1010,6 +1017,22 @@ def split_for_ground(
             stack.append((s, p))
         split += int(added > before)
     return np.concatenate(out), split, added
+
+
+def _plan_blocked(
+    checker: VoxelChecker,
+    s: NDArray[np.float64],
+    e: NDArray[np.float64],
+    t: NDArray[np.float64],
+    hit: int,
+) -> bool:
+    """Whether the planned leg ``s -> e`` is itself blocked where its flight is (the
+    piece ``hit`` of its samples ``t``): cuts there bring the flight onto the plan, so
+    no cut can clear it, and the verification refuses the leg as it is (at once,
+    instead of after the item budget's worth of cuts)."""
+    u = t[[hit, min(hit + 1, t.size - 1)]]
+    planned = np.ascontiguousarray(s + u[:, None] * (e - s))
+    return bool(_first_blocked(checker.occupancy, planned)[0] >= 0)
 
 
 def corner_ok3d(checker: VoxelChecker, mode: AltitudeMode, pts: NDArray[np.float64]) -> Any:
