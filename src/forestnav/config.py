@@ -170,13 +170,16 @@ class BaseConfig:
             _check_range(info, v)
 
     def as_dict(self) -> dict[str, Any]:
-        """The fields as a new dict (cached per configuration: configs are frozen)."""
-        return dict(_as_dict(self))
+        """The fields as a new dict (computed once per configuration: configs are frozen).
 
-
-@functools.lru_cache(maxsize=512)
-def _as_dict(cfg: BaseConfig) -> dict[str, Any]:
-    return dataclasses.asdict(cfg)
+        Kept in the instance's own ``__dict__`` (not a field: equality, hashing
+        and ``dataclasses.replace`` ignore it), so that a plan's call costs no
+        hash of the configuration.
+        """
+        memo = self.__dict__.get("_fields")
+        if memo is None:
+            memo = self.__dict__["_fields"] = dataclasses.asdict(self)
+        return dict(memo)
 
 
 def _convert(name: str, typ: Any, value: Any) -> Any:

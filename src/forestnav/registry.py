@@ -179,7 +179,9 @@ class PlannerSpec:
 
         Configs are frozen, so the split of hashable parameters is cached.
         """
-        params = dict(params or {})
+        if not params:  # the common case: the defaults
+            return _cached_configs(self, (), kind)
+        params = dict(params)
         try:
             key = tuple(sorted(params.items()))
             hash(key)
@@ -376,7 +378,7 @@ def _problem_of(
     search, validity, post = spec.configs(params, kind)
     if isinstance(grid, GridChecker | VoxelChecker):
         fields = VOXEL_VALIDITY_FIELDS if kind == "voxel" else VALIDITY_FIELDS
-        if fields & set(params):
+        if params and fields & params.keys():
             raise InvalidParameterError(
                 "give the validity parameters either to the checker or to plan(), not both",
                 field="clearance_m",

@@ -37,7 +37,13 @@ from forestnav.limits import check_planner_memory
 from forestnav.planning.budget import time_budget
 from forestnav.planning.config import PlannerConfig
 from forestnav.planning.problem import PlanningProblem, Status
-from forestnav.planning.result import PlanResult, SearchStats, precheck, resolved_params_of
+from forestnav.planning.result import (
+    PlanResult,
+    SearchStats,
+    precheck,
+    resolved_params_of,
+    searched,
+)
 from forestnav.planning.workspace import workspace
 
 __all__ = [
@@ -366,10 +372,9 @@ def _result(
         stats = SearchStats(int(expanded), int(generated), int(expanded), time.perf_counter() - t0)
         return PlanResult.failure(problem, name, status, stats, params)
     path, world = _path(fr, nodes, problem.grid)
-    t = time.perf_counter() - t0
     c = float(cost) if math.isfinite(cost) else math.inf
-    stats = SearchStats(int(expanded), int(generated), int(expanded), t, c, {"search": t})
-    return PlanResult(Status.SUCCESS, name, path, world, stats, params)
+    return searched(name, path, world, int(expanded), int(generated),
+                    time.perf_counter() - t0, c, params)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -703,8 +708,8 @@ def plan_many_searches(
                 )
                 continue
             path, world = _path(fr, flat[offsets[k] : offsets[k + 1]], checker.grid)
-            stats = SearchStats(e, g, e, share, float(costs[k]), {"search": share})
-            results[i] = PlanResult(Status.SUCCESS, setup.name, path, world, stats, dict(params))
+            results[i] = searched(setup.name, path, world, e, g, share, float(costs[k]),
+                                  dict(params))  # fmt: skip
     return [r for r in results if r is not None]
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -93,6 +93,9 @@ def _cell(value: ArrayLike, name: str, dim: int) -> tuple[int, ...]:
 
 _COUNT = {2: "two", 3: "three"}
 
+#: the checker classes themselves (a subclass takes the general path)
+_CHECKERS = frozenset({GridChecker, VoxelChecker})
+
 
 def endpoint_status(start: CellState, goal: CellState) -> Status | None:
     """The status of a query whose start and goal cells (or voxels) are in these states.
@@ -159,6 +162,13 @@ class PlanningProblem:
         **validity: Any,
     ) -> None:
         checker: Checker
+        if not validity and type(grid) in _CHECKERS:  # the common case: plan() on a checker
+            d = self.__dict__  # (frozen: the fields are set once, here)
+            d["checker"] = grid
+            dim = cast(Checker, grid).dim
+            d["start"] = _cell(start, "start", dim)
+            d["goal"] = _cell(goal, "goal", dim)
+            return
         if isinstance(grid, GridChecker | VoxelChecker):
             if any(v for v in validity.values()):
                 raise ProblemError("give the validity settings to the checker or here, not both")

@@ -12,7 +12,14 @@ from numpy.typing import ArrayLike, NDArray
 from forestnav.config import BaseConfig
 from forestnav.planning.problem import PlanningProblem, Status
 
-__all__ = ["PlanResult", "SearchStats", "precheck", "resolved_params", "resolved_params_of"]
+__all__ = [
+    "PlanResult",
+    "SearchStats",
+    "precheck",
+    "resolved_params",
+    "resolved_params_of",
+    "searched",
+]
 
 
 @dataclass(frozen=True)
@@ -99,6 +106,44 @@ class PlanResult:
         """A successful result; ``path_world`` from the map's frame."""
         p = np.asarray(path, dtype=np.float64).reshape(-1, problem.dim)
         return cls(Status.SUCCESS, planner, p, problem.to_world(p), stats, dict(params or {}))
+
+
+def searched(
+    planner: str,
+    path: NDArray[np.float64],
+    world: NDArray[np.float64],
+    expanded: int,
+    generated: int,
+    time_s: float,
+    cost: float,
+    params: dict[str, Any],
+) -> PlanResult:
+    """The successful result of a search, as ``PlanResult(Status.SUCCESS, planner, path,
+    world, SearchStats(expanded, generated, expanded, time_s, cost, {"search": time_s}),
+    params)`` builds it, without the frozen classes' per-field ``__setattr__`` (a
+    search's result is made once per query: this is a fifth of ``plan()``'s Python)."""
+    stats = object.__new__(SearchStats)
+    stats.__dict__.update(
+        expanded=expanded,
+        generated=generated,
+        iterations=expanded,
+        time_s=time_s,
+        cost=cost,
+        stage_times={"search": time_s},
+    )
+    res = object.__new__(PlanResult)
+    res.__dict__.update(
+        status=Status.SUCCESS,
+        planner=planner,
+        path=path,
+        path_world=world,
+        stats=stats,
+        params=params,
+        stages={},
+        flags={},
+        message="",
+    )
+    return res
 
 
 def resolved_params(planner: str, config: BaseConfig, problem: PlanningProblem) -> dict[str, Any]:
