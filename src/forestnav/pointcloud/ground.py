@@ -19,7 +19,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -515,15 +515,7 @@ def estimate_ground(
 
 
 def ground_model(
-    cloud: PointCloud,
-    *,
-    method: GroundMethod,
-    cell_m: float,
-    percentile: float,
-    rank: int,
-    window_m: float,
-    tolerance_m: float,
-    wide_tolerance_m: float,
+    cloud: PointCloud, *, method: GroundMethod, cell_m: float, **estimate: Any
 ) -> GroundModel | None:
     """The DTM that ``method`` asks for (``None`` for ``"none"``).
 
@@ -536,43 +528,30 @@ def ground_model(
         points of class 2 or 9, else :func:`estimate_ground`; ``"classified"`` and
         ``"estimate"`` force one of them; ``"none"``: z already is the height
         above ground (a normalised cloud) and no DTM is built.
-    cell_m, percentile, rank, window_m, tolerance_m, wide_tolerance_m
-        DTM parameters, see :func:`estimate_ground` (only ``cell_m`` is used for
-        classified ground).
+    cell_m
+        The DTM's cell, metres.
+    estimate
+        The other keyword parameters of :func:`estimate_ground` (``percentile``,
+        ``rank``, ``window_m``, ``tolerance_m``, ``wide_tolerance_m``; classified
+        ground uses none of them).
     """
     if method == "none":
         return None
     if method == "classified" or (method == "auto" and has_ground_class(cloud)):
         return ground_from_classified(cloud, cell_m=cell_m)
     if method in ("auto", "estimate"):
-        return estimate_ground(
-            cloud,
-            cell_m=cell_m,
-            percentile=percentile,
-            rank=rank,
-            window_m=window_m,
-            tolerance_m=tolerance_m,
-            wide_tolerance_m=wide_tolerance_m,
-        )
+        return estimate_ground(cloud, cell_m=cell_m, **estimate)
     raise InvalidParameterError(
         f"ground method must be auto, classified, estimate or none, got {method!r}"
     )
 
 
 def height_above_ground(
-    cloud: PointCloud,
-    *,
-    method: GroundMethod,
-    cell_m: float,
-    percentile: float,
-    rank: int,
-    window_m: float,
-    tolerance_m: float,
-    wide_tolerance_m: float,
+    cloud: PointCloud, *, method: GroundMethod, **dtm: Any
 ) -> tuple[NDArray[np.float64], GroundModel | None]:
     """Height above ground in metres for every point, and the DTM it came from.
 
-    Parameters are those of :func:`ground_model`.
+    ``method`` and the keyword parameters ``dtm`` are those of :func:`ground_model`.
 
     Returns
     -------
@@ -591,16 +570,7 @@ def height_above_ground(
     >>> round(float(h[-1]), 1), g.method
     (1.3, 'estimated')
     """
-    ground = ground_model(
-        cloud,
-        method=method,
-        cell_m=cell_m,
-        percentile=percentile,
-        rank=rank,
-        window_m=window_m,
-        tolerance_m=tolerance_m,
-        wide_tolerance_m=wide_tolerance_m,
-    )
+    ground = ground_model(cloud, method=method, **dtm)
     if ground is None:
         return np.array(cloud.xyz[:, 2], dtype=np.float64), None
     return ground.height_of(cloud.xyz), ground
