@@ -291,8 +291,8 @@ def test_scenario_runs_carry_the_optimum(tmp_path):
         ),
         ("runs: [{map: wall.npy, random: {count: 1}}]\nplanner: []", "unknown key 'planner'"),
         ("runs: [a: b", "not valid YAML"),
-        ('name: "\\U10010000"\nruns: []', "not valid YAML: chr"),
-        ("runs: " + "[" * 3000, "nested too deeply"),
+        ('name: "\\U10010000"\nruns: []', "not valid YAML: (found invalid Unicode|chr)"),
+        ("runs: " + "[" * 3000, "(exceeded maximum nesting depth at line 1|nested too deeply)"),
     ],
 )
 def test_malformed_specs_are_one_line_errors(tmp_path, body, message):

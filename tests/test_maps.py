@@ -845,9 +845,17 @@ def test_ros_yaml_values_checked(tmp_path, extra, msg):
         ("- 1\n- 2\n", r"m\.yaml: a ROS map YAML is a mapping of keys .*got a list"),
         ("just text\n", r"got a str"),
         ("resolution: 0.1\n", r"needs an 'image' key"),
-        ("image: m.png\nresolution: " + "[" * 3000 + "\n", r"not valid YAML \(nested too deeply"),
-        # an escape beyond Unicode: PyYAML raises ValueError from chr(), not YAMLError
-        ('image: "\\U10010000"\nresolution: 0.1\n', r"not valid YAML \(chr\(\) arg"),
+        (
+            "image: m.png\nresolution: " + "[" * 3000 + "\n",
+            # libyaml's scanner: at once (the Python one recursed for 2 s to a RecursionError)
+            r"not valid YAML \((exceeded maximum nesting depth at line 2|nested too deeply)",
+        ),
+        # an escape beyond Unicode: libyaml's scanner refuses it; PyYAML's own raises
+        # ValueError from chr(), not YAMLError
+        (
+            'image: "\\U10010000"\nresolution: 0.1\n',
+            r"not valid YAML \((found invalid Unicode character escape code|chr\(\) arg)",
+        ),
         (
             "a: &a [1, 2]\nb: &b [*a, *a]\nc: &c [*b, *b]\n"
             "resolution: [*c, *c, *c]\nimage: m.png\n",

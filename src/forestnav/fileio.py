@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
+import yaml
 
 from forestnav.errors import OutputError
 
@@ -46,7 +47,9 @@ __all__ = [
     "data_dir",
     "data_path",
     "jsonable",
+    "read_yaml_text",
     "write_json",
+    "yaml_problem",
 ]
 
 
@@ -66,6 +69,41 @@ def data_dir() -> Path:
 def data_path(*parts: str) -> Path:
     """``data_dir() / parts``."""
     return data_dir().joinpath(*parts)
+
+
+# ------------------------------------------------------------------------ YAML
+#: libyaml's scanner when PyYAML was built with it: 400x faster on hostile nesting
+#: (3,000 open brackets: 4 ms to refuse, where the Python scanner recurses for 1.9 s
+#: to a RecursionError), the same documents otherwise (the constructor is the same)
+_YAML_LOADER: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+def read_yaml_text(text: str) -> Any:
+    """The document of ``text`` as ``yaml.safe_load`` reads it.
+
+    Raises what PyYAML raises: ``yaml.YAMLError`` (libyaml's scanner refuses
+    nesting deeper than 1,000 levels with one), ``ValueError`` for an escape
+    beyond Unicode (``"\\U10010000"``), ``RecursionError`` from the Python
+    scanner without libyaml.
+    """
+    return yaml.load(text, Loader=_YAML_LOADER)  # a safe loader (SafeLoader or its C twin)
+
+
+def yaml_problem(exc: BaseException) -> str:
+    """What :func:`read_yaml_text` refused, in one line: the parser's problem and where.
+
+    >>> try:
+    ...     read_yaml_text("a: [1, 2\\nb: 3")
+    ... except yaml.YAMLError as exc:
+    ...     print(yaml_problem(exc))
+    did not find expected ',' or ']' at line 2, column 2
+    """
+    problem = getattr(exc, "problem", None)
+    mark = getattr(exc, "problem_mark", None)
+    if problem and mark is not None:
+        return f"{problem} at line {mark.line + 1}, column {mark.column + 1}"
+    text = " ".join(str(exc).split())
+    return text or type(exc).__name__
 
 
 # ---------------------------------------------------------------------- output

@@ -50,12 +50,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from forestnav import __version__
 from forestnav.batch.spec import MapSpec, RunSpec, map_digest, provide_map
 from forestnav.collision.checker import GridChecker
 from forestnav.errors import CampaignError, ForestnavError
-from forestnav.fileio import jsonable
+from forestnav.fileio import jsonable, read_yaml_text, yaml_problem
 from forestnav.maps.grid import GridMap
 from forestnav.maps.io import load_grid, read_scen
 from forestnav.registry import get_planner
@@ -442,8 +443,6 @@ def _margin_notes(
 
 def load_campaign(path: str | os.PathLike[str]) -> Campaign:
     """Read and expand a campaign spec file (YAML); see the module docstring for its keys."""
-    import yaml
-
     p = Path(path)
     try:
         text = p.read_text()
@@ -452,10 +451,9 @@ def load_campaign(path: str | os.PathLike[str]) -> Campaign:
     except (OSError, UnicodeDecodeError) as exc:
         raise CampaignError(f"cannot read campaign spec {p}: {exc}") from None
     try:
-        doc = yaml.safe_load(text)
+        doc = read_yaml_text(text)
     except (yaml.YAMLError, ValueError, OverflowError) as exc:  # ValueError: "\U10010000"
-        first = " ".join(str(exc).split())
-        raise CampaignError(f"{p.name}: not valid YAML: {first}") from None
+        raise CampaignError(f"{p.name}: not valid YAML: {yaml_problem(exc)}") from None
     except RecursionError:
         raise CampaignError(f"{p.name}: not valid YAML (nested too deeply)") from None
     c = parse_campaign(doc, p.resolve().parent, name=p.name)

@@ -24,6 +24,7 @@ from forestnav.errors import (
     InvalidParameterError,
     MapFormatError,
 )
+from forestnav.fileio import read_yaml_text, yaml_problem
 from forestnav.limits import check_allocation, format_bytes
 
 _IMAGE_EXT = {
@@ -135,9 +136,9 @@ def parse_yaml(raw: bytes, p: Path) -> Any:
     ``RecursionError``.
     """
     try:
-        return yaml.safe_load(raw.decode("utf-8"))
+        return read_yaml_text(raw.decode("utf-8"))
     except (yaml.YAMLError, UnicodeDecodeError, ValueError, OverflowError) as exc:
-        raise MapFormatError(f"{p}: not valid YAML ({_first_line(exc)})") from None
+        raise MapFormatError(f"{p}: not valid YAML ({yaml_problem(exc)})") from None
     except RecursionError:
         raise MapFormatError(f"{p}: not valid YAML (nested too deeply)") from None
 
