@@ -539,7 +539,7 @@ def plan_overhead_us(rounds: int) -> tuple[float, float]:
 
     ch = GridChecker(GridMap(np.zeros((8, 8), bool)))
     plan(ch, (0, 0), (1, 1), "astar")
-    fr, setup, _, search, moves, _ = gs.prepared(ch, gs.AStarConfig(), gs.setup_astar)
+    fr, setup, _, search, moves, _, _ = gs.prepared(ch, gs.AStarConfig(), gs.setup_astar)
     n = 2000
     best_plan = best_call = math.inf
     with workspace(ch) as ws, time_budget(None) as stop:

@@ -328,7 +328,8 @@ def kind_of(grid: Any) -> str:
 def _execute(
     spec: PlannerSpec, problem: PlanningProblem, search: BaseConfig, post: PostConfig
 ) -> PlanResult:
-    func = spec.on(kind_of(problem)).func
+    kind = "voxel" if problem.checker.dim == 3 else "grid"
+    func = (spec.kinds.get(kind) or spec.on(kind)).func  # (on: the one-line error)
     if post.active or spec.preset_of is not None:
         return run_pipeline(problem, func, search, post, name=spec.name)
     res = func(problem, search)

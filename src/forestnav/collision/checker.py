@@ -42,7 +42,7 @@ from __future__ import annotations
 
 import enum
 import math
-import weakref
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -58,7 +58,7 @@ from forestnav.geometry import resample
 from forestnav.maps.grid import GridMap
 from forestnav.maps.morphology import grow
 
-__all__ = ["CLEARANCE_SPACING", "CellState", "GridChecker", "as_checker"]
+__all__ = ["CLEARANCE_SPACING", "CellState", "GridChecker", "as_checker", "kept_checkers"]
 
 #: sample spacing (cells) of :meth:`GridChecker.min_clearance` along a path
 CLEARANCE_SPACING = 0.1
@@ -158,7 +158,7 @@ class GridChecker:
         ``(clearance_m, corner_cutting)``, so a planner, its post-processing,
         the metrics and the exporter share one.
         """
-        per_map = _CHECKERS.setdefault(grid, {})
+        per_map = kept_checkers(grid)
         key = (float(clearance_m), bool(corner_cutting))
         checker = per_map.get(key)
         if checker is None:
@@ -309,9 +309,20 @@ def _what(grid: GridMap, margin_m: float) -> str:
     )
 
 
-_CHECKERS: weakref.WeakKeyDictionary[GridMap, dict[tuple[float, bool], GridChecker]] = (
-    weakref.WeakKeyDictionary()
-)
+def kept_checkers(m: Any) -> dict[Any, Any]:
+    """The checkers that ``for_map`` keeps for the map ``m`` (2D or 3D): held by the map.
+
+    Not a weak dictionary keyed by the maps: a checker holds its map, so that
+    dictionary's values would keep their keys alive, and no map planned on
+    through ``for_map`` would ever be freed (a server or a campaign loading map
+    after map grows without bound). A map and its checkers form a cycle that the
+    garbage collector frees once nothing else holds them.
+    """
+    d = m.__dict__  # (the maps are frozen dataclasses: this is not one of their fields)
+    got = d.get("_checkers")
+    if got is None:
+        got = d.setdefault("_checkers", {})
+    return got
 
 
 def as_checker(obj: GridChecker | GridMap) -> GridChecker:

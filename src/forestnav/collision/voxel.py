@@ -62,14 +62,12 @@ minimum is not searched at all.
 from __future__ import annotations
 
 import math
-import weakref
-from typing import Any
 
 import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from forestnav.collision.checker import CLEARANCE_SPACING, CellState
+from forestnav.collision.checker import CLEARANCE_SPACING, CellState, kept_checkers
 from forestnav.errors import InvalidParameterError
 from forestnav.geometry import resample
 from forestnav.limits import check_allocation
@@ -508,7 +506,7 @@ class VoxelChecker:
         max_climb_deg: float = 90.0,
     ) -> VoxelChecker:
         """The checker of ``vmap`` for these settings, built on first use and kept per map."""
-        per_map = _CHECKERS.setdefault(vmap, {})
+        per_map = kept_checkers(vmap)
         key = (
             float(clearance_m),
             bool(corner_cutting),
@@ -689,8 +687,3 @@ class VoxelChecker:
             f"VoxelChecker({g.nx}x{g.ny}x{g.nz} voxels of {g.resolution:g} m, "
             f"clearance_m={self.clearance_m:g}, max_climb_deg={self.max_climb_deg:g})"
         )
-
-
-_CHECKERS: weakref.WeakKeyDictionary[VoxelMap, dict[tuple[Any, ...], VoxelChecker]] = (
-    weakref.WeakKeyDictionary()
-)

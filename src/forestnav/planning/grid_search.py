@@ -33,7 +33,7 @@ import forestnav.planning._kernel as K
 from forestnav.collision.protocol import Checker, motion_rule
 from forestnav.config import param
 from forestnav.errors import InvalidParameterError
-from forestnav.limits import check_planner_memory
+from forestnav.limits import check_planner_memory, memory_limit
 from forestnav.planning.budget import time_budget
 from forestnav.planning.config import PlannerConfig
 from forestnav.planning.problem import PlanningProblem, Status
@@ -359,19 +359,20 @@ def _memory(problem: PlanningProblem, fr: Frame, per_node: float, what: str) -> 
 
 def _result(
     problem: PlanningProblem,
-    fr: Frame,
+    path_of: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
     name: str,
     params: dict[str, Any],
     out: tuple[Any, ...],
     t0: float,
 ) -> PlanResult:
-    """The result of a kernel's ``(code, nodes, cost, expanded, generated)``."""
+    """The result of a kernel's ``(code, nodes, cost, expanded, generated)`` (``path_of``:
+    :func:`_path_of` the search's frame and map)."""
     code, nodes, cost, expanded, generated = out
     status = _STATUS[int(code)]
     if status is not Status.SUCCESS:
         stats = SearchStats(int(expanded), int(generated), int(expanded), time.perf_counter() - t0)
         return PlanResult.failure(problem, name, status, stats, params)
-    path, world = _path(fr, nodes, problem.grid)
+    path, world = path_of(nodes)
     c = float(cost) if math.isfinite(cost) else math.inf
     return searched(name, path, world, int(expanded), int(generated),
                     time.perf_counter() - t0, c, params)  # fmt: skip
@@ -493,7 +494,9 @@ class Prepared(NamedTuple):
     """What a search on one checker with one config needs before any query: built once.
 
     The frame and its move arrays, the setup, the resolved parameters (copied
-    into each result), the compiled entry and the bytes a search may need.
+    into each result), the compiled entry, the bytes a search may need, and
+    ``path_of``: kernel nodes to the path in cells (voxels) and in world metres
+    (:func:`_path` with the map's frame bound).
     """
 
     fr: Frame
@@ -502,6 +505,7 @@ class Prepared(NamedTuple):
     search: Any
     moves: tuple[Any, ...]
     nbytes: int
+    path_of: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 
 _PREPARED: weakref.WeakKeyDictionary[Any, dict[Any, Prepared]] = weakref.WeakKeyDictionary()
@@ -530,7 +534,26 @@ def _prepare(checker: Checker, cfg: Any, setup_of: Callable[[Any, Frame], Search
                             ndim=fr.ndim)  # fmt: skip
     # g (8 B), heap (16 B), heap positions and touched cells (4 B each), parents (4 B)
     nbytes = (36 if setup.reopen else 32) * _padded_nodes(fr, checker.grid)
-    return Prepared(fr, setup, params, search, fr.moves(), nbytes)
+    return Prepared(fr, setup, params, search, fr.moves(), nbytes, _path_of(fr, checker.grid))
+
+
+def _path_of(fr: Frame, grid: Any) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """:func:`_path` on ``grid`` with its frame read once (maps are not changed in place).
+
+    It holds numbers, not the map: the search's cache (per checker, weakly) must
+    not keep the map alive, since the map keeps its checkers.
+    """
+    if fr.ndim == 3:
+        held = weakref.ref(grid)  # alive while its checker is, and so is this cache entry
+
+        def voxels(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            return _path(fr, nodes, held())
+
+        return voxels
+    sy, o, res, height = fr.sy, grid.origin, float(grid.resolution), grid.height
+    ox, oy = float(o[0]), float(o[1])
+    cells = K.node_cells
+    return lambda nodes: cells(nodes, sy, ox, oy, res, height)
 
 
 def _run(
@@ -546,12 +569,13 @@ def _run(
     """
     t0 = time.perf_counter()
     ch = problem.checker
-    fr, setup, base, search, moves, nbytes = prepared(ch, cfg, setup_of)
+    fr, setup, base, search, moves, nbytes, path_of = prepared(ch, cfg, setup_of)
     name = setup.name
     status = problem.check()
     if status is not None:
         return PlanResult.failure(problem, name, status, params=dict(base))
-    check_planner_memory(nbytes, name, ch.grid.shape)
+    if nbytes > memory_limit():  # (the common case returns here without a call)
+        check_planner_memory(nbytes, name, ch.grid.shape)
     pp = setup.pp
     if setup.improved:
         pp = improved_params(cfg, problem.start, problem.goal, setup.heuristic_used)
@@ -560,7 +584,7 @@ def _run(
             ws.g, fr.sy, fr.sz, fr.node(problem.start), fr.node(problem.goal), *moves,
             ch.corner_cutting, pp, setup.reopen, cfg.max_expansions, stop, record,
         )  # fmt: skip
-    return _result(problem, fr, name, dict(base), out, t0)
+    return _result(problem, path_of, name, dict(base), out, t0)
 
 
 def plan_astar(problem: PlanningProblem, config: AStarConfig | None = None) -> PlanResult:
@@ -663,7 +687,7 @@ def plan_many_searches(
     result without a search.
     """
     n = starts.shape[0]
-    fr, setup, params, _, moves, nbytes = prepared(checker, config, SETUPS[func])
+    fr, setup, params, _, moves, nbytes, path_of = prepared(checker, config, SETUPS[func])
     problems = [
         PlanningProblem(checker, tuple(a), tuple(b)) for a, b in zip(starts, goals, strict=True)
     ]
@@ -707,7 +731,7 @@ def plan_many_searches(
                     problems[i], setup.name, status, stats, dict(params)
                 )
                 continue
-            path, world = _path(fr, flat[offsets[k] : offsets[k + 1]], checker.grid)
+            path, world = path_of(flat[offsets[k] : offsets[k + 1]])
             results[i] = searched(setup.name, path, world, e, g, share, float(costs[k]),
                                   dict(params))  # fmt: skip
     return [r for r in results if r is not None]
@@ -733,4 +757,4 @@ def plan_theta_star(problem: PlanningProblem, config: ThetaStarConfig | None = N
             fr.node(problem.goal), *fr.moves(), float(cfg.w), ch.corner_cutting,
             cfg.max_expansions, stop, bool(cfg.lazy),
         )  # fmt: skip
-    return _result(problem, fr, name, params, out, t0)
+    return _result(problem, _path_of(fr, ch.grid), name, params, out, t0)

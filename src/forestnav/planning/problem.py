@@ -63,8 +63,9 @@ _BAD_INPUT = frozenset(
 
 def _cell(value: ArrayLike, name: str, dim: int) -> tuple[int, ...]:
     """An integer cell ``(x, y)`` or voxel ``(x, y, z)``, or a one-line error."""
-    if type(value) is tuple and len(value) == dim and all(type(v) is int for v in value):
-        return value  # the most common case: a tuple of plain ints
+    if type(value) is tuple and len(value) == dim and type(value[0]) is int is type(value[1]):
+        if dim == 2 or type(value[2]) is int:
+            return value  # the most common case: a tuple of plain ints
     if (
         isinstance(value, tuple | list)
         and len(value) == dim
@@ -92,6 +93,8 @@ def _cell(value: ArrayLike, name: str, dim: int) -> tuple[int, ...]:
 
 
 _COUNT = {2: "two", 3: "three"}
+
+_FREE = CellState.FREE
 
 #: the checker classes themselves (a subclass takes the general path)
 _CHECKERS = frozenset({GridChecker, VoxelChecker})
@@ -208,7 +211,10 @@ class PlanningProblem:
     def check(self) -> Status | None:
         """The status the problem fails with before any search, or ``None``."""
         ch = self.checker
-        return endpoint_status(ch.cell_state(self.start), ch.cell_state(self.goal))
+        s, g = ch.cell_state(self.start), ch.cell_state(self.goal)
+        if s is _FREE and g is _FREE:  # the common case
+            return None
+        return endpoint_status(s, g)
 
     def _margin_text(self, which: str, cell: tuple[int, ...]) -> str:
         ch = self.checker

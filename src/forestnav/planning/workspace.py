@@ -97,21 +97,21 @@ class workspace:  # lower case: used as a function, ``with workspace(checker) as
 
     def __enter__(self) -> SearchWorkspace:
         checker = self._checker
-        with _LOCK:
-            pool = _POOLS.get(checker)
-            if pool is None:
-                pool = _POOLS[checker] = []
-            ws = pool.pop() if pool else None
-        self._pool = pool
-        if ws is None:
+        pool = _POOLS.get(checker)
+        if pool is None:
+            with _LOCK:  # one pool per checker, whichever thread makes it first
+                pool = _POOLS.setdefault(checker, [])
+        try:
+            ws = pool.pop()  # atomic (as is append): two threads never get the same one
+        except IndexError:
             ws = SearchWorkspace(checker)
+        self._pool = pool
         self._ws = ws
         return ws
 
     def __exit__(self, kind: object, *_: object) -> None:
         if kind is None:
-            with _LOCK:
-                self._pool.append(self._ws)
+            self._pool.append(self._ws)
 
 
 def held_bytes(checker: Any) -> int:

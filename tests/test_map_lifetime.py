@@ -1,0 +1,42 @@
+"""A map that was planned on is freed once the caller lets go of it (no cache keeps it)."""
+
+from __future__ import annotations
+
+import gc
+import weakref
+
+import numpy as np
+import pytest
+
+from forestnav import GridMap, VoxelMap, plan, plan_many
+from forestnav.collision import GridChecker
+from forestnav.metrics import path_metrics
+
+
+def _planned_2d() -> weakref.ref:
+    occ = np.zeros((30, 30), bool)
+    occ[5:25, 15] = True
+    g = GridMap(occ, resolution=0.1)
+    for planner in ("astar", "improved", "improved_bounded", "theta_star", "rrt", "apf"):
+        r = plan(g, (2, 2), (27, 27), planner, clearance_m=0.1)
+        assert r.ok, planner
+    plan_many(g, np.array([[2, 2], [3, 3]]), np.array([[27, 27], [26, 26]]), "astar")
+    ch = GridChecker.for_map(g, 0.1)
+    path_metrics(ch, r.path)
+    return weakref.ref(g)
+
+
+def _planned_3d() -> weakref.ref:
+    occ = np.zeros((4, 12, 12), bool)
+    occ[:3, :, 6] = True
+    v = VoxelMap(occ)
+    for planner in ("astar", "improved", "theta_star"):
+        assert plan(v, (0, 2, 0), (11, 2, 0), planner).ok, planner
+    return weakref.ref(v)
+
+
+@pytest.mark.parametrize("planned", [_planned_2d, _planned_3d], ids=["grid", "voxel"])
+def test_a_map_planned_on_is_freed(planned):
+    ref = planned()
+    gc.collect()
+    assert ref() is None, [type(r).__name__ for r in gc.get_referrers(ref())][:8]
