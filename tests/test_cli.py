@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import json
+import os
 import re
+import signal
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -313,3 +317,48 @@ def test_a_2d_plan_imports_no_plotting_no_image_filters_and_no_cluster(tmp_path)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_ctrl_c_while_the_command_loads_is_one_line(tmp_path):
+    """Ctrl-C while the package and numba load (about the first half second) ends in one
+    line and exit 130, as later in the command, not in the console script's traceback."""
+    script = Path(sys.executable).parent / "forestnav"
+    if not script.is_file():
+        pytest.skip(f"no installed console script beside {sys.executable}")
+    # deterministic: the interrupt lands inside the package's import (numba's)
+    code = (
+        "import builtins, sys, forestnav_cli\n"
+        "real = builtins.__import__\n"
+        "def hook(name, *a, **k):\n"
+        "    if name == 'numba':\n"
+        "        raise KeyboardInterrupt\n"
+        "    return real(name, *a, **k)\n"
+        "builtins.__import__ = hook\n"
+        "sys.exit(forestnav_cli.main())\n"
+    )
+    got = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert (got.returncode, got.stderr) == (130, "forestnav: interrupted\n")
+    # and with real signals, at delays that land while it loads and after
+    grid = tmp_path / "m.npy"
+    np.save(grid, np.zeros((64, 64), bool))
+    cmd = [str(script), "plan", str(grid), "--start", "0,0", "--goal", "63,63"]
+    one_line = 0
+    for delay in (0.3, 0.45, 0.6, 0.8, 1.0):
+        proc = subprocess.Popen(
+            cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
+            start_new_session=True, text=True,
+        )  # fmt: skip
+        time.sleep(delay)
+        os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C does: the foreground group
+        _, err = proc.communicate(timeout=60)
+        if proc.returncode == 0 or (proc.returncode == -signal.SIGINT and err == ""):
+            continue  # it had finished (or was finalising: killed by the signal, silent)
+        if "Traceback" in err:
+            # only before the launcher runs (a loaded machine's slow interpreter start):
+            # the wrapper pip generates, at its one import line
+            assert err.rstrip().endswith("from forestnav_cli import main\nKeyboardInterrupt"), err
+            continue
+        assert proc.returncode == 130, (delay, proc.returncode, err)
+        assert err in ("forestnav: interrupted\n", "forestnav plan: interrupted\n"), err
+        one_line += 1
+    assert one_line >= 2

@@ -104,8 +104,12 @@ def _flags() -> dict[str, str]:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     args_in = list(sys.argv[1:] if argv is None else argv)
-    parser = build_parser(_command(args_in))
-    args = parser.parse_args(join_negative_values(args_in, _NUMERIC_OPTIONS))
+    try:  # (the subcommand's module loads here)
+        parser = build_parser(_command(args_in))
+        args = parser.parse_args(join_negative_values(args_in, _NUMERIC_OPTIONS))
+    except KeyboardInterrupt:
+        print("forestnav: interrupted", file=sys.stderr)
+        return 130
     try:
         return int(_load(args.command, 3)(args))
     except (ForestnavError, OSError) as exc:
