@@ -455,9 +455,11 @@ def improved_params(
     configured ``h_d`` (a search's ``heuristic_used``).
     """
     big_l = math.dist(start, goal)
-    a, b, frac, on_d, segmented, dynamic, steering, k, kind, lo, hi = _improved_fixed(
-        cfg, heuristic
-    )
+    memo = "_improved_" + heuristic  # kept on the (frozen) config: no hash of it per query
+    fixed = cfg.__dict__.get(memo)
+    if fixed is None:
+        fixed = cfg.__dict__[memo] = _improved_fixed(cfg, heuristic)
+    a, b, frac, on_d, segmented, dynamic, steering, k, kind, lo, hi = fixed
     # positional, in the fields' order (w, a, b, threshold, segment_on_d, segmented,
     # dynamic, steering, k, big_l, h_kind, min_weight, max_weight): built per query
     return K.PolicyParams(
@@ -465,7 +467,6 @@ def improved_params(
     )
 
 
-@functools.lru_cache(maxsize=256)
 def _improved_fixed(cfg: ImprovedAStarConfig, heuristic: str) -> tuple[Any, ...]:
     """The query-independent fields of :func:`improved_params` (configs are frozen)."""
     return (
