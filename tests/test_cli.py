@@ -362,3 +362,19 @@ def test_ctrl_c_while_the_command_loads_is_one_line(tmp_path):
         assert err in ("forestnav: interrupted\n", "forestnav plan: interrupted\n"), err
         one_line += 1
     assert one_line >= 2
+
+
+def test_a_reader_that_goes_away_is_not_an_error():
+    """``forestnav planners | head``: the pipe closes before the listing is written; the
+    command ends quietly (exit 141, as a shell reports SIGPIPE), not with an error."""
+    proc = subprocess.Popen(
+        [sys.executable, "-c", "import sys; from forestnav.cli import main; sys.exit(main())",
+         "planners"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    assert proc.stdout is not None and proc.stderr is not None
+    proc.stdout.close()  # the reader is gone before the first line
+    with proc.stderr:
+        err = proc.stderr.read()
+    proc.wait(timeout=60)
+    assert (proc.returncode, err) == (141, ""), err

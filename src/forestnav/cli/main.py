@@ -8,6 +8,8 @@ never a traceback; a failed run writes no file and removes none.
 from __future__ import annotations
 
 import importlib
+import os
+import signal
 import sys
 from collections.abc import Sequence
 from typing import Any
@@ -112,6 +114,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     try:
         return int(_load(args.command, 3)(args))
+    except BrokenPipeError:
+        # the reader went away (``| head``): nothing is wrong with the command, and
+        # nothing is said; stdout is pointed at /dev/null so that its final flush,
+        # at exit, does not fail a second time
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + int(signal.SIGPIPE)
     except (ForestnavError, OSError) as exc:
         return report_error(args.command, exc, _flags())
     except KeyboardInterrupt:
