@@ -40,3 +40,25 @@ def test_a_map_planned_on_is_freed(planned):
     ref = planned()
     gc.collect()
     assert ref() is None, [type(r).__name__ for r in gc.get_referrers(ref())][:8]
+
+
+def test_a_map_sent_or_copied_carries_no_checkers():
+    """The checkers a map keeps are a cache: pickling (a map sent to a Dask worker) and
+    copying leave them behind, and the copy gets checkers of its own."""
+    import copy
+    import pickle
+
+    g = GridMap(np.zeros((200, 200), bool))
+    bare = len(pickle.dumps(g))
+    ch = GridChecker.for_map(g, 0.3)
+    ch.components()
+    plan(g, (0, 0), (10, 10))
+    assert len(pickle.dumps(g)) == bare
+    for other in (pickle.loads(pickle.dumps(g)), copy.copy(g), copy.deepcopy(g)):
+        assert (other.occupancy == g.occupancy).all()
+        assert GridChecker.for_map(other, 0.3) is not ch
+        assert plan(other, (0, 0), (10, 10)).ok
+    v = VoxelMap(np.zeros((3, 8, 8), bool))
+    bare = len(pickle.dumps(v))
+    plan(v, (0, 0, 0), (7, 7, 2))
+    assert len(pickle.dumps(v)) == bare

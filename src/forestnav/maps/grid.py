@@ -52,6 +52,13 @@ class _Lattice:
     obstacles: NDArray[np.bool_] | None
     ground: GroundRaster | None
 
+    def __getstate__(self) -> dict[str, Any]:
+        """The fields, without the checkers kept for the map (a cache, rebuilt where it is
+        needed: a map sent to a worker or copied must not carry them along)."""
+        state = dict(self.__dict__)
+        state.pop("_checkers", None)
+        return state
+
     def __post_init__(self) -> None:
         occ = np.asarray(self.occupancy)
         if occ.ndim != self._DIM or min(occ.shape, default=0) < 1:
