@@ -62,3 +62,16 @@ def test_a_map_sent_or_copied_carries_no_checkers():
     bare = len(pickle.dumps(v))
     plan(v, (0, 0, 0), (7, 7, 2))
     assert len(pickle.dumps(v)) == bare
+
+
+def test_a_ground_raster_pickles_without_its_cached_arrays():
+    import pickle
+
+    from forestnav.maps.terrain import GroundRaster
+
+    g = GroundRaster(np.arange(400.0).reshape(20, 20), 1.0, (0.0, 0.0))
+    bare = len(pickle.dumps(g))
+    assert g.bottom_up[0, 0] == 380.0 and g._gap_bottom_up.shape == (20, 20)
+    assert len(pickle.dumps(g)) == bare
+    back = pickle.loads(pickle.dumps(g))
+    assert (back.bottom_up == g.bottom_up).all() and (back.elevation == g.elevation).all()

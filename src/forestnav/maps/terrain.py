@@ -351,6 +351,14 @@ class GroundRaster:
         fy = (pts[:, 1] - self.origin[1]) / r - 0.5
         return np.asarray(fx, np.float64), np.asarray(fy, np.float64)
 
+    def __getstate__(self) -> dict[str, Any]:
+        """The fields, without the arrays cached from them (rebuilt on first use: a
+        map sent to a worker need not carry two more copies of its ground)."""
+        state = dict(self.__dict__)
+        for cached in ("bottom_up", "_gap_bottom_up"):
+            state.pop(cached, None)
+        return state
+
     @functools.cached_property
     def bottom_up(self) -> NDArray[np.float64]:
         """``elevation`` with row 0 at the bottom (south), C-contiguous, read-only."""
