@@ -336,16 +336,6 @@ def frame(checker: Checker, connectivity: int) -> Frame:
     return _frame3(g.nx, g.ny, int(connectivity), float(cast(Any, checker).max_climb_deg))
 
 
-def _path(fr: Frame, nodes: np.ndarray, grid: Any) -> tuple[np.ndarray, np.ndarray]:
-    """Kernel nodes to the path in cells (voxels) and in world metres."""
-    if fr.ndim == 2:
-        o = grid.origin
-        return K.node_cells(nodes, fr.sy, float(o[0]), float(o[1]), float(grid.resolution),
-                            grid.height)  # fmt: skip
-    vox = K.node_voxels(nodes, fr.sy, fr.sz)
-    return vox, grid.voxel_to_world(vox)
-
-
 def _padded_nodes(fr: Frame, grid: Any) -> int:
     """Nodes of the padded grid (voxel grid) a search's arrays are sized by."""
     return fr.sz * (1 if fr.ndim == 2 else grid.nz + 2 * K.PAD)
@@ -497,7 +487,7 @@ class Prepared(NamedTuple):
     The frame and its move arrays, the setup, the resolved parameters (copied
     into each result), the compiled entry, the bytes a search may need, and
     ``path_of``: kernel nodes to the path in cells (voxels) and in world metres
-    (:func:`_path` with the map's frame bound).
+    (:func:`_path_of`).
     """
 
     fr: Frame
@@ -539,16 +529,19 @@ def _prepare(checker: Checker, cfg: Any, setup_of: Callable[[Any, Frame], Search
 
 
 def _path_of(fr: Frame, grid: Any) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
-    """:func:`_path` on ``grid`` with its frame read once (maps are not changed in place).
+    """Kernel nodes to the path in cells (voxels) and in world metres, on ``grid`` with
+    its frame read once (maps are not changed in place).
 
-    It holds numbers, not the map: the search's cache (per checker, weakly) must
-    not keep the map alive, since the map keeps its checkers.
+    It holds numbers (2D) or a weak reference (3D), not the map: the search's cache
+    (per checker, weakly) must not keep the map alive, since the map keeps its checkers.
     """
     if fr.ndim == 3:
-        held = weakref.ref(grid)  # alive while its checker is, and so is this cache entry
+        held: Callable[[], Any] = weakref.ref(grid)  # alive while its checker is (and this entry)
+        sy, sz = fr.sy, fr.sz
 
         def voxels(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            return _path(fr, nodes, held())
+            vox = K.node_voxels(nodes, sy, sz)
+            return vox, held().voxel_to_world(vox)
 
         return voxels
     sy, o, res, height = fr.sy, grid.origin, float(grid.resolution), grid.height
