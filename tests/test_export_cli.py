@@ -238,10 +238,10 @@ def test_forestnav_plan_exit_codes(tmp_path: Path) -> None:
 def test_a_cli_export_builds_its_altitude_mode_once(tmp_path: Path, monkeypatch) -> None:
     """The export's altitude mode is built once (validation) and handed on to the ground
     check, the mission and its data (it was built four times), with a .plan written."""
-    import forestnav.cli.plan as cli_plan
     import forestnav.export.altitude as altitude
     import forestnav.export.formats as formats
     import forestnav.export.mission as mission
+    import forestnav.job as job
     from forestnav.cli.main import main
     from forestnav.maps import save_map
 
@@ -253,7 +253,7 @@ def test_a_cli_export_builds_its_altitude_mode_once(tmp_path: Path, monkeypatch)
         calls.append(1)
         return real(*a, **k)
 
-    for module in (cli_plan, mission, formats):
+    for module in (job, mission, formats):
         monkeypatch.setattr(module, "altitude_mode", counted)
     code = main(
         ["plan", str(tmp_path / "m.yaml"), "--start", "5,20", "--goal", "240,181",
