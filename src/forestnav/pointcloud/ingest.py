@@ -396,6 +396,13 @@ class IngestState:
             raise RuntimeError(f"ingest stage needs {name!r}, which no earlier stage produced")
         return value
 
+    def kept_band_points(self) -> NDArray[np.float64]:
+        """``(N, 3)`` the kept band points as x, y and height above ground."""
+        cloud: PointCloud = self.need("cloud")
+        keep: NDArray[np.bool_] = self.need("keep")
+        idx = self.need("candidates")[keep]
+        return np.column_stack([cloud.xyz[idx, 0], cloud.xyz[idx, 1], self.need("heights")[keep]])
+
 
 @dataclass(frozen=True)
 class StageNote:
@@ -602,11 +609,7 @@ def _statistical_outliers(state: IngestState) -> tuple[IngestState, StageNote]:
 def _voxelise(state: IngestState) -> tuple[IngestState, StageNote]:
     """Voxels of the kept band points in (x, y, height above ground)."""
     cfg = state.config
-    cloud: PointCloud = state.need("cloud")
-    keep: NDArray[np.bool_] = state.need("keep")
-    idx = state.need("candidates")[keep]
-    h = state.need("heights")[keep]
-    band_xyz = np.column_stack([cloud.xyz[idx, 0], cloud.xyz[idx, 1], h])
+    band_xyz = state.kept_band_points()
     _check_fine_grid(band_xyz, cfg.voxel_m)
     voxels = voxelize(band_xyz, size_m=cfg.voxel_m, min_points=cfg.voxel_min_points)
     if len(voxels) == 0:

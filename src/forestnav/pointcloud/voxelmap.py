@@ -124,10 +124,7 @@ def voxel_map_stage(state: IngestState) -> tuple[IngestState, StageNote]:
     """The voxel map of the band: occupied voxels, unknown columns, inflation, ground."""
     cfg = state.config
     cloud: PointCloud = state.need("cloud")
-    keep: NDArray[np.bool_] = state.need("keep")
-    idx = state.need("candidates")[keep]
-    h = state.need("heights")[keep]
-    band_xyz = np.column_stack([cloud.xyz[idx, 0], cloud.xyz[idx, 1], h])
+    band_xyz = state.kept_band_points()
     extent = _map_extent(cfg, cloud)
     _check_size(cfg, extent)
     frame = _frame(cfg, extent)
