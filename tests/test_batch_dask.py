@@ -473,9 +473,16 @@ def test_ctrl_c_is_one_line_exit_130_and_closes_the_cluster(tmp_path, procs):
     out, err = client.communicate(timeout=120)
     assert client.returncode == 130
     assert err.decode() == "forestnav batch: interrupted\n" and out == b""
-    # the cluster is closed: none of its worker processes is left
-    left = {p: c for p, c in _session(client.pid).items() if "resource_tracker" not in c}
-    assert not left, left
+    # the cluster is closed: none of its worker processes is left (one caught in the
+    # middle of its exit, its command line already gone, is given a few seconds)
+
+    def left() -> dict[int, str]:
+        return {p: c for p, c in _session(client.pid).items() if "resource_tracker" not in c}
+
+    deadline = time.monotonic() + 10.0
+    while left() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not left(), left()
     db = sqlite3.connect(store)
     try:  # what was committed is intact
         assert db.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
@@ -532,10 +539,20 @@ def test_an_interrupted_run_mutes_dask_before_it_cancels_and_until_the_cluster_c
         gen = ex.run(make_chunks(campaign.runs, 2), campaign.maps)
         next(gen)
         assert parent.level == before  # a running campaign's errors still reach the log
+        cluster = ex._cluster
+        assert cluster is not None
+        worker_pids = [w.pid for w in cluster.workers.values()]  # the nannies' processes
+        assert len(worker_pids) == 1 and all(worker_pids)
         with pytest.raises(KeyboardInterrupt):
             gen.throw(KeyboardInterrupt)
         assert ex.client is not None and parent.level > logging.CRITICAL
     assert ex.client is None and parent.level == before
+    # the cluster this executor started is closed with it: its worker process is gone
+    assert cluster.status.name == "closed"
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline and any(Path(f"/proc/{p}").exists() for p in worker_pids):
+        time.sleep(0.05)
+    assert not any(Path(f"/proc/{p}").exists() for p in worker_pids)
     # a run that finishes mutes nothing
     with DaskExecutor(1) as ex2:
         assert len(list(ex2.run(make_chunks(campaign.runs[:4], 2), campaign.maps))) == 2
