@@ -241,7 +241,6 @@ def test_a_cli_export_builds_its_altitude_mode_once(tmp_path: Path, monkeypatch)
     import forestnav.export.altitude as altitude
     import forestnav.export.formats as formats
     import forestnav.export.mission as mission
-    import forestnav.job as job
     from forestnav.cli.main import main
     from forestnav.maps import save_map
 
@@ -253,7 +252,7 @@ def test_a_cli_export_builds_its_altitude_mode_once(tmp_path: Path, monkeypatch)
         calls.append(1)
         return real(*a, **k)
 
-    for module in (job, mission, formats):
+    for module in (mission, formats):
         monkeypatch.setattr(module, "altitude_mode", counted)
     code = main(
         ["plan", str(tmp_path / "m.yaml"), "--start", "5,20", "--goal", "240,181",

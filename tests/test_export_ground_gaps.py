@@ -185,6 +185,31 @@ def test_plan_export_plans_round_the_ground_it_cannot_use(capsys, tmp_path: Path
     assert code == 0 and "ground_blocked" not in json.loads(out)
 
 
+def test_the_pages_mission_goes_round_the_ground_as_plan_export_does(capsys, tmp_path) -> None:
+    """The page's mission (preview and download) is planned on the mission's checker, as
+    ``plan --export`` is: round the ground it cannot use, the same path; a start over such
+    ground is the same refusal, before any search."""
+    from forestnav.serve.session import MapSession
+
+    grid = grid_on(ground_of(slope, wall_of_gap))
+    yaml_path = save(grid, tmp_path / "m.yaml")
+    code, out, err = plan(capsys, yaml_path, "--start", "6,30", "--goal", "94,30", "--json",
+                          "--planner", "astar", "--export", tmp_path / "m.csv")  # fmt: skip
+    assert code == 0, err
+    cli = json.loads(out)
+    session = MapSession(load_map(yaml_path), name="m")
+    body = {"start": [6, 30], "goal": [94, 30], "planner": "astar", "options": {}}
+    preview = session.mission_preview(body)
+    assert preview["summary"]["altitude"]["max_ground_gap_along_m"] <= 0.5 + 1e-9
+    world = np.array([w["world"] for w in preview["waypoints"]])
+    assert (world[:, 1] - Y0).max() > 14.0  # went round, over dense ground
+    assert preview["summary"]["waypoints"] == cli["export"]["waypoints"]
+    data, _, _ = session.mission({**body, "format": "csv"})
+    assert data == (tmp_path / "m.csv").read_bytes()  # the very file plan --export wrote
+    with pytest.raises(InvalidParameterError, match="start 50,35 lies over ground the export"):
+        session.mission_preview({**body, "start": [50, 35]})
+
+
 def test_a_start_over_unusable_ground_is_a_one_line_error(capsys, tmp_path: Path) -> None:
     yaml_path = save(grid_on(ground_of(slope, wall_of_gap)), tmp_path / "m.yaml")
     code, out, err = plan(capsys, yaml_path, "--start", "50,35", "--goal", "94,30",

@@ -38,7 +38,7 @@ import numpy as np
 from forestnav.collision.checker import GridChecker
 from forestnav.collision.voxel import VoxelChecker
 from forestnav.errors import ForestnavError, InvalidParameterError, ProblemError
-from forestnav.export.altitude import altitude_mode, plane_of
+from forestnav.export.altitude import plane_of
 from forestnav.export.formats import check_export_paths, write_exports
 from forestnav.export.geo import georeference_for
 from forestnav.export.mission import (
@@ -46,7 +46,7 @@ from forestnav.export.mission import (
     build_mission,
     check_vehicle_margin,
     export_checker3d,
-    ground_usable_map,
+    mission_checker,
     prepare_export,
 )
 from forestnav.export.options import ExportOptions
@@ -355,29 +355,6 @@ def query_voxel(
 
 
 # ------------------------------------------------------------------ the flight, per kind
-def _check_ground_under(
-    grid: GridMap, usable: np.ndarray, options: ExportOptions, what: str, cell: tuple[int, int],
-    mode: Any,
-) -> None:  # fmt: skip
-    """A one-line error when a free start or goal lies over ground the export cannot use."""
-    x, y = cell
-    if not (0 <= x < grid.width and 0 <= y < grid.height) or grid.occupancy[y, x]:
-        return  # off the map or blocked: the planner's own status says so
-    if usable[y, x]:
-        return
-    mode = altitude_mode(grid, options) if mode is None else mode
-    t = np.linspace(-0.5, 0.5, 9)  # the cell's square, edges included
-    square = grid.cell_to_world(np.array([[x + u, y + v] for u in t for v in t]))
-    raise InvalidParameterError(
-        f"{what} {x},{y} lies over ground the export cannot use: "
-        f"{mode.unusable_reason(square)}; choose another "
-        f"{what.lstrip('-')} (plan --export blocks such cells), or give a terrain model with "
-        "ground_model",
-        field="ground_model",
-        also=("max_ground_gap_m",),
-    )
-
-
 def _grid_flight(
     grid: GridMap, validity: Any, params: dict[str, Any], files: list[Any],
     options: ExportOptions, query: tuple[Any, Any], labels: tuple[str, str],
@@ -385,17 +362,16 @@ def _grid_flight(
     """The grid's checker: the export's altitude mode built once, and where it follows a
     ground, the cells over ground it cannot use blocked (a start or goal there refused)."""
     georef, mode = prepare_export(grid, files, options)
-    plan_grid, usable = grid, None
-    if files:  # plan only where the export can fly
-        plan_grid, usable = ground_usable_map(grid, options, mode)
-        if usable is not None:
-            for what, cell in zip(labels, query):
-                _check_ground_under(grid, usable, options, what, cell, mode)
-    checker = GridChecker.for_map(
-        plan_grid, validity.clearance_m, corner_cutting=validity.corner_cutting
-    )
-    if files:
-        check_vehicle_margin(checker.margin_to_raw_m, options)
+    if not files:
+        checker = GridChecker.for_map(
+            grid, validity.clearance_m, corner_cutting=validity.corner_cutting
+        )
+        return _Flight(checker, params, georef, mode)
+    # plan only where the export can fly (the mission's checker)
+    checker, usable = mission_checker(
+        grid, validity.clearance_m, options, corner_cutting=validity.corner_cutting, mode=mode,
+        endpoints=query, labels=labels,
+    )  # fmt: skip
     return _Flight(checker, params, georef, mode, usable)
 
 

@@ -152,10 +152,12 @@ __all__ = [
     "Mission",
     "build_mission",
     "check_export_request",
+    "check_ground_under",
     "check_item_total",
     "check_spacing_items",
     "export_mission",
     "ground_usable_map",
+    "mission_checker",
     "mission_item_count",
 ]
 
@@ -328,6 +330,54 @@ def ground_usable_map(
         ground=grid.ground,
     )
     return blocked, usable
+
+
+def check_ground_under(
+    grid: GridMap, usable: NDArray[np.bool_], options: ExportOptions, what: str,
+    cell: tuple[int, ...], mode: AltitudeMode | None = None,
+) -> None:  # fmt: skip
+    """A one-line error when a free start or goal lies over ground the export cannot use.
+
+    ``what`` names the point in the message (``"start"``, the CLI's ``"--start"``).
+    """
+    x, y = cell[0], cell[1]
+    if not (0 <= x < grid.width and 0 <= y < grid.height) or grid.occupancy[y, x]:
+        return  # off the map or blocked: the planner's own status says so
+    if usable[y, x]:
+        return
+    mode = altitude_mode(grid, options) if mode is None else mode
+    t = np.linspace(-0.5, 0.5, 9)  # the cell's square, edges included
+    square = grid.cell_to_world(np.array([[x + u, y + v] for u in t for v in t]))
+    raise InvalidParameterError(
+        f"{what} {x},{y} lies over ground the export cannot use: "
+        f"{mode.unusable_reason(square)}; choose another {what.lstrip('-')} (a mission is "
+        "planned round such cells), or give a terrain model with ground_model",
+        field="ground_model",
+        also=("max_ground_gap_m",),
+    )
+
+
+def mission_checker(
+    grid: GridMap, clearance_m: float, options: ExportOptions, *, corner_cutting: bool = False,
+    mode: AltitudeMode | None = None, endpoints: Sequence[tuple[int, ...]] = (),
+    labels: Sequence[str] = ("start", "goal"),
+) -> tuple[GridChecker, NDArray[np.bool_] | None]:  # fmt: skip
+    """The checker a mission on ``grid`` is planned and flown on, and the usable-ground
+    mask (:func:`ground_usable_map`; ``None`` when the altitudes follow no ground).
+
+    The cells over ground the export cannot use are blocked, so the plan goes round
+    them; a start or goal (``endpoints``, named by ``labels``) over such ground is
+    refused (:func:`check_ground_under`), and so is a clearance below the vehicle's
+    radius (:func:`check_vehicle_margin`), before any search. ``forestnav plan
+    --export`` and the page's missions both plan on it.
+    """
+    plan_grid, usable = ground_usable_map(grid, options, mode)
+    if usable is not None:
+        for what, cell in zip(labels, endpoints, strict=False):
+            check_ground_under(grid, usable, options, what, cell, mode)
+    checker = GridChecker.for_map(plan_grid, clearance_m, corner_cutting=corner_cutting)
+    check_vehicle_margin(checker.margin_to_raw_m, options)
+    return checker, usable
 
 
 @dataclass(frozen=True, eq=False)

@@ -31,7 +31,12 @@ from forestnav.collision.checker import GridChecker
 from forestnav.config import ParamInfo, make_config, parameters
 from forestnav.errors import ForestnavError
 from forestnav.export.geo import georeference_for
-from forestnav.export.mission import build_mission, check_export_request, export_mission
+from forestnav.export.mission import (
+    build_mission,
+    check_export_request,
+    export_mission,
+    mission_checker,
+)
 from forestnav.export.options import ExportOptions
 from forestnav.export.vehicle import DEFAULT_UAV_RADIUS_M, mission_clearance
 from forestnav.fileio import OutputSet, jsonable
@@ -347,7 +352,9 @@ class MapSession:
         return out.files[target], MISSION_TYPES[ext], target.name
 
     def _mission_plan(self, body: dict[str, Any]) -> tuple[ExportOptions, PlanResult, Any]:
-        """The options and the plan of a mission request (the clearance as plan --export)."""
+        """The options and the plan of a mission request, as ``plan --export`` makes it:
+        the vehicle's margin by default, and planned on the mission's checker (the cells
+        over ground the export cannot use blocked, a start or goal there refused)."""
         options = _export_options(body.get("options"))
         query = {k: v for k, v in body.items() if k in _PLAN_KEYS}
         params = query.get("params")
@@ -355,7 +362,15 @@ class MapSession:
             # as plan --export: a mission never flies without the vehicle's margin
             default = mission_clearance(None, options.uav_radius_m)
             query["params"] = {**(params or {}), "clearance_m": default}
-        result, problem = self._run(query, _PLAN_KEYS, "a mission request")
+        name, rest, problem = self._query(_object(query, _PLAN_KEYS, "a mission request"))
+        ch = problem.checker
+        checker, _ = mission_checker(
+            self.grid, ch.clearance_m, options, corner_cutting=ch.corner_cutting,
+            endpoints=(problem.start, problem.goal),
+        )  # fmt: skip
+        if checker is not ch:
+            problem = PlanningProblem(checker, problem.start, problem.goal)
+        result = run_planner(problem, name, **rest)
         if not result.ok:
             raise RequestError(f"no path to export: {result.message}", status=422)
         return options, result, problem
