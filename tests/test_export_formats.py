@@ -338,3 +338,15 @@ def test_mission_without_takeoff_and_with_landing(tmp_path: Path) -> None:
     items = json.loads((tmp_path / "l.plan").read_text())["mission"]["items"]
     assert [it["command"] for it in items] == [16] * len(cells) + [21]
     assert [it["doJumpId"] for it in items] == list(range(1, len(cells) + 2))
+
+
+def test_a_grid_path_through_an_obstacle_is_refused_and_writes_nothing(tmp_path: Path) -> None:
+    """A 2D path whose leg crosses a wall makes no mission: the refusal names the crossing
+    (as a 3D path's does), and no file is written."""
+    occ = np.zeros((20, 40), bool)
+    occ[2:18, 20] = True
+    checker = GridChecker(GridMap(occ, resolution=0.2))
+    with pytest.raises(ForestnavError, match="crosses an obstacle of the map"):
+        export_mission(checker, np.array([[2.0, 10.0], [37.0, 10.0]]), [tmp_path / "m.csv"],
+                       ExportOptions(flat_ground=True, uav_radius_m=0.0))  # fmt: skip
+    assert not (tmp_path / "m.csv").exists()

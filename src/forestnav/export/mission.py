@@ -446,11 +446,7 @@ def build_mission(
         corner_m=opts.min_acceptance_radius_m,
     )
     items = check_item_total(wp.count, opts)
-    if not wp.legs_free:
-        raise ForestnavError(
-            "the path to export crosses an obstacle of the map, so its mission legs would too; "
-            "nothing was written (export a collision-free path)"
-        )
+    _refuse_crossing(wp)
     if not wp.legs_within_margin:
         raise ForestnavError(
             f"{wp.forced_legs} legs of the path come closer than the clearance margin of "
@@ -491,7 +487,24 @@ def build_mission(
         ch.margin_to_raw_m, opts.uav_radius_m, mode.margin_m if mode.follows_ground else 1.0
     )
     summary["altitude"] = _altitude_summary(data, wp, grid)
-    # the options were validated once, when ExportOptions was built
+    return _finished(wp, data, summary, opts)
+
+
+def _refuse_crossing(wp: Waypoints) -> None:
+    """A path whose legs cross an obstacle of the map makes no mission (2D and 3D)."""
+    if not wp.legs_free:
+        raise ForestnavError(
+            "the path to export crosses an obstacle of the map, so its mission legs would too; "
+            "nothing was written (export a collision-free path)"
+        )
+
+
+def _finished(
+    wp: Waypoints, data: MissionData, summary: dict[str, Any], opts: ExportOptions
+) -> Mission:
+    """The mission with its flight estimate (2D and 3D); the files' properties (GeoJSON)
+    carry the whole summary, that estimate included. The options were validated once,
+    when ExportOptions was built."""
     summary["flight"] = summary_of(
         dedupe(data.world),
         opts.speed_mps,
@@ -501,7 +514,6 @@ def build_mission(
         _climb_altitudes(data),
     )
     summary = jsonable(summary)
-    # the GeoJSON properties carry the whole summary, flight estimate included
     data.properties["export"] = summary
     return Mission(waypoints=wp, data=data, summary=summary)
 
@@ -560,8 +572,9 @@ def corners_2d(
 
 
 def _climb_altitudes(data: MissionData) -> NDArray[np.float64] | None:
-    """Altitudes for the flight estimate: above home, known at every (de-duplicated) waypoint."""
-    if data.ground_m is None:
+    """Altitudes for the flight estimate: above home, known at every (de-duplicated) waypoint
+    (a 2D mission's without a ground are all the same: none; a 3D path carries its own)."""
+    if data.ground_m is None and data.heights_m is None:
         return None
     alt = data.relative_altitude_m
     keep = np.r_[True, np.any(np.abs(np.diff(data.world, axis=0)) > REPEAT_TOL, axis=1)]
@@ -753,11 +766,7 @@ def build_mission3d(
         max_deviation_m=opts.max_deviation_m,
         waypoint_spacing_m=opts.waypoint_spacing_m,
     )
-    if not wp.legs_free:
-        raise ForestnavError(
-            "the path to export crosses an obstacle of the map, so its mission legs would too; "
-            "nothing was written (export a collision-free path)"
-        )
+    _refuse_crossing(wp)
     cells, split, added = split_for_ground(checker, mode, wp.cells)
     items = check_item_total(cells.shape[0], opts)
     wp = waypoints3d(
@@ -792,20 +801,7 @@ def build_mission3d(
     )
     summary["safety"] = _safety3d(checker, wp, profile, opts)
     summary["altitude"] = _altitude_summary3d(data, wp, profile)
-    alt = data.relative_altitude_m
-    keep = np.r_[True, np.any(np.abs(np.diff(data.world, axis=0)) > REPEAT_TOL, axis=1)]
-    climb = alt[keep] if np.isfinite(alt).all() else None
-    summary["flight"] = summary_of(
-        dedupe(data.world),
-        opts.speed_mps,
-        opts.max_lateral_accel_mps2,
-        opts.max_accel_mps2,
-        opts.power_model,
-        climb,
-    )
-    summary = jsonable(summary)
-    data.properties["export"] = summary
-    return Mission(waypoints=wp, data=data, summary=summary)
+    return _finished(wp, data, summary, opts)
 
 
 def mission_data3d(
