@@ -89,8 +89,8 @@ RECOMMENDED = "improved_bounded"
 RECOMMENDED_WHY = (
     "the paper's pipeline (improved A*, Fig. 2b pruning, B-spline) with h's weight kept "
     ">= A*'s: a pruned, smoothed path to fly; on the Table 2 and Table 3 maps as short as "
-    "A* followed by the same pruning and B-spline at 1.15x its time, where the literal "
-    "`improved` takes 2.5x (README: Which planner?, Performance)"
+    "A* followed by the same pruning and B-spline at 1.14x its time, where the literal "
+    "`improved` takes 2.7x (README: Which planner?, Performance)"
 )
 
 #: the climb limit of the flight pipelines on voxel maps, degrees
