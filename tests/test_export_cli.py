@@ -14,10 +14,11 @@ from numpy.typing import NDArray
 from pymavlink import mavwp
 
 from forestnav import GridMap
-from forestnav.cli.export import FLAGS, add_export_arguments, check_exports, export_options
+from forestnav.cli.export import FLAGS, add_export_arguments, export_options
 from forestnav.collision import GridChecker, segments_are_free
 from forestnav.errors import ForestnavError
 from forestnav.export import export_mission
+from forestnav.export.mission import prepare_export
 from forestnav.fileio import data_path
 from forestnav.maps import forest_map
 from forestnav.planning import PlanningProblem, plan_astar
@@ -36,7 +37,7 @@ def _args(*argv: str) -> argparse.Namespace:
 
 def validate_export_args(args: argparse.Namespace, grid: GridMap) -> None:
     """What ``forestnav plan`` checks before planning."""
-    check_exports(grid, list(args.export or []), export_options(args))
+    prepare_export(grid, list(args.export or []), export_options(args))
 
 
 def _forest() -> tuple[GridMap, NDArray[np.float64]]:

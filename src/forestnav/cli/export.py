@@ -1,14 +1,12 @@
 """Export options of ``forestnav plan``: ``--export FILE`` and friends.
 
-``forestnav plan`` (:mod:`forestnav.cli.plan`) calls, in this order:
-
-1. :func:`add_export_arguments` while building its parser;
-2. :func:`export_options` and :func:`check_exports` after loading the map and
-   before planning, so bad options fail with a one-line
-   :class:`~forestnav.errors.ForestnavError` (exit 2) before any work and
-   before any file is written;
-3. :func:`forestnav.export.export_mission` with the final path, into the
-   command's one :class:`~forestnav.fileio.OutputSet`.
+``forestnav plan`` (:mod:`forestnav.cli.plan`) calls :func:`add_export_arguments`
+while building its parser, :func:`export_options` when it reads the command line
+into its :class:`~forestnav.job.PlanJob` (so bad options fail with a one-line
+:class:`~forestnav.errors.ForestnavError`, exit 2, before any work), and
+:func:`print_mission` for the summary. The job checks the targets before
+planning (:func:`forestnav.export.mission.check_export_request`) and writes the
+mission into the command's one :class:`~forestnav.fileio.OutputSet`.
 
 All logic lives in :mod:`forestnav.export`; this module only maps options.
 Defaults are those of :class:`forestnav.export.ExportOptions`; :data:`FLAGS`
@@ -19,21 +17,17 @@ printed with the option's spelling.
 from __future__ import annotations
 
 import argparse
-import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from typing import Any
 
 from forestnav.errors import InvalidParameterError
-from forestnav.export.altitude import ALTITUDE_FRAMES, AltitudeMode
+from forestnav.export.altitude import ALTITUDE_FRAMES
 from forestnav.export.corners import AUTOPILOTS
 from forestnav.export.formats import FORMATS
-from forestnav.export.geo import Georeference
-from forestnav.export.mission import prepare_export
 from forestnav.export.options import ExportOptions
 from forestnav.export.vehicle import DEFAULT_SAFETY_MARGIN_M
-from forestnav.maps.grid import GridMap
 
-__all__ = ["FLAGS", "add_export_arguments", "check_exports", "export_options"]
+__all__ = ["FLAGS", "add_export_arguments", "export_options", "print_mission"]
 
 _DEFAULTS = ExportOptions()
 
@@ -282,19 +276,6 @@ def export_options(args: argparse.Namespace) -> ExportOptions:
         wpnav_accel_mps2=args.wpnav_accel,
         uav_radius_m=args.uav_radius,
     )
-
-
-def check_exports(
-    grid: GridMap, files: Sequence[str | os.PathLike[str]], options: ExportOptions
-) -> tuple[Georeference | None, AltitudeMode | None]:
-    """Raise :class:`~forestnav.errors.ForestnavError` (one line) when export targets are bad.
-
-    Checks the file extensions and folders, that lat/lon formats have a
-    georeference (map CRS or ``--geo-origin``), and the altitude against the map's
-    flight band; writes nothing. Returns the georeference (``None`` without one)
-    and the altitude mode to hand on (``None`` without files).
-    """
-    return prepare_export(grid, list(files), options)
 
 
 def print_mission(export: Mapping[str, Any]) -> None:

@@ -1,11 +1,14 @@
 """One call from a planned path to mission files: thin, check, estimate, write.
 
-:func:`export_mission` is what ``forestnav plan --export`` runs (through
-:mod:`forestnav.cli.export`); :func:`build_mission` is the same without the
-files (the mission, its checks and its summary, for a figure or a web page);
-:func:`check_export_request` is the part that can run before planning, so bad
-options fail fast and nothing is written. The altitudes are those of
-:mod:`forestnav.export.altitude`.
+:func:`export_mission` writes the mission files of a planned path in one call;
+:func:`build_mission` is the same without the files (the mission, its checks
+and its summary, for a figure, a web page, or ``forestnav plan --export``,
+which writes them with the command's other outputs: :mod:`forestnav.job`).
+Before planning, :func:`check_export_request` checks the options and targets
+so that bad ones fail fast and nothing is written, and :func:`mission_checker`
+is the checker a mission is planned on (the cells over ground the export
+cannot use blocked), for the command and the page alike. The altitudes are
+those of :mod:`forestnav.export.altitude`.
 
 3D paths
 ========
