@@ -420,13 +420,6 @@ def _cuts(
     return cut
 
 
-def _ground_m(grid: GridMap, xy: NDArray[np.float64]) -> NDArray[np.float64]:
-    g = grid.ground
-    if g is None:
-        return np.zeros(xy.shape[0])
-    return np.asarray(g.elevation_at(xy) * g.to_metres, dtype=np.float64)
-
-
 def _leg_heights(
     grid: GridMap, plan: FlightPlan, k: int
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
