@@ -120,3 +120,24 @@ def test_a_failed_search_is_an_outcome_and_writes_nothing(tmp_path) -> None:
                                plot=tmp_path / "p.png"))  # fmt: skip
     assert not out.result.ok and "export" not in out.doc
     assert not (tmp_path / "p.png").exists()
+
+
+def test_a_voxel_height_off_its_layers_centre_is_a_note_not_a_print(tmp_path, capsys) -> None:
+    """The job tells the height it moved to a layer's centre in the outcome's notes (it
+    prints nothing); the CLI prints the note on stderr; a centre's height needs none."""
+    path = _voxels(tmp_path)
+    out = run_plan_job(PlanJob(path, (0.5, 3.0, 0.45), (5.5, 3.0, 0.45), "astar", frame="world"))
+    assert capsys.readouterr().err == ""
+    vm = out.map
+    layer = int((0.45 - vm.origin[2]) // vm.resolution)
+    centre = vm.origin[2] + (layer + 0.5) * vm.resolution
+    assert out.result.ok and abs(centre - 0.45) > 1e-6
+    told = f"height 0.45 m is in layer {layer}, planned at its centre {centre:g} m above ground"
+    assert out.notes == (f"start {told}", f"goal {told}")
+    code = main(["plan", str(path), "--start", "0.5,3,0.45", "--goal", "5.5,3,0.45", "--world",
+                 "--planner", "astar"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 0 and err.count("note      --start height 0.45 m is in layer") == 1
+    out = run_plan_job(PlanJob(path, (0.5, 3.0, centre), (5.5, 3.0, centre), "astar",
+                               frame="world"))  # fmt: skip
+    assert out.result.ok and out.notes == ()

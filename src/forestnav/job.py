@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import sys
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -95,7 +94,8 @@ class PlanOutcome:
     ``export`` when files were written); ``margin_m`` the clearance chosen for
     the mission (``None`` when the parameters gave one or nothing is exported);
     ``figure_error`` why the figure has no profile panel (``None`` when it has one
-    or needs none)."""
+    or needs none); ``notes`` what the front end should tell (a voxel height moved to
+    its layer's centre)."""
 
     map: GridMap | VoxelMap
     result: PlanResult
@@ -103,6 +103,7 @@ class PlanOutcome:
     doc: dict[str, Any]
     margin_m: str | None = None
     figure_error: ForestnavError | None = None
+    notes: tuple[str, ...] = ()
 
 
 @dataclass
@@ -147,8 +148,9 @@ def run_plan_job(job: PlanJob) -> PlanOutcome:
     _, validity, _ = spec.configs(params, kind.name)
     # 2. the map and the query
     vmap = kind.load(job.map)
+    notes: list[str] = []
     start, goal = (
-        kind.query(vmap, xy, what, job.frame, options.geo_origin)
+        kind.query(vmap, xy, what, job.frame, options.geo_origin, notes)
         for xy, what in zip((job.start, job.goal), job.labels)
     )
     # 3.-5. every output checked before planning, written only when all are ready
@@ -176,7 +178,7 @@ def run_plan_job(job: PlanJob) -> PlanOutcome:
             if job.plot:
                 out.write_bytes(job.plot, kind.figure(vmap, result, mission))
             out.commit()
-    return PlanOutcome(vmap, result, metrics, doc, margin, figure_error)
+    return PlanOutcome(vmap, result, metrics, doc, margin, figure_error, tuple(notes))
 
 
 # ------------------------------------------------------------------ the stages
@@ -294,9 +296,11 @@ def _nearest(to_index: Callable[[np.ndarray], np.ndarray], world: np.ndarray, wh
 
 
 def query_cell(
-    grid: GridMap, xy: tuple[float, ...], what: str, frame: str, geo_origin: Any = None
-) -> tuple[int, int]:
-    """A start or goal as a cell (metres and lat/lon go to the nearest cell)."""
+    grid: GridMap, xy: tuple[float, ...], what: str, frame: str, geo_origin: Any = None,
+    notes: list[str] | None = None,
+) -> tuple[int, int]:  # fmt: skip
+    """A start or goal as a cell (metres and lat/lon go to the nearest cell; ``notes``
+    as :func:`query_voxel`'s, none here)."""
     if frame == "cells":
         if not (float(xy[0]).is_integer() and float(xy[1]).is_integer()):
             raise ProblemError(
@@ -317,10 +321,12 @@ def query_cell(
 
 
 def query_voxel(
-    vmap: VoxelMap, xyz: tuple[float, ...], what: str, frame: str, geo_origin: Any = None
-) -> tuple[int, int, int]:
+    vmap: VoxelMap, xyz: tuple[float, ...], what: str, frame: str, geo_origin: Any = None,
+    notes: list[str] | None = None,
+) -> tuple[int, int, int]:  # fmt: skip
     """A start or goal as a voxel (metres and lat/lon go to the nearest voxel; the
-    height is metres above ground)."""
+    height is metres above ground). A height planned at its layer's centre instead is
+    told in ``notes`` when given."""
     if frame == "cells":
         if not all(float(v).is_integer() for v in xyz):
             raise ProblemError(
@@ -345,11 +351,10 @@ def query_voxel(
             f"({lo:g} to {hi:g} m above ground)"
         )
     layer_mid = vmap.origin[2] + (v[2] + 0.5) * vmap.resolution
-    if abs(layer_mid - xyz[2]) > 1e-9:
-        print(
-            f"note      {what} height {xyz[2]:g} m is in layer {v[2]}, planned at its "
-            f"centre {layer_mid:g} m above ground",
-            file=sys.stderr,
+    if abs(layer_mid - xyz[2]) > 1e-9 and notes is not None:
+        notes.append(
+            f"{what} height {xyz[2]:g} m is in layer {v[2]}, planned at its centre "
+            f"{layer_mid:g} m above ground"
         )
     return v
 

@@ -132,6 +132,8 @@ def _report(args: argparse.Namespace, job: PlanJob, outcome: PlanOutcome) -> int
     """Print the plan (its JSON document or its summary), the note and a failure's line;
     the exit code."""
     result, doc = outcome.result, outcome.doc
+    for note in outcome.notes:
+        print(f"note      {note}", file=sys.stderr)
     if args.json:
         print(json.dumps(doc))
     else:
