@@ -81,6 +81,7 @@ __all__ = [
     "MAV_FRAME_GLOBAL_RELATIVE_ALT",
     "MAV_FRAME_GLOBAL_TERRAIN_ALT",
     "MissionData",
+    "assemble_mission_data",
     "check_export_paths",
     "export_format",
     "jsonable",
@@ -342,14 +343,33 @@ def mission_data(
     cells = as_points(waypoint_cells, 2, what="waypoints")
     mode = altitude_mode(grid, opts) if mode is None else mode  # handed on by build_mission
     world = grid.cell_to_world(cells)
+    profile = None if mode.ground is None else vertical_profile(mode, world)
+    return assemble_mission_data(
+        cells, world, mode.height_m, mode, opts, georeference=georeference, crs=grid.crs,
+        properties=properties, profile=profile, corners=corners,
+    )  # fmt: skip
+
+
+def assemble_mission_data(
+    cells: NDArray[np.float64], world: NDArray[np.float64], height_m: Any, mode: Any,
+    opts: ExportOptions, *, georeference: Georeference | None, crs: Any,
+    properties: Mapping[str, Any] | None, profile: Any = None, corners: Corners | None = None,
+    heights_m: NDArray[np.float64] | None = None,
+) -> MissionData:  # fmt: skip
+    """The :class:`MissionData` of waypoints at ``world`` (2D and 3D alike).
+
+    ``height_m`` is the height above ground the waypoints fly at: one number (a
+    2D mission) or one per waypoint (a 3D path's, also given as ``heights_m``).
+    Where the altitude ``mode`` follows a ground, the altitude above home is that
+    height plus the ground's rise from home; else the height itself (above take-off).
+    """
     lonlat = None if georeference is None else georeference.to_lonlat(world)
     yaw = np.zeros(cells.shape[0]) if lonlat is None else _yaws(lonlat)
     ground = None if mode.ground is None else mode.ground_m(world)
-    profile = None if mode.ground is None else vertical_profile(mode, world)
     if mode.follows_ground and ground is not None:
-        altitude = mode.height_m + ground - ground[0]
+        altitude = height_m + ground - ground[0]
     else:
-        altitude = np.full(cells.shape[0], mode.height_m)
+        altitude = np.full(cells.shape[0], height_m, dtype=np.float64)
     home = None
     if mode.datum_known and ground is not None and np.isfinite(ground[0]):
         home = float(ground[0])
@@ -360,7 +380,7 @@ def mission_data(
         yaw_deg=yaw,
         altitude_m=np.asarray(altitude, dtype=np.float64),
         frame=mode.mav_frame,
-        height_m=mode.height_m,
+        height_m=float(np.asarray(height_m, dtype=np.float64).reshape(-1)[0]),
         ground_m=ground,
         home_amsl_m=home,
         mode=mode,
@@ -368,11 +388,12 @@ def mission_data(
         acceptance_radius_m=opts.acceptance_radius_m,
         speed_mps=opts.speed_mps,
         georeference=georeference,
-        map_crs=None if grid.crs is None else str(grid.crs),
+        map_crs=None if crs is None else str(crs),
         properties=jsonable(dict(properties or {})),
         takeoff=bool(opts.takeoff),
         land=bool(opts.land),
         corners=corners,
+        heights_m=heights_m,
     )
 
 

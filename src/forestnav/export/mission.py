@@ -122,7 +122,7 @@ from forestnav.export.flight import (
 from forestnav.export.formats import (
     MAX_MISSION_ITEMS,
     MissionData,
-    _yaws,
+    assemble_mission_data,
     check_export_paths,
     mission_data,
     write_exports,
@@ -830,36 +830,10 @@ def mission_data3d(
     mode = altitude_mode3d(vmap, opts, heights)
     profile = verify_flight3d(checker, mode, pts)
     world = np.ascontiguousarray(world3[:, :2])
-    ground = None if mode.ground is None else mode.ground_m(world)
-    if mode.follows_ground and ground is not None:
-        altitude = heights + ground - ground[0]
-    else:
-        altitude = heights.copy()
-    home = None
-    if mode.datum_known and ground is not None and np.isfinite(ground[0]):
-        home = float(ground[0])
-    lonlat = None if georeference is None else georeference.to_lonlat(world)
-    data = MissionData(
-        cells=np.ascontiguousarray(pts[:, :2]),
-        world=world,
-        lonlat=lonlat,
-        yaw_deg=np.zeros(pts.shape[0]) if lonlat is None else _yaws(lonlat),
-        altitude_m=np.asarray(altitude, dtype=np.float64),
-        frame=mode.mav_frame,
-        height_m=float(heights[0]),
-        ground_m=ground,
-        home_amsl_m=home,
-        mode=mode,
-        profile=None,
-        acceptance_radius_m=opts.acceptance_radius_m,
-        speed_mps=opts.speed_mps,
-        georeference=georeference,
-        map_crs=None if vmap.crs is None else str(vmap.crs),
-        properties=jsonable(dict(properties or {})),
-        takeoff=bool(opts.takeoff),
-        land=bool(opts.land),
-        heights_m=heights,
-    )
+    data = assemble_mission_data(
+        np.ascontiguousarray(pts[:, :2]), world, heights, mode, opts, georeference=georeference,
+        crs=vmap.crs, properties=properties, heights_m=heights,
+    )  # fmt: skip
     return data, profile
 
 
