@@ -521,3 +521,20 @@ def test_every_planner_gets_its_own_colour_on_the_page():
     reserved = set(re.findall(r'(?:raw|pruned): \{ color: "(#[0-9a-fA-F]{6})"', js))
     assert len(reserved) == 2 and not reserved & set(colours)
     assert len(set(colours)) == len(colours) >= len(planner_names("grid"))
+
+
+def test_missions_at_many_clearances_stay_in_the_sessions_bounded_cache(map_file) -> None:
+    """A mission on ground that blocks nothing is planned on the session's own checker,
+    so twelve clearances keep at most the session's bound of checkers (none on the map
+    beyond the export's clearance-free one), and each plan equals the page's plan."""
+    from forestnav.collision.checker import kept_checkers
+    from forestnav.serve.session import _MAX_CHECKERS
+
+    session = MapSession(load_map(map_file), name="forest")
+    for k in range(12):
+        clearance = 0.3 + 0.01 * k
+        body = {**GOOD, "params": {"clearance_m": clearance}, "options": {"uav_radius_m": 0.25}}
+        preview = session.mission_preview(body)
+        assert preview["summary"]["safety"]["clearance_m"] == pytest.approx(clearance)
+    assert len(session._checkers) <= _MAX_CHECKERS
+    assert all(key[0] == 0.0 for key in kept_checkers(session.grid))

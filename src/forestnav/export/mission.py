@@ -363,7 +363,7 @@ def check_ground_under(
 def mission_checker(
     grid: GridMap, clearance_m: float, options: ExportOptions, *, corner_cutting: bool = False,
     mode: AltitudeMode | None = None, endpoints: Sequence[tuple[int, ...]] = (),
-    labels: Sequence[str] = ("start", "goal"),
+    labels: Sequence[str] = ("start", "goal"), given: GridChecker | None = None,
 ) -> tuple[GridChecker, NDArray[np.bool_] | None]:  # fmt: skip
     """The checker a mission on ``grid`` is planned and flown on, and the usable-ground
     mask (:func:`ground_usable_map`; ``None`` when the altitudes follow no ground).
@@ -373,12 +373,19 @@ def mission_checker(
     refused (:func:`check_ground_under`), and so is a clearance below the vehicle's
     radius (:func:`check_vehicle_margin`), before any search. ``forestnav plan
     --export`` and the page's missions both plan on it.
+
+    ``given``: the caller's own checker of ``grid`` for this clearance and corner
+    rule (a server's bounded cache), used when no cell is blocked; otherwise the
+    checker is the one :meth:`GridChecker.for_map` keeps with the map.
     """
     plan_grid, usable = ground_usable_map(grid, options, mode)
     if usable is not None:
         for what, cell in zip(labels, endpoints, strict=False):
             check_ground_under(grid, usable, options, what, cell, mode)
-    checker = GridChecker.for_map(plan_grid, clearance_m, corner_cutting=corner_cutting)
+    if given is not None and plan_grid is grid:
+        checker = given
+    else:
+        checker = GridChecker.for_map(plan_grid, clearance_m, corner_cutting=corner_cutting)
     check_vehicle_margin(checker.margin_to_raw_m, options)
     return checker, usable
 

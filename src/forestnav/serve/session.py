@@ -364,9 +364,10 @@ class MapSession:
             query["params"] = {**(params or {}), "clearance_m": default}
         name, rest, problem = self._query(_object(query, _PLAN_KEYS, "a mission request"))
         ch = problem.checker
+        assert isinstance(ch, GridChecker)  # the session's own, from self.checker()
         checker, _ = mission_checker(
             self.grid, ch.clearance_m, options, corner_cutting=ch.corner_cutting,
-            endpoints=(problem.start, problem.goal),
+            endpoints=(problem.start, problem.goal), given=ch,
         )  # fmt: skip
         if checker is not ch:
             problem = PlanningProblem(checker, problem.start, problem.goal)
