@@ -27,6 +27,7 @@ from forestnav.export.altitude import (
 )
 from forestnav.export.mission import build_mission, ground_usable_map
 from forestnav.export.options import ExportOptions
+from forestnav.export.vehicle import DEFAULT_UAV_RADIUS_M, mission_clearance
 from forestnav.maps import GridMap, load_map, save_ros_yaml
 from forestnav.maps.terrain import GroundRaster, prj_text, write_esri_ascii
 
@@ -204,6 +205,12 @@ def test_the_pages_mission_goes_round_the_ground_as_plan_export_does(capsys, tmp
     world = np.array([w["world"] for w in preview["waypoints"]])
     assert (world[:, 1] - Y0).max() > 14.0  # went round, over dense ground
     assert preview["summary"]["waypoints"] == cli["export"]["waypoints"]
+    # the page is told the mission's route and what it went round, as plan --json tells
+    assert preview["route"] == cli["path"] and preview["ground_blocked"] == cli["ground_blocked"]
+    margin = {"clearance_m": mission_clearance(None, DEFAULT_UAV_RADIUS_M)}  # the page's
+    shown = session.plan({**{k: body[k] for k in ("start", "goal", "planner")}, "params": margin})
+    assert shown["path"] != preview["route"]  # the plan shown goes straight through
+    assert (np.array(shown["path_world"])[:, 1] - Y0).max() < 14.0
     data, _, _ = session.mission({**body, "format": "csv"})
     assert data == (tmp_path / "m.csv").read_bytes()  # the very file plan --export wrote
     with pytest.raises(InvalidParameterError, match="start 50,35 lies over ground the export"):

@@ -178,6 +178,7 @@ def test_two_clicks_plan_and_match_the_api(page, server, tmp_path):
     others = [resample(api_plan(server, n)["path"], 0.25) for n in ("astar", "theta_star")]
     away = [min(np.hypot(*(o - q).T).min() for o in others) for q in dense]
     mid = dense[int(np.argmax(away))]
+    page.page.uncheck("#layer-mission")  # the mission's legs are drawn over the path
     r, g, b, _ = page.pixel(mid)
     assert r > 150 and g < 110 and b < 110, (r, g, b)
     table = page.page.locator("#metrics table").inner_text()
@@ -358,6 +359,8 @@ def test_the_mission_of_the_path_is_shown(page, server, tmp_path):
     text = box.inner_text()
     assert f"{doc['summary']['waypoints']} waypoints" in text and " Wh" in text
     assert "safety: every leg and corner keeps 0.55 m" in text
+    assert box.get_attribute("data-route-differs") == "0" and "route:" not in text
+    assert doc["route"] == api_plan(server, RECOMMENDED)["path"] and "ground_blocked" not in doc
     rows = page.page.locator("#waypoints tbody tr")
     assert rows.count() == len(doc["waypoints"])
     last = rows.nth(rows.count() - 1).locator("td").all_inner_texts()
@@ -516,6 +519,53 @@ def test_typed_latlon_on_a_georeferenced_map(browser):
             p.page.select_option("#query-units", "cells")
             assert p.page.input_value("#start-input") == f"{START[0]},{START[1]}"
             assert p.page.input_value("#goal-input") == f"{GOAL[0]},{GOAL[1]}"
+            assert p.errors == []
+        finally:
+            p.page.close()
+
+
+def test_a_mission_round_unusable_ground_shows_the_legs_it_flies(browser, tmp_path):
+    """Where the plan crosses ground the export cannot use, the mission goes round it: the
+    preview says so (with the count of cells) and the map draws the mission's legs, white
+    dashes with waypoint squares, where it flies; the layer switches off."""
+    from test_export_ground_gaps import grid_on, ground_of, slope, wall_of_gap
+
+    g = grid_on(ground_of(slope, wall_of_gap))
+    start, goal = (6, 30), (94, 30)
+    with BackgroundServer(create_app(MapSession(g, name="gaps"))) as srv:
+        p = Page(browser, srv.url, g)
+        try:
+            p.click_cell(start)
+            p.click_cell(goal)
+            assert p.wait_answer(0)["status"] == "success"
+            p.page.wait_for_function(
+                "Number(document.querySelector('#mission-preview').dataset.waypoints || 0) > 0",
+                timeout=WAIT_MS,
+            )
+            body = {"start": list(start), "goal": list(goal), "planner": RECOMMENDED,
+                    "params": page_params(), "options": {}}  # fmt: skip
+            req = urllib.request.Request(
+                srv.url + "/api/mission/preview", json.dumps(body).encode(), method="POST"
+            )
+            with urllib.request.urlopen(req, timeout=60) as r:
+                doc = json.loads(r.read())
+            box = p.page.locator("#mission-preview")
+            assert box.get_attribute("data-route-differs") == "1"
+            blocked = doc["ground_blocked"]["cells"]
+            assert blocked > 0
+            assert f"route: the mission goes round {blocked} cells over ground" in box.inner_text()
+            inner = [w["cell"] for w in doc["waypoints"][1:-1]]
+            assert inner, "the mission round the wall has turning waypoints"
+            magenta = [0xD0, 0x00, 0xD0]  # the page's colour of the mission's legs
+            for cell in inner:
+                assert p.pixel(cell)[:3] == magenta, cell
+            p.page.screenshot(path=str(tmp_path / "gaps.png"), full_page=True)
+            if os.environ.get("FORESTNAV_KEEP_SCREENSHOTS"):  # to look at it
+                Path(os.environ["FORESTNAV_KEEP_SCREENSHOTS"]).write_bytes(
+                    (tmp_path / "gaps.png").read_bytes()
+                )
+            p.page.uncheck("#layer-mission")
+            assert all(p.pixel(cell)[:3] != magenta for cell in inner)
             assert p.errors == []
         finally:
             p.page.close()

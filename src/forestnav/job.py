@@ -45,6 +45,7 @@ from forestnav.export.mission import (
     build_mission,
     check_vehicle_margin,
     export_checker3d,
+    ground_blocked,
     mission_checker,
     prepare_export,
 )
@@ -241,13 +242,6 @@ def _checker_of(result: PlanResult, given: VoxelChecker) -> VoxelChecker:
         max_height_m=p.get("max_height_m", given.max_height_m),
         max_climb_deg=float(p.get("max_climb_deg", given.max_climb_deg)),
     )
-
-
-def ground_blocked(grid: GridMap, usable: np.ndarray) -> dict[str, Any]:
-    """How many free cells of ``grid`` were blocked for lack of usable ground."""
-    free = ~grid.occupancy
-    cells = int((free & ~usable).sum())
-    return {"cells": cells, "fraction": cells / max(int(free.sum()), 1)}
 
 
 # ------------------------------------------------------------------ reading a query

@@ -159,6 +159,7 @@ __all__ = [
     "check_item_total",
     "check_spacing_items",
     "export_mission",
+    "ground_blocked",
     "ground_usable_map",
     "mission_checker",
     "mission_item_count",
@@ -388,6 +389,14 @@ def mission_checker(
         checker = GridChecker.for_map(plan_grid, clearance_m, corner_cutting=corner_cutting)
     check_vehicle_margin(checker.margin_to_raw_m, options)
     return checker, usable
+
+
+def ground_blocked(grid: GridMap, usable: NDArray[np.bool_]) -> dict[str, Any]:
+    """How many free cells of ``grid`` a mission's plan went round for lack of usable
+    ground (``usable`` from :func:`mission_checker`), and their share of the free cells."""
+    free = ~grid.occupancy
+    cells = int((free & ~usable).sum())
+    return {"cells": cells, "fraction": cells / max(int(free.sum()), 1)}
 
 
 @dataclass(frozen=True, eq=False)

@@ -35,6 +35,7 @@ from forestnav.export.mission import (
     build_mission,
     check_export_request,
     export_mission,
+    ground_blocked,
     mission_checker,
 )
 from forestnav.export.options import ExportOptions
@@ -341,8 +342,7 @@ class MapSession:
                 f"format must be one of {', '.join(MISSION_TYPES)}, got {fmt!r}", field="format"
             )
         ext = "." + fmt.lstrip(".").lower()
-        options, result, problem = self._mission_plan(body)
-        checker = problem.checker
+        options, result, checker, _ = self._mission_plan(body)
         base = re.sub(r"[^A-Za-z0-9_.-]+", "_", f"{self.name}_{result.planner}")
         # a bare name: the exporter checks its folder (".") and stages it in memory
         target = Path(f"{base}{ext}")
@@ -351,10 +351,13 @@ class MapSession:
         export_mission(checker, result.path, [target], options, metrics=metrics, out=out)
         return out.files[target], MISSION_TYPES[ext], target.name
 
-    def _mission_plan(self, body: dict[str, Any]) -> tuple[ExportOptions, PlanResult, Any]:
-        """The options and the plan of a mission request, as ``plan --export`` makes it:
-        the vehicle's margin by default, and planned on the mission's checker (the cells
-        over ground the export cannot use blocked, a start or goal there refused)."""
+    def _mission_plan(
+        self, body: dict[str, Any]
+    ) -> tuple[ExportOptions, PlanResult, GridChecker, NDArray[np.bool_] | None]:
+        """The options, the plan, its checker and the usable-ground mask (``None``: the
+        altitudes follow no ground) of a mission request, as ``plan --export`` makes
+        them: the vehicle's margin by default, and planned on the mission's checker (the
+        cells over ground the export cannot use blocked, a start or goal there refused)."""
         options = _export_options(body.get("options"))
         query = {k: v for k, v in body.items() if k in _PLAN_KEYS}
         params = query.get("params")
@@ -365,7 +368,7 @@ class MapSession:
         name, rest, problem = self._query(_object(query, _PLAN_KEYS, "a mission request"))
         ch = problem.checker
         assert isinstance(ch, GridChecker)  # the session's own, from self.checker()
-        checker, _ = mission_checker(
+        checker, usable = mission_checker(
             self.grid, ch.clearance_m, options, corner_cutting=ch.corner_cutting,
             endpoints=(problem.start, problem.goal), given=ch,
         )  # fmt: skip
@@ -374,7 +377,7 @@ class MapSession:
         result = run_planner(problem, name, **rest)
         if not result.ok:
             raise RequestError(f"no path to export: {result.message}", status=422)
-        return options, result, problem
+        return options, result, checker, usable
 
     def mission_preview(self, body: Any) -> dict[str, Any]:
         """Answer ``POST /api/mission/preview``: the mission of a plan, as the page shows it.
@@ -385,11 +388,13 @@ class MapSession:
         georeferenced, altitude in the mission's frame, ground elevation,
         acceptance radius) and the vertical profile along the legs (distance,
         ground, flight), from the same :func:`~forestnav.export.mission.build_mission`
-        as the files.
+        as the files. ``route`` is the path (cells) the mission was planned on, which
+        differs from ``/api/plan``'s when the mission goes round ground the export
+        cannot use: ``ground_blocked`` (present when the altitudes follow a ground)
+        counts those cells, as ``plan --export --json`` does.
         """
         body = _object(body, (*_PLAN_KEYS, "options"), "a mission preview request")
-        options, result, problem = self._mission_plan(body)
-        checker = problem.checker
+        options, result, checker, usable = self._mission_plan(body)
         georef = check_export_request(checker.grid, [], options)
         metrics = path_metrics(checker, result.path, result)
         mission = build_mission(checker, result.path, options, georeference=georef,
@@ -430,8 +435,12 @@ class MapSession:
                 "summary": mission.summary,
                 "waypoints": waypoints,
                 "profile": profile,
+                # the path the waypoints were thinned from, to tell it from the plan shown
+                "route": result.path,
             }
         )
+        if usable is not None:
+            doc["ground_blocked"] = ground_blocked(self.grid, usable)
         return doc
 
     # -------------------------------------------------------------------- layers

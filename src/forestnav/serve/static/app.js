@@ -16,6 +16,8 @@ const STAGES = {
   smoothed: { color: null, width: 2.6, dash: [], label: "smoothed curve" },
 };
 const VALIDITY = ["clearance_m", "corner_cutting"];
+// the mission's legs, waypoint to waypoint: thin magenta dashes, the path shown beneath
+const MISSION = { color: "#d000d0", under: "#ffffff", width: 1.6, dash: [6, 5], label: "mission legs (flown)" };
 
 const state = {
   map: null, planners: {}, mission: null, W: 0, H: 0,
@@ -154,6 +156,17 @@ function draw() {
   }
   for (const r of state.results) {
     if (!r.main && r.doc && r.doc.path.length) polyline(ctx, r.doc.path, { color: r.color, width: 1.8, dash: [] }, sx, sy);
+  }
+  // the legs the mission flies, once its preview is of the query and options shown
+  const route = state.missionRoute;
+  if (on("layer-mission") && route && route.key === missionKey()) {
+    polyline(ctx, route.cells, MISSION, sx, sy);
+    const s = 2.5 * (window.devicePixelRatio || 1);
+    ctx.fillStyle = MISSION.color; ctx.strokeStyle = MISSION.under; ctx.lineWidth = 1;
+    for (const [x, y] of route.cells) {
+      ctx.fillRect((x + 0.5) * sx - s, (y + 0.5) * sy - s, 2 * s, 2 * s);
+      ctx.strokeRect((x + 0.5) * sx - s, (y + 0.5) * sy - s, 2 * s, 2 * s);
+    }
   }
   if (state.start) marker(ctx, state.start, "#32cd32", sx, sy, false);
   if (state.goal) marker(ctx, state.goal, "#e8262b", sx, sy, true);
@@ -325,6 +338,15 @@ function queryKey() {
   return JSON.stringify([state.start, state.goal, $("planner").value, readForm($("params"))]);
 }
 
+// a mission depends on the query and on its own options
+function missionKey() { return JSON.stringify([queryKey(), readForm($("mission-options"))]); }
+
+// true when two paths (cells) are the same points
+function samePath(a, b) {
+  if (!a || !b || a.length !== b.length) return false;
+  return a.every((p, i) => p.length === b[i].length && p.every((v, k) => Math.abs(v - b[i][k]) < 1e-6));
+}
+
 async function refreshExpanded() {
   // the chosen planner's expanded cells, fetched when the layer is on and the query is new
   const main = $("planner").value, spec = state.planners[main];
@@ -444,6 +466,7 @@ function showLegend() {
     ul.append(li);
   };
   for (const r of state.results) if (r.doc && r.doc.path.length) item(r.color, r.name);
+  if (state.missionRoute && on("layer-mission")) item(MISSION.color, MISSION.label, true);
   const main = state.results[0];
   if (main && main.doc && main.doc.stages) {
     if (main.doc.stages.raw) item(STAGES.raw.color, "grid path (search)", true);
@@ -480,7 +503,9 @@ async function refreshMission() {
     box.dataset.waypoints = "0";
     box.innerHTML = `<p class="doc"></p>`;
     box.firstChild.textContent = text;
+    box.dataset.routeDiffers = "0";
     $("waypoints").replaceChildren();
+    if (state.missionRoute) { state.missionRoute = null; draw(); showLegend(); }
     const c = $("profile"); c.getContext("2d").clearRect(0, 0, c.width, c.height);
   };
   if (!main || !main.doc || main.doc.status !== "success") { clear("No mission: plan a path first."); return; }
@@ -488,6 +513,7 @@ async function refreshMission() {
     start: state.start, goal: state.goal, planner: main.name, params: readForm($("params")),
     options: readForm($("mission-options")),
   };
+  const key = missionKey();
   let doc;
   try { doc = await getJSON("/api/mission/preview", body); }
   catch (err) {
@@ -503,11 +529,22 @@ async function refreshMission() {
     `altitude: ${(s.altitude && s.altitude.mode) || "-"}`,
     `safety: every leg and corner keeps ${fmt(s.clearance_margin_m, 2)} m (closest ${fmt(safety.min_clearance_cells_m ?? s.worst_leg_clearance_m, 3)} m to the obstacle cells)`,
   ];
+  // the mission is planned on its own checker: round ground the export cannot use
+  const differs = !samePath(doc.route, main.doc.path);
+  if (differs) {
+    const blocked = doc.ground_blocked && doc.ground_blocked.cells;
+    lines.push(blocked
+      ? `route: the mission goes round ${blocked} cells over ground the export cannot use, so it flies the dashed legs on the map, not the path shown`
+      : "route: the mission was planned again and its route differs from the path shown; it flies the dashed legs on the map");
+  }
   if (s.warnings && s.warnings.length) lines.push(...s.warnings.map((w) => `warning: ${w}`));
   box.replaceChildren(...lines.map((t) => { const p = document.createElement("p"); p.className = "line"; p.textContent = t; return p; }));
   box.dataset.seq = String(seq);
   box.dataset.waypoints = String(doc.waypoints.length);
   box.dataset.timeS = String(f.time_s);
+  box.dataset.routeDiffers = differs ? "1" : "0";
+  state.missionRoute = { key, cells: doc.waypoints.map((w) => w.cell) };
+  draw(); showLegend();
   drawProfile(doc);
   const geo = doc.waypoints.length && "lat" in doc.waypoints[0];
   const head = ["#", geo ? "lat" : "X (m)", geo ? "lon" : "Y (m)", "alt (m)", "radius (m)"];
@@ -758,6 +795,7 @@ async function init() {
   $("mission-options").addEventListener("change", refreshMission);
   for (const id of ["layer-obstacles", "layer-unknown", "layer-margin"]) $(id).addEventListener("change", () => { buildBase(); draw(); });
   for (const id of ["layer-raw", "layer-pruned", "layer-smoothed"]) $(id).addEventListener("change", draw);
+  $("layer-mission").addEventListener("change", () => { draw(); showLegend(); });
   $("layer-expanded").addEventListener("change", () => { refreshExpanded(); draw(); });
   $("layer-distance").addEventListener("change", async () => {
     if ($("layer-distance").checked && !state.distance) {
