@@ -524,48 +524,108 @@ def test_typed_latlon_on_a_georeferenced_map(browser):
             p.page.close()
 
 
-def test_a_mission_round_unusable_ground_shows_the_legs_it_flies(browser, tmp_path):
-    """Where the plan crosses ground the export cannot use, the mission goes round it: the
-    preview says so (with the count of cells) and the map draws the mission's legs, white
-    dashes with waypoint squares, where it flies; the layer switches off."""
+@pytest.fixture(scope="module")
+def gaps() -> Iterator[tuple[GridMap, BackgroundServer]]:
+    """A map over sloped ground whose straight plan crosses ground the export cannot use
+    (the ground-gap tests' wall of 3 m gaps), served on 127.0.0.1."""
     from test_export_ground_gaps import grid_on, ground_of, slope, wall_of_gap
 
     g = grid_on(ground_of(slope, wall_of_gap))
-    start, goal = (6, 30), (94, 30)
     with BackgroundServer(create_app(MapSession(g, name="gaps"))) as srv:
-        p = Page(browser, srv.url, g)
-        try:
-            p.click_cell(start)
-            p.click_cell(goal)
-            assert p.wait_answer(0)["status"] == "success"
-            p.page.wait_for_function(
-                "Number(document.querySelector('#mission-preview').dataset.waypoints || 0) > 0",
-                timeout=WAIT_MS,
+        yield g, srv
+
+
+MAGENTA = [0xD0, 0x00, 0xD0]  # the page's colour of a mission's legs and waypoints
+
+
+def _preview_shown(p: Page, after: int = 0) -> None:
+    p.page.wait_for_function(
+        "Number(document.querySelector('#mission-preview').dataset.waypoints || 0) > 0 && "
+        f"Number(document.querySelector('#mission-preview').dataset.seq || 0) > {after}",
+        timeout=WAIT_MS,
+    )
+
+
+def _api_preview(srv: BackgroundServer, start: tuple[int, int], goal: tuple[int, int]) -> Any:
+    body = {"start": list(start), "goal": list(goal), "planner": RECOMMENDED,
+            "params": page_params(), "options": {}}  # fmt: skip
+    req = urllib.request.Request(
+        srv.url + "/api/mission/preview", json.dumps(body).encode(), method="POST"
+    )
+    with urllib.request.urlopen(req, timeout=60) as r:
+        return json.loads(r.read())
+
+
+def test_a_mission_round_unusable_ground_shows_the_legs_it_flies(browser, gaps, tmp_path):
+    """Where the plan crosses ground the export cannot use, the mission goes round it: the
+    preview says so (with the count of cells) and the map draws the mission's legs, magenta
+    dashes with waypoint squares, where it flies; the layer switches off."""
+    g, srv = gaps
+    start, goal = (6, 30), (94, 30)
+    p = Page(browser, srv.url, g)
+    try:
+        p.click_cell(start)
+        p.click_cell(goal)
+        assert p.wait_answer(0)["status"] == "success"
+        _preview_shown(p)
+        doc = _api_preview(srv, start, goal)
+        box = p.page.locator("#mission-preview")
+        assert box.get_attribute("data-route-differs") == "1"
+        blocked = doc["ground_blocked"]["cells"]
+        assert blocked > 0
+        assert f"route: the mission goes round {blocked} cells over ground" in box.inner_text()
+        inner = [w["cell"] for w in doc["waypoints"][1:-1]]
+        assert inner, "the mission round the wall has turning waypoints"
+        for cell in inner:
+            assert p.pixel(cell)[:3] == MAGENTA, cell
+        p.page.screenshot(path=str(tmp_path / "gaps.png"), full_page=True)
+        if os.environ.get("FORESTNAV_KEEP_SCREENSHOTS"):  # to look at it
+            Path(os.environ["FORESTNAV_KEEP_SCREENSHOTS"]).write_bytes(
+                (tmp_path / "gaps.png").read_bytes()
             )
-            body = {"start": list(start), "goal": list(goal), "planner": RECOMMENDED,
-                    "params": page_params(), "options": {}}  # fmt: skip
-            req = urllib.request.Request(
-                srv.url + "/api/mission/preview", json.dumps(body).encode(), method="POST"
-            )
-            with urllib.request.urlopen(req, timeout=60) as r:
-                doc = json.loads(r.read())
-            box = p.page.locator("#mission-preview")
-            assert box.get_attribute("data-route-differs") == "1"
-            blocked = doc["ground_blocked"]["cells"]
-            assert blocked > 0
-            assert f"route: the mission goes round {blocked} cells over ground" in box.inner_text()
-            inner = [w["cell"] for w in doc["waypoints"][1:-1]]
-            assert inner, "the mission round the wall has turning waypoints"
-            magenta = [0xD0, 0x00, 0xD0]  # the page's colour of the mission's legs
-            for cell in inner:
-                assert p.pixel(cell)[:3] == magenta, cell
-            p.page.screenshot(path=str(tmp_path / "gaps.png"), full_page=True)
-            if os.environ.get("FORESTNAV_KEEP_SCREENSHOTS"):  # to look at it
-                Path(os.environ["FORESTNAV_KEEP_SCREENSHOTS"]).write_bytes(
-                    (tmp_path / "gaps.png").read_bytes()
-                )
-            p.page.uncheck("#layer-mission")
-            assert all(p.pixel(cell)[:3] != magenta for cell in inner)
-            assert p.errors == []
-        finally:
-            p.page.close()
+        p.page.uncheck("#layer-mission")
+        assert all(p.pixel(cell)[:3] != MAGENTA for cell in inner)
+        assert p.errors == []
+    finally:
+        p.page.close()
+
+
+def test_the_legs_of_an_earlier_query_are_never_drawn(browser, gaps):
+    """A new query's plan arrives before its mission's preview: until that preview comes,
+    the map draws no legs (the earlier query's mission is not the one that would fly)."""
+    g, srv = gaps
+    start, goal, other = (6, 30), (94, 30), (6, 4)
+    p = Page(browser, srv.url, g)
+    held: list[Any] = []
+    try:
+        p.click_cell(start)
+        p.click_cell(goal)
+        p.wait_answer(0)
+        _preview_shown(p)
+        inner = [w["cell"] for w in _api_preview(srv, start, goal)["waypoints"][1:-1]]
+        assert all(p.pixel(cell)[:3] == MAGENTA for cell in inner)
+        # hold the next previews; plan a new goal
+        p.page.route("**/api/mission/preview", lambda route: held.append(route))
+        seq = p.seq()
+        p.page.fill("#goal-input", f"{other[0]},{other[1]}")
+        p.page.click("#query button[type=submit]")
+        assert p.wait_answer(seq)["status"] == "success"
+        # the plan is drawn before the page counts its answer: no legs now
+        assert all(p.pixel(cell)[:3] != MAGENTA for cell in inner)
+        # the held preview comes: the new mission's legs are drawn
+        for _ in range(200):  # bounded: up to 10 s for the page's request
+            if held:
+                break
+            p.page.wait_for_timeout(50)
+        assert held, "the page asked for the new query's mission"
+        assert all(p.pixel(cell)[:3] != MAGENTA for cell in inner)
+        for route in held:
+            route.continue_()
+        p.page.unroute("**/api/mission/preview")
+        _preview_shown(p, seq)
+        now = _api_preview(srv, start, other)["waypoints"]
+        mid = np.mean([now[0]["cell"], now[1]["cell"]], axis=0)  # on the first leg
+        assert p.pixel(tuple(mid))[:3] == MAGENTA
+        assert p.errors == []
+    finally:
+        p.page.close()
