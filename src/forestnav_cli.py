@@ -16,7 +16,13 @@ def main() -> int:
     """Load the command line and run it; Ctrl-C while it loads is one line, exit 130."""
     try:
         from forestnav.cli import main as run
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, RuntimeError) as exc:
+        # before Python 3.12, a Ctrl-C while a class is created (in a dataclass field's
+        # __set_name__) comes out as a RuntimeError caused by it
+        if not isinstance(exc, KeyboardInterrupt) and not isinstance(
+            exc.__cause__, KeyboardInterrupt
+        ):
+            raise
         print("forestnav: interrupted", file=sys.stderr)
         return 130
     return run()

@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -319,6 +320,38 @@ def test_a_2d_plan_imports_no_plotting_no_image_filters_and_no_cluster(tmp_path)
     assert out.stdout.strip().splitlines()[-1] == "[]"
 
 
+@pytest.mark.parametrize("wrapped", [False, True])
+def test_ctrl_c_in_a_command_is_one_line_and_other_errors_are_not_hidden(
+    monkeypatch, capsys, tmp_path, wrapped
+) -> None:
+    """A Ctrl-C while the command runs (as such, or as the RuntimeError Python before 3.12
+    makes of one raised in a class's creation) is one line and exit 130; a RuntimeError
+    of another cause is not taken for one."""
+    import forestnav.cli.plan as plan_cli
+
+    def interrupted(args: Any) -> int:
+        if not wrapped:
+            raise KeyboardInterrupt
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise RuntimeError("Error calling __set_name__") from exc
+
+    grid = tmp_path / "m.npy"
+    np.save(grid, np.zeros((8, 8), bool))
+    argv = ["plan", str(grid), "--start", "0,0", "--goal", "7,7"]
+    monkeypatch.setattr(plan_cli, "run", interrupted)
+    assert main(argv) == 130
+    assert capsys.readouterr().err == "forestnav plan: interrupted\n"
+
+    def broken(args: Any) -> int:
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(plan_cli, "run", broken)
+    with pytest.raises(RuntimeError, match="a bug"):
+        main(argv)
+
+
 def test_ctrl_c_while_the_command_loads_is_one_line(tmp_path):
     """Ctrl-C while the package and numba load (about the first half second) ends in one
     line and exit 130, as later in the command, not in the console script's traceback."""
@@ -337,6 +370,17 @@ def test_ctrl_c_while_the_command_loads_is_one_line(tmp_path):
         "sys.exit(forestnav_cli.main())\n"
     )
     got = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert (got.returncode, got.stderr) == (130, "forestnav: interrupted\n")
+    # the interrupt inside a class's creation (a dataclass field's __set_name__), which
+    # Python before 3.12 hands on as a RuntimeError caused by it
+    in_class = code.replace(
+        "        raise KeyboardInterrupt\n",
+        "        class D:\n"
+        "            def __set_name__(self, owner, name):\n"
+        "                raise KeyboardInterrupt\n"
+        "        type('C', (), {'x': D()})\n",
+    )
+    got = subprocess.run([sys.executable, "-c", in_class], capture_output=True, text=True)
     assert (got.returncode, got.stderr) == (130, "forestnav: interrupted\n")
     # and with real signals, at delays that land while it loads and after
     grid = tmp_path / "m.npy"

@@ -105,6 +105,20 @@ def test_a_bad_query_is_one_error_before_the_search(
         run_plan_job(PlanJob(_grid(tmp_path), start, (38, 20), "astar", frame=frame))
 
 
+def test_the_kind_told_by_the_caller_is_used_and_a_bad_one_refused(tmp_path, monkeypatch) -> None:
+    path = _grid(tmp_path)
+    told = run_plan_job(PlanJob(path, (2, 20), (38, 20), "astar", kind="grid"))
+    found = run_plan_job(PlanJob(path, (2, 20), (38, 20), "astar"))
+    assert np.array_equal(told.result.path, found.result.path)
+    assert {**told.metrics, "time_s": 0} == {**found.metrics, "time_s": 0}
+    # the file is not read again to tell its kind
+    monkeypatch.setattr(job_mod, "is_voxel_map_file", _no_search)
+    assert run_plan_job(PlanJob(path, (2, 20), (38, 20), "astar", kind="grid")).result.ok
+    monkeypatch.setattr(job_mod, "run_planner", _no_search)
+    with pytest.raises(InvalidParameterError, match="kind must be one of grid, voxel"):
+        run_plan_job(PlanJob(path, (2, 20), (38, 20), "astar", kind="3d"))
+
+
 def test_a_voxel_height_outside_the_layers_is_refused(tmp_path, monkeypatch) -> None:
     monkeypatch.setattr(job_mod, "run_planner", _no_search)
     with pytest.raises(ForestnavError, match="outside the map's layers"):

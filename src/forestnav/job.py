@@ -75,6 +75,8 @@ class PlanJob:
     the layer, or metres above ground outside ``frame="cells"``). ``params`` are
     the planner's parameters (text, as ``--set`` gives them, or values).
     ``labels`` name start and goal in messages (the CLI's ``--start``/``--goal``).
+    ``kind`` is the map's kind (``"grid"`` or ``"voxel"``, a key of :data:`KINDS`)
+    when the caller has already told it from the file; ``None``: told here.
     """
 
     map: str | os.PathLike[str]
@@ -87,6 +89,7 @@ class PlanJob:
     options: ExportOptions = field(default_factory=ExportOptions)
     plot: str | os.PathLike[str] | None = None
     labels: tuple[str, str] = ("start", "goal")
+    kind: str | None = None
 
 
 @dataclass
@@ -137,7 +140,9 @@ def run_plan_job(job: PlanJob) -> PlanOutcome:
     """
     if job.frame not in FRAMES:
         raise InvalidParameterError(f"frame must be one of {', '.join(FRAMES)}, got {job.frame!r}")
-    kind = KINDS["voxel" if is_voxel_map_file(job.map) else "grid"]
+    if job.kind is not None and job.kind not in KINDS:
+        raise InvalidParameterError(f"kind must be one of {', '.join(KINDS)}, got {job.kind!r}")
+    kind = KINDS[job.kind or ("voxel" if is_voxel_map_file(job.map) else "grid")]
     # 1. the planner; a mission never flies without the vehicle's margin
     spec = get_planner(job.planner)
     if kind.name == "voxel":

@@ -109,7 +109,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:  # (the subcommand's module loads here)
         parser = build_parser(_command(args_in))
         args = parser.parse_args(join_negative_values(args_in, _NUMERIC_OPTIONS))
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, RuntimeError) as exc:
+        if not _ctrl_c(exc):
+            raise
         print("forestnav: interrupted", file=sys.stderr)
         return 130
     try:
@@ -122,9 +124,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 128 + int(signal.SIGPIPE)
     except (ForestnavError, OSError) as exc:
         return report_error(args.command, exc, _flags())
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, RuntimeError) as exc:
+        if not _ctrl_c(exc):
+            raise
         print(f"forestnav {args.command}: interrupted", file=sys.stderr)
         return 130
+
+
+def _ctrl_c(exc: BaseException) -> bool:
+    """True for a Ctrl-C, and for the ``RuntimeError`` Python before 3.12 makes of one
+    raised while a class is created (in a dataclass field's ``__set_name__``), as a
+    module the command imports late defines its classes."""
+    return isinstance(exc, KeyboardInterrupt) or isinstance(exc.__cause__, KeyboardInterrupt)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -117,7 +117,7 @@ def plan_job(args: argparse.Namespace) -> PlanJob:
         args.map, start, goal, args.planner, params,
         frame="latlon" if args.latlon else ("world" if args.world else "cells"),
         files=tuple(args.export or ()), options=export_options(args), plot=args.plot,
-        labels=("--start", "--goal"),
+        labels=("--start", "--goal"), kind="voxel" if dims == 3 else "grid",
     )  # fmt: skip
 
 
