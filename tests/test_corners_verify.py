@@ -218,6 +218,68 @@ def test_verify_bad_files_are_one_line(tmp_path, capsys, bad) -> None:
     assert err.count("\n") == 1 and err.startswith("forestnav verify: error:")
 
 
+def _edited(mission: Path, item: int, field: int, value: str) -> None:
+    """``mission`` (a WPL file) with field ``field`` of item ``item`` set to ``value``."""
+    rows = [r.split("\t") for r in mission.read_text().splitlines()]
+    rows[item + 1][field] = value
+    mission.write_text("\n".join("\t".join(r) for r in rows) + "\n")
+
+
+@pytest.mark.parametrize(
+    ("item", "field", "value", "needle"),
+    [
+        (2, 8, "nan", "item 2 (NAV_WAYPOINT) has no valid latitude and longitude (nan,"),
+        (2, 9, "inf", "item 2 (NAV_WAYPOINT) has no valid latitude and longitude"),
+        (2, 8, "0", "item 2 (NAV_WAYPOINT) has no valid latitude and longitude (0.0, 0.0)"),
+        (2, 8, "91", "item 2 (NAV_WAYPOINT) has no valid latitude and longitude (91.0,"),
+        (2, 10, "nan", "item 2 has no altitude (nan)"),
+        (0, 8, "nan", "the home position has no valid latitude and longitude"),
+    ],
+)
+def test_verify_refuses_an_item_without_a_position_or_altitude(
+    tmp_path, capsys, item, field, value, needle
+) -> None:
+    """A waypoint's NaN, infinite, out-of-range or (0, 0) position and a NaN altitude are
+    refused in one line: dropping the item would verify another flight than the file's."""
+    m = _flat_map(tmp_path)
+    mission = tmp_path / "m.waypoints"
+    _wpl(mission, [_world((5, 45)), _world((40, 45)), _world((75, 45))], 0.5)
+    assert main(["verify", str(mission), "--map", str(m), "--clearance", "0.3"]) == 0
+    capsys.readouterr()
+    if value == "0":
+        _edited(mission, item, 9, "0")
+    _edited(mission, item, field, value)
+    assert main(["verify", str(mission), "--map", str(m), "--clearance", "0.3"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and needle in err, err
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("{nonsense", "not a QGroundControl .plan mission: it is not JSON"),
+        ('{"a": 1}', 'it has no "mission" with "items"'),
+        ("[]", 'it has no "mission" with "items"'),
+        ('{"mission": {"items": []}}', "its plannedHomePosition is not [latitude, longitude"),
+        (
+            '{"mission": {"items": [{"type": "SimpleItem"}], "plannedHomePosition": [47, 8, 0]}}',
+            "item 1 is not a simple item with a frame, a command and 7 params",
+        ),
+        (
+            '{"mission": {"items": [{"type": "SimpleItem", "frame": 3, "command": 16, "params": '
+            '[0, 0, 0, 0, NaN, 8.0, 2]}], "plannedHomePosition": [47, 8, 0]}}',
+            "item 1 (NAV_WAYPOINT) has no valid latitude and longitude (nan, 8.0)",
+        ),
+    ],
+)
+def test_verify_bad_plan_files_say_what_is_wrong(tmp_path, capsys, text, needle) -> None:
+    m = _flat_map(tmp_path)
+    (tmp_path / "x.plan").write_text(text)
+    assert main(["verify", str(tmp_path / "x.plan"), "--map", str(m)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and needle in err, err
+
+
 # --------------------------------------------------------- the vehicle's margin
 def test_an_export_without_a_clearance_keeps_the_vehicle_and_its_margin(tmp_path, capsys):
     m = _flat_map(tmp_path)

@@ -276,7 +276,14 @@ def test_a_normalised_map_refuses_unless_given_the_terrain_or_flat_ground(
 ) -> None:
     flat = ground_of(uniform(0.02), uniform(0.3), normalised=True) if ground != "none" else None
     yaml_path = save(grid_on(flat), tmp_path / "n.yaml")
-    argv = ["--start", "6,30", "--goal", "94,10", "--export", tmp_path / "m.csv"]
+    wpl = tmp_path / "m.waypoints"
+    argv = ["--start", "6,30", "--goal", "94,10", "--export", tmp_path / "m.csv",
+            "--export", wpl]  # fmt: skip
+
+    def verify(*more: object) -> tuple[int, str]:
+        code = main(["verify", str(wpl), "--map", str(yaml_path), *(str(m) for m in more)])
+        return code, capsys.readouterr().err
+
     code, out, err = plan(capsys, yaml_path, *argv)
     assert code == 2 and out == "" and not (tmp_path / "m.csv").exists()
     line = err.strip()
@@ -289,6 +296,11 @@ def test_a_normalised_map_refuses_unless_given_the_terrain_or_flat_ground(
     assert alt["flat_ground"] is True and alt["height_normalised_map"] is True
     assert alt["mode"].startswith("constant altitude above take-off: the site is flat")
     assert {float(r["alt_m"]) for r in _csv(tmp_path / "m.csv")} == {2.0}
+    # verify judges it as the export did, given the same word; without it, it cannot
+    code, err = verify()
+    assert code == 2 and err.count("\n") == 1 and "cannot be judged over it" in err
+    assert "--ground-model DTM.tif|DTM.asc" in err and "--flat-ground" in err
+    assert verify("--flat-ground") == (0, "")
     # a terrain model: the altitudes follow it; GeoTIFF and ESRI grid alike
     tif, asc = _write_dtms(tmp_path, slope)
     alts = []
@@ -305,6 +317,8 @@ def test_a_normalised_map_refuses_unless_given_the_terrain_or_flat_ground(
         np.testing.assert_allclose(rel, want, atol=2e-3)
         assert np.ptp(rel) > 1.5  # 0.05 x 40 m: the terrain, not the flat ground
         alts.append(rel)
+        assert verify("--ground-model", dtm) == (0, "")
+        assert verify("--flat-ground")[0] == 1  # over the slope, flown as if level: refused
     np.testing.assert_allclose(alts[0], alts[1], atol=1e-4)
 
 
@@ -313,6 +327,14 @@ def test_flat_ground_is_refused_for_a_map_of_real_terrain(capsys, tmp_path: Path
     code, _, err = plan(capsys, yaml_path, "--start", "6,30", "--goal", "94,30", "--flat-ground",
                         "--export", tmp_path / "m.csv")  # fmt: skip
     assert code == 2 and "drop --flat-ground" in err and not (tmp_path / "m.csv").exists()
+    code, _, _ = plan(capsys, yaml_path, "--start", "6,30", "--goal", "94,30",
+                      "--export", tmp_path / "m.waypoints")  # fmt: skip
+    assert code == 0
+    assert main(["verify", str(tmp_path / "m.waypoints"), "--map", str(yaml_path)]) == 0
+    capsys.readouterr()
+    assert main(["verify", str(tmp_path / "m.waypoints"), "--map", str(yaml_path),
+                 "--flat-ground"]) == 2  # fmt: skip
+    assert "drop --flat-ground" in capsys.readouterr().err
     with pytest.raises(SystemExit):  # argparse: the two exclude each other
         main(["plan", str(yaml_path), "--start", "6,30", "--goal", "94,30", "--flat-ground",
               "--ground-model", "x.tif"])  # fmt: skip

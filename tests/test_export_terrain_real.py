@@ -133,3 +133,30 @@ def test_every_leg_keeps_the_band_over_the_clouds_own_ground(
     assert geojson.loads(files[2].read_text()).is_valid
     relative = [p[6] for cmd, _, p, _, _ in plan["items"] if cmd == 16]
     np.testing.assert_allclose(relative, rel, atol=1e-6)
+    # and forestnav verify, the mission's reader, passes both files over the cloud
+    for f in files[:2]:
+        assert main(["verify", str(f), "--map", str(yaml), "--cloud", str(cloud),
+                     "--clearance", case["clearance"]]) == 0, capsys.readouterr().err  # fmt: skip
+
+
+def test_the_readme_topography_mission_passes_verify(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The README's mission over the Topography plot, read back by ``forestnav verify``
+    with the cloud: accepted, as the export accepted it. Some of its corners' ground
+    samples lie on the ground cells' centre lines, next to cells with wide ground gaps;
+    read back from the file they lie a rounding off the lines, where the writer's rule
+    (every cell with a weight above 0 counts) would add those gaps and refuse them."""
+    cloud = require_data("forest", "lidR_Topography.laz")
+    yaml = tmp_path / "topo.yaml"
+    assert main(["ingest", str(cloud), "--out", str(yaml), "--band", "1:3", "--cell", "0.5",
+                 "--closing", "1", "--quiet"]) == 0  # fmt: skip
+    mission = tmp_path / "mission_topo.plan"
+    assert main(["plan", str(yaml), "--start", "283,378", "--goal", "450,241", "--planner",
+                 "improved", "--set", "clearance_m=0.5", "--altitude", "2", "--export",
+                 str(mission)]) == 0  # fmt: skip
+    capsys.readouterr()
+    argv = ["verify", str(mission), "--map", str(yaml), "--cloud", str(cloud), "--clearance",
+            "0.5"]  # fmt: skip
+    assert main(argv) == 0, capsys.readouterr().err
+    assert "verdict   keeps the clearance and the band" in capsys.readouterr().out

@@ -10,7 +10,7 @@ import yaml
 
 from forestnav.errors import InvalidParameterError, MapFormatError
 from forestnav.maps import GridMap, load_map, save_ros_yaml
-from forestnav.maps.terrain import GroundRaster, read_esri_ascii, split_crs
+from forestnav.maps.terrain import READER_MIN_WEIGHT, GroundRaster, read_esri_ascii, split_crs
 from forestnav.pointcloud import IngestConfig, PointCloud, ingest, read_cloud, save_ingest
 
 from conftest import require_data
@@ -49,6 +49,33 @@ def test_elevation_at_is_nan_outside_and_next_to_no_data() -> None:
     # a point weighing the missing cell is NaN; the centre of a neighbour is not
     assert np.isnan(holed.elevation_at([[xs[3] + 0.5, ys[2] - 0.5]]))[0]
     assert holed.elevation_at([[xs[4], ys[2]]])[0] == pytest.approx(g.elevation[2, 4])
+
+
+def test_a_reader_counts_on_a_centre_line_what_the_writer_counted_on_it() -> None:
+    """A point on a centre line blends one side's cells; a rounding off it, the writer's
+    rule (weight above 0) adds the other side's, the reader's (above READER_MIN_WEIGHT)
+    does not, until they weigh something; out of range the weight is refused."""
+    gap = np.zeros((2, 3))
+    gap[:, 2] = 5.0  # a wide gap in the right column
+    e = np.zeros((2, 3))
+    e[:, 2] = np.nan  # ... and no data there, in a second raster
+    writer = GroundRaster(np.zeros((2, 3)), 1.0, (0.0, 0.0), gap=gap)
+    reader = GroundRaster(np.zeros((2, 3)), 1.0, (0.0, 0.0), gap=gap, min_weight=READER_MIN_WEIGHT)
+    holed = GroundRaster(e + np.array([[0.0, 1.0, 0.0]]), 1.0, (0.0, 0.0))
+    holed_reader = GroundRaster(holed.elevation, 1.0, (0.0, 0.0), min_weight=READER_MIN_WEIGHT)
+    line, off, inside = [[1.5, 1.0]], [[1.5 + 1e-9, 1.0]], [[1.5 + 0.01, 1.0]]
+    assert writer.gap_at(line).tolist() == reader.gap_at(line).tolist() == [0.0]
+    assert writer.gap_at(off).tolist() == [5.0]  # the writer's rule: a rounding changes it
+    assert reader.gap_at(off).tolist() == [0.0]
+    assert writer.gap_at(inside).tolist() == reader.gap_at(inside).tolist() == [5.0]
+    # no data beyond the line: the reader blends the rest, scaled to 1
+    assert holed.elevation_at(line).tolist() == [1.0]
+    assert np.isnan(holed.elevation_at(off)).all()
+    assert holed_reader.elevation_at(off)[0] == pytest.approx(1.0, abs=1e-12)
+    assert np.isnan(holed_reader.elevation_at(inside)).all()
+    for bad in (-0.1, 0.25, float("nan")):
+        with pytest.raises(MapFormatError, match="min_weight"):
+            GroundRaster(np.zeros((2, 2)), 1.0, (0.0, 0.0), min_weight=bad)
 
 
 def test_sample_along_leaves_no_gap_longer_than_the_spacing() -> None:

@@ -12,6 +12,7 @@ line), 2 for bad input.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from typing import Any
@@ -23,16 +24,24 @@ from forestnav.errors import InvalidParameterError
 from forestnav.export.altitude import (
     DEFAULT_MAX_GROUND_GAP_M,
     DEFAULT_VERTICAL_MARGIN_M,
+    export_ground,
     flight_band,
     not_terrain,
     parse_band,
 )
 from forestnav.export.corners import AUTOPILOTS, DEFAULT_WPNAV_ACCEL_MPS2
 from forestnav.export.geo import georeference_for
+from forestnav.export.options import ExportOptions
 from forestnav.export.vehicle import DEFAULT_UAV_RADIUS_M, mission_clearance
-from forestnav.export.verify import DEFAULT_ACCEPTANCE_M, read_mission, verify_flight
+from forestnav.export.verify import (
+    DEFAULT_ACCEPTANCE_M,
+    NO_GROUND_NOTE,
+    read_mission,
+    verify_flight,
+)
 from forestnav.fileio import OutputSet, jsonable
 from forestnav.maps.io import is_voxel_map_file, load_grid
+from forestnav.maps.terrain import READER_MIN_WEIGHT
 from forestnav.pointcloud import read_cloud
 
 __all__ = ["add_parser", "run"]
@@ -64,6 +73,20 @@ def add_parser(sub: Any) -> None:
         "obstacles too (heights above the map's ground model)",
     )
     p.add_argument("--clearance", metavar="M", type=float, default=None, help=_CLEARANCE_HELP)
+    ground = p.add_mutually_exclusive_group()
+    ground.add_argument(
+        "--ground-model",
+        metavar="DTM",
+        default=None,
+        help="a terrain model (GeoTIFF, or ESRI ASCII .asc with its .prj) the heights above "
+        "ground are taken over instead of the map's ground model, as for plan --export",
+    )
+    ground.add_argument(
+        "--flat-ground",
+        action="store_true",
+        help="the site is flat: altitudes above home are heights above ground, as for "
+        "plan --export (for a map whose ground is not the terrain: a height-normalised cloud)",
+    )
     p.add_argument(
         "--uav-radius",
         metavar="M",
@@ -136,6 +159,23 @@ def _band_returns(cloud_path: str, grid: Any, band: tuple[float, float]) -> Any:
     return xyz[keep, :2]
 
 
+def _judged_over(grid: Any, args: argparse.Namespace) -> Any:
+    """``grid`` with the ground the heights are judged over, as ``plan --export`` takes it
+    (``--ground-model``, ``--flat-ground``: none), read as a reader reads: a point a
+    rounding off a centre line counts the cells the writer counted on it."""
+    options = ExportOptions(ground_model=args.ground_model, flat_ground=args.flat_ground)
+    if args.flat_ground and grid.ground is not None and not_terrain(grid) is None:
+        raise InvalidParameterError(
+            "flat_ground is for a map whose ground is not the terrain (a height-normalised "
+            "cloud); this map has a ground model of the terrain; drop flat_ground",
+            field="flat_ground",
+        )
+    ground, _ = export_ground(grid, options)
+    if ground is not None:
+        ground = dataclasses.replace(ground, min_weight=READER_MIN_WEIGHT)
+    return dataclasses.replace(grid, ground=ground)
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``forestnav verify``; returns the exit code."""
 
@@ -145,7 +185,8 @@ def run(args: argparse.Namespace) -> int:
             "forestnav verify flies missions over 2D maps; give the grid map the mission was "
             "planned on (a voxel map's missions are verified by plan --export)"
         )
-    grid = load_grid(args.map)
+    scanned = load_grid(args.map)
+    grid = _judged_over(scanned, args)
     georef = georeference_for(grid, args.geo_origin)
     if georef is None:
         raise InvalidParameterError(
@@ -158,6 +199,15 @@ def run(args: argparse.Namespace) -> int:
         band = parse_band(str(args.height_band).split(":"), "--height-band", InvalidParameterError)
     margin = DEFAULT_VERTICAL_MARGIN_M if args.vertical_margin is None else args.vertical_margin
     plan, notes = read_mission(args.mission, georef, grid)
+    why = not_terrain(scanned)
+    if plan.relative and why is not None and not (args.flat_ground or args.ground_model):
+        raise InvalidParameterError(
+            f"{why}: the mission's altitudes above home cannot be judged over it (give a "
+            "terrain model of the site with ground_model DTM.tif|DTM.asc, or flat_ground if "
+            "the site is flat)",
+            field="ground_model",
+            also=("flat_ground",),
+        )
     returns = None
     if args.cloud:
         if band is None:
@@ -165,13 +215,15 @@ def run(args: argparse.Namespace) -> int:
                 "--cloud needs the flight band the returns are taken in; the map records none, "
                 "so give --height-band LO:HI"
             )
-        returns = _band_returns(args.cloud, grid, band)
+        returns = _band_returns(args.cloud, scanned, band)  # in the cloud's own frame
         notes.append(
             f"{returns.shape[0]:,} returns of the cloud in the band {band[0]:g}..{band[1]:g} m"
         )
-    flat = not_terrain(grid)
-    if flat is not None:
-        notes.append(f"{flat}: heights are taken above take-off, on level ground")
+    if args.flat_ground:  # said instead of "the map has no ground model"
+        notes[:] = [n for n in notes if n != NO_GROUND_NOTE]
+        notes.append("the site is flat on the user's word: heights are above take-off")
+    elif args.ground_model:
+        notes.append(f"heights above ground are taken over the terrain model {args.ground_model}")
     judged = band if grid.ground is not None or plan.reference == "height" else None
     report = verify_flight(
         grid,

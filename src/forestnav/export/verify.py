@@ -99,6 +99,9 @@ DEFAULT_ACCEPTANCE_M = 2.0
 #: obstacle reports this value (it is a lower bound).
 CLEARANCE_CAP_M = 20.0
 
+#: :func:`read_mission`'s note on a map without a ground model
+NO_GROUND_NOTE = "the map has no ground model: heights are above take-off (flat ground)"
+
 _NAV_WAYPOINT, _NAV_LAND, _NAV_TAKEOFF = 16, 21, 22
 _MAV_FRAME_GLOBAL = (0, 5)
 _RELATIVE = (3, 6)
@@ -130,6 +133,9 @@ class FlightPlan:
         ``(M,)`` the mission item number of each waypoint (for messages).
     speed_mps
         Cruise speed, m/s (the ArduPilot corner model).
+    relative
+        True when the file gives altitudes above home (MAVLink's relative frames):
+        they are judged over a ground model that must be the terrain.
     """
 
     xy: NDArray[np.float64]
@@ -139,6 +145,7 @@ class FlightPlan:
     hold_s: NDArray[np.float64]
     items: NDArray[np.int64]
     speed_mps: float = 2.0
+    relative: bool = False
 
     @property
     def count(self) -> int:
@@ -259,25 +266,56 @@ def _wpl_rows(path: Path) -> tuple[list[list[float]], int]:
 
 
 def _plan_rows(path: Path) -> tuple[list[list[float]], float, list[float]]:
+    what = f"{path}: not a QGroundControl .plan mission"
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
-        mission = doc["mission"]
-        home = [float(v) for v in mission["plannedHomePosition"]]
+    except UnicodeDecodeError:
+        raise MapFormatError(f"{what}: it is not UTF-8 text") from None
+    except json.JSONDecodeError as exc:
+        raise MapFormatError(f"{what}: it is not JSON ({exc.msg}, line {exc.lineno})") from None
+    mission = doc.get("mission") if isinstance(doc, dict) else None
+    if not isinstance(mission, dict) or not isinstance(mission.get("items"), list):
+        raise MapFormatError(
+            f'{what}: it has no "mission" with "items" (save the mission from QGroundControl, '
+            "or write it with forestnav plan --export)"
+        )
+    try:
+        home = [float(v) for v in mission["plannedHomePosition"]][:3]
         speed = float(mission.get("cruiseSpeed") or mission.get("hoverSpeed") or 0.0)
-        raw = mission["items"]
-    except (ValueError, KeyError, TypeError) as exc:
-        raise MapFormatError(f"{path}: not a QGroundControl .plan mission ({exc})") from None
+    except (KeyError, TypeError, ValueError):
+        home = []
+    if len(home) != 3:
+        raise MapFormatError(
+            f"{path}: its plannedHomePosition is not [latitude, longitude, altitude]; set the "
+            "home position in QGroundControl and save the mission again"
+        )
     rows: list[list[float]] = [[0, 1, 0, 16, 0, 0, 0, 0, home[0], home[1], home[2], 1]]
-    for k, item in enumerate(raw, start=1):
+    for k, item in enumerate(mission["items"], start=1):
         if not isinstance(item, dict) or item.get("type") != "SimpleItem":
             kind = item.get("complexItemType", item.get("type")) if isinstance(item, dict) else item
             raise MapFormatError(
                 f"{path}: item {k} is a {kind!r}; only simple items can be verified (convert "
                 "surveys and corridors to waypoints in QGroundControl first)"
             )
-        p = [float("nan") if v is None else float(v) for v in item["params"]]
-        rows.append([k, 0, float(item["frame"]), float(item["command"]), *p[:7], 1])
+        try:
+            p = [float("nan") if v is None else float(v) for v in item["params"]]
+            frame, command = float(item["frame"]), float(item["command"])
+        except (KeyError, TypeError, ValueError):
+            p = []
+        if len(p) < 7:
+            raise MapFormatError(
+                f"{path}: item {k} is not a simple item with a frame, a command and 7 params "
+                "(numbers or null); save the mission from QGroundControl again"
+            )
+        rows.append([k, 0, frame, command, *p[:7], 1])
     return rows, speed, home
+
+
+def _is_position(lat: float, lon: float) -> bool:
+    """True for a finite latitude and longitude in range that is not (0, 0), which
+    MAVLink items use for "no position"."""
+    finite = math.isfinite(lat) and math.isfinite(lon)
+    return finite and abs(lat) <= 90 and abs(lon) <= 180 and not (lat == 0 and lon == 0)
 
 
 def read_mission(
@@ -305,6 +343,11 @@ def read_mission(
         rows, _ = _wpl_rows(p)
     notes: list[str] = []
     home = rows[0]
+    if not _is_position(home[8], home[9]):
+        raise MapFormatError(
+            f"{p}: the home position has no valid latitude and longitude ({home[8]!r}, "
+            f"{home[9]!r}); set the home position and save the mission again"
+        )
     lonlat_home = np.array([[home[9], home[8]]])
     home_xy = georeference.to_world(lonlat_home)[0]
     g = grid.ground
@@ -317,6 +360,7 @@ def read_mission(
     hold: list[float] = []
     seqs: list[int] = []
     refs: set[str] = set()
+    relative = False
     here = home_xy
     for row in rows[1:]:
         seq, frame, cmd = int(row[0]), int(row[2]), int(row[3])
@@ -329,11 +373,24 @@ def read_mission(
                 f"{p}: item {seq} is command {cmd}, which forestnav's flight model does not fly "
                 "(only NAV_WAYPOINT, NAV_TAKEOFF, NAV_LAND and the loiters at a position)"
             )
-        has_pos = math.isfinite(lat) and math.isfinite(lon) and not (lat == 0 and lon == 0)
+        has_pos = _is_position(lat, lon)
+        if not math.isfinite(a):
+            raise MapFormatError(
+                f"{p}: item {seq} has no altitude ({a!r}); nothing can be verified of a "
+                "flight to it (give every item with a position its altitude)"
+            )
+        if not has_pos and cmd not in (_NAV_TAKEOFF, _NAV_LAND):
+            # only a take-off or a landing may stand for "where the vehicle is"; a
+            # waypoint or loiter without one is flown (or refused) as each autopilot sees fit
+            raise MapFormatError(
+                f"{p}: item {seq} ({_POSITION_COMMANDS[cmd]}) has no valid latitude and "
+                f"longitude ({lat!r}, {lon!r}); give every waypoint its position"
+            )
         pos = georeference.to_world([[lon, lat]])[0] if has_pos else here
         if frame in _TERRAIN:
             ref, value = "height", a
         elif frame in _RELATIVE:
+            relative = True
             if g is None or not math.isfinite(home_ground):
                 ref, value = "height", a  # above take-off, on flat ground
             else:
@@ -382,7 +439,7 @@ def read_mission(
             "level; use one frame"
         )
     if g is None:
-        notes.append("the map has no ground model: heights are above take-off (flat ground)")
+        notes.append(NO_GROUND_NOTE)
     return (
         FlightPlan(
             xy=np.asarray(xy),
@@ -392,6 +449,7 @@ def read_mission(
             hold_s=np.asarray(hold),
             items=np.asarray(seqs, dtype=np.int64),
             speed_mps=speed if speed > 0 else 2.0,
+            relative=relative,
         ),
         notes,
     )
@@ -729,6 +787,11 @@ def _judge(
             failures.append(
                 f"{name} flies over ground {far} from the nearest ground return, farther than "
                 f"the {max_gap:g} m the ground model is trusted for (or extrapolated)"
+            )
+        elif band_m[0] + m > band_m[1] - m + 1e-6:
+            failures.append(
+                f"{name} flies where the margin, widened to {m:.2f} m for a ground gap of "
+                f"{gap or 0:.1f} m, leaves no room in the band {band_m[0]:g}..{band_m[1]:g} m"
             )
         elif (
             row["band_excess_m"] > 1e-6

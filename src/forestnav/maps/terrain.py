@@ -80,6 +80,7 @@ from forestnav.maps.formats._read import _beside, _read_bytes, _short
 
 __all__ = [
     "NODATA",
+    "READER_MIN_WEIGHT",
     "GroundRaster",
     "bilinear",
     "dtm_on_map",
@@ -104,10 +105,19 @@ NODATA = -9999.0
 _DECIMALS = 4
 
 
+#: The blend weight at or below which a reader of a mission lets a ground cell not
+#: count (:attr:`GroundRaster.min_weight`, ``forestnav verify``): a point on a centre
+#: line, where the writer counted only the cells of one side, comes back from a file
+#: a rounding away from it, where the other side's cells weigh about 1e-7.
+READER_MIN_WEIGHT = 1e-3
+
+
 @nb.njit(cache=True, inline="always")
-def _stencil(e: NDArray[np.float64], fx: float, fy: float, take_max: bool) -> float:
+def _stencil(e: NDArray[np.float64], fx: float, fy: float, take_max: bool, min_w: float) -> float:
     """The four cell centres around ``(fx, fy)``: their bilinear blend, or (``take_max``)
-    the largest of those with a weight above 0 (see :func:`bilinear`)."""
+    the largest of those that count (see :func:`bilinear`). A corner counts when its
+    weight is above ``min_w``; a ``NaN`` corner lighter than that is left out of the
+    blend, the others' weights scaled to 1."""
     rows, cols = e.shape
     if not (-0.5 <= fx <= cols - 0.5 and -0.5 <= fy <= rows - 0.5):  # NaN fails too
         return math.nan
@@ -120,6 +130,8 @@ def _stencil(e: NDArray[np.float64], fx: float, fy: float, take_max: bool) -> fl
     i1 = min(i0 + 1, cols - 1)
     j1 = min(j0 + 1, rows - 1)
     out = -math.inf if take_max else 0.0
+    total = 0.0
+    skipped = False
     for v, w in (
         (e[j0, i0], (1 - tx) * (1 - ty)),
         (e[j0, i1], tx * (1 - ty)),
@@ -129,8 +141,17 @@ def _stencil(e: NDArray[np.float64], fx: float, fy: float, take_max: bool) -> fl
         # a NaN corner with zero weight (a point on a centre line) does not count
         if w > 0:
             if math.isnan(v):
-                return math.nan
-            out = max(out, v) if take_max else out + v * w
+                if w > min_w:
+                    return math.nan
+                skipped = True
+            elif take_max:
+                if w > min_w:
+                    out = max(out, v)
+            else:
+                out += v * w
+                total += w
+    if skipped and not take_max:
+        out /= total
     return out
 
 
@@ -145,7 +166,7 @@ def bilinear(e: NDArray[np.float64], fx: float, fy: float) -> float:
     corner with a weight above 0 is ``NaN``. Compiled, so that the waypoint
     thinning reads the ground exactly as :meth:`GroundRaster.elevation_at` does.
     """
-    return _stencil(e, fx, fy, False)
+    return _stencil(e, fx, fy, False, 0.0)
 
 
 @nb.njit(cache=True)
@@ -156,31 +177,41 @@ def stencil_max(g: NDArray[np.float64], fx: float, fy: float) -> float:
     corner counted only when its weight is above 0, the outer half cell clamped);
     ``NaN`` where :func:`bilinear` of an array with the same ``NaN`` cells is.
     """
-    return _stencil(g, fx, fy, True)
+    return _stencil(g, fx, fy, True, 0.0)
 
 
 @nb.njit(cache=True)
 def _at_every(
-    e: NDArray[np.float64], fx: NDArray[np.float64], fy: NDArray[np.float64], take_max: bool
+    e: NDArray[np.float64],
+    fx: NDArray[np.float64],
+    fy: NDArray[np.float64],
+    take_max: bool,
+    min_w: float,
 ) -> NDArray[np.float64]:
     out = np.empty(fx.shape[0])
     for k in range(fx.shape[0]):
-        out[k] = _stencil(e, fx[k], fy[k], take_max)
+        out[k] = _stencil(e, fx[k], fy[k], take_max, min_w)
     return out
 
 
 def elevations(
-    e: NDArray[np.float64], fx: NDArray[np.float64], fy: NDArray[np.float64]
+    e: NDArray[np.float64],
+    fx: NDArray[np.float64],
+    fy: NDArray[np.float64],
+    min_weight: float = 0.0,
 ) -> NDArray[np.float64]:
-    """:func:`bilinear` at every ``(fx[k], fy[k])``."""
-    return _at_every(e, fx, fy, False)
+    """:func:`bilinear` at every ``(fx[k], fy[k])`` (``min_weight``: see :func:`_stencil`)."""
+    return _at_every(e, fx, fy, False, float(min_weight))
 
 
 def stencil_maxima(
-    g: NDArray[np.float64], fx: NDArray[np.float64], fy: NDArray[np.float64]
+    g: NDArray[np.float64],
+    fx: NDArray[np.float64],
+    fy: NDArray[np.float64],
+    min_weight: float = 0.0,
 ) -> NDArray[np.float64]:
-    """:func:`stencil_max` at every ``(fx[k], fy[k])``."""
-    return _at_every(g, fx, fy, True)
+    """:func:`stencil_max` at every ``(fx[k], fy[k])`` (``min_weight``: see :func:`_stencil`)."""
+    return _at_every(g, fx, fy, True, float(min_weight))
 
 
 class _Frame(Protocol):
@@ -237,6 +268,14 @@ class GroundRaster:
         True when the ground is flat only because the cloud was height-normalised
         (its z were heights above ground): the raster then says nothing of the
         terrain (:func:`forestnav.pointcloud.ground.normalised_check`).
+    min_weight
+        The blend weight at or below which a cell does not count for
+        :meth:`elevation_at`'s no-data test and for :meth:`gap_at` (0: every cell
+        with a weight above 0, as a mission's writer judges it). ``forestnav
+        verify``, a reader of mission files, takes :data:`READER_MIN_WEIGHT`, so
+        that a point a rounding away from a cells' centre line counts the cells
+        the writer counted on the line; the writer's check is thus never the
+        more lenient one.
 
     Examples
     --------
@@ -256,6 +295,7 @@ class GroundRaster:
     method: str = ""
     gap: NDArray[np.float64] | None = None
     normalised: bool = False
+    min_weight: float = 0.0
 
     def __post_init__(self) -> None:
         e = np.array(self.elevation, dtype=np.float64, copy=True, order="C")
@@ -275,6 +315,10 @@ class GroundRaster:
             gap.setflags(write=False)
             object.__setattr__(self, "gap", gap)
         object.__setattr__(self, "normalised", bool(self.normalised))
+        w = float(self.min_weight)
+        if not 0.0 <= w < 0.25:  # each point has a corner of weight >= 1/4; NaN fails too
+            raise MapFormatError(f"ground min_weight must be in [0, 0.25), got {self.min_weight}")
+        object.__setattr__(self, "min_weight", w)
         res = float(self.resolution)
         if not math.isfinite(res) or res <= 0:
             raise MapFormatError(f"ground resolution must be > 0, got {self.resolution}")
@@ -338,7 +382,7 @@ class GroundRaster:
         """
         pts = np.asarray(xy_world, dtype=np.float64).reshape(-1, 2)
         fx, fy = self.lattice(pts)
-        return elevations(self.bottom_up, fx, fy)
+        return elevations(self.bottom_up, fx, fy, self.min_weight)
 
     def lattice(self, xy_world: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Continuous ``(column, row from the bottom)`` of world points, 0 at the first centre.
@@ -397,7 +441,7 @@ class GroundRaster:
         """
         pts = np.asarray(xy_world, dtype=np.float64).reshape(-1, 2)
         fx, fy = self.lattice(pts)
-        return stencil_maxima(self._gap_bottom_up, fx, fy)
+        return stencil_maxima(self._gap_bottom_up, fx, fy, self.min_weight)
 
     def usable(self, max_gap: float) -> NDArray[np.bool_]:
         """``(rows, cols)``: cells with an elevation and a gap of at most ``max_gap``.
