@@ -94,6 +94,18 @@ def test_a_px4_corner_without_room_is_refused_naming_the_waypoint() -> None:
     assert ok.acceptance_m[1] == pytest.approx(0.3, abs=1e-3) and ok.reduced == 1
 
 
+def test_a_corner_between_short_legs_is_counted_and_warned_below_the_floor() -> None:
+    # legs of 6 cm around waypoint 3: half of a leg, 3 cm, is all its corner can have
+    wps = np.array([[0.0, 0.0], [1.0, 0.0], [1.06, 0.0], [1.06, 1.0]])
+    c = plan_corners(wps, lambda k, r: True, unit_m=1.0, acceptance_radius_m=0.5)
+    assert c.acceptance_m[2] == pytest.approx(0.03) and c.acceptance_m[1] == pytest.approx(0.03)
+    assert c.below_floor == 2 and c.summary()["corners_below_floor"] == 2
+    (line,) = c.warnings()
+    assert line.startswith("2 corners get an acceptance radius below the 0.05 m floor (smallest")
+    roomy = plan_corners(wps * 10, lambda k, r: True, unit_m=1.0, acceptance_radius_m=0.5)
+    assert roomy.below_floor == 0 and roomy.warnings() == []
+
+
 def test_ardupilot_stops_where_its_blend_is_not_clear() -> None:
     wps = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [20.0, 10.0]])
     # at 3 m/s and WPNAV_ACCEL 2.5 the blend starts 1.8 m before a corner

@@ -128,6 +128,9 @@ class Corners:
         half of their legs: their corner would not have been clear.
     held
         Waypoints where the ArduPilot model stops.
+    below_floor
+        Interior waypoints whose radius is below the floor: half of a leg shorter
+        than twice the floor (two corners never share a stretch of leg).
     """
 
     acceptance_m: NDArray[np.float64]
@@ -138,6 +141,7 @@ class Corners:
     autopilot: str
     reduced: int
     held: int
+    below_floor: int = 0
 
     def summary(self) -> dict[str, object]:
         """The JSON summary of the corners."""
@@ -149,7 +153,20 @@ class Corners:
             "smallest_acceptance_radius_m": float(inner.min()) if inner.size else None,
             "corners_reduced": self.reduced,
             "corners_held": self.held,
+            "corners_below_floor": self.below_floor,
         }
+
+    def warnings(self) -> list[str]:
+        """The warning line of corners whose radius is below the floor (none without)."""
+        if not self.below_floor:
+            return []
+        inner = self.acceptance_m[1:-1]
+        return [
+            f"{self.below_floor} corners get an acceptance radius below the "
+            f"{self.floor_m:g} m floor (smallest {float(inner.min()):.3f} m): their legs are "
+            f"shorter than {2 * self.floor_m:g} m, where the thinned path bends tightly; an "
+            "autopilot may hover until it reaches them that closely"
+        ]
 
 
 def corner_triangles(points: ArrayLike, cut: ArrayLike) -> NDArray[np.float64]:
@@ -233,7 +250,7 @@ def plan_corners(
     acc = np.full(m, acceptance_radius_m)
     hold = np.zeros(m)
     cut = np.zeros(m)
-    reduced = held = 0
+    reduced = held = below = 0
     want = acceptance_radius_m / unit_m
     floor = min_acceptance_radius_m / unit_m
     braking = speed_mps * speed_mps / (2.0 * wpnav_accel_mps2) / unit_m
@@ -246,6 +263,7 @@ def plan_corners(
             continue
         hi = min(want, half)
         lo = min(floor, hi)
+        below += int(hi < floor - 1e-12)
         r = _largest(functools.partial(ok, k), lo, hi)
         if autopilot == "ardupilot":
             acc[k] = (lo if r is None else r) * unit_m
@@ -276,6 +294,7 @@ def plan_corners(
         autopilot=autopilot,
         reduced=reduced,
         held=held,
+        below_floor=below,
     )
 
 

@@ -502,8 +502,11 @@ def build_mission(
     raise_if_failed(report)
     summary["safety"] = report.summary()
     summary["safety"]["uav_radius_m"] = opts.uav_radius_m
-    summary["warnings"] = margin_warnings(
-        ch.margin_to_raw_m, opts.uav_radius_m, mode.margin_m if mode.follows_ground else 1.0
+    summary["warnings"] = (
+        margin_warnings(
+            ch.margin_to_raw_m, opts.uav_radius_m, mode.margin_m if mode.follows_ground else 1.0
+        )
+        + corners.warnings()
     )
     summary["altitude"] = _altitude_summary(data, wp, grid)
     return _finished(wp, data, summary, opts)
@@ -815,8 +818,9 @@ def build_mission3d(
     data = dataclasses.replace(data, corners=corners)
     summary = legs_summary(wp, items, opts, vmap.crs, georeference)
     summary["corners"] = corners.summary()
-    summary["warnings"] = margin_warnings(
-        checker.margin_to_raw_m, opts.uav_radius_m, opts.vertical_margin_m
+    summary["warnings"] = (
+        margin_warnings(checker.margin_to_raw_m, opts.uav_radius_m, opts.vertical_margin_m)
+        + corners.warnings()
     )
     summary["safety"] = _safety3d(checker, wp, profile, opts)
     summary["altitude"] = _altitude_summary3d(data, wp, profile)
