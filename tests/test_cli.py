@@ -422,3 +422,11 @@ def test_a_reader_that_goes_away_is_not_an_error():
         err = proc.stderr.read()
     proc.wait(timeout=60)
     assert (proc.returncode, err) == (141, ""), err
+
+
+def test_plan_tells_the_figure_it_wrote(capsys, map_file, tmp_path):
+    png = tmp_path / "p.png"
+    code, out, err = run(capsys, "plan", map_file, "--start", "0,0", "--goal", "29,29",
+                         "--plot", png)  # fmt: skip
+    assert code == 0, err
+    assert out.splitlines()[-1] == f"wrote     {png}" and png.read_bytes()[:4] == b"\x89PNG"

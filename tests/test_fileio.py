@@ -68,3 +68,25 @@ def test_output_set_commit_renames_all(tmp_path: Path) -> None:
         assert out.commit() == [a, b]
     assert a.read_bytes() == b"A" and b.read_bytes() == b"B"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.bin", "b.bin"]
+
+
+def test_a_folder_that_refuses_the_temporary_is_one_line_naming_the_target(
+    tmp_path, monkeypatch
+) -> None:
+    """A folder access() calls writable but that refuses a new file (/sys, /proc, a
+    read-only mount as root): one line naming the file asked for, not the temporary."""
+    import tempfile
+
+    def refuse(*a: object, **k: object) -> None:
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(tempfile, "mkstemp", refuse)
+    target = tmp_path / "m.plan"
+    with pytest.raises(OutputError) as e:
+        with atomic_write(target) as fh:
+            fh.write(b"x")
+    assert str(e.value) == (
+        f"cannot write {target}: Permission denied in folder {tmp_path}; write it to a folder "
+        "you can write to"
+    )
+    assert list(tmp_path.iterdir()) == []

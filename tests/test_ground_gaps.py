@@ -415,3 +415,17 @@ def test_bad_dtm_files_are_one_line_errors(tmp_path: Path) -> None:
     tifffile.imwrite(tmp_path / "plain.tif", np.zeros((3, 3), np.float32))
     with pytest.raises(MapFormatError, match="ModelPixelScale and ModelTiepoint"):
         read_dtm(tmp_path / "plain.tif")
+
+
+def test_the_ingest_report_of_gaps_leaves_out_the_unknown_ones() -> None:
+    """Extrapolated cells have an elevation but no known gap (NaN): the report's
+    percentiles are over the known gaps, and the unknown ones are counted."""
+    from forestnav.pointcloud.ingest import _gap_note
+
+    gap = np.array([[0.5, 1.0], [np.nan, 2.0]])
+    note = _gap_note(GroundRaster(np.zeros((2, 2)), 1.0, (0.0, 0.0), gap=gap))
+    assert note == (
+        "gap to the nearest ground sample 1.00 (median), 1.80 (90%), 2.00 (max), "
+        "unknown for 1 extrapolated cells"
+    )
+    assert "nan" not in note

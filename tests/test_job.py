@@ -119,6 +119,17 @@ def test_the_kind_told_by_the_caller_is_used_and_a_bad_one_refused(tmp_path, mon
         run_plan_job(PlanJob(path, (2, 20), (38, 20), "astar", kind="3d"))
 
 
+def test_a_figure_not_named_png_is_refused_before_the_search(tmp_path, monkeypatch, capsys) -> None:
+    monkeypatch.setattr(job_mod, "run_planner", _no_search)
+    with pytest.raises(InvalidParameterError, match=r"plot must name a \.png file") as e:
+        run_plan_job(PlanJob(_grid(tmp_path), (2, 20), (38, 20), "astar", plot=tmp_path / "p.jpg"))
+    assert e.value.field == "plot"
+    code = main(["plan", str(_grid(tmp_path)), "--start", "2,20", "--goal", "38,20", "--plot",
+                 str(tmp_path / "p.jpg")])  # fmt: skip
+    assert code == 2 and "--plot must name a .png file" in capsys.readouterr().err
+    assert not (tmp_path / "p.jpg").exists()
+
+
 def test_a_voxel_height_outside_the_layers_is_refused(tmp_path, monkeypatch) -> None:
     monkeypatch.setattr(job_mod, "run_planner", _no_search)
     with pytest.raises(ForestnavError, match="outside the map's layers"):

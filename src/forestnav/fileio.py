@@ -126,7 +126,10 @@ def _check_folder(target: Path) -> None:
     if target.is_dir():
         raise OutputError(f"cannot write {target}: it is a folder")
     if not os.access(folder, os.W_OK | os.X_OK):
-        raise OutputError(f"cannot write {target}: folder {folder} is not writable")
+        raise OutputError(
+            f"cannot write {target}: folder {folder} is not writable; write it to a folder "
+            "you can write to"
+        )
 
 
 #: When this process started (the fileio import, before it wrote anything): temporaries of
@@ -171,7 +174,13 @@ def clean_stale_temporaries(target: str | os.PathLike[str]) -> list[Path]:
 def _temporary(target: Path) -> tuple[int, Path]:
     _check_folder(target)
     clean_stale_temporaries(target)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    except OSError as exc:  # a folder access() calls writable that is not (/sys, /proc, root)
+        raise OutputError(
+            f"cannot write {target}: {exc.strerror or exc} in folder {target.parent}; write it "
+            "to a folder you can write to"
+        ) from None
     os.chmod(tmp, 0o666 & ~_UMASK)  # the mode of a plain open, not mkstemp's 0600
     return fd, Path(tmp)
 

@@ -140,6 +140,11 @@ def run_plan_job(job: PlanJob) -> PlanOutcome:
     """
     if job.frame not in FRAMES:
         raise InvalidParameterError(f"frame must be one of {', '.join(FRAMES)}, got {job.frame!r}")
+    if job.plot is not None and os.path.splitext(os.fspath(job.plot))[1].lower() != ".png":
+        raise InvalidParameterError(
+            f"plot must name a .png file (the figure is a PNG), got {os.fspath(job.plot)!r}",
+            field="plot",
+        )
     if job.kind is not None and job.kind not in KINDS:
         raise InvalidParameterError(f"kind must be one of {', '.join(KINDS)}, got {job.kind!r}")
     kind = KINDS[job.kind or ("voxel" if is_voxel_map_file(job.map) else "grid")]

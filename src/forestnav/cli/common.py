@@ -7,9 +7,10 @@ import math
 import re
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
-from forestnav.errors import ForestnavError
+from forestnav.errors import ForestnavError, InvalidParameterError
 from forestnav.limits import parse_size, set_memory_limit
 
 __all__ = [
@@ -18,6 +19,7 @@ __all__ = [
     "EXIT_OK",
     "Parser",
     "UsageError",
+    "check_output",
     "error_text",
     "join_negative_values",
     "parse_sets",
@@ -99,6 +101,17 @@ def parse_sets(items: Sequence[str] | None) -> dict[str, str]:
             raise UsageError(f"--set expects KEY=VALUE, got {item!r}")
         out[key.strip()] = value.strip()
     return out
+
+
+def check_output(path: str, suffixes: tuple[str, ...], option: str) -> Path:
+    """``path`` as an output of ``option``: its suffix one of ``suffixes``, its folder there."""
+    p = Path(path)
+    if p.suffix.lower() not in suffixes:
+        raise InvalidParameterError(f"{option} must end in {' or '.join(suffixes)}, got {p.name}")
+    folder = p.parent if str(p.parent) else Path(".")
+    if not folder.is_dir():
+        raise InvalidParameterError(f"{option}: folder {folder} does not exist")
+    return p
 
 
 def error_text(exc: ForestnavError, flags: dict[str, str] | None = None) -> str:

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from forestnav.batch.tiles import ingest_tiles, merge_clouds, read_tiles, tile_paths
-from forestnav.cli.common import add_max_memory, apply_max_memory
+from forestnav.cli.common import add_max_memory, apply_max_memory, check_output
 from forestnav.errors import ForestnavError, InvalidParameterError
 from forestnav.fileio import OutputSet
 from forestnav.maps import stage_voxel_map
@@ -275,16 +275,6 @@ def _config(args: argparse.Namespace) -> IngestConfig:
     return IngestConfig(**kw)
 
 
-def _check_output(path: str, suffixes: tuple[str, ...], option: str) -> Path:
-    p = Path(path)
-    if p.suffix.lower() not in suffixes:
-        raise InvalidParameterError(f"{option} must end in {' or '.join(suffixes)}, got {p.name}")
-    folder = p.parent if str(p.parent) else Path(".")
-    if not folder.is_dir():
-        raise InvalidParameterError(f"{option}: folder {folder} does not exist")
-    return p
-
-
 # ------------------------------------------------------------------ progress
 class _ProgressBars:
     """One tqdm bar per long stage, on stderr; the bar closes when its stage is done."""
@@ -390,9 +380,9 @@ def _run(args: argparse.Namespace) -> int:
     apply_max_memory(args)
     if getattr(args, "three_d", False):  # a voxel map
         return run_ingest3d(args, _config(args))
-    out = _check_output(args.out, (".yaml", ".yml"), "--out")
-    preview = None if args.preview is None else _check_output(args.preview, (".png",), "--preview")
-    octomap = None if args.octomap is None else _check_output(args.octomap, (".bt",), "--octomap")
+    out = check_output(args.out, (".yaml", ".yml"), "--out")
+    preview = None if args.preview is None else check_output(args.preview, (".png",), "--preview")
+    octomap = None if args.octomap is None else check_output(args.octomap, (".bt",), "--octomap")
     cfg = _config(args)
     trees = [c for c in args.cloud if is_octomap_file(c)]
     if trees and (len(args.cloud) > 1 or Path(args.cloud[0]).is_dir()):
@@ -518,8 +508,8 @@ def run_ingest3d(args: argparse.Namespace, cfg: IngestConfig) -> int:
             raise InvalidParameterError(f"{option} does not apply to a voxel map (--3d)")
     if args.max_hole is not None:
         raise InvalidParameterError("--max-hole does not apply to a voxel map (--3d)")
-    out = _check_output(args.out, (".yaml", ".yml"), "--out")
-    preview = None if args.preview is None else _check_output(args.preview, (".png",), "--preview")
+    out = check_output(args.out, (".yaml", ".yml"), "--out")
+    preview = None if args.preview is None else check_output(args.preview, (".png",), "--preview")
     targets = _voxel_targets(cfg, out) + ([preview] if preview is not None else [])
     clouds = args.cloud if isinstance(args.cloud, list) else [args.cloud]
     if getattr(args, "workers", None) is not None or getattr(args, "scheduler", None):

@@ -44,7 +44,7 @@ from forestnav.registry import RECOMMENDED
 __all__ = ["FLAGS", "add_parser", "plan_job", "run"]
 
 #: config fields -> their command-line spelling, for error messages
-FLAGS: dict[str, str] = {}
+FLAGS: dict[str, str] = {"plot": "--plot"}
 
 
 def add_parser(sub: Any) -> None:
@@ -145,6 +145,8 @@ def _report(args: argparse.Namespace, job: PlanJob, outcome: PlanOutcome) -> int
                 f"{DEFAULT_SAFETY_MARGIN_M:g} m (--set clearance_m=M to choose)"
             )
         _print_plan(outcome.map, result, outcome.metrics, doc)
+        if job.plot is not None and result.ok:  # drawn for a path only
+            print(f"wrote     {job.plot}")
     if outcome.figure_error is not None:
         why = error_text(outcome.figure_error, {**FLAGS, **EXPORT_FLAGS})
         print(f"forestnav plan: note: the figure has no profile panel: {why}", file=sys.stderr)

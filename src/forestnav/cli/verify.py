@@ -19,7 +19,13 @@ from typing import Any
 
 import numpy as np
 
-from forestnav.cli.common import EXIT_NO_PATH, EXIT_OK, add_max_memory, apply_max_memory
+from forestnav.cli.common import (
+    EXIT_NO_PATH,
+    EXIT_OK,
+    add_max_memory,
+    apply_max_memory,
+    check_output,
+)
 from forestnav.errors import InvalidParameterError
 from forestnav.export.altitude import (
     DEFAULT_MAX_GROUND_GAP_M,
@@ -180,6 +186,8 @@ def run(args: argparse.Namespace) -> int:
     """Run ``forestnav verify``; returns the exit code."""
 
     apply_max_memory(args)
+    if args.plot is not None:
+        check_output(args.plot, (".png",), "--plot")
     if is_voxel_map_file(args.map):
         raise InvalidParameterError(
             "forestnav verify flies missions over 2D maps; give the grid map the mission was "

@@ -941,10 +941,14 @@ def _ground_raster(state: IngestState) -> tuple[IngestState, StageNote]:
 def _gap_note(raster: Any) -> str:
     """The distribution of the gaps over the cells with ground, for the report."""
     gap = raster.gap[np.isfinite(raster.elevation)] if raster.gap is not None else np.zeros(0)
-    if gap.size == 0:
+    known = gap[np.isfinite(gap)]  # NaN: no gap known there (extrapolated cells)
+    if known.size == 0:
         return "no gaps"
-    p50, p90, top = np.percentile(gap, [50.0, 90.0, 100.0])
-    return f"gap to the nearest ground sample {p50:.2f} (median), {p90:.2f} (90%), {top:.2f} (max)"
+    p50, p90, top = np.percentile(known, [50.0, 90.0, 100.0])
+    note = f"gap to the nearest ground sample {p50:.2f} (median), {p90:.2f} (90%), {top:.2f} (max)"
+    if known.size < gap.size:
+        note += f", unknown for {gap.size - known.size:,} extrapolated cells"
+    return note
 
 
 #: The stages of :func:`ingest`, in order (see the module docstring).
