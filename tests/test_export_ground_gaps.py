@@ -397,6 +397,7 @@ def test_a_voxel_map_of_a_normalised_cloud_is_refused_unless_flat_ground(tmp_pat
     )
     alt = mission.summary["altitude"]
     assert alt["flat_ground"] is True and mission.data.ground_m is None
+    assert alt["mode"].startswith("heights above take-off: the site is flat on the user's word")
     # a terrain model replaces the flat ground: the heights follow it
     tif, _ = _write_dtms(tmp_path, slope)
     mission = m3.build_mission(

@@ -27,7 +27,13 @@ from forestnav.export.formats import FORMATS
 from forestnav.export.options import ExportOptions
 from forestnav.export.vehicle import DEFAULT_SAFETY_MARGIN_M
 
-__all__ = ["FLAGS", "add_export_arguments", "export_options", "print_mission"]
+__all__ = [
+    "FLAGS",
+    "add_export_arguments",
+    "add_ground_arguments",
+    "export_options",
+    "print_mission",
+]
 
 _DEFAULTS = ExportOptions()
 
@@ -53,6 +59,24 @@ FLAGS = {
     "flat_ground": "--flat-ground",
     "export": "--export",
 }
+
+
+def add_ground_arguments(p: Any, *, follows: str, flat: str) -> None:
+    """``--ground-model DTM`` and ``--flat-ground``, which exclude each other: the ground
+    that ``follows`` (``plan --export``'s altitudes, ``verify``'s judged heights)."""
+    ground = p.add_mutually_exclusive_group()
+    ground.add_argument(
+        "--ground-model",
+        metavar="DTM",
+        default=None,
+        help=f"a terrain model (GeoTIFF, or ESRI ASCII .asc with its .prj) whose elevations "
+        f"{follows} instead of the map's ground; needed for a map of a height-normalised cloud",
+    )
+    ground.add_argument(
+        "--flat-ground",
+        action="store_true",
+        help=f"for a map of a height-normalised cloud: the site is flat, {flat}",
+    )
 
 
 def add_export_arguments(parser: argparse.ArgumentParser) -> None:
@@ -117,20 +141,10 @@ def add_export_arguments(parser: argparse.ArgumentParser) -> None:
         f"widens with that gap, and plan --export blocks the cells beyond it "
         f"(default {_DEFAULTS.max_ground_gap_m:g})",
     )
-    ground = g.add_mutually_exclusive_group()
-    ground.add_argument(
-        "--ground-model",
-        metavar="DTM",
-        default=None,
-        help="a terrain model (GeoTIFF, or ESRI ASCII .asc with its .prj) whose elevations "
-        "the altitudes follow instead of the map's ground; needed for a map of a "
-        "height-normalised cloud",
-    )
-    ground.add_argument(
-        "--flat-ground",
-        action="store_true",
-        help="for a map of a height-normalised cloud: the site is flat, fly --altitude above "
-        "take-off (recorded as flat_ground in the summary)",
+    add_ground_arguments(
+        g,
+        follows="the altitudes follow",
+        flat="fly --altitude above take-off (recorded as flat_ground in the summary)",
     )
     g.add_argument(
         "--speed",

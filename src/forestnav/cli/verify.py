@@ -26,6 +26,7 @@ from forestnav.cli.common import (
     apply_max_memory,
     check_output,
 )
+from forestnav.cli.export import add_ground_arguments
 from forestnav.errors import InvalidParameterError
 from forestnav.export.altitude import (
     DEFAULT_MAX_GROUND_GAP_M,
@@ -79,19 +80,10 @@ def add_parser(sub: Any) -> None:
         "obstacles too (heights above the map's ground model)",
     )
     p.add_argument("--clearance", metavar="M", type=float, default=None, help=_CLEARANCE_HELP)
-    ground = p.add_mutually_exclusive_group()
-    ground.add_argument(
-        "--ground-model",
-        metavar="DTM",
-        default=None,
-        help="a terrain model (GeoTIFF, or ESRI ASCII .asc with its .prj) the heights above "
-        "ground are taken over instead of the map's ground model, as for plan --export",
-    )
-    ground.add_argument(
-        "--flat-ground",
-        action="store_true",
-        help="the site is flat: altitudes above home are heights above ground, as for "
-        "plan --export (for a map whose ground is not the terrain: a height-normalised cloud)",
+    add_ground_arguments(
+        p,
+        follows="the heights above ground are judged over",
+        flat="altitudes above home are heights above ground (as plan --export --flat-ground)",
     )
     p.add_argument(
         "--uav-radius",

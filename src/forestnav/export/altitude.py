@@ -467,6 +467,11 @@ class AltitudeMode:
                 "heights above terrain held by the vehicle (MAV_FRAME_GLOBAL_TERRAIN_ALT): "
                 f"each waypoint at its planned height, {heights}{band}"
             )
+        if self.flat_ground:
+            return (
+                "heights above take-off: the site is flat on the user's word (each waypoint "
+                f"at its planned height, {heights}{band})"
+            )
         if self.ground is None:
             return (
                 "heights above take-off: the map has no ground model (flat ground assumed; "

@@ -180,36 +180,23 @@ def stencil_max(g: NDArray[np.float64], fx: float, fy: float) -> float:
     return _stencil(g, fx, fy, True, 0.0)
 
 
+_F64 = NDArray[np.float64]
+
+
 @nb.njit(cache=True)
-def _at_every(
-    e: NDArray[np.float64],
-    fx: NDArray[np.float64],
-    fy: NDArray[np.float64],
-    take_max: bool,
-    min_w: float,
-) -> NDArray[np.float64]:
+def _at_every(e: _F64, fx: _F64, fy: _F64, take_max: bool, min_w: float) -> _F64:
     out = np.empty(fx.shape[0])
     for k in range(fx.shape[0]):
         out[k] = _stencil(e, fx[k], fy[k], take_max, min_w)
     return out
 
 
-def elevations(
-    e: NDArray[np.float64],
-    fx: NDArray[np.float64],
-    fy: NDArray[np.float64],
-    min_weight: float = 0.0,
-) -> NDArray[np.float64]:
+def elevations(e: _F64, fx: _F64, fy: _F64, min_weight: float = 0.0) -> _F64:
     """:func:`bilinear` at every ``(fx[k], fy[k])`` (``min_weight``: see :func:`_stencil`)."""
     return _at_every(e, fx, fy, False, float(min_weight))
 
 
-def stencil_maxima(
-    g: NDArray[np.float64],
-    fx: NDArray[np.float64],
-    fy: NDArray[np.float64],
-    min_weight: float = 0.0,
-) -> NDArray[np.float64]:
+def stencil_maxima(g: _F64, fx: _F64, fy: _F64, min_weight: float = 0.0) -> _F64:
     """:func:`stencil_max` at every ``(fx[k], fy[k])`` (``min_weight``: see :func:`_stencil`)."""
     return _at_every(g, fx, fy, True, float(min_weight))
 
