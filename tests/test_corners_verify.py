@@ -303,7 +303,9 @@ def test_an_export_without_a_clearance_keeps_the_vehicle_and_its_margin(tmp_path
     assert main(["verify", str(tmp_path / "m.waypoints"), "--map", str(m)]) == 0
     capsys.readouterr()
     assert main([*argv, "--set", "clearance_m=0.1"]) == 2
-    assert "less than the vehicle's radius of 0.25 m" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "less than the vehicle's radius of 0.25 m (--uav-radius)" in err
+    assert "or give the real --uav-radius" in err and "uav_radius_m" not in err
     assert main([*argv, "--set", "clearance_m=0.2", "--uav-radius", "0.2"]) == 0
     assert "warning   the clearance of 0.2 m leaves no margin" in capsys.readouterr().out
 

@@ -175,6 +175,7 @@ def check_vehicle_margin(clearance_m: float, opts: ExportOptions) -> None:
             "the mission is said to clear; nothing was written (plan with clearance_m at least "
             f"{opts.uav_radius_m + DEFAULT_SAFETY_MARGIN_M:g}, or give the real uav_radius_m)",
             field="clearance_m",
+            also=("uav_radius_m",),
         )
 
 
