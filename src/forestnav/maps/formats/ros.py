@@ -81,7 +81,15 @@ def _yaml_float(doc: dict[str, Any], key: str, default: float | None, p: Path) -
 
 
 def _yaml_origin(doc: dict[str, Any], p: Path) -> tuple[float, float]:
-    """``origin: [x, y, yaw]`` (``[x, y]`` accepted); yaw must be 0."""
+    """``origin: [x, y, yaw]`` (``[x, y]`` accepted); yaw must be 0. Without it a map in
+    its own frame starts at 0, 0; a map that names a CRS is refused: 0, 0 of a projected
+    CRS is a real place, and its missions would fly there."""
+    if "origin" not in doc and doc.get("crs") is not None:
+        raise MapFormatError(
+            f"{p}: the map names a CRS ({_short(doc.get('crs'))}) but has no 'origin', so it "
+            "cannot be placed on the globe; add origin: [x, y, 0], the lower-left corner in "
+            "that CRS"
+        )
     origin = doc.get("origin", [0.0, 0.0, 0.0])
     if not isinstance(origin, list | tuple) or len(origin) not in (2, 3):
         raise MapFormatError(f"{p}: 'origin' must be a list [x, y, yaw], got {_short(origin)}")
