@@ -267,6 +267,30 @@ def test_verify_refuses_an_item_without_a_position_or_altitude(
 
 
 @pytest.mark.parametrize(
+    ("flag", "value", "needle"),
+    [
+        ("--clearance", "nan", "--clearance must be a finite number >= 0 metres, got nan"),
+        ("--vertical-margin", "nan", "--vertical-margin must be finite, got nan"),
+        ("--vertical-margin", "-1", "--vertical-margin must be in [0, 10] m"),
+        ("--max-ground-gap", "nan", "--max-ground-gap must be finite, got nan"),
+        ("--wpnav-accel", "nan", "--wpnav-accel must be finite, got nan"),
+        ("--default-acceptance-radius", "nan", "--default-acceptance-radius must be in (0, 100]"),
+        ("--uav-radius", "inf", "--uav-radius must be finite"),
+        ("--height-band", "nan:3", "--height-band must be two finite numbers LO < HI, got nan:3"),
+    ],
+)
+def test_verify_refuses_numbers_a_verdict_cannot_use(tmp_path, capsys, flag, value, needle) -> None:
+    """A NaN margin, clearance or radius would pass every comparison of the verdict: each
+    is a one-line refusal in the command's spelling, before the mission is read."""
+    m = _flat_map(tmp_path)
+    mission = tmp_path / "m.waypoints"
+    _wpl(mission, [_world((5, 45)), _world((75, 45))], 0.5)
+    assert main(["verify", str(mission), "--map", str(m), f"{flag}={value}"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and needle in err, err
+
+
+@pytest.mark.parametrize(
     ("text", "needle"),
     [
         ("{nonsense", "not a QGroundControl .plan mission: it is not JSON"),
@@ -338,3 +362,25 @@ def test_the_export_is_refused_when_its_corners_would_cut_a_trunk(monkeypatch) -
     monkeypatch.setattr(mission, "corners_2d", too_wide)
     with pytest.raises(ForestnavError, match=r"flight verification refused .* corner at item"):
         build_mission(ch, r.path, ExportOptions(acceptance_radius_m=5.0))
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"margin_m": math.nan},
+        {"clearance_m": math.nan},
+        {"max_ground_gap_m": -1.0},
+        {"default_acceptance_m": math.inf},
+        {"band_m": (math.nan, 3.0)},
+    ],
+)
+def test_verify_flight_refuses_a_bound_that_cannot_be_compared(bad) -> None:
+    from forestnav.errors import InvalidParameterError
+    from forestnav.export.verify import FlightPlan, verify_flight
+
+    grid = GridMap(np.zeros((10, 10), bool))
+    plan = FlightPlan(np.array([[1.0, 1.0], [8.0, 8.0]]), np.array([2.0, 2.0]), "height",
+                      np.full(2, 0.5), np.zeros(2), np.array([1, 2]))  # fmt: skip
+    assert verify_flight(grid, plan, clearance_m=0.1, band_m=(1.0, 3.0)).ok
+    with pytest.raises(InvalidParameterError, match="must be"):
+        verify_flight(grid, plan, **{"clearance_m": 0.1, "band_m": (1.0, 3.0), **bad})

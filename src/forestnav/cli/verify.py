@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import sys
 from typing import Any
 
@@ -30,7 +31,6 @@ from forestnav.cli.export import add_ground_arguments
 from forestnav.errors import InvalidParameterError
 from forestnav.export.altitude import (
     DEFAULT_MAX_GROUND_GAP_M,
-    DEFAULT_VERTICAL_MARGIN_M,
     export_ground,
     flight_band,
     not_terrain,
@@ -157,11 +157,33 @@ def _band_returns(cloud_path: str, grid: Any, band: tuple[float, float]) -> Any:
     return xyz[keep, :2]
 
 
-def _judged_over(grid: Any, args: argparse.Namespace) -> Any:
+def _options(args: argparse.Namespace) -> ExportOptions:
+    """The numbers of ``args`` checked as ``plan --export`` checks them (one line each, in
+    the command's spelling): a NaN would pass every comparison of the verdict."""
+    if args.clearance is not None and not (math.isfinite(args.clearance) and args.clearance >= 0):
+        raise InvalidParameterError(
+            f"--clearance must be a finite number >= 0 metres, got {args.clearance:g}"
+        )
+    d = args.default_acceptance_radius
+    if not (math.isfinite(d) and 0 < d <= 100):
+        raise InvalidParameterError(
+            f"--default-acceptance-radius must be in (0, 100] metres, got {d:g}"
+        )
+    given = {} if args.vertical_margin is None else {"vertical_margin_m": args.vertical_margin}
+    return ExportOptions(
+        uav_radius_m=args.uav_radius,
+        max_ground_gap_m=args.max_ground_gap,
+        wpnav_accel_mps2=args.wpnav_accel,
+        ground_model=args.ground_model,
+        flat_ground=args.flat_ground,
+        **given,
+    )
+
+
+def _judged_over(grid: Any, args: argparse.Namespace, options: ExportOptions) -> Any:
     """``grid`` with the ground the heights are judged over, as ``plan --export`` takes it
     (``--ground-model``, ``--flat-ground``: none), read as a reader reads: a point a
     rounding off a centre line counts the cells the writer counted on it."""
-    options = ExportOptions(ground_model=args.ground_model, flat_ground=args.flat_ground)
     if args.flat_ground and grid.ground is not None and not_terrain(grid) is None:
         raise InvalidParameterError(
             "flat_ground is for a map whose ground is not the terrain (a height-normalised "
@@ -178,6 +200,7 @@ def run(args: argparse.Namespace) -> int:
     """Run ``forestnav verify``; returns the exit code."""
 
     apply_max_memory(args)
+    options = _options(args)
     if args.plot is not None:
         check_output(args.plot, (".png",), "--plot")
     if is_voxel_map_file(args.map):
@@ -186,7 +209,7 @@ def run(args: argparse.Namespace) -> int:
             "planned on (a voxel map's missions are verified by plan --export)"
         )
     scanned = load_grid(args.map)
-    grid = _judged_over(scanned, args)
+    grid = _judged_over(scanned, args, options)
     georef = georeference_for(grid, args.geo_origin)
     if georef is None:
         raise InvalidParameterError(
@@ -197,7 +220,7 @@ def run(args: argparse.Namespace) -> int:
     band = flight_band(grid)
     if args.height_band is not None:
         band = parse_band(str(args.height_band).split(":"), "--height-band", InvalidParameterError)
-    margin = DEFAULT_VERTICAL_MARGIN_M if args.vertical_margin is None else args.vertical_margin
+    margin = options.vertical_margin_m
     plan, notes = read_mission(args.mission, georef, grid)
     why = not_terrain(scanned)
     if plan.relative and why is not None and not (args.flat_ground or args.ground_model):

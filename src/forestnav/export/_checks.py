@@ -95,10 +95,12 @@ def parse_band(
     >>> parse_band([1, 3], "height_band_m", InvalidParameterError)
     (1.0, 3.0)
     """
+    typed = isinstance(value, list | tuple) and all(isinstance(v, str) for v in value)
+    got = ":".join(value) if typed else repr(value)  # the command line's LO:HI as typed
     try:
         lo, hi = (float(v) for v in value)
     except (TypeError, ValueError):
-        raise error(f"{where} must be two numbers [LO, HI], got {value!r}", field=field) from None
+        raise error(f"{where} must be two numbers [LO, HI], got {got}", field=field) from None
     if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-        raise error(f"{where} must be two finite numbers LO < HI, got {value!r}", field=field)
+        raise error(f"{where} must be two finite numbers LO < HI, got {got}", field=field)
     return (lo, hi)

@@ -61,7 +61,8 @@ from numpy.typing import ArrayLike, NDArray
 from forestnav.collision.clearance import polygon_clearance
 from forestnav.collision.triangle import triangle_free3
 from forestnav.collision.voxel import VoxelChecker, segment_blocker3
-from forestnav.errors import ForestnavError, MapFormatError
+from forestnav.errors import ForestnavError, InvalidParameterError, MapFormatError
+from forestnav.export._checks import parse_band
 from forestnav.export.altitude import (
     DEFAULT_MAX_GROUND_GAP_M,
     SAMPLES_PER_GROUND_CELL,
@@ -590,7 +591,21 @@ def verify_flight(
         The :class:`~forestnav.maps.terrain.GroundRaster` the altitudes refer to
         (a terrain model given for the export), ``None`` for level ground, or
         ``"map"`` (default): the map's own ground model.
+
+    Raises
+    ------
+    InvalidParameterError
+        A bound that is not a finite number >= 0 (a NaN would pass every
+        comparison of the verdict), or a band that is not two finite numbers.
     """
+    bounds = {"clearance_m": clearance_m, "margin_m": margin_m,
+              "max_ground_gap_m": max_ground_gap_m, "default_acceptance_m": default_acceptance_m,
+              "wpnav_accel_mps2": wpnav_accel_mps2}  # fmt: skip
+    for name, v in bounds.items():
+        if not (math.isfinite(float(v)) and float(v) >= 0):
+            raise InvalidParameterError(f"{name} must be a finite number >= 0, got {v!r}")
+    if band_m is not None:
+        parse_band(band_m, "band_m", InvalidParameterError)
     res = grid.resolution
     raw = np.ascontiguousarray(grid.raw_occupancy)
     unknown = grid.meta.get("unknown")
