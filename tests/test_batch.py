@@ -552,6 +552,39 @@ def test_failing_run_is_stored_with_its_error_and_the_rest_goes_on(small, tmp_pa
         assert run_batch(c.runs, store, SerialExecutor(), maps=c.maps).ran == 0
 
 
+def test_a_ctrl_c_inside_compiled_code_stops_the_campaign_and_stores_no_error(
+    small, tmp_path, monkeypatch, capsys
+):
+    """numba hands a Ctrl-C in a search on as a SystemError caused by it: the serial
+    campaign stops (exit 130, one line) with the runs before it stored and no error row,
+    and a rerun goes on from there."""
+    import forestnav.batch.tasks as tasks
+
+    c = load_campaign(small)
+    real = tasks.execute
+    calls = []
+
+    def interrupted(spec):
+        calls.append(spec)
+        if len(calls) == 28:
+            try:
+                raise KeyboardInterrupt
+            except KeyboardInterrupt:
+                raise SystemError("CPUDispatcher returned a result with an exception set")  # noqa: B904
+        return real(spec)
+
+    monkeypatch.setattr(tasks, "execute", interrupted)
+    store = tmp_path / "s.sqlite"
+    assert main(["batch", str(small), "--store", str(store), "--workers", "0"]) == 130
+    assert capsys.readouterr().err.strip().endswith("interrupted")
+    with Store(store) as s:
+        assert s.rows("status = ?", (ERROR,)) == [] and 0 < s.count() < len(c.runs)
+    monkeypatch.setattr(tasks, "execute", real)
+    assert main(["batch", str(small), "--store", str(store), "--workers", "0"]) == 0
+    with Store(store) as s:
+        assert s.count() == len(c.runs) and s.rows("status = ?", (ERROR,)) == []
+
+
 def test_failed_task_stores_every_run_of_it(small, tmp_path, monkeypatch):
     import forestnav.batch.engine as engine
 

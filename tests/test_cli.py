@@ -320,22 +320,23 @@ def test_a_2d_plan_imports_no_plotting_no_image_filters_and_no_cluster(tmp_path)
     assert out.stdout.strip().splitlines()[-1] == "[]"
 
 
-@pytest.mark.parametrize("wrapped", [False, True])
+@pytest.mark.parametrize("wrapped", [None, RuntimeError, SystemError])
 def test_ctrl_c_in_a_command_is_one_line_and_other_errors_are_not_hidden(
     monkeypatch, capsys, tmp_path, wrapped
 ) -> None:
-    """A Ctrl-C while the command runs (as such, or as the RuntimeError Python before 3.12
-    makes of one raised in a class's creation) is one line and exit 130; a RuntimeError
-    of another cause is not taken for one."""
+    """A Ctrl-C while the command runs (as such; as the RuntimeError Python before 3.12
+    makes of one raised in a class's creation; as the SystemError compiled code makes of
+    one, "returned a result with an exception set") is one line and exit 130; a
+    RuntimeError of another cause is not taken for one."""
     import forestnav.cli.plan as plan_cli
 
     def interrupted(args: Any) -> int:
-        if not wrapped:
+        if wrapped is None:
             raise KeyboardInterrupt
         try:
             raise KeyboardInterrupt
-        except KeyboardInterrupt as exc:
-            raise RuntimeError("Error calling __set_name__") from exc
+        except KeyboardInterrupt:
+            raise wrapped("returned a result with an exception set")  # noqa: B904 (as numba)
 
     grid = tmp_path / "m.npy"
     np.save(grid, np.zeros((8, 8), bool))

@@ -17,6 +17,7 @@ __all__ = [
     "ProblemError",
     "ResourceLimitError",
     "StoreError",
+    "is_interrupt",
 ]
 
 
@@ -67,3 +68,18 @@ class CampaignError(ForestnavError):
 
 class StoreError(ForestnavError):
     """A results store is not a forestnav store, is of another schema, or cannot be opened."""
+
+
+def is_interrupt(exc: BaseException) -> bool:
+    """True for a Ctrl-C, and for an error made of one: compiled (numba) code hands a
+    ``KeyboardInterrupt`` on as a ``SystemError`` ("returned a result with an exception
+    set") caused by it, and Python before 3.12 one raised while a class is created as a
+    ``RuntimeError``. Follows the chain of causes and contexts, a few links deep."""
+    seen: BaseException | None = exc
+    for _ in range(8):
+        if seen is None:
+            return False
+        if isinstance(seen, KeyboardInterrupt):
+            return True
+        seen = seen.__cause__ or seen.__context__
+    return False

@@ -23,6 +23,7 @@ from forestnav.batch.campaign import BatchRun
 from forestnav.batch.spec import BuiltMap, MapSpec
 from forestnav.batch.store import Store
 from forestnav.batch.tasks import ERROR, Chunk, Outcome, error_row, one_line, run_chunk
+from forestnav.errors import is_interrupt
 from forestnav.maps.grid import GridMap
 
 __all__ = [
@@ -103,6 +104,8 @@ class SerialExecutor:
             try:
                 yield chunk, run_chunk(chunk, maps.get(chunk.map))
             except Exception as exc:
+                if is_interrupt(exc):  # a Ctrl-C inside compiled code
+                    raise KeyboardInterrupt from exc
                 yield chunk, exc
 
 

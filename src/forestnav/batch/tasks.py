@@ -21,6 +21,7 @@ from forestnav import __version__
 from forestnav.batch.campaign import BatchRun
 from forestnav.batch.spec import BuiltMap, MapSpec, execute, provide_map
 from forestnav.batch.store import RUN_COLUMNS
+from forestnav.errors import is_interrupt
 from forestnav.maps.grid import GridMap
 from forestnav.registry import plan
 
@@ -114,6 +115,8 @@ def run_task(run: BatchRun) -> Outcome:
     try:
         row, result = execute(run.spec)
     except Exception as exc:  # a failed run is a row, not a failed campaign
+        if is_interrupt(exc):  # a Ctrl-C inside compiled code: the campaign stops
+            raise KeyboardInterrupt from exc
         return error_row(run, one_line(exc)), None
     out = _base_row(run)
     for k, v in row.items():
@@ -149,8 +152,9 @@ def warm_up(planner: str, params: tuple[tuple[str, Any], ...]) -> None:
 
     try:
         plan(GridMap(np.zeros((8, 8), bool)), (0, 0), (7, 7), planner, **dict(params))
-    except Exception:  # the timed run reports whatever is wrong with the configuration
-        pass
+    except Exception as exc:  # the timed run reports whatever is wrong with the configuration
+        if is_interrupt(exc):
+            raise KeyboardInterrupt from exc
 
 
 def run_chunk(chunk: Chunk, grid: GridMap | BuiltMap | None = None) -> list[Outcome]:

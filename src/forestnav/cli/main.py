@@ -16,7 +16,7 @@ from typing import Any
 
 from forestnav import __version__
 from forestnav.cli.common import Parser, join_negative_values, report_error
-from forestnav.errors import ForestnavError
+from forestnav.errors import ForestnavError, is_interrupt
 
 __all__ = ["build_parser", "main"]
 
@@ -109,8 +109,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:  # (the subcommand's module loads here)
         parser = build_parser(_command(args_in))
         args = parser.parse_args(join_negative_values(args_in, _NUMERIC_OPTIONS))
-    except (KeyboardInterrupt, RuntimeError) as exc:
-        if not _ctrl_c(exc):
+    except (KeyboardInterrupt, RuntimeError, SystemError) as exc:
+        if not is_interrupt(exc):
             raise
         print("forestnav: interrupted", file=sys.stderr)
         return 130
@@ -124,18 +124,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 128 + int(signal.SIGPIPE)
     except (ForestnavError, OSError) as exc:
         return report_error(args.command, exc, _flags())
-    except (KeyboardInterrupt, RuntimeError) as exc:
-        if not _ctrl_c(exc):
+    except (KeyboardInterrupt, RuntimeError, SystemError) as exc:
+        if not is_interrupt(exc):
             raise
         print(f"forestnav {args.command}: interrupted", file=sys.stderr)
         return 130
-
-
-def _ctrl_c(exc: BaseException) -> bool:
-    """True for a Ctrl-C, and for the ``RuntimeError`` Python before 3.12 makes of one
-    raised while a class is created (in a dataclass field's ``__set_name__``), as a
-    module the command imports late defines its classes."""
-    return isinstance(exc, KeyboardInterrupt) or isinstance(exc.__cause__, KeyboardInterrupt)
 
 
 if __name__ == "__main__":  # pragma: no cover
