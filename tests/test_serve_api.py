@@ -317,6 +317,8 @@ def test_mission_geojson_and_options(client):
         ({"format": ".csv", "options": {"ground_model": "x.tif"}}, 400, "option ground_model"),
         ({"format": ".csv", "options": {"altitude_m": "high"}}, 400, "must be a float"),
         ({"format": ".csv", "options": {"altitude_m": -1}}, 400, "altitude_m"),
+        ({"format": ".csv", "options": {"altitude_m": 10**400}}, 400, "must be finite"),
+        ({"format": ".csv", "options": {"speed_mps": -(10**400)}}, 400, "speed_mps must be"),
         ({"format": ".csv", "options": [1]}, 400, "options must be a JSON object"),
         ({"format": ".csv", "params": {"zz": 1}}, 400, "unknown parameter zz"),
     ],

@@ -218,16 +218,31 @@ class ExportOptions(BaseConfig):
 
 
 def _number(name: str, value: object, unit: str) -> float:
+    if isinstance(value, bool):  # JSON's true is no number of metres
+        raise InvalidParameterError(
+            f"parameter {name} must be a number{f' of {unit}' if unit else ''}, got {value!r}",
+            field=name,
+        )
     try:
         v = float(value)  # type: ignore[arg-type]
+    except OverflowError:  # an integer beyond any float (10**400 from JSON)
+        v = math.inf
     except (TypeError, ValueError):
         unit_text = f" of {unit}" if unit else ""
         raise InvalidParameterError(
-            f"parameter {name} must be a number{unit_text}, got {value!r}", field=name
+            f"parameter {name} must be a number{unit_text}, got {_shown(value)}", field=name
         ) from None
     if not math.isfinite(v):
-        raise InvalidParameterError(f"parameter {name} must be finite, got {value!r}", field=name)
+        raise InvalidParameterError(
+            f"parameter {name} must be finite, got {_shown(value)}", field=name
+        )
     return v
+
+
+def _shown(value: object) -> str:
+    """``value`` for a message, a huge one cut short."""
+    text = repr(value) if not isinstance(value, int) or abs(value) < 10**30 else "a huge integer"
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 #: ``(low, high, unit)`` of every bounded number of :class:`ExportOptions` (from its fields).
