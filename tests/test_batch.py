@@ -290,6 +290,15 @@ def test_scenario_runs_carry_the_optimum(tmp_path):
             "lower min_distance",
         ),
         ("runs: [{map: wall.npy, random: {count: 1}}]\nplanner: []", "unknown key 'planner'"),
+        (
+            "runs: [{map: wall.npy, random: {count: 1000000000000}}]\nplanners: [{name: astar}]",
+            "random.count: must be at most 1,000,000, got 1,000,000,000,000",
+        ),
+        (
+            "runs: [{map: wall.npy, random: {count: 2}}]\nplanners: [{name: astar}]\n"
+            "repeats: 1000000000000",
+            "repeats: must be at most 1,000",
+        ),
         ("runs: [a: b", "not valid YAML"),
         ('name: "\\U10010000"\nruns: []', "not valid YAML: (found invalid Unicode|chr)"),
         ("runs: " + "[" * 3000, "(exceeded maximum nesting depth at line 1|nested too deeply)"),

@@ -129,9 +129,11 @@ def test_unknown_experiment(capsys):
     assert exc.value.code == 2 and "invalid choice" in capsys.readouterr().err
 
 
-def test_bad_repeats(tmp_path, capsys):
-    code = main(["reproduce", "table1", "--repeats", "0", "--out", str(tmp_path)])
-    assert code == 2 and "--repeats" in capsys.readouterr().err
+@pytest.mark.parametrize("repeats", ["0", "1001"])
+def test_bad_repeats(tmp_path, capsys, repeats):
+    code = main(["reproduce", "table1", "--repeats", repeats, "--out", str(tmp_path)])
+    assert code == 2 and "--repeats must be in [1, 1000]" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.parametrize("cloud", ["missing.laz"])

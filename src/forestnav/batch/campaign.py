@@ -247,9 +247,17 @@ def _dict(value: Any, where: str) -> dict[str, Any]:
     return {str(k): v for k, v in value.items()}
 
 
-def _int(value: Any, where: str, minimum: int) -> int:
+#: Timed repeats of a run (its median is kept): more says nothing more of its time.
+MAX_REPEATS = 1000
+#: Random pairs of one run entry: a typo of more would draw pairs for hours.
+MAX_RANDOM_PAIRS = 1_000_000
+
+
+def _int(value: Any, where: str, minimum: int, maximum: int | None = None) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise _fail(where, f"must be an integer >= {minimum}, got {value!r}")
+    if maximum is not None and value > maximum:
+        raise _fail(where, f"must be at most {maximum:,}, got {value:,}")
     return int(value)
 
 
@@ -316,7 +324,7 @@ def parse_campaign(doc: Any, base: str | os.PathLike[str] = ".", *, name: str = 
     if not isinstance(runs_in, list) or not runs_in:
         raise _fail(where, "runs must be a non-empty list of {map, scen, limit} or {map, random}")
     configs = _planner_configs(top.get("planners"), where)
-    repeats = _int(top.get("repeats", 1), f"{where}: repeats", 1)
+    repeats = _int(top.get("repeats", 1), f"{where}: repeats", 1, MAX_REPEATS)
     title = str(top.get("name") or name or "campaign")
     basep = Path(base)
     maps: dict[MapSpec, GridMap] = {}
@@ -363,7 +371,7 @@ def parse_campaign(doc: Any, base: str | os.PathLike[str] = ".", *, name: str = 
             if "limit" in e:
                 raise _fail(w, "limit applies to scen runs; use random.count")
             r = _mapping(e["random"], f"{w}.random", _RANDOM_KEYS)
-            count = _int(r.get("count"), f"{w}.random.count", 1)
+            count = _int(r.get("count"), f"{w}.random.count", 1, MAX_RANDOM_PAIRS)
             seed = _int(r.get("seed", 0), f"{w}.random.seed", 0)
             dist = _number(r.get("min_distance", 0), f"{w}.random.min_distance")
             clearance = largest

@@ -6,6 +6,7 @@ import argparse
 import sys
 from typing import Any
 
+from forestnav.batch.campaign import MAX_REPEATS
 from forestnav.errors import InvalidParameterError
 from forestnav.reproduce.runner import EXPERIMENTS, reproduce
 
@@ -49,8 +50,11 @@ def add_reproduce_parser(sub: Any) -> None:
 
 
 def run_reproduce(args: argparse.Namespace) -> int:
-    if args.repeats < 1:
-        raise InvalidParameterError(f"--repeats must be >= 1, got {args.repeats}")
+    if not 1 <= args.repeats <= MAX_REPEATS:
+        raise InvalidParameterError(
+            f"--repeats must be in [1, {MAX_REPEATS}] (timed repeats, the median is kept), "
+            f"got {args.repeats}"
+        )
     if args.workers is not None and args.workers < 0:
         raise InvalidParameterError(f"--workers must be >= 0, got {args.workers}")
     if args.workers or args.scheduler:
