@@ -354,3 +354,25 @@ def test_html_page_renders_offline_in_a_browser(two_map_store, tmp_path):
     assert points > 200 and tables == 2 * 4
     w, h = _png_size(png)
     assert w == 1400 and h > 2000
+
+
+def test_a_configuration_that_solves_nothing_marks_no_best_effort() -> None:
+    """Failing at once takes the least time and nodes: that is no best. Success is still
+    compared among all, and the rest among the configurations that solved something."""
+    from forestnav.batch.summary import best_cells
+
+    rows = [
+        {"config": "a", "success_rate": 1.0, "median_time_s": 0.5, "mean_expanded": 90.0},
+        {"config": "b", "success_rate": 0.5, "median_time_s": 0.2, "mean_expanded": 50.0},
+        {"config": "c", "success_rate": 0.0, "median_time_s": 0.0, "mean_expanded": 0.0},
+    ]
+    rules = {"success_rate": "max", "median_time_s": "min", "mean_expanded": "min"}
+    assert best_cells(rows, rules, set()) == [
+        {"success_rate"},
+        {"median_time_s", "mean_expanded"},
+        set(),
+    ]
+    # when nothing solved anything, the failures are compared among themselves
+    none = [{**r, "success_rate": 0.0} for r in rows]
+    assert best_cells(none, rules, set())[2] == {"median_time_s", "mean_expanded"}
+    assert best_cells(rows[:1], rules, set()) == [set()]

@@ -33,6 +33,7 @@ from forestnav.batch.summary import (
     SUCCESS,
     MapRuns,
     Metric,
+    best_cells,
     by_map,
     cell,
     number,
@@ -364,23 +365,15 @@ def outcome_svg(mp: MapRuns) -> str:
 # ---------------------------------------------------------------- the page
 def _table(rows: list[dict[str, Any]]) -> str:
     cols = [k for k in _COLUMNS if k == "config" or any(s.get(k) is not None for s in rows)]
-    same = all(s.get("queries_solved") == s.get("common") for s in rows)
-    best: dict[str, float] = {}
-    for k in cols:
-        _, _, _, rule, own = _COLUMNS[k]
-        vals = [s[k] for s in rows if s.get(k) is not None]
-        if len(rows) < 2 or not rule or not vals or (own and not same):
-            continue
-        if not all(math.isclose(v, vals[0]) for v in vals):
-            best[k] = max(vals) if rule == "max" else min(vals)
+    own = {k for k in cols if _COLUMNS[k][4]}
+    marks = best_cells(rows, {k: _COLUMNS[k][3] for k in cols}, own)
     head = "".join(f"<th title='{_e(_COLUMNS[k][1])}'>{_e(_COLUMNS[k][0])}</th>" for k in cols)
     body = []
-    for s in rows:
+    for s, mine in zip(rows, marks, strict=True):
         cells = []
         for k in cols:
             v = s.get(k)
-            mark = k in best and v is not None and math.isclose(v, best[k])
-            cls = " class='best'" if mark else ""
+            cls = " class='best'" if k in mine else ""
             cells.append(f"<td{cls}>{_e(cell(_COLUMNS[k][2], v))}</td>")
         body.append("<tr>" + "".join(cells) + "</tr>")
     return f"<div class='wide'><table class='summary'><tr>{head}</tr>{''.join(body)}</table></div>"

@@ -49,7 +49,7 @@ import math
 import os
 import re
 import statistics
-from collections.abc import Iterable, Sequence
+from collections.abc import Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -64,6 +64,7 @@ __all__ = [
     "SUMMARY_COLUMNS",
     "MapRuns",
     "Metric",
+    "best_cells",
     "by_map",
     "figure_paths",
     "format_summary",
@@ -387,6 +388,37 @@ def _failures(f: dict[str, int]) -> str:
     return ", ".join(f"{k} {v}" for k, v in f.items())
 
 
+def best_cells(
+    rows: Sequence[dict[str, Any]], rules: Mapping[str, str], own: Collection[str]
+) -> list[set[str]]:
+    """For each row of one map, the columns where its value is the best of ``rows``.
+
+    ``rules``: column -> ``"max"`` or ``"min"`` (empty: not compared). ``own``: the
+    means over each configuration's own solved runs, compared only when every
+    configuration solved the same queries. Success is compared among all rows, the
+    rest among the configurations that solved something (one that fails at once has
+    the least time and nodes, and no best). Nothing is marked in a column whose
+    values are all equal, or of a single row.
+    """
+    marks: list[set[str]] = [set() for _ in rows]
+    if len(rows) < 2:
+        return marks
+    same = all(s.get("queries_solved") == s.get("common") for s in rows)
+    solving = [i for i, s in enumerate(rows) if (s.get("success_rate") or 0) > 0]
+    for k, rule in rules.items():
+        if not rule or (k in own and not same):
+            continue
+        among = range(len(rows)) if k == "success_rate" or not solving else solving
+        vals = {i: rows[i][k] for i in among if rows[i].get(k) is not None}
+        if not vals or all(math.isclose(v, next(iter(vals.values()))) for v in vals.values()):
+            continue
+        top = max(vals.values()) if rule == "max" else min(vals.values())
+        for i, v in vals.items():
+            if math.isclose(v, top):
+                marks[i].add(k)
+    return marks
+
+
 def format_summary(summary: Sequence[dict[str, Any]]) -> str:
     """A fixed-width table per map: one line per planner configuration.
 
@@ -403,24 +435,16 @@ def format_summary(summary: Sequence[dict[str, Any]]) -> str:
     for m in maps:
         rows = [s for s in summary if s["map"] == m]
         cols = [k for k in _TABLE if k == "config" or any(s.get(k) is not None for s in rows)]
-        best: dict[str, float] = {}
-        same = all(s.get("queries_solved") == s.get("common") for s in rows)
-        if len(rows) > 1:
-            for k in cols:
-                if k in _OWN_SOLVED and not same:
-                    continue
-                rule = _TABLE[k][2]
-                vals = [s[k] for s in rows if s.get(k) is not None]
-                if rule and vals and not all(math.isclose(v, vals[0]) for v in vals):
-                    best[k] = max(vals) if rule == "max" else min(vals)
+        marks = best_cells(rows, {k: _TABLE[k][2] for k in cols}, _OWN_SOLVED)
+        marked = set().union(*marks)
         table = [[_TABLE[k][0] for k in cols]]
-        for s in rows:
+        for s, mine in zip(rows, marks, strict=True):
             line = []
             for k in cols:
                 text = cell(_TABLE[k][1], s.get(k))
-                if k in best and s.get(k) is not None and math.isclose(s[k], best[k]):
+                if k in mine:
                     text += "*"
-                elif k in best:
+                elif k in marked:
                     text += " "
                 line.append(text)
             table.append(line)
