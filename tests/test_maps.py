@@ -830,6 +830,7 @@ def test_ros_yaml_values_checked(tmp_path, extra, msg):
         ("image: m.png\nresolution: 0.1\norigin: [0, 0, 0.5]\n", r"rotated"),
         ("image: m.png\nresolution: 0.1\norigin: [1e10, 0, 0]\n", r"'origin'.*1e\+09"),
         ("image: m.png\nresolution: 0.1\ncrs: EPSG:32632\n", r"names a CRS .* no 'origin'"),
+        ("image: m.png\nresolution: 0.1\nimage: n.png\n", r"the key 'image' is given twice"),
         ("image: m.png\nresolution: 1" + "0" * 400 + "\n", r"'resolution' must be finite"),
         ("image: m.png\nresolution: 1e300\n", r"'resolution' must be between"),
         ("image: m.png\nresolution: 1e-300\n", r"'resolution' must be between"),

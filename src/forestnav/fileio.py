@@ -75,7 +75,30 @@ def data_path(*parts: str) -> Path:
 #: libyaml's scanner when PyYAML was built with it: 400x faster on hostile nesting
 #: (3,000 open brackets: 4 ms to refuse, where the Python scanner recurses for 1.9 s
 #: to a RecursionError), the same documents otherwise (the constructor is the same)
-_YAML_LOADER: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+_SAFE_LOADER: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+class _UniqueKeyLoader(_SAFE_LOADER):
+    """The safe loader, refusing a key given twice in one mapping: YAML's own rule,
+    where PyYAML keeps the last silently (a map YAML with two ``image`` keys)."""
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            try:
+                twice = key in seen
+            except TypeError:  # an unhashable key: the base refuses it
+                break
+            if twice:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"the key {key!r} is given twice", key_node.start_mark
+                )
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+_YAML_LOADER = _UniqueKeyLoader
 
 
 def read_yaml_text(text: str) -> Any:
