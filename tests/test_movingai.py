@@ -33,3 +33,16 @@ def test_sampled_lines_match_optimal(scen):
         r = plan_astar(PlanningProblem(grid, sc.start, sc.goal))
         assert r.ok, (scen.name, sc)
         assert abs(r.stats.cost - sc.optimal_length) <= 0.01, (scen.name, sc, r.stats.cost)
+
+
+def test_a_bom_is_no_part_of_the_header_and_a_huge_size_says_so(tmp_path) -> None:
+    from forestnav.errors import MapFormatError
+
+    (tmp_path / "bom.map").write_bytes(
+        b"\xef\xbb\xbftype octile\nheight 2\nwidth 3\nmap\n...\n.@.\n"
+    )
+    g = load_map(tmp_path / "bom.map")
+    assert g.shape == (2, 3) and g.occupancy.tolist() == [[False] * 3, [False, True, False]]
+    (tmp_path / "big.map").write_text("type octile\nheight 4000000000\nwidth 3\nmap\n...\n")
+    with pytest.raises(MapFormatError, match="'height' of '4000000000' cells is too large"):
+        load_map(tmp_path / "big.map")

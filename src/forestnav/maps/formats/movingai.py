@@ -58,7 +58,8 @@ def read_movingai(path: str | os.PathLike[str], *, resolution: float = 1.0) -> G
     res = _check_resolution(resolution)
     data = _read_bytes(p, factor=6)
     _refuse_other_format(p, data, "movingai")
-    lines = _lines(data.decode("latin-1"))
+    # a UTF-8 byte-order mark (an editor's) before "type octile" is no part of the header
+    lines = _lines(data.removeprefix(b"\xef\xbb\xbf").decode("latin-1"))
     header: dict[str, int] = {}
     i = 0
     while True:
@@ -86,6 +87,11 @@ def read_movingai(path: str | os.PathLike[str], *, resolution: float = 1.0) -> G
                 )
             header[key] = 0
         elif key in ("height", "width"):
+            if re.fullmatch(r"[0-9]{10,}", value):
+                raise MapFormatError(
+                    f"{p}:{i}: Moving AI {key!r} of {_short(value)} cells is too large: at most "
+                    "999,999,999 (and the file's own rows bound it)"
+                )
             if not re.fullmatch(r"[0-9]{1,9}", value):
                 raise MapFormatError(
                     f"{p}:{i}: Moving AI {key!r} must be a positive integer, got {_short(value)}"
