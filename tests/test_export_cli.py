@@ -119,7 +119,7 @@ def test_cli_errors_name_the_option(
 def test_validate_crs_conflict_and_bad_crs(tmp_path: Path) -> None:
     occ = np.zeros((10, 10), bool)
     utm = GridMap(occ, 0.5, (500000.0, 4100000.0), "EPSG:32610")
-    with pytest.raises(ForestnavError, match="drop --geo-origin"):
+    with pytest.raises(ForestnavError, match="drop geo_origin"):
         validate_export_args(_args("--export", str(tmp_path / "a.csv"), "--geo-origin", "1,2"), utm)
     bad = GridMap(occ, 0.5, (0.0, 0.0), "+proj=nonsense")
     with pytest.raises(ForestnavError, match="not understood"):

@@ -127,9 +127,10 @@ def test_georeference_for_grid() -> None:
     utm = GridMap(occ, origin=(500000.0, 4100000.0), crs="EPSG:32610")
     geo = georeference_for(utm)
     assert geo is not None and geo.kind == "crs"
-    with pytest.raises(ForestnavError, match="drop --geo-origin") as info:
+    with pytest.raises(ForestnavError, match="drop geo_origin") as info:
         georeference_for(utm, "47,8")
     _one_line(info.value)
+    assert info.value.field == "geo_origin"  # the page marks its field; the CLI says --geo-origin
     with pytest.raises(InvalidParameterError, match="not understood"):
         georeference_for(GridMap(occ, crs="EPSG:bogus"))
 

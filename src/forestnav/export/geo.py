@@ -311,9 +311,12 @@ def georeference_for(grid: GridMap, geo_origin: str | None = None) -> Georeferen
     """
     if grid.crs is not None and str(grid.crs).strip():
         if geo_origin is not None:
+            crs = str(grid.crs)
+            name = crs if len(crs) <= 60 else crs[:57] + "..."  # a WKT is pages long
             raise InvalidParameterError(
-                f"the map already has CRS {grid.crs}; drop --geo-origin (it is only for maps "
-                "without a CRS)"
+                f"the map already has CRS {name}; drop geo_origin (it is only for maps "
+                "without a CRS)",
+                field="geo_origin",
             )
         geo = Georeference.from_crs(str(grid.crs))
         # fail now, not while writing, if the map's own corner cannot be transformed
