@@ -16,12 +16,16 @@ def main() -> int:
     """Load the command line and run it; Ctrl-C while it loads is one line, exit 130."""
     try:
         from forestnav.cli import main as run
-    except (KeyboardInterrupt, RuntimeError) as exc:
-        # before Python 3.12, a Ctrl-C while a class is created (in a dataclass field's
-        # __set_name__) comes out as a RuntimeError caused by it
-        if not isinstance(exc, KeyboardInterrupt) and not isinstance(
-            exc.__cause__, KeyboardInterrupt
-        ):
+    except (KeyboardInterrupt, RuntimeError, SystemError) as exc:
+        # forestnav.errors.is_interrupt, which cannot be imported here: before Python 3.12 a
+        # Ctrl-C while a class is created comes out as a RuntimeError caused by it, and one
+        # while a compiled kernel loads as a SystemError
+        seen: BaseException | None = exc
+        for _ in range(8):  # a few links deep, as is_interrupt
+            if seen is None or isinstance(seen, KeyboardInterrupt):
+                break
+            seen = seen.__cause__ or seen.__context__
+        if not isinstance(seen, KeyboardInterrupt):
             raise
         print("forestnav: interrupted", file=sys.stderr)
         return 130

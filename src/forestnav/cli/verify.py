@@ -32,9 +32,11 @@ from forestnav.errors import InvalidParameterError
 from forestnav.export.altitude import (
     DEFAULT_MAX_GROUND_GAP_M,
     export_ground,
+    flat_ground_refused,
     flight_band,
     not_terrain,
     parse_band,
+    terrain_needed,
 )
 from forestnav.export.corners import AUTOPILOTS, DEFAULT_WPNAV_ACCEL_MPS2
 from forestnav.export.geo import georeference_for
@@ -185,11 +187,7 @@ def _judged_over(grid: Any, args: argparse.Namespace, options: ExportOptions) ->
     (``--ground-model``, ``--flat-ground``: none), read as a reader reads: a point a
     rounding off a centre line counts the cells the writer counted on it."""
     if args.flat_ground and grid.ground is not None and not_terrain(grid) is None:
-        raise InvalidParameterError(
-            "flat_ground is for a map whose ground is not the terrain (a height-normalised "
-            "cloud); this map has a ground model of the terrain; drop flat_ground",
-            field="flat_ground",
-        )
+        raise flat_ground_refused("this map")
     ground, _ = export_ground(grid, options)
     if ground is not None:
         ground = dataclasses.replace(ground, min_weight=READER_MIN_WEIGHT)
@@ -224,13 +222,7 @@ def run(args: argparse.Namespace) -> int:
     plan, notes = read_mission(args.mission, georef, grid)
     why = not_terrain(scanned)
     if plan.relative and why is not None and not (args.flat_ground or args.ground_model):
-        raise InvalidParameterError(
-            f"{why}: the mission's altitudes above home cannot be judged over it (give a "
-            "terrain model of the site with ground_model DTM.tif|DTM.asc, or flat_ground if "
-            "the site is flat)",
-            field="ground_model",
-            also=("flat_ground",),
-        )
+        raise terrain_needed(why, "the mission's altitudes above home cannot be judged over it")
     returns = None
     if args.cloud:
         if band is None:

@@ -586,6 +586,31 @@ def not_terrain(grid: GridMap) -> str | None:
     return None
 
 
+#: what following a ground that is not the terrain would do, for :func:`terrain_needed`
+_FLIES_FLAT = "following it would fly flat over the real terrain; nothing was written"
+
+
+def flat_ground_refused(which: str) -> InvalidParameterError:
+    """The refusal of ``flat_ground`` for ``which`` map, whose ground model is the terrain."""
+    return InvalidParameterError(
+        "flat_ground is for a map whose ground is not the terrain (a height-normalised "
+        f"cloud); {which} has a ground model of the terrain; drop flat_ground",
+        field="flat_ground",
+    )
+
+
+def terrain_needed(why: str, consequence: str) -> InvalidParameterError:
+    """The refusal of altitudes above home over a ground that is not the terrain (``why``,
+    :func:`not_terrain`) without ``ground_model`` or ``flat_ground``: ``consequence`` says
+    what following it would do (the export) or what cannot be done (a verification)."""
+    return InvalidParameterError(
+        f"{why}: {consequence} (give a terrain model of the site with ground_model "
+        "DTM.tif|DTM.asc, or flat_ground if the site is flat)",
+        field="ground_model",
+        also=("flat_ground",),
+    )
+
+
 def altitude_mode(grid: GridMap, options: ExportOptions) -> AltitudeMode:
     """The :class:`AltitudeMode` of exporting from ``grid`` with ``options``, validated.
 
@@ -604,20 +629,9 @@ def altitude_mode(grid: GridMap, options: ExportOptions) -> AltitudeMode:
     relative = options.altitude_frame == "relative"
     why = not_terrain(grid)
     if relative and options.flat_ground and grid.ground is not None and why is None:
-        raise InvalidParameterError(
-            "flat_ground is for a map whose ground is not the terrain (a height-normalised "
-            "cloud); this map has a ground model of the terrain, which the altitudes follow; "
-            "drop flat_ground",
-            field="flat_ground",
-        )
+        raise flat_ground_refused("this map")
     if relative and why is not None and options.ground_model is None and not options.flat_ground:
-        raise InvalidParameterError(
-            f"{why}: following it would fly flat over the real terrain; nothing was written "
-            "(give a terrain model of the site with ground_model DTM.tif|DTM.asc, or "
-            "flat_ground if the site is flat)",
-            field="ground_model",
-            also=("flat_ground",),
-        )
+        raise terrain_needed(why, _FLIES_FLAT)
     # the terrain frame follows no ground of ours: the map's, for a figure only
     ground, source = export_ground(grid, options) if relative else (grid.ground, "map")
     factor = 1.0 if grid.ground is None else grid.ground.to_metres
@@ -1096,24 +1110,15 @@ def altitude_mode3d(
     own = vmap.ground
     normalised = own.normalised if own is not None else _from_cloud(vmap)
     if relative and options.flat_ground and not normalised:
-        raise InvalidParameterError(
-            "flat_ground is for a map whose ground is not the terrain (a height-normalised "
-            "cloud); this voxel map has a ground model of the terrain; drop flat_ground",
-            field="flat_ground",
-        )
+        raise flat_ground_refused("this voxel map")
     if relative and normalised and options.ground_model is None and not options.flat_ground:
         what = (
             "ground model is flat because its cloud was height-normalised"
             if own is not None
             else "heights are above a ground it does not hold (--ground none)"
         )
-        raise InvalidParameterError(
-            f"the voxel map's {what}, so nothing says where the terrain is: following it "
-            "would fly flat over the real terrain; nothing was written (give a terrain "
-            "model of the site with ground_model DTM.tif|DTM.asc, or flat_ground if the "
-            "site is flat)",
-            field="ground_model",
-            also=("flat_ground",),
+        raise terrain_needed(
+            f"the voxel map's {what}, so nothing says where the terrain is", _FLIES_FLAT
         )
     g, source = export_ground(plane_of(vmap), options) if relative else (own, "map")
     if g is not None and g.to_metres != 1.0:

@@ -218,17 +218,14 @@ class ExportOptions(BaseConfig):
 
 
 def _number(name: str, value: object, unit: str) -> float:
-    if isinstance(value, bool):  # JSON's true is no number of metres
-        raise InvalidParameterError(
-            f"parameter {name} must be a number{f' of {unit}' if unit else ''}, got {value!r}",
-            field=name,
-        )
+    unit_text = f" of {unit}" if unit else ""
     try:
+        if isinstance(value, bool):  # JSON's true is no number of metres
+            raise TypeError
         v = float(value)  # type: ignore[arg-type]
     except OverflowError:  # an integer beyond any float (10**400 from JSON)
         v = math.inf
     except (TypeError, ValueError):
-        unit_text = f" of {unit}" if unit else ""
         raise InvalidParameterError(
             f"parameter {name} must be a number{unit_text}, got {_shown(value)}", field=name
         ) from None
