@@ -17,7 +17,7 @@ const STAGES = {
 };
 const VALIDITY = ["clearance_m", "corner_cutting"];
 // the mission's legs, waypoint to waypoint: thin magenta dashes, the path shown beneath
-const MISSION = { color: "#d000d0", under: "#ffffff", width: 1.6, dash: [6, 5], label: "mission legs (flown)" };
+const MISSION = { color: "#d000d0", under: "#ffffff", width: 1.6, dash: [6, 5], label: "mission legs" };
 
 const state = {
   map: null, planners: {}, mission: null, W: 0, H: 0,
